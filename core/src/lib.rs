@@ -1,0 +1,11 @@
+#![doc = include_str!("../README.md")]
+#![no_std]
+#![forbid(unsafe_code)]
+
+pub mod real;
+pub mod lambert_w;
+pub mod kernel;
+mod rational;
+mod inverse_guess;
+
+pub use real::{Precision, Real};

@@ -1,0 +1,84 @@
+//! Accuracy against the independent high-precision reference in `tests/golden/`
+//! (regenerate with `python3 tools/golden/gen_golden.py`).
+#![allow(clippy::unwrap_used, clippy::panic, clippy::expect_used)]
+
+mod common;
+use common::{parse_dd, rows, Format, Worst};
+use nonexp_core::kernel::transmittance;
+use nonexp_core::lambert_w::{lambert_w0, wright_omega};
+
+fn sweep1<T: std::str::FromStr + Copy + Into<f64>>(
+    file: &str,
+    format: Format,
+    f: impl Fn(T) -> T,
+) -> Worst
+where
+    <T as std::str::FromStr>::Err: std::fmt::Debug,
+{
+    let mut worst = Worst::default();
+    for r in rows(file) {
+        let x: T = r[0].parse().unwrap();
+        let exact = parse_dd(&r[1]);
+        let got: f64 = f(x).into();
+        worst.record(format.ulp_error(got, exact), || format!("x={} got={got:e} want={}", r[0], r[1]));
+    }
+    worst
+}
+
+fn sweep2<T: std::str::FromStr + Copy + Into<f64>>(
+    file: &str,
+    format: Format,
+    f: impl Fn(T, T) -> T,
+) -> Worst
+where
+    <T as std::str::FromStr>::Err: std::fmt::Debug,
+{
+    let mut worst = Worst::default();
+    for r in rows(file) {
+        let a: T = r[0].parse().unwrap();
+        let b: T = r[1].parse().unwrap();
+        let exact = parse_dd(&r[2]);
+        let got: f64 = f(a, b).into();
+        worst.record(format.ulp_error(got, exact), || {
+            format!("a={} b={} got={got:e} want={}", r[0], r[1], r[2])
+        });
+    }
+    worst
+}
+
+fn check(name: &str, worst: Worst, bound: f64) {
+    println!("{name}: max {:.3} ulp over {} rows (mean {:.3}) at {}", worst.max, worst.count, worst.sum / worst.count as f64, worst.at);
+    assert!(worst.count > 1000, "{name}: too few rows");
+    assert!(worst.max <= bound, "{name}: {:.3} ulp > {bound} at {}", worst.max, worst.at);
+}
+
+#[test]
+fn lambert_w0_f64_within_4_ulp() {
+    check("W0 f64", sweep1::<f64>("w0_f64.csv", Format::F64, lambert_w0), 4.0);
+}
+
+#[test]
+fn lambert_w0_f32_within_2_ulp() {
+    check("W0 f32", sweep1::<f32>("w0_f32.csv", Format::F32, lambert_w0), 2.0);
+}
+
+#[test]
+fn wright_omega_f64_within_4_ulp() {
+    check("omega f64", sweep1::<f64>("omega_f64.csv", Format::F64, wright_omega), 4.0);
+}
+
+#[test]
+fn wright_omega_f32_within_2_ulp() {
+    check("omega f32", sweep1::<f32>("omega_f32.csv", Format::F32, wright_omega), 2.0);
+}
+
+#[test]
+fn kernel_f32_within_2_ulp() {
+    check("kernel f32", sweep2::<f32>("kernel_f32.csv", Format::F32, transmittance), 2.0);
+}
+
+#[test]
+fn kernel_f64_within_4_ulp() {
+    check("kernel f64", sweep2::<f64>("kernel_f64.csv", Format::F64, transmittance), 4.0);
+}
+

@@ -1,0 +1,1 @@
+//! SIMD evaluation of the nonexp model.
