@@ -5,6 +5,7 @@
 pub mod real;
 pub mod lambert_w;
 pub mod kernel;
+pub mod inverse;
 mod rational;
 mod inverse_guess;
 

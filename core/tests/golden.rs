@@ -4,6 +4,7 @@
 
 mod common;
 use common::{parse_dd, rows, Format, Worst};
+use nonexp_core::inverse::optical_depth;
 use nonexp_core::kernel::transmittance;
 use nonexp_core::lambert_w::{lambert_w0, wright_omega};
 
@@ -82,3 +83,25 @@ fn kernel_f64_within_4_ulp() {
     check("kernel f64", sweep2::<f64>("kernel_f64.csv", Format::F64, transmittance), 4.0);
 }
 
+
+#[test]
+fn inverse_f32_within_2_ulp() {
+    check("inverse f32", sweep2::<f32>("inverse_f32.csv", Format::F32, optical_depth), 2.0);
+}
+
+#[test]
+fn inverse_f64_within_4_ulp() {
+    check("inverse f64", sweep2::<f64>("inverse_f64.csv", Format::F64, optical_depth), 4.0);
+}
+
+#[test]
+fn inverse_out_of_domain_is_nan() {
+    let rows = rows("inverse_domain.csv");
+    assert!(rows.len() > 100);
+    for r in rows {
+        let (y, g): (f64, f64) = (r[0].parse().unwrap(), r[1].parse().unwrap());
+        assert_eq!(r[2], "nan");
+        assert!(optical_depth(y, g).is_nan(), "f64 y={y} g={g}");
+        assert!(optical_depth(y as f32, g as f32).is_nan() || (0.0..=1.0).contains(&(y as f32)) && (0.0..=1.0).contains(&(g as f32)), "f32 y={y} g={g}");
+    }
+}
