@@ -6,6 +6,10 @@ pub mod real;
 pub mod lambert_w;
 pub mod kernel;
 pub mod inverse;
+pub mod step;
+pub mod adjoint;
+pub mod sampling;
+pub mod reference;
 mod rational;
 mod inverse_guess;
 
