@@ -105,3 +105,18 @@ fn inverse_out_of_domain_is_nan() {
         assert!(optical_depth(y as f32, g as f32).is_nan() || (0.0..=1.0).contains(&(y as f32)) && (0.0..=1.0).contains(&(g as f32)), "f32 y={y} g={g}");
     }
 }
+
+/// The `lambert_w` crate (Fukushima's minimax approximations) on the same sweeps, as a peer.
+/// Ours must be at least as accurate; the numbers are reported in the README.
+#[test]
+fn lambert_w0_at_least_as_accurate_as_the_lambert_w_crate() {
+    let ours64 = sweep1::<f64>("w0_f64.csv", Format::F64, lambert_w0);
+    // The peer returns NaN for the float nearest -1/e (just below -1/e); grant it our convention
+    // there so the comparison is about accuracy.
+    let peer64 = sweep1::<f64>("w0_f64.csv", Format::F64, |x| if x == -0.36787944117144233 { -1.0 } else { lambert_w::lambert_w0(x) });
+    let ours32 = sweep1::<f32>("w0_f32.csv", Format::F32, lambert_w0);
+    let peer32 = sweep1::<f32>("w0_f32.csv", Format::F32, |x| if x == -0.36787945 { -1.0 } else { lambert_w::lambert_w0f(x) });
+    println!("W0 f64: ours {:.3} ulp, lambert_w {:.3} ulp at {}", ours64.max, peer64.max, peer64.at);
+    println!("W0 f32: ours {:.3} ulp, lambert_w {:.3} ulp at {}", ours32.max, peer32.max, peer32.at);
+    assert!(ours64.max <= peer64.max && ours32.max <= peer32.max);
+}

@@ -1,0 +1,51 @@
+//! `nonexp chart …`: charts rendered to PNG with the numbers behind them as CSV.
+
+pub mod inverse;
+
+use clap::{Args, Subcommand};
+
+use crate::measure;
+
+#[derive(Subcommand, Debug)]
+pub enum ChartCommand {
+    /// The f32 inverse tau = f^-1(y, gamma): accuracy vs cost and stability maps of ours,
+    /// Newton-1..8 (the official operator) and the literal closed form.
+    #[command(long_about = inverse::LONG_ABOUT)]
+    Inverse(InverseArgs),
+}
+
+/// How much `chart inverse` (and `demo`) measures.
+#[derive(Args, Debug, Clone)]
+pub struct MeasureArgs {
+    /// Number of (y, gamma) f32 inputs the errors and timings of panel A are taken over.
+    #[arg(long, value_name = "N", default_value_t = 100_000, value_parser = clap::value_parser!(u32).range(100..=20_000_000))]
+    pub inputs: u32,
+    /// Timing repetitions per method; the median time is reported.
+    #[arg(long, value_name = "R", default_value_t = 9, value_parser = clap::value_parser!(u32).range(1..=1000))]
+    pub reps: u32,
+    /// Seed of the input sweep (the same seed gives the same inputs).
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+}
+
+impl MeasureArgs {
+    pub fn options(&self) -> measure::Options {
+        measure::Options { inputs: self.inputs as usize, reps: self.reps as usize, seed: self.seed }
+    }
+}
+
+#[derive(Args, Debug)]
+pub struct InverseArgs {
+    /// The PNG to write; the numbers of panel A go next to it with the extension .csv.
+    /// Parent directories are created; both files are replaced atomically.
+    #[arg(short, long, value_name = "FILE.png", default_value = "out/inverse.png")]
+    pub output: std::path::PathBuf,
+    #[command(flatten)]
+    pub measure: MeasureArgs,
+}
+
+pub fn run(cmd: &ChartCommand) -> anyhow::Result<()> {
+    match cmd {
+        ChartCommand::Inverse(args) => inverse::run(args),
+    }
+}

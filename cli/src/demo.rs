@@ -1,0 +1,129 @@
+//! `nonexp demo`: everything a person should look at first, written into one directory.
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use anyhow::Result;
+use clap::Args;
+
+use crate::chart::inverse::{self, fmt_ulp};
+use crate::chart::MeasureArgs;
+use crate::error::UsageError;
+use crate::measure::{self, csv_number, Measurement};
+use crate::atomic;
+
+pub const LONG_ABOUT: &str = "\
+Write every demo artefact into one directory (created if missing; files are replaced atomically):
+
+  inverse.png   chart of the f32 inverse: accuracy vs cost, stability maps (see 'nonexp chart inverse --help')
+  inverse.csv   the numbers of panel A: method,ns_per_eval,max_ulp,median_ulp,nonfinite_fraction
+  accuracy.md   table of ours vs Newton-1..8 vs the literal closed form, in f32
+  accuracy.csv  the same table: method,ns_per_eval,max_ulp,median_ulp,nonfinite_fraction,max_roundtrip_error
+
+Accuracy: error of tau in ulp of f32 against the f64 inverse of the same f32 inputs (max, \
+median), the fraction of NaN/inf results, and the largest round-trip error |f(tau) - y| \
+(absolute, f evaluated in f64 at the f32 tau, over finite results). Cost: ns per evaluation, \
+median of R timed runs in this process on one core. Prints a summary and the paths written. \
+Takes a few seconds in a release build. Exit status 0 on success, 2 on bad arguments, 1 if a \
+file cannot be written.";
+
+#[derive(Args, Debug)]
+pub struct DemoArgs {
+    /// Directory to write into.
+    #[arg(short, long, value_name = "DIR", default_value = "out/demo")]
+    pub output: PathBuf,
+    #[command(flatten)]
+    pub measure: MeasureArgs,
+}
+
+fn accuracy_csv(m: &Measurement) -> String {
+    let mut s = String::from("method,ns_per_eval,max_ulp,median_ulp,nonfinite_fraction,max_roundtrip_error\n");
+    for st in &m.stats {
+        let _ = writeln!(
+            s,
+            "{},{:.3},{},{},{},{}",
+            st.method.name(),
+            st.ns_per_eval,
+            csv_number(st.max_ulp),
+            csv_number(st.median_ulp),
+            csv_number(st.nonfinite_fraction),
+            csv_number(st.max_roundtrip)
+        );
+    }
+    s
+}
+
+fn accuracy_md(m: &Measurement) -> String {
+    let mut s = String::new();
+    let _ = writeln!(s, "# Inverse kernel in f32: accuracy and cost\n");
+    let _ = writeln!(
+        s,
+        "`tau = f^-1(y, gamma)` for {} f32 inputs in (0,1] x [0,1] (uniform, log-uniform `y` down to the \
+         smallest subnormal, `y` near 1, the kink `y = gamma e^-2`, `gamma` near 0 and 1, and a grid of hard \
+         cases). Error in ulp of f32 against the f64 inverse of the same inputs; round trip \
+         `|f(tau) - y|` with `f` in f64 at the f32 `tau` (finite results only). Time: median of {} runs \
+         over all inputs, one core, this process.\n",
+        m.n_inputs, m.reps
+    );
+    let _ = writeln!(s, "| method | ns/eval | max ulp | median ulp | non-finite | max \\|f(f^-1(y)) - y\\| | worst finite input (y, gamma) |");
+    let _ = writeln!(s, "|---|---:|---:|---:|---:|---:|---|");
+    for st in &m.stats {
+        let (wy, wg, _) = st.worst_finite;
+        let worst = if wy.is_nan() { "-".to_string() } else { format!("({wy:e}, {wg})") };
+        let _ = writeln!(
+            s,
+            "| {} | {:.2} | {} | {} | {:.3}% | {:.3e} | {} |",
+            st.method.label(),
+            st.ns_per_eval,
+            fmt_ulp(st.max_ulp),
+            fmt_ulp(st.median_ulp),
+            100.0 * st.nonfinite_fraction,
+            st.max_roundtrip,
+            worst
+        );
+    }
+    let _ = writeln!(
+        s,
+        "\nNewton-k is the official PyTorch/CUDA operator's iteration (its start guess and clamps, k steps, \
+         the operator uses 5); the closed form is `A + W0(B e^-A)` evaluated literally in f32. \
+         A max of `inf` means some results were NaN or infinite. Chart: `inverse.png`."
+    );
+    s
+}
+
+fn check_dir(dir: &Path) -> Result<()> {
+    if dir.exists() && !dir.is_dir() {
+        return Err(UsageError(format!("error: --output {}: exists and is not a directory", dir.display())).into());
+    }
+    Ok(())
+}
+
+pub fn run(args: &DemoArgs) -> Result<()> {
+    let dir = &args.output;
+    check_dir(dir)?;
+    let m = measure::measure(args.measure.options());
+    let (png, csv) = inverse::write(&m, &dir.join("inverse.png"))?;
+    let md_path = dir.join("accuracy.md");
+    let acc_csv_path = dir.join("accuracy.csv");
+    atomic::write(&md_path, accuracy_md(&m).as_bytes())?;
+    atomic::write(&acc_csv_path, accuracy_csv(&m).as_bytes())?;
+
+    println!("Inverse kernel tau = f^-1(y, gamma) in f32, {} inputs, errors vs the f64 inverse:", m.n_inputs);
+    println!("{:<12} {:>9} {:>10} {:>10} {:>11} {:>12}", "method", "ns/eval", "max ulp", "median", "non-finite", "round trip");
+    for st in &m.stats {
+        println!(
+            "{:<12} {:>9.2} {:>10} {:>10} {:>10.2}% {:>12.2e}",
+            st.method.label(),
+            st.ns_per_eval,
+            fmt_ulp(st.max_ulp),
+            fmt_ulp(st.median_ulp),
+            100.0 * st.nonfinite_fraction,
+            st.max_roundtrip
+        );
+    }
+    println!("measured in {:.1} s", m.elapsed.as_secs_f64());
+    for p in [&png, &csv, &md_path, &acc_csv_path] {
+        println!("wrote {}", p.display());
+    }
+    Ok(())
+}

@@ -1,0 +1,254 @@
+//! `nonexp kernel FN [--f64]`: the core functions as a stdin/stdout filter, for scripting and for
+//! checking the core from outside.
+
+use std::fmt::Display;
+use std::io::{self, BufRead, BufWriter, Write};
+use std::num::ParseFloatError;
+use std::str::FromStr;
+
+use clap::{Args, ValueEnum};
+use nonexp_core::{inverse, kernel, lambert_w, step, Precision};
+
+use crate::error::UsageError;
+
+pub const LONG_ABOUT: &str = "\
+Evaluate a core function on CSV rows read from stdin and write one result per line to stdout.
+
+Input: one row per line, fields separated by commas, spaces around fields allowed. Blank lines \
+and lines starting with '#' are skipped. Numbers are parsed with Rust's str::parse for the chosen \
+type, so '1e-3', 'inf', '-inf' and 'NaN' are accepted.
+
+Output: the shortest decimal that parses back to the same value (Rust's Display), in f32 unless \
+--f64 is given, e.g. '0.5', '1', '0.000001', '-0'. NaN is printed as 'NaN', infinities as 'inf' \
+and '-inf'. Very large or small magnitudes are written out in full, without an exponent.
+
+Out-of-domain input is not an error: the core returns NaN for it (e.g. 'inverse' with y > 1).
+
+Exit status: 0 on success, also when stdout is closed early (broken pipe); 2 on a malformed row \
+(wrong number of fields, a field that is not a number): the run stops there with \
+'line N: <what is wrong>' on stderr, N counting every input line from 1, and the results of the \
+rows before it stay printed; 1 on a read or write failure.";
+
+/// The function to evaluate; the fields each input row must have follow the colon.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum Function {
+    /// tau,gamma -> T = f(tau, gamma), the transmittance after optical depth tau
+    Eval,
+    /// y,gamma -> tau = f^-1(y, gamma), the optical depth at which the transmittance is y
+    Inverse,
+    /// T,sigma_dt,gamma -> T' = f(f^-1(T, gamma) + sigma_dt, gamma), one telescoping step
+    Step,
+    /// x -> W0(x), the principal branch of the Lambert W function
+    #[value(name = "lambert-w0")]
+    LambertW0,
+    /// s -> omega(s) = W0(e^s), the Wright omega function
+    Omega,
+    /// tau,gamma -> df/dtau (right derivative at the kink tau = 2)
+    DTau,
+    /// tau,gamma -> df/dgamma
+    DGamma,
+    /// y,gamma -> "tau,dtau/dy,dtau/dgamma" (three comma-separated values per line)
+    InverseDerivatives,
+}
+
+impl Function {
+    /// Names of the fields each row must have.
+    fn fields(self) -> &'static [&'static str] {
+        match self {
+            Function::Eval | Function::DTau | Function::DGamma => &["tau", "gamma"],
+            Function::Inverse | Function::InverseDerivatives => &["y", "gamma"],
+            Function::Step => &["T", "sigma_dt", "gamma"],
+            Function::LambertW0 => &["x"],
+            Function::Omega => &["s"],
+        }
+    }
+}
+
+#[derive(Args, Debug)]
+pub struct KernelArgs {
+    /// The function to evaluate.
+    #[arg(value_name = "FN")]
+    pub function: Function,
+    /// Parse, compute and print in f64 instead of f32.
+    #[arg(long)]
+    pub f64: bool,
+}
+
+/// Why a run stopped early.
+#[derive(Debug)]
+pub enum KernelError {
+    /// A malformed input row (exit status 2).
+    Input { line: u64, message: String },
+    /// Reading stdin or writing stdout failed (exit status 1).
+    Io(io::Error),
+}
+
+impl From<io::Error> for KernelError {
+    fn from(err: io::Error) -> Self {
+        KernelError::Io(err)
+    }
+}
+
+/// A float type the filter works in.
+trait Number: Precision + FromStr<Err = ParseFloatError> + Display {}
+impl Number for f32 {}
+impl Number for f64 {}
+
+fn parse_row<P: Number>(text: &str, function: Function, line: u64, values: &mut Vec<P>) -> Result<(), KernelError> {
+    let names = function.fields();
+    let fields: Vec<&str> = text.split(',').collect();
+    if fields.len() != names.len() {
+        let plural = if names.len() == 1 { "" } else { "s" };
+        return Err(KernelError::Input {
+            line,
+            message: format!(
+                "expected {} field{plural} ({}), found {}",
+                names.len(),
+                names.join(","),
+                fields.len()
+            ),
+        });
+    }
+    values.clear();
+    for (index, (field, name)) in fields.iter().zip(names).enumerate() {
+        let field = field.trim();
+        if field.is_empty() {
+            return Err(KernelError::Input { line, message: format!("field {} ({name}) is empty", index + 1) });
+        }
+        match field.parse::<P>() {
+            Ok(v) => values.push(v),
+            Err(err) => {
+                return Err(KernelError::Input {
+                    line,
+                    message: format!("field {} ({name}): {field:?} is not a number ({err})", index + 1),
+                })
+            }
+        }
+    }
+    Ok(())
+}
+
+fn write_result<P: Number, W: Write>(out: &mut W, function: Function, v: &[P]) -> io::Result<()> {
+    let arg = |i: usize| v.get(i).copied().unwrap_or_else(|| P::splat(f64::NAN));
+    match function {
+        Function::Eval => writeln!(out, "{}", kernel::transmittance(arg(0), arg(1))),
+        Function::Inverse => writeln!(out, "{}", inverse::optical_depth(arg(0), arg(1))),
+        Function::Step => writeln!(out, "{}", step::step(arg(0), arg(1), arg(2))),
+        Function::LambertW0 => writeln!(out, "{}", lambert_w::lambert_w0(arg(0))),
+        Function::Omega => writeln!(out, "{}", lambert_w::wright_omega(arg(0))),
+        Function::DTau => writeln!(out, "{}", kernel::d_tau(arg(0), arg(1))),
+        Function::DGamma => writeln!(out, "{}", kernel::d_gamma(arg(0), arg(1))),
+        Function::InverseDerivatives => {
+            let r = inverse::optical_depth_with_derivatives(arg(0), arg(1));
+            writeln!(out, "{},{},{}", r.tau, r.d_y, r.d_gamma)
+        }
+    }
+}
+
+fn filter_as<P: Number, R: BufRead, W: Write>(function: Function, input: &mut R, out: &mut W) -> Result<(), KernelError> {
+    let mut raw = Vec::new();
+    let mut values: Vec<P> = Vec::with_capacity(3);
+    let mut line: u64 = 0;
+    loop {
+        raw.clear();
+        if input.read_until(b'\n', &mut raw)? == 0 {
+            break;
+        }
+        line += 1;
+        let Ok(text) = std::str::from_utf8(&raw) else {
+            return Err(KernelError::Input { line, message: "not valid UTF-8".to_string() });
+        };
+        let text = text.trim();
+        if text.is_empty() || text.starts_with('#') {
+            continue;
+        }
+        parse_row(text, function, line, &mut values)?;
+        write_result(out, function, &values)?;
+    }
+    Ok(())
+}
+
+/// Runs the filter from `input` to `out`. Results written before an error stay written (the
+/// caller flushes `out` in every case).
+pub fn filter<R: BufRead, W: Write>(function: Function, f64: bool, input: &mut R, out: &mut W) -> Result<(), KernelError> {
+    if f64 {
+        filter_as::<f64, R, W>(function, input, out)
+    } else {
+        filter_as::<f32, R, W>(function, input, out)
+    }
+}
+
+/// `nonexp kernel`: stdin to stdout. A closed stdout (broken pipe) ends the run quietly.
+pub fn run(args: &KernelArgs) -> anyhow::Result<()> {
+    let stdin = io::stdin();
+    let mut input = stdin.lock();
+    let mut out = BufWriter::with_capacity(1 << 16, io::stdout().lock());
+    let result = filter(args.function, args.f64, &mut input, &mut out);
+    let flushed = out.flush();
+    let broken_pipe = |e: &io::Error| e.kind() == io::ErrorKind::BrokenPipe;
+    match result {
+        Err(KernelError::Io(e)) if broken_pipe(&e) => Ok(()),
+        Err(KernelError::Io(e)) => Err(anyhow::Error::new(e).context("kernel: reading stdin or writing stdout")),
+        Err(KernelError::Input { line, message }) => {
+            // Rows before the bad one are already out; a flush failure does not hide the cause.
+            Err(UsageError(format!("line {line}: {message}")).into())
+        }
+        Ok(()) => match flushed {
+            Err(e) if broken_pipe(&e) => Ok(()),
+            Err(e) => Err(anyhow::Error::new(e).context("kernel: writing stdout")),
+            Ok(()) => Ok(()),
+        },
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn run_str(function: Function, f64: bool, input: &str) -> (String, Option<(u64, String)>) {
+        let mut out = Vec::new();
+        let result = filter(function, f64, &mut input.as_bytes(), &mut out);
+        let err = match result {
+            Ok(()) => None,
+            Err(KernelError::Input { line, message }) => Some((line, message)),
+            Err(KernelError::Io(e)) => Some((0, e.to_string())),
+        };
+        (String::from_utf8_lossy(&out).into_owned(), err)
+    }
+
+    #[test]
+    fn eval_rows_and_comments() {
+        let (out, err) = run_str(Function::Eval, false, "# header\n\n0, 0.3\n inf ,0.5\r\n");
+        assert_eq!(out, "1\n0\n");
+        assert!(err.is_none());
+    }
+
+    #[test]
+    fn bad_rows_report_line_numbers() {
+        let (out, err) = run_str(Function::Inverse, false, "1,0.5\n# c\n0.5\n");
+        assert_eq!(out, "0\n");
+        assert_eq!(err, Some((3, "expected 2 fields (y,gamma), found 1".to_string())));
+        let (_, err) = run_str(Function::LambertW0, true, "abc\n");
+        assert!(err.is_some_and(|(line, m)| line == 1 && m.contains("\"abc\" is not a number")));
+        let (_, err) = run_str(Function::Step, false, "1,,1\n");
+        assert_eq!(err, Some((1, "field 2 (sigma_dt) is empty".to_string())));
+    }
+
+    #[test]
+    fn out_of_domain_is_nan() {
+        let (out, err) = run_str(Function::Inverse, true, "1.5,0.5\n0.5,-1\nNaN,0.5\n");
+        assert_eq!(out, "NaN\nNaN\nNaN\n");
+        assert!(err.is_none());
+    }
+
+    #[test]
+    fn derivatives_have_three_values() {
+        let (out, err) = run_str(Function::InverseDerivatives, true, "0.5,0\n");
+        assert!(err.is_none());
+        let v: Vec<f64> = out.trim().split(',').filter_map(|f| f.parse().ok()).collect();
+        assert_eq!(v.len(), 3);
+        // g = 0: tau = 2 (1 - y) = 1, dtau/dy = -2, dtau/dg = -f_g / f_tau = 2 e^-1 - 1.
+        assert_eq!(v[..2], [1.0, -2.0]);
+        assert!((v[2] - (2.0 * (-1.0_f64).exp() - 1.0)).abs() < 1e-15);
+    }
+}

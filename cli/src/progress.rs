@@ -1,0 +1,38 @@
+//! A progress bar on stderr that appears only once work has taken more than a second (and only
+//! when stderr is a terminal: indicatif hides it otherwise).
+
+use std::time::{Duration, Instant};
+
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+
+pub struct Progress {
+    bar: ProgressBar,
+    start: Instant,
+    shown: bool,
+}
+
+impl Progress {
+    /// A bar of `total` steps, hidden for its first second.
+    pub fn new(total: u64, what: &str) -> Self {
+        let bar = ProgressBar::with_draw_target(Some(total), ProgressDrawTarget::hidden());
+        if let Ok(style) = ProgressStyle::with_template("{msg:>12} [{bar:40}] {pos}/{len} ({elapsed})") {
+            bar.set_style(style.progress_chars("=> "));
+        }
+        bar.set_message(what.to_string());
+        Progress { bar, start: Instant::now(), shown: false }
+    }
+
+    /// Advances by `n` steps and names the current phase.
+    pub fn step(&mut self, n: u64, phase: &str) {
+        if !self.shown && self.start.elapsed() > Duration::from_secs(1) {
+            self.bar.set_draw_target(ProgressDrawTarget::stderr());
+            self.shown = true;
+        }
+        self.bar.set_message(phase.to_string());
+        self.bar.inc(n);
+    }
+
+    pub fn finish(self) {
+        self.bar.finish_and_clear();
+    }
+}
