@@ -5,7 +5,7 @@
 mod common;
 use common::{parse_dd, rows, Format, Worst};
 use nonexp_core::inverse::optical_depth;
-use nonexp_core::kernel::transmittance;
+use nonexp_core::kernel::{d_tau, transmittance};
 use nonexp_core::lambert_w::{lambert_w0, wright_omega};
 
 fn sweep1<T: std::str::FromStr + Copy + Into<f64>>(
@@ -119,4 +119,34 @@ fn lambert_w0_at_least_as_accurate_as_the_lambert_w_crate() {
     println!("W0 f64: ours {:.3} ulp, lambert_w {:.3} ulp at {}", ours64.max, peer64.max, peer64.at);
     println!("W0 f32: ours {:.3} ulp, lambert_w {:.3} ulp at {}", ours32.max, peer32.max, peer32.at);
     assert!(ours64.max <= peer64.max && ours32.max <= peer32.max);
+}
+
+/// f32 round trip `f(f^-1(y)) = y` on the golden inputs: within 2 ulp of `y` where one ulp of
+/// the depth moves `f` by at most half an ulp of `y` (there `f` is invertible at f32
+/// resolution), and within 2 ulp plus that movement everywhere.
+#[test]
+fn inverse_f32_round_trip_within_2_ulp() {
+    let (mut invertible, mut everywhere) = (Worst::default(), Worst::default());
+    for r in rows("inverse_f32.csv") {
+        let (y, g): (f32, f32) = (r[0].parse().unwrap(), r[1].parse().unwrap());
+        if y == 0.0 {
+            continue;
+        }
+        let tau = optical_depth(y, g);
+        let back = transmittance(tau, g);
+        let ulp_y = Format::F32.ulp(common::Dd::new(f64::from(y)));
+        let err = (f64::from(back) - f64::from(y)).abs() / ulp_y;
+        let ulp_tau = Format::F32.ulp(common::Dd::new(f64::from(tau)));
+        let slope = f64::from(d_tau(tau, g).abs().max(d_tau(tau - tau * f32::EPSILON, g).abs()));
+        let movement = slope * ulp_tau / ulp_y;
+        let at = || format!("y={y} g={g} tau={tau} back={back} movement={movement:.2}");
+        everywhere.record(err - movement, at);
+        if movement <= 0.5 {
+            invertible.record(err, at);
+        }
+    }
+    println!("f32 round trip where invertible: max {:.3} ulp over {} rows at {}", invertible.max, invertible.count, invertible.at);
+    println!("f32 round trip everywhere, minus one depth ulp's movement: max {:.3} ulp over {} rows at {}", everywhere.max, everywhere.count, everywhere.at);
+    assert!(invertible.count > 1000 && invertible.max <= 2.0);
+    assert!(everywhere.max <= 2.0);
 }

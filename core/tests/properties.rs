@@ -202,3 +202,27 @@ proptest! {
         }
     }
 }
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(3000))]
+
+    /// The kernel's and the inverse's partial derivatives against central differences (f64),
+    /// away from the kink where f is not differentiable.
+    #[test]
+    fn derivatives_match_finite_differences(tau in 0.0..6.0f64, g in 0.001..0.999f64) {
+        prop_assume!((tau - 2.0).abs() > 1e-3 && tau > 1e-3);
+        let h = 1e-6;
+        let fd_tau = (transmittance(tau + h, g) - transmittance(tau - h, g)) / (2.0 * h);
+        let fd_g = (transmittance(tau, g + h) - transmittance(tau, g - h)) / (2.0 * h);
+        prop_assert!((d_tau(tau, g) - fd_tau).abs() < 1e-8);
+        prop_assert!((nonexp_core::kernel::d_gamma(tau, g) - fd_g).abs() < 1e-8);
+
+        let y = transmittance(tau, g);
+        let r = nonexp_core::inverse::optical_depth_with_derivatives(y, g);
+        let hy = 1e-7 * y;
+        let fd_y = (optical_depth(y + hy, g) - optical_depth(y - hy, g)) / (2.0 * hy);
+        let fd_gi = (optical_depth(y, g + h) - optical_depth(y, g - h)) / (2.0 * h);
+        prop_assert!((r.d_y - fd_y).abs() <= 1e-5 * fd_y.abs(), "d_y {} vs {fd_y}", r.d_y);
+        prop_assert!((r.d_gamma - fd_gi).abs() <= 1e-5 * (1.0 + fd_gi.abs()), "d_gamma {} vs {fd_gi}", r.d_gamma);
+    }
+}
