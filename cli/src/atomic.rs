@@ -27,8 +27,11 @@ pub fn write(path: &Path, bytes: &[u8]) -> Result<()> {
         .suffix(".tmp")
         .tempfile_in(&dir)
         .with_context(|| format!("creating a temporary file in {}", dir.display()))?;
-    tmp.write_all(bytes).with_context(|| format!("writing {}", tmp.path().display()))?;
-    tmp.as_file().sync_all().with_context(|| format!("syncing {}", tmp.path().display()))?;
+    tmp.write_all(bytes)
+        .with_context(|| format!("writing {}", tmp.path().display()))?;
+    tmp.as_file()
+        .sync_all()
+        .with_context(|| format!("syncing {}", tmp.path().display()))?;
     #[cfg(unix)]
     {
         // Temp files are created 0600; outputs are ordinary files.
@@ -36,7 +39,9 @@ pub fn write(path: &Path, bytes: &[u8]) -> Result<()> {
         fs::set_permissions(tmp.path(), fs::Permissions::from_mode(0o644))
             .with_context(|| format!("setting permissions of {}", tmp.path().display()))?;
     }
-    tmp.persist(path).map_err(|e| e.error).with_context(|| format!("renaming the temporary file to {}", path.display()))?;
+    tmp.persist(path)
+        .map_err(|e| e.error)
+        .with_context(|| format!("renaming the temporary file to {}", path.display()))?;
     Ok(())
 }
 

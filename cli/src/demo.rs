@@ -3,14 +3,14 @@
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
-use anyhow::Result;
+use anyhow::{Context, Result};
 use clap::Args;
 
+use crate::atomic;
 use crate::chart::inverse::{self, fmt_ulp};
 use crate::chart::MeasureArgs;
 use crate::error::UsageError;
 use crate::measure::{self, csv_number, Measurement};
-use crate::atomic;
 
 pub const LONG_ABOUT: &str = "\
 Write every demo artefact into one directory (created if missing; files are replaced atomically):
@@ -37,7 +37,9 @@ pub struct DemoArgs {
 }
 
 fn accuracy_csv(m: &Measurement) -> String {
-    let mut s = String::from("method,ns_per_eval,max_ulp,median_ulp,nonfinite_fraction,max_roundtrip_error\n");
+    let mut s = String::from(
+        "method,ns_per_eval,max_ulp,median_ulp,nonfinite_fraction,max_roundtrip_error\n",
+    );
     for st in &m.stats {
         let _ = writeln!(
             s,
@@ -53,6 +55,15 @@ fn accuracy_csv(m: &Measurement) -> String {
     s
 }
 
+/// A compact decimal for the markdown table: exponent notation below 1e-3.
+fn short(v: f32) -> String {
+    if v != 0.0 && v.abs() < 1e-3 {
+        format!("{v:e}")
+    } else {
+        format!("{v}")
+    }
+}
+
 fn accuracy_md(m: &Measurement) -> String {
     let mut s = String::new();
     let _ = writeln!(s, "# Inverse kernel in f32: accuracy and cost\n");
@@ -65,21 +76,32 @@ fn accuracy_md(m: &Measurement) -> String {
          over all inputs, one core, this process.\n",
         m.n_inputs, m.reps
     );
-    let _ = writeln!(s, "| method | ns/eval | max ulp | median ulp | non-finite | max \\|f(f^-1(y)) - y\\| | worst finite input (y, gamma) |");
-    let _ = writeln!(s, "|---|---:|---:|---:|---:|---:|---|");
+    let _ = writeln!(s, "| method | ns/eval | max ulp | median ulp | non-finite | max \\|f(f^-1(y)) - y\\| | worst finite input (y, gamma) | worst round trip at (y, gamma) |");
+    let _ = writeln!(s, "|---|---:|---:|---:|---:|---:|---|---|");
     for st in &m.stats {
         let (wy, wg, _) = st.worst_finite;
-        let worst = if wy.is_nan() { "-".to_string() } else { format!("({wy:e}, {wg})") };
+        let worst = if wy.is_nan() {
+            "-".to_string()
+        } else {
+            format!("({}, {})", short(wy), short(wg))
+        };
+        let (ry, rg) = st.worst_roundtrip;
+        let worst_rt = if ry.is_nan() {
+            "-".to_string()
+        } else {
+            format!("({}, {})", short(ry), short(rg))
+        };
         let _ = writeln!(
             s,
-            "| {} | {:.2} | {} | {} | {:.3}% | {:.3e} | {} |",
+            "| {} | {:.2} | {} | {} | {:.3}% | {:.3e} | {} | {} |",
             st.method.label(),
             st.ns_per_eval,
             fmt_ulp(st.max_ulp),
             fmt_ulp(st.median_ulp),
             100.0 * st.nonfinite_fraction,
             st.max_roundtrip,
-            worst
+            worst,
+            worst_rt
         );
     }
     let _ = writeln!(
@@ -93,7 +115,11 @@ fn accuracy_md(m: &Measurement) -> String {
 
 fn check_dir(dir: &Path) -> Result<()> {
     if dir.exists() && !dir.is_dir() {
-        return Err(UsageError(format!("error: --output {}: exists and is not a directory", dir.display())).into());
+        return Err(UsageError(format!(
+            "error: --output {}: exists and is not a directory",
+            dir.display()
+        ))
+        .into());
     }
     Ok(())
 }
@@ -101,6 +127,8 @@ fn check_dir(dir: &Path) -> Result<()> {
 pub fn run(args: &DemoArgs) -> Result<()> {
     let dir = &args.output;
     check_dir(dir)?;
+    std::fs::create_dir_all(dir)
+        .with_context(|| format!("creating directory {}", dir.display()))?;
     let m = measure::measure(args.measure.options());
     let (png, csv) = inverse::write(&m, &dir.join("inverse.png"))?;
     let md_path = dir.join("accuracy.md");
@@ -108,8 +136,14 @@ pub fn run(args: &DemoArgs) -> Result<()> {
     atomic::write(&md_path, accuracy_md(&m).as_bytes())?;
     atomic::write(&acc_csv_path, accuracy_csv(&m).as_bytes())?;
 
-    println!("Inverse kernel tau = f^-1(y, gamma) in f32, {} inputs, errors vs the f64 inverse:", m.n_inputs);
-    println!("{:<12} {:>9} {:>10} {:>10} {:>11} {:>12}", "method", "ns/eval", "max ulp", "median", "non-finite", "round trip");
+    println!(
+        "Inverse kernel tau = f^-1(y, gamma) in f32, {} inputs, errors vs the f64 inverse:",
+        m.n_inputs
+    );
+    println!(
+        "{:<12} {:>9} {:>10} {:>10} {:>11} {:>12}",
+        "method", "ns/eval", "max ulp", "median", "non-finite", "round trip"
+    );
     for st in &m.stats {
         println!(
             "{:<12} {:>9.2} {:>10} {:>10} {:>10.2}% {:>12.2e}",

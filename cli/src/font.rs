@@ -11,5 +11,6 @@ pub const FAMILY: &str = "sans-serif";
 
 /// Registers the embedded font under [`FAMILY`] (every style falls back to it).
 pub fn register() -> Result<()> {
-    register_font(FAMILY, FontStyle::Normal, DEJAVU_SANS).map_err(|_| anyhow!("the embedded font is not a valid TrueType file"))
+    register_font(FAMILY, FontStyle::Normal, DEJAVU_SANS)
+        .map_err(|_| anyhow!("the embedded font is not a valid TrueType file"))
 }

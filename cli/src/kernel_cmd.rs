@@ -7,7 +7,7 @@ use std::num::ParseFloatError;
 use std::str::FromStr;
 
 use clap::{Args, ValueEnum};
-use nonexp_core::{inverse, kernel, lambert_w, step, Precision};
+use nonexp_core::{inverse, kernel, lambert_w, reference, step, Precision};
 
 use crate::error::UsageError;
 
@@ -49,6 +49,10 @@ pub enum Function {
     DGamma,
     /// y,gamma -> "tau,dtau/dy,dtau/dgamma" (three comma-separated values per line)
     InverseDerivatives,
+    /// y,gamma,k -> tau by the official operator's Newton iteration, k = 0..=64 steps (comparison only)
+    Newton,
+    /// y,gamma -> tau = A + W0(B e^-A) evaluated literally (comparison only)
+    ClosedForm,
 }
 
 impl Function {
@@ -56,7 +60,10 @@ impl Function {
     fn fields(self) -> &'static [&'static str] {
         match self {
             Function::Eval | Function::DTau | Function::DGamma => &["tau", "gamma"],
-            Function::Inverse | Function::InverseDerivatives => &["y", "gamma"],
+            Function::Inverse | Function::InverseDerivatives | Function::ClosedForm => {
+                &["y", "gamma"]
+            }
+            Function::Newton => &["y", "gamma", "k"],
             Function::Step => &["T", "sigma_dt", "gamma"],
             Function::LambertW0 => &["x"],
             Function::Omega => &["s"],
@@ -90,11 +97,29 @@ impl From<io::Error> for KernelError {
 }
 
 /// A float type the filter works in.
-trait Number: Precision + FromStr<Err = ParseFloatError> + Display {}
-impl Number for f32 {}
-impl Number for f64 {}
+trait Number: Precision + FromStr<Err = ParseFloatError> + Display {
+    fn to_f64(self) -> f64;
+}
+impl Number for f32 {
+    fn to_f64(self) -> f64 {
+        f64::from(self)
+    }
+}
+impl Number for f64 {
+    fn to_f64(self) -> f64 {
+        self
+    }
+}
 
-fn parse_row<P: Number>(text: &str, function: Function, line: u64, values: &mut Vec<P>) -> Result<(), KernelError> {
+/// Largest Newton step count `kernel newton` accepts.
+const MAX_NEWTON_STEPS: f64 = 64.0;
+
+fn parse_row<P: Number>(
+    text: &str,
+    function: Function,
+    line: u64,
+    values: &mut Vec<P>,
+) -> Result<(), KernelError> {
     let names = function.fields();
     let fields: Vec<&str> = text.split(',').collect();
     if fields.len() != names.len() {
@@ -113,14 +138,30 @@ fn parse_row<P: Number>(text: &str, function: Function, line: u64, values: &mut 
     for (index, (field, name)) in fields.iter().zip(names).enumerate() {
         let field = field.trim();
         if field.is_empty() {
-            return Err(KernelError::Input { line, message: format!("field {} ({name}) is empty", index + 1) });
+            return Err(KernelError::Input {
+                line,
+                message: format!("field {} ({name}) is empty", index + 1),
+            });
         }
         match field.parse::<P>() {
+            Ok(v) if function == Function::Newton && index == 2 => {
+                let k = v.to_f64();
+                if !(k.fract() == 0.0 && (0.0..=MAX_NEWTON_STEPS).contains(&k)) {
+                    return Err(KernelError::Input {
+                        line,
+                        message: format!("field 3 (k): {field:?} is not a whole number of steps in 0..={MAX_NEWTON_STEPS}"),
+                    });
+                }
+                values.push(v);
+            }
             Ok(v) => values.push(v),
             Err(err) => {
                 return Err(KernelError::Input {
                     line,
-                    message: format!("field {} ({name}): {field:?} is not a number ({err})", index + 1),
+                    message: format!(
+                        "field {} ({name}): {field:?} is not a number ({err})",
+                        index + 1
+                    ),
                 })
             }
         }
@@ -138,6 +179,12 @@ fn write_result<P: Number, W: Write>(out: &mut W, function: Function, v: &[P]) -
         Function::Omega => writeln!(out, "{}", lambert_w::wright_omega(arg(0))),
         Function::DTau => writeln!(out, "{}", kernel::d_tau(arg(0), arg(1))),
         Function::DGamma => writeln!(out, "{}", kernel::d_gamma(arg(0), arg(1))),
+        Function::Newton => {
+            // parse_row checked that k is a whole number in range.
+            let k = arg(2).to_f64() as usize;
+            writeln!(out, "{}", reference::newton(arg(0), arg(1), k))
+        }
+        Function::ClosedForm => writeln!(out, "{}", reference::closed_form(arg(0), arg(1))),
         Function::InverseDerivatives => {
             let r = inverse::optical_depth_with_derivatives(arg(0), arg(1));
             writeln!(out, "{},{},{}", r.tau, r.d_y, r.d_gamma)
@@ -145,7 +192,11 @@ fn write_result<P: Number, W: Write>(out: &mut W, function: Function, v: &[P]) -
     }
 }
 
-fn filter_as<P: Number, R: BufRead, W: Write>(function: Function, input: &mut R, out: &mut W) -> Result<(), KernelError> {
+fn filter_as<P: Number, R: BufRead, W: Write>(
+    function: Function,
+    input: &mut R,
+    out: &mut W,
+) -> Result<(), KernelError> {
     let mut raw = Vec::new();
     let mut values: Vec<P> = Vec::with_capacity(3);
     let mut line: u64 = 0;
@@ -156,7 +207,10 @@ fn filter_as<P: Number, R: BufRead, W: Write>(function: Function, input: &mut R,
         }
         line += 1;
         let Ok(text) = std::str::from_utf8(&raw) else {
-            return Err(KernelError::Input { line, message: "not valid UTF-8".to_string() });
+            return Err(KernelError::Input {
+                line,
+                message: "not valid UTF-8".to_string(),
+            });
         };
         let text = text.trim();
         if text.is_empty() || text.starts_with('#') {
@@ -170,7 +224,12 @@ fn filter_as<P: Number, R: BufRead, W: Write>(function: Function, input: &mut R,
 
 /// Runs the filter from `input` to `out`. Results written before an error stay written (the
 /// caller flushes `out` in every case).
-pub fn filter<R: BufRead, W: Write>(function: Function, f64: bool, input: &mut R, out: &mut W) -> Result<(), KernelError> {
+pub fn filter<R: BufRead, W: Write>(
+    function: Function,
+    f64: bool,
+    input: &mut R,
+    out: &mut W,
+) -> Result<(), KernelError> {
     if f64 {
         filter_as::<f64, R, W>(function, input, out)
     } else {
@@ -188,7 +247,9 @@ pub fn run(args: &KernelArgs) -> anyhow::Result<()> {
     let broken_pipe = |e: &io::Error| e.kind() == io::ErrorKind::BrokenPipe;
     match result {
         Err(KernelError::Io(e)) if broken_pipe(&e) => Ok(()),
-        Err(KernelError::Io(e)) => Err(anyhow::Error::new(e).context("kernel: reading stdin or writing stdout")),
+        Err(KernelError::Io(e)) => {
+            Err(anyhow::Error::new(e).context("kernel: reading stdin or writing stdout"))
+        }
         Err(KernelError::Input { line, message }) => {
             // Rows before the bad one are already out; a flush failure does not hide the cause.
             Err(UsageError(format!("line {line}: {message}")).into())
@@ -227,7 +288,10 @@ mod tests {
     fn bad_rows_report_line_numbers() {
         let (out, err) = run_str(Function::Inverse, false, "1,0.5\n# c\n0.5\n");
         assert_eq!(out, "0\n");
-        assert_eq!(err, Some((3, "expected 2 fields (y,gamma), found 1".to_string())));
+        assert_eq!(
+            err,
+            Some((3, "expected 2 fields (y,gamma), found 1".to_string()))
+        );
         let (_, err) = run_str(Function::LambertW0, true, "abc\n");
         assert!(err.is_some_and(|(line, m)| line == 1 && m.contains("\"abc\" is not a number")));
         let (_, err) = run_str(Function::Step, false, "1,,1\n");
@@ -245,7 +309,11 @@ mod tests {
     fn derivatives_have_three_values() {
         let (out, err) = run_str(Function::InverseDerivatives, true, "0.5,0\n");
         assert!(err.is_none());
-        let v: Vec<f64> = out.trim().split(',').filter_map(|f| f.parse().ok()).collect();
+        let v: Vec<f64> = out
+            .trim()
+            .split(',')
+            .filter_map(|f| f.parse().ok())
+            .collect();
         assert_eq!(v.len(), 3);
         // g = 0: tau = 2 (1 - y) = 1, dtau/dy = -2, dtau/dg = -f_g / f_tau = 2 e^-1 - 1.
         assert_eq!(v[..2], [1.0, -2.0]);

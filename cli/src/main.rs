@@ -26,8 +26,15 @@ use crate::error::UsageError;
 /// tau = f^-1(y, g), and the telescoping ray-marching step T' = f(f^-1(T, g) + sigma dt, g).
 ///
 /// Exit status: 0 success, 1 runtime failure (I/O, rendering), 2 usage or input error.
+const EXAMPLES: &str = "\
+Examples:
+  printf '0,0.5\\n1,1\\n' | nonexp kernel eval       # T = f(tau, gamma) per row, f32
+  echo '0.5,1' | nonexp kernel inverse --f64         # tau = -ln 0.5 in f64
+  nonexp chart inverse -o out/inverse.png            # chart + out/inverse.csv
+  nonexp demo                                        # everything into out/demo/";
+
 #[derive(Parser)]
-#[command(name = "nonexp", version, about, long_about, propagate_version = true)]
+#[command(name = "nonexp", version, about, long_about, propagate_version = true, after_help = EXAMPLES)]
 struct Cli {
     #[command(subcommand)]
     command: Command,

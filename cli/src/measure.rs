@@ -182,7 +182,13 @@ fn median(values: &mut [f64]) -> f64 {
     }
 }
 
-fn stats_for(method: Method, inputs: &Inputs, reference: &[f64], out: &[f32], ns_per_eval: f64) -> MethodStats {
+fn stats_for(
+    method: Method,
+    inputs: &Inputs,
+    reference: &[f64],
+    out: &[f32],
+    ns_per_eval: f64,
+) -> MethodStats {
     let mut errors = Vec::with_capacity(out.len());
     let mut nonfinite = 0usize;
     let mut worst_finite = (f32::NAN, f32::NAN, 0.0);
@@ -214,7 +220,11 @@ fn stats_for(method: Method, inputs: &Inputs, reference: &[f64], out: &[f32], ns
         ns_per_eval,
         max_ulp,
         median_ulp: median(&mut errors),
-        nonfinite_fraction: if counted == 0 { f64::NAN } else { nonfinite as f64 / counted as f64 },
+        nonfinite_fraction: if counted == 0 {
+            f64::NAN
+        } else {
+            nonfinite as f64 / counted as f64
+        },
         max_roundtrip,
         worst_finite,
         worst_roundtrip,
@@ -222,7 +232,12 @@ fn stats_for(method: Method, inputs: &Inputs, reference: &[f64], out: &[f32], ns
 }
 
 /// Cell values of one strip: `xs(col, sub)` gives `y`, rows over the logit of `g`.
-fn map_strip(method: Method, cols: usize, y_of: &dyn Fn(f64) -> f64, x_range: (f64, f64)) -> Vec<f64> {
+fn map_strip(
+    method: Method,
+    cols: usize,
+    y_of: &dyn Fn(f64) -> f64,
+    x_range: (f64, f64),
+) -> Vec<f64> {
     let mut cells = vec![f64::NAN; cols * MAP_ROWS];
     let (x0, x1) = x_range;
     let (u0, u1) = MAP_LOGIT;
@@ -230,10 +245,14 @@ fn map_strip(method: Method, cols: usize, y_of: &dyn Fn(f64) -> f64, x_range: (f
         for col in 0..cols {
             let mut worst: Option<f64> = None;
             for sy in 0..MAP_SUB {
-                let u = u0 + (u1 - u0) * (row as f64 + (sy as f64 + 0.5) / MAP_SUB as f64) / MAP_ROWS as f64;
+                let u = u0
+                    + (u1 - u0) * (row as f64 + (sy as f64 + 0.5) / MAP_SUB as f64)
+                        / MAP_ROWS as f64;
                 let g = gamma_of_logit(u) as f32;
                 for sx in 0..MAP_SUB {
-                    let x = x0 + (x1 - x0) * (col as f64 + (sx as f64 + 0.5) / MAP_SUB as f64) / cols as f64;
+                    let x = x0
+                        + (x1 - x0) * (col as f64 + (sx as f64 + 0.5) / MAP_SUB as f64)
+                            / cols as f64;
                     let y = y_of(x) as f32;
                     if !(y > 0.0 && y <= 1.0) {
                         continue;
@@ -263,8 +282,12 @@ pub fn measure(opts: Options) -> Measurement {
     let mut progress = Progress::new(total, "inputs");
 
     let inputs = sweep::inputs(opts.inputs, opts.seed);
-    let reference: Vec<f64> =
-        inputs.y.iter().zip(&inputs.g).map(|(&y, &g)| optical_depth::<f64>(f64::from(y), f64::from(g))).collect();
+    let reference: Vec<f64> = inputs
+        .y
+        .iter()
+        .zip(&inputs.g)
+        .map(|(&y, &g)| optical_depth::<f64>(f64::from(y), f64::from(g)))
+        .collect();
     progress.step(1, "accuracy");
 
     // One untimed pass per method: its results give the errors, and it warms the caches.
@@ -308,7 +331,13 @@ pub fn measure(opts: Options) -> Measurement {
     }
     progress.finish();
 
-    Measurement { n_inputs: inputs.y.len(), reps, stats, maps, elapsed: start.elapsed() }
+    Measurement {
+        n_inputs: inputs.y.len(),
+        reps,
+        stats,
+        maps,
+        elapsed: start.elapsed(),
+    }
 }
 
 /// A number for CSV: shortest round-trip decimal, `inf` for infinity.
@@ -342,7 +371,11 @@ mod tests {
 
     #[test]
     fn small_measurement_has_every_method() {
-        let m = measure(Options { inputs: 2000, reps: 1, seed: 3 });
+        let m = measure(Options {
+            inputs: 2000,
+            reps: 1,
+            seed: 3,
+        });
         assert_eq!(m.stats.len(), 10);
         let ours = &m.stats[0];
         assert_eq!(ours.method, Method::Ours);

@@ -15,11 +15,17 @@ impl Progress {
     /// A bar of `total` steps, hidden for its first second.
     pub fn new(total: u64, what: &str) -> Self {
         let bar = ProgressBar::with_draw_target(Some(total), ProgressDrawTarget::hidden());
-        if let Ok(style) = ProgressStyle::with_template("{msg:>12} [{bar:40}] {pos}/{len} ({elapsed})") {
+        if let Ok(style) =
+            ProgressStyle::with_template("{msg:>12} [{bar:40}] {pos}/{len} ({elapsed})")
+        {
             bar.set_style(style.progress_chars("=> "));
         }
         bar.set_message(what.to_string());
-        Progress { bar, start: Instant::now(), shown: false }
+        Progress {
+            bar,
+            start: Instant::now(),
+            shown: false,
+        }
     }
 
     /// Advances by `n` steps and names the current phase.

@@ -26,7 +26,7 @@ impl Rng {
 
     /// Uniform in `0..n`.
     pub fn below(&mut self, n: usize) -> usize {
-        ((self.next_u64() >> 32) * n as u64 >> 32) as usize
+        (((self.next_u64() >> 32) * n as u64) >> 32) as usize
     }
 }
 
@@ -134,7 +134,10 @@ pub fn inputs(n: usize, seed: u64) -> Inputs {
         let (yi, gi) = match rng.below(10) {
             0..=2 => point(rng.uniform(), rng.uniform()),
             3 | 4 => point(2f64.powf(-149.0 * rng.uniform()), rng.uniform()),
-            5 => point(1.0 - rng.uniform() * 2f64.powf(-1.0 - 23.0 * rng.uniform()), rng.uniform()),
+            5 => point(
+                1.0 - rng.uniform() * 2f64.powf(-1.0 - 23.0 * rng.uniform()),
+                rng.uniform(),
+            ),
             6 => {
                 let gi = rng.uniform();
                 let rel = 2f64.powf(-1.0 - 23.0 * rng.uniform());
@@ -149,7 +152,10 @@ pub fn inputs(n: usize, seed: u64) -> Inputs {
                 let gi = 2f64.powf(-1.0 - 40.0 * rng.uniform());
                 point(some_y(&mut rng), gi)
             }
-            _ => special.get(i % special.len().max(1)).copied().unwrap_or((0.5, 0.5)),
+            _ => special
+                .get(i % special.len().max(1))
+                .copied()
+                .unwrap_or((0.5, 0.5)),
         };
         y.push(yi);
         g.push(gi);
@@ -179,6 +185,6 @@ mod tests {
         assert!(inp.y.iter().all(|&y| y > 0.0 && y <= 1.0));
         assert!(inp.g.iter().all(|&g| (0.0..=1.0).contains(&g)));
         assert!(inp.y.iter().any(|&y| y < f32::MIN_POSITIVE));
-        assert!(inp.g.iter().any(|&g| g == 1.0) && inp.g.iter().any(|&g| g == 0.0));
+        assert!(inp.g.contains(&1.0) && inp.g.contains(&0.0));
     }
 }

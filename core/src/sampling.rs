@@ -31,7 +31,7 @@ pub(crate) fn distance_in<R: Real>(t_in: R, u: R, sigma: R, g: R, length: R, sin
 
 /// The distance into a segment of length `length`, extinction `sigma` and mode `g`, entered with
 /// transmittance `t_in`, at which the transmittance falls to `u`; `None` if it stays above `u`
-/// to the end of the segment. `Some(0)` when `u >= t_in` already.
+/// to the end of the segment (for a SIMD type: in any lane). `Some(0)` when `u >= t_in` already.
 ///
 /// Out-of-domain input (probabilities outside `[0, 1]`, negative `sigma` or `length`, NaN)
 /// gives `None` too.
@@ -47,11 +47,11 @@ pub(crate) fn distance_in<R: Real>(t_in: R, u: R, sigma: R, g: R, length: R, sin
 /// ```
 #[inline]
 #[must_use]
-pub fn sample_distance<P: Precision<Mask = bool>>(t_in: P, u: P, sigma: P, g: P, length: P) -> Option<P> {
+pub fn sample_distance<P: Precision>(t_in: P, u: P, sigma: P, g: P, length: P) -> Option<P> {
     let single = single_precision_target::<P>();
     let t = distance_in(t_in.to_work(), u.to_work(), sigma.to_work(), g.to_work(), length.to_work(), single);
     let t = P::from_work(t);
-    if t.le(length) {
+    if P::all(t.le(length)) {
         Some(t)
     } else {
         None

@@ -11,13 +11,13 @@ use plotters::prelude::*;
 use plotters::style::colors::colormaps::ViridisRGB;
 
 use super::InverseArgs;
+use crate::atomic;
 use crate::error::UsageError;
 use crate::font;
 use crate::measure::{
-    self, gamma_of_logit, Measurement, Method, MethodMap, MethodStats, MAP_LOGIT, MAP_LOGIT_EXACT, MAP_LOG_Y,
-    MAP_MAIN_COLS, MAP_NEAR_ONE_COLS, MAP_NEAR_ONE_K, MAP_ROWS,
+    self, gamma_of_logit, Measurement, Method, MethodMap, MethodStats, MAP_LOGIT, MAP_LOGIT_EXACT,
+    MAP_LOG_Y, MAP_MAIN_COLS, MAP_NEAR_ONE_COLS, MAP_NEAR_ONE_K, MAP_ROWS,
 };
-use crate::atomic;
 
 pub const LONG_ABOUT: &str = "\
 Chart the f32 inverse tau = f^-1(y, gamma): ours (nonexp_core::inverse::optical_depth::<f32>), the \
@@ -44,7 +44,7 @@ const WIDTH: u32 = 1800;
 const HEIGHT: u32 = 2700;
 
 /// Colour scale of panel B: log10 of the error in ulp, from correctly rounded to 10^8.
-const LOG_LO: f64 = -0.30103;
+const LOG_LO: f64 = -std::f64::consts::LOG10_2;
 const LOG_HI: f64 = 8.0;
 const NONFINITE: RGBColor = RGBColor(220, 0, 0);
 const NO_INPUT: RGBColor = RGBColor(255, 255, 255);
@@ -132,7 +132,11 @@ fn panel_a(area: &Area, m: &Measurement) -> Result<()> {
     let stats = &m.stats;
     let (plot_area, side) = area.split_horizontally(1330);
     let max_ns = stats.iter().map(|s| s.ns_per_eval).fold(1.0, f64::max);
-    let finite_max = stats.iter().map(|s| s.max_ulp).filter(|v| v.is_finite()).fold(1.0, f64::max);
+    let finite_max = stats
+        .iter()
+        .map(|s| s.max_ulp)
+        .filter(|v| v.is_finite())
+        .fold(1.0, f64::max);
     let cap = 10f64.powf(finite_max.log10().ceil() + 1.0);
     let y_top = cap * 8.0;
     let x_max = max_ns * 1.12;
@@ -150,7 +154,7 @@ fn panel_a(area: &Area, m: &Measurement) -> Result<()> {
     chart
         .configure_mesh()
         .x_desc(x_desc)
-        .y_desc("error of tau (ulp of f32, log scale)")
+        .y_desc("error of τ (ulp of f32, log scale)")
         .y_label_formatter(&|v| pow10_label(*v))
         .x_label_formatter(&|v| format!("{v:.0}"))
         .label_style(text(17))
@@ -161,27 +165,80 @@ fn panel_a(area: &Area, m: &Measurement) -> Result<()> {
 
     // Reference lines: correctly rounded (0.5 ulp) and the cap for non-finite results.
     let grey = RGBColor(120, 120, 120);
-    chart.draw_series(DashedLineSeries::new([(0.0, 0.5), (x_max, 0.5)], 6, 5, grey.stroke_width(1)))?;
-    chart.draw_series(std::iter::once(Text::new("0.5 ulp = correctly rounded", (x_max * 0.005, 0.62), text(15).color(&grey))))?;
-    chart.draw_series(DashedLineSeries::new([(0.0, cap), (x_max, cap)], 8, 6, NONFINITE.stroke_width(2)))?;
+    chart.draw_series(DashedLineSeries::new(
+        [(0.0, 0.5), (x_max, 0.5)],
+        6,
+        5,
+        grey.stroke_width(1),
+    ))?;
+    chart.draw_series(std::iter::once(Text::new(
+        "0.5 ulp = correctly rounded",
+        (x_max * 0.005, 0.62),
+        text(15).color(&grey),
+    )))?;
+    chart.draw_series(DashedLineSeries::new(
+        [(0.0, cap), (x_max, cap)],
+        8,
+        6,
+        NONFINITE.stroke_width(2),
+    ))?;
     chart.draw_series(std::iter::once(Text::new(
         format!("cap ({}): methods with NaN/inf results have their max (and median if non-finite) plotted here", pow10_label(cap)),
         (x_max * 0.005, cap * 2.4),
         text(15).color(&NONFINITE),
     )))?;
 
-    for (i, st) in stats.iter().enumerate() {
+    // Markers first, then labels placed where they collide with neither markers nor labels.
+    let marker_r = 11;
+    let mut occupied: Vec<(i32, i32, i32, i32)> = Vec::new();
+    let at = |v: f64| if v.is_finite() { v.max(FLOOR) } else { cap };
+    for st in stats {
         let c = method_color(st.method);
-        let at = |v: f64| if v.is_finite() { v.max(FLOOR) } else { cap };
         let (x, y_max, y_med) = (st.ns_per_eval, at(st.max_ulp), at(st.median_ulp));
         chart.draw_series(LineSeries::new([(x, y_max), (x, y_med)], c.stroke_width(2)))?;
-        chart.draw_series(std::iter::once(TriangleMarker::new((x, y_max), 10, c.filled())))?;
+        chart.draw_series(std::iter::once(TriangleMarker::new(
+            (x, y_max),
+            10,
+            c.filled(),
+        )))?;
         chart.draw_series(std::iter::once(Circle::new((x, y_med), 7, c.filled())))?;
-        // Label beside the median, alternating sides so neighbours do not collide.
+        for y in [y_max, y_med] {
+            let (px, py) = chart.backend_coord(&(x, y));
+            occupied.push((px - marker_r, py - marker_r, px + marker_r, py + marker_r));
+        }
+    }
+    let overlaps = |a: (i32, i32, i32, i32), b: &(i32, i32, i32, i32)| {
+        a.0 < b.2 && b.0 < a.2 && a.1 < b.3 && b.1 < a.3
+    };
+    let label_style = text(16);
+    for st in stats {
+        let c = method_color(st.method);
         let label = st.method.label();
-        let dx = if i % 2 == 0 { 10 } else { -10 - 9 * label.chars().count() as i32 };
+        let (w, h) = plot_area.estimate_text_size(&label, &label_style)?;
+        let (w, h) = (w as i32, h as i32);
+        let (x, y_med) = (st.ns_per_eval, at(st.median_ulp));
+        let (px, py) = chart.backend_coord(&(x, y_med));
+        let candidates = [
+            (12, -h / 2),
+            (-12 - w, -h / 2),
+            (12, 8),
+            (-12 - w, 8),
+            (12, -8 - h),
+            (-12 - w, -8 - h),
+            (-w / 2, 12),
+            (-w / 2, -12 - h),
+            (12, 8 + h),
+            (-12 - w, 8 + h),
+        ];
+        let free = candidates.iter().copied().find(|&(dx, dy)| {
+            let bx = (px + dx, py + dy, px + dx + w, py + dy + h);
+            !occupied.iter().any(|o| overlaps(bx, o))
+        });
+        let (dx, dy) = free.unwrap_or(candidates[0]);
+        occupied.push((px + dx, py + dy, px + dx + w, py + dy + h));
         chart.draw_series(std::iter::once(
-            EmptyElement::at((x, y_med)) + Text::new(label, (dx, 4), text(16).color(&c)),
+            EmptyElement::at((x, y_med))
+                + Text::new(label, (dx, dy), label_style.clone().color(&c)),
         ))?;
     }
 
@@ -195,7 +252,10 @@ fn panel_a(area: &Area, m: &Measurement) -> Result<()> {
     side.draw(&Circle::new((12, y + 10), 7, BLACK.filled()))?;
     side.draw_text("median error", &text(17), (30, y))?;
     y += line;
-    side.draw(&PathElement::new(vec![(2, y + 10), (24, y + 10)], NONFINITE.stroke_width(2)))?;
+    side.draw(&PathElement::new(
+        vec![(2, y + 10), (24, y + 10)],
+        NONFINITE.stroke_width(2),
+    ))?;
     side.draw_text("cap: non-finite (NaN/inf)", &text(17), (30, y))?;
     y += line + 16;
     side.draw_text("method: max / median ulp,", &text(17), (0, y))?;
@@ -222,11 +282,13 @@ fn panel_a(area: &Area, m: &Measurement) -> Result<()> {
     for note in [
         "Reference: f64 inverse of",
         "the same f32 inputs.",
-        "Error = |tau - tau_ref| / ulp_f32(tau_ref).",
+        "Error = |τ − τ_ref| / ulp_f32(τ_ref).",
         "Newton-k: official operator's",
         "start guess and clamps, k steps.",
-        "Closed form: A + W0(B e^-A)",
+        "Closed form: A + W0(B e^−A)",
         "in f32 arithmetic.",
+        "1.7e7 ulp ~ 2^24: a result of 0",
+        "(or 100% off) where tau_ref > 0.",
     ] {
         side.draw_text(note, &text(15).color(&RGBColor(60, 60, 60)), (0, y))?;
         y += 20;
@@ -236,7 +298,11 @@ fn panel_a(area: &Area, m: &Measurement) -> Result<()> {
 
 /// Fills a chart's plot area with the cells of one strip.
 fn draw_cells<DB: DrawingBackend>(
-    chart: &mut ChartContext<'_, DB, Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>>,
+    chart: &mut ChartContext<
+        '_,
+        DB,
+        Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
+    >,
     cells: &[f64],
     cols: usize,
     x_range: (f64, f64),
@@ -252,7 +318,10 @@ fn draw_cells<DB: DrawingBackend>(
     }))?;
     // Separators of the exact gamma = 0 and gamma = 1 rows.
     for u in [-MAP_LOGIT_EXACT, MAP_LOGIT_EXACT] {
-        chart.draw_series(std::iter::once(PathElement::new(vec![(x0, u), (x1, u)], WHITE.stroke_width(1))))?;
+        chart.draw_series(std::iter::once(PathElement::new(
+            vec![(x0, u), (x1, u)],
+            WHITE.stroke_width(1),
+        )))?;
     }
     Ok(())
 }
@@ -260,9 +329,18 @@ fn draw_cells<DB: DrawingBackend>(
 fn draw_map(cell: &Area, map: &MethodMap, st: Option<&MethodStats>) -> Result<()> {
     let (title, body) = cell.split_vertically(30);
     let summary = st.map_or(String::new(), |s| {
-        format!("  (max {} ulp, median {}, {:.2}% non-finite)", fmt_ulp(s.max_ulp), fmt_ulp(s.median_ulp), 100.0 * s.nonfinite_fraction)
+        format!(
+            "  (max {} ulp, median {}, {:.2}% non-finite)",
+            fmt_ulp(s.max_ulp),
+            fmt_ulp(s.median_ulp),
+            100.0 * s.nonfinite_fraction
+        )
     });
-    title.draw_text(&format!("{}{summary}", map.method.label()), &text(19).color(&method_color(map.method)), (90, 6))?;
+    title.draw_text(
+        &format!("{}{summary}", map.method.label()),
+        &text(19).color(&method_color(map.method)),
+        (90, 6),
+    )?;
     let width = body.dim_in_pixel().0;
     let (main_area, near_area) = body.split_horizontally((f64::from(width) * 0.75) as u32);
 
@@ -277,10 +355,16 @@ fn draw_map(cell: &Area, map: &MethodMap, st: Option<&MethodStats>) -> Result<()
         .disable_mesh()
         .x_labels(10)
         .y_labels(9)
-        .x_label_formatter(&|v| if v.abs() < 1e-9 { "1".to_string() } else { format!("1e{v:.0}") })
+        .x_label_formatter(&|v| {
+            if v.abs() < 1e-9 {
+                "1".to_string()
+            } else {
+                format!("1e{v:.0}")
+            }
+        })
         .y_label_formatter(&|u| gamma_label(*u))
         .x_desc("y (log scale)")
-        .y_desc("gamma (logit scale)")
+        .y_desc("γ (logit scale)")
         .label_style(text(14))
         .axis_desc_style(text(15))
         .draw()?;
@@ -298,7 +382,7 @@ fn draw_map(cell: &Area, map: &MethodMap, st: Option<&MethodStats>) -> Result<()
         .disable_y_axis()
         .x_labels(4)
         .x_label_formatter(&|k| format!("1-1e-{k:.0}"))
-        .x_desc("y = 1 - 10^-k (zoom to y -> 1)")
+        .x_desc("y = 1 − 10^−k (zoom into y → 1)")
         .label_style(text(14))
         .axis_desc_style(text(15))
         .draw()?;
@@ -320,12 +404,14 @@ fn colour_bar(area: &Area) -> Result<()> {
         .x_labels(10)
         .x_label_formatter(&|v| {
             if (*v - LOG_HI).abs() < 1e-9 {
-                ">= 1e8".to_string()
+                "≥ 1e8".to_string()
             } else {
                 pow10_label(10f64.powf(*v))
             }
         })
-        .x_desc("max error in the cell (ulp of f32, log colour scale; <= 0.5 ulp is correctly rounded)")
+        .x_desc(
+            "max error in the cell (ulp of f32, log colour scale; ≤ 0.5 ulp is correctly rounded)",
+        )
         .label_style(text(15))
         .axis_desc_style(text(17))
         .draw()?;
@@ -333,7 +419,10 @@ fn colour_bar(area: &Area) -> Result<()> {
     bar.draw_series((0..steps).map(|i| {
         let a = LOG_LO + (LOG_HI - LOG_LO) * i as f64 / steps as f64;
         let b = LOG_LO + (LOG_HI - LOG_LO) * (i + 1) as f64 / steps as f64;
-        Rectangle::new([(a, 0.0), (b, 1.0)], ViridisRGB::get_color_normalized(0.5 * (a + b), LOG_LO, LOG_HI).filled())
+        Rectangle::new(
+            [(a, 0.0), (b, 1.0)],
+            ViridisRGB::get_color_normalized(0.5 * (a + b), LOG_LO, LOG_HI).filled(),
+        )
     }))?;
     let keys = keys.margin(14, 0, 10, 0);
     keys.draw(&Rectangle::new([(0, 0), (40, 26)], NONFINITE.filled()))?;
@@ -346,15 +435,19 @@ fn colour_bar(area: &Area) -> Result<()> {
 
 fn panel_b(area: &Area, m: &Measurement) -> Result<()> {
     let (head, rest) = area.split_vertically(80);
-    head.draw_text("B. Stability maps: largest error (ulp) in each cell, 2 x 2 samples per cell, f32", &text(26), (20, 8))?;
     head.draw_text(
-        "Left strip: y from the smallest subnormal (1.4e-45) to 1; the kink y = gamma e^-2 is the diagonal edge where log10 y = log10 gamma - 0.87. \
-         Right strip: y = 1 - 10^-k.",
+        "B. Stability maps: largest error (ulp) in each cell, 2 × 2 samples per cell, f32",
+        &text(26),
+        (20, 8),
+    )?;
+    head.draw_text(
+        "Left strip: y from the smallest subnormal (1.4e-45) to 1; the kink y = γ e^−2 is the diagonal edge where log10 y = log10 γ − 0.87. \
+         Right strip: y = 1 − 10^−k.",
         &text(15).color(&RGBColor(60, 60, 60)),
         (20, 44),
     )?;
     head.draw_text(
-        "Rows: gamma on a logit scale log10(gamma / (1 - gamma)) from 1e-7.5 to 1 - 1e-7.5; the outermost rows (beyond the white lines) are gamma = 0 and gamma = 1 exactly.",
+        "Rows: γ on a logit scale log10(γ / (1 − γ)) from 10^−7.5 to 1 − 10^−7.5; the outermost rows (beyond the white lines) are γ = 0 and γ = 1 exactly.",
         &text(15).color(&RGBColor(60, 60, 60)),
         (20, 62),
     )?;
@@ -376,11 +469,11 @@ pub fn render_png(m: &Measurement) -> Result<Vec<u8>> {
         let root = BitMapBackend::with_buffer(&mut pixels, (WIDTH, HEIGHT)).into_drawing_area();
         root.fill(&WHITE)?;
         let (title, body) = root.split_vertically(92);
-        title.draw_text("Inverse kernel tau = f^-1(y, gamma) in f32: ours vs Newton-k (official operator) vs the literal closed form", &text(30), (20, 14))?;
+        title.draw_text("Inverse kernel τ = f⁻¹(y, γ) in f32: ours vs Newton-k (official operator) vs the literal closed form", &text(30), (20, 14))?;
         title.draw_text(
             &format!(
-                "f(tau, gamma) = gamma e^-tau + (1 - gamma) max(0, 1 - tau/2).  Errors against the f64 inverse of the same f32 inputs, in ulp of f32. \
-                 {} inputs in (0,1] x [0,1]; measured in {:.1} s.",
+                "f(τ, γ) = γ e^−τ + (1 − γ) max(0, 1 − τ/2).  Errors against the f64 inverse of the same f32 inputs, in ulp of f32. \
+                 {} inputs in (0,1] × [0,1]; measured in {:.1} s.",
                 m.n_inputs,
                 m.elapsed.as_secs_f64()
             ),
@@ -411,12 +504,23 @@ pub fn csv_path(png: &Path) -> PathBuf {
 
 /// Checks that `path` names a PNG file (so its CSV sibling is a different file).
 pub fn check_png_path(path: &Path) -> Result<()> {
-    let is_png = path.extension().and_then(|e| e.to_str()).is_some_and(|e| e.eq_ignore_ascii_case("png"));
+    let is_png = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .is_some_and(|e| e.eq_ignore_ascii_case("png"));
     if !is_png {
-        return Err(UsageError(format!("error: --output {}: the chart file must end in .png", path.display())).into());
+        return Err(UsageError(format!(
+            "error: --output {}: the chart file must end in .png",
+            path.display()
+        ))
+        .into());
     }
     if path.is_dir() {
-        return Err(UsageError(format!("error: --output {}: is a directory", path.display())).into());
+        return Err(UsageError(format!(
+            "error: --output {}: is a directory",
+            path.display()
+        ))
+        .into());
     }
     Ok(())
 }
@@ -432,6 +536,11 @@ pub fn write(m: &Measurement, png_path: &Path) -> Result<(PathBuf, PathBuf)> {
 
 pub fn run(args: &InverseArgs) -> Result<()> {
     check_png_path(&args.output)?;
+    // Fail before measuring if the directory cannot be made.
+    if let Some(dir) = args.output.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir)
+            .with_context(|| format!("creating directory {}", dir.display()))?;
+    }
     let m = measure::measure(args.measure.options());
     let (png_path, csv) = write(&m, &args.output)?;
     for st in &m.stats {

@@ -30,7 +30,11 @@ pub struct MeasureArgs {
 
 impl MeasureArgs {
     pub fn options(&self) -> measure::Options {
-        measure::Options { inputs: self.inputs as usize, reps: self.reps as usize, seed: self.seed }
+        measure::Options {
+            inputs: self.inputs as usize,
+            reps: self.reps as usize,
+            seed: self.seed,
+        }
     }
 }
 
@@ -38,7 +42,12 @@ impl MeasureArgs {
 pub struct InverseArgs {
     /// The PNG to write; the numbers of panel A go next to it with the extension .csv.
     /// Parent directories are created; both files are replaced atomically.
-    #[arg(short, long, value_name = "FILE.png", default_value = "out/inverse.png")]
+    #[arg(
+        short,
+        long,
+        value_name = "FILE.png",
+        default_value = "out/inverse.png"
+    )]
     pub output: std::path::PathBuf,
     #[command(flatten)]
     pub measure: MeasureArgs,
