@@ -18,9 +18,9 @@ Input: one row per line, fields separated by commas, spaces around fields allowe
 and lines starting with '#' are skipped. Numbers are parsed with Rust's str::parse for the chosen \
 type, so '1e-3', 'inf', '-inf' and 'NaN' are accepted.
 
-Output: the shortest decimal that parses back to the same value (Rust's Display), in f32 unless \
+Output: the shortest decimal that parses back to the same value, in f32 unless \
 --f64 is given, e.g. '0.5', '1', '0.000001', '-0'. NaN is printed as 'NaN', infinities as 'inf' \
-and '-inf'. Very large or small magnitudes are written out in full, without an exponent.
+and '-inf'. Magnitudes outside [1e-5, 1e16) are written with an exponent ('1e-30').
 
 Out-of-domain input is not an error: the core returns NaN for it (e.g. 'inverse' with y > 1).
 
@@ -97,8 +97,23 @@ impl From<io::Error> for KernelError {
 }
 
 /// A float type the filter works in.
-trait Number: Precision + FromStr<Err = ParseFloatError> + Display {
+trait Number: Precision + FromStr<Err = ParseFloatError> + Display + std::fmt::LowerExp {
     fn to_f64(self) -> f64;
+}
+
+/// The shortest round-trip digits, positional for moderate magnitudes and with an exponent
+/// outside [1e-5, 1e16) (as Python's repr does), so 1e-30 stays `1e-30`.
+struct Shortest<P>(P);
+
+impl<P: Number> Display for Shortest<P> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let a = self.0.to_f64().abs();
+        if a.is_finite() && a != 0.0 && !(1e-5..1e16).contains(&a) {
+            write!(f, "{:e}", self.0)
+        } else {
+            write!(f, "{}", self.0)
+        }
+    }
 }
 impl Number for f32 {
     fn to_f64(self) -> f64 {
@@ -172,22 +187,22 @@ fn parse_row<P: Number>(
 fn write_result<P: Number, W: Write>(out: &mut W, function: Function, v: &[P]) -> io::Result<()> {
     let arg = |i: usize| v.get(i).copied().unwrap_or_else(|| P::splat(f64::NAN));
     match function {
-        Function::Eval => writeln!(out, "{}", kernel::transmittance(arg(0), arg(1))),
-        Function::Inverse => writeln!(out, "{}", inverse::optical_depth(arg(0), arg(1))),
-        Function::Step => writeln!(out, "{}", step::step(arg(0), arg(1), arg(2))),
-        Function::LambertW0 => writeln!(out, "{}", lambert_w::lambert_w0(arg(0))),
-        Function::Omega => writeln!(out, "{}", lambert_w::wright_omega(arg(0))),
-        Function::DTau => writeln!(out, "{}", kernel::d_tau(arg(0), arg(1))),
-        Function::DGamma => writeln!(out, "{}", kernel::d_gamma(arg(0), arg(1))),
+        Function::Eval => writeln!(out, "{}", Shortest(kernel::transmittance(arg(0), arg(1)))),
+        Function::Inverse => writeln!(out, "{}", Shortest(inverse::optical_depth(arg(0), arg(1)))),
+        Function::Step => writeln!(out, "{}", Shortest(step::step(arg(0), arg(1), arg(2)))),
+        Function::LambertW0 => writeln!(out, "{}", Shortest(lambert_w::lambert_w0(arg(0)))),
+        Function::Omega => writeln!(out, "{}", Shortest(lambert_w::wright_omega(arg(0)))),
+        Function::DTau => writeln!(out, "{}", Shortest(kernel::d_tau(arg(0), arg(1)))),
+        Function::DGamma => writeln!(out, "{}", Shortest(kernel::d_gamma(arg(0), arg(1)))),
         Function::Newton => {
             // parse_row checked that k is a whole number in range.
             let k = arg(2).to_f64() as usize;
-            writeln!(out, "{}", reference::newton(arg(0), arg(1), k))
+            writeln!(out, "{}", Shortest(reference::newton(arg(0), arg(1), k)))
         }
-        Function::ClosedForm => writeln!(out, "{}", reference::closed_form(arg(0), arg(1))),
+        Function::ClosedForm => writeln!(out, "{}", Shortest(reference::closed_form(arg(0), arg(1)))),
         Function::InverseDerivatives => {
             let r = inverse::optical_depth_with_derivatives(arg(0), arg(1));
-            writeln!(out, "{},{},{}", r.tau, r.d_y, r.d_gamma)
+            writeln!(out, "{},{},{}", Shortest(r.tau), Shortest(r.d_y), Shortest(r.d_gamma))
         }
     }
 }

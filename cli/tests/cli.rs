@@ -416,3 +416,17 @@ fn demo_writes_its_files() {
     assert!(md.contains("| method | ns/eval | max ulp | median ulp | non-finite |"));
     assert!(md.contains("| Newton-5 |") && md.contains("| closed form |"));
 }
+
+#[test]
+fn tiny_and_huge_results_use_an_exponent_and_round_trip() {
+    // eval at tau = 100, gamma = 1 is e^-100 = 3.72e-44 (an f32 subnormal); f64 keeps 3.72e-44.
+    let f32_out = kernel(&["eval"], "100,1\n");
+    assert_eq!(f32_out, vec!["3.8e-44"]);
+    assert_eq!("3.8e-44".parse::<f32>().unwrap(), (-100.0f64).exp() as f32);
+    let f64_out = kernel(&["eval", "--f64"], "100,1\n");
+    assert!(f64_out[0].contains("e-44"), "{f64_out:?}");
+    assert_eq!(f64_out[0].parse::<f64>().unwrap(), (-100.0f64).exp());
+    // W0(1e300) = 684.24720862976084924 (mpmath): the huge input parses, the result is positional.
+    let w = kernel(&["lambert-w0", "--f64"], "1e300\n");
+    assert!((parse_f64(&w[0]) - 684.247208629760849).abs() < 1e-12, "{w:?}");
+}
