@@ -28,8 +28,9 @@ pub(crate) fn step_in<R: Real>(t: R, sigma_dt: R, g: R, single: bool) -> R {
         let tau = inverse::main_branch(t, g, single) + sigma_dt;
         out = R::select(general, kernel::eval_in(tau, g), out);
     }
-    // Rounding must never let a step add light.
-    R::select(valid, out.min(t), R::splat(f64::NAN))
+    // Rounding must never let a step add light, and an empty step changes nothing.
+    let out = R::select(sigma_dt.eq(zero), t, out.min(t));
+    R::select(valid, out, R::splat(f64::NAN))
 }
 
 /// One telescoping step: the transmittance after optical depth `sigma_dt` more, in mode `g`,

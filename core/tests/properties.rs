@@ -226,3 +226,12 @@ proptest! {
         prop_assert!((r.d_gamma - fd_gi).abs() <= 1e-5 * (1.0 + fd_gi.abs()), "d_gamma {} vs {fd_gi}", r.d_gamma);
     }
 }
+
+proptest! {
+    /// An empty step returns its input exactly, in every regime.
+    #[test]
+    fn empty_step_is_identity(t in 0.0..=1.0f64, g in gamma()) {
+        prop_assert_eq!(step(t, 0.0, g), t);
+        prop_assert_eq!(step(t as f32, 0.0, g as f32), t as f32);
+    }
+}

@@ -1,29 +1,44 @@
 //! [`F32x8`]: eight `f32` lanes of [`wide::f32x8`] as a [`Real`] and a [`Precision`], so that
 //! every generic function of `nonexp-core` runs on eight inputs at once.
 //!
+//! ```
+//! use nonexp_simd::lanes::{optical_depth_x8, F32x8};
+//! let tau = optical_depth_x8([1.0, 0.25, 0.0, 0.5, 1e-40, 0.3, 0.9, 1.5], [0.3, 0.0, 0.5, 1.0, 0.9, 0.5, 0.2, 0.5]);
+//! assert_eq!(&tau[..3], &[0.0, 1.5, f32::INFINITY]);
+//! assert!(tau[7].is_nan());
+//! // The same through the generic core API:
+//! let t = nonexp_core::kernel::transmittance(F32x8::from(tau), F32x8::from([0.3, 0.0, 0.5, 1.0, 0.9, 0.5, 0.2, 0.5]));
+//! assert!((t.to_array()[5] - 0.3).abs() < 1e-6);
+//! ```
+//!
 //! # Precision
 //!
-//! The lanes work in `f32` ([`Precision::Work`] is `F32x8` itself), unlike the scalar `f32` API,
-//! which works in `f64` and rounds once. Results are therefore a few ulp from the scalar ones;
-//! the bounds measured by `tests/lanes.rs` are:
+//! The lanes work in `f32` ([`Precision::Work`] is `F32x8` itself), where the scalar `f32` API
+//! works in `f64` and rounds once; results are a few ulp from the exact values instead of about
+//! one. Measured maxima over the sweeps in `tests/` (dense grids, every hard corner and 200k
+//! random inputs per function; with AVX2+FMA / without AVX), and the tolerance asserted:
 //!
-//! | function | max error vs the exact value (scalar `f64` API) |
-//! |---|---|
-//! | `exp` (wide) | 1.0 ulp |
-//! | `ln` (wide, subnormals rescaled here) | 0.9 ulp |
-//! | `exp_m1` (Kahan, from wide's `exp`/`ln`) | 1.5 ulp |
-//! | `ln_1p` (Kahan, from wide's `ln`) | 1.3 ulp |
-//! | [`kernel::transmittance`] | 2.5 ulp |
-//! | [`inverse::optical_depth`] | 3.5 ulp |
-//! | [`lambert_w::lambert_w0`] | 4 ulp |
-//! | [`step::step`] | see below |
+//! | function | max error vs exact | asserted | vs scalar `f32` API |
+//! |---|---|---|---|
+//! | `exp` | 0.76 / 0.76 ulp (all 2^32 inputs) | 1 | |
+//! | `exp_m1` | 0.87 / 0.96 ulp (all 2^32 inputs) | 1 | |
+//! | `ln` (subnormals included) | 0.86 / 0.89 ulp (all 2^32 inputs) | 1 | |
+//! | `ln_1p` | 0.91 / 0.94 ulp (all 2^32 inputs) | 1 | |
+//! | [`kernel::transmittance`] | 1.85 / 1.92 ulp | 2.5 | 2 ulp |
+//! | [`inverse::optical_depth`] | 2.42 / 2.70 ulp (tail 0.77) | 3.5 | 2 / 3 ulp |
+//! | [`lambert_w::lambert_w0`] | 5.4 / 5.2 ulp near the branch point, 1.4 elsewhere | 6.5 | 5 ulp |
+//! | [`step::step`] | 1.46 / 1.73 units (see below) | 2.5 | 1.6 / 2.0 units |
 //!
-//! (The test prints the current maxima; the table is the tolerance it asserts, a little above.)
+//! The transcendentals are this crate's (`math.rs`): wide's own `exp` and `ln` are within
+//! 1.04 / 1.18 ulp but `ln` sends subnormals to `-inf`, and `exp_m1`/`ln_1p` built on them reach
+//! 2.5 to 3.6 ulp. `sqrt` is wide's (correctly rounded).
 //!
-//! [`step::step`] is `f(f^-1(t) + sigma dt)`: the depth `f^-1(t) + sigma dt` is rounded to
-//! `f32`, and `f` amplifies that by its condition number `tau |f'(tau)| / f(tau)`, which grows
-//! without bound as `f -> 0` near the kink in modes close to linear (`g -> 0`, `tau -> 2`).
-//! Its error is bounded as a few ulp of `max(result, t * 2^-10)` rather than of the result.
+//! [`step::step`] is `f(f^-1(t) + sigma dt)` with both depths rounded to `f32`; `f` scales that
+//! rounding by `|f'(tau)|`, which is an absolute error near `2^-24` however small the result. Near
+//! `f = 0` in modes close to linear (`g -> 0`, `tau -> 2`) that is many ulp of the result (e.g.
+//! `step(5.6e-14, 0, 1e-45)` gives 0). The unit of the table is therefore one ulp of the result
+//! plus `|f'(tau)| (f^-1(t) + tau) 2^-24`; the exponential and linear shortcuts are within 1.4
+//! and 0.5 ulp, and the absolute error is at most `2.2 * 2^-24` (asserted: `4 * 2^-24`).
 //!
 //! # Lane semantics
 //!
@@ -34,8 +49,8 @@
 //!   NaN: NaN). Which zero `min(-0, +0)` returns is unspecified, as for `f32::min`.
 //! - [`Real::mul_add`] is wide's `mul_add`: one fused `vfmadd` with AVX+FMA enabled, otherwise
 //!   `a * b + c` with two roundings (as the scalar impl in the core).
-//! - [`Real::select`] is wide's `select` (`blendv`), [`Real::any`]/[`Real::all`] read the
-//!   `movemask`.
+//! - [`Real::select`] is wide's `select` (`blendv`; wide 1.7 split the old `blend` into
+//!   `select` and `bitselect`), [`Real::any`]/[`Real::all`] read the `movemask`.
 //!
 //! [`kernel::transmittance`]: nonexp_core::kernel::transmittance
 //! [`inverse::optical_depth`]: nonexp_core::inverse::optical_depth
@@ -47,6 +62,8 @@ use core::ops::{Add, BitAnd, BitOr, Div, Mul, Neg, Not, Sub};
 use nonexp_core::real::Mask;
 use nonexp_core::{Precision, Real};
 use wide::f32x8;
+
+use crate::math;
 
 /// Number of lanes.
 pub const LANES: usize = 8;
@@ -187,23 +204,6 @@ impl Neg for F32x8 {
     }
 }
 
-/// `ln` on lanes: wide's `ln`, which maps subnormal input to `-inf`, with subnormals scaled by
-/// `2^24` first.
-#[inline(always)]
-fn ln_lanes(x: f32x8) -> f32x8 {
-    let subnormal = x.simd_lt(f32x8::splat(f32::MIN_POSITIVE)) & x.simd_gt(f32x8::ZERO);
-    if subnormal.any() {
-        const SCALE: f32 = 16777216.0; // 2^24
-        // 24 ln 2 rounded to f32 (error 5e-8, under 0.01 ulp of results near -90).
-        const SHIFT: f32 = 16.635_532;
-        let scaled = subnormal.select(x * f32x8::splat(SCALE), x).ln();
-        let fixed = scaled - f32x8::splat(SHIFT);
-        subnormal.select(fixed, scaled)
-    } else {
-        x.ln()
-    }
-}
-
 impl Real for F32x8 {
     type Mask = M32x8;
 
@@ -217,42 +217,27 @@ impl Real for F32x8 {
     #[inline(always)]
     fn splat_split(hi: f64, lo: f64) -> (Self, Self) {
         let head = hi as f32;
-        (F32x8(f32x8::splat(head)), F32x8(f32x8::splat(((hi - f64::from(head)) + lo) as f32)))
+        (
+            F32x8(f32x8::splat(head)),
+            F32x8(f32x8::splat(((hi - f64::from(head)) + lo) as f32)),
+        )
     }
 
     #[inline(always)]
     fn exp(self) -> Self {
-        F32x8(self.0.exp())
+        F32x8(math::exp(self.0))
     }
-    /// Kahan's `expm1`: with `u = exp(x)`, `(u - 1) x / ln u` cancels the error of `u` (exact
-    /// where `u` rounds to 1 or `u - 1` to `-1`).
     #[inline(always)]
     fn exp_m1(self) -> Self {
-        let x = self.0;
-        let u = x.exp();
-        let um1 = u - f32x8::ONE;
-        let general = um1 * (x / ln_lanes(u)); // x / ln u ~ 1: no overflow
-        let one = u.simd_eq(f32x8::ONE);
-        let minus_one = um1.simd_eq(-f32x8::ONE);
-        // u = inf: inf * (x / inf) is NaN; the answer is u.
-        let big = u.simd_eq(f32x8::splat(f32::INFINITY));
-        F32x8(one.select(x, (minus_one | big).select(um1, general)))
+        F32x8(math::exp_m1(self.0))
     }
     #[inline(always)]
     fn ln(self) -> Self {
-        F32x8(ln_lanes(self.0))
+        F32x8(math::ln(self.0))
     }
-    /// Kahan's `log1p`: with `u = 1 + x`, `ln(u) x / (u - 1)` cancels the rounding of `u`.
     #[inline(always)]
     fn ln_1p(self) -> Self {
-        let x = self.0;
-        let u = x + f32x8::ONE;
-        let ln_u = ln_lanes(u);
-        let general = ln_u * (x / (u - f32x8::ONE)); // x / (u - 1) ~ 1: no overflow
-        let one = u.simd_eq(f32x8::ONE);
-        // u = inf (x = inf or huge): ln u * (inf / inf) is NaN; the answer is ln u.
-        let big = u.simd_eq(f32x8::splat(f32::INFINITY));
-        F32x8(one.select(x, big.select(ln_u, general)))
+        F32x8(math::ln_1p(self.0))
     }
     #[inline(always)]
     fn sqrt(self) -> Self {

@@ -28,5 +28,6 @@
 #![forbid(unsafe_code)]
 
 pub mod lanes;
+mod math;
 
 pub use lanes::{F32x8, M32x8};

@@ -23,10 +23,18 @@ pub fn ulp_f32(r: f64) -> f64 {
 /// rounds to `got` = inf), infinite when only one is NaN or non-finite.
 pub fn ulp_err(got: f32, want: f64) -> f64 {
     if got.is_nan() || want.is_nan() {
-        return if got.is_nan() && want.is_nan() { 0.0 } else { f64::INFINITY };
+        return if got.is_nan() && want.is_nan() {
+            0.0
+        } else {
+            f64::INFINITY
+        };
     }
     if got.is_infinite() || want.is_infinite() {
-        return if f64::from(got) == want || got == want as f32 { 0.0 } else { f64::INFINITY };
+        return if f64::from(got) == want || got == want as f32 {
+            0.0
+        } else {
+            f64::INFINITY
+        };
     }
     (f64::from(got) - want).abs() / ulp_f32(want)
 }
@@ -44,7 +52,11 @@ fn ordered(x: f32) -> i64 {
 /// Number of f32 steps between `a` and `b`; 0 for two NaNs, `u64::MAX` for one.
 pub fn ulp_dist(a: f32, b: f32) -> u64 {
     if a.is_nan() || b.is_nan() {
-        return if a.is_nan() && b.is_nan() { 0 } else { u64::MAX };
+        return if a.is_nan() && b.is_nan() {
+            0
+        } else {
+            u64::MAX
+        };
     }
     (ordered(a) - ordered(b)).unsigned_abs()
 }
@@ -107,6 +119,14 @@ impl Rng {
         z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
         z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
         z ^ (z >> 31)
+    }
+    /// Uniform in [0, 1).
+    pub fn uniform(&mut self) -> f64 {
+        (self.next_u64() >> 11) as f64 * 2f64.powi(-53)
+    }
+    /// `2^-(e * uniform)`: log-uniform in (2^-e, 1].
+    pub fn log_uniform(&mut self, e: f64) -> f64 {
+        (-e * self.uniform()).exp2()
     }
     pub fn shuffle<T>(&mut self, v: &mut [T]) {
         for i in (1..v.len()).rev() {
