@@ -27,6 +27,7 @@
 //! same bounds.
 #![forbid(unsafe_code)]
 
+pub mod grid;
 pub mod lanes;
 mod math;
 

@@ -1,0 +1,611 @@
+//! The sparse voxel grid: an `n^3` grid of per-voxel channels where only occupied voxels cost
+//! payload memory.
+//!
+//! # Layout, and why
+//!
+//! Voxels are grouped in bricks of `8^3`. A dense table over bricks (`ceil(n/8)^3` entries of
+//! 4 bytes) says which bricks hold anything; each occupied brick keeps a 512-bit occupancy mask,
+//! the index of its first voxel in the packed channel arrays, and per-word prefix counts, so a
+//! voxel's payload slot is `first + prefix[z] + popcount(mask[z] below the voxel's bit)`.
+//!
+//! - Payload is exactly *occupied voxels x channels x 4 bytes*: empty voxels inside an occupied
+//!   brick cost one bit, not a value (surface voxelizations fill bricks sparsely, so storing
+//!   whole bricks would multiply memory several times).
+//! - The index is about `4 (n/8)^3 + 84 B x occupied bricks`; for n = 256 the dense table is
+//!   128 KiB. A two-level table is all the depth these resolutions need (a deeper tree would add
+//!   a pointer chase to every lookup for no memory gain at `n <= 1024`).
+//! - Two levels give the traversal two granularities to skip at: whole empty bricks and, inside a
+//!   brick, empty voxels by their mask bit, without reading payload (a NanoVDB-style HDDA).
+//! - A channel whose value is the same in every occupied voxel is stored once
+//!   ([`ChannelData::Constant`]): an exponential-only grid carries no gamma array.
+//!
+//! Placement: the grid covers the axis-aligned cube `origin + [0, n * voxel_size]^3`; voxel
+//! `(i, j, k)` covers `origin + [i, i+1) x [j, j+1) x [k, k+1) * voxel_size`. The default is the
+//! unit cube (`origin = 0`, `voxel_size = 1/n`).
+
+use core::fmt;
+
+/// Voxels along one edge of a brick.
+pub const BRICK_EDGE: u32 = 8;
+/// Voxels in a brick.
+pub const BRICK_VOXELS: usize = 512;
+/// Brick-table entry of an empty brick.
+pub const EMPTY_BRICK: u32 = u32::MAX;
+/// Largest supported resolution (keeps every index and count in `u32`).
+pub const MAX_RESOLUTION: u32 = 2048;
+
+/// The quantity a channel holds. The numeric codes are part of the file format.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum ChannelKind {
+    /// Extinction coefficient `sigma_t` (per unit world length); zero means empty space.
+    SigmaT,
+    /// Transmittance mode `gamma` in `[0, 1]`.
+    Gamma,
+    /// Single-scattering albedo, red, green, blue.
+    AlbedoR,
+    AlbedoG,
+    AlbedoB,
+}
+
+impl ChannelKind {
+    /// Code used in the file format.
+    pub fn code(self) -> u32 {
+        match self {
+            ChannelKind::SigmaT => 0,
+            ChannelKind::Gamma => 1,
+            ChannelKind::AlbedoR => 2,
+            ChannelKind::AlbedoG => 3,
+            ChannelKind::AlbedoB => 4,
+        }
+    }
+    /// The kind with file-format code `code`.
+    pub fn from_code(code: u32) -> Option<ChannelKind> {
+        Some(match code {
+            0 => ChannelKind::SigmaT,
+            1 => ChannelKind::Gamma,
+            2 => ChannelKind::AlbedoR,
+            3 => ChannelKind::AlbedoG,
+            4 => ChannelKind::AlbedoB,
+            _ => return None,
+        })
+    }
+    /// Lower-case name for messages and reports.
+    pub fn name(self) -> &'static str {
+        match self {
+            ChannelKind::SigmaT => "sigma_t",
+            ChannelKind::Gamma => "gamma",
+            ChannelKind::AlbedoR => "albedo_r",
+            ChannelKind::AlbedoG => "albedo_g",
+            ChannelKind::AlbedoB => "albedo_b",
+        }
+    }
+}
+
+/// The values of one channel over the occupied voxels.
+#[derive(Clone, Debug, PartialEq)]
+pub enum ChannelData {
+    /// The same value in every occupied voxel.
+    Constant(f32),
+    /// One value per occupied voxel, in payload-slot order.
+    PerVoxel(Vec<f32>),
+}
+
+impl ChannelData {
+    /// The value at payload slot `slot`.
+    #[inline(always)]
+    pub fn at(&self, slot: u32) -> f32 {
+        match self {
+            ChannelData::Constant(v) => *v,
+            ChannelData::PerVoxel(values) => values.get(slot as usize).copied().unwrap_or(f32::NAN),
+        }
+    }
+    /// Bytes of payload this channel stores.
+    pub fn payload_bytes(&self) -> usize {
+        match self {
+            ChannelData::Constant(_) => 0,
+            ChannelData::PerVoxel(values) => values.len() * 4,
+        }
+    }
+    /// Bytes read from this channel per voxel visited (0 for a constant).
+    pub fn bytes_per_voxel(&self) -> usize {
+        match self {
+            ChannelData::Constant(_) => 0,
+            ChannelData::PerVoxel(_) => 4,
+        }
+    }
+    /// `Constant` if all values are equal (bitwise), else `PerVoxel`.
+    pub fn compact(values: Vec<f32>) -> ChannelData {
+        match values.first() {
+            Some(&first) if values.iter().all(|v| v.to_bits() == first.to_bits()) => ChannelData::Constant(first),
+            None => ChannelData::Constant(0.0),
+            _ => ChannelData::PerVoxel(values),
+        }
+    }
+}
+
+/// An occupied brick: which of its voxels are occupied and where their payload starts.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Brick {
+    /// Occupancy bits; word `z` holds the `8 x 8` slice at local `z`, bit `x + 8 y`.
+    pub mask: [u64; 8],
+    /// Payload slot of the brick's first occupied voxel.
+    pub first: u32,
+    /// Occupied voxels in the words before word `z`.
+    pub prefix: [u16; 8],
+}
+
+impl Brick {
+    /// Whether local voxel `(x, y, z)` (each `0..8`) is occupied.
+    #[inline(always)]
+    pub fn occupied(&self, x: u32, y: u32, z: u32) -> bool {
+        let word = self.mask[(z & 7) as usize];
+        word >> ((x & 7) + 8 * (y & 7)) & 1 == 1
+    }
+    /// Payload slot of local voxel `(x, y, z)`, if occupied.
+    #[inline(always)]
+    pub fn slot(&self, x: u32, y: u32, z: u32) -> Option<u32> {
+        let zi = (z & 7) as usize;
+        let word = self.mask[zi];
+        let bit = (x & 7) + 8 * (y & 7);
+        if word >> bit & 1 == 0 {
+            return None;
+        }
+        let below = (word & ((1u64 << bit) - 1)).count_ones();
+        Some(self.first + u32::from(self.prefix[zi]) + below)
+    }
+    /// Occupied voxels in this brick.
+    pub fn count(&self) -> u32 {
+        self.mask.iter().map(|w| w.count_ones()).sum()
+    }
+}
+
+/// Why a grid could not be built or read.
+#[derive(Clone, Debug, PartialEq)]
+pub enum GridError {
+    /// The resolution is zero or above [`MAX_RESOLUTION`].
+    Resolution(u64),
+    /// A channel's length is not `n^3`.
+    Shape { channel: &'static str, expected: usize, found: usize },
+    /// A value is out of its channel's range (NaN, negative `sigma_t`, `gamma` outside `[0, 1]`).
+    Value { channel: &'static str, index: usize, value: f32 },
+    /// The placement is not finite and positive.
+    Placement,
+    /// A channel was given twice.
+    DuplicateChannel(&'static str),
+}
+
+impl fmt::Display for GridError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            GridError::Resolution(n) => write!(f, "resolution {n} is outside 1..={MAX_RESOLUTION}"),
+            GridError::Shape { channel, expected, found } => {
+                write!(f, "{channel} has {found} values, expected {expected} (n^3)")
+            }
+            GridError::Value { channel, index, value } => {
+                write!(f, "{channel}[{index}] = {value} is out of range")
+            }
+            GridError::Placement => write!(f, "origin and voxel size must be finite, voxel size positive"),
+            GridError::DuplicateChannel(name) => write!(f, "channel {name} given twice"),
+        }
+    }
+}
+
+impl std::error::Error for GridError {}
+
+/// Memory used by a grid, split the way the sparse layout is accounted.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct MemoryReport {
+    pub resolution: u32,
+    pub occupied_voxels: u64,
+    pub occupied_bricks: u64,
+    /// Channel values actually stored.
+    pub payload_bytes: u64,
+    /// Brick table plus per-brick masks, offsets and prefix counts.
+    pub index_bytes: u64,
+}
+
+impl MemoryReport {
+    /// All voxels of the dense `n^3` box.
+    pub fn dense_voxels(&self) -> u64 {
+        u64::from(self.resolution).pow(3)
+    }
+    /// Percentage of the dense box that is empty.
+    pub fn percent_empty(&self) -> f64 {
+        100.0 * (1.0 - self.occupied_voxels as f64 / self.dense_voxels() as f64)
+    }
+    pub fn total_bytes(&self) -> u64 {
+        self.payload_bytes + self.index_bytes
+    }
+}
+
+/// The sparse grid. Build it with [`SparseGrid::from_dense`] or [`GridBuilder`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct SparseGrid {
+    resolution: u32,
+    bricks_per_axis: u32,
+    origin: [f32; 3],
+    voxel_size: f32,
+    brick_table: Vec<u32>,
+    bricks: Vec<Brick>,
+    occupied: u32,
+    sigma_t: ChannelData,
+    gamma: ChannelData,
+    extra: Vec<(ChannelKind, ChannelData)>,
+}
+
+impl SparseGrid {
+    /// A grid from dense arrays of `n^3` values, x fastest then y then z (the layout of a NumPy
+    /// array of shape `(nz, ny, nx)`). Voxels with `sigma_t == 0` are empty; `gamma = None`
+    /// means exponential everywhere (`gamma = 1`, stored once).
+    pub fn from_dense(n: u32, sigma_t: &[f32], gamma: Option<&[f32]>) -> Result<SparseGrid, GridError> {
+        let mut builder = GridBuilder::new(n)?;
+        let expected = (n as usize).pow(3);
+        if sigma_t.len() != expected {
+            return Err(GridError::Shape { channel: "sigma_t", expected, found: sigma_t.len() });
+        }
+        if let Some(g) = gamma {
+            if g.len() != expected {
+                return Err(GridError::Shape { channel: "gamma", expected, found: g.len() });
+            }
+        }
+        let mut index = 0usize;
+        for k in 0..n {
+            for j in 0..n {
+                for i in 0..n {
+                    let s = sigma_t.get(index).copied().unwrap_or(0.0);
+                    if !(s >= 0.0) || !s.is_finite() {
+                        return Err(GridError::Value { channel: "sigma_t", index, value: s });
+                    }
+                    if s > 0.0 {
+                        let g = gamma.and_then(|g| g.get(index).copied()).unwrap_or(1.0);
+                        if !(0.0..=1.0).contains(&g) {
+                            return Err(GridError::Value { channel: "gamma", index, value: g });
+                        }
+                        builder.insert(i, j, k, s, g);
+                    }
+                    index += 1;
+                }
+            }
+        }
+        Ok(builder.build())
+    }
+
+    /// Resolution `n` of the `n^3` grid.
+    #[inline]
+    pub fn resolution(&self) -> u32 {
+        self.resolution
+    }
+    /// Bricks along one axis, `ceil(n / 8)`.
+    #[inline]
+    pub fn bricks_per_axis(&self) -> u32 {
+        self.bricks_per_axis
+    }
+    /// World position of the grid's corner `(0, 0, 0)`.
+    #[inline]
+    pub fn origin(&self) -> [f32; 3] {
+        self.origin
+    }
+    /// World edge length of a voxel.
+    #[inline]
+    pub fn voxel_size(&self) -> f32 {
+        self.voxel_size
+    }
+    /// Places the grid at `origin` with voxels of edge `voxel_size` (world units).
+    pub fn with_placement(mut self, origin: [f32; 3], voxel_size: f32) -> Result<SparseGrid, GridError> {
+        if !(voxel_size > 0.0 && voxel_size.is_finite() && origin.iter().all(|c| c.is_finite())) {
+            return Err(GridError::Placement);
+        }
+        self.origin = origin;
+        self.voxel_size = voxel_size;
+        Ok(self)
+    }
+    /// Occupied voxels.
+    #[inline]
+    pub fn occupied_voxels(&self) -> u32 {
+        self.occupied
+    }
+    /// The occupied bricks, in brick-id order.
+    #[inline]
+    pub fn bricks(&self) -> &[Brick] {
+        &self.bricks
+    }
+    /// The dense brick table (x fastest), [`EMPTY_BRICK`] for empty bricks.
+    #[inline]
+    pub fn brick_table(&self) -> &[u32] {
+        &self.brick_table
+    }
+    /// The brick at brick coordinates `(bx, by, bz)`, if occupied (and inside the grid).
+    #[inline(always)]
+    pub fn brick(&self, bx: u32, by: u32, bz: u32) -> Option<&Brick> {
+        let b = self.bricks_per_axis;
+        if bx >= b || by >= b || bz >= b {
+            return None;
+        }
+        let id = *self.brick_table.get((bx + b * (by + b * bz)) as usize)?;
+        self.bricks.get(id as usize)
+    }
+    /// Payload slot of voxel `(i, j, k)`, if occupied.
+    #[inline(always)]
+    pub fn slot(&self, i: u32, j: u32, k: u32) -> Option<u32> {
+        self.brick(i >> 3, j >> 3, k >> 3)?.slot(i, j, k)
+    }
+    /// `(sigma_t, gamma)` of voxel `(i, j, k)`; `(0, 1)` for empty voxels and outside the grid.
+    #[inline]
+    pub fn voxel(&self, i: u32, j: u32, k: u32) -> (f32, f32) {
+        match self.slot(i, j, k) {
+            Some(slot) => (self.sigma_t.at(slot), self.gamma.at(slot)),
+            None => (0.0, 1.0),
+        }
+    }
+    /// The extinction channel.
+    #[inline]
+    pub fn sigma_t(&self) -> &ChannelData {
+        &self.sigma_t
+    }
+    /// The transmittance-mode channel.
+    #[inline]
+    pub fn gamma(&self) -> &ChannelData {
+        &self.gamma
+    }
+    /// Further channels (albedo, ...), in the order they were added.
+    #[inline]
+    pub fn extra_channels(&self) -> &[(ChannelKind, ChannelData)] {
+        &self.extra
+    }
+    /// Adds a channel of one value per occupied voxel (payload-slot order), stored once if
+    /// constant.
+    pub fn add_channel(&mut self, kind: ChannelKind, values: Vec<f32>) -> Result<(), GridError> {
+        if matches!(kind, ChannelKind::SigmaT | ChannelKind::Gamma) || self.extra.iter().any(|(k, _)| *k == kind) {
+            return Err(GridError::DuplicateChannel(kind.name()));
+        }
+        if values.len() != self.occupied as usize {
+            return Err(GridError::Shape { channel: kind.name(), expected: self.occupied as usize, found: values.len() });
+        }
+        self.extra.push((kind, ChannelData::compact(values)));
+        Ok(())
+    }
+    /// Bytes of payload read when visiting one occupied voxel for `(sigma_t, gamma)`.
+    #[inline]
+    pub fn bytes_per_voxel_visit(&self) -> usize {
+        self.sigma_t.bytes_per_voxel() + self.gamma.bytes_per_voxel()
+    }
+
+    /// Memory split into payload and index.
+    pub fn memory(&self) -> MemoryReport {
+        let payload = self.sigma_t.payload_bytes()
+            + self.gamma.payload_bytes()
+            + self.extra.iter().map(|(_, c)| c.payload_bytes()).sum::<usize>();
+        let index = self.brick_table.len() * 4 + self.bricks.len() * core::mem::size_of::<Brick>();
+        MemoryReport {
+            resolution: self.resolution,
+            occupied_voxels: u64::from(self.occupied),
+            occupied_bricks: self.bricks.len() as u64,
+            payload_bytes: payload as u64,
+            index_bytes: index as u64,
+        }
+    }
+
+    /// Assembles a grid from parts already validated by the file reader.
+    pub(crate) fn from_parts(parts: GridParts) -> Result<SparseGrid, GridError> {
+        let GridParts { resolution, origin, voxel_size, brick_table, bricks, sigma_t, gamma, extra } = parts;
+        let bricks_per_axis = resolution.div_ceil(BRICK_EDGE);
+        let occupied = bricks.iter().map(Brick::count).sum();
+        SparseGrid {
+            resolution,
+            bricks_per_axis,
+            origin: [0.0; 3],
+            voxel_size: 1.0,
+            brick_table,
+            bricks,
+            occupied,
+            sigma_t,
+            gamma,
+            extra,
+        }
+        .with_placement(origin, voxel_size)
+    }
+}
+
+/// The raw parts of a grid (what the file format stores).
+#[derive(Clone, Debug)]
+pub(crate) struct GridParts {
+    pub resolution: u32,
+    pub origin: [f32; 3],
+    pub voxel_size: f32,
+    pub brick_table: Vec<u32>,
+    pub bricks: Vec<Brick>,
+    pub sigma_t: ChannelData,
+    pub gamma: ChannelData,
+    pub extra: Vec<(ChannelKind, ChannelData)>,
+}
+
+/// Collects occupied voxels in any order and packs them into a [`SparseGrid`].
+#[derive(Clone, Debug)]
+pub struct GridBuilder {
+    resolution: u32,
+    voxels: Vec<(u32, f32, f32)>,
+}
+
+impl GridBuilder {
+    /// An empty `n^3` grid.
+    pub fn new(n: u32) -> Result<GridBuilder, GridError> {
+        if n == 0 || n > MAX_RESOLUTION {
+            return Err(GridError::Resolution(u64::from(n)));
+        }
+        Ok(GridBuilder { resolution: n, voxels: Vec::new() })
+    }
+    /// Sets voxel `(i, j, k)` (later inserts of the same voxel win). Coordinates outside the grid
+    /// and `sigma_t <= 0` are ignored.
+    pub fn insert(&mut self, i: u32, j: u32, k: u32, sigma_t: f32, gamma: f32) {
+        let n = self.resolution;
+        if i < n && j < n && k < n && sigma_t > 0.0 {
+            self.voxels.push((self.key(i, j, k), sigma_t, gamma));
+        }
+    }
+    /// Sort key: brick id (x fastest) then local index, so payload follows brick order.
+    fn key(&self, i: u32, j: u32, k: u32) -> u32 {
+        let b = self.resolution.div_ceil(BRICK_EDGE);
+        let brick = (i >> 3) + b * ((j >> 3) + b * (k >> 3));
+        brick * BRICK_VOXELS as u32 + ((i & 7) + 8 * (j & 7) + 64 * (k & 7))
+    }
+    /// Packs the voxels.
+    pub fn build(mut self) -> SparseGrid {
+        let n = self.resolution;
+        let b = n.div_ceil(BRICK_EDGE);
+        // Stable sort keeps insertion order among duplicates; keep the last of each key.
+        self.voxels.sort_by_key(|v| v.0);
+        let mut unique: Vec<(u32, f32, f32)> = Vec::with_capacity(self.voxels.len());
+        for v in self.voxels {
+            match unique.last_mut() {
+                Some(last) if last.0 == v.0 => *last = v,
+                _ => unique.push(v),
+            }
+        }
+        let mut brick_table = vec![EMPTY_BRICK; (b as usize).pow(3)];
+        let mut bricks: Vec<Brick> = Vec::new();
+        let mut current = u32::MAX;
+        for (slot, &(key, _, _)) in unique.iter().enumerate() {
+            let brick_id = key / BRICK_VOXELS as u32;
+            let local = key % BRICK_VOXELS as u32;
+            if brick_id != current {
+                current = brick_id;
+                if let Some(entry) = brick_table.get_mut(brick_id as usize) {
+                    *entry = bricks.len() as u32;
+                }
+                bricks.push(Brick { mask: [0; 8], first: slot as u32, prefix: [0; 8] });
+            }
+            if let Some(brick) = bricks.last_mut() {
+                if let Some(word) = brick.mask.get_mut((local / 64) as usize) {
+                    *word |= 1u64 << (local % 64);
+                }
+            }
+        }
+        for brick in &mut bricks {
+            let mut running = 0u16;
+            for (prefix, word) in brick.prefix.iter_mut().zip(brick.mask) {
+                *prefix = running;
+                running += word.count_ones() as u16;
+            }
+        }
+        let sigma_t = ChannelData::compact(unique.iter().map(|v| v.1).collect());
+        let gamma = ChannelData::compact(unique.iter().map(|v| v.2).collect());
+        SparseGrid {
+            resolution: n,
+            bricks_per_axis: b,
+            origin: [0.0; 3],
+            voxel_size: 1.0 / n as f32,
+            brick_table,
+            bricks,
+            occupied: unique.len() as u32,
+            sigma_t,
+            gamma,
+            extra: Vec::new(),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+    use super::*;
+
+    /// A deterministic pseudo-random dense grid: ~`fill` of the voxels occupied.
+    fn dense(n: u32, fill: f64, seed: u64) -> (Vec<f32>, Vec<f32>) {
+        let mut s = seed | 1;
+        let mut next = move || {
+            s ^= s << 13;
+            s ^= s >> 7;
+            s ^= s << 17;
+            (s >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let total = (n as usize).pow(3);
+        let mut sigma = vec![0.0; total];
+        let mut gamma = vec![0.0; total];
+        for (s, g) in sigma.iter_mut().zip(gamma.iter_mut()) {
+            if next() < fill {
+                *s = (0.1 + 10.0 * next()) as f32;
+                *g = next() as f32;
+            }
+        }
+        (sigma, gamma)
+    }
+
+    #[test]
+    fn lookups_match_the_dense_arrays() {
+        for &(n, fill) in &[(1u32, 1.0), (7, 0.3), (8, 0.05), (13, 0.5), (24, 0.4), (33, 0.02)] {
+            let (sigma, gamma) = dense(n, fill, u64::from(n) * 31);
+            let grid = SparseGrid::from_dense(n, &sigma, Some(&gamma)).unwrap();
+            let mut occupied = 0;
+            for k in 0..n {
+                for j in 0..n {
+                    for i in 0..n {
+                        let idx = (i + n * (j + n * k)) as usize;
+                        let (s, g) = grid.voxel(i, j, k);
+                        if sigma[idx] > 0.0 {
+                            occupied += 1;
+                            assert_eq!((s, g), (sigma[idx], gamma[idx]), "n={n} ({i},{j},{k})");
+                        } else {
+                            assert_eq!(grid.slot(i, j, k), None);
+                            assert_eq!((s, g), (0.0, 1.0));
+                        }
+                    }
+                }
+            }
+            assert_eq!(grid.occupied_voxels(), occupied);
+            assert_eq!(grid.voxel(n, 0, 0), (0.0, 1.0));
+            assert_eq!(grid.voxel(u32::MAX, u32::MAX, 0), (0.0, 1.0));
+        }
+    }
+
+    #[test]
+    fn memory_is_payload_plus_index() {
+        let n = 64;
+        let (sigma, gamma) = dense(n, 0.02, 5);
+        let grid = SparseGrid::from_dense(n, &sigma, Some(&gamma)).unwrap();
+        let m = grid.memory();
+        assert_eq!(m.payload_bytes, m.occupied_voxels * 8);
+        let bricks = u64::from(n / 8).pow(3);
+        assert_eq!(m.index_bytes, bricks * 4 + m.occupied_bricks * core::mem::size_of::<Brick>() as u64);
+        assert!(m.percent_empty() > 97.0 && m.percent_empty() < 99.0);
+    }
+
+    #[test]
+    fn constant_channels_are_stored_once() {
+        let n = 16;
+        let (sigma, _) = dense(n, 0.3, 9);
+        let exp_only = SparseGrid::from_dense(n, &sigma, None).unwrap();
+        assert_eq!(exp_only.gamma(), &ChannelData::Constant(1.0));
+        assert_eq!(exp_only.memory().payload_bytes, u64::from(exp_only.occupied_voxels()) * 4);
+        assert_eq!(exp_only.bytes_per_voxel_visit(), 4);
+        let flat = vec![2.5f32; (n as usize).pow(3)];
+        let solid = SparseGrid::from_dense(n, &flat, None).unwrap();
+        assert_eq!(solid.memory().payload_bytes, 0);
+        assert_eq!(solid.voxel(3, 4, 5), (2.5, 1.0));
+    }
+
+    #[test]
+    fn bad_input_is_rejected_with_the_reason() {
+        assert_eq!(GridBuilder::new(0).unwrap_err(), GridError::Resolution(0));
+        assert!(matches!(SparseGrid::from_dense(2, &[1.0; 7], None), Err(GridError::Shape { found: 7, .. })));
+        let mut s = vec![0.0; 8];
+        s[3] = f32::NAN;
+        assert!(matches!(SparseGrid::from_dense(2, &s, None), Err(GridError::Value { index: 3, .. })));
+        s[3] = -1.0;
+        assert!(SparseGrid::from_dense(2, &s, None).is_err());
+        let g = vec![1.5; 8];
+        assert!(matches!(SparseGrid::from_dense(2, &[1.0; 8], Some(&g)), Err(GridError::Value { channel: "gamma", .. })));
+        let grid = SparseGrid::from_dense(2, &[1.0; 8], None).unwrap();
+        assert_eq!(grid.clone().with_placement([0.0; 3], 0.0).unwrap_err(), GridError::Placement);
+    }
+
+    #[test]
+    fn builder_keeps_the_last_insert() {
+        let mut b = GridBuilder::new(4).unwrap();
+        b.insert(1, 2, 3, 1.0, 0.5);
+        b.insert(1, 2, 3, 2.0, 0.25);
+        b.insert(9, 0, 0, 1.0, 1.0);
+        let grid = b.build();
+        assert_eq!(grid.occupied_voxels(), 1);
+        assert_eq!(grid.voxel(1, 2, 3), (2.0, 0.25));
+    }
+}
