@@ -1,15 +1,12 @@
 //! `nonexp kernel FN [--f64]`: the core functions as a stdin/stdout filter, for scripting and for
 //! checking the core from outside.
 
-use std::fmt::Display;
-use std::io::{self, BufRead, BufWriter, Write};
-use std::num::ParseFloatError;
-use std::str::FromStr;
+use std::io::{self, BufRead, Write};
 
 use clap::{Args, ValueEnum};
-use nonexp_core::{inverse, kernel, lambert_w, reference, step, Precision};
+use nonexp_core::{inverse, kernel, lambert_w, reference, step};
 
-use crate::error::UsageError;
+use crate::csv_filter::{for_each_row, parse_fields, run_stdio, Number, RowError, Shortest};
 
 pub const LONG_ABOUT: &str = "\
 Evaluate a core function on CSV rows read from stdin and write one result per line to stdout.
@@ -81,51 +78,6 @@ pub struct KernelArgs {
     pub f64: bool,
 }
 
-/// Why a run stopped early.
-#[derive(Debug)]
-pub enum KernelError {
-    /// A malformed input row (exit status 2).
-    Input { line: u64, message: String },
-    /// Reading stdin or writing stdout failed (exit status 1).
-    Io(io::Error),
-}
-
-impl From<io::Error> for KernelError {
-    fn from(err: io::Error) -> Self {
-        KernelError::Io(err)
-    }
-}
-
-/// A float type the filter works in.
-trait Number: Precision + FromStr<Err = ParseFloatError> + Display + std::fmt::LowerExp {
-    fn to_f64(self) -> f64;
-}
-
-/// The shortest round-trip digits, positional for moderate magnitudes and with an exponent
-/// outside [1e-5, 1e16) (as Python's repr does), so 1e-30 stays `1e-30`.
-struct Shortest<P>(P);
-
-impl<P: Number> Display for Shortest<P> {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        let a = self.0.to_f64().abs();
-        if a.is_finite() && a != 0.0 && !(1e-5..1e16).contains(&a) {
-            write!(f, "{:e}", self.0)
-        } else {
-            write!(f, "{}", self.0)
-        }
-    }
-}
-impl Number for f32 {
-    fn to_f64(self) -> f64 {
-        f64::from(self)
-    }
-}
-impl Number for f64 {
-    fn to_f64(self) -> f64 {
-        self
-    }
-}
-
 /// Largest Newton step count `kernel newton` accepts.
 const MAX_NEWTON_STEPS: f64 = 64.0;
 
@@ -134,51 +86,16 @@ fn parse_row<P: Number>(
     function: Function,
     line: u64,
     values: &mut Vec<P>,
-) -> Result<(), KernelError> {
-    let names = function.fields();
-    let fields: Vec<&str> = text.split(',').collect();
-    if fields.len() != names.len() {
-        let plural = if names.len() == 1 { "" } else { "s" };
-        return Err(KernelError::Input {
-            line,
-            message: format!(
-                "expected {} field{plural} ({}), found {}",
-                names.len(),
-                names.join(","),
-                fields.len()
-            ),
-        });
-    }
-    values.clear();
-    for (index, (field, name)) in fields.iter().zip(names).enumerate() {
-        let field = field.trim();
-        if field.is_empty() {
-            return Err(KernelError::Input {
+) -> Result<(), RowError> {
+    parse_fields(text, function.fields(), line, values)?;
+    if function == Function::Newton {
+        let k = values.get(2).map_or(f64::NAN, |v| v.to_f64());
+        if !(k.fract() == 0.0 && (0.0..=MAX_NEWTON_STEPS).contains(&k)) {
+            let field = text.split(',').nth(2).unwrap_or("").trim();
+            return Err(RowError::Input {
                 line,
-                message: format!("field {} ({name}) is empty", index + 1),
+                message: format!("field 3 (k): {field:?} is not a whole number of steps in 0..={MAX_NEWTON_STEPS}"),
             });
-        }
-        match field.parse::<P>() {
-            Ok(v) if function == Function::Newton && index == 2 => {
-                let k = v.to_f64();
-                if !(k.fract() == 0.0 && (0.0..=MAX_NEWTON_STEPS).contains(&k)) {
-                    return Err(KernelError::Input {
-                        line,
-                        message: format!("field 3 (k): {field:?} is not a whole number of steps in 0..={MAX_NEWTON_STEPS}"),
-                    });
-                }
-                values.push(v);
-            }
-            Ok(v) => values.push(v),
-            Err(err) => {
-                return Err(KernelError::Input {
-                    line,
-                    message: format!(
-                        "field {} ({name}): {field:?} is not a number ({err})",
-                        index + 1
-                    ),
-                })
-            }
         }
     }
     Ok(())
@@ -207,44 +124,27 @@ fn write_result<P: Number, W: Write>(out: &mut W, function: Function, v: &[P]) -
     }
 }
 
-fn filter_as<P: Number, R: BufRead, W: Write>(
+fn filter_as<P: Number, R: BufRead + ?Sized, W: Write>(
     function: Function,
     input: &mut R,
     out: &mut W,
-) -> Result<(), KernelError> {
-    let mut raw = Vec::new();
+) -> Result<(), RowError> {
     let mut values: Vec<P> = Vec::with_capacity(3);
-    let mut line: u64 = 0;
-    loop {
-        raw.clear();
-        if input.read_until(b'\n', &mut raw)? == 0 {
-            break;
-        }
-        line += 1;
-        let Ok(text) = std::str::from_utf8(&raw) else {
-            return Err(KernelError::Input {
-                line,
-                message: "not valid UTF-8".to_string(),
-            });
-        };
-        let text = text.trim();
-        if text.is_empty() || text.starts_with('#') {
-            continue;
-        }
+    for_each_row(input, |line, text| {
         parse_row(text, function, line, &mut values)?;
         write_result(out, function, &values)?;
-    }
-    Ok(())
+        Ok(())
+    })
 }
 
 /// Runs the filter from `input` to `out`. Results written before an error stay written (the
 /// caller flushes `out` in every case).
-pub fn filter<R: BufRead, W: Write>(
+pub fn filter<R: BufRead + ?Sized, W: Write>(
     function: Function,
     f64: bool,
     input: &mut R,
     out: &mut W,
-) -> Result<(), KernelError> {
+) -> Result<(), RowError> {
     if f64 {
         filter_as::<f64, R, W>(function, input, out)
     } else {
@@ -254,27 +154,7 @@ pub fn filter<R: BufRead, W: Write>(
 
 /// `nonexp kernel`: stdin to stdout. A closed stdout (broken pipe) ends the run quietly.
 pub fn run(args: &KernelArgs) -> anyhow::Result<()> {
-    let stdin = io::stdin();
-    let mut input = stdin.lock();
-    let mut out = BufWriter::with_capacity(1 << 16, io::stdout().lock());
-    let result = filter(args.function, args.f64, &mut input, &mut out);
-    let flushed = out.flush();
-    let broken_pipe = |e: &io::Error| e.kind() == io::ErrorKind::BrokenPipe;
-    match result {
-        Err(KernelError::Io(e)) if broken_pipe(&e) => Ok(()),
-        Err(KernelError::Io(e)) => {
-            Err(anyhow::Error::new(e).context("kernel: reading stdin or writing stdout"))
-        }
-        Err(KernelError::Input { line, message }) => {
-            // Rows before the bad one are already out; a flush failure does not hide the cause.
-            Err(UsageError(format!("line {line}: {message}")).into())
-        }
-        Ok(()) => match flushed {
-            Err(e) if broken_pipe(&e) => Ok(()),
-            Err(e) => Err(anyhow::Error::new(e).context("kernel: writing stdout")),
-            Ok(()) => Ok(()),
-        },
-    }
+    run_stdio("kernel", |input, out| filter(args.function, args.f64, input, out))
 }
 
 #[cfg(test)]
@@ -286,8 +166,8 @@ mod tests {
         let result = filter(function, f64, &mut input.as_bytes(), &mut out);
         let err = match result {
             Ok(()) => None,
-            Err(KernelError::Input { line, message }) => Some((line, message)),
-            Err(KernelError::Io(e)) => Some((0, e.to_string())),
+            Err(RowError::Input { line, message }) => Some((line, message)),
+            Err(RowError::Io(e)) => Some((0, e.to_string())),
         };
         (String::from_utf8_lossy(&out).into_owned(), err)
     }

@@ -5,6 +5,7 @@
 
 mod atomic;
 mod chart;
+mod csv_filter;
 mod demo;
 mod error;
 mod font;
