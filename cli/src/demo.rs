@@ -11,6 +11,7 @@ use crate::chart::inverse::{self, fmt_ulp};
 use crate::chart::MeasureArgs;
 use crate::error::UsageError;
 use crate::measure::{self, csv_number, Measurement};
+use crate::render_cmd;
 
 pub const LONG_ABOUT: &str = "\
 Write every demo artefact into one directory (created if missing; files are replaced atomically):
@@ -19,6 +20,9 @@ Write every demo artefact into one directory (created if missing; files are repl
   inverse.csv   the numbers of panel A: method,ns_per_eval,max_ulp,median_ulp,nonfinite_fraction
   accuracy.md   table of ours vs Newton-1..8 vs the literal closed form, in f32
   accuracy.csv  the same table: method,ns_per_eval,max_ulp,median_ulp,nonfinite_fraction,max_roundtrip_error
+  shell128.nxg  the embedded grid scenes::shell(128) (hollow sphere, sigma_t = 20, gamma varying over the surface) as a grid file, for 'nonexp transmittance' and 'nonexp render-transmittance'
+  transmittance.exr / .png       its transmittance, 400x250 default camera, exact DDA, non-exponential (one f32 channel Y; 8-bit sRGB preview)
+  transmittance_exp.exr / .png   the same with Beer-Lambert (exponential)
 
 Accuracy: error of tau in ulp of f32 against the f64 inverse of the same f32 inputs (max, \
 median), the fraction of NaN/inf results, and the largest round-trip error |f(tau) - y| \
@@ -159,5 +163,37 @@ pub fn run(args: &DemoArgs) -> Result<()> {
     for p in [&png, &csv, &md_path, &acc_csv_path] {
         println!("wrote {}", p.display());
     }
+    render_shell(dir)
+}
+
+/// The transmittance images of the embedded shell, non-exponential and exponential.
+fn render_shell(dir: &Path) -> Result<()> {
+    use nonexp_simd::march::MarchOptions;
+    use nonexp_simd::scenes::{shell, Camera};
+    let (w, h) = (400, 250);
+    let grid = shell(128);
+    let grid_path = dir.join("shell128.nxg");
+    nonexp_simd::format::save(&grid, &grid_path).with_context(|| format!("writing {}", grid_path.display()))?;
+    println!("\nTransmittance of shell(128) ({} occupied voxels), {w}x{h} default camera, exact DDA:", grid.occupied_voxels());
+    let camera = Camera::default();
+    for (name, options) in [
+        ("transmittance", MarchOptions::exact()),
+        ("transmittance_exp", MarchOptions::exact().exponential()),
+    ] {
+        let start = std::time::Instant::now();
+        let pixels = render_cmd::render(&grid, &camera, w, h, &options, None);
+        let secs = start.elapsed().as_secs_f64();
+        let (exr, png) = render_cmd::write_images(&dir.join(format!("{name}.exr")), w, h, &pixels)?;
+        let (mean, min, below) = render_cmd::summary(&pixels);
+        println!(
+            "{:<18} {:.3} M rays/s, mean T {mean:.4}, min T {min:.4}, {:.1}% of pixels below 1",
+            if options.exponential { "exponential" } else { "non-exponential" },
+            f64::from(w * h) / secs.max(1e-9) / 1e6,
+            100.0 * below
+        );
+        println!("wrote {}", exr.display());
+        println!("wrote {}", png.display());
+    }
+    println!("wrote {}", grid_path.display());
     Ok(())
 }

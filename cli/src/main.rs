@@ -4,15 +4,21 @@
 //! turns errors into exit statuses (0 success, 1 runtime failure, 2 usage or input error).
 
 mod atomic;
+mod bench_cmd;
 mod chart;
 mod csv_filter;
 mod demo;
 mod error;
 mod font;
+mod grid_input;
+mod import_cmd;
 mod kernel_cmd;
 mod measure;
 mod progress;
+mod reference;
+mod render_cmd;
 mod sweep;
+mod transmittance_cmd;
 
 use std::process::ExitCode;
 
@@ -32,6 +38,13 @@ Examples:
   printf '0,0.5\\n1,1\\n' | nonexp kernel eval       # T = f(tau, gamma) per row, f32
   echo '0.5,1' | nonexp kernel inverse --f64         # tau = -ln 0.5 in f64
   nonexp chart inverse -o out/inverse.png            # chart + out/inverse.csv
+  nonexp import sigma.npy --gamma gamma.npy -o g.nxg # dense volume -> sparse grid file
+  echo '-1,0.5,0.5,2,0.5,0.5' | nonexp transmittance g.nxg   # T along a segment (exact DDA)
+  nonexp transmittance g.nxg --march 0.5 --exp < segs.csv  # fixed-step trilinear, Beer-Lambert
+  nonexp render-transmittance g.nxg --res 400x250 -o out/t.exr  # + out/t.png preview
+  nonexp chart march -o out/march.png                # marcher error vs time + out/march.csv
+  nonexp bench --json                                # headline speed ratios as JSON
+  nonexp bench --grid g.npy --segments segs.csv --exp   # throughput on given files
   nonexp demo                                        # everything into out/demo/";
 
 #[derive(Parser)]
@@ -52,6 +65,18 @@ enum Command {
     /// Write every demo artefact (charts, accuracy tables) into one directory.
     #[command(long_about = demo::LONG_ABOUT)]
     Demo(demo::DemoArgs),
+    /// Import a dense sigma_t (and gamma) .npy/.vol volume into a sparse grid file.
+    #[command(long_about = import_cmd::LONG_ABOUT)]
+    Import(import_cmd::ImportArgs),
+    /// Transmittance through a grid along segments x0,y0,z0,x1,y1,z1 read from stdin.
+    #[command(long_about = transmittance_cmd::LONG_ABOUT, after_help = grid_input::GRID_HELP)]
+    Transmittance(transmittance_cmd::TransmittanceArgs),
+    /// Render the transmittance through a grid (pinhole camera) to an EXR plus a PNG preview.
+    #[command(name = "render-transmittance", long_about = render_cmd::LONG_ABOUT, after_help = grid_input::GRID_HELP)]
+    RenderTransmittance(render_cmd::RenderArgs),
+    /// Measure the headline speed ratios (packet vs scalar, nonexp vs exp, cores, inverse).
+    #[command(long_about = bench_cmd::LONG_ABOUT)]
+    Bench(bench_cmd::BenchArgs),
 }
 
 fn run(cli: Cli) -> anyhow::Result<()> {
@@ -59,6 +84,10 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Kernel(args) => kernel_cmd::run(&args),
         Command::Chart(cmd) => chart::run(&cmd),
         Command::Demo(args) => demo::run(&args),
+        Command::Import(args) => import_cmd::run(&args),
+        Command::Transmittance(args) => transmittance_cmd::run(&args),
+        Command::RenderTransmittance(args) => render_cmd::run(&args),
+        Command::Bench(args) => bench_cmd::run(&args),
     }
 }
 

@@ -231,6 +231,9 @@ pub struct SparseGrid {
     sigma_t: ChannelData,
     gamma: ChannelData,
     extra: Vec<(ChannelKind, ChannelData)>,
+    /// Derived from the masks: one bit per brick cell of the halo-padded brick grid
+    /// (`(b + 2)^3`, offset 1) saying whether trilinear interpolation can be non-zero there.
+    support: Vec<u64>,
 }
 
 impl SparseGrid {
@@ -364,6 +367,21 @@ impl SparseGrid {
         self.extra.push((kind, ChannelData::compact(values)));
         Ok(())
     }
+    /// Whether trilinear interpolation (voxel centres at `i + 1/2`, empty voxels 0) can be
+    /// non-zero anywhere in brick cell `(cx, cy, cz)`, which covers voxel coordinates
+    /// `[8c, 8c + 8)` per axis. Cells `-1` and `b` (one past the last brick) are valid too,
+    /// since interpolation reaches half a voxel outside the grid; anything further is `false`.
+    /// A fixed-step marcher skips cells where this is false without changing its result.
+    #[inline(always)]
+    pub fn interpolation_support(&self, cx: i32, cy: i32, cz: i32) -> bool {
+        let padded = self.bricks_per_axis as i64 + 2;
+        let (x, y, z) = (i64::from(cx) + 1, i64::from(cy) + 1, i64::from(cz) + 1);
+        if !(0..padded).contains(&x) || !(0..padded).contains(&y) || !(0..padded).contains(&z) {
+            return false;
+        }
+        let index = (x + padded * (y + padded * z)) as usize;
+        self.support.get(index / 64).is_some_and(|w| w >> (index % 64) & 1 == 1)
+    }
     /// Bytes of payload read when visiting one occupied voxel for `(sigma_t, gamma)`.
     #[inline]
     pub fn bytes_per_voxel_visit(&self) -> usize {
@@ -390,6 +408,7 @@ impl SparseGrid {
         let GridParts { resolution, origin, voxel_size, brick_table, bricks, sigma_t, gamma, extra } = parts;
         let bricks_per_axis = resolution.div_ceil(BRICK_EDGE);
         let occupied = bricks.iter().map(Brick::count).sum();
+        let support = interpolation_support(bricks_per_axis, &brick_table, &bricks);
         SparseGrid {
             resolution,
             bricks_per_axis,
@@ -401,6 +420,7 @@ impl SparseGrid {
             sigma_t,
             gamma,
             extra,
+            support,
         }
         .with_placement(origin, voxel_size)
     }
@@ -489,6 +509,7 @@ impl GridBuilder {
         }
         let sigma_t = ChannelData::compact(unique.iter().map(|v| v.1).collect());
         let gamma = ChannelData::compact(unique.iter().map(|v| v.2).collect());
+        let support = interpolation_support(b, &brick_table, &bricks);
         SparseGrid {
             resolution: n,
             bricks_per_axis: b,
@@ -500,8 +521,61 @@ impl GridBuilder {
             sigma_t,
             gamma,
             extra: Vec::new(),
+            support,
         }
     }
+}
+
+/// The dilated brick mask behind [`SparseGrid::interpolation_support`]: brick cell `c` (over
+/// `-1..=b` per axis) is set when some occupied voxel lies within one voxel of it, i.e. in the
+/// voxel range `8c - 1 ..= 8c + 8`. Trilinear interpolation with voxel centres at `i + 1/2`
+/// reads voxels `floor(x - 1/2)` and the next one, so a sample anywhere in a cell that is not
+/// set reads only empty voxels and is exactly zero.
+fn interpolation_support(b: u32, brick_table: &[u32], bricks: &[Brick]) -> Vec<u64> {
+    let padded = b as usize + 2;
+    let mut bits = vec![0u64; (padded * padded * padded).div_ceil(64)];
+    let b = b as usize;
+    for bz in 0..b {
+        for by in 0..b {
+            for bx in 0..b {
+                let Some(brick) = brick_table.get(bx + b * (by + b * bz)).and_then(|&id| bricks.get(id as usize)) else {
+                    continue;
+                };
+                // Which of the 27 neighbour cells an occupied voxel of this brick reaches:
+                // offset -1 on an axis needs local coordinate 0, offset +1 needs 7.
+                let mut reach = 0u32;
+                for (z, &word) in brick.mask.iter().enumerate() {
+                    let mut w = word;
+                    while w != 0 {
+                        let bit = w.trailing_zeros() as usize;
+                        w &= w - 1;
+                        let local = [bit & 7, bit >> 3, z];
+                        let sets = local.map(|c| [c == 0, true, c == 7]);
+                        for (dz, &oz) in sets[2].iter().enumerate() {
+                            for (dy, &oy) in sets[1].iter().enumerate() {
+                                for (dx, &ox) in sets[0].iter().enumerate() {
+                                    if ox && oy && oz {
+                                        reach |= 1 << (dx + 3 * (dy + 3 * dz));
+                                    }
+                                }
+                            }
+                        }
+                    }
+                }
+                for d in 0..27usize {
+                    if reach >> d & 1 == 1 {
+                        // Cell (bx + dx - 1) sits at padded index (bx + dx).
+                        let (cx, cy, cz) = (bx + d % 3, by + (d / 3) % 3, bz + d / 9);
+                        let index = cx + padded * (cy + padded * cz);
+                        if let Some(word) = bits.get_mut(index / 64) {
+                            *word |= 1 << (index % 64);
+                        }
+                    }
+                }
+            }
+        }
+    }
+    bits
 }
 
 #[cfg(test)]

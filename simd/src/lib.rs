@@ -27,8 +27,16 @@
 //! same bounds.
 #![forbid(unsafe_code)]
 
+mod atomic_file;
+pub mod dense;
+pub mod format;
+pub mod counters;
 pub mod grid;
 pub mod lanes;
+pub mod march;
 mod math;
+pub mod packet;
+pub mod scenes;
+pub mod traverse;
 
 pub use lanes::{F32x8, M32x8};

@@ -1,6 +1,7 @@
 //! `nonexp chart …`: charts rendered to PNG with the numbers behind them as CSV.
 
 pub mod inverse;
+pub mod march;
 
 use clap::{Args, Subcommand};
 
@@ -12,6 +13,10 @@ pub enum ChartCommand {
     /// Newton-1..8 (the official operator) and the literal closed form.
     #[command(long_about = inverse::LONG_ABOUT)]
     Inverse(InverseArgs),
+    /// Grid marchers: error against time of the exact DDA and fixed-step marching (several
+    /// step sizes), exponential and non-exponential, on the embedded shell scene.
+    #[command(long_about = march::LONG_ABOUT)]
+    March(march::MarchArgs),
 }
 
 /// How much `chart inverse` (and `demo`) measures.
@@ -56,5 +61,6 @@ pub struct InverseArgs {
 pub fn run(cmd: &ChartCommand) -> anyhow::Result<()> {
     match cmd {
         ChartCommand::Inverse(args) => inverse::run(args),
+        ChartCommand::March(args) => march::run(args),
     }
 }

@@ -1,0 +1,120 @@
+//! Reading the GRID argument of `transmittance`, `render-transmittance` and `bench --grid`: a
+//! nonexp grid file (`format::load`), or a dense `.npy` / `.vol` sigma_t volume imported on the
+//! fly (`dense::import_dense`, gamma = 1).
+
+use std::io;
+use std::path::Path;
+
+use anyhow::{Context, Result};
+use nonexp_simd::dense::{import_dense, DenseKind};
+use nonexp_simd::format::{self, FormatError};
+use nonexp_simd::grid::SparseGrid;
+
+use crate::error::UsageError;
+
+/// What the GRID argument accepts (for `--help` texts).
+pub const GRID_HELP: &str = "\
+GRID is a nonexp grid file (written by 'nonexp import', conventionally .nxg; any extension \
+other than .npy/.vol is read as a grid file). A dense sigma_t volume (.npy float32 (nz, ny, nx) \
+or Mitsuba 3 .vol) is also accepted and imported on the fly as 'nonexp import' would, with \
+gamma = 1 everywhere (exponential). A missing, unreadable-as-grid or invalid file is an input \
+error (exit status 2) with a message naming the file and the problem.";
+
+fn usage(message: String) -> anyhow::Error {
+    UsageError(message).into()
+}
+
+/// Loads the grid `path` names; `role` names the argument in messages (e.g. "GRID").
+pub fn load(path: &Path, role: &str) -> Result<SparseGrid> {
+    if !path.exists() {
+        return Err(usage(format!("error: {}: no such file ({role})", path.display())));
+    }
+    if path.is_dir() {
+        return Err(usage(format!("error: {}: is a directory, expected a grid file ({role})", path.display())));
+    }
+    if DenseKind::of(path).is_some() {
+        return match import_dense(path, None) {
+            Ok(g) => Ok(g),
+            Err(e) if e.io_error().is_some() => Err(anyhow::Error::new(e).context(format!("reading {role}"))),
+            Err(e) => Err(usage(format!("error: {role}: {e}"))),
+        };
+    }
+    match format::load(path) {
+        Ok(g) => Ok(g),
+        Err(FormatError::Io(e)) if e.kind() != io::ErrorKind::UnexpectedEof => {
+            Err(e).with_context(|| format!("reading the grid file {} ({role})", path.display()))
+        }
+        Err(e) => Err(usage(format!("error: {}: not a valid nonexp grid file ({role}): {e}", path.display()))),
+    }
+}
+
+/// `"x,y,z"` as three finite numbers (a clap value parser).
+pub fn parse_vec3(text: &str) -> Result<[f64; 3], String> {
+    let parts: Vec<&str> = text.split(',').map(str::trim).collect();
+    if parts.len() != 3 {
+        return Err(format!("expected three comma-separated numbers x,y,z, found {:?}", text));
+    }
+    let mut v = [0.0; 3];
+    for (slot, p) in v.iter_mut().zip(&parts) {
+        let x: f64 = p.parse().map_err(|_| format!("{p:?} is not a number"))?;
+        if !x.is_finite() {
+            return Err(format!("{p:?} is not finite"));
+        }
+        *slot = x;
+    }
+    Ok(v)
+}
+
+/// A positive finite number of voxel lengths for `--march` (a clap value parser).
+pub fn parse_step(text: &str) -> Result<f32, String> {
+    let v: f32 = text.trim().parse().map_err(|_| format!("{text:?} is not a number"))?;
+    if !(v.is_finite() && v >= 1e-4) {
+        return Err(format!("{text:?}: the step must be a finite number of voxel lengths >= 0.0001"));
+    }
+    Ok(v)
+}
+
+/// The marching options of `--march STEP` / `--exp`.
+pub fn options(march: Option<f32>, exp: bool) -> nonexp_simd::march::MarchOptions {
+    use nonexp_simd::march::MarchOptions;
+    let o = match march {
+        Some(step) => MarchOptions::fixed_step(step),
+        None => MarchOptions::exact(),
+    };
+    if exp {
+        o.exponential()
+    } else {
+        o
+    }
+}
+
+/// One line describing the grid (resolution, occupancy, placement).
+pub fn describe(grid: &SparseGrid) -> String {
+    let o = grid.origin();
+    format!(
+        "{}^3, {} occupied voxels, origin ({}, {}, {}), voxel size {}",
+        grid.resolution(),
+        grid.occupied_voxels(),
+        o[0],
+        o[1],
+        o[2],
+        grid.voxel_size()
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn vec3_and_step() {
+        assert_eq!(parse_vec3("1, -2,3.5"), Ok([1.0, -2.0, 3.5]));
+        assert!(parse_vec3("1,2").is_err());
+        assert!(parse_vec3("1,2,x").is_err());
+        assert!(parse_vec3("1,2,inf").is_err());
+        assert_eq!(parse_step("0.5"), Ok(0.5));
+        for bad in ["0", "-1", "nan", "inf", "abc"] {
+            assert!(parse_step(bad).is_err(), "{bad}");
+        }
+    }
+}

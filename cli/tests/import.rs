@@ -1,0 +1,288 @@
+//! End-to-end tests of `nonexp import`: dense `.npy` files built byte by byte here, the report's
+//! numbers against the occupancy the test constructed, the written file read back, bad inputs
+//! (exit status 2 and a message naming the problem) and the never-overwrite-an-input rule.
+
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
+use std::fs;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use nonexp_simd::grid::{Brick, ChannelData};
+
+const BIN: &str = env!("CARGO_BIN_EXE_nonexp");
+
+fn run(args: &[&str]) -> Output {
+    Command::new(BIN)
+        .args(args)
+        .output()
+        .unwrap_or_else(|e| panic!("cannot start {BIN}: {e}"))
+}
+
+fn stdout(o: &Output) -> String {
+    String::from_utf8(o.stdout.clone()).unwrap()
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8(o.stderr.clone()).unwrap()
+}
+
+/// A version 1.0 `.npy` file of `descr` with the given shape and raw data.
+fn npy(descr: &str, shape: &str, data: &[u8]) -> Vec<u8> {
+    let mut header = format!("{{'descr': '{descr}', 'fortran_order': False, 'shape': {shape}, }}").into_bytes();
+    while (10 + header.len() + 1) % 64 != 0 {
+        header.push(b' ');
+    }
+    header.push(b'\n');
+    let mut bytes = b"\x93NUMPY\x01\x00".to_vec();
+    bytes.extend_from_slice(&(header.len() as u16).to_le_bytes());
+    bytes.extend_from_slice(&header);
+    bytes.extend_from_slice(data);
+    bytes
+}
+
+fn f32_npy(n: usize, values: &[f32]) -> Vec<u8> {
+    assert_eq!(values.len(), n * n * n);
+    let data: Vec<u8> = values.iter().flat_map(|v| v.to_le_bytes()).collect();
+    npy("<f4", &format!("({n}, {n}, {n})"), &data)
+}
+
+const N: usize = 20;
+
+/// sigma over 20^3: the 5 x 3 x 2 block at the origin (i < 5, j < 3, k < 2) with sigma = 1 + i,
+/// and voxel (19, 19, 19) with sigma = 7. That is 31 voxels in bricks (0,0,0) and (2,2,2) of
+/// the 3^3 brick table.
+fn sigma() -> Vec<f32> {
+    let mut s = vec![0.0f32; N * N * N];
+    for k in 0..2 {
+        for j in 0..3 {
+            for i in 0..5 {
+                s[i + N * (j + N * k)] = 1.0 + i as f32;
+            }
+        }
+    }
+    s[19 + N * (19 + N * 19)] = 7.0;
+    s
+}
+
+fn write(dir: &Path, name: &str, bytes: &[u8]) -> PathBuf {
+    let p = dir.join(name);
+    fs::write(&p, bytes).unwrap();
+    p
+}
+
+/// The value of `key` in the report (the text after the key, trimmed).
+fn field<'a>(report: &'a str, key: &str) -> &'a str {
+    report
+        .lines()
+        .find_map(|l| l.strip_prefix(key))
+        .unwrap_or_else(|| panic!("no {key:?} in {report}"))
+        .trim()
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+#[test]
+fn import_reports_the_known_occupancy() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let sigma_path = write(d, "sigma.npy", &f32_npy(N, &sigma()));
+    let out = d.join("grid.nxg");
+    let o = run(&["import", s(&sigma_path), "-o", s(&out)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let r = stdout(&o);
+    assert_eq!(field(&r, "resolution"), "20^3 (8000 voxels)");
+    // 31 of 8000 occupied: 99.6125 % empty.
+    assert_eq!(field(&r, "occupied voxels"), "31 (99.61% empty)");
+    assert!(field(&r, "bricks").starts_with("2 of 27 occupied"), "{r}");
+    assert_eq!(field(&r, "gamma"), "constant 1 (exponential everywhere)");
+    // Payload: 31 sigma values (gamma constant); index: 27 table entries + 2 brick records.
+    let index = 27 * 4 + 2 * std::mem::size_of::<Brick>();
+    assert_eq!(field(&r, "memory"), format!("payload 124 B, index {index} B, total {} B", 124 + index));
+    // File: header 64 + table 108 + 2 x 84 + sigma (8 + 31 x 4) + gamma constant (8 + 4) + CRC 4.
+    let file_len = 64 + 108 + 168 + 132 + 12 + 4;
+    assert_eq!(field(&r, "file size"), format!("{file_len} B"));
+    assert_eq!(fs::metadata(&out).unwrap().len(), file_len as u64);
+
+    // The file holds the dense input.
+    let grid = nonexp_simd::format::load(&out).unwrap();
+    let dense = sigma();
+    for k in 0..N as u32 {
+        for j in 0..N as u32 {
+            for i in 0..N as u32 {
+                let want = dense[i as usize + N * (j as usize + N * k as usize)];
+                assert_eq!(grid.voxel(i, j, k).0, want, "({i}, {j}, {k})");
+            }
+        }
+    }
+    assert_eq!((grid.origin(), grid.voxel_size()), ([0.0; 3], 1.0 / 20.0));
+
+    // With a per-voxel gamma (read only where sigma > 0: 9 elsewhere is ignored).
+    let mut gamma = vec![9.0f32; N * N * N];
+    for (g, s) in gamma.iter_mut().zip(&dense) {
+        if *s > 0.0 {
+            *g = *s / 10.0;
+        }
+    }
+    let gamma_path = write(d, "gamma.npy", &f32_npy(N, &gamma));
+    let vol = d.join("sigma.vol");
+    let o = run(&["import", s(&sigma_path), "--gamma", s(&gamma_path), "-o", s(&out), "--export-vol", s(&vol)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let r = stdout(&o);
+    assert_eq!(field(&r, "gamma"), "per voxel");
+    assert_eq!(field(&r, "memory"), format!("payload 248 B, index {index} B, total {} B", 248 + index));
+    assert_eq!(field(&r, "file size"), format!("{} B", file_len + 31 * 4 - 4));
+    let grid = nonexp_simd::format::load(&out).unwrap();
+    assert_eq!(grid.voxel(4, 2, 1), (5.0, 0.5));
+    assert!(matches!(grid.gamma(), ChannelData::PerVoxel(v) if v.len() == 31));
+    // The .vol is dense: 48-byte header + 8000 floats, and holds sigma.
+    let vol_bytes = fs::read(&vol).unwrap();
+    assert_eq!(vol_bytes.len(), 48 + 4 * 8000);
+    assert_eq!(&vol_bytes[..4], b"VOL\x03");
+    let back: Vec<f32> = vol_bytes[48..].chunks_exact(4).map(|c| f32::from_le_bytes(c.try_into().unwrap())).collect();
+    assert_eq!(back, dense);
+    // ... and imports back to the same grid (sigma only).
+    let out2 = d.join("from_vol.nxg");
+    let o = run(&["import", s(&vol), "-o", s(&out2)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(field(&stdout(&o), "occupied voxels"), "31 (99.61% empty)");
+    assert_eq!(nonexp_simd::format::load(&out2).unwrap().sigma_t(), grid.sigma_t());
+
+    // A constant gamma is stored once.
+    let gamma_path = write(d, "g025.npy", &f32_npy(N, &vec![0.25; N * N * N]));
+    let o = run(&["import", s(&sigma_path), "--gamma", s(&gamma_path), "-o", s(&out)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(field(&stdout(&o), "gamma"), "constant 0.25");
+}
+
+/// Runs an import expected to fail with exit status `code`; returns stderr.
+fn fails(args: &[&str], code: i32) -> String {
+    let o = run(args);
+    assert_eq!(o.status.code(), Some(code), "{args:?}: {}{}", stdout(&o), stderr(&o));
+    assert!(stdout(&o).is_empty());
+    stderr(&o)
+}
+
+#[test]
+fn bad_inputs_exit_2_and_name_the_problem() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let out = d.join("out.nxg");
+    let o = s(&out);
+
+    let f8 = write(d, "f8.npy", &npy("<f8", "(2, 2, 2)", &[0; 64]));
+    let e = fails(&["import", s(&f8), "-o", o], 2);
+    assert!(e.contains("f8.npy") && e.contains("'<f8' (float64)") && e.contains("astype"), "{e}");
+
+    let cube = write(d, "box.npy", &npy("<f4", "(2, 2, 4)", &[0; 64]));
+    let e = fails(&["import", s(&cube), "-o", o], 2);
+    assert!(e.contains("box.npy") && e.contains("not cubic"), "{e}");
+
+    let mut bad = sigma();
+    bad[3 + N * (1 + N * 2)] = -2.0;
+    let neg = write(d, "neg.npy", &f32_npy(N, &bad));
+    let e = fails(&["import", s(&neg), "-o", o], 2);
+    assert!(e.contains("neg.npy: sigma_t at voxel (x, y, z) = (3, 1, 2)") && e.contains("-2"), "{e}");
+
+    let good = write(d, "sigma.npy", &f32_npy(N, &sigma()));
+    let mut g = vec![0.5f32; N * N * N];
+    g[19 + N * (19 + N * 19)] = 1.25;
+    let gamma = write(d, "gamma.npy", &f32_npy(N, &g));
+    let e = fails(&["import", s(&good), "--gamma", s(&gamma), "-o", o], 2);
+    assert!(e.contains("gamma.npy: gamma at voxel (x, y, z) = (19, 19, 19)") && e.contains("outside [0, 1]"), "{e}");
+
+    let small = write(d, "small.npy", &f32_npy(2, &[0.5; 8]));
+    let e = fails(&["import", s(&good), "--gamma", s(&small), "-o", o], 2);
+    assert!(e.contains("small.npy") && e.contains("2^3") && e.contains("20^3"), "{e}");
+
+    let cut = write(d, "cut.npy", &f32_npy(N, &sigma())[..1000]);
+    let e = fails(&["import", s(&cut), "-o", o], 2);
+    assert!(e.contains("cut.npy: truncated"), "{e}");
+
+    let raw = write(d, "sigma.raw", b"whatever");
+    let e = fails(&["import", s(&raw), "-o", o], 2);
+    assert!(e.contains("sigma.raw: unknown file kind"), "{e}");
+
+    let e = fails(&["import", s(&d.join("missing.npy")), "-o", o], 2);
+    assert!(e.contains("missing.npy: no such file"), "{e}");
+
+    let e = fails(&["import", s(&good)], 2);
+    assert!(e.contains("--output"), "{e}");
+
+    // None of the failures wrote anything.
+    assert!(!out.exists());
+    let names: Vec<_> = fs::read_dir(d).unwrap().map(|e| e.unwrap().file_name()).collect();
+    assert!(!names.iter().any(|n| n.to_string_lossy().ends_with(".tmp")), "{names:?}");
+}
+
+#[test]
+fn inputs_are_never_overwritten() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let sigma_bytes = f32_npy(N, &sigma());
+    let sigma_path = write(d, "sigma.npy", &sigma_bytes);
+    let gamma_bytes = f32_npy(N, &vec![0.5; N * N * N]);
+    let gamma_path = write(d, "gamma.npy", &gamma_bytes);
+    let sp = s(&sigma_path);
+    let gp = s(&gamma_path);
+
+    let e = fails(&["import", sp, "-o", sp], 2);
+    assert!(e.contains("refusing to overwrite the input file") && e.contains("sigma.npy"), "{e}");
+    // The same file under another spelling.
+    let other = format!("{}/./sub/../sigma.npy", d.display());
+    fs::create_dir(d.join("sub")).unwrap();
+    let e = fails(&["import", sp, "-o", &other], 2);
+    assert!(e.contains("refusing to overwrite"), "{e}");
+    let e = fails(&["import", sp, "--gamma", gp, "-o", gp], 2);
+    assert!(e.contains("gamma.npy (GAMMA)"), "{e}");
+    let e = fails(&["import", sp, "-o", s(&d.join("x.nxg")), "--export-vol", sp], 2);
+    assert!(e.contains("--export-vol"), "{e}");
+    #[cfg(unix)]
+    {
+        let link = d.join("link.nxg");
+        std::os::unix::fs::symlink(&sigma_path, &link).unwrap();
+        let e = fails(&["import", sp, "-o", s(&link)], 2);
+        assert!(e.contains("refusing to overwrite"), "{e}");
+        let hard = d.join("hard.nxg");
+        fs::hard_link(&gamma_path, &hard).unwrap();
+        let e = fails(&["import", sp, "--gamma", gp, "-o", s(&hard)], 2);
+        assert!(e.contains("refusing to overwrite"), "{e}");
+    }
+    assert_eq!(fs::read(&sigma_path).unwrap(), sigma_bytes);
+    assert_eq!(fs::read(&gamma_path).unwrap(), gamma_bytes);
+
+    // An existing output is replaced on success and kept on failure.
+    let out = d.join("out.nxg");
+    fs::write(&out, b"old").unwrap();
+    let bad = write(d, "bad.npy", &npy("<f8", "(2, 2, 2)", &[0; 64]));
+    fails(&["import", s(&bad), "-o", s(&out)], 2);
+    assert_eq!(fs::read(&out).unwrap(), b"old");
+    let o = run(&["import", sp, "-o", s(&out)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(nonexp_simd::format::load(&out).is_ok());
+}
+
+#[test]
+fn write_failures_exit_1() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let sigma_path = write(d, "sigma.npy", &f32_npy(N, &sigma()));
+    // A regular file where the output's parent directory should be.
+    let blocker = write(d, "file", b"x");
+    let e = fails(&["import", s(&sigma_path), "-o", s(&blocker.join("out.nxg"))], 1);
+    assert!(e.starts_with("error:") && e.contains("file"), "{e}");
+}
+
+#[test]
+fn help_explains_formats() {
+    let o = run(&["import", "--help"]);
+    assert!(o.status.success());
+    let text = stdout(&o);
+    for want in [".npy", ".vol", "float32", "(n, n, n)", "gamma", "atomically", "Exit status", "--export-vol"] {
+        assert!(text.contains(want), "import --help lacks {want:?}");
+    }
+    let o = run(&["--help"]);
+    assert!(stdout(&o).contains("import"));
+}

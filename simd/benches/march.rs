@@ -1,0 +1,98 @@
+//! Marching throughput, side by side in one run:
+//! `cargo bench -p nonexp-simd --bench march`.
+//!
+//! Segments per second (criterion "elements") for the scalar single-ray path and 8-lane
+//! packets, non-exponential and exponential mode on the same grid and rays, fixed-step
+//! marching, and 1 vs 2 threads. Before the timed groups, an untimed counting pass prints the
+//! DDA steps of each case (for steps per second: steps per pass / time per pass).
+#![allow(clippy::unwrap_used)]
+
+use criterion::{criterion_group, criterion_main, Criterion, Throughput};
+use nonexp_simd::counters::Counts;
+use nonexp_simd::grid::SparseGrid;
+use nonexp_simd::march::{
+    count_many, transmittance_many_in, transmittance_many_scalar, transmittance_many_serial, MarchOptions,
+};
+use nonexp_simd::scenes::{camera_segments, random_grid, random_segments, shell, Camera};
+use std::hint::black_box;
+use std::time::Duration;
+
+struct Case {
+    name: &'static str,
+    grid: SparseGrid,
+    segs: Vec<[f32; 6]>,
+}
+
+fn cases() -> Vec<Case> {
+    vec![
+        Case { name: "shell128_camera", grid: shell(128), segs: camera_segments(400, 250, &Camera::default()) },
+        Case { name: "random24_random", grid: random_grid(24, 0.4, 7), segs: random_segments(10_000, 7) },
+        Case { name: "shell128_random", grid: shell(128), segs: random_segments(100_000, 8) },
+    ]
+}
+
+fn report(case: &Case, label: &str, options: &MarchOptions) {
+    let c: Counts = count_many(&case.grid, &case.segs, options);
+    let rays = case.segs.len() as f64;
+    eprintln!(
+        "counts {} {label}: {} rays, {} steps ({} voxel + {} brick), {} occupied reads, {:.1} steps/ray, {:.1} payload bytes/ray",
+        case.name,
+        case.segs.len(),
+        c.steps(),
+        c.voxel_steps,
+        c.brick_steps,
+        c.occupied_voxels,
+        c.steps() as f64 / rays,
+        c.payload_bytes as f64 / rays
+    );
+}
+
+fn bench_modes(c: &mut Criterion) {
+    let one = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
+    for case in cases() {
+        let exact = MarchOptions::exact();
+        let exp = MarchOptions::exact().exponential();
+        report(&case, "exact", &exact);
+        let mut g = c.benchmark_group(case.name);
+        g.throughput(Throughput::Elements(case.segs.len() as u64));
+        g.sample_size(10).measurement_time(Duration::from_secs(4)).warm_up_time(Duration::from_secs(1));
+        let (grid, segs) = (&case.grid, &case.segs);
+        g.bench_function("scalar_exact", |b| b.iter(|| transmittance_many_scalar(grid, black_box(segs), &exact)));
+        g.bench_function("packet_exact", |b| b.iter(|| transmittance_many_serial(grid, black_box(segs), &exact)));
+        g.bench_function("scalar_exp", |b| b.iter(|| transmittance_many_scalar(grid, black_box(segs), &exp)));
+        g.bench_function("packet_exp", |b| b.iter(|| transmittance_many_serial(grid, black_box(segs), &exp)));
+        // The rayon driver on a one-thread pool: its overhead against the plain serial loop.
+        g.bench_function("rayon1_exact", |b| b.iter(|| transmittance_many_in(&one, grid, black_box(segs), &exact)));
+        g.finish();
+    }
+}
+
+fn bench_fixed_step(c: &mut Criterion) {
+    let case = &cases()[0];
+    let fixed = MarchOptions::fixed_step(1.0);
+    report(case, "fixed_step(1)", &fixed);
+    let mut g = c.benchmark_group("shell128_camera_fixed_step1");
+    g.throughput(Throughput::Elements(case.segs.len() as u64));
+    g.sample_size(10).measurement_time(Duration::from_secs(4)).warm_up_time(Duration::from_secs(1));
+    g.bench_function("scalar", |b| b.iter(|| transmittance_many_scalar(&case.grid, black_box(&case.segs), &fixed)));
+    g.bench_function("packet", |b| b.iter(|| transmittance_many_serial(&case.grid, black_box(&case.segs), &fixed)));
+    g.finish();
+}
+
+fn bench_threads(c: &mut Criterion) {
+    let case = &cases()[0];
+    let exact = MarchOptions::exact();
+    let mut g = c.benchmark_group("shell128_camera_threads");
+    g.throughput(Throughput::Elements(case.segs.len() as u64));
+    g.sample_size(10).measurement_time(Duration::from_secs(4)).warm_up_time(Duration::from_secs(1));
+    for threads in [1usize, 2] {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        g.bench_function(format!("packet_exact_{threads}t"), |b| {
+            b.iter(|| transmittance_many_in(&pool, &case.grid, black_box(&case.segs), &exact))
+        });
+    }
+    g.finish();
+}
+
+criterion_group!(benches, bench_modes, bench_fixed_step, bench_threads);
+criterion_main!(benches);

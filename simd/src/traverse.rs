@@ -1,0 +1,452 @@
+//! Single-ray traversal of a [`SparseGrid`]: the scalar reference path.
+//!
+//! # Design
+//!
+//! A segment is walked in *index space* (voxel `(i, j, k)` is the unit cube at `(i, j, k)`),
+//! parameterised by world distance `s` from its start, so a piece's world length is a difference
+//! of two `s` values and `sigma_t * ds` needs no further scaling. [`setup`] clips the segment to
+//! the grid box once; then one state struct is advanced by small verbs, as in NanoVDB's HDDA and
+//! pbrt's `DDAMajorantIterator`:
+//!
+//! - **one DDA, two cell sizes.** The state is the integer cell corner `ijk`, the cell size
+//!   `dim` (1 inside an occupied brick, 8 in an empty one), the distance `s` reached, and the
+//!   cached brick. The next crossing on each axis is recomputed from integers,
+//!   `(ijk + dim [d > 0] - a) / d`, never accumulated, so errors do not grow along the ray.
+//! - **step**: advance to the nearest crossing (ties: x, then y, then z), move `ijk` by `dim`
+//!   on that axis, and stop when it leaves `[0, n)`. Voxel coordinates only ever move in the
+//!   ray's direction, which is what bounds the loop.
+//! - **enter a brick**: when the step lands in another brick, look it up in the brick table.
+//!   Empty: snap `ijk` to the brick corner and continue with `dim = 8` (the whole brick is one
+//!   step). Occupied after an empty brick: re-seed the voxel from the position at `s`, clamped
+//!   into the brick (the brick is known exactly from the integer DDA, so rounding of the
+//!   position can only pick a neighbouring voxel *of that brick*: NanoVDB's wrong steps when the
+//!   node size is above 1 came from snapping without this clamp). Occupied after an occupied
+//!   brick: keep the voxel, the step was exact.
+//! - **visit**: at voxel level the mask bit is read first; only occupied voxels read payload
+//!   and feed the accumulator a piece `(sigma_t, gamma, s, ds)`.
+//!
+//! Degenerate rays: an axis with zero direction (or one whose reciprocal overflows) never
+//! crosses a plane (`ac = -inf`, crossing `+inf`); non-finite endpoints give NaN; zero-length
+//! and missing segments visit nothing. The loop also stops after [`step_bound`] iterations, a
+//! bound no valid traversal reaches (see there), so no input can make it spin.
+//!
+//! The fixed-step marcher ([`march`]) samples trilinearly at midpoints of equal steps and
+//! skips brick cells where [`SparseGrid::interpolation_support`] says every sample is zero; a
+//! skipped sample would have changed nothing, so skipping is exact.
+
+use nonexp_core::Real;
+
+use crate::counters::Counter;
+use crate::grid::{Brick, ChannelData, SparseGrid, EMPTY_BRICK};
+use crate::lanes::F32x8;
+
+/// Iteration bound of the DDA for resolution `n`: `3 (n + 1) + 9 (b + 1)` with `b = ceil(n/8)`.
+///
+/// Why it is never reached by a valid traversal: per axis the voxel coordinate crosses at most
+/// `n + 1` planes (3 (n + 1) voxel steps); empty bricks are crossed at most `3 (b + 1)` times;
+/// and each of the at most `3 (b + 1)` entries into an occupied brick from empty space re-seeds
+/// two coordinates from a rounded position, which can cost one extra (zero-length) step each.
+#[inline]
+#[must_use]
+pub fn step_bound(n: u32) -> u32 {
+    let b = n.div_ceil(8);
+    3 * (n + 1) + 9 * (b + 1)
+}
+
+/// Largest number of fixed-step samples per segment (the sample index stays exact in `f32`).
+pub const MAX_SAMPLES: f32 = 16_777_216.0;
+
+/// The float operations the traversal needs beyond [`Real`], for `f32` and [`F32x8`].
+pub(crate) trait Lane: Real {
+    /// `self * a + b` fused where the target has FMA (as `wide` does), else two roundings:
+    /// the scalar and packet paths then round identically.
+    fn fma(self, a: Self, b: Self) -> Self;
+}
+
+impl Lane for f32 {
+    #[inline(always)]
+    fn fma(self, a: f32, b: f32) -> f32 {
+        if cfg!(target_feature = "fma") {
+            f32::mul_add(self, a, b)
+        } else {
+            self * a + b
+        }
+    }
+}
+
+impl Lane for F32x8 {
+    #[inline(always)]
+    fn fma(self, a: F32x8, b: F32x8) -> F32x8 {
+        F32x8(self.0.mul_add(a.0, b.0))
+    }
+}
+
+/// True where `x` is finite.
+#[inline(always)]
+fn finite<L: Lane>(x: L) -> L::Mask {
+    (x - x).eq(L::splat(0.0))
+}
+
+/// A segment prepared for traversal: index-space origin and direction per world unit, the
+/// crossing constants and the clipped range `[s0, s1]` (world distance from the start).
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct RaySetup<L: Lane> {
+    /// Index-space start point.
+    pub a: [L; 3],
+    /// Index units per world unit along the segment.
+    pub dn: [L; 3],
+    /// Crossing origin: `a`, or `-inf` on axes that never cross a plane.
+    pub ac: [L; 3],
+    /// World units per index unit (`1 / dn`), or 1 on axes that never cross a plane.
+    pub ic: [L; 3],
+    /// 1 where the direction is positive, else 0 (which face of a cell is crossed next).
+    pub posf: [L; 3],
+    /// +1 or -1: the direction of a step.
+    pub sgn: [L; 3],
+    pub s0: L,
+    pub s1: L,
+    /// The segment is finite and overlaps the box with positive length.
+    pub hit: L::Mask,
+    /// Some endpoint (or the length) is not finite: the result is NaN.
+    pub invalid: L::Mask,
+}
+
+/// Transforms a world segment to index space and clips it to the box `[lo, hi)^3` (index
+/// units): `[0, n)` for the DDA, `[-1/2, n + 1/2)` for trilinear marching.
+#[inline(always)]
+pub(crate) fn setup<L: Lane>(origin: [f32; 3], voxel_size: f32, p0: [L; 3], p1: [L; 3], lo: L, hi: L) -> RaySetup<L> {
+    let (zero, one) = (L::splat(0.0), L::splat(1.0));
+    let inf = L::splat(f64::INFINITY);
+    let vs = L::splat(f64::from(voxel_size));
+    let delta = [p1[0] - p0[0], p1[1] - p0[1], p1[2] - p0[2]];
+    // Length scaled by the largest component, so that squares cannot overflow (|d| > 1.8e19).
+    let m = delta[0].abs().max(delta[1].abs()).max(delta[2].abs());
+    let q = delta.map(|d| d / m);
+    let len = L::select(m.gt(zero), m * q[2].fma(q[2], q[1].fma(q[1], q[0] * q[0])).sqrt(), zero);
+    let scale = len * vs;
+    let mut valid = finite(len);
+    for p in p0.iter().chain(p1.iter()) {
+        valid = valid & finite(*p);
+    }
+    let mut out = RaySetup {
+        a: [zero; 3],
+        dn: [zero; 3],
+        ac: [zero; 3],
+        ic: [one; 3],
+        posf: [zero; 3],
+        sgn: [one; 3],
+        s0: zero,
+        s1: zero,
+        hit: valid,
+        invalid: !valid,
+    };
+    let (mut s0, mut s1) = (zero, len);
+    for ax in 0..3 {
+        let a = (p0[ax] - L::splat(f64::from(origin[ax]))) / vs;
+        let dn = delta[ax] / scale;
+        let ic = scale / delta[ax];
+        let enabled = finite(ic);
+        let positive = dn.gt(zero);
+        let (t_lo, t_hi) = ((lo - a) * ic, (hi - a) * ic);
+        let inside = a.ge(lo) & a.lt(hi);
+        let never = L::select(inside, -inf, inf);
+        let near = L::select(enabled, t_lo.min(t_hi), never);
+        let far = L::select(enabled, t_lo.max(t_hi), -never);
+        s0 = s0.max(near);
+        s1 = s1.min(far);
+        out.a[ax] = a;
+        out.dn[ax] = L::select(enabled, dn, zero);
+        out.ac[ax] = L::select(enabled, a, -inf);
+        out.ic[ax] = L::select(enabled, ic, one);
+        out.posf[ax] = L::select(positive, one, zero);
+        out.sgn[ax] = L::select(positive, one, -one);
+    }
+    out.s0 = s0;
+    out.s1 = s1;
+    out.hit = valid & s0.lt(s1);
+    out
+}
+
+/// A per-voxel channel as the traversal reads it: one value, or one per payload slot.
+pub(crate) trait Channel: Copy {
+    /// Bytes read per occupied voxel (0 for a value stored once).
+    const BYTES: u32;
+    fn at(self, slot: u32) -> f32;
+}
+
+/// A channel with one value (stored once, or not read at all: `gamma` in exponential mode).
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Uniform(pub f32);
+
+/// A channel with one value per payload slot.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Values<'a>(pub &'a [f32]);
+
+impl Channel for Uniform {
+    const BYTES: u32 = 0;
+    #[inline(always)]
+    fn at(self, _slot: u32) -> f32 {
+        self.0
+    }
+}
+
+impl Channel for Values<'_> {
+    const BYTES: u32 = 4;
+    #[inline(always)]
+    fn at(self, slot: u32) -> f32 {
+        self.0.get(slot as usize).copied().unwrap_or(0.0)
+    }
+}
+
+/// The grid as the traversal sees it, with the channel representation fixed at compile time.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct View<'g, S, G> {
+    pub grid: &'g SparseGrid,
+    pub n: u32,
+    pub nb: u32,
+    pub table: &'g [u32],
+    pub bricks: &'g [Brick],
+    pub sigma: S,
+    pub gamma: G,
+}
+
+impl<'g, S: Channel, G: Channel> View<'g, S, G> {
+    /// Payload bytes read per occupied voxel.
+    pub const BYTES: u32 = S::BYTES + G::BYTES;
+
+    /// Brick-table entry of brick `(bx, by, bz)` (in range), [`EMPTY_BRICK`] when empty.
+    #[inline(always)]
+    pub fn brick_id(&self, bx: u32, by: u32, bz: u32) -> u32 {
+        let b = self.nb as usize;
+        let index = bx as usize + b * (by as usize + b * bz as usize);
+        self.table.get(index).copied().unwrap_or(EMPTY_BRICK)
+    }
+    #[inline(always)]
+    pub fn brick(&self, id: u32) -> Option<&'g Brick> {
+        self.bricks.get(id as usize)
+    }
+    /// `(sigma_t, gamma)` of voxel `(i, j, k)` (any integers), `None` if empty or outside.
+    #[inline(always)]
+    pub fn voxel(&self, i: i32, j: i32, k: i32) -> Option<(f32, f32)> {
+        let n = self.n as i32;
+        if i < 0 || j < 0 || k < 0 || i >= n || j >= n || k >= n {
+            return None;
+        }
+        let (i, j, k) = (i as u32, j as u32, k as u32);
+        let brick = self.brick(self.brick_id(i >> 3, j >> 3, k >> 3))?;
+        let slot = brick.slot(i, j, k)?;
+        Some((self.sigma.at(slot), self.gamma.at(slot)))
+    }
+}
+
+/// Runs `body` on a [`View`] whose channel types match the grid (four combinations).
+pub(crate) trait WithView {
+    type Out;
+    fn run<S: Channel, G: Channel>(self, view: View<'_, S, G>) -> Self::Out;
+}
+
+/// Dispatches once per call on the channel representation; `read_gamma = false` (exponential
+/// mode) never reads `gamma`.
+#[inline]
+pub(crate) fn with_view<W: WithView>(grid: &SparseGrid, read_gamma: bool, w: W) -> W::Out {
+    fn view<S: Channel, G: Channel>(grid: &SparseGrid, sigma: S, gamma: G) -> View<'_, S, G> {
+        View {
+            grid,
+            n: grid.resolution(),
+            nb: grid.bricks_per_axis(),
+            table: grid.brick_table(),
+            bricks: grid.bricks(),
+            sigma,
+            gamma,
+        }
+    }
+    let gamma = if read_gamma { grid.gamma() } else { &ChannelData::Constant(1.0) };
+    match (grid.sigma_t(), gamma) {
+        (ChannelData::Constant(s), ChannelData::Constant(g)) => w.run(view(grid, Uniform(*s), Uniform(*g))),
+        (ChannelData::Constant(s), ChannelData::PerVoxel(g)) => w.run(view(grid, Uniform(*s), Values(g))),
+        (ChannelData::PerVoxel(s), ChannelData::Constant(g)) => w.run(view(grid, Values(s), Uniform(*g))),
+        (ChannelData::PerVoxel(s), ChannelData::PerVoxel(g)) => w.run(view(grid, Values(s), Values(g))),
+    }
+}
+
+/// What the traversal feeds: pieces of constant `sigma_t > 0` and `gamma`.
+pub(crate) trait Accumulate {
+    /// A piece `[s, s + ds]` (world distance from the segment start) in `voxel` (index
+    /// coordinates; for fixed-step samples, the voxel of the sample point). Returns true to stop.
+    fn piece(&mut self, sigma: f32, gamma: f32, s: f32, ds: f32, voxel: [f32; 3]) -> bool;
+}
+
+/// The segment endpoints as lanes of one type.
+#[inline(always)]
+pub(crate) fn endpoints(seg: &[f32; 6]) -> ([f32; 3], [f32; 3]) {
+    ([seg[0], seg[1], seg[2]], [seg[3], seg[4], seg[5]])
+}
+
+/// Exact DDA: walks every voxel the clipped segment crosses, skipping empty bricks whole, and
+/// feeds occupied voxels with their exact segment lengths to `acc`.
+#[inline(always)]
+pub(crate) fn dda<S: Channel, G: Channel, A: Accumulate, C: Counter>(
+    v: &View<'_, S, G>,
+    r: &RaySetup<f32>,
+    acc: &mut A,
+    counter: &mut C,
+) {
+    if !r.hit {
+        return;
+    }
+    let n = v.n as i32;
+    let nf = v.n as f32;
+    let s_end = r.s1;
+    let mut s = r.s0;
+    let seed = |s: f32, ax: usize, lo: f32, hi: f32| -> f32 { s.fma(r.dn[ax], r.a[ax]).floor().max(lo).min(hi) };
+    let mut ijk = [0, 1, 2].map(|ax| seed(s, ax, 0.0, nf - 1.0) as i32);
+    let mut id = v.brick_id(ijk[0] as u32 >> 3, ijk[1] as u32 >> 3, ijk[2] as u32 >> 3);
+    let mut dim: i32 = 1;
+    if id == EMPTY_BRICK {
+        dim = 8;
+        ijk = ijk.map(|c| c & !7);
+    }
+    let step_dir = r.sgn.map(|g| g as i32);
+    let face = r.posf.map(|p| p as i32);
+    for _ in 0..step_bound(v.n) {
+        let next = [0, 1, 2].map(|ax| ((ijk[ax] + face[ax] * dim) as f32 - r.ac[ax]) * r.ic[ax]);
+        let s_exit = next[0].min(next[1]).min(next[2]).min(s_end);
+        let s_new = s.max(s_exit);
+        if dim == 1 {
+            counter.voxel_steps(1);
+            if let Some(brick) = v.brick(id) {
+                let (x, y, z) = (ijk[0] as u32, ijk[1] as u32, ijk[2] as u32);
+                if let Some(slot) = brick.slot(x, y, z) {
+                    counter.payload(1, View::<S, G>::BYTES);
+                    let voxel = ijk.map(|c| c as f32);
+                    if acc.piece(v.sigma.at(slot), v.gamma.at(slot), s, s_new - s, voxel) {
+                        return;
+                    }
+                }
+            }
+        } else {
+            counter.brick_steps(1);
+        }
+        s = s_new;
+        if s_exit >= s_end {
+            return;
+        }
+        let ax = if next[0] <= next[1] && next[0] <= next[2] {
+            0
+        } else if next[1] <= next[2] {
+            1
+        } else {
+            2
+        };
+        let old = ijk[ax];
+        let new = old + step_dir[ax] * dim;
+        ijk[ax] = new;
+        if new < 0 || new >= n {
+            return;
+        }
+        if dim == 8 || old >> 3 != new >> 3 {
+            let bc = ijk.map(|c| c >> 3);
+            id = v.brick_id(bc[0] as u32, bc[1] as u32, bc[2] as u32);
+            if id == EMPTY_BRICK {
+                dim = 8;
+                ijk = bc.map(|c| c << 3);
+            } else if dim == 8 {
+                dim = 1;
+                for a in 0..3 {
+                    let lo = (bc[a] << 3) as f32;
+                    ijk[a] = seed(s, a, lo, (lo + 7.0).min(nf - 1.0)) as i32;
+                }
+            }
+        }
+    }
+}
+
+/// Trilinear `(sigma_t, gamma)` at index-space point `x` with voxel centres at `i + 1/2`;
+/// `gamma` is the sigma-weighted mean of the corners (1 where `sigma_t` is 0). Also returns the
+/// number of occupied corners read. Corner order and rounding are those of the packet path.
+#[inline(always)]
+pub(crate) fn trilinear<S: Channel, G: Channel>(v: &View<'_, S, G>, x: [f32; 3]) -> (f32, f32, u32) {
+    let u = x.map(|c| c - 0.5);
+    let base = u.map(f32::floor);
+    let f = [u[0] - base[0], u[1] - base[1], u[2] - base[2]];
+    let w = [[1.0 - f[0], f[0]], [1.0 - f[1], f[1]], [1.0 - f[2], f[2]]];
+    let b = base.map(|c| c as i32);
+    let (mut sigma, mut weighted, mut reads) = (0.0f32, 0.0f32, 0u32);
+    for dz in 0..2usize {
+        for dy in 0..2usize {
+            for dx in 0..2usize {
+                if let Some((s, g)) = v.voxel(b[0] + dx as i32, b[1] + dy as i32, b[2] + dz as i32) {
+                    let weight = (w[0][dx] * w[1][dy]) * w[2][dz];
+                    let ws = weight * s;
+                    sigma += ws;
+                    weighted = ws.fma(g, weighted);
+                    reads += 1;
+                }
+            }
+        }
+    }
+    let gamma = if sigma > 0.0 { (weighted / sigma).max(0.0).min(1.0) } else { 1.0 };
+    (sigma, gamma, reads)
+}
+
+/// Fixed-step marching: midpoint samples of steps of `h` (world units) along the segment
+/// clipped to `[-1/2, n + 1/2)^3`, the last step shortened to end at the end. `skip` jumps over
+/// brick cells without interpolation support (bitwise the same result as not skipping).
+/// Returns false if the step is invalid or would need more than [`MAX_SAMPLES`] samples.
+#[inline(always)]
+pub(crate) fn march<S: Channel, G: Channel, A: Accumulate, C: Counter>(
+    v: &View<'_, S, G>,
+    r: &RaySetup<f32>,
+    h: f32,
+    skip: bool,
+    acc: &mut A,
+    counter: &mut C,
+) -> bool {
+    if !r.hit {
+        return true;
+    }
+    let (s0, s1) = (r.s0, r.s1);
+    let count = ((s1 - s0) / h).ceil();
+    if !(h > 0.0 && count <= MAX_SAMPLES) {
+        return false;
+    }
+    let nbf = v.nb as f32;
+    let nf = v.n as f32;
+    let mut k = 0.0f32;
+    // At most `count` samples plus one for rounding of `count`; skips only shorten this.
+    for _ in 0..(count as u32).saturating_add(2) {
+        let start = k.fma(h, s0);
+        if !(start < s1) {
+            break;
+        }
+        let end = (k + 1.0).fma(h, s0).min(s1);
+        let mid = 0.5 * (start + end);
+        let x = [0, 1, 2].map(|ax| mid.fma(r.dn[ax], r.a[ax]));
+        if skip {
+            let cell = x.map(|c| (c * 0.125).floor().max(-1.0).min(nbf));
+            if !v.grid.interpolation_support(cell[0] as i32, cell[1] as i32, cell[2] as i32) {
+                counter.brick_steps(1);
+                let exit = [0, 1, 2].map(|ax| ((cell[ax] + r.posf[ax]) * 8.0 - r.ac[ax]) * r.ic[ax]);
+                let s_exit = exit[0].min(exit[1]).min(exit[2]);
+                // The first sample at or after the cell exit is ceil(.. - 1/2); step back one
+                // so that rounding can never skip a sample beyond it.
+                let first = ((s_exit - s0) / h - 0.5).ceil() - 1.0;
+                k = (k + 1.0).max(first.min(count));
+                continue;
+            }
+        }
+        counter.voxel_steps(1);
+        let (sigma, gamma, reads) = trilinear(v, x);
+        for _ in 0..reads {
+            counter.payload(1, View::<S, G>::BYTES);
+        }
+        if sigma > 0.0 {
+            let voxel = x.map(|c| c.floor().max(0.0).min(nf - 1.0));
+            if acc.piece(sigma, gamma, start, end - start, voxel) {
+                return true;
+            }
+        }
+        k += 1.0;
+    }
+    true
+}

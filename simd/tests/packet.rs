@@ -1,0 +1,164 @@
+//! Packets against the scalar path, lane by lane: coherent camera packets and incoherent random
+//! segments, every mode, free-flight sampling, partial packets, and the rayon/serial drivers.
+#![allow(clippy::unwrap_used, clippy::panic, clippy::expect_used)]
+
+use nonexp_simd::counters::{Counts, LaneCounts};
+use nonexp_simd::grid::SparseGrid;
+use nonexp_simd::march::{
+    sample, sample_counted, sample_many, sample_many_serial, transmittance, transmittance_counted, transmittance_many,
+    transmittance_many_in, transmittance_many_serial, MarchOptions,
+};
+use nonexp_simd::packet::{sample_packet, sample_packet_counted, transmittance_packet, transmittance_packet_counted};
+use nonexp_simd::scenes::{camera_segments, random_grid, random_segments, shell, shell_exponential, Camera, SplitMix64};
+
+/// Lane vs scalar tolerance on T. Both paths visit the same voxels with bitwise the same
+/// pieces and depths; they differ only in the step: the scalar f32 API works in f64 and
+/// rounds once, the lanes work in f32 (within 2.5 units of 2^-24 per step, `lanes.rs`), so a
+/// ray with k flushes differs by up to ~2.5 k 2^-24. Measured: below 1e-6.
+const LANE_TOL: f32 = 4e-6;
+
+fn all_options() -> Vec<MarchOptions> {
+    vec![
+        MarchOptions::exact(),
+        MarchOptions::exact().exponential(),
+        MarchOptions::fixed_step(0.5),
+        MarchOptions::fixed_step(0.5).exponential(),
+        MarchOptions::fixed_step(2.0),
+    ]
+}
+
+fn cases() -> Vec<(&'static str, SparseGrid, Vec<[f32; 6]>)> {
+    let cam = camera_segments(96, 60, &Camera::default());
+    vec![
+        ("shell64 camera (coherent)", shell(64), cam.clone()),
+        ("shell64 exp-only camera", shell_exponential(64), cam),
+        ("random24 random (incoherent)", random_grid(24, 0.4, 7), random_segments(4000, 5)),
+        ("shell64 random (incoherent)", shell(64), random_segments(4000, 6)),
+        ("random13 placed random", random_grid(13, 0.5, 3).with_placement([0.1, -0.2, 0.05], 0.09).unwrap(), random_segments(3000, 7)),
+    ]
+}
+
+#[test]
+fn packets_match_scalar_lane_by_lane() {
+    for (name, grid, segs) in cases() {
+        for options in all_options() {
+            let mut worst = 0.0f32;
+            for chunk in segs.chunks(8) {
+                let t = transmittance_packet(&grid, chunk, &options);
+                for (lane, seg) in chunk.iter().enumerate() {
+                    let want = transmittance(&grid, seg, &options);
+                    let err = (t[lane] - want).abs();
+                    assert!(err <= LANE_TOL, "{name} {options:?} {seg:?}: lane {} vs scalar {want}", t[lane]);
+                    worst = worst.max(err);
+                }
+            }
+            println!("{name} {options:?}: max |lane - scalar| = {worst:.2e}");
+        }
+    }
+}
+
+#[test]
+fn packet_counts_equal_scalar_counts_per_lane() {
+    // Same voxels visited, same payload read, lane by lane (a stronger check than T).
+    for (name, grid, segs) in cases() {
+        for options in [MarchOptions::exact(), MarchOptions::exact().exponential(), MarchOptions::fixed_step(0.7)] {
+            for chunk in segs.chunks(8).step_by(3) {
+                let mut lanes = LaneCounts::default();
+                let _ = transmittance_packet_counted(&grid, chunk, &options, &mut lanes);
+                for (lane, seg) in chunk.iter().enumerate() {
+                    let mut c = Counts::default();
+                    let _ = transmittance_counted(&grid, seg, &options, &mut c);
+                    assert_eq!(lanes.0[lane], c, "{name} {options:?} {seg:?}");
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn packet_sampling_matches_scalar_lane_by_lane() {
+    for (name, grid, segs) in cases() {
+        for options in [MarchOptions::exact(), MarchOptions::exact().exponential(), MarchOptions::fixed_step(0.5)] {
+            let mut rng = SplitMix64::new(9);
+            let us: Vec<f32> = (0..segs.len()).map(|_| rng.uniform(0.01, 0.99) as f32).collect();
+            let (mut worst, mut events) = (0.0f32, 0);
+            for (chunk, u) in segs.chunks(8).zip(us.chunks(8)) {
+                let got = sample_packet(&grid, chunk, u, &options);
+                for (lane, seg) in chunk.iter().enumerate() {
+                    let want = sample(&grid, seg, u[lane], &options);
+                    match (got[lane], want) {
+                        (Some(g), Some(w)) => {
+                            events += 1;
+                            assert_eq!(g.voxel, w.voxel, "{name} {options:?} {seg:?} u={}", u[lane]);
+                            worst = worst.max((g.distance - w.distance).abs());
+                        }
+                        (None, None) => {}
+                        (g, w) => panic!("{name} {options:?} {seg:?} u={}: lane {g:?} vs scalar {w:?}", u[lane]),
+                    }
+                }
+            }
+            println!("{name} {options:?}: {events} events, max |distance lane - scalar| = {worst:.2e}");
+            // Distances are differences of f32 depths divided by sigma: a few ulp of the segment
+            // length (<= 4 world units here); measured 1.7e-5 worst (fixed steps, sigma 0.1).
+            // segment length (<= 4 world units here).
+            assert!(worst < 5e-5, "{name} {options:?}: {worst:e}");
+            assert!(events > 50, "{name}");
+        }
+    }
+}
+
+#[test]
+fn partial_packets_leave_padding_lanes_inert() {
+    let grid = random_grid(24, 0.4, 7);
+    let segs = random_segments(7, 8);
+    for options in all_options() {
+        for live in 0..=7 {
+            let t = transmittance_packet(&grid, &segs[..live], &options);
+            for lane in 0..8 {
+                if lane < live {
+                    assert!((t[lane] - transmittance(&grid, &segs[lane], &options)).abs() <= LANE_TOL);
+                } else {
+                    assert_eq!(t[lane], 1.0, "padding lane {lane} of {live}");
+                }
+            }
+            let mut lanes = LaneCounts::default();
+            let _ = transmittance_packet_counted(&grid, &segs[..live], &options, &mut lanes);
+            assert!(lanes.0[live..].iter().all(|c| *c == Counts::default()), "padding lanes counted");
+            let us = vec![0.3f32; live];
+            let f = sample_packet(&grid, &segs[..live], &us, &options);
+            assert!(f[live..].iter().all(Option::is_none));
+            let mut c = Counts::default();
+            let _ = sample_packet_counted(&grid, &segs[..live], &us, &options, &mut c);
+            let mut scalar = Counts::default();
+            for (s, u) in segs[..live].iter().zip(&us) {
+                let _ = sample_counted(&grid, s, *u, &options, &mut scalar);
+            }
+            assert_eq!(c, scalar);
+        }
+    }
+    // Mixed invalid lanes: NaN where the scalar path gives NaN, others unaffected.
+    let mut mixed = random_segments(8, 9);
+    mixed[2][0] = f32::NAN;
+    mixed[5][4] = f32::INFINITY;
+    let t = transmittance_packet(&grid, &mixed, &MarchOptions::exact());
+    for (lane, seg) in mixed.iter().enumerate() {
+        let want = transmittance(&grid, seg, &MarchOptions::exact());
+        assert!(want.is_nan() == t[lane].is_nan() && (want.is_nan() || (want - t[lane]).abs() <= LANE_TOL));
+    }
+}
+
+#[test]
+fn many_drivers_agree() {
+    let grid = shell(48);
+    let segs = random_segments(3001, 12);
+    let options = MarchOptions::exact();
+    let serial = transmittance_many_serial(&grid, &segs, &options);
+    let parallel = transmittance_many(&grid, &segs, &options);
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(2).build().unwrap();
+    let pooled = transmittance_many_in(&pool, &grid, &segs, &options);
+    assert_eq!(serial.len(), segs.len());
+    assert_eq!(serial, parallel);
+    assert_eq!(serial, pooled);
+    let us: Vec<f32> = (0..segs.len()).map(|i| (i as f32 * 0.618_034).fract().clamp(0.01, 0.99)).collect();
+    assert_eq!(sample_many(&grid, &segs, &us, &options), sample_many_serial(&grid, &segs, &us, &options));
+}

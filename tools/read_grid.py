@@ -1,0 +1,103 @@
+#!/usr/bin/env python3
+"""Read a nonexp sparse grid file (format version 1, docs/grid-format.md) with numpy.
+
+Usage: python3 tools/read_grid.py GRID [OUT_DIR]
+
+Prints a summary as key=value lines. With OUT_DIR, also writes each channel as a dense float32
+array OUT_DIR/<channel>.npy of shape (n, n, n) indexed [z, y, x] (0 where empty) and, for n <= 32,
+OUT_DIR/slots.npy with every voxel's payload slot (-1 where empty) as looked up by slot().
+
+The reader between the two marker lines is the snippet printed in docs/grid-format.md; a test
+(simd/tests/python_reader.rs) checks they are identical and runs this script on files the Rust
+writer produced.
+"""
+
+# --- reader: begin ---
+import struct, zlib
+import numpy as np
+
+BRICK = np.dtype([("mask", "<u8", 8), ("first", "<u4"), ("prefix", "<u2", 8)])  # 84 bytes, packed
+NAMES = {0: "sigma_t", 1: "gamma", 2: "albedo_r", 3: "albedo_g", 4: "albedo_b"}
+
+def read_grid(path):
+    data = open(path, "rb").read()
+    if data[:8] != b"NONEXPG\0":
+        raise ValueError("not a nonexp grid file (bad magic)")
+    (version,) = struct.unpack_from("<I", data, 8)
+    if version != 1:
+        raise ValueError(f"unsupported version {version}")
+    if zlib.crc32(data[:-4]) != struct.unpack_from("<I", data, len(data) - 4)[0]:
+        raise ValueError("checksum mismatch")
+    n, b, ox, oy, oz, vs, occ, nb, nch, flags = struct.unpack_from("<2I4f4I", data, 12)
+    off = 64
+    table = np.frombuffer(data, "<u4", b**3, off).reshape(b, b, b)  # [bz, by, bx]
+    off += 4 * b**3
+    bricks = np.frombuffer(data, BRICK, nb, off)
+    off += BRICK.itemsize * nb
+    channels = {}
+    for _ in range(nch):
+        kind, storage = struct.unpack_from("<2I", data, off)
+        count = 1 if storage == 0 else occ  # 0 = constant, 1 = one value per occupied voxel
+        values = np.frombuffer(data, "<f4", count, off + 8)
+        channels[NAMES[kind]] = np.full(occ, values[0], np.float32) if storage == 0 else values
+        off += 8 + 4 * count
+    channels.setdefault("gamma", np.ones(occ, np.float32))
+    return dict(n=n, origin=(ox, oy, oz), voxel_size=vs, table=table, bricks=bricks, channels=channels)
+
+def slot(g, i, j, k):
+    """Payload slot of voxel (i, j, k) = (x, y, z), or None if it is empty."""
+    bid = int(g["table"][k >> 3, j >> 3, i >> 3])
+    if bid == 0xFFFFFFFF:
+        return None
+    brick, bit = g["bricks"][bid], (i & 7) + 8 * (j & 7)
+    word = int(brick["mask"][k & 7])
+    if not (word >> bit) & 1:
+        return None
+    return int(brick["first"]) + int(brick["prefix"][k & 7]) + bin(word & ((1 << bit) - 1)).count("1")
+
+def dense(g, name="sigma_t"):
+    """A channel as a dense float32 array of shape (n, n, n) indexed [z, y, x], 0 where empty."""
+    b, n, table = g["table"].shape[0], g["n"], g["table"]
+    bits = np.unpackbits(np.ascontiguousarray(g["bricks"]["mask"]).view(np.uint8), axis=1, bitorder="little")
+    slots = g["bricks"]["first"][:, None].astype(np.int64) + np.cumsum(bits, axis=1, dtype=np.int64) - 1
+    out = np.zeros((8 * b,) * 3, np.float32)
+    for bz, by, bx in zip(*np.nonzero(table != 0xFFFFFFFF)):
+        bid, block = table[bz, by, bx], np.zeros(512, np.float32)  # block index x + 8 y + 64 z
+        occupied = bits[bid].astype(bool)
+        block[occupied] = g["channels"][name][slots[bid][occupied]]
+        out[8 * bz:8 * bz + 8, 8 * by:8 * by + 8, 8 * bx:8 * bx + 8] = block.reshape(8, 8, 8)
+    return out[:n, :n, :n]
+# --- reader: end ---
+
+
+def main(argv):
+    if len(argv) not in (2, 3):
+        print(__doc__.strip().splitlines()[2])
+        return 2
+    g = read_grid(argv[1])
+    n = g["n"]
+    print(f"n={n}")
+    print("origin=" + ",".join(repr(float(c)) for c in g["origin"]))
+    print(f"voxel_size={float(g['voxel_size'])!r}")
+    print(f"occupied={len(g['channels']['sigma_t'])}")
+    print(f"bricks={len(g['bricks'])}")
+    print("channels=" + ",".join(sorted(g["channels"])))
+    if len(argv) == 3:
+        out = argv[2]
+        for name in g["channels"]:
+            np.save(f"{out}/{name}.npy", dense(g, name))
+        if n <= 32:
+            slots = np.full((n, n, n), -1, np.float32)
+            for k in range(n):
+                for j in range(n):
+                    for i in range(n):
+                        s = slot(g, i, j, k)
+                        if s is not None:
+                            slots[k, j, i] = s
+            np.save(f"{out}/slots.npy", slots)
+    return 0
+
+
+if __name__ == "__main__":
+    import sys
+    sys.exit(main(sys.argv))
