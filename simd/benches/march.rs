@@ -13,6 +13,7 @@ use nonexp_simd::grid::SparseGrid;
 use nonexp_simd::march::{
     count_many, transmittance_many_in, transmittance_many_scalar, transmittance_many_serial, MarchOptions,
 };
+use nonexp_simd::packet::transmittance_packet;
 use nonexp_simd::scenes::{camera_segments, random_grid, random_segments, shell, Camera};
 use std::hint::black_box;
 use std::time::Duration;
@@ -29,6 +30,15 @@ fn cases() -> Vec<Case> {
         Case { name: "random24_random", grid: random_grid(24, 0.4, 7), segs: random_segments(10_000, 7) },
         Case { name: "shell128_random", grid: shell(128), segs: random_segments(100_000, 8) },
     ]
+}
+
+/// Packet by packet: eight consecutive segments per packet, each packet run to its end.
+fn packets(grid: &SparseGrid, segs: &[[f32; 6]], options: &MarchOptions) -> Vec<f32> {
+    let mut out = Vec::with_capacity(segs.len());
+    for chunk in segs.chunks(8) {
+        out.extend_from_slice(&transmittance_packet(grid, chunk, options)[..chunk.len()]);
+    }
+    out
 }
 
 fn report(case: &Case, label: &str, options: &MarchOptions) {
@@ -58,9 +68,11 @@ fn bench_modes(c: &mut Criterion) {
         g.sample_size(10).measurement_time(Duration::from_secs(4)).warm_up_time(Duration::from_secs(1));
         let (grid, segs) = (&case.grid, &case.segs);
         g.bench_function("scalar_exact", |b| b.iter(|| transmittance_many_scalar(grid, black_box(segs), &exact)));
-        g.bench_function("packet_exact", |b| b.iter(|| transmittance_many_serial(grid, black_box(segs), &exact)));
+        g.bench_function("packet_exact", |b| b.iter(|| packets(grid, black_box(segs), &exact)));
+        g.bench_function("stream_exact", |b| b.iter(|| transmittance_many_serial(grid, black_box(segs), &exact)));
         g.bench_function("scalar_exp", |b| b.iter(|| transmittance_many_scalar(grid, black_box(segs), &exp)));
-        g.bench_function("packet_exp", |b| b.iter(|| transmittance_many_serial(grid, black_box(segs), &exp)));
+        g.bench_function("packet_exp", |b| b.iter(|| packets(grid, black_box(segs), &exp)));
+        g.bench_function("stream_exp", |b| b.iter(|| transmittance_many_serial(grid, black_box(segs), &exp)));
         // The rayon driver on a one-thread pool: its overhead against the plain serial loop.
         g.bench_function("rayon1_exact", |b| b.iter(|| transmittance_many_in(&one, grid, black_box(segs), &exact)));
         g.finish();
@@ -75,7 +87,7 @@ fn bench_fixed_step(c: &mut Criterion) {
     g.throughput(Throughput::Elements(case.segs.len() as u64));
     g.sample_size(10).measurement_time(Duration::from_secs(4)).warm_up_time(Duration::from_secs(1));
     g.bench_function("scalar", |b| b.iter(|| transmittance_many_scalar(&case.grid, black_box(&case.segs), &fixed)));
-    g.bench_function("packet", |b| b.iter(|| transmittance_many_serial(&case.grid, black_box(&case.segs), &fixed)));
+    g.bench_function("packet", |b| b.iter(|| packets(&case.grid, black_box(&case.segs), &fixed)));
     g.finish();
 }
 

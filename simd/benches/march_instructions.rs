@@ -7,7 +7,7 @@
 //! ```
 //!
 //! `CASE` = `shell128_camera` | `random24_random` | `shell128_random`, `PATH` = `scalar` |
-//! `packet` | `none` (setup only: grids and segments, to subtract) | `count` (prints the DDA
+//! `packet` (packet by packet) | `stream` (refilled lanes) | `none` (setup only: grids and segments, to subtract) | `count` (prints the DDA
 //! step counts), `MODE` = `exact` | `exp` |
 //! `fixed1`.
 #![allow(clippy::unwrap_used, clippy::panic)]
@@ -34,7 +34,8 @@ fn main() {
     };
     let sum: f32 = match path.as_str() {
         "scalar" => transmittance_many_scalar(&grid, black_box(&segs), &options).iter().sum(),
-        "packet" => transmittance_many_serial(&grid, black_box(&segs), &options).iter().sum(),
+        "packet" => segs.chunks(8).map(|c| nonexp_simd::packet::transmittance_packet(&grid, black_box(c), &options)[..c.len()].iter().sum::<f32>()).sum(),
+        "stream" => transmittance_many_serial(&grid, black_box(&segs), &options).iter().sum(),
         "none" | "count" => 0.0,
         "util" => {
             // Packet iterations against lane steps: how full the lanes are.

@@ -348,7 +348,8 @@ pub fn sample_counted<C: Counter>(
 /// scheduling while leaving hundreds of tasks for load balance on a 100k-ray image.
 pub const RAYS_PER_TASK: usize = 512;
 
-/// Transmittance of every segment, packets of eight on one thread.
+/// Transmittance of every segment on eight lanes, one thread
+/// ([`transmittance_stream`](packet::transmittance_stream): lanes are refilled as rays end).
 #[must_use]
 pub fn transmittance_many_serial(grid: &SparseGrid, segments: &[[f32; 6]], options: &MarchOptions) -> Vec<f32> {
     let mut out = vec![0.0; segments.len()];
@@ -357,10 +358,7 @@ pub fn transmittance_many_serial(grid: &SparseGrid, segments: &[[f32; 6]], optio
 }
 
 fn fill_transmittance(grid: &SparseGrid, segments: &[[f32; 6]], options: &MarchOptions, out: &mut [f32]) {
-    for (segs, o) in segments.chunks(8).zip(out.chunks_mut(8)) {
-        let t = packet::transmittance_packet(grid, segs, options);
-        o.copy_from_slice(t.get(..o.len()).unwrap_or(&[]));
-    }
+    packet::transmittance_stream(grid, segments, options, out);
 }
 
 /// Transmittance of every segment: packets of eight, chunks of [`RAYS_PER_TASK`] across the

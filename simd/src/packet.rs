@@ -1,6 +1,11 @@
 //! Packets of eight segments, one per lane of [`F32x8`]: the same traversal as
 //! [`traverse`](crate::traverse), lane by lane.
 //!
+//! Two drivers: [`transmittance_packet`] runs eight given segments to their ends (best for
+//! coherent camera packets, whose lanes end together); [`transmittance_stream`] refills a lane
+//! with the next segment once half the lanes are free (best for incoherent rays, where a packet
+//! that waits for its longest ray runs 36-47% full). Both give bitwise the same per-ray result.
+//!
 //! Every lane has its own DDA state (cell corner, cell size, distance reached, cached brick),
 //! so the rays of a packet need not be coherent: lanes step through different cells, switch
 //! between brick and voxel level independently and finish at different times; finished and
@@ -11,7 +16,7 @@
 //! small loop over the lanes that need them.
 //!
 //! Per-piece math is the core's generic code on [`F32x8`]:
-//! [`step`](nonexp_core::step::step) for run flushes, [`optical_depth`] and
+//! [`nonexp_core::step::step`] for run flushes, [`optical_depth`] and
 //! [`sample_distance`] for free-flight sampling. Runs of equal `gamma` are fused per lane: a
 //! lane flushes (one inverse and one kernel) only when its own `gamma` changes, and the step is
 //! evaluated once for all lanes that flush in that iteration; lanes that do not flush are given
@@ -28,6 +33,8 @@ use crate::grid::{Brick, SparseGrid};
 use crate::lanes::{F32x8, LANES};
 use crate::march::{beer_threshold, to_flight, valid_u, FreeFlight, MarchOptions, Mode};
 use crate::traverse::{setup, step_bound, with_view, Channel, RaySetup, View, WithView, MAX_SAMPLES};
+
+
 
 /// The lanes set in `bits` as a mask.
 #[inline(always)]
@@ -80,67 +87,127 @@ pub(crate) trait AccumulateX8 {
     fn pieces(&mut self, occ: f32x8, sigma: f32x8, gamma: f32x8, s: f32x8, ds: f32x8, voxel: &[f32x8; 3]) -> u32;
 }
 
-/// Exact DDA on eight lanes (see the module docs and [`crate::traverse`]).
-#[inline(always)]
-pub(crate) fn dda_x8<S: Channel, G: Channel, A: AccumulateX8, C: Counter>(
-    v: &View<'_, S, G>,
-    r: &RaySetup<F32x8>,
-    live: u32,
-    acc: &mut A,
-    counter: &mut C,
-) {
-    let mut alive_bits = r.hit.to_bitmask() & live;
-    if alive_bits == 0 {
-        return;
-    }
-    let (zero, one, eight) = (f32x8::splat(0.0), f32x8::splat(1.0), f32x8::splat(8.0));
-    let eighth = f32x8::splat(0.125);
-    let nf = v.n as f32;
-    let n_max = f32x8::splat(nf - 1.0);
-    let nfx = f32x8::splat(nf);
-    let (a, dn, ac, ic, posf, sgn) = (r.a.map(|x| x.0), r.dn.map(|x| x.0), r.ac.map(|x| x.0), r.ic.map(|x| x.0), r.posf.map(|x| x.0), r.sgn.map(|x| x.0));
-    let s_end = r.s1.0;
-    let mut s = r.s0.0;
-    let seed = |s: f32x8, ax: usize, lo: f32x8, hi: f32x8| -> f32x8 { s.mul_add(dn[ax], a[ax]).floor().max(lo).min(hi) };
-    let mut ijk = [0, 1, 2].map(|ax| seed(s, ax, zero, n_max));
-    // The brick each lane is in; [`NO_BRICK`] (all mask bits clear) for empty bricks, so the
-    // mask-bit test below needs no branch and no lane mask: lanes at brick level read zeros.
-    let mut bricks: [&Brick; LANES] = [&NO_BRICK; LANES];
-    let mut occupied_bits = 0u32;
-    {
-        let bc = ijk.map(|c| (c * eighth).floor().round_int().to_array());
-        for lane in lanes_of(alive_bits) {
-            let brick = v.brick(v.brick_id(bc[0][lane] as u32, bc[1][lane] as u32, bc[2][lane] as u32));
-            occupied_bits |= u32::from(brick.is_some()) << lane;
-            bricks[lane] = brick.unwrap_or(&NO_BRICK);
+/// The DDA state of eight lanes: one ray per lane, each with its own cell, cell size,
+/// distance reached, brick and step count (see the module docs and [`crate::traverse`]).
+pub(crate) struct DdaX8<'g> {
+    a: [f32x8; 3],
+    dn: [f32x8; 3],
+    ac: [f32x8; 3],
+    ic: [f32x8; 3],
+    posf: [f32x8; 3],
+    sgn: [f32x8; 3],
+    s: f32x8,
+    s_end: f32x8,
+    ijk: [f32x8; 3],
+    dim: f32x8,
+    steps: f32x8,
+    bound: f32x8,
+    /// The brick each lane is in; [`NO_BRICK`] (all mask bits clear) for empty bricks, so the
+    /// mask-bit test needs no branch and no lane mask: lanes at brick level read zeros.
+    bricks: [&'g Brick; LANES],
+    /// Lanes still traversing.
+    pub alive: u32,
+}
+
+impl<'g> DdaX8<'g> {
+    /// No lane traversing.
+    pub fn new<S: Channel, G: Channel>(v: &View<'g, S, G>) -> Self {
+        let z = [f32x8::splat(0.0); 3];
+        DdaX8 {
+            a: z,
+            dn: z,
+            ac: z,
+            ic: z,
+            posf: z,
+            sgn: z,
+            s: f32x8::splat(0.0),
+            s_end: f32x8::splat(0.0),
+            ijk: z,
+            dim: f32x8::splat(8.0),
+            steps: f32x8::splat(0.0),
+            bound: f32x8::splat(step_bound(v.n) as f32),
+            bricks: [&NO_BRICK; LANES],
+            alive: 0,
         }
     }
-    let occ0 = mask_from_bits(occupied_bits);
-    let mut dim = occ0.select(one, eight);
-    ijk = ijk.map(|c| occ0.select(c, (c * eighth).floor() * eight));
-    for _ in 0..step_bound(v.n) {
-        let next = [0, 1, 2].map(|ax| (posf[ax].mul_add(dim, ijk[ax]) - ac[ax]) * ic[ax]);
-        let s_exit = next[0].min(next[1]).min(next[2]).min(s_end);
-        let s_new = s.max(s_exit);
-        let voxel_level = dim.simd_eq(one).to_bitmask() & alive_bits;
+
+    /// Starts the rays of `r` in the lanes set in `lanes` (other lanes keep their state):
+    /// seed the voxel at the clipped start, look up its brick, pick the cell size.
+    #[inline(always)]
+    pub fn start<S: Channel, G: Channel>(&mut self, v: &View<'g, S, G>, r: &RaySetup<F32x8>, lanes: u32) {
+        let m = mask_from_bits(lanes);
+        let pick = |new: [F32x8; 3], old: [f32x8; 3]| [0, 1, 2].map(|ax| m.select(new[ax].0, old[ax]));
+        self.a = pick(r.a, self.a);
+        self.dn = pick(r.dn, self.dn);
+        self.ac = pick(r.ac, self.ac);
+        self.ic = pick(r.ic, self.ic);
+        self.posf = pick(r.posf, self.posf);
+        self.sgn = pick(r.sgn, self.sgn);
+        self.s = m.select(r.s0.0, self.s);
+        self.s_end = m.select(r.s1.0, self.s_end);
+        self.steps = m.select(f32x8::splat(0.0), self.steps);
+        let start = r.hit.to_bitmask() & lanes;
+        self.alive = (self.alive & !lanes) | start;
+        let eighth = f32x8::splat(0.125);
+        let n_max = f32x8::splat(v.n as f32 - 1.0);
+        let zero = f32x8::splat(0.0);
+        let ijk = [0, 1, 2].map(|ax| self.seed(ax, zero, n_max));
+        let bc = ijk.map(|c| (c * eighth).floor());
+        let bci = bc.map(|c| c.fast_round_int().to_array());
+        let mut occupied = 0u32;
+        for lane in lanes_of(start) {
+            let brick = v.brick(v.brick_id(bci[0][lane] as u32, bci[1][lane] as u32, bci[2][lane] as u32));
+            occupied |= u32::from(brick.is_some()) << lane;
+            self.bricks[lane] = brick.unwrap_or(&NO_BRICK);
+        }
+        let full = mask_from_bits(occupied);
+        let eight = f32x8::splat(8.0);
+        for ax in 0..3 {
+            self.ijk[ax] = m.select(full.select(ijk[ax], bc[ax] * eight), self.ijk[ax]);
+        }
+        self.dim = m.select(full.select(f32x8::splat(1.0), eight), self.dim);
+    }
+
+    /// The voxel at the current distance on axis `ax`, clamped to `[lo, hi]` (`max`/`min`, not
+    /// the fast forms, so that even a NaN position lands in range).
+    #[inline(always)]
+    fn seed(&self, ax: usize, lo: f32x8, hi: f32x8) -> f32x8 {
+        self.s.mul_add(self.dn[ax], self.a[ax]).floor().max(lo).min(hi)
+    }
+
+    /// One iteration for every live lane: visit the cell (mask bit, then payload, then `acc`),
+    /// step to the nearest crossing, enter the next brick if the step left this one.
+    #[inline(always)]
+    #[allow(clippy::needless_range_loop)] // axes index several arrays at once
+    pub fn advance<S: Channel, G: Channel, A: AccumulateX8, C: Counter>(&mut self, v: &View<'g, S, G>, acc: &mut A, counter: &mut C) {
+        let (zero, one, eight) = (f32x8::splat(0.0), f32x8::splat(1.0), f32x8::splat(8.0));
+        let eighth = f32x8::splat(0.125);
+        let n_max = f32x8::splat(v.n as f32 - 1.0);
+        let nfx = f32x8::splat(v.n as f32);
+        let (ijk, dim) = (self.ijk, self.dim);
+        let next = [0, 1, 2].map(|ax| (self.posf[ax].mul_add(dim, ijk[ax]) - self.ac[ax]) * self.ic[ax]);
+        let s_exit = next[0].fast_min(next[1]).fast_min(next[2]).fast_min(self.s_end);
+        let s = self.s;
+        let s_new = s.fast_max(s_exit);
+        let voxel_level = dim.simd_eq(one).to_bitmask() & self.alive;
         counter.voxel_steps(voxel_level);
-        counter.brick_steps(alive_bits & !voxel_level);
+        counter.brick_steps(self.alive & !voxel_level);
         if voxel_level != 0 {
             // Mask bit first (all eight lanes, branch-free: occupancy is unpredictable), then
             // payload for the occupied lanes only.
             let local = ijk.map(|c| c - (c * eighth).floor() * eight);
-            let bit = local[1].mul_add(eight, local[0]).round_int().to_array();
-            let word = local[2].round_int().to_array();
+            let bit = local[1].mul_add(eight, local[0]).fast_round_int().to_array();
+            let word = local[2].fast_round_int().to_array();
             let mut occ_bits = 0u32;
             for lane in 0..LANES {
-                let w = bricks[lane].mask[word[lane] as usize & 7];
+                let w = self.bricks[lane].mask[word[lane] as usize & 7];
                 occ_bits |= ((w >> (bit[lane] as u32 & 63)) as u32 & 1) << lane;
             }
-            occ_bits &= alive_bits;
+            occ_bits &= self.alive;
             if occ_bits != 0 {
                 let (mut sig, mut gam) = ([0.0f32; LANES], [1.0f32; LANES]);
                 for lane in lanes_of(occ_bits) {
-                    let brick = bricks[lane];
+                    let brick = self.bricks[lane];
                     let wi = word[lane] as usize & 7;
                     let b = bit[lane] as u32 & 63;
                     let below = (brick.mask[wi] & ((1u64 << b) - 1)).count_ones();
@@ -150,12 +217,13 @@ pub(crate) fn dda_x8<S: Channel, G: Channel, A: AccumulateX8, C: Counter>(
                 }
                 counter.payload(occ_bits, View::<S, G>::BYTES);
                 let stop = acc.pieces(mask_from_bits(occ_bits), f32x8::new(sig), f32x8::new(gam), s, s_new - s, &ijk);
-                alive_bits &= !stop;
+                self.alive &= !stop;
             }
         }
-        s = s_new;
-        alive_bits &= s_exit.simd_lt(s_end).to_bitmask();
-        if alive_bits == 0 {
+        self.s = s_new;
+        self.steps += one;
+        self.alive &= (s_exit.simd_lt(self.s_end) & self.steps.simd_lt(self.bound)).to_bitmask();
+        if self.alive == 0 {
             return;
         }
         // Step to the nearest crossing (ties: x, then y, then z). Only the stepped coordinate
@@ -163,34 +231,113 @@ pub(crate) fn dda_x8<S: Channel, G: Channel, A: AccumulateX8, C: Counter>(
         let x_min = next[0].simd_le(next[1]) & next[0].simd_le(next[2]);
         let y_min = !x_min & next[1].simd_le(next[2]);
         let old = x_min.select(ijk[0], y_min.select(ijk[1], ijk[2]));
-        let dir = x_min.select(sgn[0], y_min.select(sgn[1], sgn[2]));
+        let dir = x_min.select(self.sgn[0], y_min.select(self.sgn[1], self.sgn[2]));
         let new = dir.mul_add(dim, old);
-        ijk[0] = x_min.select(new, ijk[0]);
-        ijk[1] = (!x_min & y_min).select(new, ijk[1]);
-        ijk[2] = (x_min | y_min).select(ijk[2], new);
+        self.ijk[0] = x_min.select(new, ijk[0]);
+        self.ijk[1] = y_min.select(new, ijk[1]);
+        self.ijk[2] = (x_min | y_min).select(ijk[2], new);
         let outside = new.simd_lt(zero) | new.simd_ge(nfx);
-        alive_bits &= !outside.to_bitmask();
+        self.alive &= !outside.to_bitmask();
         let crossed = dim.simd_eq(eight) | (new * eighth).floor().simd_ne((old * eighth).floor());
-        let enter = crossed.to_bitmask() & alive_bits;
+        let enter = crossed.to_bitmask() & self.alive;
         if enter != 0 {
-            let bc = ijk.map(|c| (c * eighth).floor());
-            let bci = bc.map(|c| c.round_int().to_array());
+            let bc = self.ijk.map(|c| (c * eighth).floor());
+            let bci = bc.map(|c| c.fast_round_int().to_array());
             let mut empty_bits = 0u32;
             for lane in lanes_of(enter) {
                 let brick = v.brick(v.brick_id(bci[0][lane] as u32, bci[1][lane] as u32, bci[2][lane] as u32));
                 empty_bits |= u32::from(brick.is_none()) << lane;
-                bricks[lane] = brick.unwrap_or(&NO_BRICK);
+                self.bricks[lane] = brick.unwrap_or(&NO_BRICK);
             }
             let empty = mask_from_bits(empty_bits);
             let reseed = mask_from_bits(enter & !empty_bits) & dim.simd_eq(eight);
             for ax in 0..3 {
                 let lo = bc[ax] * eight;
                 let hi = (lo + f32x8::splat(7.0)).min(n_max);
-                let fresh = seed(s, ax, lo, hi);
-                ijk[ax] = empty.select(lo, reseed.select(fresh, ijk[ax]));
+                let fresh = self.seed(ax, lo, hi);
+                self.ijk[ax] = empty.select(lo, reseed.select(fresh, self.ijk[ax]));
             }
-            dim = empty.select(eight, reseed.select(one, dim));
+            self.dim = empty.select(eight, reseed.select(one, dim));
         }
+    }
+}
+
+/// Exact DDA of one packet: the lanes in `live` from start to end.
+#[inline(always)]
+pub(crate) fn dda_x8<S: Channel, G: Channel, A: AccumulateX8, C: Counter>(
+    v: &View<'_, S, G>,
+    r: &RaySetup<F32x8>,
+    live: u32,
+    acc: &mut A,
+    counter: &mut C,
+) {
+    let mut d = DdaX8::new(v);
+    d.start(v, r, live);
+    while d.alive != 0 {
+        d.advance(v, acc, counter);
+    }
+}
+
+/// Accumulators that can end and restart single lanes (for [`stream_x8`]).
+pub(crate) trait Refill: AccumulateX8 {
+    /// The transmittance of the lanes in `lanes` (others: anything).
+    fn finish_lanes(&mut self, lanes: u32) -> f32x8;
+    /// Starts fresh rays in the lanes in `lanes`.
+    fn reset(&mut self, lanes: u32);
+}
+
+/// Exact-DDA transmittance of a stream of segments on eight lanes that are refilled as they
+/// finish: incoherent rays end at very different times, and a packet that waited for its
+/// longest ray would run with most lanes idle (36-47% full on random segments). A lane is
+/// refilled once at least half the lanes are free, so the setup is shared by several rays.
+pub(crate) fn stream_x8<S: Channel, G: Channel, A: Refill, C: Counter>(
+    v: &View<'_, S, G>,
+    segs: &[[f32; 6]],
+    out: &mut [f32],
+    acc: &mut A,
+    counter: &mut C,
+) {
+    let n = v.n as f32;
+    let mut d = DdaX8::new(v);
+    let mut ray = [0usize; LANES];
+    let mut held = 0u32; // lanes holding a ray (traversing, or finished and not yet written)
+    let mut invalid = 0u32;
+    let mut next = 0usize;
+    loop {
+        let free = !d.alive & 0xff;
+        if free.count_ones() >= 4 || d.alive == 0 {
+            let done = free & held;
+            if done != 0 {
+                let t = acc.finish_lanes(done).to_array();
+                for lane in lanes_of(done) {
+                    if let Some(o) = out.get_mut(ray[lane]) {
+                        *o = if invalid >> lane & 1 == 1 { f32::NAN } else { t[lane] };
+                    }
+                }
+                held &= !done;
+            }
+            if next < segs.len() {
+                let mut batch = [[0.0f32; 6]; LANES];
+                let mut lanes = 0u32;
+                for lane in lanes_of(free) {
+                    let Some(seg) = segs.get(next) else { break };
+                    batch[lane] = *seg;
+                    ray[lane] = next;
+                    next += 1;
+                    lanes |= 1 << lane;
+                }
+                let r = setup_x8(v.grid, &batch, 0.0, n);
+                d.start(v, &r, lanes);
+                acc.reset(lanes);
+                invalid = (invalid & !lanes) | (r.invalid.to_bitmask() & lanes);
+                held |= lanes;
+                continue;
+            }
+            if d.alive == 0 {
+                return;
+            }
+        }
+        d.advance(v, acc, counter);
     }
 }
 
@@ -254,7 +401,7 @@ pub(crate) fn march_x8<S: Channel, G: Channel, A: AccumulateX8, C: Counter>(
     let hx = f32x8::splat(h);
     let count = ((s1 - s0) / hx).ceil();
     let too_many = (!(count.simd_le(f32x8::splat(MAX_SAMPLES)))).to_bitmask() & alive_bits;
-    if !(h > 0.0) {
+    if h.is_nan() || h <= 0.0 {
         return alive_bits;
     }
     alive_bits &= !too_many;
@@ -359,6 +506,24 @@ impl AccumulateX8 for RunsX8 {
     }
 }
 
+impl Refill for RunsX8 {
+    #[inline(always)]
+    fn finish_lanes(&mut self, lanes: u32) -> f32x8 {
+        let flush = mask_from_bits(lanes) & self.depth.simd_gt(f32x8::splat(0.0));
+        if flush.any() {
+            self.flush(flush);
+        }
+        self.t
+    }
+    #[inline(always)]
+    fn reset(&mut self, lanes: u32) {
+        let m = mask_from_bits(lanes);
+        self.t = m.select(f32x8::splat(1.0), self.t);
+        self.gamma = m.select(f32x8::splat(1.0), self.gamma);
+        self.depth = m.select(f32x8::splat(0.0), self.depth);
+    }
+}
+
 /// Exponential transmittance: sums optical depth, one `exp` at the end.
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct BeerX8 {
@@ -368,6 +533,17 @@ pub(crate) struct BeerX8 {
 impl BeerX8 {
     pub fn finish(self) -> f32x8 {
         F32x8(-self.depth).exp().0
+    }
+}
+
+impl Refill for BeerX8 {
+    #[inline(always)]
+    fn finish_lanes(&mut self, _lanes: u32) -> f32x8 {
+        F32x8(-self.depth).exp().0
+    }
+    #[inline(always)]
+    fn reset(&mut self, lanes: u32) {
+        self.depth = mask_from_bits(lanes).select(f32x8::splat(0.0), self.depth);
     }
 }
 
@@ -626,4 +802,52 @@ pub fn sample_packet_counted<C: Counter>(
     counter: &mut C,
 ) -> [Option<FreeFlight>; LANES] {
     with_view(grid, !options.exponential, PacketSample { segs, us, options, counter })
+}
+
+struct StreamT<'a, C> {
+    segs: &'a [[f32; 6]],
+    out: &'a mut [f32],
+    options: &'a MarchOptions,
+    counter: &'a mut C,
+}
+
+impl<C: Counter> WithView for StreamT<'_, C> {
+    type Out = ();
+    #[inline(always)]
+    fn run<S: Channel, G: Channel>(self, v: View<'_, S, G>) {
+        if self.options.exponential {
+            stream_x8(&v, self.segs, self.out, &mut BeerX8 { depth: f32x8::splat(0.0) }, self.counter);
+        } else {
+            stream_x8(&v, self.segs, self.out, &mut RunsX8::new(), self.counter);
+        }
+    }
+}
+
+/// Transmittance of every segment in `segs` into `out` (same length) on eight refilled lanes:
+/// in [`Mode::Exact`] each lane takes the next segment as soon as enough lanes are free, so
+/// incoherent rays keep the lanes busy; fixed steps go packet by packet. Per lane the result is
+/// that of [`transmittance_packet`] (the same traversal and accumulation; bitwise equal).
+pub fn transmittance_stream(grid: &SparseGrid, segs: &[[f32; 6]], options: &MarchOptions, out: &mut [f32]) {
+    transmittance_stream_counted(grid, segs, options, out, &mut NoCounter);
+}
+
+/// [`transmittance_stream`], reporting to `counter` (lane bits are lane slots, not rays).
+pub fn transmittance_stream_counted<C: Counter>(
+    grid: &SparseGrid,
+    segs: &[[f32; 6]],
+    options: &MarchOptions,
+    out: &mut [f32],
+    counter: &mut C,
+) {
+    match options.mode {
+        Mode::Exact => with_view(grid, !options.exponential, StreamT { segs, out, options, counter }),
+        Mode::FixedStep(_) => {
+            for (chunk, o) in segs.chunks(LANES).zip(out.chunks_mut(LANES)) {
+                let t = transmittance_packet_counted(grid, chunk, options, counter);
+                for (dst, src) in o.iter_mut().zip(t) {
+                    *dst = src;
+                }
+            }
+        }
+    }
 }

@@ -4,7 +4,7 @@
 //!
 //! A segment is walked in *index space* (voxel `(i, j, k)` is the unit cube at `(i, j, k)`),
 //! parameterised by world distance `s` from its start, so a piece's world length is a difference
-//! of two `s` values and `sigma_t * ds` needs no further scaling. [`setup`] clips the segment to
+//! of two `s` values and `sigma_t * ds` needs no further scaling. `setup` clips the segment to
 //! the grid box once; then one state struct is advanced by small verbs, as in NanoVDB's HDDA and
 //! pbrt's `DDAMajorantIterator`:
 //!
@@ -30,7 +30,7 @@
 //! and missing segments visit nothing. The loop also stops after [`step_bound`] iterations, a
 //! bound no valid traversal reaches (see there), so no input can make it spin.
 //!
-//! The fixed-step marcher ([`march`]) samples trilinearly at midpoints of equal steps and
+//! The fixed-step marcher (`march`) samples trilinearly at midpoints of equal steps and
 //! skips brick cells where [`SparseGrid::interpolation_support`] says every sample is zero; a
 //! skipped sample would have changed nothing, so skipping is exact.
 
@@ -84,7 +84,7 @@ impl Lane for F32x8 {
 /// True where `x` is finite.
 #[inline(always)]
 fn finite<L: Lane>(x: L) -> L::Mask {
-    (x - x).eq(L::splat(0.0))
+    x.abs().lt(L::splat(f64::INFINITY))
 }
 
 /// A segment prepared for traversal: index-space origin and direction per world unit, the
@@ -385,7 +385,7 @@ pub(crate) fn trilinear<S: Channel, G: Channel>(v: &View<'_, S, G>, x: [f32; 3])
             }
         }
     }
-    let gamma = if sigma > 0.0 { (weighted / sigma).max(0.0).min(1.0) } else { 1.0 };
+    let gamma = if sigma > 0.0 { (weighted / sigma).clamp(0.0, 1.0) } else { 1.0 };
     (sigma, gamma, reads)
 }
 
@@ -416,7 +416,8 @@ pub(crate) fn march<S: Channel, G: Channel, A: Accumulate, C: Counter>(
     // At most `count` samples plus one for rounding of `count`; skips only shorten this.
     for _ in 0..(count as u32).saturating_add(2) {
         let start = k.fma(h, s0);
-        if !(start < s1) {
+        // (No NaN here: s0, s1 and h are finite.)
+        if start >= s1 {
             break;
         }
         let end = (k + 1.0).fma(h, s0).min(s1);

@@ -157,6 +157,21 @@ fn many_drivers_agree() {
     let pool = rayon::ThreadPoolBuilder::new().num_threads(2).build().unwrap();
     let pooled = transmittance_many_in(&pool, &grid, &segs, &options);
     assert_eq!(serial.len(), segs.len());
+    // The refilled stream gives each ray exactly its packet result.
+    for options in [MarchOptions::exact(), MarchOptions::exact().exponential(), MarchOptions::fixed_step(0.8)] {
+        let stream = transmittance_many_serial(&grid, &segs, &options);
+        for (i, chunk) in segs.chunks(8).enumerate() {
+            let t = transmittance_packet(&grid, chunk, &options);
+            for (lane, seg) in chunk.iter().enumerate() {
+                let got = stream[8 * i + lane];
+                assert!(got.to_bits() == t[lane].to_bits(), "{options:?} {seg:?}: stream {got} vs packet {}", t[lane]);
+            }
+        }
+    }
+    let mut with_bad = segs.clone();
+    with_bad[17][1] = f32::NAN;
+    let t = transmittance_many_serial(&grid, &with_bad, &options);
+    assert!(t[17].is_nan() && !t[16].is_nan() && !t[18].is_nan());
     assert_eq!(serial, parallel);
     assert_eq!(serial, pooled);
     let us: Vec<f32> = (0..segs.len()).map(|i| (i as f32 * 0.618_034).fract().clamp(0.01, 0.99)).collect();
