@@ -13,7 +13,8 @@ use clap::Args;
 use nonexp_simd::counters::Counts;
 use nonexp_simd::grid::SparseGrid;
 use nonexp_simd::march::{
-    count_many, transmittance_many_in, transmittance_many_scalar, transmittance_many_serial, MarchOptions,
+    count_many, transmittance_many_in, transmittance_many_scalar, transmittance_many_serial,
+    MarchOptions,
 };
 use nonexp_simd::scenes::{camera_segments, random_grid, random_segments, shell, Camera};
 use rayon::prelude::*;
@@ -50,13 +51,16 @@ the same 65,536 inputs (y half log-uniform in [1e-6, 1], half uniform; gamma uni
 Also reported: segments (or evaluations) per second of every variant, voxel steps per second \
 (voxel-level DDA iterations counted with count_many in an untimed pass, divided by the time), \
 the raw pass times, thread counts, and the CPU features detected at run time and compiled in. \
-Ratios above 1 mean the first-named variant is faster, except nonexp_vs_exp (a cost ratio).
+Ratios above 1 mean the first-named variant is faster, except nonexp_vs_exp (a cost ratio). The same ratios taken from each variant's best (fastest) pass are listed too ('best_pass_ratios' in the JSON): on a loaded machine they are closer to the uncontended figures.
 
 With --grid G --segments S.csv: time our exact transmittance over the given grid (a nonexp grid \
 file, or a dense .npy/.vol imported with gamma = 1: the OpenVDB peer's input) and the segments \
 (CSV x0,y0,z0,x1,y1,z1, world units; '#' and blank lines skipped), exponential with --exp: the \
 scalar marcher on 1 thread, the packet marcher on 1 thread, and the packet marcher on --threads \
-threads (default 2), --repeat R alternating passes each (default 20). Prints per pass the voxel \
+threads (default 2), --repeat R alternating passes each (default 20); 'parallel' is timed like the \
+others (its threads idle during the other variants' passes, as the peer's do), 'parallel_warm' \
+right after an untimed parallel pass (steady state: on a VM, waking idle vCPUs can cost about a \
+millisecond per pass, which dominates passes of a few milliseconds). Prints per pass the voxel \
 steps (DDA iterations in occupied bricks), brick steps (empty 8^3 bricks crossed whole), the \
 voxels of the dense n^3 box the segments cross (an algorithm-independent count, as the peer's \
 dense_voxels_crossed) and sum T, then per variant the median and best pass, segments/s and \
@@ -73,7 +77,7 @@ pub struct BenchArgs {
     /// Tiny workloads (for tests): the numbers are not meaningful.
     #[arg(long)]
     pub quick: bool,
-    /// Timed passes per variant (default: 15, or 20 with --grid, 3 with --quick).
+    /// Timed passes per variant (default: 21, or 20 with --grid, 3 with --quick).
     #[arg(long, value_name = "R", value_parser = clap::value_parser!(u32).range(1..=100_000))]
     pub repeat: Option<u32>,
     /// Grid for the file mode (nonexp grid file, or .npy/.vol imported with gamma = 1).
@@ -108,12 +112,23 @@ fn min(v: &[f64]) -> f64 {
 struct Variant<'a> {
     name: &'static str,
     pass: Box<dyn FnMut() -> f64 + 'a>,
+    /// Run one untimed pass right before each timed one (steady state: threads and CPUs busy).
+    warm: bool,
     times: Vec<f64>,
 }
 
 impl<'a> Variant<'a> {
     fn new(name: &'static str, pass: impl FnMut() -> f64 + 'a) -> Self {
-        Variant { name, pass: Box::new(pass), times: Vec::new() }
+        Variant {
+            name,
+            pass: Box::new(pass),
+            warm: false,
+            times: Vec::new(),
+        }
+    }
+    fn warm(mut self) -> Self {
+        self.warm = true;
+        self
     }
     fn median(&self) -> f64 {
         median(&self.times)
@@ -127,6 +142,9 @@ fn alternate(variants: &mut [Variant<'_>], passes: u32) {
     }
     for _ in 0..passes {
         for v in variants.iter_mut() {
+            if v.warm {
+                black_box((v.pass)());
+            }
             let t0 = Instant::now();
             black_box((v.pass)());
             v.times.push(t0.elapsed().as_secs_f64());
@@ -167,8 +185,10 @@ struct Case {
     counts: Counts,
     /// (variant name, median s, segments/s, voxel steps/s, JSON)
     variants: Vec<(&'static str, f64, Value)>,
-    /// ratio = median(variant[den]) / median(variant[num]).
+    /// median(second variant) / median(first variant).
     ratio: f64,
+    /// The same from the best (fastest) pass of each: less sensitive to other load.
+    ratio_best: f64,
 }
 
 fn case(
@@ -182,9 +202,9 @@ fn case(
 ) -> Case {
     let counts = count_many(grid, segs, options);
     alternate(variants, passes);
-    let ratio = match variants {
-        [a, b, ..] => b.median() / a.median(),
-        _ => f64::NAN,
+    let (ratio, ratio_best) = match variants {
+        [a, b, ..] => (b.median() / a.median(), min(&b.times) / min(&a.times)),
+        _ => (f64::NAN, f64::NAN),
     };
     Case {
         key,
@@ -193,9 +213,16 @@ fn case(
         counts,
         variants: variants
             .iter()
-            .map(|v| (v.name, v.median(), variant_json(v, segs.len(), Some(counts.voxel_steps), "segments")))
+            .map(|v| {
+                (
+                    v.name,
+                    v.median(),
+                    variant_json(v, segs.len(), Some(counts.voxel_steps), "segments"),
+                )
+            })
             .collect(),
         ratio,
+        ratio_best,
     }
 }
 
@@ -222,10 +249,26 @@ fn cpu_json() -> Value {
 fn cpu_line(v: &Value) -> String {
     let list = |o: &Value| {
         o.as_object().map_or(String::new(), |m| {
-            m.iter().map(|(k, v)| format!("{k}={}", if v.as_bool() == Some(true) { "yes" } else { "no" })).collect::<Vec<_>>().join(" ")
+            m.iter()
+                .map(|(k, v)| {
+                    format!(
+                        "{k}={}",
+                        if v.as_bool() == Some(true) {
+                            "yes"
+                        } else {
+                            "no"
+                        }
+                    )
+                })
+                .collect::<Vec<_>>()
+                .join(" ")
         })
     };
-    format!("detected {}; compiled in {}", list(&v["detected"]), list(&v["compiled"]))
+    format!(
+        "detected {}; compiled in {}",
+        list(&v["detected"]),
+        list(&v["compiled"])
+    )
 }
 
 /// Inputs of the inverse comparison: `y` half log-uniform in [1e-6, 1], half uniform in (0, 1];
@@ -235,7 +278,11 @@ fn inverse_inputs(n: usize) -> (Vec<f32>, Vec<f32>) {
     let mut y = Vec::with_capacity(n);
     let mut g = Vec::with_capacity(n);
     for i in 0..n {
-        let yi = if i % 2 == 0 { 10f64.powf(-6.0 * rng.uniform()) } else { 1.0 - rng.uniform() };
+        let yi = if i % 2 == 0 {
+            10f64.powf(-6.0 * rng.uniform())
+        } else {
+            1.0 - rng.uniform()
+        };
         y.push((yi as f32).clamp(f32::MIN_POSITIVE, 1.0));
         g.push(rng.uniform() as f32);
     }
@@ -245,9 +292,12 @@ fn inverse_inputs(n: usize) -> (Vec<f32>, Vec<f32>) {
 fn run_headline(args: &BenchArgs) -> Result<()> {
     let start = Instant::now();
     let quick = args.quick;
-    let passes = args.repeat.unwrap_or(if quick { 3 } else { 15 });
-    let (n_shell, (cw, ch), n_random, n_inverse) =
-        if quick { (32, (40, 25), 2000, 4096) } else { (128, (400, 250), 100_000, 65_536) };
+    let passes = args.repeat.unwrap_or(if quick { 3 } else { 21 });
+    let (n_shell, (cw, ch), n_random, n_inverse) = if quick {
+        (32, (40, 25), 2000, 4096)
+    } else {
+        (128, (400, 250), 100_000, 65_536)
+    };
     let shell_grid = shell(n_shell);
     let grid24 = random_grid(24, 0.4, 7);
     let cam = camera_segments(cw, ch, &Camera::default());
@@ -260,8 +310,12 @@ fn run_headline(args: &BenchArgs) -> Result<()> {
 
     let packet_scalar = |key, desc: String, grid: &SparseGrid, segs: &[[f32; 6]]| {
         let mut v = [
-            Variant::new("packet", || checksum(&transmittance_many_serial(grid, segs, &exact))),
-            Variant::new("scalar", || checksum(&transmittance_many_scalar(grid, segs, &exact))),
+            Variant::new("packet", || {
+                checksum(&transmittance_many_serial(grid, segs, &exact))
+            }),
+            Variant::new("scalar", || {
+                checksum(&transmittance_many_scalar(grid, segs, &exact))
+            }),
         ];
         case(key, desc, grid, segs, &exact, &mut v, passes)
     };
@@ -288,8 +342,12 @@ fn run_headline(args: &BenchArgs) -> Result<()> {
     ];
     let nonexp_exp = |key, desc: String, grid: &SparseGrid, segs: &[[f32; 6]]| {
         let mut v = [
-            Variant::new("exp", || checksum(&transmittance_many_serial(grid, segs, &exp))),
-            Variant::new("nonexp", || checksum(&transmittance_many_serial(grid, segs, &exact))),
+            Variant::new("exp", || {
+                checksum(&transmittance_many_serial(grid, segs, &exp))
+            }),
+            Variant::new("nonexp", || {
+                checksum(&transmittance_many_serial(grid, segs, &exact))
+            }),
         ];
         case(key, desc, grid, segs, &exact, &mut v, passes)
     };
@@ -308,12 +366,18 @@ fn run_headline(args: &BenchArgs) -> Result<()> {
     {
         let (g, s) = (&shell_grid, &cam);
         let mut v = [
-            Variant::new("2_threads", || checksum(&transmittance_many_in(&pool2, g, s, &exact))),
-            Variant::new("1_thread", || checksum(&transmittance_many_in(&pool1, g, s, &exact))),
+            Variant::new("2_threads", || {
+                checksum(&transmittance_many_in(&pool2, g, s, &exact))
+            }),
+            Variant::new("1_thread", || {
+                checksum(&transmittance_many_in(&pool1, g, s, &exact))
+            }),
         ];
         cases.push(case(
             "cores_scaling",
-            format!("{shell_name}, camera {cw}x{ch}, transmittance_many_in, pools of 2 and 1 threads"),
+            format!(
+                "{shell_name}, camera {cw}x{ch}, transmittance_many_in, pools of 2 and 1 threads"
+            ),
             g,
             s,
             &exact,
@@ -346,6 +410,15 @@ fn run_headline(args: &BenchArgs) -> Result<()> {
         root.insert(c.key.into(), json!(c.ratio));
     }
     root.insert("inverse_vs_newton5".into(), json!(inverse_ratio));
+    let mut best = Map::new();
+    for c in &cases {
+        best.insert(c.key.into(), json!(c.ratio_best));
+    }
+    best.insert(
+        "inverse_vs_newton5".into(),
+        json!(min(&inv[1].times) / min(&inv[0].times)),
+    );
+    root.insert("best_pass_ratios".into(), Value::Object(best));
     let mut detail = Map::new();
     for c in &cases {
         let mut variants = Map::new();
@@ -380,7 +453,10 @@ fn run_headline(args: &BenchArgs) -> Result<()> {
     );
     root.insert("details".into(), Value::Object(detail));
     root.insert("cpu".into(), cpu.clone());
-    root.insert("threads_global_pool".into(), json!(rayon::current_num_threads()));
+    root.insert(
+        "threads_global_pool".into(),
+        json!(rayon::current_num_threads()),
+    );
     root.insert(
         "available_parallelism".into(),
         json!(std::thread::available_parallelism().map_or(0, std::num::NonZeroUsize::get)),
@@ -395,21 +471,36 @@ fn run_headline(args: &BenchArgs) -> Result<()> {
     }
     println!(
         "nonexp bench: ratios of median pass times, {passes} alternating passes per variant{}",
-        if quick { " (--quick: tiny workloads, not meaningful)" } else { "" }
+        if quick {
+            " (--quick: tiny workloads, not meaningful)"
+        } else {
+            ""
+        }
     );
-    println!("{:<38} {:>7}  {:<44} workload", "comparison", "ratio", "per variant");
+    println!(
+        "{:<38} {:>7} {:>7}  {:<44} workload",
+        "comparison", "ratio", "(best)", "per variant (median)"
+    );
     for c in &cases {
         let parts: Vec<String> = c
             .variants
             .iter()
             .map(|(name, m, _)| format!("{name} {:.2} Mseg/s", c.segments as f64 / m / 1e6))
             .collect();
-        println!("{:<38} {:>6.2}x  {:<44} {}", c.key, c.ratio, parts.join(", "), c.description);
+        println!(
+            "{:<38} {:>6.2}x {:>6.2}x  {:<44} {}",
+            c.key,
+            c.ratio,
+            c.ratio_best,
+            parts.join(", "),
+            c.description
+        );
     }
     println!(
-        "{:<38} {:>6.2}x  {:<44} {} inputs, 1 thread",
+        "{:<38} {:>6.2}x {:>6.2}x  {:<44} {} inputs, 1 thread",
         "inverse_vs_newton5",
         inverse_ratio,
+        min(&inv[1].times) / min(&inv[0].times),
         format!(
             "ours {:.1} Meval/s, newton5 {:.1} Meval/s",
             n_inverse as f64 / inv[0].median() / 1e6,
@@ -447,7 +538,11 @@ fn run_headline(args: &BenchArgs) -> Result<()> {
 fn read_segments(path: &std::path::Path) -> Result<Vec<[f32; 6]>> {
     const FIELDS: [&str; 6] = ["x0", "y0", "z0", "x1", "y1", "z1"];
     if !path.is_file() {
-        return Err(UsageError(format!("error: {}: no such file (--segments)", path.display())).into());
+        return Err(UsageError(format!(
+            "error: {}: no such file (--segments)",
+            path.display()
+        ))
+        .into());
     }
     let file = File::open(path).with_context(|| format!("opening {}", path.display()))?;
     let mut input = BufReader::new(file);
@@ -467,15 +562,25 @@ fn read_segments(path: &std::path::Path) -> Result<Vec<[f32; 6]>> {
         Err(RowError::Input { line, message }) => {
             Err(UsageError(format!("error: {}: line {line}: {message}", path.display())).into())
         }
-        Err(RowError::Io(e)) => Err(anyhow::Error::new(e).context(format!("reading {}", path.display()))),
+        Err(RowError::Io(e)) => {
+            Err(anyhow::Error::new(e).context(format!("reading {}", path.display())))
+        }
     }
 }
 
-fn run_files(args: &BenchArgs, grid_path: &std::path::Path, seg_path: &std::path::Path) -> Result<()> {
+fn run_files(
+    args: &BenchArgs,
+    grid_path: &std::path::Path,
+    seg_path: &std::path::Path,
+) -> Result<()> {
     let grid = grid_input::load(grid_path, "--grid")?;
     let segs = read_segments(seg_path)?;
     let passes = args.repeat.unwrap_or(if args.quick { 3 } else { 20 });
-    let options = if args.exp { MarchOptions::exact().exponential() } else { MarchOptions::exact() };
+    let options = if args.exp {
+        MarchOptions::exact().exponential()
+    } else {
+        MarchOptions::exact()
+    };
     let threads = args.threads as usize;
     let pool = one_pool(threads)?;
     // Untimed: counts, the dense crossings, sum T and the packet/scalar agreement.
@@ -491,26 +596,53 @@ fn run_files(args: &BenchArgs, grid_path: &std::path::Path, seg_path: &std::path
     let packet = transmittance_many_serial(&grid, &segs, &options);
     let scalar = transmittance_many_scalar(&grid, &segs, &options);
     let parallel = pool.install(|| nonexp_simd::march::transmittance_many(&grid, &segs, &options));
-    let max_diff = packet.iter().zip(&scalar).map(|(a, b)| (a - b).abs()).fold(0.0f32, f32::max);
-    let parallel_matches = parallel.iter().zip(&packet).all(|(a, b)| a.to_bits() == b.to_bits());
+    let max_diff = packet
+        .iter()
+        .zip(&scalar)
+        .map(|(a, b)| (a - b).abs())
+        .fold(0.0f32, f32::max);
+    let parallel_matches = parallel
+        .iter()
+        .zip(&packet)
+        .all(|(a, b)| a.to_bits() == b.to_bits());
     let sum_t = checksum(&packet);
     let (g, s) = (&grid, &segs);
     let mut v = [
-        Variant::new("scalar", || checksum(&transmittance_many_scalar(g, s, &options))),
-        Variant::new("packet", || checksum(&transmittance_many_serial(g, s, &options))),
-        Variant::new("parallel", || checksum(&transmittance_many_in(&pool, g, s, &options))),
+        Variant::new("scalar", || {
+            checksum(&transmittance_many_scalar(g, s, &options))
+        }),
+        Variant::new("packet", || {
+            checksum(&transmittance_many_serial(g, s, &options))
+        }),
+        Variant::new("parallel", || {
+            checksum(&transmittance_many_in(&pool, g, s, &options))
+        }),
+        Variant::new("parallel_warm", || {
+            checksum(&transmittance_many_in(&pool, g, s, &options))
+        })
+        .warm(),
     ];
     alternate(&mut v, passes);
     let n = segs.len();
-    let model = if args.exp { "exponential" } else { "non-exponential" };
+    let model = if args.exp {
+        "exponential"
+    } else {
+        "non-exponential"
+    };
     if args.json {
         let mut variants = Map::new();
-        for (var, th) in v.iter().zip([1, 1, threads]) {
+        for (var, th) in v.iter().zip([1, 1, threads, threads]) {
             let mut j = variant_json(var, n, Some(counts.voxel_steps), "segments");
             if let Value::Object(o) = &mut j {
                 o.insert("threads".into(), json!(th));
-                o.insert("dda_steps_per_s".into(), json!(counts.steps() as f64 / var.median()));
-                o.insert("dense_voxels_crossed_per_s".into(), json!(crossed as f64 / var.median()));
+                o.insert(
+                    "dda_steps_per_s".into(),
+                    json!(counts.steps() as f64 / var.median()),
+                );
+                o.insert(
+                    "dense_voxels_crossed_per_s".into(),
+                    json!(crossed as f64 / var.median()),
+                );
             }
             variants.insert(var.name.into(), j);
         }
@@ -546,7 +678,7 @@ fn run_files(args: &BenchArgs, grid_path: &std::path::Path, seg_path: &std::path
         counts.brick_steps,
         u8::from(parallel_matches)
     );
-    for (var, th) in v.iter().zip([1, 1, threads]) {
+    for (var, th) in v.iter().zip([1, 1, threads, threads]) {
         let m = var.median();
         println!(
             "{:<8} threads={th} median_pass_s={m:.6} best_pass_s={:.6} segments_per_s={:.4e} voxel_steps_per_s={:.4e} dda_steps_per_s={:.4e} dense_crossings_per_s={:.4e}",

@@ -27,15 +27,23 @@ fn usage(message: String) -> anyhow::Error {
 /// Loads the grid `path` names; `role` names the argument in messages (e.g. "GRID").
 pub fn load(path: &Path, role: &str) -> Result<SparseGrid> {
     if !path.exists() {
-        return Err(usage(format!("error: {}: no such file ({role})", path.display())));
+        return Err(usage(format!(
+            "error: {}: no such file ({role})",
+            path.display()
+        )));
     }
     if path.is_dir() {
-        return Err(usage(format!("error: {}: is a directory, expected a grid file ({role})", path.display())));
+        return Err(usage(format!(
+            "error: {}: is a directory, expected a grid file ({role})",
+            path.display()
+        )));
     }
     if DenseKind::of(path).is_some() {
         return match import_dense(path, None) {
             Ok(g) => Ok(g),
-            Err(e) if e.io_error().is_some() => Err(anyhow::Error::new(e).context(format!("reading {role}"))),
+            Err(e) if e.io_error().is_some() => {
+                Err(anyhow::Error::new(e).context(format!("reading {role}")))
+            }
             Err(e) => Err(usage(format!("error: {role}: {e}"))),
         };
     }
@@ -44,7 +52,10 @@ pub fn load(path: &Path, role: &str) -> Result<SparseGrid> {
         Err(FormatError::Io(e)) if e.kind() != io::ErrorKind::UnexpectedEof => {
             Err(e).with_context(|| format!("reading the grid file {} ({role})", path.display()))
         }
-        Err(e) => Err(usage(format!("error: {}: not a valid nonexp grid file ({role}): {e}", path.display()))),
+        Err(e) => Err(usage(format!(
+            "error: {}: not a valid nonexp grid file ({role}): {e}",
+            path.display()
+        ))),
     }
 }
 
@@ -52,7 +63,10 @@ pub fn load(path: &Path, role: &str) -> Result<SparseGrid> {
 pub fn parse_vec3(text: &str) -> Result<[f64; 3], String> {
     let parts: Vec<&str> = text.split(',').map(str::trim).collect();
     if parts.len() != 3 {
-        return Err(format!("expected three comma-separated numbers x,y,z, found {:?}", text));
+        return Err(format!(
+            "expected three comma-separated numbers x,y,z, found {:?}",
+            text
+        ));
     }
     let mut v = [0.0; 3];
     for (slot, p) in v.iter_mut().zip(&parts) {
@@ -67,9 +81,14 @@ pub fn parse_vec3(text: &str) -> Result<[f64; 3], String> {
 
 /// A positive finite number of voxel lengths for `--march` (a clap value parser).
 pub fn parse_step(text: &str) -> Result<f32, String> {
-    let v: f32 = text.trim().parse().map_err(|_| format!("{text:?} is not a number"))?;
+    let v: f32 = text
+        .trim()
+        .parse()
+        .map_err(|_| format!("{text:?} is not a number"))?;
     if !(v.is_finite() && v >= 1e-4) {
-        return Err(format!("{text:?}: the step must be a finite number of voxel lengths >= 0.0001"));
+        return Err(format!(
+            "{text:?}: the step must be a finite number of voxel lengths >= 0.0001"
+        ));
     }
     Ok(v)
 }

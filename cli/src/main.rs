@@ -35,17 +35,17 @@ use crate::error::UsageError;
 /// Exit status: 0 success, 1 runtime failure (I/O, rendering), 2 usage or input error.
 const EXAMPLES: &str = "\
 Examples:
-  printf '0,0.5\\n1,1\\n' | nonexp kernel eval       # T = f(tau, gamma) per row, f32
-  echo '0.5,1' | nonexp kernel inverse --f64         # tau = -ln 0.5 in f64
-  nonexp chart inverse -o out/inverse.png            # chart + out/inverse.csv
-  nonexp import sigma.npy --gamma gamma.npy -o g.nxg # dense volume -> sparse grid file
+  printf '0,0.5\\n1,1\\n' | nonexp kernel eval                 # T = f(tau, gamma) per row, f32
+  echo '0.5,1' | nonexp kernel inverse --f64                 # tau = -ln 0.5 in f64
+  nonexp chart inverse -o out/inverse.png                    # chart + out/inverse.csv
+  nonexp import sigma.npy --gamma gamma.npy -o g.nxg         # dense volume -> sparse grid file
   echo '-1,0.5,0.5,2,0.5,0.5' | nonexp transmittance g.nxg   # T along a segment (exact DDA)
-  nonexp transmittance g.nxg --march 0.5 --exp < segs.csv  # fixed-step trilinear, Beer-Lambert
-  nonexp render-transmittance g.nxg --res 400x250 -o out/t.exr  # + out/t.png preview
-  nonexp chart march -o out/march.png                # marcher error vs time + out/march.csv
-  nonexp bench --json                                # headline speed ratios as JSON
-  nonexp bench --grid g.npy --segments segs.csv --exp   # throughput on given files
-  nonexp demo                                        # everything into out/demo/";
+  nonexp transmittance g.nxg --march 0.5 --exp < segs.csv    # fixed-step trilinear, Beer-Lambert
+  nonexp render-transmittance g.nxg --res 400x250 -o t.exr   # + t.png preview
+  nonexp chart march -o out/march.png                        # marcher error vs time + out/march.csv
+  nonexp bench --json                                        # headline speed ratios as JSON
+  nonexp bench --grid g.npy --segments segs.csv --exp        # throughput on given files
+  nonexp demo                                                # everything into out/demo/";
 
 #[derive(Parser)]
 #[command(name = "nonexp", version, about, long_about, propagate_version = true, after_help = EXAMPLES)]

@@ -51,7 +51,12 @@ fn clip(a: [f64; 3], da: [f64; 3], lo: f64, hi: f64) -> Option<(f64, f64)> {
 
 /// Calls `piece(voxel, ds)` for every positive-length piece of `seg` inside the grid box, in
 /// order along the segment, `ds` in world units. `scratch` holds the sorted crossings.
-pub fn pieces(grid: &SparseGrid, seg: &[f32; 6], scratch: &mut Vec<f64>, mut piece: impl FnMut([u32; 3], f64)) {
+pub fn pieces(
+    grid: &SparseGrid,
+    seg: &[f32; 6],
+    scratch: &mut Vec<f64>,
+    mut piece: impl FnMut([u32; 3], f64),
+) {
     let Some((a, da, length)) = to_index(grid, seg) else {
         return;
     };
@@ -100,7 +105,12 @@ pub fn pieces(grid: &SparseGrid, seg: &[f32; 6], scratch: &mut Vec<f64>, mut pie
 
 /// Exact `f64` transmittance of the nearest-neighbour field, and the number of voxels of the
 /// dense box the segment crosses with positive length. NaN for non-finite endpoints.
-pub fn nearest(grid: &SparseGrid, seg: &[f32; 6], exponential: bool, scratch: &mut Vec<f64>) -> (f64, u64) {
+pub fn nearest(
+    grid: &SparseGrid,
+    seg: &[f32; 6],
+    exponential: bool,
+    scratch: &mut Vec<f64>,
+) -> (f64, u64) {
     if to_index(grid, seg).is_none() {
         return (f64::NAN, 0);
     }
@@ -150,7 +160,11 @@ fn trilinear_at(grid: &SparseGrid, x: [f64; 3]) -> (f64, f64) {
             }
         }
     }
-    let gamma = if sigma > 0.0 { (weighted / sigma).clamp(0.0, 1.0) } else { 1.0 };
+    let gamma = if sigma > 0.0 {
+        (weighted / sigma).clamp(0.0, 1.0)
+    } else {
+        1.0
+    };
     (sigma, gamma)
 }
 
@@ -230,8 +244,21 @@ mod tests {
         assert!((t - (-2.0 * 3f64.sqrt()).exp()).abs() < 1e-14, "{t}");
         assert!(crossed >= 4);
         // Outside and zero length.
-        assert_eq!(nearest(&g, &[2.0, 2.0, 2.0, 3.0, 2.0, 2.0], false, &mut scratch), (1.0, 0));
-        assert_eq!(nearest(&g, &[0.5, 0.5, 0.5, 0.5, 0.5, 0.5], false, &mut scratch), (1.0, 0));
-        assert!(nearest(&g, &[f32::NAN, 0.5, 0.5, 0.5, 0.5, 0.5], false, &mut scratch).0.is_nan());
+        assert_eq!(
+            nearest(&g, &[2.0, 2.0, 2.0, 3.0, 2.0, 2.0], false, &mut scratch),
+            (1.0, 0)
+        );
+        assert_eq!(
+            nearest(&g, &[0.5, 0.5, 0.5, 0.5, 0.5, 0.5], false, &mut scratch),
+            (1.0, 0)
+        );
+        assert!(nearest(
+            &g,
+            &[f32::NAN, 0.5, 0.5, 0.5, 0.5, 0.5],
+            false,
+            &mut scratch
+        )
+        .0
+        .is_nan());
     }
 }

@@ -92,7 +92,9 @@ fn usage(message: String) -> anyhow::Error {
 
 /// Parses `WxH` (also `W*H`, `WXH`).
 pub fn parse_res(text: &str) -> Result<(u32, u32)> {
-    let bad = || usage(format!("error: --res {text:?}: expected WIDTHxHEIGHT with both in 1..={MAX_SIDE}, e.g. 400x250"));
+    let bad = || {
+        usage(format!("error: --res {text:?}: expected WIDTHxHEIGHT with both in 1..={MAX_SIDE}, e.g. 400x250"))
+    };
     let lower = text.trim().to_ascii_lowercase();
     let (w, h) = lower.split_once(['x', '*']).ok_or_else(bad)?;
     let w: u32 = w.trim().parse().map_err(|_| bad())?;
@@ -108,13 +110,23 @@ pub fn camera_for(grid: &SparseGrid, args: &RenderArgs) -> Result<Camera> {
     let d = Camera::default();
     let o = grid.origin().map(f64::from);
     let edge = f64::from(grid.resolution()) * f64::from(grid.voxel_size());
-    let eye = args.eye.unwrap_or([0, 1, 2].map(|a| o[a] + d.eye[a] * edge));
+    let eye = args
+        .eye
+        .unwrap_or([0, 1, 2].map(|a| o[a] + d.eye[a] * edge));
     let target = args.target.unwrap_or([0, 1, 2].map(|a| o[a] + 0.5 * edge));
     let up = args.up.unwrap_or(d.up);
     let vfov = args.fov.unwrap_or(d.vfov_degrees);
     let dist = norm(sub(target, eye));
-    let length = args.length.unwrap_or((d.length * edge).max(dist + edge * 3f64.sqrt()));
-    let cam = Camera { eye, target, up, vfov_degrees: vfov, length };
+    let length = args
+        .length
+        .unwrap_or((d.length * edge).max(dist + edge * 3f64.sqrt()));
+    let cam = Camera {
+        eye,
+        target,
+        up,
+        vfov_degrees: vfov,
+        length,
+    };
     check_camera(&cam)?;
     Ok(cam)
 }
@@ -123,7 +135,11 @@ fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
     [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
 }
 fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+    [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]
 }
 fn norm(a: [f64; 3]) -> f64 {
     (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt()
@@ -135,20 +151,30 @@ fn normalize(a: [f64; 3]) -> [f64; 3] {
 
 fn check_camera(c: &Camera) -> Result<()> {
     if !(c.vfov_degrees > 0.0 && c.vfov_degrees < 180.0) {
-        return Err(usage(format!("error: --fov {}: must be in (0, 180) degrees", c.vfov_degrees)));
+        return Err(usage(format!(
+            "error: --fov {}: must be in (0, 180) degrees",
+            c.vfov_degrees
+        )));
     }
     if !(c.length > 0.0 && c.length.is_finite()) {
-        return Err(usage(format!("error: --length {}: must be positive and finite", c.length)));
+        return Err(usage(format!(
+            "error: --length {}: must be positive and finite",
+            c.length
+        )));
     }
     let fwd = sub(c.target, c.eye);
     let forward_ok = norm(fwd) > 0.0;
     if !forward_ok {
-        return Err(usage("error: --eye and --target are the same point".to_string()));
+        return Err(usage(
+            "error: --eye and --target are the same point".to_string(),
+        ));
     }
     let side = cross(normalize(fwd), c.up);
     let up_ok = norm(c.up) > 0.0 && norm(side) > 1e-9 * norm(c.up);
     if !up_ok {
-        return Err(usage("error: --up is zero or parallel to the viewing direction".to_string()));
+        return Err(usage(
+            "error: --up is zero or parallel to the viewing direction".to_string(),
+        ));
     }
     Ok(())
 }
@@ -167,7 +193,14 @@ pub fn row_segments(width: u32, height: u32, camera: &Camera, row: u32, out: &mu
         let d = normalize([0, 1, 2].map(|a| fwd[a] + px * right[a] + py * upv[a]));
         let e = camera.eye;
         let b = [0, 1, 2].map(|a| e[a] + camera.length * d[a]);
-        out.push([e[0] as f32, e[1] as f32, e[2] as f32, b[0] as f32, b[1] as f32, b[2] as f32]);
+        out.push([
+            e[0] as f32,
+            e[1] as f32,
+            e[2] as f32,
+            b[0] as f32,
+            b[1] as f32,
+            b[2] as f32,
+        ]);
     }
 }
 
@@ -186,20 +219,23 @@ pub fn render(
 ) -> Vec<f32> {
     let w = width as usize;
     let mut pixels = vec![0.0f32; w * height as usize];
-    pixels.par_chunks_mut(w * BAND_ROWS).enumerate().for_each(|(band, out)| {
-        let mut segs = Vec::with_capacity(out.len());
-        let first = (band * BAND_ROWS) as u32;
-        let rows = (out.len() / w.max(1)) as u32;
-        for row in first..first + rows {
-            row_segments(width, height, camera, row, &mut segs);
-        }
-        out.copy_from_slice(&transmittance_many_serial(grid, &segs, options));
-        if let Some(p) = progress {
-            if let Ok(mut p) = p.lock() {
-                p.step(u64::from(rows), "rows");
+    pixels
+        .par_chunks_mut(w * BAND_ROWS)
+        .enumerate()
+        .for_each(|(band, out)| {
+            let mut segs = Vec::with_capacity(out.len());
+            let first = (band * BAND_ROWS) as u32;
+            let rows = (out.len() / w.max(1)) as u32;
+            for row in first..first + rows {
+                row_segments(width, height, camera, row, &mut segs);
             }
-        }
-    });
+            out.copy_from_slice(&transmittance_many_serial(grid, &segs, options));
+            if let Some(p) = progress {
+                if let Ok(mut p) = p.lock() {
+                    p.step(u64::from(rows), "rows");
+                }
+            }
+        });
     pixels
 }
 
@@ -216,14 +252,26 @@ pub fn exr_bytes(width: u32, height: u32, pixels: &[f32]) -> Result<Vec<u8>> {
     );
     let image = Image::from_layer(layer);
     let mut cursor = std::io::Cursor::new(Vec::new());
-    image.write().non_parallel().to_buffered(&mut cursor).map_err(|e| anyhow::anyhow!("encoding EXR: {e}"))?;
+    image
+        .write()
+        .non_parallel()
+        .to_buffered(&mut cursor)
+        .map_err(|e| anyhow::anyhow!("encoding EXR: {e}"))?;
     Ok(cursor.into_inner())
 }
 
 /// sRGB transfer curve of a value in [0, 1] to 8 bits (NaN to 0).
 pub fn srgb8(t: f32) -> u8 {
-    let v = if t.is_nan() { 0.0 } else { f64::from(t).clamp(0.0, 1.0) };
-    let e = if v <= 0.003_130_8 { 12.92 * v } else { 1.055 * v.powf(1.0 / 2.4) - 0.055 };
+    let v = if t.is_nan() {
+        0.0
+    } else {
+        f64::from(t).clamp(0.0, 1.0)
+    };
+    let e = if v <= 0.003_130_8 {
+        12.92 * v
+    } else {
+        1.055 * v.powf(1.0 / 2.4) - 0.055
+    };
     (e * 255.0).round().clamp(0.0, 255.0) as u8
 }
 
@@ -245,18 +293,32 @@ pub fn png_bytes(width: u32, height: u32, pixels: &[f32]) -> Result<Vec<u8>> {
 
 /// Checks that `path` ends in `.exr` and is not a directory.
 pub fn check_exr_path(path: &Path) -> Result<()> {
-    let is_exr = path.extension().and_then(|e| e.to_str()).is_some_and(|e| e.eq_ignore_ascii_case("exr"));
+    let is_exr = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .is_some_and(|e| e.eq_ignore_ascii_case("exr"));
     if !is_exr {
-        return Err(usage(format!("error: -o {}: the output file must end in .exr", path.display())));
+        return Err(usage(format!(
+            "error: -o {}: the output file must end in .exr",
+            path.display()
+        )));
     }
     if path.is_dir() {
-        return Err(usage(format!("error: -o {}: is a directory", path.display())));
+        return Err(usage(format!(
+            "error: -o {}: is a directory",
+            path.display()
+        )));
     }
     Ok(())
 }
 
 /// Writes `T.exr` and `T.png` atomically; returns both paths.
-pub fn write_images(exr_path: &Path, width: u32, height: u32, pixels: &[f32]) -> Result<(PathBuf, PathBuf)> {
+pub fn write_images(
+    exr_path: &Path,
+    width: u32,
+    height: u32,
+    pixels: &[f32],
+) -> Result<(PathBuf, PathBuf)> {
     let png_path = exr_path.with_extension("png");
     atomic::write(exr_path, &exr_bytes(width, height, pixels)?)?;
     atomic::write(&png_path, &png_bytes(width, height, pixels)?)?;
@@ -267,7 +329,10 @@ pub fn write_images(exr_path: &Path, width: u32, height: u32, pixels: &[f32]) ->
 pub fn summary(pixels: &[f32]) -> (f64, f64, f64) {
     let n = pixels.len().max(1) as f64;
     let mean = pixels.iter().map(|&t| f64::from(t)).sum::<f64>() / n;
-    let min = pixels.iter().map(|&t| f64::from(t)).fold(f64::INFINITY, f64::min);
+    let min = pixels
+        .iter()
+        .map(|&t| f64::from(t))
+        .fold(f64::INFINITY, f64::min);
     let below = pixels.iter().filter(|&&t| t < 1.0).count() as f64 / n;
     (mean, min, below)
 }
@@ -279,7 +344,10 @@ pub fn run(args: &RenderArgs) -> Result<()> {
     let camera = camera_for(&grid, args)?;
     let options = grid_input::options(args.march, args.exp);
     let pool = crate::transmittance_cmd::pool(args.threads)?;
-    let threads = pool.as_ref().map_or_else(rayon::current_num_threads, rayon::ThreadPool::current_num_threads);
+    let threads = pool.as_ref().map_or_else(
+        rayon::current_num_threads,
+        rayon::ThreadPool::current_num_threads,
+    );
     let progress = Mutex::new(Progress::new(u64::from(height), "rows"));
     let start = Instant::now();
     let pixels = match &pool {
@@ -303,11 +371,24 @@ pub fn run(args: &RenderArgs) -> Result<()> {
     println!("model       {model}");
     println!(
         "camera      eye ({}, {}, {}), target ({}, {}, {}), fov {} deg, length {}",
-        camera.eye[0], camera.eye[1], camera.eye[2], camera.target[0], camera.target[1], camera.target[2], camera.vfov_degrees, camera.length
+        camera.eye[0],
+        camera.eye[1],
+        camera.eye[2],
+        camera.target[0],
+        camera.target[1],
+        camera.target[2],
+        camera.vfov_degrees,
+        camera.length
     );
     println!("resolution  {width}x{height} ({rays} rays)");
-    println!("time        {elapsed:.4} s on {threads} threads, {:.3} M rays/s", rays / elapsed.max(1e-9) / 1e6);
-    println!("T           mean {mean:.4}, min {min:.4}, {:.1}% of pixels below 1", 100.0 * below);
+    println!(
+        "time        {elapsed:.4} s on {threads} threads, {:.3} M rays/s",
+        rays / elapsed.max(1e-9) / 1e6
+    );
+    println!(
+        "T           mean {mean:.4}, min {min:.4}, {:.1}% of pixels below 1",
+        100.0 * below
+    );
     println!("wrote {}", exr_path.display());
     println!("wrote {}", png_path.display());
     Ok(())

@@ -428,5 +428,5 @@ fn tiny_and_huge_results_use_an_exponent_and_round_trip() {
     assert_eq!(f64_out[0].parse::<f64>().unwrap(), (-100.0f64).exp());
     // W0(1e300) = 684.24720862976084924 (mpmath): the huge input parses, the result is positional.
     let w = kernel(&["lambert-w0", "--f64"], "1e300\n");
-    assert!((parse_f64(&w[0]) - 684.247208629760849).abs() < 1e-12, "{w:?}");
+    assert!((parse_f64(&w[0]) - 684.247_208_629_760_8).abs() < 1e-12, "{w:?}");
 }

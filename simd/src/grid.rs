@@ -256,7 +256,7 @@ impl SparseGrid {
             for j in 0..n {
                 for i in 0..n {
                     let s = sigma_t.get(index).copied().unwrap_or(0.0);
-                    if !(s >= 0.0) || !s.is_finite() {
+                    if !s.is_finite() || s < 0.0 {
                         return Err(GridError::Value { channel: "sigma_t", index, value: s });
                     }
                     if s > 0.0 {

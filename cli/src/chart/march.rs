@@ -127,12 +127,23 @@ fn errors(t: &[f32], r: &[f64]) -> (f64, f64) {
         if !b.is_finite() {
             continue;
         }
-        let e = if a.is_finite() { (f64::from(a) - b).abs() } else { f64::INFINITY };
+        let e = if a.is_finite() {
+            (f64::from(a) - b).abs()
+        } else {
+            f64::INFINITY
+        };
         sum += e;
         max = max.max(e);
         count += 1;
     }
-    (if count == 0 { f64::NAN } else { sum / count as f64 }, max)
+    (
+        if count == 0 {
+            f64::NAN
+        } else {
+            sum / count as f64
+        },
+        max,
+    )
 }
 
 fn errors64(a: &[f64], b: &[f64]) -> (f64, f64) {
@@ -164,17 +175,38 @@ fn references(grid: &SparseGrid, segs: &[[f32; 6]]) -> Refs {
     let near: Vec<(f64, f64)> = segs
         .par_iter()
         .map_init(Vec::new, |scratch, s| {
-            (reference::nearest(grid, s, false, scratch).0, reference::nearest(grid, s, true, scratch).0)
+            (
+                reference::nearest(grid, s, false, scratch).0,
+                reference::nearest(grid, s, true, scratch).0,
+            )
         })
         .collect();
-    let tri: Vec<(f64, f64)> = segs.par_iter().map(|s| reference::trilinear(grid, s, REF_STEP)).collect();
-    let chk: Vec<(f64, f64)> = segs.par_iter().map(|s| reference::trilinear(grid, s, CHECK_STEP)).collect();
-    let split = |v: &[(f64, f64)]| [v.iter().map(|p| p.0).collect(), v.iter().map(|p| p.1).collect()];
-    Refs { nearest: split(&near), trilinear: split(&tri), check: split(&chk) }
+    let tri: Vec<(f64, f64)> = segs
+        .par_iter()
+        .map(|s| reference::trilinear(grid, s, REF_STEP))
+        .collect();
+    let chk: Vec<(f64, f64)> = segs
+        .par_iter()
+        .map(|s| reference::trilinear(grid, s, CHECK_STEP))
+        .collect();
+    let split = |v: &[(f64, f64)]| {
+        [
+            v.iter().map(|p| p.0).collect(),
+            v.iter().map(|p| p.1).collect(),
+        ]
+    };
+    Refs {
+        nearest: split(&near),
+        trilinear: split(&tri),
+        check: split(&chk),
+    }
 }
 
 fn options(step: Option<f32>, exponential: bool) -> MarchOptions {
-    let o = MarchOptions { mode: step.map_or(Mode::Exact, Mode::FixedStep), exponential: false };
+    let o = MarchOptions {
+        mode: step.map_or(Mode::Exact, Mode::FixedStep),
+        exponential: false,
+    };
     if exponential {
         o.exponential()
     } else {
@@ -183,11 +215,20 @@ fn options(step: Option<f32>, exponential: bool) -> MarchOptions {
 }
 
 /// Runs the measurement.
-pub fn measure(n: u32, camera: (u32, u32), random: usize, passes: u32, seed: u64) -> MarchMeasurement {
+pub fn measure(
+    n: u32,
+    camera: (u32, u32),
+    random: usize,
+    passes: u32,
+    seed: u64,
+) -> MarchMeasurement {
     let start = Instant::now();
     let grid = shell(n);
     let sets: [(&'static str, Vec<[f32; 6]>); 2] = [
-        ("camera", camera_segments(camera.0, camera.1, &Camera::default())),
+        (
+            "camera",
+            camera_segments(camera.0, camera.1, &Camera::default()),
+        ),
         ("random", random_segments(random, seed)),
     ];
     let variants: Vec<(bool, Option<f32>)> = [false, true]
@@ -218,9 +259,21 @@ pub fn measure(n: u32, camera: (u32, u32), random: usize, passes: u32, seed: u64
         for &(exponential, step) in &variants {
             let t = transmittance_many_serial(&grid, segs, &options(step, exponential));
             let m = usize::from(exponential);
-            let reference = if step.is_some() { &r.trilinear[m] } else { &r.nearest[m] };
+            let reference = if step.is_some() {
+                &r.trilinear[m]
+            } else {
+                &r.nearest[m]
+            };
             let (mean_err, max_err) = errors(&t, reference);
-            rows.push(Row { set: name, exponential, step, rays: segs.len(), ns_per_ray: f64::NAN, mean_err, max_err });
+            rows.push(Row {
+                set: name,
+                exponential,
+                step,
+                rays: segs.len(),
+                ns_per_ray: f64::NAN,
+                mean_err,
+                max_err,
+            });
             progress.step(1, "errors");
         }
     }
@@ -246,15 +299,33 @@ pub fn measure(n: u32, camera: (u32, u32), random: usize, passes: u32, seed: u64
         row.ns_per_ray = median(t);
     }
     progress.finish();
-    MarchMeasurement { n, camera, random, passes, rows, checks, elapsed: start.elapsed().as_secs_f64() }
+    MarchMeasurement {
+        n,
+        camera,
+        random,
+        passes,
+        rows,
+        checks,
+        elapsed: start.elapsed().as_secs_f64(),
+    }
 }
 
 pub fn csv(m: &MarchMeasurement) -> String {
     let mut s = String::from("set,model,method,step_voxels,field,reference,rays,ns_per_ray,mean_abs_error,max_abs_error\n");
     for r in &m.rows {
         let (method, step, field, reference) = match r.step {
-            None => ("exact-dda", String::new(), "nearest", "f64-brute-force-nearest"),
-            Some(h) => ("fixed-step", format!("{h}"), "trilinear", "f64-fixed-step-1/64"),
+            None => (
+                "exact-dda",
+                String::new(),
+                "nearest",
+                "f64-brute-force-nearest",
+            ),
+            Some(h) => (
+                "fixed-step",
+                format!("{h}"),
+                "trilinear",
+                "f64-fixed-step-1/64",
+            ),
         };
         let _ = writeln!(
             s,
@@ -312,6 +383,22 @@ fn pow10_label(v: f64) -> String {
     }
 }
 
+/// The 1-2-5 values in `[lo, hi]` (tick positions of the time axis).
+fn ticks125(lo: f64, hi: f64) -> Vec<f64> {
+    let mut out = Vec::new();
+    let mut decade = 10f64.powf(lo.max(1e-300).log10().floor());
+    while decade <= hi && out.len() < 64 {
+        for m in [1.0, 2.0, 5.0] {
+            let v = m * decade;
+            if v >= lo && v <= hi {
+                out.push(v);
+            }
+        }
+        decade *= 10.0;
+    }
+    out
+}
+
 /// Tick label on the time axis: 1-2-5 values (`200`, `500`, `1000`, `2e4`), others blank.
 fn tick125(v: f64) -> String {
     if v.is_nan() || v <= 0.0 {
@@ -346,12 +433,28 @@ fn step_label(h: f32) -> String {
 
 fn panel(area: &Area, m: &MarchMeasurement, set: &'static str, title: &str) -> Result<()> {
     let rows: Vec<&Row> = m.rows.iter().filter(|r| r.set == set).collect();
-    let ns = rows.iter().map(|r| r.ns_per_ray).filter(|v| v.is_finite() && *v > 0.0);
+    let ns = rows
+        .iter()
+        .map(|r| r.ns_per_ray)
+        .filter(|v| v.is_finite() && *v > 0.0);
     let (lo, hi) = ns.fold((f64::INFINITY, 0.0f64), |(a, b), v| (a.min(v), b.max(v)));
-    let (x0, x1) = if lo.is_finite() { (lo / 1.6, hi * 1.6) } else { (1.0, 1e4) };
-    let errs = rows.iter().flat_map(|r| [r.mean_err, r.max_err]).filter(|v| v.is_finite());
-    let (emin, emax) = errs.fold((f64::INFINITY, 0.0f64), |(a, b), v| (if v > 0.0 { a.min(v) } else { a }, b.max(v)));
-    let y0 = if emin.is_finite() { 10f64.powf((emin.max(FLOOR) / 3.0).log10().floor()) } else { FLOOR };
+    let (x0, x1) = if lo.is_finite() {
+        (lo / 1.6, hi * 1.6)
+    } else {
+        (1.0, 1e4)
+    };
+    let errs = rows
+        .iter()
+        .flat_map(|r| [r.mean_err, r.max_err])
+        .filter(|v| v.is_finite());
+    let (emin, emax) = errs.fold((f64::INFINITY, 0.0f64), |(a, b), v| {
+        (if v > 0.0 { a.min(v) } else { a }, b.max(v))
+    });
+    let y0 = if emin.is_finite() {
+        10f64.powf((emin.max(FLOOR) / 3.0).log10().floor())
+    } else {
+        FLOOR
+    };
     let y1 = 10f64.powf((emax.max(1e-3) * 3.0).log10().ceil()).min(10.0);
     let at = |v: f64| v.max(y0);
 
@@ -360,12 +463,14 @@ fn panel(area: &Area, m: &MarchMeasurement, set: &'static str, title: &str) -> R
         .margin(18)
         .x_label_area_size(60)
         .y_label_area_size(90)
-        .build_cartesian_2d((x0..x1).log_scale(), (y0..y1).log_scale())?;
+        .build_cartesian_2d(
+            (x0..x1).log_scale().with_key_points(ticks125(x0, x1)),
+            (y0..y1).log_scale(),
+        )?;
     chart
         .configure_mesh()
         .x_desc("time per ray (ns, log scale; one thread, packet marcher, median of passes)")
         .y_desc("|T − T_ref| (log scale)")
-        .x_labels(30)
         .x_label_formatter(&|v| tick125(*v))
         .y_label_formatter(&|v| pow10_label(*v))
         .label_style(text(17))
@@ -377,10 +482,23 @@ fn panel(area: &Area, m: &MarchMeasurement, set: &'static str, title: &str) -> R
 
     for exponential in [false, true] {
         let c = if exponential { EXP } else { NONEXP };
-        let name = if exponential { "exponential" } else { "non-exponential" };
-        let fixed: Vec<&&Row> = rows.iter().filter(|r| r.exponential == exponential && r.step.is_some()).collect();
-        let mean: Vec<(f64, f64)> = fixed.iter().map(|r| (r.ns_per_ray, at(r.mean_err))).collect();
-        let max: Vec<(f64, f64)> = fixed.iter().map(|r| (r.ns_per_ray, at(r.max_err))).collect();
+        let name = if exponential {
+            "exponential"
+        } else {
+            "non-exponential"
+        };
+        let fixed: Vec<&&Row> = rows
+            .iter()
+            .filter(|r| r.exponential == exponential && r.step.is_some())
+            .collect();
+        let mean: Vec<(f64, f64)> = fixed
+            .iter()
+            .map(|r| (r.ns_per_ray, at(r.mean_err)))
+            .collect();
+        let max: Vec<(f64, f64)> = fixed
+            .iter()
+            .map(|r| (r.ns_per_ray, at(r.max_err)))
+            .collect();
         chart
             .draw_series(LineSeries::new(mean.clone(), c.stroke_width(3)))?
             .label(format!("{name}, fixed step (trilinear field): mean"))
@@ -410,11 +528,22 @@ fn panel(area: &Area, m: &MarchMeasurement, set: &'static str, title: &str) -> R
                 ))?;
             }
         }
-        if let Some(r) = rows.iter().find(|r| r.exponential == exponential && r.step.is_none()) {
-            let (pm, px) = ((r.ns_per_ray, at(r.mean_err)), (r.ns_per_ray, at(r.max_err)));
-            chart.draw_series(std::iter::once(PathElement::new(vec![pm, px], c.stroke_width(1))))?;
+        if let Some(r) = rows
+            .iter()
+            .find(|r| r.exponential == exponential && r.step.is_none())
+        {
+            let (pm, px) = (
+                (r.ns_per_ray, at(r.mean_err)),
+                (r.ns_per_ray, at(r.max_err)),
+            );
+            chart.draw_series(std::iter::once(PathElement::new(
+                vec![pm, px],
+                c.stroke_width(1),
+            )))?;
             chart
-                .draw_series(std::iter::once(EmptyElement::at(pm) + Rectangle::new([(-6, -6), (6, 6)], c.filled())))?
+                .draw_series(std::iter::once(
+                    EmptyElement::at(pm) + Rectangle::new([(-6, -6), (6, 6)], c.filled()),
+                ))?
                 .label(format!("{name}, exact DDA (nearest field): mean"))
                 .legend(move |(x, y)| Rectangle::new([(x - 6, y - 6), (x + 6, y + 6)], c.filled()));
             chart
@@ -422,9 +551,16 @@ fn panel(area: &Area, m: &MarchMeasurement, set: &'static str, title: &str) -> R
                     EmptyElement::at(px) + Rectangle::new([(-6, -6), (6, 6)], c.stroke_width(2)),
                 ))?
                 .label(format!("{name}, exact DDA (nearest field): max"))
-                .legend(move |(x, y)| Rectangle::new([(x - 6, y - 6), (x + 6, y + 6)], c.stroke_width(2)));
+                .legend(move |(x, y)| {
+                    Rectangle::new([(x - 6, y - 6), (x + 6, y + 6)], c.stroke_width(2))
+                });
             chart.draw_series(std::iter::once(
-                EmptyElement::at(pm) + Text::new("exact DDA", (10, if exponential { 4 } else { -20 }), text(15).color(&c)),
+                EmptyElement::at(pm)
+                    + Text::new(
+                        "exact DDA",
+                        (10, if exponential { 4 } else { -20 }),
+                        text(15).color(&c),
+                    ),
             ))?;
         }
     }
@@ -465,14 +601,18 @@ pub fn render_png(m: &MarchMeasurement) -> Result<Vec<u8>> {
             (20, 46),
         )?;
         let panels = body.split_evenly((1, 2));
-        let cam_title = format!("camera rays ({}x{}, default camera)", m.camera.0, m.camera.1);
+        let cam_title = format!(
+            "camera rays ({}x{}, default camera)",
+            m.camera.0, m.camera.1
+        );
         let rnd_title = format!("{} random segments in [-0.3, 1.3]^3", m.random);
         if let [a, b] = panels.as_slice() {
             panel(a, m, "camera", &cam_title)?;
             panel(b, m, "random", &rnd_title)?;
         }
         let grey = RGBColor(50, 50, 50);
-        let check = |set: &str, e: bool| m.checks.iter().find(|c| c.set == set && c.exponential == e);
+        let check =
+            |set: &str, e: bool| m.checks.iter().find(|c| c.set == set && c.exponential == e);
         let fmt = |c: Option<&RefCheck>, f: fn(&RefCheck) -> (f64, f64)| {
             c.map_or("-".to_string(), |c| {
                 let (a, b) = f(c);
@@ -524,15 +664,31 @@ pub fn write(m: &MarchMeasurement, png_path: &Path) -> Result<(PathBuf, PathBuf)
 
 pub fn run(args: &MarchArgs) -> Result<()> {
     check_png_path(&args.output)?;
-    let camera = crate::render_cmd::parse_res(&args.camera)
-        .map_err(|_| crate::error::UsageError(format!("error: --camera {:?}: expected WIDTHxHEIGHT, e.g. 160x100", args.camera)))?;
+    let camera = crate::render_cmd::parse_res(&args.camera).map_err(|_| {
+        crate::error::UsageError(format!(
+            "error: --camera {:?}: expected WIDTHxHEIGHT, e.g. 160x100",
+            args.camera
+        ))
+    })?;
     if let Some(dir) = args.output.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir).with_context(|| format!("creating directory {}", dir.display()))?;
+        std::fs::create_dir_all(dir)
+            .with_context(|| format!("creating directory {}", dir.display()))?;
     }
-    let m = measure(args.grid_res, camera, args.random as usize, args.passes, args.seed);
-    println!("{:<7} {:<7} {:<10} {:>10} {:>12} {:>12}", "set", "model", "method", "ns/ray", "mean err", "max err");
+    let m = measure(
+        args.grid_res,
+        camera,
+        args.random as usize,
+        args.passes,
+        args.seed,
+    );
+    println!(
+        "{:<7} {:<7} {:<10} {:>10} {:>12} {:>12}",
+        "set", "model", "method", "ns/ray", "mean err", "max err"
+    );
     for r in &m.rows {
-        let method = r.step.map_or("exact DDA".to_string(), |h| format!("step {h}"));
+        let method = r
+            .step
+            .map_or("exact DDA".to_string(), |h| format!("step {h}"));
         println!(
             "{:<7} {:<7} {:<10} {:>10.1} {:>12.3e} {:>12.3e}",
             r.set,

@@ -1,0 +1,218 @@
+//! End-to-end tests of `nonexp chart march` and `nonexp bench` (tiny workloads: these check the
+//! outputs' structure and the counts, never timings).
+
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
+use std::fs;
+use std::path::Path;
+use std::process::{Command, Output};
+
+use serde_json::Value;
+
+const BIN: &str = env!("CARGO_BIN_EXE_nonexp");
+
+fn run(args: &[&str]) -> Output {
+    Command::new(BIN)
+        .args(args)
+        .output()
+        .unwrap_or_else(|e| panic!("cannot start {BIN}: {e}"))
+}
+
+fn stdout(o: &Output) -> String {
+    String::from_utf8(o.stdout.clone()).unwrap()
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8(o.stderr.clone()).unwrap()
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+#[test]
+fn chart_march_writes_png_and_csv() {
+    let dir = tempfile::tempdir().unwrap();
+    let png_path = dir.path().join("charts/march.png");
+    let o = run(&[
+        "chart",
+        "march",
+        "-o",
+        s(&png_path),
+        "--grid-res",
+        "16",
+        "--camera",
+        "16x10",
+        "--random",
+        "64",
+        "--passes",
+        "1",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let png_bytes = fs::read(&png_path).unwrap();
+    assert_eq!(&png_bytes[..8], b"\x89PNG\r\n\x1a\n");
+    let csv = fs::read_to_string(dir.path().join("charts/march.csv")).unwrap();
+    let mut lines = csv.lines();
+    assert_eq!(
+        lines.next(),
+        Some("set,model,method,step_voxels,field,reference,rays,ns_per_ray,mean_abs_error,max_abs_error")
+    );
+    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    // 2 sets x 2 models x (exact + 5 steps), then per set and model the two reference checks.
+    assert_eq!(rows.len(), 2 * 2 * 6 + 2 * 2 * 2);
+    for r in &rows {
+        assert_eq!(r.len(), 10, "{r:?}");
+    }
+    for r in rows
+        .iter()
+        .filter(|r| r[2] == "exact-dda" || r[2] == "fixed-step")
+    {
+        let ns: f64 = r[7].parse().unwrap();
+        let mean: f64 = r[8].parse().unwrap();
+        let max: f64 = r[9].parse().unwrap();
+        assert!(ns > 0.0 && mean.is_finite() && max >= mean, "{r:?}");
+        if r[2] == "exact-dda" {
+            // f32 rounding of the exact field only.
+            assert!(max < 1e-4, "{r:?}");
+            assert_eq!(r[4], "nearest");
+        } else {
+            assert_eq!(r[4], "trilinear");
+        }
+    }
+    // Coarse steps are less accurate than fine ones (mean error, non-exponential, camera).
+    let err = |step: &str| -> f64 {
+        rows.iter()
+            .find(|r| r[0] == "camera" && r[1] == "nonexp" && r[3] == step)
+            .unwrap()[8]
+            .parse()
+            .unwrap()
+    };
+    assert!(err("2") > err("0.125"), "{} vs {}", err("2"), err("0.125"));
+    // Bad output names are usage errors.
+    let o = run(&["chart", "march", "-o", s(&dir.path().join("m.jpg"))]);
+    assert_eq!(o.status.code(), Some(2));
+}
+
+const RATIOS: [&str; 5] = [
+    "packet_vs_scalar_coherent",
+    "packet_vs_scalar_incoherent",
+    "nonexp_vs_exp",
+    "cores_scaling",
+    "inverse_vs_newton5",
+];
+
+#[test]
+fn bench_json_has_the_headline_ratios() {
+    let o = run(&["bench", "--quick", "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = stdout(&o);
+    assert_eq!(
+        text.trim().lines().count(),
+        1,
+        "one JSON object on one line"
+    );
+    let v: Value = serde_json::from_str(&text).unwrap();
+    for key in RATIOS {
+        let r = v[key]
+            .as_f64()
+            .unwrap_or_else(|| panic!("{key} missing in {text}"));
+        assert!(r.is_finite() && r > 0.0, "{key} = {r}");
+    }
+    for key in [
+        "packet_vs_scalar_incoherent_random24",
+        "nonexp_vs_exp_random24",
+    ] {
+        assert!(
+            v[key].as_f64().is_some_and(|r| r.is_finite() && r > 0.0),
+            "{key}"
+        );
+    }
+    for key in RATIOS {
+        let r = v["best_pass_ratios"][key].as_f64().unwrap_or_else(|| panic!("best {key}"));
+        assert!(r.is_finite() && r > 0.0, "best {key} = {r}");
+    }
+    let d = &v["details"]["packet_vs_scalar_coherent"];
+    assert!(d["voxel_steps_per_pass"].as_u64().unwrap() > 0);
+    for variant in ["packet", "scalar"] {
+        let x = &d["variants"][variant];
+        assert!(x["segments_per_s"].as_f64().unwrap() > 0.0);
+        assert!(x["voxel_steps_per_s"].as_f64().unwrap() > 0.0);
+        assert_eq!(x["times_s"].as_array().unwrap().len(), 3);
+    }
+    assert!(v["cpu"]["detected"].is_object() && v["cpu"]["compiled"]["avx2"].is_boolean());
+    assert!(v["threads_global_pool"].as_u64().unwrap() >= 1);
+    // Without --json: a table naming every ratio.
+    let o = run(&["bench", "--quick", "--repeat", "1"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    for key in RATIOS {
+        assert!(stdout(&o).contains(key), "{key}");
+    }
+}
+
+#[test]
+fn bench_on_files_counts_from_theory() {
+    let dir = tempfile::tempdir().unwrap();
+    // A full 4^3 grid; every segment crosses the cube along x (4 voxels) or misses it.
+    let grid = nonexp_simd::grid::SparseGrid::from_dense(4, &[2.0; 64], None).unwrap();
+    let gp = dir.path().join("g.nxg");
+    nonexp_simd::format::save(&grid, &gp).unwrap();
+    let sp = dir.path().join("s.csv");
+    let mut csv = String::from("# x0,y0,z0,x1,y1,z1\n");
+    for i in 0..100 {
+        let y = 0.05 + 0.009 * f64::from(i);
+        csv.push_str(&format!("-1,{y},0.4,2,{y},0.4\n5,5,5,6,6,6\n"));
+    }
+    fs::write(&sp, csv).unwrap();
+    let o = run(&[
+        "bench",
+        "--grid",
+        s(&gp),
+        "--segments",
+        s(&sp),
+        "--exp",
+        "--repeat",
+        "2",
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: Value = serde_json::from_str(&stdout(&o)).unwrap();
+    assert_eq!(v["segments"].as_u64(), Some(200));
+    assert_eq!(v["dense_voxels_crossed"].as_u64(), Some(400));
+    assert_eq!(v["voxel_steps_per_pass"].as_u64(), Some(400));
+    assert_eq!(v["parallel_matches_serial"].as_bool(), Some(true));
+    let sum_t = v["sum_t"].as_f64().unwrap();
+    assert!(
+        (sum_t - (100.0 * (-2.0f64).exp() + 100.0)).abs() < 1e-3,
+        "{sum_t}"
+    );
+    for variant in ["scalar", "packet", "parallel"] {
+        assert!(
+            v["variants"][variant]["segments_per_s"].as_f64().unwrap() > 0.0,
+            "{variant}"
+        );
+    }
+    // The table form.
+    let o = run(&[
+        "bench",
+        "--grid",
+        s(&gp),
+        "--segments",
+        s(&sp),
+        "--repeat",
+        "1",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        stdout(&o).contains("dense_voxels_crossed=400"),
+        "{}",
+        stdout(&o)
+    );
+    // A malformed segments file: exit 2 naming the file and line.
+    fs::write(&sp, "0,0,0,1,1,1\n0,0,0,1\n").unwrap();
+    let o = run(&["bench", "--grid", s(&gp), "--segments", s(&sp)]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("s.csv: line 2:"), "{}", stderr(&o));
+    // --grid without --segments is a usage error (clap).
+    let o = run(&["bench", "--grid", s(&gp)]);
+    assert_eq!(o.status.code(), Some(2));
+}
