@@ -92,7 +92,19 @@ pub struct FreeFlight {
     pub voxel: [u32; 3],
 }
 
-/// Transmittance by runs of equal `gamma` (the fused telescoping update), one ray.
+/// Slightly below `e^-2`, so that `t <= g * TAIL_KINK` in `f32` implies `t <= g e^-2` exactly.
+pub(crate) const TAIL_KINK: f32 = 0.135_335_2;
+
+/// True when a run entered with transmittance `t` is past the kink of both modes: there
+/// `f(f^-1(T, g) + d, g) = T e^-d` whatever `g` (only the exponential part is left), so a change
+/// of mode need not end the run, and opaque stretches with varying `gamma` cost one `exp`.
+#[inline(always)]
+pub(crate) fn in_tail_of_both(t: f32, g_run: f32, g_next: f32) -> bool {
+    t <= g_run * TAIL_KINK && t <= g_next * TAIL_KINK
+}
+
+/// Transmittance by runs of equal `gamma` (the fused telescoping update), one ray; runs past
+/// the kink continue across changes of `gamma` ([`in_tail_of_both`]).
 struct Runs {
     t: f32,
     gamma: f32,
@@ -109,10 +121,16 @@ impl Runs {
             self.t = step(self.t, self.depth, self.gamma);
         }
     }
+    /// Starts a run in mode `gamma` if it differs from the current one; returns true if it did.
     #[inline(always)]
     fn enter(&mut self, gamma: f32) -> bool {
         // IEEE equality: the only two bit patterns it merges, -0 and +0, are the same mode.
         if gamma != self.gamma {
+            if in_tail_of_both(self.t, self.gamma, gamma) {
+                // Only the exponential part is left in either mode: the run goes on.
+                self.gamma = gamma;
+                return false;
+            }
             self.flush();
             self.gamma = gamma;
             self.depth = 0.0;

@@ -495,12 +495,16 @@ impl AccumulateX8 for RunsX8 {
     #[inline(always)]
     fn pieces(&mut self, occ: f32x8, sigma: f32x8, gamma: f32x8, _s: f32x8, ds: f32x8, _voxel: &[f32x8; 3]) -> u32 {
         let change = occ & gamma.simd_ne(self.gamma);
-        let flush = change & self.depth.simd_gt(f32x8::splat(0.0));
+        // Past the kink of both modes the run goes on (see `march::in_tail_of_both`).
+        let kink = f32x8::splat(crate::march::TAIL_KINK);
+        let tail = self.t.simd_le(self.gamma * kink) & self.t.simd_le(gamma * kink);
+        let restart = change & !tail;
+        let flush = restart & self.depth.simd_gt(f32x8::splat(0.0));
         if flush.any() {
             self.flush(flush);
         }
         self.gamma = change.select(gamma, self.gamma);
-        self.depth = change.select(f32x8::splat(0.0), self.depth);
+        self.depth = restart.select(f32x8::splat(0.0), self.depth);
         self.depth = occ.select(sigma.mul_add(ds, self.depth), self.depth);
         0
     }

@@ -601,3 +601,36 @@ fn free_flight_matches_the_reference() {
         }
     }
 }
+
+/// Runs that reach the tail keep going across changes of gamma (one exp for the whole opaque
+/// stretch); the result must equal the voxel-by-voxel chain of core steps in f64.
+#[test]
+fn tail_runs_merge_across_gamma_changes() {
+    use nonexp_simd::grid::GridBuilder;
+    use nonexp_simd::march::{transmittance, MarchOptions};
+    use nonexp_simd::packet::transmittance_packet;
+    let n = 16u32;
+    let gammas = [0.2f32, 0.9, 0.5, 0.05, 1.0, 0.7, 0.3, 0.6, 0.0, 0.8, 0.4, 0.95, 0.1, 0.65, 0.35, 0.5];
+    for sigma in [2.0f32, 8.0, 24.0] {
+        let mut b = GridBuilder::new(n).unwrap();
+        for (i, &g) in gammas.iter().enumerate() {
+            b.insert(i as u32, 3, 5, sigma, g);
+        }
+        let grid = b.build();
+        let (y, z) = (3.5 / n as f32, 5.5 / n as f32);
+        let seg = [-0.5, y, z, 1.5, y, z];
+        let mut t = 1.0f64;
+        for &g in &gammas {
+            t = nonexp_core::step::step(t, f64::from(sigma) / f64::from(n), f64::from(g));
+        }
+        let scalar = transmittance(&grid, &seg, &MarchOptions::exact());
+        let packet = transmittance_packet(&grid, &[seg; 8], &MarchOptions::exact());
+        // Relative: deep in the tail T is tiny, and an absolute bound would say nothing.
+        let tol = 2e-5 * t;
+        assert!(t < 1e-3 || sigma < 8.0, "the opaque cases must reach the tail");
+        assert!((f64::from(scalar) - t).abs() <= tol, "sigma {sigma}: scalar {scalar} vs {t}");
+        for lane in packet {
+            assert!((f64::from(lane) - t).abs() <= tol, "sigma {sigma}: packet {lane} vs {t}");
+        }
+    }
+}
