@@ -4,39 +4,22 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
+mod common;
+use common::*;
+
 use std::io::{Read, Write};
 use std::path::Path;
-use std::process::{Command, Output, Stdio};
+use std::process::{Command, Stdio};
 
-const BIN: &str = env!("CARGO_BIN_EXE_nonexp");
 
-fn run(args: &[&str], stdin: &str) -> Output {
-    let mut child = Command::new(BIN)
-        .args(args)
-        .stdin(Stdio::piped())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap_or_else(|e| panic!("cannot start {BIN}: {e}"));
-    if let Some(mut input) = child.stdin.take() {
-        input.write_all(stdin.as_bytes()).unwrap();
-    }
-    child.wait_with_output().unwrap()
-}
 
-fn stdout(o: &Output) -> String {
-    String::from_utf8(o.stdout.clone()).unwrap()
-}
 
-fn stderr(o: &Output) -> String {
-    String::from_utf8(o.stderr.clone()).unwrap()
-}
 
 /// Runs a kernel function, expects success, returns the output lines.
 fn kernel(args: &[&str], stdin: &str) -> Vec<String> {
     let mut full = vec!["kernel"];
     full.extend_from_slice(args);
-    let o = run(&full, stdin);
+    let o = run_with_input(&full, stdin);
     assert!(o.status.success(), "{args:?} failed: {}", stderr(&o));
     stdout(&o).lines().map(str::to_string).collect()
 }
@@ -52,13 +35,13 @@ fn ulps64(a: f64, b: f64) -> f64 {
 
 #[test]
 fn help_lists_every_subcommand() {
-    let o = run(&["--help"], "");
+    let o = run_with_input(&["--help"], "");
     assert!(o.status.success());
     let text = stdout(&o);
     for cmd in ["kernel", "chart", "demo"] {
         assert!(text.contains(cmd), "--help does not mention {cmd}");
     }
-    let o = run(&["kernel", "--help"], "");
+    let o = run_with_input(&["kernel", "--help"], "");
     let text = stdout(&o);
     for f in [
         "eval",
@@ -177,7 +160,7 @@ fn extra_functions() {
         "{newton:?} vs {exact}"
     );
     assert_eq!(kernel(&["closed-form"], "0.5,1\n0.25,0\n"), ["NaN", "1.5"]);
-    let o = run(&["kernel", "newton"], "0.5,1,2.5\n");
+    let o = run_with_input(&["kernel", "newton"], "0.5,1,2.5\n");
     assert_eq!(o.status.code(), Some(2));
     assert!(
         stderr(&o).starts_with("line 1: field 3 (k)"),
@@ -207,14 +190,14 @@ fn out_of_domain_gives_nan_not_an_error() {
 #[test]
 fn malformed_row_stops_with_line_number_and_exit_2() {
     // Line 4 (counting the comment and the blank line) has one field too many.
-    let o = run(&["kernel", "eval"], "0,0.5\n# c\n\n1,1,1\n2,0\n");
+    let o = run_with_input(&["kernel", "eval"], "0,0.5\n# c\n\n1,1,1\n2,0\n");
     assert_eq!(o.status.code(), Some(2));
     assert_eq!(stdout(&o), "1\n");
     let err = stderr(&o);
     assert!(err.starts_with("line 4: "), "{err}");
     assert!(err.contains("expected 2 fields"), "{err}");
 
-    let o = run(&["kernel", "inverse", "--f64"], "0.5,1\n0.5,abc\n");
+    let o = run_with_input(&["kernel", "inverse", "--f64"], "0.5,1\n0.5,abc\n");
     assert_eq!(o.status.code(), Some(2));
     assert_eq!(stdout(&o), "0.6931471805599453\n");
     assert!(
@@ -223,7 +206,7 @@ fn malformed_row_stops_with_line_number_and_exit_2() {
         stderr(&o)
     );
 
-    let o = run(&["kernel", "lambert-w0"], "1,2\n");
+    let o = run_with_input(&["kernel", "lambert-w0"], "1,2\n");
     assert_eq!(o.status.code(), Some(2));
     assert!(
         stderr(&o).starts_with("line 1: expected 1 field (x), found 2"),
@@ -234,11 +217,11 @@ fn malformed_row_stops_with_line_number_and_exit_2() {
 
 #[test]
 fn usage_errors_exit_2() {
-    assert_eq!(run(&["kernel", "nope"], "").status.code(), Some(2));
-    assert_eq!(run(&["frobnicate"], "").status.code(), Some(2));
+    assert_eq!(run_with_input(&["kernel", "nope"], "").status.code(), Some(2));
+    assert_eq!(run_with_input(&["frobnicate"], "").status.code(), Some(2));
     let dir = tempfile::tempdir().unwrap();
     let bad = dir.path().join("chart.jpg");
-    let o = run(&["chart", "inverse", "-o", bad.to_str().unwrap()], "");
+    let o = run_with_input(&["chart", "inverse", "-o", bad.to_str().unwrap()], "");
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains(".png"), "{}", stderr(&o));
 }
@@ -327,7 +310,7 @@ fn num(s: &str) -> f64 {
 fn chart_inverse_writes_png_and_csv() {
     let dir = tempfile::tempdir().unwrap();
     let png_path = dir.path().join("new/sub/inverse.png");
-    let o = run(
+    let o = run_with_input(
         &[
             "chart",
             "inverse",
@@ -380,7 +363,7 @@ fn chart_inverse_writes_png_and_csv() {
 fn demo_writes_its_files() {
     let dir = tempfile::tempdir().unwrap();
     let out_dir = dir.path().join("demo");
-    let o = run(
+    let o = run_with_input(
         &[
             "demo",
             "-o",

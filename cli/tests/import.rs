@@ -4,28 +4,17 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
+mod common;
+use common::*;
+
 use std::fs;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
 
 use nonexp_simd::grid::{Brick, ChannelData};
 
-const BIN: &str = env!("CARGO_BIN_EXE_nonexp");
 
-fn run(args: &[&str]) -> Output {
-    Command::new(BIN)
-        .args(args)
-        .output()
-        .unwrap_or_else(|e| panic!("cannot start {BIN}: {e}"))
-}
 
-fn stdout(o: &Output) -> String {
-    String::from_utf8(o.stdout.clone()).unwrap()
-}
 
-fn stderr(o: &Output) -> String {
-    String::from_utf8(o.stderr.clone()).unwrap()
-}
 
 /// A version 1.0 `.npy` file of `descr` with the given shape and raw data.
 fn npy(descr: &str, shape: &str, data: &[u8]) -> Vec<u8> {
@@ -80,9 +69,6 @@ fn field<'a>(report: &'a str, key: &str) -> &'a str {
         .trim()
 }
 
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
-}
 
 #[test]
 fn import_reports_the_known_occupancy() {

@@ -4,41 +4,19 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
+mod common;
+use common::*;
+
 use std::fs;
-use std::io::Write;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output, Stdio};
 
 use nonexp_simd::format;
 use nonexp_simd::grid::SparseGrid;
 
-const BIN: &str = env!("CARGO_BIN_EXE_nonexp");
 
-fn run(args: &[&str], stdin: &str) -> Output {
-    let mut child = Command::new(BIN)
-        .args(args)
-        .stdin(Stdio::piped())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap_or_else(|e| panic!("cannot start {BIN}: {e}"));
-    if let Some(mut input) = child.stdin.take() {
-        input.write_all(stdin.as_bytes()).unwrap();
-    }
-    child.wait_with_output().unwrap()
-}
 
-fn stdout(o: &Output) -> String {
-    String::from_utf8(o.stdout.clone()).unwrap()
-}
 
-fn stderr(o: &Output) -> String {
-    String::from_utf8(o.stderr.clone()).unwrap()
-}
 
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
-}
 
 /// A version 1.0 float32 `.npy` of shape (n, n, n).
 fn f32_npy(n: usize, values: &[f32]) -> Vec<u8> {
@@ -66,7 +44,7 @@ fn imported_uniform(dir: &Path, name: &str, n: usize, sigma: f32, gamma: f32) ->
     fs::write(&sp, f32_npy(n, &vec![sigma; n * n * n])).unwrap();
     fs::write(&gp, f32_npy(n, &vec![gamma; n * n * n])).unwrap();
     let out = dir.join(format!("{name}.nxg"));
-    let o = run(&["import", s(&sp), "--gamma", s(&gp), "-o", s(&out)], "");
+    let o = run_with_input(&["import", s(&sp), "--gamma", s(&gp), "-o", s(&out)], "");
     assert!(o.status.success(), "import failed: {}", stderr(&o));
     out
 }
@@ -75,7 +53,7 @@ fn imported_uniform(dir: &Path, name: &str, n: usize, sigma: f32, gamma: f32) ->
 fn transmittance(args: &[&str], input: &str) -> Vec<f64> {
     let mut full = vec!["transmittance"];
     full.extend_from_slice(args);
-    let o = run(&full, input);
+    let o = run_with_input(&full, input);
     assert!(o.status.success(), "{args:?} failed: {}", stderr(&o));
     stdout(&o)
         .lines()
@@ -146,7 +124,7 @@ fn fixed_step_marching_converges_on_uniform_grids() {
         );
     }
     // A bad step is a usage error.
-    let o = run(&["transmittance", s(&grid), "--march", "0"], "");
+    let o = run_with_input(&["transmittance", s(&grid), "--march", "0"], "");
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("step"), "{}", stderr(&o));
 }
@@ -162,7 +140,7 @@ fn malformed_rows_stop_after_printing_earlier_rows() {
     }
     input.push_str("# comment\n\n1,2,3,4,5\n");
     input.push_str(ACROSS_X);
-    let o = run(&["transmittance", s(&grid)], &input);
+    let o = run_with_input(&["transmittance", s(&grid)], &input);
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
     assert!(
         stderr(&o).starts_with("line 5003: expected 6 fields"),
@@ -173,7 +151,7 @@ fn malformed_rows_stop_after_printing_earlier_rows() {
     assert_eq!(out.lines().count(), 5000);
     assert!(out.lines().all(|l| l == "0.36787945"), "{}", &out[..40]);
     // A field that is not a number, on the first line.
-    let o = run(&["transmittance", s(&grid)], "a,0,0,1,1,1\n");
+    let o = run_with_input(&["transmittance", s(&grid)], "a,0,0,1,1,1\n");
     assert_eq!(o.status.code(), Some(2));
     assert!(
         stderr(&o).contains("line 1: field 1 (x0)"),
@@ -181,7 +159,7 @@ fn malformed_rows_stop_after_printing_earlier_rows() {
         stderr(&o)
     );
     // Non-finite endpoints are not an error: NaN.
-    let t = run(
+    let t = run_with_input(
         &["transmittance", s(&grid)],
         "nan,0,0,1,1,1\n0,0,0,inf,1,1\n",
     );
@@ -201,8 +179,8 @@ fn threads_and_batches_do_not_change_results() {
         input.push_str(&row.join(","));
         input.push('\n');
     }
-    let a = run(&["transmittance", s(&path)], &input);
-    let b = run(&["transmittance", s(&path), "--threads", "1"], &input);
+    let a = run_with_input(&["transmittance", s(&path)], &input);
+    let b = run_with_input(&["transmittance", s(&path), "--threads", "1"], &input);
     assert!(a.status.success() && b.status.success());
     assert_eq!(stdout(&a), stdout(&b));
     assert_eq!(stdout(&a).lines().count(), 9000);
@@ -223,7 +201,7 @@ fn threads_and_batches_do_not_change_results() {
 fn bad_grid_files_exit_2_naming_the_file() {
     let dir = tempfile::tempdir().unwrap();
     let missing = dir.path().join("missing.nxg");
-    let o = run(&["transmittance", s(&missing)], "");
+    let o = run_with_input(&["transmittance", s(&missing)], "");
     assert_eq!(o.status.code(), Some(2));
     assert!(
         stderr(&o).contains("missing.nxg") && stderr(&o).contains("no such file"),
@@ -232,7 +210,7 @@ fn bad_grid_files_exit_2_naming_the_file() {
     );
     let junk = dir.path().join("junk.nxg");
     fs::write(&junk, b"this is not a grid").unwrap();
-    let o = run(&["transmittance", s(&junk)], ACROSS_X);
+    let o = run_with_input(&["transmittance", s(&junk)], ACROSS_X);
     assert_eq!(o.status.code(), Some(2));
     assert!(
         stderr(&o).contains("junk.nxg") && stderr(&o).contains("bad magic"),
@@ -245,7 +223,7 @@ fn bad_grid_files_exit_2_naming_the_file() {
     let bytes = fs::read(&good).unwrap();
     let cut = dir.path().join("cut.nxg");
     fs::write(&cut, &bytes[..bytes.len() - 9]).unwrap();
-    let o = run(
+    let o = run_with_input(
         &[
             "render-transmittance",
             s(&cut),
@@ -320,7 +298,7 @@ fn render_writes_exr_and_png_of_the_requested_size() {
     let grid_path = dir.path().join("block.nxg");
     format::save(&central_block(8), &grid_path).unwrap();
     let out = dir.path().join("img/t.exr");
-    let o = run(
+    let o = run_with_input(
         &[
             "render-transmittance",
             s(&grid_path),
@@ -354,7 +332,7 @@ fn render_writes_exr_and_png_of_the_requested_size() {
     assert!(px[12 * 40 + 20] < 250);
     // The exponential image is different (gamma = 0.3 is not exponential) and also valid.
     let out_exp = dir.path().join("t_exp.exr");
-    let o = run(
+    let o = run_with_input(
         &[
             "render-transmittance",
             s(&grid_path),
@@ -385,7 +363,7 @@ fn render_misses_are_one_and_framing_follows_the_placement() {
     let grid_path = dir.path().join("moved.nxg");
     format::save(&grid, &grid_path).unwrap();
     let out = dir.path().join("m.exr");
-    let o = run(
+    let o = run_with_input(
         &[
             "render-transmittance",
             s(&grid_path),
@@ -400,7 +378,7 @@ fn render_misses_are_one_and_framing_follows_the_placement() {
     let (_, _, _, t) = read_exr(&out);
     assert!(t[10 * 32 + 16] < 0.9, "centre T = {}", t[10 * 32 + 16]);
     // A wide view from far away: most rays miss the box entirely and give exactly 1.
-    let o = run(
+    let o = run_with_input(
         &[
             "render-transmittance",
             s(&grid_path),
@@ -442,11 +420,11 @@ fn render_usage_errors_exit_2() {
     ] {
         let mut full = vec!["render-transmittance", g, "-o", s(&exr)];
         full.extend_from_slice(&args);
-        let o = run(&full, "");
+        let o = run_with_input(&full, "");
         assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
         assert!(stderr(&o).contains(needle), "{args:?}: {}", stderr(&o));
     }
-    let o = run(
+    let o = run_with_input(
         &[
             "render-transmittance",
             g,
@@ -462,7 +440,7 @@ fn render_usage_errors_exit_2() {
 
 #[test]
 fn help_mentions_the_grid_commands() {
-    let o = run(&["--help"], "");
+    let o = run_with_input(&["--help"], "");
     assert!(o.status.success());
     for cmd in [
         "transmittance",
@@ -498,12 +476,12 @@ fn help_mentions_the_grid_commands() {
             ][..],
         ),
     ] {
-        let o = run(&[cmd, "--help"], "");
+        let o = run_with_input(&[cmd, "--help"], "");
         assert!(o.status.success());
         for n in needles {
             assert!(stdout(&o).contains(n), "{cmd} --help does not mention {n}");
         }
     }
-    let o = run(&["chart", "march", "--help"], "");
+    let o = run_with_input(&["chart", "march", "--help"], "");
     assert!(stdout(&o).contains("1/64 voxel") && stdout(&o).contains("nearest-neighbour"));
 }
