@@ -1,11 +1,11 @@
-//! Atomic output files: write a temp file in the target's directory, then rename it over the
-//! target, so a reader never sees a half-written file and a failed run leaves the old one.
+//! Atomic output files for the subcommands: the library's temp-file-and-rename writer, plus
+//! creating missing parent directories and error context.
 
 use std::fs;
-use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context, Result};
+use nonexp_simd::atomic_file::write_with;
 
 /// The directory `path` lives in (`.` for a bare file name).
 fn parent_dir(path: &Path) -> PathBuf {
@@ -22,27 +22,7 @@ pub fn write(path: &Path, bytes: &[u8]) -> Result<()> {
     }
     let dir = parent_dir(path);
     fs::create_dir_all(&dir).with_context(|| format!("creating directory {}", dir.display()))?;
-    let mut tmp = tempfile::Builder::new()
-        .prefix(".nonexp-")
-        .suffix(".tmp")
-        .tempfile_in(&dir)
-        .with_context(|| format!("creating a temporary file in {}", dir.display()))?;
-    tmp.write_all(bytes)
-        .with_context(|| format!("writing {}", tmp.path().display()))?;
-    tmp.as_file()
-        .sync_all()
-        .with_context(|| format!("syncing {}", tmp.path().display()))?;
-    #[cfg(unix)]
-    {
-        // Temp files are created 0600; outputs are ordinary files.
-        use std::os::unix::fs::PermissionsExt;
-        fs::set_permissions(tmp.path(), fs::Permissions::from_mode(0o644))
-            .with_context(|| format!("setting permissions of {}", tmp.path().display()))?;
-    }
-    tmp.persist(path)
-        .map_err(|e| e.error)
-        .with_context(|| format!("renaming the temporary file to {}", path.display()))?;
-    Ok(())
+    write_with(path, |out| out.write_all(bytes)).with_context(|| format!("writing {}", path.display()))
 }
 
 #[cfg(test)]

@@ -1,4 +1,4 @@
-//! Atomic file output for the library's `save` helpers: the bytes go to a temporary file in the
+//! Atomic file output for the library's `save` helpers (and the `nonexp` binary's outputs): the bytes go to a temporary file in the
 //! target's directory, which is synced and then renamed over the target. A reader never sees a
 //! half-written file under the target name, and a failed write leaves the old file (if any) as it
 //! was; the temporary file is removed when the write fails.
@@ -9,7 +9,7 @@ use std::path::Path;
 
 /// Writes `path` atomically with whatever `body` writes into the (buffered) temporary file.
 /// The parent directory must exist.
-pub(crate) fn write_with<F>(path: &Path, body: F) -> io::Result<()>
+pub fn write_with<F>(path: &Path, body: F) -> io::Result<()>
 where
     F: FnOnce(&mut dyn Write) -> io::Result<()>,
 {

@@ -27,7 +27,7 @@
 //! same bounds.
 #![forbid(unsafe_code)]
 
-mod atomic_file;
+pub mod atomic_file;
 pub mod dense;
 pub mod format;
 pub mod counters;
