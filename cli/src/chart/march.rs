@@ -641,16 +641,7 @@ pub fn render_png(m: &MarchMeasurement) -> Result<Vec<u8>> {
         }
         root.present()?;
     }
-    let mut png_bytes = Vec::new();
-    {
-        let mut encoder = png::Encoder::new(&mut png_bytes, WIDTH, HEIGHT);
-        encoder.set_color(png::ColorType::Rgb);
-        encoder.set_depth(png::BitDepth::Eight);
-        let mut writer = encoder.write_header().context("encoding PNG")?;
-        writer.write_image_data(&pixels).context("encoding PNG")?;
-        writer.finish().context("encoding PNG")?;
-    }
-    Ok(png_bytes)
+    super::rgb_png(WIDTH, HEIGHT, &pixels)
 }
 
 /// Writes the chart and its CSV; returns the two paths.

@@ -64,3 +64,18 @@ pub fn run(cmd: &ChartCommand) -> anyhow::Result<()> {
         ChartCommand::March(args) => march::run(args),
     }
 }
+
+/// An 8-bit RGB PNG of a rendered chart bitmap.
+pub fn rgb_png(width: u32, height: u32, pixels: &[u8]) -> anyhow::Result<Vec<u8>> {
+    use anyhow::Context;
+    let mut out = Vec::new();
+    {
+        let mut encoder = png::Encoder::new(&mut out, width, height);
+        encoder.set_color(png::ColorType::Rgb);
+        encoder.set_depth(png::BitDepth::Eight);
+        let mut writer = encoder.write_header().context("encoding PNG")?;
+        writer.write_image_data(pixels).context("encoding PNG")?;
+        writer.finish().context("encoding PNG")?;
+    }
+    Ok(out)
+}
