@@ -9,16 +9,23 @@ mod chart;
 mod csv_filter;
 mod demo;
 mod error;
+mod fit;
+mod fit_cmd;
 mod font;
 mod grid_input;
 mod import_cmd;
 mod kernel_cmd;
 mod measure;
+mod mesh;
 mod progress;
 mod reference;
 mod render_cmd;
+mod scene;
+mod scene_cmd;
 mod sweep;
 mod transmittance_cmd;
+mod voxelize;
+mod voxelize_cmd;
 
 use std::process::ExitCode;
 
@@ -77,6 +84,15 @@ enum Command {
     /// Measure the headline speed ratios (packet vs scalar, nonexp vs exp, cores, inverse).
     #[command(long_about = bench_cmd::LONG_ABOUT)]
     Bench(bench_cmd::BenchArgs),
+    /// Write a procedural triangle scene (plane, checkerboards, fractal, city-building, city, trees) as OBJ + MTL.
+    #[command(long_about = scene_cmd::LONG_ABOUT)]
+    Scene(scene_cmd::SceneArgs),
+    /// Voxelize a triangle mesh's surface into a sparse grid (initial sigma_t, gamma = 1, albedo).
+    #[command(long_about = voxelize_cmd::LONG_ABOUT)]
+    Voxelize(voxelize_cmd::VoxelizeArgs),
+    /// Fit sigma_t and gamma per voxel to the mesh's transmittance (Adam on an L1 loss).
+    #[command(long_about = fit_cmd::LONG_ABOUT)]
+    Fit(fit_cmd::FitArgs),
 }
 
 fn run(cli: Cli) -> anyhow::Result<()> {
@@ -88,6 +104,9 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Transmittance(args) => transmittance_cmd::run(&args),
         Command::RenderTransmittance(args) => render_cmd::run(&args),
         Command::Bench(args) => bench_cmd::run(&args),
+        Command::Scene(args) => scene_cmd::run(&args),
+        Command::Voxelize(args) => voxelize_cmd::run(&args),
+        Command::Fit(args) => fit_cmd::run(&args),
     }
 }
 

@@ -1,0 +1,1 @@
+//! Binary surface voxelization of a triangle mesh into a sparse grid with initial extinction.
