@@ -332,6 +332,31 @@ impl SparseGrid {
     pub fn slot(&self, i: u32, j: u32, k: u32) -> Option<u32> {
         self.brick(i >> 3, j >> 3, k >> 3)?.slot(i, j, k)
     }
+    /// Index coordinates of every occupied voxel, in payload-slot order (entry `s` is the voxel
+    /// whose slot is `s`): what per-voxel parameter arrays, such as a fit's, are indexed by.
+    pub fn occupied_coordinates(&self) -> Vec<[u32; 3]> {
+        let b = self.bricks_per_axis;
+        let mut out = vec![[0u32; 3]; self.occupied as usize];
+        for (id, &entry) in self.brick_table.iter().enumerate() {
+            let Some(brick) = self.bricks.get(entry as usize) else { continue };
+            let id = id as u32;
+            let corner = [(id % b) * 8, (id / b % b) * 8, (id / (b * b)) * 8];
+            for (z, &word) in brick.mask.iter().enumerate() {
+                let mut bits = word;
+                while bits != 0 {
+                    let bit = bits.trailing_zeros();
+                    bits &= bits - 1;
+                    let local = [bit % 8, bit / 8, z as u32];
+                    if let Some(slot) = brick.slot(local[0], local[1], local[2]) {
+                        if let Some(o) = out.get_mut(slot as usize) {
+                            *o = [corner[0] + local[0], corner[1] + local[1], corner[2] + local[2]];
+                        }
+                    }
+                }
+            }
+        }
+        out
+    }
     /// `(sigma_t, gamma)` of voxel `(i, j, k)`; `(0, 1)` for empty voxels and outside the grid.
     #[inline]
     pub fn voxel(&self, i: u32, j: u32, k: u32) -> (f32, f32) {

@@ -442,3 +442,46 @@ pub fn count_many(grid: &SparseGrid, segments: &[[f32; 6]], options: &MarchOptio
     }
     counts
 }
+
+/// One occupied voxel a segment crosses: its payload slot and the world length inside it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Crossing {
+    pub slot: u32,
+    pub length: f32,
+}
+
+struct Collect<'a> {
+    grid: &'a SparseGrid,
+    out: &'a mut Vec<Crossing>,
+}
+
+impl Accumulate for Collect<'_> {
+    #[inline(always)]
+    fn piece(&mut self, _sigma: f32, _gamma: f32, _s: f32, ds: f32, voxel: [f32; 3]) -> bool {
+        if let Some(slot) = self.grid.slot(voxel[0] as u32, voxel[1] as u32, voxel[2] as u32) {
+            self.out.push(Crossing { slot, length: ds });
+        }
+        false
+    }
+}
+
+struct CollectCrossings<'a> {
+    seg: &'a [f32; 6],
+    out: &'a mut Vec<Crossing>,
+}
+
+impl WithView for CollectCrossings<'_> {
+    type Out = bool;
+    fn run<S: Channel, G: Channel>(self, v: View<'_, S, G>) -> bool {
+        let mut acc = Collect { grid: v.grid, out: self.out };
+        drive(&v, self.seg, &MarchOptions::exact(), false, &mut acc, &mut NoCounter)
+    }
+}
+
+/// The occupied voxels the segment crosses, in order along it, with the exact lengths of the
+/// exact DDA (appended to `out`; zero-length touches included). This is what a differentiable
+/// marcher needs to give each voxel its share of a gradient. False if the segment is invalid
+/// (non-finite endpoints).
+pub fn crossings(grid: &SparseGrid, seg: &[f32; 6], out: &mut Vec<Crossing>) -> bool {
+    with_view(grid, false, CollectCrossings { seg, out })
+}

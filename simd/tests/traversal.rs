@@ -634,3 +634,39 @@ fn tail_runs_merge_across_gamma_changes() {
         }
     }
 }
+
+#[test]
+fn crossings_give_the_same_transmittance_and_slots_match_coordinates() {
+    use nonexp_core::step::step;
+    use nonexp_simd::march::{crossings, transmittance, Crossing, MarchOptions};
+    let grid = nonexp_simd::scenes::random_grid(24, 0.3, 7).with_placement([0.0; 3], 1.0).unwrap_or_else(|_| unreachable!());
+    let coords = grid.occupied_coordinates();
+    assert_eq!(coords.len(), grid.occupied_voxels() as usize);
+    for (slot, c) in coords.iter().enumerate() {
+        assert_eq!(grid.slot(c[0], c[1], c[2]), Some(slot as u32), "voxel {c:?}");
+    }
+    let mut rng = nonexp_simd::scenes::SplitMix64::new(3);
+    let mut out: Vec<Crossing> = Vec::new();
+    let mut visited = 0;
+    for _ in 0..2000 {
+        let seg: [f32; 6] = core::array::from_fn(|_| rng.uniform(-4.0, 28.0) as f32);
+        out.clear();
+        assert!(crossings(&grid, &seg, &mut out));
+        // Voxel by voxel, with the voxel's own (sigma, gamma), the telescoping steps give the
+        // marcher's transmittance (theory: the exact DDA's result is the product of its steps).
+        let mut t = 1.0f64;
+        for c in &out {
+            let [i, j, k] = coords[c.slot as usize];
+            let (s, g) = grid.voxel(i, j, k);
+            t = step(t, f64::from(s) * f64::from(c.length), f64::from(g));
+        }
+        let marched = f64::from(transmittance(&grid, &seg, &MarchOptions::exact()));
+        assert!((t - marched).abs() < 2e-5 + 1e-4 * marched, "{t} vs {marched} on {seg:?}");
+        visited += out.len();
+        let length: f64 = out.iter().map(|c| f64::from(c.length)).sum();
+        let full = ((seg[3] - seg[0]).powi(2) + (seg[4] - seg[1]).powi(2) + (seg[5] - seg[2]).powi(2)).sqrt();
+        assert!(length <= f64::from(full) * (1.0 + 1e-5) + 1e-5);
+    }
+    assert!(visited > 10_000, "segments crossed only {visited} voxels");
+    assert!(!crossings(&grid, &[f32::NAN, 0.0, 0.0, 1.0, 1.0, 1.0], &mut out));
+}
