@@ -57,7 +57,7 @@ pub struct ImportArgs {
 }
 
 /// Whether `a` and `b` name the same existing file (through symlinks, `..`, hard links).
-fn same_file(a: &Path, b: &Path) -> bool {
+pub(crate) fn same_file(a: &Path, b: &Path) -> bool {
     let (Ok(ca), Ok(cb)) = (fs::canonicalize(a), fs::canonicalize(b)) else {
         return false;
     };

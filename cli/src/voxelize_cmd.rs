@@ -1,11 +1,62 @@
 //! `nonexp voxelize`: triangle mesh -> sparse grid file with initial sigma_t, gamma = 1, albedo.
 
-use std::path::PathBuf;
+use std::fs;
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+use std::time::Instant;
 
-use anyhow::{bail, Result};
+use anyhow::{Context, Result};
 use clap::Args;
+use nonexp_simd::format;
+use nonexp_simd::grid::{ChannelData, SparseGrid};
 
-pub const LONG_ABOUT: &str = "Voxelize the surface of a triangle mesh into a sparse grid file.";
+use crate::atomic;
+use crate::error::UsageError;
+use crate::import_cmd::same_file;
+use crate::mesh::{Mesh, RayCaster};
+use crate::progress::Progress;
+use crate::voxelize::{occupied_with_triangle, placement, voxelize_occupied, Placement, VoxelizeOptions};
+
+/// Largest accepted --res (a surface at 256^3 is a few million voxels at most).
+pub const MAX_RES: u32 = 256;
+
+pub const LONG_ABOUT: &str = "\
+Voxelize the surface of a triangle mesh into a sparse grid file, with the initial extinction \
+and albedo of each occupied voxel (the starting point of 'nonexp fit').
+
+Occupancy: a voxel is occupied when its closed box overlaps some triangle (exact \
+separating-axis test). Only the surface is voxelized: the inside of a closed solid stays empty, \
+so the grid holds O(n^2) voxels, not O(n^3).
+
+Placement: a cube around the centre of the mesh's bounding box whose edge is the largest extent \
+plus a margin on each side of 2% of it, or 1.5 voxels if that is more (for N >= 8). The \
+half-voxel keeps axis-aligned outer faces in the middle of a voxel layer rather than on a voxel \
+plane. Flat meshes still get a cube. Voxel size = edge / N.
+
+Initial extinction (per unit world length): R random chords per occupied voxel (a uniform \
+point in the voxel, a uniform direction, the line clipped to the voxel box). With V the \
+fraction of chords no triangle crosses, sigma0 = -ln(V) / s, s the voxel size: the extinction \
+of a homogeneous exponential voxel that lets the same fraction of chords of length ~s through. \
+V is clamped to [1/(2R), 1 - 1/(2R)], so a voxel every chord crosses stays finite and a voxel a \
+triangle only grazes (no chord hit) keeps a small positive sigma0 and stays occupied. \
+gamma = 1 everywhere (exponential; stored once, no per-voxel cost).
+
+Albedo: the mean diffuse colour (Kd of the .mtl, grey without one) of the first triangle each \
+chord hits inside the voxel; a voxel no chord hit takes the colour of the lowest-numbered \
+triangle touching it. Stored as the channels albedo_r, albedo_g, albedo_b.
+
+The result depends only on the mesh, N, R and --seed (every voxel seeds its own generator), \
+not on the number of threads.
+
+Output: GRID in the nonexp grid format (docs/grid-format.md), written atomically (temporary \
+file, then rename); an existing GRID is replaced, the mesh itself never.
+
+Report on stdout: triangles, resolution, voxel size and origin, occupied voxels and the empty \
+percentage, the sigma0 range, file size in bytes and MB, and the wall time.
+
+Exit status: 0 success; 2 bad input or usage (--res outside 1..=256, --rays-per-voxel 0, \
+missing or unreadable mesh, output that is the mesh or a directory), with a message naming the \
+problem; 1 I/O or other runtime failure.";
 
 #[derive(Args, Debug)]
 pub struct VoxelizeArgs {
@@ -17,8 +68,102 @@ pub struct VoxelizeArgs {
     /// Output grid file.
     #[arg(short, long, value_name = "GRID")]
     pub output: PathBuf,
+    /// Random chords per voxel for sigma0 and albedo.
+    #[arg(long, value_name = "R", default_value_t = 64)]
+    pub rays_per_voxel: u32,
+    /// Seed of the chords' random numbers.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
 }
 
-pub fn run(_args: &VoxelizeArgs) -> Result<()> {
-    bail!("not yet implemented")
+fn usage(message: String) -> anyhow::Error {
+    UsageError(message).into()
+}
+
+fn check_args(args: &VoxelizeArgs) -> Result<()> {
+    if !(1..=MAX_RES).contains(&args.res) {
+        return Err(usage(format!("--res {} is outside 1..={MAX_RES}", args.res)));
+    }
+    if args.rays_per_voxel == 0 {
+        return Err(usage("--rays-per-voxel must be at least 1".to_string()));
+    }
+    if args.output.is_dir() {
+        return Err(usage(format!("{}: is a directory, expected a file path (-o)", args.output.display())));
+    }
+    if same_file(&args.output, &args.mesh) {
+        return Err(usage(format!(
+            "refusing to overwrite the mesh {} with -o {}",
+            args.mesh.display(),
+            args.output.display()
+        )));
+    }
+    Ok(())
+}
+
+/// `(min, max, mean)` of the extinction channel.
+fn sigma_range(grid: &SparseGrid) -> (f32, f32, f64) {
+    match grid.sigma_t() {
+        ChannelData::Constant(v) => (*v, *v, f64::from(*v)),
+        ChannelData::PerVoxel(values) => {
+            let lo = values.iter().copied().fold(f32::INFINITY, f32::min);
+            let hi = values.iter().copied().fold(f32::NEG_INFINITY, f32::max);
+            let mean = values.iter().map(|&v| f64::from(v)).sum::<f64>() / values.len().max(1) as f64;
+            (lo, hi, mean)
+        }
+    }
+}
+
+/// The report printed after a successful voxelization.
+fn report(mesh: &Mesh, grid: &SparseGrid, p: &Placement, output: &Path, file_bytes: u64, seconds: f64) -> String {
+    let m = grid.memory();
+    let n = p.resolution;
+    let o = p.origin;
+    let (lo, hi, mean) = sigma_range(grid);
+    format!(
+        "wrote {}\n\
+         triangles        {}\n\
+         resolution       {n}^3, voxel size {}, origin ({}, {}, {})\n\
+         occupied voxels  {} ({:.3}% empty)\n\
+         sigma0           {lo} .. {hi} (mean {mean:.4}) per unit length, gamma = 1\n\
+         file size        {file_bytes} B ({:.3} MB)\n\
+         wall time        {seconds:.3} s\n",
+        output.display(),
+        mesh.triangles.len(),
+        p.voxel_size,
+        o[0],
+        o[1],
+        o[2],
+        m.occupied_voxels,
+        m.percent_empty(),
+        file_bytes as f64 / 1e6,
+    )
+}
+
+/// `nonexp voxelize`.
+pub fn run(args: &VoxelizeArgs) -> Result<()> {
+    let start = Instant::now();
+    check_args(args)?;
+    let mesh = Mesh::load(&args.mesh)?;
+    let caster = RayCaster::new(&mesh)?;
+    let p = placement(mesh.bounds(), args.res);
+    let options = VoxelizeOptions { rays_per_voxel: args.rays_per_voxel, seed: args.seed };
+    let voxels = occupied_with_triangle(&mesh, &p);
+    let bar = Mutex::new(Progress::new(voxels.len() as u64, "voxelize"));
+    let grid = voxelize_occupied(&mesh, &caster, &p, &voxels, &options, |done| {
+        if let Ok(mut b) = bar.lock() {
+            b.step(done, "sigma0+albedo");
+        }
+    })?;
+    if let Ok(b) = bar.into_inner() {
+        b.finish();
+    }
+    let mut bytes = Vec::with_capacity(usize::try_from(format::encoded_len(&grid)).unwrap_or(0));
+    format::write_grid(&grid, &mut bytes).context("voxelize: encoding the grid")?;
+    atomic::write(&args.output, &bytes)?;
+    drop(bytes);
+    let file_bytes = fs::metadata(&args.output)
+        .with_context(|| format!("reading the size of {}", args.output.display()))?
+        .len();
+    print!("{}", report(&mesh, &grid, &p, &args.output, file_bytes, start.elapsed().as_secs_f64()));
+    Ok(())
 }
