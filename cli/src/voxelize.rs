@@ -342,3 +342,494 @@ pub(crate) fn voxelize_occupied(
     }
     Ok(grid)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mesh::DEFAULT_COLOUR;
+    use anyhow::{anyhow, ensure};
+
+    // ---------------------------------------------------------------------------------------
+    // Reference for the overlap test: Sutherland-Hodgman clipping of the triangle against the
+    // six planes of the box. The clipped polygon is non-empty exactly when they share a point.
+
+    fn clip(poly: &[[f64; 3]], axis: usize, bound: f64, keep_below: bool) -> Vec<[f64; 3]> {
+        let inside = |p: &[f64; 3]| if keep_below { p[axis] <= bound } else { p[axis] >= bound };
+        let cut = |p: &[f64; 3], q: &[f64; 3]| {
+            let t = (bound - p[axis]) / (q[axis] - p[axis]);
+            let mut r: [f64; 3] = std::array::from_fn(|a| p[a] + t * (q[a] - p[a]));
+            r[axis] = bound;
+            r
+        };
+        let mut out = Vec::new();
+        for (i, cur) in poly.iter().enumerate() {
+            let prev = &poly[(i + poly.len() - 1) % poly.len()];
+            match (inside(prev), inside(cur)) {
+                (true, true) => out.push(*cur),
+                (false, true) => {
+                    out.push(cut(prev, cur));
+                    out.push(*cur);
+                }
+                (true, false) => out.push(cut(prev, cur)),
+                (false, false) => {}
+            }
+        }
+        out
+    }
+
+    fn clipped_nonempty(tri: &[[f64; 3]; 3], c: [f64; 3], h: [f64; 3]) -> bool {
+        let mut poly = tri.to_vec();
+        for a in 0..3 {
+            poly = clip(&poly, a, c[a] + h[a], true);
+            poly = clip(&poly, a, c[a] - h[a], false);
+            if poly.is_empty() {
+                return false;
+            }
+        }
+        true
+    }
+
+    /// A point of the triangle inside the closed box proves overlap.
+    fn sampled_point_inside(tri: &[[f64; 3]; 3], c: [f64; 3], h: [f64; 3]) -> bool {
+        let steps = 24;
+        for a in 0..=steps {
+            for b in 0..=steps - a {
+                let (u, v) = (f64::from(a) / f64::from(steps), f64::from(b) / f64::from(steps));
+                let p: [f64; 3] = std::array::from_fn(|k| tri[0][k] + u * (tri[1][k] - tri[0][k]) + v * (tri[2][k] - tri[0][k]));
+                if (0..3).all(|k| (p[k] - c[k]).abs() <= h[k]) {
+                    return true;
+                }
+            }
+        }
+        false
+    }
+
+    fn to_f32(v: [f64; 3]) -> [f32; 3] {
+        v.map(|x| x as f32)
+    }
+
+    /// A random triangle; every fourth is degenerate (a segment or a point).
+    fn random_triangle(rng: &mut SplitMix64, snap: bool, spread: f64) -> [[f64; 3]; 3] {
+        let mut coord = || {
+            let x = rng.uniform(-spread, spread);
+            if snap { (x * 4.0).round() / 4.0 } else { (x as f32) as f64 }
+        };
+        let mut t: [[f64; 3]; 3] = std::array::from_fn(|_| std::array::from_fn(|_| coord()));
+        match rng.next_u64() % 8 {
+            0 => t[2] = t[0],
+            1 => t[2] = std::array::from_fn(|a| t[0][a] + 2.0 * (t[1][a] - t[0][a])),
+            2 => {
+                t[1] = t[0];
+                t[2] = t[0];
+            }
+            3 => {
+                // Axis-aligned: all three corners in one plane normal to an axis.
+                let a = (rng.next_u64() % 3) as usize;
+                t[1][a] = t[0][a];
+                t[2][a] = t[0][a];
+            }
+            _ => {}
+        }
+        t
+    }
+
+    #[test]
+    fn overlap_matches_clipping_on_snapped_cases_including_touching() -> Result<()> {
+        // Quarter-integer coordinates against boxes with quarter-integer faces: many triangles
+        // touch a face, edge or corner exactly. Every such distance between triangle and box is
+        // 0 or far above 1e-9, so clipping against the box grown by 1e-9 is an exact reference
+        // whatever its rounding.
+        let mut rng = SplitMix64::new(7);
+        let (mut yes, mut no, mut touching) = (0, 0, 0);
+        for case in 0..60_000 {
+            let tri = random_triangle(&mut rng, true, 2.0);
+            let c = std::array::from_fn(|_| (rng.uniform(-1.0, 1.0) * 4.0).round() / 4.0);
+            let h = std::array::from_fn(|_| f64::from((rng.next_u64() % 4 + 1) as u32) / 4.0);
+            let expected = clipped_nonempty(&tri, c, h.map(|x| x + 1e-9));
+            let got = triangle_box_overlap(&tri.map(to_f32), to_f32(c), to_f32(h));
+            ensure!(got == expected, "case {case}: {tri:?} box {c:?} +- {h:?}: got {got}, clipping says {expected}");
+            if expected && !clipped_nonempty(&tri, c, h.map(|x| x - 1e-9)) {
+                touching += 1;
+            }
+            if got {
+                yes += 1;
+            } else {
+                no += 1;
+            }
+            ensure!(got || !sampled_point_inside(&tri, c, h), "case {case}: a point of the triangle is inside the box");
+        }
+        ensure!(yes > 5000 && no > 5000 && touching > 1000, "coverage: {yes} overlap, {no} apart, {touching} touching");
+        Ok(())
+    }
+
+    #[test]
+    fn overlap_matches_clipping_on_random_cases() -> Result<()> {
+        // Continuous coordinates: the reference is two-sided (box shrunk and grown by 1e-9);
+        // only cases closer than that to touching are undecided, and those must be rare.
+        let mut rng = SplitMix64::new(11);
+        let (mut undecided, mut yes) = (0, 0);
+        let eps = 1e-9;
+        for case in 0..50_000 {
+            let tri = random_triangle(&mut rng, false, 1.5);
+            let c: [f64; 3] = std::array::from_fn(|_| rng.uniform(-0.5, 0.5) as f32 as f64);
+            let h: [f64; 3] = std::array::from_fn(|_| rng.uniform(0.05, 0.6) as f32 as f64);
+            let got = triangle_box_overlap(&tri.map(to_f32), to_f32(c), to_f32(h));
+            let inner = clipped_nonempty(&tri, c, h.map(|x| x - eps));
+            let outer = clipped_nonempty(&tri, c, h.map(|x| x + eps));
+            if inner {
+                ensure!(got, "case {case}: {tri:?} box {c:?} +- {h:?} overlaps but was reported apart");
+            } else if !outer {
+                ensure!(!got, "case {case}: {tri:?} box {c:?} +- {h:?} is apart but was reported overlapping");
+            } else {
+                undecided += 1;
+            }
+            if sampled_point_inside(&tri, c, h) {
+                ensure!(got, "case {case}: a point of the triangle is inside the box");
+            }
+            yes += usize::from(got);
+        }
+        ensure!(undecided < 10, "{undecided} cases within 1e-9 of touching");
+        ensure!(yes > 5000 && yes < 45_000, "{yes} of 50000 overlap: the cases do not exercise both answers");
+        Ok(())
+    }
+
+    #[test]
+    fn overlap_needs_the_normal_and_edge_axes() {
+        let c = [0.0f32; 3];
+        let h = [1.0f32; 3];
+        // Bounds overlap the box, but the plane x + y + z = 3.3 passes beyond the corner (1,1,1).
+        let beyond = [[3.3, 0.0, 0.0], [0.0, 3.3, 0.0], [0.0, 0.0, 3.3]];
+        assert!(!triangle_box_overlap(&beyond, c, h));
+        let through = [[2.9, 0.0, 0.0], [0.0, 2.9, 0.0], [0.0, 0.0, 2.9]];
+        assert!(triangle_box_overlap(&through, c, h));
+        // Touching the corner exactly.
+        let corner = [[3.0, 0.0, 0.0], [0.0, 3.0, 0.0], [0.0, 0.0, 3.0]];
+        assert!(triangle_box_overlap(&corner, c, h));
+        // A sliver in the plane z = 0 next to the box edge x = 1, y = 1, separated only by an
+        // edge-cross axis: neither the bounds nor the normal separate it.
+        let sliver = [[1.0, 1.6, 0.0], [1.6, 1.0, 0.0], [3.0, 3.0, 0.0]];
+        assert!(!triangle_box_overlap(&sliver, c, h));
+        let skew = [[0.5, 2.0, 1.5], [2.0, 0.5, 1.5], [2.0, 2.0, -1.5]];
+        let expected = clipped_nonempty(&skew.map(|p| p.map(f64::from)), [0.0; 3], [1.0; 3]);
+        assert_eq!(triangle_box_overlap(&skew, c, h), expected);
+    }
+
+    // ---------------------------------------------------------------------------------------
+    // Occupancy
+
+    fn quad(corners: [[f64; 3]; 4], colour: [f32; 3]) -> Mesh {
+        let c = corners.map(to_f32);
+        Mesh { triangles: vec![[c[0], c[1], c[2]], [c[0], c[2], c[3]]], colours: vec![colour; 2] }
+    }
+
+    fn join(meshes: &[Mesh]) -> Mesh {
+        let mut m = Mesh::default();
+        for part in meshes {
+            m.triangles.extend_from_slice(&part.triangles);
+            m.colours.extend_from_slice(&part.colours);
+        }
+        m
+    }
+
+    /// The surface of the box `[lo, hi]` as 12 triangles.
+    fn box_mesh(lo: [f64; 3], hi: [f64; 3]) -> Mesh {
+        let p = |x: usize, y: usize, z: usize| [[lo[0], hi[0]][x], [lo[1], hi[1]][y], [lo[2], hi[2]][z]];
+        join(&[
+            quad([p(0, 0, 0), p(1, 0, 0), p(1, 1, 0), p(0, 1, 0)], DEFAULT_COLOUR),
+            quad([p(0, 0, 1), p(1, 0, 1), p(1, 1, 1), p(0, 1, 1)], DEFAULT_COLOUR),
+            quad([p(0, 0, 0), p(1, 0, 0), p(1, 0, 1), p(0, 0, 1)], DEFAULT_COLOUR),
+            quad([p(0, 1, 0), p(1, 1, 0), p(1, 1, 1), p(0, 1, 1)], DEFAULT_COLOUR),
+            quad([p(0, 0, 0), p(0, 1, 0), p(0, 1, 1), p(0, 0, 1)], DEFAULT_COLOUR),
+            quad([p(1, 0, 0), p(1, 1, 0), p(1, 1, 1), p(1, 0, 1)], DEFAULT_COLOUR),
+        ])
+    }
+
+    fn unit(n: u32) -> Placement {
+        Placement { origin: [0.0; 3], voxel_size: 1.0 / n as f32, resolution: n }
+    }
+
+    /// Voxel coordinate of world `x` on axis `a`, and how far it is from the nearest voxel plane.
+    fn voxel_coord(p: &Placement, a: usize, x: f64) -> (i64, f64) {
+        let u = (x - f64::from(p.origin[a])) / f64::from(p.voxel_size);
+        (u.floor() as i64, (u - u.round()).abs())
+    }
+
+    #[test]
+    fn placement_is_a_cube_around_the_bounds_with_a_margin() {
+        for n in [1u32, 2, 7, 8, 33, 64, 77, 78, 128, 256] {
+            for bounds in [([-1.0f32, 2.0, 3.0], [4.0, 2.5, 3.5]), ([0.0, 0.0, 5.0], [1.0, 1.0, 5.0]), ([2.0; 3], [2.0; 3])] {
+                let p = placement(bounds, n);
+                let (lo, hi) = bounds;
+                let extent = (0..3).map(|a| f64::from(hi[a] - lo[a])).fold(0.0, f64::max);
+                let s = f64::from(p.voxel_size);
+                assert!(s > 0.0 && s.is_finite(), "n={n} {bounds:?}");
+                assert_eq!(p.resolution, n);
+                for a in 0..3 {
+                    let below = f64::from(lo[a]) - f64::from(p.origin[a]);
+                    let above = f64::from(p.origin[a]) + f64::from(n) * s - f64::from(hi[a]);
+                    assert!((below - above).abs() < 1e-5 * (1.0 + s * f64::from(n)), "centred: n={n} {bounds:?}");
+                    if extent > 0.0 && a == 0 {
+                        assert!(below >= 0.02 * extent * (1.0 - 1e-5), "2% margin: n={n} {below}");
+                        if n >= 8 {
+                            assert!(below >= 1.5 * s * (1.0 - 1e-5), "1.5 voxel margin: n={n} {below} {s}");
+                        }
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn an_axis_aligned_plane_occupies_one_layer_of_its_extent() -> Result<()> {
+        // Through the middle of layer 5, wider than the grid: exactly n^2 voxels, all at k = 5.
+        let n = 16;
+        let z = (5.0 + 0.5) / f64::from(n);
+        let wide = quad([[-1.0, -1.0, z], [2.0, -1.0, z], [2.0, 2.0, z], [-1.0, 2.0, z]], DEFAULT_COLOUR);
+        let v = occupied_voxels(&wide, &unit(n));
+        ensure!(v.len() == (n * n) as usize && v.iter().all(|c| c[2] == 5), "{} voxels", v.len());
+        // The unit square fitted by `placement`: an odd n puts its plane mid-layer; the count is
+        // the square's extent in voxels squared, from the placement.
+        for n in [9u32, 33, 101] {
+            let square = quad([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [1.0, 1.0, 0.0], [0.0, 1.0, 0.0]], DEFAULT_COLOUR);
+            let p = placement(square.bounds(), n);
+            let (i0, d0) = voxel_coord(&p, 0, 0.0);
+            let (i1, d1) = voxel_coord(&p, 0, 1.0);
+            let (k, dz) = voxel_coord(&p, 2, 0.0);
+            ensure!(d0 > 1e-3 && d1 > 1e-3 && dz > 0.4, "n={n}: edges or plane on a voxel plane");
+            let side = (i1 - i0 + 1) as usize;
+            let v = occupied_voxels(&square, &p);
+            ensure!(v.len() == side * side, "n={n}: {} voxels, expected {side}^2", v.len());
+            ensure!(v.iter().all(|c| i64::from(c[2]) == k), "n={n}: not one layer");
+            ensure!(v.windows(2).all(|w| w[0] < w[1]), "sorted and unique");
+        }
+        Ok(())
+    }
+
+    /// A square of side `side` centred in the unit cube, normal along `normal`.
+    fn tilted_square(normal: [f64; 3], side: f64) -> Mesh {
+        let len = dot(normal, normal).sqrt();
+        let nn = normal.map(|x| x / len);
+        let e1 = cross(nn, [1.0, 0.0, 0.0]);
+        let l1 = dot(e1, e1).sqrt();
+        let e1 = e1.map(|x| x / l1);
+        let e2 = cross(nn, e1);
+        let h = side / 2.0;
+        let corner = |a: f64, b: f64| std::array::from_fn(|k| 0.5 + a * h * e1[k] + b * h * e2[k]);
+        quad([corner(-1.0, -1.0), corner(1.0, -1.0), corner(1.0, 1.0), corner(-1.0, 1.0)], DEFAULT_COLOUR)
+    }
+
+    #[test]
+    fn a_tilted_plane_occupies_area_times_the_l1_norm_of_its_normal() -> Result<()> {
+        // A closed unit cube meets a plane iff its centre is within |n|_1 / 2 of it (n a unit
+        // normal), so a plane region of area A (in voxel units) occupies about A |n|_1 voxels,
+        // plus a rim along its boundary.
+        let normal = [1.0, 2.0, 3.0];
+        let l1 = (1.0 + 2.0 + 3.0) / 14f64.sqrt();
+        let side = 0.6;
+        let mut counts = Vec::new();
+        for n in [64u32, 128] {
+            let count = occupied_voxels(&tilted_square(normal, side), &unit(n)).len();
+            let area = (side * f64::from(n)).powi(2);
+            let expected = area * l1;
+            let rim = 4.0 * side * f64::from(n) * 1.5;
+            ensure!(
+                count as f64 >= expected * 0.99 && (count as f64) <= expected + rim,
+                "n={n}: {count} voxels, expected {expected:.0} (+ rim {rim:.0})"
+            );
+            counts.push(count as f64);
+        }
+        let ratio = counts[1] / counts[0];
+        ensure!((3.6..4.4).contains(&ratio), "doubling n multiplies the count by {ratio}, not ~4");
+        Ok(())
+    }
+
+    #[test]
+    fn a_closed_box_occupies_its_shell_only() -> Result<()> {
+        // Fitted by `placement`: the faces lie mid-layer, so the count is a shell of one voxel.
+        let cube = box_mesh([0.0; 3], [1.0; 3]);
+        for n in [16u32, 64, 200] {
+            let p = placement(cube.bounds(), n);
+            let (i0, d0) = voxel_coord(&p, 0, 0.0);
+            let (i1, d1) = voxel_coord(&p, 0, 1.0);
+            ensure!(d0 > 0.1 && d1 > 0.1, "n={n}: faces on voxel planes");
+            let l = (i1 - i0 + 1) as usize;
+            let v = occupied_voxels(&cube, &p);
+            ensure!(v.len() == l.pow(3) - (l - 2).pow(3), "n={n}: {} voxels, shell of side {l}", v.len());
+            let (mid, _) = voxel_coord(&p, 0, 0.5);
+            let mid = mid as u32;
+            ensure!(v.binary_search(&[mid, mid, mid]).is_err(), "n={n}: the centre is filled");
+        }
+        // At a fixed placement the count grows like n^2 (6 faces of (0.6 n)^2 voxels), not n^3.
+        let inner = box_mesh([0.2; 3], [0.8; 3]);
+        let counts: Vec<f64> = [32u32, 64, 128].iter().map(|&n| occupied_voxels(&inner, &unit(n)).len() as f64).collect();
+        for (w, n) in counts.windows(2).zip([32.0, 64.0]) {
+            let ratio = w[1] / w[0];
+            ensure!((3.6..4.4).contains(&ratio), "doubling n = {n} multiplies the count by {ratio}: O(n^2) expected");
+        }
+        let faces = 6.0 * (0.6f64 * 128.0).powi(2);
+        ensure!((counts[2] / faces - 1.0).abs() < 0.05, "n=128: {} voxels, about {faces:.0} expected", counts[2]);
+        Ok(())
+    }
+
+    // ---------------------------------------------------------------------------------------
+    // Initial extinction and albedo
+
+    /// Probability that the line through a uniform point of the unit cube, in a uniform
+    /// direction, crosses the plane z = h inside the cube: the line meets the plane at one
+    /// point, and the chord crosses it iff that point lies in the unit square. Independent of
+    /// the box clipping in [`estimate`] (and sampled differently: Gaussian directions).
+    fn crossing_probability(h: f64, samples: u32) -> f64 {
+        let mut rng = SplitMix64::new(12345);
+        let mut gauss = || {
+            let (u, v) = (1.0 - rng.next_f64(), rng.next_f64());
+            (-2.0 * u.ln()).sqrt() * (std::f64::consts::TAU * v).cos()
+        };
+        let mut crossing = 0u32;
+        for _ in 0..samples {
+            let x = [(gauss() * 1e3).rem_euclid(1.0), (gauss() * 1e3).rem_euclid(1.0), (gauss() * 1e3).rem_euclid(1.0)];
+            let d = [gauss(), gauss(), gauss()];
+            if d[2] == 0.0 {
+                continue;
+            }
+            let t = (h - x[2]) / d[2];
+            let (qx, qy) = (x[0] + t * d[0], x[1] + t * d[1]);
+            if (0.0..=1.0).contains(&qx) && (0.0..=1.0).contains(&qy) {
+                crossing += 1;
+            }
+        }
+        f64::from(crossing) / f64::from(samples)
+    }
+
+    fn wall(z: f64, colour: [f32; 3]) -> Mesh {
+        quad([[-1.0, -1.0, z], [2.0, -1.0, z], [2.0, 2.0, z], [-1.0, 2.0, z]], colour)
+    }
+
+    fn channel(grid: &SparseGrid, kind: ChannelKind) -> Result<&nonexp_simd::grid::ChannelData> {
+        grid.extra_channels().iter().find(|(k, _)| *k == kind).map(|(_, c)| c).ok_or_else(|| anyhow!("no {kind:?}"))
+    }
+
+    fn albedo(grid: &SparseGrid, i: u32, j: u32, k: u32) -> Result<[f32; 3]> {
+        let slot = grid.slot(i, j, k).ok_or_else(|| anyhow!("({i},{j},{k}) empty"))?;
+        Ok([
+            channel(grid, ChannelKind::AlbedoR)?.at(slot),
+            channel(grid, ChannelKind::AlbedoG)?.at(slot),
+            channel(grid, ChannelKind::AlbedoB)?.at(slot),
+        ])
+    }
+
+    #[test]
+    fn sigma0_of_a_wall_matches_the_fraction_of_chords_it_blocks() -> Result<()> {
+        let n = 8;
+        let p = unit(n);
+        let s = f64::from(p.voxel_size);
+        let rays = 4096;
+        let options = VoxelizeOptions { rays_per_voxel: rays, seed: 3 };
+        for h in [0.5, 0.25] {
+            let mesh = wall((4.0 + h) * s, [1.0, 0.0, 0.0]);
+            let caster = RayCaster::new(&mesh)?;
+            let grid = voxelize(&mesh, &caster, &p, &options, |_| {})?;
+            ensure!(grid.occupied_voxels() == n * n, "h={h}: {} voxels", grid.occupied_voxels());
+            let unblocked = 1.0 - crossing_probability(h, 2_000_000);
+            let per_voxel_err = (unblocked * (1.0 - unblocked) / f64::from(rays)).sqrt();
+            let mut mean = 0.0;
+            for j in 0..n {
+                for i in 0..n {
+                    let (sigma, gamma) = grid.voxel(i, j, 4);
+                    ensure!(gamma == 1.0 && sigma.is_finite() && sigma > 0.0);
+                    let v = (-f64::from(sigma) * s).exp();
+                    ensure!((v - unblocked).abs() < 5.0 * per_voxel_err, "h={h} ({i},{j}): V = {v}, theory {unblocked}");
+                    mean += v / f64::from(n * n);
+                    ensure!(albedo(&grid, i, j, 4)? == [1.0, 0.0, 0.0], "a red wall is red");
+                }
+            }
+            let err = 5.0 * per_voxel_err / f64::from(n) + 1e-3;
+            ensure!((mean - unblocked).abs() < err, "h={h}: mean V = {mean}, theory {unblocked} +- {err}");
+            let expected_sigma = -unblocked.ln() / s;
+            ensure!(expected_sigma > 1.0, "a mid-voxel wall blocks a good fraction ({expected_sigma})");
+        }
+        Ok(())
+    }
+
+    #[test]
+    fn a_grazed_voxel_keeps_a_small_positive_sigma0() -> Result<()> {
+        // The wall through the middle of layer 4 ends 0.001 voxels into column i = 4: those
+        // voxels are occupied, but a chord must pass through that thin strip to be blocked.
+        // (A wall near a voxel *face* would not do: every chord through that face crosses it.)
+        let n = 8;
+        let p = unit(n);
+        let s = f64::from(p.voxel_size);
+        let rays = 256;
+        let (z, end) = (4.5 * s, (4.0 + 1e-3) * s);
+        let mesh = quad([[-1.0, -1.0, z], [end, -1.0, z], [end, 2.0, z], [-1.0, 2.0, z]], DEFAULT_COLOUR);
+        let caster = RayCaster::new(&mesh)?;
+        let grid = voxelize(&mesh, &caster, &p, &VoxelizeOptions { rays_per_voxel: rays, seed: 1 }, |_| {})?;
+        ensure!(grid.occupied_voxels() == 5 * n && grid.slot(5, 0, 4).is_none());
+        let floor = -(1.0 - 0.5 / f64::from(rays)).ln() / s;
+        for j in 0..n {
+            let grazed = f64::from(grid.voxel(4, j, 4).0);
+            ensure!(grazed >= floor * (1.0 - 1e-5) && grazed * s < 0.05, "(4,{j}): sigma0 s = {}", grazed * s);
+            let crossed = f64::from(grid.voxel(3, j, 4).0);
+            ensure!(crossed * s > 0.3, "(3,{j}): sigma0 s = {}", crossed * s);
+        }
+        Ok(())
+    }
+
+    #[test]
+    fn initial_sigma_is_clamped_to_finite_positive_values() {
+        let s = 0.5;
+        assert!((initial_sigma(0, 64, s) - 128f64.ln() / s).abs() < 1e-12);
+        assert!((initial_sigma(64, 64, s) + (1.0 - 1.0 / 128.0f64).ln() / s).abs() < 1e-12);
+        assert!((initial_sigma(32, 64, s) - 2f64.ln() / s).abs() < 1e-12);
+        assert!(initial_sigma(1, 1, s) > 0.0 && initial_sigma(0, 1, s).is_finite());
+    }
+
+    #[test]
+    fn a_two_colour_wall_mixes_colours_only_where_they_meet() -> Result<()> {
+        // Red for x < 4.5 voxels, blue beyond: voxels i < 4 are red, i > 4 blue, and i = 4 holds
+        // both halves, which chords hit about equally often.
+        let n = 8;
+        let p = unit(n);
+        let s = f64::from(p.voxel_size);
+        let (z, split) = (2.5 * s, 4.5 * s);
+        let mesh = join(&[
+            quad([[-1.0, -1.0, z], [split, -1.0, z], [split, 2.0, z], [-1.0, 2.0, z]], [1.0, 0.0, 0.0]),
+            quad([[split, -1.0, z], [2.0, -1.0, z], [2.0, 2.0, z], [split, 2.0, z]], [0.0, 0.0, 1.0]),
+        ]);
+        let caster = RayCaster::new(&mesh)?;
+        let grid = voxelize(&mesh, &caster, &p, &VoxelizeOptions { rays_per_voxel: 1024, seed: 5 }, |_| {})?;
+        ensure!(grid.occupied_voxels() == n * n);
+        for j in 0..n {
+            for i in 0..n {
+                let a = albedo(&grid, i, j, 2)?;
+                ensure!(a.iter().all(|c| (0.0..=1.0).contains(c)) && a[1] == 0.0, "({i},{j}): {a:?}");
+                match i.cmp(&4) {
+                    std::cmp::Ordering::Less => ensure!(a == [1.0, 0.0, 0.0], "({i},{j}): {a:?}"),
+                    std::cmp::Ordering::Greater => ensure!(a == [0.0, 0.0, 1.0], "({i},{j}): {a:?}"),
+                    std::cmp::Ordering::Equal => {
+                        ensure!((a[0] + a[2] - 1.0).abs() < 1e-5, "({i},{j}): {a:?}");
+                        ensure!((0.35..0.65).contains(&a[0]), "({i},{j}): {a:?} is not an even mix");
+                    }
+                }
+            }
+        }
+        Ok(())
+    }
+
+    #[test]
+    fn the_result_does_not_depend_on_the_thread_count() -> Result<()> {
+        let mesh = join(&[box_mesh([0.1, 0.2, 0.15], [0.8, 0.7, 0.9]), tilted_square([1.0, -2.0, 0.5], 0.7)]);
+        let caster = RayCaster::new(&mesh)?;
+        let p = placement(mesh.bounds(), 24);
+        let options = VoxelizeOptions { rays_per_voxel: 16, seed: 9 };
+        let one = rayon::ThreadPoolBuilder::new().num_threads(1).build()?;
+        let a = one.install(|| voxelize(&mesh, &caster, &p, &options, |_| {}))?;
+        let b = voxelize(&mesh, &caster, &p, &options, |_| {})?;
+        ensure!(a == b, "1 thread and the default pool differ");
+        let c = voxelize(&mesh, &caster, &p, &VoxelizeOptions { seed: 10, ..options }, |_| {})?;
+        ensure!(a != c, "the seed changes nothing");
+        ensure!(a.gamma() == &nonexp_simd::grid::ChannelData::Constant(1.0), "gamma stored once");
+        // One grey material: only sigma_t varies, gamma and the albedo channels are stored once.
+        ensure!(a.memory().payload_bytes == u64::from(a.occupied_voxels()) * 4, "only sigma_t per voxel");
+        Ok(())
+    }
+}
