@@ -114,7 +114,8 @@ fn sigma_range(grid: &SparseGrid) -> (f32, f32, f64) {
 }
 
 /// The report printed after a successful voxelization.
-fn report(mesh: &Mesh, grid: &SparseGrid, p: &Placement, output: &Path, file_bytes: u64, seconds: f64) -> String {
+fn report(mesh: &Mesh, grid: &SparseGrid, p: &Placement, output: &Path, file_bytes: u64, phases: [f64; 4]) -> String {
+    let [load, occupancy, chords, total] = phases;
     let m = grid.memory();
     let n = p.resolution;
     let o = p.origin;
@@ -126,7 +127,7 @@ fn report(mesh: &Mesh, grid: &SparseGrid, p: &Placement, output: &Path, file_byt
          occupied voxels  {} ({:.3}% empty)\n\
          sigma0           {lo} .. {hi} (mean {mean:.4}) per unit length, gamma = 1\n\
          file size        {file_bytes} B ({:.3} MB)\n\
-         wall time        {seconds:.3} s\n",
+         wall time        {total:.3} s (mesh + BVH {load:.3} s, occupancy {occupancy:.3} s, chords {chords:.3} s)\n",
         output.display(),
         mesh.triangles.len(),
         p.voxel_size,
@@ -145,9 +146,11 @@ pub fn run(args: &VoxelizeArgs) -> Result<()> {
     check_args(args)?;
     let mesh = Mesh::load(&args.mesh)?;
     let caster = RayCaster::new(&mesh)?;
+    let loaded = start.elapsed().as_secs_f64();
     let p = placement(mesh.bounds(), args.res);
     let options = VoxelizeOptions { rays_per_voxel: args.rays_per_voxel, seed: args.seed };
     let voxels = occupied_with_triangle(&mesh, &p);
+    let occupied = start.elapsed().as_secs_f64();
     let bar = Mutex::new(Progress::new(voxels.len() as u64, "voxelize"));
     let grid = voxelize_occupied(&mesh, &caster, &p, &voxels, &options, |done| {
         if let Ok(mut b) = bar.lock() {
@@ -157,6 +160,7 @@ pub fn run(args: &VoxelizeArgs) -> Result<()> {
     if let Ok(b) = bar.into_inner() {
         b.finish();
     }
+    let chords = start.elapsed().as_secs_f64();
     let mut bytes = Vec::with_capacity(usize::try_from(format::encoded_len(&grid)).unwrap_or(0));
     format::write_grid(&grid, &mut bytes).context("voxelize: encoding the grid")?;
     atomic::write(&args.output, &bytes)?;
@@ -164,6 +168,6 @@ pub fn run(args: &VoxelizeArgs) -> Result<()> {
     let file_bytes = fs::metadata(&args.output)
         .with_context(|| format!("reading the size of {}", args.output.display()))?
         .len();
-    print!("{}", report(&mesh, &grid, &p, &args.output, file_bytes, start.elapsed().as_secs_f64()));
+    print!("{}", report(&mesh, &grid, &p, &args.output, file_bytes, [loaded, occupied - loaded, chords - occupied, start.elapsed().as_secs_f64()]));
     Ok(())
 }

@@ -83,7 +83,7 @@ fn voxelize_writes_the_shell_of_a_cube() -> Result<()> {
         ensure!(field(&r, "resolution")?.starts_with(&format!("{n}^3, voxel size {}", grid.voxel_size())), "{r}");
         let bytes = fs::metadata(&out)?.len();
         ensure!(field(&r, "file size")? == format!("{bytes} B ({:.3} MB)", bytes as f64 / 1e6), "{r}");
-        ensure!(field(&r, "wall time")?.ends_with(" s"), "{r}");
+        ensure!(field(&r, "wall time")?.contains("occupancy") && field(&r, "wall time")?.ends_with(" s)"), "{r}");
         ensure!(field(&r, "sigma0")?.contains("gamma = 1"), "{r}");
     }
     // Same seed, same file; another seed, other sigma0.
