@@ -7,6 +7,8 @@ use std::path::{Path, PathBuf};
 use anyhow::{bail, Context, Result};
 use nonexp_simd::atomic_file::write_with;
 
+use crate::error::UsageError;
+
 /// The directory `path` lives in (`.` for a bare file name).
 fn parent_dir(path: &Path) -> PathBuf {
     match path.parent() {
@@ -23,6 +25,59 @@ pub fn write(path: &Path, bytes: &[u8]) -> Result<()> {
     let dir = parent_dir(path);
     fs::create_dir_all(&dir).with_context(|| format!("creating directory {}", dir.display()))?;
     write_with(path, |out| out.write_all(bytes)).with_context(|| format!("writing {}", path.display()))
+}
+
+/// Whether `a` and `b` name the same existing file (through symlinks, `..`, hard links).
+pub fn same_file(a: &Path, b: &Path) -> bool {
+    let (Ok(ca), Ok(cb)) = (fs::canonicalize(a), fs::canonicalize(b)) else {
+        return false;
+    };
+    if ca == cb {
+        return true;
+    }
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::MetadataExt;
+        if let (Ok(ma), Ok(mb)) = (fs::metadata(&ca), fs::metadata(&cb)) {
+            return ma.dev() == mb.dev() && ma.ino() == mb.ino();
+        }
+    }
+    false
+}
+
+/// Checks a subcommand's files before any work: every input exists and is a file, no output is
+/// a directory, names an input, or names another output. `(role, path)` pairs; the role (an
+/// argument name or flag) goes into the message. Failures are usage errors (exit status 2).
+pub fn check_paths(inputs: &[(&str, &Path)], outputs: &[(&str, &Path)]) -> Result<()> {
+    let usage = |m: String| -> anyhow::Error { UsageError(m).into() };
+    for (role, path) in inputs {
+        if !path.exists() {
+            return Err(usage(format!("{}: no such file ({role})", path.display())));
+        }
+        if path.is_dir() {
+            return Err(usage(format!("{}: is a directory, expected a file ({role})", path.display())));
+        }
+    }
+    for (i, (flag, out)) in outputs.iter().enumerate() {
+        if out.is_dir() {
+            return Err(usage(format!("{}: is a directory, expected a file path ({flag})", out.display())));
+        }
+        for (role, input) in inputs {
+            if same_file(out, input) {
+                return Err(usage(format!(
+                    "refusing to overwrite the input file {} ({role}) with {flag} {}",
+                    input.display(),
+                    out.display()
+                )));
+            }
+        }
+        for (other_flag, other) in outputs.iter().take(i) {
+            if out == other || same_file(out, other) {
+                return Err(usage(format!("{other_flag} and {flag} name the same file {}", out.display())));
+            }
+        }
+    }
+    Ok(())
 }
 
 #[cfg(test)]

@@ -1,11 +1,52 @@
 //! `nonexp fit`: fits sigma_t (and gamma) of a voxelized grid to the mesh's transmittance.
 
-use std::path::PathBuf;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
 
-use anyhow::{bail, Result};
+use anyhow::Result;
 use clap::{Args, ValueEnum};
+use nonexp_simd::format;
+use nonexp_simd::grid::SparseGrid;
 
-pub const LONG_ABOUT: &str = "Fit sigma_t and gamma per voxel to a mesh's transmittance.";
+use crate::atomic;
+use crate::error::UsageError;
+use crate::fit::{FitOptions, FitReport, Problem};
+use crate::grid_input;
+use crate::mesh::{Mesh, RayCaster};
+use crate::progress::Progress;
+
+pub const LONG_ABOUT: &str = "\
+Fit sigma_t and gamma per voxel so the grid's transmittance matches the mesh's (the paper's \
+prefiltering step). GRID comes from 'nonexp voxelize MESH' and fixes which voxels exist and \
+where the grid sits; its sigma_t is the starting point, gamma starts at 1.
+
+Loss: mean |T(x, y) - T_ref(x, y)| (L1) over random segments 20 voxels long through occupied \
+voxels: each epoch every occupied voxel anchors one fresh segment (a uniform point in it, a \
+uniform direction, the point uniform along the segment). T is the grid's transmittance by the \
+exact voxel DDA (telescoping steps for nonexp, Beer-Lambert for exp); T_ref is the fraction of \
+--jitter-rays copies of the segment, shifted perpendicular to it by a Gaussian of standard \
+deviation s/6 (s = voxel size), that no triangle blocks (a BVH over the triangles).
+
+Optimiser: Adam on ln(sigma_t s) and gamma (projected into [0, 1]), one step per --batch \
+segments, learning rates decaying geometrically by --lr-final over the fit. Gradients: the \
+core's memoryless adjoint (reverse steps that invert the forward ones), falling back to \
+recomputed states where a step cannot be inverted (T reached 0); exp uses dT/dsigma = -T dt. \
+All cores; the result does not depend on the thread count. A progress bar shows the loss.
+
+Held-out loss: --heldout segments from a separate random stream, never trained on, with \
+--heldout-rays jittered rays each; reported before and after the fit.
+
+Outputs: FITTED, a grid file with the same voxels and placement, the fitted sigma_t and gamma \
+(stored once when constant, as for exp), and GRID's albedo channels. --log writes \
+iteration,epoch,batch_l1 (one row per Adam step, loss before the step); --summary writes JSON \
+with model, epochs, iterations, train_l1 (mean over the last epoch), heldout_l1, \
+initial_heldout_l1, wall_s, occupied_voxels, resolution, segments_per_epoch, batch, lr_depth, \
+lr_gamma, lr_final, jitter_rays, heldout_segments, heldout_rays, seed, threads, \
+reference_share (thread time in ray casting), fallback_share. All files are written \
+atomically, after the fit; inputs are never overwritten.
+
+Exit status: 0 success, 2 bad arguments or input (missing or invalid grid or mesh, an output \
+naming an input), 1 a file cannot be written.";
 
 /// Which transmittance model the fit uses.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
@@ -16,11 +57,20 @@ pub enum Model {
     Exp,
 }
 
-#[derive(Args, Debug)]
+impl Model {
+    pub fn name(self) -> &'static str {
+        match self {
+            Model::Nonexp => "nonexp",
+            Model::Exp => "exp",
+        }
+    }
+}
+
+#[derive(Args, Debug, Clone)]
 pub struct FitArgs {
     /// Voxelized grid (from 'nonexp voxelize').
     pub grid: PathBuf,
-    /// The mesh it was voxelized from.
+    /// The mesh it was voxelized from (Wavefront OBJ).
     pub mesh: PathBuf,
     /// Transmittance model.
     #[arg(long, value_enum)]
@@ -29,16 +79,219 @@ pub struct FitArgs {
     #[arg(short, long, value_name = "FITTED")]
     pub output: PathBuf,
     /// Epochs (each occupied voxel anchors one segment per epoch).
-    #[arg(long)]
-    pub epochs: Option<u32>,
-    /// Write the loss per iteration as CSV.
+    #[arg(long, default_value_t = FitOptions::default().epochs)]
+    pub epochs: u32,
+    /// Write the loss per Adam step as CSV (iteration,epoch,batch_l1).
     #[arg(long, value_name = "CSV")]
     pub log: Option<PathBuf>,
     /// Write a JSON summary.
     #[arg(long, value_name = "JSON")]
     pub summary: Option<PathBuf>,
+    /// Segments per Adam step.
+    #[arg(long, default_value_t = FitOptions::default().batch)]
+    pub batch: usize,
+    /// Initial learning rate of ln(sigma_t s).
+    #[arg(long, default_value_t = FitOptions::default().lr_depth)]
+    pub lr_depth: f64,
+    /// Initial learning rate of gamma.
+    #[arg(long, default_value_t = FitOptions::default().lr_gamma)]
+    pub lr_gamma: f64,
+    /// Factor the learning rates decay by over the fit (geometrically).
+    #[arg(long, default_value_t = FitOptions::default().lr_final)]
+    pub lr_final: f64,
+    /// Jittered rays per training segment (the filtered reference).
+    #[arg(long, default_value_t = FitOptions::default().jitter_rays)]
+    pub jitter_rays: u32,
+    /// Held-out segments.
+    #[arg(long, default_value_t = FitOptions::default().heldout_segments)]
+    pub heldout: usize,
+    /// Jittered rays per held-out segment.
+    #[arg(long, default_value_t = FitOptions::default().heldout_rays)]
+    pub heldout_rays: u32,
+    /// Seed of every random stream.
+    #[arg(long, default_value_t = FitOptions::default().seed)]
+    pub seed: u64,
 }
 
-pub fn run(_args: &FitArgs) -> Result<()> {
-    bail!("not yet implemented")
+fn usage(message: String) -> anyhow::Error {
+    UsageError(message).into()
+}
+
+impl FitArgs {
+    fn options(&self) -> Result<FitOptions> {
+        let positive = |v: f64, flag: &str| -> Result<()> {
+            if v > 0.0 && v.is_finite() {
+                Ok(())
+            } else {
+                Err(usage(format!("{flag} must be a positive finite number, got {v}")))
+            }
+        };
+        positive(self.lr_depth, "--lr-depth")?;
+        positive(self.lr_gamma, "--lr-gamma")?;
+        positive(self.lr_final, "--lr-final")?;
+        for (v, flag) in [(self.batch, "--batch"), (self.heldout, "--heldout")] {
+            if v == 0 {
+                return Err(usage(format!("{flag} must be at least 1")));
+            }
+        }
+        for (v, flag) in [(self.jitter_rays, "--jitter-rays"), (self.heldout_rays, "--heldout-rays")] {
+            if v == 0 || v > 4096 {
+                return Err(usage(format!("{flag} must be in 1..=4096, got {v}")));
+            }
+        }
+        if self.epochs > 1_000_000 {
+            return Err(usage(format!("--epochs must be at most 1000000, got {}", self.epochs)));
+        }
+        Ok(FitOptions {
+            exponential: self.model == Model::Exp,
+            epochs: self.epochs,
+            batch: self.batch,
+            lr_depth: self.lr_depth,
+            lr_gamma: self.lr_gamma,
+            lr_final: self.lr_final,
+            jitter_rays: self.jitter_rays,
+            heldout_segments: self.heldout,
+            heldout_rays: self.heldout_rays,
+            seed: self.seed,
+        })
+    }
+
+    fn check_paths(&self) -> Result<()> {
+        let inputs = [("GRID", self.grid.as_path()), ("MESH", self.mesh.as_path())];
+        let mut outputs = vec![("-o", self.output.as_path())];
+        if let Some(p) = &self.log {
+            outputs.push(("--log", p.as_path()));
+        }
+        if let Some(p) = &self.summary {
+            outputs.push(("--summary", p.as_path()));
+        }
+        atomic::check_paths(&inputs, &outputs)
+    }
+}
+
+/// The grid must cover the mesh (it should have been voxelized from it).
+fn check_cover(grid: &SparseGrid, mesh: &Mesh, args: &FitArgs) -> Result<()> {
+    if grid.occupied_voxels() == 0 {
+        return Err(usage(format!("{}: the grid has no occupied voxels (GRID)", args.grid.display())));
+    }
+    let (lo, hi) = mesh.bounds();
+    let o = grid.origin();
+    let edge = grid.voxel_size() * grid.resolution() as f32;
+    let slack = grid.voxel_size();
+    let covered = (0..3).all(|a| lo[a] >= o[a] - slack && hi[a] <= o[a] + edge + slack);
+    if !covered {
+        return Err(usage(format!(
+            "the grid {} (box {:?} + {edge}) does not cover the mesh {} (bounds {lo:?} .. {hi:?}): was it voxelized from this mesh?",
+            args.grid.display(),
+            o,
+            args.mesh.display()
+        )));
+    }
+    Ok(())
+}
+
+/// The summary JSON.
+pub fn summary_json(args: &FitArgs, options: &FitOptions, grid: &SparseGrid, report: &FitReport) -> serde_json::Value {
+    serde_json::json!({
+        "model": args.model.name(),
+        "epochs": options.epochs,
+        "iterations": report.records.len(),
+        "train_l1": report.train_l1,
+        "heldout_l1": report.heldout_l1,
+        "initial_heldout_l1": report.initial_heldout_l1,
+        "wall_s": report.wall_s,
+        "occupied_voxels": grid.occupied_voxels(),
+        "resolution": grid.resolution(),
+        "segments_per_epoch": report.segments_per_epoch,
+        "batch": options.batch,
+        "lr_depth": options.lr_depth,
+        "lr_gamma": options.lr_gamma,
+        "lr_final": options.lr_final,
+        "jitter_rays": options.jitter_rays,
+        "heldout_segments": options.heldout_segments,
+        "heldout_rays": options.heldout_rays,
+        "seed": options.seed,
+        "threads": rayon::current_num_threads(),
+        "reference_share": report.reference_share,
+        "fallback_share": report.fallback_share,
+    })
+}
+
+/// The loss log CSV.
+pub fn log_csv(report: &FitReport) -> String {
+    let mut s = String::from("iteration,epoch,batch_l1\n");
+    for r in &report.records {
+        let _ = writeln!(s, "{},{},{}", r.iteration, r.epoch, r.batch_l1);
+    }
+    s
+}
+
+/// Loads, fits, returns the report and the fitted grid; writes nothing.
+pub fn fit_files(args: &FitArgs, quiet: bool) -> Result<(FitOptions, SparseGrid, FitReport, SparseGrid)> {
+    let options = args.options()?;
+    args.check_paths()?;
+    let grid = grid_input::load(&args.grid, "GRID")?;
+    let mesh = Mesh::load(&args.mesh)?;
+    check_cover(&grid, &mesh, args)?;
+    let caster = RayCaster::new(&mesh)?;
+    let problem = Problem::new(&grid, &caster);
+    let steps = u64::from(options.epochs) * (grid.occupied_voxels() as usize).div_ceil(options.batch) as u64;
+    let mut bar = (!quiet).then(|| Progress::new(steps, args.model.name()));
+    let report = problem.fit(&options, |epoch, loss| {
+        if let Some(bar) = bar.as_mut() {
+            bar.step(1, &format!("{} epoch {} L1 {loss:.4}", args.model.name(), epoch + 1));
+        }
+    });
+    if let Some(bar) = bar {
+        bar.finish();
+    }
+    let fitted = problem.fitted_grid(&report.params)?;
+    Ok((options, grid, report, fitted))
+}
+
+/// Writes the fitted grid, the log and the summary.
+pub fn write_outputs(args: &FitArgs, options: &FitOptions, grid: &SparseGrid, report: &FitReport, fitted: &SparseGrid) -> Result<()> {
+    let mut bytes = Vec::with_capacity(format::encoded_len(fitted) as usize);
+    format::write_grid(fitted, &mut bytes)?;
+    atomic::write(&args.output, &bytes)?;
+    if let Some(path) = &args.log {
+        atomic::write(path, log_csv(report).as_bytes())?;
+    }
+    if let Some(path) = &args.summary {
+        let json = serde_json::to_string_pretty(&summary_json(args, options, grid, report))?;
+        atomic::write(path, format!("{json}\n").as_bytes())?;
+    }
+    Ok(())
+}
+
+fn print_report(args: &FitArgs, grid: &SparseGrid, report: &FitReport, output: &Path) {
+    println!(
+        "fit {}: {} voxels at {}^3, {} epochs ({} steps) in {:.1} s",
+        args.model.name(),
+        grid.occupied_voxels(),
+        grid.resolution(),
+        args.epochs,
+        report.records.len(),
+        report.wall_s
+    );
+    println!(
+        "  L1: train {:.5}  held-out {:.5} (from {:.5} before fitting)",
+        report.train_l1, report.heldout_l1, report.initial_heldout_l1
+    );
+    println!(
+        "  {:.0}% of thread time in ray casting; {:.2}% of segments needed the adjoint's fallback",
+        100.0 * report.reference_share,
+        100.0 * report.fallback_share
+    );
+    println!("  wrote {}", output.display());
+}
+
+pub fn run(args: &FitArgs) -> Result<()> {
+    let (options, grid, report, fitted) = fit_files(args, false)?;
+    write_outputs(args, &options, &grid, &report, &fitted)?;
+    print_report(args, &grid, &report, &args.output);
+    for path in [&args.log, &args.summary].into_iter().flatten() {
+        println!("  wrote {}", path.display());
+    }
+    Ok(())
 }

@@ -56,65 +56,20 @@ pub struct ImportArgs {
     pub export_vol: Option<PathBuf>,
 }
 
-/// Whether `a` and `b` name the same existing file (through symlinks, `..`, hard links).
-pub(crate) fn same_file(a: &Path, b: &Path) -> bool {
-    let (Ok(ca), Ok(cb)) = (fs::canonicalize(a), fs::canonicalize(b)) else {
-        return false;
-    };
-    if ca == cb {
-        return true;
-    }
-    #[cfg(unix)]
-    {
-        use std::os::unix::fs::MetadataExt;
-        if let (Ok(ma), Ok(mb)) = (fs::metadata(&ca), fs::metadata(&cb)) {
-            return ma.dev() == mb.dev() && ma.ino() == mb.ino();
-        }
-    }
-    false
-}
-
 fn usage(message: String) -> anyhow::Error {
     UsageError(message).into()
 }
 
 fn check_paths(args: &ImportArgs) -> Result<()> {
-    let mut inputs = vec![("SIGMA", &args.sigma)];
+    let mut inputs = vec![("SIGMA", args.sigma.as_path())];
     if let Some(g) = &args.gamma {
-        inputs.push(("GAMMA", g));
+        inputs.push(("GAMMA", g.as_path()));
     }
-    for (role, path) in &inputs {
-        if !path.exists() {
-            return Err(usage(format!("{}: no such file ({role})", path.display())));
-        }
-        if path.is_dir() {
-            return Err(usage(format!("{}: is a directory, expected a file ({role})", path.display())));
-        }
-    }
-    let mut outputs = vec![("-o", &args.output)];
+    let mut outputs = vec![("-o", args.output.as_path())];
     if let Some(v) = &args.export_vol {
-        outputs.push(("--export-vol", v));
+        outputs.push(("--export-vol", v.as_path()));
     }
-    for (flag, out) in &outputs {
-        if out.is_dir() {
-            return Err(usage(format!("{}: is a directory, expected a file path ({flag})", out.display())));
-        }
-        for (role, input) in &inputs {
-            if same_file(out, input) {
-                return Err(usage(format!(
-                    "refusing to overwrite the input file {} ({role}) with {flag} {}",
-                    input.display(),
-                    out.display()
-                )));
-            }
-        }
-    }
-    if let Some(v) = &args.export_vol {
-        if v == &args.output || same_file(v, &args.output) {
-            return Err(usage(format!("-o and --export-vol name the same file {}", v.display())));
-        }
-    }
-    Ok(())
+    atomic::check_paths(&inputs, &outputs)
 }
 
 /// The report printed after a successful import.

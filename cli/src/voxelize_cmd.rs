@@ -12,7 +12,7 @@ use nonexp_simd::grid::{ChannelData, SparseGrid};
 
 use crate::atomic;
 use crate::error::UsageError;
-use crate::import_cmd::same_file;
+use crate::atomic::same_file;
 use crate::mesh::{Mesh, RayCaster};
 use crate::progress::Progress;
 use crate::voxelize::{occupied_with_triangle, placement, voxelize_occupied, Placement, VoxelizeOptions};

@@ -148,7 +148,14 @@ pub struct DepthWithDerivatives<P> {
 #[inline(always)]
 pub(crate) fn with_derivatives_in<R: Real>(y: R, g: R, single: bool) -> (R, R, R) {
     let tau = inverse_in(y, g, single);
-    let slope = kernel::d_tau_in(tau, g);
+    // The branch is decided by y, not by the rounded tau: above the kink value the point lies
+    // on the main branch (tau < 2), even where tau rounds to 2 (linear mode with a tiny y), so
+    // the left slope applies there; at and below the kink value, the tail's.
+    let main = !on_tail(y, g) & y.gt(R::splat(0.0));
+    let e = (-tau).exp();
+    let half_linear = (-g).mul_add(R::splat(0.5), R::splat(0.5));
+    let slope = -(g * e + R::select(main, half_linear, R::splat(0.0)));
+    let slope = R::select(kernel::in_domain(tau, g), slope, R::splat(f64::NAN));
     let d_y = R::splat(1.0) / slope;
     let d_gamma = -kernel::d_gamma_in(tau, g) * d_y;
     (tau, d_y, d_gamma)

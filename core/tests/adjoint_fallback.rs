@@ -47,3 +47,24 @@ fn ordinary_chain_recovers_every_state() {
         t = back.t_prev;
     }
 }
+
+/// Linear mode with a tiny transmittance: the depth rounds to the kink (tau = 2) though the
+/// point lies on the linear branch, where dtau/dy = -2 and dtau/dg = 2 (e^-tau - y) (theory:
+/// tau = 2 (1 - y) and the inverse function theorem). Using the slope right of the kink there
+/// made the derivatives infinite and the gradients NaN.
+#[test]
+fn derivatives_at_a_depth_rounded_onto_the_kink_stay_on_the_linear_branch() {
+    use nonexp_core::inverse::optical_depth_with_derivatives;
+    for y in [1e-25_f64, 1e-300, 5e-324, 1e-17] {
+        let r = optical_depth_with_derivatives(y, 0.0);
+        assert_eq!(r.d_y, -2.0, "y = {y:e}");
+        let expected = 2.0 * ((-r.tau).exp() - y);
+        assert!((r.d_gamma - expected).abs() < 1e-15, "y = {y:e}: {} vs {expected}", r.d_gamma);
+    }
+    let back = adjoint_step_from(1.075e-25_f64, 4.64, 0.0, 0.02);
+    assert!(back.d_sigma_dt.is_finite() && back.d_gamma.is_finite() && back.d_t_prev.is_finite(), "{back:?}");
+    // Beyond the end of the linear ramp nothing depends on the depth; gamma still matters
+    // (theory: T = g e^-tau + ... so dT/dg = e^-tau there).
+    assert_eq!(back.d_sigma_dt, 0.0);
+    assert!((back.d_gamma - 0.02 * (-(2.0 + 4.64_f64)).exp()).abs() < 1e-15, "{back:?}");
+}

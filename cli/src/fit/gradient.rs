@@ -42,6 +42,18 @@ pub fn transmittance(params: &Params, crossings: &[Crossing], inv_voxel: f64, ex
     crossings.iter().fold(1.0, |t, c| step(t, depth(params, c, inv_voxel), gamma(params, c)))
 }
 
+/// `d|t - reference| / dt`: the sign, and 0 where they agree (the subgradient that lets a
+/// segment that is already right, such as a blocked one that reached T = 0, cost nothing).
+pub fn l1_slope(t: f64, reference: f64) -> f64 {
+    if t > reference {
+        1.0
+    } else if t < reference {
+        -1.0
+    } else {
+        0.0
+    }
+}
+
 /// One gradient contribution: `(slot, dL/d log_depth, dL/d gamma)`.
 pub type Contribution = (u32, f64, f64);
 
@@ -91,6 +103,10 @@ pub fn backward(
                 }
             }
         };
+        if !(back.d_sigma_dt.is_finite() && back.d_gamma.is_finite() && back.d_t_prev.is_finite()) {
+            // Defensive: a non-finite derivative would poison Adam's moments for good.
+            break;
+        }
         // d(sigma dt)/d(log_depth) = sigma dt.
         out.push((c.slot, back.d_sigma_dt * sd, back.d_gamma));
         t = back.t_prev;
@@ -114,7 +130,7 @@ mod tests {
             let t = transmittance(p, cs, 1.0, exp);
             loss += (t - reference).abs();
             out.clear();
-            if backward(p, cs, 1.0, exp, t, (t - reference).signum(), &mut states, &mut out) {
+            if backward(p, cs, 1.0, exp, t, l1_slope(t, *reference), &mut states, &mut out) {
                 fallbacks += 1;
             }
             for &(slot, a, g) in &out {
