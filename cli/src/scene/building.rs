@@ -201,3 +201,69 @@ pub fn city(seed: u64) -> Scene {
     }
     b.finish()
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mesh::{Mesh, RayCaster};
+
+    fn mesh(scene: &Scene) -> Mesh {
+        let triangles = scene.faces.iter().map(|f| f.map(|i| scene.positions[i as usize])).collect();
+        let colours = scene.face_material.iter().map(|&m| scene.materials[m as usize].1).collect();
+        Mesh { triangles, colours }
+    }
+
+    /// Rays straight through the building along z on a fine grid: the walls stop most of them,
+    /// but the window openings (front and back aligned) let some through; with no openings
+    /// none would pass, with no walls all would.
+    #[test]
+    fn walls_have_openings() -> anyhow::Result<()> {
+        let caster = RayCaster::new(&mesh(&city_building()))?;
+        let (mut through, mut total) = (0, 0);
+        for j in 0..60 {
+            for i in 0..60 {
+                let x = -0.79 + 1.58 * (f64::from(i) + 0.5) / 60.0;
+                let y = -0.99 + 1.78 * (f64::from(j) + 0.5) / 60.0;
+                let (x, y) = (x as f32, y as f32);
+                total += 1;
+                if !caster.segment_blocked([x, y, -1.5], [x, y, 1.5]) {
+                    through += 1;
+                }
+            }
+        }
+        assert!(through > total / 50 && through < total / 2, "{through} of {total} rays pass");
+        Ok(())
+    }
+
+    /// Looking down on the city: the ground between blocks, many roof heights, nothing above
+    /// y = 1; every building has its own material.
+    #[test]
+    fn the_city_has_streets_and_varied_heights() -> anyhow::Result<()> {
+        let scene = city(1);
+        let caster = RayCaster::new(&mesh(&scene))?;
+        let mut heights = std::collections::BTreeSet::new();
+        let mut ground = 0;
+        for j in 0..100 {
+            for i in 0..100 {
+                let x = -0.99 + 1.98 * (f64::from(i) + 0.5) / 100.0;
+                let z = -0.99 + 1.98 * (f64::from(j) + 0.5) / 100.0;
+                let hit = caster.first_hit([x as f32, 2.0, z as f32], [0.0, -1.0, 0.0], 4.0);
+                assert!(hit.is_some(), "the ground has a hole at {x} {z}");
+                if let Some((t, _)) = hit {
+                    let y = 2.0 - t;
+                    assert!(y <= 1.0 && y >= -1.0 - 1e-4, "{y}");
+                    if y < -0.999 {
+                        ground += 1;
+                    } else {
+                        heights.insert((y * 100.0).round() as i32);
+                    }
+                }
+            }
+        }
+        assert!(ground > 1000 && ground < 8000, "{ground} of 10000 columns see the ground");
+        assert!(heights.len() > 25, "{} distinct roof heights", heights.len());
+        let buildings = scene.materials.iter().filter(|(n, _)| n.starts_with("building-")).count();
+        assert!(buildings >= 25, "{buildings} buildings");
+        Ok(())
+    }
+}

@@ -71,3 +71,77 @@ pub fn checkerboards() -> Scene {
     }
     b.finish()
 }
+
+#[cfg(test)]
+mod tests {
+    use std::collections::BTreeMap;
+
+    use super::*;
+    use crate::scene::tests::corners;
+
+    fn length(a: [f64; 3], b: [f64; 3]) -> f64 {
+        ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
+    }
+
+    fn unit_normal(t: [[f64; 3]; 3]) -> [f64; 3] {
+        let e1 = [t[1][0] - t[0][0], t[1][1] - t[0][1], t[1][2] - t[0][2]];
+        let e2 = [t[2][0] - t[0][0], t[2][1] - t[0][1], t[2][2] - t[0][2]];
+        super::super::builder::normalize(super::super::builder::cross(e1, e2))
+    }
+
+    /// The checker property: two coplanar triangles sharing an edge are one check (same
+    /// colour) exactly when that edge is the longest of both, the check's diagonal; across any
+    /// other edge the colour alternates.
+    #[test]
+    fn neighbouring_checks_alternate_colours() {
+        let scene = checkerboards();
+        let mut by_edge: BTreeMap<(u32, u32), Vec<usize>> = BTreeMap::new();
+        for (f, face) in scene.faces.iter().enumerate() {
+            for k in 0..3 {
+                let (a, b) = (face[k], face[(k + 1) % 3]);
+                by_edge.entry((a.min(b), a.max(b))).or_default().push(f);
+            }
+        }
+        let (mut same, mut different) = (0, 0);
+        for (&(a, b), faces) in &by_edge {
+            if faces.len() != 2 {
+                continue;
+            }
+            let (f, g) = (faces[0], faces[1]);
+            let (tf, tg) = (corners(&scene, f), corners(&scene, g));
+            let (nf, ng) = (unit_normal(tf), unit_normal(tg));
+            if (nf[0] * ng[0] + nf[1] * ng[1] + nf[2] * ng[2]) < 0.999 {
+                continue; // different panels meeting at a corner
+            }
+            let edge = length(scene.positions[a as usize].map(f64::from), scene.positions[b as usize].map(f64::from));
+            let longest = |t: [[f64; 3]; 3]| (0..3).map(|k| length(t[k], t[(k + 1) % 3])).fold(0.0, f64::max);
+            let diagonal = edge >= 0.999 * longest(tf) && edge >= 0.999 * longest(tg);
+            let alike = scene.face_material[f] == scene.face_material[g];
+            assert_eq!(alike, diagonal, "triangles {f} and {g}");
+            if alike {
+                same += 1;
+            } else {
+                different += 1;
+            }
+        }
+        // One diagonal per check, and about two alternating edges per check.
+        assert_eq!(same, scene.triangle_count() / 2);
+        assert!(different > scene.triangle_count() / 2, "{different}");
+    }
+
+    #[test]
+    fn panels_face_several_ways() {
+        let scene = checkerboards();
+        let mut tilted = 0;
+        let mut aligned = [0; 3];
+        for f in 0..scene.triangle_count() {
+            let n = unit_normal(corners(&scene, f));
+            match (0..3).find(|&a| n[a].abs() > 0.9999) {
+                Some(a) => aligned[a] += 1,
+                None => tilted += 1,
+            }
+        }
+        assert!(aligned.iter().all(|&c| c > 0), "{aligned:?}");
+        assert!(tilted > 0);
+    }
+}

@@ -68,3 +68,44 @@ pub fn menger(level: u32) -> Scene {
     }
     b.finish()
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scene::tests::{area, assert_closed_outward, corners};
+
+    /// Surface area of the level-n sponge of side 1: A_n = 2 (20/9)^n + 4 (8/9)^n.
+    fn area_of_unit_sponge(level: i32) -> f64 {
+        2.0 * (20.0f64 / 9.0).powi(level) + 4.0 * (8.0f64 / 9.0).powi(level)
+    }
+
+    #[test]
+    fn face_count_area_and_volume_match_the_sponge() {
+        for level in 0..=3u32 {
+            let scene = menger(level);
+            let cells = 3f64.powi(level as i32);
+            // A_n in units of one cell face: cells^2 squares, each two triangles.
+            let squares = area_of_unit_sponge(level as i32) * cells * cells;
+            assert!((squares - squares.round()).abs() < 1e-6);
+            assert_eq!(scene.triangle_count(), 2 * squares.round() as usize, "level {level}");
+            // Side 2: area 4 A_n, volume 8 (20/27)^n.
+            let total: f64 = (0..scene.triangle_count()).map(|f| area(corners(&scene, f))).sum();
+            let want = 4.0 * area_of_unit_sponge(level as i32);
+            assert!((total - want).abs() < 1e-4 * want, "level {level}: area {total} vs {want}");
+            let volume = assert_closed_outward(&scene);
+            let want = 8.0 * (20.0f64 / 27.0).powi(level as i32);
+            assert!((volume - want).abs() < 1e-4 * want, "level {level}: volume {volume} vs {want}");
+        }
+    }
+
+    #[test]
+    fn the_middle_cross_is_empty() {
+        // The centre cell and the centres of the faces at level 1; the corners stay.
+        assert!(!filled(1, 1, 1, 1));
+        assert!(!filled(1, 1, 1, 0) && !filled(1, 0, 1, 1) && !filled(1, 1, 2, 1));
+        assert!(filled(1, 0, 0, 0) && filled(1, 1, 0, 0) && filled(1, 2, 2, 2));
+        // Level 3: 20^3 solid cells.
+        let solid = (0..27u32 * 27 * 27).filter(|c| filled(3, c % 27, c / 27 % 27, c / 729)).count();
+        assert_eq!(solid, 8000);
+    }
+}

@@ -16,3 +16,24 @@ pub fn plane() -> Scene {
     b.quad(c(-1.0, -1.0), c(1.0, -1.0), c(1.0, 1.0), c(-1.0, 1.0));
     b.finish()
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scene::tests::{area, corners};
+
+    #[test]
+    fn one_flat_square_tilted_against_every_axis() {
+        let scene = plane();
+        assert_eq!(scene.triangle_count(), 2);
+        let total: f64 = (0..2).map(|f| area(corners(&scene, f))).sum();
+        assert!((total - 1.5 * 1.5).abs() < 1e-5, "{total}");
+        // Coplanar: the fourth corner lies in the plane of the first three.
+        assert_eq!(scene.positions.len(), 4);
+        let p: Vec<[f64; 3]> = scene.positions.iter().map(|q| q.map(f64::from)).collect();
+        let e = |i: usize| super::super::builder::sub(p[i], p[0]);
+        let n = super::super::builder::normalize(super::super::builder::cross(e(1), e(2)));
+        assert!(super::super::builder::dot(n, e(3)).abs() < 1e-6);
+        assert!(n.iter().all(|c| c.abs() > 0.2), "normal {n:?} is close to an axis plane");
+    }
+}

@@ -147,3 +147,63 @@ pub fn trees(seed: u64) -> Scene {
     }
     b.finish()
 }
+
+#[cfg(test)]
+mod tests {
+    use std::collections::BTreeMap;
+
+    use super::*;
+    use crate::scene::tests::{area, corners};
+
+    #[test]
+    fn many_small_green_leaves_and_brown_wood() {
+        for seed in [1, 2, 3] {
+            let scene = trees(seed);
+            let mut count: BTreeMap<&str, usize> = BTreeMap::new();
+            for (f, &m) in scene.face_material.iter().enumerate() {
+                let (name, kd) = &scene.materials[m as usize];
+                let kind = name.split('-').next().unwrap_or_default();
+                *count.entry(kind).or_default() += 1;
+                if kind == "leaf" || kind == "needle" {
+                    assert!(kd[1] > kd[0] && kd[1] > kd[2], "{name} is not green");
+                    assert!(area(corners(&scene, f)) < 0.002, "leaf {f} is not small");
+                }
+                if kind == "bark" {
+                    assert!(kd[0] > kd[1] && kd[1] > kd[2], "{name} is not brown");
+                }
+            }
+            let leaves = count.get("leaf").copied().unwrap_or(0) + count.get("needle").copied().unwrap_or(0);
+            assert!((20_000..=60_000).contains(&leaves), "seed {seed}: {leaves} leaves");
+            assert!(count.get("bark").copied().unwrap_or(0) > 200, "seed {seed}: {count:?}");
+            assert!(count.get("needle").is_some(), "seed {seed}: no conifer");
+        }
+    }
+
+    /// Random orientation: the leaf normals' mean is near zero and every axis has its share.
+    #[test]
+    fn leaves_face_every_way() {
+        let scene = trees(1);
+        let mut sum = [0.0f64; 3];
+        let mut abs = [0.0f64; 3];
+        let mut n = 0.0;
+        for (f, &m) in scene.face_material.iter().enumerate() {
+            if !scene.materials[m as usize].0.starts_with("leaf") {
+                continue;
+            }
+            let t = corners(&scene, f);
+            let e1 = super::super::builder::sub(t[1], t[0]);
+            let e2 = super::super::builder::sub(t[2], t[0]);
+            let normal = super::super::builder::normalize(super::super::builder::cross(e1, e2));
+            for a in 0..3 {
+                sum[a] += normal[a];
+                abs[a] += normal[a].abs();
+            }
+            n += 1.0;
+        }
+        for a in 0..3 {
+            assert!((sum[a] / n).abs() < 0.03, "axis {a}: mean {}", sum[a] / n);
+            // E|n_a| = 1/2 for uniform directions.
+            assert!((abs[a] / n - 0.5).abs() < 0.03, "axis {a}: mean |n| {}", abs[a] / n);
+        }
+    }
+}
