@@ -102,8 +102,14 @@ pub fn city_building() -> Scene {
 
 /// A facade colour: a few stone, brick and glass tones, jittered per building.
 fn facade_colour(rng: &mut SplitMix64) -> [f32; 3] {
-    const PALETTE: [[f64; 3]; 6] =
-        [[0.75, 0.72, 0.65], [0.6, 0.3, 0.2], [0.45, 0.47, 0.5], [0.85, 0.82, 0.75], [0.35, 0.42, 0.5], [0.7, 0.55, 0.4]];
+    const PALETTE: [[f64; 3]; 6] = [
+        [0.75, 0.72, 0.65],
+        [0.6, 0.3, 0.2],
+        [0.45, 0.47, 0.5],
+        [0.85, 0.82, 0.75],
+        [0.35, 0.42, 0.5],
+        [0.7, 0.55, 0.4],
+    ];
     let base = PALETTE[(rng.next_u64() % PALETTE.len() as u64) as usize];
     base.map(|c| (c + rng.uniform(-0.06, 0.06)).clamp(0.02, 0.98) as f32)
 }
@@ -164,7 +170,7 @@ pub fn city(seed: u64) -> Scene {
                     let (hi_x, hi_z) = (lo_x + lot_x - 2.0 * inset, lo_z + lot_z - 2.0 * inset);
                     let centre = ((lo_x + hi_x) * 0.5, (lo_z + hi_z) * 0.5);
                     let r = (centre.0 * centre.0 + centre.1 * centre.1).sqrt() / std::f64::consts::SQRT_2;
-                    let height = 0.12 + 1.5 * rng.next_f64().powf(1.5) * (1.0 - 0.6 * r);
+                    let height = (0.12 + 1.8 * rng.next_f64().powf(1.5) * (1.0 - 0.5 * r)).min(1.9);
                     let colour = facade_colour(&mut rng);
                     let own = b.material(&format!("building-{index:03}"), colour);
                     index += 1;
@@ -180,7 +186,8 @@ pub fn city(seed: u64) -> Scene {
                         for t in 0..tiers {
                             let y1 = if t + 1 == tiers { top } else { y + (top - y) * rng.uniform(0.4, 0.65) };
                             b.cuboid([lo[0], y, lo[1]], [hi[0], y1, hi[1]]);
-                            let shrink = [(hi[0] - lo[0]) * rng.uniform(0.1, 0.2), (hi[1] - lo[1]) * rng.uniform(0.1, 0.2)];
+                            let shrink =
+                                [(hi[0] - lo[0]) * rng.uniform(0.1, 0.2), (hi[1] - lo[1]) * rng.uniform(0.1, 0.2)];
                             lo = [lo[0] + shrink[0], lo[1] + shrink[1]];
                             hi = [hi[0] - shrink[0], hi[1] - shrink[1]];
                             y = y1;
@@ -190,7 +197,8 @@ pub fn city(seed: u64) -> Scene {
                         if rng.next_f64() < 0.5 {
                             b.use_material(rooftop);
                             let (sx, sz) = ((hi_x - lo_x) * 0.3, (hi_z - lo_z) * 0.3);
-                            let (cx, cz) = (centre.0 + rng.uniform(-0.5, 0.5) * sx, centre.1 + rng.uniform(-0.5, 0.5) * sz);
+                            let (cx, cz) =
+                                (centre.0 + rng.uniform(-0.5, 0.5) * sx, centre.1 + rng.uniform(-0.5, 0.5) * sz);
                             b.cuboid([cx - sx * 0.5, top, cz - sz * 0.5], [cx + sx * 0.5, top + 0.04, cz + sz * 0.5]);
                         }
                     }
@@ -251,7 +259,7 @@ mod tests {
                 assert!(hit.is_some(), "the ground has a hole at {x} {z}");
                 if let Some((t, _)) = hit {
                     let y = 2.0 - t;
-                    assert!(y <= 1.0 && y >= -1.0 - 1e-4, "{y}");
+                    assert!((-1.0 - 1e-4..=1.0).contains(&y), "{y}");
                     if y < -0.999 {
                         ground += 1;
                     } else {

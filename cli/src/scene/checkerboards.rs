@@ -34,7 +34,13 @@ fn panels() -> Vec<Panel> {
     let teal = ("teal", [0.05, 0.5, 0.5]);
     vec![
         // The room corner: floor, back wall, left wall (axis-aligned).
-        Panel { centre: [0.0, -1.0, 0.0], u: [1.0, 0.0, 0.0], v: [0.0, 0.0, -1.0], checks: 12, colours: [black, white] },
+        Panel {
+            centre: [0.0, -1.0, 0.0],
+            u: [1.0, 0.0, 0.0],
+            v: [0.0, 0.0, -1.0],
+            checks: 12,
+            colours: [black, white],
+        },
         Panel { centre: [0.0, 0.0, -1.0], u: [1.0, 0.0, 0.0], v: [0.0, 1.0, 0.0], checks: 12, colours: [red, cream] },
         Panel { centre: [-1.0, 0.0, 0.0], u: [0.0, 0.0, -1.0], v: [0.0, 1.0, 0.0], checks: 10, colours: [blue, white] },
         // A small horizontal shelf (axis-aligned, floating).

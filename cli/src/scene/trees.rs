@@ -175,7 +175,7 @@ mod tests {
             let leaves = count.get("leaf").copied().unwrap_or(0) + count.get("needle").copied().unwrap_or(0);
             assert!((20_000..=60_000).contains(&leaves), "seed {seed}: {leaves} leaves");
             assert!(count.get("bark").copied().unwrap_or(0) > 200, "seed {seed}: {count:?}");
-            assert!(count.get("needle").is_some(), "seed {seed}: no conifer");
+            assert!(count.contains_key("needle"), "seed {seed}: no conifer");
         }
     }
 
