@@ -17,6 +17,7 @@ mod import_cmd;
 mod kernel_cmd;
 mod measure;
 mod mesh;
+mod pipeline;
 mod progress;
 mod reference;
 mod render_cmd;

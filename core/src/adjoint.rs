@@ -39,16 +39,18 @@ pub(crate) fn gradients_in<R: Real>(t_prev: R, sigma_dt: R, g: R, d_t: R, single
     let (zero, one) = (R::splat(0.0), R::splat(1.0));
     // Tail: T = t_prev e^-sigma_dt, independent of g.
     let tail = t_prev.le(g * R::splat(E_M2)) & g.gt(zero);
-    let decay = (-sigma_dt).exp();
-    let mut d_sd = -(t_prev * decay);
-    let mut d_g = zero;
-    let mut d_tp = decay;
+    let (mut d_sd, mut d_g, mut d_tp) = (zero, zero, zero);
+    if R::any(tail) {
+        let decay = (-sigma_dt).exp();
+        d_sd = -(t_prev * decay);
+        d_tp = decay;
+    }
     let general = !tail;
     if R::any(general) {
         let (tau_prev, dtau_dy, dtau_dg) = inverse::with_derivatives_in(t_prev, g, single);
         let tau = tau_prev + sigma_dt;
-        let slope = kernel::d_tau_in(tau, g);
-        let g_general = slope.mul_add(dtau_dg, kernel::d_gamma_in(tau, g));
+        let (slope, f_gamma) = kernel::partials_in(tau, g);
+        let g_general = slope.mul_add(dtau_dg, f_gamma);
         let tp_general = slope * dtau_dy;
         // Linear mode at T_prev = 0: the step maps everything to 0 (tau_prev = 2, slope 0).
         let absorbed = t_prev.eq(zero);
@@ -67,16 +69,22 @@ pub(crate) fn gradients_in<R: Real>(t_prev: R, sigma_dt: R, g: R, d_t: R, single
 pub(crate) fn recover_in<R: Real>(t: R, sigma_dt: R, g: R, single: bool) -> (R, R::Mask) {
     let zero = R::splat(0.0);
     let smallest_normal = R::splat(if single { 1.1754943508222875e-38 } else { 2.2250738585072014e-308 });
-    let tau_prev = inverse::inverse_in(t, g, single) - sigma_dt;
     // Inverting through the tail is a multiplication; elsewhere go through the depth.
     let through_tail = t.le(g * R::splat(E_M2)) & g.gt(zero);
-    let via_tail = t * sigma_dt.exp();
+    let via_tail = if R::any(through_tail) { t * sigma_dt.exp() } else { R::splat(f64::NAN) };
     let tail_consistent = via_tail.le(g * R::splat(E_M2));
+    let on_tail = through_tail & tail_consistent;
+    let too_small = !t.ge(smallest_normal);
+    if R::all(on_tail) {
+        // Opaque stretches end here: no inverse needed (and the depth form agrees with this).
+        return (via_tail, too_small | via_tail.is_nan());
+    }
+    let tau_prev = inverse::inverse_in(t, g, single) - sigma_dt;
     let via_depth = kernel::eval_in(tau_prev.max(zero), g);
-    let t_prev = R::select(through_tail & tail_consistent, via_tail, via_depth);
+    let t_prev = R::select(on_tail, via_tail, via_depth);
     // A negative recovered depth beyond rounding means t was not produced by this step.
     let inconsistent = tau_prev.lt(R::splat(-1e-6) * (R::splat(1.0) + sigma_dt));
-    let lost = !t.ge(smallest_normal) | inconsistent | t_prev.is_nan();
+    let lost = too_small | inconsistent | t_prev.is_nan();
     (t_prev, lost)
 }
 

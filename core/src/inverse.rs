@@ -155,9 +155,11 @@ pub(crate) fn with_derivatives_in<R: Real>(y: R, g: R, single: bool) -> (R, R, R
     let e = (-tau).exp();
     let half_linear = (-g).mul_add(R::splat(0.5), R::splat(0.5));
     let slope = -(g * e + R::select(main, half_linear, R::splat(0.0)));
-    let slope = R::select(kernel::in_domain(tau, g), slope, R::splat(f64::NAN));
+    let ok = kernel::in_domain(tau, g);
+    let slope = R::select(ok, slope, R::splat(f64::NAN));
     let d_y = R::splat(1.0) / slope;
-    let d_gamma = -kernel::d_gamma_in(tau, g) * d_y;
+    let f_gamma = R::select(ok, e - kernel::linear_part(tau), R::splat(f64::NAN));
+    let d_gamma = -f_gamma * d_y;
     (tau, d_y, d_gamma)
 }
 

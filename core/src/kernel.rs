@@ -72,6 +72,18 @@ pub fn d_tau<P: Precision>(tau: P, g: P) -> P {
     P::from_work(d_tau_in(tau.to_work(), g.to_work()))
 }
 
+/// `(df/dtau, df/dg)` with one exponential between them (the adjoint needs both at one point).
+#[inline(always)]
+pub(crate) fn partials_in<R: Real>(tau: R, g: R) -> (R, R) {
+    let e = (-tau).exp();
+    let lin = linear_part(tau);
+    let slope = R::select(tau.lt(R::splat(2.0)), R::splat(0.5), R::splat(0.0));
+    let nan = R::splat(f64::NAN);
+    let ok = in_domain(tau, g);
+    let d_tau = R::select(ok, -(g.mul_add(e, (-g).mul_add(slope, slope))), nan);
+    (d_tau, R::select(ok, e - lin, nan))
+}
+
 #[inline(always)]
 pub(crate) fn d_gamma_in<R: Real>(tau: R, g: R) -> R {
     let value = (-tau).exp() - linear_part(tau);

@@ -101,7 +101,13 @@ macro_rules! impl_real_scalar {
             #[inline(always)]
             fn mul_add(self, a: Self, b: Self) -> Self {
                 // A software FMA is slow on targets without the instruction; two roundings are
-                // accurate enough for every use here (Horner steps, Newton residuals).
+                // accurate enough for every use here (Horner steps, Newton residuals). With
+                // `std`, the compiler's intrinsic inlines to the instruction (the same correctly
+                // rounded result as libm's, which dispatches at run time through a pointer).
+                #[cfg(feature = "std")]
+                if cfg!(target_feature = "fma") {
+                    return <$t>::mul_add(self, a, b);
+                }
                 if cfg!(target_feature = "fma") {
                     $fma(self, a, b)
                 } else {

@@ -384,7 +384,7 @@ fn pow10_label(v: f64) -> String {
 }
 
 /// The 1-2-5 values in `[lo, hi]` (tick positions of the time axis).
-fn ticks125(lo: f64, hi: f64) -> Vec<f64> {
+pub(crate) fn ticks125(lo: f64, hi: f64) -> Vec<f64> {
     let mut out = Vec::new();
     let mut decade = 10f64.powf(lo.max(1e-300).log10().floor());
     while decade <= hi && out.len() < 64 {
@@ -400,7 +400,7 @@ fn ticks125(lo: f64, hi: f64) -> Vec<f64> {
 }
 
 /// Tick label on the time axis: 1-2-5 values (`200`, `500`, `1000`, `2e4`), others blank.
-fn tick125(v: f64) -> String {
+pub(crate) fn tick125(v: f64) -> String {
     if v.is_nan() || v <= 0.0 {
         return String::new();
     }

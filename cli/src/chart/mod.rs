@@ -1,5 +1,6 @@
 //! `nonexp chart …`: charts rendered to PNG with the numbers behind them as CSV.
 
+pub mod convergence;
 pub mod inverse;
 pub mod march;
 
@@ -17,6 +18,10 @@ pub enum ChartCommand {
     /// step sizes), exponential and non-exponential, on the embedded shell scene.
     #[command(long_about = march::LONG_ABOUT)]
     March(march::MarchArgs),
+    /// Prefiltering: L1 loss against iteration for exp and nonexp fits on the procedural
+    /// scenes, plus a table of sparse sizes, held-out losses and fit times per resolution.
+    #[command(long_about = convergence::LONG_ABOUT)]
+    Convergence(convergence::ConvergenceArgs),
 }
 
 /// How much `chart inverse` (and `demo`) measures.
@@ -62,6 +67,7 @@ pub fn run(cmd: &ChartCommand) -> anyhow::Result<()> {
     match cmd {
         ChartCommand::Inverse(args) => inverse::run(args),
         ChartCommand::March(args) => march::run(args),
+        ChartCommand::Convergence(args) => convergence::run(args),
     }
 }
 

@@ -18,6 +18,22 @@ pub struct Params {
     pub log_depth: Vec<f64>,
     /// Transmittance mode in `[0, 1]` (held at 1 by the exponential model).
     pub gamma: Vec<f64>,
+    /// `exp(log_depth)`, kept in step by [`Params::sync`] (once per update instead of once per
+    /// crossing).
+    depth: Vec<f64>,
+}
+
+impl Params {
+    pub fn new(log_depth: Vec<f64>, gamma: Vec<f64>) -> Params {
+        let mut p = Params { log_depth, gamma, depth: Vec::new() };
+        p.sync();
+        p
+    }
+    /// Recomputes the derived depths after `log_depth` changed.
+    pub fn sync(&mut self) {
+        self.depth.clear();
+        self.depth.extend(self.log_depth.iter().map(|a| a.exp()));
+    }
 }
 
 /// Bounds of `log_depth`: optical depth per voxel edge in `[e^-12, e^6]` (6e-6 .. 403).
@@ -25,8 +41,8 @@ pub const LOG_DEPTH_RANGE: (f64, f64) = (-12.0, 6.0);
 
 /// The optical depth `sigma dt` of each crossing (`dt` in voxel edges).
 fn depth(params: &Params, c: &Crossing, inv_voxel: f64) -> f64 {
-    let a = params.log_depth.get(c.slot as usize).copied().unwrap_or(LOG_DEPTH_RANGE.0);
-    a.exp() * f64::from(c.length) * inv_voxel
+    let d = params.depth.get(c.slot as usize).copied().unwrap_or(0.0);
+    d * f64::from(c.length) * inv_voxel
 }
 
 fn gamma(params: &Params, c: &Crossing) -> f64 {
@@ -152,11 +168,11 @@ mod tests {
         let grid = nonexp_simd::scenes::random_grid(6, 0.6, 11).with_placement([0.0; 3], 1.0)?;
         let m = grid.occupied_voxels() as usize;
         let mut r = crate::fit::segments::rng(5, 0, 0);
-        let params = Params {
+        let params = Params::new(
             // Every ninth voxel linear and dense, so some segments reach T = 0 exactly.
-            log_depth: (0..m).map(|i| if i % 9 == 0 { 1.6 } else { r.uniform(-2.5, 0.7) }).collect(),
-            gamma: (0..m).map(|i| if i % 9 == 0 { 0.0 } else { r.uniform(0.05, 0.95) }).collect(),
-        };
+            (0..m).map(|i| if i % 9 == 0 { 1.6 } else { r.uniform(-2.5, 0.7) }).collect(),
+            (0..m).map(|i| if i % 9 == 0 { 0.0 } else { r.uniform(0.05, 0.95) }).collect(),
+        );
         let mut segs = Vec::new();
         for i in 0..400 {
             let seg: [f32; 6] = core::array::from_fn(|_| r.uniform(-1.0, 7.0) as f32);
@@ -177,6 +193,8 @@ mod tests {
                 let mut minus = params.clone();
                 plus.log_depth[slot] += h;
                 minus.log_depth[slot] -= h;
+                plus.sync();
+                minus.sync();
                 let fd = (loss(&plus, &segs, exp) - loss(&minus, &segs, exp)) / (2.0 * h);
                 assert!((fd - ga[slot]).abs() <= 1e-6 + 1e-5 * fd.abs(), "exp {exp} slot {slot}: d/da {} vs fd {fd}", ga[slot]);
                 if !exp && params.gamma[slot] > 0.0 {

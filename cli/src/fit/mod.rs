@@ -126,7 +126,7 @@ impl<'a> Problem<'a> {
         let log_depth = (0..self.coordinates.len() as u32)
             .map(|slot| (f64::from(self.structure.sigma_t().at(slot)) * s).ln().clamp(LOG_DEPTH_RANGE.0, LOG_DEPTH_RANGE.1))
             .collect();
-        Params { log_depth, gamma: vec![1.0; self.coordinates.len()] }
+        Params::new(log_depth, vec![1.0; self.coordinates.len()])
     }
 
     /// Loss and gradient contributions of the segments anchored at `anchors` (slots), with
@@ -170,30 +170,6 @@ impl<'a> Problem<'a> {
             (0..n).map(|i| (i, (rng(options.seed, STREAM_HELDOUT + 1, i as u64).next_u64() % m.max(1)) as u32)).collect();
         let parts = self.parallel(params, &anchors, STREAM_HELDOUT, options, options.heldout_rays, false);
         parts.iter().map(|p| p.loss).sum::<f64>() / n as f64
-    }
-
-    #[cfg(test)]
-    pub fn breakdown(&self, params: &Params, options: &FitOptions) {
-        let m = self.coordinates.len() as u64;
-        let mut bins = [(0.0f64, 0u64); 3];
-        let inv_voxel = 1.0 / f64::from(self.frame.voxel_size);
-        let mut cs = Vec::new();
-        for i in 0..options.heldout_segments {
-            let slot = (rng(options.seed, STREAM_HELDOUT + 1, i as u64).next_u64() % m) as u32;
-            let voxel = self.coordinates[slot as usize];
-            let mut r = rng(options.seed, STREAM_HELDOUT, i as u64);
-            let seg = anchored_segment(&self.frame, voxel, &mut r);
-            let t_ref = f64::from(reference(self.caster, &self.frame, &seg, options.heldout_rays, &mut r));
-            cs.clear();
-            crossings(self.structure, &seg, &mut cs);
-            let t = transmittance(params, &cs, inv_voxel, options.exponential);
-            let b = if t_ref == 0.0 { 0 } else if t_ref == 1.0 { 2 } else { 1 };
-            bins[b].0 += (t - t_ref).abs();
-            bins[b].1 += 1;
-        }
-        let n = options.heldout_segments as f64;
-        eprintln!("  breakdown: ref=0: {} segs, loss share {:.5}; partial: {} segs {:.5}; ref=1: {} segs {:.5}",
-            bins[0].1, bins[0].0 / n, bins[1].1, bins[1].0 / n, bins[2].1, bins[2].0 / n);
     }
 
     /// Fits; `progress(epoch, last batch loss)` is called after every step.
@@ -240,6 +216,7 @@ impl<'a> Problem<'a> {
                 }
                 let decay = options.lr_final.powf(f64::from(iteration) / total_steps);
                 adam_depth.step(&mut params.log_depth, &grad_depth, options.lr_depth * decay, LOG_DEPTH_RANGE.0, LOG_DEPTH_RANGE.1);
+                params.sync();
                 if !options.exponential {
                     adam_gamma.step(&mut params.gamma, &grad_gamma, options.lr_gamma * decay, 0.0, 1.0);
                 }
@@ -293,51 +270,3 @@ fn shuffle(v: &mut [u32], r: &mut nonexp_simd::scenes::SplitMix64) {
     }
 }
 
-#[cfg(test)]
-mod experiment {
-    use super::*;
-    use crate::mesh::Mesh;
-
-    #[test]
-    #[ignore]
-    fn sweep() -> Result<()> {
-        let path = std::env::var("MESH").unwrap_or_else(|_| "/tmp/exp/panels.obj".into());
-        let n: u32 = std::env::var("RES").ok().and_then(|s| s.parse().ok()).unwrap_or(64);
-        let epochs: u32 = std::env::var("EPOCHS").ok().and_then(|s| s.parse().ok()).unwrap_or(64);
-        let mesh = Mesh::load(std::path::Path::new(&path))?;
-        let caster = RayCaster::new(&mesh)?;
-        let p = crate::voxelize::placement(mesh.bounds(), n);
-        let t = Instant::now();
-        let grid = crate::voxelize::voxelize(&mesh, &caster, &p, &crate::voxelize::VoxelizeOptions::default(), |_| {})?;
-        eprintln!("voxelized {} voxels in {:.2}s", grid.occupied_voxels(), t.elapsed().as_secs_f64());
-        let problem = Problem::new(&grid, &caster);
-        let batch: usize = std::env::var("BATCH").ok().and_then(|s| s.parse().ok()).unwrap_or(16000);
-        let lrs: Vec<(f64, f64, f64)> = std::env::var("LRS").ok().map(|s| s.split(';').map(|t| {
-            let v: Vec<f64> = t.split(',').filter_map(|x| x.parse().ok()).collect();
-            (v[0], v[1], v[2])
-        }).collect()).unwrap_or(vec![(0.1, 0.05, 0.1)]);
-        for (ld, lg, lf) in lrs {
-            for exponential in [true, false] {
-                let o = FitOptions { exponential, epochs, lr_depth: ld, lr_gamma: lg, lr_final: lf, batch, ..FitOptions::default() };
-                let r = problem.fit(&o, |_, _| {});
-                let g = &r.params.gamma;
-                let mean_g = g.iter().sum::<f64>() / g.len() as f64;
-                if exponential {
-                    for c in [0.5, 1.0, 1.5, 2.0, 3.0] {
-                        let mut q = r.params.clone();
-                        q.log_depth.iter_mut().for_each(|a| *a += f64::ln(c));
-                        q.gamma.iter_mut().for_each(|g| *g = 0.0);
-                        let o2 = FitOptions { exponential: false, ..o.clone() };
-                        eprintln!("  linear x{c}: heldout {:.5}", problem.heldout_l1(&q, &o2));
-                    }
-                    problem.breakdown(&r.params, &o);
-                } else {
-                    problem.breakdown(&r.params, &o);
-                }
-                eprintln!("exp {exponential} lr {ld}/{lg}/{lf}: heldout {:.5} (from {:.5}) train {:.5} wall {:.2}s ref {:.2} fb {:.3} mean_g {mean_g:.3} steps {}",
-                    r.heldout_l1, r.initial_heldout_l1, r.train_l1, r.wall_s, r.reference_share, r.fallback_share, r.records.len());
-            }
-        }
-        Ok(())
-    }
-}

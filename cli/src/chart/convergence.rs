@@ -1,0 +1,328 @@
+//! `nonexp chart convergence`: L1 loss against iteration for both models on the procedural
+//! scenes, and the table of sparse sizes, held-out losses and fit times per resolution.
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::Result;
+use clap::Args;
+use plotters::coord::Shift;
+use plotters::prelude::*;
+
+use crate::atomic;
+use crate::error::UsageError;
+use crate::fit::FitOptions;
+use crate::font;
+use crate::mesh::RayCaster;
+use crate::pipeline::{self, Case};
+use crate::progress::Progress;
+use crate::scene;
+
+pub const LONG_ABOUT: &str = "\
+Run the prefiltering pipeline (scene -> surface voxelization -> fit, exp and nonexp) on the \
+procedural scenes and chart the training L1 loss against iteration for both models at --res \
+(the paper's convergence figure), plus a table per scene and resolution (--table-res): \
+occupied voxels, % empty, grid file size, final held-out L1 of exp and nonexp, how much lower \
+nonexp is, and the fit times.
+
+Writes (parent directories created, files replaced atomically):
+  FILE.png         one panel per scene: batch L1 per Adam step, exp and nonexp, at --res
+  FILE.csv         the curves: scene,model,resolution,iteration,epoch,batch_l1
+  FILE_table.md    the table, markdown
+  FILE_table.csv   scene,resolution,occupied_voxels,percent_empty,file_bytes,exp_heldout_l1,\
+nonexp_heldout_l1,nonexp_lower_percent,exp_fit_s,nonexp_fit_s,fit_time_ratio,voxelize_s
+
+Every fit uses the 'nonexp fit' defaults unless --epochs is given. This is long work (minutes \
+per 128^3 scene on two cores); a progress bar shows which fit runs. Exit status 0 on success, \
+2 on bad arguments, 1 if a file cannot be written.";
+
+#[derive(Args, Debug)]
+pub struct ConvergenceArgs {
+    /// The PNG to write; the CSV and tables go beside it.
+    #[arg(short, long, value_name = "FILE.png", default_value = "out/convergence.png")]
+    pub output: PathBuf,
+    /// Scenes, comma separated.
+    #[arg(long, value_delimiter = ',', default_value = "plane,checkerboards,fractal,city-building,city,trees")]
+    pub scenes: Vec<String>,
+    /// Resolution of the convergence curves.
+    #[arg(long, default_value_t = 64)]
+    pub res: u32,
+    /// Resolutions of the table, comma separated (the curve resolution is always included).
+    #[arg(long, value_delimiter = ',', default_value = "16,32,64,128")]
+    pub table_res: Vec<u32>,
+    /// Epochs per fit.
+    #[arg(long, default_value_t = FitOptions::default().epochs)]
+    pub epochs: u32,
+    /// Seed of scenes, voxelization and fits.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+}
+
+/// One scene's results at every resolution.
+pub struct SceneResult {
+    pub name: String,
+    pub cases: Vec<Case>,
+}
+
+fn usage(m: String) -> anyhow::Error {
+    UsageError(m).into()
+}
+
+/// Runs every fit the chart and table need.
+pub fn measure(args: &ConvergenceArgs) -> Result<Vec<SceneResult>> {
+    for name in &args.scenes {
+        if !scene::NAMES.contains(&name.as_str()) {
+            return Err(usage(format!("--scenes: unknown scene '{name}' (one of {})", scene::NAMES.join(", "))));
+        }
+    }
+    let mut resolutions: Vec<u32> = args.table_res.clone();
+    resolutions.push(args.res);
+    resolutions.sort_unstable();
+    resolutions.dedup();
+    if let Some(bad) = resolutions.iter().find(|&&n| !(4..=256).contains(&n)) {
+        return Err(usage(format!("resolution {bad} out of range 4..=256 (--res / --table-res)")));
+    }
+    let options = FitOptions { epochs: args.epochs, seed: args.seed, ..FitOptions::default() };
+    let total = (args.scenes.len() * resolutions.len() * 2) as u64;
+    let mut bar = Progress::new(total, "convergence");
+    let mut out = Vec::new();
+    for name in &args.scenes {
+        let mesh = pipeline::mesh_of(&scene::generate(name, args.seed)?);
+        let caster = RayCaster::new(&mesh)?;
+        let mut cases = Vec::new();
+        for &n in &resolutions {
+            let case = pipeline::run_case(&mesh, &caster, n, &options, &[true, false], |model| {
+                bar.step(1, &format!("{name} {n}^3 {model}"));
+            })?;
+            cases.push(case);
+        }
+        out.push(SceneResult { name: name.clone(), cases });
+    }
+    bar.finish();
+    Ok(out)
+}
+
+fn model_name(exponential: bool) -> &'static str {
+    if exponential {
+        "exp"
+    } else {
+        "nonexp"
+    }
+}
+
+pub fn curves_csv(results: &[SceneResult], res: u32) -> String {
+    let mut s = String::from("scene,model,resolution,iteration,epoch,batch_l1\n");
+    for r in results {
+        for case in r.cases.iter().filter(|c| c.resolution == res) {
+            for (exponential, fit) in &case.fits {
+                for rec in &fit.records {
+                    let _ = writeln!(s, "{},{},{res},{},{},{}", r.name, model_name(*exponential), rec.iteration, rec.epoch, rec.batch_l1);
+                }
+            }
+        }
+    }
+    s
+}
+
+/// `(exp held-out, nonexp held-out, % lower, exp s, nonexp s, ratio)` of a case.
+fn comparison(case: &Case) -> Option<(f64, f64, f64, f64, f64, f64)> {
+    let e = case.fit(true)?;
+    let n = case.fit(false)?;
+    let lower = 100.0 * (1.0 - n.heldout_l1 / e.heldout_l1);
+    Some((e.heldout_l1, n.heldout_l1, lower, e.wall_s, n.wall_s, n.wall_s / e.wall_s))
+}
+
+pub fn table_csv(results: &[SceneResult]) -> String {
+    let mut s = String::from(
+        "scene,resolution,occupied_voxels,percent_empty,file_bytes,exp_heldout_l1,nonexp_heldout_l1,nonexp_lower_percent,exp_fit_s,nonexp_fit_s,fit_time_ratio,voxelize_s\n",
+    );
+    for r in results {
+        for c in &r.cases {
+            if let Some((e, n, lower, es, ns, ratio)) = comparison(c) {
+                let _ = writeln!(
+                    s,
+                    "{},{},{},{:.3},{},{e:.6},{n:.6},{lower:.2},{es:.3},{ns:.3},{ratio:.4},{:.3}",
+                    r.name,
+                    c.resolution,
+                    c.memory.occupied_voxels,
+                    c.memory.percent_empty(),
+                    c.file_bytes,
+                    c.voxelize_s
+                );
+            }
+        }
+    }
+    s
+}
+
+pub fn table_md(results: &[SceneResult], epochs: u32, elapsed: f64) -> String {
+    let mut s = String::new();
+    let _ = writeln!(s, "# Prefiltering: sparse size, held-out L1 and fit time per scene and resolution\n");
+    let _ = writeln!(
+        s,
+        "Surface voxelization, then {epochs} epochs of Adam per model ('nonexp fit' defaults). Held-out L1: mean \
+         |T - T_ref| on segments never trained on. Fit time: wall seconds on {} threads, including ray casting. \
+         Measured in {elapsed:.0} s.\n",
+        rayon::current_num_threads()
+    );
+    let _ = writeln!(s, "| scene | res | occupied voxels | % empty | file size | exp L1 | nonexp L1 | nonexp lower by | exp fit | nonexp fit | time ratio |");
+    let _ = writeln!(s, "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
+    for r in results {
+        for c in &r.cases {
+            if let Some((e, n, lower, es, ns, ratio)) = comparison(c) {
+                let _ = writeln!(
+                    s,
+                    "| {} | {}^3 | {} | {:.1}% | {:.2} MB | {e:.4} | {n:.4} | {lower:.1}% | {es:.1} s | {ns:.1} s | {ratio:.3} |",
+                    r.name,
+                    c.resolution,
+                    c.memory.occupied_voxels,
+                    c.memory.percent_empty(),
+                    c.file_bytes as f64 / 1e6
+                );
+            }
+        }
+    }
+    s
+}
+
+type Area<'a> = DrawingArea<BitMapBackend<'a>, Shift>;
+
+const NONEXP: RGBColor = RGBColor(0, 84, 200);
+const EXP: RGBColor = RGBColor(220, 110, 0);
+const WIDTH: u32 = 1800;
+const HEIGHT: u32 = 1100;
+
+fn text(size: u32) -> TextStyle<'static> {
+    (font::FAMILY, f64::from(size)).into_font().color(&BLACK)
+}
+
+/// Moving average over `window` points (the paper's thick lines average 40 iterations).
+fn smoothed(points: &[(f64, f64)], window: usize) -> Vec<(f64, f64)> {
+    let w = window.max(1);
+    let mut out = Vec::with_capacity(points.len());
+    let mut sum = 0.0;
+    for (i, p) in points.iter().enumerate() {
+        sum += p.1;
+        if i >= w {
+            sum -= points.get(i - w).map_or(0.0, |q| q.1);
+        }
+        out.push((p.0, sum / (i + 1).min(w) as f64));
+    }
+    out
+}
+
+fn panel(area: &Area, name: &str, case: &Case) -> Result<()> {
+    let points = |exponential: bool| -> Vec<(f64, f64)> {
+        case.fit(exponential)
+            .map(|f| f.records.iter().map(|r| (f64::from(r.iteration), r.batch_l1.max(1e-6))).collect())
+            .unwrap_or_default()
+    };
+    let (pe, pn) = (points(true), points(false));
+    let all = pe.iter().chain(&pn);
+    let x1 = all.clone().map(|p| p.0).fold(1.0f64, f64::max);
+    let (lo, hi) = all.map(|p| p.1).fold((f64::INFINITY, 0.0f64), |(a, b), v| (a.min(v), b.max(v)));
+    let (y0, y1) = if lo.is_finite() { (lo / 1.15, hi * 1.15) } else { (1e-3, 1.0) };
+    let title = match comparison(case) {
+        Some((e, n, lower, _, _, _)) => {
+            let change = if lower >= 0.0 { format!("{lower:.1}% lower") } else { format!("{:.1}% higher", -lower) };
+            format!("{name} ({} voxels): held-out L1 exp {e:.4}, nonexp {n:.4} ({change})", case.memory.occupied_voxels)
+        }
+        None => name.to_string(),
+    };
+    let mut chart = ChartBuilder::on(area)
+        .caption(title, text(19))
+        .margin(14)
+        .x_label_area_size(46)
+        .y_label_area_size(70)
+        .build_cartesian_2d(0.0..x1, (y0..y1).log_scale().with_key_points(super::march::ticks125(y0, y1)))?;
+    chart
+        .configure_mesh()
+        .x_desc("iteration (Adam step)")
+        .y_desc("batch L1 (log)")
+        .x_label_formatter(&|v| format!("{v:.0}"))
+        .y_label_formatter(&|v| super::march::tick125(*v))
+        .label_style(text(14))
+        .axis_desc_style(text(15))
+        .light_line_style(RGBColor(240, 240, 240))
+        .bold_line_style(RGBColor(215, 215, 215))
+        .draw()?;
+    let window = (pe.len().max(pn.len()) / 25).clamp(1, 40);
+    for (exponential, pts) in [(true, pe), (false, pn)] {
+        let c = if exponential { EXP } else { NONEXP };
+        chart.draw_series(LineSeries::new(pts.clone(), c.mix(0.35).stroke_width(1)))?;
+        chart
+            .draw_series(LineSeries::new(smoothed(&pts, window), c.stroke_width(3)))?
+            .label(if exponential { "exponential (gamma = 1)" } else { "non-exponential (gamma fitted)" })
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], c.stroke_width(3)));
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperRight)
+        .background_style(WHITE.mix(0.85))
+        .border_style(RGBColor(180, 180, 180))
+        .label_font(text(14))
+        .draw()?;
+    Ok(())
+}
+
+/// The chart of the curves at resolution `res`.
+pub fn render_png(results: &[SceneResult], res: u32, epochs: u32) -> Result<Vec<u8>> {
+    font::register()?;
+    let mut pixels = vec![255u8; (WIDTH * HEIGHT * 3) as usize];
+    {
+        let root = BitMapBackend::with_buffer(&mut pixels, (WIDTH, HEIGHT)).into_drawing_area();
+        root.fill(&WHITE)?;
+        let (title, body) = root.split_vertically(64);
+        title.draw_text(
+            &format!("Fitting convergence at {res}^3: L1 transmittance loss per Adam step, exponential vs non-exponential ({epochs} epochs)"),
+            &text(24),
+            (20, 10),
+        )?;
+        title.draw_text(
+            "Each step: up to 16000 random segments (20 voxels long) through occupied voxels against jittered triangle visibility; loss before the step. Thin: per step; thick: moving average.",
+            &text(15).color(&RGBColor(60, 60, 60)),
+            (20, 40),
+        )?;
+        let cols = if results.len() > 4 { 3 } else { results.len().clamp(1, 2) };
+        let rows = results.len().div_ceil(cols).max(1);
+        let panels = body.split_evenly((rows, cols));
+        for (area, r) in panels.iter().zip(results) {
+            if let Some(case) = r.cases.iter().find(|c| c.resolution == res) {
+                panel(area, &r.name, case)?;
+            }
+        }
+        root.present()?;
+    }
+    super::rgb_png(WIDTH, HEIGHT, &pixels)
+}
+
+/// The files `-o FILE.png` implies.
+pub fn paths(png: &Path) -> [PathBuf; 4] {
+    let stem = png.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "convergence".into());
+    let dir = png.parent().map(Path::to_path_buf).unwrap_or_default();
+    [png.to_path_buf(), png.with_extension("csv"), dir.join(format!("{stem}_table.md")), dir.join(format!("{stem}_table.csv"))]
+}
+
+pub fn run(args: &ConvergenceArgs) -> Result<()> {
+    if args.output.extension().and_then(|e| e.to_str()) != Some("png") {
+        return Err(usage(format!("-o {}: expected a .png path", args.output.display())));
+    }
+    let [png, csv, md, table] = paths(&args.output);
+    let outputs = [("-o", png.as_path()), ("curves", csv.as_path()), ("table", md.as_path()), ("table", table.as_path())];
+    atomic::check_paths(&[], &outputs)?;
+    let start = Instant::now();
+    let results = measure(args)?;
+    let elapsed = start.elapsed().as_secs_f64();
+    // The numbers first: they took long to get, the picture is cheap to redo.
+    atomic::write(&csv, curves_csv(&results, args.res).as_bytes())?;
+    let md_text = table_md(&results, args.epochs, elapsed);
+    atomic::write(&md, md_text.as_bytes())?;
+    atomic::write(&table, table_csv(&results).as_bytes())?;
+    atomic::write(&png, &render_png(&results, args.res, args.epochs)?)?;
+    print!("{md_text}");
+    for p in [&png, &csv, &md, &table] {
+        println!("wrote {}", p.display());
+    }
+    Ok(())
+}
