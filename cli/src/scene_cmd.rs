@@ -76,9 +76,11 @@ pub fn run(args: &SceneArgs) -> Result<()> {
         return Err(UsageError(format!("{}: is a directory, cannot write the MTL there", mtl.display())).into());
     }
     let mtl_name = mtl.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-    if mtl_name.is_empty() || mtl_name.chars().any(char::is_whitespace) {
+    // Readers take the rest of the mtllib line as the name (inner spaces are fine), so only
+    // line breaks and leading or trailing white space would change which file they open.
+    if mtl_name.is_empty() || mtl_name.contains(['\n', '\r']) || mtl_name.trim() != mtl_name {
         return Err(UsageError(format!(
-            "-o {}: the MTL file name '{mtl_name}' would be empty or contain whitespace, which mtllib cannot name",
+            "-o {}: the MTL file name {mtl_name:?} cannot be named on an mtllib line",
             obj.display()
         ))
         .into());
@@ -97,4 +99,23 @@ pub fn run(args: &SceneArgs) -> Result<()> {
         mtl.display()
     );
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mesh::Mesh;
+
+    /// A stem with a space still links the MTL: the colours load back, not the grey default.
+    #[test]
+    fn a_file_name_with_a_space_keeps_its_colours() -> Result<()> {
+        let dir = tempfile::tempdir()?;
+        let output = dir.path().join("my scene.obj");
+        run(&SceneArgs { name: "checkerboards".into(), output: output.clone(), seed: 1 })?;
+        assert!(dir.path().join("my scene.mtl").is_file());
+        let mesh = Mesh::load(&output)?;
+        assert!(mesh.colours.iter().all(|&c| c != crate::mesh::DEFAULT_COLOUR));
+        assert!(run(&SceneArgs { name: "plane".into(), output: dir.path().join(" lead.obj"), seed: 1 }).is_err());
+        Ok(())
+    }
 }

@@ -106,8 +106,9 @@ pub(crate) mod tests {
 
     #[test]
     fn every_scene_is_well_formed_and_fills_a_cube() -> Result<()> {
-        for name in NAMES {
-            let scene = generate(name, 1)?;
+        for (name, seed) in NAMES.iter().map(|&n| (n, 1)).chain([("city", 2), ("city", 3), ("trees", 2), ("trees", 3)])
+        {
+            let scene = generate(name, seed)?;
             let n = scene.triangle_count();
             assert!((2..=200_000).contains(&n), "{name}: {n} triangles");
             assert!(name == "plane" || n >= 300, "{name}: {n} triangles");
@@ -186,8 +187,11 @@ pub(crate) mod tests {
 
     #[test]
     fn opaque_scenes_are_closed_and_outward() -> Result<()> {
-        for name in ["fractal", "city-building", "city"] {
+        for name in ["fractal", "city-building"] {
             assert_closed_outward(&generate(name, 1)?);
+        }
+        for seed in 1..=4 {
+            assert_closed_outward(&generate("city", seed)?);
         }
         Ok(())
     }
