@@ -1,0 +1,156 @@
+//! End-to-end tests of `nonexp fit` on a small voxelized scene: the fit lowers the held-out
+//! loss, the outputs keep the input's voxels, placement and albedo, the summary and log hold
+//! what they promise, the result does not depend on the thread count, and bad input is refused
+//! with exit status 2 and nothing overwritten.
+
+mod common;
+use common::*;
+
+use std::fs;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use anyhow::{anyhow, ensure, Context, Result};
+use nonexp_simd::format::load;
+use nonexp_simd::grid::{ChannelData, SparseGrid};
+
+/// `nonexp scene checkerboards` voxelized at 12^3: (mesh, grid).
+fn small_case(dir: &Path) -> Result<(PathBuf, PathBuf)> {
+    let mesh = dir.join("boards.obj");
+    let grid = dir.join("boards.nxg");
+    let o = run(&["scene", "checkerboards", "-o", s(&mesh)]);
+    ensure!(o.status.success(), "scene: {}", stderr(&o));
+    let o = run(&["voxelize", s(&mesh), "--res", "12", "-o", s(&grid)]);
+    ensure!(o.status.success(), "voxelize: {}", stderr(&o));
+    Ok((mesh, grid))
+}
+
+fn fit_args<'a>(grid: &'a Path, mesh: &'a Path, model: &'a str, out: &'a Path) -> Vec<&'a str> {
+    vec!["fit", s(grid), s(mesh), "--model", model, "-o", s(out), "--epochs", "24", "--heldout", "1500", "--heldout-rays", "16"]
+}
+
+fn json(path: &Path) -> Result<serde_json::Value> {
+    Ok(serde_json::from_str(&fs::read_to_string(path)?)?)
+}
+
+fn number(v: &serde_json::Value, key: &str) -> Result<f64> {
+    v.get(key).and_then(serde_json::Value::as_f64).ok_or_else(|| anyhow!("summary has no number {key}: {v}"))
+}
+
+fn values(grid: &SparseGrid, c: &ChannelData) -> Vec<f32> {
+    (0..grid.occupied_voxels()).map(|slot| c.at(slot)).collect()
+}
+
+#[test]
+fn fitting_lowers_the_loss_and_keeps_the_grid_structure() -> Result<()> {
+    let dir = tempfile::tempdir()?;
+    let (mesh, grid_path) = small_case(dir.path())?;
+    let input = load(&grid_path)?;
+    for model in ["nonexp", "exp"] {
+        let out = dir.path().join(format!("{model}.nxg"));
+        let log = dir.path().join(format!("{model}.csv"));
+        let summary = dir.path().join(format!("{model}.json"));
+        let mut args = fit_args(&grid_path, &mesh, model, &out);
+        args.extend(["--log", s(&log), "--summary", s(&summary)]);
+        let o = run(&args);
+        ensure!(o.status.success(), "{model}: {}", stderr(&o));
+        ensure!(stdout(&o).contains("held-out"), "{}", stdout(&o));
+
+        let v = json(&summary)?;
+        ensure!(v.get("model").and_then(serde_json::Value::as_str) == Some(model), "{v}");
+        ensure!(number(&v, "epochs")? == 24.0, "{v}");
+        let (train, heldout, before) = (number(&v, "train_l1")?, number(&v, "heldout_l1")?, number(&v, "initial_heldout_l1")?);
+        ensure!(number(&v, "wall_s")? > 0.0, "{v}");
+        ensure!((0.0..=1.0).contains(&train) && (0.0..=1.0).contains(&heldout), "{v}");
+        // The initial sigma_t is a per-voxel estimate only; fitting must improve on it clearly.
+        ensure!(heldout < 0.8 * before, "{model}: held-out {heldout} vs {before} before fitting");
+
+        // One log row per Adam step: epochs x ceil(voxels / batch), loss before each step.
+        let text = fs::read_to_string(&log)?;
+        let mut lines = text.lines();
+        ensure!(lines.next() == Some("iteration,epoch,batch_l1"), "{text}");
+        let rows: Vec<&str> = lines.collect();
+        let steps = 24 * (input.occupied_voxels() as usize).div_ceil(16_000);
+        ensure!(rows.len() == steps && number(&v, "iterations")? == steps as f64, "{} rows, {steps} steps", rows.len());
+        for (i, row) in rows.iter().enumerate() {
+            let f: Vec<&str> = row.split(',').collect();
+            ensure!(f.len() == 3 && f[0] == i.to_string(), "row {row}");
+            let l: f64 = f[2].parse().context("batch_l1")?;
+            ensure!((0.0..=1.0).contains(&l), "row {row}");
+        }
+
+        let fitted = load(&out)?;
+        ensure!(fitted.resolution() == input.resolution() && fitted.origin() == input.origin());
+        ensure!(fitted.voxel_size() == input.voxel_size());
+        ensure!(fitted.occupied_voxels() == input.occupied_voxels(), "voxels changed");
+        ensure!(fitted.occupied_coordinates() == input.occupied_coordinates(), "voxel order changed");
+        let sigma = values(&fitted, fitted.sigma_t());
+        ensure!(sigma.iter().all(|s| s.is_finite() && *s > 0.0));
+        ensure!(sigma != values(&input, input.sigma_t()), "sigma_t did not move");
+        match (model, fitted.gamma()) {
+            ("exp", ChannelData::Constant(g)) => ensure!(*g == 1.0, "exp gamma {g}"),
+            ("exp", _) => return Err(anyhow!("exp fit stored gamma per voxel")),
+            (_, c) => {
+                let g = values(&fitted, c);
+                ensure!(g.iter().all(|g| (0.0..=1.0).contains(g)), "gamma out of [0, 1]");
+                ensure!(g.iter().any(|&g| g < 0.99), "nonexp fit left gamma at 1");
+            }
+        }
+        // Albedo goes through unchanged.
+        ensure!(fitted.extra_channels().len() == input.extra_channels().len() && !input.extra_channels().is_empty());
+        for ((ka, a), (kb, b)) in fitted.extra_channels().iter().zip(input.extra_channels()) {
+            ensure!(ka == kb && values(&fitted, a) == values(&input, b), "{ka:?} changed");
+        }
+    }
+    Ok(())
+}
+
+#[test]
+fn the_result_does_not_depend_on_the_thread_count() -> Result<()> {
+    let dir = tempfile::tempdir()?;
+    let (mesh, grid) = small_case(dir.path())?;
+    let mut files = Vec::new();
+    for threads in ["1", "2"] {
+        let out = dir.path().join(format!("t{threads}.nxg"));
+        let mut args = fit_args(&grid, &mesh, "nonexp", &out);
+        args[8] = "6"; // --epochs
+        let o = Command::new(BIN).args(&args).env("RAYON_NUM_THREADS", threads).output()?;
+        ensure!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        files.push(fs::read(&out)?);
+    }
+    ensure!(files[0] == files[1], "1 and 2 threads gave different grids");
+    Ok(())
+}
+
+#[test]
+fn bad_input_is_refused_and_nothing_is_overwritten() -> Result<()> {
+    let dir = tempfile::tempdir()?;
+    let (mesh, grid) = small_case(dir.path())?;
+    let grid_bytes = fs::read(&grid)?;
+    let out = dir.path().join("out.nxg");
+    let expect_usage = |args: Vec<&str>, needle: &str| -> Result<()> {
+        let o = run(&args);
+        ensure!(o.status.code() == Some(2), "{args:?}: status {:?}, {}", o.status.code(), stderr(&o));
+        ensure!(stderr(&o).contains(needle), "{args:?}: {:?} not in {}", needle, stderr(&o));
+        Ok(())
+    };
+    expect_usage(fit_args(&grid, &dir.path().join("none.obj"), "nonexp", &out), "no such file")?;
+    expect_usage(fit_args(&grid, &mesh, "nonexp", &grid), "refusing to overwrite")?;
+    expect_usage(fit_args(&grid, &mesh, "nonexp", &mesh), "refusing to overwrite")?;
+    expect_usage(fit_args(&grid, &mesh, "linear", &out), "linear")?;
+    let mut zero_rays = fit_args(&grid, &mesh, "exp", &out);
+    zero_rays.extend(["--jitter-rays", "0"]);
+    expect_usage(zero_rays, "--jitter-rays")?;
+    let mut same = fit_args(&grid, &mesh, "exp", &out);
+    same.extend(["--log", s(&out)]);
+    expect_usage(same, "name the same file")?;
+    // A mesh the grid was not voxelized from (moved far away) is caught before any work.
+    let far = dir.path().join("far.obj");
+    fs::write(&far, "v 10 10 10\nv 11 10 10\nv 11 11 10\nf 1 2 3\n")?;
+    expect_usage(fit_args(&grid, &far, "exp", &out), "does not cover")?;
+    // Not a grid file.
+    expect_usage(fit_args(&mesh, &mesh, "exp", &out), "GRID")?;
+    ensure!(fs::read(&grid)? == grid_bytes, "the input grid changed");
+    ensure!(!out.exists(), "an output was written by a refused run");
+    Ok(())
+}
