@@ -23,12 +23,17 @@ Write every demo artefact into one directory (created if missing; files are repl
   shell128.nxg  the embedded grid scenes::shell(128) (hollow sphere, sigma_t = 20, gamma varying over the surface) as a grid file, for 'nonexp transmittance' and 'nonexp render-transmittance'
   transmittance.exr / .png       its transmittance, 400x250 default camera, exact DDA, non-exponential (one f32 channel Y; 8-bit sRGB preview)
   transmittance_exp.exr / .png   the same with Beer-Lambert (exponential)
+  scene.obj / scene.mtl          the prefiltering demo's procedural scene (--scene, seed 1)
+  sceneN.nxg                     its surface voxelization at --prefilter-res (initial sigma_t, gamma = 1, albedo)
+  fitted_exp.nxg, fitted_nonexp.nxg   the grid fitted with each model ('nonexp fit', --prefilter-epochs)
+  loss_exp.csv, loss_nonexp.csv  batch L1 per Adam step; summary_exp.json, summary_nonexp.json the fit summaries
+  loss.png                       both loss curves in one chart; prefilter.md the size/loss/time table; prefilter.json both summaries
 
 Accuracy: error of tau in ulp of f32 against the f64 inverse of the same f32 inputs (max, \
 median), the fraction of NaN/inf results, and the largest round-trip error |f(tau) - y| \
 (absolute, f evaluated in f64 at the f32 tau, over finite results). Cost: ns per evaluation, \
 median of R timed runs in this process on one core. Prints a summary and the paths written. \
-Takes a few seconds in a release build. Exit status 0 on success, 2 on bad arguments, 1 if a \
+Takes about half a minute in a release build (most of it the two fits). Exit status 0 on success, 2 on bad arguments, 1 if a \
 file cannot be written.";
 
 #[derive(Args, Debug)]
@@ -38,6 +43,15 @@ pub struct DemoArgs {
     pub output: PathBuf,
     #[command(flatten)]
     pub measure: MeasureArgs,
+    /// Scene of the prefiltering demo (see 'nonexp scene --help').
+    #[arg(long, default_value = "city-building")]
+    pub scene: String,
+    /// Grid resolution of the prefiltering demo.
+    #[arg(long, value_name = "N", default_value_t = 32)]
+    pub prefilter_res: u32,
+    /// Epochs of each of its fits.
+    #[arg(long, value_name = "E", default_value_t = 128)]
+    pub prefilter_epochs: u32,
 }
 
 fn accuracy_csv(m: &Measurement) -> String {
@@ -163,7 +177,69 @@ pub fn run(args: &DemoArgs) -> Result<()> {
     for p in [&png, &csv, &md_path, &acc_csv_path] {
         println!("wrote {}", p.display());
     }
-    render_shell(dir)
+    render_shell(dir)?;
+    prefilter(args)
+}
+
+/// Scene -> voxelize -> fit (exp and nonexp) through the same code as the subcommands, then
+/// the loss chart of both fits and a summary.
+fn prefilter(args: &DemoArgs) -> Result<()> {
+    use crate::chart::convergence::{self, SceneResult};
+    use crate::fit_cmd::{self, FitArgs, Model};
+    let dir = &args.output;
+    let n = args.prefilter_res;
+    println!("\nPrefiltering {} at {n}^3: scene -> voxelize -> fit exp and nonexp ({} epochs each)", args.scene, args.prefilter_epochs);
+    let mesh = dir.join("scene.obj");
+    crate::scene_cmd::run(&crate::scene_cmd::SceneArgs { name: args.scene.clone(), output: mesh.clone(), seed: 1 })?;
+    let grid = dir.join(format!("scene{n}.nxg"));
+    let start = std::time::Instant::now();
+    crate::voxelize_cmd::run(&crate::voxelize_cmd::VoxelizeArgs { mesh: mesh.clone(), res: n, output: grid.clone(), rays_per_voxel: 64, seed: 1 })?;
+    let voxelize_s = start.elapsed().as_secs_f64();
+    let mut fits = Vec::new();
+    let mut summaries = serde_json::Map::new();
+    let mut memory = None;
+    let mut file_bytes = 0;
+    for model in [Model::Exp, Model::Nonexp] {
+        let name = model.name();
+        let fit_args = FitArgs {
+            grid: grid.clone(),
+            mesh: mesh.clone(),
+            model,
+            output: dir.join(format!("fitted_{name}.nxg")),
+            epochs: args.prefilter_epochs,
+            log: Some(dir.join(format!("loss_{name}.csv"))),
+            summary: Some(dir.join(format!("summary_{name}.json"))),
+            ..FitArgs::defaults(grid.clone(), mesh.clone(), model)
+        };
+        let (options, input, report, fitted) = fit_cmd::fit_files(&fit_args, false)?;
+        fit_cmd::write_outputs(&fit_args, &options, &input, &report, &fitted)?;
+        println!(
+            "{name:<7} held-out L1 {:.5} (from {:.5}), train {:.5}, {:.1} s -> {}",
+            report.heldout_l1,
+            report.initial_heldout_l1,
+            report.train_l1,
+            report.wall_s,
+            fit_args.output.display()
+        );
+        summaries.insert(name.to_string(), fit_cmd::summary_json(&fit_args, &options, &input, &report));
+        memory = Some(input.memory());
+        file_bytes = nonexp_simd::format::encoded_len(&input);
+        fits.push((model == Model::Exp, report));
+    }
+    let Some(memory) = memory else { return Ok(()) };
+    let case = crate::pipeline::Case { resolution: n, memory, file_bytes, voxelize_s, fits };
+    let results = [SceneResult { name: args.scene.clone(), cases: vec![case] }];
+    let png = dir.join("loss.png");
+    atomic::write(&png, &convergence::render_png(&results, n, args.prefilter_epochs)?)?;
+    let summary = dir.join("prefilter.json");
+    let json = serde_json::to_string_pretty(&serde_json::Value::Object(summaries))?;
+    atomic::write(&summary, format!("{json}\n").as_bytes())?;
+    let table = dir.join("prefilter.md");
+    atomic::write(&table, convergence::table_md(&results, args.prefilter_epochs, start.elapsed().as_secs_f64()).as_bytes())?;
+    for p in [&png, &summary, &table] {
+        println!("wrote {}", p.display());
+    }
+    Ok(())
 }
 
 /// The transmittance images of the embedded shell, non-exponential and exponential.

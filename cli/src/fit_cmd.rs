@@ -113,6 +113,30 @@ pub struct FitArgs {
     pub seed: u64,
 }
 
+impl FitArgs {
+    /// The command's defaults for these inputs (what the flags default to).
+    pub fn defaults(grid: PathBuf, mesh: PathBuf, model: Model) -> FitArgs {
+        let d = FitOptions::default();
+        FitArgs {
+            grid,
+            mesh,
+            model,
+            output: PathBuf::from("fitted.nxg"),
+            epochs: d.epochs,
+            log: None,
+            summary: None,
+            batch: d.batch,
+            lr_depth: d.lr_depth,
+            lr_gamma: d.lr_gamma,
+            lr_final: d.lr_final,
+            jitter_rays: d.jitter_rays,
+            heldout: d.heldout_segments,
+            heldout_rays: d.heldout_rays,
+            seed: d.seed,
+        }
+    }
+}
+
 fn usage(message: String) -> anyhow::Error {
     UsageError(message).into()
 }
