@@ -10,6 +10,7 @@
 use nonexp_core::adjoint::{adjoint_step, adjoint_step_from};
 use nonexp_core::step::step;
 use nonexp_simd::march::Crossing;
+use nonexp_simd::F32x8;
 
 /// Per-voxel parameters, indexed by payload slot.
 #[derive(Clone, Debug, PartialEq)]
@@ -131,6 +132,123 @@ pub fn backward(
     recomputed
 }
 
+/// Segments per packet: one per `f32` SIMD lane.
+pub const LANES: usize = nonexp_simd::lanes::LANES;
+
+/// The depth and mode of lane `k`'s `i`-th crossing, or an empty step (`sigma dt = 0`, which
+/// the core's step leaves unchanged, in exponential mode) where the lane has no such crossing.
+fn lane_step(params: &Params, lanes: &[&[Crossing]], k: usize, i: Option<usize>, inv_voxel: f64) -> (f64, f64) {
+    match lanes.get(k).and_then(|cs| cs.get(i?)) {
+        Some(c) => (depth(params, c, inv_voxel), gamma(params, c)),
+        None => (0.0, 1.0),
+    }
+}
+
+/// Non-exponential transmittance of up to [`LANES`] segments at once, lane `k` holding
+/// `lanes[k]` (f32 lanes; missing lanes read as empty segments). Lanes that ran out of
+/// crossings take empty steps. `states[j]` receives every lane's state before step `j`, and
+/// `states[max len]` the final one: the checkpoints of [`backward_x8`].
+pub fn transmittance_x8(params: &Params, lanes: &[&[Crossing]], inv_voxel: f64, states: &mut Vec<[f32; LANES]>) -> [f64; LANES] {
+    let steps = lanes.iter().take(LANES).map(|cs| cs.len()).max().unwrap_or(0);
+    states.clear();
+    let mut t = F32x8::splat_f32(1.0);
+    for j in 0..steps {
+        states.push(t.to_array());
+        let mut sd = [0.0f32; LANES];
+        let mut g = [1.0f32; LANES];
+        for k in 0..LANES {
+            let (d, m) = lane_step(params, lanes, k, Some(j), inv_voxel);
+            sd[k] = d as f32;
+            g[k] = m as f32;
+        }
+        t = step(t, F32x8::from_array(sd), F32x8::from_array(g));
+    }
+    let end = t.to_array();
+    states.push(end);
+    end.map(f64::from)
+}
+
+/// The packet form of [`backward`] for the non-exponential model: pushes `d_t[k] * dT/dparam`
+/// for every crossing of every lane onto `out`, given the forward pass's `states` (from
+/// [`transmittance_x8`] on the same lanes). Lanes are aligned at their ends, so reverse step
+/// `j` handles crossing `len_k - 1 - j` of lane `k`; lanes that are done, or have `d_t = 0`,
+/// take empty steps with zero adjoint and push nothing.
+///
+/// Each reverse step is first the core's memoryless adjoint; where that cannot recover a state
+/// (some lane's transmittance is 0 or subnormal) the step uses the stored states instead.
+/// Returns the bitmask of lanes that needed them.
+pub fn backward_x8(
+    params: &Params,
+    lanes: &[&[Crossing]],
+    inv_voxel: f64,
+    d_t: &[f64; LANES],
+    states: &[[f32; LANES]],
+    out: &mut Vec<Contribution>,
+) -> u32 {
+    let len: [usize; LANES] = core::array::from_fn(|k| match lanes.get(k) {
+        Some(cs) if d_t[k] != 0.0 => cs.len(),
+        _ => 0,
+    });
+    let steps = len.iter().copied().max().unwrap_or(0);
+    let end = states.last().copied().unwrap_or([1.0; LANES]);
+    // Current state and adjoint per lane; idle lanes hold T = 1, which always inverts.
+    let mut t: [f32; LANES] = core::array::from_fn(|k| if len[k] > 0 { end[k] } else { 1.0 });
+    let mut adj: [f32; LANES] = core::array::from_fn(|k| if len[k] > 0 { d_t[k] as f32 } else { 0.0 });
+    let mut dead = [false; LANES];
+    let mut fallbacks = 0u32;
+    for j in 0..steps {
+        let mut sd64 = [0.0f64; LANES];
+        let mut sd = [0.0f32; LANES];
+        let mut g = [1.0f32; LANES];
+        let mut prev = [1.0f32; LANES];
+        let mut active = [false; LANES];
+        for k in 0..LANES {
+            if j < len[k] && !dead[k] {
+                let i = len[k] - 1 - j;
+                let (d, m) = lane_step(params, lanes, k, Some(i), inv_voxel);
+                sd64[k] = d;
+                sd[k] = d as f32;
+                g[k] = m as f32;
+                prev[k] = states.get(i).map_or(0.0, |s| s[k]);
+                active[k] = true;
+            } else {
+                // Keep idle lanes at a state that inverts (and contributes nothing).
+                t[k] = 1.0;
+                adj[k] = 0.0;
+            }
+        }
+        let (sdv, gv, dv) = (F32x8::from_array(sd), F32x8::from_array(g), F32x8::from_array(adj));
+        let back = match adjoint_step(F32x8::from_array(t), sdv, gv, dv) {
+            Ok(back) => back,
+            Err(_) => {
+                let lost: u32 = (0..LANES).filter(|&k| active[k] && !(t[k] >= f32::MIN_POSITIVE)).fold(0, |m, k| m | 1 << k);
+                // A lane inconsistent with its step (not a tiny T): blame every active lane.
+                let lost = if lost == 0 { (0..LANES).filter(|&k| active[k]).fold(0, |m, k| m | 1 << k) } else { lost };
+                fallbacks |= lost;
+                adjoint_step_from(F32x8::from_array(prev), sdv, gv, dv)
+            }
+        };
+        let (tp, dsd, dg, dtp) =
+            (back.t_prev.to_array(), back.d_sigma_dt.to_array(), back.d_gamma.to_array(), back.d_t_prev.to_array());
+        for k in 0..LANES {
+            if !active[k] {
+                continue;
+            }
+            if !(dsd[k].is_finite() && dg[k].is_finite() && dtp[k].is_finite()) {
+                // Defensive, as in the scalar path: the lane stops contributing.
+                dead[k] = true;
+                continue;
+            }
+            if let Some(c) = lanes.get(k).and_then(|cs| cs.get(len[k] - 1 - j)) {
+                out.push((c.slot, f64::from(dsd[k]) * sd64[k], f64::from(dg[k])));
+            }
+            t[k] = tp[k];
+            adj[k] = dtp[k];
+        }
+    }
+    fallbacks
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -161,15 +279,16 @@ mod tests {
         segs.iter().map(|(cs, r)| (transmittance(p, cs, 1.0, exp) - r).abs()).sum()
     }
 
-    /// Gradients against central differences on a small random grid's segments, both models,
-    /// including segments that linear voxels make fully opaque (the fallback path).
-    #[test]
-    fn gradients_match_finite_differences() -> anyhow::Result<()> {
+    type Segments = Vec<(Vec<Crossing>, f64)>;
+
+    /// A small random grid's parameters and segments, every ninth voxel linear and dense so
+    /// some segments reach T = 0 exactly; references away from the transmittance so
+    /// `|T - ref|` is smooth at the parameters.
+    fn random_problem() -> anyhow::Result<(Params, Segments)> {
         let grid = nonexp_simd::scenes::random_grid(6, 0.6, 11).with_placement([0.0; 3], 1.0)?;
         let m = grid.occupied_voxels() as usize;
         let mut r = crate::fit::segments::rng(5, 0, 0);
         let params = Params::new(
-            // Every ninth voxel linear and dense, so some segments reach T = 0 exactly.
             (0..m).map(|i| if i % 9 == 0 { 1.6 } else { r.uniform(-2.5, 0.7) }).collect(),
             (0..m).map(|i| if i % 9 == 0 { 0.0 } else { r.uniform(0.05, 0.95) }).collect(),
         );
@@ -178,9 +297,17 @@ mod tests {
             let seg: [f32; 6] = core::array::from_fn(|_| r.uniform(-1.0, 7.0) as f32);
             let mut cs = Vec::new();
             nonexp_simd::march::crossings(&grid, &seg, &mut cs);
-            // References away from the transmittance so |T - ref| is smooth at p.
             segs.push((cs, if i % 2 == 0 { 1.5 } else { -0.5 }));
         }
+        Ok((params, segs))
+    }
+
+    /// Gradients against central differences on a small random grid's segments, both models,
+    /// including segments that linear voxels make fully opaque (the fallback path).
+    #[test]
+    fn gradients_match_finite_differences() -> anyhow::Result<()> {
+        let (params, segs) = random_problem()?;
+        let m = params.gamma.len();
         for exp in [false, true] {
             let (_, ga, gg, fallbacks) = loss_and_gradient(&params, &segs, exp);
             if !exp {
@@ -214,6 +341,87 @@ mod tests {
                 assert!(gg.iter().all(|&g| g == 0.0));
             }
         }
+        Ok(())
+    }
+
+    /// Per-slot sums of contributions.
+    fn per_slot(out: &[Contribution], m: usize) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+        let (mut a, mut g, mut mag) = (vec![0.0; m], vec![0.0; m], vec![0.0; m]);
+        for &(slot, da, dg) in out {
+            let s = slot as usize;
+            a[s] += da;
+            g[s] += dg;
+            mag[s] += da.abs() + dg.abs();
+        }
+        (a, g, mag)
+    }
+
+    fn close(packet: f64, scalar: f64, scale: f64) -> bool {
+        (packet - scalar).abs() <= 1e-5 + 1e-3 * scale.max(scalar.abs())
+    }
+
+    /// The packet path against the scalar f64 path, segment by segment: transmittance, and the
+    /// gradient of each lane alone and of the whole packet, on the random grid's segments in
+    /// groups of every size 1..=8 (with segments outside the grid: no crossings).
+    #[test]
+    fn packet_matches_scalar() -> anyhow::Result<()> {
+        let (params, mut segs) = random_problem()?;
+        let m = params.gamma.len();
+        for i in 0..12 {
+            segs.insert(i * 31, (Vec::new(), if i % 2 == 0 { 1.5 } else { -0.5 }));
+        }
+        let mut states = Vec::new();
+        let mut scalar_states = Vec::new();
+        let (mut packet_fallbacks, mut scalar_fallbacks, mut compared, mut opaque) = (0u32, 0u32, 0usize, 0usize);
+        let (mut out, mut reference) = (Vec::new(), Vec::new());
+        let mut rest = &segs[..];
+        let mut size = 1;
+        while !rest.is_empty() {
+            let (group, tail) = rest.split_at(size.min(rest.len()));
+            rest = tail;
+            size = size % LANES + 1;
+            let lanes: Vec<&[Crossing]> = group.iter().map(|(cs, _)| cs.as_slice()).collect();
+            let t = transmittance_x8(&params, &lanes, 1.0, &mut states);
+            let mut d_t = [0.0; LANES];
+            reference.clear();
+            for (k, (cs, r)) in group.iter().enumerate() {
+                let ts = transmittance(&params, cs, 1.0, false);
+                assert!((t[k] - ts).abs() <= 1e-5, "lane {k}: T {} vs scalar {ts}", t[k]);
+                if ts == 0.0 {
+                    opaque += 1;
+                }
+                d_t[k] = l1_slope(t[k], *r);
+                assert_eq!(d_t[k], l1_slope(ts, *r));
+                // Each lane alone (the others still in the packet's forward pass).
+                let mut one = [0.0; LANES];
+                one[k] = d_t[k];
+                out.clear();
+                packet_fallbacks += backward_x8(&params, &lanes, 1.0, &one, &states, &mut out).count_ones();
+                let mut lane_ref = Vec::new();
+                if backward(&params, cs, 1.0, false, ts, d_t[k], &mut scalar_states, &mut lane_ref) {
+                    scalar_fallbacks += 1;
+                }
+                assert_eq!(out.len(), lane_ref.len(), "lane {k}: contribution count");
+                for (p, q) in out.iter().zip(&lane_ref) {
+                    assert_eq!(p.0, q.0);
+                    assert!(close(p.1, q.1, 0.0), "lane {k} slot {}: d/da {} vs scalar {}", p.0, p.1, q.1);
+                    assert!(close(p.2, q.2, 0.0), "lane {k} slot {}: d/dg {} vs scalar {}", p.0, p.2, q.2);
+                    compared += 1;
+                }
+                reference.extend_from_slice(&lane_ref);
+            }
+            // The whole packet at once.
+            out.clear();
+            backward_x8(&params, &lanes, 1.0, &d_t, &states, &mut out);
+            assert_eq!(out.len(), reference.len());
+            let ((pa, pg, _), (sa, sg, mag)) = (per_slot(&out, m), per_slot(&reference, m));
+            for s in 0..m {
+                assert!(close(pa[s], sa[s], mag[s]), "slot {s}: packet d/da {} vs scalar {}", pa[s], sa[s]);
+                assert!(close(pg[s], sg[s], mag[s]), "slot {s}: packet d/dg {} vs scalar {}", pg[s], sg[s]);
+            }
+        }
+        assert!(opaque > 0 && scalar_fallbacks > 0 && packet_fallbacks > 0, "fallbacks {scalar_fallbacks} / {packet_fallbacks}");
+        assert!(compared > 1000, "only {compared} contributions compared");
         Ok(())
     }
 }

@@ -20,7 +20,7 @@ use nonexp_simd::march::{crossings, Crossing};
 use rayon::prelude::*;
 
 use self::adam::Adam;
-use self::gradient::{backward, l1_slope, transmittance, Contribution, Params, LOG_DEPTH_RANGE};
+use self::gradient::{backward, backward_x8, l1_slope, transmittance, transmittance_x8, Contribution, Params, LANES, LOG_DEPTH_RANGE};
 use self::segments::{anchored_segment, reference, rng, Frame};
 use crate::mesh::RayCaster;
 
@@ -136,6 +136,10 @@ impl<'a> Problem<'a> {
         let mut out = Partial::default();
         let mut cs: Vec<Crossing> = Vec::new();
         let mut states = Vec::new();
+        let mut packet: [Vec<Crossing>; LANES] = Default::default();
+        let mut packet_ref = [0.0f64; LANES];
+        let mut lane_states = Vec::new();
+        let mut pending = 0usize;
         let inv_voxel = 1.0 / f64::from(self.frame.voxel_size);
         for &(index, slot) in anchors {
             let Some(&voxel) = self.coordinates.get(slot as usize) else { continue };
@@ -144,6 +148,20 @@ impl<'a> Problem<'a> {
             let before = Instant::now();
             let t_ref = f64::from(reference(self.caster, &self.frame, &seg, rays, &mut r));
             out.reference_s += before.elapsed().as_secs_f64();
+            if !options.exponential {
+                // Non-exponential: gather segments into packets of LANES.
+                if let (Some(buf), Some(r)) = (packet.get_mut(pending), packet_ref.get_mut(pending)) {
+                    buf.clear();
+                    crossings(self.structure, &seg, buf);
+                    *r = t_ref;
+                    pending += 1;
+                }
+                if pending == LANES {
+                    run_packet(params, &packet[..pending], &packet_ref[..pending], inv_voxel, grad, &mut lane_states, &mut out);
+                    pending = 0;
+                }
+                continue;
+            }
             cs.clear();
             crossings(self.structure, &seg, &mut cs);
             let t = transmittance(params, &cs, inv_voxel, options.exponential);
@@ -151,6 +169,9 @@ impl<'a> Problem<'a> {
             if grad && backward(params, &cs, inv_voxel, options.exponential, t, l1_slope(t, t_ref), &mut states, &mut out.contributions) {
                 out.fallbacks += 1;
             }
+        }
+        if pending > 0 {
+            run_packet(params, &packet[..pending], &packet_ref[..pending], inv_voxel, grad, &mut lane_states, &mut out);
         }
         out.total_s = start.elapsed().as_secs_f64();
         out
@@ -259,6 +280,30 @@ impl<'a> Problem<'a> {
             grid.add_channel(*kind, values)?;
         }
         Ok(grid)
+    }
+}
+
+/// Loss and (with `grad`) gradient contributions of up to [`LANES`] non-exponential segments
+/// in one SIMD packet.
+fn run_packet(
+    params: &Params,
+    segments: &[Vec<Crossing>],
+    references: &[f64],
+    inv_voxel: f64,
+    grad: bool,
+    states: &mut Vec<[f32; LANES]>,
+    out: &mut Partial,
+) {
+    let lanes: [&[Crossing]; LANES] = core::array::from_fn(|k| segments.get(k).map_or(&[][..], |v| v.as_slice()));
+    let n = segments.len().min(LANES);
+    let t = transmittance_x8(params, &lanes[..n], inv_voxel, states);
+    let mut d_t = [0.0f64; LANES];
+    for (k, &t_ref) in references.iter().enumerate().take(n) {
+        out.loss += (t[k] - t_ref).abs();
+        d_t[k] = l1_slope(t[k], t_ref);
+    }
+    if grad {
+        out.fallbacks += u64::from(backward_x8(params, &lanes[..n], inv_voxel, &d_t, states, &mut out.contributions).count_ones());
     }
 }
 
