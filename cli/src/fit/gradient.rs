@@ -221,7 +221,7 @@ pub fn backward_x8(
         let back = match adjoint_step(F32x8::from_array(t), sdv, gv, dv) {
             Ok(back) => back,
             Err(_) => {
-                let lost: u32 = (0..LANES).filter(|&k| active[k] && !(t[k] >= f32::MIN_POSITIVE)).fold(0, |m, k| m | 1 << k);
+                let lost: u32 = (0..LANES).filter(|&k| active[k] && (t[k] < f32::MIN_POSITIVE || t[k].is_nan())).fold(0, |m, k| m | 1 << k);
                 // A lane inconsistent with its step (not a tiny T): blame every active lane.
                 let lost = if lost == 0 { (0..LANES).filter(|&k| active[k]).fold(0, |m, k| m | 1 << k) } else { lost };
                 fallbacks |= lost;
