@@ -197,19 +197,25 @@ fn text(size: u32) -> TextStyle<'static> {
     (font::FAMILY, f64::from(size)).into_font().color(&BLACK)
 }
 
-/// Moving average over `window` points (the paper's thick lines average 40 iterations).
+/// Centred moving average over `window` points (the paper's thick lines average 40
+/// iterations); centred so the smooth curve does not lag the raw one.
 fn smoothed(points: &[(f64, f64)], window: usize) -> Vec<(f64, f64)> {
-    let w = window.max(1);
-    let mut out = Vec::with_capacity(points.len());
-    let mut sum = 0.0;
-    for (i, p) in points.iter().enumerate() {
-        sum += p.1;
-        if i >= w {
-            sum -= points.get(i - w).map_or(0.0, |q| q.1);
-        }
-        out.push((p.0, sum / (i + 1).min(w) as f64));
+    let half = window / 2;
+    let mut prefix = Vec::with_capacity(points.len() + 1);
+    prefix.push(0.0);
+    for p in points {
+        prefix.push(prefix.last().copied().unwrap_or(0.0) + p.1);
     }
-    out
+    points
+        .iter()
+        .enumerate()
+        .map(|(i, p)| {
+            let lo = i.saturating_sub(half);
+            let hi = (i + half + 1).min(points.len());
+            let sum = prefix.get(hi).copied().unwrap_or(0.0) - prefix.get(lo).copied().unwrap_or(0.0);
+            (p.0, sum / (hi - lo).max(1) as f64)
+        })
+        .collect()
 }
 
 fn panel(area: &Area, name: &str, case: &Case) -> Result<()> {
@@ -226,12 +232,12 @@ fn panel(area: &Area, name: &str, case: &Case) -> Result<()> {
     let title = match comparison(case) {
         Some((e, n, lower, _, _, _)) => {
             let change = if lower >= 0.0 { format!("{lower:.1}% lower") } else { format!("{:.1}% higher", -lower) };
-            format!("{name} ({} voxels): held-out L1 exp {e:.4}, nonexp {n:.4} ({change})", case.memory.occupied_voxels)
+            format!("{name}, {} voxels: held-out exp {e:.4}, nonexp {n:.4} ({change})", case.memory.occupied_voxels)
         }
         None => name.to_string(),
     };
     let mut chart = ChartBuilder::on(area)
-        .caption(title, text(19))
+        .caption(title, text(17))
         .margin(14)
         .x_label_area_size(46)
         .y_label_area_size(70)
@@ -241,6 +247,8 @@ fn panel(area: &Area, name: &str, case: &Case) -> Result<()> {
         .x_desc("iteration (Adam step)")
         .y_desc("batch L1 (log)")
         .x_label_formatter(&|v| format!("{v:.0}"))
+        .x_labels(6)
+        .x_max_light_lines(1)
         .y_label_formatter(&|v| super::march::tick125(*v))
         .label_style(text(14))
         .axis_desc_style(text(15))
