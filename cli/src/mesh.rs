@@ -1,5 +1,4 @@
 //! Triangle scenes: loading any Wavefront OBJ and casting rays against it.
-#![allow(dead_code)] // used by voxelize and fit, in progress
 //!
 //! The triangles are the ground truth the prefiltering pipeline fits a volume to: voxelization
 //! asks which voxels they touch and which colour a ray sees, fitting asks whether a segment is

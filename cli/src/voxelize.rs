@@ -285,7 +285,6 @@ fn estimate(
 /// chord hit takes the colour of the lowest-numbered triangle touching it. Every voxel seeds
 /// its own generator from `(seed, voxel index)`, so the result does not depend on the number of
 /// threads. `progress` is called with the number of voxels just finished.
-#[allow(dead_code)] // library API (nonexp fit, tests); the command sizes its progress bar first
 pub fn voxelize(
     mesh: &Mesh,
     caster: &RayCaster,

@@ -28,6 +28,8 @@ use crate::mesh::RayCaster;
 const STREAM_SHUFFLE: u64 = 1 << 40;
 const STREAM_HELDOUT: u64 = 2 << 40;
 const STREAM_TRAIN: u64 = 0;
+/// Segments per parallel task.
+const SLICE: usize = 256;
 
 #[derive(Clone, Debug)]
 pub struct FitOptions {
@@ -136,10 +138,8 @@ impl<'a> Problem<'a> {
         let mut out = Partial::default();
         let mut cs: Vec<Crossing> = Vec::new();
         let mut states = Vec::new();
-        let mut packet: [Vec<Crossing>; LANES] = Default::default();
-        let mut packet_ref = [0.0f64; LANES];
-        let mut lane_states = Vec::new();
-        let mut pending = 0usize;
+        // Non-exponential segments wait here and go through the 8-lane path at the end.
+        let mut waiting: Vec<(Vec<Crossing>, f64)> = Vec::new();
         let inv_voxel = 1.0 / f64::from(self.frame.voxel_size);
         for &(index, slot) in anchors {
             let Some(&voxel) = self.coordinates.get(slot as usize) else { continue };
@@ -149,17 +149,9 @@ impl<'a> Problem<'a> {
             let t_ref = f64::from(reference(self.caster, &self.frame, &seg, rays, &mut r));
             out.reference_s += before.elapsed().as_secs_f64();
             if !options.exponential {
-                // Non-exponential: gather segments into packets of LANES.
-                if let (Some(buf), Some(r)) = (packet.get_mut(pending), packet_ref.get_mut(pending)) {
-                    buf.clear();
-                    crossings(self.structure, &seg, buf);
-                    *r = t_ref;
-                    pending += 1;
-                }
-                if pending == LANES {
-                    run_packet(params, &packet[..pending], &packet_ref[..pending], inv_voxel, grad, &mut lane_states, &mut out);
-                    pending = 0;
-                }
+                let mut buf = Vec::new();
+                crossings(self.structure, &seg, &mut buf);
+                waiting.push((buf, t_ref));
                 continue;
             }
             cs.clear();
@@ -170,8 +162,14 @@ impl<'a> Problem<'a> {
                 out.fallbacks += 1;
             }
         }
-        if pending > 0 {
-            run_packet(params, &packet[..pending], &packet_ref[..pending], inv_voxel, grad, &mut lane_states, &mut out);
+        // Lanes of a packet run in lockstep for the longest of them: packing segments of similar
+        // length together keeps the lanes busy (the order does not change any result).
+        waiting.sort_by_key(|(c, _)| c.len());
+        let mut lane_states = Vec::new();
+        for group in waiting.chunks(LANES) {
+            let segments: Vec<&[Crossing]> = group.iter().map(|(c, _)| c.as_slice()).collect();
+            let references: Vec<f64> = group.iter().map(|(_, r)| *r).collect();
+            run_packet(params, &segments, &references, inv_voxel, grad, &mut lane_states, &mut out);
         }
         out.total_s = start.elapsed().as_secs_f64();
         out
@@ -179,7 +177,9 @@ impl<'a> Problem<'a> {
 
     /// Runs `slice` over `anchors` on all cores.
     fn parallel(&self, params: &Params, anchors: &[(usize, u32)], stream: u64, options: &FitOptions, rays: u32, grad: bool) -> Vec<Partial> {
-        let chunk = anchors.len().div_ceil(4 * rayon::current_num_threads()).max(64);
+        // A fixed slice size, not one derived from the thread count: slices fix the order of
+        // the gradient sums and the packing of lanes, so this keeps results thread-independent.
+        let chunk = SLICE;
         anchors.par_chunks(chunk).map(|a| self.slice(params, a, stream, options, rays, grad)).collect()
     }
 
@@ -287,14 +287,14 @@ impl<'a> Problem<'a> {
 /// in one SIMD packet.
 fn run_packet(
     params: &Params,
-    segments: &[Vec<Crossing>],
+    segments: &[&[Crossing]],
     references: &[f64],
     inv_voxel: f64,
     grad: bool,
     states: &mut Vec<[f32; LANES]>,
     out: &mut Partial,
 ) {
-    let lanes: [&[Crossing]; LANES] = core::array::from_fn(|k| segments.get(k).map_or(&[][..], |v| v.as_slice()));
+    let lanes: [&[Crossing]; LANES] = core::array::from_fn(|k| segments.get(k).copied().unwrap_or(&[]));
     let n = segments.len().min(LANES);
     let t = transmittance_x8(params, &lanes[..n], inv_voxel, states);
     let mut d_t = [0.0f64; LANES];
