@@ -138,8 +138,10 @@ impl<'a> Problem<'a> {
         let mut out = Partial::default();
         let mut cs: Vec<Crossing> = Vec::new();
         let mut states = Vec::new();
-        // Non-exponential segments wait here and go through the 8-lane path at the end.
-        let mut waiting: Vec<(Vec<Crossing>, f64)> = Vec::new();
+        // Non-exponential segments wait here (crossings of all of them in one buffer, no
+        // allocation per segment) and go through the 8-lane path at the end.
+        let mut crossed: Vec<Crossing> = Vec::new();
+        let mut waiting: Vec<(usize, usize, f64)> = Vec::new();
         let inv_voxel = 1.0 / f64::from(self.frame.voxel_size);
         for &(index, slot) in anchors {
             let Some(&voxel) = self.coordinates.get(slot as usize) else { continue };
@@ -149,9 +151,9 @@ impl<'a> Problem<'a> {
             let t_ref = f64::from(reference(self.caster, &self.frame, &seg, rays, &mut r));
             out.reference_s += before.elapsed().as_secs_f64();
             if !options.exponential {
-                let mut buf = Vec::new();
-                crossings(self.structure, &seg, &mut buf);
-                waiting.push((buf, t_ref));
+                let first = crossed.len();
+                crossings(self.structure, &seg, &mut crossed);
+                waiting.push((first, crossed.len() - first, t_ref));
                 continue;
             }
             cs.clear();
@@ -164,12 +166,19 @@ impl<'a> Problem<'a> {
         }
         // Lanes of a packet run in lockstep for the longest of them: packing segments of similar
         // length together keeps the lanes busy (the order does not change any result).
-        waiting.sort_by_key(|(c, _)| c.len());
+        waiting.sort_by_key(|w| w.1);
         let mut lane_states = Vec::new();
         for group in waiting.chunks(LANES) {
-            let segments: Vec<&[Crossing]> = group.iter().map(|(c, _)| c.as_slice()).collect();
-            let references: Vec<f64> = group.iter().map(|(_, r)| *r).collect();
-            run_packet(params, &segments, &references, inv_voxel, grad, &mut lane_states, &mut out);
+            let mut segments: [&[Crossing]; LANES] = [&[]; LANES];
+            let mut references = [0.0f64; LANES];
+            for (k, &(first, len, t_ref)) in group.iter().enumerate() {
+                if let (Some(s), Some(r)) = (segments.get_mut(k), references.get_mut(k)) {
+                    *s = crossed.get(first..first + len).unwrap_or(&[]);
+                    *r = t_ref;
+                }
+            }
+            let n = group.len();
+            run_packet(params, &segments[..n], &references[..n], inv_voxel, grad, &mut lane_states, &mut out);
         }
         out.total_s = start.elapsed().as_secs_f64();
         out
