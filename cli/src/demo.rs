@@ -154,16 +154,16 @@ pub fn run(args: &DemoArgs) -> Result<()> {
     atomic::write(&md_path, accuracy_md(&m).as_bytes())?;
     atomic::write(&acc_csv_path, accuracy_csv(&m).as_bytes())?;
 
-    println!(
+    say!(
         "Inverse kernel tau = f^-1(y, gamma) in f32, {} inputs, errors vs the f64 inverse:",
         m.n_inputs
     );
-    println!(
+    say!(
         "{:<12} {:>9} {:>10} {:>10} {:>11} {:>12}",
         "method", "ns/eval", "max ulp", "median", "non-finite", "round trip"
     );
     for st in &m.stats {
-        println!(
+        say!(
             "{:<12} {:>9.2} {:>10} {:>10} {:>10.2}% {:>12.2e}",
             st.method.label(),
             st.ns_per_eval,
@@ -173,9 +173,9 @@ pub fn run(args: &DemoArgs) -> Result<()> {
             st.max_roundtrip
         );
     }
-    println!("measured in {:.1} s", m.elapsed.as_secs_f64());
+    say!("measured in {:.1} s", m.elapsed.as_secs_f64());
     for p in [&png, &csv, &md_path, &acc_csv_path] {
-        println!("wrote {}", p.display());
+        say!("wrote {}", p.display());
     }
     render_shell(dir)?;
     prefilter(args)
@@ -188,7 +188,7 @@ fn prefilter(args: &DemoArgs) -> Result<()> {
     use crate::fit_cmd::{self, FitArgs, Model};
     let dir = &args.output;
     let n = args.prefilter_res;
-    println!("\nPrefiltering {} at {n}^3: scene -> voxelize -> fit exp and nonexp ({} epochs each)", args.scene, args.prefilter_epochs);
+    say!("\nPrefiltering {} at {n}^3: scene -> voxelize -> fit exp and nonexp ({} epochs each)", args.scene, args.prefilter_epochs);
     let mesh = dir.join("scene.obj");
     crate::scene_cmd::run(&crate::scene_cmd::SceneArgs { name: args.scene.clone(), output: mesh.clone(), seed: 1 })?;
     let grid = dir.join(format!("scene{n}.nxg"));
@@ -213,7 +213,7 @@ fn prefilter(args: &DemoArgs) -> Result<()> {
         };
         let (options, input, report, fitted) = fit_cmd::fit_files(&fit_args, false)?;
         fit_cmd::write_outputs(&fit_args, &options, &input, &report, &fitted)?;
-        println!(
+        say!(
             "{name:<7} held-out L1 {:.5} (from {:.5}), train {:.5}, {:.1} s -> {}",
             report.heldout_l1,
             report.initial_heldout_l1,
@@ -237,7 +237,7 @@ fn prefilter(args: &DemoArgs) -> Result<()> {
     let table = dir.join("prefilter.md");
     atomic::write(&table, convergence::table_md(&results, args.prefilter_epochs, start.elapsed().as_secs_f64()).as_bytes())?;
     for p in [&png, &summary, &table] {
-        println!("wrote {}", p.display());
+        say!("wrote {}", p.display());
     }
     Ok(())
 }
@@ -250,7 +250,7 @@ fn render_shell(dir: &Path) -> Result<()> {
     let grid = shell(128);
     let grid_path = dir.join("shell128.nxg");
     nonexp_simd::format::save(&grid, &grid_path).with_context(|| format!("writing {}", grid_path.display()))?;
-    println!("\nTransmittance of shell(128) ({} occupied voxels), {w}x{h} default camera, exact DDA:", grid.occupied_voxels());
+    say!("\nTransmittance of shell(128) ({} occupied voxels), {w}x{h} default camera, exact DDA:", grid.occupied_voxels());
     let camera = Camera::default();
     for (name, options) in [
         ("transmittance", MarchOptions::exact()),
@@ -261,15 +261,15 @@ fn render_shell(dir: &Path) -> Result<()> {
         let secs = start.elapsed().as_secs_f64();
         let (exr, png) = render_cmd::write_images(&dir.join(format!("{name}.exr")), w, h, &pixels)?;
         let (mean, min, below) = render_cmd::summary(&pixels);
-        println!(
+        say!(
             "{:<18} {:.3} M rays/s, mean T {mean:.4}, min T {min:.4}, {:.1}% of pixels below 1",
             if options.exponential { "exponential" } else { "non-exponential" },
             f64::from(w * h) / secs.max(1e-9) / 1e6,
             100.0 * below
         );
-        println!("wrote {}", exr.display());
-        println!("wrote {}", png.display());
+        say!("wrote {}", exr.display());
+        say!("wrote {}", png.display());
     }
-    println!("wrote {}", grid_path.display());
+    say!("wrote {}", grid_path.display());
     Ok(())
 }

@@ -289,7 +289,7 @@ pub fn write_outputs(args: &FitArgs, options: &FitOptions, grid: &SparseGrid, re
 }
 
 fn print_report(args: &FitArgs, grid: &SparseGrid, report: &FitReport, output: &Path) {
-    println!(
+    say!(
         "fit {}: {} voxels at {}^3, {} epochs ({} steps) in {:.1} s",
         args.model.name(),
         grid.occupied_voxels(),
@@ -298,16 +298,16 @@ fn print_report(args: &FitArgs, grid: &SparseGrid, report: &FitReport, output: &
         report.records.len(),
         report.wall_s
     );
-    println!(
+    say!(
         "  L1: train {:.5}  held-out {:.5} (from {:.5} before fitting)",
         report.train_l1, report.heldout_l1, report.initial_heldout_l1
     );
-    println!(
+    say!(
         "  {:.0}% of thread time in ray casting; {:.2}% of segments needed the adjoint's fallback",
         100.0 * report.reference_share,
         100.0 * report.fallback_share
     );
-    println!("  wrote {}", output.display());
+    say!("  wrote {}", output.display());
 }
 
 pub fn run(args: &FitArgs) -> Result<()> {
@@ -315,7 +315,7 @@ pub fn run(args: &FitArgs) -> Result<()> {
     write_outputs(args, &options, &grid, &report, &fitted)?;
     print_report(args, &grid, &report, &args.output);
     for path in [&args.log, &args.summary].into_iter().flatten() {
-        println!("  wrote {}", path.display());
+        say!("  wrote {}", path.display());
     }
     Ok(())
 }

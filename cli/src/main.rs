@@ -3,6 +3,23 @@
 //! Each subcommand lives in its own module; this file only parses arguments, dispatches and
 //! turns errors into exit statuses (0 success, 1 runtime failure, 2 usage or input error).
 
+/// `println!` for reports: a closed pipe (`nonexp fit ... | head`) ends the output quietly
+/// instead of panicking; the work and its files are already done.
+macro_rules! say {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stdout(), $($arg)*);
+    }};
+}
+
+/// `print!` with the same rule as [`say!`].
+macro_rules! say_raw {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        let _ = write!(std::io::stdout(), $($arg)*);
+    }};
+}
+
 mod atomic;
 mod bench_cmd;
 mod chart;

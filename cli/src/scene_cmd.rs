@@ -89,7 +89,7 @@ pub fn run(args: &SceneArgs) -> Result<()> {
     // The MTL first, so an OBJ on disk never names a missing material library.
     crate::atomic::write(&mtl, scene.to_mtl().as_bytes())?;
     crate::atomic::write(obj, scene.to_obj(&mtl_name).as_bytes())?;
-    println!(
+    say!(
         "{}: {} triangles, {} vertices, {} materials -> {}, {}",
         args.name,
         scene.triangle_count(),

@@ -168,6 +168,6 @@ pub fn run(args: &VoxelizeArgs) -> Result<()> {
     let file_bytes = fs::metadata(&args.output)
         .with_context(|| format!("reading the size of {}", args.output.display()))?
         .len();
-    print!("{}", report(&mesh, &grid, &p, &args.output, file_bytes, [loaded, occupied - loaded, chords - occupied, start.elapsed().as_secs_f64()]));
+    say_raw!("{}", report(&mesh, &grid, &p, &args.output, file_bytes, [loaded, occupied - loaded, chords - occupied, start.elapsed().as_secs_f64()]));
     Ok(())
 }

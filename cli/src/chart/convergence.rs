@@ -328,9 +328,9 @@ pub fn run(args: &ConvergenceArgs) -> Result<()> {
     atomic::write(&md, md_text.as_bytes())?;
     atomic::write(&table, table_csv(&results).as_bytes())?;
     atomic::write(&png, &render_png(&results, args.res, args.epochs)?)?;
-    print!("{md_text}");
+    say_raw!("{md_text}");
     for p in [&png, &csv, &md, &table] {
-        println!("wrote {}", p.display());
+        say!("wrote {}", p.display());
     }
     Ok(())
 }
