@@ -7,7 +7,6 @@ use std::time::Instant;
 
 use anyhow::Result;
 use clap::Args;
-use plotters::coord::Shift;
 use plotters::prelude::*;
 
 use crate::atomic;
@@ -186,16 +185,12 @@ pub fn table_md(results: &[SceneResult], epochs: u32, elapsed: f64) -> String {
     s
 }
 
-type Area<'a> = DrawingArea<BitMapBackend<'a>, Shift>;
+use super::{text, Area};
 
-const NONEXP: RGBColor = RGBColor(0, 84, 200);
-const EXP: RGBColor = RGBColor(220, 110, 0);
+use super::{EXP, NONEXP};
 const WIDTH: u32 = 1800;
 const HEIGHT: u32 = 1100;
 
-fn text(size: u32) -> TextStyle<'static> {
-    (font::FAMILY, f64::from(size)).into_font().color(&BLACK)
-}
 
 /// Centred moving average over `window` points (the paper's thick lines average 40
 /// iterations); centred so the smooth curve does not lag the raw one.

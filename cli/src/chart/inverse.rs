@@ -6,7 +6,6 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
-use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::colors::colormaps::ViridisRGB;
 
@@ -51,11 +50,8 @@ const NO_INPUT: RGBColor = RGBColor(255, 255, 255);
 /// Floor of panel A's log axis (errors of exactly 0 are drawn there).
 const FLOOR: f64 = 1e-2;
 
-type Area<'a> = DrawingArea<BitMapBackend<'a>, Shift>;
+use super::{text, Area};
 
-fn text(size: u32) -> TextStyle<'static> {
-    (font::FAMILY, f64::from(size)).into_font().color(&BLACK)
-}
 
 fn method_color(m: Method) -> RGBColor {
     match m {

@@ -11,7 +11,6 @@ use clap::Args;
 use nonexp_simd::grid::SparseGrid;
 use nonexp_simd::march::{transmittance_many_serial, MarchOptions, Mode};
 use nonexp_simd::scenes::{camera_segments, random_segments, shell, Camera};
-use plotters::coord::Shift;
 use plotters::prelude::*;
 use rayon::prelude::*;
 
@@ -355,14 +354,10 @@ pub fn csv(m: &MarchMeasurement) -> String {
     s
 }
 
-type Area<'a> = DrawingArea<BitMapBackend<'a>, Shift>;
+use super::{text, Area};
 
-fn text(size: u32) -> TextStyle<'static> {
-    (font::FAMILY, f64::from(size)).into_font().color(&BLACK)
-}
 
-const NONEXP: RGBColor = RGBColor(0, 84, 200);
-const EXP: RGBColor = RGBColor(220, 110, 0);
+use super::{EXP, NONEXP};
 const WIDTH: u32 = 1800;
 const HEIGHT: u32 = 1060;
 /// Errors below this are drawn on it (exact zeros).

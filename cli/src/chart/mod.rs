@@ -71,6 +71,19 @@ pub fn run(cmd: &ChartCommand) -> anyhow::Result<()> {
     }
 }
 
+/// A drawing area of a chart bitmap.
+pub type Area<'a> = plotters::prelude::DrawingArea<plotters::prelude::BitMapBackend<'a>, plotters::coord::Shift>;
+
+/// Chart text in the embedded font.
+pub fn text(size: u32) -> plotters::style::TextStyle<'static> {
+    use plotters::style::IntoFont as _;
+    (crate::font::FAMILY, f64::from(size)).into_font().color(&plotters::style::BLACK)
+}
+
+/// The two models' colours in every chart.
+pub const NONEXP: plotters::style::RGBColor = plotters::style::RGBColor(0, 84, 200);
+pub const EXP: plotters::style::RGBColor = plotters::style::RGBColor(220, 110, 0);
+
 /// An 8-bit RGB PNG of a rendered chart bitmap.
 pub fn rgb_png(width: u32, height: u32, pixels: &[u8]) -> anyhow::Result<Vec<u8>> {
     use anyhow::Context;
