@@ -213,6 +213,16 @@ fn smoothed(points: &[(f64, f64)], window: usize) -> Vec<(f64, f64)> {
         .collect()
 }
 
+/// 1-2-5 ticks, or five log-spaced ones where the range holds fewer than three of those (a
+/// loss that moves by less than a factor of two still gets a labelled axis).
+fn y_ticks(lo: f64, hi: f64) -> Vec<f64> {
+    let ticks = super::march::ticks125(lo, hi);
+    if ticks.len() >= 3 {
+        return ticks;
+    }
+    (0..5).map(|i| lo * (hi / lo).powf((f64::from(i) + 0.5) / 5.0)).collect()
+}
+
 fn panel(area: &Area, name: &str, case: &Case) -> Result<()> {
     let points = |exponential: bool| -> Vec<(f64, f64)> {
         case.fit(exponential)
@@ -236,7 +246,7 @@ fn panel(area: &Area, name: &str, case: &Case) -> Result<()> {
         .margin(14)
         .x_label_area_size(46)
         .y_label_area_size(70)
-        .build_cartesian_2d(0.0..x1, (y0..y1).log_scale().with_key_points(super::march::ticks125(y0, y1)))?;
+        .build_cartesian_2d(0.0..x1, (y0..y1).log_scale().with_key_points(y_ticks(y0, y1)))?;
     chart
         .configure_mesh()
         .x_desc("iteration (Adam step)")
@@ -244,7 +254,7 @@ fn panel(area: &Area, name: &str, case: &Case) -> Result<()> {
         .x_label_formatter(&|v| format!("{v:.0}"))
         .x_labels(6)
         .x_max_light_lines(1)
-        .y_label_formatter(&|v| super::march::tick125(*v))
+        .y_label_formatter(&|v| if *v >= 0.01 { format!("{v:.3}") } else { format!("{v:.1e}") })
         .label_style(text(14))
         .axis_desc_style(text(15))
         .light_line_style(RGBColor(240, 240, 240))
