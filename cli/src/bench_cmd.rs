@@ -466,10 +466,10 @@ fn run_headline(args: &BenchArgs) -> Result<()> {
     root.insert("elapsed_s".into(), json!(elapsed));
 
     if args.json {
-        println!("{}", Value::Object(root));
+        say!("{}", Value::Object(root));
         return Ok(());
     }
-    println!(
+    say!(
         "nonexp bench: ratios of median pass times, {passes} alternating passes per variant{}",
         if quick {
             " (--quick: tiny workloads, not meaningful)"
@@ -477,7 +477,7 @@ fn run_headline(args: &BenchArgs) -> Result<()> {
             ""
         }
     );
-    println!(
+    say!(
         "{:<38} {:>7} {:>7}  {:<44} workload",
         "comparison", "ratio", "(best)", "per variant (median)"
     );
@@ -487,7 +487,7 @@ fn run_headline(args: &BenchArgs) -> Result<()> {
             .iter()
             .map(|(name, m, _)| format!("{name} {:.2} Mseg/s", c.segments as f64 / m / 1e6))
             .collect();
-        println!(
+        say!(
             "{:<38} {:>6.2}x {:>6.2}x  {:<44} {}",
             c.key,
             c.ratio,
@@ -496,7 +496,7 @@ fn run_headline(args: &BenchArgs) -> Result<()> {
             c.description
         );
     }
-    println!(
+    say!(
         "{:<38} {:>6.2}x {:>6.2}x  {:<44} {} inputs, 1 thread",
         "inverse_vs_newton5",
         inverse_ratio,
@@ -508,15 +508,15 @@ fn run_headline(args: &BenchArgs) -> Result<()> {
         ),
         n_inverse
     );
-    println!();
-    println!("voxel steps per second (steps from count_many, untimed):");
+    say!();
+    say!("voxel steps per second (steps from count_many, untimed):");
     for c in &cases {
         let parts: Vec<String> = c
             .variants
             .iter()
             .map(|(name, m, _)| format!("{name} {:.1} M", c.counts.voxel_steps as f64 / m / 1e6))
             .collect();
-        println!(
+        say!(
             "  {:<36} {} voxel + {} brick steps per pass: {}",
             c.key,
             c.counts.voxel_steps,
@@ -524,9 +524,9 @@ fn run_headline(args: &BenchArgs) -> Result<()> {
             parts.join(", ")
         );
     }
-    println!();
-    println!("cpu: {}", cpu_line(&cpu));
-    println!(
+    say!();
+    say!("cpu: {}", cpu_line(&cpu));
+    say!(
         "threads: global pool {}, available parallelism {}; measured in {elapsed:.1} s",
         rayon::current_num_threads(),
         std::thread::available_parallelism().map_or(0, std::num::NonZeroUsize::get)
@@ -663,16 +663,16 @@ fn run_files(
             "variants": Value::Object(variants),
             "cpu": cpu_json(),
         });
-        println!("{j}");
+        say!("{j}");
         return Ok(());
     }
-    println!(
+    say!(
         "grid={} n={} occupied_voxels={} segments={n} repeat={passes} model=exact-dda-{model}",
         grid_path.display(),
         grid.resolution(),
         grid.occupied_voxels()
     );
-    println!(
+    say!(
         "per_pass: voxel_steps={} brick_steps={} dense_voxels_crossed={crossed} sum_T={sum_t:.8} max|packet-scalar|={max_diff:e} parallel_matches_serial={}",
         counts.voxel_steps,
         counts.brick_steps,
@@ -680,7 +680,7 @@ fn run_files(
     );
     for (var, th) in v.iter().zip([1, 1, threads, threads]) {
         let m = var.median();
-        println!(
+        say!(
             "{:<8} threads={th} median_pass_s={m:.6} best_pass_s={:.6} segments_per_s={:.4e} voxel_steps_per_s={:.4e} dda_steps_per_s={:.4e} dense_crossings_per_s={:.4e}",
             var.name,
             min(&var.times),

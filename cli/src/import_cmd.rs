@@ -129,6 +129,6 @@ pub fn run(args: &ImportArgs) -> Result<()> {
         atomic::write(path, &dense)?;
         text.push_str(&format!("vol              {} ({} B)\n", path.display(), dense.len()));
     }
-    print!("{text}");
+    say_raw!("{text}");
     Ok(())
 }

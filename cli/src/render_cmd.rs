@@ -367,9 +367,9 @@ pub fn run(args: &RenderArgs) -> Result<()> {
         (Some(s), false) => format!("fixed step {s} voxels (trilinear), non-exponential"),
         (Some(s), true) => format!("fixed step {s} voxels (trilinear), exponential"),
     };
-    println!("grid        {}", grid_input::describe(&grid));
-    println!("model       {model}");
-    println!(
+    say!("grid        {}", grid_input::describe(&grid));
+    say!("model       {model}");
+    say!(
         "camera      eye ({}, {}, {}), target ({}, {}, {}), fov {} deg, length {}",
         camera.eye[0],
         camera.eye[1],
@@ -380,17 +380,17 @@ pub fn run(args: &RenderArgs) -> Result<()> {
         camera.vfov_degrees,
         camera.length
     );
-    println!("resolution  {width}x{height} ({rays} rays)");
-    println!(
+    say!("resolution  {width}x{height} ({rays} rays)");
+    say!(
         "time        {elapsed:.4} s on {threads} threads, {:.3} M rays/s",
         rays / elapsed.max(1e-9) / 1e6
     );
-    println!(
+    say!(
         "T           mean {mean:.4}, min {min:.4}, {:.1}% of pixels below 1",
         100.0 * below
     );
-    println!("wrote {}", exr_path.display());
-    println!("wrote {}", png_path.display());
+    say!("wrote {}", exr_path.display());
+    say!("wrote {}", png_path.display());
     Ok(())
 }
 

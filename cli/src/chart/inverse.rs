@@ -531,7 +531,7 @@ pub fn run(args: &InverseArgs) -> Result<()> {
     let m = measure::measure(args.measure.options());
     let (png_path, csv) = write(&m, &args.output)?;
     for st in &m.stats {
-        println!(
+        say!(
             "{:<12} {:>7.2} ns/eval  max {:>9} ulp  median {:>6} ulp  non-finite {:>6.2}%",
             st.method.label(),
             st.ns_per_eval,
@@ -540,8 +540,8 @@ pub fn run(args: &InverseArgs) -> Result<()> {
             100.0 * st.nonfinite_fraction
         );
     }
-    println!("wrote {}", png_path.display());
-    println!("wrote {}", csv.display());
+    say!("wrote {}", png_path.display());
+    say!("wrote {}", csv.display());
     Ok(())
 }
 

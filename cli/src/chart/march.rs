@@ -667,7 +667,7 @@ pub fn run(args: &MarchArgs) -> Result<()> {
         args.passes,
         args.seed,
     );
-    println!(
+    say!(
         "{:<7} {:<7} {:<10} {:>10} {:>12} {:>12}",
         "set", "model", "method", "ns/ray", "mean err", "max err"
     );
@@ -675,7 +675,7 @@ pub fn run(args: &MarchArgs) -> Result<()> {
         let method = r
             .step
             .map_or("exact DDA".to_string(), |h| format!("step {h}"));
-        println!(
+        say!(
             "{:<7} {:<7} {:<10} {:>10.1} {:>12.3e} {:>12.3e}",
             r.set,
             r.model(),
@@ -686,8 +686,8 @@ pub fn run(args: &MarchArgs) -> Result<()> {
         );
     }
     let (png, csv) = write(&m, &args.output)?;
-    println!("measured in {:.1} s", m.elapsed);
-    println!("wrote {}", png.display());
-    println!("wrote {}", csv.display());
+    say!("measured in {:.1} s", m.elapsed);
+    say!("wrote {}", png.display());
+    say!("wrote {}", csv.display());
     Ok(())
 }
