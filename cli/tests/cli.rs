@@ -413,3 +413,22 @@ fn tiny_and_huge_results_use_an_exponent_and_round_trip() {
     let w = kernel(&["lambert-w0", "--f64"], "1e300\n");
     assert!((parse_f64(&w[0]) - 684.247_208_629_760_8).abs() < 1e-12, "{w:?}");
 }
+
+/// A report into a pipe the reader has already closed (`nonexp scene ... | head -0`) ends
+/// quietly with success instead of a panic: the work and its files are done by then.
+#[test]
+fn a_closed_stdout_pipe_is_not_a_failure() {
+    let dir = tempfile::tempdir().unwrap();
+    let obj = dir.path().join("p.obj");
+    let mut child = std::process::Command::new(common::BIN)
+        .args(["scene", "plane", "-o", obj.to_str().unwrap()])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(child.stdout.take()); // close the read end before the report is printed
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success() && !err.contains("panicked"), "status {:?}: {err}", out.status);
+    assert!(obj.exists());
+}
