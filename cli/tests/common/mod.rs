@@ -22,7 +22,10 @@ pub fn run_with_input(args: &[&str], stdin: &str) -> Output {
         .spawn()
         .unwrap_or_else(|e| panic!("cannot start {BIN}: {e}"));
     if let Some(mut input) = child.stdin.take() {
-        input.write_all(stdin.as_bytes()).unwrap();
+        // A run that fails before reading its input (a bad GRID, say) closes the pipe first.
+        if let Err(e) = input.write_all(stdin.as_bytes()) {
+            assert_eq!(e.kind(), std::io::ErrorKind::BrokenPipe, "writing stdin: {e}");
+        }
     }
     child.wait_with_output().unwrap()
 }
