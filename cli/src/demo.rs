@@ -33,7 +33,7 @@ Accuracy: error of tau in ulp of f32 against the f64 inverse of the same f32 inp
 median), the fraction of NaN/inf results, and the largest round-trip error |f(tau) - y| \
 (absolute, f evaluated in f64 at the f32 tau, over finite results). Cost: ns per evaluation, \
 median of R timed runs in this process on one core. Prints a summary and the paths written. \
-Takes about half a minute in a release build (most of it the two fits). Exit status 0 on success, 2 on bad arguments, 1 if a \
+Takes about ten seconds in a release build (most of it the two fits). Exit status 0 on success, 2 on bad arguments, 1 if a \
 file cannot be written.";
 
 #[derive(Args, Debug)]
