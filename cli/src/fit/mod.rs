@@ -17,6 +17,7 @@ use std::time::Instant;
 use anyhow::Result;
 use nonexp_simd::grid::{GridBuilder, SparseGrid};
 use nonexp_simd::march::{crossings, Crossing};
+use nonexp_simd::scenes::SplitMix64;
 use rayon::prelude::*;
 
 use self::adam::Adam;
@@ -94,6 +95,12 @@ pub struct FitReport {
     pub segments_per_epoch: usize,
 }
 
+/// Segments never trained on, with references cast once.
+struct Heldout {
+    anchors: Vec<(usize, u32)>,
+    references: Vec<f64>,
+}
+
 /// What one slice of a batch returns.
 #[derive(Default)]
 struct Partial {
@@ -131,9 +138,18 @@ impl<'a> Problem<'a> {
         Params::new(log_depth, vec![1.0; self.coordinates.len()])
     }
 
+    /// The segment anchored at voxel `slot` for draw `index` of `stream`, and the generator
+    /// its reference continues from (so a reference computed once is the one `slice` would get).
+    fn segment(&self, seed: u64, stream: u64, index: usize, slot: u32) -> Option<([f32; 6], SplitMix64)> {
+        let &voxel = self.coordinates.get(slot as usize)?;
+        let mut r = rng(seed, stream, index as u64);
+        Some((anchored_segment(&self.frame, voxel, &mut r), r))
+    }
+
     /// Loss and gradient contributions of the segments anchored at `anchors` (slots), with
-    /// random numbers from `stream`.
-    fn slice(&self, params: &Params, anchors: &[(usize, u32)], stream: u64, options: &FitOptions, rays: u32, grad: bool) -> Partial {
+    /// random numbers from `stream`; `known` holds their references where already cast.
+    #[allow(clippy::too_many_arguments)]
+    fn slice(&self, params: &Params, anchors: &[(usize, u32)], known: Option<&[f64]>, stream: u64, options: &FitOptions, rays: u32, grad: bool) -> Partial {
         let start = Instant::now();
         let mut out = Partial::default();
         let mut cs: Vec<Crossing> = Vec::new();
@@ -143,13 +159,17 @@ impl<'a> Problem<'a> {
         let mut crossed: Vec<Crossing> = Vec::new();
         let mut waiting: Vec<(usize, usize, f64)> = Vec::new();
         let inv_voxel = 1.0 / f64::from(self.frame.voxel_size);
-        for &(index, slot) in anchors {
-            let Some(&voxel) = self.coordinates.get(slot as usize) else { continue };
-            let mut r = rng(options.seed, stream, index as u64);
-            let seg = anchored_segment(&self.frame, voxel, &mut r);
-            let before = Instant::now();
-            let t_ref = f64::from(reference(self.caster, &self.frame, &seg, rays, &mut r));
-            out.reference_s += before.elapsed().as_secs_f64();
+        for (i, &(index, slot)) in anchors.iter().enumerate() {
+            let Some((seg, mut r)) = self.segment(options.seed, stream, index, slot) else { continue };
+            let t_ref = match known.and_then(|k| k.get(i)) {
+                Some(&t_ref) => t_ref,
+                None => {
+                    let before = Instant::now();
+                    let t_ref = f64::from(reference(self.caster, &self.frame, &seg, rays, &mut r));
+                    out.reference_s += before.elapsed().as_secs_f64();
+                    t_ref
+                }
+            };
             if !options.exponential {
                 let first = crossed.len();
                 crossings(self.structure, &seg, &mut crossed);
@@ -184,22 +204,42 @@ impl<'a> Problem<'a> {
         out
     }
 
-    /// Runs `slice` over `anchors` on all cores.
-    fn parallel(&self, params: &Params, anchors: &[(usize, u32)], stream: u64, options: &FitOptions, rays: u32, grad: bool) -> Vec<Partial> {
+    /// Runs `slice` over `anchors` (with their `known` references, if any) on all cores.
+    #[allow(clippy::too_many_arguments)]
+    fn parallel(&self, params: &Params, anchors: &[(usize, u32)], known: Option<&[f64]>, stream: u64, options: &FitOptions, rays: u32, grad: bool) -> Vec<Partial> {
         // A fixed slice size, not one derived from the thread count: slices fix the order of
         // the gradient sums and the packing of lanes, so this keeps results thread-independent.
-        let chunk = SLICE;
-        anchors.par_chunks(chunk).map(|a| self.slice(params, a, stream, options, rays, grad)).collect()
+        match known {
+            Some(k) => anchors
+                .par_chunks(SLICE)
+                .zip(k.par_chunks(SLICE))
+                .map(|(a, k)| self.slice(params, a, Some(k), stream, options, rays, grad))
+                .collect(),
+            None => anchors.par_chunks(SLICE).map(|a| self.slice(params, a, None, stream, options, rays, grad)).collect(),
+        }
     }
 
-    /// Mean held-out loss on segments from the held-out stream.
-    pub fn heldout_l1(&self, params: &Params, options: &FitOptions) -> f64 {
+    /// The held-out segments (from their own stream) and their references, cast once for the
+    /// losses before and after the fit.
+    fn heldout_set(&self, options: &FitOptions) -> Heldout {
         let n = options.heldout_segments.max(1);
         let m = self.coordinates.len() as u64;
         let anchors: Vec<(usize, u32)> =
             (0..n).map(|i| (i, (rng(options.seed, STREAM_HELDOUT + 1, i as u64).next_u64() % m.max(1)) as u32)).collect();
-        let parts = self.parallel(params, &anchors, STREAM_HELDOUT, options, options.heldout_rays, false);
-        parts.iter().map(|p| p.loss).sum::<f64>() / n as f64
+        let references = anchors
+            .par_iter()
+            .map(|&(index, slot)| match self.segment(options.seed, STREAM_HELDOUT, index, slot) {
+                Some((seg, mut r)) => f64::from(reference(self.caster, &self.frame, &seg, options.heldout_rays, &mut r)),
+                None => 1.0,
+            })
+            .collect();
+        Heldout { anchors, references }
+    }
+
+    /// Mean loss on the held-out set.
+    fn heldout_l1(&self, params: &Params, set: &Heldout, options: &FitOptions) -> f64 {
+        let parts = self.parallel(params, &set.anchors, Some(&set.references), STREAM_HELDOUT, options, options.heldout_rays, false);
+        parts.iter().map(|p| p.loss).sum::<f64>() / set.anchors.len().max(1) as f64
     }
 
     /// Fits; `progress(epoch, last batch loss)` is called after every step.
@@ -207,7 +247,8 @@ impl<'a> Problem<'a> {
         let start = Instant::now();
         let m = self.coordinates.len();
         let mut params = self.initial_params();
-        let initial_heldout_l1 = self.heldout_l1(&params, options);
+        let heldout = self.heldout_set(options);
+        let initial_heldout_l1 = self.heldout_l1(&params, &heldout, options);
         let mut adam_depth = Adam::new(m);
         let mut adam_gamma = Adam::new(m);
         let batch = options.batch.max(1);
@@ -225,7 +266,7 @@ impl<'a> Problem<'a> {
             let anchors: Vec<(usize, u32)> = order.iter().map(|&slot| (slot as usize, slot)).collect();
             let mut epoch_loss = 0.0;
             for batch_anchors in anchors.chunks(batch) {
-                let parts = self.parallel(&params, batch_anchors, STREAM_TRAIN + u64::from(epoch), options, options.jitter_rays, true);
+                let parts = self.parallel(&params, batch_anchors, None, STREAM_TRAIN + u64::from(epoch), options, options.jitter_rays, true);
                 grad_depth.iter_mut().for_each(|g| *g = 0.0);
                 grad_gamma.iter_mut().for_each(|g| *g = 0.0);
                 let mut loss = 0.0;
@@ -258,7 +299,7 @@ impl<'a> Problem<'a> {
             }
             train_l1 = epoch_loss / m.max(1) as f64;
         }
-        let heldout_l1 = self.heldout_l1(&params, options);
+        let heldout_l1 = self.heldout_l1(&params, &heldout, options);
         FitReport {
             params,
             records,
