@@ -42,6 +42,7 @@ mod scene;
 mod scene_cmd;
 mod sweep;
 mod transmittance_cmd;
+mod vec3;
 mod voxelize;
 mod voxelize_cmd;
 

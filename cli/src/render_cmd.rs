@@ -18,6 +18,7 @@ use crate::atomic;
 use crate::error::UsageError;
 use crate::grid_input;
 use crate::progress::Progress;
+use crate::vec3::{cross, sub};
 
 pub const LONG_ABOUT: &str = "\
 Render the transmittance through a grid as seen by a pinhole camera: one ray segment per pixel \
@@ -131,20 +132,11 @@ pub fn camera_for(grid: &SparseGrid, args: &RenderArgs) -> Result<Camera> {
     Ok(cam)
 }
 
-fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
-}
-fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [
-        a[1] * b[2] - a[2] * b[1],
-        a[2] * b[0] - a[0] * b[2],
-        a[0] * b[1] - a[1] * b[0],
-    ]
-}
 fn norm(a: [f64; 3]) -> f64 {
-    (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt()
+    crate::vec3::dot(a, a).sqrt()
 }
-fn normalize(a: [f64; 3]) -> [f64; 3] {
+/// `a / |a|` by division (the camera's historical rounding; `vec3::normalize` multiplies).
+fn unit(a: [f64; 3]) -> [f64; 3] {
     let l = norm(a);
     a.map(|c| c / l)
 }
@@ -169,7 +161,7 @@ fn check_camera(c: &Camera) -> Result<()> {
             "error: --eye and --target are the same point".to_string(),
         ));
     }
-    let side = cross(normalize(fwd), c.up);
+    let side = cross(unit(fwd), c.up);
     let up_ok = norm(c.up) > 0.0 && norm(side) > 1e-9 * norm(c.up);
     if !up_ok {
         return Err(usage(
@@ -182,15 +174,15 @@ fn check_camera(c: &Camera) -> Result<()> {
 /// The segments of image row `row`, exactly as `scenes::camera_segments` computes them
 /// (so a band of rows needs no full-image segment array).
 pub fn row_segments(width: u32, height: u32, camera: &Camera, row: u32, out: &mut Vec<[f32; 6]>) {
-    let fwd = normalize(sub(camera.target, camera.eye));
-    let right = normalize(cross(fwd, camera.up));
+    let fwd = unit(sub(camera.target, camera.eye));
+    let right = unit(cross(fwd, camera.up));
     let upv = cross(right, fwd);
     let th = (camera.vfov_degrees.to_radians() / 2.0).tan();
     let (w, h) = (f64::from(width), f64::from(height));
     let py = (1.0 - (f64::from(row) + 0.5) / h * 2.0) * th;
     for col in 0..width {
         let px = ((f64::from(col) + 0.5) / w * 2.0 - 1.0) * th * w / h;
-        let d = normalize([0, 1, 2].map(|a| fwd[a] + px * right[a] + py * upv[a]));
+        let d = unit([0, 1, 2].map(|a| fwd[a] + px * right[a] + py * upv[a]));
         let e = camera.eye;
         let b = [0, 1, 2].map(|a| e[a] + camera.length * d[a]);
         out.push([

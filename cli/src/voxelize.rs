@@ -12,6 +12,7 @@ use nonexp_simd::scenes::SplitMix64;
 use rayon::prelude::*;
 
 use crate::mesh::{Mesh, RayCaster};
+use crate::vec3::{cross, dot, sub};
 
 /// Where the `n^3` grid sits in world space.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -47,18 +48,6 @@ pub fn placement(bounds: ([f32; 3], [f32; 3]), n: u32) -> Placement {
         voxel_size: (edge / f64::from(n)) as f32,
         resolution: n,
     }
-}
-
-fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
-}
-
-fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
-}
-
-fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 }
 
 /// Whether the triangle and the closed box (centre, half extents) share a point: the
