@@ -12,7 +12,6 @@ use nonexp_simd::grid::{ChannelData, SparseGrid};
 
 use crate::atomic;
 use crate::error::UsageError;
-use crate::atomic::same_file;
 use crate::mesh::{Mesh, RayCaster};
 use crate::progress::Progress;
 use crate::voxelize::{occupied_with_triangle, placement, voxelize_occupied, Placement, VoxelizeOptions};
@@ -87,16 +86,7 @@ fn check_args(args: &VoxelizeArgs) -> Result<()> {
     if args.rays_per_voxel == 0 {
         return Err(usage("--rays-per-voxel must be at least 1".to_string()));
     }
-    if args.output.is_dir() {
-        return Err(usage(format!("{}: is a directory, expected a file path (-o)", args.output.display())));
-    }
-    if same_file(&args.output, &args.mesh) {
-        return Err(usage(format!(
-            "refusing to overwrite the mesh {} with -o {}",
-            args.mesh.display(),
-            args.output.display()
-        )));
-    }
+    atomic::check_paths(&[("MESH", args.mesh.as_path())], &[("-o", args.output.as_path())])?;
     Ok(())
 }
 
