@@ -23,7 +23,9 @@ where the grid sits; its sigma_t is the starting point, gamma starts at 1.
 Loss: mean |T(x, y) - T_ref(x, y)| (L1) over random segments 20 voxels long through occupied \
 voxels: each epoch every occupied voxel anchors one fresh segment (a uniform point in it, a \
 uniform direction, the point uniform along the segment). T is the grid's transmittance by the \
-exact voxel DDA (telescoping steps for nonexp, Beer-Lambert for exp); T_ref is the fraction of \
+exact voxel DDA (telescoping steps for nonexp, Beer-Lambert for exp), or with --march STEP by \
+fixed steps of STEP voxels through the trilinearly interpolated field (the paper's estimator, \
+what 'nonexp transmittance --march STEP' computes; gradients reach all eight corners); T_ref is the fraction of \
 --jitter-rays copies of the segment, shifted perpendicular to it by a Gaussian of standard \
 deviation s/6 (s = voxel size), that no triangle blocks (a BVH over the triangles).
 
@@ -41,7 +43,7 @@ Outputs: FITTED, a grid file with the same voxels and placement, the fitted sigm
 iteration,epoch,batch_l1 (one row per Adam step, loss before the step); --summary writes JSON \
 with model, epochs, iterations, train_l1 (mean over the last epoch), heldout_l1, \
 initial_heldout_l1, wall_s, occupied_voxels, resolution, segments_per_epoch, batch, lr_depth, \
-lr_gamma, lr_final, jitter_rays, heldout_segments, heldout_rays, seed, threads, \
+lr_gamma, lr_final, jitter_rays, heldout_segments, heldout_rays, seed, march, threads, \
 reference_share (thread time in ray casting), fallback_share. All files are written \
 atomically, after the fit; inputs are never overwritten.
 
@@ -111,6 +113,10 @@ pub struct FitArgs {
     /// Seed of every random stream.
     #[arg(long, default_value_t = FitOptions::default().seed)]
     pub seed: u64,
+    /// March fixed steps of STEP voxels with trilinear interpolation (the paper's estimator)
+    /// instead of the exact voxel DDA.
+    #[arg(long, value_name = "STEP")]
+    pub march: Option<f32>,
 }
 
 impl FitArgs {
@@ -133,6 +139,7 @@ impl FitArgs {
             heldout: d.heldout_segments,
             heldout_rays: d.heldout_rays,
             seed: d.seed,
+            march: d.march,
         }
     }
 }
@@ -163,6 +170,11 @@ impl FitArgs {
                 return Err(usage(format!("{flag} must be in 1..=4096, got {v}")));
             }
         }
+        if let Some(h) = self.march {
+            if !(h.is_finite() && (0.01..=64.0).contains(&h)) {
+                return Err(usage(format!("--march must be a step of 0.01 to 64 voxels, got {h}")));
+            }
+        }
         if self.epochs > 1_000_000 {
             return Err(usage(format!("--epochs must be at most 1000000, got {}", self.epochs)));
         }
@@ -177,6 +189,7 @@ impl FitArgs {
             heldout_segments: self.heldout,
             heldout_rays: self.heldout_rays,
             seed: self.seed,
+            march: self.march,
         })
     }
 
@@ -235,6 +248,7 @@ pub fn summary_json(args: &FitArgs, options: &FitOptions, grid: &SparseGrid, rep
         "heldout_segments": options.heldout_segments,
         "heldout_rays": options.heldout_rays,
         "seed": options.seed,
+        "march": options.march.map_or(serde_json::Value::from("exact"), |h| serde_json::Value::from(f64::from(h))),
         "threads": rayon::current_num_threads(),
         "reference_share": report.reference_share,
         "fallback_share": report.fallback_share,

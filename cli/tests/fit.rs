@@ -105,6 +105,45 @@ fn fitting_lowers_the_loss_and_keeps_the_grid_structure() -> Result<()> {
     Ok(())
 }
 
+/// `--march STEP` fits through the fixed-step trilinear estimator: the fit lowers the held-out
+/// loss clearly, the summary names the estimator, the results differ from the exact DDA's,
+/// and a step that is not positive is refused.
+#[test]
+fn fixed_step_fits_lower_the_loss_and_say_so() -> Result<()> {
+    let dir = tempfile::tempdir()?;
+    let (mesh, grid) = small_case(dir.path())?;
+    let mut results = Vec::new();
+    for march in [None, Some("0.5")] {
+        for model in ["nonexp", "exp"] {
+            let out = dir.path().join(format!("{model}{}.nxg", march.unwrap_or("x")));
+            let summary = dir.path().join(format!("{model}{}.json", march.unwrap_or("x")));
+            let mut args = fit_args(&grid, &mesh, model, &out);
+            args.extend(["--summary", s(&summary)]);
+            if let Some(h) = march {
+                args.extend(["--march", h]);
+            }
+            let o = run(&args);
+            ensure!(o.status.success(), "{model} {march:?}: {}", stderr(&o));
+            let v = json(&summary)?;
+            let (heldout, before) = (number(&v, "heldout_l1")?, number(&v, "initial_heldout_l1")?);
+            ensure!(heldout < 0.8 * before, "{model} {march:?}: held-out {heldout} vs {before} before fitting");
+            match march {
+                Some(_) => ensure!(number(&v, "march")? == 0.5, "{v}"),
+                None => ensure!(v.get("march").and_then(serde_json::Value::as_str) == Some("exact"), "{v}"),
+            }
+            results.push((before, fs::read(&out)?));
+        }
+    }
+    // Different estimators: different starting losses and different fitted grids.
+    ensure!(results[0].0 != results[2].0 && results[0].1 != results[2].1, "--march changed nothing");
+    let bad_out = dir.path().join("bad.nxg");
+    let mut bad = fit_args(&grid, &mesh, "exp", &bad_out);
+    bad.extend(["--march", "0"]);
+    let o = run(&bad);
+    ensure!(o.status.code() == Some(2) && stderr(&o).contains("--march"), "{}", stderr(&o));
+    Ok(())
+}
+
 #[test]
 fn the_result_does_not_depend_on_the_thread_count() -> Result<()> {
     let dir = tempfile::tempdir()?;

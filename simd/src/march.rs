@@ -485,3 +485,82 @@ impl WithView for CollectCrossings<'_> {
 pub fn crossings(grid: &SparseGrid, seg: &[f32; 6], out: &mut Vec<Crossing>) -> bool {
     with_view(grid, false, CollectCrossings { seg, out })
 }
+
+/// One fixed-step sample of a segment with its trilinear stencil: the payload slots of the
+/// eight corner voxels (`u32::MAX` where empty or outside, weight 0) and their weights, in the
+/// corner order of the forward marcher (x fastest).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Sample {
+    /// World length of the step.
+    pub length: f32,
+    pub slots: [u32; 8],
+    pub weights: [f32; 8],
+}
+
+/// Slot of an empty corner in a [`Sample`].
+pub const NO_SLOT: u32 = u32::MAX;
+
+struct CollectSamples<'a> {
+    grid: &'a SparseGrid,
+    out: &'a mut Vec<Sample>,
+}
+
+impl Accumulate for CollectSamples<'_> {
+    const POINTS: bool = true;
+    #[inline(always)]
+    fn piece(&mut self, _sigma: f32, _gamma: f32, _s: f32, _ds: f32, _voxel: [f32; 3]) -> bool {
+        false
+    }
+    #[inline(always)]
+    fn point(&mut self, x: [f32; 3], _s: f32, ds: f32) {
+        let u = x.map(|c| c - 0.5);
+        let base = u.map(f32::floor);
+        let f = [u[0] - base[0], u[1] - base[1], u[2] - base[2]];
+        let w = [[1.0 - f[0], f[0]], [1.0 - f[1], f[1]], [1.0 - f[2], f[2]]];
+        let b = base.map(|c| c as i32);
+        let n = self.grid.resolution() as i32;
+        let mut sample = Sample { length: ds, slots: [NO_SLOT; 8], weights: [0.0; 8] };
+        let mut any = false;
+        for corner in 0..8usize {
+            let (dx, dy, dz) = (corner & 1, corner >> 1 & 1, corner >> 2);
+            let (i, j, k) = (b[0] + dx as i32, b[1] + dy as i32, b[2] + dz as i32);
+            if i < 0 || j < 0 || k < 0 || i >= n || j >= n || k >= n {
+                continue;
+            }
+            if let Some(slot) = self.grid.slot(i as u32, j as u32, k as u32) {
+                let weight = (w[0][dx] * w[1][dy]) * w[2][dz];
+                if weight > 0.0 {
+                    sample.slots[corner] = slot;
+                    sample.weights[corner] = weight;
+                    any = true;
+                }
+            }
+        }
+        if any {
+            self.out.push(sample);
+        }
+    }
+}
+
+struct CollectSampleList<'a> {
+    seg: &'a [f32; 6],
+    step: f32,
+    out: &'a mut Vec<Sample>,
+}
+
+impl WithView for CollectSampleList<'_> {
+    type Out = bool;
+    fn run<S: Channel, G: Channel>(self, v: View<'_, S, G>) -> bool {
+        let mut acc = CollectSamples { grid: v.grid, out: self.out };
+        drive(&v, self.seg, &MarchOptions::fixed_step(self.step), true, &mut acc, &mut NoCounter)
+    }
+}
+
+/// The fixed-step samples (steps of `step` voxel lengths) of [`Mode::FixedStep`] that touch an
+/// occupied voxel, in order along the segment, with their trilinear stencils (appended to
+/// `out`): the fixed-step counterpart of [`crossings`], for a differentiable marcher. With the
+/// grid's own values the stencils give back the forward marcher's `sigma_t` and `gamma`. False
+/// if the segment or the step is invalid.
+pub fn samples(grid: &SparseGrid, seg: &[f32; 6], step: f32, out: &mut Vec<Sample>) -> bool {
+    with_view(grid, false, CollectSampleList { seg, step, out })
+}

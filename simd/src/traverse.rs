@@ -274,6 +274,12 @@ pub(crate) trait Accumulate {
     /// A piece `[s, s + ds]` (world distance from the segment start) in `voxel` (index
     /// coordinates; for fixed-step samples, the voxel of the sample point). Returns true to stop.
     fn piece(&mut self, sigma: f32, gamma: f32, s: f32, ds: f32, voxel: [f32; 3]) -> bool;
+    /// Accumulators that want the fixed-step sample points themselves (to interpolate on their
+    /// own, as a differentiable marcher does) set this; `march` then calls [`Self::point`]
+    /// instead of interpolating and calling `piece`. A constant, so others pay nothing.
+    const POINTS: bool = false;
+    /// A fixed-step sample at index-space point `x` covering `[s, s + ds]`.
+    fn point(&mut self, _x: [f32; 3], _s: f32, _ds: f32) {}
 }
 
 /// The segment endpoints as lanes of one type.
@@ -437,6 +443,11 @@ pub(crate) fn march<S: Channel, G: Channel, A: Accumulate, C: Counter>(
             }
         }
         counter.voxel_steps(1);
+        if A::POINTS {
+            acc.point(x, start, end - start);
+            k += 1.0;
+            continue;
+        }
         let (sigma, gamma, reads) = trilinear(v, x);
         for _ in 0..reads {
             counter.payload(1, View::<S, G>::BYTES);

@@ -670,3 +670,61 @@ fn crossings_give_the_same_transmittance_and_slots_match_coordinates() {
     assert!(visited > 10_000, "segments crossed only {visited} voxels");
     assert!(!crossings(&grid, &[f32::NAN, 0.0, 0.0, 1.0, 1.0, 1.0], &mut out));
 }
+
+/// The stencils of `samples`, evaluated with the grid's own values, give the dense f64
+/// fixed-step reference (written here) for both models; every stencil slot is an occupied
+/// voxel at most one voxel from the sample, and its weights are those of trilinear
+/// interpolation (they sum to 1 over all eight corners, occupied or not).
+#[test]
+fn fixed_step_samples_rebuild_the_fixed_step_march() {
+    use nonexp_simd::march::{samples, Sample, NO_SLOT};
+    for (name, grid) in test_grids() {
+        let coords = grid.occupied_coordinates();
+        let mut out: Vec<Sample> = Vec::new();
+        for step_voxels in [0.5f32, 1.3] {
+            let mut segs = segments_around(&grid, 300, 33);
+            segs.extend(awkward_segments(&grid, 8).into_iter().step_by(5));
+            let (mut worst, mut used) = (0.0f64, 0usize);
+            for s in &segs {
+                out.clear();
+                if !samples(&grid, s, step_voxels, &mut out) {
+                    continue;
+                }
+                let (mut t, mut depth) = (1.0f64, 0.0f64);
+                for sample in &out {
+                    assert!(sample.length > 0.0 && sample.length <= step_voxels * grid.voxel_size() * 1.0001);
+                    let (mut sigma, mut sg, mut weights) = (0.0f64, 0.0f64, 0.0f64);
+                    for (&slot, &w) in sample.slots.iter().zip(&sample.weights) {
+                        assert!((0.0..=1.0).contains(&w));
+                        if slot == NO_SLOT {
+                            assert_eq!(w, 0.0);
+                            continue;
+                        }
+                        let [i, j, k] = coords[slot as usize];
+                        let (sv, g) = grid.voxel(i, j, k);
+                        assert!(sv > 0.0, "{name}: stencil slot {slot} is empty");
+                        sigma += f64::from(w) * f64::from(sv);
+                        sg += f64::from(w) * f64::from(sv) * f64::from(g);
+                        weights += f64::from(w);
+                        used += 1;
+                    }
+                    assert!(weights > 0.0 && weights <= 1.0 + 1e-5, "{name}: weights sum to {weights}");
+                    let gamma = if sigma > 0.0 { (sg / sigma).clamp(0.0, 1.0) } else { 1.0 };
+                    t = step(t, sigma * f64::from(sample.length), gamma);
+                    depth += sigma * f64::from(sample.length);
+                }
+                let want = reference_march(&grid, s, f64::from(step_voxels), false);
+                let want_exp = reference_march(&grid, s, f64::from(step_voxels), true);
+                worst = worst.max((t - want).abs()).max(((-depth).exp() - want_exp).abs());
+            }
+            println!("{name} step {step_voxels}: max |T(stencils) - T_dense_f64| = {worst:.2e}");
+            assert!(worst < 1e-5, "{name} step {step_voxels}: {worst:e}");
+            assert!(used > 1000, "{name}: only {used} stencil corners");
+        }
+    }
+    let grid = &test_grids()[0].1;
+    let mut out = Vec::new();
+    assert!(!samples(grid, &[f32::NAN, 0.0, 0.0, 1.0, 1.0, 1.0], 0.5, &mut out));
+    assert!(!samples(grid, &[0.0, 0.0, 0.0, 1.0, 1.0, 1.0], 0.0, &mut out));
+    assert!(out.is_empty());
+}

@@ -9,7 +9,7 @@
 
 use nonexp_core::adjoint::{adjoint_step, adjoint_step_from};
 use nonexp_core::step::step;
-use nonexp_simd::march::Crossing;
+use nonexp_simd::march::{Crossing, Sample, NO_SLOT};
 use nonexp_simd::F32x8;
 
 /// Per-voxel parameters, indexed by payload slot.
@@ -40,7 +40,69 @@ impl Params {
 /// Bounds of `log_depth`: optical depth per voxel edge in `[e^-12, e^6]` (6e-6 .. 403).
 pub const LOG_DEPTH_RANGE: (f64, f64) = (-12.0, 6.0);
 
-/// The optical depth `sigma dt` of each crossing (`dt` in voxel edges).
+/// One step of a segment's march as the gradient sees it: an optical depth and a mode made
+/// from the parameters, and the chain rule back to them. Exact crossings read one voxel;
+/// fixed-step samples interpolate eight.
+pub trait Stencil {
+    /// `(sigma dt, gamma)` of the step (`dt` in voxel edges).
+    fn depth_and_mode(&self, params: &Params, inv_voxel: f64) -> (f64, f64);
+    /// Pushes the parameters' shares of `d/d(sigma dt) = d_depth` and `d/dgamma = d_mode`.
+    fn push(&self, params: &Params, inv_voxel: f64, d_depth: f64, d_mode: f64, out: &mut Vec<Contribution>);
+}
+
+impl Stencil for Crossing {
+    #[inline]
+    fn depth_and_mode(&self, params: &Params, inv_voxel: f64) -> (f64, f64) {
+        (depth(params, self, inv_voxel), gamma(params, self))
+    }
+    #[inline]
+    fn push(&self, params: &Params, inv_voxel: f64, d_depth: f64, d_mode: f64, out: &mut Vec<Contribution>) {
+        // d(sigma dt)/d(log_depth) = sigma dt.
+        out.push((self.slot, d_depth * depth(params, self, inv_voxel), d_mode));
+    }
+}
+
+/// A fixed-step sample: `sigma dt = dt sum w_c d_c` and the depth-weighted mean mode
+/// `gamma = sum w_c d_c g_c / sum w_c d_c` over the occupied corners `c` (as the forward
+/// marcher interpolates).
+impl Stencil for Sample {
+    #[inline]
+    fn depth_and_mode(&self, params: &Params, inv_voxel: f64) -> (f64, f64) {
+        let (density, weighted) = self.corners(params).fold((0.0, 0.0), |(d, w), (_, wd, g)| (d + wd, w + wd * g));
+        let mode = if density > 0.0 { (weighted / density).clamp(0.0, 1.0) } else { 1.0 };
+        (density * f64::from(self.length) * inv_voxel, mode)
+    }
+    #[inline]
+    fn push(&self, params: &Params, inv_voxel: f64, d_depth: f64, d_mode: f64, out: &mut Vec<Contribution>) {
+        let (density, weighted) = self.corners(params).fold((0.0, 0.0), |(d, w), (_, wd, g)| (d + wd, w + wd * g));
+        if density <= 0.0 {
+            return;
+        }
+        let mode = weighted / density;
+        let dt = f64::from(self.length) * inv_voxel;
+        for (slot, wd, g) in self.corners(params) {
+            // d/d log_depth_c of w_c d_c is w_c d_c itself.
+            out.push((slot, wd * (d_depth * dt + d_mode * (g - mode) / density), d_mode * wd / density));
+        }
+    }
+}
+
+/// The occupied corners of a sample: `(slot, w_c d_c, g_c)`.
+trait Corners {
+    fn corners<'a>(&'a self, params: &'a Params) -> impl Iterator<Item = (u32, f64, f64)> + 'a;
+}
+
+impl Corners for Sample {
+    #[inline]
+    fn corners<'a>(&'a self, params: &'a Params) -> impl Iterator<Item = (u32, f64, f64)> + 'a {
+        self.slots.iter().zip(&self.weights).filter(|(&slot, _)| slot != NO_SLOT).map(move |(&slot, &w)| {
+            let i = slot as usize;
+            (slot, f64::from(w) * params.depth.get(i).copied().unwrap_or(0.0), params.gamma.get(i).copied().unwrap_or(1.0))
+        })
+    }
+}
+
+/// The optical depth `sigma dt` of a crossing (`dt` in voxel edges).
 fn depth(params: &Params, c: &Crossing, inv_voxel: f64) -> f64 {
     let d = params.depth.get(c.slot as usize).copied().unwrap_or(0.0);
     d * f64::from(c.length) * inv_voxel
@@ -50,13 +112,16 @@ fn gamma(params: &Params, c: &Crossing) -> f64 {
     params.gamma.get(c.slot as usize).copied().unwrap_or(1.0)
 }
 
-/// Transmittance along the crossings: telescoping steps, or Beer-Lambert when `exponential`.
-pub fn transmittance(params: &Params, crossings: &[Crossing], inv_voxel: f64, exponential: bool) -> f64 {
+/// Transmittance along the steps: telescoping, or Beer-Lambert when `exponential`.
+pub fn transmittance<S: Stencil>(params: &Params, steps: &[S], inv_voxel: f64, exponential: bool) -> f64 {
     if exponential {
-        let total: f64 = crossings.iter().map(|c| depth(params, c, inv_voxel)).sum();
+        let total: f64 = steps.iter().map(|c| c.depth_and_mode(params, inv_voxel).0).sum();
         return (-total).exp();
     }
-    crossings.iter().fold(1.0, |t, c| step(t, depth(params, c, inv_voxel), gamma(params, c)))
+    steps.iter().fold(1.0, |t, c| {
+        let (sd, g) = c.depth_and_mode(params, inv_voxel);
+        step(t, sd, g)
+    })
 }
 
 /// `d|t - reference| / dt`: the sign, and 0 where they agree (the subgradient that lets a
@@ -74,12 +139,13 @@ pub fn l1_slope(t: f64, reference: f64) -> f64 {
 /// One gradient contribution: `(slot, dL/d log_depth, dL/d gamma)`.
 pub type Contribution = (u32, f64, f64);
 
-/// Pushes `d_t * dT/dparam` for every crossing onto `out` given `t`, the transmittance at the
+/// Pushes `d_t * dT/dparam` for every step onto `out` given `t`, the transmittance at the
 /// end (from [`transmittance`]). Returns true if the memoryless adjoint had to fall back to
 /// recomputed states. `states` is scratch space.
-pub fn backward(
+#[allow(clippy::too_many_arguments)]
+pub fn backward<S: Stencil>(
     params: &Params,
-    crossings: &[Crossing],
+    steps: &[S],
     inv_voxel: f64,
     exponential: bool,
     t: f64,
@@ -87,21 +153,21 @@ pub fn backward(
     states: &mut Vec<f64>,
     out: &mut Vec<Contribution>,
 ) -> bool {
-    if d_t == 0.0 || crossings.is_empty() {
+    if d_t == 0.0 || steps.is_empty() {
         return false;
     }
     if exponential {
-        for c in crossings {
-            out.push((c.slot, -d_t * t * depth(params, c, inv_voxel), 0.0));
+        // dT/d(sigma dt) = -T for every step.
+        for c in steps {
+            c.push(params, inv_voxel, -d_t * t, 0.0, out);
         }
         return false;
     }
     let mut t = t;
     let mut d_t = d_t;
     let mut recomputed = false;
-    for (i, c) in crossings.iter().enumerate().rev() {
-        let sd = depth(params, c, inv_voxel);
-        let g = gamma(params, c);
+    for (i, c) in steps.iter().enumerate().rev() {
+        let (sd, g) = c.depth_and_mode(params, inv_voxel);
         let back = if recomputed {
             adjoint_step_from(states.get(i).copied().unwrap_or(0.0), sd, g, d_t)
         } else {
@@ -111,9 +177,10 @@ pub fn backward(
                     // Recompute the states before each step once; later steps read them.
                     states.clear();
                     let mut s = 1.0;
-                    for c in crossings {
+                    for c in steps {
                         states.push(s);
-                        s = step(s, depth(params, c, inv_voxel), gamma(params, c));
+                        let (sd, g) = c.depth_and_mode(params, inv_voxel);
+                        s = step(s, sd, g);
                     }
                     recomputed = true;
                     adjoint_step_from(states.get(i).copied().unwrap_or(0.0), sd, g, d_t)
@@ -124,8 +191,7 @@ pub fn backward(
             // Defensive: a non-finite derivative would poison Adam's moments for good.
             break;
         }
-        // d(sigma dt)/d(log_depth) = sigma dt.
-        out.push((c.slot, back.d_sigma_dt * sd, back.d_gamma));
+        c.push(params, inv_voxel, back.d_sigma_dt, back.d_gamma, out);
         t = back.t_prev;
         d_t = back.d_t_prev;
     }
@@ -254,7 +320,7 @@ mod tests {
     use super::*;
 
     /// L(p) = sum over segments of |T(p) - ref|, and its gradient by `backward`.
-    fn loss_and_gradient(p: &Params, segs: &[(Vec<Crossing>, f64)], exp: bool) -> (f64, Vec<f64>, Vec<f64>, u32) {
+    fn loss_and_gradient<S: Stencil>(p: &Params, segs: &[(Vec<S>, f64)], exp: bool) -> (f64, Vec<f64>, Vec<f64>, u32) {
         let mut ga = vec![0.0; p.gamma.len()];
         let mut gg = vec![0.0; p.gamma.len()];
         let (mut loss, mut fallbacks) = (0.0, 0);
@@ -275,16 +341,15 @@ mod tests {
         (loss, ga, gg, fallbacks)
     }
 
-    fn loss(p: &Params, segs: &[(Vec<Crossing>, f64)], exp: bool) -> f64 {
+    fn loss<S: Stencil>(p: &Params, segs: &[(Vec<S>, f64)], exp: bool) -> f64 {
         segs.iter().map(|(cs, r)| (transmittance(p, cs, 1.0, exp) - r).abs()).sum()
     }
 
     type Segments = Vec<(Vec<Crossing>, f64)>;
 
-    /// A small random grid's parameters and segments, every ninth voxel linear and dense so
-    /// some segments reach T = 0 exactly; references away from the transmittance so
-    /// `|T - ref|` is smooth at the parameters.
-    fn random_problem() -> anyhow::Result<(Params, Segments)> {
+    /// A small random grid's parameters and world segments, every ninth voxel linear and dense
+    /// so some segments reach T = 0 exactly.
+    fn random_setup() -> anyhow::Result<(nonexp_simd::grid::SparseGrid, Params, Vec<[f32; 6]>)> {
         let grid = nonexp_simd::scenes::random_grid(6, 0.6, 11).with_placement([0.0; 3], 1.0)?;
         let m = grid.occupied_voxels() as usize;
         let mut r = crate::fit::segments::rng(5, 0, 0);
@@ -292,25 +357,38 @@ mod tests {
             (0..m).map(|i| if i % 9 == 0 { 1.6 } else { r.uniform(-2.5, 0.7) }).collect(),
             (0..m).map(|i| if i % 9 == 0 { 0.0 } else { r.uniform(0.05, 0.95) }).collect(),
         );
+        let segs = (0..400).map(|_| core::array::from_fn(|_| r.uniform(-1.0, 7.0) as f32)).collect();
+        Ok((grid, params, segs))
+    }
+
+    /// References away from the transmittance so `|T - ref|` is smooth at the parameters.
+    fn reference_of(i: usize) -> f64 {
+        if i % 2 == 0 {
+            1.5
+        } else {
+            -0.5
+        }
+    }
+
+    /// The random problem's segments as exact crossings.
+    fn random_problem() -> anyhow::Result<(Params, Segments)> {
+        let (grid, params, world) = random_setup()?;
         let mut segs = Vec::new();
-        for i in 0..400 {
-            let seg: [f32; 6] = core::array::from_fn(|_| r.uniform(-1.0, 7.0) as f32);
+        for (i, seg) in world.iter().enumerate() {
             let mut cs = Vec::new();
-            nonexp_simd::march::crossings(&grid, &seg, &mut cs);
-            segs.push((cs, if i % 2 == 0 { 1.5 } else { -0.5 }));
+            nonexp_simd::march::crossings(&grid, seg, &mut cs);
+            segs.push((cs, reference_of(i)));
         }
         Ok((params, segs))
     }
 
-    /// Gradients against central differences on a small random grid's segments, both models,
-    /// including segments that linear voxels make fully opaque (the fallback path).
-    #[test]
-    fn gradients_match_finite_differences() -> anyhow::Result<()> {
-        let (params, segs) = random_problem()?;
+    /// Gradients against central differences, both models; `fallback` demands that some
+    /// segment exercised the non-exponential fallback.
+    fn check_against_finite_differences<S: Stencil>(params: &Params, segs: &[(Vec<S>, f64)], fallback: bool) {
         let m = params.gamma.len();
         for exp in [false, true] {
-            let (_, ga, gg, fallbacks) = loss_and_gradient(&params, &segs, exp);
-            if !exp {
+            let (_, ga, gg, fallbacks) = loss_and_gradient(params, segs, exp);
+            if !exp && fallback {
                 assert!(fallbacks > 0, "no segment exercised the fallback");
             }
             let h = 1e-6;
@@ -322,14 +400,14 @@ mod tests {
                 minus.log_depth[slot] -= h;
                 plus.sync();
                 minus.sync();
-                let fd = (loss(&plus, &segs, exp) - loss(&minus, &segs, exp)) / (2.0 * h);
+                let fd = (loss(&plus, segs, exp) - loss(&minus, segs, exp)) / (2.0 * h);
                 assert!((fd - ga[slot]).abs() <= 1e-6 + 1e-5 * fd.abs(), "exp {exp} slot {slot}: d/da {} vs fd {fd}", ga[slot]);
                 if !exp && params.gamma[slot] > 0.0 {
                     let mut plus = params.clone();
                     let mut minus = params.clone();
                     plus.gamma[slot] += h;
                     minus.gamma[slot] -= h;
-                    let fd = (loss(&plus, &segs, exp) - loss(&minus, &segs, exp)) / (2.0 * h);
+                    let fd = (loss(&plus, segs, exp) - loss(&minus, segs, exp)) / (2.0 * h);
                     assert!((fd - gg[slot]).abs() <= 1e-6 + 1e-5 * fd.abs(), "slot {slot}: d/dg {} vs fd {fd}", gg[slot]);
                 }
                 if ga[slot] != 0.0 {
@@ -340,6 +418,32 @@ mod tests {
             if exp {
                 assert!(gg.iter().all(|&g| g == 0.0));
             }
+        }
+    }
+
+    /// Exact crossings, including segments that linear voxels make fully opaque (the fallback
+    /// path).
+    #[test]
+    fn gradients_match_finite_differences() -> anyhow::Result<()> {
+        let (params, segs) = random_problem()?;
+        check_against_finite_differences(&params, &segs, true);
+        Ok(())
+    }
+
+    /// Fixed-step trilinear samples: the gradient reaches all eight corners, through the
+    /// interpolated depth and the depth-weighted mode.
+    #[test]
+    fn fixed_step_gradients_match_finite_differences() -> anyhow::Result<()> {
+        let (grid, params, world) = random_setup()?;
+        for step in [0.45f32, 1.0] {
+            let mut segs = Vec::new();
+            for (i, seg) in world.iter().enumerate() {
+                let mut samples = Vec::new();
+                nonexp_simd::march::samples(&grid, seg, step, &mut samples);
+                segs.push((samples, reference_of(i)));
+            }
+            assert!(segs.iter().map(|s| s.0.len()).sum::<usize>() > 2000);
+            check_against_finite_differences(&params, &segs, false);
         }
         Ok(())
     }

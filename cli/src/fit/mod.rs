@@ -16,7 +16,7 @@ use std::time::Instant;
 
 use anyhow::Result;
 use nonexp_simd::grid::{GridBuilder, SparseGrid};
-use nonexp_simd::march::{crossings, Crossing};
+use nonexp_simd::march::{crossings, samples, Crossing, Sample};
 use nonexp_simd::scenes::SplitMix64;
 use rayon::prelude::*;
 
@@ -50,6 +50,9 @@ pub struct FitOptions {
     pub heldout_segments: usize,
     pub heldout_rays: u32,
     pub seed: u64,
+    /// Fixed-step trilinear marching with steps of this many voxel lengths (the paper's
+    /// estimator) instead of the exact voxel DDA.
+    pub march: Option<f32>,
 }
 
 impl Default for FitOptions {
@@ -65,6 +68,7 @@ impl Default for FitOptions {
             heldout_segments: 32_768,
             heldout_rays: 32,
             seed: 1,
+            march: None,
         }
     }
 }
@@ -153,6 +157,7 @@ impl<'a> Problem<'a> {
         let start = Instant::now();
         let mut out = Partial::default();
         let mut cs: Vec<Crossing> = Vec::new();
+        let mut fixed: Vec<Sample> = Vec::new();
         let mut states = Vec::new();
         // Non-exponential segments wait here (crossings of all of them in one buffer, no
         // allocation per segment) and go through the 8-lane path at the end.
@@ -170,6 +175,16 @@ impl<'a> Problem<'a> {
                     t_ref
                 }
             };
+            if let Some(h) = options.march {
+                fixed.clear();
+                samples(self.structure, &seg, h, &mut fixed);
+                let t = transmittance(params, &fixed, inv_voxel, options.exponential);
+                out.loss += (t - t_ref).abs();
+                if grad && backward(params, &fixed, inv_voxel, options.exponential, t, l1_slope(t, t_ref), &mut states, &mut out.contributions) {
+                    out.fallbacks += 1;
+                }
+                continue;
+            }
             if !options.exponential {
                 let first = crossed.len();
                 crossings(self.structure, &seg, &mut crossed);
