@@ -44,7 +44,8 @@ iteration,epoch,batch_l1 (one row per Adam step, loss before the step); --summar
 with model, epochs, iterations, train_l1 (mean over the last epoch), heldout_l1, \
 initial_heldout_l1, wall_s, occupied_voxels, resolution, segments_per_epoch, batch, lr_depth, \
 lr_gamma, lr_final, jitter_rays, heldout_segments, heldout_rays, seed, march, threads, \
-reference_share (thread time in ray casting), fallback_share. All files are written \
+reference_share (thread time in ray casting), fallback_share, gamma_quartiles (minimum, \
+quartiles, maximum of the fitted gamma). All files are written \
 atomically, after the fit; inputs are never overwritten.
 
 Exit status: 0 success, 2 bad arguments or input (missing or invalid grid or mesh, an output \
@@ -252,7 +253,18 @@ pub fn summary_json(args: &FitArgs, options: &FitOptions, grid: &SparseGrid, rep
         "threads": rayon::current_num_threads(),
         "reference_share": report.reference_share,
         "fallback_share": report.fallback_share,
+        "gamma_quartiles": quartiles(&report.params.gamma),
     })
+}
+
+/// Minimum, quartiles and maximum of the fitted modes (how linear the fit went).
+fn quartiles(values: &[f64]) -> Vec<f64> {
+    let mut v: Vec<f64> = values.iter().copied().filter(|x| x.is_finite()).collect();
+    v.sort_by(f64::total_cmp);
+    if v.is_empty() {
+        return Vec::new();
+    }
+    [0.0, 0.25, 0.5, 0.75, 1.0].iter().map(|q| v[((v.len() - 1) as f64 * q).round() as usize]).collect()
 }
 
 /// The loss log CSV.

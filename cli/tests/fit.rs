@@ -62,6 +62,9 @@ fn fitting_lowers_the_loss_and_keeps_the_grid_structure() -> Result<()> {
         let (train, heldout, before) = (number(&v, "train_l1")?, number(&v, "heldout_l1")?, number(&v, "initial_heldout_l1")?);
         ensure!(number(&v, "wall_s")? > 0.0, "{v}");
         ensure!((0.0..=1.0).contains(&train) && (0.0..=1.0).contains(&heldout), "{v}");
+        let q: Vec<f64> = v.get("gamma_quartiles").and_then(serde_json::Value::as_array).map(|a| a.iter().filter_map(serde_json::Value::as_f64).collect()).unwrap_or_default();
+        ensure!(q.len() == 5 && q.windows(2).all(|w| w[0] <= w[1]) && q.iter().all(|g| (0.0..=1.0).contains(g)), "{v}");
+        ensure!(model == "nonexp" || q == [1.0; 5], "exp must hold gamma at 1: {q:?}");
         // The initial sigma_t is a per-voxel estimate only; fitting must improve on it clearly.
         ensure!(heldout < 0.8 * before, "{model}: held-out {heldout} vs {before} before fitting");
 
