@@ -195,7 +195,9 @@ impl FitArgs {
     }
 
     fn check_paths(&self) -> Result<()> {
-        let inputs = [("GRID", self.grid.as_path()), ("MESH", self.mesh.as_path())];
+        let libraries = crate::mesh::material_libraries(&self.mesh);
+        let mut inputs = vec![("GRID", self.grid.as_path()), ("MESH", self.mesh.as_path())];
+        inputs.extend(libraries.iter().map(|p| ("MESH's material library", p.as_path())));
         let mut outputs = vec![("-o", self.output.as_path())];
         if let Some(p) = &self.log {
             outputs.push(("--log", p.as_path()));

@@ -5,7 +5,7 @@
 //! blocked. OBJ parsing is `tobj`'s and the BVH is `obvhs`'s (a compressed 8-wide BVH with SIMD
 //! traversal); this module only adapts both to what the pipeline asks.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 use anyhow::{bail, Context, Result};
@@ -27,6 +27,27 @@ pub struct Mesh {
     pub triangles: Vec<[[f32; 3]; 3]>,
     /// Linear RGB diffuse reflectance (`Kd`) of each triangle.
     pub colours: Vec<[f32; 3]>,
+}
+
+/// The material libraries (`mtllib`) an OBJ file names that exist, resolved as the loader
+/// resolves them (beside the OBJ): inputs too, so outputs must not overwrite them.
+pub fn material_libraries(obj: &Path) -> Vec<PathBuf> {
+    let Ok(text) = std::fs::read(obj) else { return Vec::new() };
+    let dir = obj.parent().unwrap_or(Path::new(""));
+    let mut out = Vec::new();
+    for line in text.split(|&b| b == b'\n') {
+        let line = String::from_utf8_lossy(line);
+        let mut words = line.split_whitespace();
+        if words.next() == Some("mtllib") {
+            for name in words {
+                let path = dir.join(name);
+                if path.is_file() && !out.contains(&path) {
+                    out.push(path);
+                }
+            }
+        }
+    }
+    out
 }
 
 impl Mesh {

@@ -86,7 +86,10 @@ fn check_args(args: &VoxelizeArgs) -> Result<()> {
     if args.rays_per_voxel == 0 {
         return Err(usage("--rays-per-voxel must be at least 1".to_string()));
     }
-    atomic::check_paths(&[("MESH", args.mesh.as_path())], &[("-o", args.output.as_path())])?;
+    let libraries = crate::mesh::material_libraries(&args.mesh);
+    let mut inputs = vec![("MESH", args.mesh.as_path())];
+    inputs.extend(libraries.iter().map(|p| ("MESH's material library", p.as_path())));
+    atomic::check_paths(&inputs, &[("-o", args.output.as_path())])?;
     Ok(())
 }
 

@@ -130,6 +130,15 @@ fn the_mesh_is_never_overwritten() -> Result<()> {
         ensure!(stderr(&o).contains("refusing to overwrite"), "{}", stderr(&o));
         ensure!(fs::read(&obj)? == before, "the mesh changed");
     }
+    // The material library the mesh names is an input too.
+    let mtl = dir.path().join("look.mtl");
+    fs::write(&mtl, "newmtl red\nKd 1 0 0\n")?;
+    let with_mtl = dir.path().join("coloured.obj");
+    fs::write(&with_mtl, format!("mtllib look.mtl\nusemtl red\n{}", String::from_utf8_lossy(&before)))?;
+    let o = run(&["voxelize", s(&with_mtl), "--res", "8", "-o", s(&mtl)]);
+    ensure!(o.status.code() == Some(2), "{:?}", o.status);
+    ensure!(stderr(&o).contains("refusing to overwrite") && stderr(&o).contains("material library"), "{}", stderr(&o));
+    ensure!(fs::read_to_string(&mtl)? == "newmtl red\nKd 1 0 0\n", "the material library changed");
     Ok(())
 }
 
