@@ -201,11 +201,11 @@ pub fn backward<S: Stencil>(
 /// Segments per packet: one per `f32` SIMD lane.
 pub const LANES: usize = nonexp_simd::lanes::LANES;
 
-/// The depth and mode of lane `k`'s `i`-th crossing, or an empty step (`sigma dt = 0`, which
-/// the core's step leaves unchanged, in exponential mode) where the lane has no such crossing.
-fn lane_step(params: &Params, lanes: &[&[Crossing]], k: usize, i: Option<usize>, inv_voxel: f64) -> (f64, f64) {
+/// The depth and mode of lane `k`'s `i`-th step, or an empty step (`sigma dt = 0`, which
+/// the core's step leaves unchanged, in exponential mode) where the lane has no such step.
+fn lane_step<S: Stencil>(params: &Params, lanes: &[&[S]], k: usize, i: Option<usize>, inv_voxel: f64) -> (f64, f64) {
     match lanes.get(k).and_then(|cs| cs.get(i?)) {
-        Some(c) => (depth(params, c, inv_voxel), gamma(params, c)),
+        Some(c) => c.depth_and_mode(params, inv_voxel),
         None => (0.0, 1.0),
     }
 }
@@ -214,7 +214,7 @@ fn lane_step(params: &Params, lanes: &[&[Crossing]], k: usize, i: Option<usize>,
 /// `lanes[k]` (f32 lanes; missing lanes read as empty segments). Lanes that ran out of
 /// crossings take empty steps. `states[j]` receives every lane's state before step `j`, and
 /// `states[max len]` the final one: the checkpoints of [`backward_x8`].
-pub fn transmittance_x8(params: &Params, lanes: &[&[Crossing]], inv_voxel: f64, states: &mut Vec<[f32; LANES]>) -> [f64; LANES] {
+pub fn transmittance_x8<S: Stencil>(params: &Params, lanes: &[&[S]], inv_voxel: f64, states: &mut Vec<[f32; LANES]>) -> [f64; LANES] {
     let steps = lanes.iter().take(LANES).map(|cs| cs.len()).max().unwrap_or(0);
     states.clear();
     let mut t = F32x8::splat_f32(1.0);
@@ -243,9 +243,9 @@ pub fn transmittance_x8(params: &Params, lanes: &[&[Crossing]], inv_voxel: f64, 
 /// Each reverse step is first the core's memoryless adjoint; where that cannot recover a state
 /// (some lane's transmittance is 0 or subnormal) the step uses the stored states instead.
 /// Returns the bitmask of lanes that needed them.
-pub fn backward_x8(
+pub fn backward_x8<S: Stencil>(
     params: &Params,
-    lanes: &[&[Crossing]],
+    lanes: &[&[S]],
     inv_voxel: f64,
     d_t: &[f64; LANES],
     states: &[[f32; LANES]],
@@ -263,7 +263,6 @@ pub fn backward_x8(
     let mut dead = [false; LANES];
     let mut fallbacks = 0u32;
     for j in 0..steps {
-        let mut sd64 = [0.0f64; LANES];
         let mut sd = [0.0f32; LANES];
         let mut g = [1.0f32; LANES];
         let mut prev = [1.0f32; LANES];
@@ -272,7 +271,6 @@ pub fn backward_x8(
             if j < len[k] && !dead[k] {
                 let i = len[k] - 1 - j;
                 let (d, m) = lane_step(params, lanes, k, Some(i), inv_voxel);
-                sd64[k] = d;
                 sd[k] = d as f32;
                 g[k] = m as f32;
                 prev[k] = states.get(i).map_or(0.0, |s| s[k]);
@@ -306,7 +304,7 @@ pub fn backward_x8(
                 continue;
             }
             if let Some(c) = lanes.get(k).and_then(|cs| cs.get(len[k] - 1 - j)) {
-                out.push((c.slot, f64::from(dsd[k]) * sd64[k], f64::from(dg[k])));
+                c.push(params, inv_voxel, f64::from(dsd[k]), f64::from(dg[k]), out);
             }
             t[k] = tp[k];
             adj[k] = dtp[k];
@@ -466,13 +464,28 @@ mod tests {
 
     /// The packet path against the scalar f64 path, segment by segment: transmittance, and the
     /// gradient of each lane alone and of the whole packet, on the random grid's segments in
-    /// groups of every size 1..=8 (with segments outside the grid: no crossings).
+    /// groups of every size 1..=8 (with segments outside the grid: no steps); exact crossings
+    /// and fixed-step samples.
     #[test]
     fn packet_matches_scalar() -> anyhow::Result<()> {
-        let (params, mut segs) = random_problem()?;
+        let (params, segs) = random_problem()?;
+        check_packet_against_scalar(&params, segs, true);
+        let (grid, params, world) = random_setup()?;
+        let mut segs = Vec::new();
+        for (i, seg) in world.iter().enumerate() {
+            let mut samples = Vec::new();
+            nonexp_simd::march::samples(&grid, seg, 0.6, &mut samples);
+            segs.push((samples, reference_of(i)));
+        }
+        check_packet_against_scalar(&params, segs, false);
+        Ok(())
+    }
+
+    fn check_packet_against_scalar<S: Stencil>(params: &Params, mut segs: Vec<(Vec<S>, f64)>, opaque_needed: bool) {
+        let params = params.clone();
         let m = params.gamma.len();
         for i in 0..12 {
-            segs.insert(i * 31, (Vec::new(), if i % 2 == 0 { 1.5 } else { -0.5 }));
+            segs.insert(i * 31, (Vec::new(), reference_of(i)));
         }
         let mut states = Vec::new();
         let mut scalar_states = Vec::new();
@@ -484,7 +497,7 @@ mod tests {
             let (group, tail) = rest.split_at(size.min(rest.len()));
             rest = tail;
             size = size % LANES + 1;
-            let lanes: Vec<&[Crossing]> = group.iter().map(|(cs, _)| cs.as_slice()).collect();
+            let lanes: Vec<&[S]> = group.iter().map(|(cs, _)| cs.as_slice()).collect();
             let t = transmittance_x8(&params, &lanes, 1.0, &mut states);
             let mut d_t = [0.0; LANES];
             reference.clear();
@@ -524,8 +537,9 @@ mod tests {
                 assert!(close(pg[s], sg[s], mag[s]), "slot {s}: packet d/dg {} vs scalar {}", pg[s], sg[s]);
             }
         }
-        assert!(opaque > 0 && scalar_fallbacks > 0 && packet_fallbacks > 0, "fallbacks {scalar_fallbacks} / {packet_fallbacks}");
+        if opaque_needed {
+            assert!(opaque > 0 && scalar_fallbacks > 0 && packet_fallbacks > 0, "fallbacks {scalar_fallbacks} / {packet_fallbacks}");
+        }
         assert!(compared > 1000, "only {compared} contributions compared");
-        Ok(())
     }
 }

@@ -21,7 +21,7 @@ use nonexp_simd::scenes::SplitMix64;
 use rayon::prelude::*;
 
 use self::adam::Adam;
-use self::gradient::{backward, backward_x8, l1_slope, transmittance, transmittance_x8, Contribution, Params, LANES, LOG_DEPTH_RANGE};
+use self::gradient::{backward, backward_x8, l1_slope, transmittance, transmittance_x8, Contribution, Params, Stencil, LANES, LOG_DEPTH_RANGE};
 use self::segments::{anchored_segment, reference, rng, Frame};
 use crate::mesh::RayCaster;
 
@@ -154,14 +154,34 @@ impl<'a> Problem<'a> {
     /// random numbers from `stream`; `known` holds their references where already cast.
     #[allow(clippy::too_many_arguments)]
     fn slice(&self, params: &Params, anchors: &[(usize, u32)], known: Option<&[f64]>, stream: u64, options: &FitOptions, rays: u32, grad: bool) -> Partial {
+        let grid = self.structure;
+        match options.march {
+            Some(h) => self.slice_with(params, anchors, known, stream, options, rays, grad, |seg, out: &mut Vec<Sample>| samples(grid, seg, h, out)),
+            None => self.slice_with(params, anchors, known, stream, options, rays, grad, |seg, out: &mut Vec<Crossing>| crossings(grid, seg, out)),
+        }
+    }
+
+    /// [`Self::slice`] for one kind of step: `collect` appends a segment's steps (exact
+    /// crossings or fixed-step samples).
+    #[allow(clippy::too_many_arguments)]
+    fn slice_with<S: Stencil>(
+        &self,
+        params: &Params,
+        anchors: &[(usize, u32)],
+        known: Option<&[f64]>,
+        stream: u64,
+        options: &FitOptions,
+        rays: u32,
+        grad: bool,
+        collect: impl Fn(&[f32; 6], &mut Vec<S>) -> bool,
+    ) -> Partial {
         let start = Instant::now();
         let mut out = Partial::default();
-        let mut cs: Vec<Crossing> = Vec::new();
-        let mut fixed: Vec<Sample> = Vec::new();
         let mut states = Vec::new();
-        // Non-exponential segments wait here (crossings of all of them in one buffer, no
-        // allocation per segment) and go through the 8-lane path at the end.
-        let mut crossed: Vec<Crossing> = Vec::new();
+        // The steps of all segments in one buffer (no allocation per segment). Exponential
+        // segments are done at once; non-exponential ones wait and go through the 8-lane path
+        // at the end.
+        let mut steps: Vec<S> = Vec::new();
         let mut waiting: Vec<(usize, usize, f64)> = Vec::new();
         let inv_voxel = 1.0 / f64::from(self.frame.voxel_size);
         for (i, &(index, slot)) in anchors.iter().enumerate() {
@@ -175,40 +195,30 @@ impl<'a> Problem<'a> {
                     t_ref
                 }
             };
-            if let Some(h) = options.march {
-                fixed.clear();
-                samples(self.structure, &seg, h, &mut fixed);
-                let t = transmittance(params, &fixed, inv_voxel, options.exponential);
-                out.loss += (t - t_ref).abs();
-                if grad && backward(params, &fixed, inv_voxel, options.exponential, t, l1_slope(t, t_ref), &mut states, &mut out.contributions) {
-                    out.fallbacks += 1;
-                }
-                continue;
-            }
+            let first = steps.len();
+            collect(&seg, &mut steps);
             if !options.exponential {
-                let first = crossed.len();
-                crossings(self.structure, &seg, &mut crossed);
-                waiting.push((first, crossed.len() - first, t_ref));
+                waiting.push((first, steps.len() - first, t_ref));
                 continue;
             }
-            cs.clear();
-            crossings(self.structure, &seg, &mut cs);
-            let t = transmittance(params, &cs, inv_voxel, options.exponential);
+            let own = steps.get(first..).unwrap_or(&[]);
+            let t = transmittance(params, own, inv_voxel, true);
             out.loss += (t - t_ref).abs();
-            if grad && backward(params, &cs, inv_voxel, options.exponential, t, l1_slope(t, t_ref), &mut states, &mut out.contributions) {
-                out.fallbacks += 1;
+            if grad {
+                backward(params, own, inv_voxel, true, t, l1_slope(t, t_ref), &mut states, &mut out.contributions);
             }
+            steps.truncate(first);
         }
         // Lanes of a packet run in lockstep for the longest of them: packing segments of similar
         // length together keeps the lanes busy (the order does not change any result).
         waiting.sort_by_key(|w| w.1);
         let mut lane_states = Vec::new();
         for group in waiting.chunks(LANES) {
-            let mut segments: [&[Crossing]; LANES] = [&[]; LANES];
+            let mut segments: [&[S]; LANES] = [&[]; LANES];
             let mut references = [0.0f64; LANES];
             for (k, &(first, len, t_ref)) in group.iter().enumerate() {
                 if let (Some(s), Some(r)) = (segments.get_mut(k), references.get_mut(k)) {
-                    *s = crossed.get(first..first + len).unwrap_or(&[]);
+                    *s = steps.get(first..first + len).unwrap_or(&[]);
                     *r = t_ref;
                 }
             }
@@ -350,16 +360,16 @@ impl<'a> Problem<'a> {
 
 /// Loss and (with `grad`) gradient contributions of up to [`LANES`] non-exponential segments
 /// in one SIMD packet.
-fn run_packet(
+fn run_packet<S: Stencil>(
     params: &Params,
-    segments: &[&[Crossing]],
+    segments: &[&[S]],
     references: &[f64],
     inv_voxel: f64,
     grad: bool,
     states: &mut Vec<[f32; LANES]>,
     out: &mut Partial,
 ) {
-    let lanes: [&[Crossing]; LANES] = core::array::from_fn(|k| segments.get(k).copied().unwrap_or(&[]));
+    let lanes: [&[S]; LANES] = core::array::from_fn(|k| segments.get(k).copied().unwrap_or(&[]));
     let n = segments.len().min(LANES);
     let t = transmittance_x8(params, &lanes[..n], inv_voxel, states);
     let mut d_t = [0.0f64; LANES];
