@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Read a nonexp sparse grid file (format version 1, docs/grid-format.md) with numpy.
+"""Read a nonexp sparse grid file (format versions 1 and 2, docs/grid-format.md) with numpy.
 
 Usage: python3 tools/read_grid.py GRID [OUT_DIR]
 
@@ -17,14 +17,15 @@ import struct, zlib
 import numpy as np
 
 BRICK = np.dtype([("mask", "<u8", 8), ("first", "<u4"), ("prefix", "<u2", 8)])  # 84 bytes, packed
-NAMES = {0: "sigma_t", 1: "gamma", 2: "albedo_r", 3: "albedo_g", 4: "albedo_b"}
+NAMES = {0: "sigma_t", 1: "gamma", 2: "albedo_r", 3: "albedo_g", 4: "albedo_b",
+         5: "sggx_xx", 6: "sggx_yy", 7: "sggx_zz", 8: "sggx_xy", 9: "sggx_xz", 10: "sggx_yz"}
 
 def read_grid(path):
     data = open(path, "rb").read()
     if data[:8] != b"NONEXPG\0":
         raise ValueError("not a nonexp grid file (bad magic)")
     (version,) = struct.unpack_from("<I", data, 8)
-    if version != 1:
+    if version not in (1, 2):
         raise ValueError(f"unsupported version {version}")
     if zlib.crc32(data[:-4]) != struct.unpack_from("<I", data, len(data) - 4)[0]:
         raise ValueError("checksum mismatch")

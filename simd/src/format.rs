@@ -1,4 +1,6 @@
-//! The on-disk format of a [`SparseGrid`] (version 1), its writer and its validating reader.
+//! The on-disk format of a [`SparseGrid`] (versions 1 and 2), its writer and its validating
+//! reader. Version 2 adds the SGGX channel kinds (codes 5-10); a grid without them is written as
+//! version 1, so files readable by earlier builds stay so.
 //!
 //! The layout mirrors the in-memory grid (see `docs/grid-format.md` for the byte table, a Python
 //! reader and the version policy). All integers are little-endian, `f32` values are IEEE-754
@@ -7,7 +9,7 @@
 //! | offset | bytes | content |
 //! | --- | --- | --- |
 //! | 0 | 8 | magic `b"NONEXPG\0"` |
-//! | 8 | 4 | `u32` version (1) |
+//! | 8 | 4 | `u32` version (1, or 2 when an SGGX channel is present) |
 //! | 12 | 52 | header: resolution, bricks per axis, origin `f32[3]`, voxel size, occupied voxels, occupied bricks, channel count, flags, 12 reserved zero bytes |
 //! | 64 | `4 b^3` | brick table, `u32` per brick, `u32::MAX` = empty |
 //! | ... | `84 B` | per occupied brick: mask `u64[8]`, first `u32`, prefix `u16[8]` |
@@ -44,8 +46,10 @@ use crate::grid::{
 
 /// First eight bytes of every grid file.
 pub const MAGIC: [u8; 8] = *b"NONEXPG\0";
-/// The format version this build writes and reads.
-pub const VERSION: u32 = 1;
+/// The newest format version this build writes and reads (it reads every version from 1).
+pub const VERSION: u32 = 2;
+/// Channel kind codes each version defines: version `v` knows codes `0 ..= KNOWN_CODES[v - 1]`.
+const KNOWN_CODES: [u32; 2] = [4, 10];
 /// Bytes before the brick table (magic, version and the fixed header).
 pub const HEADER_BYTES: u64 = 64;
 /// Bytes of one brick record: mask `u64[8]`, first `u32`, prefix `u16[8]`.
@@ -54,8 +58,19 @@ pub const BRICK_RECORD_BYTES: u64 = 84;
 pub const STORAGE_CONSTANT: u32 = 0;
 /// Storage tag of a channel stored as one value per occupied voxel.
 pub const STORAGE_PER_VOXEL: u32 = 1;
-/// Channels a version-1 file can hold (one per known [`ChannelKind`], no duplicates).
-pub const MAX_CHANNELS: u32 = 5;
+/// Channels a file can hold (one per known [`ChannelKind`], no duplicates; version 1: 5).
+pub const MAX_CHANNELS: u32 = 11;
+
+/// The highest channel code a file of `version` may hold.
+fn known_codes(version: u32) -> u32 {
+    KNOWN_CODES.get(version.saturating_sub(1) as usize).copied().unwrap_or(0)
+}
+
+/// The oldest version that can hold these channels.
+fn version_for(channels: &[(ChannelKind, &ChannelData)]) -> u32 {
+    let top = channels.iter().map(|(k, _)| k.code()).max().unwrap_or(0);
+    (1..=VERSION).find(|&v| top <= known_codes(v)).unwrap_or(VERSION)
+}
 /// Bytes of the trailing checksum.
 const CHECKSUM_BYTES: u64 = 4;
 
@@ -85,7 +100,7 @@ pub enum FormatError {
     /// The header's occupied-voxel count differs from the masks' popcount.
     OccupiedMismatch { header: u32, masks: u64 },
     /// A channel has a kind code this build does not know.
-    UnknownChannel { index: u32, offset: u64, code: u32 },
+    UnknownChannel { index: u32, offset: u64, code: u32, version: u32 },
     /// A channel has a storage tag other than constant (0) or per voxel (1).
     UnknownStorage { index: u32, offset: u64, channel: &'static str, tag: u32 },
     /// A channel kind appears twice.
@@ -106,7 +121,7 @@ impl fmt::Display for FormatError {
                 write!(f, "bad magic: expected \"NONEXPG\\0\" (a nonexp grid file), found \"{}\"", found.escape_ascii())
             }
             FormatError::UnsupportedVersion { found } => {
-                write!(f, "unsupported version {found} (this build reads {VERSION})")
+                write!(f, "unsupported version {found} (this build reads 1 to {VERSION})")
             }
             FormatError::Truncated { what, offset, needed, file_len } => {
                 write!(f, "truncated: expected {needed} bytes of {what} at offset {offset}, file has {file_len}")
@@ -129,10 +144,10 @@ impl fmt::Display for FormatError {
             FormatError::OccupiedMismatch { header, masks } => {
                 write!(f, "occupied voxel count {header} does not match masks ({masks})")
             }
-            FormatError::UnknownChannel { index, offset, code } => write!(
+            FormatError::UnknownChannel { index, offset, code, version } => write!(
                 f,
-                "channel {index} at offset {offset}: unknown channel kind {code} (this build knows 0..={})",
-                MAX_CHANNELS - 1
+                "channel {index} at offset {offset}: unknown channel kind {code} (version {version} defines 0..={})",
+                known_codes(*version)
             ),
             FormatError::UnknownStorage { index, offset, channel, tag } => write!(
                 f,
@@ -214,7 +229,7 @@ impl<W: Write> CrcWriter<W> {
     }
 }
 
-/// Writes `grid` in format version 1. Fails with [`io::ErrorKind::InvalidInput`] (before writing
+/// Writes `grid` in the oldest format version that holds its channels (1 without SGGX). Fails with [`io::ErrorKind::InvalidInput`] (before writing
 /// anything) if the grid holds a value the reader would reject, e.g. a `gamma` outside `[0, 1]`
 /// given to [`GridBuilder::insert`](crate::grid::GridBuilder::insert), so a written file always
 /// reads back.
@@ -239,7 +254,7 @@ pub fn write_grid(grid: &SparseGrid, w: impl Write) -> io::Result<()> {
 
     let mut out = CrcWriter { inner: BufWriter::with_capacity(1 << 16, w), crc: crc32fast::Hasher::new() };
     out.put(&MAGIC)?;
-    out.u32(VERSION)?;
+    out.u32(version_for(&list))?;
     out.u32(grid.resolution())?;
     out.u32(grid.bricks_per_axis())?;
     for c in grid.origin() {
@@ -297,7 +312,7 @@ pub fn save(grid: &SparseGrid, path: impl AsRef<Path>) -> io::Result<()> {
 // ---------------------------------------------------------------------------------------------
 // Reading
 
-/// Reads a grid written by [`write_grid`] (format version 1), validating everything.
+/// Reads a grid written by [`write_grid`] (format version 1 or 2), validating everything.
 ///
 /// Reads the 64-byte header first and then at most one byte more than the longest file that
 /// header allows, so neither a stream that never ends nor data following the grid is read
@@ -341,7 +356,7 @@ pub fn decode(data: &[u8]) -> Result<SparseGrid, FormatError> {
     let Some(version) = le_u32(data, 8) else {
         return Err(FormatError::Truncated { what: "version".into(), offset: 8, needed: 4, file_len });
     };
-    if version != VERSION {
+    if !(1..=VERSION).contains(&version) {
         return Err(FormatError::UnsupportedVersion { found: version });
     }
 
@@ -435,6 +450,8 @@ fn check_channel(kind: ChannelKind, data: &ChannelData, occupied: u32, offset: u
         ChannelKind::SigmaT => (|v| v.is_finite() && v > 0.0, "must be finite and > 0"),
         ChannelKind::Gamma => (|v| (0.0..=1.0).contains(&v), "outside [0, 1]"),
         ChannelKind::AlbedoR | ChannelKind::AlbedoG | ChannelKind::AlbedoB => (f32::is_finite, "must be finite"),
+        ChannelKind::SggxXx | ChannelKind::SggxYy | ChannelKind::SggxZz => (|v| v.is_finite() && v >= 0.0, "must be finite and >= 0"),
+        ChannelKind::SggxXy | ChannelKind::SggxXz | ChannelKind::SggxYz => (f32::is_finite, "must be finite"),
     };
     let channel = kind.name();
     match data {
@@ -484,7 +501,7 @@ fn inside_mask(n: u32, bx: u32, by: u32, bz: u32) -> [u64; 8] {
 /// Parses and validates everything except the checksum's value.
 fn parse(data: &[u8]) -> Result<GridParts, FormatError> {
     let mut cur = Cursor { data, pos: 0 };
-    cur.take(12, || "magic and version".into())?;
+    let version = Fields(cur.take(12, || "magic and version".into())?).u32(8);
     let header = Fields(cur.take(HEADER_BYTES - 12, || "header".into())?);
     // Offsets below are absolute; header fields start at 12.
     let field = |at: u64| (at - 12) as usize;
@@ -530,15 +547,16 @@ fn parse(data: &[u8]) -> Result<GridParts, FormatError> {
             format!("{occupied} occupied voxels exceed what {brick_count} bricks of a {n}^3 grid hold ({voxel_cap})"),
         ));
     }
-    if channel_count == 0 || channel_count > MAX_CHANNELS {
+    let max_channels = known_codes(version) + 1;
+    if channel_count == 0 || channel_count > max_channels {
         return Err(header_error(
             "channel_count",
             44,
-            format!("channel count {channel_count} outside 1..={MAX_CHANNELS} (one per channel kind)"),
+            format!("channel count {channel_count} outside 1..={max_channels} (one per channel kind of version {version})"),
         ));
     }
     if flags != 0 {
-        return Err(header_error("flags", 48, format!("unknown flags {flags:#x} (version 1 defines none)")));
+        return Err(header_error("flags", 48, format!("unknown flags {flags:#x} (version {version} defines none)")));
     }
     if let Some(at) = header.0.get(field(52)..).and_then(|r| r.iter().position(|&x| x != 0)) {
         return Err(header_error("reserved", 52 + at as u64, "reserved bytes must be zero".into()));
@@ -633,8 +651,8 @@ fn parse(data: &[u8]) -> Result<GridParts, FormatError> {
         let head = Fields(cur.take(8, || format!("channel {index} header"))?);
         let code = head.u32(0);
         let tag = head.u32(4);
-        let Some(kind) = ChannelKind::from_code(code) else {
-            return Err(FormatError::UnknownChannel { index, offset, code });
+        let Some(kind) = ChannelKind::from_code(code).filter(|_| code <= known_codes(version)) else {
+            return Err(FormatError::UnknownChannel { index, offset, code, version });
         };
         let name = kind.name();
         let seen = match kind {

@@ -45,7 +45,21 @@ pub enum ChannelKind {
     AlbedoR,
     AlbedoG,
     AlbedoB,
+    /// The symmetric matrix `S` of an SGGX microflake distribution (Heitz et al. 2015), entries
+    /// `xx, yy, zz, xy, xz, yz` (format version 2): the voxel's extinction in direction `w` is
+    /// `sigma_t * sqrt(w^T S w)`, its projected area. From surface normals `S = E[n n^T]`, so a
+    /// voxel holding one flat surface blocks rays in proportion to `|n . w|`.
+    SggxXx,
+    SggxYy,
+    SggxZz,
+    SggxXy,
+    SggxXz,
+    SggxYz,
 }
+
+/// The SGGX channels in matrix-entry order `xx, yy, zz, xy, xz, yz`.
+pub const SGGX_CHANNELS: [ChannelKind; 6] =
+    [ChannelKind::SggxXx, ChannelKind::SggxYy, ChannelKind::SggxZz, ChannelKind::SggxXy, ChannelKind::SggxXz, ChannelKind::SggxYz];
 
 impl ChannelKind {
     /// Code used in the file format.
@@ -56,6 +70,12 @@ impl ChannelKind {
             ChannelKind::AlbedoR => 2,
             ChannelKind::AlbedoG => 3,
             ChannelKind::AlbedoB => 4,
+            ChannelKind::SggxXx => 5,
+            ChannelKind::SggxYy => 6,
+            ChannelKind::SggxZz => 7,
+            ChannelKind::SggxXy => 8,
+            ChannelKind::SggxXz => 9,
+            ChannelKind::SggxYz => 10,
         }
     }
     /// The kind with file-format code `code`.
@@ -66,6 +86,12 @@ impl ChannelKind {
             2 => ChannelKind::AlbedoR,
             3 => ChannelKind::AlbedoG,
             4 => ChannelKind::AlbedoB,
+            5 => ChannelKind::SggxXx,
+            6 => ChannelKind::SggxYy,
+            7 => ChannelKind::SggxZz,
+            8 => ChannelKind::SggxXy,
+            9 => ChannelKind::SggxXz,
+            10 => ChannelKind::SggxYz,
             _ => return None,
         })
     }
@@ -77,6 +103,12 @@ impl ChannelKind {
             ChannelKind::AlbedoR => "albedo_r",
             ChannelKind::AlbedoG => "albedo_g",
             ChannelKind::AlbedoB => "albedo_b",
+            ChannelKind::SggxXx => "sggx_xx",
+            ChannelKind::SggxYy => "sggx_yy",
+            ChannelKind::SggxZz => "sggx_zz",
+            ChannelKind::SggxXy => "sggx_xy",
+            ChannelKind::SggxXz => "sggx_xz",
+            ChannelKind::SggxYz => "sggx_yz",
         }
     }
 }
@@ -379,6 +411,12 @@ impl SparseGrid {
     #[inline]
     pub fn extra_channels(&self) -> &[(ChannelKind, ChannelData)] {
         &self.extra
+    }
+    /// The SGGX matrix channels in [`SGGX_CHANNELS`] order, if the grid has all six.
+    pub fn sggx(&self) -> Option<[&ChannelData; 6]> {
+        let find = |kind: ChannelKind| self.extra.iter().find(|(k, _)| *k == kind).map(|(_, c)| c);
+        let [a, b, c, d, e, f] = SGGX_CHANNELS.map(find);
+        Some([a?, b?, c?, d?, e?, f?])
     }
     /// Adds a channel of one value per occupied voxel (payload-slot order), stored once if
     /// constant.

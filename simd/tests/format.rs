@@ -152,7 +152,27 @@ fn test_grids() -> Vec<(&'static str, SparseGrid)> {
         ("exponential only", SparseGrid::from_dense(10, &random_dense_sigma(10, 5), None).unwrap()),
         ("extra channels", with_extra),
         ("placement", random_grid(17, 0.1, 4).with_placement([-1.5, 2.25, 1000.0], 0.125).unwrap()),
+        ("sggx channels (version 2)", with_sggx(random_grid(11, 0.3, 8))),
     ]
+}
+
+/// `grid` with the six SGGX channels (diagonal per voxel, off-diagonal one constant).
+fn with_sggx(mut grid: SparseGrid) -> SparseGrid {
+    let occ = grid.occupied_voxels() as usize;
+    for (c, kind) in nonexp_simd::grid::SGGX_CHANNELS.into_iter().enumerate() {
+        let values = if c < 3 { (0..occ).map(|i| ((i + c) % 5) as f32 / 5.0).collect() } else { vec![-0.125; occ] };
+        grid.add_channel(kind, values).unwrap();
+    }
+    grid
+}
+
+/// The version field: 1 unless an SGGX channel needs version 2.
+fn expected_version(grid: &SparseGrid) -> u32 {
+    if grid.extra_channels().iter().any(|(k, _)| k.code() >= 5) {
+        2
+    } else {
+        1
+    }
 }
 
 fn random_dense_sigma(n: u32, seed: u64) -> Vec<f32> {
@@ -178,7 +198,7 @@ fn round_trip_equals_the_original() {
         let expected = 64 + 4 * grid.brick_table().len() + 84 * grid.bricks().len() + channels + 4;
         assert_eq!(bytes.len(), expected, "{name}");
         assert_eq!(&bytes[..8], b"NONEXPG\0");
-        assert_eq!(get_u32(&bytes, 8), 1);
+        assert_eq!(get_u32(&bytes, 8), expected_version(&grid), "{name}");
         assert_eq!(crc32(&bytes[..bytes.len() - 4]), get_u32(&bytes, bytes.len() - 4), "{name}");
 
         let back = read_grid(bytes.as_slice()).unwrap_or_else(|e| panic!("{name}: {e}"));
@@ -369,6 +389,37 @@ fn corrupt(grid: &SparseGrid, edit: impl FnOnce(&mut Vec<u8>, &Layout)) -> Strin
     }
 }
 
+/// Version 1 does not know the SGGX kinds: the same bytes labelled version 1 are refused by
+/// name, and version 2 refuses codes past its own.
+#[test]
+fn channel_kinds_are_checked_against_the_file_version() {
+    let grid = with_sggx(random_grid(9, 0.3, 9));
+    let mut bytes = encode(&grid);
+    assert_eq!(get_u32(&bytes, 8), 2);
+    put_u32(&mut bytes, 8, 1);
+    fix_crc(&mut bytes);
+    let e = decode(&bytes).unwrap_err().to_string();
+    assert!(e.contains("channel count 8 outside 1..=5") , "{e}");
+    // Version 2 with a code it does not define.
+    let mut bytes = encode(&grid);
+    let l = layout(&grid);
+    put_u32(&mut bytes, l.channels, 11);
+    fix_crc(&mut bytes);
+    let e = decode(&bytes).unwrap_err().to_string();
+    assert!(e.contains("unknown channel kind 11 (version 2 defines 0..=10)"), "{e}");
+    // A version-1 file with five channels, one of them an SGGX kind.
+    let mut small = random_grid(9, 0.3, 9);
+    let occ = small.occupied_voxels() as usize;
+    small.add_channel(ChannelKind::AlbedoR, vec![0.5; occ]).unwrap();
+    let mut bytes = encode(&small);
+    assert_eq!(get_u32(&bytes, 8), 1);
+    let l = layout(&small);
+    put_u32(&mut bytes, l.channels, 7);
+    fix_crc(&mut bytes);
+    let e = decode(&bytes).unwrap_err().to_string();
+    assert!(e.contains("unknown channel kind 7 (version 1 defines 0..=4)"), "{e}");
+}
+
 #[test]
 fn structural_errors_name_the_problem() {
     // Two bricks: (0,0,0) and (1,1,1) of a 16^3 grid, 3 + 2 voxels; per-voxel sigma and gamma.
@@ -402,7 +453,7 @@ fn structural_errors_name_the_problem() {
         (Box::new(|b, l| put_u32(b, l.channels, 9)), "unknown channel kind 9"),
         (Box::new(|b, l| put_u32(b, l.channels + 4, 2)), "unknown storage tag 2"),
         (Box::new(|b, l| put_u32(b, l.channels + 8 + 20, 0)), "channel 1 at offset"),
-        (Box::new(|b, _| b[8] = 7), "unsupported version 7 (this build reads 1)"),
+        (Box::new(|b, _| b[8] = 7), "unsupported version 7 (this build reads 1 to 2)"),
         (Box::new(|b, _| b[0] = b'X'), "bad magic"),
     ];
     for (edit, want) in cases {

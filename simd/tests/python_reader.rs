@@ -71,7 +71,14 @@ fn python_reader_agrees_with_the_grid() {
     let occ = extra.occupied_voxels() as usize;
     extra.add_channel(ChannelKind::AlbedoG, (0..occ).map(|s| s as f32 / occ as f32).collect()).unwrap();
     extra.add_channel(ChannelKind::AlbedoR, vec![0.75; occ]).unwrap();
+    // Version 2: the SGGX channels.
+    let mut sggx = random_grid(10, 0.3, 6);
+    let occ = sggx.occupied_voxels() as usize;
+    for (c, kind) in nonexp_simd::grid::SGGX_CHANNELS.into_iter().enumerate() {
+        sggx.add_channel(kind, (0..occ).map(|s| ((s + c) % 4) as f32 * 0.25).collect()).unwrap();
+    }
     let grids = vec![
+        ("sggx", sggx),
         ("random", random_grid(19, 0.25, 1)),
         ("empty", GridBuilder::new(12).unwrap().build()),
         ("constant", SparseGrid::from_dense(9, &[3.0; 729], None).unwrap()),
