@@ -193,7 +193,7 @@ fn prefilter(args: &DemoArgs) -> Result<()> {
     crate::scene_cmd::run(&crate::scene_cmd::SceneArgs { name: args.scene.clone(), output: mesh.clone(), seed: 1 })?;
     let grid = dir.join(format!("scene{n}.nxg"));
     let start = std::time::Instant::now();
-    crate::voxelize_cmd::run(&crate::voxelize_cmd::VoxelizeArgs { mesh: mesh.clone(), res: n, output: grid.clone(), rays_per_voxel: 64, seed: 1 })?;
+    crate::voxelize_cmd::run(&crate::voxelize_cmd::VoxelizeArgs { mesh: mesh.clone(), res: n, output: grid.clone(), rays_per_voxel: 64, seed: 1, isotropic: false })?;
     let voxelize_s = start.elapsed().as_secs_f64();
     let mut fits = Vec::new();
     let mut summaries = serde_json::Map::new();

@@ -44,7 +44,7 @@ iteration,epoch,batch_l1 (one row per Adam step, loss before the step); --summar
 with model, epochs, iterations, train_l1 (mean over the last epoch), heldout_l1, \
 initial_heldout_l1, wall_s, occupied_voxels, resolution, segments_per_epoch, batch, lr_depth, \
 lr_gamma, lr_final, jitter_rays, heldout_segments, heldout_rays, seed, march, threads, \
-reference_share (thread time in ray casting), fallback_share, gamma_quartiles (minimum, \
+reference_share (thread time in ray casting), fallback_share, extinction (sggx or isotropic), gamma_quartiles (minimum, \
 quartiles, maximum of the fitted gamma). All files are written \
 atomically, after the fit; inputs are never overwritten.
 
@@ -118,6 +118,10 @@ pub struct FitArgs {
     /// instead of the exact voxel DDA.
     #[arg(long, value_name = "STEP")]
     pub march: Option<f32>,
+    /// Ignore GRID's SGGX matrices: extinction the same in every direction (the fitted grid
+    /// has none).
+    #[arg(long)]
+    pub isotropic: bool,
 }
 
 impl FitArgs {
@@ -141,6 +145,7 @@ impl FitArgs {
             heldout_rays: d.heldout_rays,
             seed: d.seed,
             march: d.march,
+            isotropic: false,
         }
     }
 }
@@ -251,6 +256,7 @@ pub fn summary_json(args: &FitArgs, options: &FitOptions, grid: &SparseGrid, rep
         "heldout_segments": options.heldout_segments,
         "heldout_rays": options.heldout_rays,
         "seed": options.seed,
+        "extinction": if grid.sggx().is_some() && !args.isotropic { "sggx" } else { "isotropic" },
         "march": options.march.map_or(serde_json::Value::from("exact"), |h| serde_json::Value::from(f64::from(h))),
         "threads": rayon::current_num_threads(),
         "reference_share": report.reference_share,
@@ -286,7 +292,10 @@ pub fn fit_files(args: &FitArgs, quiet: bool) -> Result<(FitOptions, SparseGrid,
     let mesh = Mesh::load(&args.mesh)?;
     check_cover(&grid, &mesh, args)?;
     let caster = RayCaster::new(&mesh)?;
-    let problem = Problem::new(&grid, &caster);
+    let mut problem = Problem::new(&grid, &caster);
+    if args.isotropic {
+        problem = problem.isotropic();
+    }
     let steps = u64::from(options.epochs) * (grid.occupied_voxels() as usize).div_ceil(options.batch) as u64;
     let mut bar = (!quiet).then(|| Progress::new(steps, args.model.name()));
     let report = problem.fit(&options, |epoch, loss| {

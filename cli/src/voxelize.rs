@@ -7,8 +7,9 @@
 //! colour the chords see.
 
 use anyhow::{bail, Result};
-use nonexp_simd::grid::{ChannelKind, GridBuilder, SparseGrid};
+use nonexp_simd::grid::{ChannelKind, GridBuilder, SparseGrid, SGGX_CHANNELS};
 use nonexp_simd::scenes::SplitMix64;
+use nonexp_simd::sggx::projected_area;
 use rayon::prelude::*;
 
 use crate::mesh::{Mesh, RayCaster};
@@ -186,14 +187,17 @@ pub fn occupied_voxels(mesh: &Mesh, p: &Placement) -> Vec<[u32; 3]> {
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct VoxelizeOptions {
-    /// Random chords per voxel for the initial extinction and albedo.
+    /// Random chords per voxel for the initial extinction, albedo and normal distribution.
     pub rays_per_voxel: u32,
     pub seed: u64,
+    /// Store each voxel's SGGX matrix (direction-dependent extinction from the surface
+    /// normals); without it extinction is isotropic.
+    pub sggx: bool,
 }
 
 impl Default for VoxelizeOptions {
     fn default() -> Self {
-        VoxelizeOptions { rays_per_voxel: 64, seed: 1 }
+        VoxelizeOptions { rays_per_voxel: 64, seed: 1, sggx: true }
     }
 }
 
@@ -201,7 +205,13 @@ impl Default for VoxelizeOptions {
 struct VoxelEstimate {
     sigma_t: f32,
     albedo: [f32; 3],
+    /// `E[n n^T]` over the normals the chords hit: `xx, yy, zz, xy, xz, yz`.
+    sggx: [f32; 6],
 }
+
+/// The SGGX matrix of a voxel no chord hit (it only grazes a triangle): isotropic.
+pub const ISOTROPIC_SGGX: [f32; 6] = [1.0 / 3.0, 1.0 / 3.0, 1.0 / 3.0, 0.0, 0.0, 0.0];
+
 
 /// The initial extinction from the fraction of unblocked chords, clamped so that a voxel every
 /// chord crosses stays finite and a voxel no chord hit (it only grazes a triangle) keeps a small
@@ -231,12 +241,15 @@ fn estimate(
     let mut unblocked = 0u32;
     let mut colour = [0.0f64; 3];
     let mut hits = 0u32;
+    let mut normals = [0.0f64; 6];
+    let mut directions = Vec::with_capacity(options.rays_per_voxel as usize);
     for _ in 0..options.rays_per_voxel {
         let x: [f64; 3] = std::array::from_fn(|a| rng.uniform(lo[a], hi[a]));
         let z = rng.uniform(-1.0, 1.0);
         let phi = rng.uniform(0.0, std::f64::consts::TAU);
         let r = (1.0 - z * z).max(0.0).sqrt();
         let d = [r * phi.cos(), r * phi.sin(), z];
+        directions.push(d);
         let (mut t0, mut t1) = (f64::NEG_INFINITY, f64::INFINITY);
         for a in 0..3 {
             if d[a] != 0.0 {
@@ -255,6 +268,11 @@ fn estimate(
                 for (acc, v) in colour.iter_mut().zip(c) {
                     *acc += f64::from(v);
                 }
+                if let Some(n) = mesh.triangles.get(tri as usize).and_then(|t| unit_normal(t)) {
+                    for (acc, v) in normals.iter_mut().zip([n[0] * n[0], n[1] * n[1], n[2] * n[2], n[0] * n[1], n[0] * n[2], n[1] * n[2]]) {
+                        *acc += v;
+                    }
+                }
             }
             None => unblocked += 1,
         }
@@ -264,8 +282,29 @@ fn estimate(
     } else {
         mesh.colours.get(fallback_triangle as usize).copied().unwrap_or(crate::mesh::DEFAULT_COLOUR)
     };
-    let sigma = initial_sigma(unblocked, options.rays_per_voxel, s) as f32;
-    VoxelEstimate { sigma_t: sigma.max(f32::MIN_POSITIVE), albedo }
+    // Trace 1 by construction (unit normals); a voxel whose hits had no usable normal stays
+    // isotropic.
+    let trace = normals[0] + normals[1] + normals[2];
+    let sggx: [f64; 6] = if trace > 0.0 { normals.map(|v| v / trace) } else { ISOTROPIC_SGGX.map(f64::from) };
+    // sigma0 is the extinction the chords saw on average over their directions; the stored
+    // sigma_t is the factor of the projected area, so divide by the chords' mean projected area.
+    let mean_area = match options.sggx {
+        true => {
+            let m = sggx.map(|v| v as f32);
+            directions.iter().map(|&w| f64::from(projected_area(m, w.map(|c| c as f32)))).sum::<f64>() / directions.len().max(1) as f64
+        }
+        false => 1.0,
+    };
+    let sigma = (initial_sigma(unblocked, options.rays_per_voxel, s) / mean_area.max(1e-3)) as f32;
+    VoxelEstimate { sigma_t: sigma.max(f32::MIN_POSITIVE), albedo, sggx: sggx.map(|v| v as f32) }
+}
+
+/// Unit normal of a triangle in f64; `None` if degenerate.
+fn unit_normal(t: &[[f32; 3]; 3]) -> Option<[f64; 3]> {
+    let p = t.map(|v| v.map(f64::from));
+    let n = cross(sub(p[1], p[0]), sub(p[2], p[0]));
+    let l = dot(n, n).sqrt();
+    (l > 0.0 && l.is_finite()).then(|| n.map(|c| c / l))
 }
 
 /// The surface voxelization with initial `sigma_t`, `gamma = 1` (stored once) and albedo.
@@ -327,6 +366,18 @@ pub(crate) fn voxelize_occupied(
     }
     for (c, kind) in [ChannelKind::AlbedoR, ChannelKind::AlbedoG, ChannelKind::AlbedoB].into_iter().enumerate() {
         grid.add_channel(kind, albedo.iter().map(|a| a[c]).collect())?;
+    }
+    if options.sggx {
+        let mut sggx = vec![ISOTROPIC_SGGX; voxels.len()];
+        for (&(key, _), e) in voxels.iter().zip(&estimates) {
+            let [i, j, k] = unkey(key, n);
+            if let Some(slot) = grid.slot(i, j, k).and_then(|s| sggx.get_mut(s as usize)) {
+                *slot = e.sggx;
+            }
+        }
+        for (c, kind) in SGGX_CHANNELS.into_iter().enumerate() {
+            grid.add_channel(kind, sggx.iter().map(|m| m[c]).collect())?;
+        }
     }
     Ok(grid)
 }
@@ -711,7 +762,7 @@ mod tests {
         let p = unit(n);
         let s = f64::from(p.voxel_size);
         let rays = 4096;
-        let options = VoxelizeOptions { rays_per_voxel: rays, seed: 3 };
+        let options = VoxelizeOptions { rays_per_voxel: rays, seed: 3, sggx: false };
         for h in [0.5, 0.25] {
             let mesh = wall((4.0 + h) * s, [1.0, 0.0, 0.0]);
             let caster = RayCaster::new(&mesh)?;
@@ -738,6 +789,53 @@ mod tests {
         Ok(())
     }
 
+    /// A flat wall's voxels get `S = n n^T` (every chord hit has the wall's normal), and the
+    /// stored sigma_t is the isotropic sigma0 over the chords' mean projected area `mean |w_z|`
+    /// (about 1/2 for uniform directions), so the chords' mean extinction is unchanged.
+    #[test]
+    fn sggx_of_a_flat_wall_is_its_normal() -> Result<()> {
+        let n = 8;
+        let p = unit(n);
+        let s = f64::from(p.voxel_size);
+        let mesh = wall(4.5 * s, [1.0, 0.0, 0.0]);
+        let caster = RayCaster::new(&mesh)?;
+        let rays = 2048;
+        let iso = voxelize(&mesh, &caster, &p, &VoxelizeOptions { rays_per_voxel: rays, seed: 3, sggx: false }, |_| {})?;
+        let aniso = voxelize(&mesh, &caster, &p, &VoxelizeOptions { rays_per_voxel: rays, seed: 3, sggx: true }, |_| {})?;
+        ensure!(iso.sggx().is_none(), "--isotropic stores no SGGX");
+        let channels = aniso.sggx().ok_or_else(|| anyhow!("no SGGX channels"))?;
+        let want = [0.0, 0.0, 1.0, 0.0, 0.0, 0.0];
+        for slot in 0..aniso.occupied_voxels() {
+            for (c, w) in channels.iter().zip(want) {
+                ensure!((c.at(slot) - w).abs() < 1e-6, "slot {slot}: S = {:?}", channels.map(|c| c.at(slot)));
+            }
+            let ratio = f64::from(aniso.sigma_t().at(slot)) / f64::from(iso.sigma_t().at(slot));
+            // mean |w_z| over 2048 uniform directions: 1/2 +- 3 standard errors (0.29 / 45).
+            ensure!((1.0 / ratio - 0.5).abs() < 0.02, "slot {slot}: sigma ratio {ratio}");
+        }
+        // A tilted square: S is the outer product of its normal.
+        let normal = super::super::vec3::normalize([1.0, -2.0, 0.5]);
+        let tilted = tilted_square([1.0, -2.0, 0.5], 0.7);
+        let caster = RayCaster::new(&tilted)?;
+        let p = placement(tilted.bounds(), 12);
+        let grid = voxelize(&tilted, &caster, &p, &VoxelizeOptions { rays_per_voxel: 64, seed: 1, sggx: true }, |_| {})?;
+        let channels = grid.sggx().ok_or_else(|| anyhow!("no SGGX channels"))?;
+        let outer = [normal[0] * normal[0], normal[1] * normal[1], normal[2] * normal[2], normal[0] * normal[1], normal[0] * normal[2], normal[1] * normal[2]];
+        let mut hit = 0;
+        for slot in 0..grid.occupied_voxels() {
+            let m = channels.map(|c| f64::from(c.at(slot)));
+            if m == ISOTROPIC_SGGX.map(f64::from) {
+                continue; // grazed: no chord hit
+            }
+            hit += 1;
+            for (a, b) in m.iter().zip(outer) {
+                ensure!((a - b).abs() < 1e-5, "slot {slot}: S = {m:?}, n n^T = {outer:?}");
+            }
+        }
+        ensure!(hit > grid.occupied_voxels() / 2, "only {hit} voxels were hit");
+        Ok(())
+    }
+
     #[test]
     fn a_grazed_voxel_keeps_a_small_positive_sigma0() -> Result<()> {
         // The wall through the middle of layer 4 ends 0.001 voxels into column i = 4: those
@@ -750,7 +848,7 @@ mod tests {
         let (z, end) = (4.5 * s, (4.0 + 1e-3) * s);
         let mesh = quad([[-1.0, -1.0, z], [end, -1.0, z], [end, 2.0, z], [-1.0, 2.0, z]], DEFAULT_COLOUR);
         let caster = RayCaster::new(&mesh)?;
-        let grid = voxelize(&mesh, &caster, &p, &VoxelizeOptions { rays_per_voxel: rays, seed: 1 }, |_| {})?;
+        let grid = voxelize(&mesh, &caster, &p, &VoxelizeOptions { rays_per_voxel: rays, seed: 1, sggx: false }, |_| {})?;
         ensure!(grid.occupied_voxels() == 5 * n && grid.slot(5, 0, 4).is_none());
         let floor = -(1.0 - 0.5 / f64::from(rays)).ln() / s;
         for j in 0..n {
@@ -784,7 +882,7 @@ mod tests {
             quad([[split, -1.0, z], [2.0, -1.0, z], [2.0, 2.0, z], [split, 2.0, z]], [0.0, 0.0, 1.0]),
         ]);
         let caster = RayCaster::new(&mesh)?;
-        let grid = voxelize(&mesh, &caster, &p, &VoxelizeOptions { rays_per_voxel: 1024, seed: 5 }, |_| {})?;
+        let grid = voxelize(&mesh, &caster, &p, &VoxelizeOptions { rays_per_voxel: 1024, seed: 5, sggx: false }, |_| {})?;
         ensure!(grid.occupied_voxels() == n * n);
         for j in 0..n {
             for i in 0..n {
@@ -808,7 +906,7 @@ mod tests {
         let mesh = join(&[box_mesh([0.1, 0.2, 0.15], [0.8, 0.7, 0.9]), tilted_square([1.0, -2.0, 0.5], 0.7)]);
         let caster = RayCaster::new(&mesh)?;
         let p = placement(mesh.bounds(), 24);
-        let options = VoxelizeOptions { rays_per_voxel: 16, seed: 9 };
+        let options = VoxelizeOptions { rays_per_voxel: 16, seed: 9, sggx: false };
         let one = rayon::ThreadPoolBuilder::new().num_threads(1).build()?;
         let a = one.install(|| voxelize(&mesh, &caster, &p, &options, |_| {}))?;
         let b = voxelize(&mesh, &caster, &p, &options, |_| {})?;

@@ -44,6 +44,15 @@ Albedo: the mean diffuse colour (Kd of the .mtl, grey without one) of the first 
 chord hits inside the voxel; a voxel no chord hit takes the colour of the lowest-numbered \
 triangle touching it. Stored as the channels albedo_r, albedo_g, albedo_b.
 
+Direction-dependent extinction (SGGX, the paper's microflake model): S = E[n n^T] over the unit \
+normals of the triangles the chords hit (isotropic I/3 where none was hit), stored as the \
+channels sggx_xx .. sggx_yz (grid format version 2). A voxel's extinction along unit direction \
+w is then sigma_t * sqrt(w^T S w): a voxel holding one flat surface blocks a ray in proportion \
+to |n . w|, so it is as opaque to a ray crossing the surface steeply as to one crossing it at a \
+grazing angle over a longer chord. With S, the stored sigma_t is sigma0 divided by the chords' \
+mean projected area. --isotropic leaves S out (and sigma_t = sigma0): every direction alike, \
+24 bytes per voxel less.
+
 The result depends only on the mesh, N, R and --seed (every voxel seeds its own generator), \
 not on the number of threads.
 
@@ -73,6 +82,9 @@ pub struct VoxelizeArgs {
     /// Seed of the chords' random numbers.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
+    /// Leave out the SGGX normal distribution: isotropic extinction.
+    #[arg(long)]
+    pub isotropic: bool,
 }
 
 fn usage(message: String) -> anyhow::Error {
@@ -141,13 +153,13 @@ pub fn run(args: &VoxelizeArgs) -> Result<()> {
     let caster = RayCaster::new(&mesh)?;
     let loaded = start.elapsed().as_secs_f64();
     let p = placement(mesh.bounds(), args.res);
-    let options = VoxelizeOptions { rays_per_voxel: args.rays_per_voxel, seed: args.seed };
+    let options = VoxelizeOptions { rays_per_voxel: args.rays_per_voxel, seed: args.seed, sggx: !args.isotropic };
     let voxels = occupied_with_triangle(&mesh, &p);
     let occupied = start.elapsed().as_secs_f64();
     let bar = Mutex::new(Progress::new(voxels.len() as u64, "voxelize"));
     let grid = voxelize_occupied(&mesh, &caster, &p, &voxels, &options, |done| {
         if let Ok(mut b) = bar.lock() {
-            b.step(done, "sigma0+albedo");
+            b.step(done, "sigma0+albedo+normals");
         }
     })?;
     if let Ok(b) = bar.into_inner() {

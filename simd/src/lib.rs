@@ -37,6 +37,7 @@ pub mod march;
 mod math;
 pub mod packet;
 pub mod scenes;
+pub mod sggx;
 pub mod traverse;
 
 pub use lanes::{F32x8, M32x8};

@@ -38,6 +38,7 @@ use rayon::prelude::*;
 use crate::counters::{Counter, Counts, NoCounter};
 use crate::grid::SparseGrid;
 use crate::packet::{self, THRESHOLD_SLACK};
+use crate::sggx;
 use crate::traverse::{dda, endpoints, march, setup, with_view, Accumulate, Channel, View, WithView};
 
 /// How the segment is integrated.
@@ -332,6 +333,9 @@ pub fn transmittance(grid: &SparseGrid, seg: &[f32; 6], options: &MarchOptions) 
 
 /// [`transmittance`], reporting steps and payload bytes to `counter`.
 pub fn transmittance_counted<C: Counter>(grid: &SparseGrid, seg: &[f32; 6], options: &MarchOptions, counter: &mut C) -> f32 {
+    if let Some(s) = grid.sggx() {
+        return sggx::transmittance(grid, s, seg, options);
+    }
     with_view(grid, !options.exponential, ScalarT { seg, options, skip: true, counter })
 }
 
@@ -359,6 +363,9 @@ pub fn sample_counted<C: Counter>(
     options: &MarchOptions,
     counter: &mut C,
 ) -> Option<FreeFlight> {
+    if let Some(s) = grid.sggx() {
+        return sggx::sample(grid, s, seg, u, options);
+    }
     with_view(grid, !options.exponential, ScalarSample { seg, u, options, counter })
 }
 
@@ -376,6 +383,13 @@ pub fn transmittance_many_serial(grid: &SparseGrid, segments: &[[f32; 6]], optio
 }
 
 fn fill_transmittance(grid: &SparseGrid, segments: &[[f32; 6]], options: &MarchOptions, out: &mut [f32]) {
+    if grid.sggx().is_some() {
+        // No packet path for direction-dependent extinction yet: the scalar one, per segment.
+        for (o, seg) in out.iter_mut().zip(segments) {
+            *o = transmittance(grid, seg, options);
+        }
+        return;
+    }
     packet::transmittance_stream(grid, segments, options, out);
 }
 
@@ -404,6 +418,12 @@ pub fn transmittance_many_scalar(grid: &SparseGrid, segments: &[[f32; 6]], optio
 }
 
 fn fill_samples(grid: &SparseGrid, segments: &[[f32; 6]], us: &[f32], options: &MarchOptions, out: &mut [Option<FreeFlight>]) {
+    if grid.sggx().is_some() {
+        for ((o, seg), &u) in out.iter_mut().zip(segments).zip(us) {
+            *o = sample(grid, seg, u, options);
+        }
+        return;
+    }
     for ((segs, u), o) in segments.chunks(8).zip(us.chunks(8)).zip(out.chunks_mut(8)) {
         let f = packet::sample_packet(grid, segs, u, options);
         o.copy_from_slice(f.get(..o.len()).unwrap_or(&[]));
@@ -447,6 +467,8 @@ pub fn count_many(grid: &SparseGrid, segments: &[[f32; 6]], options: &MarchOptio
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Crossing {
     pub slot: u32,
+    /// World distance from the segment's start to where the segment enters the voxel.
+    pub start: f32,
     pub length: f32,
 }
 
@@ -457,9 +479,9 @@ struct Collect<'a> {
 
 impl Accumulate for Collect<'_> {
     #[inline(always)]
-    fn piece(&mut self, _sigma: f32, _gamma: f32, _s: f32, ds: f32, voxel: [f32; 3]) -> bool {
+    fn piece(&mut self, _sigma: f32, _gamma: f32, s: f32, ds: f32, voxel: [f32; 3]) -> bool {
         if let Some(slot) = self.grid.slot(voxel[0] as u32, voxel[1] as u32, voxel[2] as u32) {
-            self.out.push(Crossing { slot, length: ds });
+            self.out.push(Crossing { slot, start: s, length: ds });
         }
         false
     }
@@ -491,6 +513,8 @@ pub fn crossings(grid: &SparseGrid, seg: &[f32; 6], out: &mut Vec<Crossing>) -> 
 /// corner order of the forward marcher (x fastest).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Sample {
+    /// World distance from the segment's start to the step's start.
+    pub start: f32,
     /// World length of the step.
     pub length: f32,
     pub slots: [u32; 8],
@@ -512,14 +536,14 @@ impl Accumulate for CollectSamples<'_> {
         false
     }
     #[inline(always)]
-    fn point(&mut self, x: [f32; 3], _s: f32, ds: f32) {
+    fn point(&mut self, x: [f32; 3], start: f32, ds: f32) {
         let u = x.map(|c| c - 0.5);
         let base = u.map(f32::floor);
         let f = [u[0] - base[0], u[1] - base[1], u[2] - base[2]];
         let w = [[1.0 - f[0], f[0]], [1.0 - f[1], f[1]], [1.0 - f[2], f[2]]];
         let b = base.map(|c| c as i32);
         let n = self.grid.resolution() as i32;
-        let mut sample = Sample { length: ds, slots: [NO_SLOT; 8], weights: [0.0; 8] };
+        let mut sample = Sample { start, length: ds, slots: [NO_SLOT; 8], weights: [0.0; 8] };
         let mut any = false;
         for corner in 0..8usize {
             let (dx, dy, dz) = (corner & 1, corner >> 1 & 1, corner >> 2);

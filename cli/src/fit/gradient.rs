@@ -48,6 +48,9 @@ pub trait Stencil {
     fn depth_and_mode(&self, params: &Params, inv_voxel: f64) -> (f64, f64);
     /// Pushes the parameters' shares of `d/d(sigma dt) = d_depth` and `d/dgamma = d_mode`.
     fn push(&self, params: &Params, inv_voxel: f64, d_depth: f64, d_mode: f64, out: &mut Vec<Contribution>);
+    /// Scales each voxel's extinction along this segment by `factor(slot)` (direction-dependent
+    /// extinction: the voxel's projected area in the segment's direction).
+    fn scale_extinction(&mut self, factor: impl Fn(u32) -> f32);
 }
 
 impl Stencil for Crossing {
@@ -59,6 +62,9 @@ impl Stencil for Crossing {
     fn push(&self, params: &Params, inv_voxel: f64, d_depth: f64, d_mode: f64, out: &mut Vec<Contribution>) {
         // d(sigma dt)/d(log_depth) = sigma dt.
         out.push((self.slot, d_depth * depth(params, self, inv_voxel), d_mode));
+    }
+    fn scale_extinction(&mut self, factor: impl Fn(u32) -> f32) {
+        self.length *= factor(self.slot);
     }
 }
 
@@ -83,6 +89,13 @@ impl Stencil for Sample {
         for (slot, wd, g) in self.corners(params) {
             // d/d log_depth_c of w_c d_c is w_c d_c itself.
             out.push((slot, wd * (d_depth * dt + d_mode * (g - mode) / density), d_mode * wd / density));
+        }
+    }
+    fn scale_extinction(&mut self, factor: impl Fn(u32) -> f32) {
+        for (w, &slot) in self.weights.iter_mut().zip(&self.slots) {
+            if slot != NO_SLOT {
+                *w *= factor(slot);
+            }
         }
     }
 }

@@ -15,7 +15,8 @@ pub mod segments;
 use std::time::Instant;
 
 use anyhow::Result;
-use nonexp_simd::grid::{GridBuilder, SparseGrid};
+use nonexp_simd::grid::{GridBuilder, SparseGrid, SGGX_CHANNELS};
+use nonexp_simd::sggx::projected_area;
 use nonexp_simd::march::{crossings, samples, Crossing, Sample};
 use nonexp_simd::scenes::SplitMix64;
 use rayon::prelude::*;
@@ -121,7 +122,10 @@ pub struct Problem<'a> {
     pub structure: &'a SparseGrid,
     pub coordinates: Vec<[u32; 3]>,
     pub frame: Frame,
+    /// Each voxel's SGGX matrix (from the grid), when extinction depends on direction.
+    pub sggx: Option<Vec<[f32; 6]>>,
 }
+
 
 impl<'a> Problem<'a> {
     pub fn new(structure: &'a SparseGrid, caster: &'a RayCaster) -> Problem<'a> {
@@ -130,7 +134,15 @@ impl<'a> Problem<'a> {
             structure,
             coordinates: structure.occupied_coordinates(),
             frame: Frame { origin: structure.origin(), voxel_size: structure.voxel_size() },
+            sggx: structure.sggx().map(|channels| (0..structure.occupied_voxels()).map(|slot| channels.map(|c| c.at(slot))).collect()),
         }
+    }
+
+    /// Ignores the grid's SGGX matrices: every voxel's extinction the same in all directions.
+    #[must_use]
+    pub fn isotropic(mut self) -> Self {
+        self.sggx = None;
+        self
     }
 
     /// Starting point: the grid's `sigma_t` and `gamma = 1`.
@@ -197,6 +209,14 @@ impl<'a> Problem<'a> {
             };
             let first = steps.len();
             collect(&seg, &mut steps);
+            if let Some(sggx) = &self.sggx {
+                let d = [seg[3] - seg[0], seg[4] - seg[1], seg[5] - seg[2]];
+                let l = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+                let w = d.map(|c| c / l);
+                for st in steps.iter_mut().skip(first) {
+                    st.scale_extinction(|slot| sggx.get(slot as usize).map_or(1.0, |&s| projected_area(s, w)));
+                }
+            }
             if !options.exponential {
                 waiting.push((first, steps.len() - first, t_ref));
                 continue;
@@ -350,7 +370,9 @@ impl<'a> Problem<'a> {
             builder.insert(c[0], c[1], c[2], sigma, g);
         }
         let mut grid = builder.build().with_placement(self.frame.origin, self.frame.voxel_size)?;
-        for (kind, data) in self.structure.extra_channels() {
+        // A fit that ignored the SGGX matrices must not hand them on: its sigma_t means the
+        // isotropic extinction.
+        for (kind, data) in self.structure.extra_channels().iter().filter(|(k, _)| self.sggx.is_some() || !SGGX_CHANNELS.contains(k)) {
             let values = (0..self.coordinates.len() as u32).map(|slot| data.at(slot)).collect();
             grid.add_channel(*kind, values)?;
         }

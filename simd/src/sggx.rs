@@ -1,0 +1,154 @@
+//! Direction-dependent extinction: grids that carry an SGGX matrix per voxel (format version 2).
+//!
+//! A voxel that holds a piece of flat surface does not block all directions alike: a ray that
+//! crosses the surface steeply and one that skims it over a long chord are blocked equally
+//! often. The paper's appearance model (SGGX microflakes, Heitz et al. 2015) captures this with
+//! a symmetric matrix `S` per voxel; the extinction along unit direction `w` is
+//! `sigma_t * sqrt(w^T S w)`, the projected area of the microflakes. `nonexp voxelize` derives
+//! `S = E[n n^T]` from the surface normals, and `nonexp fit` fits `sigma_t` and `gamma` with it.
+//!
+//! The marchers in [`crate::march`] send grids with SGGX channels here. Each segment has one
+//! direction, so each voxel's extinction is a constant along it: the exact DDA's crossings
+//! ([`crate::march::crossings`]) or the fixed-step stencils ([`crate::march::samples`]) with
+//! scaled extinction, telescoped by the core's step, give the same estimator as for isotropic
+//! grids. There is no packet path for these grids yet: packet entry points run this scalar path
+//! per segment.
+
+use nonexp_core::sampling::sample_distance;
+use nonexp_core::step::step;
+use nonexp_core::Real;
+
+use crate::grid::{ChannelData, SparseGrid};
+use crate::march::{crossings, samples, valid_u, FreeFlight, MarchOptions, Mode, NO_SLOT};
+
+/// The six SGGX channels of a grid, `xx, yy, zz, xy, xz, yz` ([`SparseGrid::sggx`]).
+pub type Channels<'g> = [&'g ChannelData; 6];
+
+/// `sqrt(w^T S w)` for `S = [xx, yy, zz, xy, xz, yz]` and unit `w`: the factor a voxel's
+/// extinction takes along `w` (0 for a negative quadratic form, which a valid `S` never has).
+#[inline]
+#[must_use]
+pub fn projected_area(s: [f32; 6], w: [f32; 3]) -> f32 {
+    let diagonal = s[0] * w[0] * w[0] + s[1] * w[1] * w[1] + s[2] * w[2] * w[2];
+    let off = s[3] * w[0] * w[1] + s[4] * w[0] * w[2] + s[5] * w[1] * w[2];
+    (diagonal + 2.0 * off).max(0.0).sqrt()
+}
+
+/// The matrix of payload slot `slot`.
+#[inline]
+fn matrix(channels: &Channels<'_>, slot: u32) -> [f32; 6] {
+    channels.map(|c| c.at(slot))
+}
+
+/// One piece of constant extinction along a segment.
+struct Piece {
+    start: f32,
+    length: f32,
+    /// Extinction along the segment's direction (world units).
+    sigma: f32,
+    gamma: f32,
+}
+
+/// The segment's unit direction, `None` for zero or non-finite length.
+fn direction(seg: &[f32; 6]) -> Option<[f32; 3]> {
+    let d = [seg[3] - seg[0], seg[4] - seg[1], seg[5] - seg[2]];
+    let len = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+    (len > 0.0 && len.is_finite()).then(|| d.map(|c| c / len))
+}
+
+/// The pieces of `seg` in order; false if the segment or the step is invalid.
+fn pieces(grid: &SparseGrid, channels: &Channels<'_>, seg: &[f32; 6], options: &MarchOptions, out: &mut Vec<Piece>) -> bool {
+    if !seg.iter().all(|c| c.is_finite()) {
+        return false;
+    }
+    let Some(w) = direction(seg) else {
+        // Zero length: nothing to cross (an invalid fixed step is still reported).
+        return !matches!(options.mode, Mode::FixedStep(h) if !(h > 0.0));
+    };
+    let sigma_t = grid.sigma_t();
+    let gamma = grid.gamma();
+    let area = |slot: u32| projected_area(matrix(channels, slot), w);
+    match options.mode {
+        Mode::Exact => {
+            let mut cs = Vec::new();
+            if !crossings(grid, seg, &mut cs) {
+                return false;
+            }
+            out.extend(cs.iter().map(|c| Piece {
+                start: c.start,
+                length: c.length,
+                sigma: sigma_t.at(c.slot) * area(c.slot),
+                gamma: gamma.at(c.slot),
+            }));
+        }
+        Mode::FixedStep(h) => {
+            let mut ss = Vec::new();
+            if !samples(grid, seg, h, &mut ss) {
+                return false;
+            }
+            for s in &ss {
+                let (mut sigma, mut weighted) = (0.0f32, 0.0f32);
+                for (&slot, &weight) in s.slots.iter().zip(&s.weights) {
+                    if slot != NO_SLOT {
+                        let ws = weight * sigma_t.at(slot) * area(slot);
+                        sigma += ws;
+                        weighted = ws.mul_add(gamma.at(slot), weighted);
+                    }
+                }
+                if sigma > 0.0 {
+                    let g = (weighted / sigma).clamp(0.0, 1.0);
+                    out.push(Piece { start: s.start, length: s.length, sigma, gamma: g });
+                }
+            }
+        }
+    }
+    true
+}
+
+/// Transmittance along `seg` through a grid with SGGX `channels` (what
+/// [`crate::march::transmittance`] returns for such grids; same modes and invalid-input rules).
+#[must_use]
+pub fn transmittance(grid: &SparseGrid, channels: Channels<'_>, seg: &[f32; 6], options: &MarchOptions) -> f32 {
+    let mut ps = Vec::new();
+    if !pieces(grid, &channels, seg, options, &mut ps) {
+        return f32::NAN;
+    }
+    if options.exponential {
+        let depth: f32 = ps.iter().map(|p| p.sigma * p.length).sum();
+        return Real::exp(-depth);
+    }
+    ps.iter().fold(1.0f32, |t, p| step(t, p.sigma * p.length, p.gamma))
+}
+
+/// Free-flight sampling along `seg` through a grid with SGGX `channels` (what
+/// [`crate::march::sample`] returns for such grids): the distance at which the transmittance
+/// falls to `u`, solved analytically inside the piece where it happens.
+#[must_use]
+pub fn sample(grid: &SparseGrid, channels: Channels<'_>, seg: &[f32; 6], u: f32, options: &MarchOptions) -> Option<FreeFlight> {
+    if !valid_u(u) {
+        return None;
+    }
+    let mut ps = Vec::new();
+    if !pieces(grid, &channels, seg, options, &mut ps) {
+        return None;
+    }
+    let w = direction(seg)?;
+    let n = grid.resolution() as f32;
+    let mut t = 1.0f32;
+    for p in &ps {
+        let g = if options.exponential { 1.0 } else { p.gamma };
+        let next = step(t, p.sigma * p.length, g);
+        if next <= u {
+            let inside = sample_distance(t, u, p.sigma, g, p.length).unwrap_or(p.length);
+            let distance = p.start + inside;
+            // The voxel of the piece: where its middle lies (clamped to the grid).
+            let mid = p.start + 0.5 * p.length;
+            let voxel: [f32; 3] = core::array::from_fn(|a| {
+                ((seg[a] + mid * w[a] - grid.origin()[a]) / grid.voxel_size()).floor().clamp(0.0, n - 1.0)
+            });
+            return Some(crate::march::to_flight(distance, voxel));
+        }
+        t = next;
+    }
+    None
+}

@@ -1,0 +1,153 @@
+//! Direction-dependent extinction (grids with SGGX channels) against theory: an isotropic
+//! matrix is a rescaled isotropic grid, a flat one gives `f(sigma |w . n| l)` on a homogeneous
+//! grid, free-flight distances land where the transmittance equals `u`, and the batch entry
+//! points agree with the scalar path.
+#![allow(clippy::unwrap_used, clippy::panic, clippy::expect_used)]
+
+use nonexp_core::kernel::transmittance as kernel;
+use nonexp_simd::grid::{SparseGrid, SGGX_CHANNELS};
+use nonexp_simd::march::{sample, sample_many, transmittance, transmittance_many, MarchOptions};
+use nonexp_simd::scenes::{random_grid, SplitMix64};
+use nonexp_simd::sggx::projected_area;
+
+fn with_matrix(mut grid: SparseGrid, m: [f32; 6]) -> SparseGrid {
+    let occ = grid.occupied_voxels() as usize;
+    for (c, kind) in SGGX_CHANNELS.into_iter().enumerate() {
+        grid.add_channel(kind, vec![m[c]; occ]).unwrap();
+    }
+    grid
+}
+
+fn segments(n: usize, lo: f64, hi: f64, seed: u64) -> Vec<[f32; 6]> {
+    let mut r = SplitMix64::new(seed);
+    (0..n).map(|_| core::array::from_fn(|_| r.uniform(lo, hi) as f32)).collect()
+}
+
+fn all_options() -> Vec<MarchOptions> {
+    let mut v = Vec::new();
+    for o in [MarchOptions::exact(), MarchOptions::fixed_step(0.5), MarchOptions::fixed_step(1.3)] {
+        v.push(o);
+        v.push(o.exponential());
+    }
+    v
+}
+
+#[test]
+fn projected_area_is_the_norm_of_the_flake_projection() {
+    // S = n n^T: |n . w|; S = I/3: 1/sqrt(3); S = diag(a, b, c) on axis w: sqrt of that entry.
+    let n = [0.6f32, 0.0, 0.8];
+    let flat = [n[0] * n[0], n[1] * n[1], n[2] * n[2], n[0] * n[1], n[0] * n[2], n[1] * n[2]];
+    let mut r = SplitMix64::new(1);
+    for _ in 0..1000 {
+        let w: [f32; 3] = core::array::from_fn(|_| r.uniform(-1.0, 1.0) as f32);
+        let l = (w[0] * w[0] + w[1] * w[1] + w[2] * w[2]).sqrt();
+        let w = w.map(|c| c / l);
+        let want = (n[0] * w[0] + n[1] * w[1] + n[2] * w[2]).abs();
+        // The quadratic form is accurate to rounding; its square root near grazing (w^T S w ~
+        // 1e-8) amplifies that, so compare squares.
+        let a = projected_area(flat, w);
+        assert!((a * a - want * want).abs() < 1e-6, "{w:?}: {a} vs {want}");
+        assert!((projected_area([1.0 / 3.0, 1.0 / 3.0, 1.0 / 3.0, 0.0, 0.0, 0.0], w) - 3f32.sqrt().recip()).abs() < 1e-6);
+    }
+    assert_eq!(projected_area([0.25, 4.0, 9.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0]), 2.0);
+}
+
+/// `S = I/3` scales every voxel's extinction by `1/sqrt(3)` in every direction: the same as
+/// the isotropic grid with `sigma_t / sqrt(3)`, in every mode.
+#[test]
+fn an_isotropic_matrix_is_a_rescaled_grid() {
+    let base = random_grid(14, 0.3, 4).with_placement([-1.0, 0.5, 2.0], 0.2).unwrap();
+    let s = 3f32.sqrt().recip();
+    let iso = with_matrix(base.clone(), [1.0 / 3.0, 1.0 / 3.0, 1.0 / 3.0, 0.0, 0.0, 0.0]);
+    // The rescaled grid: same voxels and gammas, sigma_t / sqrt(3).
+    let coords = base.occupied_coordinates();
+    let mut builder = nonexp_simd::grid::GridBuilder::new(14).unwrap();
+    for c in &coords {
+        let (sigma, g) = base.voxel(c[0], c[1], c[2]);
+        builder.insert(c[0], c[1], c[2], sigma * s, g);
+    }
+    let scaled = builder.build().with_placement([-1.0, 0.5, 2.0], 0.2).unwrap();
+    let segs = segments(600, -1.5, 5.0, 7);
+    for o in all_options() {
+        let mut worst = 0.0f32;
+        for seg in &segs {
+            let a = transmittance(&iso, seg, &o);
+            let b = transmittance(&scaled, seg, &o);
+            worst = worst.max((a - b).abs());
+        }
+        println!("{o:?}: max |T(S = I/3) - T(sigma / sqrt 3)| = {worst:.2e}");
+        assert!(worst < 2e-5, "{o:?}: {worst}");
+    }
+}
+
+/// A homogeneous grid whose voxels all hold one flat surface of normal z: along unit `w` the
+/// extinction is `sigma |w_z|`, so `T = f(sigma |w_z| l, gamma)` for the length `l` inside.
+#[test]
+fn a_flat_matrix_scales_by_the_normal_component() {
+    let n = 10u32;
+    let (sigma, g) = (3.0f32, 0.3f32);
+    let dense = vec![sigma; (n * n * n) as usize];
+    let gammas = vec![g; (n * n * n) as usize];
+    let grid = with_matrix(SparseGrid::from_dense(n, &dense, Some(&gammas)).unwrap(), [0.0, 0.0, 1.0, 0.0, 0.0, 0.0]);
+    let mut r = SplitMix64::new(3);
+    for _ in 0..500 {
+        // Segments inside the unit cube: the whole length is inside.
+        let p: [f32; 6] = core::array::from_fn(|_| r.uniform(0.02, 0.98) as f32);
+        let d = [p[3] - p[0], p[4] - p[1], p[5] - p[2]];
+        let l = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+        let tau = sigma * (d[2] / l).abs() * l;
+        let want = kernel(tau, g);
+        let got = transmittance(&grid, &p, &MarchOptions::exact());
+        assert!((got - want).abs() < 2e-5, "{p:?}: {got} vs {want}");
+        let beer = transmittance(&grid, &p, &MarchOptions::exact().exponential());
+        assert!((beer - (-tau).exp()).abs() < 2e-5, "{p:?}: {beer} vs {}", (-tau).exp());
+    }
+    // Parallel to the surface: nothing blocks.
+    assert_eq!(transmittance(&grid, &[0.1, 0.2, 0.5, 0.9, 0.7, 0.5], &MarchOptions::exact()), 1.0);
+}
+
+/// The free-flight distance is where the transmittance of the segment cut there equals `u`.
+#[test]
+fn free_flights_land_where_transmittance_is_u() {
+    let grid = with_matrix(random_grid(12, 0.4, 9), [0.5, 0.2, 0.3, 0.1, -0.05, 0.0]);
+    let segs = segments(400, -0.2, 1.2, 11);
+    let mut r = SplitMix64::new(5);
+    let mut landed = 0;
+    for o in all_options() {
+        for seg in &segs {
+            let u = r.uniform(0.05, 0.95) as f32;
+            let Some(f) = sample(&grid, seg, u, &o) else {
+                assert!(transmittance(&grid, seg, &o) > u - 1e-5, "{o:?} {seg:?}: no event but T < u");
+                continue;
+            };
+            let d = [seg[3] - seg[0], seg[4] - seg[1], seg[5] - seg[2]];
+            let l = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+            let cut: [f32; 6] = core::array::from_fn(|i| if i < 3 { seg[i] } else { seg[i - 3] + d[i - 3] / l * f.distance });
+            if let nonexp_simd::march::Mode::FixedStep(_) = o.mode {
+                // A cut segment has other step positions; check only the bracket.
+                assert!(f.distance >= 0.0 && f.distance <= l * 1.0001);
+            } else {
+                let t = transmittance(&grid, &cut, &o);
+                assert!((t - u).abs() < 1e-4, "{o:?} {seg:?}: T at the event {t} vs u {u}");
+            }
+            landed += 1;
+        }
+    }
+    assert!(landed > 500, "only {landed} events");
+}
+
+/// The batch entry points (packets for isotropic grids) give the scalar path's values.
+#[test]
+fn batches_agree_with_the_scalar_path() {
+    let grid = with_matrix(random_grid(16, 0.3, 2), [0.4, 0.4, 0.2, 0.05, 0.0, -0.1]);
+    let segs = segments(300, -0.3, 1.3, 13);
+    let us: Vec<f32> = (0..segs.len()).map(|i| (i as f32 + 0.5) / segs.len() as f32).collect();
+    for o in all_options() {
+        let many = transmittance_many(&grid, &segs, &o);
+        let flights = sample_many(&grid, &segs, &us, &o);
+        for (i, seg) in segs.iter().enumerate() {
+            assert_eq!(many[i].to_bits(), transmittance(&grid, seg, &o).to_bits());
+            assert_eq!(flights[i], sample(&grid, seg, us[i], &o));
+        }
+    }
+}
