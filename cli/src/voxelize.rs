@@ -268,7 +268,7 @@ fn estimate(
                 for (acc, v) in colour.iter_mut().zip(c) {
                     *acc += f64::from(v);
                 }
-                if let Some(n) = mesh.triangles.get(tri as usize).and_then(|t| unit_normal(t)) {
+                if let Some(n) = mesh.triangles.get(tri as usize).and_then(unit_normal) {
                     for (acc, v) in normals.iter_mut().zip([n[0] * n[0], n[1] * n[1], n[2] * n[2], n[0] * n[1], n[0] * n[2], n[1] * n[2]]) {
                         *acc += v;
                     }

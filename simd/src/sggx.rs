@@ -63,7 +63,10 @@ fn pieces(grid: &SparseGrid, channels: &Channels<'_>, seg: &[f32; 6], options: &
     }
     let Some(w) = direction(seg) else {
         // Zero length: nothing to cross (an invalid fixed step is still reported).
-        return !matches!(options.mode, Mode::FixedStep(h) if !(h > 0.0));
+        return match options.mode {
+            Mode::FixedStep(h) => h > 0.0,
+            Mode::Exact => true,
+        };
     };
     let sigma_t = grid.sigma_t();
     let gamma = grid.gamma();
