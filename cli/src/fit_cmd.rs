@@ -25,7 +25,10 @@ voxels: each epoch every occupied voxel anchors one fresh segment (a uniform poi
 uniform direction, the point uniform along the segment). T is the grid's transmittance by the \
 exact voxel DDA (telescoping steps for nonexp, Beer-Lambert for exp), or with --march STEP by \
 fixed steps of STEP voxels through the trilinearly interpolated field (the paper's estimator, \
-what 'nonexp transmittance --march STEP' computes; gradients reach all eight corners); T_ref is the fraction of \
+what 'nonexp transmittance --march STEP' computes; gradients reach all eight corners). When \
+GRID has SGGX matrices S (nonexp voxelize writes them), a voxel's extinction along the \
+segment's direction w is sigma_t * sqrt(w^T S w), as every marcher of this tool computes it for \
+such grids; --isotropic ignores them (and the fitted grid has none). T_ref is the fraction of \
 --jitter-rays copies of the segment, shifted perpendicular to it by a Gaussian of standard \
 deviation s/6 (s = voxel size), that no triangle blocks (a BVH over the triangles).
 
