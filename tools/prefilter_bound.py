@@ -8,7 +8,10 @@ an axis-aligned wall 1) with the plane inside it. Segments are drawn as the fit 
 anchor uniform in the slab, a uniform direction, length 20 voxels, the anchor uniform along the
 segment. The reference is binary visibility (1 if the segment does not cross the plane). A
 per-voxel model that is homogeneous inside the slab sees only the chord length l inside it, so
-its prediction is T(l) = f(sigma l, gamma). For each placement this prints the lowest L1 loss of
+its prediction is T(l) = f(sigma l, gamma). With SGGX extinction (sigma scaled by the projected
+area |n . w| of the surface's microflakes, as `nonexp voxelize` stores it) the voxel sees the
+normal depth l |n . w| instead of the chord. For each placement and both extinctions this prints
+the lowest L1 loss of
 
   exp     f = exp(-sigma l)                     (best sigma)
   nonexp  f = g exp(-sigma l) + (1-g) max(0, 1 - sigma l / 2)   (best sigma and g)
@@ -17,16 +20,17 @@ its prediction is T(l) = f(sigma l, gamma). For each placement this prints the l
           model whatever its kernel,
 
 and the gains 1 - nonexp/exp and 1 - oracle/exp. Run: python3 tools/prefilter_bound.py
-(numpy; deterministic; about a minute).
+(numpy; deterministic; about five minutes).
 """
 import numpy as np
 
-N = 400_000
+N = 200_000
 LENGTH = 20.0
 
 
-def draw(rng, h, offset, placement):
-    """Chord lengths inside the slab [-h/2, h/2] and binary references (plane at `offset`)."""
+def draw(rng, h, offset, placement, sggx=False):
+    """Chord lengths inside the slab [-h/2, h/2] (times |cos| with `sggx`: the normal depth)
+    and binary references (plane at `offset`)."""
     z = rng.uniform(-h / 2, h / 2, N)
     c = rng.uniform(-1.0, 1.0, N)  # direction cosine against the normal
     u = {"uniform": rng.uniform(0.0, 1.0, N), "start": np.zeros(N), "centre": np.full(N, 0.5)}[placement]
@@ -34,7 +38,7 @@ def draw(rng, h, offset, placement):
     z1 = z0 + LENGTH * c
     lo, hi = np.minimum(z0, z1), np.maximum(z0, z1)
     inside = np.minimum(hi, h / 2) - np.maximum(lo, -h / 2)
-    chord = np.minimum(inside / np.maximum(np.abs(c), 1e-12), LENGTH)
+    chord = inside if sggx else np.minimum(inside / np.maximum(np.abs(c), 1e-12), LENGTH)
     ref = ((lo > offset) | (hi < offset)).astype(float)
     return chord, ref
 
@@ -60,16 +64,29 @@ def oracle(chord, ref):
 
 def main():
     rng = np.random.default_rng(20261213)
-    print("| slab | plane at | segment placement | exp | nonexp | oracle | nonexp gain | oracle gain |")
-    print("|---|---|---|---:|---:|---:|---:|---:|")
-    cases = [(5.0 / 3.0, 0.0), (1.0, 0.0), (1.0, 0.3)]
-    for h, offset in cases:
-        for placement in ["uniform", "start", "centre"]:
-            chord, ref = draw(rng, h, offset, placement)
-            e = best_kernel(chord, ref, [1.0])
-            n = best_kernel(chord, ref, np.linspace(0.0, 1.0, 11))
-            o = oracle(chord, ref)
-            print(f"| {h:.2f} | {offset:+.1f} | {placement} | {e:.4f} | {n:.4f} | {o:.4f} | {1 - n / e:.1%} | {1 - o / e:.1%} |")
+    print("| extinction | slab | plane at | segment placement | exp | nonexp | oracle | nonexp gain | oracle gain |")
+    print("|---|---|---|---|---:|---:|---:|---:|---:|")
+    # (slab, plane offsets averaged over, placement): a tilted plane sits mid-slab; an
+    # axis-aligned wall lies anywhere in its layer of voxels (each voxel fits its own wall).
+    anywhere = [-0.45, -0.35, -0.25, -0.15, -0.05, 0.05, 0.15, 0.25, 0.35, 0.45]
+    cases = [
+        (5.0 / 3.0, [0.0], "uniform"),
+        (5.0 / 3.0, [0.0], "start"),
+        (5.0 / 3.0, [0.0], "centre"),
+        (1.0, [0.0], "uniform"),
+        (1.0, [0.3], "uniform"),
+        (1.0, anywhere, "uniform"),
+    ]
+    for sggx in [False, True]:
+        for h, offsets, placement in cases:
+            losses = np.zeros(3)
+            for offset in offsets:
+                chord, ref = draw(rng, h, offset, placement, sggx)
+                losses += [best_kernel(chord, ref, [1.0]), best_kernel(chord, ref, np.linspace(0.0, 1.0, 11)), oracle(chord, ref)]
+            e, n, o = losses / len(offsets)
+            name = "sggx" if sggx else "isotropic"
+            at = f"{offsets[0]:+.1f}" if len(offsets) == 1 else "anywhere"
+            print(f"| {name} | {h:.2f} | {at} | {placement} | {e:.4f} | {n:.4f} | {o:.4f} | {1 - n / e:.1%} | {1 - o / e:.1%} |")
 
 
 if __name__ == "__main__":
