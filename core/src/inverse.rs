@@ -53,22 +53,22 @@ pub(crate) fn tail_branch<R: Real>(y: R, g: R) -> R {
 /// branch. `c = (1-g)/2`, `d = 1 - y`.
 #[inline(always)]
 fn refine<R: Real>(t: R, y: R, d: R, g: R, c: R, use_d_form: R::Mask) -> R {
-    let mut e = R::splat(0.0); // g e^-t
-    let mut residual = R::splat(0.0);
-    if R::any(use_d_form) {
-        // tau < ~1 here: expm1 keeps the residual's leading digits.
-        let em1 = (-t).exp_m1();
-        let residual_d = (-g).mul_add(em1, c.mul_add(t, -d));
-        e = R::select(use_d_form, g.mul_add(em1, g), e);
-        residual = R::select(use_d_form, residual_d, residual);
-    }
-    if R::any(!use_d_form) {
-        // tau > ln 2 here: g e^-tau straight from exp (1 + expm1 would lose three bits at tau ~ 2).
-        let ex = g * (-t).exp();
-        let residual_y = y - c.mul_add(R::splat(2.0) - t, ex);
-        e = R::select(use_d_form, e, ex);
-        residual = R::select(use_d_form, residual, residual_y);
-    }
+    // tau < ~1 where use_d_form: expm1 keeps the residual's leading digits; tau > ln 2
+    // elsewhere: g e^-tau straight from exp (1 + expm1 would lose three bits at tau ~ 2). Mixed
+    // lanes take both from one argument reduction.
+    let zero = R::splat(0.0);
+    let (ex, em1) = if R::all(use_d_form) {
+        (zero, (-t).exp_m1())
+    } else if R::any(use_d_form) {
+        (-t).exp_and_exp_m1()
+    } else {
+        ((-t).exp(), zero)
+    };
+    let residual_d = (-g).mul_add(em1, c.mul_add(t, -d));
+    let ex = g * ex;
+    let residual_y = y - c.mul_add(R::splat(2.0) - t, ex);
+    let e = R::select(use_d_form, g.mul_add(em1, g), ex); // g e^-t
+    let residual = R::select(use_d_form, residual_d, residual_y);
     let inv = R::splat(1.0) / (e + c);
     let h = residual * inv;
     let q = e * inv;

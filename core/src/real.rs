@@ -37,6 +37,12 @@ pub trait Real:
     fn exp(self) -> Self;
     /// `exp(self) - 1`, accurate near 0.
     fn exp_m1(self) -> Self;
+    /// `(exp(self), exp_m1(self))`, each lane bitwise equal to the two calls; lane types can
+    /// share the argument reduction and polynomial between them.
+    #[inline(always)]
+    fn exp_and_exp_m1(self) -> (Self, Self) {
+        (self.exp(), self.exp_m1())
+    }
     fn ln(self) -> Self;
     /// `ln(1 + self)`, accurate near 0.
     fn ln_1p(self) -> Self;

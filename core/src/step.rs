@@ -18,15 +18,18 @@ pub(crate) fn step_in<R: Real>(t: R, sigma_dt: R, g: R, single: bool) -> R {
     let linear = g.eq(zero) & !exponential;
     let general = !(exponential | linear);
     let mut out = R::splat(f64::NAN);
-    if R::any(exponential) {
+    if R::any(general & valid) {
+        // One exponential serves both kinds of lane: e^-sigma_dt for the exponential ones and
+        // the kernel's e^-tau for the general ones.
+        let tau = inverse::main_branch(t, g, single) + sigma_dt;
+        let e = (-R::select(general, tau, sigma_dt)).exp();
+        let kernel = R::select(kernel::in_domain(tau, g), kernel::combine(e, kernel::linear_part(tau), g), out);
+        out = R::select(general, kernel, R::select(exponential, t * e, out));
+    } else if R::any(exponential) {
         out = R::select(exponential, t * (-sigma_dt).exp(), out);
     }
     if R::any(linear) {
         out = R::select(linear, R::splat(-0.5).mul_add(sigma_dt, t).max(zero), out);
-    }
-    if R::any(general & valid) {
-        let tau = inverse::main_branch(t, g, single) + sigma_dt;
-        out = R::select(general, kernel::eval_in(tau, g), out);
     }
     // Rounding must never let a step add light, and an empty step changes nothing.
     let out = R::select(sigma_dt.eq(zero), t, out.min(t));

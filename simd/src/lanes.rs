@@ -232,6 +232,11 @@ impl Real for F32x8 {
         F32x8(math::exp_m1(self.0))
     }
     #[inline(always)]
+    fn exp_and_exp_m1(self) -> (Self, Self) {
+        let (e, em1) = math::exp_and_exp_m1(self.0);
+        (F32x8(e), F32x8(em1))
+    }
+    #[inline(always)]
     fn ln(self) -> Self {
         F32x8(math::ln(self.0))
     }

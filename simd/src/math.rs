@@ -81,16 +81,31 @@ fn exp_reduce(x: f32x8) -> (i32x8, f32x8, f32x8) {
 /// `e^x`.
 #[inline(always)]
 pub(crate) fn exp(x: f32x8) -> f32x8 {
-    let (k, rh, lo) = exp_reduce(x);
+    exp_from(x, exp_reduce(x))
+}
+
+#[inline(always)]
+fn exp_from(x: f32x8, (k, rh, lo): (i32x8, f32x8, f32x8)) -> f32x8 {
     let (s, err) = fast_two_sum(splat(1.0), rh);
     let v = s + (err + lo);
     x.is_nan().select(x, scale(v, k))
 }
 
+/// `(e^x, e^x - 1)` from one reduction: lane by lane bitwise equal to [`exp`] and [`exp_m1`].
+#[inline(always)]
+pub(crate) fn exp_and_exp_m1(x: f32x8) -> (f32x8, f32x8) {
+    let reduced = exp_reduce(x);
+    (exp_from(x, reduced), exp_m1_from(x, reduced))
+}
+
 /// `e^x - 1`, as `2^k ((1 - 2^-k) + rh + lo)` with the leading sum kept exact.
 #[inline(always)]
 pub(crate) fn exp_m1(x: f32x8) -> f32x8 {
-    let (k, rh, lo) = exp_reduce(x);
+    exp_m1_from(x, exp_reduce(x))
+}
+
+#[inline(always)]
+fn exp_m1_from(x: f32x8, (k, rh, lo): (i32x8, f32x8, f32x8)) -> f32x8 {
     // For k <= -25 (x < -16.9) 1 - 2^-k is not exact: there e^x < 2^-24 and e^x - 1 is taken
     // literally, with one rounding.
     let literal = k.simd_lt(i32x8::splat(-24));

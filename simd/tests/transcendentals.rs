@@ -185,6 +185,24 @@ fn exp_m1_within_1_ulp() {
 }
 
 #[test]
+fn exp_and_exp_m1_equal_the_separate_functions_bitwise() {
+    let mut xs = strided(0.0, 89.0, STRIDE, false);
+    xs.extend(strided(0.0, 104.0, STRIDE, true));
+    xs.extend(specials());
+    for chunk in xs.chunks(8) {
+        let mut a = [chunk[0]; 8];
+        a[..chunk.len()].copy_from_slice(chunk);
+        let x = F32x8::from(a);
+        let (e, em1) = x.exp_and_exp_m1();
+        let (e, em1, want_e, want_em1) = (e.to_array(), em1.to_array(), x.exp().to_array(), x.exp_m1().to_array());
+        for i in 0..8 {
+            assert_eq!(e[i].to_bits(), want_e[i].to_bits(), "exp({:e})", a[i]);
+            assert_eq!(em1[i].to_bits(), want_em1[i].to_bits(), "exp_m1({:e})", a[i]);
+        }
+    }
+}
+
+#[test]
 fn ln_1p_within_1_ulp() {
     let mut xs = strided(0.0, f32::MAX, STRIDE, false);
     xs.extend(strided(0.0, 1.0, STRIDE, true));
