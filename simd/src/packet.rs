@@ -278,11 +278,15 @@ pub(crate) fn dda_x8<S: Channel, G: Channel, A: AccumulateX8, C: Counter>(
     }
 }
 
-/// Accumulators that can end and restart single lanes (for [`stream_x8`]).
+/// Accumulators that can end and restart single lanes (for [`stream_x8`]); they write the
+/// results into the output they hold.
 pub(crate) trait Refill: AccumulateX8 {
-    /// The transmittance of the lanes in `lanes` (others: anything).
-    fn finish_lanes(&mut self, lanes: u32) -> f32x8;
-    /// Starts fresh rays in the lanes in `lanes`.
+    /// Ends the rays in the lanes in `lanes`: lane `l` is ray `rays[l]`, whose transmittance is
+    /// written now or later (at the latest by [`Refill::flush`]); NaN for the lanes in `invalid`.
+    fn finish_lanes(&mut self, lanes: u32, rays: &[usize; LANES], invalid: u32);
+    /// Writes every result still held.
+    fn flush(&mut self);
+    /// Starts fresh rays in the lanes in `lanes` (after [`Refill::finish_lanes`] on them).
     fn reset(&mut self, lanes: u32);
 }
 
@@ -293,7 +297,6 @@ pub(crate) trait Refill: AccumulateX8 {
 pub(crate) fn stream_x8<S: Channel, G: Channel, A: Refill, C: Counter>(
     v: &View<'_, S, G>,
     segs: &[[f32; 6]],
-    out: &mut [f32],
     acc: &mut A,
     counter: &mut C,
 ) {
@@ -308,12 +311,7 @@ pub(crate) fn stream_x8<S: Channel, G: Channel, A: Refill, C: Counter>(
         if free.count_ones() >= 4 || d.alive == 0 {
             let done = free & held;
             if done != 0 {
-                let t = acc.finish_lanes(done).to_array();
-                for lane in lanes_of(done) {
-                    if let Some(o) = out.get_mut(ray[lane]) {
-                        *o = if invalid >> lane & 1 == 1 { f32::NAN } else { t[lane] };
-                    }
-                }
+                acc.finish_lanes(done, &ray, invalid & done);
                 held &= !done;
             }
             if next < segs.len() {
@@ -334,6 +332,7 @@ pub(crate) fn stream_x8<S: Channel, G: Channel, A: Refill, C: Counter>(
                 continue;
             }
             if d.alive == 0 {
+                acc.flush();
                 return;
             }
         }
@@ -481,14 +480,6 @@ impl RunsX8 {
         let stepped = step(F32x8(self.t), F32x8(d), F32x8(g)).0;
         self.t = flush.select(stepped, self.t);
     }
-    /// The transmittance at the end of every lane's current run.
-    pub fn finish(mut self) -> f32x8 {
-        let flush = self.depth.simd_gt(f32x8::splat(0.0));
-        if flush.any() {
-            self.flush(flush);
-        }
-        self.t
-    }
 }
 
 impl AccumulateX8 for RunsX8 {
@@ -510,21 +501,162 @@ impl AccumulateX8 for RunsX8 {
     }
 }
 
-impl Refill for RunsX8 {
-    #[inline(always)]
-    fn finish_lanes(&mut self, lanes: u32) -> f32x8 {
-        let flush = mask_from_bits(lanes) & self.depth.simd_gt(f32x8::splat(0.0));
-        if flush.any() {
-            self.flush(flush);
+/// Closed segments a lane can hold before the queues are stepped (see [`QueuedRunsX8`]).
+const QUEUE: usize = 4;
+
+/// The mode that marks the end of a ray in a queue (its depth slot holds the ray's index).
+const END_OF_RAY: f32 = -1.0;
+
+/// Transmittance by runs of equal `gamma`, eight lanes, with the steps deferred. The fused
+/// update needs one step (an inverse and a kernel) per change of mode; where every voxel has
+/// its own `gamma` the lanes change mode at different iterations, and stepping at once would
+/// run the 8-wide step for two or three lanes at a time. Instead each lane queues its closed
+/// segments (`gamma`, summed depth) and the ends of its rays, and once some lane's queue is full
+/// every lane with a queued segment takes its oldest one, in one 8-wide step. A lane's queue
+/// runs on across the rays it traverses (the stream driver refills lanes): the end of a ray is
+/// an entry, whose step writes the ray's result and starts the next ray's run.
+///
+/// Stepping a segment applies the rule of [`RunsX8`] and the scalar path: it starts a new run
+/// unless the run it follows was entered in the tail of both modes
+/// ([`crate::march::in_tail_of_both`]), where it continues that run. The rule only looks at the
+/// lane's own entries, in order, so a ray's result does not depend on when its entries are
+/// stepped or on the other lanes (the stream and packet drivers agree bitwise).
+#[derive(Debug)]
+pub(crate) struct QueuedRunsX8<'o> {
+    /// The run not yet stepped: entered with transmittance `t`, mode `gamma`, summed `depth`.
+    t: f32x8,
+    gamma: f32x8,
+    depth: f32x8,
+    /// Entries waiting, oldest first, in slots `0..len` of each lane: a closed segment's depth
+    /// and mode, or [`END_OF_RAY`] and the ray's index (as bits) in the depth slot.
+    queue_depth: [f32x8; QUEUE],
+    queue_gamma: [f32x8; QUEUE],
+    len: f32x8,
+    /// The open segment: its mode and the depth summed so far.
+    seg_gamma: f32x8,
+    seg_depth: f32x8,
+    /// Where ray `i`'s result goes: `out[i]`.
+    out: &'o mut [f32],
+}
+
+impl<'o> QueuedRunsX8<'o> {
+    pub fn new(out: &'o mut [f32]) -> Self {
+        let (zero, one) = (f32x8::splat(0.0), f32x8::splat(1.0));
+        QueuedRunsX8 {
+            t: one,
+            gamma: one,
+            depth: zero,
+            queue_depth: [zero; QUEUE],
+            queue_gamma: [one; QUEUE],
+            len: zero,
+            seg_gamma: one,
+            seg_depth: zero,
+            out,
         }
-        self.t
+    }
+
+    /// Appends an entry for the lanes in `lanes` (a mask), then makes room if a queue is full.
+    #[inline(always)]
+    fn push(&mut self, lanes: f32x8, depth: f32x8, gamma: f32x8) {
+        for j in 0..QUEUE {
+            let slot = lanes & self.len.simd_eq(f32x8::splat(j as f32));
+            self.queue_depth[j] = slot.select(depth, self.queue_depth[j]);
+            self.queue_gamma[j] = slot.select(gamma, self.queue_gamma[j]);
+        }
+        self.len = lanes.select(self.len + f32x8::splat(1.0), self.len);
+        if self.len.simd_eq(f32x8::splat(QUEUE as f32)).any() {
+            self.pop();
+        }
+    }
+
+    /// Steps the oldest entry of every lane that has one.
+    #[inline(always)]
+    fn pop(&mut self) {
+        let (zero, one) = (f32x8::splat(0.0), f32x8::splat(1.0));
+        let kink = f32x8::splat(crate::march::TAIL_KINK);
+        let has = self.len.simd_gt(zero);
+        let (d, g) = (self.queue_depth[0], self.queue_gamma[0]);
+        // END_OF_RAY is negative: never in the tail, so the run is stepped.
+        let tail = self.t.simd_le(self.gamma * kink) & self.t.simd_le(g * kink);
+        let restart = has & !tail;
+        let flush = restart & self.depth.simd_gt(zero);
+        if flush.any() {
+            let stepped = step(F32x8(self.t), F32x8(flush.select(self.depth, zero)), F32x8(flush.select(self.gamma, one))).0;
+            self.t = flush.select(stepped, self.t);
+        }
+        self.gamma = has.select(g, self.gamma);
+        self.depth = has.select(restart.select(d, self.depth + d), self.depth);
+        let ends = (has & g.simd_eq(f32x8::splat(END_OF_RAY))).to_bitmask();
+        if ends != 0 {
+            let (t, rays) = (self.t.to_array(), d.to_array());
+            for lane in lanes_of(ends) {
+                if let Some(o) = self.out.get_mut(rays[lane].to_bits() as usize) {
+                    *o = t[lane];
+                }
+            }
+            let m = mask_from_bits(ends);
+            self.t = m.select(one, self.t);
+            self.gamma = m.select(one, self.gamma);
+            self.depth = m.select(zero, self.depth);
+        }
+        for j in 1..QUEUE {
+            self.queue_depth[j - 1] = self.queue_depth[j];
+            self.queue_gamma[j - 1] = self.queue_gamma[j];
+        }
+        self.len = (self.len - one).max(zero);
+    }
+}
+
+impl AccumulateX8 for QueuedRunsX8<'_> {
+    #[inline(always)]
+    fn pieces(&mut self, occ: f32x8, sigma: f32x8, gamma: f32x8, _s: f32x8, ds: f32x8, _voxel: &[f32x8; 3]) -> u32 {
+        let zero = f32x8::splat(0.0);
+        let change = occ & gamma.simd_ne(self.seg_gamma);
+        let close = change & self.seg_depth.simd_gt(zero);
+        if close.any() {
+            self.push(close, self.seg_depth, self.seg_gamma);
+        }
+        self.seg_gamma = change.select(gamma, self.seg_gamma);
+        let open = change.select(zero, self.seg_depth);
+        self.seg_depth = occ.select(sigma.mul_add(ds, open), self.seg_depth);
+        0
+    }
+}
+
+impl Refill for QueuedRunsX8<'_> {
+    #[inline(always)]
+    fn finish_lanes(&mut self, lanes: u32, rays: &[usize; LANES], invalid: u32) {
+        // Invalid segments never traversed: NaN now, no entry.
+        for lane in lanes_of(invalid) {
+            if let Some(o) = rays.get(lane).and_then(|&r| self.out.get_mut(r)) {
+                *o = f32::NAN;
+            }
+        }
+        let lanes = lanes & !invalid;
+        if lanes == 0 {
+            return;
+        }
+        let m = mask_from_bits(lanes);
+        let zero = f32x8::splat(0.0);
+        let close = m & self.seg_depth.simd_gt(zero);
+        if close.any() {
+            self.push(close, self.seg_depth, self.seg_gamma);
+        }
+        let ids = f32x8::new(core::array::from_fn(|lane| f32::from_bits(rays.get(lane).map_or(u32::MAX, |&r| u32::try_from(r).unwrap_or(u32::MAX)))));
+        self.push(m, ids, f32x8::splat(END_OF_RAY));
+        self.seg_depth = m.select(zero, self.seg_depth);
+    }
+    fn flush(&mut self) {
+        while self.len.simd_gt(f32x8::splat(0.0)).any() {
+            self.pop();
+        }
     }
     #[inline(always)]
     fn reset(&mut self, lanes: u32) {
         let m = mask_from_bits(lanes);
-        self.t = m.select(f32x8::splat(1.0), self.t);
-        self.gamma = m.select(f32x8::splat(1.0), self.gamma);
-        self.depth = m.select(f32x8::splat(0.0), self.depth);
+        // The run state is reset by the end-of-ray entry; only the open segment is fresh here.
+        self.seg_gamma = m.select(f32x8::splat(1.0), self.seg_gamma);
+        self.seg_depth = m.select(f32x8::splat(0.0), self.seg_depth);
     }
 }
 
@@ -540,14 +672,33 @@ impl BeerX8 {
     }
 }
 
-impl Refill for BeerX8 {
+/// [`BeerX8`] writing the results of a stream of rays.
+pub(crate) struct BeerStreamX8<'o> {
+    beer: BeerX8,
+    out: &'o mut [f32],
+}
+
+impl AccumulateX8 for BeerStreamX8<'_> {
     #[inline(always)]
-    fn finish_lanes(&mut self, _lanes: u32) -> f32x8 {
-        F32x8(-self.depth).exp().0
+    fn pieces(&mut self, occ: f32x8, sigma: f32x8, gamma: f32x8, s: f32x8, ds: f32x8, voxel: &[f32x8; 3]) -> u32 {
+        self.beer.pieces(occ, sigma, gamma, s, ds, voxel)
     }
+}
+
+impl Refill for BeerStreamX8<'_> {
+    #[inline(always)]
+    fn finish_lanes(&mut self, lanes: u32, rays: &[usize; LANES], invalid: u32) {
+        let t = self.beer.finish().to_array();
+        for lane in lanes_of(lanes) {
+            if let Some(o) = rays.get(lane).and_then(|&r| self.out.get_mut(r)) {
+                *o = if invalid >> lane & 1 == 1 { f32::NAN } else { t[lane] };
+            }
+        }
+    }
+    fn flush(&mut self) {}
     #[inline(always)]
     fn reset(&mut self, lanes: u32) {
-        self.depth = mask_from_bits(lanes).select(f32x8::splat(0.0), self.depth);
+        self.beer.depth = mask_from_bits(lanes).select(f32x8::splat(0.0), self.beer.depth);
     }
 }
 
@@ -693,9 +844,12 @@ impl<C: Counter> WithView for PacketT<'_, C> {
             let bad = drive_x8(&v, &segs, live, self.options, &mut acc, self.counter);
             (acc.finish(), bad)
         } else {
-            let mut acc = RunsX8::new();
+            let mut t = [1.0f32; LANES];
+            let mut acc = QueuedRunsX8::new(&mut t);
             let bad = drive_x8(&v, &segs, live, self.options, &mut acc, self.counter);
-            (acc.finish(), bad)
+            acc.finish_lanes(0xff, &core::array::from_fn(|lane| lane), 0);
+            acc.flush();
+            (f32x8::new(t), bad)
         };
         mask_from_bits(bad).select(f32x8::splat(f32::NAN), t).to_array()
     }
@@ -820,9 +974,10 @@ impl<C: Counter> WithView for StreamT<'_, C> {
     #[inline(always)]
     fn run<S: Channel, G: Channel>(self, v: View<'_, S, G>) {
         if self.options.exponential {
-            stream_x8(&v, self.segs, self.out, &mut BeerX8 { depth: f32x8::splat(0.0) }, self.counter);
+            let mut acc = BeerStreamX8 { beer: BeerX8 { depth: f32x8::splat(0.0) }, out: self.out };
+            stream_x8(&v, self.segs, &mut acc, self.counter);
         } else {
-            stream_x8(&v, self.segs, self.out, &mut RunsX8::new(), self.counter);
+            stream_x8(&v, self.segs, &mut QueuedRunsX8::new(self.out), self.counter);
         }
     }
 }
