@@ -2,6 +2,7 @@
 //!
 //! Each subcommand lives in its own module; this file only parses arguments, dispatches and
 //! turns errors into exit statuses (0 success, 1 runtime failure, 2 usage or input error).
+#![forbid(unsafe_code)]
 
 /// `println!` for reports: a closed pipe (`nonexp fit ... | head`) ends the output quietly
 /// instead of panicking; the work and its files are already done.

@@ -124,7 +124,9 @@ impl ChannelData {
 }
 
 /// An occupied brick: which of its voxels are occupied and where their payload starts.
+/// `repr(C)`: the packet traversal reads it as 22 words of 32 bits (`gather`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[repr(C)]
 pub struct Brick {
     /// Occupancy bits; word `z` holds the `8 x 8` slice at local `z`, bit `x + 8 y`.
     pub mask: [u64; 8],

@@ -25,12 +25,13 @@
 //! Without AVX, `wide::f32x8` is two 128-bit SSE halves; with `-C target-feature=+avx2,+fma`
 //! it is one 256-bit register and `mul_add` is fused. Both configurations give results within the
 //! same bounds.
-#![forbid(unsafe_code)]
+#![deny(unsafe_code)] // one exception: the gather instructions in `gather`
 
 pub mod atomic_file;
 pub mod dense;
 pub mod format;
 pub mod counters;
+mod gather;
 pub mod grid;
 pub mod lanes;
 pub mod march;

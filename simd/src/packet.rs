@@ -26,10 +26,11 @@ use nonexp_core::inverse::optical_depth;
 use nonexp_core::sampling::sample_distance;
 use nonexp_core::step::step;
 use nonexp_core::Real;
-use wide::{f32x8, i32x8};
+use wide::{f32x8, i32x8, u32x8};
 
 use crate::counters::{Counter, NoCounter};
-use crate::grid::{Brick, SparseGrid};
+use crate::gather::{self, BRICK_WORDS, FIRST_WORD, PREFIX_WORD};
+use crate::grid::SparseGrid;
 use crate::lanes::{F32x8, LANES};
 use crate::march::{beer_threshold, to_flight, valid_u, FreeFlight, MarchOptions, Mode};
 use crate::traverse::{setup, step_bound, with_view, Channel, RaySetup, View, WithView, MAX_SAMPLES};
@@ -102,9 +103,10 @@ pub(crate) struct DdaX8<'g> {
     dim: f32x8,
     steps: f32x8,
     bound: f32x8,
-    /// The brick each lane is in; [`NO_BRICK`] (all mask bits clear) for empty bricks, so the
-    /// mask-bit test needs no branch and no lane mask: lanes at brick level read zeros.
-    bricks: [&'g Brick; LANES],
+    /// The brick each lane is in (its index in the grid's bricks), -1 for empty ones, so the
+    /// mask-bit test needs no branch: lanes in empty bricks read no bits.
+    brick: i32x8,
+    grid: core::marker::PhantomData<&'g SparseGrid>,
     /// Lanes still traversing.
     pub alive: u32,
 }
@@ -126,7 +128,8 @@ impl<'g> DdaX8<'g> {
             dim: f32x8::splat(8.0),
             steps: f32x8::splat(0.0),
             bound: f32x8::splat(step_bound(v.n) as f32),
-            bricks: [&NO_BRICK; LANES],
+            brick: i32x8::splat(-1),
+            grid: core::marker::PhantomData,
             alive: 0,
         }
     }
@@ -153,14 +156,10 @@ impl<'g> DdaX8<'g> {
         let zero = f32x8::splat(0.0);
         let ijk = [0, 1, 2].map(|ax| self.seed(ax, zero, n_max));
         let bc = ijk.map(|c| (c * eighth).floor());
-        let bci = bc.map(|c| c.fast_round_int().to_array());
-        let mut occupied = 0u32;
-        for lane in lanes_of(start) {
-            let brick = v.brick(v.brick_id(bci[0][lane] as u32, bci[1][lane] as u32, bci[2][lane] as u32));
-            occupied |= u32::from(brick.is_some()) << lane;
-            self.bricks[lane] = brick.unwrap_or(&NO_BRICK);
-        }
-        let full = mask_from_bits(occupied);
+        let started = mask_from_bits(start);
+        let id = brick_ids(v, &bc, started);
+        self.brick = select_i32(m, id, self.brick);
+        let full = started & has_brick(id);
         let eight = f32x8::splat(8.0);
         for ax in 0..3 {
             self.ijk[ax] = m.select(full.select(ijk[ax], bc[ax] * eight), self.ijk[ax]);
@@ -193,30 +192,41 @@ impl<'g> DdaX8<'g> {
         counter.voxel_steps(voxel_level);
         counter.brick_steps(self.alive & !voxel_level);
         if voxel_level != 0 {
-            // Mask bit first (all eight lanes, branch-free: occupancy is unpredictable), then
-            // payload for the occupied lanes only.
-            let local = ijk.map(|c| c - (c * eighth).floor() * eight);
-            let bit = local[1].mul_add(eight, local[0]).fast_round_int().to_array();
-            let word = local[2].fast_round_int().to_array();
-            let mut occ_bits = 0u32;
-            for lane in 0..LANES {
-                let w = self.bricks[lane].mask[word[lane] as usize & 7];
-                occ_bits |= ((w >> (bit[lane] as u32 & 63)) as u32 & 1) << lane;
-            }
-            occ_bits &= self.alive;
+            // Mask bit first (all lanes at voxel level, one gather: occupancy is unpredictable),
+            // then payload for the occupied lanes only.
+            let local = ijk.map(|c| (c - (c * eighth).floor() * eight).fast_round_int());
+            let bit = local[0] + local[1] * i32x8::splat(8); // x + 8 y, in 0..64
+            let z = local[2];
+            let base = self.brick * i32x8::splat(BRICK_WORDS);
+            let half = bit >> 5_u32;
+            let word = base + z + z + half; // the 32-bit half of mask[z] holding the bit
+            let at_voxels = mask_from_bits(voxel_level) & has_brick(self.brick);
+            let w = gather::brick_words(v.bricks, word, at_voxels);
+            let b: u32x8 = wide::bytemuck::cast(bit & i32x8::splat(31));
+            let wu: u32x8 = wide::bytemuck::cast(w);
+            let set = ((wu >> b) & u32x8::splat(1)).simd_eq(u32x8::splat(1));
+            let occ_bits = wide::bytemuck::cast::<u32x8, f32x8>(set).to_bitmask() & voxel_level;
             if occ_bits != 0 {
-                let (mut sig, mut gam) = ([0.0f32; LANES], [1.0f32; LANES]);
-                for lane in lanes_of(occ_bits) {
-                    let brick = self.bricks[lane];
-                    let wi = word[lane] as usize & 7;
-                    let b = bit[lane] as u32 & 63;
-                    let below = (brick.mask[wi] & ((1u64 << b) - 1)).count_ones();
-                    let slot = brick.first + u32::from(brick.prefix[wi]) + below;
-                    sig[lane] = v.sigma.at(slot);
-                    gam[lane] = v.gamma.at(slot);
-                }
+                let occ = mask_from_bits(occ_bits);
+                let (sig, gam) = if View::<S, G>::BYTES == 0 {
+                    (v.sigma.at_x8(i32x8::splat(0), occ), v.gamma.at_x8(i32x8::splat(0), occ))
+                } else {
+                    // slot = first + prefix[z] + (occupied voxels of mask[z] below the bit).
+                    let below_in_half = wide::bytemuck::cast::<u32x8, i32x8>((u32x8::splat(1) << b) - u32x8::splat(1));
+                    let upper = occ & wide::bytemuck::cast::<i32x8, f32x8>(half.simd_eq(i32x8::splat(1)));
+                    let mut below = gather::popcount(w & below_in_half);
+                    if upper.any() {
+                        below += gather::popcount(gather::brick_words(v.bricks, word - i32x8::splat(1), upper));
+                    }
+                    let first = gather::brick_words(v.bricks, base + i32x8::splat(FIRST_WORD), occ);
+                    let pair = gather::brick_words(v.bricks, base + i32x8::splat(PREFIX_WORD) + (z >> 1_u32), occ);
+                    let odd: u32x8 = wide::bytemuck::cast((z & i32x8::splat(1)) * i32x8::splat(16));
+                    let prefix = wide::bytemuck::cast::<u32x8, i32x8>((wide::bytemuck::cast::<i32x8, u32x8>(pair) >> odd) & u32x8::splat(0xffff));
+                    let slot = first + prefix + below;
+                    (v.sigma.at_x8(slot, occ), v.gamma.at_x8(slot, occ))
+                };
                 counter.payload(occ_bits, View::<S, G>::BYTES);
-                let stop = acc.pieces(mask_from_bits(occ_bits), f32x8::new(sig), f32x8::new(gam), s, s_new - s, &ijk);
+                let stop = acc.pieces(occ, sig, gam, s, s_new - s, &ijk);
                 self.alive &= !stop;
             }
         }
@@ -242,15 +252,12 @@ impl<'g> DdaX8<'g> {
         let enter = crossed.to_bitmask() & self.alive;
         if enter != 0 {
             let bc = self.ijk.map(|c| (c * eighth).floor());
-            let bci = bc.map(|c| c.fast_round_int().to_array());
-            let mut empty_bits = 0u32;
-            for lane in lanes_of(enter) {
-                let brick = v.brick(v.brick_id(bci[0][lane] as u32, bci[1][lane] as u32, bci[2][lane] as u32));
-                empty_bits |= u32::from(brick.is_none()) << lane;
-                self.bricks[lane] = brick.unwrap_or(&NO_BRICK);
-            }
-            let empty = mask_from_bits(empty_bits);
-            let reseed = mask_from_bits(enter & !empty_bits) & dim.simd_eq(eight);
+            let entering = mask_from_bits(enter);
+            let id = brick_ids(v, &bc, entering);
+            self.brick = select_i32(entering, id, self.brick);
+            let occupied = has_brick(id);
+            let empty = entering & !occupied;
+            let reseed = entering & occupied & dim.simd_eq(eight);
             for ax in 0..3 {
                 let lo = bc[ax] * eight;
                 let hi = (lo + f32x8::splat(7.0)).min(n_max);
@@ -340,8 +347,30 @@ pub(crate) fn stream_x8<S: Channel, G: Channel, A: Refill, C: Counter>(
     }
 }
 
-/// The brick of lanes in empty space: no mask bits set.
-static NO_BRICK: Brick = Brick { mask: [0; 8], first: 0, prefix: [0; 8] };
+/// The brick index of brick cell `bc` (brick coordinates in range, as exact integers) in the
+/// lanes of `lanes`, -1 for empty bricks (and for table entries past the bricks, which the
+/// scalar path also treats as empty) and for other lanes.
+#[inline(always)]
+fn brick_ids<S: Channel, G: Channel>(v: &View<'_, S, G>, bc: &[f32x8; 3], lanes: f32x8) -> i32x8 {
+    let nb = f32x8::splat(v.nb as f32);
+    // Exact: brick-table indices are below 2^24.
+    let index = bc[2].mul_add(nb, bc[1]).mul_add(nb, bc[0]).fast_round_int();
+    let id = gather::u32s(v.table, index, lanes);
+    let known = lanes & wide::bytemuck::cast::<i32x8, f32x8>(!id.simd_lt(i32x8::splat(0)) & id.simd_lt(i32x8::splat(i32::try_from(v.bricks.len()).unwrap_or(i32::MAX))));
+    select_i32(known, id, i32x8::splat(-1))
+}
+
+/// Lanes whose brick index is not -1.
+#[inline(always)]
+fn has_brick(id: i32x8) -> f32x8 {
+    wide::bytemuck::cast(!id.simd_lt(i32x8::splat(0)))
+}
+
+/// `mask ? a : b` on integer lanes.
+#[inline(always)]
+fn select_i32(mask: f32x8, a: i32x8, b: i32x8) -> i32x8 {
+    mask.select(a, b)
+}
 
 /// Trilinear `(sigma_t, gamma)` for the lanes in `lanes` (same corner order and rounding as
 /// the scalar [`trilinear`](crate::traverse::trilinear)), and the occupied corners read per lane.

@@ -172,6 +172,9 @@ pub(crate) trait Channel: Copy {
     /// Bytes read per occupied voxel (0 for a value stored once).
     const BYTES: u32;
     fn at(self, slot: u32) -> f32;
+    /// [`Channel::at`] of the slots (`u32` as bits) in the lanes of `lanes`; other lanes:
+    /// anything.
+    fn at_x8(self, slots: wide::i32x8, lanes: wide::f32x8) -> wide::f32x8;
 }
 
 /// A channel with one value (stored once, or not read at all: `gamma` in exponential mode).
@@ -188,6 +191,10 @@ impl Channel for Uniform {
     fn at(self, _slot: u32) -> f32 {
         self.0
     }
+    #[inline(always)]
+    fn at_x8(self, _slots: wide::i32x8, _lanes: wide::f32x8) -> wide::f32x8 {
+        wide::f32x8::splat(self.0)
+    }
 }
 
 impl Channel for Values<'_> {
@@ -195,6 +202,16 @@ impl Channel for Values<'_> {
     #[inline(always)]
     fn at(self, slot: u32) -> f32 {
         self.0.get(slot as usize).copied().unwrap_or(0.0)
+    }
+    #[inline(always)]
+    fn at_x8(self, slots: wide::i32x8, lanes: wide::f32x8) -> wide::f32x8 {
+        if i32::try_from(self.0.len()).is_ok() {
+            crate::gather::f32s(self.0, slots, lanes)
+        } else {
+            // Slots past i32::MAX: lane by lane.
+            let (slots, on): ([u32; 8], [u32; 8]) = (wide::bytemuck::cast(slots), wide::bytemuck::cast(lanes));
+            wide::f32x8::new(core::array::from_fn(|l| if on[l] != 0 { self.at(slots[l]) } else { 0.0 }))
+        }
     }
 }
 
