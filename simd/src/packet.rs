@@ -531,7 +531,7 @@ impl AccumulateX8 for RunsX8 {
 }
 
 /// Closed segments a lane can hold before the queues are stepped (see [`QueuedRunsX8`]).
-const QUEUE: usize = 4;
+const QUEUE: usize = 6;
 
 /// The mode that marks the end of a ray in a queue (its depth slot holds the ray's index).
 const END_OF_RAY: f32 = -1.0;
@@ -585,7 +585,8 @@ impl<'o> QueuedRunsX8<'o> {
     }
 
     /// Appends an entry for the lanes in `lanes` (a mask), then makes room if a queue is full.
-    #[inline(always)]
+    /// Out of line: the traversal loop keeps only the mode test inline.
+    #[inline(never)]
     fn push(&mut self, lanes: f32x8, depth: f32x8, gamma: f32x8) {
         for j in 0..QUEUE {
             let slot = lanes & self.len.simd_eq(f32x8::splat(j as f32));
@@ -653,7 +654,7 @@ impl AccumulateX8 for QueuedRunsX8<'_> {
 }
 
 impl Refill for QueuedRunsX8<'_> {
-    #[inline(always)]
+    #[inline(never)]
     fn finish_lanes(&mut self, lanes: u32, rays: &[usize; LANES], invalid: u32) {
         // Invalid segments never traversed: NaN now, no entry.
         for lane in lanes_of(invalid) {
