@@ -307,35 +307,12 @@ pub(crate) fn stream_x8<S: Channel, G: Channel, A: Refill, C: Counter>(
     acc: &mut A,
     counter: &mut C,
 ) {
-    let n = v.n as f32;
     let mut d = DdaX8::new(v);
-    let mut ray = [0usize; LANES];
-    let mut held = 0u32; // lanes holding a ray (traversing, or finished and not yet written)
-    let mut invalid = 0u32;
-    let mut next = 0usize;
+    let mut lanes = StreamLanes { ray: [0; LANES], held: 0, invalid: 0, next: 0 };
     loop {
         let free = !d.alive & 0xff;
-        if free.count_ones() >= 4 || d.alive == 0 {
-            let done = free & held;
-            if done != 0 {
-                acc.finish_lanes(done, &ray, invalid & done);
-                held &= !done;
-            }
-            if next < segs.len() {
-                let mut batch = [[0.0f32; 6]; LANES];
-                let mut lanes = 0u32;
-                for lane in lanes_of(free) {
-                    let Some(seg) = segs.get(next) else { break };
-                    batch[lane] = *seg;
-                    ray[lane] = next;
-                    next += 1;
-                    lanes |= 1 << lane;
-                }
-                let r = setup_x8(v.grid, &batch, 0.0, n);
-                d.start(v, &r, lanes);
-                acc.reset(lanes);
-                invalid = (invalid & !lanes) | (r.invalid.to_bitmask() & lanes);
-                held |= lanes;
+        if free.count_ones() >= REFILL_AT || d.alive == 0 {
+            if lanes.refill(v, segs, free, &mut d, acc) {
                 continue;
             }
             if d.alive == 0 {
@@ -344,6 +321,51 @@ pub(crate) fn stream_x8<S: Channel, G: Channel, A: Refill, C: Counter>(
             }
         }
         d.advance(v, acc, counter);
+    }
+}
+
+/// Free lanes [`stream_x8`] waits for before refilling (the setup is shared by the new rays).
+const REFILL_AT: u32 = 4;
+
+/// Which ray each lane of [`stream_x8`] holds.
+struct StreamLanes {
+    ray: [usize; LANES],
+    /// Lanes holding a ray (traversing, or finished and not yet handed to the accumulator).
+    held: u32,
+    invalid: u32,
+    /// The next segment to start.
+    next: usize,
+}
+
+impl StreamLanes {
+    /// Ends the rays of the `free` lanes and starts the next segments there; false if there
+    /// were none left. Out of line: it runs once per few rays, and the traversal loop keeps its
+    /// registers.
+    #[inline(never)]
+    fn refill<'g, S: Channel, G: Channel, A: Refill>(&mut self, v: &View<'g, S, G>, segs: &[[f32; 6]], free: u32, d: &mut DdaX8<'g>, acc: &mut A) -> bool {
+        let done = free & self.held;
+        if done != 0 {
+            acc.finish_lanes(done, &self.ray, self.invalid & done);
+            self.held &= !done;
+        }
+        if self.next >= segs.len() {
+            return false;
+        }
+        let mut batch = [[0.0f32; 6]; LANES];
+        let mut lanes = 0u32;
+        for lane in lanes_of(free) {
+            let Some(seg) = segs.get(self.next) else { break };
+            batch[lane] = *seg;
+            self.ray[lane] = self.next;
+            self.next += 1;
+            lanes |= 1 << lane;
+        }
+        let r = setup_x8(v.grid, &batch, 0.0, v.n as f32);
+        d.start(v, &r, lanes);
+        acc.reset(lanes);
+        self.invalid = (self.invalid & !lanes) | (r.invalid.to_bitmask() & lanes);
+        self.held |= lanes;
+        true
     }
 }
 
