@@ -134,6 +134,15 @@ impl<'g> DdaX8<'g> {
         }
     }
 
+    /// True if every traversing lane has fewer than [`NEARLY_DONE`] `n` voxel planes left to
+    /// cross.
+    #[inline(always)]
+    fn nearly_done(&self, n: u32) -> bool {
+        let planes = (self.s_end - self.s) * (self.dn[0].abs() + self.dn[1].abs() + self.dn[2].abs());
+        let far = planes.simd_ge(f32x8::splat(NEARLY_DONE * n as f32)).to_bitmask() & self.alive;
+        far == 0
+    }
+
     /// Starts the rays of `r` in the lanes set in `lanes` (other lanes keep their state):
     /// seed the voxel at the clipped start, look up its brick, pick the cell size.
     #[inline(always)]
@@ -311,7 +320,7 @@ pub(crate) fn stream_x8<S: Channel, G: Channel, A: Refill, C: Counter>(
     let mut lanes = StreamLanes { ray: [0; LANES], held: 0, invalid: 0, next: 0 };
     loop {
         let free = !d.alive & 0xff;
-        if free.count_ones() >= REFILL_AT || d.alive == 0 {
+        if (free.count_ones() >= REFILL_AT && !d.nearly_done(v.n)) || d.alive == 0 {
             if lanes.refill(v, segs, free, &mut d, acc) {
                 continue;
             }
@@ -326,6 +335,13 @@ pub(crate) fn stream_x8<S: Channel, G: Channel, A: Refill, C: Counter>(
 
 /// Free lanes [`stream_x8`] waits for before refilling (the setup is shared by the new rays).
 const REFILL_AT: u32 = 4;
+
+/// Voxel planes left to cross, as a fraction of the resolution, below which [`stream_x8`] lets
+/// the last lanes finish before it refills: coherent rays (camera packets) end close together,
+/// and refilling all lanes at once keeps them in step with one setup per eight rays (measured
+/// on shell(128): 5% fewer instructions on camera rays, 1% fewer on random segments; at 0.75
+/// camera rays gain 8% and random segments lose 4%).
+const NEARLY_DONE: f32 = 0.5;
 
 /// Which ray each lane of [`stream_x8`] holds.
 struct StreamLanes {
