@@ -24,7 +24,9 @@
 //!
 //! Without AVX, `wide::f32x8` is two 128-bit SSE halves; with `-C target-feature=+avx2,+fma`
 //! it is one 256-bit register and `mul_add` is fused. Both configurations give results within the
-//! same bounds.
+//! same bounds. With AVX2 the packet marcher's table lookups are gather instructions (`gather`,
+//! the crate's only `unsafe`: every index is checked against its slice first); without it they
+//! are loops over the lanes, with the same results.
 #![deny(unsafe_code)] // one exception: the gather instructions in `gather`
 
 pub mod atomic_file;

@@ -12,15 +12,18 @@
 //! padding lanes are masked off. The state lives in `f32x8` registers (cell corners as exact
 //! integers in `f32`), so crossing, stepping, seeding and clipping run eight-wide with the same
 //! operations, in the same order, as the scalar path: both visit the same voxels with bitwise
-//! the same pieces. `wide` has no gather, so the brick table, masks and payload are read by a
-//! small loop over the lanes that need them.
+//! the same pieces. The brick table, masks, payload slots and values are read with one masked
+//! gather per lookup (AVX2 builds; a loop over the lanes otherwise, see `gather`).
 //!
 //! Per-piece math is the core's generic code on [`F32x8`]:
 //! [`nonexp_core::step::step`] for run flushes, [`optical_depth`] and
 //! [`sample_distance`] for free-flight sampling. Runs of equal `gamma` are fused per lane: a
-//! lane flushes (one inverse and one kernel) only when its own `gamma` changes, and the step is
-//! evaluated once for all lanes that flush in that iteration; lanes that do not flush are given
-//! `gamma = 1`, depth 0 so that they never pull in the general branch.
+//! lane needs a step (one inverse and one kernel) only when its own `gamma` changes. For
+//! transmittance the steps are queued per lane and evaluated 8 wide once a queue is full
+//! ([`QueuedRunsX8`]), so that lanes changing mode at different iterations still share one
+//! step; free-flight sampling needs the transmittance at once and steps the lanes that flush in
+//! that iteration together ([`RunsX8`]). Lanes that do not step are given `gamma = 1`, depth 0
+//! so that they never pull in the general branch.
 
 use nonexp_core::inverse::optical_depth;
 use nonexp_core::sampling::sample_distance;
@@ -309,7 +312,8 @@ pub(crate) trait Refill: AccumulateX8 {
 /// Exact-DDA transmittance of a stream of segments on eight lanes that are refilled as they
 /// finish: incoherent rays end at very different times, and a packet that waited for its
 /// longest ray would run with most lanes idle (36-47% full on random segments). A lane is
-/// refilled once at least half the lanes are free, so the setup is shared by several rays.
+/// refilled once at least half the lanes are free (unless every traversing lane is close to its
+/// end, see [`NEARLY_DONE`]), so the setup is shared by several rays.
 pub(crate) fn stream_x8<S: Channel, G: Channel, A: Refill, C: Counter>(
     v: &View<'_, S, G>,
     segs: &[[f32; 6]],
