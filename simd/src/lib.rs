@@ -24,13 +24,16 @@
 //!
 //! Without AVX, `wide::f32x8` is two 128-bit SSE halves; with `-C target-feature=+avx2,+fma`
 //! it is one 256-bit register and `mul_add` is fused. Both configurations give results within the
-//! same bounds.
-#![forbid(unsafe_code)]
+//! same bounds. With AVX2 the packet marcher's table lookups are gather instructions (`gather`,
+//! the crate's only `unsafe`: every index is checked against its slice first); without it they
+//! are loops over the lanes, with the same results.
+#![deny(unsafe_code)] // one exception: the gather instructions in `gather`
 
 pub mod atomic_file;
 pub mod dense;
 pub mod format;
 pub mod counters;
+mod gather;
 pub mod grid;
 pub mod lanes;
 pub mod march;

@@ -12,24 +12,28 @@
 //! padding lanes are masked off. The state lives in `f32x8` registers (cell corners as exact
 //! integers in `f32`), so crossing, stepping, seeding and clipping run eight-wide with the same
 //! operations, in the same order, as the scalar path: both visit the same voxels with bitwise
-//! the same pieces. `wide` has no gather, so the brick table, masks and payload are read by a
-//! small loop over the lanes that need them.
+//! the same pieces. The brick table, masks, payload slots and values are read with one masked
+//! gather per lookup (AVX2 builds; a loop over the lanes otherwise, see `gather`).
 //!
 //! Per-piece math is the core's generic code on [`F32x8`]:
 //! [`nonexp_core::step::step`] for run flushes, [`optical_depth`] and
 //! [`sample_distance`] for free-flight sampling. Runs of equal `gamma` are fused per lane: a
-//! lane flushes (one inverse and one kernel) only when its own `gamma` changes, and the step is
-//! evaluated once for all lanes that flush in that iteration; lanes that do not flush are given
-//! `gamma = 1`, depth 0 so that they never pull in the general branch.
+//! lane needs a step (one inverse and one kernel) only when its own `gamma` changes. For
+//! transmittance the steps are queued per lane and evaluated 8 wide once a queue is full
+//! ([`QueuedRunsX8`]), so that lanes changing mode at different iterations still share one
+//! step; free-flight sampling needs the transmittance at once and steps the lanes that flush in
+//! that iteration together ([`RunsX8`]). Lanes that do not step are given `gamma = 1`, depth 0
+//! so that they never pull in the general branch.
 
 use nonexp_core::inverse::optical_depth;
 use nonexp_core::sampling::sample_distance;
 use nonexp_core::step::step;
 use nonexp_core::Real;
-use wide::{f32x8, i32x8};
+use wide::{f32x8, i32x8, u32x8};
 
 use crate::counters::{Counter, NoCounter};
-use crate::grid::{Brick, SparseGrid};
+use crate::gather::{self, BRICK_WORDS, FIRST_WORD, PREFIX_WORD};
+use crate::grid::SparseGrid;
 use crate::lanes::{F32x8, LANES};
 use crate::march::{beer_threshold, to_flight, valid_u, FreeFlight, MarchOptions, Mode};
 use crate::traverse::{setup, step_bound, with_view, Channel, RaySetup, View, WithView, MAX_SAMPLES};
@@ -102,9 +106,10 @@ pub(crate) struct DdaX8<'g> {
     dim: f32x8,
     steps: f32x8,
     bound: f32x8,
-    /// The brick each lane is in; [`NO_BRICK`] (all mask bits clear) for empty bricks, so the
-    /// mask-bit test needs no branch and no lane mask: lanes at brick level read zeros.
-    bricks: [&'g Brick; LANES],
+    /// The brick each lane is in (its index in the grid's bricks), -1 for empty ones, so the
+    /// mask-bit test needs no branch: lanes in empty bricks read no bits.
+    brick: i32x8,
+    grid: core::marker::PhantomData<&'g SparseGrid>,
     /// Lanes still traversing.
     pub alive: u32,
 }
@@ -126,9 +131,19 @@ impl<'g> DdaX8<'g> {
             dim: f32x8::splat(8.0),
             steps: f32x8::splat(0.0),
             bound: f32x8::splat(step_bound(v.n) as f32),
-            bricks: [&NO_BRICK; LANES],
+            brick: i32x8::splat(-1),
+            grid: core::marker::PhantomData,
             alive: 0,
         }
+    }
+
+    /// True if every traversing lane has fewer than [`NEARLY_DONE`] `n` voxel planes left to
+    /// cross.
+    #[inline(always)]
+    fn nearly_done(&self, n: u32) -> bool {
+        let planes = (self.s_end - self.s) * (self.dn[0].abs() + self.dn[1].abs() + self.dn[2].abs());
+        let far = planes.simd_ge(f32x8::splat(NEARLY_DONE * n as f32)).to_bitmask() & self.alive;
+        far == 0
     }
 
     /// Starts the rays of `r` in the lanes set in `lanes` (other lanes keep their state):
@@ -153,14 +168,10 @@ impl<'g> DdaX8<'g> {
         let zero = f32x8::splat(0.0);
         let ijk = [0, 1, 2].map(|ax| self.seed(ax, zero, n_max));
         let bc = ijk.map(|c| (c * eighth).floor());
-        let bci = bc.map(|c| c.fast_round_int().to_array());
-        let mut occupied = 0u32;
-        for lane in lanes_of(start) {
-            let brick = v.brick(v.brick_id(bci[0][lane] as u32, bci[1][lane] as u32, bci[2][lane] as u32));
-            occupied |= u32::from(brick.is_some()) << lane;
-            self.bricks[lane] = brick.unwrap_or(&NO_BRICK);
-        }
-        let full = mask_from_bits(occupied);
+        let started = mask_from_bits(start);
+        let id = brick_ids(v, &bc, started);
+        self.brick = select_i32(m, id, self.brick);
+        let full = started & has_brick(id);
         let eight = f32x8::splat(8.0);
         for ax in 0..3 {
             self.ijk[ax] = m.select(full.select(ijk[ax], bc[ax] * eight), self.ijk[ax]);
@@ -193,30 +204,41 @@ impl<'g> DdaX8<'g> {
         counter.voxel_steps(voxel_level);
         counter.brick_steps(self.alive & !voxel_level);
         if voxel_level != 0 {
-            // Mask bit first (all eight lanes, branch-free: occupancy is unpredictable), then
-            // payload for the occupied lanes only.
-            let local = ijk.map(|c| c - (c * eighth).floor() * eight);
-            let bit = local[1].mul_add(eight, local[0]).fast_round_int().to_array();
-            let word = local[2].fast_round_int().to_array();
-            let mut occ_bits = 0u32;
-            for lane in 0..LANES {
-                let w = self.bricks[lane].mask[word[lane] as usize & 7];
-                occ_bits |= ((w >> (bit[lane] as u32 & 63)) as u32 & 1) << lane;
-            }
-            occ_bits &= self.alive;
+            // Mask bit first (all lanes at voxel level, one gather: occupancy is unpredictable),
+            // then payload for the occupied lanes only.
+            let local = ijk.map(|c| (c - (c * eighth).floor() * eight).fast_round_int());
+            let bit = local[0] + local[1] * i32x8::splat(8); // x + 8 y, in 0..64
+            let z = local[2];
+            let base = self.brick * i32x8::splat(BRICK_WORDS);
+            let half = bit >> 5_u32;
+            let word = base + z + z + half; // the 32-bit half of mask[z] holding the bit
+            let at_voxels = mask_from_bits(voxel_level) & has_brick(self.brick);
+            let w = gather::brick_words(v.bricks, word, at_voxels);
+            let b: u32x8 = wide::bytemuck::cast(bit & i32x8::splat(31));
+            let wu: u32x8 = wide::bytemuck::cast(w);
+            let set = ((wu >> b) & u32x8::splat(1)).simd_eq(u32x8::splat(1));
+            let occ_bits = wide::bytemuck::cast::<u32x8, f32x8>(set).to_bitmask() & voxel_level;
             if occ_bits != 0 {
-                let (mut sig, mut gam) = ([0.0f32; LANES], [1.0f32; LANES]);
-                for lane in lanes_of(occ_bits) {
-                    let brick = self.bricks[lane];
-                    let wi = word[lane] as usize & 7;
-                    let b = bit[lane] as u32 & 63;
-                    let below = (brick.mask[wi] & ((1u64 << b) - 1)).count_ones();
-                    let slot = brick.first + u32::from(brick.prefix[wi]) + below;
-                    sig[lane] = v.sigma.at(slot);
-                    gam[lane] = v.gamma.at(slot);
-                }
+                let occ = mask_from_bits(occ_bits);
+                let (sig, gam) = if View::<S, G>::BYTES == 0 {
+                    (v.sigma.at_x8(i32x8::splat(0), occ), v.gamma.at_x8(i32x8::splat(0), occ))
+                } else {
+                    // slot = first + prefix[z] + (occupied voxels of mask[z] below the bit).
+                    let below_in_half = wide::bytemuck::cast::<u32x8, i32x8>((u32x8::splat(1) << b) - u32x8::splat(1));
+                    let upper = occ & wide::bytemuck::cast::<i32x8, f32x8>(half.simd_eq(i32x8::splat(1)));
+                    let mut below = gather::popcount(w & below_in_half);
+                    if upper.any() {
+                        below += gather::popcount(gather::brick_words(v.bricks, word - i32x8::splat(1), upper));
+                    }
+                    let first = gather::brick_words(v.bricks, base + i32x8::splat(FIRST_WORD), occ);
+                    let pair = gather::brick_words(v.bricks, base + i32x8::splat(PREFIX_WORD) + (z >> 1_u32), occ);
+                    let odd: u32x8 = wide::bytemuck::cast((z & i32x8::splat(1)) * i32x8::splat(16));
+                    let prefix = wide::bytemuck::cast::<u32x8, i32x8>((wide::bytemuck::cast::<i32x8, u32x8>(pair) >> odd) & u32x8::splat(0xffff));
+                    let slot = first + prefix + below;
+                    (v.sigma.at_x8(slot, occ), v.gamma.at_x8(slot, occ))
+                };
                 counter.payload(occ_bits, View::<S, G>::BYTES);
-                let stop = acc.pieces(mask_from_bits(occ_bits), f32x8::new(sig), f32x8::new(gam), s, s_new - s, &ijk);
+                let stop = acc.pieces(occ, sig, gam, s, s_new - s, &ijk);
                 self.alive &= !stop;
             }
         }
@@ -242,15 +264,12 @@ impl<'g> DdaX8<'g> {
         let enter = crossed.to_bitmask() & self.alive;
         if enter != 0 {
             let bc = self.ijk.map(|c| (c * eighth).floor());
-            let bci = bc.map(|c| c.fast_round_int().to_array());
-            let mut empty_bits = 0u32;
-            for lane in lanes_of(enter) {
-                let brick = v.brick(v.brick_id(bci[0][lane] as u32, bci[1][lane] as u32, bci[2][lane] as u32));
-                empty_bits |= u32::from(brick.is_none()) << lane;
-                self.bricks[lane] = brick.unwrap_or(&NO_BRICK);
-            }
-            let empty = mask_from_bits(empty_bits);
-            let reseed = mask_from_bits(enter & !empty_bits) & dim.simd_eq(eight);
+            let entering = mask_from_bits(enter);
+            let id = brick_ids(v, &bc, entering);
+            self.brick = select_i32(entering, id, self.brick);
+            let occupied = has_brick(id);
+            let empty = entering & !occupied;
+            let reseed = entering & occupied & dim.simd_eq(eight);
             for ax in 0..3 {
                 let lo = bc[ax] * eight;
                 let hi = (lo + f32x8::splat(7.0)).min(n_max);
@@ -278,62 +297,39 @@ pub(crate) fn dda_x8<S: Channel, G: Channel, A: AccumulateX8, C: Counter>(
     }
 }
 
-/// Accumulators that can end and restart single lanes (for [`stream_x8`]).
+/// Accumulators that can end and restart single lanes (for [`stream_x8`]); they write the
+/// results into the output they hold.
 pub(crate) trait Refill: AccumulateX8 {
-    /// The transmittance of the lanes in `lanes` (others: anything).
-    fn finish_lanes(&mut self, lanes: u32) -> f32x8;
-    /// Starts fresh rays in the lanes in `lanes`.
+    /// Ends the rays in the lanes in `lanes`: lane `l` is ray `rays[l]`, whose transmittance is
+    /// written now or later (at the latest by [`Refill::flush`]); NaN for the lanes in `invalid`.
+    fn finish_lanes(&mut self, lanes: u32, rays: &[usize; LANES], invalid: u32);
+    /// Writes every result still held.
+    fn flush(&mut self);
+    /// Starts fresh rays in the lanes in `lanes` (after [`Refill::finish_lanes`] on them).
     fn reset(&mut self, lanes: u32);
 }
 
 /// Exact-DDA transmittance of a stream of segments on eight lanes that are refilled as they
 /// finish: incoherent rays end at very different times, and a packet that waited for its
 /// longest ray would run with most lanes idle (36-47% full on random segments). A lane is
-/// refilled once at least half the lanes are free, so the setup is shared by several rays.
+/// refilled once at least half the lanes are free (unless every traversing lane is close to its
+/// end, see [`NEARLY_DONE`]), so the setup is shared by several rays.
 pub(crate) fn stream_x8<S: Channel, G: Channel, A: Refill, C: Counter>(
     v: &View<'_, S, G>,
     segs: &[[f32; 6]],
-    out: &mut [f32],
     acc: &mut A,
     counter: &mut C,
 ) {
-    let n = v.n as f32;
     let mut d = DdaX8::new(v);
-    let mut ray = [0usize; LANES];
-    let mut held = 0u32; // lanes holding a ray (traversing, or finished and not yet written)
-    let mut invalid = 0u32;
-    let mut next = 0usize;
+    let mut lanes = StreamLanes { ray: [0; LANES], held: 0, invalid: 0, next: 0 };
     loop {
         let free = !d.alive & 0xff;
-        if free.count_ones() >= 4 || d.alive == 0 {
-            let done = free & held;
-            if done != 0 {
-                let t = acc.finish_lanes(done).to_array();
-                for lane in lanes_of(done) {
-                    if let Some(o) = out.get_mut(ray[lane]) {
-                        *o = if invalid >> lane & 1 == 1 { f32::NAN } else { t[lane] };
-                    }
-                }
-                held &= !done;
-            }
-            if next < segs.len() {
-                let mut batch = [[0.0f32; 6]; LANES];
-                let mut lanes = 0u32;
-                for lane in lanes_of(free) {
-                    let Some(seg) = segs.get(next) else { break };
-                    batch[lane] = *seg;
-                    ray[lane] = next;
-                    next += 1;
-                    lanes |= 1 << lane;
-                }
-                let r = setup_x8(v.grid, &batch, 0.0, n);
-                d.start(v, &r, lanes);
-                acc.reset(lanes);
-                invalid = (invalid & !lanes) | (r.invalid.to_bitmask() & lanes);
-                held |= lanes;
+        if (free.count_ones() >= REFILL_AT && !d.nearly_done(v.n)) || d.alive == 0 {
+            if lanes.refill(v, segs, free, &mut d, acc) {
                 continue;
             }
             if d.alive == 0 {
+                acc.flush();
                 return;
             }
         }
@@ -341,8 +337,82 @@ pub(crate) fn stream_x8<S: Channel, G: Channel, A: Refill, C: Counter>(
     }
 }
 
-/// The brick of lanes in empty space: no mask bits set.
-static NO_BRICK: Brick = Brick { mask: [0; 8], first: 0, prefix: [0; 8] };
+/// Free lanes [`stream_x8`] waits for before refilling (the setup is shared by the new rays).
+const REFILL_AT: u32 = 4;
+
+/// Voxel planes left to cross, as a fraction of the resolution, below which [`stream_x8`] lets
+/// the last lanes finish before it refills: coherent rays (camera packets) end close together,
+/// and refilling all lanes at once keeps them in step with one setup per eight rays (measured
+/// on shell(128): 5% fewer instructions on camera rays, 1% fewer on random segments; at 0.75
+/// camera rays gain 8% and random segments lose 4%).
+const NEARLY_DONE: f32 = 0.5;
+
+/// Which ray each lane of [`stream_x8`] holds.
+struct StreamLanes {
+    ray: [usize; LANES],
+    /// Lanes holding a ray (traversing, or finished and not yet handed to the accumulator).
+    held: u32,
+    invalid: u32,
+    /// The next segment to start.
+    next: usize,
+}
+
+impl StreamLanes {
+    /// Ends the rays of the `free` lanes and starts the next segments there; false if there
+    /// were none left. Out of line: it runs once per few rays, and the traversal loop keeps its
+    /// registers.
+    #[inline(never)]
+    fn refill<'g, S: Channel, G: Channel, A: Refill>(&mut self, v: &View<'g, S, G>, segs: &[[f32; 6]], free: u32, d: &mut DdaX8<'g>, acc: &mut A) -> bool {
+        let done = free & self.held;
+        if done != 0 {
+            acc.finish_lanes(done, &self.ray, self.invalid & done);
+            self.held &= !done;
+        }
+        if self.next >= segs.len() {
+            return false;
+        }
+        let mut batch = [[0.0f32; 6]; LANES];
+        let mut lanes = 0u32;
+        for lane in lanes_of(free) {
+            let Some(seg) = segs.get(self.next) else { break };
+            batch[lane] = *seg;
+            self.ray[lane] = self.next;
+            self.next += 1;
+            lanes |= 1 << lane;
+        }
+        let r = setup_x8(v.grid, &batch, 0.0, v.n as f32);
+        d.start(v, &r, lanes);
+        acc.reset(lanes);
+        self.invalid = (self.invalid & !lanes) | (r.invalid.to_bitmask() & lanes);
+        self.held |= lanes;
+        true
+    }
+}
+
+/// The brick index of brick cell `bc` (brick coordinates in range, as exact integers) in the
+/// lanes of `lanes`, -1 for empty bricks (and for table entries past the bricks, which the
+/// scalar path also treats as empty) and for other lanes.
+#[inline(always)]
+fn brick_ids<S: Channel, G: Channel>(v: &View<'_, S, G>, bc: &[f32x8; 3], lanes: f32x8) -> i32x8 {
+    let nb = f32x8::splat(v.nb as f32);
+    // Exact: brick-table indices are below 2^24.
+    let index = bc[2].mul_add(nb, bc[1]).mul_add(nb, bc[0]).fast_round_int();
+    let id = gather::u32s(v.table, index, lanes);
+    let known = lanes & wide::bytemuck::cast::<i32x8, f32x8>(!id.simd_lt(i32x8::splat(0)) & id.simd_lt(i32x8::splat(i32::try_from(v.bricks.len()).unwrap_or(i32::MAX))));
+    select_i32(known, id, i32x8::splat(-1))
+}
+
+/// Lanes whose brick index is not -1.
+#[inline(always)]
+fn has_brick(id: i32x8) -> f32x8 {
+    wide::bytemuck::cast(!id.simd_lt(i32x8::splat(0)))
+}
+
+/// `mask ? a : b` on integer lanes.
+#[inline(always)]
+fn select_i32(mask: f32x8, a: i32x8, b: i32x8) -> i32x8 {
+    mask.select(a, b)
+}
 
 /// Trilinear `(sigma_t, gamma)` for the lanes in `lanes` (same corner order and rounding as
 /// the scalar [`trilinear`](crate::traverse::trilinear)), and the occupied corners read per lane.
@@ -481,14 +551,6 @@ impl RunsX8 {
         let stepped = step(F32x8(self.t), F32x8(d), F32x8(g)).0;
         self.t = flush.select(stepped, self.t);
     }
-    /// The transmittance at the end of every lane's current run.
-    pub fn finish(mut self) -> f32x8 {
-        let flush = self.depth.simd_gt(f32x8::splat(0.0));
-        if flush.any() {
-            self.flush(flush);
-        }
-        self.t
-    }
 }
 
 impl AccumulateX8 for RunsX8 {
@@ -510,21 +572,163 @@ impl AccumulateX8 for RunsX8 {
     }
 }
 
-impl Refill for RunsX8 {
-    #[inline(always)]
-    fn finish_lanes(&mut self, lanes: u32) -> f32x8 {
-        let flush = mask_from_bits(lanes) & self.depth.simd_gt(f32x8::splat(0.0));
-        if flush.any() {
-            self.flush(flush);
+/// Closed segments a lane can hold before the queues are stepped (see [`QueuedRunsX8`]).
+const QUEUE: usize = 6;
+
+/// The mode that marks the end of a ray in a queue (its depth slot holds the ray's index).
+const END_OF_RAY: f32 = -1.0;
+
+/// Transmittance by runs of equal `gamma`, eight lanes, with the steps deferred. The fused
+/// update needs one step (an inverse and a kernel) per change of mode; where every voxel has
+/// its own `gamma` the lanes change mode at different iterations, and stepping at once would
+/// run the 8-wide step for two or three lanes at a time. Instead each lane queues its closed
+/// segments (`gamma`, summed depth) and the ends of its rays, and once some lane's queue is full
+/// every lane with a queued segment takes its oldest one, in one 8-wide step. A lane's queue
+/// runs on across the rays it traverses (the stream driver refills lanes): the end of a ray is
+/// an entry, whose step writes the ray's result and starts the next ray's run.
+///
+/// Stepping a segment applies the rule of [`RunsX8`] and the scalar path: it starts a new run
+/// unless the run it follows was entered in the tail of both modes
+/// ([`crate::march::in_tail_of_both`]), where it continues that run. The rule only looks at the
+/// lane's own entries, in order, so a ray's result does not depend on when its entries are
+/// stepped or on the other lanes (the stream and packet drivers agree bitwise).
+#[derive(Debug)]
+pub(crate) struct QueuedRunsX8<'o> {
+    /// The run not yet stepped: entered with transmittance `t`, mode `gamma`, summed `depth`.
+    t: f32x8,
+    gamma: f32x8,
+    depth: f32x8,
+    /// Entries waiting, oldest first, in slots `0..len` of each lane: a closed segment's depth
+    /// and mode, or [`END_OF_RAY`] and the ray's index (as bits) in the depth slot.
+    queue_depth: [f32x8; QUEUE],
+    queue_gamma: [f32x8; QUEUE],
+    len: f32x8,
+    /// The open segment: its mode and the depth summed so far.
+    seg_gamma: f32x8,
+    seg_depth: f32x8,
+    /// Where ray `i`'s result goes: `out[i]`.
+    out: &'o mut [f32],
+}
+
+impl<'o> QueuedRunsX8<'o> {
+    pub fn new(out: &'o mut [f32]) -> Self {
+        let (zero, one) = (f32x8::splat(0.0), f32x8::splat(1.0));
+        QueuedRunsX8 {
+            t: one,
+            gamma: one,
+            depth: zero,
+            queue_depth: [zero; QUEUE],
+            queue_gamma: [one; QUEUE],
+            len: zero,
+            seg_gamma: one,
+            seg_depth: zero,
+            out,
         }
-        self.t
+    }
+
+    /// Appends an entry for the lanes in `lanes` (a mask), then makes room if a queue is full.
+    /// Out of line: the traversal loop keeps only the mode test inline.
+    #[inline(never)]
+    fn push(&mut self, lanes: f32x8, depth: f32x8, gamma: f32x8) {
+        for j in 0..QUEUE {
+            let slot = lanes & self.len.simd_eq(f32x8::splat(j as f32));
+            self.queue_depth[j] = slot.select(depth, self.queue_depth[j]);
+            self.queue_gamma[j] = slot.select(gamma, self.queue_gamma[j]);
+        }
+        self.len = lanes.select(self.len + f32x8::splat(1.0), self.len);
+        if self.len.simd_eq(f32x8::splat(QUEUE as f32)).any() {
+            self.pop();
+        }
+    }
+
+    /// Steps the oldest entry of every lane that has one.
+    #[inline(always)]
+    fn pop(&mut self) {
+        let (zero, one) = (f32x8::splat(0.0), f32x8::splat(1.0));
+        let kink = f32x8::splat(crate::march::TAIL_KINK);
+        let has = self.len.simd_gt(zero);
+        let (d, g) = (self.queue_depth[0], self.queue_gamma[0]);
+        // END_OF_RAY is negative: never in the tail, so the run is stepped.
+        let tail = self.t.simd_le(self.gamma * kink) & self.t.simd_le(g * kink);
+        let restart = has & !tail;
+        let flush = restart & self.depth.simd_gt(zero);
+        if flush.any() {
+            let stepped = step(F32x8(self.t), F32x8(flush.select(self.depth, zero)), F32x8(flush.select(self.gamma, one))).0;
+            self.t = flush.select(stepped, self.t);
+        }
+        self.gamma = has.select(g, self.gamma);
+        self.depth = has.select(restart.select(d, self.depth + d), self.depth);
+        let ends = (has & g.simd_eq(f32x8::splat(END_OF_RAY))).to_bitmask();
+        if ends != 0 {
+            let (t, rays) = (self.t.to_array(), d.to_array());
+            for lane in lanes_of(ends) {
+                if let Some(o) = self.out.get_mut(rays[lane].to_bits() as usize) {
+                    *o = t[lane];
+                }
+            }
+            let m = mask_from_bits(ends);
+            self.t = m.select(one, self.t);
+            self.gamma = m.select(one, self.gamma);
+            self.depth = m.select(zero, self.depth);
+        }
+        for j in 1..QUEUE {
+            self.queue_depth[j - 1] = self.queue_depth[j];
+            self.queue_gamma[j - 1] = self.queue_gamma[j];
+        }
+        self.len = (self.len - one).max(zero);
+    }
+}
+
+impl AccumulateX8 for QueuedRunsX8<'_> {
+    #[inline(always)]
+    fn pieces(&mut self, occ: f32x8, sigma: f32x8, gamma: f32x8, _s: f32x8, ds: f32x8, _voxel: &[f32x8; 3]) -> u32 {
+        let zero = f32x8::splat(0.0);
+        let change = occ & gamma.simd_ne(self.seg_gamma);
+        let close = change & self.seg_depth.simd_gt(zero);
+        if close.any() {
+            self.push(close, self.seg_depth, self.seg_gamma);
+        }
+        self.seg_gamma = change.select(gamma, self.seg_gamma);
+        let open = change.select(zero, self.seg_depth);
+        self.seg_depth = occ.select(sigma.mul_add(ds, open), self.seg_depth);
+        0
+    }
+}
+
+impl Refill for QueuedRunsX8<'_> {
+    #[inline(never)]
+    fn finish_lanes(&mut self, lanes: u32, rays: &[usize; LANES], invalid: u32) {
+        // Invalid segments never traversed: NaN now, no entry.
+        for lane in lanes_of(invalid) {
+            if let Some(o) = rays.get(lane).and_then(|&r| self.out.get_mut(r)) {
+                *o = f32::NAN;
+            }
+        }
+        let lanes = lanes & !invalid;
+        if lanes == 0 {
+            return;
+        }
+        let m = mask_from_bits(lanes);
+        let zero = f32x8::splat(0.0);
+        let close = m & self.seg_depth.simd_gt(zero);
+        if close.any() {
+            self.push(close, self.seg_depth, self.seg_gamma);
+        }
+        let ids = f32x8::new(core::array::from_fn(|lane| f32::from_bits(rays.get(lane).map_or(u32::MAX, |&r| u32::try_from(r).unwrap_or(u32::MAX)))));
+        self.push(m, ids, f32x8::splat(END_OF_RAY));
+        self.seg_depth = m.select(zero, self.seg_depth);
+    }
+    fn flush(&mut self) {
+        while self.len.simd_gt(f32x8::splat(0.0)).any() {
+            self.pop();
+        }
     }
     #[inline(always)]
     fn reset(&mut self, lanes: u32) {
         let m = mask_from_bits(lanes);
-        self.t = m.select(f32x8::splat(1.0), self.t);
-        self.gamma = m.select(f32x8::splat(1.0), self.gamma);
-        self.depth = m.select(f32x8::splat(0.0), self.depth);
+        // The run state is reset by the end-of-ray entry; only the open segment is fresh here.
+        self.seg_gamma = m.select(f32x8::splat(1.0), self.seg_gamma);
+        self.seg_depth = m.select(f32x8::splat(0.0), self.seg_depth);
     }
 }
 
@@ -540,14 +744,33 @@ impl BeerX8 {
     }
 }
 
-impl Refill for BeerX8 {
+/// [`BeerX8`] writing the results of a stream of rays.
+pub(crate) struct BeerStreamX8<'o> {
+    beer: BeerX8,
+    out: &'o mut [f32],
+}
+
+impl AccumulateX8 for BeerStreamX8<'_> {
     #[inline(always)]
-    fn finish_lanes(&mut self, _lanes: u32) -> f32x8 {
-        F32x8(-self.depth).exp().0
+    fn pieces(&mut self, occ: f32x8, sigma: f32x8, gamma: f32x8, s: f32x8, ds: f32x8, voxel: &[f32x8; 3]) -> u32 {
+        self.beer.pieces(occ, sigma, gamma, s, ds, voxel)
     }
+}
+
+impl Refill for BeerStreamX8<'_> {
+    #[inline(always)]
+    fn finish_lanes(&mut self, lanes: u32, rays: &[usize; LANES], invalid: u32) {
+        let t = self.beer.finish().to_array();
+        for lane in lanes_of(lanes) {
+            if let Some(o) = rays.get(lane).and_then(|&r| self.out.get_mut(r)) {
+                *o = if invalid >> lane & 1 == 1 { f32::NAN } else { t[lane] };
+            }
+        }
+    }
+    fn flush(&mut self) {}
     #[inline(always)]
     fn reset(&mut self, lanes: u32) {
-        self.depth = mask_from_bits(lanes).select(f32x8::splat(0.0), self.depth);
+        self.beer.depth = mask_from_bits(lanes).select(f32x8::splat(0.0), self.beer.depth);
     }
 }
 
@@ -693,9 +916,12 @@ impl<C: Counter> WithView for PacketT<'_, C> {
             let bad = drive_x8(&v, &segs, live, self.options, &mut acc, self.counter);
             (acc.finish(), bad)
         } else {
-            let mut acc = RunsX8::new();
+            let mut t = [1.0f32; LANES];
+            let mut acc = QueuedRunsX8::new(&mut t);
             let bad = drive_x8(&v, &segs, live, self.options, &mut acc, self.counter);
-            (acc.finish(), bad)
+            acc.finish_lanes(0xff, &core::array::from_fn(|lane| lane), 0);
+            acc.flush();
+            (f32x8::new(t), bad)
         };
         mask_from_bits(bad).select(f32x8::splat(f32::NAN), t).to_array()
     }
@@ -820,9 +1046,10 @@ impl<C: Counter> WithView for StreamT<'_, C> {
     #[inline(always)]
     fn run<S: Channel, G: Channel>(self, v: View<'_, S, G>) {
         if self.options.exponential {
-            stream_x8(&v, self.segs, self.out, &mut BeerX8 { depth: f32x8::splat(0.0) }, self.counter);
+            let mut acc = BeerStreamX8 { beer: BeerX8 { depth: f32x8::splat(0.0) }, out: self.out };
+            stream_x8(&v, self.segs, &mut acc, self.counter);
         } else {
-            stream_x8(&v, self.segs, self.out, &mut RunsX8::new(), self.counter);
+            stream_x8(&v, self.segs, &mut QueuedRunsX8::new(self.out), self.counter);
         }
     }
 }
