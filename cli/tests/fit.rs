@@ -147,6 +147,32 @@ fn fixed_step_fits_lower_the_loss_and_say_so() -> Result<()> {
     Ok(())
 }
 
+/// The voxelized grid carries SGGX matrices; a fit uses and keeps them, `--isotropic` ignores
+/// them and hands none on, and the two fits differ.
+#[test]
+fn sggx_matrices_are_used_unless_isotropic() -> Result<()> {
+    let dir = tempfile::tempdir()?;
+    let (mesh, grid) = small_case(dir.path())?;
+    ensure!(load(&grid)?.sggx().is_some(), "voxelize wrote no SGGX channels");
+    let mut fitted = Vec::new();
+    for (flag, extinction) in [(None, "sggx"), (Some("--isotropic"), "isotropic")] {
+        let out = dir.path().join(format!("{extinction}.nxg"));
+        let summary = dir.path().join(format!("{extinction}.json"));
+        let mut args = fit_args(&grid, &mesh, "nonexp", &out);
+        args.extend(["--summary", s(&summary)]);
+        args.extend(flag);
+        let o = run(&args);
+        ensure!(o.status.success(), "{extinction}: {}", stderr(&o));
+        let v = json(&summary)?;
+        ensure!(v.get("extinction").and_then(serde_json::Value::as_str) == Some(extinction), "{v}");
+        let g = load(&out)?;
+        ensure!(g.sggx().is_some() == (extinction == "sggx"), "{extinction}: SGGX channels {:?}", g.sggx().is_some());
+        fitted.push(values(&g, g.sigma_t()));
+    }
+    ensure!(fitted[0] != fitted[1], "--isotropic changed nothing");
+    Ok(())
+}
+
 #[test]
 fn the_result_does_not_depend_on_the_thread_count() -> Result<()> {
     let dir = tempfile::tempdir()?;

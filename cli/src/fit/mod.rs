@@ -209,9 +209,10 @@ impl<'a> Problem<'a> {
             };
             let first = steps.len();
             collect(&seg, &mut steps);
-            if let Some(sggx) = &self.sggx {
-                let d = [seg[3] - seg[0], seg[4] - seg[1], seg[5] - seg[2]];
-                let l = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+            let d = [seg[3] - seg[0], seg[4] - seg[1], seg[5] - seg[2]];
+            let l = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+            if let (Some(sggx), true) = (&self.sggx, l > 0.0) {
+                // Direction-dependent extinction: each voxel's projected area along the segment.
                 let w = d.map(|c| c / l);
                 for st in steps.iter_mut().skip(first) {
                     st.scale_extinction(|slot| sggx.get(slot as usize).map_or(1.0, |&s| projected_area(s, w)));
