@@ -33,7 +33,8 @@ edge, target = the centre, length = 4 x edge). The default length is never short
 |eye - target| + the box diagonal.
 
 Model flags as in 'nonexp transmittance': exact DDA of the nearest-neighbour field by default, \
---march STEP for fixed-step trilinear marching (STEP in voxel lengths), --exp for Beer-Lambert.
+--march STEP for fixed-step trilinear marching (STEP in voxel lengths), --exp for Beer-Lambert; \
+grids with SGGX matrices get direction-dependent extinction (scalar marcher per ray).
 
 Output: T.exr, an OpenEXR image with one 32-bit float channel 'Y' (the transmittance, 1 where a \
 ray misses the grid), ZIP-compressed scanlines; and next to it T.png (same stem), an 8-bit \
