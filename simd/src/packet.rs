@@ -311,9 +311,10 @@ pub(crate) trait Refill: AccumulateX8 {
 
 /// Exact-DDA transmittance of a stream of segments on eight lanes that are refilled as they
 /// finish: incoherent rays end at very different times, and a packet that waited for its
-/// longest ray would run with most lanes idle (36-47% full on random segments). A lane is
-/// refilled once at least half the lanes are free (unless every traversing lane is close to its
-/// end, see [`NEARLY_DONE`]), so the setup is shared by several rays.
+/// longest ray would run with most lanes idle (36-47% full on random segments). Lanes are
+/// refilled once enough are free ([`refill_at`]: half for coherent input, three for
+/// incoherent; unless every traversing lane is close to its end, see [`NEARLY_DONE`]), so the
+/// setup is shared by several rays.
 pub(crate) fn stream_x8<S: Channel, G: Channel, A: Refill, C: Counter>(
     v: &View<'_, S, G>,
     segs: &[[f32; 6]],
@@ -322,9 +323,10 @@ pub(crate) fn stream_x8<S: Channel, G: Channel, A: Refill, C: Counter>(
 ) {
     let mut d = DdaX8::new(v);
     let mut lanes = StreamLanes { ray: [0; LANES], held: 0, invalid: 0, next: 0 };
+    let refill_at = refill_at(segs);
     loop {
         let free = !d.alive & 0xff;
-        if (free.count_ones() >= REFILL_AT && !d.nearly_done(v.n)) || d.alive == 0 {
+        if (free.count_ones() >= refill_at && !d.nearly_done(v.n)) || d.alive == 0 {
             if lanes.refill(v, segs, free, &mut d, acc) {
                 continue;
             }
@@ -337,8 +339,37 @@ pub(crate) fn stream_x8<S: Channel, G: Channel, A: Refill, C: Counter>(
     }
 }
 
-/// Free lanes [`stream_x8`] waits for before refilling (the setup is shared by the new rays).
+/// Free lanes [`stream_x8`] waits for before refilling (the setup is shared by the new rays):
+/// half the lanes for coherent input, three for incoherent input, whose lanes end at very
+/// different times (measured side by side on shell(128): refilling at three is about 8% faster
+/// on random segments and about 8% slower on camera rays than at four).
 const REFILL_AT: u32 = 4;
+const REFILL_AT_INCOHERENT: u32 = 3;
+
+/// Consecutive segments whose directions agree this well on average (mean cosine) count as
+/// coherent: neighbouring camera rays are within a fraction of a degree, random ones average 0.
+const COHERENT_COSINE: f32 = 0.9;
+
+/// [`REFILL_AT`] or [`REFILL_AT_INCOHERENT`], judged from the directions of the first
+/// segments. Only the speed depends on it: per lane the result is the same either way.
+fn refill_at(segs: &[[f32; 6]]) -> u32 {
+    let unit = |s: &[f32; 6]| {
+        let d = [s[3] - s[0], s[4] - s[1], s[5] - s[2]];
+        let l = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+        (l > 0.0 && l.is_finite()).then(|| d.map(|c| c / l))
+    };
+    let dirs: Vec<[f32; 3]> = segs.iter().take(65).filter_map(unit).collect();
+    let pairs = dirs.len().saturating_sub(1);
+    if pairs == 0 {
+        return REFILL_AT;
+    }
+    let cosines: f32 = dirs.windows(2).map(|w| w[0][0] * w[1][0] + w[0][1] * w[1][1] + w[0][2] * w[1][2]).sum();
+    if cosines / pairs as f32 >= COHERENT_COSINE {
+        REFILL_AT
+    } else {
+        REFILL_AT_INCOHERENT
+    }
+}
 
 /// Voxel planes left to cross, as a fraction of the resolution, below which [`stream_x8`] lets
 /// the last lanes finish before it refills: coherent rays (camera packets) end close together,
