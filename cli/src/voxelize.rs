@@ -212,7 +212,6 @@ struct VoxelEstimate {
 /// The SGGX matrix of a voxel no chord hit (it only grazes a triangle): isotropic.
 pub const ISOTROPIC_SGGX: [f32; 6] = [1.0 / 3.0, 1.0 / 3.0, 1.0 / 3.0, 0.0, 0.0, 0.0];
 
-
 /// The initial extinction from the fraction of unblocked chords, clamped so that a voxel every
 /// chord crosses stays finite and a voxel no chord hit (it only grazes a triangle) keeps a small
 /// positive extinction and so stays occupied.

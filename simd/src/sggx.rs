@@ -50,7 +50,8 @@ struct Piece {
 }
 
 /// The segment's unit direction, `None` for zero or non-finite length.
-fn direction(seg: &[f32; 6]) -> Option<[f32; 3]> {
+#[must_use]
+pub fn direction(seg: &[f32; 6]) -> Option<[f32; 3]> {
     let d = [seg[3] - seg[0], seg[4] - seg[1], seg[5] - seg[2]];
     let len = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
     (len > 0.0 && len.is_finite()).then(|| d.map(|c| c / len))

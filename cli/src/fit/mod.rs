@@ -16,7 +16,7 @@ use std::time::Instant;
 
 use anyhow::Result;
 use nonexp_simd::grid::{GridBuilder, SparseGrid, SGGX_CHANNELS};
-use nonexp_simd::sggx::projected_area;
+use nonexp_simd::sggx::{direction, projected_area};
 use nonexp_simd::march::{crossings, samples, Crossing, Sample};
 use nonexp_simd::scenes::SplitMix64;
 use rayon::prelude::*;
@@ -126,7 +126,6 @@ pub struct Problem<'a> {
     pub sggx: Option<Vec<[f32; 6]>>,
 }
 
-
 impl<'a> Problem<'a> {
     pub fn new(structure: &'a SparseGrid, caster: &'a RayCaster) -> Problem<'a> {
         Problem {
@@ -209,11 +208,8 @@ impl<'a> Problem<'a> {
             };
             let first = steps.len();
             collect(&seg, &mut steps);
-            let d = [seg[3] - seg[0], seg[4] - seg[1], seg[5] - seg[2]];
-            let l = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
-            if let (Some(sggx), true) = (&self.sggx, l > 0.0) {
+            if let (Some(sggx), Some(w)) = (&self.sggx, direction(&seg)) {
                 // Direction-dependent extinction: each voxel's projected area along the segment.
-                let w = d.map(|c| c / l);
                 for st in steps.iter_mut().skip(first) {
                     st.scale_extinction(|slot| sggx.get(slot as usize).map_or(1.0, |&s| projected_area(s, w)));
                 }
