@@ -9,7 +9,8 @@
 //! `CASE` = `shell128_camera` | `random24_random` | `shell128_random`, `PATH` = `scalar` |
 //! `packet` (packet by packet) | `stream` (refilled lanes) | `none` (setup only: grids and segments, to subtract) | `count` (prints the DDA
 //! step counts), `MODE` = `exact` | `exp` |
-//! `fixed1`.
+//! `fixed1`. An optional fourth argument repeats the pass (for sampling profilers such as
+//! `perf record -e cpu-clock`, which need more than one pass to see the marcher).
 #![allow(clippy::unwrap_used, clippy::panic)]
 
 use nonexp_simd::march::{count_many, transmittance_many_scalar, transmittance_many_serial, MarchOptions};
@@ -32,10 +33,22 @@ fn main() {
         "fixed1" => MarchOptions::fixed_step(1.0),
         other => panic!("unknown mode {other}"),
     };
-    let sum: f32 = match path.as_str() {
-        "scalar" => transmittance_many_scalar(&grid, black_box(&segs), &options).iter().sum(),
-        "packet" => segs.chunks(8).map(|c| nonexp_simd::packet::transmittance_packet(&grid, black_box(c), &options)[..c.len()].iter().sum::<f32>()).sum(),
-        "stream" => transmittance_many_serial(&grid, black_box(&segs), &options).iter().sum(),
+    let repeat: usize = get(3, "1").parse().unwrap_or(1);
+    let mut sum = 0.0f32;
+    for _ in 0..repeat {
+        sum += one_pass(&grid, &segs, &options, &case, &path, &mode);
+    }
+    if path == "count" {
+        let c = count_many(&grid, &segs, &options);
+        println!("{case} {path} {mode}: sum T = {sum}, {} rays, {} steps ({} voxel, {} brick)", segs.len(), c.steps(), c.voxel_steps, c.brick_steps);
+    }
+}
+
+fn one_pass(grid: &nonexp_simd::grid::SparseGrid, segs: &[[f32; 6]], options: &MarchOptions, case: &str, path: &str, mode: &str) -> f32 {
+    match path {
+        "scalar" => transmittance_many_scalar(grid, black_box(segs), options).iter().sum(),
+        "packet" => segs.chunks(8).map(|c| nonexp_simd::packet::transmittance_packet(grid, black_box(c), options)[..c.len()].iter().sum::<f32>()).sum(),
+        "stream" => transmittance_many_serial(grid, black_box(segs), options).iter().sum(),
         "none" | "count" => 0.0,
         "util" => {
             // Packet iterations against lane steps: how full the lanes are.
@@ -52,15 +65,11 @@ fn main() {
             }
             let mut it = Iterations(0, 0);
             for chunk in segs.chunks(8) {
-                let _ = nonexp_simd::packet::transmittance_packet_counted(&grid, chunk, &options, &mut it);
+                let _ = nonexp_simd::packet::transmittance_packet_counted(grid, chunk, options, &mut it);
             }
             println!("{case} {mode}: {} packet iterations, {} lane steps, lanes {:.0}% full", it.0, it.1, 100.0 * it.1 as f64 / (8.0 * it.0 as f64));
             0.0
         }
         other => panic!("unknown path {other}"),
-    };
-    if path == "count" {
-        let c = count_many(&grid, &segs, &options);
-        println!("{case} {path} {mode}: sum T = {sum}, {} rays, {} steps ({} voxel, {} brick)", segs.len(), c.steps(), c.voxel_steps, c.brick_steps);
     }
 }

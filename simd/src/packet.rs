@@ -19,9 +19,8 @@
 //! [`nonexp_core::step::step`] for run flushes, [`optical_depth`] and
 //! [`sample_distance`] for free-flight sampling. Runs of equal `gamma` are fused per lane: a
 //! lane needs a step (one inverse and one kernel) only when its own `gamma` changes. For
-//! transmittance the steps are queued per lane and evaluated 8 wide once a queue is full
-//! ([`QueuedRunsX8`]), so that lanes changing mode at different iterations still share one
-//! step; free-flight sampling needs the transmittance at once and steps the lanes that flush in
+//! transmittance the steps are deferred to a phase of their own ([`crate::deferred`]), so that
+//! lanes changing mode at different iterations still share one step; free-flight sampling needs the transmittance at once and steps the lanes that flush in
 //! that iteration together ([`RunsX8`]). Lanes that do not step are given `gamma = 1`, depth 0
 //! so that they never pull in the general branch.
 
@@ -32,6 +31,7 @@ use nonexp_core::Real;
 use wide::{f32x8, i32x8, u32x8};
 
 use crate::counters::{Counter, NoCounter};
+use crate::deferred::{ColumnRunsX8, VoxelRunsX8, PACKET_ROWS, STREAM_ROWS};
 use crate::gather::{self, BRICK_WORDS, FIRST_WORD, PREFIX_WORD};
 use crate::grid::SparseGrid;
 use crate::lanes::{F32x8, LANES};
@@ -50,7 +50,7 @@ pub(crate) fn mask_from_bits(bits: u32) -> f32x8 {
 
 /// Iterates over the lanes set in `bits`.
 #[inline(always)]
-fn lanes_of(bits: u32) -> impl Iterator<Item = usize> {
+pub(crate) fn lanes_of(bits: u32) -> impl Iterator<Item = usize> {
     let mut m = bits & 0xff;
     core::iter::from_fn(move || {
         if m == 0 {
@@ -89,6 +89,61 @@ pub(crate) trait AccumulateX8 {
     /// Pieces `[s, s + ds]` of constant `sigma_t > 0` and `gamma` for the lanes set in `occ`
     /// (a mask). Returns the lanes that want to stop, as bits.
     fn pieces(&mut self, occ: f32x8, sigma: f32x8, gamma: f32x8, s: f32x8, ds: f32x8, voxel: &[f32x8; 3]) -> u32;
+}
+
+/// Where the occupied voxel of each lane lies in its brick: enough to find its payload slot
+/// ([`slot_x8`]) without reading the mask again.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct VoxelAt {
+    /// The brick's index in the grid's bricks.
+    pub brick: i32x8,
+    /// Local `z`: the mask word.
+    pub z: i32x8,
+    /// 1 where the voxel's bit is in the word's upper 32 bits.
+    pub half: i32x8,
+    /// Occupied voxels below the voxel's bit in its 32-bit half of the word.
+    pub below: i32x8,
+}
+
+/// The payload slots of the voxels at `at` in the lanes of `occ`:
+/// `first + prefix[z] + (occupied voxels of mask[z] below the bit)`.
+#[inline(always)]
+pub(crate) fn slot_x8(bricks: &[crate::grid::Brick], at: &VoxelAt, occ: f32x8) -> i32x8 {
+    let base = at.brick * i32x8::splat(BRICK_WORDS);
+    let z = at.z;
+    let upper = occ & wide::bytemuck::cast::<i32x8, f32x8>(at.half.simd_eq(i32x8::splat(1)));
+    let mut below = at.below;
+    if upper.any() {
+        below += gather::popcount(gather::brick_words(bricks, base + z + z, upper));
+    }
+    let first = gather::brick_words(bricks, base + i32x8::splat(FIRST_WORD), occ);
+    let pair = gather::brick_words(bricks, base + i32x8::splat(PREFIX_WORD) + (z >> 1_u32), occ);
+    let odd: u32x8 = wide::bytemuck::cast((z & i32x8::splat(1)) * i32x8::splat(16));
+    let prefix = wide::bytemuck::cast::<u32x8, i32x8>((wide::bytemuck::cast::<i32x8, u32x8>(pair) >> odd) & u32x8::splat(0xffff));
+    first + prefix + below
+}
+
+/// What the exact DDA feeds: the occupied voxels of the lanes in `occ_bits`, crossed over
+/// `[s, s + ds]`. Accumulators of pieces ([`AccumulateX8`]) get the voxels' payload read here
+/// and now; an accumulator can instead take the addresses and read the payload later, eight
+/// entries at a time ([`crate::deferred::VoxelRunsX8`]).
+pub(crate) trait VisitX8 {
+    /// Returns the lanes that want to stop, as bits.
+    fn visit<S: Channel, G: Channel>(&mut self, v: &View<'_, S, G>, occ_bits: u32, at: &VoxelAt, s: f32x8, ds: f32x8, voxel: &[f32x8; 3]) -> u32;
+}
+
+impl<A: AccumulateX8> VisitX8 for A {
+    #[inline(always)]
+    fn visit<S: Channel, G: Channel>(&mut self, v: &View<'_, S, G>, occ_bits: u32, at: &VoxelAt, s: f32x8, ds: f32x8, voxel: &[f32x8; 3]) -> u32 {
+        let occ = mask_from_bits(occ_bits);
+        let (sigma, gamma) = if View::<S, G>::BYTES == 0 {
+            (v.sigma.at_x8(i32x8::splat(0), occ), v.gamma.at_x8(i32x8::splat(0), occ))
+        } else {
+            let slot = slot_x8(v.bricks, at, occ);
+            (v.sigma.at_x8(slot, occ), v.gamma.at_x8(slot, occ))
+        };
+        self.pieces(occ, sigma, gamma, s, ds, voxel)
+    }
 }
 
 /// The DDA state of eight lanes: one ray per lane, each with its own cell, cell size,
@@ -190,7 +245,7 @@ impl<'g> DdaX8<'g> {
     /// step to the nearest crossing, enter the next brick if the step left this one.
     #[inline(always)]
     #[allow(clippy::needless_range_loop)] // axes index several arrays at once
-    pub fn advance<S: Channel, G: Channel, A: AccumulateX8, C: Counter>(&mut self, v: &View<'g, S, G>, acc: &mut A, counter: &mut C) {
+    pub fn advance<S: Channel, G: Channel, A: VisitX8, C: Counter>(&mut self, v: &View<'g, S, G>, acc: &mut A, counter: &mut C) {
         let (zero, one, eight) = (f32x8::splat(0.0), f32x8::splat(1.0), f32x8::splat(8.0));
         let eighth = f32x8::splat(0.125);
         let n_max = f32x8::splat(v.n as f32 - 1.0);
@@ -218,27 +273,12 @@ impl<'g> DdaX8<'g> {
             let wu: u32x8 = wide::bytemuck::cast(w);
             let set = ((wu >> b) & u32x8::splat(1)).simd_eq(u32x8::splat(1));
             let occ_bits = wide::bytemuck::cast::<u32x8, f32x8>(set).to_bitmask() & voxel_level;
-            if occ_bits != 0 {
-                let occ = mask_from_bits(occ_bits);
-                let (sig, gam) = if View::<S, G>::BYTES == 0 {
-                    (v.sigma.at_x8(i32x8::splat(0), occ), v.gamma.at_x8(i32x8::splat(0), occ))
-                } else {
-                    // slot = first + prefix[z] + (occupied voxels of mask[z] below the bit).
-                    let below_in_half = wide::bytemuck::cast::<u32x8, i32x8>((u32x8::splat(1) << b) - u32x8::splat(1));
-                    let upper = occ & wide::bytemuck::cast::<i32x8, f32x8>(half.simd_eq(i32x8::splat(1)));
-                    let mut below = gather::popcount(w & below_in_half);
-                    if upper.any() {
-                        below += gather::popcount(gather::brick_words(v.bricks, word - i32x8::splat(1), upper));
-                    }
-                    let first = gather::brick_words(v.bricks, base + i32x8::splat(FIRST_WORD), occ);
-                    let pair = gather::brick_words(v.bricks, base + i32x8::splat(PREFIX_WORD) + (z >> 1_u32), occ);
-                    let odd: u32x8 = wide::bytemuck::cast((z & i32x8::splat(1)) * i32x8::splat(16));
-                    let prefix = wide::bytemuck::cast::<u32x8, i32x8>((wide::bytemuck::cast::<i32x8, u32x8>(pair) >> odd) & u32x8::splat(0xffff));
-                    let slot = first + prefix + below;
-                    (v.sigma.at_x8(slot, occ), v.gamma.at_x8(slot, occ))
-                };
+            // Exponential mode with one sigma reads nothing more: no branch on the mask bits.
+            if occ_bits != 0 || View::<S, G>::BYTES == 0 {
+                let below = gather::popcount(w & wide::bytemuck::cast::<u32x8, i32x8>((u32x8::splat(1) << b) - u32x8::splat(1)));
+                let at = VoxelAt { brick: self.brick, z, half, below };
                 counter.payload(occ_bits, View::<S, G>::BYTES);
-                let stop = acc.pieces(occ, sig, gam, s, s_new - s, &ijk);
+                let stop = acc.visit(v, occ_bits, &at, s, s_new - s, &ijk);
                 self.alive &= !stop;
             }
         }
@@ -283,7 +323,7 @@ impl<'g> DdaX8<'g> {
 
 /// Exact DDA of one packet: the lanes in `live` from start to end.
 #[inline(always)]
-pub(crate) fn dda_x8<S: Channel, G: Channel, A: AccumulateX8, C: Counter>(
+pub(crate) fn dda_x8<S: Channel, G: Channel, A: VisitX8, C: Counter>(
     v: &View<'_, S, G>,
     r: &RaySetup<F32x8>,
     live: u32,
@@ -299,7 +339,7 @@ pub(crate) fn dda_x8<S: Channel, G: Channel, A: AccumulateX8, C: Counter>(
 
 /// Accumulators that can end and restart single lanes (for [`stream_x8`]); they write the
 /// results into the output they hold.
-pub(crate) trait Refill: AccumulateX8 {
+pub(crate) trait Refill: VisitX8 {
     /// Ends the rays in the lanes in `lanes`: lane `l` is ray `rays[l]`, whose transmittance is
     /// written now or later (at the latest by [`Refill::flush`]); NaN for the lanes in `invalid`.
     fn finish_lanes(&mut self, lanes: u32, rays: &[usize; LANES], invalid: u32);
@@ -603,166 +643,6 @@ impl AccumulateX8 for RunsX8 {
     }
 }
 
-/// Closed segments a lane can hold before the queues are stepped (see [`QueuedRunsX8`]).
-const QUEUE: usize = 6;
-
-/// The mode that marks the end of a ray in a queue (its depth slot holds the ray's index).
-const END_OF_RAY: f32 = -1.0;
-
-/// Transmittance by runs of equal `gamma`, eight lanes, with the steps deferred. The fused
-/// update needs one step (an inverse and a kernel) per change of mode; where every voxel has
-/// its own `gamma` the lanes change mode at different iterations, and stepping at once would
-/// run the 8-wide step for two or three lanes at a time. Instead each lane queues its closed
-/// segments (`gamma`, summed depth) and the ends of its rays, and once some lane's queue is full
-/// every lane with a queued segment takes its oldest one, in one 8-wide step. A lane's queue
-/// runs on across the rays it traverses (the stream driver refills lanes): the end of a ray is
-/// an entry, whose step writes the ray's result and starts the next ray's run.
-///
-/// Stepping a segment applies the rule of [`RunsX8`] and the scalar path: it starts a new run
-/// unless the run it follows was entered in the tail of both modes
-/// ([`crate::march::in_tail_of_both`]), where it continues that run. The rule only looks at the
-/// lane's own entries, in order, so a ray's result does not depend on when its entries are
-/// stepped or on the other lanes (the stream and packet drivers agree bitwise).
-#[derive(Debug)]
-pub(crate) struct QueuedRunsX8<'o> {
-    /// The run not yet stepped: entered with transmittance `t`, mode `gamma`, summed `depth`.
-    t: f32x8,
-    gamma: f32x8,
-    depth: f32x8,
-    /// Entries waiting, oldest first, in slots `0..len` of each lane: a closed segment's depth
-    /// and mode, or [`END_OF_RAY`] and the ray's index (as bits) in the depth slot.
-    queue_depth: [f32x8; QUEUE],
-    queue_gamma: [f32x8; QUEUE],
-    len: f32x8,
-    /// The open segment: its mode and the depth summed so far.
-    seg_gamma: f32x8,
-    seg_depth: f32x8,
-    /// Where ray `i`'s result goes: `out[i]`.
-    out: &'o mut [f32],
-}
-
-impl<'o> QueuedRunsX8<'o> {
-    pub fn new(out: &'o mut [f32]) -> Self {
-        let (zero, one) = (f32x8::splat(0.0), f32x8::splat(1.0));
-        QueuedRunsX8 {
-            t: one,
-            gamma: one,
-            depth: zero,
-            queue_depth: [zero; QUEUE],
-            queue_gamma: [one; QUEUE],
-            len: zero,
-            seg_gamma: one,
-            seg_depth: zero,
-            out,
-        }
-    }
-
-    /// Appends an entry for the lanes in `lanes` (a mask), then makes room if a queue is full.
-    /// Out of line: the traversal loop keeps only the mode test inline.
-    #[inline(never)]
-    fn push(&mut self, lanes: f32x8, depth: f32x8, gamma: f32x8) {
-        for j in 0..QUEUE {
-            let slot = lanes & self.len.simd_eq(f32x8::splat(j as f32));
-            self.queue_depth[j] = slot.select(depth, self.queue_depth[j]);
-            self.queue_gamma[j] = slot.select(gamma, self.queue_gamma[j]);
-        }
-        self.len = lanes.select(self.len + f32x8::splat(1.0), self.len);
-        if self.len.simd_eq(f32x8::splat(QUEUE as f32)).any() {
-            self.pop();
-        }
-    }
-
-    /// Steps the oldest entry of every lane that has one.
-    #[inline(always)]
-    fn pop(&mut self) {
-        let (zero, one) = (f32x8::splat(0.0), f32x8::splat(1.0));
-        let kink = f32x8::splat(crate::march::TAIL_KINK);
-        let has = self.len.simd_gt(zero);
-        let (d, g) = (self.queue_depth[0], self.queue_gamma[0]);
-        // END_OF_RAY is negative: never in the tail, so the run is stepped.
-        let tail = self.t.simd_le(self.gamma * kink) & self.t.simd_le(g * kink);
-        let restart = has & !tail;
-        let flush = restart & self.depth.simd_gt(zero);
-        if flush.any() {
-            let stepped = step(F32x8(self.t), F32x8(flush.select(self.depth, zero)), F32x8(flush.select(self.gamma, one))).0;
-            self.t = flush.select(stepped, self.t);
-        }
-        self.gamma = has.select(g, self.gamma);
-        self.depth = has.select(restart.select(d, self.depth + d), self.depth);
-        let ends = (has & g.simd_eq(f32x8::splat(END_OF_RAY))).to_bitmask();
-        if ends != 0 {
-            let (t, rays) = (self.t.to_array(), d.to_array());
-            for lane in lanes_of(ends) {
-                if let Some(o) = self.out.get_mut(rays[lane].to_bits() as usize) {
-                    *o = t[lane];
-                }
-            }
-            let m = mask_from_bits(ends);
-            self.t = m.select(one, self.t);
-            self.gamma = m.select(one, self.gamma);
-            self.depth = m.select(zero, self.depth);
-        }
-        for j in 1..QUEUE {
-            self.queue_depth[j - 1] = self.queue_depth[j];
-            self.queue_gamma[j - 1] = self.queue_gamma[j];
-        }
-        self.len = (self.len - one).max(zero);
-    }
-}
-
-impl AccumulateX8 for QueuedRunsX8<'_> {
-    #[inline(always)]
-    fn pieces(&mut self, occ: f32x8, sigma: f32x8, gamma: f32x8, _s: f32x8, ds: f32x8, _voxel: &[f32x8; 3]) -> u32 {
-        let zero = f32x8::splat(0.0);
-        let change = occ & gamma.simd_ne(self.seg_gamma);
-        let close = change & self.seg_depth.simd_gt(zero);
-        if close.any() {
-            self.push(close, self.seg_depth, self.seg_gamma);
-        }
-        self.seg_gamma = change.select(gamma, self.seg_gamma);
-        let open = change.select(zero, self.seg_depth);
-        self.seg_depth = occ.select(sigma.mul_add(ds, open), self.seg_depth);
-        0
-    }
-}
-
-impl Refill for QueuedRunsX8<'_> {
-    #[inline(never)]
-    fn finish_lanes(&mut self, lanes: u32, rays: &[usize; LANES], invalid: u32) {
-        // Invalid segments never traversed: NaN now, no entry.
-        for lane in lanes_of(invalid) {
-            if let Some(o) = rays.get(lane).and_then(|&r| self.out.get_mut(r)) {
-                *o = f32::NAN;
-            }
-        }
-        let lanes = lanes & !invalid;
-        if lanes == 0 {
-            return;
-        }
-        let m = mask_from_bits(lanes);
-        let zero = f32x8::splat(0.0);
-        let close = m & self.seg_depth.simd_gt(zero);
-        if close.any() {
-            self.push(close, self.seg_depth, self.seg_gamma);
-        }
-        let ids = f32x8::new(core::array::from_fn(|lane| f32::from_bits(rays.get(lane).map_or(u32::MAX, |&r| u32::try_from(r).unwrap_or(u32::MAX)))));
-        self.push(m, ids, f32x8::splat(END_OF_RAY));
-        self.seg_depth = m.select(zero, self.seg_depth);
-    }
-    fn flush(&mut self) {
-        while self.len.simd_gt(f32x8::splat(0.0)).any() {
-            self.pop();
-        }
-    }
-    #[inline(always)]
-    fn reset(&mut self, lanes: u32) {
-        let m = mask_from_bits(lanes);
-        // The run state is reset by the end-of-ray entry; only the open segment is fresh here.
-        self.seg_gamma = m.select(f32x8::splat(1.0), self.seg_gamma);
-        self.seg_depth = m.select(f32x8::splat(0.0), self.seg_depth);
-    }
-}
-
 /// Exponential transmittance: sums optical depth, one `exp` at the end.
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct BeerX8 {
@@ -948,10 +828,21 @@ impl<C: Counter> WithView for PacketT<'_, C> {
             (acc.finish(), bad)
         } else {
             let mut t = [1.0f32; LANES];
-            let mut acc = QueuedRunsX8::new(&mut t);
-            let bad = drive_x8(&v, &segs, live, self.options, &mut acc, self.counter);
-            acc.finish_lanes(0xff, &core::array::from_fn(|lane| lane), 0);
-            acc.flush();
+            let lanes = core::array::from_fn(|lane| lane);
+            let bad = if G::BYTES != 0 && self.options.mode == Mode::Exact {
+                let mut acc = VoxelRunsX8::<S, G, PACKET_ROWS>::new(v, &mut t);
+                let r = setup_x8(v.grid, &segs, 0.0, v.n as f32);
+                dda_x8(&v, &r, live, &mut acc, self.counter);
+                acc.finish_lanes(0xff, &lanes, 0);
+                acc.flush();
+                r.invalid.to_bitmask() & live
+            } else {
+                let mut acc = ColumnRunsX8::<PACKET_ROWS>::new(&mut t);
+                let bad = drive_x8(&v, &segs, live, self.options, &mut acc, self.counter);
+                acc.finish_lanes(0xff, &lanes, 0);
+                acc.flush();
+                bad
+            };
             (f32x8::new(t), bad)
         };
         mask_from_bits(bad).select(f32x8::splat(f32::NAN), t).to_array()
@@ -1080,7 +971,11 @@ impl<C: Counter> WithView for StreamT<'_, C> {
             let mut acc = BeerStreamX8 { beer: BeerX8 { depth: f32x8::splat(0.0) }, out: self.out };
             stream_x8(&v, self.segs, &mut acc, self.counter);
         } else {
-            stream_x8(&v, self.segs, &mut QueuedRunsX8::new(self.out), self.counter);
+            if G::BYTES != 0 {
+                stream_x8(&v, self.segs, &mut VoxelRunsX8::<S, G, STREAM_ROWS>::new(v, self.out), self.counter);
+            } else {
+                stream_x8(&v, self.segs, &mut ColumnRunsX8::<STREAM_ROWS>::new(self.out), self.counter);
+            }
         }
     }
 }

@@ -482,8 +482,9 @@ fn step_unit([t, s, g]: [f32; 3], exact: f64) -> f64 {
     plain + kernel::d_tau(tau, g).abs() * (tau_in + tau) * 2f64.powi(-24)
 }
 
-#[test]
-fn step_on_lanes() {
+/// The step's sweep: every transmittance x depth x mode of the grids, points around the kink,
+/// random inputs.
+fn step_inputs() -> Vec<[f32; 3]> {
     let gs = gammas();
     let ts = transmittances(128);
     let sdts: Vec<f32> = vec![
@@ -540,6 +541,12 @@ fn step_on_lanes() {
             random_gamma(&mut rng),
         ]
     }));
+    inputs
+}
+
+#[test]
+fn step_on_lanes() {
+    let inputs = step_inputs();
     let case = Case {
         name: "step::step",
         lanes: &|[t, s, g]| step_x8(t, s, g),
@@ -719,4 +726,32 @@ fn other_generic_functions_on_lanes() {
             "lane {i}: {telescoped:?} vs {voxel_by_voxel:?}"
         );
     }
+}
+
+/// Two independent steps in one call ([`F32x8x2`]) give each half bitwise what [`F32x8`] gives
+/// it, whatever regimes the other half holds (the core's branches test all sixteen lanes).
+#[test]
+fn pair_steps_equal_eight_lane_steps_bitwise() {
+    use nonexp_simd::lanes::F32x8;
+    use nonexp_simd::pair::F32x8x2;
+    let inputs = step_inputs();
+    let mut shuffled = inputs.clone();
+    let mut rng = Rng(11);
+    for i in (1..shuffled.len()).rev() {
+        shuffled.swap(i, (rng.next_u64() % (i as u64 + 1)) as usize);
+    }
+    let col = |chunk: &[[f32; 3]], k: usize| F32x8::from(std::array::from_fn(|l| chunk[l][k]));
+    let mut compared = 0;
+    for (a, b) in inputs.chunks_exact(8).zip(shuffled.chunks_exact(8)) {
+        let pair = step::step(F32x8x2(col(a, 0), col(b, 0)), F32x8x2(col(a, 1), col(b, 1)), F32x8x2(col(a, 2), col(b, 2)));
+        for (half, chunk) in [(pair.0, a), (pair.1, b)] {
+            let alone = step::step(col(chunk, 0), col(chunk, 1), col(chunk, 2));
+            for l in 0..8 {
+                let (got, want) = (half.to_array()[l], alone.to_array()[l]);
+                assert!(got.to_bits() == want.to_bits(), "step{:?}: pair {got} vs eight lanes {want}", chunk[l]);
+                compared += 1;
+            }
+        }
+    }
+    assert!(compared > 100_000, "only {compared} lanes compared");
 }

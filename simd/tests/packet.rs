@@ -3,7 +3,7 @@
 #![allow(clippy::unwrap_used, clippy::panic, clippy::expect_used)]
 
 use nonexp_simd::counters::{Counts, LaneCounts};
-use nonexp_simd::grid::SparseGrid;
+use nonexp_simd::grid::{GridBuilder, SparseGrid};
 use nonexp_simd::march::{
     sample, sample_counted, sample_many, sample_many_serial, transmittance, transmittance_counted, transmittance_many,
     transmittance_many_in, transmittance_many_serial, MarchOptions,
@@ -157,14 +157,22 @@ fn many_drivers_agree() {
     let pool = rayon::ThreadPoolBuilder::new().num_threads(2).build().unwrap();
     let pooled = transmittance_many_in(&pool, &grid, &segs, &options);
     assert_eq!(serial.len(), segs.len());
-    // The refilled stream gives each ray exactly its packet result.
-    for options in [MarchOptions::exact(), MarchOptions::exact().exponential(), MarchOptions::fixed_step(0.8)] {
-        let stream = transmittance_many_serial(&grid, &segs, &options);
-        for (i, chunk) in segs.chunks(8).enumerate() {
-            let t = transmittance_packet(&grid, chunk, &options);
-            for (lane, seg) in chunk.iter().enumerate() {
-                let got = stream[8 * i + lane];
-                assert!(got.to_bits() == t[lane].to_bits(), "{options:?} {seg:?}: stream {got} vs packet {}", t[lane]);
+    // The refilled stream gives each ray exactly its packet result: with gamma per voxel (the
+    // payload read in the step phase) and one gamma for the grid (runs fused in the traversal).
+    let mut b = GridBuilder::new(48).unwrap();
+    for [i, j, k] in grid.occupied_coordinates() {
+        b.insert(i, j, k, 20.0, 0.3);
+    }
+    let uniform = b.build();
+    for g in [&grid, &uniform] {
+        for options in [MarchOptions::exact(), MarchOptions::exact().exponential(), MarchOptions::fixed_step(0.8)] {
+            let stream = transmittance_many_serial(g, &segs, &options);
+            for (i, chunk) in segs.chunks(8).enumerate() {
+                let t = transmittance_packet(g, chunk, &options);
+                for (lane, seg) in chunk.iter().enumerate() {
+                    let got = stream[8 * i + lane];
+                    assert!(got.to_bits() == t[lane].to_bits(), "{options:?} {seg:?}: stream {got} vs packet {}", t[lane]);
+                }
             }
         }
     }
