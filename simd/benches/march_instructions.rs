@@ -50,6 +50,24 @@ fn one_pass(grid: &nonexp_simd::grid::SparseGrid, segs: &[[f32; 6]], options: &M
         "packet" => segs.chunks(8).map(|c| nonexp_simd::packet::transmittance_packet(grid, black_box(c), options)[..c.len()].iter().sum::<f32>()).sum(),
         "stream" => transmittance_many_serial(grid, black_box(segs), options).iter().sum(),
         "none" | "count" => 0.0,
+        "streamutil" => {
+            struct Iterations(u64, u64);
+            impl nonexp_simd::counters::Counter for Iterations {
+                fn voxel_steps(&mut self, lanes: u32) {
+                    self.0 += 1;
+                    self.1 += u64::from(lanes.count_ones());
+                }
+                fn brick_steps(&mut self, lanes: u32) {
+                    self.1 += u64::from(lanes.count_ones());
+                }
+                fn payload(&mut self, _: u32, _: u32) {}
+            }
+            let mut it = Iterations(0, 0);
+            let mut out = vec![0.0; segs.len()];
+            nonexp_simd::packet::transmittance_stream_counted(grid, segs, options, &mut out, &mut it);
+            println!("{case} {mode}: {} stream iterations, {} lane steps, lanes {:.0}% full", it.0, it.1, 100.0 * it.1 as f64 / (8.0 * it.0 as f64));
+            0.0
+        }
         "util" => {
             // Packet iterations against lane steps: how full the lanes are.
             struct Iterations(u64, u64);

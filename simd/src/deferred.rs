@@ -51,13 +51,14 @@ struct Row {
     c: [[u32; LANES]; CHAINS],
 }
 
-/// One row as the step phase reads it: per chain, the lanes whose column reaches the row and
-/// the entry's words.
-struct Entries {
-    has: [f32x8; CHAINS],
-    a: [f32x8; CHAINS],
-    b: [i32x8; CHAINS],
-    c: [i32x8; CHAINS],
+/// One entry per lane of one chain, as the step phase reads it: the lanes whose column reaches
+/// the row, and the entry's words.
+#[derive(Clone, Copy)]
+struct Entry {
+    has: f32x8,
+    a: f32x8,
+    b: i32x8,
+    c: i32x8,
 }
 
 /// [`CHAINS`] columns per lane, `ROWS` entries deep.
@@ -104,24 +105,31 @@ impl<const ROWS: usize> Columns<ROWS> {
         }
     }
 
-    /// Runs `entry` on the first rows, in order, and moves the entries left to the front. `all`
-    /// takes every entry; otherwise as many rows as every column has, and at least half the
-    /// rows, so the lanes are busy in all but the few rows of columns that lag behind.
-    #[inline(always)]
-    fn drain(&mut self, all: bool, mut entry: impl FnMut(&Entries)) {
-        let lens: [f32x8; CHAINS] = core::array::from_fn(|c| f32x8::new(self.len[c].map(|l| l as f32)));
+    /// Rows the step phase takes now: with `all` every entry; otherwise as many rows as every
+    /// column has, and at least half the rows, so the lanes are busy in all but the few rows of
+    /// columns that lag behind.
+    fn due(&self, all: bool) -> usize {
         let longest = self.len.iter().flatten().copied().max().unwrap_or(0);
         let shortest = self.len.iter().flatten().copied().min().unwrap_or(0);
-        let rows = if all { longest } else { shortest.max(ROWS as u32 / 2).min(longest) };
-        for (r, row) in self.rows.iter().take(rows as usize).enumerate() {
-            let at = f32x8::splat(r as f32);
-            entry(&Entries {
-                has: lens.map(|len| len.simd_gt(at)),
-                a: row.a.map(f32x8::new),
-                b: row.b.map(wide::bytemuck::cast),
-                c: row.c.map(wide::bytemuck::cast),
-            });
-        }
+        (if all { longest } else { shortest.max(ROWS as u32 / 2).min(longest) }) as usize
+    }
+
+    /// The entries of row `r` (below [`Columns::due`]) of both chains.
+    #[inline(always)]
+    fn entries(&self, r: usize) -> [Entry; CHAINS] {
+        let at = f32x8::splat(r as f32);
+        let row = self.rows.get(r).unwrap_or(&self.rows[0]);
+        core::array::from_fn(|c| Entry {
+            has: f32x8::new(self.len[c].map(|l| l as f32)).simd_gt(at),
+            a: f32x8::new(row.a[c]),
+            b: wide::bytemuck::cast(row.b[c]),
+            c: wide::bytemuck::cast(row.c[c]),
+        })
+    }
+
+    /// Drops the first `rows` rows: the entries left move to the front.
+    fn consume(&mut self, rows: usize) {
+        let rows = rows.min(ROWS) as u32;
         for (c, lens) in self.len.iter_mut().enumerate() {
             for (lane, len) in lens.iter_mut().enumerate() {
                 let left = len.saturating_sub(rows);
@@ -180,22 +188,21 @@ impl Chain {
     }
 }
 
-/// Steps the runs of the lanes in `flush` (`depth > 0` there) of both chains in one call, so
+/// Steps the runs of the lanes in `f0`, `f1` (`depth > 0` there) of two chains in one call, so
 /// that their dependency chains interleave ([`F32x8x2`]).
 #[inline(always)]
-fn step_chains(chains: &mut [Chain; CHAINS], flush: [f32x8; CHAINS]) {
-    if !(flush[0].any() || flush[1].any()) {
+fn step_chains(c0: &mut Chain, c1: &mut Chain, f0: f32x8, f1: f32x8) {
+    if !(f0.any() || f1.any()) {
         return;
     }
     let (zero, one) = (f32x8::splat(0.0), f32x8::splat(1.0));
-    let [c0, c1] = chains;
     let pair = |a: f32x8, b: f32x8| F32x8x2(F32x8(a), F32x8(b));
     let t = pair(c0.t, c1.t);
-    let depth = pair(flush[0].select(c0.depth, zero), flush[1].select(c1.depth, zero));
-    let gamma = pair(flush[0].select(c0.gamma, one), flush[1].select(c1.gamma, one));
+    let depth = pair(f0.select(c0.depth, zero), f1.select(c1.depth, zero));
+    let gamma = pair(f0.select(c0.gamma, one), f1.select(c1.gamma, one));
     let F32x8x2(s0, s1) = step(t, depth, gamma);
-    c0.t = flush[0].select(s0.0, c0.t);
-    c1.t = flush[1].select(s1.0, c1.t);
+    c0.t = f0.select(s0.0, c0.t);
+    c1.t = f1.select(s1.0, c1.t);
 }
 
 /// The ray index of each lane as bits, for an end-of-ray entry.
@@ -246,36 +253,75 @@ impl<'o, 'g, S: Channel, G: Channel, const ROWS: usize> VoxelRunsX8<'o, 'g, S, G
         }
     }
 
+    /// The step phase. The chains' state stays in registers for the whole phase, and each row's
+    /// payload is read while the row before it is stepped (the reads do not depend on the
+    /// runs, and the step is a long chain the processor can overlap them with).
     #[inline(never)]
     fn step_columns(&mut self, all: bool) {
-        let (view, chains, out) = (&self.view, &mut self.chains, &mut *self.out);
-        self.columns.drain(all, |e| {
-            let mut voxel = [f32x8::splat(0.0); CHAINS];
-            let mut change = voxel;
-            let mut gamma = voxel;
-            let mut sigma = voxel;
-            let mut flush = voxel;
-            let mut restart = voxel;
-            let mut end = voxel;
-            for (c, chain) in chains.iter().enumerate() {
-                end[c] = e.has[c] & wide::bytemuck::cast::<i32x8, f32x8>(e.b[c].simd_eq(i32x8::splat(END_BRICK as i32)));
-                voxel[c] = e.has[c] & !end[c];
-                let place = e.c[c];
-                let at = VoxelAt { brick: e.b[c], z: place & i32x8::splat(7), half: (place >> 3_u32) & i32x8::splat(1), below: place >> 4_u32 };
-                let slot = slot_x8(view.bricks, &at, voxel[c]);
-                (sigma[c], gamma[c]) = (view.sigma.at_x8(slot, voxel[c]), view.gamma.at_x8(slot, voxel[c]));
-                change[c] = voxel[c] & gamma[c].simd_ne(chain.gamma);
-                restart[c] = change[c] & !chain.in_tail_of_both(gamma[c]);
-                flush[c] = (restart[c] | end[c]) & chain.depth.simd_gt(f32x8::splat(0.0));
+        let VoxelRunsX8 { view, chains, columns, out } = self;
+        let rows = columns.due(all);
+        let [mut c0, mut c1] = *chains;
+        let read = |r: usize| columns.entries(r).map(|e| (e, Payload::read(view, &e)));
+        let mut next = read(0);
+        for r in 0..rows {
+            let [(e0, p0), (e1, p1)] = next;
+            if r + 1 < rows {
+                next = read(r + 1);
             }
-            step_chains(chains, flush);
-            for (c, chain) in chains.iter_mut().enumerate() {
-                chain.gamma = change[c].select(gamma[c], chain.gamma);
-                let open = restart[c].select(f32x8::splat(0.0), chain.depth);
-                chain.depth = voxel[c].select(sigma[c].mul_add(e.a[c], open), chain.depth);
-                chain.end_rays(end[c].to_bitmask(), e.a[c], out);
-            }
-        });
+            let (v0, v1) = (p0.effect(&c0), p1.effect(&c1));
+            step_chains(&mut c0, &mut c1, v0.flush, v1.flush);
+            p0.add(&v0, &mut c0, &e0, out);
+            p1.add(&v1, &mut c1, &e1, out);
+        }
+        *chains = [c0, c1];
+        columns.consume(rows);
+    }
+}
+
+/// The payload of one row of a [`VoxelRunsX8`] chain: which lanes hold a voxel and which the
+/// end of a ray, and the voxels' `sigma_t` and `gamma`.
+#[derive(Clone, Copy)]
+struct Payload {
+    voxel: f32x8,
+    end: f32x8,
+    sigma: f32x8,
+    gamma: f32x8,
+}
+
+/// What a row does to its chain's run.
+#[derive(Clone, Copy)]
+struct Effect {
+    change: f32x8,
+    restart: f32x8,
+    /// Lanes whose run is stepped before the entry: a restart or the end of the ray.
+    flush: f32x8,
+}
+
+impl Payload {
+    #[inline(always)]
+    fn read<S: Channel, G: Channel>(view: &View<'_, S, G>, e: &Entry) -> Self {
+        let end = e.has & wide::bytemuck::cast::<i32x8, f32x8>(e.b.simd_eq(i32x8::splat(END_BRICK as i32)));
+        let voxel = e.has & !end;
+        let at = VoxelAt { brick: e.b, z: e.c & i32x8::splat(7), half: (e.c >> 3_u32) & i32x8::splat(1), below: e.c >> 4_u32 };
+        let slot = slot_x8(view.bricks, &at, voxel);
+        Payload { voxel, end, sigma: view.sigma.at_x8(slot, voxel), gamma: view.gamma.at_x8(slot, voxel) }
+    }
+
+    #[inline(always)]
+    fn effect(&self, chain: &Chain) -> Effect {
+        let change = self.voxel & self.gamma.simd_ne(chain.gamma);
+        let restart = change & !chain.in_tail_of_both(self.gamma);
+        let flush = (restart | self.end) & chain.depth.simd_gt(f32x8::splat(0.0));
+        Effect { change, restart, flush }
+    }
+
+    /// After the step: the voxel's mode and depth join the run; ended rays are written.
+    #[inline(always)]
+    fn add(&self, effect: &Effect, chain: &mut Chain, e: &Entry, out: &mut [f32]) {
+        chain.gamma = effect.change.select(self.gamma, chain.gamma);
+        let open = effect.restart.select(f32x8::splat(0.0), chain.depth);
+        chain.depth = self.voxel.select(self.sigma.mul_add(e.a, open), chain.depth);
+        chain.end_rays(self.end.to_bitmask(), e.a, out);
     }
 }
 
@@ -341,26 +387,47 @@ impl<'o, const ROWS: usize> ColumnRunsX8<'o, ROWS> {
         }
     }
 
+    /// The step phase. The chains' state stays in registers for the whole phase.
+    #[inline(never)]
     fn step_columns(&mut self, all: bool) {
-        let (chains, out) = (&mut self.chains, &mut *self.out);
-        self.columns.drain(all, |e| {
-            let mut restart = [f32x8::splat(0.0); CHAINS];
-            let mut flush = restart;
-            let mut gamma = restart;
-            for (c, chain) in chains.iter().enumerate() {
-                gamma[c] = wide::bytemuck::cast(e.b[c]);
-                // END_OF_RAY is negative: never in the tail, so the run is stepped.
-                restart[c] = e.has[c] & !chain.in_tail_of_both(gamma[c]);
-                flush[c] = restart[c] & chain.depth.simd_gt(f32x8::splat(0.0));
-            }
-            step_chains(chains, flush);
-            for (c, chain) in chains.iter_mut().enumerate() {
-                let (has, d, g) = (e.has[c], e.a[c], gamma[c]);
-                chain.gamma = has.select(g, chain.gamma);
-                chain.depth = has.select(restart[c].select(d, chain.depth + d), chain.depth);
-                chain.end_rays((has & g.simd_eq(f32x8::splat(END_OF_RAY))).to_bitmask(), d, out);
-            }
-        });
+        let ColumnRunsX8 { chains, columns, out, .. } = self;
+        let rows = columns.due(all);
+        let [mut c0, mut c1] = *chains;
+        for r in 0..rows {
+            let [e0, e1] = columns.entries(r);
+            let (r0, r1) = (RunEntry::read(&c0, &e0), RunEntry::read(&c1, &e1));
+            step_chains(&mut c0, &mut c1, r0.flush, r1.flush);
+            r0.add(&mut c0, &e0, out);
+            r1.add(&mut c1, &e1, out);
+        }
+        *chains = [c0, c1];
+        columns.consume(rows);
+    }
+}
+
+/// One row of a [`ColumnRunsX8`] chain, read.
+#[derive(Clone, Copy)]
+struct RunEntry {
+    gamma: f32x8,
+    restart: f32x8,
+    flush: f32x8,
+}
+
+impl RunEntry {
+    #[inline(always)]
+    fn read(chain: &Chain, e: &Entry) -> Self {
+        let gamma: f32x8 = wide::bytemuck::cast(e.b);
+        // END_OF_RAY is negative: never in the tail, so the run is stepped.
+        let restart = e.has & !chain.in_tail_of_both(gamma);
+        let flush = restart & chain.depth.simd_gt(f32x8::splat(0.0));
+        RunEntry { gamma, restart, flush }
+    }
+
+    #[inline(always)]
+    fn add(&self, chain: &mut Chain, e: &Entry, out: &mut [f32]) {
+        chain.gamma = e.has.select(self.gamma, chain.gamma);
+        chain.depth = e.has.select(self.restart.select(e.a, chain.depth + e.a), chain.depth);
+        chain.end_rays((e.has & self.gamma.simd_eq(f32x8::splat(END_OF_RAY))).to_bitmask(), e.a, out);
     }
 }
 

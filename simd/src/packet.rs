@@ -355,27 +355,71 @@ pub(crate) trait Refill: VisitX8 {
 /// refilled once enough are free ([`refill_at`]: half for coherent input, three for
 /// incoherent; unless every traversing lane is close to its end, see [`NEARLY_DONE`]), so the
 /// setup is shared by several rays.
-pub(crate) fn stream_x8<S: Channel, G: Channel, A: Refill, C: Counter>(
+///
+/// Two streams run side by side, one per half of `segs` (each with its own accumulator from
+/// `make`, on its half of `out`), one iteration of each in turn: one DDA iteration is a chain of
+/// dependent operations from one cell to the next, and the processor overlaps the two
+/// streams' chains.
+pub(crate) fn stream_x8<'o, S: Channel, G: Channel, A: Refill, C: Counter>(
     v: &View<'_, S, G>,
     segs: &[[f32; 6]],
-    acc: &mut A,
+    out: &'o mut [f32],
+    make: impl Fn(&'o mut [f32]) -> A,
     counter: &mut C,
 ) {
-    let mut d = DdaX8::new(v);
-    let mut lanes = StreamLanes { ray: [0; LANES], held: 0, invalid: 0, next: 0 };
-    let refill_at = refill_at(segs);
+    let part = segs.len().div_ceil(STREAMS).max(1);
+    let mut outs = out.chunks_mut(part);
+    let mut accs: [A; STREAMS] = core::array::from_fn(|_| make(outs.next().unwrap_or_default()));
+    let mut parts = segs.chunks(part);
+    let mut streams: [Stream<'_, '_>; STREAMS] = core::array::from_fn(|_| Stream::new(v, parts.next().unwrap_or_default()));
     loop {
-        let free = !d.alive & 0xff;
-        if (free.count_ones() >= refill_at && !d.nearly_done(v.n)) || d.alive == 0 {
-            if lanes.refill(v, segs, free, &mut d, acc) {
-                continue;
-            }
-            if d.alive == 0 {
-                acc.flush();
-                return;
-            }
+        let mut busy = false;
+        for (stream, acc) in streams.iter_mut().zip(accs.iter_mut()) {
+            busy |= stream.iterate(v, acc, counter);
         }
-        d.advance(v, acc, counter);
+        if !busy {
+            return;
+        }
+    }
+}
+
+/// Streams [`stream_x8`] runs side by side.
+const STREAMS: usize = 2;
+
+/// One stream of [`stream_x8`]: eight refilled lanes over its segments.
+struct Stream<'s, 'g> {
+    d: DdaX8<'g>,
+    lanes: StreamLanes,
+    refill_at: u32,
+    segs: &'s [[f32; 6]],
+    done: bool,
+}
+
+impl<'s, 'g> Stream<'s, 'g> {
+    fn new<S: Channel, G: Channel>(v: &View<'g, S, G>, segs: &'s [[f32; 6]]) -> Self {
+        Stream { d: DdaX8::new(v), lanes: StreamLanes { ray: [0; LANES], held: 0, invalid: 0, next: 0 }, refill_at: refill_at(segs), segs, done: false }
+    }
+
+    /// Refills lanes if it is time, then one DDA iteration; false once every ray has ended
+    /// and its result is written.
+    #[inline(always)]
+    fn iterate<S: Channel, G: Channel, A: Refill, C: Counter>(&mut self, v: &View<'g, S, G>, acc: &mut A, counter: &mut C) -> bool {
+        if self.done {
+            return false;
+        }
+        let free = !self.d.alive & 0xff;
+        if ((free.count_ones() >= self.refill_at && !self.d.nearly_done(v.n)) || self.d.alive == 0)
+            && !self.lanes.refill(v, self.segs, free, &mut self.d, acc)
+            && self.d.alive == 0
+        {
+            acc.flush();
+            self.done = true;
+            return false;
+        }
+        if self.d.alive != 0 {
+            self.d.advance(v, acc, counter);
+        }
+        true
     }
 }
 
@@ -967,15 +1011,13 @@ impl<C: Counter> WithView for StreamT<'_, C> {
     type Out = ();
     #[inline(always)]
     fn run<S: Channel, G: Channel>(self, v: View<'_, S, G>) {
+        let (segs, out, counter) = (self.segs, self.out, self.counter);
         if self.options.exponential {
-            let mut acc = BeerStreamX8 { beer: BeerX8 { depth: f32x8::splat(0.0) }, out: self.out };
-            stream_x8(&v, self.segs, &mut acc, self.counter);
+            stream_x8(&v, segs, out, |out| BeerStreamX8 { beer: BeerX8 { depth: f32x8::splat(0.0) }, out }, counter);
+        } else if G::BYTES != 0 {
+            stream_x8(&v, segs, out, |out| VoxelRunsX8::<S, G, STREAM_ROWS>::new(v, out), counter);
         } else {
-            if G::BYTES != 0 {
-                stream_x8(&v, self.segs, &mut VoxelRunsX8::<S, G, STREAM_ROWS>::new(v, self.out), self.counter);
-            } else {
-                stream_x8(&v, self.segs, &mut ColumnRunsX8::<STREAM_ROWS>::new(self.out), self.counter);
-            }
+            stream_x8(&v, segs, out, ColumnRunsX8::<STREAM_ROWS>::new, counter);
         }
     }
 }
