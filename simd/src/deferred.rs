@@ -43,13 +43,12 @@ pub(crate) const PACKET_ROWS: usize = 16;
 /// different columns.
 const CHAINS: usize = 2;
 
-/// One row of every column: three 32-bit words per entry, whose meaning is the accumulator's.
-#[derive(Clone, Copy, Debug)]
-struct Row {
-    a: [[f32; LANES]; CHAINS],
-    b: [[u32; LANES]; CHAINS],
-    c: [[u32; LANES]; CHAINS],
-}
+/// 32-bit words of one row of every column: words `a`, then `b`, then `c` of each entry, each
+/// word as `CHAINS x LANES` (column-major by chain), so that a chain's row loads as one vector.
+const ROW_WORDS: usize = 3 * CHAINS * LANES;
+
+/// Offset of word `b` (`c`: twice this) from word `a` of an entry.
+const WORD_STRIDE: usize = CHAINS * LANES;
 
 /// One entry per lane of one chain, as the step phase reads it: the lanes whose column reaches
 /// the row, and the entry's words.
@@ -64,17 +63,24 @@ struct Entry {
 /// [`CHAINS`] columns per lane, `ROWS` entries deep.
 #[derive(Debug)]
 struct Columns<const ROWS: usize> {
-    rows: [Row; ROWS],
-    /// Entries in each column.
-    len: [[u32; LANES]; CHAINS],
+    rows: [[u32; ROW_WORDS]; ROWS],
+    /// Where each lane writes its next entry: the index of its word `a` in the flattened rows
+    /// (row `len`, column `chain`: `len ROW_WORDS + chain LANES + lane`).
+    next: [u32; LANES],
+    /// The same for each lane's other column.
+    other: [u32; LANES],
     /// The column each lane writes to.
     column: [usize; LANES],
 }
 
 impl<const ROWS: usize> Columns<ROWS> {
     fn new() -> Self {
-        let row = Row { a: [[0.0; LANES]; CHAINS], b: [[0; LANES]; CHAINS], c: [[0; LANES]; CHAINS] };
-        Columns { rows: [row; ROWS], len: [[0; LANES]; CHAINS], column: [0; LANES] }
+        Columns {
+            rows: [[0; ROW_WORDS]; ROWS],
+            next: core::array::from_fn(|lane| lane as u32),
+            other: core::array::from_fn(|lane| (LANES + lane) as u32),
+            column: [0; LANES],
+        }
     }
 
     /// Appends entry `(a, b, c)` of each lane in `bits` to the lane's column; true if a column
@@ -83,65 +89,82 @@ impl<const ROWS: usize> Columns<ROWS> {
     /// unpredictable). Columns are never full on entry, so every write is in range.
     #[inline(always)]
     fn push(&mut self, bits: u32, a: &[f32; LANES], b: &[u32; LANES], c: &[u32; LANES]) -> bool {
-        let mut longest = 0;
+        let words = self.rows.as_flattened_mut();
+        let mut furthest = 0;
         for lane in 0..LANES {
-            let col = self.column[lane] % CHAINS;
-            let len = &mut self.len[col][lane];
-            if let Some(row) = self.rows.get_mut(*len as usize) {
-                row.a[col][lane] = a[lane];
-                row.b[col][lane] = b[lane];
-                row.c[col][lane] = c[lane];
+            let at = self.next[lane] as usize;
+            if let Some(w) = words.get_mut(at..=at + 2 * WORD_STRIDE) {
+                w[0] = a[lane].to_bits();
+                w[WORD_STRIDE] = b[lane];
+                w[2 * WORD_STRIDE] = c[lane];
             }
-            *len += bits >> lane & 1;
-            longest = longest.max(*len);
+            let moved = at + ROW_WORDS * (bits >> lane & 1) as usize;
+            self.next[lane] = moved as u32;
+            furthest = furthest.max(moved);
         }
-        longest as usize >= ROWS
+        furthest >= ROWS * ROW_WORDS
     }
 
     /// The lanes in `bits` write their next ray to their next column.
     fn next_column(&mut self, bits: u32) {
         for lane in lanes_of(bits) {
+            core::mem::swap(&mut self.next[lane], &mut self.other[lane]);
             self.column[lane] = (self.column[lane] + 1) % CHAINS;
         }
+    }
+
+    /// Entries in column `chain` of each lane.
+    fn lens(&self, chain: usize) -> [u32; LANES] {
+        core::array::from_fn(|lane| (if self.column[lane] == chain { self.next[lane] } else { self.other[lane] }) / ROW_WORDS as u32)
     }
 
     /// Rows the step phase takes now: with `all` every entry; otherwise as many rows as every
     /// column has, and at least half the rows, so the lanes are busy in all but the few rows of
     /// columns that lag behind.
     fn due(&self, all: bool) -> usize {
-        let longest = self.len.iter().flatten().copied().max().unwrap_or(0);
-        let shortest = self.len.iter().flatten().copied().min().unwrap_or(0);
+        let lens: [[u32; LANES]; CHAINS] = core::array::from_fn(|c| self.lens(c));
+        let longest = lens.iter().flatten().copied().max().unwrap_or(0);
+        let shortest = lens.iter().flatten().copied().min().unwrap_or(0);
         (if all { longest } else { shortest.max(ROWS as u32 / 2).min(longest) }) as usize
     }
 
-    /// The entries of row `r` (below [`Columns::due`]) of both chains.
+    /// The entries of row `r` of both chains.
     #[inline(always)]
     fn entries(&self, r: usize) -> [Entry; CHAINS] {
         let at = f32x8::splat(r as f32);
-        let row = self.rows.get(r).unwrap_or(&self.rows[0]);
+        let row = self.rows.get(r).copied().unwrap_or([0; ROW_WORDS]);
+        let word = |w: usize, c: usize| -> [u32; LANES] { core::array::from_fn(|lane| row[w * WORD_STRIDE + c * LANES + lane]) };
         core::array::from_fn(|c| Entry {
-            has: f32x8::new(self.len[c].map(|l| l as f32)).simd_gt(at),
-            a: f32x8::new(row.a[c]),
-            b: wide::bytemuck::cast(row.b[c]),
-            c: wide::bytemuck::cast(row.c[c]),
+            has: f32x8::new(self.lens(c).map(|l| l as f32)).simd_gt(at),
+            a: wide::bytemuck::cast(word(0, c)),
+            b: wide::bytemuck::cast(word(1, c)),
+            c: wide::bytemuck::cast(word(2, c)),
         })
     }
 
     /// Drops the first `rows` rows: the entries left move to the front.
     fn consume(&mut self, rows: usize) {
-        let rows = rows.min(ROWS) as u32;
-        for (c, lens) in self.len.iter_mut().enumerate() {
-            for (lane, len) in lens.iter_mut().enumerate() {
-                let left = len.saturating_sub(rows);
-                for i in 0..left as usize {
-                    let Some(&from) = self.rows.get(i + rows as usize) else { break };
-                    if let Some(to) = self.rows.get_mut(i) {
-                        to.a[c][lane] = from.a[c][lane];
-                        to.b[c][lane] = from.b[c][lane];
-                        to.c[c][lane] = from.c[c][lane];
+        let rows = rows.min(ROWS);
+        for chain in 0..CHAINS {
+            let lens = self.lens(chain);
+            for (lane, &len) in lens.iter().enumerate() {
+                let left = (len as usize).saturating_sub(rows);
+                let col = chain * LANES + lane;
+                for i in 0..left {
+                    for w in 0..3 {
+                        let k = w * WORD_STRIDE + col;
+                        let from = self.rows.get(i + rows).map_or(0, |row| row[k]);
+                        if let Some(to) = self.rows.get_mut(i) {
+                            to[k] = from;
+                        }
                     }
                 }
-                *len = left;
+                let at = (left * ROW_WORDS + col) as u32;
+                if self.column[lane] == chain {
+                    self.next[lane] = at;
+                } else {
+                    self.other[lane] = at;
+                }
             }
         }
     }
