@@ -128,18 +128,32 @@ impl<const ROWS: usize> Columns<ROWS> {
         (if all { longest } else { shortest.max(ROWS as u32 / 2).min(longest) }) as usize
     }
 
-    /// The entries of row `r` of both chains.
+    /// Each chain's column lengths as lanes, for [`Columns::entries`].
+    fn len_lanes(&self) -> [f32x8; CHAINS] {
+        let [l0, l1] = [self.lens(0), self.lens(1)];
+        [f32x8::new(l0.map(|l| l as f32)), f32x8::new(l1.map(|l| l as f32))]
+    }
+
+    /// The entries of row `r` of both chains (`lens` from [`Columns::len_lanes`]).
     #[inline(always)]
-    fn entries(&self, r: usize) -> [Entry; CHAINS] {
+    fn entries(&self, r: usize, lens: &[f32x8; CHAINS]) -> [Entry; CHAINS] {
         let at = f32x8::splat(r as f32);
         let row = self.rows.get(r).copied().unwrap_or([0; ROW_WORDS]);
-        let word = |w: usize, c: usize| -> [u32; LANES] { core::array::from_fn(|lane| row[w * WORD_STRIDE + c * LANES + lane]) };
-        core::array::from_fn(|c| Entry {
-            has: f32x8::new(self.lens(c).map(|l| l as f32)).simd_gt(at),
-            a: wide::bytemuck::cast(word(0, c)),
-            b: wide::bytemuck::cast(word(1, c)),
-            c: wide::bytemuck::cast(word(2, c)),
-        })
+        let lanes = |from: usize| -> [u32; LANES] {
+            let mut out = [0; LANES];
+            out.copy_from_slice(&row[from..from + LANES]);
+            out
+        };
+        let entry = |chain: usize| {
+            let col = chain * LANES;
+            Entry {
+                has: lens[chain].simd_gt(at),
+                a: wide::bytemuck::cast(lanes(col)),
+                b: wide::bytemuck::cast(lanes(WORD_STRIDE + col)),
+                c: wide::bytemuck::cast(lanes(2 * WORD_STRIDE + col)),
+            }
+        };
+        [entry(0), entry(1)]
     }
 
     /// Drops the first `rows` rows: the entries left move to the front.
@@ -284,12 +298,12 @@ impl<'o, 'g, S: Channel, G: Channel, const ROWS: usize> VoxelRunsX8<'o, 'g, S, G
         let VoxelRunsX8 { view, chains, columns, out } = self;
         let rows = columns.due(all);
         let [mut c0, mut c1] = *chains;
-        let read = |r: usize| columns.entries(r).map(|e| (e, Payload::read(view, &e)));
-        let mut next = read(0);
+        let lens = columns.len_lanes();
+        let mut next = Payload::row(view, columns, &lens, 0);
         for r in 0..rows {
             let [(e0, p0), (e1, p1)] = next;
             if r + 1 < rows {
-                next = read(r + 1);
+                next = Payload::row(view, columns, &lens, r + 1);
             }
             let (v0, v1) = (p0.effect(&c0), p1.effect(&c1));
             step_chains(&mut c0, &mut c1, v0.flush, v1.flush);
@@ -321,6 +335,13 @@ struct Effect {
 }
 
 impl Payload {
+    /// Row `r` of both chains with its payload.
+    #[inline(always)]
+    fn row<S: Channel, G: Channel, const ROWS: usize>(view: &View<'_, S, G>, columns: &Columns<ROWS>, lens: &[f32x8; CHAINS], r: usize) -> [(Entry, Payload); CHAINS] {
+        let [e0, e1] = columns.entries(r, lens);
+        [(e0, Payload::read(view, &e0)), (e1, Payload::read(view, &e1))]
+    }
+
     #[inline(always)]
     fn read<S: Channel, G: Channel>(view: &View<'_, S, G>, e: &Entry) -> Self {
         let end = e.has & wide::bytemuck::cast::<i32x8, f32x8>(e.b.simd_eq(i32x8::splat(END_BRICK as i32)));
@@ -416,8 +437,9 @@ impl<'o, const ROWS: usize> ColumnRunsX8<'o, ROWS> {
         let ColumnRunsX8 { chains, columns, out, .. } = self;
         let rows = columns.due(all);
         let [mut c0, mut c1] = *chains;
+        let lens = columns.len_lanes();
         for r in 0..rows {
-            let [e0, e1] = columns.entries(r);
+            let [e0, e1] = columns.entries(r, &lens);
             let (r0, r1) = (RunEntry::read(&c0, &e0), RunEntry::read(&c1, &e1));
             step_chains(&mut c0, &mut c1, r0.flush, r1.flush);
             r0.add(&mut c0, &e0, out);
