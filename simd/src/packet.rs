@@ -408,13 +408,13 @@ impl<'s, 'g> Stream<'s, 'g> {
             return false;
         }
         let free = !self.d.alive & 0xff;
-        if ((free.count_ones() >= self.refill_at && !self.d.nearly_done(v.n)) || self.d.alive == 0)
-            && !self.lanes.refill(v, self.segs, free, &mut self.d, acc)
-            && self.d.alive == 0
-        {
-            acc.flush();
-            self.done = true;
-            return false;
+        if (free.count_ones() >= self.refill_at && !self.d.nearly_done(v.n)) || self.d.alive == 0 {
+            let refilled = self.lanes.refill(v, self.segs, free, &mut self.d, acc);
+            if !refilled && self.d.alive == 0 {
+                acc.flush();
+                self.done = true;
+                return false;
+            }
         }
         if self.d.alive != 0 {
             self.d.advance(v, acc, counter);

@@ -746,9 +746,8 @@ fn pair_steps_equal_eight_lane_steps_bitwise() {
         let pair = step::step(F32x8x2(col(a, 0), col(b, 0)), F32x8x2(col(a, 1), col(b, 1)), F32x8x2(col(a, 2), col(b, 2)));
         for (half, chunk) in [(pair.0, a), (pair.1, b)] {
             let alone = step::step(col(chunk, 0), col(chunk, 1), col(chunk, 2));
-            for l in 0..8 {
-                let (got, want) = (half.to_array()[l], alone.to_array()[l]);
-                assert!(got.to_bits() == want.to_bits(), "step{:?}: pair {got} vs eight lanes {want}", chunk[l]);
+            for ((got, want), input) in half.to_array().into_iter().zip(alone.to_array()).zip(chunk) {
+                assert!(got.to_bits() == want.to_bits(), "step{input:?}: pair {got} vs eight lanes {want}");
                 compared += 1;
             }
         }
