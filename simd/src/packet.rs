@@ -192,12 +192,11 @@ impl<'g> DdaX8<'g> {
         }
     }
 
-    /// True if every traversing lane has fewer than [`NEARLY_DONE`] `n` voxel planes left to
-    /// cross.
+    /// True if every traversing lane has fewer than `fraction` `n` voxel planes left to cross.
     #[inline(always)]
-    fn nearly_done(&self, n: u32) -> bool {
+    fn nearly_done(&self, n: u32, fraction: f32) -> bool {
         let planes = (self.s_end - self.s) * (self.dn[0].abs() + self.dn[1].abs() + self.dn[2].abs());
-        let far = planes.simd_ge(f32x8::splat(NEARLY_DONE * n as f32)).to_bitmask() & self.alive;
+        let far = planes.simd_ge(f32x8::splat(fraction * n as f32)).to_bitmask() & self.alive;
         far == 0
     }
 
@@ -352,9 +351,9 @@ pub(crate) trait Refill: VisitX8 {
 /// Exact-DDA transmittance of a stream of segments on eight lanes that are refilled as they
 /// finish: incoherent rays end at very different times, and a packet that waited for its
 /// longest ray would run with most lanes idle (36-47% full on random segments). Lanes are
-/// refilled once enough are free ([`refill_at`]: half for coherent input, three for
-/// incoherent; unless every traversing lane is close to its end, see [`NEARLY_DONE`]), so the
-/// setup is shared by several rays.
+/// refilled once enough are free, unless every traversing lane is close to its end (a
+/// [`RefillRule`] for coherent input and one for incoherent input), so the setup is shared by
+/// several rays.
 ///
 /// Two streams run side by side, one per half of `segs` (each with its own accumulator from
 /// `make`, on its half of `out`), one iteration of each in turn: one DDA iteration is a chain of
@@ -390,14 +389,14 @@ const STREAMS: usize = 2;
 struct Stream<'s, 'g> {
     d: DdaX8<'g>,
     lanes: StreamLanes,
-    refill_at: u32,
+    rule: RefillRule,
     segs: &'s [[f32; 6]],
     done: bool,
 }
 
 impl<'s, 'g> Stream<'s, 'g> {
     fn new<S: Channel, G: Channel>(v: &View<'g, S, G>, segs: &'s [[f32; 6]]) -> Self {
-        Stream { d: DdaX8::new(v), lanes: StreamLanes { ray: [0; LANES], held: 0, invalid: 0, next: 0 }, refill_at: refill_at(segs), segs, done: false }
+        Stream { d: DdaX8::new(v), lanes: StreamLanes { ray: [0; LANES], held: 0, invalid: 0, next: 0 }, rule: refill_rule(segs), segs, done: false }
     }
 
     /// Refills lanes if it is time, then one DDA iteration; false once every ray has ended
@@ -408,7 +407,7 @@ impl<'s, 'g> Stream<'s, 'g> {
             return false;
         }
         let free = !self.d.alive & 0xff;
-        if (free.count_ones() >= self.refill_at && !self.d.nearly_done(v.n)) || self.d.alive == 0 {
+        if (free.count_ones() >= self.rule.free && !self.d.nearly_done(v.n, self.rule.nearly_done)) || self.d.alive == 0 {
             let refilled = self.lanes.refill(v, self.segs, free, &mut self.d, acc);
             if !refilled && self.d.alive == 0 {
                 acc.flush();
@@ -423,20 +422,33 @@ impl<'s, 'g> Stream<'s, 'g> {
     }
 }
 
-/// Free lanes [`stream_x8`] waits for before refilling (the setup is shared by the new rays):
-/// half the lanes for coherent input, three for incoherent input, whose lanes end at very
-/// different times (measured side by side on shell(128): refilling at three is about 8% faster
-/// on random segments and about 8% slower on camera rays than at four).
-const REFILL_AT: u32 = 4;
-const REFILL_AT_INCOHERENT: u32 = 3;
+/// When [`stream_x8`] refills lanes: once `free` lanes are free (the setup is shared by the
+/// new rays), unless every traversing lane has fewer than `nearly_done` `n` voxel planes left to
+/// cross (then the last lanes finish first, so that rays that end close together refill
+/// together, with one setup for eight rays).
+#[derive(Clone, Copy, Debug)]
+struct RefillRule {
+    free: u32,
+    nearly_done: f32,
+}
+
+/// For coherent input (camera rays), whose lanes end close together. Measured side by side on
+/// shell(128) camera rays with two streams: 3.93-3.99x the scalar marcher at (4, 0.5),
+/// 4.03-4.04x at (5, 0.5), 4.04-4.05x at (4, 0.75).
+const REFILL_COHERENT: RefillRule = RefillRule { free: 5, nearly_done: 0.75 };
+
+/// For incoherent input, whose lanes end at very different times: refilling at three is about
+/// 8% faster on random segments than at four, and waiting for the last lanes longer (0.75)
+/// about 4% slower.
+const REFILL_INCOHERENT: RefillRule = RefillRule { free: 3, nearly_done: 0.5 };
 
 /// Consecutive segments whose directions agree this well on average (mean cosine) count as
 /// coherent: neighbouring camera rays are within a fraction of a degree, random ones average 0.
 const COHERENT_COSINE: f32 = 0.9;
 
-/// [`REFILL_AT`] or [`REFILL_AT_INCOHERENT`], judged from the directions of the first
+/// [`REFILL_COHERENT`] or [`REFILL_INCOHERENT`], judged from the directions of the first
 /// segments. Only the speed depends on it: per lane the result is the same either way.
-fn refill_at(segs: &[[f32; 6]]) -> u32 {
+fn refill_rule(segs: &[[f32; 6]]) -> RefillRule {
     let unit = |s: &[f32; 6]| {
         let d = [s[3] - s[0], s[4] - s[1], s[5] - s[2]];
         let l = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
@@ -445,22 +457,15 @@ fn refill_at(segs: &[[f32; 6]]) -> u32 {
     let dirs: Vec<[f32; 3]> = segs.iter().take(65).filter_map(unit).collect();
     let pairs = dirs.len().saturating_sub(1);
     if pairs == 0 {
-        return REFILL_AT;
+        return REFILL_COHERENT;
     }
     let cosines: f32 = dirs.windows(2).map(|w| w[0][0] * w[1][0] + w[0][1] * w[1][1] + w[0][2] * w[1][2]).sum();
     if cosines / pairs as f32 >= COHERENT_COSINE {
-        REFILL_AT
+        REFILL_COHERENT
     } else {
-        REFILL_AT_INCOHERENT
+        REFILL_INCOHERENT
     }
 }
-
-/// Voxel planes left to cross, as a fraction of the resolution, below which [`stream_x8`] lets
-/// the last lanes finish before it refills: coherent rays (camera packets) end close together,
-/// and refilling all lanes at once keeps them in step with one setup per eight rays (measured
-/// on shell(128): 5% fewer instructions on camera rays, 1% fewer on random segments; at 0.75
-/// camera rays gain 8% and random segments lose 4%).
-const NEARLY_DONE: f32 = 0.5;
 
 /// Which ray each lane of [`stream_x8`] holds.
 struct StreamLanes {
