@@ -50,18 +50,8 @@ fn one_pass(grid: &nonexp_simd::grid::SparseGrid, segs: &[[f32; 6]], options: &M
         "packet" => segs.chunks(8).map(|c| nonexp_simd::packet::transmittance_packet(grid, black_box(c), options)[..c.len()].iter().sum::<f32>()).sum(),
         "stream" => transmittance_many_serial(grid, black_box(segs), options).iter().sum(),
         "none" | "count" => 0.0,
+        // Iterations against lane steps: how full the lanes are.
         "streamutil" => {
-            struct Iterations(u64, u64);
-            impl nonexp_simd::counters::Counter for Iterations {
-                fn voxel_steps(&mut self, lanes: u32) {
-                    self.0 += 1;
-                    self.1 += u64::from(lanes.count_ones());
-                }
-                fn brick_steps(&mut self, lanes: u32) {
-                    self.1 += u64::from(lanes.count_ones());
-                }
-                fn payload(&mut self, _: u32, _: u32) {}
-            }
             let mut it = Iterations(0, 0);
             let mut out = vec![0.0; segs.len()];
             nonexp_simd::packet::transmittance_stream_counted(grid, segs, options, &mut out, &mut it);
@@ -69,18 +59,6 @@ fn one_pass(grid: &nonexp_simd::grid::SparseGrid, segs: &[[f32; 6]], options: &M
             0.0
         }
         "util" => {
-            // Packet iterations against lane steps: how full the lanes are.
-            struct Iterations(u64, u64);
-            impl nonexp_simd::counters::Counter for Iterations {
-                fn voxel_steps(&mut self, lanes: u32) {
-                    self.0 += 1;
-                    self.1 += u64::from(lanes.count_ones());
-                }
-                fn brick_steps(&mut self, lanes: u32) {
-                    self.1 += u64::from(lanes.count_ones());
-                }
-                fn payload(&mut self, _: u32, _: u32) {}
-            }
             let mut it = Iterations(0, 0);
             for chunk in segs.chunks(8) {
                 let _ = nonexp_simd::packet::transmittance_packet_counted(grid, chunk, options, &mut it);
@@ -90,4 +68,18 @@ fn one_pass(grid: &nonexp_simd::grid::SparseGrid, segs: &[[f32; 6]], options: &M
         }
         other => panic!("unknown path {other}"),
     }
+}
+
+/// Counts traversal iterations (one `voxel_steps` call each) and lane steps.
+struct Iterations(u64, u64);
+
+impl nonexp_simd::counters::Counter for Iterations {
+    fn voxel_steps(&mut self, lanes: u32) {
+        self.0 += 1;
+        self.1 += u64::from(lanes.count_ones());
+    }
+    fn brick_steps(&mut self, lanes: u32) {
+        self.1 += u64::from(lanes.count_ones());
+    }
+    fn payload(&mut self, _: u32, _: u32) {}
 }

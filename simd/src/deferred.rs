@@ -247,13 +247,15 @@ fn ray_bits(rays: &[usize; LANES]) -> [f32; LANES] {
     rays.map(|r| f32::from_bits(u32::try_from(r).unwrap_or(u32::MAX)))
 }
 
-/// NaN for the rays of the lanes in `invalid` (segments that never traversed).
-fn write_invalid(out: &mut [f32], rays: &[usize; LANES], invalid: u32) {
+/// Writes NaN for the rays of the lanes in `invalid` (segments that never traversed) and
+/// returns the other lanes of `lanes`, whose rays end with an entry.
+fn valid_lanes(out: &mut [f32], rays: &[usize; LANES], lanes: u32, invalid: u32) -> u32 {
     for lane in lanes_of(invalid) {
         if let Some(o) = out.get_mut(rays[lane]) {
             *o = f32::NAN;
         }
     }
+    lanes & !invalid
 }
 
 /// The word `b` of a [`VoxelRunsX8`] entry that ends a ray (no brick has this index).
@@ -381,8 +383,7 @@ impl<S: Channel, G: Channel, const ROWS: usize> VisitX8 for VoxelRunsX8<'_, '_, 
 impl<S: Channel, G: Channel, const ROWS: usize> Refill for VoxelRunsX8<'_, '_, S, G, ROWS> {
     #[inline(never)]
     fn finish_lanes(&mut self, lanes: u32, rays: &[usize; LANES], invalid: u32) {
-        write_invalid(self.out, rays, invalid);
-        let lanes = lanes & !invalid;
+        let lanes = valid_lanes(self.out, rays, lanes, invalid);
         if lanes == 0 {
             return;
         }
@@ -495,8 +496,7 @@ impl<const ROWS: usize> AccumulateX8 for ColumnRunsX8<'_, ROWS> {
 impl<const ROWS: usize> Refill for ColumnRunsX8<'_, ROWS> {
     #[inline(never)]
     fn finish_lanes(&mut self, lanes: u32, rays: &[usize; LANES], invalid: u32) {
-        write_invalid(self.out, rays, invalid);
-        let lanes = lanes & !invalid;
+        let lanes = valid_lanes(self.out, rays, lanes, invalid);
         if lanes == 0 {
             return;
         }
