@@ -31,8 +31,8 @@ use crate::pair::F32x8x2;
 use crate::packet::{lanes_of, mask_from_bits, slot_x8, AccumulateX8, Refill, VisitX8, VoxelAt};
 use crate::traverse::{Channel, View};
 
-/// Rows each column of a stream holds before the columns are stepped: 24 KB of entries, which
-/// stay in the first-level cache.
+/// Rows each column of a stream holds before the columns are stepped: 24 KB of entries per
+/// stream, which stay in the first- and second-level caches (64 and 256 rows measured the same).
 pub(crate) const STREAM_ROWS: usize = 128;
 
 /// Rows for one packet of eight rays, whose columns are stepped when it ends.

@@ -1,10 +1,12 @@
 //! Packets of eight segments, one per lane of [`F32x8`]: the same traversal as
 //! [`traverse`](crate::traverse), lane by lane.
 //!
-//! Two drivers: [`transmittance_packet`] runs eight given segments to their ends (best for
-//! coherent camera packets, whose lanes end together); [`transmittance_stream`] refills a lane
-//! with the next segment once half the lanes are free (best for incoherent rays, where a packet
-//! that waits for its longest ray runs 36-47% full). Both give bitwise the same per-ray result.
+//! Two drivers: [`transmittance_packet`] runs eight given segments to their ends;
+//! [`transmittance_stream`] (what `transmittance_many` runs) refills lanes with the next
+//! segments as they free up, in two streams of eight lanes side by side (`stream_x8`), so
+//! that incoherent rays keep the lanes busy (a packet that waits for its longest ray runs 36-47%
+//! full on random segments) and the processor overlaps the two streams' chains. Both give
+//! bitwise the same per-ray result.
 //!
 //! Every lane has its own DDA state (cell corner, cell size, distance reached, cached brick),
 //! so the rays of a packet need not be coherent: lanes step through different cells, switch
@@ -19,7 +21,7 @@
 //! [`nonexp_core::step::step`] for run flushes, [`optical_depth`] and
 //! [`sample_distance`] for free-flight sampling. Runs of equal `gamma` are fused per lane: a
 //! lane needs a step (one inverse and one kernel) only when its own `gamma` changes. For
-//! transmittance the steps are deferred to a phase of their own ([`crate::deferred`]), so that
+//! transmittance the steps are deferred to a phase of their own (the crate's `deferred` module), so that
 //! lanes changing mode at different iterations still share one step; free-flight sampling needs the transmittance at once and steps the lanes that flush in
 //! that iteration together ([`RunsX8`]). Lanes that do not step are given `gamma = 1`, depth 0
 //! so that they never pull in the general branch.
