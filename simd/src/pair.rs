@@ -4,7 +4,8 @@
 //! Every operation is applied to both halves in turn, so the two halves' instructions
 //! interleave: where one step of the core is a long dependency chain (a guess, an `exp`, a
 //! divide, an `exp`), the processor overlaps the two chains instead of waiting on each
-//! (the deferred step phase, [`crate::deferred`], steps its two columns per lane this way).
+//! (the deferred step phase, in the crate's `deferred` module, steps its two columns per lane
+//! this way).
 //! Each half computes exactly what [`F32x8`] computes for it: the core's branches test all
 //! sixteen lanes, and its results per lane never depend on which branch the other lanes took.
 
