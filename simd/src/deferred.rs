@@ -28,7 +28,7 @@ use wide::{f32x8, i32x8};
 
 use crate::lanes::{F32x8, LANES};
 use crate::pair::F32x8x2;
-use crate::packet::{lanes_of, mask_from_bits, slot_x8, AccumulateX8, Refill, VisitX8, VoxelAt};
+use crate::packet::{in_tail_of_both_x8, lanes_of, mask_from_bits, slot_x8, AccumulateX8, Refill, VisitX8, VoxelAt};
 use crate::traverse::{Channel, View};
 
 /// Rows each column of a stream holds before the columns are stepped: 24 KB of entries per
@@ -40,8 +40,10 @@ pub(crate) const PACKET_ROWS: usize = 16;
 
 /// Columns per lane. One step is a long dependency chain (guess, `exp`, divide, `exp`) and
 /// consecutive steps of one column wait on each other; the processor overlaps the steps of
-/// different columns.
+/// different columns. Two, because a row's two columns are stepped in one [`F32x8x2`] call (the
+/// step phases and [`Columns::entries`] are written for two; four measured slower).
 const CHAINS: usize = 2;
+const _: () = assert!(CHAINS == 2);
 
 /// 32-bit words of one row of every column: words `a`, then `b`, then `c` of each entry, each
 /// word as `CHAINS x LANES` (column-major by chain), so that a chain's row loads as one vector.
@@ -69,8 +71,6 @@ struct Columns<const ROWS: usize> {
     next: [u32; LANES],
     /// The same for each lane's other column.
     other: [u32; LANES],
-    /// The column each lane writes to.
-    column: [usize; LANES],
 }
 
 impl<const ROWS: usize> Columns<ROWS> {
@@ -79,7 +79,6 @@ impl<const ROWS: usize> Columns<ROWS> {
             rows: [[0; ROW_WORDS]; ROWS],
             next: core::array::from_fn(|lane| lane as u32),
             other: core::array::from_fn(|lane| (LANES + lane) as u32),
-            column: [0; LANES],
         }
     }
 
@@ -109,13 +108,26 @@ impl<const ROWS: usize> Columns<ROWS> {
     fn next_column(&mut self, bits: u32) {
         for lane in lanes_of(bits) {
             core::mem::swap(&mut self.next[lane], &mut self.other[lane]);
-            self.column[lane] = (self.column[lane] + 1) % CHAINS;
+        }
+    }
+
+    /// The column a write position belongs to (the position names its column in the row).
+    fn chain_of(at: u32) -> usize {
+        at as usize % ROW_WORDS / LANES
+    }
+
+    /// The write position of column `chain` of `lane`.
+    fn position(&self, chain: usize, lane: usize) -> u32 {
+        if Self::chain_of(self.next[lane]) == chain {
+            self.next[lane]
+        } else {
+            self.other[lane]
         }
     }
 
     /// Entries in column `chain` of each lane.
     fn lens(&self, chain: usize) -> [u32; LANES] {
-        core::array::from_fn(|lane| (if self.column[lane] == chain { self.next[lane] } else { self.other[lane] }) / ROW_WORDS as u32)
+        core::array::from_fn(|lane| self.position(chain, lane) / ROW_WORDS as u32)
     }
 
     /// Rows the step phase takes now: with `all` every entry; otherwise as many rows as every
@@ -174,7 +186,7 @@ impl<const ROWS: usize> Columns<ROWS> {
                     }
                 }
                 let at = (left * ROW_WORDS + col) as u32;
-                if self.column[lane] == chain {
+                if Self::chain_of(self.next[lane]) == chain {
                     self.next[lane] = at;
                 } else {
                     self.other[lane] = at;
@@ -196,7 +208,6 @@ struct Chain {
 impl Chain {
     const START: Chain = Chain { t: f32x8::ONE, gamma: f32x8::ONE, depth: f32x8::ZERO };
 
-
     /// Writes the transmittance of the lanes in `ends` to `out[ray]` (`rays`: the ray indices
     /// as bits) and starts their next ray.
     #[inline(always)]
@@ -216,12 +227,11 @@ impl Chain {
         self.depth = m.select(Chain::START.depth, self.depth);
     }
 
-    /// Lanes whose run, entered with `t` in mode `gamma`, is past the kink of both `gamma`
-    /// and `next` (see [`crate::march::in_tail_of_both`]): a change of mode does not end it.
+    /// Lanes whose run is past the kink of both its mode and `next`: a change of mode does not
+    /// end it.
     #[inline(always)]
     fn in_tail_of_both(&self, next: f32x8) -> f32x8 {
-        let kink = f32x8::splat(crate::march::TAIL_KINK);
-        self.t.simd_le(self.gamma * kink) & self.t.simd_le(next * kink)
+        in_tail_of_both_x8(self.t, self.gamma, next)
     }
 }
 

@@ -21,10 +21,11 @@
 //! [`nonexp_core::step::step`] for run flushes, [`optical_depth`] and
 //! [`sample_distance`] for free-flight sampling. Runs of equal `gamma` are fused per lane: a
 //! lane needs a step (one inverse and one kernel) only when its own `gamma` changes. For
-//! transmittance the steps are deferred to a phase of their own (the crate's `deferred` module), so that
-//! lanes changing mode at different iterations still share one step; free-flight sampling needs the transmittance at once and steps the lanes that flush in
-//! that iteration together ([`RunsX8`]). Lanes that do not step are given `gamma = 1`, depth 0
-//! so that they never pull in the general branch.
+//! transmittance the steps are deferred to a phase of their own (the crate's `deferred`
+//! module), so that lanes changing mode at different iterations still share one step;
+//! free-flight sampling needs the transmittance at once and steps the lanes that flush in that
+//! iteration together ([`RunsX8`]). Lanes that do not step are given `gamma = 1`, depth 0 so
+//! that they never pull in the general branch.
 
 use nonexp_core::inverse::optical_depth;
 use nonexp_core::sampling::sample_distance;
@@ -652,6 +653,14 @@ pub(crate) fn march_x8<S: Channel, G: Channel, A: AccumulateX8, C: Counter>(
     too_many
 }
 
+/// [`crate::march::in_tail_of_both`] on eight lanes: where a run entered with `t` in mode
+/// `g_run` is past the kink of both `g_run` and `g_next`, a change of mode does not end it.
+#[inline(always)]
+pub(crate) fn in_tail_of_both_x8(t: f32x8, g_run: f32x8, g_next: f32x8) -> f32x8 {
+    let kink = f32x8::splat(crate::march::TAIL_KINK);
+    t.simd_le(g_run * kink) & t.simd_le(g_next * kink)
+}
+
 /// Transmittance by runs of equal `gamma` (the fused update), eight lanes.
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct RunsX8 {
@@ -679,10 +688,8 @@ impl AccumulateX8 for RunsX8 {
     #[inline(always)]
     fn pieces(&mut self, occ: f32x8, sigma: f32x8, gamma: f32x8, _s: f32x8, ds: f32x8, _voxel: &[f32x8; 3]) -> u32 {
         let change = occ & gamma.simd_ne(self.gamma);
-        // Past the kink of both modes the run goes on (see `march::in_tail_of_both`).
-        let kink = f32x8::splat(crate::march::TAIL_KINK);
-        let tail = self.t.simd_le(self.gamma * kink) & self.t.simd_le(gamma * kink);
-        let restart = change & !tail;
+        // Past the kink of both modes the run goes on.
+        let restart = change & !in_tail_of_both_x8(self.t, self.gamma, gamma);
         let flush = restart & self.depth.simd_gt(f32x8::splat(0.0));
         if flush.any() {
             self.flush(flush);
