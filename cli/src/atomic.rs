@@ -5,7 +5,7 @@ use std::fs;
 use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context, Result};
-use nonexp_simd::atomic_file::write_with;
+use nonexp_grid::atomic_file::write_with;
 
 use crate::error::UsageError;
 

@@ -11,12 +11,16 @@ use std::time::Instant;
 use anyhow::{Context, Result};
 use clap::Args;
 use nonexp_simd::counters::Counts;
-use nonexp_simd::grid::SparseGrid;
+use nonexp_grid::SparseGrid;
 use nonexp_simd::march::{
-    count_many, transmittance_many_in, transmittance_many_scalar, transmittance_many_serial,
+    count_many, transmittance_many,
     MarchOptions,
 };
-use nonexp_simd::scenes::{camera_segments, random_grid, random_segments, shell, Camera};
+use nonexp_grid::fixtures::random_grid;
+use nonexp_simd::fixtures::random_segments;
+use nonexp_grid::fixtures::shell;
+use nonexp_simd::camera::Camera;
+use nonexp_simd::Segment;
 use rayon::prelude::*;
 use serde_json::{json, Map, Value};
 
@@ -24,7 +28,7 @@ use crate::csv_filter::{for_each_row, parse_fields, RowError};
 use crate::error::UsageError;
 use crate::grid_input;
 use crate::measure::Method;
-use crate::reference;
+use nonexp_simd::fixtures::oracle;
 use crate::sweep::Rng;
 
 pub const LONG_ABOUT: &str = "\
@@ -33,8 +37,8 @@ on a 2-core machine, --quick about a second with tiny workloads for smoke tests)
 comparison alternates its variants pass by pass (A B A B ...), after one untimed warm-up pass \
 each, and compares the median pass times, so machine noise hits both sides alike.
 
-  packet_vs_scalar_coherent    8-lane packet marcher (transmittance_many_serial) vs the scalar \
-single-ray marcher (transmittance_many_scalar), throughput ratio, one thread: shell(128), the \
+  packet_vs_scalar_coherent    8-lane packet marcher (transmittance_many, one thread) vs the scalar \
+single-ray marcher (transmittance_many with Lanes::Scalar), throughput ratio, one thread: shell(128), the \
 400x250 default camera (100,000 rays), exact DDA, non-exponential.
   packet_vs_scalar_incoherent  the same on 100,000 random segments (endpoints uniform in \
 [-0.3, 1.3]^3) through shell(128); ..._random24 on random_grid(24) (40% occupied, every voxel its \
@@ -42,7 +46,7 @@ own gamma).
   nonexp_vs_exp                cost ratio non-exponential / exponential, packet marcher, one \
 thread, shell(128) camera rays (..._random24: random segments on random_grid(24), where no runs \
 of equal gamma fuse).
-  cores_scaling                throughput with 2 threads / 1 thread: transmittance_many_in on \
+  cores_scaling                throughput with 2 threads / 1 thread: transmittance_many in pools of 2 and 1 threads on \
 rayon pools of 1 and 2 threads, shell(128) camera rays.
   inverse_vs_newton5           throughput of the core's scalar f32 inverse \
 (nonexp_core::inverse::optical_depth) / Newton-5 (nonexp_core::reference::newton(y, g, 5)), \
@@ -195,7 +199,7 @@ fn case(
     key: &'static str,
     description: String,
     grid: &SparseGrid,
-    segs: &[[f32; 6]],
+    segs: &[Segment],
     options: &MarchOptions,
     variants: &mut [Variant<'_>],
     passes: u32,
@@ -300,7 +304,7 @@ fn run_headline(args: &BenchArgs) -> Result<()> {
     };
     let shell_grid = shell(n_shell);
     let grid24 = random_grid(24, 0.4, 7);
-    let cam = camera_segments(cw, ch, &Camera::default());
+    let cam = Camera::default().segments(cw, ch);
     let rand_shell = random_segments(n_random, 1);
     let rand24 = random_segments(n_random, 2);
     let exact = MarchOptions::exact();
@@ -308,13 +312,13 @@ fn run_headline(args: &BenchArgs) -> Result<()> {
     let pool1 = one_pool(1)?;
     let pool2 = one_pool(2)?;
 
-    let packet_scalar = |key, desc: String, grid: &SparseGrid, segs: &[[f32; 6]]| {
+    let packet_scalar = |key, desc: String, grid: &SparseGrid, segs: &[Segment]| {
         let mut v = [
             Variant::new("packet", || {
-                checksum(&transmittance_many_serial(grid, segs, &exact))
+                checksum(&transmittance_many(grid, segs, &exact.one_thread()))
             }),
             Variant::new("scalar", || {
-                checksum(&transmittance_many_scalar(grid, segs, &exact))
+                checksum(&transmittance_many(grid, segs, &exact.scalar().one_thread()))
             }),
         ];
         case(key, desc, grid, segs, &exact, &mut v, passes)
@@ -340,13 +344,13 @@ fn run_headline(args: &BenchArgs) -> Result<()> {
             &rand24,
         ),
     ];
-    let nonexp_exp = |key, desc: String, grid: &SparseGrid, segs: &[[f32; 6]]| {
+    let nonexp_exp = |key, desc: String, grid: &SparseGrid, segs: &[Segment]| {
         let mut v = [
             Variant::new("exp", || {
-                checksum(&transmittance_many_serial(grid, segs, &exp))
+                checksum(&transmittance_many(grid, segs, &exp.one_thread()))
             }),
             Variant::new("nonexp", || {
-                checksum(&transmittance_many_serial(grid, segs, &exact))
+                checksum(&transmittance_many(grid, segs, &exact.one_thread()))
             }),
         ];
         case(key, desc, grid, segs, &exact, &mut v, passes)
@@ -367,16 +371,16 @@ fn run_headline(args: &BenchArgs) -> Result<()> {
         let (g, s) = (&shell_grid, &cam);
         let mut v = [
             Variant::new("2_threads", || {
-                checksum(&transmittance_many_in(&pool2, g, s, &exact))
+                checksum(&pool2.install(|| transmittance_many(g, s, &exact)))
             }),
             Variant::new("1_thread", || {
-                checksum(&transmittance_many_in(&pool1, g, s, &exact))
+                checksum(&pool1.install(|| transmittance_many(g, s, &exact)))
             }),
         ];
         cases.push(case(
             "cores_scaling",
             format!(
-                "{shell_name}, camera {cw}x{ch}, transmittance_many_in, pools of 2 and 1 threads"
+                "{shell_name}, camera {cw}x{ch}, transmittance_many, pools of 2 and 1 threads"
             ),
             g,
             s,
@@ -535,7 +539,7 @@ fn run_headline(args: &BenchArgs) -> Result<()> {
 }
 
 /// Reads `x0,y0,z0,x1,y1,z1` rows.
-fn read_segments(path: &std::path::Path) -> Result<Vec<[f32; 6]>> {
+fn read_segments(path: &std::path::Path) -> Result<Vec<Segment>> {
     const FIELDS: [&str; 6] = ["x0", "y0", "z0", "x1", "y1", "z1"];
     if !path.is_file() {
         return Err(UsageError(format!(
@@ -554,7 +558,7 @@ fn read_segments(path: &std::path::Path) -> Result<Vec<[f32; 6]>> {
         for (a, b) in s.iter_mut().zip(&values) {
             *a = *b;
         }
-        segs.push(s);
+        segs.push(Segment::from(s));
         Ok(())
     });
     match r {
@@ -589,13 +593,13 @@ fn run_files(
         .par_iter()
         .map_init(Vec::new, |scratch, s| {
             let mut c = 0u64;
-            reference::pieces(&grid, s, scratch, |_, _| c += 1);
+            oracle::pieces(&grid, s, scratch, |_, _| c += 1);
             c
         })
         .sum();
-    let packet = transmittance_many_serial(&grid, &segs, &options);
-    let scalar = transmittance_many_scalar(&grid, &segs, &options);
-    let parallel = pool.install(|| nonexp_simd::march::transmittance_many(&grid, &segs, &options));
+    let packet = transmittance_many(&grid, &segs, &options.one_thread());
+    let scalar = transmittance_many(&grid, &segs, &options.scalar().one_thread());
+    let parallel = pool.install(|| transmittance_many(&grid, &segs, &options));
     let max_diff = packet
         .iter()
         .zip(&scalar)
@@ -609,16 +613,16 @@ fn run_files(
     let (g, s) = (&grid, &segs);
     let mut v = [
         Variant::new("scalar", || {
-            checksum(&transmittance_many_scalar(g, s, &options))
+            checksum(&transmittance_many(g, s, &options.scalar().one_thread()))
         }),
         Variant::new("packet", || {
-            checksum(&transmittance_many_serial(g, s, &options))
+            checksum(&transmittance_many(g, s, &options.one_thread()))
         }),
         Variant::new("parallel", || {
-            checksum(&transmittance_many_in(&pool, g, s, &options))
+            checksum(&pool.install(|| transmittance_many(g, s, &options)))
         }),
         Variant::new("parallel_warm", || {
-            checksum(&transmittance_many_in(&pool, g, s, &options))
+            checksum(&pool.install(|| transmittance_many(g, s, &options)))
         })
         .warm(),
     ];

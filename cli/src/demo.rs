@@ -20,7 +20,7 @@ Write every demo artefact into one directory (created if missing; files are repl
   inverse.csv   the numbers of panel A: method,ns_per_eval,max_ulp,median_ulp,nonfinite_fraction
   accuracy.md   table of ours vs Newton-1..8 vs the literal closed form, in f32
   accuracy.csv  the same table: method,ns_per_eval,max_ulp,median_ulp,nonfinite_fraction,max_roundtrip_error
-  shell128.nxg  the embedded grid scenes::shell(128) (hollow sphere, sigma_t = 20, gamma varying over the surface) as a grid file, for 'nonexp transmittance' and 'nonexp render-transmittance'
+  shell128.nxg  the embedded grid fixtures::shell(128) (hollow sphere, sigma_t = 20, gamma varying over the surface) as a grid file, for 'nonexp transmittance' and 'nonexp render-transmittance'
   transmittance.exr / .png       its transmittance, 400x250 default camera, exact DDA, non-exponential (one f32 channel Y; 8-bit sRGB preview)
   transmittance_exp.exr / .png   the same with Beer-Lambert (exponential)
   scene.obj / scene.mtl          the prefiltering demo's procedural scene (--scene, seed 1)
@@ -223,11 +223,11 @@ fn prefilter(args: &DemoArgs) -> Result<()> {
         );
         summaries.insert(name.to_string(), fit_cmd::summary_json(&fit_args, &options, &input, &report));
         memory = Some(input.memory());
-        file_bytes = nonexp_simd::format::encoded_len(&input);
+        file_bytes = nonexp_grid::format::encoded_len(&input);
         fits.push((model == Model::Exp, report));
     }
     let Some(memory) = memory else { return Ok(()) };
-    let case = crate::pipeline::Case { resolution: n, memory, file_bytes, voxelize_s, fits };
+    let case = nonexp_prefilter::pipeline::Case { resolution: n, memory, file_bytes, voxelize_s, fits };
     let results = [SceneResult { name: args.scene.clone(), cases: vec![case] }];
     let png = dir.join("loss.png");
     atomic::write(&png, &convergence::render_png(&results, n, args.prefilter_epochs)?)?;
@@ -245,11 +245,12 @@ fn prefilter(args: &DemoArgs) -> Result<()> {
 /// The transmittance images of the embedded shell, non-exponential and exponential.
 fn render_shell(dir: &Path) -> Result<()> {
     use nonexp_simd::march::MarchOptions;
-    use nonexp_simd::scenes::{shell, Camera};
+    use nonexp_grid::fixtures::shell;
+    use nonexp_simd::camera::Camera;
     let (w, h) = (400, 250);
     let grid = shell(128);
     let grid_path = dir.join("shell128.nxg");
-    nonexp_simd::format::save(&grid, &grid_path).with_context(|| format!("writing {}", grid_path.display()))?;
+    nonexp_grid::format::save(&grid, &grid_path).with_context(|| format!("writing {}", grid_path.display()))?;
     say!("\nTransmittance of shell(128) ({} occupied voxels), {w}x{h} default camera, exact DDA:", grid.occupied_voxels());
     let camera = Camera::default();
     for (name, options) in [
@@ -259,7 +260,7 @@ fn render_shell(dir: &Path) -> Result<()> {
         let start = std::time::Instant::now();
         let pixels = render_cmd::render(&grid, &camera, w, h, &options, None);
         let secs = start.elapsed().as_secs_f64();
-        let (exr, png) = render_cmd::write_images(&dir.join(format!("{name}.exr")), w, h, &pixels)?;
+        let (exr, png) = crate::image::write_images(&dir.join(format!("{name}.exr")), w, h, &pixels)?;
         let (mean, min, below) = render_cmd::summary(&pixels);
         say!(
             "{:<18} {:.3} M rays/s, mean T {mean:.4}, min T {min:.4}, {:.1}% of pixels below 1",

@@ -5,14 +5,14 @@ use std::path::{Path, PathBuf};
 
 use anyhow::Result;
 use clap::{Args, ValueEnum};
-use nonexp_simd::format;
-use nonexp_simd::grid::SparseGrid;
+use nonexp_grid::format;
+use nonexp_grid::SparseGrid;
 
 use crate::atomic;
 use crate::error::UsageError;
-use crate::fit::{FitOptions, FitReport, Problem};
+use nonexp_prefilter::fit::{FitOptions, FitReport, Problem};
 use crate::grid_input;
-use crate::mesh::{Mesh, RayCaster};
+use nonexp_prefilter::mesh::{Mesh, RayCaster};
 use crate::progress::Progress;
 
 pub const LONG_ABOUT: &str = "\
@@ -203,7 +203,7 @@ impl FitArgs {
     }
 
     fn check_paths(&self) -> Result<()> {
-        let libraries = crate::mesh::material_libraries(&self.mesh);
+        let libraries = nonexp_prefilter::mesh::material_libraries(&self.mesh);
         let mut inputs = vec![("GRID", self.grid.as_path()), ("MESH", self.mesh.as_path())];
         inputs.extend(libraries.iter().map(|p| ("MESH's material library", p.as_path())));
         let mut outputs = vec![("-o", self.output.as_path())];

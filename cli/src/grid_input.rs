@@ -6,9 +6,9 @@ use std::io;
 use std::path::Path;
 
 use anyhow::{Context, Result};
-use nonexp_simd::dense::{import_dense, DenseKind};
-use nonexp_simd::format::{self, FormatError};
-use nonexp_simd::grid::SparseGrid;
+use nonexp_grid::dense::{import_dense, DenseKind};
+use nonexp_grid::format::{self, FormatError};
+use nonexp_grid::SparseGrid;
 
 use crate::error::UsageError;
 

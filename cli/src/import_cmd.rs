@@ -6,9 +6,9 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 use clap::Args;
-use nonexp_simd::dense::{import_dense, vol};
-use nonexp_simd::format;
-use nonexp_simd::grid::{ChannelData, SparseGrid};
+use nonexp_grid::dense::{import_dense, vol};
+use nonexp_grid::format;
+use nonexp_grid::{ChannelData, SparseGrid};
 
 use crate::atomic;
 use crate::error::UsageError;

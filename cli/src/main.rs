@@ -27,24 +27,18 @@ mod chart;
 mod csv_filter;
 mod demo;
 mod error;
-mod fit;
 mod fit_cmd;
 mod font;
 mod grid_input;
+mod image;
 mod import_cmd;
 mod kernel_cmd;
 mod measure;
-mod mesh;
-mod pipeline;
 mod progress;
-mod reference;
 mod render_cmd;
-mod scene;
 mod scene_cmd;
 mod sweep;
 mod transmittance_cmd;
-mod vec3;
-mod voxelize;
 mod voxelize_cmd;
 
 use std::process::ExitCode;
@@ -137,6 +131,9 @@ fn main() -> ExitCode {
         Err(err) => {
             if let Some(usage) = err.downcast_ref::<UsageError>() {
                 eprintln!("{usage}");
+                ExitCode::from(2)
+            } else if let Some(nonexp_prefilter::Error::Input(message)) = err.downcast_ref::<nonexp_prefilter::Error>() {
+                eprintln!("{message}");
                 ExitCode::from(2)
             } else {
                 eprintln!("error: {err:#}");

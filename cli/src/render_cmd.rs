@@ -2,23 +2,21 @@
 //! transmittance through the grid along pinhole-camera rays, as a one-channel f32 EXR plus an
 //! 8-bit PNG preview.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::sync::Mutex;
 use std::time::Instant;
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 use clap::Args;
-use exr::prelude::*;
-use nonexp_simd::grid::SparseGrid;
-use nonexp_simd::march::{transmittance_many_serial, MarchOptions};
-use nonexp_simd::scenes::Camera;
+use nonexp_grid::SparseGrid;
+use nonexp_simd::camera::{Camera, CameraError};
+use nonexp_simd::march::{transmittance_many, MarchOptions};
 use rayon::prelude::*;
 
-use crate::atomic;
+use crate::image;
 use crate::error::UsageError;
 use crate::grid_input;
 use crate::progress::Progress;
-use crate::vec3::{cross, sub};
 
 pub const LONG_ABOUT: &str = "\
 Render the transmittance through a grid as seen by a pinhole camera: one ray segment per pixel \
@@ -109,92 +107,23 @@ pub fn parse_res(text: &str) -> Result<(u32, u32)> {
 
 /// The camera flags with the grid-framing defaults filled in.
 pub fn camera_for(grid: &SparseGrid, args: &RenderArgs) -> Result<Camera> {
-    let d = Camera::default();
-    let o = grid.origin().map(f64::from);
+    let origin = grid.origin().map(f64::from);
     let edge = f64::from(grid.resolution()) * f64::from(grid.voxel_size());
-    let eye = args
-        .eye
-        .unwrap_or([0, 1, 2].map(|a| o[a] + d.eye[a] * edge));
-    let target = args.target.unwrap_or([0, 1, 2].map(|a| o[a] + 0.5 * edge));
-    let up = args.up.unwrap_or(d.up);
-    let vfov = args.fov.unwrap_or(d.vfov_degrees);
-    let dist = norm(sub(target, eye));
-    let length = args
-        .length
-        .unwrap_or((d.length * edge).max(dist + edge * 3f64.sqrt()));
-    let cam = Camera {
-        eye,
-        target,
-        up,
-        vfov_degrees: vfov,
-        length,
-    };
-    check_camera(&cam)?;
-    Ok(cam)
-}
-
-fn norm(a: [f64; 3]) -> f64 {
-    crate::vec3::dot(a, a).sqrt()
-}
-/// `a / |a|` by division (the camera's historical rounding; `vec3::normalize` multiplies).
-fn unit(a: [f64; 3]) -> [f64; 3] {
-    let l = norm(a);
-    a.map(|c| c / l)
-}
-
-fn check_camera(c: &Camera) -> Result<()> {
-    if !(c.vfov_degrees > 0.0 && c.vfov_degrees < 180.0) {
-        return Err(usage(format!(
-            "error: --fov {}: must be in (0, 180) degrees",
-            c.vfov_degrees
-        )));
-    }
-    if !(c.length > 0.0 && c.length.is_finite()) {
-        return Err(usage(format!(
-            "error: --length {}: must be positive and finite",
-            c.length
-        )));
-    }
-    let fwd = sub(c.target, c.eye);
-    let forward_ok = norm(fwd) > 0.0;
-    if !forward_ok {
-        return Err(usage(
-            "error: --eye and --target are the same point".to_string(),
-        ));
-    }
-    let side = cross(unit(fwd), c.up);
-    let up_ok = norm(c.up) > 0.0 && norm(side) > 1e-9 * norm(c.up);
-    if !up_ok {
-        return Err(usage(
-            "error: --up is zero or parallel to the viewing direction".to_string(),
-        ));
-    }
-    Ok(())
-}
-
-/// The segments of image row `row`, exactly as `scenes::camera_segments` computes them
-/// (so a band of rows needs no full-image segment array).
-pub fn row_segments(width: u32, height: u32, camera: &Camera, row: u32, out: &mut Vec<[f32; 6]>) {
-    let fwd = unit(sub(camera.target, camera.eye));
-    let right = unit(cross(fwd, camera.up));
-    let upv = cross(right, fwd);
-    let th = (camera.vfov_degrees.to_radians() / 2.0).tan();
-    let (w, h) = (f64::from(width), f64::from(height));
-    let py = (1.0 - (f64::from(row) + 0.5) / h * 2.0) * th;
-    for col in 0..width {
-        let px = ((f64::from(col) + 0.5) / w * 2.0 - 1.0) * th * w / h;
-        let d = unit([0, 1, 2].map(|a| fwd[a] + px * right[a] + py * upv[a]));
-        let e = camera.eye;
-        let b = [0, 1, 2].map(|a| e[a] + camera.length * d[a]);
-        out.push([
-            e[0] as f32,
-            e[1] as f32,
-            e[2] as f32,
-            b[0] as f32,
-            b[1] as f32,
-            b[2] as f32,
-        ]);
-    }
+    let mut camera = Camera::framing(origin, edge);
+    camera.eye = args.eye.unwrap_or(camera.eye);
+    camera.target = args.target.unwrap_or(camera.target);
+    camera.up = args.up.unwrap_or(camera.up);
+    camera.vfov_degrees = args.fov.unwrap_or(camera.vfov_degrees);
+    camera.length = args.length.unwrap_or_else(|| camera.reach(edge));
+    camera.validate().map_err(|e| {
+        usage(match e {
+            CameraError::FieldOfView(v) => format!("error: --fov {v}: must be in (0, 180) degrees"),
+            CameraError::Length(l) => format!("error: --length {l}: must be positive and finite"),
+            CameraError::EyeAtTarget => "error: --eye and --target are the same point".to_string(),
+            CameraError::Up => "error: --up is zero or parallel to the viewing direction".to_string(),
+        })
+    })?;
+    Ok(camera)
 }
 
 /// Rows per parallel task.
@@ -220,9 +149,9 @@ pub fn render(
             let first = (band * BAND_ROWS) as u32;
             let rows = (out.len() / w.max(1)) as u32;
             for row in first..first + rows {
-                row_segments(width, height, camera, row, &mut segs);
+                camera.row_segments(width, height, row, &mut segs);
             }
-            out.copy_from_slice(&transmittance_many_serial(grid, &segs, options));
+            out.copy_from_slice(&transmittance_many(grid, &segs, &options.one_thread()));
             if let Some(p) = progress {
                 if let Ok(mut p) = p.lock() {
                     p.step(u64::from(rows), "rows");
@@ -230,92 +159,6 @@ pub fn render(
             }
         });
     pixels
-}
-
-/// The EXR bytes of a one-channel (`Y`) f32 image.
-pub fn exr_bytes(width: u32, height: u32, pixels: &[f32]) -> Result<Vec<u8>> {
-    let channel = AnyChannel::new("Y", FlatSamples::F32(pixels.to_vec()));
-    let mut list = SmallVec::new();
-    list.push(channel);
-    let layer = Layer::new(
-        (width as usize, height as usize),
-        LayerAttributes::named("transmittance"),
-        Encoding::SMALL_LOSSLESS,
-        AnyChannels::sort(list),
-    );
-    let image = Image::from_layer(layer);
-    let mut cursor = std::io::Cursor::new(Vec::new());
-    image
-        .write()
-        .non_parallel()
-        .to_buffered(&mut cursor)
-        .map_err(|e| anyhow::anyhow!("encoding EXR: {e}"))?;
-    Ok(cursor.into_inner())
-}
-
-/// sRGB transfer curve of a value in [0, 1] to 8 bits (NaN to 0).
-pub fn srgb8(t: f32) -> u8 {
-    let v = if t.is_nan() {
-        0.0
-    } else {
-        f64::from(t).clamp(0.0, 1.0)
-    };
-    let e = if v <= 0.003_130_8 {
-        12.92 * v
-    } else {
-        1.055 * v.powf(1.0 / 2.4) - 0.055
-    };
-    (e * 255.0).round().clamp(0.0, 255.0) as u8
-}
-
-/// The PNG bytes of the 8-bit grayscale preview.
-pub fn png_bytes(width: u32, height: u32, pixels: &[f32]) -> Result<Vec<u8>> {
-    let gray: Vec<u8> = pixels.iter().map(|&t| srgb8(t)).collect();
-    let mut out = Vec::new();
-    {
-        let mut encoder = png::Encoder::new(&mut out, width, height);
-        encoder.set_color(png::ColorType::Grayscale);
-        encoder.set_depth(png::BitDepth::Eight);
-        encoder.set_source_srgb(png::SrgbRenderingIntent::Perceptual);
-        let mut writer = encoder.write_header().context("encoding PNG")?;
-        writer.write_image_data(&gray).context("encoding PNG")?;
-        writer.finish().context("encoding PNG")?;
-    }
-    Ok(out)
-}
-
-/// Checks that `path` ends in `.exr` and is not a directory.
-pub fn check_exr_path(path: &Path) -> Result<()> {
-    let is_exr = path
-        .extension()
-        .and_then(|e| e.to_str())
-        .is_some_and(|e| e.eq_ignore_ascii_case("exr"));
-    if !is_exr {
-        return Err(usage(format!(
-            "error: -o {}: the output file must end in .exr",
-            path.display()
-        )));
-    }
-    if path.is_dir() {
-        return Err(usage(format!(
-            "error: -o {}: is a directory",
-            path.display()
-        )));
-    }
-    Ok(())
-}
-
-/// Writes `T.exr` and `T.png` atomically; returns both paths.
-pub fn write_images(
-    exr_path: &Path,
-    width: u32,
-    height: u32,
-    pixels: &[f32],
-) -> Result<(PathBuf, PathBuf)> {
-    let png_path = exr_path.with_extension("png");
-    atomic::write(exr_path, &exr_bytes(width, height, pixels)?)?;
-    atomic::write(&png_path, &png_bytes(width, height, pixels)?)?;
-    Ok((exr_path.to_path_buf(), png_path))
 }
 
 /// Summary statistics of an image: (mean, min, fraction with T < 1).
@@ -332,7 +175,7 @@ pub fn summary(pixels: &[f32]) -> (f64, f64, f64) {
 
 pub fn run(args: &RenderArgs) -> Result<()> {
     let (width, height) = parse_res(&args.res)?;
-    check_exr_path(&args.output)?;
+    image::check_exr_path(&args.output)?;
     let grid = grid_input::load(&args.grid, "GRID")?;
     let camera = camera_for(&grid, args)?;
     let options = grid_input::options(args.march, args.exp);
@@ -351,7 +194,7 @@ pub fn run(args: &RenderArgs) -> Result<()> {
     if let Ok(p) = progress.into_inner() {
         p.finish();
     }
-    let (exr_path, png_path) = write_images(&args.output, width, height, &pixels)?;
+    let (exr_path, png_path) = image::write_images(&args.output, width, height, &pixels)?;
     let rays = f64::from(width) * f64::from(height);
     let (mean, min, below) = summary(&pixels);
     let model = match (args.march, args.exp) {
@@ -390,18 +233,7 @@ pub fn run(args: &RenderArgs) -> Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use nonexp_simd::scenes::camera_segments;
 
-    #[test]
-    fn rows_match_scenes() {
-        let cam = Camera::default();
-        let all = camera_segments(13, 7, &cam);
-        let mut rows = Vec::new();
-        for r in 0..7 {
-            row_segments(13, 7, &cam, r, &mut rows);
-        }
-        assert_eq!(all, rows);
-    }
 
     #[test]
     fn res_parsing() {
@@ -410,13 +242,5 @@ mod tests {
         for bad in ["0x10", "10x0", "x10", "10", "axb", "20000x10", "-1x5"] {
             assert!(parse_res(bad).is_err(), "{bad}");
         }
-    }
-
-    #[test]
-    fn srgb_ends() {
-        assert_eq!(srgb8(1.0), 255);
-        assert_eq!(srgb8(0.0), 0);
-        assert_eq!(srgb8(f32::NAN), 0);
-        assert_eq!(srgb8(0.5), 188);
     }
 }

@@ -6,7 +6,7 @@ use anyhow::Result;
 use clap::Args;
 
 use crate::error::UsageError;
-use crate::scene;
+use nonexp_prefilter::scene;
 
 pub const LONG_ABOUT: &str = "\
 Write a procedural triangle scene as Wavefront OBJ plus MTL.
@@ -104,7 +104,7 @@ pub fn run(args: &SceneArgs) -> Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::mesh::Mesh;
+    use nonexp_prefilter::mesh::Mesh;
 
     /// A stem with a space still links the MTL: the colours load back, not the grey default.
     #[test]
@@ -114,7 +114,7 @@ mod tests {
         run(&SceneArgs { name: "checkerboards".into(), output: output.clone(), seed: 1 })?;
         assert!(dir.path().join("my scene.mtl").is_file());
         let mesh = Mesh::load(&output)?;
-        assert!(mesh.colours.iter().all(|&c| c != crate::mesh::DEFAULT_COLOUR));
+        assert!(mesh.colours.iter().all(|&c| c != nonexp_prefilter::mesh::DEFAULT_COLOUR));
         assert!(run(&SceneArgs { name: "plane".into(), output: dir.path().join(" lead.obj"), seed: 1 }).is_err());
         Ok(())
     }

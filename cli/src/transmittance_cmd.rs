@@ -5,7 +5,8 @@ use std::io::{BufRead, Write};
 use std::path::PathBuf;
 
 use clap::Args;
-use nonexp_simd::grid::SparseGrid;
+use nonexp_grid::SparseGrid;
+use nonexp_simd::Segment;
 use nonexp_simd::march::{transmittance_many, MarchOptions};
 
 use crate::csv_filter::{for_each_row, parse_fields, run_stdio, RowError, Shortest};
@@ -80,7 +81,7 @@ struct Batch<'a> {
     grid: &'a SparseGrid,
     options: MarchOptions,
     pool: Option<&'a rayon::ThreadPool>,
-    segments: Vec<[f32; 6]>,
+    segments: Vec<Segment>,
 }
 
 impl Batch<'_> {
@@ -123,7 +124,7 @@ pub fn filter<R: BufRead + ?Sized, W: Write + ?Sized>(
         for (s, v) in seg.iter_mut().zip(&values) {
             *s = *v;
         }
-        batch.segments.push(seg);
+        batch.segments.push(Segment::from(seg));
         if batch.segments.len() >= BATCH {
             batch.flush(out)?;
         }

@@ -7,14 +7,14 @@ use std::time::Instant;
 
 use anyhow::{Context, Result};
 use clap::Args;
-use nonexp_simd::format;
-use nonexp_simd::grid::{ChannelData, SparseGrid};
+use nonexp_grid::format;
+use nonexp_grid::{ChannelData, SparseGrid};
 
 use crate::atomic;
 use crate::error::UsageError;
-use crate::mesh::{Mesh, RayCaster};
+use nonexp_prefilter::mesh::{Mesh, RayCaster};
 use crate::progress::Progress;
-use crate::voxelize::{occupied_with_triangle, placement, voxelize_occupied, Placement, VoxelizeOptions};
+use nonexp_prefilter::voxelize::{occupied_with_triangle, placement, voxelize_occupied, Placement, VoxelizeOptions};
 
 /// Largest accepted --res (a surface at 256^3 is a few million voxels at most).
 pub const MAX_RES: u32 = 256;
@@ -98,7 +98,7 @@ fn check_args(args: &VoxelizeArgs) -> Result<()> {
     if args.rays_per_voxel == 0 {
         return Err(usage("--rays-per-voxel must be at least 1".to_string()));
     }
-    let libraries = crate::mesh::material_libraries(&args.mesh);
+    let libraries = nonexp_prefilter::mesh::material_libraries(&args.mesh);
     let mut inputs = vec![("MESH", args.mesh.as_path())];
     inputs.extend(libraries.iter().map(|p| ("MESH's material library", p.as_path())));
     atomic::check_paths(&inputs, &[("-o", args.output.as_path())])?;

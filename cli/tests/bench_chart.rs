@@ -138,9 +138,9 @@ fn bench_json_has_the_headline_ratios() {
 fn bench_on_files_counts_from_theory() {
     let dir = tempfile::tempdir().unwrap();
     // A full 4^3 grid; every segment crosses the cube along x (4 voxels) or misses it.
-    let grid = nonexp_simd::grid::SparseGrid::from_dense(4, &[2.0; 64], None).unwrap();
+    let grid = nonexp_grid::SparseGrid::from_dense(4, &[2.0; 64], None).unwrap();
     let gp = dir.path().join("g.nxg");
-    nonexp_simd::format::save(&grid, &gp).unwrap();
+    nonexp_grid::format::save(&grid, &gp).unwrap();
     let sp = dir.path().join("s.csv");
     let mut csv = String::from("# x0,y0,z0,x1,y1,z1\n");
     for i in 0..100 {

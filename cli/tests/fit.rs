@@ -11,8 +11,8 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use anyhow::{anyhow, ensure, Context, Result};
-use nonexp_simd::format::load;
-use nonexp_simd::grid::{ChannelData, SparseGrid};
+use nonexp_grid::format::load;
+use nonexp_grid::{ChannelData, SparseGrid};
 
 /// `nonexp scene checkerboards` voxelized at 12^3: (mesh, grid).
 fn small_case(dir: &Path) -> Result<(PathBuf, PathBuf)> {

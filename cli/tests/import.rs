@@ -10,7 +10,7 @@ use common::*;
 use std::fs;
 use std::path::{Path, PathBuf};
 
-use nonexp_simd::grid::{Brick, ChannelData};
+use nonexp_grid::{Brick, ChannelData};
 
 
 
@@ -93,7 +93,7 @@ fn import_reports_the_known_occupancy() {
     assert_eq!(fs::metadata(&out).unwrap().len(), file_len as u64);
 
     // The file holds the dense input.
-    let grid = nonexp_simd::format::load(&out).unwrap();
+    let grid = nonexp_grid::format::load(&out).unwrap();
     let dense = sigma();
     for k in 0..N as u32 {
         for j in 0..N as u32 {
@@ -120,7 +120,7 @@ fn import_reports_the_known_occupancy() {
     assert_eq!(field(&r, "gamma"), "per voxel");
     assert_eq!(field(&r, "memory"), format!("payload 248 B, index {index} B, total {} B", 248 + index));
     assert_eq!(field(&r, "file size"), format!("{} B", file_len + 31 * 4 - 4));
-    let grid = nonexp_simd::format::load(&out).unwrap();
+    let grid = nonexp_grid::format::load(&out).unwrap();
     assert_eq!(grid.voxel(4, 2, 1), (5.0, 0.5));
     assert!(matches!(grid.gamma(), ChannelData::PerVoxel(v) if v.len() == 31));
     // The .vol is dense: 48-byte header + 8000 floats, and holds sigma.
@@ -134,7 +134,7 @@ fn import_reports_the_known_occupancy() {
     let o = run(&["import", s(&vol), "-o", s(&out2)]);
     assert!(o.status.success(), "{}", stderr(&o));
     assert_eq!(field(&stdout(&o), "occupied voxels"), "31 (99.61% empty)");
-    assert_eq!(nonexp_simd::format::load(&out2).unwrap().sigma_t(), grid.sigma_t());
+    assert_eq!(nonexp_grid::format::load(&out2).unwrap().sigma_t(), grid.sigma_t());
 
     // A constant gamma is stored once.
     let gamma_path = write(d, "g025.npy", &f32_npy(N, &vec![0.25; N * N * N]));
@@ -247,7 +247,7 @@ fn inputs_are_never_overwritten() {
     assert_eq!(fs::read(&out).unwrap(), b"old");
     let o = run(&["import", sp, "-o", s(&out)]);
     assert!(o.status.success(), "{}", stderr(&o));
-    assert!(nonexp_simd::format::load(&out).is_ok());
+    assert!(nonexp_grid::format::load(&out).is_ok());
 }
 
 #[test]

@@ -10,7 +10,7 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::{anyhow, ensure, Context, Result};
-use nonexp_simd::grid::{ChannelData, ChannelKind, SparseGrid};
+use nonexp_grid::{ChannelData, ChannelKind, SparseGrid};
 
 /// The unit cube `[0, 1]^3` as six quads, red through `cube.mtl`.
 fn write_cube(dir: &Path) -> Result<PathBuf> {
@@ -51,7 +51,7 @@ fn voxelize_writes_the_shell_of_a_cube() -> Result<()> {
         let o = run(&["voxelize", s(&obj), "--res", &n.to_string(), "-o", s(&out), "--rays-per-voxel", "32"]);
         ensure!(o.status.success(), "{}", stderr(&o));
         let r = stdout(&o);
-        let grid = nonexp_simd::format::load(&out)?;
+        let grid = nonexp_grid::format::load(&out)?;
         ensure!(grid.resolution() == n);
         // The placement holds the cube with a margin, and the faces are mid-voxel: the shell is
         // one voxel thick, side l = voxels spanned by [0, 1].

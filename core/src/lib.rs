@@ -13,6 +13,7 @@ pub mod step;
 pub mod adjoint;
 pub mod sampling;
 pub mod reference;
+pub mod rng;
 mod rational;
 mod inverse_guess;
 

@@ -9,12 +9,15 @@
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use nonexp_simd::counters::Counts;
-use nonexp_simd::grid::SparseGrid;
+use nonexp_grid::SparseGrid;
 use nonexp_simd::march::{
     count_many, transmittance_many_in, transmittance_many_scalar, transmittance_many_serial, MarchOptions,
 };
 use nonexp_simd::packet::transmittance_packet;
-use nonexp_simd::scenes::{camera_segments, random_grid, random_segments, shell, Camera};
+use nonexp_grid::fixtures::random_grid;
+use nonexp_simd::fixtures::random_segments;
+use nonexp_grid::fixtures::shell;
+use nonexp_simd::camera::Camera;
 use std::hint::black_box;
 use std::time::Duration;
 
@@ -26,7 +29,7 @@ struct Case {
 
 fn cases() -> Vec<Case> {
     vec![
-        Case { name: "shell128_camera", grid: shell(128), segs: camera_segments(400, 250, &Camera::default()) },
+        Case { name: "shell128_camera", grid: shell(128), segs: Camera::default().segments(400, 250) },
         Case { name: "random24_random", grid: random_grid(24, 0.4, 7), segs: random_segments(10_000, 7) },
         Case { name: "shell128_random", grid: shell(128), segs: random_segments(100_000, 8) },
     ]

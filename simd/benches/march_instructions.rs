@@ -14,7 +14,10 @@
 #![allow(clippy::unwrap_used, clippy::panic)]
 
 use nonexp_simd::march::{count_many, transmittance_many_scalar, transmittance_many_serial, MarchOptions};
-use nonexp_simd::scenes::{camera_segments, random_grid, random_segments, shell, Camera};
+use nonexp_grid::fixtures::random_grid;
+use nonexp_simd::fixtures::random_segments;
+use nonexp_grid::fixtures::shell;
+use nonexp_simd::camera::Camera;
 use std::hint::black_box;
 
 fn main() {
@@ -22,7 +25,7 @@ fn main() {
     let get = |i: usize, d: &str| args.get(i).cloned().unwrap_or_else(|| d.to_string());
     let (case, path, mode) = (get(0, "shell128_camera"), get(1, "packet"), get(2, "exact"));
     let (grid, segs) = match case.as_str() {
-        "shell128_camera" => (shell(128), camera_segments(400, 250, &Camera::default())),
+        "shell128_camera" => (shell(128), Camera::default().segments(400, 250)),
         "random24_random" => (random_grid(24, 0.4, 7), random_segments(10_000, 7)),
         "shell128_random" => (shell(128), random_segments(100_000, 8)),
         other => panic!("unknown case {other}"),
@@ -44,7 +47,7 @@ fn main() {
     }
 }
 
-fn one_pass(grid: &nonexp_simd::grid::SparseGrid, segs: &[[f32; 6]], options: &MarchOptions, case: &str, path: &str, mode: &str) -> f32 {
+fn one_pass(grid: &nonexp_grid::SparseGrid, segs: &[[f32; 6]], options: &MarchOptions, case: &str, path: &str, mode: &str) -> f32 {
     match path {
         "scalar" => transmittance_many_scalar(grid, black_box(segs), options).iter().sum(),
         "packet" => segs.chunks(8).map(|c| nonexp_simd::packet::transmittance_packet(grid, black_box(c), options)[..c.len()].iter().sum::<f32>()).sum(),

@@ -12,7 +12,7 @@
 
 use wide::{f32x8, i32x8, u32x8};
 
-use crate::grid::Brick;
+use nonexp_grid::Brick;
 
 /// 32-bit words per [`Brick`] (`repr(C)`: the mask's 16 halves, `first`, 4 words of prefix
 /// counts, 4 bytes of padding).
@@ -55,7 +55,7 @@ mod imp {
 
     use wide::{f32x8, i32x8};
 
-    use crate::grid::Brick;
+    use nonexp_grid::Brick;
 
     #[inline(always)]
     fn m256i(v: i32x8) -> __m256i {
@@ -96,7 +96,7 @@ mod imp {
 mod imp {
     use wide::{f32x8, i32x8};
 
-    use crate::grid::Brick;
+    use nonexp_grid::Brick;
 
     #[inline(always)]
     fn lanes(idx: i32x8, m: i32x8) -> impl Iterator<Item = (usize, usize)> {

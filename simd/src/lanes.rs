@@ -128,6 +128,11 @@ impl From<F32x8> for f32x8 {
 }
 
 impl M32x8 {
+    /// The mask as `wide` lanes (all bits set where true), for code on raw `f32x8`.
+    #[inline(always)]
+    pub(crate) fn lanes(self) -> f32x8 {
+        self.0
+    }
     /// One bit per lane, lane 0 in bit 0.
     #[inline(always)]
     #[must_use]

@@ -7,8 +7,21 @@
 //! eight inputs per call with the same code as the scalar API (see [`lanes`] for the accuracy
 //! relative to the scalar paths).
 //!
-//! Later this crate will also hold the parts of a renderer that need lanes: a sparse voxel grid
-//! and a marcher that steps a packet of eight rays through it, one ray per lane.
+//! On those lanes it marches segments ([`Segment`]) through a [`nonexp_grid::SparseGrid`]: a
+//! public traversal of the occupied voxels a segment crosses ([`traverse`]), the scalar and
+//! 8-ray packet marchers for transmittance and free-flight sampling behind one API ([`march`]),
+//! direction-dependent (SGGX) extinction ([`sggx`]), pinhole camera rays ([`camera`]) and
+//! `rayon` across packets.
+//!
+//! ```
+//! use nonexp_grid::SparseGrid;
+//! use nonexp_simd::{march::{transmittance, MarchOptions}, Segment};
+//! // A 2^3 grid filled with sigma_t = 4 in mode gamma = 0.5 (unit cube: voxels 1/2 wide).
+//! let grid = SparseGrid::from_dense(2, &[4.0; 8], Some(&[0.5; 8])).unwrap();
+//! let seg = Segment::new([-1.0, 0.25, 0.25], [2.0, 0.25, 0.25]); // length 1 inside
+//! let t = transmittance(&grid, &seg, &MarchOptions::exact());
+//! assert!((t - nonexp_core::kernel::transmittance(4.0_f32, 0.5)).abs() < 1e-6);
+//! ```
 //!
 //! # Why a newtype
 //!
@@ -29,20 +42,23 @@
 //! are loops over the lanes, with the same results.
 #![deny(unsafe_code)] // one exception: the gather instructions in `gather`
 
-pub mod atomic_file;
-pub mod dense;
-pub mod format;
+pub mod camera;
 pub mod counters;
-mod deferred;
+#[cfg(feature = "fixtures")]
+pub mod fixtures;
+mod flight;
 mod gather;
-pub mod grid;
 pub mod lanes;
 pub mod march;
 mod math;
+mod options;
 pub mod packet;
 pub mod pair;
-pub mod scenes;
+mod scalar;
+pub mod segment;
 pub mod sggx;
+mod tail;
 pub mod traverse;
 
 pub use lanes::{F32x8, M32x8};
+pub use segment::Segment;

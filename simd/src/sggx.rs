@@ -9,17 +9,23 @@
 //!
 //! The marchers in [`crate::march`] send grids with SGGX channels here. Each segment has one
 //! direction, so each voxel's extinction is a constant along it: the exact DDA's crossings
-//! ([`crate::march::crossings`]) or the fixed-step stencils ([`crate::march::samples`]) with
+//! ([`crate::traverse::for_each_crossing`]) or the fixed-step stencils
+//! ([`crate::traverse::samples`]) with
 //! scaled extinction, telescoped by the core's step, give the same estimator as for isotropic
 //! grids. There is no packet path for these grids yet: packet entry points run this scalar path
 //! per segment.
+
+use core::ops::ControlFlow;
 
 use nonexp_core::sampling::sample_distance;
 use nonexp_core::step::step;
 use nonexp_core::Real;
 
-use crate::grid::{ChannelData, SparseGrid};
-use crate::march::{crossings, samples, valid_u, FreeFlight, MarchOptions, Mode, NO_SLOT};
+use nonexp_grid::{ChannelData, SparseGrid};
+use crate::segment::Segment;
+use crate::flight::{to_flight, valid_u, FreeFlight};
+use crate::options::{MarchOptions, Mode};
+use crate::traverse::{for_each_crossing, samples, ModeMix, NO_SLOT};
 
 /// The six SGGX channels of a grid, `xx, yy, zz, xy, xz, yz` ([`SparseGrid::sggx`]).
 pub type Channels<'g> = [&'g ChannelData; 6];
@@ -49,20 +55,13 @@ struct Piece {
     gamma: f32,
 }
 
-/// The segment's unit direction, `None` for zero or non-finite length.
-#[must_use]
-pub fn direction(seg: &[f32; 6]) -> Option<[f32; 3]> {
-    let d = [seg[3] - seg[0], seg[4] - seg[1], seg[5] - seg[2]];
-    let len = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
-    (len > 0.0 && len.is_finite()).then(|| d.map(|c| c / len))
-}
 
 /// The pieces of `seg` in order; false if the segment or the step is invalid.
-fn pieces(grid: &SparseGrid, channels: &Channels<'_>, seg: &[f32; 6], options: &MarchOptions, out: &mut Vec<Piece>) -> bool {
-    if !seg.iter().all(|c| c.is_finite()) {
+fn pieces(grid: &SparseGrid, channels: &Channels<'_>, seg: &Segment, options: &MarchOptions, out: &mut Vec<Piece>) -> bool {
+    if !seg.is_finite() {
         return false;
     }
-    let Some(w) = direction(seg) else {
+    let Some(w) = seg.direction() else {
         // Zero length: nothing to cross (an invalid fixed step is still reported).
         return match options.mode {
             Mode::FixedStep(h) => h > 0.0,
@@ -74,34 +73,33 @@ fn pieces(grid: &SparseGrid, channels: &Channels<'_>, seg: &[f32; 6], options: &
     let area = |slot: u32| projected_area(matrix(channels, slot), w);
     match options.mode {
         Mode::Exact => {
-            let mut cs = Vec::new();
-            if !crossings(grid, seg, &mut cs) {
+            let visited = for_each_crossing(grid, seg, |c| {
+                out.push(Piece {
+                    start: c.entry,
+                    length: c.length,
+                    sigma: sigma_t.at(c.slot) * area(c.slot),
+                    gamma: gamma.at(c.slot),
+                });
+                ControlFlow::Continue(())
+            });
+            if visited.is_err() {
                 return false;
             }
-            out.extend(cs.iter().map(|c| Piece {
-                start: c.start,
-                length: c.length,
-                sigma: sigma_t.at(c.slot) * area(c.slot),
-                gamma: gamma.at(c.slot),
-            }));
         }
         Mode::FixedStep(h) => {
             let mut ss = Vec::new();
-            if !samples(grid, seg, h, &mut ss) {
+            if samples(grid, seg, h, &mut ss).is_err() {
                 return false;
             }
             for s in &ss {
-                let (mut sigma, mut weighted) = (0.0f32, 0.0f32);
+                let mut mix = ModeMix::<f32>::new();
                 for (&slot, &weight) in s.slots.iter().zip(&s.weights) {
                     if slot != NO_SLOT {
-                        let ws = weight * sigma_t.at(slot) * area(slot);
-                        sigma += ws;
-                        weighted = ws.mul_add(gamma.at(slot), weighted);
+                        mix.add(weight * sigma_t.at(slot) * area(slot), gamma.at(slot));
                     }
                 }
-                if sigma > 0.0 {
-                    let g = (weighted / sigma).clamp(0.0, 1.0);
-                    out.push(Piece { start: s.start, length: s.length, sigma, gamma: g });
+                if mix.sigma > 0.0 {
+                    out.push(Piece { start: s.start, length: s.length, sigma: mix.sigma, gamma: mix.gamma() });
                 }
             }
         }
@@ -112,7 +110,7 @@ fn pieces(grid: &SparseGrid, channels: &Channels<'_>, seg: &[f32; 6], options: &
 /// Transmittance along `seg` through a grid with SGGX `channels` (what
 /// [`crate::march::transmittance`] returns for such grids; same modes and invalid-input rules).
 #[must_use]
-pub fn transmittance(grid: &SparseGrid, channels: Channels<'_>, seg: &[f32; 6], options: &MarchOptions) -> f32 {
+pub fn transmittance(grid: &SparseGrid, channels: Channels<'_>, seg: &Segment, options: &MarchOptions) -> f32 {
     let mut ps = Vec::new();
     if !pieces(grid, &channels, seg, options, &mut ps) {
         return f32::NAN;
@@ -128,7 +126,7 @@ pub fn transmittance(grid: &SparseGrid, channels: Channels<'_>, seg: &[f32; 6], 
 /// [`crate::march::sample`] returns for such grids): the distance at which the transmittance
 /// falls to `u`, solved analytically inside the piece where it happens.
 #[must_use]
-pub fn sample(grid: &SparseGrid, channels: Channels<'_>, seg: &[f32; 6], u: f32, options: &MarchOptions) -> Option<FreeFlight> {
+pub fn sample(grid: &SparseGrid, channels: Channels<'_>, seg: &Segment, u: f32, options: &MarchOptions) -> Option<FreeFlight> {
     if !valid_u(u) {
         return None;
     }
@@ -136,7 +134,7 @@ pub fn sample(grid: &SparseGrid, channels: Channels<'_>, seg: &[f32; 6], u: f32,
     if !pieces(grid, &channels, seg, options, &mut ps) {
         return None;
     }
-    let w = direction(seg)?;
+    let w = seg.direction()?;
     let n = grid.resolution() as f32;
     let mut t = 1.0f32;
     for p in &ps {
@@ -148,9 +146,9 @@ pub fn sample(grid: &SparseGrid, channels: Channels<'_>, seg: &[f32; 6], u: f32,
             // The voxel of the piece: where its middle lies (clamped to the grid).
             let mid = p.start + 0.5 * p.length;
             let voxel: [f32; 3] = core::array::from_fn(|a| {
-                ((seg[a] + mid * w[a] - grid.origin()[a]) / grid.voxel_size()).floor().clamp(0.0, n - 1.0)
+                ((seg.start[a] + mid * w[a] - grid.origin()[a]) / grid.voxel_size()).floor().clamp(0.0, n - 1.0)
             });
-            return Some(crate::march::to_flight(distance, voxel));
+            return Some(to_flight(distance, voxel));
         }
         t = next;
     }

@@ -34,10 +34,13 @@
 //! skips brick cells where [`SparseGrid::interpolation_support`] says every sample is zero; a
 //! skipped sample would have changed nothing, so skipping is exact.
 
+use core::ops::ControlFlow;
+
 use nonexp_core::Real;
 
-use crate::counters::Counter;
-use crate::grid::{Brick, ChannelData, SparseGrid, EMPTY_BRICK};
+use crate::segment::Segment;
+use crate::counters::{Counter, NoCounter};
+use nonexp_grid::{Brick, ChannelData, SparseGrid, EMPTY_BRICK};
 use crate::lanes::F32x8;
 
 /// Iteration bound of the DDA for resolution `n`: `3 (n + 1) + 9 (b + 1)` with `b = ceil(n/8)`.
@@ -61,6 +64,7 @@ pub(crate) trait Lane: Real {
     /// `self * a + b` fused where the target has FMA (as `wide` does), else two roundings:
     /// the scalar and packet paths then round identically.
     fn fma(self, a: Self, b: Self) -> Self;
+    fn floor(self) -> Self;
 }
 
 impl Lane for f32 {
@@ -72,12 +76,79 @@ impl Lane for f32 {
             self * a + b
         }
     }
+    #[inline(always)]
+    fn floor(self) -> f32 {
+        f32::floor(self)
+    }
 }
 
 impl Lane for F32x8 {
     #[inline(always)]
     fn fma(self, a: F32x8, b: F32x8) -> F32x8 {
         F32x8(self.0.mul_add(a.0, b.0))
+    }
+    #[inline(always)]
+    fn floor(self) -> F32x8 {
+        F32x8(self.0.floor())
+    }
+}
+
+/// The trilinear stencil of an index-space point (voxel centres at `i + 1/2`): the lowest of
+/// the eight corner voxels and the weights `[1 - f, f]` per axis. Every fixed-step path (scalar,
+/// packet, SGGX, the differentiable samples) weights its corners through this, so they agree
+/// bit for bit.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Stencil<L> {
+    /// Index coordinates of corner `(0, 0, 0)` (exact integers).
+    pub base: [L; 3],
+    weights: [[L; 2]; 3],
+}
+
+impl<L: Lane> Stencil<L> {
+    #[inline(always)]
+    pub fn at(x: [L; 3]) -> Self {
+        let one = L::splat(1.0);
+        let u = x.map(|c| c - L::splat(0.5));
+        let base = u.map(Lane::floor);
+        let f = [u[0] - base[0], u[1] - base[1], u[2] - base[2]];
+        Stencil { base, weights: [[one - f[0], f[0]], [one - f[1], f[1]], [one - f[2], f[2]]] }
+    }
+
+    /// The weight of corner `base + (dx, dy, dz)`, each 0 or 1.
+    #[inline(always)]
+    pub fn weight(&self, dx: usize, dy: usize, dz: usize) -> L {
+        (self.weights[0][dx] * self.weights[1][dy]) * self.weights[2][dz]
+    }
+}
+
+/// The interpolated mode of a stencil: the mean of the corners' `gamma` weighted by their
+/// share of the interpolated `sigma_t`, so that an empty corner has no say and a field of one
+/// mode keeps it.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct ModeMix<L> {
+    /// The interpolated `sigma_t` so far.
+    pub sigma: L,
+    weighted: L,
+}
+
+impl<L: Lane> ModeMix<L> {
+    #[inline(always)]
+    pub fn new() -> Self {
+        ModeMix { sigma: L::splat(0.0), weighted: L::splat(0.0) }
+    }
+
+    /// A corner with weighted extinction `ws` (weight times `sigma_t`) in mode `gamma`.
+    #[inline(always)]
+    pub fn add(&mut self, ws: L, gamma: L) {
+        self.sigma = self.sigma + ws;
+        self.weighted = ws.fma(gamma, self.weighted);
+    }
+
+    /// The mixed mode in `[0, 1]`; 1 where no corner has extinction.
+    #[inline(always)]
+    pub fn gamma(&self) -> L {
+        let (zero, one) = (L::splat(0.0), L::splat(1.0));
+        L::select(self.sigma.gt(zero), (self.weighted / self.sigma).max(zero).min(one), one)
     }
 }
 
@@ -301,8 +372,8 @@ pub(crate) trait Accumulate {
 
 /// The segment endpoints as lanes of one type.
 #[inline(always)]
-pub(crate) fn endpoints(seg: &[f32; 6]) -> ([f32; 3], [f32; 3]) {
-    ([seg[0], seg[1], seg[2]], [seg[3], seg[4], seg[5]])
+pub(crate) fn endpoints(seg: &Segment) -> ([f32; 3], [f32; 3]) {
+    (seg.start, seg.end)
 }
 
 /// Exact DDA: walks every voxel the clipped segment crosses, skipping empty bricks whole, and
@@ -389,27 +460,20 @@ pub(crate) fn dda<S: Channel, G: Channel, A: Accumulate, C: Counter>(
 /// number of occupied corners read. Corner order and rounding are those of the packet path.
 #[inline(always)]
 pub(crate) fn trilinear<S: Channel, G: Channel>(v: &View<'_, S, G>, x: [f32; 3]) -> (f32, f32, u32) {
-    let u = x.map(|c| c - 0.5);
-    let base = u.map(f32::floor);
-    let f = [u[0] - base[0], u[1] - base[1], u[2] - base[2]];
-    let w = [[1.0 - f[0], f[0]], [1.0 - f[1], f[1]], [1.0 - f[2], f[2]]];
-    let b = base.map(|c| c as i32);
-    let (mut sigma, mut weighted, mut reads) = (0.0f32, 0.0f32, 0u32);
+    let stencil = Stencil::at(x);
+    let b = stencil.base.map(|c| c as i32);
+    let (mut mix, mut reads) = (ModeMix::new(), 0u32);
     for dz in 0..2usize {
         for dy in 0..2usize {
             for dx in 0..2usize {
                 if let Some((s, g)) = v.voxel(b[0] + dx as i32, b[1] + dy as i32, b[2] + dz as i32) {
-                    let weight = (w[0][dx] * w[1][dy]) * w[2][dz];
-                    let ws = weight * s;
-                    sigma += ws;
-                    weighted = ws.fma(g, weighted);
+                    mix.add(stencil.weight(dx, dy, dz) * s, g);
                     reads += 1;
                 }
             }
         }
     }
-    let gamma = if sigma > 0.0 { (weighted / sigma).clamp(0.0, 1.0) } else { 1.0 };
-    (sigma, gamma, reads)
+    (mix.sigma, mix.gamma(), reads)
 }
 
 /// Fixed-step marching: midpoint samples of steps of `h` (world units) along the segment
@@ -478,4 +542,196 @@ pub(crate) fn march<S: Channel, G: Channel, A: Accumulate, C: Counter>(
         k += 1.0;
     }
     true
+}
+
+/// One occupied voxel a segment crosses, as the exact DDA walks it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Crossing {
+    /// Index coordinates.
+    pub voxel: [u32; 3],
+    /// The voxel's payload slot in the grid's channels ([`ChannelData::at`]).
+    pub slot: u32,
+    /// World distance from the segment's start to where it enters the voxel (clipped to the
+    /// segment).
+    pub entry: f32,
+    /// World length inside the voxel: the difference of the two crossing distances as the DDA
+    /// computes it (what the marchers multiply `sigma_t` by), not `exit - entry` rounded again.
+    pub length: f32,
+}
+
+impl Crossing {
+    /// World distance from the segment's start to where it leaves the voxel.
+    #[must_use]
+    pub fn exit(&self) -> f32 {
+        self.entry + self.length
+    }
+}
+
+/// The segment is invalid: an endpoint or its length is not finite.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct InvalidSegment;
+
+impl core::fmt::Display for InvalidSegment {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.write_str("segment endpoint or length is not finite")
+    }
+}
+
+impl std::error::Error for InvalidSegment {}
+
+/// The public face of the exact DDA: every occupied voxel `seg` crosses, in order along it,
+/// goes to `visit` until it returns [`ControlFlow::Break`]. Empty bricks are skipped whole and
+/// empty voxels by their mask bit, without reading payload, exactly as the marchers do; the
+/// lengths are theirs bit for bit, so a caller that steps its own payload through them (a
+/// differentiable marcher, direction-dependent extinction, a renderer's own estimator) gets the
+/// marchers' transmittance. Zero-length touches of a voxel are included.
+///
+/// ```
+/// use core::ops::ControlFlow;
+/// use nonexp_grid::SparseGrid;
+/// use nonexp_simd::{traverse::for_each_crossing, Segment};
+/// let grid = SparseGrid::from_dense(2, &[0.0, 3.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0], None).unwrap();
+/// let seg = Segment::new([0.0, 0.25, 0.25], [1.0, 0.25, 0.25]);
+/// let mut seen = Vec::new();
+/// for_each_crossing(&grid, &seg, |c| {
+///     seen.push((c.voxel, c.entry, c.exit()));
+///     ControlFlow::Continue(())
+/// })
+/// .unwrap();
+/// assert_eq!(seen, vec![([1, 0, 0], 0.5, 1.0)]);
+/// ```
+///
+/// # Errors
+/// [`InvalidSegment`] for non-finite endpoints (nothing is visited).
+pub fn for_each_crossing(grid: &SparseGrid, seg: &Segment, visit: impl FnMut(Crossing) -> ControlFlow<()>) -> Result<(), InvalidSegment> {
+    struct Visit<'a, F> {
+        seg: &'a Segment,
+        visit: F,
+    }
+    struct Pieces<'a, 'g, F> {
+        grid: &'g SparseGrid,
+        visit: &'a mut F,
+    }
+    impl<F: FnMut(Crossing) -> ControlFlow<()>> Accumulate for Pieces<'_, '_, F> {
+        #[inline(always)]
+        fn piece(&mut self, _sigma: f32, _gamma: f32, s: f32, ds: f32, voxel: [f32; 3]) -> bool {
+            let voxel = voxel.map(|c| c as u32);
+            match self.grid.slot(voxel[0], voxel[1], voxel[2]) {
+                Some(slot) => (self.visit)(Crossing { voxel, slot, entry: s, length: ds }).is_break(),
+                None => false,
+            }
+        }
+    }
+    impl<F: FnMut(Crossing) -> ControlFlow<()>> WithView for Visit<'_, F> {
+        type Out = Result<(), InvalidSegment>;
+        fn run<S: Channel, G: Channel>(mut self, v: View<'_, S, G>) -> Self::Out {
+            let (p0, p1) = endpoints(self.seg);
+            let r = setup(v.grid.origin(), v.grid.voxel_size(), p0, p1, 0.0, v.n as f32);
+            if r.invalid {
+                return Err(InvalidSegment);
+            }
+            dda(&v, &r, &mut Pieces { grid: v.grid, visit: &mut self.visit }, &mut NoCounter);
+            Ok(())
+        }
+    }
+    with_view(grid, false, Visit { seg, visit })
+}
+
+/// The occupied voxels `seg` crosses ([`for_each_crossing`]), appended to `out`.
+///
+/// # Errors
+/// [`InvalidSegment`] for non-finite endpoints (nothing is appended).
+pub fn crossings(grid: &SparseGrid, seg: &Segment, out: &mut Vec<Crossing>) -> Result<(), InvalidSegment> {
+    for_each_crossing(grid, seg, |c| {
+        out.push(c);
+        ControlFlow::Continue(())
+    })
+}
+
+/// One fixed-step sample of a segment with its trilinear stencil: the payload slots of the
+/// eight corner voxels ([`NO_SLOT`] where empty or outside, weight 0) and their weights, in the
+/// corner order of the forward marcher (x fastest).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Sample {
+    /// World distance from the segment's start to the step's start.
+    pub start: f32,
+    /// World length of the step.
+    pub length: f32,
+    pub slots: [u32; 8],
+    pub weights: [f32; 8],
+}
+
+/// Slot of an empty corner in a [`Sample`].
+pub const NO_SLOT: u32 = u32::MAX;
+
+/// The fixed-step samples (steps of `step` voxel lengths, as
+/// [`Mode::FixedStep`](crate::options::Mode::FixedStep) marches them) that touch an occupied
+/// voxel, in order along the segment, with their trilinear stencils, appended to `out`: the
+/// fixed-step counterpart of [`crossings`], for a differentiable marcher. With the grid's own
+/// values the stencils give back the forward marcher's `sigma_t` and `gamma`.
+///
+/// # Errors
+/// [`InvalidSegment`] for non-finite endpoints, a step that is not positive, or one that would
+/// need more than [`MAX_SAMPLES`] samples.
+pub fn samples(grid: &SparseGrid, seg: &Segment, step: f32, out: &mut Vec<Sample>) -> Result<(), InvalidSegment> {
+    struct Collect<'a, 'g> {
+        grid: &'g SparseGrid,
+        out: &'a mut Vec<Sample>,
+    }
+    impl Accumulate for Collect<'_, '_> {
+        const POINTS: bool = true;
+        #[inline(always)]
+        fn piece(&mut self, _sigma: f32, _gamma: f32, _s: f32, _ds: f32, _voxel: [f32; 3]) -> bool {
+            false
+        }
+        #[inline(always)]
+        fn point(&mut self, x: [f32; 3], start: f32, ds: f32) {
+            let stencil = Stencil::at(x);
+            let b = stencil.base.map(|c| c as i32);
+            let n = self.grid.resolution() as i32;
+            let mut sample = Sample { start, length: ds, slots: [NO_SLOT; 8], weights: [0.0; 8] };
+            let mut any = false;
+            for corner in 0..8usize {
+                let (dx, dy, dz) = (corner & 1, corner >> 1 & 1, corner >> 2);
+                let (i, j, k) = (b[0] + dx as i32, b[1] + dy as i32, b[2] + dz as i32);
+                if i < 0 || j < 0 || k < 0 || i >= n || j >= n || k >= n {
+                    continue;
+                }
+                if let Some(slot) = self.grid.slot(i as u32, j as u32, k as u32) {
+                    let weight = stencil.weight(dx, dy, dz);
+                    if weight > 0.0 {
+                        sample.slots[corner] = slot;
+                        sample.weights[corner] = weight;
+                        any = true;
+                    }
+                }
+            }
+            if any {
+                self.out.push(sample);
+            }
+        }
+    }
+    struct Visit<'a> {
+        seg: &'a Segment,
+        step: f32,
+        out: &'a mut Vec<Sample>,
+    }
+    impl WithView for Visit<'_> {
+        type Out = Result<(), InvalidSegment>;
+        fn run<S: Channel, G: Channel>(self, v: View<'_, S, G>) -> Self::Out {
+            let (p0, p1) = endpoints(self.seg);
+            let r = setup(v.grid.origin(), v.grid.voxel_size(), p0, p1, -0.5, v.n as f32 + 0.5);
+            if r.invalid {
+                return Err(InvalidSegment);
+            }
+            let h = self.step * v.grid.voxel_size();
+            let mut acc = Collect { grid: v.grid, out: self.out };
+            if march(&v, &r, h, true, &mut acc, &mut NoCounter) {
+                Ok(())
+            } else {
+                Err(InvalidSegment)
+            }
+        }
+    }
+    with_view(grid, false, Visit { seg, step, out })
 }

@@ -3,13 +3,18 @@
 #![allow(clippy::unwrap_used, clippy::panic, clippy::expect_used)]
 
 use nonexp_simd::counters::{Counts, LaneCounts};
-use nonexp_simd::grid::{GridBuilder, SparseGrid};
+use nonexp_grid::{GridBuilder, SparseGrid};
 use nonexp_simd::march::{
     sample, sample_counted, sample_many, sample_many_serial, transmittance, transmittance_counted, transmittance_many,
     transmittance_many_in, transmittance_many_serial, MarchOptions,
 };
 use nonexp_simd::packet::{sample_packet, sample_packet_counted, transmittance_packet, transmittance_packet_counted};
-use nonexp_simd::scenes::{camera_segments, random_grid, random_segments, shell, shell_exponential, Camera, SplitMix64};
+use nonexp_grid::fixtures::random_grid;
+use nonexp_simd::fixtures::random_segments;
+use nonexp_grid::fixtures::shell;
+use nonexp_grid::fixtures::shell_exponential;
+use nonexp_simd::camera::Camera;
+use nonexp_core::rng::SplitMix64;
 
 /// Lane vs scalar tolerance on T. Both paths visit the same voxels with bitwise the same
 /// pieces and depths; they differ only in the step: the scalar f32 API works in f64 and
@@ -28,7 +33,7 @@ fn all_options() -> Vec<MarchOptions> {
 }
 
 fn cases() -> Vec<(&'static str, SparseGrid, Vec<[f32; 6]>)> {
-    let cam = camera_segments(96, 60, &Camera::default());
+    let cam = Camera::default().segments(96, 60);
     vec![
         ("shell64 camera (coherent)", shell(64), cam.clone()),
         ("shell64 exp-only camera", shell_exponential(64), cam),

@@ -5,9 +5,10 @@
 #![allow(clippy::unwrap_used, clippy::panic, clippy::expect_used)]
 
 use nonexp_core::kernel::transmittance as kernel;
-use nonexp_simd::grid::{SparseGrid, SGGX_CHANNELS};
+use nonexp_grid::{SparseGrid, SGGX_CHANNELS};
 use nonexp_simd::march::{sample, sample_many, transmittance, transmittance_many, MarchOptions};
-use nonexp_simd::scenes::{random_grid, SplitMix64};
+use nonexp_grid::fixtures::random_grid;
+use nonexp_core::rng::SplitMix64;
 use nonexp_simd::sggx::projected_area;
 
 fn with_matrix(mut grid: SparseGrid, m: [f32; 6]) -> SparseGrid {
@@ -61,7 +62,7 @@ fn an_isotropic_matrix_is_a_rescaled_grid() {
     let iso = with_matrix(base.clone(), [1.0 / 3.0, 1.0 / 3.0, 1.0 / 3.0, 0.0, 0.0, 0.0]);
     // The rescaled grid: same voxels and gammas, sigma_t / sqrt(3).
     let coords = base.occupied_coordinates();
-    let mut builder = nonexp_simd::grid::GridBuilder::new(14).unwrap();
+    let mut builder = nonexp_grid::GridBuilder::new(14).unwrap();
     for c in &coords {
         let (sigma, g) = base.voxel(c[0], c[1], c[2]);
         builder.insert(c[0], c[1], c[2], sigma * s, g);

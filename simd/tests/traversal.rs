@@ -6,12 +6,15 @@
 use nonexp_core::sampling::sample_distance;
 use nonexp_core::step::step;
 use nonexp_simd::counters::{Counts, LaneCounts};
-use nonexp_simd::grid::{GridBuilder, SparseGrid};
+use nonexp_grid::{GridBuilder, SparseGrid};
 use nonexp_simd::march::{
     sample, transmittance, transmittance_counted, transmittance_without_skipping, MarchOptions, Mode,
 };
 use nonexp_simd::packet::transmittance_packet_counted;
-use nonexp_simd::scenes::{random_grid, random_segments, shell, SplitMix64};
+use nonexp_grid::fixtures::random_grid;
+use nonexp_simd::fixtures::random_segments;
+use nonexp_grid::fixtures::shell;
+use nonexp_core::rng::SplitMix64;
 use nonexp_simd::traverse::step_bound;
 
 /// One piece of the reference: `[t0, t1]` of the segment parameter in voxel `v` (if occupied).
@@ -606,7 +609,7 @@ fn free_flight_matches_the_reference() {
 /// stretch); the result must equal the voxel-by-voxel chain of core steps in f64.
 #[test]
 fn tail_runs_merge_across_gamma_changes() {
-    use nonexp_simd::grid::GridBuilder;
+    use nonexp_grid::GridBuilder;
     use nonexp_simd::march::{transmittance, MarchOptions};
     use nonexp_simd::packet::transmittance_packet;
     let n = 16u32;
@@ -639,13 +642,13 @@ fn tail_runs_merge_across_gamma_changes() {
 fn crossings_give_the_same_transmittance_and_slots_match_coordinates() {
     use nonexp_core::step::step;
     use nonexp_simd::march::{crossings, transmittance, Crossing, MarchOptions};
-    let grid = nonexp_simd::scenes::random_grid(24, 0.3, 7).with_placement([0.0; 3], 1.0).unwrap_or_else(|_| unreachable!());
+    let grid = nonexp_grid::fixtures::random_grid(24, 0.3, 7).with_placement([0.0; 3], 1.0).unwrap_or_else(|_| unreachable!());
     let coords = grid.occupied_coordinates();
     assert_eq!(coords.len(), grid.occupied_voxels() as usize);
     for (slot, c) in coords.iter().enumerate() {
         assert_eq!(grid.slot(c[0], c[1], c[2]), Some(slot as u32), "voxel {c:?}");
     }
-    let mut rng = nonexp_simd::scenes::SplitMix64::new(3);
+    let mut rng = nonexp_core::rng::SplitMix64::new(3);
     let mut out: Vec<Crossing> = Vec::new();
     let mut visited = 0;
     for _ in 0..2000 {

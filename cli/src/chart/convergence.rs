@@ -11,12 +11,12 @@ use plotters::prelude::*;
 
 use crate::atomic;
 use crate::error::UsageError;
-use crate::fit::FitOptions;
+use nonexp_prefilter::fit::FitOptions;
 use crate::font;
-use crate::mesh::RayCaster;
-use crate::pipeline::{self, Case};
+use nonexp_prefilter::mesh::RayCaster;
+use nonexp_prefilter::pipeline::{self, Case};
 use crate::progress::Progress;
-use crate::scene;
+use nonexp_prefilter::scene;
 
 pub const LONG_ABOUT: &str = "\
 Run the prefiltering pipeline (scene -> surface voxelization -> fit, exp and nonexp) on the \

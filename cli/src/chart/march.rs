@@ -8,9 +8,12 @@ use std::time::Instant;
 
 use anyhow::{Context, Result};
 use clap::Args;
-use nonexp_simd::grid::SparseGrid;
-use nonexp_simd::march::{transmittance_many_serial, MarchOptions, Mode};
-use nonexp_simd::scenes::{camera_segments, random_segments, shell, Camera};
+use nonexp_grid::SparseGrid;
+use nonexp_simd::march::{transmittance_many, MarchOptions, Mode};
+use nonexp_simd::Segment;
+use nonexp_simd::fixtures::random_segments;
+use nonexp_grid::fixtures::shell;
+use nonexp_simd::camera::Camera;
 use plotters::prelude::*;
 use rayon::prelude::*;
 
@@ -18,16 +21,16 @@ use crate::atomic;
 use crate::chart::inverse::check_png_path;
 use crate::font;
 use crate::progress::Progress;
-use crate::reference;
+use nonexp_simd::fixtures::oracle;
 
 pub const LONG_ABOUT: &str = "\
 Chart error against cost for the grid marchers: the exact DDA and fixed-step marching with steps \
 of 2, 1, 0.5, 0.25 and 0.125 voxel lengths, each non-exponential and exponential (Beer-Lambert), \
-on the embedded scene scenes::shell(N) (a hollow sphere in the unit cube, sigma_t = 20, gamma \
+on the embedded scene fixtures::shell(N) (a hollow sphere in the unit cube, sigma_t = 20, gamma \
 varying over the surface) with two ray sets: pinhole-camera rays (the default camera, WxH \
 pixels) and random segments with endpoints uniform in [-0.3, 1.3]^3.
 
-Time: ns per ray, the 8-lane packet marcher on one thread (transmittance_many_serial), median of \
+Time: ns per ray, the 8-lane packet marcher on one thread (transmittance_many, one thread), median of \
 --passes timed passes over the whole ray set, all variants interleaved within each pass so that \
 machine noise hits all of them alike (run a release build on an idle machine).
 
@@ -170,23 +173,23 @@ struct Refs {
     check: [Vec<f64>; 2],
 }
 
-fn references(grid: &SparseGrid, segs: &[[f32; 6]]) -> Refs {
+fn references(grid: &SparseGrid, segs: &[Segment]) -> Refs {
     let near: Vec<(f64, f64)> = segs
         .par_iter()
         .map_init(Vec::new, |scratch, s| {
             (
-                reference::nearest(grid, s, false, scratch).0,
-                reference::nearest(grid, s, true, scratch).0,
+                oracle::nearest(grid, s, false, scratch).0,
+                oracle::nearest(grid, s, true, scratch).0,
             )
         })
         .collect();
     let tri: Vec<(f64, f64)> = segs
         .par_iter()
-        .map(|s| reference::trilinear(grid, s, REF_STEP))
+        .map(|s| oracle::trilinear(grid, s, REF_STEP))
         .collect();
     let chk: Vec<(f64, f64)> = segs
         .par_iter()
-        .map(|s| reference::trilinear(grid, s, CHECK_STEP))
+        .map(|s| oracle::trilinear(grid, s, CHECK_STEP))
         .collect();
     let split = |v: &[(f64, f64)]| {
         [
@@ -202,10 +205,7 @@ fn references(grid: &SparseGrid, segs: &[[f32; 6]]) -> Refs {
 }
 
 fn options(step: Option<f32>, exponential: bool) -> MarchOptions {
-    let o = MarchOptions {
-        mode: step.map_or(Mode::Exact, Mode::FixedStep),
-        exponential: false,
-    };
+    let o = MarchOptions { mode: step.map_or(Mode::Exact, Mode::FixedStep), ..MarchOptions::exact() };
     if exponential {
         o.exponential()
     } else {
@@ -223,10 +223,10 @@ pub fn measure(
 ) -> MarchMeasurement {
     let start = Instant::now();
     let grid = shell(n);
-    let sets: [(&'static str, Vec<[f32; 6]>); 2] = [
+    let sets: [(&'static str, Vec<Segment>); 2] = [
         (
             "camera",
-            camera_segments(camera.0, camera.1, &Camera::default()),
+            Camera::default().segments(camera.0, camera.1),
         ),
         ("random", random_segments(random, seed)),
     ];
@@ -256,7 +256,7 @@ pub fn measure(
             });
         }
         for &(exponential, step) in &variants {
-            let t = transmittance_many_serial(&grid, segs, &options(step, exponential));
+            let t = transmittance_many(&grid, segs, &options(step, exponential).one_thread());
             let m = usize::from(exponential);
             let reference = if step.is_some() {
                 &r.trilinear[m]
@@ -284,7 +284,7 @@ pub fn measure(
             for &(exponential, step) in &variants {
                 let o = options(step, exponential);
                 let t0 = Instant::now();
-                let t = transmittance_many_serial(black_box(&grid), black_box(segs), &o);
+                let t = transmittance_many(black_box(&grid), black_box(segs), &o.one_thread());
                 black_box(&t);
                 if let Some(v) = times.get_mut(i) {
                     v.push(t0.elapsed().as_secs_f64() * 1e9 / segs.len().max(1) as f64);
@@ -629,7 +629,7 @@ pub fn render_png(m: &MarchMeasurement) -> Result<Vec<u8>> {
                 fmt(check("camera", false), |c| c.fields),
                 fmt(check("random", false), |c| c.fields)
             ),
-            "Errors of exactly 0 are drawn on the bottom axis. Time: ns per ray, 8-lane packets on one thread (transmittance_many_serial), median of the passes.".to_string(),
+            "Errors of exactly 0 are drawn on the bottom axis. Time: ns per ray, 8-lane packets on one thread (transmittance_many, one thread), median of the passes.".to_string(),
         ];
         for (i, l) in lines.iter().enumerate() {
             foot.draw_text(l, &text(16).color(&grey), (24, 8 + 26 * i as i32))?;

@@ -1,0 +1,300 @@
+//! Dense volumes in and out: NumPy `.npy` ([`npy`]) and Mitsuba 3 `.vol` ([`vol`]) files, and
+//! [`import_dense`], which turns a `sigma_t` file (and optionally a `gamma` file) into a
+//! [`SparseGrid`].
+//!
+//! Both file kinds hold `n^3` values with x fastest, then y, then z (a NumPy array of shape
+//! `(nz, ny, nx)` in C order, Mitsuba's `data[((z * yres + y) * xres + x)]`), which is the order
+//! [`SparseGrid::from_dense`] takes. A `sigma_t` of zero is empty space; `gamma` is only looked
+//! at where `sigma_t > 0`.
+
+pub mod npy;
+pub mod vol;
+
+use core::fmt;
+use std::fs::File;
+use std::io::{self, BufReader, Read};
+use std::path::{Path, PathBuf};
+
+use crate::sparse::{GridError, SparseGrid};
+
+pub use npy::NpyError;
+pub use vol::VolError;
+
+/// World placement of a dense volume: the min corner and the voxel edge length.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Placement {
+    pub origin: [f32; 3],
+    pub voxel_size: f32,
+}
+
+/// An `n^3` array of values read from a dense file.
+#[derive(Clone, Debug, PartialEq)]
+pub struct DenseVolume {
+    /// Voxels along each axis.
+    pub resolution: u32,
+    /// `n^3` values, x fastest, then y, then z.
+    pub values: Vec<f32>,
+    /// Where the file places the volume, if it says (`.vol` files do, `.npy` files do not).
+    pub placement: Option<Placement>,
+}
+
+/// Which dense file kind a path names, by its extension.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum DenseKind {
+    Npy,
+    Vol,
+}
+
+impl DenseKind {
+    /// The kind named by `path`'s extension (case-insensitive `.npy` or `.vol`).
+    pub fn of(path: &Path) -> Option<DenseKind> {
+        let ext = path.extension()?.to_str()?.to_ascii_lowercase();
+        match ext.as_str() {
+            "npy" => Some(DenseKind::Npy),
+            "vol" => Some(DenseKind::Vol),
+            _ => None,
+        }
+    }
+}
+
+/// Why a dense import failed. Every variant names the file it is about.
+#[derive(Debug)]
+#[non_exhaustive]
+pub enum ImportError {
+    /// Opening or reading the file failed.
+    Io { path: PathBuf, source: io::Error },
+    /// The extension is neither `.npy` nor `.vol`.
+    Extension { path: PathBuf },
+    /// The `.npy` file is malformed or of an unsupported kind.
+    Npy { path: PathBuf, source: NpyError },
+    /// The `.vol` file is malformed or of an unsupported kind.
+    Vol { path: PathBuf, source: VolError },
+    /// `sigma_t` and `gamma` have different resolutions.
+    ShapeMismatch { sigma: PathBuf, sigma_n: u32, gamma: PathBuf, gamma_n: u32 },
+    /// `sigma_t` and `gamma` are `.vol` files with different bounding boxes.
+    PlacementMismatch { sigma: PathBuf, sigma_placement: Placement, gamma: PathBuf, gamma_placement: Placement },
+    /// A value is out of range (`voxel` is `(i, j, k)` = `(x, y, z)`).
+    Value { path: PathBuf, channel: &'static str, voxel: [u32; 3], value: f32, expected: &'static str },
+    /// Building the grid failed.
+    Grid { path: PathBuf, source: GridError },
+}
+
+impl ImportError {
+    /// The file the error is about.
+    pub fn path(&self) -> &Path {
+        match self {
+            ImportError::Io { path, .. }
+            | ImportError::Extension { path }
+            | ImportError::Npy { path, .. }
+            | ImportError::Vol { path, .. }
+            | ImportError::Value { path, .. }
+            | ImportError::Grid { path, .. } => path,
+            ImportError::ShapeMismatch { gamma, .. } | ImportError::PlacementMismatch { gamma, .. } => gamma,
+        }
+    }
+    /// The underlying I/O error, if reading failed (as opposed to the content being invalid).
+    pub fn io_error(&self) -> Option<&io::Error> {
+        match self {
+            ImportError::Io { source, .. } => Some(source),
+            ImportError::Npy { source: NpyError::Io(e), .. } | ImportError::Vol { source: VolError::Io(e), .. } => Some(e),
+            _ => None,
+        }
+    }
+}
+
+impl fmt::Display for ImportError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            ImportError::Io { path, source } => write!(f, "{}: {source}", path.display()),
+            ImportError::Extension { path } => write!(
+                f,
+                "{}: unknown file kind: expected a .npy (NumPy float32 array) or .vol (Mitsuba 3 grid) file",
+                path.display()
+            ),
+            ImportError::Npy { path, source } => write!(f, "{}: {source}", path.display()),
+            ImportError::Vol { path, source } => write!(f, "{}: {source}", path.display()),
+            ImportError::ShapeMismatch { sigma, sigma_n, gamma, gamma_n } => write!(
+                f,
+                "{}: gamma is {gamma_n}^3 but sigma_t ({}) is {sigma_n}^3: both must have the same shape",
+                gamma.display(),
+                sigma.display()
+            ),
+            ImportError::PlacementMismatch { sigma, sigma_placement, gamma, gamma_placement } => write!(
+                f,
+                "{}: gamma's bounding box (origin {:?}, voxel size {}) differs from sigma_t's in {} (origin {:?}, voxel size {})",
+                gamma.display(),
+                gamma_placement.origin,
+                gamma_placement.voxel_size,
+                sigma.display(),
+                sigma_placement.origin,
+                sigma_placement.voxel_size
+            ),
+            ImportError::Value { path, channel, voxel: [i, j, k], value, expected } => write!(
+                f,
+                "{}: {channel} at voxel (x, y, z) = ({i}, {j}, {k}) (array index [{k}, {j}, {i}]) is {value}: {expected}",
+                path.display()
+            ),
+            ImportError::Grid { path, source } => write!(f, "{}: {source}", path.display()),
+        }
+    }
+}
+
+impl std::error::Error for ImportError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            ImportError::Io { source, .. } => Some(source),
+            ImportError::Npy { source, .. } => Some(source),
+            ImportError::Vol { source, .. } => Some(source),
+            ImportError::Grid { source, .. } => Some(source),
+            _ => None,
+        }
+    }
+}
+
+/// Reads a dense `.npy` or `.vol` file (by extension).
+pub fn load_dense(path: &Path) -> Result<DenseVolume, ImportError> {
+    let kind = DenseKind::of(path).ok_or_else(|| ImportError::Extension { path: path.to_path_buf() })?;
+    let io_err = |source| ImportError::Io { path: path.to_path_buf(), source };
+    if path.is_dir() {
+        return Err(io_err(io::Error::new(io::ErrorKind::InvalidInput, "is a directory, expected a file")));
+    }
+    let file = BufReader::with_capacity(1 << 20, File::open(path).map_err(io_err)?);
+    match kind {
+        DenseKind::Npy => npy::read_npy(file).map_err(|source| ImportError::Npy { path: path.to_path_buf(), source }),
+        DenseKind::Vol => vol::read_vol(file).map_err(|source| ImportError::Vol { path: path.to_path_buf(), source }),
+    }
+}
+
+/// Whether two placements agree up to f32 rounding of the files' bounding boxes.
+fn same_placement(a: &Placement, b: &Placement) -> bool {
+    let close = |x: f32, y: f32, scale: f32| (x - y).abs() <= 1e-5 * scale.max(f32::MIN_POSITIVE);
+    let scale = a.voxel_size.max(b.voxel_size) * 2.0;
+    close(a.voxel_size, b.voxel_size, a.voxel_size.max(b.voxel_size))
+        && a.origin.iter().zip(b.origin).all(|(&x, y)| close(x, y, scale.max(x.abs()).max(y.abs())))
+}
+
+/// Imports `sigma_t` (and, if given, `gamma`) from dense `.npy` / `.vol` files into a sparse
+/// grid. Zero `sigma_t` is empty space; elsewhere `sigma_t` must be finite and positive, and
+/// `gamma` in `[0, 1]`. Without a gamma file the grid is exponential everywhere (`gamma = 1`).
+/// The placement comes from the `.vol` bounding box, if any (both files' boxes must agree);
+/// `.npy` input is placed in the unit cube.
+pub fn import_dense(sigma_path: &Path, gamma_path: Option<&Path>) -> Result<SparseGrid, ImportError> {
+    let sigma = load_dense(sigma_path)?;
+    let n = sigma.resolution;
+    let coords = |index: usize| {
+        let n = n as usize;
+        [(index % n) as u32, (index / n % n) as u32, (index / n / n) as u32]
+    };
+    if let Some(index) = sigma.values.iter().position(|&s| !(s.is_finite() && s >= 0.0)) {
+        return Err(ImportError::Value {
+            path: sigma_path.to_path_buf(),
+            channel: "sigma_t",
+            voxel: coords(index),
+            value: sigma.values.get(index).copied().unwrap_or(f32::NAN),
+            expected: "must be finite and >= 0 (0 is empty space)",
+        });
+    }
+    let mut placement = sigma.placement;
+    let gamma = match gamma_path {
+        None => None,
+        Some(path) => {
+            let gamma = load_dense(path)?;
+            if gamma.resolution != n {
+                return Err(ImportError::ShapeMismatch {
+                    sigma: sigma_path.to_path_buf(),
+                    sigma_n: n,
+                    gamma: path.to_path_buf(),
+                    gamma_n: gamma.resolution,
+                });
+            }
+            match (placement, gamma.placement) {
+                (Some(s), Some(g)) if !same_placement(&s, &g) => {
+                    return Err(ImportError::PlacementMismatch {
+                        sigma: sigma_path.to_path_buf(),
+                        sigma_placement: s,
+                        gamma: path.to_path_buf(),
+                        gamma_placement: g,
+                    })
+                }
+                (None, Some(g)) => placement = Some(g),
+                _ => {}
+            }
+            let bad = sigma
+                .values
+                .iter()
+                .zip(&gamma.values)
+                .position(|(&s, &g)| s > 0.0 && !(0.0..=1.0).contains(&g));
+            if let Some(index) = bad {
+                return Err(ImportError::Value {
+                    path: path.to_path_buf(),
+                    channel: "gamma",
+                    voxel: coords(index),
+                    value: gamma.values.get(index).copied().unwrap_or(f32::NAN),
+                    expected: "outside [0, 1] (gamma is checked where sigma_t > 0)",
+                });
+            }
+            Some((path, gamma.values))
+        }
+    };
+    let grid = SparseGrid::from_dense(n, &sigma.values, gamma.as_ref().map(|(_, g)| g.as_slice()))
+        .map_err(|source| ImportError::Grid { path: sigma_path.to_path_buf(), source })?;
+    match placement {
+        None => Ok(grid),
+        Some(p) => grid
+            .with_placement(p.origin, p.voxel_size)
+            .map_err(|source| ImportError::Grid { path: sigma_path.to_path_buf(), source }),
+    }
+}
+
+/// Why [`read_values`] stopped short.
+pub(crate) enum ShortRead {
+    Io(io::Error),
+    /// The input ended after this many bytes.
+    Eof(u64),
+}
+
+/// Reads exactly `count` little-endian (or, with `swap`, big-endian) `f32` values. Memory grows
+/// with the bytes actually read, so a header that claims a huge array cannot make this allocate
+/// more than the input holds (plus one chunk).
+pub(crate) fn read_values(r: &mut impl Read, count: u64, swap: bool) -> Result<Vec<f32>, ShortRead> {
+    const CHUNK: usize = 1 << 20;
+    let mut values = Vec::new();
+    let mut buf = vec![0u8; CHUNK];
+    let mut remaining = count.saturating_mul(4);
+    let mut got: u64 = 0;
+    while remaining > 0 {
+        let want = remaining.min(CHUNK as u64) as usize;
+        let chunk = buf.get_mut(..want).unwrap_or_default();
+        let filled = fill(r, chunk).map_err(ShortRead::Io)?;
+        got += filled as u64;
+        if filled < want {
+            return Err(ShortRead::Eof(got));
+        }
+        values.extend(chunk.chunks_exact(4).map(|c| {
+            let bytes = [c[0], c[1], c[2], c[3]];
+            f32::from_bits(if swap { u32::from_be_bytes(bytes) } else { u32::from_le_bytes(bytes) })
+        }));
+        remaining -= want as u64;
+    }
+    Ok(values)
+}
+
+/// Reads until `buf` is full or the input ends; returns the bytes read.
+pub(crate) fn fill(r: &mut impl Read, buf: &mut [u8]) -> io::Result<usize> {
+    let mut filled = 0;
+    while filled < buf.len() {
+        let Some(rest) = buf.get_mut(filled..) else { break };
+        match r.read(rest) {
+            Ok(0) => break,
+            Ok(k) => filled += k,
+            Err(e) if e.kind() == io::ErrorKind::Interrupted => {}
+            Err(e) => return Err(e),
+        }
+    }
+    Ok(filled)
+}
+
+/// Counts the bytes left in `r`.
+pub(crate) fn count_rest(r: &mut impl Read) -> io::Result<u64> {
+    io::copy(r, &mut io::sink())
+}

@@ -1,0 +1,412 @@
+//! Prefiltering: fitting `sigma_t` and `gamma` per voxel so the grid's transmittance matches
+//! the triangle scene's (DESIGN.md §2, step 4).
+//!
+//! Each epoch every occupied voxel anchors one fresh random segment ([`segments`]); segments
+//! go to the optimiser in batches (16000 by default, as in the paper), each batch one Adam
+//! step on the L1 loss `sum |T - T_ref|`. Work inside a batch is spread over all cores; every
+//! random number comes from a stream keyed by `(seed, epoch, voxel)`, so a fit is the same
+//! whatever the thread count. The held-out loss uses segments drawn once from another stream,
+//! never trained on, with a finer reference (more jittered rays).
+
+pub mod adam;
+pub mod gradient;
+pub mod segments;
+
+use std::time::Instant;
+
+use crate::error::Result;
+use nonexp_grid::{GridBuilder, SparseGrid, SGGX_CHANNELS};
+use nonexp_simd::sggx::projected_area;
+use nonexp_simd::Segment;
+use nonexp_simd::traverse::{crossings, samples, Crossing, Sample};
+use nonexp_core::rng::SplitMix64;
+use rayon::prelude::*;
+
+use self::adam::Adam;
+use self::gradient::{backward, backward_x8, l1_slope, transmittance, transmittance_x8, Contribution, Params, Stencil, LANES, LOG_DEPTH_RANGE};
+use self::segments::{anchored_segment, reference, rng, Frame};
+use crate::mesh::RayCaster;
+
+/// Random streams: training epochs use `TRAIN + epoch`.
+const STREAM_SHUFFLE: u64 = 1 << 40;
+const STREAM_HELDOUT: u64 = 2 << 40;
+const STREAM_TRAIN: u64 = 0;
+/// Segments per parallel task.
+const SLICE: usize = 256;
+
+#[derive(Clone, Debug)]
+pub struct FitOptions {
+    /// Beer-Lambert (`gamma` held at 1) instead of the non-exponential model.
+    pub exponential: bool,
+    pub epochs: u32,
+    /// Segments per Adam step.
+    pub batch: usize,
+    /// Learning rate of `ln(sigma_t s)` at the start; it decays geometrically to
+    /// `lr * lr_final` at the last step.
+    pub lr_depth: f64,
+    /// Learning rate of `gamma` at the start (same decay).
+    pub lr_gamma: f64,
+    pub lr_final: f64,
+    /// Jittered rays per training segment.
+    pub jitter_rays: u32,
+    pub heldout_segments: usize,
+    pub heldout_rays: u32,
+    pub seed: u64,
+    /// Fixed-step trilinear marching with steps of this many voxel lengths (the paper's
+    /// estimator) instead of the exact voxel DDA.
+    pub march: Option<f32>,
+}
+
+impl Default for FitOptions {
+    fn default() -> Self {
+        FitOptions {
+            exponential: false,
+            epochs: 256,
+            batch: 16_000,
+            lr_depth: 0.1,
+            lr_gamma: 0.05,
+            lr_final: 0.1,
+            jitter_rays: 8,
+            heldout_segments: 32_768,
+            heldout_rays: 32,
+            seed: 1,
+            march: None,
+        }
+    }
+}
+
+/// The loss of one Adam step.
+#[derive(Clone, Copy, Debug)]
+pub struct Record {
+    pub iteration: u32,
+    pub epoch: u32,
+    /// Mean `|T - T_ref|` over the batch, before the step.
+    pub batch_l1: f64,
+}
+
+#[derive(Clone, Debug)]
+pub struct FitReport {
+    pub params: Params,
+    pub records: Vec<Record>,
+    /// Mean training loss over the last epoch.
+    pub train_l1: f64,
+    /// Mean held-out loss before and after fitting.
+    pub initial_heldout_l1: f64,
+    pub heldout_l1: f64,
+    pub wall_s: f64,
+    /// Share of thread time spent on reference visibility (ray casting).
+    pub reference_share: f64,
+    /// Share of non-exponential segments whose adjoint needed recomputed states.
+    pub fallback_share: f64,
+    pub segments_per_epoch: usize,
+}
+
+/// Segments never trained on, with references cast once.
+struct Heldout {
+    anchors: Vec<(usize, u32)>,
+    references: Vec<f64>,
+}
+
+/// What one slice of a batch returns.
+#[derive(Default)]
+struct Partial {
+    contributions: Vec<Contribution>,
+    loss: f64,
+    fallbacks: u64,
+    reference_s: f64,
+    total_s: f64,
+}
+
+/// The fitting problem: the grid's structure and placement, the anchors, and the triangles.
+pub struct Problem<'a> {
+    pub caster: &'a RayCaster,
+    pub structure: &'a SparseGrid,
+    pub coordinates: Vec<[u32; 3]>,
+    pub frame: Frame,
+    /// Each voxel's SGGX matrix (from the grid), when extinction depends on direction.
+    pub sggx: Option<Vec<[f32; 6]>>,
+}
+
+impl<'a> Problem<'a> {
+    pub fn new(structure: &'a SparseGrid, caster: &'a RayCaster) -> Problem<'a> {
+        Problem {
+            caster,
+            structure,
+            coordinates: structure.occupied_coordinates(),
+            frame: Frame { origin: structure.origin(), voxel_size: structure.voxel_size() },
+            sggx: structure.sggx().map(|channels| (0..structure.occupied_voxels()).map(|slot| channels.map(|c| c.at(slot))).collect()),
+        }
+    }
+
+    /// Ignores the grid's SGGX matrices: every voxel's extinction the same in all directions.
+    #[must_use]
+    pub fn isotropic(mut self) -> Self {
+        self.sggx = None;
+        self
+    }
+
+    /// Starting point: the grid's `sigma_t` and `gamma = 1`.
+    pub fn initial_params(&self) -> Params {
+        let s = f64::from(self.frame.voxel_size);
+        let log_depth = (0..self.coordinates.len() as u32)
+            .map(|slot| (f64::from(self.structure.sigma_t().at(slot)) * s).ln().clamp(LOG_DEPTH_RANGE.0, LOG_DEPTH_RANGE.1))
+            .collect();
+        Params::new(log_depth, vec![1.0; self.coordinates.len()])
+    }
+
+    /// The segment anchored at voxel `slot` for draw `index` of `stream`, and the generator
+    /// its reference continues from (so a reference computed once is the one `slice` would get).
+    fn segment(&self, seed: u64, stream: u64, index: usize, slot: u32) -> Option<(Segment, SplitMix64)> {
+        let &voxel = self.coordinates.get(slot as usize)?;
+        let mut r = rng(seed, stream, index as u64);
+        Some((anchored_segment(&self.frame, voxel, &mut r), r))
+    }
+
+    /// Loss and gradient contributions of the segments anchored at `anchors` (slots), with
+    /// random numbers from `stream`; `known` holds their references where already cast.
+    #[allow(clippy::too_many_arguments)]
+    fn slice(&self, params: &Params, anchors: &[(usize, u32)], known: Option<&[f64]>, stream: u64, options: &FitOptions, rays: u32, grad: bool) -> Partial {
+        let grid = self.structure;
+        match options.march {
+            Some(h) => self.slice_with(params, anchors, known, stream, options, rays, grad, |seg, out: &mut Vec<Sample>| samples(grid, seg, h, out).is_ok()),
+            None => self.slice_with(params, anchors, known, stream, options, rays, grad, |seg, out: &mut Vec<Crossing>| crossings(grid, seg, out).is_ok()),
+        }
+    }
+
+    /// [`Self::slice`] for one kind of step: `collect` appends a segment's steps (exact
+    /// crossings or fixed-step samples).
+    #[allow(clippy::too_many_arguments)]
+    fn slice_with<S: Stencil>(
+        &self,
+        params: &Params,
+        anchors: &[(usize, u32)],
+        known: Option<&[f64]>,
+        stream: u64,
+        options: &FitOptions,
+        rays: u32,
+        grad: bool,
+        collect: impl Fn(&Segment, &mut Vec<S>) -> bool,
+    ) -> Partial {
+        let start = Instant::now();
+        let mut out = Partial::default();
+        let mut states = Vec::new();
+        // The steps of all segments in one buffer (no allocation per segment). Exponential
+        // segments are done at once; non-exponential ones wait and go through the 8-lane path
+        // at the end.
+        let mut steps: Vec<S> = Vec::new();
+        let mut waiting: Vec<(usize, usize, f64)> = Vec::new();
+        let inv_voxel = 1.0 / f64::from(self.frame.voxel_size);
+        for (i, &(index, slot)) in anchors.iter().enumerate() {
+            let Some((seg, mut r)) = self.segment(options.seed, stream, index, slot) else { continue };
+            let t_ref = match known.and_then(|k| k.get(i)) {
+                Some(&t_ref) => t_ref,
+                None => {
+                    let before = Instant::now();
+                    let t_ref = f64::from(reference(self.caster, &self.frame, &seg, rays, &mut r));
+                    out.reference_s += before.elapsed().as_secs_f64();
+                    t_ref
+                }
+            };
+            let first = steps.len();
+            collect(&seg, &mut steps);
+            if let (Some(sggx), Some(w)) = (&self.sggx, seg.direction()) {
+                // Direction-dependent extinction: each voxel's projected area along the segment.
+                for st in steps.iter_mut().skip(first) {
+                    st.scale_extinction(|slot| sggx.get(slot as usize).map_or(1.0, |&s| projected_area(s, w)));
+                }
+            }
+            if !options.exponential {
+                waiting.push((first, steps.len() - first, t_ref));
+                continue;
+            }
+            let own = steps.get(first..).unwrap_or(&[]);
+            let t = transmittance(params, own, inv_voxel, true);
+            out.loss += (t - t_ref).abs();
+            if grad {
+                backward(params, own, inv_voxel, true, t, l1_slope(t, t_ref), &mut states, &mut out.contributions);
+            }
+            steps.truncate(first);
+        }
+        // Lanes of a packet run in lockstep for the longest of them: packing segments of similar
+        // length together keeps the lanes busy (the order does not change any result).
+        waiting.sort_by_key(|w| w.1);
+        let mut lane_states = Vec::new();
+        for group in waiting.chunks(LANES) {
+            let mut segments: [&[S]; LANES] = [&[]; LANES];
+            let mut references = [0.0f64; LANES];
+            for (k, &(first, len, t_ref)) in group.iter().enumerate() {
+                if let (Some(s), Some(r)) = (segments.get_mut(k), references.get_mut(k)) {
+                    *s = steps.get(first..first + len).unwrap_or(&[]);
+                    *r = t_ref;
+                }
+            }
+            let n = group.len();
+            run_packet(params, &segments[..n], &references[..n], inv_voxel, grad, &mut lane_states, &mut out);
+        }
+        out.total_s = start.elapsed().as_secs_f64();
+        out
+    }
+
+    /// Runs `slice` over `anchors` (with their `known` references, if any) on all cores.
+    #[allow(clippy::too_many_arguments)]
+    fn parallel(&self, params: &Params, anchors: &[(usize, u32)], known: Option<&[f64]>, stream: u64, options: &FitOptions, rays: u32, grad: bool) -> Vec<Partial> {
+        // A fixed slice size, not one derived from the thread count: slices fix the order of
+        // the gradient sums and the packing of lanes, so this keeps results thread-independent.
+        match known {
+            Some(k) => anchors
+                .par_chunks(SLICE)
+                .zip(k.par_chunks(SLICE))
+                .map(|(a, k)| self.slice(params, a, Some(k), stream, options, rays, grad))
+                .collect(),
+            None => anchors.par_chunks(SLICE).map(|a| self.slice(params, a, None, stream, options, rays, grad)).collect(),
+        }
+    }
+
+    /// The held-out segments (from their own stream) and their references, cast once for the
+    /// losses before and after the fit.
+    fn heldout_set(&self, options: &FitOptions) -> Heldout {
+        let n = options.heldout_segments.max(1);
+        let m = self.coordinates.len() as u64;
+        let anchors: Vec<(usize, u32)> =
+            (0..n).map(|i| (i, (rng(options.seed, STREAM_HELDOUT + 1, i as u64).next_u64() % m.max(1)) as u32)).collect();
+        let references = anchors
+            .par_iter()
+            .map(|&(index, slot)| match self.segment(options.seed, STREAM_HELDOUT, index, slot) {
+                Some((seg, mut r)) => f64::from(reference(self.caster, &self.frame, &seg, options.heldout_rays, &mut r)),
+                None => 1.0,
+            })
+            .collect();
+        Heldout { anchors, references }
+    }
+
+    /// Mean loss on the held-out set.
+    fn heldout_l1(&self, params: &Params, set: &Heldout, options: &FitOptions) -> f64 {
+        let parts = self.parallel(params, &set.anchors, Some(&set.references), STREAM_HELDOUT, options, options.heldout_rays, false);
+        parts.iter().map(|p| p.loss).sum::<f64>() / set.anchors.len().max(1) as f64
+    }
+
+    /// Fits; `progress(epoch, last batch loss)` is called after every step.
+    pub fn fit(&self, options: &FitOptions, mut progress: impl FnMut(u32, f64)) -> FitReport {
+        let start = Instant::now();
+        let m = self.coordinates.len();
+        let mut params = self.initial_params();
+        let heldout = self.heldout_set(options);
+        let initial_heldout_l1 = self.heldout_l1(&params, &heldout, options);
+        let mut adam_depth = Adam::new(m);
+        let mut adam_gamma = Adam::new(m);
+        let batch = options.batch.max(1);
+        let steps_per_epoch = m.div_ceil(batch).max(1);
+        let total_steps = (steps_per_epoch as f64 * f64::from(options.epochs)).max(1.0);
+        let mut grad_depth = vec![0.0; m];
+        let mut grad_gamma = vec![0.0; m];
+        let mut records = Vec::new();
+        let (mut train_l1, mut fallbacks, mut nonexp_segments) = (0.0, 0u64, 0u64);
+        let (mut reference_s, mut total_s) = (0.0, 0.0);
+        let mut order: Vec<u32> = (0..m as u32).collect();
+        let mut iteration = 0u32;
+        for epoch in 0..options.epochs {
+            shuffle(&mut order, &mut rng(options.seed, STREAM_SHUFFLE, u64::from(epoch)));
+            let anchors: Vec<(usize, u32)> = order.iter().map(|&slot| (slot as usize, slot)).collect();
+            let mut epoch_loss = 0.0;
+            for batch_anchors in anchors.chunks(batch) {
+                let parts = self.parallel(&params, batch_anchors, None, STREAM_TRAIN + u64::from(epoch), options, options.jitter_rays, true);
+                grad_depth.iter_mut().for_each(|g| *g = 0.0);
+                grad_gamma.iter_mut().for_each(|g| *g = 0.0);
+                let mut loss = 0.0;
+                for p in &parts {
+                    loss += p.loss;
+                    fallbacks += p.fallbacks;
+                    reference_s += p.reference_s;
+                    total_s += p.total_s;
+                    for &(slot, da, dg) in &p.contributions {
+                        if let (Some(a), Some(g)) = (grad_depth.get_mut(slot as usize), grad_gamma.get_mut(slot as usize)) {
+                            *a += da;
+                            *g += dg;
+                        }
+                    }
+                }
+                if !options.exponential {
+                    nonexp_segments += batch_anchors.len() as u64;
+                }
+                let decay = options.lr_final.powf(f64::from(iteration) / total_steps);
+                adam_depth.step(&mut params.log_depth, &grad_depth, options.lr_depth * decay, LOG_DEPTH_RANGE.0, LOG_DEPTH_RANGE.1);
+                params.sync();
+                if !options.exponential {
+                    adam_gamma.step(&mut params.gamma, &grad_gamma, options.lr_gamma * decay, 0.0, 1.0);
+                }
+                let batch_l1 = loss / batch_anchors.len() as f64;
+                records.push(Record { iteration, epoch, batch_l1 });
+                epoch_loss += loss;
+                iteration += 1;
+                progress(epoch, batch_l1);
+            }
+            train_l1 = epoch_loss / m.max(1) as f64;
+        }
+        let heldout_l1 = self.heldout_l1(&params, &heldout, options);
+        FitReport {
+            params,
+            records,
+            train_l1,
+            initial_heldout_l1,
+            heldout_l1,
+            wall_s: start.elapsed().as_secs_f64(),
+            reference_share: if total_s > 0.0 { reference_s / total_s } else { 0.0 },
+            fallback_share: if nonexp_segments > 0 { fallbacks as f64 / nonexp_segments as f64 } else { 0.0 },
+            segments_per_epoch: m,
+        }
+    }
+
+    /// The fitted grid: the structure and placement of the input, the fitted `sigma_t` (world
+    /// units) and `gamma` (stored once when constant), and the input's other channels.
+    pub fn fitted_grid(&self, params: &Params) -> Result<SparseGrid> {
+        let s = f64::from(self.frame.voxel_size);
+        let mut builder = GridBuilder::new(self.structure.resolution())?;
+        for (slot, c) in self.coordinates.iter().enumerate() {
+            let a = params.log_depth.get(slot).copied().unwrap_or(LOG_DEPTH_RANGE.0);
+            let sigma = ((a.exp() / s) as f32).max(f32::MIN_POSITIVE);
+            let g = params.gamma.get(slot).copied().unwrap_or(1.0) as f32;
+            builder.insert(c[0], c[1], c[2], sigma, g);
+        }
+        let mut grid = builder.build().with_placement(self.frame.origin, self.frame.voxel_size)?;
+        // A fit that ignored the SGGX matrices must not hand them on: its sigma_t means the
+        // isotropic extinction.
+        for (kind, data) in self.structure.extra_channels().iter().filter(|(k, _)| self.sggx.is_some() || !SGGX_CHANNELS.contains(k)) {
+            let values = (0..self.coordinates.len() as u32).map(|slot| data.at(slot)).collect();
+            grid.add_channel(*kind, values)?;
+        }
+        Ok(grid)
+    }
+}
+
+/// Loss and (with `grad`) gradient contributions of up to [`LANES`] non-exponential segments
+/// in one SIMD packet.
+fn run_packet<S: Stencil>(
+    params: &Params,
+    segments: &[&[S]],
+    references: &[f64],
+    inv_voxel: f64,
+    grad: bool,
+    states: &mut Vec<[f32; LANES]>,
+    out: &mut Partial,
+) {
+    let lanes: [&[S]; LANES] = core::array::from_fn(|k| segments.get(k).copied().unwrap_or(&[]));
+    let n = segments.len().min(LANES);
+    let t = transmittance_x8(params, &lanes[..n], inv_voxel, states);
+    let mut d_t = [0.0f64; LANES];
+    for (k, &t_ref) in references.iter().enumerate().take(n) {
+        out.loss += (t[k] - t_ref).abs();
+        d_t[k] = l1_slope(t[k], t_ref);
+    }
+    if grad {
+        out.fallbacks += u64::from(backward_x8(params, &lanes[..n], inv_voxel, &d_t, states, &mut out.contributions).count_ones());
+    }
+}
+
+/// Fisher-Yates.
+fn shuffle(v: &mut [u32], r: &mut nonexp_core::rng::SplitMix64) {
+    for i in (1..v.len()).rev() {
+        let j = (r.next_u64() % (i as u64 + 1)) as usize;
+        v.swap(i, j);
+    }
+}
+

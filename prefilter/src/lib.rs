@@ -1,0 +1,31 @@
+//! Prefiltering triangle scenes into sparse non-exponential volumes (DESIGN.md §2).
+//!
+//! The pipeline, each step a module: procedural test scenes ([`scene`]), OBJ/MTL meshes and
+//! BVH ray casting ([`mesh`]), binary surface voxelization with the initial extinction, albedo
+//! and SGGX matrices ([`voxelize`]), and the fit of `sigma_t` and `gamma` per voxel to the
+//! mesh's transmittance ([`fit`]); [`pipeline`] runs them all in memory. Long steps report
+//! progress through callbacks, and every failure is an [`Error`] that says whether the input
+//! or the pipeline was at fault.
+//!
+//! ```
+//! use nonexp_prefilter::{fit::{FitOptions, Problem}, mesh::RayCaster, pipeline, scene, voxelize};
+//! let mesh = pipeline::mesh_of(&scene::generate("plane", 1)?);
+//! let caster = RayCaster::new(&mesh)?;
+//! let placement = voxelize::placement(mesh.bounds(), 8);
+//! let grid = voxelize::voxelize(&mesh, &caster, &placement, &Default::default(), |_| {})?;
+//! let options = FitOptions { epochs: 2, heldout_segments: 256, ..FitOptions::default() };
+//! let report = Problem::new(&grid, &caster).fit(&options, |_epoch, _loss| {});
+//! assert!(report.heldout_l1 <= report.initial_heldout_l1);
+//! # Ok::<(), nonexp_prefilter::Error>(())
+//! ```
+#![forbid(unsafe_code)]
+
+pub mod error;
+pub mod fit;
+pub mod mesh;
+pub mod pipeline;
+pub mod scene;
+mod vec3;
+pub mod voxelize;
+
+pub use error::{Error, Result};

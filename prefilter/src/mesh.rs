@@ -1,0 +1,226 @@
+//! Triangle scenes: loading any Wavefront OBJ and casting rays against it.
+//!
+//! The triangles are the ground truth the prefiltering pipeline fits a volume to: voxelization
+//! asks which voxels they touch and which colour a ray sees, fitting asks whether a segment is
+//! blocked. OBJ parsing is `tobj`'s and the BVH is `obvhs`'s (a compressed 8-wide BVH with SIMD
+//! traversal); this module only adapts both to what the pipeline asks.
+
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+use crate::error::{Error, Result};
+use glam::Vec3A;
+use obvhs::cwbvh::builder::build_cwbvh_from_tris;
+use obvhs::cwbvh::CwBvh;
+use obvhs::ray::{Ray, RayHit};
+use obvhs::triangle::Triangle;
+use obvhs::BvhBuildParams;
+
+
+/// Diffuse colour of faces without a material (or whose `.mtl` is missing).
+pub const DEFAULT_COLOUR: [f32; 3] = [0.8, 0.8, 0.8];
+
+/// A triangle soup with one diffuse colour per triangle.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Mesh {
+    pub triangles: Vec<[[f32; 3]; 3]>,
+    /// Linear RGB diffuse reflectance (`Kd`) of each triangle.
+    pub colours: Vec<[f32; 3]>,
+}
+
+/// The material libraries (`mtllib`) an OBJ file names that exist, resolved as the loader
+/// resolves them (beside the OBJ): inputs too, so outputs must not overwrite them.
+pub fn material_libraries(obj: &Path) -> Vec<PathBuf> {
+    let Ok(text) = std::fs::read(obj) else { return Vec::new() };
+    let dir = obj.parent().unwrap_or(Path::new(""));
+    let mut out = Vec::new();
+    for line in text.split(|&b| b == b'\n') {
+        let line = String::from_utf8_lossy(line);
+        let mut words = line.split_whitespace();
+        if words.next() == Some("mtllib") {
+            for name in words {
+                let path = dir.join(name);
+                if path.is_file() && !out.contains(&path) {
+                    out.push(path);
+                }
+            }
+        }
+    }
+    out
+}
+
+impl Mesh {
+    /// Reads an OBJ file (polygons are triangulated; a missing or broken `.mtl` leaves faces at
+    /// [`DEFAULT_COLOUR`], with a warning on stderr). Errors name the file and what is wrong.
+    pub fn load(path: &Path) -> Result<Mesh> {
+        if !path.is_file() {
+            return Err(Error::Input(format!("mesh {}: no such file", path.display())).into());
+        }
+        let options = tobj::LoadOptions { triangulate: true, single_index: false, ..Default::default() };
+        let (models, materials) = tobj::load_obj(path, &options)
+            .map_err(|e| Error::Input(format!("mesh {}: not a readable OBJ file ({e})", path.display())))?;
+        let materials = match materials {
+            Ok(m) => m,
+            Err(e) => {
+                if models.iter().any(|m| m.mesh.material_id.is_some()) {
+                    eprintln!("warning: {}: materials not loaded ({e}); using grey", path.display());
+                }
+                Vec::new()
+            }
+        };
+        let mut mesh = Mesh::default();
+        for model in &models {
+            let m = &model.mesh;
+            let colour = m
+                .material_id
+                .and_then(|id| materials.get(id))
+                .and_then(|mat| mat.diffuse)
+                .map_or(DEFAULT_COLOUR, |kd| kd.map(|c| if c.is_finite() { c.clamp(0.0, 1.0) } else { 0.0 }));
+            for tri in m.indices.chunks_exact(3) {
+                let mut corners = [[0.0f32; 3]; 3];
+                for (corner, &index) in corners.iter_mut().zip(tri) {
+                    let base = index as usize * 3;
+                    let p = m.positions.get(base..base + 3).ok_or_else(|| {
+                        Error::Input(format!("mesh {}: face refers to missing vertex {index}", path.display()))
+                    })?;
+                    *corner = [p[0], p[1], p[2]];
+                }
+                if corners.iter().flatten().any(|c| !c.is_finite()) {
+                    return Err(Error::Input(format!(
+                        "mesh {}: object '{}' has a non-finite vertex coordinate",
+                        path.display(),
+                        model.name
+                    )));
+                }
+                mesh.triangles.push(corners);
+                mesh.colours.push(colour);
+            }
+        }
+        if mesh.triangles.is_empty() {
+            return Err(Error::Input(format!("mesh {}: no triangles", path.display())).into());
+        }
+        Ok(mesh)
+    }
+
+    /// Axis-aligned bounds `(min, max)` of all vertices.
+    pub fn bounds(&self) -> ([f32; 3], [f32; 3]) {
+        let mut lo = [f32::INFINITY; 3];
+        let mut hi = [f32::NEG_INFINITY; 3];
+        for p in self.triangles.iter().flatten() {
+            for a in 0..3 {
+                lo[a] = lo[a].min(p[a]);
+                hi[a] = hi[a].max(p[a]);
+            }
+        }
+        (lo, hi)
+    }
+}
+
+/// Ray queries against a [`Mesh`] through a BVH. Shared by all threads (queries take `&self`).
+pub struct RayCaster {
+    bvh: CwBvh,
+    triangles: Vec<Triangle>,
+}
+
+fn v3(p: [f32; 3]) -> Vec3A {
+    Vec3A::from_array(p)
+}
+
+impl RayCaster {
+    /// Builds the BVH (a fraction of a second per million triangles).
+    pub fn new(mesh: &Mesh) -> Result<RayCaster> {
+        if mesh.triangles.is_empty() {
+            return Err(Error::Internal(format!("cannot cast rays against an empty mesh")));
+        }
+        let triangles: Vec<Triangle> =
+            mesh.triangles.iter().map(|t| Triangle { v0: v3(t[0]), v1: v3(t[1]), v2: v3(t[2]) }).collect();
+        let bvh = build_cwbvh_from_tris(&triangles, BvhBuildParams::medium_build(), &mut Duration::default());
+        Ok(RayCaster { bvh, triangles })
+    }
+
+    fn triangle(&self, bvh_index: usize) -> Option<&Triangle> {
+        let id = *self.bvh.primitive_indices.get(bvh_index)?;
+        self.triangles.get(id as usize)
+    }
+
+    /// True if some triangle crosses the segment from `p0` to `p1` (endpoints excluded up to
+    /// float rounding). A zero-length or non-finite segment is never blocked.
+    pub fn segment_blocked(&self, p0: [f32; 3], p1: [f32; 3]) -> bool {
+        let d = v3(p1) - v3(p0);
+        let len = d.length();
+        if !(len > 0.0 && len.is_finite() && p0.iter().all(|c| c.is_finite())) {
+            return false;
+        }
+        let ray = Ray::new(v3(p0), d / len, 0.0, len);
+        !self.bvh.ray_traverse_miss(ray, |r, id| self.triangle(id).map_or(f32::INFINITY, |t| t.intersect(r)))
+    }
+
+    /// The nearest triangle along the ray `origin + t dir` (`dir` need not be unit length; `t`
+    /// is in its units) for `t` in `[0, t_max)`: `(t, triangle index)`.
+    pub fn first_hit(&self, origin: [f32; 3], dir: [f32; 3], t_max: f32) -> Option<(f32, u32)> {
+        let d = v3(dir);
+        if !(d.length_squared() > 0.0 && d.is_finite() && origin.iter().all(|c| c.is_finite()) && t_max > 0.0) {
+            return None;
+        }
+        let ray = Ray::new(v3(origin), d, 0.0, t_max);
+        let mut hit = RayHit::none();
+        if self.bvh.ray_traverse(ray, &mut hit, |r, id| self.triangle(id).map_or(f32::INFINITY, |t| t.intersect(r))) {
+            let id = *self.bvh.primitive_indices.get(hit.primitive_id as usize)?;
+            Some((hit.t, id))
+        } else {
+            None
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn square(z: f32) -> Mesh {
+        Mesh {
+            triangles: vec![
+                [[0.0, 0.0, z], [1.0, 0.0, z], [1.0, 1.0, z]],
+                [[0.0, 0.0, z], [1.0, 1.0, z], [0.0, 1.0, z]],
+            ],
+            colours: vec![DEFAULT_COLOUR; 2],
+        }
+    }
+
+    #[test]
+    fn segments_through_a_square_are_blocked_and_beside_it_are_not() -> crate::error::TestResult {
+        let caster = RayCaster::new(&square(0.5))?;
+        assert!(caster.segment_blocked([0.3, 0.6, 0.0], [0.4, 0.5, 1.0]));
+        assert!(!caster.segment_blocked([0.3, 0.6, 0.0], [0.3, 0.6, 0.4]), "ends before the plane");
+        assert!(!caster.segment_blocked([1.3, 0.6, 0.0], [1.3, 0.6, 1.0]), "passes beside");
+        assert!(!caster.segment_blocked([0.3, 0.6, 0.0], [0.3, 0.6, 0.0]), "zero length");
+        assert!(!caster.segment_blocked([f32::NAN, 0.6, 0.0], [0.3, 0.6, 1.0]));
+        let (t, id) = caster.first_hit([0.2, 0.7, 0.0], [0.0, 0.0, 2.0], 10.0).ok_or_else(|| format!("miss"))?;
+        assert!((t - 0.25).abs() < 1e-6, "t = {t} in units of |dir| = 2");
+        assert_eq!(id, 1);
+        assert!(caster.first_hit([0.2, 0.7, 0.0], [0.0, 0.0, 1.0], 0.4).is_none());
+        Ok(())
+    }
+
+    #[test]
+    fn loads_obj_with_and_without_materials_and_rejects_bad_files() -> crate::error::TestResult {
+        let dir = tempfile::tempdir()?;
+        let obj = dir.path().join("a.obj");
+        std::fs::write(dir.path().join("a.mtl"), "newmtl red\nKd 1 0 0\n")?;
+        std::fs::write(&obj, "mtllib a.mtl\nv 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nusemtl red\nf 1 2 3 4\n")?;
+        let mesh = Mesh::load(&obj)?;
+        assert_eq!(mesh.triangles.len(), 2, "quad triangulated");
+        assert_eq!(mesh.colours, vec![[1.0, 0.0, 0.0]; 2]);
+        assert_eq!(mesh.bounds(), ([0.0; 3], [1.0, 1.0, 0.0]));
+        let plain = dir.path().join("b.obj");
+        std::fs::write(&plain, "v 0 0 0\nv 1 0 0\nv 1 1 0\nf 1 2 3\n")?;
+        assert_eq!(Mesh::load(&plain)?.colours, vec![DEFAULT_COLOUR]);
+        let empty = dir.path().join("c.obj");
+        std::fs::write(&empty, "v 0 0 0\n")?;
+        let err = format!("{:#}", Mesh::load(&empty).err().ok_or_else(|| format!("accepted"))?);
+        assert!(err.contains("no triangles"), "{err}");
+        let missing = format!("{:#}", Mesh::load(&dir.path().join("none.obj")).err().ok_or_else(|| format!("accepted"))?);
+        assert!(missing.contains("no such file"), "{missing}");
+        Ok(())
+    }
+}

@@ -1,0 +1,137 @@
+//! Pinhole camera rays as segments, in the order packets want them.
+//!
+//! The default camera and the ray formula are the OpenVDB peer's (`make_case.py`, the
+//! 400 x 250 camera), in `f64` rounded once to `f32`, so the segments match the peer's data.
+
+use glam::DVec3;
+
+use crate::segment::Segment;
+
+/// A pinhole camera: segments from the eye through pixel centres.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Camera {
+    pub eye: [f64; 3],
+    pub target: [f64; 3],
+    pub up: [f64; 3],
+    /// Vertical field of view, degrees.
+    pub vfov_degrees: f64,
+    /// Segment length (world units).
+    pub length: f64,
+}
+
+impl Default for Camera {
+    /// The peer's camera: eye (1.75, 1.3, -0.95) looking at the cube's centre, 24 degrees
+    /// vertical field of view, segments of length 4.
+    fn default() -> Self {
+        Camera { eye: [1.75, 1.3, -0.95], target: [0.5, 0.5, 0.5], up: [0.0, 1.0, 0.0], vfov_degrees: 24.0, length: 4.0 }
+    }
+}
+
+/// `a / |a|` by division (a reciprocal would round the peer's rays differently).
+fn unit(a: DVec3) -> DVec3 {
+    a / a.length()
+}
+
+/// Why a camera cannot make rays.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum CameraError {
+    /// The vertical field of view (degrees) is not in `(0, 180)`.
+    FieldOfView(f64),
+    /// The segment length is not positive and finite.
+    Length(f64),
+    /// The eye and the target are the same point.
+    EyeAtTarget,
+    /// `up` is zero or parallel to the viewing direction.
+    Up,
+}
+
+impl core::fmt::Display for CameraError {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        match self {
+            CameraError::FieldOfView(v) => write!(f, "field of view {v}: must be in (0, 180) degrees"),
+            CameraError::Length(l) => write!(f, "segment length {l}: must be positive and finite"),
+            CameraError::EyeAtTarget => f.write_str("the eye and the target are the same point"),
+            CameraError::Up => f.write_str("the up direction is zero or parallel to the viewing direction"),
+        }
+    }
+}
+
+impl std::error::Error for CameraError {}
+
+impl Camera {
+    /// The default view moved and scaled onto the cube `origin + [0, edge]^3`: the eye at
+    /// `origin + (1.75, 1.3, -0.95) edge`, looking at the centre, segments long enough to leave
+    /// the cube ([`reach`](Self::reach)).
+    #[must_use]
+    pub fn framing(origin: [f64; 3], edge: f64) -> Camera {
+        let d = Camera::default();
+        let mut camera = Camera {
+            eye: core::array::from_fn(|a| origin[a] + d.eye[a] * edge),
+            target: core::array::from_fn(|a| origin[a] + 0.5 * edge),
+            ..d
+        };
+        camera.length = camera.reach(edge);
+        camera
+    }
+
+    /// A segment length for a cube of side `edge` around the target: 4 edges (the default
+    /// camera's length, scaled), and never shorter than the distance to the target plus the
+    /// cube's diagonal, so that every ray leaves the cube.
+    #[must_use]
+    pub fn reach(&self, edge: f64) -> f64 {
+        let dist = (DVec3::from_array(self.target) - DVec3::from_array(self.eye)).length();
+        (Camera::default().length * edge).max(dist + edge * 3f64.sqrt())
+    }
+
+    /// Checks that the camera can make rays.
+    ///
+    /// # Errors
+    /// The first problem found, as a [`CameraError`].
+    pub fn validate(&self) -> Result<(), CameraError> {
+        if !(self.vfov_degrees > 0.0 && self.vfov_degrees < 180.0) {
+            return Err(CameraError::FieldOfView(self.vfov_degrees));
+        }
+        if !(self.length > 0.0 && self.length.is_finite()) {
+            return Err(CameraError::Length(self.length));
+        }
+        let fwd = DVec3::from_array(self.target) - DVec3::from_array(self.eye);
+        if !(fwd.length() > 0.0) {
+            return Err(CameraError::EyeAtTarget);
+        }
+        let up = DVec3::from_array(self.up);
+        let side = unit(fwd).cross(up);
+        if !(up.length() > 0.0 && side.length() > 1e-9 * up.length()) {
+            return Err(CameraError::Up);
+        }
+        Ok(())
+    }
+
+    /// The segments of image row `row` (of `height`, top row 0), left to right, appended to
+    /// `out`: a band of rows needs no full-image segment array.
+    pub fn row_segments(&self, width: u32, height: u32, row: u32, out: &mut Vec<Segment>) {
+        let eye = DVec3::from_array(self.eye);
+        let fwd = unit(DVec3::from_array(self.target) - eye);
+        let right = unit(fwd.cross(DVec3::from_array(self.up)));
+        let upv = right.cross(fwd);
+        let th = (self.vfov_degrees.to_radians() / 2.0).tan();
+        let (w, h) = (f64::from(width), f64::from(height));
+        let py = (1.0 - (f64::from(row) + 0.5) / h * 2.0) * th;
+        for col in 0..width {
+            let px = ((f64::from(col) + 0.5) / w * 2.0 - 1.0) * th * w / h;
+            let d = unit(fwd + px * right + py * upv);
+            let end = eye + self.length * d;
+            out.push(Segment::new(eye.as_vec3().to_array(), end.as_vec3().to_array()));
+        }
+    }
+
+    /// `width x height` camera segments, row-major from the top-left pixel (so consecutive
+    /// segments, and the packets of eight made from them, are neighbouring pixels of one row).
+    #[must_use]
+    pub fn segments(&self, width: u32, height: u32) -> Vec<Segment> {
+        let mut out = Vec::with_capacity(width as usize * height as usize);
+        for row in 0..height {
+            self.row_segments(width, height, row, &mut out);
+        }
+        out
+    }
+}

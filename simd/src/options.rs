@@ -1,0 +1,83 @@
+//! What a march computes, and how a batch of segments is spread over lanes and threads.
+
+/// How the segment is integrated.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Mode {
+    /// Voxel DDA with exact segment lengths (nearest-neighbour field).
+    Exact,
+    /// Fixed steps of this many voxel lengths, trilinear samples at step midpoints.
+    FixedStep(f32),
+}
+
+/// Where the segments of a batch run: the calling thread, or the current `rayon` pool (the
+/// global one, or the one the call is made from inside, e.g. in `ThreadPool::install`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Threads {
+    Pool,
+    One,
+}
+
+/// How the segments of a batch are marched: eight per packet, or one at a time on the scalar
+/// reference path (for comparisons; the results agree within a few ulp).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Lanes {
+    Packets,
+    Scalar,
+}
+
+/// Options shared by every marcher. `threads` and `lanes` only matter to the batch functions
+/// (`transmittance_many`, `sample_many`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MarchOptions {
+    pub mode: Mode,
+    /// Beer-Lambert instead of the non-exponential model (`gamma` ignored).
+    pub exponential: bool,
+    /// In [`Mode::FixedStep`], jump over brick cells where every sample is zero. Skipping is
+    /// exact; turning it off exists to show that in tests.
+    pub skip_empty: bool,
+    pub threads: Threads,
+    pub lanes: Lanes,
+}
+
+impl Default for MarchOptions {
+    fn default() -> Self {
+        MarchOptions::exact()
+    }
+}
+
+impl MarchOptions {
+    /// Exact DDA, non-exponential, packets across the current pool.
+    #[must_use]
+    pub const fn exact() -> Self {
+        MarchOptions { mode: Mode::Exact, exponential: false, skip_empty: true, threads: Threads::Pool, lanes: Lanes::Packets }
+    }
+    /// Fixed-step trilinear marching with steps of `step` voxel lengths, non-exponential.
+    #[must_use]
+    pub const fn fixed_step(step: f32) -> Self {
+        MarchOptions { mode: Mode::FixedStep(step), ..MarchOptions::exact() }
+    }
+    /// The same options in exponential mode.
+    #[must_use]
+    pub const fn exponential(mut self) -> Self {
+        self.exponential = true;
+        self
+    }
+    /// The same options with batches on the calling thread only.
+    #[must_use]
+    pub const fn one_thread(mut self) -> Self {
+        self.threads = Threads::One;
+        self
+    }
+    /// The same options with batches on the scalar reference path.
+    #[must_use]
+    pub const fn scalar(mut self) -> Self {
+        self.lanes = Lanes::Scalar;
+        self
+    }
+    /// The same options without empty-space skipping in fixed-step mode.
+    #[must_use]
+    pub const fn without_skipping(mut self) -> Self {
+        self.skip_empty = false;
+        self
+    }
+}
