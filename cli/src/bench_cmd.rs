@@ -3,33 +3,23 @@
 //! files (to put next to the OpenVDB peer's numbers on the same data).
 
 use std::fs::File;
-use std::hint::black_box;
 use std::io::BufReader;
 use std::path::PathBuf;
 use std::time::Instant;
 
 use anyhow::{Context, Result};
 use clap::Args;
-use nonexp_simd::counters::Counts;
-use nonexp_grid::SparseGrid;
-use nonexp_simd::march::{
-    count_many, transmittance_many,
-    MarchOptions,
-};
-use nonexp_grid::fixtures::random_grid;
-use nonexp_simd::fixtures::random_segments;
-use nonexp_grid::fixtures::shell;
-use nonexp_simd::camera::Camera;
+use nonexp_measure::cpu::Features;
+use nonexp_measure::files::{self, Throughput};
+use nonexp_measure::headline::{self, Comparison, Settings, Timed};
+use nonexp_simd::march::MarchOptions;
 use nonexp_simd::Segment;
-use rayon::prelude::*;
 use serde_json::{json, Map, Value};
 
 use crate::csv_filter::{for_each_row, parse_fields, RowError};
 use crate::error::UsageError;
 use crate::grid_input;
-use crate::measure::Method;
-use nonexp_simd::fixtures::oracle;
-use crate::sweep::Rng;
+use crate::progress::Progress;
 
 pub const LONG_ABOUT: &str = "\
 Measure the headline speed ratios side by side in one run (a release build; takes about 10-30 s \
@@ -98,442 +88,121 @@ pub struct BenchArgs {
     pub threads: u32,
 }
 
-fn median(v: &[f64]) -> f64 {
-    let mut s = v.to_vec();
-    s.sort_by(f64::total_cmp);
-    match s.len() {
-        0 => f64::NAN,
-        n if n % 2 == 1 => s[n / 2],
-        n => 0.5 * (s[n / 2 - 1] + s[n / 2]),
-    }
-}
-
-fn min(v: &[f64]) -> f64 {
-    v.iter().copied().fold(f64::INFINITY, f64::min)
-}
-
-/// One timed variant: a pass returns a checksum so the work cannot be optimised away.
-struct Variant<'a> {
-    name: &'static str,
-    pass: Box<dyn FnMut() -> f64 + 'a>,
-    /// Run one untimed pass right before each timed one (steady state: threads and CPUs busy).
-    warm: bool,
-    times: Vec<f64>,
-}
-
-impl<'a> Variant<'a> {
-    fn new(name: &'static str, pass: impl FnMut() -> f64 + 'a) -> Self {
-        Variant {
-            name,
-            pass: Box::new(pass),
-            warm: false,
-            times: Vec::new(),
-        }
-    }
-    fn warm(mut self) -> Self {
-        self.warm = true;
-        self
-    }
-    fn median(&self) -> f64 {
-        median(&self.times)
-    }
-}
-
-/// One warm-up pass each, then `passes` rounds of A B A B ...
-fn alternate(variants: &mut [Variant<'_>], passes: u32) {
-    for v in variants.iter_mut() {
-        black_box((v.pass)());
-    }
-    for _ in 0..passes {
-        for v in variants.iter_mut() {
-            if v.warm {
-                black_box((v.pass)());
-            }
-            let t0 = Instant::now();
-            black_box((v.pass)());
-            v.times.push(t0.elapsed().as_secs_f64());
-        }
-    }
-}
-
-fn checksum(t: &[f32]) -> f64 {
-    t.iter().map(|&x| f64::from(x)).sum()
-}
-
-fn one_pool(threads: usize) -> Result<rayon::ThreadPool> {
-    rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build()
-        .map_err(|e| anyhow::anyhow!("cannot start a pool of {threads} threads: {e}"))
-}
-
-/// The JSON of one variant on `segments` items with `steps` voxel steps per pass.
-fn variant_json(v: &Variant<'_>, items: usize, steps: Option<u64>, per: &str) -> Value {
-    let m = v.median();
+/// The JSON of one variant over `items` items (`per` names them) with `steps` voxel steps per pass.
+fn timed_json(t: &Timed, items: usize, steps: Option<u64>, per: &str) -> Map<String, Value> {
     let mut o = Map::new();
-    o.insert("median_pass_s".into(), json!(m));
-    o.insert("best_pass_s".into(), json!(min(&v.times)));
-    o.insert(format!("{per}_per_s"), json!(items as f64 / m));
+    o.insert("median_pass_s".into(), json!(t.median));
+    o.insert("best_pass_s".into(), json!(t.best));
+    o.insert(format!("{per}_per_s"), json!(items as f64 / t.median));
     if let Some(s) = steps {
-        o.insert("voxel_steps_per_s".into(), json!(s as f64 / m));
+        o.insert("voxel_steps_per_s".into(), json!(s as f64 / t.median));
     }
-    o.insert("times_s".into(), json!(v.times));
-    Value::Object(o)
+    o.insert("times_s".into(), json!(t.times));
+    o
 }
 
-/// A ray-set comparison: its variants, the counts and a description.
-struct Case {
-    key: &'static str,
-    description: String,
-    segments: usize,
-    counts: Counts,
-    /// (variant name, median s, segments/s, voxel steps/s, JSON)
-    variants: Vec<(&'static str, f64, Value)>,
-    /// median(second variant) / median(first variant).
-    ratio: f64,
-    /// The same from the best (fastest) pass of each: less sensitive to other load.
-    ratio_best: f64,
-}
-
-fn case(
-    key: &'static str,
-    description: String,
-    grid: &SparseGrid,
-    segs: &[Segment],
-    options: &MarchOptions,
-    variants: &mut [Variant<'_>],
-    passes: u32,
-) -> Case {
-    let counts = count_many(grid, segs, options);
-    alternate(variants, passes);
-    let (ratio, ratio_best) = match variants {
-        [a, b, ..] => (b.median() / a.median(), min(&b.times) / min(&a.times)),
-        _ => (f64::NAN, f64::NAN),
-    };
-    Case {
-        key,
-        description,
-        segments: segs.len(),
-        counts,
-        variants: variants
-            .iter()
-            .map(|v| {
-                (
-                    v.name,
-                    v.median(),
-                    variant_json(v, segs.len(), Some(counts.voxel_steps), "segments"),
-                )
-            })
-            .collect(),
-        ratio,
-        ratio_best,
-    }
+fn features_json(f: &Features) -> Value {
+    Value::Object(f.list().iter().map(|(k, v)| ((*k).to_string(), json!(v))).collect())
 }
 
 fn cpu_json() -> Value {
-    #[cfg(any(target_arch = "x86", target_arch = "x86_64"))]
-    let detected = json!({
-        "avx2": std::arch::is_x86_feature_detected!("avx2"),
-        "fma": std::arch::is_x86_feature_detected!("fma"),
-        "avx512f": std::arch::is_x86_feature_detected!("avx512f"),
-    });
-    #[cfg(not(any(target_arch = "x86", target_arch = "x86_64")))]
-    let detected = json!({});
     json!({
         "arch": std::env::consts::ARCH,
-        "detected": detected,
-        "compiled": {
-            "avx2": cfg!(target_feature = "avx2"),
-            "fma": cfg!(target_feature = "fma"),
-            "avx512f": cfg!(target_feature = "avx512f"),
-        },
+        "detected": Features::detected().map_or(json!({}), |f| features_json(&f)),
+        "compiled": features_json(&Features::compiled()),
     })
 }
 
-fn cpu_line(v: &Value) -> String {
-    let list = |o: &Value| {
-        o.as_object().map_or(String::new(), |m| {
-            m.iter()
-                .map(|(k, v)| {
-                    format!(
-                        "{k}={}",
-                        if v.as_bool() == Some(true) {
-                            "yes"
-                        } else {
-                            "no"
-                        }
-                    )
-                })
-                .collect::<Vec<_>>()
-                .join(" ")
+fn cpu_line() -> String {
+    let list = |f: Option<Features>| {
+        f.map_or(String::new(), |f| {
+            f.list().iter().map(|(k, v)| format!("{k}={}", if *v { "yes" } else { "no" })).collect::<Vec<_>>().join(" ")
         })
     };
-    format!(
-        "detected {}; compiled in {}",
-        list(&v["detected"]),
-        list(&v["compiled"])
-    )
+    format!("detected {}; compiled in {}", list(Features::detected()), list(Some(Features::compiled())))
 }
 
-/// Inputs of the inverse comparison: `y` half log-uniform in [1e-6, 1], half uniform in (0, 1];
-/// `gamma` uniform in [0, 1].
-fn inverse_inputs(n: usize) -> (Vec<f32>, Vec<f32>) {
-    let mut rng = Rng::new(11);
-    let mut y = Vec::with_capacity(n);
-    let mut g = Vec::with_capacity(n);
-    for i in 0..n {
-        let yi = if i % 2 == 0 {
-            10f64.powf(-6.0 * rng.uniform())
-        } else {
-            1.0 - rng.uniform()
-        };
-        y.push((yi as f32).clamp(f32::MIN_POSITIVE, 1.0));
-        g.push(rng.uniform() as f32);
+fn available_parallelism() -> usize {
+    std::thread::available_parallelism().map_or(0, std::num::NonZeroUsize::get)
+}
+
+fn comparison_json(c: &Comparison, passes: u32) -> Value {
+    let per = if c.counts.is_some() { "segments" } else { "evals" };
+    let steps = c.counts.map(|k| k.voxel_steps);
+    let variants: Map<String, Value> =
+        c.variants.iter().map(|t| (t.name.to_string(), Value::Object(timed_json(t, c.items, steps, per)))).collect();
+    match c.counts {
+        Some(k) => json!({
+            "description": c.description,
+            "segments": c.items,
+            "voxel_steps_per_pass": k.voxel_steps,
+            "brick_steps_per_pass": k.brick_steps,
+            "occupied_voxels_read_per_pass": k.occupied_voxels,
+            "payload_bytes_per_pass": k.payload_bytes,
+            "variants": Value::Object(variants),
+        }),
+        None => json!({
+            "description": c.description,
+            "inputs": c.items,
+            "passes": passes,
+            "variants": Value::Object(variants),
+        }),
     }
-    (y, g)
 }
 
 fn run_headline(args: &BenchArgs) -> Result<()> {
     let start = Instant::now();
     let quick = args.quick;
     let passes = args.repeat.unwrap_or(if quick { 3 } else { 21 });
-    let (n_shell, (cw, ch), n_random, n_inverse) = if quick {
-        (32, (40, 25), 2000, 4096)
-    } else {
-        (128, (400, 250), 100_000, 65_536)
-    };
-    let shell_grid = shell(n_shell);
-    let grid24 = random_grid(24, 0.4, 7);
-    let cam = Camera::default().segments(cw, ch);
-    let rand_shell = random_segments(n_random, 1);
-    let rand24 = random_segments(n_random, 2);
-    let exact = MarchOptions::exact();
-    let exp = MarchOptions::exact().exponential();
-    let pool1 = one_pool(1)?;
-    let pool2 = one_pool(2)?;
-
-    let packet_scalar = |key, desc: String, grid: &SparseGrid, segs: &[Segment]| {
-        let mut v = [
-            Variant::new("packet", || {
-                checksum(&transmittance_many(grid, segs, &exact.one_thread()))
-            }),
-            Variant::new("scalar", || {
-                checksum(&transmittance_many(grid, segs, &exact.scalar().one_thread()))
-            }),
-        ];
-        case(key, desc, grid, segs, &exact, &mut v, passes)
-    };
-    let shell_name = format!("shell({n_shell})");
-    let mut cases = vec![
-        packet_scalar(
-            "packet_vs_scalar_coherent",
-            format!("{shell_name}, camera {cw}x{ch}, exact non-exp, 1 thread"),
-            &shell_grid,
-            &cam,
-        ),
-        packet_scalar(
-            "packet_vs_scalar_incoherent",
-            format!("{shell_name}, {n_random} random segments, exact non-exp, 1 thread"),
-            &shell_grid,
-            &rand_shell,
-        ),
-        packet_scalar(
-            "packet_vs_scalar_incoherent_random24",
-            format!("random_grid(24), {n_random} random segments, exact non-exp, 1 thread"),
-            &grid24,
-            &rand24,
-        ),
-    ];
-    let nonexp_exp = |key, desc: String, grid: &SparseGrid, segs: &[Segment]| {
-        let mut v = [
-            Variant::new("exp", || {
-                checksum(&transmittance_many(grid, segs, &exp.one_thread()))
-            }),
-            Variant::new("nonexp", || {
-                checksum(&transmittance_many(grid, segs, &exact.one_thread()))
-            }),
-        ];
-        case(key, desc, grid, segs, &exact, &mut v, passes)
-    };
-    cases.push(nonexp_exp(
-        "nonexp_vs_exp",
-        format!("{shell_name}, camera {cw}x{ch}, packet marcher, 1 thread"),
-        &shell_grid,
-        &cam,
-    ));
-    cases.push(nonexp_exp(
-        "nonexp_vs_exp_random24",
-        format!("random_grid(24), {n_random} random segments, packet marcher, 1 thread"),
-        &grid24,
-        &rand24,
-    ));
-    {
-        let (g, s) = (&shell_grid, &cam);
-        let mut v = [
-            Variant::new("2_threads", || {
-                checksum(&pool2.install(|| transmittance_many(g, s, &exact)))
-            }),
-            Variant::new("1_thread", || {
-                checksum(&pool1.install(|| transmittance_many(g, s, &exact)))
-            }),
-        ];
-        cases.push(case(
-            "cores_scaling",
-            format!(
-                "{shell_name}, camera {cw}x{ch}, transmittance_many, pools of 2 and 1 threads"
-            ),
-            g,
-            s,
-            &exact,
-            &mut v,
-            passes,
-        ));
-    }
-    // The inverse: ours against Newton-5 over the same arrays.
-    let (y, g) = inverse_inputs(n_inverse);
-    let mut out_a = vec![0.0f32; n_inverse];
-    let mut out_b = vec![0.0f32; n_inverse];
-    let inv_passes = passes.max(5) * 2;
-    let mut inv = [
-        Variant::new("ours", || {
-            Method::Ours.eval_into(black_box(&y), black_box(&g), &mut out_a);
-            checksum(&out_a)
-        }),
-        Variant::new("newton5", || {
-            Method::Newton(5).eval_into(black_box(&y), black_box(&g), &mut out_b);
-            checksum(&out_b)
-        }),
-    ];
-    alternate(&mut inv, inv_passes);
-    let inverse_ratio = inv[1].median() / inv[0].median();
-
-    let cpu = cpu_json();
+    let mut progress = Progress::new(7, "comparisons");
+    let h = headline::measure(Settings { quick, passes }, |_, _| progress.step(1, "comparisons")).map_err(anyhow::Error::msg)?;
+    progress.finish();
     let elapsed = start.elapsed().as_secs_f64();
     let mut root = Map::new();
-    for c in &cases {
-        root.insert(c.key.into(), json!(c.ratio));
+    for c in &h.comparisons {
+        root.insert(c.key.into(), json!(c.ratio()));
     }
-    root.insert("inverse_vs_newton5".into(), json!(inverse_ratio));
-    let mut best = Map::new();
-    for c in &cases {
-        best.insert(c.key.into(), json!(c.ratio_best));
-    }
-    best.insert(
-        "inverse_vs_newton5".into(),
-        json!(min(&inv[1].times) / min(&inv[0].times)),
-    );
+    let best: Map<String, Value> = h.comparisons.iter().map(|c| (c.key.to_string(), json!(c.ratio_best()))).collect();
     root.insert("best_pass_ratios".into(), Value::Object(best));
-    let mut detail = Map::new();
-    for c in &cases {
-        let mut variants = Map::new();
-        for (name, _, j) in &c.variants {
-            variants.insert((*name).into(), j.clone());
-        }
-        detail.insert(
-            c.key.into(),
-            json!({
-                "description": c.description,
-                "segments": c.segments,
-                "voxel_steps_per_pass": c.counts.voxel_steps,
-                "brick_steps_per_pass": c.counts.brick_steps,
-                "occupied_voxels_read_per_pass": c.counts.occupied_voxels,
-                "payload_bytes_per_pass": c.counts.payload_bytes,
-                "variants": Value::Object(variants),
-            }),
-        );
-    }
-    let mut inv_variants = Map::new();
-    for v in &inv {
-        inv_variants.insert(v.name.into(), variant_json(v, n_inverse, None, "evals"));
-    }
-    detail.insert(
-        "inverse_vs_newton5".into(),
-        json!({
-            "description": "scalar f32 inverse, ours vs Newton-5, y half log-uniform [1e-6,1] half uniform, gamma uniform, 1 thread",
-            "inputs": n_inverse,
-            "passes": inv_passes,
-            "variants": Value::Object(inv_variants),
-        }),
-    );
-    root.insert("details".into(), Value::Object(detail));
-    root.insert("cpu".into(), cpu.clone());
-    root.insert(
-        "threads_global_pool".into(),
-        json!(rayon::current_num_threads()),
-    );
-    root.insert(
-        "available_parallelism".into(),
-        json!(std::thread::available_parallelism().map_or(0, std::num::NonZeroUsize::get)),
-    );
+    let details: Map<String, Value> =
+        h.comparisons.iter().map(|c| (c.key.to_string(), comparison_json(c, h.inverse_passes))).collect();
+    root.insert("details".into(), Value::Object(details));
+    root.insert("cpu".into(), cpu_json());
+    root.insert("threads_global_pool".into(), json!(rayon::current_num_threads()));
+    root.insert("available_parallelism".into(), json!(available_parallelism()));
     root.insert("passes".into(), json!(passes));
     root.insert("quick".into(), json!(quick));
     root.insert("elapsed_s".into(), json!(elapsed));
-
     if args.json {
         say!("{}", Value::Object(root));
         return Ok(());
     }
-    say!(
-        "nonexp bench: ratios of median pass times, {passes} alternating passes per variant{}",
-        if quick {
-            " (--quick: tiny workloads, not meaningful)"
-        } else {
-            ""
-        }
-    );
-    say!(
-        "{:<38} {:>7} {:>7}  {:<44} workload",
-        "comparison", "ratio", "(best)", "per variant (median)"
-    );
-    for c in &cases {
-        let parts: Vec<String> = c
-            .variants
-            .iter()
-            .map(|(name, m, _)| format!("{name} {:.2} Mseg/s", c.segments as f64 / m / 1e6))
-            .collect();
-        say!(
-            "{:<38} {:>6.2}x {:>6.2}x  {:<44} {}",
-            c.key,
-            c.ratio,
-            c.ratio_best,
-            parts.join(", "),
-            c.description
-        );
+    let note = if quick { " (--quick: tiny workloads, not meaningful)" } else { "" };
+    say!("nonexp bench: ratios of median pass times, {passes} alternating passes per variant{note}");
+    say!("{:<38} {:>7} {:>7}  {:<44} workload", "comparison", "ratio", "(best)", "per variant (median)");
+    for c in &h.comparisons {
+        let (unit, workload) = match c.counts {
+            Some(_) => ("Mseg/s", c.description.clone()),
+            None => ("Meval/s", format!("{} inputs, 1 thread", c.items)),
+        };
+        let parts: Vec<String> =
+            c.variants.iter().map(|t| format!("{} {:.2} {unit}", t.name, c.items as f64 / t.median / 1e6)).collect();
+        say!("{:<38} {:>6.2}x {:>6.2}x  {:<44} {}", c.key, c.ratio(), c.ratio_best(), parts.join(", "), workload);
     }
-    say!(
-        "{:<38} {:>6.2}x {:>6.2}x  {:<44} {} inputs, 1 thread",
-        "inverse_vs_newton5",
-        inverse_ratio,
-        min(&inv[1].times) / min(&inv[0].times),
-        format!(
-            "ours {:.1} Meval/s, newton5 {:.1} Meval/s",
-            n_inverse as f64 / inv[0].median() / 1e6,
-            n_inverse as f64 / inv[1].median() / 1e6
-        ),
-        n_inverse
-    );
     say!();
     say!("voxel steps per second (steps from count_many, untimed):");
-    for c in &cases {
-        let parts: Vec<String> = c
-            .variants
-            .iter()
-            .map(|(name, m, _)| format!("{name} {:.1} M", c.counts.voxel_steps as f64 / m / 1e6))
-            .collect();
-        say!(
-            "  {:<36} {} voxel + {} brick steps per pass: {}",
-            c.key,
-            c.counts.voxel_steps,
-            c.counts.brick_steps,
-            parts.join(", ")
-        );
+    for c in &h.comparisons {
+        let Some(k) = c.counts else { continue };
+        let parts: Vec<String> =
+            c.variants.iter().map(|t| format!("{} {:.1} M", t.name, k.voxel_steps as f64 / t.median / 1e6)).collect();
+        say!("  {:<36} {} voxel + {} brick steps per pass: {}", c.key, k.voxel_steps, k.brick_steps, parts.join(", "));
     }
     say!();
-    say!("cpu: {}", cpu_line(&cpu));
+    say!("cpu: {}", cpu_line());
     say!(
         "threads: global pool {}, available parallelism {}; measured in {elapsed:.1} s",
         rayon::current_num_threads(),
-        std::thread::available_parallelism().map_or(0, std::num::NonZeroUsize::get)
+        available_parallelism()
     );
     Ok(())
 }
@@ -572,83 +241,22 @@ fn read_segments(path: &std::path::Path) -> Result<Vec<Segment>> {
     }
 }
 
-fn run_files(
-    args: &BenchArgs,
-    grid_path: &std::path::Path,
-    seg_path: &std::path::Path,
-) -> Result<()> {
+fn run_files(args: &BenchArgs, grid_path: &std::path::Path, seg_path: &std::path::Path) -> Result<()> {
     let grid = grid_input::load(grid_path, "--grid")?;
     let segs = read_segments(seg_path)?;
     let passes = args.repeat.unwrap_or(if args.quick { 3 } else { 20 });
-    let options = if args.exp {
-        MarchOptions::exact().exponential()
-    } else {
-        MarchOptions::exact()
-    };
-    let threads = args.threads as usize;
-    let pool = one_pool(threads)?;
-    // Untimed: counts, the dense crossings, sum T and the packet/scalar agreement.
-    let counts = count_many(&grid, &segs, &options);
-    let crossed: u64 = segs
-        .par_iter()
-        .map_init(Vec::new, |scratch, s| {
-            let mut c = 0u64;
-            oracle::pieces(&grid, s, scratch, |_, _| c += 1);
-            c
-        })
-        .sum();
-    let packet = transmittance_many(&grid, &segs, &options.one_thread());
-    let scalar = transmittance_many(&grid, &segs, &options.scalar().one_thread());
-    let parallel = pool.install(|| transmittance_many(&grid, &segs, &options));
-    let max_diff = packet
-        .iter()
-        .zip(&scalar)
-        .map(|(a, b)| (a - b).abs())
-        .fold(0.0f32, f32::max);
-    let parallel_matches = parallel
-        .iter()
-        .zip(&packet)
-        .all(|(a, b)| a.to_bits() == b.to_bits());
-    let sum_t = checksum(&packet);
-    let (g, s) = (&grid, &segs);
-    let mut v = [
-        Variant::new("scalar", || {
-            checksum(&transmittance_many(g, s, &options.scalar().one_thread()))
-        }),
-        Variant::new("packet", || {
-            checksum(&transmittance_many(g, s, &options.one_thread()))
-        }),
-        Variant::new("parallel", || {
-            checksum(&pool.install(|| transmittance_many(g, s, &options)))
-        }),
-        Variant::new("parallel_warm", || {
-            checksum(&pool.install(|| transmittance_many(g, s, &options)))
-        })
-        .warm(),
-    ];
-    alternate(&mut v, passes);
-    let n = segs.len();
-    let model = if args.exp {
-        "exponential"
-    } else {
-        "non-exponential"
-    };
+    let options = if args.exp { MarchOptions::exact().exponential() } else { MarchOptions::exact() };
+    let t: Throughput = files::measure(&grid, &segs, &options, args.threads as usize, passes).map_err(anyhow::Error::msg)?;
+    let (n, k, crossed) = (segs.len(), t.counts, t.dense_voxels_crossed);
+    let model = if args.exp { "exponential" } else { "non-exponential" };
     if args.json {
         let mut variants = Map::new();
-        for (var, th) in v.iter().zip([1, 1, threads, threads]) {
-            let mut j = variant_json(var, n, Some(counts.voxel_steps), "segments");
-            if let Value::Object(o) = &mut j {
-                o.insert("threads".into(), json!(th));
-                o.insert(
-                    "dda_steps_per_s".into(),
-                    json!(counts.steps() as f64 / var.median()),
-                );
-                o.insert(
-                    "dense_voxels_crossed_per_s".into(),
-                    json!(crossed as f64 / var.median()),
-                );
-            }
-            variants.insert(var.name.into(), j);
+        for (var, threads) in &t.variants {
+            let mut o = timed_json(var, n, Some(k.voxel_steps), "segments");
+            o.insert("threads".into(), json!(threads));
+            o.insert("dda_steps_per_s".into(), json!(k.steps() as f64 / var.median));
+            o.insert("dense_voxels_crossed_per_s".into(), json!(crossed as f64 / var.median));
+            variants.insert(var.name.into(), Value::Object(o));
         }
         let j = json!({
             "grid": grid_path.display().to_string(),
@@ -658,12 +266,12 @@ fn run_files(
             "segments": n,
             "model": model,
             "passes": passes,
-            "voxel_steps_per_pass": counts.voxel_steps,
-            "brick_steps_per_pass": counts.brick_steps,
+            "voxel_steps_per_pass": k.voxel_steps,
+            "brick_steps_per_pass": k.brick_steps,
             "dense_voxels_crossed": crossed,
-            "sum_t": sum_t,
-            "max_abs_packet_minus_scalar": max_diff,
-            "parallel_matches_serial": parallel_matches,
+            "sum_t": t.sum_t,
+            "max_abs_packet_minus_scalar": t.max_abs_packet_minus_scalar,
+            "parallel_matches_serial": t.parallel_matches_serial,
             "variants": Value::Object(variants),
             "cpu": cpu_json(),
         });
@@ -677,20 +285,22 @@ fn run_files(
         grid.occupied_voxels()
     );
     say!(
-        "per_pass: voxel_steps={} brick_steps={} dense_voxels_crossed={crossed} sum_T={sum_t:.8} max|packet-scalar|={max_diff:e} parallel_matches_serial={}",
-        counts.voxel_steps,
-        counts.brick_steps,
-        u8::from(parallel_matches)
+        "per_pass: voxel_steps={} brick_steps={} dense_voxels_crossed={crossed} sum_T={:.8} max|packet-scalar|={:e} parallel_matches_serial={}",
+        k.voxel_steps,
+        k.brick_steps,
+        t.sum_t,
+        t.max_abs_packet_minus_scalar,
+        u8::from(t.parallel_matches_serial)
     );
-    for (var, th) in v.iter().zip([1, 1, threads, threads]) {
-        let m = var.median();
+    for (var, threads) in &t.variants {
+        let m = var.median;
         say!(
-            "{:<8} threads={th} median_pass_s={m:.6} best_pass_s={:.6} segments_per_s={:.4e} voxel_steps_per_s={:.4e} dda_steps_per_s={:.4e} dense_crossings_per_s={:.4e}",
+            "{:<8} threads={threads} median_pass_s={m:.6} best_pass_s={:.6} segments_per_s={:.4e} voxel_steps_per_s={:.4e} dda_steps_per_s={:.4e} dense_crossings_per_s={:.4e}",
             var.name,
-            min(&var.times),
+            var.best,
             n as f64 / m,
-            counts.voxel_steps as f64 / m,
-            counts.steps() as f64 / m,
+            k.voxel_steps as f64 / m,
+            k.steps() as f64 / m,
             crossed as f64 / m
         );
     }

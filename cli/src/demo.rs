@@ -10,7 +10,10 @@ use crate::atomic;
 use crate::chart::inverse::{self, fmt_ulp};
 use crate::chart::MeasureArgs;
 use crate::error::UsageError;
-use crate::measure::{self, csv_number, Measurement};
+use nonexp_measure::inverse::{self as measure, Measurement};
+
+use crate::chart::inverse::csv_number;
+use crate::progress::Progress;
 use crate::render_cmd;
 
 pub const LONG_ABOUT: &str = "\
@@ -147,7 +150,10 @@ pub fn run(args: &DemoArgs) -> Result<()> {
     check_dir(dir)?;
     std::fs::create_dir_all(dir)
         .with_context(|| format!("creating directory {}", dir.display()))?;
-    let m = measure::measure(args.measure.options());
+    let options = args.measure.options();
+    let mut progress = Progress::new(options.steps(), "inputs");
+    let m = measure::measure(options, |n, phase| progress.step(n, phase));
+    progress.finish();
     let (png, csv) = inverse::write(&m, &dir.join("inverse.png"))?;
     let md_path = dir.join("accuracy.md");
     let acc_csv_path = dir.join("accuracy.csv");

@@ -33,11 +33,9 @@ mod grid_input;
 mod image;
 mod import_cmd;
 mod kernel_cmd;
-mod measure;
 mod progress;
 mod render_cmd;
 mod scene_cmd;
-mod sweep;
 mod transmittance_cmd;
 mod voxelize_cmd;
 

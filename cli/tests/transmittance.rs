@@ -175,7 +175,7 @@ fn threads_and_batches_do_not_change_results() {
     format::save(&grid, &path).unwrap();
     let mut input = String::new();
     for seg in nonexp_simd::fixtures::random_segments(9000, 5) {
-        let row: Vec<String> = seg.iter().map(|v| format!("{v:?}")).collect();
+        let row: Vec<String> = seg.to_array().iter().map(|v| format!("{v:?}")).collect();
         input.push_str(&row.join(","));
         input.push('\n');
     }

@@ -15,7 +15,7 @@ use crate::kernel;
 use crate::real::{single_precision_target, Precision, Real};
 
 /// `e^-2`.
-pub(crate) const E_M2: f64 = 0.1353352832366127;
+pub const E_M2: f64 = 0.1353352832366127;
 
 /// `ln 2`.
 const LN_2: f64 = core::f64::consts::LN_2;

@@ -8,11 +8,10 @@
 #![allow(clippy::unwrap_used)]
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
-use nonexp_simd::counters::Counts;
+use nonexp_simd::counters::{Counts, NoCounter};
+use nonexp_simd::Segment;
 use nonexp_grid::SparseGrid;
-use nonexp_simd::march::{
-    count_many, transmittance_many_in, transmittance_many_scalar, transmittance_many_serial, MarchOptions,
-};
+use nonexp_simd::march::{MarchOptions, count_many, transmittance_many};
 use nonexp_simd::packet::transmittance_packet;
 use nonexp_grid::fixtures::random_grid;
 use nonexp_simd::fixtures::random_segments;
@@ -24,7 +23,7 @@ use std::time::Duration;
 struct Case {
     name: &'static str,
     grid: SparseGrid,
-    segs: Vec<[f32; 6]>,
+    segs: Vec<Segment>,
 }
 
 fn cases() -> Vec<Case> {
@@ -36,10 +35,10 @@ fn cases() -> Vec<Case> {
 }
 
 /// Packet by packet: eight consecutive segments per packet, each packet run to its end.
-fn packets(grid: &SparseGrid, segs: &[[f32; 6]], options: &MarchOptions) -> Vec<f32> {
+fn packets(grid: &SparseGrid, segs: &[Segment], options: &MarchOptions) -> Vec<f32> {
     let mut out = Vec::with_capacity(segs.len());
     for chunk in segs.chunks(8) {
-        out.extend_from_slice(&transmittance_packet(grid, chunk, options)[..chunk.len()]);
+        out.extend_from_slice(&transmittance_packet(grid, chunk, options, &mut NoCounter)[..chunk.len()]);
     }
     out
 }
@@ -70,14 +69,14 @@ fn bench_modes(c: &mut Criterion) {
         g.throughput(Throughput::Elements(case.segs.len() as u64));
         g.sample_size(10).measurement_time(Duration::from_secs(4)).warm_up_time(Duration::from_secs(1));
         let (grid, segs) = (&case.grid, &case.segs);
-        g.bench_function("scalar_exact", |b| b.iter(|| transmittance_many_scalar(grid, black_box(segs), &exact)));
+        g.bench_function("scalar_exact", |b| b.iter(|| transmittance_many(grid, black_box(segs), &exact.scalar().one_thread())));
         g.bench_function("packet_exact", |b| b.iter(|| packets(grid, black_box(segs), &exact)));
-        g.bench_function("stream_exact", |b| b.iter(|| transmittance_many_serial(grid, black_box(segs), &exact)));
-        g.bench_function("scalar_exp", |b| b.iter(|| transmittance_many_scalar(grid, black_box(segs), &exp)));
+        g.bench_function("stream_exact", |b| b.iter(|| transmittance_many(grid, black_box(segs), &exact.one_thread())));
+        g.bench_function("scalar_exp", |b| b.iter(|| transmittance_many(grid, black_box(segs), &exp.scalar().one_thread())));
         g.bench_function("packet_exp", |b| b.iter(|| packets(grid, black_box(segs), &exp)));
-        g.bench_function("stream_exp", |b| b.iter(|| transmittance_many_serial(grid, black_box(segs), &exp)));
+        g.bench_function("stream_exp", |b| b.iter(|| transmittance_many(grid, black_box(segs), &exp.one_thread())));
         // The rayon driver on a one-thread pool: its overhead against the plain serial loop.
-        g.bench_function("rayon1_exact", |b| b.iter(|| transmittance_many_in(&one, grid, black_box(segs), &exact)));
+        g.bench_function("rayon1_exact", |b| b.iter(|| one.install(|| transmittance_many(grid, black_box(segs), &exact))));
         g.finish();
     }
 }
@@ -89,7 +88,7 @@ fn bench_fixed_step(c: &mut Criterion) {
     let mut g = c.benchmark_group("shell128_camera_fixed_step1");
     g.throughput(Throughput::Elements(case.segs.len() as u64));
     g.sample_size(10).measurement_time(Duration::from_secs(4)).warm_up_time(Duration::from_secs(1));
-    g.bench_function("scalar", |b| b.iter(|| transmittance_many_scalar(&case.grid, black_box(&case.segs), &fixed)));
+    g.bench_function("scalar", |b| b.iter(|| transmittance_many(&case.grid, black_box(&case.segs), &fixed.scalar().one_thread())));
     g.bench_function("packet", |b| b.iter(|| packets(&case.grid, black_box(&case.segs), &fixed)));
     g.finish();
 }
@@ -103,7 +102,7 @@ fn bench_threads(c: &mut Criterion) {
     for threads in [1usize, 2] {
         let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
         g.bench_function(format!("packet_exact_{threads}t"), |b| {
-            b.iter(|| transmittance_many_in(&pool, &case.grid, black_box(&case.segs), &exact))
+            b.iter(|| pool.install(|| transmittance_many(&case.grid, black_box(&case.segs), &exact)))
         });
     }
     g.finish();

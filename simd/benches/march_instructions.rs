@@ -13,7 +13,9 @@
 //! `perf record -e cpu-clock`, which need more than one pass to see the marcher).
 #![allow(clippy::unwrap_used, clippy::panic)]
 
-use nonexp_simd::march::{count_many, transmittance_many_scalar, transmittance_many_serial, MarchOptions};
+use nonexp_simd::march::{MarchOptions, count_many, transmittance_many};
+use nonexp_simd::counters::NoCounter;
+use nonexp_simd::Segment;
 use nonexp_grid::fixtures::random_grid;
 use nonexp_simd::fixtures::random_segments;
 use nonexp_grid::fixtures::shell;
@@ -47,24 +49,24 @@ fn main() {
     }
 }
 
-fn one_pass(grid: &nonexp_grid::SparseGrid, segs: &[[f32; 6]], options: &MarchOptions, case: &str, path: &str, mode: &str) -> f32 {
+fn one_pass(grid: &nonexp_grid::SparseGrid, segs: &[Segment], options: &MarchOptions, case: &str, path: &str, mode: &str) -> f32 {
     match path {
-        "scalar" => transmittance_many_scalar(grid, black_box(segs), options).iter().sum(),
-        "packet" => segs.chunks(8).map(|c| nonexp_simd::packet::transmittance_packet(grid, black_box(c), options)[..c.len()].iter().sum::<f32>()).sum(),
-        "stream" => transmittance_many_serial(grid, black_box(segs), options).iter().sum(),
+        "scalar" => transmittance_many(grid, black_box(segs), &(*options).scalar().one_thread()).iter().sum(),
+        "packet" => segs.chunks(8).map(|c| nonexp_simd::packet::transmittance_packet(grid, black_box(c), options, &mut NoCounter)[..c.len()].iter().sum::<f32>()).sum(),
+        "stream" => transmittance_many(grid, black_box(segs), &(*options).one_thread()).iter().sum(),
         "none" | "count" => 0.0,
         // Iterations against lane steps: how full the lanes are.
         "streamutil" => {
             let mut it = Iterations(0, 0);
             let mut out = vec![0.0; segs.len()];
-            nonexp_simd::packet::transmittance_stream_counted(grid, segs, options, &mut out, &mut it);
+            nonexp_simd::packet::transmittance_stream(grid, segs, options, &mut out, &mut it);
             println!("{case} {mode}: {} stream iterations, {} lane steps, lanes {:.0}% full", it.0, it.1, 100.0 * it.1 as f64 / (8.0 * it.0 as f64));
             0.0
         }
         "util" => {
             let mut it = Iterations(0, 0);
             for chunk in segs.chunks(8) {
-                let _ = nonexp_simd::packet::transmittance_packet_counted(grid, chunk, options, &mut it);
+                let _ = nonexp_simd::packet::transmittance_packet(grid, chunk, options, &mut it);
             }
             println!("{case} {mode}: {} packet iterations, {} lane steps, lanes {:.0}% full", it.0, it.1, 100.0 * it.1 as f64 / (8.0 * it.0 as f64));
             0.0

@@ -2,13 +2,11 @@
 //! segments, every mode, free-flight sampling, partial packets, and the rayon/serial drivers.
 #![allow(clippy::unwrap_used, clippy::panic, clippy::expect_used)]
 
-use nonexp_simd::counters::{Counts, LaneCounts};
+use nonexp_simd::counters::{NoCounter, Counts, LaneCounts};
+use nonexp_simd::Segment;
 use nonexp_grid::{GridBuilder, SparseGrid};
-use nonexp_simd::march::{
-    sample, sample_counted, sample_many, sample_many_serial, transmittance, transmittance_counted, transmittance_many,
-    transmittance_many_in, transmittance_many_serial, MarchOptions,
-};
-use nonexp_simd::packet::{sample_packet, sample_packet_counted, transmittance_packet, transmittance_packet_counted};
+use nonexp_simd::march::{MarchOptions, sample, sample_counted, sample_many, transmittance, transmittance_counted, transmittance_many};
+use nonexp_simd::packet::{sample_packet, transmittance_packet};
 use nonexp_grid::fixtures::random_grid;
 use nonexp_simd::fixtures::random_segments;
 use nonexp_grid::fixtures::shell;
@@ -32,7 +30,7 @@ fn all_options() -> Vec<MarchOptions> {
     ]
 }
 
-fn cases() -> Vec<(&'static str, SparseGrid, Vec<[f32; 6]>)> {
+fn cases() -> Vec<(&'static str, SparseGrid, Vec<Segment>)> {
     let cam = Camera::default().segments(96, 60);
     vec![
         ("shell64 camera (coherent)", shell(64), cam.clone()),
@@ -49,7 +47,7 @@ fn packets_match_scalar_lane_by_lane() {
         for options in all_options() {
             let mut worst = 0.0f32;
             for chunk in segs.chunks(8) {
-                let t = transmittance_packet(&grid, chunk, &options);
+                let t = transmittance_packet(&grid, chunk, &options, &mut NoCounter);
                 for (lane, seg) in chunk.iter().enumerate() {
                     let want = transmittance(&grid, seg, &options);
                     let err = (t[lane] - want).abs();
@@ -69,7 +67,7 @@ fn packet_counts_equal_scalar_counts_per_lane() {
         for options in [MarchOptions::exact(), MarchOptions::exact().exponential(), MarchOptions::fixed_step(0.7)] {
             for chunk in segs.chunks(8).step_by(3) {
                 let mut lanes = LaneCounts::default();
-                let _ = transmittance_packet_counted(&grid, chunk, &options, &mut lanes);
+                let _ = transmittance_packet(&grid, chunk, &options, &mut lanes);
                 for (lane, seg) in chunk.iter().enumerate() {
                     let mut c = Counts::default();
                     let _ = transmittance_counted(&grid, seg, &options, &mut c);
@@ -88,7 +86,7 @@ fn packet_sampling_matches_scalar_lane_by_lane() {
             let us: Vec<f32> = (0..segs.len()).map(|_| rng.uniform(0.01, 0.99) as f32).collect();
             let (mut worst, mut events) = (0.0f32, 0);
             for (chunk, u) in segs.chunks(8).zip(us.chunks(8)) {
-                let got = sample_packet(&grid, chunk, u, &options);
+                let got = sample_packet(&grid, chunk, u, &options, &mut NoCounter);
                 for (lane, seg) in chunk.iter().enumerate() {
                     let want = sample(&grid, seg, u[lane], &options);
                     match (got[lane], want) {
@@ -118,7 +116,7 @@ fn partial_packets_leave_padding_lanes_inert() {
     let segs = random_segments(7, 8);
     for options in all_options() {
         for live in 0..=7 {
-            let t = transmittance_packet(&grid, &segs[..live], &options);
+            let t = transmittance_packet(&grid, &segs[..live], &options, &mut NoCounter);
             for lane in 0..8 {
                 if lane < live {
                     assert!((t[lane] - transmittance(&grid, &segs[lane], &options)).abs() <= LANE_TOL);
@@ -127,13 +125,13 @@ fn partial_packets_leave_padding_lanes_inert() {
                 }
             }
             let mut lanes = LaneCounts::default();
-            let _ = transmittance_packet_counted(&grid, &segs[..live], &options, &mut lanes);
+            let _ = transmittance_packet(&grid, &segs[..live], &options, &mut lanes);
             assert!(lanes.0[live..].iter().all(|c| *c == Counts::default()), "padding lanes counted");
             let us = vec![0.3f32; live];
-            let f = sample_packet(&grid, &segs[..live], &us, &options);
+            let f = sample_packet(&grid, &segs[..live], &us, &options, &mut NoCounter);
             assert!(f[live..].iter().all(Option::is_none));
             let mut c = Counts::default();
-            let _ = sample_packet_counted(&grid, &segs[..live], &us, &options, &mut c);
+            let _ = sample_packet(&grid, &segs[..live], &us, &options, &mut c);
             let mut scalar = Counts::default();
             for (s, u) in segs[..live].iter().zip(&us) {
                 let _ = sample_counted(&grid, s, *u, &options, &mut scalar);
@@ -145,7 +143,7 @@ fn partial_packets_leave_padding_lanes_inert() {
     let mut mixed = random_segments(8, 9);
     mixed[2][0] = f32::NAN;
     mixed[5][4] = f32::INFINITY;
-    let t = transmittance_packet(&grid, &mixed, &MarchOptions::exact());
+    let t = transmittance_packet(&grid, &mixed, &MarchOptions::exact(), &mut NoCounter);
     for (lane, seg) in mixed.iter().enumerate() {
         let want = transmittance(&grid, seg, &MarchOptions::exact());
         assert!(want.is_nan() == t[lane].is_nan() && (want.is_nan() || (want - t[lane]).abs() <= LANE_TOL));
@@ -157,10 +155,10 @@ fn many_drivers_agree() {
     let grid = shell(48);
     let segs = random_segments(3001, 12);
     let options = MarchOptions::exact();
-    let serial = transmittance_many_serial(&grid, &segs, &options);
+    let serial = transmittance_many(&grid, &segs, &options.one_thread());
     let parallel = transmittance_many(&grid, &segs, &options);
     let pool = rayon::ThreadPoolBuilder::new().num_threads(2).build().unwrap();
-    let pooled = transmittance_many_in(&pool, &grid, &segs, &options);
+    let pooled = pool.install(|| transmittance_many(&grid, &segs, &options));
     assert_eq!(serial.len(), segs.len());
     // The refilled stream gives each ray exactly its packet result: with gamma per voxel (the
     // payload read in the step phase) and one gamma for the grid (runs fused in the traversal).
@@ -171,9 +169,9 @@ fn many_drivers_agree() {
     let uniform = b.build();
     for g in [&grid, &uniform] {
         for options in [MarchOptions::exact(), MarchOptions::exact().exponential(), MarchOptions::fixed_step(0.8)] {
-            let stream = transmittance_many_serial(g, &segs, &options);
+            let stream = transmittance_many(g, &segs, &options.one_thread());
             for (i, chunk) in segs.chunks(8).enumerate() {
-                let t = transmittance_packet(g, chunk, &options);
+                let t = transmittance_packet(g, chunk, &options, &mut NoCounter);
                 for (lane, seg) in chunk.iter().enumerate() {
                     let got = stream[8 * i + lane];
                     assert!(got.to_bits() == t[lane].to_bits(), "{options:?} {seg:?}: stream {got} vs packet {}", t[lane]);
@@ -183,10 +181,10 @@ fn many_drivers_agree() {
     }
     let mut with_bad = segs.clone();
     with_bad[17][1] = f32::NAN;
-    let t = transmittance_many_serial(&grid, &with_bad, &options);
+    let t = transmittance_many(&grid, &with_bad, &options.one_thread());
     assert!(t[17].is_nan() && !t[16].is_nan() && !t[18].is_nan());
     assert_eq!(serial, parallel);
     assert_eq!(serial, pooled);
     let us: Vec<f32> = (0..segs.len()).map(|i| (i as f32 * 0.618_034).fract().clamp(0.01, 0.99)).collect();
-    assert_eq!(sample_many(&grid, &segs, &us, &options), sample_many_serial(&grid, &segs, &us, &options));
+    assert_eq!(sample_many(&grid, &segs, &us, &options), sample_many(&grid, &segs, &us, &options.one_thread()));
 }

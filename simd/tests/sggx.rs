@@ -5,8 +5,9 @@
 #![allow(clippy::unwrap_used, clippy::panic, clippy::expect_used)]
 
 use nonexp_core::kernel::transmittance as kernel;
+use nonexp_simd::Segment;
 use nonexp_grid::{SparseGrid, SGGX_CHANNELS};
-use nonexp_simd::march::{sample, sample_many, transmittance, transmittance_many, MarchOptions};
+use nonexp_simd::march::{MarchOptions, sample, sample_many, transmittance, transmittance_many};
 use nonexp_grid::fixtures::random_grid;
 use nonexp_core::rng::SplitMix64;
 use nonexp_simd::sggx::projected_area;
@@ -19,7 +20,7 @@ fn with_matrix(mut grid: SparseGrid, m: [f32; 6]) -> SparseGrid {
     grid
 }
 
-fn segments(n: usize, lo: f64, hi: f64, seed: u64) -> Vec<[f32; 6]> {
+fn segments(n: usize, lo: f64, hi: f64, seed: u64) -> Vec<Segment> {
     let mut r = SplitMix64::new(seed);
     (0..n).map(|_| core::array::from_fn(|_| r.uniform(lo, hi) as f32)).collect()
 }

@@ -5,12 +5,11 @@
 
 use nonexp_core::sampling::sample_distance;
 use nonexp_core::step::step;
-use nonexp_simd::counters::{Counts, LaneCounts};
+use nonexp_simd::counters::{NoCounter, Counts, LaneCounts};
+use nonexp_simd::Segment;
 use nonexp_grid::{GridBuilder, SparseGrid};
-use nonexp_simd::march::{
-    sample, transmittance, transmittance_counted, transmittance_without_skipping, MarchOptions, Mode,
-};
-use nonexp_simd::packet::transmittance_packet_counted;
+use nonexp_simd::march::{MarchOptions, Mode, sample, transmittance, transmittance_counted};
+use nonexp_simd::packet::transmittance_packet;
 use nonexp_grid::fixtures::random_grid;
 use nonexp_simd::fixtures::random_segments;
 use nonexp_grid::fixtures::shell;
@@ -31,7 +30,7 @@ struct Piece {
 /// The reference starts from these (in f64 from there on) because for a segment lying exactly
 /// in a voxel face this rounding alone decides which voxel it is in (a unit-cube grid of n = 24
 /// has 1.0 / f32(1/24) = 24.0 in f32 but 23.999999 in f64).
-fn index_endpoints(grid: &SparseGrid, seg: &[f32; 6]) -> ([f64; 3], [f64; 3]) {
+fn index_endpoints(grid: &SparseGrid, seg: &Segment) -> ([f64; 3], [f64; 3]) {
     let (o, vs) = (grid.origin(), grid.voxel_size());
     let a = [0, 1, 2].map(|k| f64::from((seg[k] - o[k]) / vs));
     let b = [0, 1, 2].map(|k| f64::from((seg[k + 3] - o[k]) / vs));
@@ -39,7 +38,7 @@ fn index_endpoints(grid: &SparseGrid, seg: &[f32; 6]) -> ([f64; 3], [f64; 3]) {
 }
 
 /// All axis-plane crossings of the segment in f64, sorted; each piece's voxel from its midpoint.
-fn reference_pieces(grid: &SparseGrid, seg: &[f32; 6]) -> (Vec<Piece>, f64) {
+fn reference_pieces(grid: &SparseGrid, seg: &Segment) -> (Vec<Piece>, f64) {
     let n = grid.resolution() as i64;
     let p0 = [0, 1, 2].map(|a| f64::from(seg[a]));
     let p1 = [0, 1, 2].map(|a| f64::from(seg[a + 3]));
@@ -77,7 +76,7 @@ fn reference_pieces(grid: &SparseGrid, seg: &[f32; 6]) -> (Vec<Piece>, f64) {
 }
 
 /// Reference transmittance: f64 telescoping step per piece (no fusing), or Beer-Lambert.
-fn reference_t(grid: &SparseGrid, seg: &[f32; 6], exponential: bool) -> f64 {
+fn reference_t(grid: &SparseGrid, seg: &Segment, exponential: bool) -> f64 {
     let (pieces, len) = reference_pieces(grid, seg);
     if exponential {
         let depth: f64 = pieces.iter().map(|p| p.sigma * (p.t1 - p.t0) * len).sum();
@@ -87,7 +86,7 @@ fn reference_t(grid: &SparseGrid, seg: &[f32; 6], exponential: bool) -> f64 {
 }
 
 /// Reference free flight: (distance, voxel) where T falls to u, by f64 pieces.
-fn reference_sample(grid: &SparseGrid, seg: &[f32; 6], u: f64, exponential: bool) -> Option<(f64, [i64; 3])> {
+fn reference_sample(grid: &SparseGrid, seg: &Segment, u: f64, exponential: bool) -> Option<(f64, [i64; 3])> {
     let (pieces, len) = reference_pieces(grid, seg);
     let mut t = 1.0f64;
     for p in pieces {
@@ -102,7 +101,7 @@ fn reference_sample(grid: &SparseGrid, seg: &[f32; 6], u: f64, exponential: bool
 }
 
 /// Worst |T - T_ref| over segments, with the segment that gave it.
-fn worst(grid: &SparseGrid, segs: &[[f32; 6]], options: &MarchOptions) -> (f64, [f32; 6]) {
+fn worst(grid: &SparseGrid, segs: &[Segment], options: &MarchOptions) -> (f64, [f32; 6]) {
     let mut out = (0.0, [0.0; 6]);
     for s in segs {
         let got = f64::from(transmittance(grid, s, options));
@@ -129,7 +128,7 @@ fn placed(grid: SparseGrid, origin: [f32; 3], vs: f32) -> SparseGrid {
 
 /// Random segments around a grid placed at `origin` with voxel `vs`: endpoints uniform in the
 /// box widened by 30% on each side.
-fn segments_around(grid: &SparseGrid, count: usize, seed: u64) -> Vec<[f32; 6]> {
+fn segments_around(grid: &SparseGrid, count: usize, seed: u64) -> Vec<Segment> {
     let ext = grid.voxel_size() * grid.resolution() as f32;
     let o = grid.origin();
     random_segments(count, seed)
@@ -141,7 +140,7 @@ fn segments_around(grid: &SparseGrid, count: usize, seed: u64) -> Vec<[f32; 6]> 
 /// Hard segments in index space, mapped to world: axis-aligned, in faces, along edges, corner
 /// endpoints (voxel and brick corners), diagonals through corners, tiny, zero-length, outside,
 /// and each reversed.
-fn awkward_segments(grid: &SparseGrid, seed: u64) -> Vec<[f32; 6]> {
+fn awkward_segments(grid: &SparseGrid, seed: u64) -> Vec<Segment> {
     let n = grid.resolution() as f64;
     let mut rng = SplitMix64::new(seed);
     let mut idx: Vec<[f64; 6]> = Vec::new();
@@ -198,11 +197,11 @@ fn awkward_segments(grid: &SparseGrid, seed: u64) -> Vec<[f32; 6]> {
     idx.push([n, n, n, 0.0, 0.0, 0.0]);
     let vs = grid.voxel_size();
     let o = grid.origin();
-    let mut out: Vec<[f32; 6]> = idx
+    let mut out: Vec<Segment> = idx
         .iter()
         .map(|s| core::array::from_fn(|i| (f64::from(o[i % 3]) + s[i] * f64::from(vs)) as f32))
         .collect();
-    let reversed: Vec<[f32; 6]> = out.iter().map(|s| [s[3], s[4], s[5], s[0], s[1], s[2]]).collect();
+    let reversed: Vec<Segment> = out.iter().map(|s| [s[3], s[4], s[5], s[0], s[1], s[2]]).collect();
     out.extend(reversed);
     out
 }
@@ -249,7 +248,7 @@ fn the_reference_can_fail() {
 }
 
 /// Length of the part of a world segment inside the box `[lo, hi]^3` (f64 slab test).
-fn inside_length(seg: &[f32; 6], lo: f64, hi: f64) -> f64 {
+fn inside_length(seg: &Segment, lo: f64, hi: f64) -> f64 {
     let p: [f64; 3] = core::array::from_fn(|i| f64::from(seg[i]));
     let q: [f64; 3] = core::array::from_fn(|i| f64::from(seg[i + 3]));
     let (mut t0, mut t1) = (0.0f64, 1.0f64);
@@ -324,7 +323,7 @@ fn invalid_and_empty_segments() {
 /// voxel and brick boundaries (with and without the direction pointing out), huge coordinates
 /// (where `s + ds == s` in f32), lying in the grid's faces. Each must stay strictly below the
 /// iteration bound (a spinning loop would hit it exactly) and agree with the reference.
-fn degenerate_rays(n: f32) -> Vec<[f32; 6]> {
+fn degenerate_rays(n: f32) -> Vec<Segment> {
     let v = 1.0 / n;
     let b = 8.0 * v;
     vec![
@@ -359,7 +358,7 @@ fn degenerate_rays_terminate_below_the_bound() {
                 assert!(c.steps() < bound, "n={n} {seg:?}: {} steps, bound {bound}", c.steps());
                 assert!((0.0..=1.0).contains(&t), "n={n} {seg:?}: T = {t}");
                 let mut lanes = LaneCounts::default();
-                let tp = transmittance_packet_counted(&grid, &[*seg; 8], &options, &mut lanes);
+                let tp = transmittance_packet(&grid, &[*seg; 8], &options, &mut lanes);
                 assert!(lanes.0.iter().all(|l| *l == c), "n={n} {seg:?}: packet counts differ");
                 assert!(tp.iter().all(|x| (x - t).abs() < 1e-5), "n={n} {seg:?}: {tp:?} vs {t}");
             }
@@ -461,7 +460,7 @@ fn counters_are_exact_on_a_hand_built_grid() {
 /// Dense f64 fixed-step marcher written here: the same sample positions by definition (clip
 /// to [-1/2, n + 1/2)^3 in index space, midpoints of steps of h, last step shortened), every
 /// sample interpolated from `grid.voxel`, no skipping.
-fn reference_march(grid: &SparseGrid, seg: &[f32; 6], step_voxels: f64, exponential: bool) -> f64 {
+fn reference_march(grid: &SparseGrid, seg: &Segment, step_voxels: f64, exponential: bool) -> f64 {
     let n = f64::from(grid.resolution());
     let vs = f64::from(grid.voxel_size());
     let o = grid.origin().map(f64::from);
@@ -527,7 +526,7 @@ fn fixed_step_skipping_equals_the_dense_march() {
                 for s in &segs {
                     let got = transmittance(&grid, s, &options);
                     // Skipping changes nothing, bit for bit.
-                    let dense = transmittance_without_skipping(&grid, s, &options);
+                    let dense = transmittance(&grid, s, &options.without_skipping());
                     assert_eq!(got.to_bits(), dense.to_bits(), "{name} {s:?}");
                     let want = reference_march(&grid, s, f64::from(step_voxels), exponential);
                     worst = worst.max((f64::from(got) - want).abs());
@@ -610,7 +609,7 @@ fn free_flight_matches_the_reference() {
 #[test]
 fn tail_runs_merge_across_gamma_changes() {
     use nonexp_grid::GridBuilder;
-    use nonexp_simd::march::{transmittance, MarchOptions};
+    use nonexp_simd::march::{MarchOptions, transmittance};
     use nonexp_simd::packet::transmittance_packet;
     let n = 16u32;
     let gammas = [0.2f32, 0.9, 0.5, 0.05, 1.0, 0.7, 0.3, 0.6, 0.0, 0.8, 0.4, 0.95, 0.1, 0.65, 0.35, 0.5];
@@ -627,7 +626,7 @@ fn tail_runs_merge_across_gamma_changes() {
             t = nonexp_core::step::step(t, f64::from(sigma) / f64::from(n), f64::from(g));
         }
         let scalar = transmittance(&grid, &seg, &MarchOptions::exact());
-        let packet = transmittance_packet(&grid, &[seg; 8], &MarchOptions::exact());
+        let packet = transmittance_packet(&grid, &[seg; 8], &MarchOptions::exact(), &mut NoCounter);
         // Relative: deep in the tail T is tiny, and an absolute bound would say nothing.
         let tol = 2e-5 * t;
         assert!(t < 1e-3 || sigma < 8.0, "the opaque cases must reach the tail");
@@ -641,7 +640,8 @@ fn tail_runs_merge_across_gamma_changes() {
 #[test]
 fn crossings_give_the_same_transmittance_and_slots_match_coordinates() {
     use nonexp_core::step::step;
-    use nonexp_simd::march::{crossings, transmittance, Crossing, MarchOptions};
+    use nonexp_simd::march::{MarchOptions, transmittance};
+use nonexp_simd::traverse::{crossings, Crossing};
     let grid = nonexp_grid::fixtures::random_grid(24, 0.3, 7).with_placement([0.0; 3], 1.0).unwrap_or_else(|_| unreachable!());
     let coords = grid.occupied_coordinates();
     assert_eq!(coords.len(), grid.occupied_voxels() as usize);
@@ -680,7 +680,8 @@ fn crossings_give_the_same_transmittance_and_slots_match_coordinates() {
 /// interpolation (they sum to 1 over all eight corners, occupied or not).
 #[test]
 fn fixed_step_samples_rebuild_the_fixed_step_march() {
-    use nonexp_simd::march::{samples, Sample, NO_SLOT};
+    use nonexp_simd::march::{transmittance};
+use nonexp_simd::traverse::{samples, Sample, NO_SLOT};
     for (name, grid) in test_grids() {
         let coords = grid.occupied_coordinates();
         let mut out: Vec<Sample> = Vec::new();

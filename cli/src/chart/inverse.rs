@@ -13,10 +13,36 @@ use super::InverseArgs;
 use crate::atomic;
 use crate::error::UsageError;
 use crate::font;
-use crate::measure::{
-    self, gamma_of_logit, Measurement, Method, MethodMap, MethodStats, MAP_LOGIT, MAP_LOGIT_EXACT,
+use crate::progress::Progress;
+use nonexp_measure::inverse::{
+    self as measure, gamma_of_logit, Measurement, Method, MethodMap, MethodStats, MAP_LOGIT, MAP_LOGIT_EXACT,
     MAP_LOG_Y, MAP_MAIN_COLS, MAP_NEAR_ONE_COLS, MAP_NEAR_ONE_K, MAP_ROWS,
 };
+
+/// A number for CSV: shortest round-trip decimal, `inf` for infinity.
+pub fn csv_number(v: f64) -> String {
+    if v.is_infinite() && v > 0.0 {
+        "inf".to_string()
+    } else {
+        format!("{v}")
+    }
+}
+
+/// The panel-A numbers as CSV: `method,ns_per_eval,max_ulp,median_ulp,nonfinite_fraction`.
+pub fn panel_a_csv(stats: &[MethodStats]) -> String {
+    let mut s = String::from("method,ns_per_eval,max_ulp,median_ulp,nonfinite_fraction\n");
+    for st in stats {
+        s.push_str(&format!(
+            "{},{:.3},{},{},{}\n",
+            st.method.name(),
+            st.ns_per_eval,
+            csv_number(st.max_ulp),
+            csv_number(st.median_ulp),
+            csv_number(st.nonfinite_fraction)
+        ));
+    }
+    s
+}
 
 pub const LONG_ABOUT: &str = "\
 Chart the f32 inverse tau = f^-1(y, gamma): ours (nonexp_core::inverse::optical_depth::<f32>), the \
@@ -517,7 +543,7 @@ pub fn write(m: &Measurement, png_path: &Path) -> Result<(PathBuf, PathBuf)> {
     let png_bytes = render_png(m)?;
     let csv = csv_path(png_path);
     atomic::write(png_path, &png_bytes)?;
-    atomic::write(&csv, measure::panel_a_csv(&m.stats).as_bytes())?;
+    atomic::write(&csv, panel_a_csv(&m.stats).as_bytes())?;
     Ok((png_path.to_path_buf(), csv))
 }
 
@@ -528,7 +554,10 @@ pub fn run(args: &InverseArgs) -> Result<()> {
         std::fs::create_dir_all(dir)
             .with_context(|| format!("creating directory {}", dir.display()))?;
     }
-    let m = measure::measure(args.measure.options());
+    let options = args.measure.options();
+    let mut progress = Progress::new(options.steps(), "inputs");
+    let m = measure::measure(options, |n, phase| progress.step(n, phase));
+    progress.finish();
     let (png_path, csv) = write(&m, &args.output)?;
     for st in &m.stats {
         say!(

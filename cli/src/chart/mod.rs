@@ -6,7 +6,6 @@ pub mod march;
 
 use clap::{Args, Subcommand};
 
-use crate::measure;
 
 #[derive(Subcommand, Debug)]
 pub enum ChartCommand {
@@ -39,8 +38,8 @@ pub struct MeasureArgs {
 }
 
 impl MeasureArgs {
-    pub fn options(&self) -> measure::Options {
-        measure::Options {
+    pub fn options(&self) -> nonexp_measure::inverse::Options {
+        nonexp_measure::inverse::Options {
             inputs: self.inputs as usize,
             reps: self.reps as usize,
             seed: self.seed,

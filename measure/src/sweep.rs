@@ -1,9 +1,8 @@
 //! The f32 inputs the inverse is measured on, and the error measure (ulp of f32).
 
+use nonexp_core::inverse::E_M2;
 use nonexp_core::rng::SplitMix64;
 
-/// `e^-2`: the kink of the kernel sits at `y = g e^-2`.
-pub const E_M2: f64 = 0.1353352832366127;
 
 /// A seeded generator so every run measures the same inputs (the project's SplitMix64).
 pub struct Rng(SplitMix64);

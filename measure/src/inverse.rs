@@ -1,5 +1,5 @@
 //! Accuracy and cost of the f32 inverse methods: ours, the published Newton-k and the literal
-//! closed form. Shared by `nonexp chart inverse` and `nonexp demo`.
+//! closed form, over the sweep of [`crate::sweep`] against the f64 inverse.
 
 use std::hint::black_box;
 use std::time::{Duration, Instant};
@@ -7,8 +7,8 @@ use std::time::{Duration, Instant};
 use nonexp_core::inverse::optical_depth;
 use nonexp_core::reference::{closed_form, newton};
 
-use crate::progress::Progress;
 use crate::sweep::{self, Inputs};
+use crate::timing::median_of;
 
 /// A way of computing `tau = f^-1(y, g)` in f32.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -165,20 +165,11 @@ pub struct Options {
     pub seed: u64,
 }
 
-fn median(values: &mut [f64]) -> f64 {
-    values.sort_by(f64::total_cmp);
-    match values.len() {
-        0 => f64::NAN,
-        n if n % 2 == 1 => values.get(n / 2).copied().unwrap_or(f64::NAN),
-        n => {
-            let lo = values.get(n / 2 - 1).copied().unwrap_or(f64::NAN);
-            let hi = values.get(n / 2).copied().unwrap_or(f64::NAN);
-            if hi.is_infinite() {
-                hi
-            } else {
-                0.5 * (lo + hi)
-            }
-        }
+impl Options {
+    /// The progress steps [`measure`] reports in all.
+    #[must_use]
+    pub fn steps(&self) -> u64 {
+        (Method::ALL.len() * (2 + self.reps.max(1))) as u64 + 1
     }
 }
 
@@ -219,7 +210,7 @@ fn stats_for(
         method,
         ns_per_eval,
         max_ulp,
-        median_ulp: median(&mut errors),
+        median_ulp: median_of(&mut errors),
         nonfinite_fraction: if counted == 0 {
             f64::NAN
         } else {
@@ -274,12 +265,11 @@ fn map_strip(
 }
 
 /// Runs the sweep: errors against the f64 inverse, timings, and the stability maps.
-pub fn measure(opts: Options) -> Measurement {
+/// `progress(steps, phase)` is called as work is done, [`Options::steps`] steps in all.
+pub fn measure(opts: Options, mut progress: impl FnMut(u64, &str)) -> Measurement {
     let start = Instant::now();
     let methods = Method::ALL;
     let reps = opts.reps.max(1);
-    let total = (methods.len() * (2 + reps)) as u64 + 1;
-    let mut progress = Progress::new(total, "inputs");
 
     let inputs = sweep::inputs(opts.inputs, opts.seed);
     let reference: Vec<f64> = inputs
@@ -288,7 +278,7 @@ pub fn measure(opts: Options) -> Measurement {
         .zip(&inputs.g)
         .map(|(&y, &g)| optical_depth::<f64>(f64::from(y), f64::from(g)))
         .collect();
-    progress.step(1, "accuracy");
+    progress(1, "accuracy");
 
     // One untimed pass per method: its results give the errors, and it warms the caches.
     let mut outputs: Vec<Vec<f32>> = Vec::with_capacity(methods.len());
@@ -296,7 +286,7 @@ pub fn measure(opts: Options) -> Measurement {
         let mut out = vec![0.0f32; inputs.y.len()];
         m.eval_into(&inputs.y, &inputs.g, &mut out);
         outputs.push(out);
-        progress.step(1, "accuracy");
+        progress(1, "accuracy");
     }
 
     // Timing: methods interleaved within each repetition so drifts hit all of them alike.
@@ -309,13 +299,13 @@ pub fn measure(opts: Options) -> Measurement {
             m.eval_into(black_box(&inputs.y), black_box(&inputs.g), &mut scratch);
             black_box(&mut scratch);
             samples.push(t0.elapsed().as_secs_f64() * 1e9 / n);
-            progress.step(1, "timing");
+            progress(1, "timing");
         }
     }
 
     let mut stats = Vec::with_capacity(methods.len());
     for ((m, out), samples) in methods.iter().zip(&outputs).zip(times.iter_mut()) {
-        stats.push(stats_for(*m, &inputs, &reference, out, median(samples)));
+        stats.push(stats_for(*m, &inputs, &reference, out, median_of(samples)));
     }
 
     let log_y = |x: f64| 10f64.powf(x);
@@ -327,9 +317,8 @@ pub fn measure(opts: Options) -> Measurement {
             main: map_strip(m, MAP_MAIN_COLS, &log_y, MAP_LOG_Y),
             near_one: map_strip(m, MAP_NEAR_ONE_COLS, &near_one, MAP_NEAR_ONE_K),
         });
-        progress.step(1, "maps");
+        progress(1, "maps");
     }
-    progress.finish();
 
     Measurement {
         n_inputs: inputs.y.len(),
@@ -340,42 +329,16 @@ pub fn measure(opts: Options) -> Measurement {
     }
 }
 
-/// A number for CSV: shortest round-trip decimal, `inf` for infinity.
-pub fn csv_number(v: f64) -> String {
-    if v.is_infinite() && v > 0.0 {
-        "inf".to_string()
-    } else {
-        format!("{v}")
-    }
-}
-
-/// The panel-A numbers as CSV: `method,ns_per_eval,max_ulp,median_ulp,nonfinite_fraction`.
-pub fn panel_a_csv(stats: &[MethodStats]) -> String {
-    let mut s = String::from("method,ns_per_eval,max_ulp,median_ulp,nonfinite_fraction\n");
-    for st in stats {
-        s.push_str(&format!(
-            "{},{:.3},{},{},{}\n",
-            st.method.name(),
-            st.ns_per_eval,
-            csv_number(st.max_ulp),
-            csv_number(st.median_ulp),
-            csv_number(st.nonfinite_fraction)
-        ));
-    }
-    s
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
 
     #[test]
     fn small_measurement_has_every_method() {
-        let m = measure(Options {
-            inputs: 2000,
-            reps: 1,
-            seed: 3,
-        });
+        let options = Options { inputs: 2000, reps: 1, seed: 3 };
+        let mut steps = 0;
+        let m = measure(options, |n, _| steps += n);
+        assert_eq!(steps, options.steps());
         assert_eq!(m.stats.len(), 10);
         let ours = &m.stats[0];
         assert_eq!(ours.method, Method::Ours);
@@ -387,15 +350,5 @@ mod tests {
         // One Newton step is far from converged.
         assert!(m.stats[1].max_ulp > 1e3);
         assert_eq!(m.maps[0].main.len(), MAP_MAIN_COLS * MAP_ROWS);
-        let csv = panel_a_csv(&m.stats);
-        assert!(csv.starts_with("method,ns_per_eval,max_ulp,median_ulp,nonfinite_fraction\nours,"));
-        assert_eq!(csv.lines().count(), 11);
-    }
-
-    #[test]
-    fn median_of_even_and_odd() {
-        assert_eq!(median(&mut [3.0, 1.0, 2.0]), 2.0);
-        assert_eq!(median(&mut [4.0, 1.0, 2.0, 3.0]), 2.5);
-        assert_eq!(median(&mut [1.0, f64::INFINITY]), f64::INFINITY);
     }
 }

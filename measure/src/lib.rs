@@ -1,0 +1,22 @@
+//! Measuring the project's speed and accuracy, for `nonexp bench`, the charts and the demo.
+//!
+//! These machines are shared and noisy, so speed is only ever reported as ratios of variants
+//! timed side by side in one run, their passes interleaved ([`timing`]). [`headline`] holds the
+//! headline comparisons, [`files`] the throughput on given files (for the OpenVDB peer), and
+//! [`inverse`] the accuracy and cost of the f32 inverse methods over the input sweep of
+//! [`sweep`], against the f64 inverse. Results are plain data; formatting them is the caller's.
+//!
+//! ```
+//! use nonexp_measure::inverse::{measure, Method, Options};
+//! let m = measure(Options { inputs: 500, reps: 1, seed: 1 }, |_, _| {});
+//! let ours = m.stats.iter().find(|s| s.method == Method::Ours).unwrap();
+//! assert!(ours.max_ulp <= 1.0);
+//! ```
+#![forbid(unsafe_code)]
+
+pub mod cpu;
+pub mod files;
+pub mod headline;
+pub mod inverse;
+pub mod sweep;
+pub mod timing;
