@@ -191,34 +191,34 @@ pub fn run(args: &DemoArgs) -> Result<()> {
 /// the loss chart of both fits and a summary.
 fn prefilter(args: &DemoArgs) -> Result<()> {
     use crate::chart::convergence::{self, SceneResult};
-    use crate::fit_cmd::{self, FitArgs, Model};
+    use crate::fit_cmd::{self, FitJob};
+    use nonexp_prefilter::fit::FitOptions;
+    use nonexp_prefilter::voxelize::VoxelizeOptions;
     let dir = &args.output;
     let n = args.prefilter_res;
     say!("\nPrefiltering {} at {n}^3: scene -> voxelize -> fit exp and nonexp ({} epochs each)", args.scene, args.prefilter_epochs);
     let mesh = dir.join("scene.obj");
-    crate::scene_cmd::run(&crate::scene_cmd::SceneArgs { name: args.scene.clone(), output: mesh.clone(), seed: 1 })?;
+    crate::scene_cmd::write_scene(&args.scene, 1, &mesh)?;
     let grid = dir.join(format!("scene{n}.nxg"));
     let start = std::time::Instant::now();
-    crate::voxelize_cmd::run(&crate::voxelize_cmd::VoxelizeArgs { mesh: mesh.clone(), res: n, output: grid.clone(), rays_per_voxel: 64, seed: 1, isotropic: false })?;
+    crate::voxelize_cmd::voxelize_file(&mesh, n, &grid, &VoxelizeOptions { rays_per_voxel: 64, seed: 1, sggx: true })?;
     let voxelize_s = start.elapsed().as_secs_f64();
     let mut fits = Vec::new();
     let mut summaries = serde_json::Map::new();
     let mut memory = None;
     let mut file_bytes = 0;
-    for model in [Model::Exp, Model::Nonexp] {
-        let name = model.name();
-        let fit_args = FitArgs {
+    for (exponential, name) in [(true, "exp"), (false, "nonexp")] {
+        let fit_args = FitJob {
             grid: grid.clone(),
             mesh: mesh.clone(),
-            model,
             output: dir.join(format!("fitted_{name}.nxg")),
-            epochs: args.prefilter_epochs,
             log: Some(dir.join(format!("loss_{name}.csv"))),
             summary: Some(dir.join(format!("summary_{name}.json"))),
-            ..FitArgs::defaults(grid.clone(), mesh.clone(), model)
+            options: FitOptions { exponential, epochs: args.prefilter_epochs, ..FitOptions::default() },
+            isotropic: false,
         };
-        let (options, input, report, fitted) = fit_cmd::fit_files(&fit_args, false)?;
-        fit_cmd::write_outputs(&fit_args, &options, &input, &report, &fitted)?;
+        let (input, report, fitted) = fit_cmd::fit_files(&fit_args, false)?;
+        fit_cmd::write_outputs(&fit_args, &input, &report, &fitted)?;
         say!(
             "{name:<7} held-out L1 {:.5} (from {:.5}), train {:.5}, {:.1} s -> {}",
             report.heldout_l1,
@@ -227,10 +227,10 @@ fn prefilter(args: &DemoArgs) -> Result<()> {
             report.wall_s,
             fit_args.output.display()
         );
-        summaries.insert(name.to_string(), fit_cmd::summary_json(&fit_args, &options, &input, &report));
+        summaries.insert(name.to_string(), fit_cmd::summary_json(&fit_args, &input, &report));
         memory = Some(input.memory());
         file_bytes = nonexp_grid::format::encoded_len(&input);
-        fits.push((model == Model::Exp, report));
+        fits.push((exponential, report));
     }
     let Some(memory) = memory else { return Ok(()) };
     let case = nonexp_prefilter::pipeline::Case { resolution: n, memory, file_bytes, voxelize_s, fits };

@@ -127,29 +127,40 @@ pub struct FitArgs {
     pub isotropic: bool,
 }
 
-impl FitArgs {
-    /// The command's defaults for these inputs (what the flags default to).
-    pub fn defaults(grid: PathBuf, mesh: PathBuf, model: Model) -> FitArgs {
-        let d = FitOptions::default();
-        FitArgs {
-            grid,
-            mesh,
-            model,
-            output: PathBuf::from("fitted.nxg"),
-            epochs: d.epochs,
-            log: None,
-            summary: None,
-            batch: d.batch,
-            lr_depth: d.lr_depth,
-            lr_gamma: d.lr_gamma,
-            lr_final: d.lr_final,
-            jitter_rays: d.jitter_rays,
-            heldout: d.heldout_segments,
-            heldout_rays: d.heldout_rays,
-            seed: d.seed,
-            march: d.march,
-            isotropic: false,
+/// One fit to run: inputs, outputs and settings, as the flags give them or as the demo sets them.
+#[derive(Clone, Debug)]
+pub struct FitJob {
+    pub grid: PathBuf,
+    pub mesh: PathBuf,
+    pub output: PathBuf,
+    pub log: Option<PathBuf>,
+    pub summary: Option<PathBuf>,
+    pub options: FitOptions,
+    /// Ignore the grid's SGGX matrices.
+    pub isotropic: bool,
+}
+
+impl FitJob {
+    fn model(&self) -> &'static str {
+        if self.options.exponential {
+            Model::Exp.name()
+        } else {
+            Model::Nonexp.name()
         }
+    }
+
+    fn check_paths(&self) -> Result<()> {
+        let libraries = nonexp_prefilter::mesh::material_libraries(&self.mesh);
+        let mut inputs = vec![("GRID", self.grid.as_path()), ("MESH", self.mesh.as_path())];
+        inputs.extend(libraries.iter().map(|p| ("MESH's material library", p.as_path())));
+        let mut outputs = vec![("-o", self.output.as_path())];
+        if let Some(p) = &self.log {
+            outputs.push(("--log", p.as_path()));
+        }
+        if let Some(p) = &self.summary {
+            outputs.push(("--summary", p.as_path()));
+        }
+        atomic::check_paths(&inputs, &outputs)
     }
 }
 
@@ -158,6 +169,19 @@ fn usage(message: String) -> anyhow::Error {
 }
 
 impl FitArgs {
+    /// The job the flags describe, with every value checked.
+    pub fn job(&self) -> Result<FitJob> {
+        Ok(FitJob {
+            grid: self.grid.clone(),
+            mesh: self.mesh.clone(),
+            output: self.output.clone(),
+            log: self.log.clone(),
+            summary: self.summary.clone(),
+            options: self.options()?,
+            isotropic: self.isotropic,
+        })
+    }
+
     fn options(&self) -> Result<FitOptions> {
         let positive = |v: f64, flag: &str| -> Result<()> {
             if v > 0.0 && v.is_finite() {
@@ -201,24 +225,10 @@ impl FitArgs {
             march: self.march,
         })
     }
-
-    fn check_paths(&self) -> Result<()> {
-        let libraries = nonexp_prefilter::mesh::material_libraries(&self.mesh);
-        let mut inputs = vec![("GRID", self.grid.as_path()), ("MESH", self.mesh.as_path())];
-        inputs.extend(libraries.iter().map(|p| ("MESH's material library", p.as_path())));
-        let mut outputs = vec![("-o", self.output.as_path())];
-        if let Some(p) = &self.log {
-            outputs.push(("--log", p.as_path()));
-        }
-        if let Some(p) = &self.summary {
-            outputs.push(("--summary", p.as_path()));
-        }
-        atomic::check_paths(&inputs, &outputs)
-    }
 }
 
 /// The grid must cover the mesh (it should have been voxelized from it).
-fn check_cover(grid: &SparseGrid, mesh: &Mesh, args: &FitArgs) -> Result<()> {
+fn check_cover(grid: &SparseGrid, mesh: &Mesh, args: &FitJob) -> Result<()> {
     if grid.occupied_voxels() == 0 {
         return Err(usage(format!("{}: the grid has no occupied voxels (GRID)", args.grid.display())));
     }
@@ -239,9 +249,10 @@ fn check_cover(grid: &SparseGrid, mesh: &Mesh, args: &FitArgs) -> Result<()> {
 }
 
 /// The summary JSON.
-pub fn summary_json(args: &FitArgs, options: &FitOptions, grid: &SparseGrid, report: &FitReport) -> serde_json::Value {
+pub fn summary_json(args: &FitJob, grid: &SparseGrid, report: &FitReport) -> serde_json::Value {
+    let options = &args.options;
     serde_json::json!({
-        "model": args.model.name(),
+        "model": args.model(),
         "epochs": options.epochs,
         "iterations": report.records.len(),
         "train_l1": report.train_l1,
@@ -264,18 +275,8 @@ pub fn summary_json(args: &FitArgs, options: &FitOptions, grid: &SparseGrid, rep
         "threads": rayon::current_num_threads(),
         "reference_share": report.reference_share,
         "fallback_share": report.fallback_share,
-        "gamma_quartiles": quartiles(&report.params.gamma),
+        "gamma_quartiles": report.gamma_quartiles(),
     })
-}
-
-/// Minimum, quartiles and maximum of the fitted modes (how linear the fit went).
-fn quartiles(values: &[f64]) -> Vec<f64> {
-    let mut v: Vec<f64> = values.iter().copied().filter(|x| x.is_finite()).collect();
-    v.sort_by(f64::total_cmp);
-    if v.is_empty() {
-        return Vec::new();
-    }
-    [0.0, 0.25, 0.5, 0.75, 1.0].iter().map(|q| v[((v.len() - 1) as f64 * q).round() as usize]).collect()
 }
 
 /// The loss log CSV.
@@ -288,8 +289,8 @@ pub fn log_csv(report: &FitReport) -> String {
 }
 
 /// Loads, fits, returns the report and the fitted grid; writes nothing.
-pub fn fit_files(args: &FitArgs, quiet: bool) -> Result<(FitOptions, SparseGrid, FitReport, SparseGrid)> {
-    let options = args.options()?;
+pub fn fit_files(args: &FitJob, quiet: bool) -> Result<(SparseGrid, FitReport, SparseGrid)> {
+    let options = &args.options;
     args.check_paths()?;
     let grid = grid_input::load(&args.grid, "GRID")?;
     let mesh = Mesh::load(&args.mesh)?;
@@ -300,21 +301,21 @@ pub fn fit_files(args: &FitArgs, quiet: bool) -> Result<(FitOptions, SparseGrid,
         problem = problem.isotropic();
     }
     let steps = u64::from(options.epochs) * (grid.occupied_voxels() as usize).div_ceil(options.batch) as u64;
-    let mut bar = (!quiet).then(|| Progress::new(steps, args.model.name()));
-    let report = problem.fit(&options, |epoch, loss| {
+    let mut bar = (!quiet).then(|| Progress::new(steps, args.model()));
+    let report = problem.fit(options, |epoch, loss| {
         if let Some(bar) = bar.as_mut() {
-            bar.step(1, &format!("{} epoch {} L1 {loss:.4}", args.model.name(), epoch + 1));
+            bar.step(1, &format!("{} epoch {} L1 {loss:.4}", args.model(), epoch + 1));
         }
     });
     if let Some(bar) = bar {
         bar.finish();
     }
     let fitted = problem.fitted_grid(&report.params)?;
-    Ok((options, grid, report, fitted))
+    Ok((grid, report, fitted))
 }
 
 /// Writes the fitted grid, the log and the summary.
-pub fn write_outputs(args: &FitArgs, options: &FitOptions, grid: &SparseGrid, report: &FitReport, fitted: &SparseGrid) -> Result<()> {
+pub fn write_outputs(args: &FitJob, grid: &SparseGrid, report: &FitReport, fitted: &SparseGrid) -> Result<()> {
     let mut bytes = Vec::with_capacity(format::encoded_len(fitted) as usize);
     format::write_grid(fitted, &mut bytes)?;
     atomic::write(&args.output, &bytes)?;
@@ -322,19 +323,19 @@ pub fn write_outputs(args: &FitArgs, options: &FitOptions, grid: &SparseGrid, re
         atomic::write(path, log_csv(report).as_bytes())?;
     }
     if let Some(path) = &args.summary {
-        let json = serde_json::to_string_pretty(&summary_json(args, options, grid, report))?;
+        let json = serde_json::to_string_pretty(&summary_json(args, grid, report))?;
         atomic::write(path, format!("{json}\n").as_bytes())?;
     }
     Ok(())
 }
 
-fn print_report(args: &FitArgs, grid: &SparseGrid, report: &FitReport, output: &Path) {
+fn print_report(args: &FitJob, grid: &SparseGrid, report: &FitReport, output: &Path) {
     say!(
         "fit {}: {} voxels at {}^3, {} epochs ({} steps) in {:.1} s",
-        args.model.name(),
+        args.model(),
         grid.occupied_voxels(),
         grid.resolution(),
-        args.epochs,
+        args.options.epochs,
         report.records.len(),
         report.wall_s
     );
@@ -351,8 +352,9 @@ fn print_report(args: &FitArgs, grid: &SparseGrid, report: &FitReport, output: &
 }
 
 pub fn run(args: &FitArgs) -> Result<()> {
-    let (options, grid, report, fitted) = fit_files(args, false)?;
-    write_outputs(args, &options, &grid, &report, &fitted)?;
+    let args = &args.job()?;
+    let (grid, report, fitted) = fit_files(args, false)?;
+    write_outputs(args, &grid, &report, &fitted)?;
     print_report(args, &grid, &report, &args.output);
     for path in [&args.log, &args.summary].into_iter().flatten() {
         say!("  wrote {}", path.display());

@@ -60,12 +60,16 @@ fn mtl_path(obj: &Path) -> PathBuf {
 }
 
 pub fn run(args: &SceneArgs) -> Result<()> {
-    let obj = &args.output;
+    write_scene(&args.name, args.seed, &args.output)
+}
+
+/// Writes the scene `name` as the OBJ `obj` and the MTL beside it, and says so.
+pub fn write_scene(name: &str, seed: u64, obj: &Path) -> Result<()> {
     if obj.is_dir() {
         return Err(UsageError(format!("-o {}: is a directory, expected an OBJ file path", obj.display())).into());
     }
     let mtl = mtl_path(obj);
-    if mtl == *obj {
+    if mtl == obj {
         return Err(UsageError(format!(
             "-o {}: the OBJ path must not end in .mtl (the MTL is written beside it with that extension)",
             obj.display()
@@ -85,13 +89,13 @@ pub fn run(args: &SceneArgs) -> Result<()> {
         ))
         .into());
     }
-    let scene = scene::generate(&args.name, args.seed)?;
+    let scene = scene::generate(name, seed)?;
     // The MTL first, so an OBJ on disk never names a missing material library.
     crate::atomic::write(&mtl, scene.to_mtl().as_bytes())?;
     crate::atomic::write(obj, scene.to_obj(&mtl_name).as_bytes())?;
     say!(
         "{}: {} triangles, {} vertices, {} materials -> {}, {}",
-        args.name,
+        name,
         scene.triangle_count(),
         scene.positions.len(),
         scene.materials.len(),

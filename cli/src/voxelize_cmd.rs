@@ -91,17 +91,17 @@ fn usage(message: String) -> anyhow::Error {
     UsageError(message).into()
 }
 
-fn check_args(args: &VoxelizeArgs) -> Result<()> {
-    if !(1..=MAX_RES).contains(&args.res) {
-        return Err(usage(format!("--res {} is outside 1..={MAX_RES}", args.res)));
+fn check_args(mesh: &Path, res: u32, output: &Path, options: &VoxelizeOptions) -> Result<()> {
+    if !(1..=MAX_RES).contains(&res) {
+        return Err(usage(format!("--res {res} is outside 1..={MAX_RES}")));
     }
-    if args.rays_per_voxel == 0 {
+    if options.rays_per_voxel == 0 {
         return Err(usage("--rays-per-voxel must be at least 1".to_string()));
     }
-    let libraries = nonexp_prefilter::mesh::material_libraries(&args.mesh);
-    let mut inputs = vec![("MESH", args.mesh.as_path())];
+    let libraries = nonexp_prefilter::mesh::material_libraries(mesh);
+    let mut inputs = vec![("MESH", mesh)];
     inputs.extend(libraries.iter().map(|p| ("MESH's material library", p.as_path())));
-    atomic::check_paths(&inputs, &[("-o", args.output.as_path())])?;
+    atomic::check_paths(&inputs, &[("-o", output)])?;
     Ok(())
 }
 
@@ -147,17 +147,22 @@ fn report(mesh: &Mesh, grid: &SparseGrid, p: &Placement, output: &Path, file_byt
 
 /// `nonexp voxelize`.
 pub fn run(args: &VoxelizeArgs) -> Result<()> {
+    let options = VoxelizeOptions { rays_per_voxel: args.rays_per_voxel, seed: args.seed, sggx: !args.isotropic };
+    voxelize_file(&args.mesh, args.res, &args.output, &options)
+}
+
+/// Voxelizes the mesh file `mesh_path` at `res`^3 into the grid file `output`, and reports.
+pub fn voxelize_file(mesh_path: &Path, res: u32, output: &Path, options: &VoxelizeOptions) -> Result<()> {
     let start = Instant::now();
-    check_args(args)?;
-    let mesh = Mesh::load(&args.mesh)?;
+    check_args(mesh_path, res, output, options)?;
+    let mesh = Mesh::load(mesh_path)?;
     let caster = RayCaster::new(&mesh)?;
     let loaded = start.elapsed().as_secs_f64();
-    let p = placement(mesh.bounds(), args.res);
-    let options = VoxelizeOptions { rays_per_voxel: args.rays_per_voxel, seed: args.seed, sggx: !args.isotropic };
+    let p = placement(mesh.bounds(), res);
     let voxels = occupied_with_triangle(&mesh, &p);
     let occupied = start.elapsed().as_secs_f64();
     let bar = Mutex::new(Progress::new(voxels.len() as u64, "voxelize"));
-    let grid = voxelize_occupied(&mesh, &caster, &p, &voxels, &options, |done| {
+    let grid = voxelize_occupied(&mesh, &caster, &p, &voxels, options, |done| {
         if let Ok(mut b) = bar.lock() {
             b.step(done, "sigma0+albedo+normals");
         }
@@ -168,11 +173,11 @@ pub fn run(args: &VoxelizeArgs) -> Result<()> {
     let chords = start.elapsed().as_secs_f64();
     let mut bytes = Vec::with_capacity(usize::try_from(format::encoded_len(&grid)).unwrap_or(0));
     format::write_grid(&grid, &mut bytes).context("voxelize: encoding the grid")?;
-    atomic::write(&args.output, &bytes)?;
+    atomic::write(output, &bytes)?;
     drop(bytes);
-    let file_bytes = fs::metadata(&args.output)
-        .with_context(|| format!("reading the size of {}", args.output.display()))?
+    let file_bytes = fs::metadata(output)
+        .with_context(|| format!("reading the size of {}", output.display()))?
         .len();
-    say_raw!("{}", report(&mesh, &grid, &p, &args.output, file_bytes, [loaded, occupied - loaded, chords - occupied, start.elapsed().as_secs_f64()]));
+    say_raw!("{}", report(&mesh, &grid, &p, output, file_bytes, [loaded, occupied - loaded, chords - occupied, start.elapsed().as_secs_f64()]));
     Ok(())
 }

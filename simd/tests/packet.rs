@@ -141,8 +141,8 @@ fn partial_packets_leave_padding_lanes_inert() {
     }
     // Mixed invalid lanes: NaN where the scalar path gives NaN, others unaffected.
     let mut mixed = random_segments(8, 9);
-    mixed[2][0] = f32::NAN;
-    mixed[5][4] = f32::INFINITY;
+    mixed[2].start[0] = f32::NAN;
+    mixed[5].end[1] = f32::INFINITY;
     let t = transmittance_packet(&grid, &mixed, &MarchOptions::exact(), &mut NoCounter);
     for (lane, seg) in mixed.iter().enumerate() {
         let want = transmittance(&grid, seg, &MarchOptions::exact());
@@ -180,7 +180,7 @@ fn many_drivers_agree() {
         }
     }
     let mut with_bad = segs.clone();
-    with_bad[17][1] = f32::NAN;
+    with_bad[17].start[1] = f32::NAN;
     let t = transmittance_many(&grid, &with_bad, &options.one_thread());
     assert!(t[17].is_nan() && !t[16].is_nan() && !t[18].is_nan());
     assert_eq!(serial, parallel);

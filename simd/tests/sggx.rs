@@ -22,7 +22,7 @@ fn with_matrix(mut grid: SparseGrid, m: [f32; 6]) -> SparseGrid {
 
 fn segments(n: usize, lo: f64, hi: f64, seed: u64) -> Vec<Segment> {
     let mut r = SplitMix64::new(seed);
-    (0..n).map(|_| core::array::from_fn(|_| r.uniform(lo, hi) as f32)).collect()
+    (0..n).map(|_| Segment::from(core::array::from_fn::<f32, 6, _>(|_| r.uniform(lo, hi) as f32))).collect()
 }
 
 fn all_options() -> Vec<MarchOptions> {
@@ -99,13 +99,13 @@ fn a_flat_matrix_scales_by_the_normal_component() {
         let l = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
         let tau = sigma * (d[2] / l).abs() * l;
         let want = kernel(tau, g);
-        let got = transmittance(&grid, &p, &MarchOptions::exact());
+        let got = transmittance(&grid, &Segment::from(p), &MarchOptions::exact());
         assert!((got - want).abs() < 2e-5, "{p:?}: {got} vs {want}");
-        let beer = transmittance(&grid, &p, &MarchOptions::exact().exponential());
+        let beer = transmittance(&grid, &Segment::from(p), &MarchOptions::exact().exponential());
         assert!((beer - (-tau).exp()).abs() < 2e-5, "{p:?}: {beer} vs {}", (-tau).exp());
     }
     // Parallel to the surface: nothing blocks.
-    assert_eq!(transmittance(&grid, &[0.1, 0.2, 0.5, 0.9, 0.7, 0.5], &MarchOptions::exact()), 1.0);
+    assert_eq!(transmittance(&grid, &Segment::from([0.1, 0.2, 0.5, 0.9, 0.7, 0.5]), &MarchOptions::exact()), 1.0);
 }
 
 /// The free-flight distance is where the transmittance of the segment cut there equals `u`.
@@ -122,14 +122,15 @@ fn free_flights_land_where_transmittance_is_u() {
                 assert!(transmittance(&grid, seg, &o) > u - 1e-5, "{o:?} {seg:?}: no event but T < u");
                 continue;
             };
-            let d = [seg[3] - seg[0], seg[4] - seg[1], seg[5] - seg[2]];
+            let (p0, p1) = (seg.start, seg.end);
+            let d = [p1[0] - p0[0], p1[1] - p0[1], p1[2] - p0[2]];
             let l = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
-            let cut: [f32; 6] = core::array::from_fn(|i| if i < 3 { seg[i] } else { seg[i - 3] + d[i - 3] / l * f.distance });
+            let cut: [f32; 6] = core::array::from_fn(|i| if i < 3 { p0[i] } else { p0[i - 3] + d[i - 3] / l * f.distance });
             if let nonexp_simd::march::Mode::FixedStep(_) = o.mode {
                 // A cut segment has other step positions; check only the bracket.
                 assert!(f.distance >= 0.0 && f.distance <= l * 1.0001);
             } else {
-                let t = transmittance(&grid, &cut, &o);
+                let t = transmittance(&grid, &Segment::from(cut), &o);
                 assert!((t - u).abs() < 1e-4, "{o:?} {seg:?}: T at the event {t} vs u {u}");
             }
             landed += 1;

@@ -32,16 +32,16 @@ struct Piece {
 /// has 1.0 / f32(1/24) = 24.0 in f32 but 23.999999 in f64).
 fn index_endpoints(grid: &SparseGrid, seg: &Segment) -> ([f64; 3], [f64; 3]) {
     let (o, vs) = (grid.origin(), grid.voxel_size());
-    let a = [0, 1, 2].map(|k| f64::from((seg[k] - o[k]) / vs));
-    let b = [0, 1, 2].map(|k| f64::from((seg[k + 3] - o[k]) / vs));
+    let a = [0, 1, 2].map(|k| f64::from((seg.start[k] - o[k]) / vs));
+    let b = [0, 1, 2].map(|k| f64::from((seg.end[k] - o[k]) / vs));
     (a, b)
 }
 
 /// All axis-plane crossings of the segment in f64, sorted; each piece's voxel from its midpoint.
 fn reference_pieces(grid: &SparseGrid, seg: &Segment) -> (Vec<Piece>, f64) {
     let n = grid.resolution() as i64;
-    let p0 = [0, 1, 2].map(|a| f64::from(seg[a]));
-    let p1 = [0, 1, 2].map(|a| f64::from(seg[a + 3]));
+    let p0 = [0, 1, 2].map(|a| f64::from(seg.start[a]));
+    let p1 = [0, 1, 2].map(|a| f64::from(seg.end[a]));
     let len = ((p1[0] - p0[0]).powi(2) + (p1[1] - p0[1]).powi(2) + (p1[2] - p0[2]).powi(2)).sqrt();
     let (a, b) = index_endpoints(grid, seg);
     let mut ts = vec![0.0, 1.0];
@@ -109,7 +109,7 @@ fn worst(grid: &SparseGrid, segs: &[Segment], options: &MarchOptions) -> (f64, [
         let err = (got - want).abs();
         assert!(!err.is_nan(), "NaN for {s:?}: got {got}, want {want}");
         if err > out.0 {
-            out = (err, *s);
+            out = (err, s.to_array());
         }
     }
     out
@@ -133,7 +133,10 @@ fn segments_around(grid: &SparseGrid, count: usize, seed: u64) -> Vec<Segment> {
     let o = grid.origin();
     random_segments(count, seed)
         .into_iter()
-        .map(|s| core::array::from_fn(|i| o[i % 3] + s[i] * ext))
+        .map(|s| {
+            let s = s.to_array();
+            Segment::from(core::array::from_fn::<f32, 6, _>(|i| o[i % 3] + s[i] * ext))
+        })
         .collect()
 }
 
@@ -199,9 +202,9 @@ fn awkward_segments(grid: &SparseGrid, seed: u64) -> Vec<Segment> {
     let o = grid.origin();
     let mut out: Vec<Segment> = idx
         .iter()
-        .map(|s| core::array::from_fn(|i| (f64::from(o[i % 3]) + s[i] * f64::from(vs)) as f32))
+        .map(|s| Segment::from(core::array::from_fn::<f32, 6, _>(|i| (f64::from(o[i % 3]) + s[i] * f64::from(vs)) as f32)))
         .collect();
-    let reversed: Vec<Segment> = out.iter().map(|s| [s[3], s[4], s[5], s[0], s[1], s[2]]).collect();
+    let reversed: Vec<Segment> = out.iter().map(|s| Segment::new(s.end, s.start)).collect();
     out.extend(reversed);
     out
 }
@@ -220,7 +223,7 @@ fn test_grids() -> Vec<(&'static str, SparseGrid)> {
 fn exact_dda_matches_the_f64_crossing_reference() {
     for (name, grid) in test_grids() {
         for exponential in [false, true] {
-            let options = MarchOptions { mode: Mode::Exact, exponential };
+            let options = MarchOptions { mode: Mode::Exact, exponential, ..MarchOptions::exact() };
             let random = segments_around(&grid, 3000, 99);
             let (err, seg) = worst(&grid, &random, &options);
             println!("{name} exp={exponential}: random max |T - T_ref| = {err:.2e} ({seg:?})");
@@ -249,8 +252,8 @@ fn the_reference_can_fail() {
 
 /// Length of the part of a world segment inside the box `[lo, hi]^3` (f64 slab test).
 fn inside_length(seg: &Segment, lo: f64, hi: f64) -> f64 {
-    let p: [f64; 3] = core::array::from_fn(|i| f64::from(seg[i]));
-    let q: [f64; 3] = core::array::from_fn(|i| f64::from(seg[i + 3]));
+    let p: [f64; 3] = core::array::from_fn(|i| f64::from(seg.start[i]));
+    let q: [f64; 3] = core::array::from_fn(|i| f64::from(seg.end[i]));
     let (mut t0, mut t1) = (0.0f64, 1.0f64);
     for k in 0..3 {
         let d = q[k] - p[k];
@@ -300,17 +303,19 @@ fn invalid_and_empty_segments() {
         [0.5, 0.5, 0.5, f32::INFINITY, 0.5, 0.5],
         [f32::NEG_INFINITY, 0.5, 0.5, f32::INFINITY, 0.5, 0.5],
         [3e38, 0.5, 0.5, -3e38, 0.5, 0.5], // length overflows
-    ] {
+    ]
+    .map(Segment::from)
+    {
         assert!(transmittance(&grid, &bad, &o).is_nan(), "{bad:?}");
         assert!(transmittance(&grid, &bad, &o.exponential()).is_nan());
         assert!(transmittance(&grid, &bad, &MarchOptions::fixed_step(0.5)).is_nan());
         assert_eq!(sample(&grid, &bad, 0.5, &o), None);
     }
-    for empty in [[0.5f32, 0.5, 0.5, 0.5, 0.5, 0.5], [-1.0, -1.0, -1.0, -0.5, 2.0, -1.0], [2.0, 0.0, 0.0, 3.0, 1.0, 1.0]] {
+    for empty in [[0.5f32, 0.5, 0.5, 0.5, 0.5, 0.5], [-1.0, -1.0, -1.0, -0.5, 2.0, -1.0], [2.0, 0.0, 0.0, 3.0, 1.0, 1.0]].map(Segment::from) {
         assert_eq!(transmittance(&grid, &empty, &o), 1.0);
         assert_eq!(transmittance(&grid, &empty, &MarchOptions::fixed_step(0.5)), 1.0);
     }
-    let seg = [-0.1, 0.5, 0.5, 1.1, 0.5, 0.5];
+    let seg = Segment::from([-0.1, 0.5, 0.5, 1.1, 0.5, 0.5]);
     assert!(transmittance(&grid, &seg, &MarchOptions::fixed_step(0.0)).is_nan());
     assert!(transmittance(&grid, &seg, &MarchOptions::fixed_step(-1.0)).is_nan());
     assert!(transmittance(&grid, &seg, &MarchOptions::fixed_step(1e-9)).is_nan()); // > 2^24 samples
@@ -326,7 +331,7 @@ fn invalid_and_empty_segments() {
 fn degenerate_rays(n: f32) -> Vec<Segment> {
     let v = 1.0 / n;
     let b = 8.0 * v;
-    vec![
+    [
         [0.5, 0.5, 0.5, 0.5, 0.5, 1.5],         // only z moves
         [b, b, -0.5, b, b, 1.5],                // along a brick edge
         [b, 0.3, 0.3, b, 0.3, 0.7],             // in a brick face
@@ -342,6 +347,9 @@ fn degenerate_rays(n: f32) -> Vec<Segment> {
         [0.5, 0.5, 0.5, 0.5 + 1e-30, 0.5, 0.5], // direction below f32 resolution
         [0.25, 0.25, 0.25, 0.25 + 1e-38, 0.25 + 1e-38, 1.25],
     ]
+    .into_iter()
+    .map(Segment::from)
+    .collect()
 }
 
 #[test]
@@ -363,7 +371,7 @@ fn degenerate_rays_terminate_below_the_bound() {
                 assert!(tp.iter().all(|x| (x - t).abs() < 1e-5), "n={n} {seg:?}: {tp:?} vs {t}");
             }
             // Only finite, representable cases have a meaningful reference.
-            if seg.iter().all(|c| c.abs() < 10.0) {
+            if seg.to_array().iter().all(|c| c.abs() < 10.0) {
                 let err = (f64::from(transmittance(&grid, seg, &MarchOptions::exact())) - reference_t(&grid, seg, false)).abs();
                 assert!(err < T_TOL, "n={n} {seg:?}: {err:e}");
             }
@@ -391,6 +399,7 @@ fn rays_starting_inside_empty_bricks_enter_occupied_bricks_at_the_right_voxel() 
         let aim: [f64; 3] = core::array::from_fn(|i| target[i] + rng.uniform(-0.6, 0.6));
         let end: [f64; 3] = core::array::from_fn(|i| start[i] + 2.0 * (aim[i] - start[i]));
         let seg: [f32; 6] = core::array::from_fn(|i| ((if i < 3 { start[i] } else { end[i - 3] }) / f64::from(n)) as f32);
+        let seg = Segment::from(seg);
         let want = reference_t(&grid, &seg, false);
         if want < 1.0 {
             hits += 1;
@@ -412,7 +421,7 @@ fn counters_are_exact_on_a_hand_built_grid() {
     let grid = b.build();
     let w = |i: f32| i / 16.0;
     // Along x through voxel row (., 1, 1): 8 voxels of brick 0 (2 occupied), then brick 1 empty.
-    let seg = [w(-1.0), w(1.5), w(1.5), w(17.0), w(1.5), w(1.5)];
+    let seg = Segment::from([w(-1.0), w(1.5), w(1.5), w(17.0), w(1.5), w(1.5)]);
     let mut c = Counts::default();
     let t = transmittance_counted(&grid, &seg, &MarchOptions::exact(), &mut c);
     assert_eq!(c, Counts { voxel_steps: 8, brick_steps: 1, occupied_voxels: 2, payload_bytes: 16 });
@@ -423,13 +432,13 @@ fn counters_are_exact_on_a_hand_built_grid() {
     let _ = transmittance_counted(&grid, &seg, &MarchOptions::exact().exponential(), &mut c);
     assert_eq!(c, Counts { voxel_steps: 8, brick_steps: 1, occupied_voxels: 2, payload_bytes: 8 });
     // Ending inside voxel 1: two voxel steps, one payload read.
-    let short = [w(-1.0), w(1.5), w(1.5), w(1.5), w(1.5), w(1.5)];
+    let short = Segment::from([w(-1.0), w(1.5), w(1.5), w(1.5), w(1.5), w(1.5)]);
     let mut c = Counts::default();
     let _ = transmittance_counted(&grid, &short, &MarchOptions::exact(), &mut c);
     assert_eq!(c, Counts { voxel_steps: 2, brick_steps: 0, occupied_voxels: 1, payload_bytes: 8 });
     // Along y at x = 5.5: only empty space. Brick (0,0,0) is occupied, so 8 voxel steps there,
     // then brick (0,1,0) is one brick step.
-    let miss = [w(5.5), w(-1.0), w(1.5), w(5.5), w(17.0), w(1.5)];
+    let miss = Segment::from([w(5.5), w(-1.0), w(1.5), w(5.5), w(17.0), w(1.5)]);
     let mut c = Counts::default();
     assert_eq!(transmittance_counted(&grid, &miss, &MarchOptions::exact(), &mut c), 1.0);
     assert_eq!(c, Counts { voxel_steps: 8, brick_steps: 1, occupied_voxels: 0, payload_bytes: 0 });
@@ -443,7 +452,7 @@ fn counters_are_exact_on_a_hand_built_grid() {
     assert_eq!(c, Counts { voxel_steps: 8, brick_steps: 1, occupied_voxels: 2, payload_bytes: 0 });
     // The diagonal through brick (0,0,0) and brick (1,1,1): voxel (i,i,i) steps through three
     // planes each time (x, then y, then z: zero-length pieces in between).
-    let diag = [w(0.5), w(0.25), w(0.75), w(15.5), w(15.25), w(15.75)];
+    let diag = Segment::from([w(0.5), w(0.25), w(0.75), w(15.5), w(15.25), w(15.75)]);
     let mut c = Counts::default();
     let _ = transmittance_counted(&grid, &diag, &MarchOptions::exact(), &mut c);
     assert_eq!(c.occupied_voxels, 1, "{c:?}"); // passes voxel (1,1,1) only
@@ -464,8 +473,8 @@ fn reference_march(grid: &SparseGrid, seg: &Segment, step_voxels: f64, exponenti
     let n = f64::from(grid.resolution());
     let vs = f64::from(grid.voxel_size());
     let o = grid.origin().map(f64::from);
-    let p0: [f64; 3] = core::array::from_fn(|i| f64::from(seg[i]));
-    let p1: [f64; 3] = core::array::from_fn(|i| f64::from(seg[i + 3]));
+    let p0: [f64; 3] = core::array::from_fn(|i| f64::from(seg.start[i]));
+    let p1: [f64; 3] = core::array::from_fn(|i| f64::from(seg.end[i]));
     let len = ((p1[0] - p0[0]).powi(2) + (p1[1] - p0[1]).powi(2) + (p1[2] - p0[2]).powi(2)).sqrt();
     let a: [f64; 3] = core::array::from_fn(|i| (p0[i] - o[i]) / vs);
     let d: [f64; 3] = core::array::from_fn(|i| (p1[i] - p0[i]) / (len * vs));
@@ -519,7 +528,7 @@ fn fixed_step_skipping_equals_the_dense_march() {
     for (name, grid) in test_grids() {
         for step_voxels in [0.3f32, 1.0, 2.7] {
             for exponential in [false, true] {
-                let options = MarchOptions { mode: Mode::FixedStep(step_voxels), exponential };
+                let options = MarchOptions { mode: Mode::FixedStep(step_voxels), exponential, ..MarchOptions::exact() };
                 let mut segs = segments_around(&grid, 400, 21);
                 segs.extend(awkward_segments(&grid, 6).into_iter().step_by(7));
                 let mut worst = 0.0f64;
@@ -558,6 +567,7 @@ fn fixed_step_equals_exact_where_the_field_is_constant() {
     for _ in 0..500 {
         // Both endpoints in [5.5, 26.5]^3 (index), more than half a voxel inside the block.
         let seg: [f32; 6] = core::array::from_fn(|_| (rng.uniform(5.5, 26.5) / 32.0) as f32);
+        let seg = Segment::from(seg);
         let exact = transmittance(&grid, &seg, &MarchOptions::exact());
         for step_voxels in [0.1f32, 0.5, 1.0, 3.0] {
             let t = transmittance(&grid, &seg, &MarchOptions::fixed_step(step_voxels));
@@ -572,7 +582,7 @@ fn fixed_step_equals_exact_where_the_field_is_constant() {
 fn free_flight_matches_the_reference() {
     for (name, grid) in test_grids() {
         for exponential in [false, true] {
-            let options = MarchOptions { mode: Mode::Exact, exponential };
+            let options = MarchOptions { mode: Mode::Exact, exponential, ..MarchOptions::exact() };
             let mut rng = SplitMix64::new(77);
             let segs = segments_around(&grid, 2000, 41);
             let (mut worst, mut events, mut voxel_mismatch) = (0.0f64, 0, 0);
@@ -620,7 +630,7 @@ fn tail_runs_merge_across_gamma_changes() {
         }
         let grid = b.build();
         let (y, z) = (3.5 / n as f32, 5.5 / n as f32);
-        let seg = [-0.5, y, z, 1.5, y, z];
+        let seg = Segment::from([-0.5, y, z, 1.5, y, z]);
         let mut t = 1.0f64;
         for &g in &gammas {
             t = nonexp_core::step::step(t, f64::from(sigma) / f64::from(n), f64::from(g));
@@ -641,7 +651,7 @@ fn tail_runs_merge_across_gamma_changes() {
 fn crossings_give_the_same_transmittance_and_slots_match_coordinates() {
     use nonexp_core::step::step;
     use nonexp_simd::march::{MarchOptions, transmittance};
-use nonexp_simd::traverse::{crossings, Crossing};
+    use nonexp_simd::traverse::{crossings, Crossing};
     let grid = nonexp_grid::fixtures::random_grid(24, 0.3, 7).with_placement([0.0; 3], 1.0).unwrap_or_else(|_| unreachable!());
     let coords = grid.occupied_coordinates();
     assert_eq!(coords.len(), grid.occupied_voxels() as usize);
@@ -653,8 +663,9 @@ use nonexp_simd::traverse::{crossings, Crossing};
     let mut visited = 0;
     for _ in 0..2000 {
         let seg: [f32; 6] = core::array::from_fn(|_| rng.uniform(-4.0, 28.0) as f32);
+        let seg = Segment::from(seg);
         out.clear();
-        assert!(crossings(&grid, &seg, &mut out));
+        assert!(crossings(&grid, &seg, &mut out).is_ok());
         // Voxel by voxel, with the voxel's own (sigma, gamma), the telescoping steps give the
         // marcher's transmittance (theory: the exact DDA's result is the product of its steps).
         let mut t = 1.0f64;
@@ -667,11 +678,12 @@ use nonexp_simd::traverse::{crossings, Crossing};
         assert!((t - marched).abs() < 2e-5 + 1e-4 * marched, "{t} vs {marched} on {seg:?}");
         visited += out.len();
         let length: f64 = out.iter().map(|c| f64::from(c.length)).sum();
-        let full = ((seg[3] - seg[0]).powi(2) + (seg[4] - seg[1]).powi(2) + (seg[5] - seg[2]).powi(2)).sqrt();
+        let (p0, p1) = (seg.start, seg.end);
+        let full = ((p1[0] - p0[0]).powi(2) + (p1[1] - p0[1]).powi(2) + (p1[2] - p0[2]).powi(2)).sqrt();
         assert!(length <= f64::from(full) * (1.0 + 1e-5) + 1e-5);
     }
     assert!(visited > 10_000, "segments crossed only {visited} voxels");
-    assert!(!crossings(&grid, &[f32::NAN, 0.0, 0.0, 1.0, 1.0, 1.0], &mut out));
+    assert!(crossings(&grid, &Segment::from([f32::NAN, 0.0, 0.0, 1.0, 1.0, 1.0]), &mut out).is_err());
 }
 
 /// The stencils of `samples`, evaluated with the grid's own values, give the dense f64
@@ -680,8 +692,7 @@ use nonexp_simd::traverse::{crossings, Crossing};
 /// interpolation (they sum to 1 over all eight corners, occupied or not).
 #[test]
 fn fixed_step_samples_rebuild_the_fixed_step_march() {
-    use nonexp_simd::march::{transmittance};
-use nonexp_simd::traverse::{samples, Sample, NO_SLOT};
+    use nonexp_simd::traverse::{samples, Sample, NO_SLOT};
     for (name, grid) in test_grids() {
         let coords = grid.occupied_coordinates();
         let mut out: Vec<Sample> = Vec::new();
@@ -691,7 +702,7 @@ use nonexp_simd::traverse::{samples, Sample, NO_SLOT};
             let (mut worst, mut used) = (0.0f64, 0usize);
             for s in &segs {
                 out.clear();
-                if !samples(&grid, s, step_voxels, &mut out) {
+                if samples(&grid, s, step_voxels, &mut out).is_err() {
                     continue;
                 }
                 let (mut t, mut depth) = (1.0f64, 0.0f64);
@@ -728,7 +739,87 @@ use nonexp_simd::traverse::{samples, Sample, NO_SLOT};
     }
     let grid = &test_grids()[0].1;
     let mut out = Vec::new();
-    assert!(!samples(grid, &[f32::NAN, 0.0, 0.0, 1.0, 1.0, 1.0], 0.5, &mut out));
-    assert!(!samples(grid, &[0.0, 0.0, 0.0, 1.0, 1.0, 1.0], 0.0, &mut out));
+    assert!(samples(grid, &Segment::from([f32::NAN, 0.0, 0.0, 1.0, 1.0, 1.0]), 0.5, &mut out).is_err());
+    assert!(samples(grid, &Segment::from([0.0, 0.0, 0.0, 1.0, 1.0, 1.0]), 0.0, &mut out).is_err());
     assert!(out.is_empty());
+}
+
+/// The public visitor: it yields exactly what `crossings` collects (bit for bit), each voxel
+/// is the occupied voxel of its slot, the crossings come in order along the segment (each one
+/// entered no earlier than the previous and left before the next is entered, up to rounding),
+/// and `ControlFlow::Break` after the k-th crossing stops the walk there.
+#[test]
+fn for_each_crossing_visits_the_crossings_in_order_and_stops_on_break() {
+    use core::ops::ControlFlow;
+    use nonexp_simd::traverse::{crossings, for_each_crossing, Crossing};
+    let same = |a: &Crossing, b: &Crossing| {
+        a.voxel == b.voxel && a.slot == b.slot && a.entry.to_bits() == b.entry.to_bits() && a.length.to_bits() == b.length.to_bits()
+    };
+    let (mut segments_hit, mut visited, mut breaks) = (0usize, 0usize, 0usize);
+    for (name, grid) in test_grids() {
+        let n = grid.resolution();
+        let coords = grid.occupied_coordinates();
+        let mut segs = segments_around(&grid, 150, 61);
+        segs.extend(awkward_segments(&grid, 19).into_iter().step_by(9));
+        let mut want: Vec<Crossing> = Vec::new();
+        for s in &segs {
+            want.clear();
+            assert!(crossings(&grid, s, &mut want).is_ok(), "{name} {s:?}");
+            let mut got: Vec<Crossing> = Vec::new();
+            let r = for_each_crossing(&grid, s, |mut c| {
+                if c.slot > 0 { c.slot -= 1; }
+                got.push(c);
+                ControlFlow::Continue(())
+            });
+            assert!(r.is_ok(), "{name} {s:?}");
+            assert_eq!(got.len(), want.len(), "{name} {s:?}: {got:?} vs {want:?}");
+            for (g, w) in got.iter().zip(&want) {
+                assert!(same(g, w), "{name} {s:?}: visitor {g:?} vs crossings {w:?}");
+            }
+            for c in &got {
+                let [i, j, k] = c.voxel;
+                assert!(i < n && j < n && k < n, "{name} {s:?}: {c:?} outside the grid");
+                assert_eq!(grid.slot(i, j, k), Some(c.slot), "{name} {s:?}: {c:?}");
+                assert_eq!(coords[c.slot as usize], c.voxel, "{name} {s:?}: {c:?}");
+                assert!(c.entry >= 0.0 && c.length >= 0.0, "{name} {s:?}: {c:?}");
+            }
+            for w in got.windows(2) {
+                assert!(w[1].entry >= w[0].entry, "{name} {s:?}: entries decrease: {:?} then {:?}", w[0], w[1]);
+                assert!(w[0].exit() <= w[1].entry + 1e-6, "{name} {s:?}: {:?} overlaps {:?}", w[0], w[1]);
+            }
+            if let Some(last) = got.last() {
+                assert!(last.exit() <= s.length() * (1.0 + 1e-6) + 1e-6, "{name} {s:?}: {last:?} past the end");
+                segments_hit += 1;
+            }
+            visited += got.len();
+            // Break after the k-th crossing: exactly the first k, and no call after the break.
+            for k in 1..=want.len() {
+                let mut first: Vec<Crossing> = Vec::new();
+                let r = for_each_crossing(&grid, s, |c| {
+                    first.push(c);
+                    if first.len() == k {
+                        ControlFlow::Break(())
+                    } else {
+                        ControlFlow::Continue(())
+                    }
+                });
+                assert!(r.is_ok(), "{name} {s:?}");
+                assert_eq!(first.len(), k, "{name} {s:?}: break after {k} gave {} crossings", first.len());
+                assert!(first.iter().zip(&want).all(|(a, b)| same(a, b)), "{name} {s:?}: break after {k}: {first:?}");
+                breaks += 1;
+            }
+        }
+    }
+    println!("for_each_crossing: {segments_hit} segments hit, {visited} crossings, {breaks} breaks");
+    assert!(segments_hit > 800, "only {segments_hit} segments crossed anything");
+    assert!(visited > 5000, "only {visited} crossings");
+    assert!(breaks == visited);
+    // Invalid segments visit nothing.
+    let grid = random_grid(16, 0.5, 2);
+    let mut calls = 0;
+    let r = for_each_crossing(&grid, &Segment::from([f32::NAN, 0.5, 0.5, 0.5, 0.5, 1.5]), |_| {
+        calls += 1;
+        ControlFlow::Continue(())
+    });
+    assert!(r.is_err() && calls == 0, "{r:?}, {calls} calls");
 }

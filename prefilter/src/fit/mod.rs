@@ -101,6 +101,21 @@ pub struct FitReport {
     pub segments_per_epoch: usize,
 }
 
+impl FitReport {
+    /// Minimum, quartiles and maximum of the fitted modes (how linear the fit went); empty
+    /// when no mode is finite.
+    #[must_use]
+    pub fn gamma_quartiles(&self) -> Vec<f64> {
+        let mut v: Vec<f64> = self.params.gamma.iter().copied().filter(|x| x.is_finite()).collect();
+        v.sort_by(f64::total_cmp);
+        if v.is_empty() {
+            return Vec::new();
+        }
+        let at = |q: f64| v.get(((v.len() - 1) as f64 * q).round() as usize).copied().unwrap_or(f64::NAN);
+        [0.0, 0.25, 0.5, 0.75, 1.0].into_iter().map(at).collect()
+    }
+}
+
 /// Segments never trained on, with references cast once.
 struct Heldout {
     anchors: Vec<(usize, u32)>,
