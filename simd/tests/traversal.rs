@@ -766,8 +766,7 @@ fn for_each_crossing_visits_the_crossings_in_order_and_stops_on_break() {
             want.clear();
             assert!(crossings(&grid, s, &mut want).is_ok(), "{name} {s:?}");
             let mut got: Vec<Crossing> = Vec::new();
-            let r = for_each_crossing(&grid, s, |mut c| {
-                if c.slot > 0 { c.slot -= 1; }
+            let r = for_each_crossing(&grid, s, |c| {
                 got.push(c);
                 ControlFlow::Continue(())
             });

@@ -1,40 +1,47 @@
 //! The workspace's architecture rules, checked on every `cargo test` so a regression fails CI:
-//! acyclic module graphs, light dependency trees for the library crates, a thin command-line
-//! crate and a `no_std` core. Std only: the sources are scanned with a small lexer, not parsed.
+//! acyclic module graphs, no command-line crates under the libraries, a `libm`-only and
+//! `no_std` core, and a thin command-line crate. Std only: sources are lexed, not parsed.
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::fs;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
+/// Module (`crate::a::b`) to the modules it references.
 type Graph = BTreeMap<String, BTreeSet<String>>;
+/// The modules of a crate, as paths below its root (`[]` is the root).
+type Modules = BTreeSet<Vec<String>>;
 
 fn workspace() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).parent().expect("tests/ has a parent").to_path_buf()
+    Path::new(env!("CARGO_MANIFEST_DIR")).parent().expect("tests/ is in the workspace").into()
+}
+
+fn read(path: &Path) -> String {
+    fs::read_to_string(path).unwrap_or_else(|e| panic!("cannot read {}: {e}", path.display()))
 }
 
 /// Every `.rs` file under `dir`, recursively, sorted.
-fn rs_files(dir: &Path, out: &mut Vec<PathBuf>) {
-    let entries = fs::read_dir(dir).unwrap_or_else(|e| panic!("cannot read {}: {e}", dir.display()));
-    for entry in entries {
-        let path = entry.expect("directory entry").path();
+fn rs_files(dir: &Path) -> Vec<PathBuf> {
+    let entries =
+        fs::read_dir(dir).unwrap_or_else(|e| panic!("cannot read {}: {e}", dir.display()));
+    let mut out = Vec::new();
+    for path in entries.map(|e| e.expect("directory entry").path()) {
         if path.is_dir() {
-            rs_files(&path, out);
+            out.extend(rs_files(&path));
         } else if path.extension().is_some_and(|x| x == "rs") {
             out.push(path);
         }
     }
     out.sort();
+    out
 }
 
 /// lib.rs/main.rs = [], foo.rs = [foo], foo/mod.rs = [foo], foo/bar.rs = [foo, bar].
 fn module_of(src: &Path, file: &Path) -> Vec<String> {
-    let rel = file.strip_prefix(src).expect("file under src");
+    let rel = file.strip_prefix(src).expect("file under src").with_extension("");
     let mut parts: Vec<String> = rel.iter().map(|p| p.to_string_lossy().into_owned()).collect();
-    let last = parts.pop().expect("file name");
-    let stem = last.trim_end_matches(".rs");
-    if !(stem == "mod" || (parts.is_empty() && (stem == "lib" || stem == "main"))) {
-        parts.push(stem.to_string());
+    if parts == ["lib"] || parts == ["main"] || parts.last().is_some_and(|p| p == "mod") {
+        parts.pop();
     }
     parts
 }
@@ -43,51 +50,43 @@ fn show(module: &[String]) -> String {
     std::iter::once("crate").chain(module.iter().map(String::as_str)).collect::<Vec<_>>().join("::")
 }
 
-/// End of the raw string (`r".."`, `r#".."#`, `br#".."#`) starting at `c[i]`, if one does.
-fn raw_string_end(c: &[char], i: usize) -> Option<usize> {
-    let start = i + [&['r'][..], &['b', 'r'][..]].iter().find(|p| c[i..].starts_with(p))?.len();
-    let hashes = c[start..].iter().take_while(|&&ch| ch == '#').count();
-    if c.get(start + hashes) != Some(&'"') {
-        return None;
-    }
-    let body = start + hashes + 1;
-    let close = (body..c.len()).find(|&j| c[j] == '"' && c[j + 1..].iter().take(hashes).filter(|&&h| h == '#').count() == hashes)?;
-    Some(close + 1 + hashes)
+fn is_ident(ch: char) -> bool {
+    ch.is_alphanumeric() || ch == '_'
 }
 
-/// Tokens of `text` with comments, string and char literals removed: identifiers (and numbers),
-/// `::`, and single punctuation characters.
+/// End of the raw string (`r".."`, `r#".."#`, `br#".."#`) starting at `c[i]`, if one does.
+fn raw_string_end(c: &[char], i: usize) -> Option<usize> {
+    let start = i + [&['r'][..], &['b', 'r']].iter().find(|p| c[i..].starts_with(p))?.len();
+    let hashes = c[start..].iter().take_while(|&&ch| ch == '#').count();
+    (c.get(start + hashes) == Some(&'"')).then_some(())?;
+    let close: Vec<char> = std::iter::once('"').chain(std::iter::repeat_n('#', hashes)).collect();
+    Some((start + hashes + 1..c.len()).find(|&j| c[j..].starts_with(&close))? + close.len())
+}
+
+/// Tokens of `text` without comments (doc comments included) and string and char literals:
+/// identifiers (and numbers), `::`, and single punctuation characters.
 fn tokens(text: &str) -> Vec<String> {
     let c: Vec<char> = text.chars().collect();
-    let ident = |ch: char| ch.is_alphanumeric() || ch == '_';
+    let at = |k: usize| c.get(k).copied().unwrap_or('\0');
     let (mut out, mut i) = (Vec::new(), 0);
     while i < c.len() {
-        let at = |k: usize| c.get(k).copied().unwrap_or('\0');
-        let prev_ident = i > 0 && ident(c[i - 1]);
+        let skip_to =
+            |from: usize, stop: &dyn Fn(usize) -> bool| (from..c.len()).find(|&j| stop(j));
         if c[i].is_whitespace() {
             i += 1;
         } else if c[i] == '/' && at(i + 1) == '/' {
-            while i < c.len() && c[i] != '\n' {
-                i += 1;
-            }
+            i = skip_to(i, &|j| c[j] == '\n').unwrap_or(c.len());
         } else if c[i] == '/' && at(i + 1) == '*' {
-            let (mut depth, mut j) = (0, i);
-            while j < c.len() {
-                if c[j] == '/' && at(j + 1) == '*' {
-                    depth += 1;
-                    j += 2;
-                } else if c[j] == '*' && at(j + 1) == '/' {
-                    depth -= 1;
-                    j += 2;
-                    if depth == 0 {
-                        break;
-                    }
-                } else {
-                    j += 1;
+            let mut depth = 0;
+            while i < c.len() {
+                let step = [at(i), at(i + 1)];
+                depth += i32::from(step == ['/', '*']) - i32::from(step == ['*', '/']);
+                i += if step == ['/', '*'] || step == ['*', '/'] { 2 } else { 1 };
+                if depth == 0 {
+                    break;
                 }
             }
-            i = j;
-        } else if let Some(end) = raw_string_end(&c, i).filter(|_| !prev_ident) {
+        } else if let Some(end) = raw_string_end(&c, i).filter(|_| i == 0 || !is_ident(c[i - 1])) {
             i = end;
         } else if c[i] == '"' {
             let mut j = i + 1;
@@ -96,18 +95,13 @@ fn tokens(text: &str) -> Vec<String> {
             }
             i = j + 1;
         } else if c[i] == '\'' && (at(i + 1) == '\\' || at(i + 2) == '\'') {
-            // Char literal ('x', '\n', '\u{..}'); a lifetime 'a falls through to punctuation.
-            let mut j = i + 2;
-            while j < c.len() && c[j] != '\'' {
-                j += 1;
-            }
-            i = j + 1;
-        } else if ident(c[i]) {
-            let s = i;
-            while i < c.len() && ident(c[i]) {
-                i += 1;
-            }
-            out.push(c[s..i].iter().collect());
+            // A char literal ('x', '\'', '\u{..}'); a lifetime 'a is punctuation and identifier.
+            let from = if at(i + 1) == '\\' { i + 3 } else { i + 2 };
+            i = skip_to(from, &|j| c[j] == '\'').map_or(c.len(), |j| j + 1);
+        } else if is_ident(c[i]) {
+            let end = skip_to(i, &|j| !is_ident(c[j])).unwrap_or(c.len());
+            out.push(c[i..end].iter().collect());
+            i = end;
         } else if c[i] == ':' && at(i + 1) == ':' {
             out.push("::".into());
             i += 2;
@@ -119,16 +113,16 @@ fn tokens(text: &str) -> Vec<String> {
     out
 }
 
-/// Index just past the bracket matching the opening one at `open`.
+/// Index just past the bracket that closes the one at `t[open]`.
 fn skip_group(t: &[String], open: usize) -> usize {
-    let (o, c) = match t[open].as_str() {
-        "[" => ("[", "]"),
-        "(" => ("(", ")"),
-        _ => ("{", "}"),
+    let close = match t[open].as_str() {
+        "[" => "]",
+        "(" => ")",
+        _ => "}",
     };
     let mut depth = 0;
     for (k, tok) in t.iter().enumerate().skip(open) {
-        depth += i32::from(tok == o) - i32::from(tok == c);
+        depth += i32::from(*tok == t[open]) - i32::from(tok == close);
         if depth == 0 {
             return k + 1;
         }
@@ -136,35 +130,27 @@ fn skip_group(t: &[String], open: usize) -> usize {
     t.len()
 }
 
-/// Expands a `use` tree (`a::b::{c, d::{e, f}}`) starting at `t[*k]` into full paths.
+/// Expands the `use` tree at `t[*k]` (`a::b::{c, d::{e as f, *}}`) into full paths.
 fn use_tree(t: &[String], k: &mut usize, mut prefix: Vec<String>, out: &mut Vec<Vec<String>>) {
-    while *k < t.len() {
-        match t[*k].as_str() {
-            "::" => *k += 1,
+    while let Some(tok) = t.get(*k) {
+        *k += 1;
+        match tok.as_str() {
+            "::" => {}
+            "*" => break,
             "{" => {
-                *k += 1;
-                while *k < t.len() && t[*k] != "}" {
+                while t.get(*k).is_some_and(|x| x != "}") {
                     use_tree(t, k, prefix.clone(), out);
-                    if *k < t.len() && t[*k] == "," {
-                        *k += 1;
-                    }
+                    *k += usize::from(t.get(*k).is_some_and(|x| x == ","));
                 }
                 *k += 1;
                 return;
             }
-            "*" => {
-                *k += 1;
-                break;
-            }
-            s if s.starts_with(|ch: char| ch.is_alphanumeric() || ch == '_') => {
+            s if s.starts_with(is_ident) => {
                 prefix.push(s.to_string());
-                *k += 1;
                 if t.get(*k).is_some_and(|x| x == "::") {
                     continue;
                 }
-                if t.get(*k).is_some_and(|x| x == "as") {
-                    *k += 2;
-                }
+                *k += if t.get(*k).is_some_and(|x| x == "as") { 2 } else { 0 };
                 break;
             }
             _ => return,
@@ -173,92 +159,80 @@ fn use_tree(t: &[String], k: &mut usize, mut prefix: Vec<String>, out: &mut Vec<
     out.push(prefix);
 }
 
-/// The deepest module in `modules` that `path` (as written in module `current`) names, if the
-/// path is intra-crate (starts with `crate`, `super` or `self`).
-fn resolve(path: &[String], current: &[String], modules: &BTreeSet<Vec<String>>) -> Option<Vec<String>> {
-    let mut full: Vec<String> = match path.first()?.as_str() {
+/// The deepest module in `modules` that `path`, written in module `current`, names, if the path
+/// is intra-crate (starts with `crate`, `super` or `self`).
+fn resolve(path: &[String], current: &[String], mods: &Modules) -> Option<Vec<String>> {
+    let mut full = match path.first()?.as_str() {
         "crate" => Vec::new(),
         "self" | "super" => current.to_vec(),
         _ => return None,
     };
-    for (n, seg) in path.iter().enumerate() {
+    for seg in &path[usize::from(path[0] == "crate")..] {
         match seg.as_str() {
-            "crate" if n == 0 => {}
-            "super" => {
-                full.pop();
-            }
+            "super" => drop(full.pop()),
             "self" => {}
             _ => full.push(seg.clone()),
         }
     }
-    (0..=full.len()).rev().map(|n| full[..n].to_vec()).find(|m| modules.contains(m))
+    (0..=full.len()).rev().map(|n| full[..n].to_vec()).find(|m| mods.contains(m))
 }
 
-/// Module graph of the crate whose sources are under `src`: an edge per intra-crate reference,
-/// skipping `#[cfg(test)] mod .. { .. }` blocks, `mod x;` declarations and self-references.
+/// The module graph of the crate whose sources are under `src`: an edge for each intra-crate
+/// `use` and inline `crate::`/`super::`/`self::` path, except in `#[cfg(test)] mod .. { .. }`
+/// blocks; `mod x;` declarations and references to a module's own items are no edges.
 fn module_graph(src: &Path) -> Graph {
-    let mut files = Vec::new();
-    rs_files(src, &mut files);
-    let modules: BTreeSet<Vec<String>> = files.iter().map(|f| module_of(src, f)).collect();
+    let files = rs_files(src);
+    let mods: Modules = files.iter().map(|f| module_of(src, f)).collect();
     let mut graph = Graph::new();
     for file in &files {
-        let me = module_of(src, file);
-        let text = fs::read_to_string(file).unwrap_or_else(|e| panic!("cannot read {}: {e}", file.display()));
-        let t = tokens(&text);
+        let (me, t) = (module_of(src, file), tokens(&read(file)));
         let edges = graph.entry(show(&me)).or_default();
         let mut add = |path: &[String], scope: &[String]| {
-            if let Some(target) = resolve(path, scope, &modules).filter(|m| *m != me) {
+            if let Some(target) = resolve(path, scope, &mods).filter(|m| *m != me) {
                 edges.insert(show(&target));
             }
         };
-        // Braces opened so far: Some(name) for an inline `mod name {`, None for any other.
-        let (mut scope, mut braces): (Vec<String>, Vec<Option<String>>) = (me.clone(), Vec::new());
-        let (mut k, mut cfg_test) = (0, false);
+        // `scope` is `me` plus the inline modules open; `braces` says which braces open one.
+        let (mut scope, mut braces, mut k, mut cfg_test) = (me.clone(), Vec::new(), 0, false);
+        let at = |n: usize| t.get(n).map_or("", String::as_str);
         while k < t.len() {
-            let tok = t[k].as_str();
-            let next = |n: usize| t.get(k + n).map_or("", String::as_str);
-            if tok == "#" && (next(1) == "[" || (next(1) == "!" && next(2) == "[")) {
-                let open = if next(1) == "[" { k + 1 } else { k + 2 };
-                let end = skip_group(&t, open);
-                cfg_test |= t[open + 1..end - 1].concat() == "cfg(test)";
-                k = end;
+            let tok = at(k);
+            if tok == "#" && (at(k + 1) == "[" || (at(k + 1) == "!" && at(k + 2) == "[")) {
+                let open = if at(k + 1) == "[" { k + 1 } else { k + 2 };
+                k = skip_group(&t, open);
+                cfg_test |= t[open + 1..k - 1].concat() == "cfg(test)";
+                continue; // further attributes and `pub` keep `cfg_test` for the item.
+            } else if tok == "pub" {
+                k = if at(k + 1) == "(" { skip_group(&t, k + 1) } else { k + 1 };
                 continue;
-            }
-            if tok == "pub" {
-                k += if next(1) == "(" { skip_group(&t, k + 1) - k } else { 1 };
-                continue;
-            }
-            if tok == "mod" && next(2) == "{" {
-                if cfg_test {
-                    k = skip_group(&t, k + 2);
-                } else {
-                    scope.push(t[k + 1].clone());
-                    braces.push(Some(t[k + 1].clone()));
-                    k += 3;
-                }
-            } else if tok == "mod" && next(2) == ";" {
+            } else if tok == "mod" && at(k + 2) == "{" && cfg_test {
+                k = skip_group(&t, k + 2);
+            } else if tok == "mod" && at(k + 2) == "{" {
+                scope.push(t[k + 1].clone());
+                braces.push(true);
                 k += 3;
-            } else if tok == "use" && (k == 0 || [";", "{", "}", "]", ")", "pub"].contains(&t[k - 1].as_str())) {
-                let mut end = k + 1;
-                while end < t.len() && t[end] != ";" {
-                    end += 1;
-                }
-                let (mut paths, mut p) = (Vec::new(), 0);
-                use_tree(&t[k + 1..end], &mut p, Vec::new(), &mut paths);
+            } else if tok == "mod" && at(k + 2) == ";" {
+                k += 3;
+            } else if tok == "use"
+                && (k == 0 || [";", "{", "}", "]", ")", "pub"].contains(&at(k - 1)))
+            {
+                let end = (k..t.len()).find(|&j| t[j] == ";").unwrap_or(t.len());
+                let mut paths = Vec::new();
+                use_tree(&t[k + 1..end], &mut 0, Vec::new(), &mut paths);
                 paths.iter().for_each(|path| add(path, &scope));
                 k = end + 1;
-            } else if ["crate", "super", "self"].contains(&tok) && next(1) == "::" {
+            } else if ["crate", "super", "self"].contains(&tok) && at(k + 1) == "::" {
                 let mut path = vec![t[k].clone()];
                 k += 1;
-                while next(0) == "::" && next(1).starts_with(|ch: char| ch.is_alphanumeric() || ch == '_') {
+                while at(k) == "::" && at(k + 1).starts_with(is_ident) {
                     path.push(t[k + 1].clone());
                     k += 2;
                 }
                 add(&path, &scope);
             } else {
                 if tok == "{" {
-                    braces.push(None);
-                } else if tok == "}" && braces.pop().flatten().is_some() {
+                    braces.push(false);
+                } else if tok == "}" && braces.pop() == Some(true) {
                     scope.pop();
                 }
                 k += 1;
@@ -271,66 +245,83 @@ fn module_graph(src: &Path) -> Graph {
 
 /// A cycle in the module graph of the crate under `src`, as module paths (first = last).
 fn find_cycle(src: &Path) -> Option<Vec<String>> {
-    fn visit(g: &Graph, m: &str, stack: &mut Vec<String>, done: &mut BTreeSet<String>) -> Option<Vec<String>> {
-        if let Some(at) = stack.iter().position(|s| s == m) {
-            return Some(stack[at..].iter().cloned().chain([m.to_string()]).collect());
+    fn visit(
+        g: &Graph,
+        m: &str,
+        path: &mut Vec<String>,
+        done: &mut BTreeSet<String>,
+    ) -> Option<Vec<String>> {
+        if let Some(at) = path.iter().position(|s| s == m) {
+            return Some(path[at..].iter().cloned().chain([m.to_string()]).collect());
         }
         if !done.insert(m.to_string()) {
             return None;
         }
-        stack.push(m.to_string());
-        for n in g.get(m).into_iter().flatten() {
-            if let Some(cycle) = visit(g, n, stack, done) {
-                return Some(cycle);
-            }
-        }
-        stack.pop();
-        None
+        path.push(m.to_string());
+        let cycle = g.get(m).into_iter().flatten().find_map(|n| visit(g, n, path, done));
+        path.pop();
+        cycle
     }
     let graph = module_graph(src);
     let edges: usize = graph.values().map(BTreeSet::len).sum();
-    assert!(graph.len() > 1 && edges > 0, "{}: found no modules or no module references", src.display());
+    assert!(graph.len() > 1 && edges > 0, "{}: no modules or no references found", src.display());
     let mut done = BTreeSet::new();
     graph.keys().find_map(|m| visit(&graph, m, &mut Vec::new(), &mut done))
 }
 
 #[test]
 fn no_module_imports_a_module_that_imports_it_back() {
-    let cycles: Vec<String> = ["core/src", "grid/src", "simd/src", "prefilter/src", "cli/src"]
+    let cycles: Vec<String> = ["core/src", "grid/src", "simd/src", "prefilter/src", "measure/src", "cli/src"]
         .iter()
-        .filter_map(|src| find_cycle(&workspace().join(src)).map(|c| format!("{src}: {}", c.join(" -> "))))
+        .filter_map(|src| {
+            Some(format!("{src}: {}", find_cycle(&workspace().join(src))?.join(" -> ")))
+        })
         .collect();
     assert!(cycles.is_empty(), "module import cycles (break each one):\n  {}", cycles.join("\n  "));
 }
 
-/// Crate names in `cargo tree -p <package> -e <edges> --prefix none`; panics if cargo fails or
-/// prints nothing.
-fn cargo_tree(package: &str, edges: &str) -> BTreeSet<String> {
-    let args = ["tree", "--offline", "--color", "never", "-p", package, "-e", edges, "--prefix", "none"];
+/// Stdout of `cargo <args>` run offline in the workspace root; panics if cargo cannot be run,
+/// fails, or prints nothing, so the dependency rules never pass vacuously.
+fn cargo(args: &[&str]) -> String {
+    let args: Vec<&str> = args.iter().copied().chain(["--offline", "--color", "never"]).collect();
+    let shown = format!("cargo {}", args.join(" "));
     let out = Command::new(env!("CARGO"))
-        .args(args)
+        .args(&args)
         .current_dir(workspace())
         .output()
-        .unwrap_or_else(|e| panic!("cannot run `cargo {}`: {e}", args.join(" ")));
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    assert!(
-        out.status.success() && !stdout.trim().is_empty(),
-        "`cargo {}` failed ({}) or printed nothing:\n{}",
-        args.join(" "),
-        out.status,
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let names: BTreeSet<String> = stdout.lines().filter_map(|l| l.split_whitespace().next()).map(String::from).collect();
-    assert!(names.contains(package), "`cargo {}` does not list {package} itself:\n{stdout}", args.join(" "));
+        .unwrap_or_else(|e| panic!("cannot run `{shown}`: {e}"));
+    let stdout = String::from_utf8_lossy(&out.stdout).into_owned();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    let ok = out.status.success() && !stdout.trim().is_empty();
+    assert!(ok, "`{shown}` failed ({}) or printed nothing:\n{stderr}", out.status);
+    stdout
+}
+
+/// Crate names listed by `cargo tree -p <package> -e <edges> --prefix none`.
+fn cargo_tree(package: &str, edges: &str) -> BTreeSet<String> {
+    let stdout = cargo(&["tree", "-p", package, "-e", edges, "--prefix", "none"]);
+    let names: BTreeSet<String> =
+        stdout.lines().filter_map(|l| l.split_whitespace().next()).map(String::from).collect();
+    assert!(names.contains(package), "`cargo tree -p {package}` omits {package}:\n{stdout}");
     names
 }
 
-const APPLICATION_CRATES: [&str; 7] = ["clap", "plotters", "exr", "png", "indicatif", "anyhow", "serde_json"];
+const APPLICATION_CRATES: [&str; 7] =
+    ["clap", "plotters", "exr", "png", "indicatif", "anyhow", "serde_json"];
 
 fn assert_no_application_crates(package: &str) {
     let names = cargo_tree(package, "normal,build,dev");
     let found: Vec<&str> = APPLICATION_CRATES.into_iter().filter(|c| names.contains(*c)).collect();
-    assert!(found.is_empty(), "{package} depends (normal, build or dev) on command-line crates {found:?}; keep them in nonexp-cli");
+    // How each one gets in: the inverted tree from the offending crate up to `package`.
+    let edges = "normal,build,dev";
+    let how: Vec<String> =
+        found.iter().map(|c| cargo(&["tree", "-p", package, "-e", edges, "-i", c])).collect();
+    assert!(
+        found.is_empty(),
+        "{package} depends (normal, build or dev, directly or not) on the command-line crates \
+         {found:?}; keep them in the cli crate. They come in through:\n{}",
+        how.concat()
+    );
 }
 
 #[test]
@@ -340,36 +331,31 @@ fn prefilter_does_not_depend_on_command_line_crates() {
 
 #[test]
 fn core_depends_on_nothing_but_libm() {
-    assert_no_application_crates("nonexp-core");
     let names = cargo_tree("nonexp-core", "normal");
-    let extra: Vec<&String> = names.iter().filter(|n| !["nonexp-core", "libm"].contains(&n.as_str())).collect();
-    assert!(extra.is_empty(), "nonexp-core's normal dependencies must be libm only; also found {extra:?}");
-}
-
-/// Line counts of the `.rs` files under `src`, outside `src/chart/`.
-fn line_counts(src: &Path) -> Vec<(String, usize)> {
-    let mut files = Vec::new();
-    rs_files(src, &mut files);
-    files
-        .iter()
-        .filter(|f| !f.starts_with(src.join("chart")))
-        .map(|f| {
-            let text = fs::read_to_string(f).unwrap_or_else(|e| panic!("cannot read {}: {e}", f.display()));
-            (f.strip_prefix(src).expect("under src").display().to_string(), text.lines().count())
-        })
-        .collect()
+    let extra: Vec<&String> =
+        names.iter().filter(|n| *n != "nonexp-core" && *n != "libm").collect();
+    assert!(extra.is_empty(), "nonexp-core's normal dependencies must be libm only, not {extra:?}");
 }
 
 #[test]
 fn command_line_crate_stays_thin() {
     const LIMIT: usize = 3000;
-    let counts = line_counts(&workspace().join("cli/src"));
-    let total: usize = counts.iter().map(|c| c.1).sum();
+    let src = workspace().join("cli/src");
+    let files = rs_files(&src).into_iter().filter(|f| !f.starts_with(src.join("chart")));
+    let counts: Vec<(String, usize)> = files
+        .map(|f| {
+            (
+                f.strip_prefix(&src).expect("under src").display().to_string(),
+                read(&f).lines().count(),
+            )
+        })
+        .collect();
     assert!(counts.iter().any(|c| c.0 == "main.rs"), "cli/src/main.rs not found");
+    let total: usize = counts.iter().map(|c| c.1).sum();
     let table: Vec<String> = counts.iter().map(|(f, n)| format!("{n:6} {f}")).collect();
     assert!(
         total < LIMIT,
-        "cli/src (outside chart/) has {total} lines, limit {LIMIT}; move logic into a library crate:\n{}",
+        "cli/src outside chart/ has {total} lines, limit {LIMIT}; move logic to a library:\n{}",
         table.join("\n")
     );
 }
@@ -377,10 +363,9 @@ fn command_line_crate_stays_thin() {
 #[test]
 fn core_is_no_std() {
     let lib = workspace().join("core/src/lib.rs");
-    let text = fs::read_to_string(&lib).unwrap_or_else(|e| panic!("cannot read {}: {e}", lib.display()));
     assert!(
-        text.lines().any(|l| l.trim() == "#![no_std]"),
-        "{} must contain the line `#![no_std]`: nonexp-core is a no_std crate",
+        read(&lib).lines().any(|l| l.trim() == "#![no_std]"),
+        "{} must keep the line `#![no_std]`: nonexp-core is a no_std crate",
         lib.display()
     );
 }

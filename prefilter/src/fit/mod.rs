@@ -122,6 +122,19 @@ struct Heldout {
     references: Vec<f64>,
 }
 
+/// What every slice of one pass over segments shares.
+#[derive(Clone, Copy)]
+struct Pass<'a> {
+    params: &'a Params,
+    options: &'a FitOptions,
+    /// The random stream the segments are drawn from.
+    stream: u64,
+    /// Jittered rays per reference that is not known yet.
+    rays: u32,
+    /// Gradients too (training), or only the loss (held-out).
+    grad: bool,
+}
+
 /// What one slice of a batch returns.
 #[derive(Default)]
 struct Partial {
@@ -177,31 +190,26 @@ impl<'a> Problem<'a> {
         Some((anchored_segment(&self.frame, voxel, &mut r), r))
     }
 
-    /// Loss and gradient contributions of the segments anchored at `anchors` (slots), with
-    /// random numbers from `stream`; `known` holds their references where already cast.
-    #[allow(clippy::too_many_arguments)]
-    fn slice(&self, params: &Params, anchors: &[(usize, u32)], known: Option<&[f64]>, stream: u64, options: &FitOptions, rays: u32, grad: bool) -> Partial {
+    /// Loss and gradient contributions of the segments anchored at `anchors` (slots);
+    /// `known` holds their references where already cast.
+    fn slice(&self, pass: &Pass<'_>, anchors: &[(usize, u32)], known: Option<&[f64]>) -> Partial {
         let grid = self.structure;
-        match options.march {
-            Some(h) => self.slice_with(params, anchors, known, stream, options, rays, grad, |seg, out: &mut Vec<Sample>| samples(grid, seg, h, out).is_ok()),
-            None => self.slice_with(params, anchors, known, stream, options, rays, grad, |seg, out: &mut Vec<Crossing>| crossings(grid, seg, out).is_ok()),
+        match pass.options.march {
+            Some(h) => self.slice_with(pass, anchors, known, |seg, out: &mut Vec<Sample>| samples(grid, seg, h, out).is_ok()),
+            None => self.slice_with(pass, anchors, known, |seg, out: &mut Vec<Crossing>| crossings(grid, seg, out).is_ok()),
         }
     }
 
     /// [`Self::slice`] for one kind of step: `collect` appends a segment's steps (exact
     /// crossings or fixed-step samples).
-    #[allow(clippy::too_many_arguments)]
     fn slice_with<S: Stencil>(
         &self,
-        params: &Params,
+        pass: &Pass<'_>,
         anchors: &[(usize, u32)],
         known: Option<&[f64]>,
-        stream: u64,
-        options: &FitOptions,
-        rays: u32,
-        grad: bool,
         collect: impl Fn(&Segment, &mut Vec<S>) -> bool,
     ) -> Partial {
+        let Pass { params, options, stream, rays, grad } = *pass;
         let start = Instant::now();
         let mut out = Partial::default();
         let mut states = Vec::new();
@@ -263,17 +271,16 @@ impl<'a> Problem<'a> {
     }
 
     /// Runs `slice` over `anchors` (with their `known` references, if any) on all cores.
-    #[allow(clippy::too_many_arguments)]
-    fn parallel(&self, params: &Params, anchors: &[(usize, u32)], known: Option<&[f64]>, stream: u64, options: &FitOptions, rays: u32, grad: bool) -> Vec<Partial> {
+    fn parallel(&self, pass: &Pass<'_>, anchors: &[(usize, u32)], known: Option<&[f64]>) -> Vec<Partial> {
         // A fixed slice size, not one derived from the thread count: slices fix the order of
         // the gradient sums and the packing of lanes, so this keeps results thread-independent.
         match known {
             Some(k) => anchors
                 .par_chunks(SLICE)
                 .zip(k.par_chunks(SLICE))
-                .map(|(a, k)| self.slice(params, a, Some(k), stream, options, rays, grad))
+                .map(|(a, k)| self.slice(pass, a, Some(k)))
                 .collect(),
-            None => anchors.par_chunks(SLICE).map(|a| self.slice(params, a, None, stream, options, rays, grad)).collect(),
+            None => anchors.par_chunks(SLICE).map(|a| self.slice(pass, a, None)).collect(),
         }
     }
 
@@ -296,7 +303,8 @@ impl<'a> Problem<'a> {
 
     /// Mean loss on the held-out set.
     fn heldout_l1(&self, params: &Params, set: &Heldout, options: &FitOptions) -> f64 {
-        let parts = self.parallel(params, &set.anchors, Some(&set.references), STREAM_HELDOUT, options, options.heldout_rays, false);
+        let pass = Pass { params, options, stream: STREAM_HELDOUT, rays: options.heldout_rays, grad: false };
+        let parts = self.parallel(&pass, &set.anchors, Some(&set.references));
         parts.iter().map(|p| p.loss).sum::<f64>() / set.anchors.len().max(1) as f64
     }
 
@@ -324,7 +332,8 @@ impl<'a> Problem<'a> {
             let anchors: Vec<(usize, u32)> = order.iter().map(|&slot| (slot as usize, slot)).collect();
             let mut epoch_loss = 0.0;
             for batch_anchors in anchors.chunks(batch) {
-                let parts = self.parallel(&params, batch_anchors, None, STREAM_TRAIN + u64::from(epoch), options, options.jitter_rays, true);
+                let pass = Pass { params: &params, options, stream: STREAM_TRAIN + u64::from(epoch), rays: options.jitter_rays, grad: true };
+                let parts = self.parallel(&pass, batch_anchors, None);
                 grad_depth.iter_mut().for_each(|g| *g = 0.0);
                 grad_gamma.iter_mut().for_each(|g| *g = 0.0);
                 let mut loss = 0.0;

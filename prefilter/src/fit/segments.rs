@@ -10,6 +10,7 @@ use nonexp_core::rng::SplitMix64;
 use nonexp_simd::Segment;
 
 use crate::mesh::RayCaster;
+use crate::vec3::{cross, unit};
 
 /// Segment length in voxels.
 pub const SEGMENT_VOXELS: f32 = 20.0;
@@ -49,17 +50,8 @@ fn direction(r: &mut SplitMix64) -> [f32; 3] {
 /// Two unit vectors perpendicular to the unit vector `d` and to each other.
 fn perpendicular_basis(d: [f32; 3]) -> ([f32; 3], [f32; 3]) {
     let helper = if d[0].abs() < 0.6 { [1.0, 0.0, 0.0] } else { [0.0, 1.0, 0.0] };
-    let e1 = normalize(cross(d, helper));
+    let e1 = unit(cross(d, helper));
     (e1, cross(d, e1))
-}
-
-fn cross(a: [f32; 3], b: [f32; 3]) -> [f32; 3] {
-    [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
-}
-
-fn normalize(a: [f32; 3]) -> [f32; 3] {
-    let l = (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt();
-    a.map(|c| c / l)
 }
 
 /// A segment through voxel `voxel`.
