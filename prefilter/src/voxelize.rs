@@ -742,11 +742,11 @@ mod tests {
         quad([[-1.0, -1.0, z], [2.0, -1.0, z], [2.0, 2.0, z], [-1.0, 2.0, z]], colour)
     }
 
-    fn channel(grid: &SparseGrid, kind: ChannelKind) -> Result<&nonexp_grid::ChannelData> {
-        grid.extra_channels().iter().find(|(k, _)| *k == kind).map(|(_, c)| c).ok_or_else(|| format!("no {kind:?}"))
+    fn channel(grid: &SparseGrid, kind: ChannelKind) -> TestResult<&nonexp_grid::ChannelData> {
+        grid.extra_channels().iter().find(|(k, _)| *k == kind).map(|(_, c)| c).ok_or_else(|| format!("no {kind:?}").into())
     }
 
-    fn albedo(grid: &SparseGrid, i: u32, j: u32, k: u32) -> Result<[f32; 3]> {
+    fn albedo(grid: &SparseGrid, i: u32, j: u32, k: u32) -> TestResult<[f32; 3]> {
         let slot = grid.slot(i, j, k).ok_or_else(|| format!("({i},{j},{k}) empty"))?;
         Ok([
             channel(grid, ChannelKind::AlbedoR)?.at(slot),

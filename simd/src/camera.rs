@@ -135,3 +135,54 @@ impl Camera {
         out
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn direction(s: &Segment) -> DVec3 {
+        let d = DVec3::from_array(s.end.map(f64::from)) - DVec3::from_array(s.start.map(f64::from));
+        d / d.length()
+    }
+
+    /// The middle pixel of an odd image looks at the target, and the top and bottom rows' pixel
+    /// centres are `(1 - 1/h) tan(fov/2)` from the axis: the pinhole model, from its definition.
+    #[test]
+    fn rays_follow_the_pinhole_model() {
+        let camera = Camera { eye: [0.2, -0.4, 3.0], target: [0.1, 0.3, -0.5], up: [0.0, 1.0, 0.0], vfov_degrees: 40.0, length: 2.5 };
+        let (w, h) = (31u32, 21u32);
+        let segs = camera.segments(w, h);
+        assert_eq!(segs.len(), (w * h) as usize);
+        let axis = (DVec3::from_array(camera.target) - DVec3::from_array(camera.eye)).normalize();
+        let middle = &segs[(h / 2 * w + w / 2) as usize];
+        assert!(direction(middle).dot(axis) > 1.0 - 1e-12);
+        assert!((f64::from(middle.length()) - camera.length).abs() < 1e-6);
+        let half = (camera.vfov_degrees.to_radians() / 2.0).tan() * (1.0 - 1.0 / f64::from(h));
+        for (row, sign) in [(0u32, 1.0), (h - 1, -1.0)] {
+            let d = direction(&segs[(row * w + w / 2) as usize]);
+            let off_axis = d - axis * d.dot(axis);
+            let tangent = off_axis.length() / d.dot(axis);
+            assert!((tangent - half).abs() < 1e-6, "row {row}: {tangent} vs {half}");
+            assert_eq!(off_axis.y.signum(), sign, "row {row} is on the wrong side");
+        }
+        // Rows run left to right: the first pixel of a row is left of the last.
+        let right = axis.cross(DVec3::Y);
+        assert!(direction(&segs[0]).dot(right) < 0.0 && direction(&segs[(w - 1) as usize]).dot(right) > 0.0);
+    }
+
+    #[test]
+    fn framing_the_unit_cube_is_the_default_view_and_bad_cameras_are_named() {
+        assert_eq!(Camera::framing([0.0; 3], 1.0), Camera::default());
+        let moved = Camera::framing([1.0, 2.0, 3.0], 2.0);
+        assert_eq!(moved.target, [2.0, 3.0, 4.0]);
+        assert!(moved.length >= (DVec3::from_array(moved.target) - DVec3::from_array(moved.eye)).length() + 2.0 * 3f64.sqrt());
+        let d = Camera::default();
+        assert_eq!(d.validate(), Ok(()));
+        assert_eq!(Camera { vfov_degrees: 180.0, ..d }.validate(), Err(CameraError::FieldOfView(180.0)));
+        assert_eq!(Camera { length: f64::INFINITY, ..d }.validate(), Err(CameraError::Length(f64::INFINITY)));
+        assert_eq!(Camera { target: d.eye, ..d }.validate(), Err(CameraError::EyeAtTarget));
+        assert_eq!(Camera { up: [0.0; 3], ..d }.validate(), Err(CameraError::Up));
+        let along = [d.target[0] - d.eye[0], d.target[1] - d.eye[1], d.target[2] - d.eye[2]];
+        assert_eq!(Camera { up: along, ..d }.validate(), Err(CameraError::Up));
+    }
+}

@@ -368,7 +368,7 @@ mod tests {
             (0..m).map(|i| if i % 9 == 0 { 1.6 } else { r.uniform(-2.5, 0.7) }).collect(),
             (0..m).map(|i| if i % 9 == 0 { 0.0 } else { r.uniform(0.05, 0.95) }).collect(),
         );
-        let segs = (0..400).map(|_| core::array::from_fn(|_| r.uniform(-1.0, 7.0) as f32)).collect();
+        let segs = (0..400).map(|_| nonexp_simd::Segment::from(core::array::from_fn::<f32, 6, _>(|_| r.uniform(-1.0, 7.0) as f32))).collect();
         Ok((grid, params, segs))
     }
 

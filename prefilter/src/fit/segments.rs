@@ -114,7 +114,7 @@ mod tests {
 
     #[test]
     fn jitter_has_the_stated_spread_and_is_perpendicular() {
-        let d = normalize([0.3, -0.5, 0.8]);
+        let d = unit([0.3f32, -0.5, 0.8]);
         let (e1, e2) = perpendicular_basis(d);
         let dot = |a: [f32; 3], b: [f32; 3]| a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
         assert!(dot(d, e1).abs() < 1e-6 && dot(d, e2).abs() < 1e-6 && dot(e1, e2).abs() < 1e-6);
