@@ -24,7 +24,8 @@ pub fn write(path: &Path, bytes: &[u8]) -> Result<()> {
     }
     let dir = parent_dir(path);
     fs::create_dir_all(&dir).with_context(|| format!("creating directory {}", dir.display()))?;
-    write_with(path, |out| out.write_all(bytes)).with_context(|| format!("writing {}", path.display()))
+    write_with(path, |out| out.write_all(bytes))
+        .with_context(|| format!("writing {}", path.display()))
 }
 
 /// Whether `a` and `b` name the same existing file (through symlinks, `..`, hard links).
@@ -55,12 +56,18 @@ pub fn check_paths(inputs: &[(&str, &Path)], outputs: &[(&str, &Path)]) -> Resul
             return Err(usage(format!("{}: no such file ({role})", path.display())));
         }
         if path.is_dir() {
-            return Err(usage(format!("{}: is a directory, expected a file ({role})", path.display())));
+            return Err(usage(format!(
+                "{}: is a directory, expected a file ({role})",
+                path.display()
+            )));
         }
     }
     for (i, (flag, out)) in outputs.iter().enumerate() {
         if out.is_dir() {
-            return Err(usage(format!("{}: is a directory, expected a file path ({flag})", out.display())));
+            return Err(usage(format!(
+                "{}: is a directory, expected a file path ({flag})",
+                out.display()
+            )));
         }
         for (role, input) in inputs {
             if same_file(out, input) {
@@ -73,7 +80,10 @@ pub fn check_paths(inputs: &[(&str, &Path)], outputs: &[(&str, &Path)]) -> Resul
         }
         for (other_flag, other) in outputs.iter().take(i) {
             if out == other || same_file(out, other) {
-                return Err(usage(format!("{other_flag} and {flag} name the same file {}", out.display())));
+                return Err(usage(format!(
+                    "{other_flag} and {flag} name the same file {}",
+                    out.display()
+                )));
             }
         }
     }

@@ -116,10 +116,18 @@ fn cpu_json() -> Value {
 fn cpu_line() -> String {
     let list = |f: Option<Features>| {
         f.map_or(String::new(), |f| {
-            f.list().iter().map(|(k, v)| format!("{k}={}", if *v { "yes" } else { "no" })).collect::<Vec<_>>().join(" ")
+            f.list()
+                .iter()
+                .map(|(k, v)| format!("{k}={}", if *v { "yes" } else { "no" }))
+                .collect::<Vec<_>>()
+                .join(" ")
         })
     };
-    format!("detected {}; compiled in {}", list(Features::detected()), list(Some(Features::compiled())))
+    format!(
+        "detected {}; compiled in {}",
+        list(Features::detected()),
+        list(Some(Features::compiled()))
+    )
 }
 
 fn available_parallelism() -> usize {
@@ -129,8 +137,11 @@ fn available_parallelism() -> usize {
 fn comparison_json(c: &Comparison, passes: u32) -> Value {
     let per = if c.counts.is_some() { "segments" } else { "evals" };
     let steps = c.counts.map(|k| k.voxel_steps);
-    let variants: Map<String, Value> =
-        c.variants.iter().map(|t| (t.name.to_string(), Value::Object(timed_json(t, c.items, steps, per)))).collect();
+    let variants: Map<String, Value> = c
+        .variants
+        .iter()
+        .map(|t| (t.name.to_string(), Value::Object(timed_json(t, c.items, steps, per))))
+        .collect();
     match c.counts {
         Some(k) => json!({
             "description": c.description,
@@ -155,17 +166,22 @@ fn run_headline(args: &BenchArgs) -> Result<()> {
     let quick = args.quick;
     let passes = args.repeat.unwrap_or(if quick { 3 } else { 21 });
     let mut progress = Progress::new(7, "comparisons");
-    let h = headline::measure(Settings { quick, passes }, |_, _| progress.step(1, "comparisons")).map_err(anyhow::Error::msg)?;
+    let h = headline::measure(Settings { quick, passes }, |_, _| progress.step(1, "comparisons"))
+        .map_err(anyhow::Error::msg)?;
     progress.finish();
     let elapsed = start.elapsed().as_secs_f64();
     let mut root = Map::new();
     for c in &h.comparisons {
         root.insert(c.key.into(), json!(c.ratio()));
     }
-    let best: Map<String, Value> = h.comparisons.iter().map(|c| (c.key.to_string(), json!(c.ratio_best()))).collect();
+    let best: Map<String, Value> =
+        h.comparisons.iter().map(|c| (c.key.to_string(), json!(c.ratio_best()))).collect();
     root.insert("best_pass_ratios".into(), Value::Object(best));
-    let details: Map<String, Value> =
-        h.comparisons.iter().map(|c| (c.key.to_string(), comparison_json(c, h.inverse_passes))).collect();
+    let details: Map<String, Value> = h
+        .comparisons
+        .iter()
+        .map(|c| (c.key.to_string(), comparison_json(c, h.inverse_passes)))
+        .collect();
     root.insert("details".into(), Value::Object(details));
     root.insert("cpu".into(), cpu_json());
     root.insert("threads_global_pool".into(), json!(rayon::current_num_threads()));
@@ -178,24 +194,51 @@ fn run_headline(args: &BenchArgs) -> Result<()> {
         return Ok(());
     }
     let note = if quick { " (--quick: tiny workloads, not meaningful)" } else { "" };
-    say!("nonexp bench: ratios of median pass times, {passes} alternating passes per variant{note}");
-    say!("{:<38} {:>7} {:>7}  {:<44} workload", "comparison", "ratio", "(best)", "per variant (median)");
+    say!(
+        "nonexp bench: ratios of median pass times, {passes} alternating passes per variant{note}"
+    );
+    say!(
+        "{:<38} {:>7} {:>7}  {:<44} workload",
+        "comparison",
+        "ratio",
+        "(best)",
+        "per variant (median)"
+    );
     for c in &h.comparisons {
         let (unit, workload) = match c.counts {
             Some(_) => ("Mseg/s", c.description.clone()),
             None => ("Meval/s", format!("{} inputs, 1 thread", c.items)),
         };
-        let parts: Vec<String> =
-            c.variants.iter().map(|t| format!("{} {:.2} {unit}", t.name, c.items as f64 / t.median / 1e6)).collect();
-        say!("{:<38} {:>6.2}x {:>6.2}x  {:<44} {}", c.key, c.ratio(), c.ratio_best(), parts.join(", "), workload);
+        let parts: Vec<String> = c
+            .variants
+            .iter()
+            .map(|t| format!("{} {:.2} {unit}", t.name, c.items as f64 / t.median / 1e6))
+            .collect();
+        say!(
+            "{:<38} {:>6.2}x {:>6.2}x  {:<44} {}",
+            c.key,
+            c.ratio(),
+            c.ratio_best(),
+            parts.join(", "),
+            workload
+        );
     }
     say!();
     say!("voxel steps per second (steps from count_many, untimed):");
     for c in &h.comparisons {
         let Some(k) = c.counts else { continue };
-        let parts: Vec<String> =
-            c.variants.iter().map(|t| format!("{} {:.1} M", t.name, k.voxel_steps as f64 / t.median / 1e6)).collect();
-        say!("  {:<36} {} voxel + {} brick steps per pass: {}", c.key, k.voxel_steps, k.brick_steps, parts.join(", "));
+        let parts: Vec<String> = c
+            .variants
+            .iter()
+            .map(|t| format!("{} {:.1} M", t.name, k.voxel_steps as f64 / t.median / 1e6))
+            .collect();
+        say!(
+            "  {:<36} {} voxel + {} brick steps per pass: {}",
+            c.key,
+            k.voxel_steps,
+            k.brick_steps,
+            parts.join(", ")
+        );
     }
     say!();
     say!("cpu: {}", cpu_line());
@@ -211,11 +254,9 @@ fn run_headline(args: &BenchArgs) -> Result<()> {
 fn read_segments(path: &std::path::Path) -> Result<Vec<Segment>> {
     const FIELDS: [&str; 6] = ["x0", "y0", "z0", "x1", "y1", "z1"];
     if !path.is_file() {
-        return Err(UsageError(format!(
-            "error: {}: no such file (--segments)",
-            path.display()
-        ))
-        .into());
+        return Err(
+            UsageError(format!("error: {}: no such file (--segments)", path.display())).into()
+        );
     }
     let file = File::open(path).with_context(|| format!("opening {}", path.display()))?;
     let mut input = BufReader::new(file);
@@ -241,12 +282,18 @@ fn read_segments(path: &std::path::Path) -> Result<Vec<Segment>> {
     }
 }
 
-fn run_files(args: &BenchArgs, grid_path: &std::path::Path, seg_path: &std::path::Path) -> Result<()> {
+fn run_files(
+    args: &BenchArgs,
+    grid_path: &std::path::Path,
+    seg_path: &std::path::Path,
+) -> Result<()> {
     let grid = grid_input::load(grid_path, "--grid")?;
     let segs = read_segments(seg_path)?;
     let passes = args.repeat.unwrap_or(if args.quick { 3 } else { 20 });
-    let options = if args.exp { MarchOptions::exact().exponential() } else { MarchOptions::exact() };
-    let t: Throughput = files::measure(&grid, &segs, &options, args.threads as usize, passes).map_err(anyhow::Error::msg)?;
+    let options =
+        if args.exp { MarchOptions::exact().exponential() } else { MarchOptions::exact() };
+    let t: Throughput = files::measure(&grid, &segs, &options, args.threads as usize, passes)
+        .map_err(anyhow::Error::msg)?;
     let (n, k, crossed) = (segs.len(), t.counts, t.dense_voxels_crossed);
     let model = if args.exp { "exponential" } else { "non-exponential" };
     if args.json {

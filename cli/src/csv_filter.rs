@@ -58,27 +58,43 @@ impl<P: Number> Display for Shortest<P> {
 }
 
 /// Parses a row of exactly `names.len()` comma-separated numbers into `values`.
-pub fn parse_fields<P: Number>(text: &str, names: &[&str], line: u64, values: &mut Vec<P>) -> Result<(), RowError> {
+pub fn parse_fields<P: Number>(
+    text: &str,
+    names: &[&str],
+    line: u64,
+    values: &mut Vec<P>,
+) -> Result<(), RowError> {
     let fields: Vec<&str> = text.split(',').collect();
     if fields.len() != names.len() {
         let plural = if names.len() == 1 { "" } else { "s" };
         return Err(RowError::Input {
             line,
-            message: format!("expected {} field{plural} ({}), found {}", names.len(), names.join(","), fields.len()),
+            message: format!(
+                "expected {} field{plural} ({}), found {}",
+                names.len(),
+                names.join(","),
+                fields.len()
+            ),
         });
     }
     values.clear();
     for (index, (field, name)) in fields.iter().zip(names).enumerate() {
         let field = field.trim();
         if field.is_empty() {
-            return Err(RowError::Input { line, message: format!("field {} ({name}) is empty", index + 1) });
+            return Err(RowError::Input {
+                line,
+                message: format!("field {} ({name}) is empty", index + 1),
+            });
         }
         match field.parse::<P>() {
             Ok(v) => values.push(v),
             Err(err) => {
                 return Err(RowError::Input {
                     line,
-                    message: format!("field {} ({name}): {field:?} is not a number ({err})", index + 1),
+                    message: format!(
+                        "field {} ({name}): {field:?} is not a number ({err})",
+                        index + 1
+                    ),
                 })
             }
         }
@@ -126,8 +142,13 @@ pub fn run_stdio(
     let broken_pipe = |e: &io::Error| e.kind() == io::ErrorKind::BrokenPipe;
     match result {
         Err(RowError::Io(e)) if broken_pipe(&e) => Ok(()),
-        Err(RowError::Io(e)) => Err(anyhow::Error::new(e).context(format!("{command}: reading stdin or writing stdout"))),
-        Err(RowError::Input { line, message }) => Err(UsageError(format!("line {line}: {message}")).into()),
+        Err(RowError::Io(e)) => {
+            Err(anyhow::Error::new(e)
+                .context(format!("{command}: reading stdin or writing stdout")))
+        }
+        Err(RowError::Input { line, message }) => {
+            Err(UsageError(format!("line {line}: {message}")).into())
+        }
         Ok(()) => match flushed {
             Err(e) if broken_pipe(&e) => Ok(()),
             Err(e) => Err(anyhow::Error::new(e).context(format!("{command}: writing stdout"))),

@@ -101,17 +101,11 @@ fn accuracy_md(m: &Measurement) -> String {
     let _ = writeln!(s, "|---|---:|---:|---:|---:|---:|---|---|");
     for st in &m.stats {
         let (wy, wg, _) = st.worst_finite;
-        let worst = if wy.is_nan() {
-            "-".to_string()
-        } else {
-            format!("({}, {})", short(wy), short(wg))
-        };
+        let worst =
+            if wy.is_nan() { "-".to_string() } else { format!("({}, {})", short(wy), short(wg)) };
         let (ry, rg) = st.worst_roundtrip;
-        let worst_rt = if ry.is_nan() {
-            "-".to_string()
-        } else {
-            format!("({}, {})", short(ry), short(rg))
-        };
+        let worst_rt =
+            if ry.is_nan() { "-".to_string() } else { format!("({}, {})", short(ry), short(rg)) };
         let _ = writeln!(
             s,
             "| {} | {:.2} | {} | {} | {:.3}% | {:.3e} | {} | {} |",
@@ -166,7 +160,12 @@ pub fn run(args: &DemoArgs) -> Result<()> {
     );
     say!(
         "{:<12} {:>9} {:>10} {:>10} {:>11} {:>12}",
-        "method", "ns/eval", "max ulp", "median", "non-finite", "round trip"
+        "method",
+        "ns/eval",
+        "max ulp",
+        "median",
+        "non-finite",
+        "round trip"
     );
     for st in &m.stats {
         say!(
@@ -196,12 +195,21 @@ fn prefilter(args: &DemoArgs) -> Result<()> {
     use nonexp_prefilter::voxelize::VoxelizeOptions;
     let dir = &args.output;
     let n = args.prefilter_res;
-    say!("\nPrefiltering {} at {n}^3: scene -> voxelize -> fit exp and nonexp ({} epochs each)", args.scene, args.prefilter_epochs);
+    say!(
+        "\nPrefiltering {} at {n}^3: scene -> voxelize -> fit exp and nonexp ({} epochs each)",
+        args.scene,
+        args.prefilter_epochs
+    );
     let mesh = dir.join("scene.obj");
     crate::scene_cmd::write_scene(&args.scene, 1, &mesh)?;
     let grid = dir.join(format!("scene{n}.nxg"));
     let start = std::time::Instant::now();
-    crate::voxelize_cmd::voxelize_file(&mesh, n, &grid, &VoxelizeOptions { rays_per_voxel: 64, seed: 1, sggx: true })?;
+    crate::voxelize_cmd::voxelize_file(
+        &mesh,
+        n,
+        &grid,
+        &VoxelizeOptions { rays_per_voxel: 64, seed: 1, sggx: true },
+    )?;
     let voxelize_s = start.elapsed().as_secs_f64();
     let mut fits = Vec::new();
     let mut summaries = serde_json::Map::new();
@@ -214,7 +222,11 @@ fn prefilter(args: &DemoArgs) -> Result<()> {
             output: dir.join(format!("fitted_{name}.nxg")),
             log: Some(dir.join(format!("loss_{name}.csv"))),
             summary: Some(dir.join(format!("summary_{name}.json"))),
-            options: FitOptions { exponential, epochs: args.prefilter_epochs, ..FitOptions::default() },
+            options: FitOptions {
+                exponential,
+                epochs: args.prefilter_epochs,
+                ..FitOptions::default()
+            },
             isotropic: false,
         };
         let (input, report, fitted) = fit_cmd::fit_files(&fit_args, false)?;
@@ -233,7 +245,8 @@ fn prefilter(args: &DemoArgs) -> Result<()> {
         fits.push((exponential, report));
     }
     let Some(memory) = memory else { return Ok(()) };
-    let case = nonexp_prefilter::pipeline::Case { resolution: n, memory, file_bytes, voxelize_s, fits };
+    let case =
+        nonexp_prefilter::pipeline::Case { resolution: n, memory, file_bytes, voxelize_s, fits };
     let results = [SceneResult { name: args.scene.clone(), cases: vec![case] }];
     let png = dir.join("loss.png");
     atomic::write(&png, &convergence::render_png(&results, n, args.prefilter_epochs)?)?;
@@ -241,7 +254,11 @@ fn prefilter(args: &DemoArgs) -> Result<()> {
     let json = serde_json::to_string_pretty(&serde_json::Value::Object(summaries))?;
     atomic::write(&summary, format!("{json}\n").as_bytes())?;
     let table = dir.join("prefilter.md");
-    atomic::write(&table, convergence::table_md(&results, args.prefilter_epochs, start.elapsed().as_secs_f64()).as_bytes())?;
+    atomic::write(
+        &table,
+        convergence::table_md(&results, args.prefilter_epochs, start.elapsed().as_secs_f64())
+            .as_bytes(),
+    )?;
     for p in [&png, &summary, &table] {
         say!("wrote {}", p.display());
     }
@@ -250,14 +267,18 @@ fn prefilter(args: &DemoArgs) -> Result<()> {
 
 /// The transmittance images of the embedded shell, non-exponential and exponential.
 fn render_shell(dir: &Path) -> Result<()> {
-    use nonexp_simd::march::MarchOptions;
     use nonexp_grid::fixtures::shell;
     use nonexp_simd::camera::Camera;
+    use nonexp_simd::march::MarchOptions;
     let (w, h) = (400, 250);
     let grid = shell(128);
     let grid_path = dir.join("shell128.nxg");
-    nonexp_grid::format::save(&grid, &grid_path).with_context(|| format!("writing {}", grid_path.display()))?;
-    say!("\nTransmittance of shell(128) ({} occupied voxels), {w}x{h} default camera, exact DDA:", grid.occupied_voxels());
+    nonexp_grid::format::save(&grid, &grid_path)
+        .with_context(|| format!("writing {}", grid_path.display()))?;
+    say!(
+        "\nTransmittance of shell(128) ({} occupied voxels), {w}x{h} default camera, exact DDA:",
+        grid.occupied_voxels()
+    );
     let camera = Camera::default();
     for (name, options) in [
         ("transmittance", MarchOptions::exact()),
@@ -266,7 +287,8 @@ fn render_shell(dir: &Path) -> Result<()> {
         let start = std::time::Instant::now();
         let pixels = render_cmd::render(&grid, &camera, w, h, &options, None);
         let secs = start.elapsed().as_secs_f64();
-        let (exr, png) = crate::image::write_images(&dir.join(format!("{name}.exr")), w, h, &pixels)?;
+        let (exr, png) =
+            crate::image::write_images(&dir.join(format!("{name}.exr")), w, h, &pixels)?;
         let (mean, min, below) = render_cmd::summary(&pixels);
         say!(
             "{:<18} {:.3} M rays/s, mean T {mean:.4}, min T {min:.4}, {:.1}% of pixels below 1",

@@ -10,10 +10,10 @@ use nonexp_grid::SparseGrid;
 
 use crate::atomic;
 use crate::error::UsageError;
-use nonexp_prefilter::fit::{FitOptions, FitReport, Problem};
 use crate::grid_input;
-use nonexp_prefilter::mesh::{Mesh, RayCaster};
 use crate::progress::Progress;
+use nonexp_prefilter::fit::{FitOptions, FitReport, Problem};
+use nonexp_prefilter::mesh::{Mesh, RayCaster};
 
 pub const LONG_ABOUT: &str = "\
 Fit sigma_t and gamma per voxel so the grid's transmittance matches the mesh's (the paper's \
@@ -198,7 +198,9 @@ impl FitArgs {
                 return Err(usage(format!("{flag} must be at least 1")));
             }
         }
-        for (v, flag) in [(self.jitter_rays, "--jitter-rays"), (self.heldout_rays, "--heldout-rays")] {
+        for (v, flag) in
+            [(self.jitter_rays, "--jitter-rays"), (self.heldout_rays, "--heldout-rays")]
+        {
             if v == 0 || v > 4096 {
                 return Err(usage(format!("{flag} must be in 1..=4096, got {v}")));
             }
@@ -230,7 +232,10 @@ impl FitArgs {
 /// The grid must cover the mesh (it should have been voxelized from it).
 fn check_cover(grid: &SparseGrid, mesh: &Mesh, args: &FitJob) -> Result<()> {
     if grid.occupied_voxels() == 0 {
-        return Err(usage(format!("{}: the grid has no occupied voxels (GRID)", args.grid.display())));
+        return Err(usage(format!(
+            "{}: the grid has no occupied voxels (GRID)",
+            args.grid.display()
+        )));
     }
     let (lo, hi) = mesh.bounds();
     let o = grid.origin();
@@ -300,7 +305,8 @@ pub fn fit_files(args: &FitJob, quiet: bool) -> Result<(SparseGrid, FitReport, S
     if args.isotropic {
         problem = problem.isotropic();
     }
-    let steps = u64::from(options.epochs) * (grid.occupied_voxels() as usize).div_ceil(options.batch) as u64;
+    let steps = u64::from(options.epochs)
+        * (grid.occupied_voxels() as usize).div_ceil(options.batch) as u64;
     let mut bar = (!quiet).then(|| Progress::new(steps, args.model()));
     let report = problem.fit(options, |epoch, loss| {
         if let Some(bar) = bar.as_mut() {
@@ -315,7 +321,12 @@ pub fn fit_files(args: &FitJob, quiet: bool) -> Result<(SparseGrid, FitReport, S
 }
 
 /// Writes the fitted grid, the log and the summary.
-pub fn write_outputs(args: &FitJob, grid: &SparseGrid, report: &FitReport, fitted: &SparseGrid) -> Result<()> {
+pub fn write_outputs(
+    args: &FitJob,
+    grid: &SparseGrid,
+    report: &FitReport,
+    fitted: &SparseGrid,
+) -> Result<()> {
     let mut bytes = Vec::with_capacity(format::encoded_len(fitted) as usize);
     format::write_grid(fitted, &mut bytes)?;
     atomic::write(&args.output, &bytes)?;
@@ -341,7 +352,9 @@ fn print_report(args: &FitJob, grid: &SparseGrid, report: &FitReport, output: &P
     );
     say!(
         "  L1: train {:.5}  held-out {:.5} (from {:.5} before fitting)",
-        report.train_l1, report.heldout_l1, report.initial_heldout_l1
+        report.train_l1,
+        report.heldout_l1,
+        report.initial_heldout_l1
     );
     say!(
         "  {:.0}% of thread time in ray casting; {:.2}% of segments needed the adjoint's fallback",

@@ -27,10 +27,7 @@ fn usage(message: String) -> anyhow::Error {
 /// Loads the grid `path` names; `role` names the argument in messages (e.g. "GRID").
 pub fn load(path: &Path, role: &str) -> Result<SparseGrid> {
     if !path.exists() {
-        return Err(usage(format!(
-            "error: {}: no such file ({role})",
-            path.display()
-        )));
+        return Err(usage(format!("error: {}: no such file ({role})", path.display())));
     }
     if path.is_dir() {
         return Err(usage(format!(
@@ -63,10 +60,7 @@ pub fn load(path: &Path, role: &str) -> Result<SparseGrid> {
 pub fn parse_vec3(text: &str) -> Result<[f64; 3], String> {
     let parts: Vec<&str> = text.split(',').map(str::trim).collect();
     if parts.len() != 3 {
-        return Err(format!(
-            "expected three comma-separated numbers x,y,z, found {:?}",
-            text
-        ));
+        return Err(format!("expected three comma-separated numbers x,y,z, found {:?}", text));
     }
     let mut v = [0.0; 3];
     for (slot, p) in v.iter_mut().zip(&parts) {
@@ -81,10 +75,7 @@ pub fn parse_vec3(text: &str) -> Result<[f64; 3], String> {
 
 /// A positive finite number of voxel lengths for `--march` (a clap value parser).
 pub fn parse_step(text: &str) -> Result<f32, String> {
-    let v: f32 = text
-        .trim()
-        .parse()
-        .map_err(|_| format!("{text:?} is not a number"))?;
+    let v: f32 = text.trim().parse().map_err(|_| format!("{text:?} is not a number"))?;
     if !(v.is_finite() && v >= 1e-4) {
         return Err(format!(
             "{text:?}: the step must be a finite number of voxel lengths >= 0.0001"

@@ -35,16 +35,8 @@ pub fn exr_bytes(width: u32, height: u32, pixels: &[f32]) -> Result<Vec<u8>> {
 
 /// sRGB transfer curve of a value in [0, 1] to 8 bits (NaN to 0).
 pub fn srgb8(t: f32) -> u8 {
-    let v = if t.is_nan() {
-        0.0
-    } else {
-        f64::from(t).clamp(0.0, 1.0)
-    };
-    let e = if v <= 0.003_130_8 {
-        12.92 * v
-    } else {
-        1.055 * v.powf(1.0 / 2.4) - 0.055
-    };
+    let v = if t.is_nan() { 0.0 } else { f64::from(t).clamp(0.0, 1.0) };
+    let e = if v <= 0.003_130_8 { 12.92 * v } else { 1.055 * v.powf(1.0 / 2.4) - 0.055 };
     (e * 255.0).round().clamp(0.0, 255.0) as u8
 }
 
@@ -66,10 +58,8 @@ pub fn png_bytes(width: u32, height: u32, pixels: &[f32]) -> Result<Vec<u8>> {
 
 /// Checks that `path` ends in `.exr` and is not a directory.
 pub fn check_exr_path(path: &Path) -> Result<()> {
-    let is_exr = path
-        .extension()
-        .and_then(|e| e.to_str())
-        .is_some_and(|e| e.eq_ignore_ascii_case("exr"));
+    let is_exr =
+        path.extension().and_then(|e| e.to_str()).is_some_and(|e| e.eq_ignore_ascii_case("exr"));
     if !is_exr {
         return Err(usage(format!(
             "error: -o {}: the output file must end in .exr",
@@ -77,10 +67,7 @@ pub fn check_exr_path(path: &Path) -> Result<()> {
         )));
     }
     if path.is_dir() {
-        return Err(usage(format!(
-            "error: -o {}: is a directory",
-            path.display()
-        )));
+        return Err(usage(format!("error: -o {}: is a directory", path.display())));
     }
     Ok(())
 }
@@ -97,7 +84,6 @@ pub fn write_images(
     atomic::write(&png_path, &png_bytes(width, height, pixels)?)?;
     Ok((exr_path.to_path_buf(), png_path))
 }
-
 
 #[cfg(test)]
 mod tests {

@@ -112,7 +112,9 @@ pub fn run(args: &ImportArgs) -> Result<()> {
     check_paths(args)?;
     let grid = match import_dense(&args.sigma, args.gamma.as_deref()) {
         Ok(grid) => grid,
-        Err(e) if e.io_error().is_some() => return Err(anyhow::Error::new(e).context("import: reading input")),
+        Err(e) if e.io_error().is_some() => {
+            return Err(anyhow::Error::new(e).context("import: reading input"))
+        }
         Err(e) => return Err(usage(e.to_string())),
     };
     let mut bytes = Vec::with_capacity(usize::try_from(format::encoded_len(&grid)).unwrap_or(0));

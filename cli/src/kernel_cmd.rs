@@ -116,7 +116,9 @@ fn write_result<P: Number, W: Write>(out: &mut W, function: Function, v: &[P]) -
             let k = arg(2).to_f64() as usize;
             writeln!(out, "{}", Shortest(reference::newton(arg(0), arg(1), k)))
         }
-        Function::ClosedForm => writeln!(out, "{}", Shortest(reference::closed_form(arg(0), arg(1)))),
+        Function::ClosedForm => {
+            writeln!(out, "{}", Shortest(reference::closed_form(arg(0), arg(1))))
+        }
         Function::InverseDerivatives => {
             let r = inverse::optical_depth_with_derivatives(arg(0), arg(1));
             writeln!(out, "{},{},{}", Shortest(r.tau), Shortest(r.d_y), Shortest(r.d_gamma))
@@ -183,10 +185,7 @@ mod tests {
     fn bad_rows_report_line_numbers() {
         let (out, err) = run_str(Function::Inverse, false, "1,0.5\n# c\n0.5\n");
         assert_eq!(out, "0\n");
-        assert_eq!(
-            err,
-            Some((3, "expected 2 fields (y,gamma), found 1".to_string()))
-        );
+        assert_eq!(err, Some((3, "expected 2 fields (y,gamma), found 1".to_string())));
         let (_, err) = run_str(Function::LambertW0, true, "abc\n");
         assert!(err.is_some_and(|(line, m)| line == 1 && m.contains("\"abc\" is not a number")));
         let (_, err) = run_str(Function::Step, false, "1,,1\n");
@@ -204,11 +203,7 @@ mod tests {
     fn derivatives_have_three_values() {
         let (out, err) = run_str(Function::InverseDerivatives, true, "0.5,0\n");
         assert!(err.is_none());
-        let v: Vec<f64> = out
-            .trim()
-            .split(',')
-            .filter_map(|f| f.parse().ok())
-            .collect();
+        let v: Vec<f64> = out.trim().split(',').filter_map(|f| f.parse().ok()).collect();
         assert_eq!(v.len(), 3);
         // g = 0: tau = 2 (1 - y) = 1, dtau/dy = -2, dtau/dg = -f_g / f_tau = 2 e^-1 - 1.
         assert_eq!(v[..2], [1.0, -2.0]);

@@ -130,7 +130,9 @@ fn main() -> ExitCode {
             if let Some(usage) = err.downcast_ref::<UsageError>() {
                 eprintln!("{usage}");
                 ExitCode::from(2)
-            } else if let Some(nonexp_prefilter::Error::Input(message)) = err.downcast_ref::<nonexp_prefilter::Error>() {
+            } else if let Some(nonexp_prefilter::Error::Input(message)) =
+                err.downcast_ref::<nonexp_prefilter::Error>()
+            {
                 eprintln!("{message}");
                 ExitCode::from(2)
             } else {

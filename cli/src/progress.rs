@@ -21,11 +21,7 @@ impl Progress {
             bar.set_style(style.progress_chars("=> "));
         }
         bar.set_message(what.to_string());
-        Progress {
-            bar,
-            start: Instant::now(),
-            shown: false,
-        }
+        Progress { bar, start: Instant::now(), shown: false }
     }
 
     /// Advances by `n` steps and names the current phase.

@@ -13,9 +13,9 @@ use nonexp_simd::camera::{Camera, CameraError};
 use nonexp_simd::march::{transmittance_many, MarchOptions};
 use rayon::prelude::*;
 
-use crate::image;
 use crate::error::UsageError;
 use crate::grid_input;
+use crate::image;
 use crate::progress::Progress;
 
 pub const LONG_ABOUT: &str = "\
@@ -120,7 +120,9 @@ pub fn camera_for(grid: &SparseGrid, args: &RenderArgs) -> Result<Camera> {
             CameraError::FieldOfView(v) => format!("error: --fov {v}: must be in (0, 180) degrees"),
             CameraError::Length(l) => format!("error: --length {l}: must be positive and finite"),
             CameraError::EyeAtTarget => "error: --eye and --target are the same point".to_string(),
-            CameraError::Up => "error: --up is zero or parallel to the viewing direction".to_string(),
+            CameraError::Up => {
+                "error: --up is zero or parallel to the viewing direction".to_string()
+            }
         })
     })?;
     Ok(camera)
@@ -141,23 +143,20 @@ pub fn render(
 ) -> Vec<f32> {
     let w = width as usize;
     let mut pixels = vec![0.0f32; w * height as usize];
-    pixels
-        .par_chunks_mut(w * BAND_ROWS)
-        .enumerate()
-        .for_each(|(band, out)| {
-            let mut segs = Vec::with_capacity(out.len());
-            let first = (band * BAND_ROWS) as u32;
-            let rows = (out.len() / w.max(1)) as u32;
-            for row in first..first + rows {
-                camera.row_segments(width, height, row, &mut segs);
+    pixels.par_chunks_mut(w * BAND_ROWS).enumerate().for_each(|(band, out)| {
+        let mut segs = Vec::with_capacity(out.len());
+        let first = (band * BAND_ROWS) as u32;
+        let rows = (out.len() / w.max(1)) as u32;
+        for row in first..first + rows {
+            camera.row_segments(width, height, row, &mut segs);
+        }
+        out.copy_from_slice(&transmittance_many(grid, &segs, &options.one_thread()));
+        if let Some(p) = progress {
+            if let Ok(mut p) = p.lock() {
+                p.step(u64::from(rows), "rows");
             }
-            out.copy_from_slice(&transmittance_many(grid, &segs, &options.one_thread()));
-            if let Some(p) = progress {
-                if let Ok(mut p) = p.lock() {
-                    p.step(u64::from(rows), "rows");
-                }
-            }
-        });
+        }
+    });
     pixels
 }
 
@@ -165,10 +164,7 @@ pub fn render(
 pub fn summary(pixels: &[f32]) -> (f64, f64, f64) {
     let n = pixels.len().max(1) as f64;
     let mean = pixels.iter().map(|&t| f64::from(t)).sum::<f64>() / n;
-    let min = pixels
-        .iter()
-        .map(|&t| f64::from(t))
-        .fold(f64::INFINITY, f64::min);
+    let min = pixels.iter().map(|&t| f64::from(t)).fold(f64::INFINITY, f64::min);
     let below = pixels.iter().filter(|&&t| t < 1.0).count() as f64 / n;
     (mean, min, below)
 }
@@ -180,10 +176,9 @@ pub fn run(args: &RenderArgs) -> Result<()> {
     let camera = camera_for(&grid, args)?;
     let options = grid_input::options(args.march, args.exp);
     let pool = crate::transmittance_cmd::pool(args.threads)?;
-    let threads = pool.as_ref().map_or_else(
-        rayon::current_num_threads,
-        rayon::ThreadPool::current_num_threads,
-    );
+    let threads = pool
+        .as_ref()
+        .map_or_else(rayon::current_num_threads, rayon::ThreadPool::current_num_threads);
     let progress = Mutex::new(Progress::new(u64::from(height), "rows"));
     let start = Instant::now();
     let pixels = match &pool {
@@ -221,10 +216,7 @@ pub fn run(args: &RenderArgs) -> Result<()> {
         "time        {elapsed:.4} s on {threads} threads, {:.3} M rays/s",
         rays / elapsed.max(1e-9) / 1e6
     );
-    say!(
-        "T           mean {mean:.4}, min {min:.4}, {:.1}% of pixels below 1",
-        100.0 * below
-    );
+    say!("T           mean {mean:.4}, min {min:.4}, {:.1}% of pixels below 1", 100.0 * below);
     say!("wrote {}", exr_path.display());
     say!("wrote {}", png_path.display());
     Ok(())
@@ -233,7 +225,6 @@ pub fn run(args: &RenderArgs) -> Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
-
 
     #[test]
     fn res_parsing() {

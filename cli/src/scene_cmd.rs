@@ -66,7 +66,11 @@ pub fn run(args: &SceneArgs) -> Result<()> {
 /// Writes the scene `name` as the OBJ `obj` and the MTL beside it, and says so.
 pub fn write_scene(name: &str, seed: u64, obj: &Path) -> Result<()> {
     if obj.is_dir() {
-        return Err(UsageError(format!("-o {}: is a directory, expected an OBJ file path", obj.display())).into());
+        return Err(UsageError(format!(
+            "-o {}: is a directory, expected an OBJ file path",
+            obj.display()
+        ))
+        .into());
     }
     let mtl = mtl_path(obj);
     if mtl == obj {
@@ -77,7 +81,11 @@ pub fn write_scene(name: &str, seed: u64, obj: &Path) -> Result<()> {
         .into());
     }
     if mtl.is_dir() {
-        return Err(UsageError(format!("{}: is a directory, cannot write the MTL there", mtl.display())).into());
+        return Err(UsageError(format!(
+            "{}: is a directory, cannot write the MTL there",
+            mtl.display()
+        ))
+        .into());
     }
     let mtl_name = mtl.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
     // Readers take the rest of the mtllib line as the name (inner spaces are fine), so only
@@ -119,7 +127,12 @@ mod tests {
         assert!(dir.path().join("my scene.mtl").is_file());
         let mesh = Mesh::load(&output)?;
         assert!(mesh.colours.iter().all(|&c| c != nonexp_prefilter::mesh::DEFAULT_COLOUR));
-        assert!(run(&SceneArgs { name: "plane".into(), output: dir.path().join(" lead.obj"), seed: 1 }).is_err());
+        assert!(run(&SceneArgs {
+            name: "plane".into(),
+            output: dir.path().join(" lead.obj"),
+            seed: 1
+        })
+        .is_err());
         Ok(())
     }
 }

@@ -6,8 +6,8 @@ use std::path::PathBuf;
 
 use clap::Args;
 use nonexp_grid::SparseGrid;
-use nonexp_simd::Segment;
 use nonexp_simd::march::{transmittance_many, MarchOptions};
+use nonexp_simd::Segment;
 
 use crate::csv_filter::{for_each_row, parse_fields, run_stdio, RowError, Shortest};
 use crate::grid_input;
@@ -111,12 +111,7 @@ pub fn filter<R: BufRead + ?Sized, W: Write + ?Sized>(
     input: &mut R,
     out: &mut W,
 ) -> Result<(), RowError> {
-    let mut batch = Batch {
-        grid,
-        options,
-        pool,
-        segments: Vec::with_capacity(BATCH),
-    };
+    let mut batch = Batch { grid, options, pool, segments: Vec::with_capacity(BATCH) };
     let mut values: Vec<f32> = Vec::with_capacity(6);
     let result = for_each_row(input, |line, text| {
         parse_fields(text, &FIELDS, line, &mut values)?;
@@ -144,9 +139,7 @@ pub fn run(args: &TransmittanceArgs) -> anyhow::Result<()> {
     let grid = grid_input::load(&args.grid, "GRID")?;
     let options = grid_input::options(args.march, args.exp);
     let pool = pool(args.threads)?;
-    run_stdio("transmittance", |input, out| {
-        filter(&grid, options, pool.as_ref(), input, out)
-    })
+    run_stdio("transmittance", |input, out| filter(&grid, options, pool.as_ref(), input, out))
 }
 
 #[cfg(test)]
@@ -174,13 +167,7 @@ mod tests {
         }
         input.push_str("1,2,3\n");
         let mut out = Vec::new();
-        let r = filter(
-            &g,
-            MarchOptions::exact(),
-            None,
-            &mut input.as_bytes(),
-            &mut out,
-        );
+        let r = filter(&g, MarchOptions::exact(), None, &mut input.as_bytes(), &mut out);
         assert!(matches!(r, Err(RowError::Input { line, .. }) if line as usize == BATCH + 11));
         let text = String::from_utf8_lossy(&out);
         let lines: Vec<&str> = text.lines().collect();

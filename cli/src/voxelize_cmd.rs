@@ -12,9 +12,11 @@ use nonexp_grid::{ChannelData, SparseGrid};
 
 use crate::atomic;
 use crate::error::UsageError;
-use nonexp_prefilter::mesh::{Mesh, RayCaster};
 use crate::progress::Progress;
-use nonexp_prefilter::voxelize::{occupied_with_triangle, placement, voxelize_occupied, Placement, VoxelizeOptions};
+use nonexp_prefilter::mesh::{Mesh, RayCaster};
+use nonexp_prefilter::voxelize::{
+    occupied_with_triangle, placement, voxelize_occupied, Placement, VoxelizeOptions,
+};
 
 /// Largest accepted --res (a surface at 256^3 is a few million voxels at most).
 pub const MAX_RES: u32 = 256;
@@ -112,14 +114,22 @@ fn sigma_range(grid: &SparseGrid) -> (f32, f32, f64) {
         ChannelData::PerVoxel(values) => {
             let lo = values.iter().copied().fold(f32::INFINITY, f32::min);
             let hi = values.iter().copied().fold(f32::NEG_INFINITY, f32::max);
-            let mean = values.iter().map(|&v| f64::from(v)).sum::<f64>() / values.len().max(1) as f64;
+            let mean =
+                values.iter().map(|&v| f64::from(v)).sum::<f64>() / values.len().max(1) as f64;
             (lo, hi, mean)
         }
     }
 }
 
 /// The report printed after a successful voxelization.
-fn report(mesh: &Mesh, grid: &SparseGrid, p: &Placement, output: &Path, file_bytes: u64, phases: [f64; 4]) -> String {
+fn report(
+    mesh: &Mesh,
+    grid: &SparseGrid,
+    p: &Placement,
+    output: &Path,
+    file_bytes: u64,
+    phases: [f64; 4],
+) -> String {
     let [load, occupancy, chords, total] = phases;
     let m = grid.memory();
     let n = p.resolution;
@@ -147,12 +157,21 @@ fn report(mesh: &Mesh, grid: &SparseGrid, p: &Placement, output: &Path, file_byt
 
 /// `nonexp voxelize`.
 pub fn run(args: &VoxelizeArgs) -> Result<()> {
-    let options = VoxelizeOptions { rays_per_voxel: args.rays_per_voxel, seed: args.seed, sggx: !args.isotropic };
+    let options = VoxelizeOptions {
+        rays_per_voxel: args.rays_per_voxel,
+        seed: args.seed,
+        sggx: !args.isotropic,
+    };
     voxelize_file(&args.mesh, args.res, &args.output, &options)
 }
 
 /// Voxelizes the mesh file `mesh_path` at `res`^3 into the grid file `output`, and reports.
-pub fn voxelize_file(mesh_path: &Path, res: u32, output: &Path, options: &VoxelizeOptions) -> Result<()> {
+pub fn voxelize_file(
+    mesh_path: &Path,
+    res: u32,
+    output: &Path,
+    options: &VoxelizeOptions,
+) -> Result<()> {
     let start = Instant::now();
     check_args(mesh_path, res, output, options)?;
     let mesh = Mesh::load(mesh_path)?;
@@ -178,6 +197,16 @@ pub fn voxelize_file(mesh_path: &Path, res: u32, output: &Path, options: &Voxeli
     let file_bytes = fs::metadata(output)
         .with_context(|| format!("reading the size of {}", output.display()))?
         .len();
-    say_raw!("{}", report(&mesh, &grid, &p, output, file_bytes, [loaded, occupied - loaded, chords - occupied, start.elapsed().as_secs_f64()]));
+    say_raw!(
+        "{}",
+        report(
+            &mesh,
+            &grid,
+            &p,
+            output,
+            file_bytes,
+            [loaded, occupied - loaded, chords - occupied, start.elapsed().as_secs_f64()]
+        )
+    );
     Ok(())
 }

@@ -10,11 +10,6 @@ use std::fs;
 
 use serde_json::Value;
 
-
-
-
-
-
 #[test]
 fn chart_march_writes_png_and_csv() {
     let dir = tempfile::tempdir().unwrap();
@@ -48,10 +43,7 @@ fn chart_march_writes_png_and_csv() {
     for r in &rows {
         assert_eq!(r.len(), 10, "{r:?}");
     }
-    for r in rows
-        .iter()
-        .filter(|r| r[2] == "exact-dda" || r[2] == "fixed-step")
-    {
+    for r in rows.iter().filter(|r| r[2] == "exact-dda" || r[2] == "fixed-step") {
         let ns: f64 = r[7].parse().unwrap();
         let mean: f64 = r[8].parse().unwrap();
         let max: f64 = r[9].parse().unwrap();
@@ -66,9 +58,7 @@ fn chart_march_writes_png_and_csv() {
     }
     // Coarse steps are less accurate than fine ones (mean error, non-exponential, camera).
     let err = |step: &str| -> f64 {
-        rows.iter()
-            .find(|r| r[0] == "camera" && r[1] == "nonexp" && r[3] == step)
-            .unwrap()[8]
+        rows.iter().find(|r| r[0] == "camera" && r[1] == "nonexp" && r[3] == step).unwrap()[8]
             .parse()
             .unwrap()
     };
@@ -91,26 +81,14 @@ fn bench_json_has_the_headline_ratios() {
     let o = run(&["bench", "--quick", "--json"]);
     assert!(o.status.success(), "{}", stderr(&o));
     let text = stdout(&o);
-    assert_eq!(
-        text.trim().lines().count(),
-        1,
-        "one JSON object on one line"
-    );
+    assert_eq!(text.trim().lines().count(), 1, "one JSON object on one line");
     let v: Value = serde_json::from_str(&text).unwrap();
     for key in RATIOS {
-        let r = v[key]
-            .as_f64()
-            .unwrap_or_else(|| panic!("{key} missing in {text}"));
+        let r = v[key].as_f64().unwrap_or_else(|| panic!("{key} missing in {text}"));
         assert!(r.is_finite() && r > 0.0, "{key} = {r}");
     }
-    for key in [
-        "packet_vs_scalar_incoherent_random24",
-        "nonexp_vs_exp_random24",
-    ] {
-        assert!(
-            v[key].as_f64().is_some_and(|r| r.is_finite() && r > 0.0),
-            "{key}"
-        );
+    for key in ["packet_vs_scalar_incoherent_random24", "nonexp_vs_exp_random24"] {
+        assert!(v[key].as_f64().is_some_and(|r| r.is_finite() && r > 0.0), "{key}");
     }
     for key in RATIOS {
         let r = v["best_pass_ratios"][key].as_f64().unwrap_or_else(|| panic!("best {key}"));
@@ -148,17 +126,8 @@ fn bench_on_files_counts_from_theory() {
         csv.push_str(&format!("-1,{y},0.4,2,{y},0.4\n5,5,5,6,6,6\n"));
     }
     fs::write(&sp, csv).unwrap();
-    let o = run(&[
-        "bench",
-        "--grid",
-        s(&gp),
-        "--segments",
-        s(&sp),
-        "--exp",
-        "--repeat",
-        "2",
-        "--json",
-    ]);
+    let o =
+        run(&["bench", "--grid", s(&gp), "--segments", s(&sp), "--exp", "--repeat", "2", "--json"]);
     assert!(o.status.success(), "{}", stderr(&o));
     let v: Value = serde_json::from_str(&stdout(&o)).unwrap();
     assert_eq!(v["segments"].as_u64(), Some(200));
@@ -166,32 +135,14 @@ fn bench_on_files_counts_from_theory() {
     assert_eq!(v["voxel_steps_per_pass"].as_u64(), Some(400));
     assert_eq!(v["parallel_matches_serial"].as_bool(), Some(true));
     let sum_t = v["sum_t"].as_f64().unwrap();
-    assert!(
-        (sum_t - (100.0 * (-2.0f64).exp() + 100.0)).abs() < 1e-3,
-        "{sum_t}"
-    );
+    assert!((sum_t - (100.0 * (-2.0f64).exp() + 100.0)).abs() < 1e-3, "{sum_t}");
     for variant in ["scalar", "packet", "parallel"] {
-        assert!(
-            v["variants"][variant]["segments_per_s"].as_f64().unwrap() > 0.0,
-            "{variant}"
-        );
+        assert!(v["variants"][variant]["segments_per_s"].as_f64().unwrap() > 0.0, "{variant}");
     }
     // The table form.
-    let o = run(&[
-        "bench",
-        "--grid",
-        s(&gp),
-        "--segments",
-        s(&sp),
-        "--repeat",
-        "1",
-    ]);
+    let o = run(&["bench", "--grid", s(&gp), "--segments", s(&sp), "--repeat", "1"]);
     assert!(o.status.success(), "{}", stderr(&o));
-    assert!(
-        stdout(&o).contains("dense_voxels_crossed=400"),
-        "{}",
-        stdout(&o)
-    );
+    assert!(stdout(&o).contains("dense_voxels_crossed=400"), "{}", stdout(&o));
     // A malformed segments file: exit 2 naming the file and line.
     fs::write(&sp, "0,0,0,1,1,1\n0,0,0,1\n").unwrap();
     let o = run(&["bench", "--grid", s(&gp), "--segments", s(&sp)]);

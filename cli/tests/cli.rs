@@ -11,10 +11,6 @@ use std::io::{Read, Write};
 use std::path::Path;
 use std::process::{Command, Stdio};
 
-
-
-
-
 /// Runs a kernel function, expects success, returns the output lines.
 fn kernel(args: &[&str], stdin: &str) -> Vec<String> {
     let mut full = vec!["kernel"];
@@ -43,15 +39,7 @@ fn help_lists_every_subcommand() {
     }
     let o = run_with_input(&["kernel", "--help"], "");
     let text = stdout(&o);
-    for f in [
-        "eval",
-        "inverse",
-        "step",
-        "lambert-w0",
-        "NaN",
-        "inf",
-        "line N",
-    ] {
+    for f in ["eval", "inverse", "step", "lambert-w0", "NaN", "inf", "line N"] {
         assert!(text.contains(f), "kernel --help does not mention {f}");
     }
 }
@@ -71,16 +59,8 @@ fn inverse_from_theory() {
     let out = kernel(&["inverse"], "0.5,1\n0.25,0\n0.75,0\n1,0.3\n0,0.5\n0,0\n");
     assert_eq!(out, ["0.6931472", "1.5", "0.5", "0", "inf", "2"]);
     let out = kernel(&["inverse", "--f64"], "0.5,1\n1e-300,1\n0.3,0\n");
-    assert!(
-        ulps64(parse_f64(&out[0]), std::f64::consts::LN_2) <= 2.0,
-        "{}",
-        out[0]
-    );
-    assert!(
-        ulps64(parse_f64(&out[1]), 300.0 * std::f64::consts::LN_10) <= 2.0,
-        "{}",
-        out[1]
-    );
+    assert!(ulps64(parse_f64(&out[0]), std::f64::consts::LN_2) <= 2.0, "{}", out[0]);
+    assert!(ulps64(parse_f64(&out[1]), 300.0 * std::f64::consts::LN_10) <= 2.0, "{}", out[1]);
     assert!(ulps64(parse_f64(&out[2]), 1.4) <= 2.0, "{}", out[2]);
     // Round trip through eval at a general mode.
     let tau = kernel(&["inverse", "--f64"], "0.3,0.6\n");
@@ -91,15 +71,8 @@ fn inverse_from_theory() {
 #[test]
 fn step_from_theory() {
     // gamma = 1: T e^-s; gamma = 0: T - s/2 (floored at 0); T = 0 stays 0.
-    let out = kernel(
-        &["step", "--f64"],
-        "0.5,1,1\n0.75,0.5,0\n0.1,1,0\n0,3,0.4\n",
-    );
-    assert!(
-        ulps64(parse_f64(&out[0]), 0.5 * (-1.0f64).exp()) <= 2.0,
-        "{}",
-        out[0]
-    );
+    let out = kernel(&["step", "--f64"], "0.5,1,1\n0.75,0.5,0\n0.1,1,0\n0,3,0.4\n");
+    assert!(ulps64(parse_f64(&out[0]), 0.5 * (-1.0f64).exp()) <= 2.0, "{}", out[0]);
     assert_eq!(out[1..], ["0.5", "0", "0"]);
     let out = kernel(&["step"], "0.5,1,1\n");
     assert_eq!(out, ["0.18393973"]);
@@ -115,23 +88,12 @@ fn step_from_theory() {
 #[test]
 fn lambert_w0_from_theory() {
     let out = kernel(&["lambert-w0", "--f64"], "2.718281828459045\n1\n0\ninf\n");
-    assert!(
-        (parse_f64(&out[0]) - 1.0).abs() <= 2.0 * f64::EPSILON,
-        "{}",
-        out[0]
-    );
+    assert!((parse_f64(&out[0]) - 1.0).abs() <= 2.0 * f64::EPSILON, "{}", out[0]);
     // W0(1) = Omega = 0.5671432904097838729999686622103555497538...
-    assert!(
-        ulps64(parse_f64(&out[1]), 0.567_143_290_409_783_8) <= 2.0,
-        "{}",
-        out[1]
-    );
+    assert!(ulps64(parse_f64(&out[1]), 0.567_143_290_409_783_8) <= 2.0, "{}", out[1]);
     assert_eq!(out[2..], ["0", "inf"]);
     // f32: correctly rounded Omega, and the shortest f32 decimal.
-    assert_eq!(
-        kernel(&["lambert-w0"], "1\n2.7182817\n"),
-        ["0.56714326", "1"]
-    );
+    assert_eq!(kernel(&["lambert-w0"], "1\n2.7182817\n"), ["0.56714326", "1"]);
 }
 
 #[test]
@@ -141,40 +103,22 @@ fn extra_functions() {
     assert_eq!(d[0], "-0.5");
     assert_eq!(parse_f64(&d[1]), 0.0); // the right derivative at the kink (printed as 0 or -0)
     assert_eq!(kernel(&["d-gamma", "--f64"], "0,0.5\n"), ["0"]);
-    assert_eq!(
-        kernel(&["inverse-derivatives", "--f64"], "0.5,0\n")[0]
-            .split(',')
-            .count(),
-        3
-    );
+    assert_eq!(kernel(&["inverse-derivatives", "--f64"], "0.5,0\n")[0].split(',').count(), 3);
     // The published methods: Newton-5 stops short at the design brief's example (tau = 4.84),
     // the literal closed form is NaN for gamma = 1.
     let newton = kernel(&["newton", "--f64"], "1.06e-3,0.134,5\n1.06e-3,0.134,60\n");
     let exact = parse_f64(&kernel(&["inverse", "--f64"], "1.06e-3,0.134\n")[0]);
-    assert!(
-        (parse_f64(&newton[0]) - exact).abs() > 0.5,
-        "{newton:?} vs {exact}"
-    );
-    assert!(
-        (parse_f64(&newton[1]) - exact).abs() < 1e-12,
-        "{newton:?} vs {exact}"
-    );
+    assert!((parse_f64(&newton[0]) - exact).abs() > 0.5, "{newton:?} vs {exact}");
+    assert!((parse_f64(&newton[1]) - exact).abs() < 1e-12, "{newton:?} vs {exact}");
     assert_eq!(kernel(&["closed-form"], "0.5,1\n0.25,0\n"), ["NaN", "1.5"]);
     let o = run_with_input(&["kernel", "newton"], "0.5,1,2.5\n");
     assert_eq!(o.status.code(), Some(2));
-    assert!(
-        stderr(&o).starts_with("line 1: field 3 (k)"),
-        "{}",
-        stderr(&o)
-    );
+    assert!(stderr(&o).starts_with("line 1: field 3 (k)"), "{}", stderr(&o));
 }
 
 #[test]
 fn comments_blank_lines_and_whitespace() {
-    let out = kernel(
-        &["eval"],
-        "# tau,gamma\n\n   \n  0 ,  0.5  \n#0,0\n\t1 ,1\r\n",
-    );
+    let out = kernel(&["eval"], "# tau,gamma\n\n   \n  0 ,  0.5  \n#0,0\n\t1 ,1\r\n");
     assert_eq!(out, ["1", "0.36787945"]);
 }
 
@@ -200,19 +144,11 @@ fn malformed_row_stops_with_line_number_and_exit_2() {
     let o = run_with_input(&["kernel", "inverse", "--f64"], "0.5,1\n0.5,abc\n");
     assert_eq!(o.status.code(), Some(2));
     assert_eq!(stdout(&o), "0.6931471805599453\n");
-    assert!(
-        stderr(&o).starts_with("line 2: field 2 (gamma)"),
-        "{}",
-        stderr(&o)
-    );
+    assert!(stderr(&o).starts_with("line 2: field 2 (gamma)"), "{}", stderr(&o));
 
     let o = run_with_input(&["kernel", "lambert-w0"], "1,2\n");
     assert_eq!(o.status.code(), Some(2));
-    assert!(
-        stderr(&o).starts_with("line 1: expected 1 field (x), found 2"),
-        "{}",
-        stderr(&o)
-    );
+    assert!(stderr(&o).starts_with("line 1: expected 1 field (x), found 2"), "{}", stderr(&o));
 }
 
 #[test]
@@ -251,12 +187,7 @@ fn closed_stdout_is_not_an_error() {
     let status = child.wait().unwrap();
     writer.join().unwrap();
     let mut err = String::new();
-    child
-        .stderr
-        .take()
-        .unwrap()
-        .read_to_string(&mut err)
-        .unwrap();
+    child.stderr.take().unwrap().read_to_string(&mut err).unwrap();
     assert!(status.success(), "status {status:?}, stderr {err}");
     assert!(err.is_empty(), "{err}");
 }
@@ -264,11 +195,7 @@ fn closed_stdout_is_not_an_error() {
 /// Width and height from a PNG's IHDR, after checking the signature.
 fn png_size(path: &Path) -> (u32, u32) {
     let bytes = std::fs::read(path).unwrap();
-    assert!(
-        bytes.len() > 50_000,
-        "suspiciously small PNG: {} bytes",
-        bytes.len()
-    );
+    assert!(bytes.len() > 50_000, "suspiciously small PNG: {} bytes", bytes.len());
     assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n");
     assert_eq!(&bytes[12..16], b"IHDR");
     let w = u32::from_be_bytes(bytes[16..20].try_into().unwrap());
@@ -281,10 +208,7 @@ fn png_size(path: &Path) -> (u32, u32) {
     assert_eq!((info.width, info.height), (w, h));
     // Not blank: a chart has plenty of non-white pixels.
     let non_white = buf.chunks(3).filter(|p| p.iter().any(|&c| c < 200)).count();
-    assert!(
-        non_white > (w * h / 10) as usize,
-        "only {non_white} non-white pixels"
-    );
+    assert!(non_white > (w * h / 10) as usize, "only {non_white} non-white pixels");
     (w, h)
 }
 
@@ -293,9 +217,7 @@ fn csv_rows(path: &Path, header: &str) -> Vec<Vec<String>> {
     let text = std::fs::read_to_string(path).unwrap();
     let mut lines = text.lines();
     assert_eq!(lines.next(), Some(header));
-    lines
-        .map(|l| l.split(',').map(str::to_string).collect())
-        .collect()
+    lines.map(|l| l.split(',').map(str::to_string).collect()).collect()
 }
 
 fn num(s: &str) -> f64 {
@@ -311,25 +233,13 @@ fn chart_inverse_writes_png_and_csv() {
     let dir = tempfile::tempdir().unwrap();
     let png_path = dir.path().join("new/sub/inverse.png");
     let o = run_with_input(
-        &[
-            "chart",
-            "inverse",
-            "-o",
-            png_path.to_str().unwrap(),
-            "--inputs",
-            "20000",
-            "--reps",
-            "2",
-        ],
+        &["chart", "inverse", "-o", png_path.to_str().unwrap(), "--inputs", "20000", "--reps", "2"],
         "",
     );
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(stdout(&o).contains("inverse.png"));
     let (w, h) = png_size(&png_path);
-    assert!(
-        (1000..=4000).contains(&w) && (1000..=4000).contains(&h),
-        "{w}x{h}"
-    );
+    assert!((1000..=4000).contains(&w) && (1000..=4000).contains(&h), "{w}x{h}");
 
     let rows = csv_rows(
         &png_path.with_extension("csv"),
@@ -351,12 +261,7 @@ fn chart_inverse_writes_png_and_csv() {
     assert!(num(&rows[1][3]) > 10.0 * num(&rows[8][3]));
     assert!(num(&rows[9][4]) > 0.01 && rows[9][2] == "inf");
     // Only the two outputs in the directory: the temp files are gone.
-    assert_eq!(
-        std::fs::read_dir(png_path.parent().unwrap())
-            .unwrap()
-            .count(),
-        2
-    );
+    assert_eq!(std::fs::read_dir(png_path.parent().unwrap()).unwrap().count(), 2);
 }
 
 #[test]
@@ -364,15 +269,7 @@ fn demo_writes_its_files() {
     let dir = tempfile::tempdir().unwrap();
     let out_dir = dir.path().join("demo");
     let o = run_with_input(
-        &[
-            "demo",
-            "-o",
-            out_dir.to_str().unwrap(),
-            "--inputs",
-            "20000",
-            "--reps",
-            "2",
-        ],
+        &["demo", "-o", out_dir.to_str().unwrap(), "--inputs", "20000", "--reps", "2"],
         "",
     );
     assert!(o.status.success(), "{}", stderr(&o));
@@ -390,11 +287,7 @@ fn demo_writes_its_files() {
     // Ours round-trips to f32 rounding; the official Newton-5 is off by about 1e-3 somewhere.
     assert!(num(&rows[0][5]) < 1e-6, "ours round trip {}", rows[0][5]);
     let newton5 = rows.iter().find(|r| r[0] == "newton-5").unwrap();
-    assert!(
-        num(&newton5[5]) > 1e-4,
-        "newton-5 round trip {}",
-        newton5[5]
-    );
+    assert!(num(&newton5[5]) > 1e-4, "newton-5 round trip {}", newton5[5]);
     let md = std::fs::read_to_string(out_dir.join("accuracy.md")).unwrap();
     assert!(md.contains("| method | ns/eval | max ulp | median ulp | non-finite |"));
     assert!(md.contains("| Newton-5 |") && md.contains("| closed form |"));

@@ -26,7 +26,21 @@ fn small_case(dir: &Path) -> Result<(PathBuf, PathBuf)> {
 }
 
 fn fit_args<'a>(grid: &'a Path, mesh: &'a Path, model: &'a str, out: &'a Path) -> Vec<&'a str> {
-    vec!["fit", s(grid), s(mesh), "--model", model, "-o", s(out), "--epochs", "24", "--heldout", "1500", "--heldout-rays", "16"]
+    vec![
+        "fit",
+        s(grid),
+        s(mesh),
+        "--model",
+        model,
+        "-o",
+        s(out),
+        "--epochs",
+        "24",
+        "--heldout",
+        "1500",
+        "--heldout-rays",
+        "16",
+    ]
 }
 
 fn json(path: &Path) -> Result<serde_json::Value> {
@@ -34,7 +48,9 @@ fn json(path: &Path) -> Result<serde_json::Value> {
 }
 
 fn number(v: &serde_json::Value, key: &str) -> Result<f64> {
-    v.get(key).and_then(serde_json::Value::as_f64).ok_or_else(|| anyhow!("summary has no number {key}: {v}"))
+    v.get(key)
+        .and_then(serde_json::Value::as_f64)
+        .ok_or_else(|| anyhow!("summary has no number {key}: {v}"))
 }
 
 fn values(grid: &SparseGrid, c: &ChannelData) -> Vec<f32> {
@@ -59,11 +75,21 @@ fn fitting_lowers_the_loss_and_keeps_the_grid_structure() -> Result<()> {
         let v = json(&summary)?;
         ensure!(v.get("model").and_then(serde_json::Value::as_str) == Some(model), "{v}");
         ensure!(number(&v, "epochs")? == 24.0, "{v}");
-        let (train, heldout, before) = (number(&v, "train_l1")?, number(&v, "heldout_l1")?, number(&v, "initial_heldout_l1")?);
+        let (train, heldout, before) =
+            (number(&v, "train_l1")?, number(&v, "heldout_l1")?, number(&v, "initial_heldout_l1")?);
         ensure!(number(&v, "wall_s")? > 0.0, "{v}");
         ensure!((0.0..=1.0).contains(&train) && (0.0..=1.0).contains(&heldout), "{v}");
-        let q: Vec<f64> = v.get("gamma_quartiles").and_then(serde_json::Value::as_array).map(|a| a.iter().filter_map(serde_json::Value::as_f64).collect()).unwrap_or_default();
-        ensure!(q.len() == 5 && q.windows(2).all(|w| w[0] <= w[1]) && q.iter().all(|g| (0.0..=1.0).contains(g)), "{v}");
+        let q: Vec<f64> = v
+            .get("gamma_quartiles")
+            .and_then(serde_json::Value::as_array)
+            .map(|a| a.iter().filter_map(serde_json::Value::as_f64).collect())
+            .unwrap_or_default();
+        ensure!(
+            q.len() == 5
+                && q.windows(2).all(|w| w[0] <= w[1])
+                && q.iter().all(|g| (0.0..=1.0).contains(g)),
+            "{v}"
+        );
         ensure!(model == "nonexp" || q == [1.0; 5], "exp must hold gamma at 1: {q:?}");
         // The initial sigma_t is a per-voxel estimate only; fitting must improve on it clearly.
         ensure!(heldout < 0.8 * before, "{model}: held-out {heldout} vs {before} before fitting");
@@ -74,7 +100,11 @@ fn fitting_lowers_the_loss_and_keeps_the_grid_structure() -> Result<()> {
         ensure!(lines.next() == Some("iteration,epoch,batch_l1"), "{text}");
         let rows: Vec<&str> = lines.collect();
         let steps = 24 * (input.occupied_voxels() as usize).div_ceil(16_000);
-        ensure!(rows.len() == steps && number(&v, "iterations")? == steps as f64, "{} rows, {steps} steps", rows.len());
+        ensure!(
+            rows.len() == steps && number(&v, "iterations")? == steps as f64,
+            "{} rows, {steps} steps",
+            rows.len()
+        );
         for (i, row) in rows.iter().enumerate() {
             let f: Vec<&str> = row.split(',').collect();
             ensure!(f.len() == 3 && f[0] == i.to_string(), "row {row}");
@@ -86,7 +116,10 @@ fn fitting_lowers_the_loss_and_keeps_the_grid_structure() -> Result<()> {
         ensure!(fitted.resolution() == input.resolution() && fitted.origin() == input.origin());
         ensure!(fitted.voxel_size() == input.voxel_size());
         ensure!(fitted.occupied_voxels() == input.occupied_voxels(), "voxels changed");
-        ensure!(fitted.occupied_coordinates() == input.occupied_coordinates(), "voxel order changed");
+        ensure!(
+            fitted.occupied_coordinates() == input.occupied_coordinates(),
+            "voxel order changed"
+        );
         let sigma = values(&fitted, fitted.sigma_t());
         ensure!(sigma.iter().all(|s| s.is_finite() && *s > 0.0));
         ensure!(sigma != values(&input, input.sigma_t()), "sigma_t did not move");
@@ -100,7 +133,10 @@ fn fitting_lowers_the_loss_and_keeps_the_grid_structure() -> Result<()> {
             }
         }
         // Albedo goes through unchanged.
-        ensure!(fitted.extra_channels().len() == input.extra_channels().len() && !input.extra_channels().is_empty());
+        ensure!(
+            fitted.extra_channels().len() == input.extra_channels().len()
+                && !input.extra_channels().is_empty()
+        );
         for ((ka, a), (kb, b)) in fitted.extra_channels().iter().zip(input.extra_channels()) {
             ensure!(ka == kb && values(&fitted, a) == values(&input, b), "{ka:?} changed");
         }
@@ -129,16 +165,25 @@ fn fixed_step_fits_lower_the_loss_and_say_so() -> Result<()> {
             ensure!(o.status.success(), "{model} {march:?}: {}", stderr(&o));
             let v = json(&summary)?;
             let (heldout, before) = (number(&v, "heldout_l1")?, number(&v, "initial_heldout_l1")?);
-            ensure!(heldout < 0.8 * before, "{model} {march:?}: held-out {heldout} vs {before} before fitting");
+            ensure!(
+                heldout < 0.8 * before,
+                "{model} {march:?}: held-out {heldout} vs {before} before fitting"
+            );
             match march {
                 Some(_) => ensure!(number(&v, "march")? == 0.5, "{v}"),
-                None => ensure!(v.get("march").and_then(serde_json::Value::as_str) == Some("exact"), "{v}"),
+                None => ensure!(
+                    v.get("march").and_then(serde_json::Value::as_str) == Some("exact"),
+                    "{v}"
+                ),
             }
             results.push((before, fs::read(&out)?));
         }
     }
     // Different estimators: different starting losses and different fitted grids.
-    ensure!(results[0].0 != results[2].0 && results[0].1 != results[2].1, "--march changed nothing");
+    ensure!(
+        results[0].0 != results[2].0 && results[0].1 != results[2].1,
+        "--march changed nothing"
+    );
     let bad_out = dir.path().join("bad.nxg");
     let mut bad = fit_args(&grid, &mesh, "exp", &bad_out);
     bad.extend(["--march", "0"]);
@@ -166,7 +211,11 @@ fn sggx_matrices_are_used_unless_isotropic() -> Result<()> {
         let v = json(&summary)?;
         ensure!(v.get("extinction").and_then(serde_json::Value::as_str) == Some(extinction), "{v}");
         let g = load(&out)?;
-        ensure!(g.sggx().is_some() == (extinction == "sggx"), "{extinction}: SGGX channels {:?}", g.sggx().is_some());
+        ensure!(
+            g.sggx().is_some() == (extinction == "sggx"),
+            "{extinction}: SGGX channels {:?}",
+            g.sggx().is_some()
+        );
         fitted.push(values(&g, g.sigma_t()));
     }
     ensure!(fitted[0] != fitted[1], "--isotropic changed nothing");
@@ -198,7 +247,12 @@ fn bad_input_is_refused_and_nothing_is_overwritten() -> Result<()> {
     let out = dir.path().join("out.nxg");
     let expect_usage = |args: Vec<&str>, needle: &str| -> Result<()> {
         let o = run(&args);
-        ensure!(o.status.code() == Some(2), "{args:?}: status {:?}, {}", o.status.code(), stderr(&o));
+        ensure!(
+            o.status.code() == Some(2),
+            "{args:?}: status {:?}, {}",
+            o.status.code(),
+            stderr(&o)
+        );
         ensure!(stderr(&o).contains(needle), "{args:?}: {:?} not in {}", needle, stderr(&o));
         Ok(())
     };

@@ -12,13 +12,10 @@ use std::path::{Path, PathBuf};
 
 use nonexp_grid::{Brick, ChannelData};
 
-
-
-
-
 /// A version 1.0 `.npy` file of `descr` with the given shape and raw data.
 fn npy(descr: &str, shape: &str, data: &[u8]) -> Vec<u8> {
-    let mut header = format!("{{'descr': '{descr}', 'fortran_order': False, 'shape': {shape}, }}").into_bytes();
+    let mut header =
+        format!("{{'descr': '{descr}', 'fortran_order': False, 'shape': {shape}, }}").into_bytes();
     while (10 + header.len() + 1) % 64 != 0 {
         header.push(b' ');
     }
@@ -69,7 +66,6 @@ fn field<'a>(report: &'a str, key: &str) -> &'a str {
         .trim()
 }
 
-
 #[test]
 fn import_reports_the_known_occupancy() {
     let dir = tempfile::tempdir().unwrap();
@@ -86,7 +82,10 @@ fn import_reports_the_known_occupancy() {
     assert_eq!(field(&r, "gamma"), "constant 1 (exponential everywhere)");
     // Payload: 31 sigma values (gamma constant); index: 27 table entries + 2 brick records.
     let index = 27 * 4 + 2 * std::mem::size_of::<Brick>();
-    assert_eq!(field(&r, "memory"), format!("payload 124 B, index {index} B, total {} B", 124 + index));
+    assert_eq!(
+        field(&r, "memory"),
+        format!("payload 124 B, index {index} B, total {} B", 124 + index)
+    );
     // File: header 64 + table 108 + 2 x 84 + sigma (8 + 31 x 4) + gamma constant (8 + 4) + CRC 4.
     let file_len = 64 + 108 + 168 + 132 + 12 + 4;
     assert_eq!(field(&r, "file size"), format!("{file_len} B"));
@@ -114,11 +113,23 @@ fn import_reports_the_known_occupancy() {
     }
     let gamma_path = write(d, "gamma.npy", &f32_npy(N, &gamma));
     let vol = d.join("sigma.vol");
-    let o = run(&["import", s(&sigma_path), "--gamma", s(&gamma_path), "-o", s(&out), "--export-vol", s(&vol)]);
+    let o = run(&[
+        "import",
+        s(&sigma_path),
+        "--gamma",
+        s(&gamma_path),
+        "-o",
+        s(&out),
+        "--export-vol",
+        s(&vol),
+    ]);
     assert!(o.status.success(), "{}", stderr(&o));
     let r = stdout(&o);
     assert_eq!(field(&r, "gamma"), "per voxel");
-    assert_eq!(field(&r, "memory"), format!("payload 248 B, index {index} B, total {} B", 248 + index));
+    assert_eq!(
+        field(&r, "memory"),
+        format!("payload 248 B, index {index} B, total {} B", 248 + index)
+    );
     assert_eq!(field(&r, "file size"), format!("{} B", file_len + 31 * 4 - 4));
     let grid = nonexp_grid::format::load(&out).unwrap();
     assert_eq!(grid.voxel(4, 2, 1), (5.0, 0.5));
@@ -127,7 +138,10 @@ fn import_reports_the_known_occupancy() {
     let vol_bytes = fs::read(&vol).unwrap();
     assert_eq!(vol_bytes.len(), 48 + 4 * 8000);
     assert_eq!(&vol_bytes[..4], b"VOL\x03");
-    let back: Vec<f32> = vol_bytes[48..].chunks_exact(4).map(|c| f32::from_le_bytes(c.try_into().unwrap())).collect();
+    let back: Vec<f32> = vol_bytes[48..]
+        .chunks_exact(4)
+        .map(|c| f32::from_le_bytes(c.try_into().unwrap()))
+        .collect();
     assert_eq!(back, dense);
     // ... and imports back to the same grid (sigma only).
     let out2 = d.join("from_vol.nxg");
@@ -170,14 +184,21 @@ fn bad_inputs_exit_2_and_name_the_problem() {
     bad[3 + N * (1 + N * 2)] = -2.0;
     let neg = write(d, "neg.npy", &f32_npy(N, &bad));
     let e = fails(&["import", s(&neg), "-o", o], 2);
-    assert!(e.contains("neg.npy: sigma_t at voxel (x, y, z) = (3, 1, 2)") && e.contains("-2"), "{e}");
+    assert!(
+        e.contains("neg.npy: sigma_t at voxel (x, y, z) = (3, 1, 2)") && e.contains("-2"),
+        "{e}"
+    );
 
     let good = write(d, "sigma.npy", &f32_npy(N, &sigma()));
     let mut g = vec![0.5f32; N * N * N];
     g[19 + N * (19 + N * 19)] = 1.25;
     let gamma = write(d, "gamma.npy", &f32_npy(N, &g));
     let e = fails(&["import", s(&good), "--gamma", s(&gamma), "-o", o], 2);
-    assert!(e.contains("gamma.npy: gamma at voxel (x, y, z) = (19, 19, 19)") && e.contains("outside [0, 1]"), "{e}");
+    assert!(
+        e.contains("gamma.npy: gamma at voxel (x, y, z) = (19, 19, 19)")
+            && e.contains("outside [0, 1]"),
+        "{e}"
+    );
 
     let small = write(d, "small.npy", &f32_npy(2, &[0.5; 8]));
     let e = fails(&["import", s(&good), "--gamma", s(&small), "-o", o], 2);
@@ -266,7 +287,16 @@ fn help_explains_formats() {
     let o = run(&["import", "--help"]);
     assert!(o.status.success());
     let text = stdout(&o);
-    for want in [".npy", ".vol", "float32", "(n, n, n)", "gamma", "atomically", "Exit status", "--export-vol"] {
+    for want in [
+        ".npy",
+        ".vol",
+        "float32",
+        "(n, n, n)",
+        "gamma",
+        "atomically",
+        "Exit status",
+        "--export-vol",
+    ] {
         assert!(text.contains(want), "import --help lacks {want:?}");
     }
     let o = run(&["--help"]);

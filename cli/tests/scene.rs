@@ -35,12 +35,17 @@ fn parse_obj(text: &str) -> Result<Obj> {
             Some("f") => {
                 let i: Vec<usize> = words.map(str::parse).collect::<Result<_, _>>()?;
                 ensure!(i.len() == 3, "face line {line:?} is not a triangle");
-                ensure!(i.iter().all(|&k| k >= 1 && k <= obj.vertices.len()), "face {line:?} out of range");
+                ensure!(
+                    i.iter().all(|&k| k >= 1 && k <= obj.vertices.len()),
+                    "face {line:?} out of range"
+                );
                 ensure!(!material.is_empty(), "face before any usemtl");
                 obj.faces.push(([i[0] - 1, i[1] - 1, i[2] - 1], material.clone()));
             }
             Some("usemtl") => material = words.next().context("usemtl without a name")?.to_string(),
-            Some("mtllib") => obj.mtllib = words.next().context("mtllib without a name")?.to_string(),
+            Some("mtllib") => {
+                obj.mtllib = words.next().context("mtllib without a name")?.to_string()
+            }
             _ => {}
         }
     }
@@ -53,7 +58,9 @@ fn parse_mtl(text: &str) -> Result<BTreeMap<String, [f64; 3]>> {
     for line in text.lines() {
         let mut words = line.split_whitespace();
         match words.next() {
-            Some("newmtl") => current = Some(words.next().context("newmtl without a name")?.to_string()),
+            Some("newmtl") => {
+                current = Some(words.next().context("newmtl without a name")?.to_string())
+            }
             Some("Kd") => {
                 let c: Vec<f64> = words.map(str::parse).collect::<Result<_, _>>()?;
                 ensure!(c.len() == 3, "Kd line {line:?}");
@@ -69,14 +76,21 @@ fn parse_mtl(text: &str) -> Result<BTreeMap<String, [f64; 3]>> {
 /// The number after `key` in the one-line report ("... 12 triangles, ...").
 fn count_before(report: &str, key: &str) -> Result<usize> {
     let words: Vec<&str> = report.split_whitespace().collect();
-    let at = words.iter().position(|w| w.trim_end_matches(',') == key).context(format!("no {key} in {report}"))?;
+    let at = words
+        .iter()
+        .position(|w| w.trim_end_matches(',') == key)
+        .context(format!("no {key} in {report}"))?;
     Ok(words.get(at.wrapping_sub(1)).context("no count")?.parse()?)
 }
 
 fn area(t: [[f64; 3]; 3]) -> f64 {
     let e1 = [t[1][0] - t[0][0], t[1][1] - t[0][1], t[1][2] - t[0][2]];
     let e2 = [t[2][0] - t[0][0], t[2][1] - t[0][1], t[2][2] - t[0][2]];
-    let n = [e1[1] * e2[2] - e1[2] * e2[1], e1[2] * e2[0] - e1[0] * e2[2], e1[0] * e2[1] - e1[1] * e2[0]];
+    let n = [
+        e1[1] * e2[2] - e1[2] * e2[1],
+        e1[2] * e2[0] - e1[0] * e2[2],
+        e1[0] * e2[1] - e1[1] * e2[0],
+    ];
     0.5 * (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt()
 }
 
@@ -101,9 +115,14 @@ fn every_scene_reads_back_as_it_was_reported() -> Result<()> {
         ensure!(count_before(&report, "triangles")? == obj.faces.len(), "{name}: {report}");
         ensure!(count_before(&report, "vertices")? == obj.vertices.len(), "{name}: {report}");
         ensure!(count_before(&report, "materials")? == mtl.len(), "{name}: {report}");
-        ensure!(obj.vertices.iter().flatten().all(|c| c.is_finite() && c.abs() <= 1.5), "{name}: coordinates");
+        ensure!(
+            obj.vertices.iter().flatten().all(|c| c.is_finite() && c.abs() <= 1.5),
+            "{name}: coordinates"
+        );
         for (face, material) in &obj.faces {
-            let kd = mtl.get(material).with_context(|| format!("{name}: usemtl {material} not in the MTL"))?;
+            let kd = mtl
+                .get(material)
+                .with_context(|| format!("{name}: usemtl {material} not in the MTL"))?;
             ensure!(kd.iter().all(|c| (0.0..=1.0).contains(c)), "{name}: Kd {kd:?}");
             ensure!(area(face.map(|i| obj.vertices[i])) > 1e-7, "{name}: degenerate face {face:?}");
         }
@@ -131,7 +150,8 @@ fn sponge_cell(i: usize, j: usize, k: usize) -> bool {
 fn the_fractal_has_exactly_the_exposed_faces_of_the_sponge() -> Result<()> {
     const N: usize = 27;
     let solid = |c: [i64; 3]| {
-        c.iter().all(|&v| (0..N as i64).contains(&v)) && sponge_cell(c[0] as usize, c[1] as usize, c[2] as usize)
+        c.iter().all(|&v| (0..N as i64).contains(&v))
+            && sponge_cell(c[0] as usize, c[1] as usize, c[2] as usize)
     };
     let mut exposed = 0usize;
     for k in 0..N as i64 {
@@ -151,13 +171,19 @@ fn the_fractal_has_exactly_the_exposed_faces_of_the_sponge() -> Result<()> {
         }
     }
     // Surface area of the unit level-3 sponge, 2 (20/9)^3 + 4 (8/9)^3, in cell faces.
-    let closed_form = (2.0 * (20.0f64 / 9.0).powi(3) + 4.0 * (8.0f64 / 9.0).powi(3)) * (N * N) as f64;
+    let closed_form =
+        (2.0 * (20.0f64 / 9.0).powi(3) + 4.0 * (8.0f64 / 9.0).powi(3)) * (N * N) as f64;
     ensure!((closed_form - exposed as f64).abs() < 1e-6, "{exposed} vs {closed_form}");
 
     let dir = tempfile::tempdir()?;
     let (_, obj_bytes, _) = write_scene(dir.path(), "fractal", 1)?;
     let obj = parse_obj(std::str::from_utf8(&obj_bytes)?)?;
-    ensure!(obj.faces.len() == 2 * exposed, "{} triangles, {} exposed cell faces", obj.faces.len(), exposed);
+    ensure!(
+        obj.faces.len() == 2 * exposed,
+        "{} triangles, {} exposed cell faces",
+        obj.faces.len(),
+        exposed
+    );
     // Every triangle is half a cell face: area (2/27)^2 / 2 for the sponge filling [-1, 1]^3.
     let half_face = (2.0 / N as f64).powi(2) / 2.0;
     for (face, _) in &obj.faces {
@@ -176,13 +202,19 @@ fn same_seed_same_bytes_and_the_seed_matters_only_where_documented() -> Result<(
         ensure!(a.1 == b.1 && a.2 == b.2, "{name}: two runs differ");
         let c = write_scene(&dir.path().join("c"), name, 7)?;
         let differs = a.1 != c.1;
-        ensure!(differs == matches!(name, "city" | "trees"), "{name}: seed 7 differs from seed 1: {differs}");
+        ensure!(
+            differs == matches!(name, "city" | "trees"),
+            "{name}: seed 7 differs from seed 1: {differs}"
+        );
     }
     // The default seed is 1.
     let obj = dir.path().join("default/trees.obj");
     let o = run(&["scene", "trees", "-o", s(&obj)]);
     ensure!(o.status.success(), "{}", stderr(&o));
-    ensure!(fs::read(&obj)? == write_scene(&dir.path().join("a"), "trees", 1)?.1, "default seed is not 1");
+    ensure!(
+        fs::read(&obj)? == write_scene(&dir.path().join("a"), "trees", 1)?.1,
+        "default seed is not 1"
+    );
     Ok(())
 }
 
@@ -206,7 +238,10 @@ fn an_output_directory_is_refused_and_nothing_is_written() -> Result<()> {
     let o = run(&["scene", "plane", "-o", s(&target)]);
     ensure!(o.status.code() == Some(2), "status {:?}", o.status);
     ensure!(stderr(&o).contains("directory"), "{}", stderr(&o));
-    ensure!(fs::read_dir(dir.path())?.count() == 1 && fs::read_dir(&target)?.count() == 0, "something was written");
+    ensure!(
+        fs::read_dir(dir.path())?.count() == 1 && fs::read_dir(&target)?.count() == 0,
+        "something was written"
+    );
     Ok(())
 }
 
@@ -219,8 +254,9 @@ fn any_extension_gets_the_mtl_beside_it_and_parents_are_created() -> Result<()> 
     let obj = parse_obj(&fs::read_to_string(&target)?)?;
     ensure!(obj.mtllib == "scene.mtl", "mtllib {}", obj.mtllib);
     ensure!(!parse_mtl(&fs::read_to_string(dir.path().join("deep/er/scene.mtl"))?)?.is_empty());
-    let mut names: Vec<_> =
-        fs::read_dir(dir.path().join("deep/er"))?.map(|e| e.map(|e| e.file_name())).collect::<Result<_, _>>()?;
+    let mut names: Vec<_> = fs::read_dir(dir.path().join("deep/er"))?
+        .map(|e| e.map(|e| e.file_name()))
+        .collect::<Result<_, _>>()?;
     names.sort();
     ensure!(names == ["scene.mtl", "scene.txt"], "{names:?}");
     // An OBJ path ending in .mtl would collide with its own material library.

@@ -13,11 +13,6 @@ use std::path::{Path, PathBuf};
 use nonexp_grid::format;
 use nonexp_grid::SparseGrid;
 
-
-
-
-
-
 /// A version 1.0 float32 `.npy` of shape (n, n, n).
 fn f32_npy(n: usize, values: &[f32]) -> Vec<u8> {
     assert_eq!(values.len(), n * n * n);
@@ -118,10 +113,7 @@ fn fixed_step_marching_converges_on_uniform_grids() {
             assert!((v - exact).abs() < 2e-3, "step {step}: {t:?} vs {exact}");
         }
         let t = transmittance(&[s(&grid), "--march", step, "--exp"], ACROSS_X);
-        assert!(
-            (t[0] - (-1.5f64).exp()).abs() < 2e-3,
-            "step {step} --exp: {t:?}"
-        );
+        assert!((t[0] - (-1.5f64).exp()).abs() < 2e-3, "step {step} --exp: {t:?}");
     }
     // A bad step is a usage error.
     let o = run_with_input(&["transmittance", s(&grid), "--march", "0"], "");
@@ -142,27 +134,16 @@ fn malformed_rows_stop_after_printing_earlier_rows() {
     input.push_str(ACROSS_X);
     let o = run_with_input(&["transmittance", s(&grid)], &input);
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
-    assert!(
-        stderr(&o).starts_with("line 5003: expected 6 fields"),
-        "{}",
-        stderr(&o)
-    );
+    assert!(stderr(&o).starts_with("line 5003: expected 6 fields"), "{}", stderr(&o));
     let out = stdout(&o);
     assert_eq!(out.lines().count(), 5000);
     assert!(out.lines().all(|l| l == "0.36787945"), "{}", &out[..40]);
     // A field that is not a number, on the first line.
     let o = run_with_input(&["transmittance", s(&grid)], "a,0,0,1,1,1\n");
     assert_eq!(o.status.code(), Some(2));
-    assert!(
-        stderr(&o).contains("line 1: field 1 (x0)"),
-        "{}",
-        stderr(&o)
-    );
+    assert!(stderr(&o).contains("line 1: field 1 (x0)"), "{}", stderr(&o));
     // Non-finite endpoints are not an error: NaN.
-    let t = run_with_input(
-        &["transmittance", s(&grid)],
-        "nan,0,0,1,1,1\n0,0,0,inf,1,1\n",
-    );
+    let t = run_with_input(&["transmittance", s(&grid)], "nan,0,0,1,1,1\n0,0,0,inf,1,1\n");
     assert!(t.status.success());
     assert_eq!(stdout(&t), "NaN\nNaN\n");
 }
@@ -212,26 +193,15 @@ fn bad_grid_files_exit_2_naming_the_file() {
     fs::write(&junk, b"this is not a grid").unwrap();
     let o = run_with_input(&["transmittance", s(&junk)], ACROSS_X);
     assert_eq!(o.status.code(), Some(2));
-    assert!(
-        stderr(&o).contains("junk.nxg") && stderr(&o).contains("bad magic"),
-        "{}",
-        stderr(&o)
-    );
+    assert!(stderr(&o).contains("junk.nxg") && stderr(&o).contains("bad magic"), "{}", stderr(&o));
     assert!(stdout(&o).is_empty());
     // A valid file cut short.
     let good = imported_uniform(dir.path(), "g", 4, 1.0, 1.0);
     let bytes = fs::read(&good).unwrap();
     let cut = dir.path().join("cut.nxg");
     fs::write(&cut, &bytes[..bytes.len() - 9]).unwrap();
-    let o = run_with_input(
-        &[
-            "render-transmittance",
-            s(&cut),
-            "-o",
-            s(&dir.path().join("x.exr")),
-        ],
-        "",
-    );
+    let o =
+        run_with_input(&["render-transmittance", s(&cut), "-o", s(&dir.path().join("x.exr"))], "");
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("cut.nxg"), "{}", stderr(&o));
     // A dense .npy is imported on the fly (gamma = 1).
@@ -254,12 +224,7 @@ fn read_exr(path: &Path) -> (usize, usize, Vec<String>, Vec<f32>) {
         .from_file(path)
         .unwrap();
     let layer = &image.layer_data[0];
-    let names = layer
-        .channel_data
-        .list
-        .iter()
-        .map(|c| c.name.to_string())
-        .collect();
+    let names = layer.channel_data.list.iter().map(|c| c.name.to_string()).collect();
     let values = match &layer.channel_data.list[0].sample_data {
         FlatSamples::F32(v) => v.clone(),
         other => panic!("expected f32 samples, found {other:?}"),
@@ -299,22 +264,11 @@ fn render_writes_exr_and_png_of_the_requested_size() {
     format::save(&central_block(8), &grid_path).unwrap();
     let out = dir.path().join("img/t.exr");
     let o = run_with_input(
-        &[
-            "render-transmittance",
-            s(&grid_path),
-            "--res",
-            "40x25",
-            "-o",
-            s(&out),
-        ],
+        &["render-transmittance", s(&grid_path), "--res", "40x25", "-o", s(&out)],
         "",
     );
     assert!(o.status.success(), "{}", stderr(&o));
-    assert!(
-        stdout(&o).contains("40x25") && stdout(&o).contains("rays/s"),
-        "{}",
-        stdout(&o)
-    );
+    assert!(stdout(&o).contains("40x25") && stdout(&o).contains("rays/s"), "{}", stdout(&o));
     let (w, h, names, t) = read_exr(&out);
     assert_eq!((w, h), (40, 25));
     assert_eq!(names, ["Y"]);
@@ -333,45 +287,24 @@ fn render_writes_exr_and_png_of_the_requested_size() {
     // The exponential image is different (gamma = 0.3 is not exponential) and also valid.
     let out_exp = dir.path().join("t_exp.exr");
     let o = run_with_input(
-        &[
-            "render-transmittance",
-            s(&grid_path),
-            "--res",
-            "40x25",
-            "--exp",
-            "-o",
-            s(&out_exp),
-        ],
+        &["render-transmittance", s(&grid_path), "--res", "40x25", "--exp", "-o", s(&out_exp)],
         "",
     );
     assert!(o.status.success(), "{}", stderr(&o));
     let (_, _, _, te) = read_exr(&out_exp);
-    assert!(
-        (te[12 * 40 + 20] - centre).abs() > 1e-3,
-        "{} vs {centre}",
-        te[12 * 40 + 20]
-    );
+    assert!((te[12 * 40 + 20] - centre).abs() > 1e-3, "{} vs {centre}", te[12 * 40 + 20]);
 }
 
 #[test]
 fn render_misses_are_one_and_framing_follows_the_placement() {
     let dir = tempfile::tempdir().unwrap();
     // Placed away from the unit cube: the default camera frames its bounds.
-    let grid = central_block(8)
-        .with_placement([10.0, -3.0, 2.0], 0.5)
-        .unwrap();
+    let grid = central_block(8).with_placement([10.0, -3.0, 2.0], 0.5).unwrap();
     let grid_path = dir.path().join("moved.nxg");
     format::save(&grid, &grid_path).unwrap();
     let out = dir.path().join("m.exr");
     let o = run_with_input(
-        &[
-            "render-transmittance",
-            s(&grid_path),
-            "--res",
-            "32x20",
-            "-o",
-            s(&out),
-        ],
+        &["render-transmittance", s(&grid_path), "--res", "32x20", "-o", s(&out)],
         "",
     );
     assert!(o.status.success(), "{}", stderr(&o));
@@ -412,10 +345,7 @@ fn render_usage_errors_exit_2() {
         (vec!["--res", "10"], "WIDTHxHEIGHT"),
         (vec!["--res", "99999x10"], "1..=16384"),
         (vec!["--fov", "180"], "--fov"),
-        (
-            vec!["--eye", "0.5,0.5,0.5", "--target", "0.5,0.5,0.5"],
-            "same point",
-        ),
+        (vec!["--eye", "0.5,0.5,0.5", "--target", "0.5,0.5,0.5"], "same point"),
         (vec!["--up", "0,0,0"], "--up"),
     ] {
         let mut full = vec!["render-transmittance", g, "-o", s(&exr)];
@@ -424,15 +354,7 @@ fn render_usage_errors_exit_2() {
         assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
         assert!(stderr(&o).contains(needle), "{args:?}: {}", stderr(&o));
     }
-    let o = run_with_input(
-        &[
-            "render-transmittance",
-            g,
-            "-o",
-            s(&dir.path().join("t.png")),
-        ],
-        "",
-    );
+    let o = run_with_input(&["render-transmittance", g, "-o", s(&dir.path().join("t.png"))], "");
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("must end in .exr"), "{}", stderr(&o));
     assert!(!exr.exists());
@@ -442,38 +364,20 @@ fn render_usage_errors_exit_2() {
 fn help_mentions_the_grid_commands() {
     let o = run_with_input(&["--help"], "");
     assert!(o.status.success());
-    for cmd in [
-        "transmittance",
-        "render-transmittance",
-        "chart march",
-        "bench --json",
-        "bench --grid",
-    ] {
+    for cmd in
+        ["transmittance", "render-transmittance", "chart march", "bench --json", "bench --grid"]
+    {
         assert!(stdout(&o).contains(cmd), "--help does not mention {cmd}");
     }
     for (cmd, needles) in [
         (
             "transmittance",
-            &[
-                "x0,y0,z0,x1,y1,z1",
-                "voxel lengths",
-                "line N",
-                "Exit status",
-                "NaN",
-            ][..],
+            &["x0,y0,z0,x1,y1,z1", "voxel lengths", "line N", "Exit status", "NaN"][..],
         ),
-        (
-            "render-transmittance",
-            &["--res", ".exr", ".png", "Exit status", "rays per"][..],
-        ),
+        ("render-transmittance", &["--res", ".exr", ".png", "Exit status", "rays per"][..]),
         (
             "bench",
-            &[
-                "packet_vs_scalar_coherent",
-                "inverse_vs_newton5",
-                "--segments",
-                "Exit status",
-            ][..],
+            &["packet_vs_scalar_coherent", "inverse_vs_newton5", "--segments", "Exit status"][..],
         ),
     ] {
         let o = run_with_input(&[cmd, "--help"], "");

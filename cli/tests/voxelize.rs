@@ -28,11 +28,19 @@ fn write_cube(dir: &Path) -> Result<PathBuf> {
 
 /// The value of `key` in the report (the text after the key, trimmed).
 fn field<'a>(report: &'a str, key: &str) -> Result<&'a str> {
-    report.lines().find_map(|l| l.strip_prefix(key)).map(str::trim).ok_or_else(|| anyhow!("no {key:?} in {report}"))
+    report
+        .lines()
+        .find_map(|l| l.strip_prefix(key))
+        .map(str::trim)
+        .ok_or_else(|| anyhow!("no {key:?} in {report}"))
 }
 
 fn channel(grid: &SparseGrid, kind: ChannelKind) -> Result<&ChannelData> {
-    grid.extra_channels().iter().find(|(k, _)| *k == kind).map(|(_, c)| c).ok_or_else(|| anyhow!("no {kind:?} channel"))
+    grid.extra_channels()
+        .iter()
+        .find(|(k, _)| *k == kind)
+        .map(|(_, c)| c)
+        .ok_or_else(|| anyhow!("no {kind:?} channel"))
 }
 
 /// Voxel index of world coordinate `x` on axis `a`, failing if `x` is near a voxel plane.
@@ -48,7 +56,16 @@ fn voxelize_writes_the_shell_of_a_cube() -> Result<()> {
     let obj = write_cube(dir.path())?;
     let out = dir.path().join("cube.nxg");
     for n in [16u32, 41] {
-        let o = run(&["voxelize", s(&obj), "--res", &n.to_string(), "-o", s(&out), "--rays-per-voxel", "32"]);
+        let o = run(&[
+            "voxelize",
+            s(&obj),
+            "--res",
+            &n.to_string(),
+            "-o",
+            s(&out),
+            "--rays-per-voxel",
+            "32",
+        ]);
         ensure!(o.status.success(), "{}", stderr(&o));
         let r = stdout(&o);
         let grid = nonexp_grid::format::load(&out)?;
@@ -58,11 +75,18 @@ fn voxelize_writes_the_shell_of_a_cube() -> Result<()> {
         let s_vox = f64::from(grid.voxel_size());
         for a in 0..3 {
             let o = f64::from(grid.origin()[a]);
-            ensure!(o < -0.02 && o + f64::from(n) * s_vox > 1.02, "axis {a}: grid [{o}, ..] does not hold the cube with a margin");
+            ensure!(
+                o < -0.02 && o + f64::from(n) * s_vox > 1.02,
+                "axis {a}: grid [{o}, ..] does not hold the cube with a margin"
+            );
         }
         let l = (index_of(&grid, 0, 1.0)? - index_of(&grid, 0, 0.0)? + 1) as u32;
         let expected = l.pow(3) - (l - 2).pow(3);
-        ensure!(grid.occupied_voxels() == expected, "n={n}: {} voxels, shell of side {l} has {expected}", grid.occupied_voxels());
+        ensure!(
+            grid.occupied_voxels() == expected,
+            "n={n}: {} voxels, shell of side {l} has {expected}",
+            grid.occupied_voxels()
+        );
         let mid = ((0.5 - f64::from(grid.origin()[0])) / s_vox) as u32;
         ensure!(grid.slot(mid, mid, mid).is_none(), "the inside is filled");
 
@@ -72,7 +96,10 @@ fn voxelize_writes_the_shell_of_a_cube() -> Result<()> {
         ensure!(channel(&grid, ChannelKind::AlbedoB)? == &ChannelData::Constant(0.0));
         ensure!(grid.gamma() == &ChannelData::Constant(1.0));
         match grid.sigma_t() {
-            ChannelData::PerVoxel(v) => ensure!(v.iter().all(|x| x.is_finite() && *x > 0.0), "sigma0 not finite and positive"),
+            ChannelData::PerVoxel(v) => ensure!(
+                v.iter().all(|x| x.is_finite() && *x > 0.0),
+                "sigma0 not finite and positive"
+            ),
             ChannelData::Constant(x) => ensure!(x.is_finite() && *x > 0.0),
         }
 
@@ -80,17 +107,39 @@ fn voxelize_writes_the_shell_of_a_cube() -> Result<()> {
         let empty = 100.0 * (1.0 - f64::from(expected) / f64::from(n).powi(3));
         ensure!(field(&r, "occupied voxels")? == format!("{expected} ({empty:.3}% empty)"), "{r}");
         ensure!(field(&r, "triangles")? == "12", "{r}");
-        ensure!(field(&r, "resolution")?.starts_with(&format!("{n}^3, voxel size {}", grid.voxel_size())), "{r}");
+        ensure!(
+            field(&r, "resolution")?
+                .starts_with(&format!("{n}^3, voxel size {}", grid.voxel_size())),
+            "{r}"
+        );
         let bytes = fs::metadata(&out)?.len();
-        ensure!(field(&r, "file size")? == format!("{bytes} B ({:.3} MB)", bytes as f64 / 1e6), "{r}");
-        ensure!(field(&r, "wall time")?.contains("occupancy") && field(&r, "wall time")?.ends_with(" s)"), "{r}");
+        ensure!(
+            field(&r, "file size")? == format!("{bytes} B ({:.3} MB)", bytes as f64 / 1e6),
+            "{r}"
+        );
+        ensure!(
+            field(&r, "wall time")?.contains("occupancy")
+                && field(&r, "wall time")?.ends_with(" s)"),
+            "{r}"
+        );
         ensure!(field(&r, "sigma0")?.contains("gamma = 1"), "{r}");
     }
     // Same seed, same file; another seed, other sigma0.
     let a = fs::read(&out)?;
     let o = run(&["voxelize", s(&obj), "--res", "41", "-o", s(&out), "--rays-per-voxel", "32"]);
     ensure!(o.status.success() && fs::read(&out)? == a, "not reproducible");
-    let o = run(&["voxelize", s(&obj), "--res", "41", "-o", s(&out), "--rays-per-voxel", "32", "--seed", "2"]);
+    let o = run(&[
+        "voxelize",
+        s(&obj),
+        "--res",
+        "41",
+        "-o",
+        s(&out),
+        "--rays-per-voxel",
+        "32",
+        "--seed",
+        "2",
+    ]);
     ensure!(o.status.success() && fs::read(&out)? != a, "--seed has no effect");
     Ok(())
 }
@@ -107,7 +156,11 @@ fn bad_arguments_exit_with_status_2_and_name_the_problem() -> Result<()> {
         ensure!(e.contains("--res") && e.contains("256") && e.contains(res), "--res {res}: {e}");
     }
     let o = run(&["voxelize", s(&obj), "--res", "8", "-o", s(&out), "--rays-per-voxel", "0"]);
-    ensure!(o.status.code() == Some(2) && stderr(&o).contains("--rays-per-voxel"), "{}", stderr(&o));
+    ensure!(
+        o.status.code() == Some(2) && stderr(&o).contains("--rays-per-voxel"),
+        "{}",
+        stderr(&o)
+    );
     let missing = dir.path().join("none.obj");
     let o = run(&["voxelize", s(&missing), "--res", "8", "-o", s(&out)]);
     ensure!(o.status.code() == Some(2) && stderr(&o).contains("none.obj"), "{}", stderr(&o));
@@ -134,10 +187,17 @@ fn the_mesh_is_never_overwritten() -> Result<()> {
     let mtl = dir.path().join("look.mtl");
     fs::write(&mtl, "newmtl red\nKd 1 0 0\n")?;
     let with_mtl = dir.path().join("coloured.obj");
-    fs::write(&with_mtl, format!("mtllib look.mtl\nusemtl red\n{}", String::from_utf8_lossy(&before)))?;
+    fs::write(
+        &with_mtl,
+        format!("mtllib look.mtl\nusemtl red\n{}", String::from_utf8_lossy(&before)),
+    )?;
     let o = run(&["voxelize", s(&with_mtl), "--res", "8", "-o", s(&mtl)]);
     ensure!(o.status.code() == Some(2), "{:?}", o.status);
-    ensure!(stderr(&o).contains("refusing to overwrite") && stderr(&o).contains("material library"), "{}", stderr(&o));
+    ensure!(
+        stderr(&o).contains("refusing to overwrite") && stderr(&o).contains("material library"),
+        "{}",
+        stderr(&o)
+    );
     ensure!(fs::read_to_string(&mtl)? == "newmtl red\nKd 1 0 0\n", "the material library changed");
     Ok(())
 }
@@ -151,7 +211,13 @@ fn write_sphere(dir: &Path, rings: u32, segments: u32) -> Result<PathBuf> {
         let theta = std::f64::consts::PI * f64::from(r) / f64::from(rings);
         for sgm in 0..segments {
             let phi = std::f64::consts::TAU * f64::from(sgm) / f64::from(segments);
-            writeln!(text, "v {} {} {}", 0.5 * theta.sin() * phi.cos(), 0.5 * theta.sin() * phi.sin(), 0.5 * theta.cos())?;
+            writeln!(
+                text,
+                "v {} {} {}",
+                0.5 * theta.sin() * phi.cos(),
+                0.5 * theta.sin() * phi.sin(),
+                0.5 * theta.cos()
+            )?;
         }
     }
     let v = |r: u32, sgm: u32| r * segments + sgm % segments + 1;
@@ -173,7 +239,10 @@ fn write_sphere(dir: &Path, rings: u32, segments: u32) -> Result<PathBuf> {
 #[ignore = "measurement, takes tens of seconds"]
 fn measure_voxelization() -> Result<()> {
     let dir = tempfile::tempdir()?;
-    let meshes = [("cube (12 triangles)", write_cube(dir.path())?), ("sphere (50,000 triangles)", write_sphere(dir.path(), 125, 200)?)];
+    let meshes = [
+        ("cube (12 triangles)", write_cube(dir.path())?),
+        ("sphere (50,000 triangles)", write_sphere(dir.path(), 125, 200)?),
+    ];
     let out = dir.path().join("m.nxg");
     println!("mesh                       n  occupied    empty%   file MB   wall s");
     for (name, obj) in &meshes {

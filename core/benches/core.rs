@@ -34,14 +34,20 @@ fn bench_inverse(c: &mut Criterion) {
     let xs64: Vec<(f64, f64)> = xs.iter().map(|&(y, g)| (f64::from(y), f64::from(g))).collect();
     let mut group = c.benchmark_group("inverse");
     group.throughput(Throughput::Elements(N as u64));
-    group.bench_function("ours_f32", |b| b.iter(|| xs.iter().map(|&(y, g)| optical_depth(black_box(y), g)).sum::<f32>()));
-    group.bench_function("ours_f64", |b| b.iter(|| xs64.iter().map(|&(y, g)| optical_depth(black_box(y), g)).sum::<f64>()));
+    group.bench_function("ours_f32", |b| {
+        b.iter(|| xs.iter().map(|&(y, g)| optical_depth(black_box(y), g)).sum::<f32>())
+    });
+    group.bench_function("ours_f64", |b| {
+        b.iter(|| xs64.iter().map(|&(y, g)| optical_depth(black_box(y), g)).sum::<f64>())
+    });
     for k in [1usize, 2, 3, 5, 8] {
         group.bench_with_input(BenchmarkId::new("newton_f32", k), &k, |b, &k| {
             b.iter(|| xs.iter().map(|&(y, g)| newton(black_box(y), g, k)).sum::<f32>())
         });
     }
-    group.bench_function("closed_form_f32", |b| b.iter(|| xs.iter().map(|&(y, g)| closed_form(black_box(y), g)).sum::<f32>()));
+    group.bench_function("closed_form_f32", |b| {
+        b.iter(|| xs.iter().map(|&(y, g)| closed_form(black_box(y), g)).sum::<f32>())
+    });
     group.finish();
 }
 
@@ -50,21 +56,36 @@ fn bench_kernel_and_step(c: &mut Criterion) {
     let taus: Vec<(f32, f32)> = xs.iter().map(|&(y, g)| (-4.0 * y.ln().max(-3.0), g)).collect();
     let mut group = c.benchmark_group("kernel");
     group.throughput(Throughput::Elements(N as u64));
-    group.bench_function("eval_f32", |b| b.iter(|| taus.iter().map(|&(t, g)| transmittance(black_box(t), g)).sum::<f32>()));
-    group.bench_function("step_f32", |b| b.iter(|| xs.iter().map(|&(t, g)| step(black_box(t), 0.3, g)).sum::<f32>()));
-    group.bench_function("step_f32_exponential", |b| b.iter(|| xs.iter().map(|&(t, _)| step(black_box(t), 0.3, 1.0)).sum::<f32>()));
+    group.bench_function("eval_f32", |b| {
+        b.iter(|| taus.iter().map(|&(t, g)| transmittance(black_box(t), g)).sum::<f32>())
+    });
+    group.bench_function("step_f32", |b| {
+        b.iter(|| xs.iter().map(|&(t, g)| step(black_box(t), 0.3, g)).sum::<f32>())
+    });
+    group.bench_function("step_f32_exponential", |b| {
+        b.iter(|| xs.iter().map(|&(t, _)| step(black_box(t), 0.3, 1.0)).sum::<f32>())
+    });
     group.finish();
 }
 
 fn bench_lambert_w(c: &mut Criterion) {
-    let xs: Vec<f64> = inputs().iter().map(|&(y, g)| f64::from(y) * 50.0 * f64::from(g) - 0.3678).collect();
+    let xs: Vec<f64> =
+        inputs().iter().map(|&(y, g)| f64::from(y) * 50.0 * f64::from(g) - 0.3678).collect();
     let xs32: Vec<f32> = xs.iter().map(|&x| x as f32).collect();
     let mut group = c.benchmark_group("lambert_w0");
     group.throughput(Throughput::Elements(N as u64));
-    group.bench_function("ours_f64", |b| b.iter(|| xs.iter().map(|&x| lambert_w0(black_box(x))).sum::<f64>()));
-    group.bench_function("lambert_w_crate_f64", |b| b.iter(|| xs.iter().map(|&x| lambert_w::lambert_w0(black_box(x))).sum::<f64>()));
-    group.bench_function("ours_f32", |b| b.iter(|| xs32.iter().map(|&x| lambert_w0(black_box(x))).sum::<f32>()));
-    group.bench_function("lambert_w_crate_f32", |b| b.iter(|| xs32.iter().map(|&x| lambert_w::lambert_w0f(black_box(x))).sum::<f32>()));
+    group.bench_function("ours_f64", |b| {
+        b.iter(|| xs.iter().map(|&x| lambert_w0(black_box(x))).sum::<f64>())
+    });
+    group.bench_function("lambert_w_crate_f64", |b| {
+        b.iter(|| xs.iter().map(|&x| lambert_w::lambert_w0(black_box(x))).sum::<f64>())
+    });
+    group.bench_function("ours_f32", |b| {
+        b.iter(|| xs32.iter().map(|&x| lambert_w0(black_box(x))).sum::<f32>())
+    });
+    group.bench_function("lambert_w_crate_f32", |b| {
+        b.iter(|| xs32.iter().map(|&x| lambert_w::lambert_w0f(black_box(x))).sum::<f32>())
+    });
     group.finish();
 }
 

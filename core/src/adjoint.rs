@@ -35,7 +35,13 @@ pub struct InformationLost<P> {
 /// Gradients given the state before the step: `(d_sigma_dt, d_gamma, d_t_prev)`, all per unit
 /// incoming adjoint times `d_t`.
 #[inline(always)]
-pub(crate) fn gradients_in<R: Real>(t_prev: R, sigma_dt: R, g: R, d_t: R, single: bool) -> (R, R, R) {
+pub(crate) fn gradients_in<R: Real>(
+    t_prev: R,
+    sigma_dt: R,
+    g: R,
+    d_t: R,
+    single: bool,
+) -> (R, R, R) {
     let (zero, one) = (R::splat(0.0), R::splat(1.0));
     // Tail: T = t_prev e^-sigma_dt, independent of g.
     let tail = t_prev.le(g * R::splat(E_M2)) & g.gt(zero);
@@ -68,7 +74,8 @@ pub(crate) fn gradients_in<R: Real>(t_prev: R, sigma_dt: R, g: R, d_t: R, single
 #[inline(always)]
 pub(crate) fn recover_in<R: Real>(t: R, sigma_dt: R, g: R, single: bool) -> (R, R::Mask) {
     let zero = R::splat(0.0);
-    let smallest_normal = R::splat(if single { 1.1754943508222875e-38 } else { 2.2250738585072014e-308 });
+    let smallest_normal =
+        R::splat(if single { 1.1754943508222875e-38 } else { 2.2250738585072014e-308 });
     // Inverting through the tail is a multiplication; elsewhere go through the depth.
     let through_tail = t.le(g * R::splat(E_M2)) & g.gt(zero);
     let via_tail = if R::any(through_tail) { t * sigma_dt.exp() } else { R::splat(f64::NAN) };
@@ -109,7 +116,12 @@ pub(crate) fn recover_in<R: Real>(t: R, sigma_dt: R, g: R, single: bool) -> (R, 
 /// assert_eq!(adjoint_step_from(0.3_f64, 1.0, 0.0, 1.0).d_sigma_dt, 0.0);
 /// ```
 #[inline]
-pub fn adjoint_step<P: Precision>(t: P, sigma_dt: P, g: P, d_t: P) -> Result<AdjointStep<P>, InformationLost<P>> {
+pub fn adjoint_step<P: Precision>(
+    t: P,
+    sigma_dt: P,
+    g: P,
+    d_t: P,
+) -> Result<AdjointStep<P>, InformationLost<P>> {
     let single = single_precision_target::<P>();
     let (t_prev, lost) = recover_in(t.to_work(), sigma_dt.to_work(), g.to_work(), single);
     if <P::Work as Real>::any(lost) {
@@ -123,6 +135,12 @@ pub fn adjoint_step<P: Precision>(t: P, sigma_dt: P, g: P, d_t: P) -> Result<Adj
 #[must_use]
 pub fn adjoint_step_from<P: Precision>(t_prev: P, sigma_dt: P, g: P, d_t: P) -> AdjointStep<P> {
     let single = single_precision_target::<P>();
-    let (d_sd, d_g, d_tp) = gradients_in(t_prev.to_work(), sigma_dt.to_work(), g.to_work(), d_t.to_work(), single);
-    AdjointStep { t_prev, d_sigma_dt: P::from_work(d_sd), d_gamma: P::from_work(d_g), d_t_prev: P::from_work(d_tp) }
+    let (d_sd, d_g, d_tp) =
+        gradients_in(t_prev.to_work(), sigma_dt.to_work(), g.to_work(), d_t.to_work(), single);
+    AdjointStep {
+        t_prev,
+        d_sigma_dt: P::from_work(d_sd),
+        d_gamma: P::from_work(d_g),
+        d_t_prev: P::from_work(d_tp),
+    }
 }

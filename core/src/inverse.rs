@@ -178,6 +178,11 @@ pub(crate) fn with_derivatives_in<R: Real>(y: R, g: R, single: bool) -> (R, R, R
 #[inline]
 #[must_use]
 pub fn optical_depth_with_derivatives<P: Precision>(y: P, g: P) -> DepthWithDerivatives<P> {
-    let (tau, d_y, d_gamma) = with_derivatives_in(y.to_work(), g.to_work(), single_precision_target::<P>());
-    DepthWithDerivatives { tau: P::from_work(tau), d_y: P::from_work(d_y), d_gamma: P::from_work(d_gamma) }
+    let (tau, d_y, d_gamma) =
+        with_derivatives_in(y.to_work(), g.to_work(), single_precision_target::<P>());
+    DepthWithDerivatives {
+        tau: P::from_work(tau),
+        d_y: P::from_work(d_y),
+        d_gamma: P::from_work(d_gamma),
+    }
 }

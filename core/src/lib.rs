@@ -5,16 +5,16 @@
 #[cfg(feature = "std")]
 extern crate std;
 
-pub mod real;
-pub mod lambert_w;
-pub mod kernel;
-pub mod inverse;
-pub mod step;
 pub mod adjoint;
-pub mod sampling;
+pub mod inverse;
+mod inverse_guess;
+pub mod kernel;
+pub mod lambert_w;
+mod rational;
+pub mod real;
 pub mod reference;
 pub mod rng;
-mod rational;
-mod inverse_guess;
+pub mod sampling;
+pub mod step;
 
 pub use real::{Precision, Real};

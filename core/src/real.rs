@@ -176,8 +176,26 @@ macro_rules! impl_real_scalar {
     };
 }
 
-impl_real_scalar!(f32, 5.960464477539063e-8, libm::expf, libm::expm1f, libm::logf, libm::log1pf, libm::sqrtf, libm::fmaf);
-impl_real_scalar!(f64, 1.1102230246251565e-16, libm::exp, libm::expm1, libm::log, libm::log1p, libm::sqrt, libm::fma);
+impl_real_scalar!(
+    f32,
+    5.960464477539063e-8,
+    libm::expf,
+    libm::expm1f,
+    libm::logf,
+    libm::log1pf,
+    libm::sqrtf,
+    libm::fmaf
+);
+impl_real_scalar!(
+    f64,
+    1.1102230246251565e-16,
+    libm::exp,
+    libm::expm1,
+    libm::log,
+    libm::log1p,
+    libm::sqrt,
+    libm::fma
+);
 
 /// A type the public functions accept and return: it names the [`Real`] the work is done in
 /// and how precise the result must be.

@@ -23,7 +23,8 @@ pub(crate) fn distance_in<R: Real>(t_in: R, u: R, sigma: R, g: R, length: R, sin
     let t = depth / sigma;
     let reached = u.ge(t_in);
     let t = R::select(reached, zero, t);
-    let valid = inverse::in_domain(t_in, g) & inverse::in_domain(u, g) & sigma.ge(zero) & length.ge(zero);
+    let valid =
+        inverse::in_domain(t_in, g) & inverse::in_domain(u, g) & sigma.ge(zero) & length.ge(zero);
     // NaN (0/0 at sigma = 0) and anything past the end mean "not in this segment".
     let inside = t.le(length);
     R::select(valid & inside, t, R::select(valid, inf, R::splat(f64::NAN)))
@@ -49,7 +50,14 @@ pub(crate) fn distance_in<R: Real>(t_in: R, u: R, sigma: R, g: R, length: R, sin
 #[must_use]
 pub fn sample_distance<P: Precision>(t_in: P, u: P, sigma: P, g: P, length: P) -> Option<P> {
     let single = single_precision_target::<P>();
-    let t = distance_in(t_in.to_work(), u.to_work(), sigma.to_work(), g.to_work(), length.to_work(), single);
+    let t = distance_in(
+        t_in.to_work(),
+        u.to_work(),
+        sigma.to_work(),
+        g.to_work(),
+        length.to_work(),
+        single,
+    );
     let t = P::from_work(t);
     if P::all(t.le(length)) {
         Some(t)

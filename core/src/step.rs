@@ -23,7 +23,11 @@ pub(crate) fn step_in<R: Real>(t: R, sigma_dt: R, g: R, single: bool) -> R {
         // the kernel's e^-tau for the general ones.
         let tau = inverse::main_branch(t, g, single) + sigma_dt;
         let e = (-R::select(general, tau, sigma_dt)).exp();
-        let kernel = R::select(kernel::in_domain(tau, g), kernel::combine(e, kernel::linear_part(tau), g), out);
+        let kernel = R::select(
+            kernel::in_domain(tau, g),
+            kernel::combine(e, kernel::linear_part(tau), g),
+            out,
+        );
         out = R::select(general, kernel, R::select(exponential, t * e, out));
     } else if R::any(exponential) {
         out = R::select(exponential, t * (-sigma_dt).exp(), out);
@@ -53,7 +57,12 @@ pub(crate) fn step_in<R: Real>(t: R, sigma_dt: R, g: R, single: bool) -> R {
 #[inline]
 #[must_use]
 pub fn step<P: Precision>(t: P, sigma_dt: P, g: P) -> P {
-    P::from_work(step_in(t.to_work(), sigma_dt.to_work(), g.to_work(), single_precision_target::<P>()))
+    P::from_work(step_in(
+        t.to_work(),
+        sigma_dt.to_work(),
+        g.to_work(),
+        single_precision_target::<P>(),
+    ))
 }
 
 /// A run of steps in one mode `g`: accumulates optical depth and evaluates one inverse and one

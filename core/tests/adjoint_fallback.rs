@@ -62,7 +62,10 @@ fn derivatives_at_a_depth_rounded_onto_the_kink_stay_on_the_linear_branch() {
         assert!((r.d_gamma - expected).abs() < 1e-15, "y = {y:e}: {} vs {expected}", r.d_gamma);
     }
     let back = adjoint_step_from(1.075e-25_f64, 4.64, 0.0, 0.02);
-    assert!(back.d_sigma_dt.is_finite() && back.d_gamma.is_finite() && back.d_t_prev.is_finite(), "{back:?}");
+    assert!(
+        back.d_sigma_dt.is_finite() && back.d_gamma.is_finite() && back.d_t_prev.is_finite(),
+        "{back:?}"
+    );
     // Beyond the end of the linear ramp nothing depends on the depth; gamma still matters
     // (theory: T = g e^-tau + ... so dT/dg = e^-tau there).
     assert_eq!(back.d_sigma_dt, 0.0);

@@ -21,7 +21,9 @@ where
         let x: T = r[0].parse().unwrap();
         let exact = parse_dd(&r[1]);
         let got: f64 = f(x).into();
-        worst.record(format.ulp_error(got, exact), || format!("x={} got={got:e} want={}", r[0], r[1]));
+        worst.record(format.ulp_error(got, exact), || {
+            format!("x={} got={got:e} want={}", r[0], r[1])
+        });
     }
     worst
 }
@@ -48,7 +50,13 @@ where
 }
 
 fn check(name: &str, worst: Worst, bound: f64) {
-    println!("{name}: max {:.3} ulp over {} rows (mean {:.3}) at {}", worst.max, worst.count, worst.sum / worst.count as f64, worst.at);
+    println!(
+        "{name}: max {:.3} ulp over {} rows (mean {:.3}) at {}",
+        worst.max,
+        worst.count,
+        worst.sum / worst.count as f64,
+        worst.at
+    );
     assert!(worst.count > 1000, "{name}: too few rows");
     assert!(worst.max <= bound, "{name}: {:.3} ulp > {bound} at {}", worst.max, worst.at);
 }
@@ -83,7 +91,6 @@ fn kernel_f64_within_4_ulp() {
     check("kernel f64", sweep2::<f64>("kernel_f64.csv", Format::F64, transmittance), 4.0);
 }
 
-
 #[test]
 fn inverse_f32_within_2_ulp() {
     check("inverse f32", sweep2::<f32>("inverse_f32.csv", Format::F32, optical_depth), 2.0);
@@ -102,7 +109,11 @@ fn inverse_out_of_domain_is_nan() {
         let (y, g): (f64, f64) = (r[0].parse().unwrap(), r[1].parse().unwrap());
         assert_eq!(r[2], "nan");
         assert!(optical_depth(y, g).is_nan(), "f64 y={y} g={g}");
-        assert!(optical_depth(y as f32, g as f32).is_nan() || (0.0..=1.0).contains(&(y as f32)) && (0.0..=1.0).contains(&(g as f32)), "f32 y={y} g={g}");
+        assert!(
+            optical_depth(y as f32, g as f32).is_nan()
+                || (0.0..=1.0).contains(&(y as f32)) && (0.0..=1.0).contains(&(g as f32)),
+            "f32 y={y} g={g}"
+        );
     }
 }
 
@@ -113,11 +124,29 @@ fn lambert_w0_at_least_as_accurate_as_the_lambert_w_crate() {
     let ours64 = sweep1::<f64>("w0_f64.csv", Format::F64, lambert_w0);
     // The peer returns NaN for the float nearest -1/e (just below -1/e); grant it our convention
     // there so the comparison is about accuracy.
-    let peer64 = sweep1::<f64>("w0_f64.csv", Format::F64, |x| if x == -0.36787944117144233 { -1.0 } else { lambert_w::lambert_w0(x) });
+    let peer64 = sweep1::<f64>("w0_f64.csv", Format::F64, |x| {
+        if x == -0.36787944117144233 {
+            -1.0
+        } else {
+            lambert_w::lambert_w0(x)
+        }
+    });
     let ours32 = sweep1::<f32>("w0_f32.csv", Format::F32, lambert_w0);
-    let peer32 = sweep1::<f32>("w0_f32.csv", Format::F32, |x| if x == -0.36787945 { -1.0 } else { lambert_w::lambert_w0f(x) });
-    println!("W0 f64: ours {:.3} ulp, lambert_w {:.3} ulp at {}", ours64.max, peer64.max, peer64.at);
-    println!("W0 f32: ours {:.3} ulp, lambert_w {:.3} ulp at {}", ours32.max, peer32.max, peer32.at);
+    let peer32 = sweep1::<f32>("w0_f32.csv", Format::F32, |x| {
+        if x == -0.36787945 {
+            -1.0
+        } else {
+            lambert_w::lambert_w0f(x)
+        }
+    });
+    println!(
+        "W0 f64: ours {:.3} ulp, lambert_w {:.3} ulp at {}",
+        ours64.max, peer64.max, peer64.at
+    );
+    println!(
+        "W0 f32: ours {:.3} ulp, lambert_w {:.3} ulp at {}",
+        ours32.max, peer32.max, peer32.at
+    );
     assert!(ours64.max <= peer64.max && ours32.max <= peer32.max);
 }
 
@@ -145,7 +174,10 @@ fn inverse_f32_round_trip_within_2_ulp() {
             invertible.record(err, at);
         }
     }
-    println!("f32 round trip where invertible: max {:.3} ulp over {} rows at {}", invertible.max, invertible.count, invertible.at);
+    println!(
+        "f32 round trip where invertible: max {:.3} ulp over {} rows at {}",
+        invertible.max, invertible.count, invertible.at
+    );
     println!("f32 round trip everywhere, minus one depth ulp's movement: max {:.3} ulp over {} rows at {}", everywhere.max, everywhere.count, everywhere.at);
     assert!(invertible.count > 1000 && invertible.max <= 2.0);
     assert!(everywhere.max <= 2.0);

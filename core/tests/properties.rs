@@ -22,7 +22,10 @@ fn gamma() -> impl Strategy<Value = f64> {
 }
 
 fn depths(max_len: usize) -> impl Strategy<Value = Vec<f64>> {
-    prop::collection::vec(prop_oneof![3 => 0.0..2.0f64, 1 => 0.0..1e-3f64, 1 => 0.0..20.0f64], 1..max_len)
+    prop::collection::vec(
+        prop_oneof![3 => 0.0..2.0f64, 1 => 0.0..1e-3f64, 1 => 0.0..20.0f64],
+        1..max_len,
+    )
 }
 
 fn ulp64(x: f64) -> f64 {

@@ -81,7 +81,11 @@ fn literal_closed_form_fails_near_gamma_one_and_y_one() {
     let (y, g) = (1.0 - 2f32.powi(-20), 0.5f32);
     let expected = optical_depth(f64::from(y), f64::from(g));
     let rel = |v: f32| (f64::from(v) - expected).abs() / expected;
-    println!("y = 1 - 2^-20: closed form rel err {:e}, ours {:e}", rel(closed_form(y, g)), rel(optical_depth(y, g)));
+    println!(
+        "y = 1 - 2^-20: closed form rel err {:e}, ours {:e}",
+        rel(closed_form(y, g)),
+        rel(optical_depth(y, g))
+    );
     assert!(rel(closed_form(y, g)) > 1e-3);
     assert!(rel(optical_depth(y, g)) <= f64::from(f32::EPSILON));
 }

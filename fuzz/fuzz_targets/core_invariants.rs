@@ -50,5 +50,9 @@ where
 fuzz_target!(|data: [u8; 24]| {
     let word = |i: usize| u64::from_le_bytes(data[i * 8..i * 8 + 8].try_into().unwrap_or([0; 8]));
     check(f64::from_bits(word(0)), f64::from_bits(word(1)), f64::from_bits(word(2)));
-    check(f32::from_bits(word(0) as u32), f32::from_bits(word(1) as u32), f32::from_bits((word(2) >> 32) as u32));
+    check(
+        f32::from_bits(word(0) as u32),
+        f32::from_bits(word(1) as u32),
+        f32::from_bits((word(2) >> 32) as u32),
+    );
 });

@@ -23,10 +23,7 @@ where
         Some(p) if !p.as_os_str().is_empty() => p,
         _ => Path::new("."),
     };
-    let tmp = tempfile::Builder::new()
-        .prefix(".nonexp-")
-        .suffix(".tmp")
-        .tempfile_in(dir)?;
+    let tmp = tempfile::Builder::new().prefix(".nonexp-").suffix(".tmp").tempfile_in(dir)?;
     {
         let mut out = BufWriter::with_capacity(1 << 16, tmp.as_file());
         body(&mut out)?;

@@ -64,7 +64,10 @@ fn shell_with(n: u32, gamma: impl Fn(f64, f64, f64) -> f32) -> SparseGrid {
         for j in 0..n {
             for i in 0..n {
                 let (x, y, z) = (c(i), c(j), c(k));
-                let r = ((x - SHELL_CENTRE).powi(2) + (y - SHELL_CENTRE).powi(2) + (z - SHELL_CENTRE).powi(2)).sqrt();
+                let r = ((x - SHELL_CENTRE).powi(2)
+                    + (y - SHELL_CENTRE).powi(2)
+                    + (z - SHELL_CENTRE).powi(2))
+                .sqrt();
                 if (r - SHELL_RADIUS).abs() < 1.0 / nf {
                     b.insert(i, j, k, SHELL_SIGMA, gamma(x, y, z));
                 }
@@ -87,4 +90,3 @@ pub fn shell(n: u32) -> SparseGrid {
 pub fn shell_exponential(n: u32) -> SparseGrid {
     shell_with(n, |_, _, _| 1.0)
 }
-

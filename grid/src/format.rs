@@ -40,8 +40,8 @@ use std::path::Path;
 
 use crate::atomic_file;
 use crate::sparse::{
-    Brick, ChannelData, ChannelKind, GridError, GridParts, SparseGrid, BRICK_EDGE, BRICK_VOXELS, EMPTY_BRICK,
-    MAX_RESOLUTION,
+    Brick, ChannelData, ChannelKind, GridError, GridParts, SparseGrid, BRICK_EDGE, BRICK_VOXELS,
+    EMPTY_BRICK, MAX_RESOLUTION,
 };
 
 /// First eight bytes of every grid file.
@@ -108,7 +108,13 @@ pub enum FormatError {
     /// No `sigma_t` channel.
     MissingSigmaT,
     /// A channel value is outside its range (`slot` is `None` for a constant channel).
-    Value { channel: &'static str, slot: Option<u32>, offset: u64, value: f32, expected: &'static str },
+    Value {
+        channel: &'static str,
+        slot: Option<u32>,
+        offset: u64,
+        value: f32,
+        expected: &'static str,
+    },
     /// The parts did not assemble into a grid.
     Grid(GridError),
 }
@@ -236,9 +242,13 @@ impl<W: Write> CrcWriter<W> {
 pub fn write_grid(grid: &SparseGrid, w: impl Write) -> io::Result<()> {
     let list = channels(grid);
     let occupied = grid.occupied_voxels();
-    let mut offset = HEADER_BYTES + 4 * grid.brick_table().len() as u64 + BRICK_RECORD_BYTES * grid.bricks().len() as u64;
+    let mut offset = HEADER_BYTES
+        + 4 * grid.brick_table().len() as u64
+        + BRICK_RECORD_BYTES * grid.bricks().len() as u64;
     for (kind, data) in &list {
-        let bad = |e: FormatError| io::Error::new(io::ErrorKind::InvalidInput, format!("cannot write the grid: {e}"));
+        let bad = |e: FormatError| {
+            io::Error::new(io::ErrorKind::InvalidInput, format!("cannot write the grid: {e}"))
+        };
         if let ChannelData::PerVoxel(v) = data {
             if v.len() != occupied as usize {
                 return Err(bad(FormatError::Grid(GridError::Shape {
@@ -252,7 +262,8 @@ pub fn write_grid(grid: &SparseGrid, w: impl Write) -> io::Result<()> {
         offset += channel_bytes(data);
     }
 
-    let mut out = CrcWriter { inner: BufWriter::with_capacity(1 << 16, w), crc: crc32fast::Hasher::new() };
+    let mut out =
+        CrcWriter { inner: BufWriter::with_capacity(1 << 16, w), crc: crc32fast::Hasher::new() };
     out.put(&MAGIC)?;
     out.u32(version_for(&list))?;
     out.u32(grid.resolution())?;
@@ -333,7 +344,11 @@ fn longest_file(header: Fields<'_>) -> u64 {
     let bricks = u64::from(header.u32(40)).min(b.pow(3));
     let voxels = u64::from(header.u32(36));
     let channels = u64::from(header.u32(44).min(MAX_CHANNELS));
-    HEADER_BYTES + 4 * b.pow(3) + BRICK_RECORD_BYTES * bricks + channels * (8 + 4 * voxels.max(1)) + CHECKSUM_BYTES
+    HEADER_BYTES
+        + 4 * b.pow(3)
+        + BRICK_RECORD_BYTES * bricks
+        + channels * (8 + 4 * voxels.max(1))
+        + CHECKSUM_BYTES
 }
 
 /// Reads the grid file at `path` (see [`read_grid`]).
@@ -351,10 +366,20 @@ pub fn decode(data: &[u8]) -> Result<SparseGrid, FormatError> {
         return Err(FormatError::BadMagic { found: head.to_vec() });
     }
     if head.len() < MAGIC.len() {
-        return Err(FormatError::Truncated { what: "magic".into(), offset: 0, needed: 8, file_len });
+        return Err(FormatError::Truncated {
+            what: "magic".into(),
+            offset: 0,
+            needed: 8,
+            file_len,
+        });
     }
     let Some(version) = le_u32(data, 8) else {
-        return Err(FormatError::Truncated { what: "version".into(), offset: 8, needed: 4, file_len });
+        return Err(FormatError::Truncated {
+            what: "version".into(),
+            offset: 8,
+            needed: 4,
+            file_len,
+        });
     };
     if !(1..=VERSION).contains(&version) {
         return Err(FormatError::UnsupportedVersion { found: version });
@@ -368,7 +393,8 @@ pub fn decode(data: &[u8]) -> Result<SparseGrid, FormatError> {
         _ => None,
     };
     let checksum_ok = matches!(checksum, Some((stored, computed)) if stored == computed);
-    let mismatch = |(stored, computed): (u32, u32)| FormatError::ChecksumMismatch { stored, computed };
+    let mismatch =
+        |(stored, computed): (u32, u32)| FormatError::ChecksumMismatch { stored, computed };
 
     match parse(data) {
         Ok(parts) => match checksum {
@@ -445,13 +471,24 @@ fn header_error(field: &'static str, offset: u64, message: String) -> FormatErro
 }
 
 /// Checks a channel's values against its kind's range; `offset` is that of its first value.
-fn check_channel(kind: ChannelKind, data: &ChannelData, occupied: u32, offset: u64) -> Result<(), FormatError> {
+fn check_channel(
+    kind: ChannelKind,
+    data: &ChannelData,
+    occupied: u32,
+    offset: u64,
+) -> Result<(), FormatError> {
     let (ok, expected): (fn(f32) -> bool, &'static str) = match kind {
         ChannelKind::SigmaT => (|v| v.is_finite() && v > 0.0, "must be finite and > 0"),
         ChannelKind::Gamma => (|v| (0.0..=1.0).contains(&v), "outside [0, 1]"),
-        ChannelKind::AlbedoR | ChannelKind::AlbedoG | ChannelKind::AlbedoB => (f32::is_finite, "must be finite"),
-        ChannelKind::SggxXx | ChannelKind::SggxYy | ChannelKind::SggxZz => (|v| v.is_finite() && v >= 0.0, "must be finite and >= 0"),
-        ChannelKind::SggxXy | ChannelKind::SggxXz | ChannelKind::SggxYz => (f32::is_finite, "must be finite"),
+        ChannelKind::AlbedoR | ChannelKind::AlbedoG | ChannelKind::AlbedoB => {
+            (f32::is_finite, "must be finite")
+        }
+        ChannelKind::SggxXx | ChannelKind::SggxYy | ChannelKind::SggxZz => {
+            (|v| v.is_finite() && v >= 0.0, "must be finite and >= 0")
+        }
+        ChannelKind::SggxXy | ChannelKind::SggxXz | ChannelKind::SggxYz => {
+            (f32::is_finite, "must be finite")
+        }
     };
     let channel = kind.name();
     match data {
@@ -460,7 +497,13 @@ fn check_channel(kind: ChannelKind, data: &ChannelData, occupied: u32, offset: u
             if v.is_finite() && *v >= 0.0 {
                 Ok(())
             } else {
-                Err(FormatError::Value { channel, slot: None, offset, value: *v, expected: "must be finite and >= 0" })
+                Err(FormatError::Value {
+                    channel,
+                    slot: None,
+                    offset,
+                    value: *v,
+                    expected: "must be finite and >= 0",
+                })
             }
         }
         ChannelData::Constant(v) => match ok(*v) {
@@ -515,7 +558,11 @@ fn parse(data: &[u8]) -> Result<GridParts, FormatError> {
     let flags = header.u32(field(48));
 
     if n == 0 || n > MAX_RESOLUTION {
-        return Err(header_error("resolution", 12, format!("resolution {n} outside 1..={MAX_RESOLUTION}")));
+        return Err(header_error(
+            "resolution",
+            12,
+            format!("resolution {n} outside 1..={MAX_RESOLUTION}"),
+        ));
     }
     let expected_b = n.div_ceil(BRICK_EDGE);
     if b != expected_b {
@@ -529,7 +576,11 @@ fn parse(data: &[u8]) -> Result<GridParts, FormatError> {
         return Err(header_error("origin", 20, format!("origin {origin:?} is not finite")));
     }
     if !(voxel_size.is_finite() && voxel_size > 0.0) {
-        return Err(header_error("voxel_size", 32, format!("voxel size {voxel_size} is not finite and positive")));
+        return Err(header_error(
+            "voxel_size",
+            32,
+            format!("voxel size {voxel_size} is not finite and positive"),
+        ));
     }
     let table_len = u64::from(b).pow(3);
     if u64::from(brick_count) > table_len {
@@ -556,7 +607,11 @@ fn parse(data: &[u8]) -> Result<GridParts, FormatError> {
         ));
     }
     if flags != 0 {
-        return Err(header_error("flags", 48, format!("unknown flags {flags:#x} (version {version} defines none)")));
+        return Err(header_error(
+            "flags",
+            48,
+            format!("unknown flags {flags:#x} (version {version} defines none)"),
+        ));
     }
     if let Some(at) = header.0.get(field(52)..).and_then(|r| r.iter().position(|&x| x != 0)) {
         return Err(header_error("reserved", 52 + at as u64, "reserved bytes must be zero".into()));
@@ -574,7 +629,8 @@ fn parse(data: &[u8]) -> Result<GridParts, FormatError> {
     let mut running: u64 = 0;
     for (id, record) in records.chunks_exact(BRICK_RECORD_BYTES as usize).enumerate() {
         let offset = records_offset + id as u64 * BRICK_RECORD_BYTES;
-        let brick_error = |message: String| FormatError::Brick { brick: id as u32, offset, message };
+        let brick_error =
+            |message: String| FormatError::Brick { brick: id as u32, offset, message };
         let r = Fields(record);
         let mut brick = Brick { mask: [0; 8], first: r.u32(64), prefix: [0; 8] };
         for (z, word) in brick.mask.iter_mut().enumerate() {
@@ -625,7 +681,11 @@ fn parse(data: &[u8]) -> Result<GridParts, FormatError> {
         }
         *slot = entry;
         // entry < b^3 <= 256^3, so the coordinates fit in u32.
-        let (bx, by, bz) = ((entry % u64::from(b)) as u32, (entry / u64::from(b) % u64::from(b)) as u32, (entry / u64::from(b) / u64::from(b)) as u32);
+        let (bx, by, bz) = (
+            (entry % u64::from(b)) as u32,
+            (entry / u64::from(b) % u64::from(b)) as u32,
+            (entry / u64::from(b) / u64::from(b)) as u32,
+        );
         let inside = inside_mask(n, bx, by, bz);
         if let Some(brick) = bricks.get(id as usize) {
             if let Some(z) = (0..8).find(|&z| brick.mask[z] & !inside[z] != 0) {
@@ -651,7 +711,8 @@ fn parse(data: &[u8]) -> Result<GridParts, FormatError> {
         let head = Fields(cur.take(8, || format!("channel {index} header"))?);
         let code = head.u32(0);
         let tag = head.u32(4);
-        let Some(kind) = ChannelKind::from_code(code).filter(|_| code <= known_codes(version)) else {
+        let Some(kind) = ChannelKind::from_code(code).filter(|_| code <= known_codes(version))
+        else {
             return Err(FormatError::UnknownChannel { index, offset, code, version });
         };
         let name = kind.name();
@@ -665,16 +726,23 @@ fn parse(data: &[u8]) -> Result<GridParts, FormatError> {
         }
         let values_offset = cur.offset();
         let channel = match tag {
-            STORAGE_CONSTANT => {
-                ChannelData::Constant(Fields(cur.take(4, || format!("channel {index} ({name}) value"))?).f32(0))
-            }
+            STORAGE_CONSTANT => ChannelData::Constant(
+                Fields(cur.take(4, || format!("channel {index} ({name}) value"))?).f32(0),
+            ),
             STORAGE_PER_VOXEL => {
                 let bytes = cur.take(4 * u64::from(occupied), || {
                     format!("channel {index} ({name}) values ({occupied} x f32)")
                 })?;
                 ChannelData::PerVoxel(bytes.chunks_exact(4).map(|c| Fields(c).f32(0)).collect())
             }
-            _ => return Err(FormatError::UnknownStorage { index, offset: offset + 4, channel: name, tag }),
+            _ => {
+                return Err(FormatError::UnknownStorage {
+                    index,
+                    offset: offset + 4,
+                    channel: name,
+                    tag,
+                })
+            }
         };
         check_channel(kind, &channel, occupied, values_offset)?;
         match kind {
@@ -721,7 +789,12 @@ mod tests {
 
     #[test]
     fn encoded_len_is_the_written_length() {
-        let grid = SparseGrid::from_dense(3, &[0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 2.0].repeat(3), None).unwrap();
+        let grid = SparseGrid::from_dense(
+            3,
+            &[0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 2.0].repeat(3),
+            None,
+        )
+        .unwrap();
         let mut bytes = Vec::new();
         write_grid(&grid, &mut bytes).unwrap();
         assert_eq!(bytes.len() as u64, encoded_len(&grid));

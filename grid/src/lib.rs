@@ -31,6 +31,6 @@ pub mod format;
 pub mod sparse;
 
 pub use sparse::{
-    Brick, ChannelData, ChannelKind, GridBuilder, GridError, MemoryReport, SparseGrid, BRICK_EDGE, BRICK_VOXELS,
-    EMPTY_BRICK, MAX_RESOLUTION, SGGX_CHANNELS,
+    Brick, ChannelData, ChannelKind, GridBuilder, GridError, MemoryReport, SparseGrid, BRICK_EDGE,
+    BRICK_VOXELS, EMPTY_BRICK, MAX_RESOLUTION, SGGX_CHANNELS,
 };

@@ -58,8 +58,14 @@ pub enum ChannelKind {
 }
 
 /// The SGGX channels in matrix-entry order `xx, yy, zz, xy, xz, yz`.
-pub const SGGX_CHANNELS: [ChannelKind; 6] =
-    [ChannelKind::SggxXx, ChannelKind::SggxYy, ChannelKind::SggxZz, ChannelKind::SggxXy, ChannelKind::SggxXz, ChannelKind::SggxYz];
+pub const SGGX_CHANNELS: [ChannelKind; 6] = [
+    ChannelKind::SggxXx,
+    ChannelKind::SggxYy,
+    ChannelKind::SggxZz,
+    ChannelKind::SggxXy,
+    ChannelKind::SggxXz,
+    ChannelKind::SggxYz,
+];
 
 impl ChannelKind {
     /// Code used in the file format.
@@ -148,7 +154,9 @@ impl ChannelData {
     /// `Constant` if all values are equal (bitwise), else `PerVoxel`.
     pub fn compact(values: Vec<f32>) -> ChannelData {
         match values.first() {
-            Some(&first) if values.iter().all(|v| v.to_bits() == first.to_bits()) => ChannelData::Constant(first),
+            Some(&first) if values.iter().all(|v| v.to_bits() == first.to_bits()) => {
+                ChannelData::Constant(first)
+            }
             None => ChannelData::Constant(0.0),
             _ => ChannelData::PerVoxel(values),
         }
@@ -218,7 +226,9 @@ impl fmt::Display for GridError {
             GridError::Value { channel, index, value } => {
                 write!(f, "{channel}[{index}] = {value} is out of range")
             }
-            GridError::Placement => write!(f, "origin and voxel size must be finite, voxel size positive"),
+            GridError::Placement => {
+                write!(f, "origin and voxel size must be finite, voxel size positive")
+            }
             GridError::DuplicateChannel(name) => write!(f, "channel {name} given twice"),
         }
     }
@@ -274,7 +284,11 @@ impl SparseGrid {
     /// A grid from dense arrays of `n^3` values, x fastest then y then z (the layout of a NumPy
     /// array of shape `(nz, ny, nx)`). Voxels with `sigma_t == 0` are empty; `gamma = None`
     /// means exponential everywhere (`gamma = 1`, stored once).
-    pub fn from_dense(n: u32, sigma_t: &[f32], gamma: Option<&[f32]>) -> Result<SparseGrid, GridError> {
+    pub fn from_dense(
+        n: u32,
+        sigma_t: &[f32],
+        gamma: Option<&[f32]>,
+    ) -> Result<SparseGrid, GridError> {
         let mut builder = GridBuilder::new(n)?;
         let expected = (n as usize).pow(3);
         if sigma_t.len() != expected {
@@ -328,7 +342,11 @@ impl SparseGrid {
         self.voxel_size
     }
     /// Places the grid at `origin` with voxels of edge `voxel_size` (world units).
-    pub fn with_placement(mut self, origin: [f32; 3], voxel_size: f32) -> Result<SparseGrid, GridError> {
+    pub fn with_placement(
+        mut self,
+        origin: [f32; 3],
+        voxel_size: f32,
+    ) -> Result<SparseGrid, GridError> {
         if !(voxel_size > 0.0 && voxel_size.is_finite() && origin.iter().all(|c| c.is_finite())) {
             return Err(GridError::Placement);
         }
@@ -423,11 +441,17 @@ impl SparseGrid {
     /// Adds a channel of one value per occupied voxel (payload-slot order), stored once if
     /// constant.
     pub fn add_channel(&mut self, kind: ChannelKind, values: Vec<f32>) -> Result<(), GridError> {
-        if matches!(kind, ChannelKind::SigmaT | ChannelKind::Gamma) || self.extra.iter().any(|(k, _)| *k == kind) {
+        if matches!(kind, ChannelKind::SigmaT | ChannelKind::Gamma)
+            || self.extra.iter().any(|(k, _)| *k == kind)
+        {
             return Err(GridError::DuplicateChannel(kind.name()));
         }
         if values.len() != self.occupied as usize {
-            return Err(GridError::Shape { channel: kind.name(), expected: self.occupied as usize, found: values.len() });
+            return Err(GridError::Shape {
+                channel: kind.name(),
+                expected: self.occupied as usize,
+                found: values.len(),
+            });
         }
         self.extra.push((kind, ChannelData::compact(values)));
         Ok(())
@@ -470,7 +494,16 @@ impl SparseGrid {
 
     /// Assembles a grid from parts already validated by the file reader.
     pub(crate) fn from_parts(parts: GridParts) -> Result<SparseGrid, GridError> {
-        let GridParts { resolution, origin, voxel_size, brick_table, bricks, sigma_t, gamma, extra } = parts;
+        let GridParts {
+            resolution,
+            origin,
+            voxel_size,
+            brick_table,
+            bricks,
+            sigma_t,
+            gamma,
+            extra,
+        } = parts;
         let bricks_per_axis = resolution.div_ceil(BRICK_EDGE);
         let occupied = bricks.iter().map(Brick::count).sum();
         let support = interpolation_support(bricks_per_axis, &brick_table, &bricks);
@@ -603,7 +636,9 @@ fn interpolation_support(b: u32, brick_table: &[u32], bricks: &[Brick]) -> Vec<u
     for bz in 0..b {
         for by in 0..b {
             for bx in 0..b {
-                let Some(brick) = brick_table.get(bx + b * (by + b * bz)).and_then(|&id| bricks.get(id as usize)) else {
+                let Some(brick) =
+                    brick_table.get(bx + b * (by + b * bz)).and_then(|&id| bricks.get(id as usize))
+                else {
                     continue;
                 };
                 // Which of the 27 neighbour cells an occupied voxel of this brick reaches:
@@ -704,7 +739,10 @@ mod tests {
         let m = grid.memory();
         assert_eq!(m.payload_bytes, m.occupied_voxels * 8);
         let bricks = u64::from(n / 8).pow(3);
-        assert_eq!(m.index_bytes, bricks * 4 + m.occupied_bricks * core::mem::size_of::<Brick>() as u64);
+        assert_eq!(
+            m.index_bytes,
+            bricks * 4 + m.occupied_bricks * core::mem::size_of::<Brick>() as u64
+        );
         assert!(m.percent_empty() > 97.0 && m.percent_empty() < 99.0);
     }
 
@@ -725,14 +763,23 @@ mod tests {
     #[test]
     fn bad_input_is_rejected_with_the_reason() {
         assert_eq!(GridBuilder::new(0).unwrap_err(), GridError::Resolution(0));
-        assert!(matches!(SparseGrid::from_dense(2, &[1.0; 7], None), Err(GridError::Shape { found: 7, .. })));
+        assert!(matches!(
+            SparseGrid::from_dense(2, &[1.0; 7], None),
+            Err(GridError::Shape { found: 7, .. })
+        ));
         let mut s = vec![0.0; 8];
         s[3] = f32::NAN;
-        assert!(matches!(SparseGrid::from_dense(2, &s, None), Err(GridError::Value { index: 3, .. })));
+        assert!(matches!(
+            SparseGrid::from_dense(2, &s, None),
+            Err(GridError::Value { index: 3, .. })
+        ));
         s[3] = -1.0;
         assert!(SparseGrid::from_dense(2, &s, None).is_err());
         let g = vec![1.5; 8];
-        assert!(matches!(SparseGrid::from_dense(2, &[1.0; 8], Some(&g)), Err(GridError::Value { channel: "gamma", .. })));
+        assert!(matches!(
+            SparseGrid::from_dense(2, &[1.0; 8], Some(&g)),
+            Err(GridError::Value { channel: "gamma", .. })
+        ));
         let grid = SparseGrid::from_dense(2, &[1.0; 8], None).unwrap();
         assert_eq!(grid.clone().with_placement([0.0; 3], 0.0).unwrap_err(), GridError::Placement);
     }

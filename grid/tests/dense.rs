@@ -71,7 +71,10 @@ fn npy_err(bytes: &[u8]) -> String {
 fn npy_rejections_say_what_is_wrong() {
     let data = f32_le(&ramp3());
     let e = npy_err(&npy_bytes(1, &dict("<f8", false, "(3, 3, 3)"), &[0; 216]));
-    assert!(e.contains("dtype '<f8' (float64) is not supported") && e.contains("astype('<f4')"), "{e}");
+    assert!(
+        e.contains("dtype '<f8' (float64) is not supported") && e.contains("astype('<f4')"),
+        "{e}"
+    );
     let e = npy_err(&npy_bytes(1, &dict("|u1", false, "(3, 3, 3)"), &[0; 27]));
     assert!(e.contains("'|u1' (uint8)"), "{e}");
     let e = npy_err(&npy_bytes(1, &dict("<f4", true, "(3, 3, 3)"), &data));
@@ -87,7 +90,10 @@ fn npy_rejections_say_what_is_wrong() {
     let e = npy_err(&npy_bytes(1, &dict("<f4", false, "(0, 0, 0)"), &[]));
     assert!(e.contains("resolution 0"), "{e}");
     let e = npy_err(&npy_bytes(1, &dict("<f4", false, "(3, 3, 3)"), &data[..100]));
-    assert!(e.contains("truncated: expected 108 bytes of array data at offset 128, file has 100 there"), "{e}");
+    assert!(
+        e.contains("truncated: expected 108 bytes of array data at offset 128, file has 100 there"),
+        "{e}"
+    );
     let mut long = data.clone();
     long.extend_from_slice(&[0; 5]);
     let e = npy_err(&npy_bytes(1, &dict("<f4", false, "(3, 3, 3)"), &long));
@@ -102,7 +108,11 @@ fn npy_rejections_say_what_is_wrong() {
     assert!(npy_err(&huge).contains("header length 4294967295 exceeds"));
     let e = npy_err(&npy_bytes(1, "{'descr': '<f4', 'shape': (3, 3, 3)}", &data));
     assert!(e.contains("missing key 'fortran_order'"), "{e}");
-    let e = npy_err(&npy_bytes(1, "{'descr': [('x', '<f4')], 'fortran_order': False, 'shape': (3, 3, 3)}", &data));
+    let e = npy_err(&npy_bytes(
+        1,
+        "{'descr': [('x', '<f4')], 'fortran_order': False, 'shape': (3, 3, 3)}",
+        &data,
+    ));
     assert!(e.contains("structured dtype"), "{e}");
     // Every truncation of a small file is an error, never a panic.
     let full = npy_bytes(1, &dict("<f4", false, "(3, 3, 3)"), &data);
@@ -112,7 +122,14 @@ fn npy_rejections_say_what_is_wrong() {
 }
 
 /// A `.vol` file built byte by byte.
-fn vol_bytes(version: u8, encoding: i32, res: [i32; 3], channels: i32, bbox: [f32; 6], data: &[f32]) -> Vec<u8> {
+fn vol_bytes(
+    version: u8,
+    encoding: i32,
+    res: [i32; 3],
+    channels: i32,
+    bbox: [f32; 6],
+    data: &[f32],
+) -> Vec<u8> {
     let mut bytes = b"VOL".to_vec();
     bytes.push(version);
     for v in [encoding, res[0], res[1], res[2], channels] {
@@ -140,14 +157,21 @@ fn vol_hand_made() {
         let e: VolError = read_vol(bytes.as_slice()).unwrap_err();
         e.to_string()
     };
-    assert!(err(vol_bytes(2, 1, [3, 3, 3], 1, UNIT, &values)).contains("unsupported .vol version 2"));
-    assert!(err(vol_bytes(3, 2, [3, 3, 3], 1, UNIT, &values)).contains("encoding 2: only 1 (float32)"));
+    assert!(
+        err(vol_bytes(2, 1, [3, 3, 3], 1, UNIT, &values)).contains("unsupported .vol version 2")
+    );
+    assert!(
+        err(vol_bytes(3, 2, [3, 3, 3], 1, UNIT, &values)).contains("encoding 2: only 1 (float32)")
+    );
     assert!(err(vol_bytes(3, 1, [3, 3, 3], 3, UNIT, &values)).contains("3 channels"));
     assert!(err(vol_bytes(3, 1, [3, 9, 1], 1, UNIT, &values)).contains("3 x 9 x 1 is not cubic"));
-    assert!(err(vol_bytes(3, 1, [-3, -3, -3], 1, UNIT, &values)).contains("resolution -3 x -3 x -3"));
+    assert!(
+        err(vol_bytes(3, 1, [-3, -3, -3], 1, UNIT, &values)).contains("resolution -3 x -3 x -3")
+    );
     let e = err(vol_bytes(3, 1, [3, 3, 3], 1, [0.0, 0.0, 0.0, 1.0, 1.0, 2.0], &values));
     assert!(e.contains("is not a cube"), "{e}");
-    assert!(err(vol_bytes(3, 1, [3, 3, 3], 1, [0.0, 0.0, 0.0, 0.0, 1.0, 1.0], &values)).contains("is empty"));
+    assert!(err(vol_bytes(3, 1, [3, 3, 3], 1, [0.0, 0.0, 0.0, 0.0, 1.0, 1.0], &values))
+        .contains("is empty"));
     let e = err(vol_bytes(3, 1, [3, 3, 3], 1, UNIT, &values[..20]));
     assert!(e.contains("expected 108 bytes of voxel data at offset 48, file has 80"), "{e}");
     let mut long = values.clone();
@@ -169,7 +193,10 @@ fn shell(n: u32) -> (Vec<f32>, Vec<f32>) {
         for j in 0..n {
             for i in 0..n {
                 let idx = (i + n * (j + n * k)) as usize;
-                let r = ((i as f32 + 0.5 - c).powi(2) + (j as f32 + 0.5 - c).powi(2) + (k as f32 + 0.5 - c).powi(2)).sqrt();
+                let r = ((i as f32 + 0.5 - c).powi(2)
+                    + (j as f32 + 0.5 - c).powi(2)
+                    + (k as f32 + 0.5 - c).powi(2))
+                .sqrt();
                 if (r - n as f32 / 3.0).abs() < 1.0 {
                     sigma[idx] = 1.0 + i as f32;
                     gamma[idx] = i as f32 / n as f32;
@@ -243,7 +270,12 @@ fn import_dense_checks_values_and_shapes() {
     bad[2 + 4 * 3 + 16] = f32::NAN; // (2, 3, 1)
     let p = write(d, "nan.npy", &npy(&bad));
     let e = msg(import_dense(&p, None).unwrap_err());
-    assert!(e.contains("nan.npy: sigma_t at voxel (x, y, z) = (2, 3, 1) (array index [1, 3, 2]) is NaN"), "{e}");
+    assert!(
+        e.contains(
+            "nan.npy: sigma_t at voxel (x, y, z) = (2, 3, 1) (array index [1, 3, 2]) is NaN"
+        ),
+        "{e}"
+    );
     bad[2 + 4 * 3 + 16] = -1.0;
     let p = write(d, "neg.npy", &npy(&bad));
     assert!(msg(import_dense(&p, None).unwrap_err()).contains("is -1: must be finite and >= 0"));
@@ -255,9 +287,14 @@ fn import_dense_checks_values_and_shapes() {
     bad_gamma[1] = 1.5;
     let p = write(d, "g15.npy", &npy(&bad_gamma));
     let e = msg(import_dense(&s, Some(&p)).unwrap_err());
-    assert!(e.contains("g15.npy: gamma at voxel (x, y, z) = (1, 0, 0)") && e.contains("is 1.5: outside [0, 1]"), "{e}");
+    assert!(
+        e.contains("g15.npy: gamma at voxel (x, y, z) = (1, 0, 0)")
+            && e.contains("is 1.5: outside [0, 1]"),
+        "{e}"
+    );
 
-    let small = write(d, "small.npy", &npy_bytes(1, &dict("<f4", false, "(2, 2, 2)"), &f32_le(&[0.5; 8])));
+    let small =
+        write(d, "small.npy", &npy_bytes(1, &dict("<f4", false, "(2, 2, 2)"), &f32_le(&[0.5; 8])));
     let e = msg(import_dense(&s, Some(&small)).unwrap_err());
     assert!(e.contains("gamma is 2^3 but sigma_t") && e.contains("is 4^3"), "{e}");
 
@@ -272,7 +309,11 @@ fn import_dense_checks_values_and_shapes() {
     assert!(e.starts_with(&format!("{}: dtype '<f8'", f8.display())), "{e}");
 
     // .vol sigma with .npy gamma: the placement comes from the .vol.
-    let vol = write(d, "sigma.vol", &vol_bytes(3, 1, [4, 4, 4], 1, [1.0, 1.0, 1.0, 3.0, 3.0, 3.0], &sigma));
+    let vol = write(
+        d,
+        "sigma.vol",
+        &vol_bytes(3, 1, [4, 4, 4], 1, [1.0, 1.0, 1.0, 3.0, 3.0, 3.0], &sigma),
+    );
     let grid = import_dense(&vol, Some(&g)).unwrap();
     assert_eq!((grid.origin(), grid.voxel_size()), ([1.0; 3], 0.5));
     let other = write(d, "gamma.vol", &vol_bytes(3, 1, [4, 4, 4], 1, UNIT, &gamma));
@@ -281,10 +322,7 @@ fn import_dense_checks_values_and_shapes() {
 }
 
 fn python_numpy() -> bool {
-    Command::new("python3")
-        .args(["-c", "import numpy"])
-        .output()
-        .is_ok_and(|o| o.status.success())
+    Command::new("python3").args(["-c", "import numpy"]).output().is_ok_and(|o| o.status.success())
 }
 
 #[test]

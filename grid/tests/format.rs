@@ -88,7 +88,10 @@ fn check_invariants(grid: &SparseGrid) {
             for y in 0..8 {
                 for x in 0..8 {
                     if brick.occupied(x, y, z) {
-                        assert!(bx * 8 + x < n && by * 8 + y < n && bz * 8 + z < n, "voxel outside the grid");
+                        assert!(
+                            bx * 8 + x < n && by * 8 + y < n && bz * 8 + z < n,
+                            "voxel outside the grid"
+                        );
                     }
                 }
             }
@@ -133,7 +136,9 @@ fn the_test_crc_is_iso_hdlc() {
 fn test_grids() -> Vec<(&'static str, SparseGrid)> {
     let mut with_extra = random_grid(12, 0.3, 7);
     let occ = with_extra.occupied_voxels() as usize;
-    with_extra.add_channel(ChannelKind::AlbedoR, (0..occ).map(|i| (i % 7) as f32 / 7.0).collect()).unwrap();
+    with_extra
+        .add_channel(ChannelKind::AlbedoR, (0..occ).map(|i| (i % 7) as f32 / 7.0).collect())
+        .unwrap();
     with_extra.add_channel(ChannelKind::AlbedoB, vec![0.5; occ]).unwrap();
     let mut single = GridBuilder::new(20).unwrap();
     single.insert(19, 19, 19, 3.5, 0.25);
@@ -160,7 +165,11 @@ fn test_grids() -> Vec<(&'static str, SparseGrid)> {
 fn with_sggx(mut grid: SparseGrid) -> SparseGrid {
     let occ = grid.occupied_voxels() as usize;
     for (c, kind) in nonexp_grid::SGGX_CHANNELS.into_iter().enumerate() {
-        let values = if c < 3 { (0..occ).map(|i| ((i + c) % 5) as f32 / 5.0).collect() } else { vec![-0.125; occ] };
+        let values = if c < 3 {
+            (0..occ).map(|i| ((i + c) % 5) as f32 / 5.0).collect()
+        } else {
+            vec![-0.125; occ]
+        };
         grid.add_channel(kind, values).unwrap();
     }
     grid
@@ -237,7 +246,9 @@ fn save_replaces_atomically_and_fails_cleanly() {
 
 #[test]
 fn every_truncation_is_rejected() {
-    for (name, grid) in [("random 9^3", random_grid(9, 0.3, 21)), ("extra", test_grids().swap_remove(9).1)] {
+    for (name, grid) in
+        [("random 9^3", random_grid(9, 0.3, 21)), ("extra", test_grids().swap_remove(9).1)]
+    {
         let bytes = encode(&grid);
         for len in 0..bytes.len() {
             match decode(&bytes[..len]) {
@@ -254,7 +265,10 @@ fn every_truncation_is_rejected() {
         assert!(matches!(decode(&long), Err(FormatError::TrailingBytes { .. })), "{name}");
     }
     let e = decode(&encode(&random_grid(9, 0.3, 21))[..90]).unwrap_err().to_string();
-    assert_eq!(e, "truncated: expected 32 bytes of brick table (2^3 entries) at offset 64, file has 90");
+    assert_eq!(
+        e,
+        "truncated: expected 32 bytes of brick table (2^3 entries) at offset 64, file has 90"
+    );
 }
 
 #[test]
@@ -275,7 +289,9 @@ fn every_single_byte_corruption_is_rejected() {
             assert!(
                 matches!(
                     result,
-                    Err(FormatError::ChecksumMismatch { .. } | FormatError::Truncated { .. } | FormatError::TrailingBytes { .. })
+                    Err(FormatError::ChecksumMismatch { .. }
+                        | FormatError::Truncated { .. }
+                        | FormatError::TrailingBytes { .. })
                 ),
                 "at {at}: {result:?}"
             );
@@ -283,7 +299,9 @@ fn every_single_byte_corruption_is_rejected() {
             // result must be a valid grid.
             fix_crc(&mut bad);
             match decode(&bad) {
-                Err(FormatError::ChecksumMismatch { .. }) => panic!("recomputed checksum rejected at {at}"),
+                Err(FormatError::ChecksumMismatch { .. }) => {
+                    panic!("recomputed checksum rejected at {at}")
+                }
                 Err(e) => {
                     assert!(!e.to_string().is_empty());
                     rejected += 1;
@@ -329,10 +347,38 @@ fn crafted_headers_are_rejected_with_the_field() {
         (fields(2, 1, 9, 1, 2), "9 occupied voxels exceed"),
         (fields(8, 1, 0, 0, 0), "channel count 0 outside 1..=5"),
         (fields(8, 1, 0, 0, 6), "channel count 6"),
-        ({ let mut f = fields(8, 1, 0, 0, 2); f[10] = 4; f }, "unknown flags 0x4"),
-        ({ let mut f = fields(8, 1, 0, 0, 2); f[6] = 0; f }, "voxel size 0"),
-        ({ let mut f = fields(8, 1, 0, 0, 2); f[6] = f32::INFINITY.to_bits(); f }, "voxel size inf"),
-        ({ let mut f = fields(8, 1, 0, 0, 2); f[4] = f32::NAN.to_bits(); f }, "origin"),
+        (
+            {
+                let mut f = fields(8, 1, 0, 0, 2);
+                f[10] = 4;
+                f
+            },
+            "unknown flags 0x4",
+        ),
+        (
+            {
+                let mut f = fields(8, 1, 0, 0, 2);
+                f[6] = 0;
+                f
+            },
+            "voxel size 0",
+        ),
+        (
+            {
+                let mut f = fields(8, 1, 0, 0, 2);
+                f[6] = f32::INFINITY.to_bits();
+                f
+            },
+            "voxel size inf",
+        ),
+        (
+            {
+                let mut f = fields(8, 1, 0, 0, 2);
+                f[4] = f32::NAN.to_bits();
+                f
+            },
+            "origin",
+        ),
     ];
     for (f, want) in cases {
         let e = decode(&crafted(f, 4)).unwrap_err();
@@ -399,7 +445,7 @@ fn channel_kinds_are_checked_against_the_file_version() {
     put_u32(&mut bytes, 8, 1);
     fix_crc(&mut bytes);
     let e = decode(&bytes).unwrap_err().to_string();
-    assert!(e.contains("channel count 8 outside 1..=5") , "{e}");
+    assert!(e.contains("channel count 8 outside 1..=5"), "{e}");
     // Version 2 with a code it does not define.
     let mut bytes = encode(&grid);
     let l = layout(&grid);
@@ -424,7 +470,13 @@ fn channel_kinds_are_checked_against_the_file_version() {
 fn structural_errors_name_the_problem() {
     // Two bricks: (0,0,0) and (1,1,1) of a 16^3 grid, 3 + 2 voxels; per-voxel sigma and gamma.
     let mut builder = GridBuilder::new(16).unwrap();
-    for (i, j, k, s, g) in [(0, 0, 0, 1.0, 0.1), (1, 0, 0, 2.0, 0.2), (0, 1, 1, 3.0, 0.3), (8, 8, 8, 4.0, 0.4), (15, 15, 15, 5.0, 0.5)] {
+    for (i, j, k, s, g) in [
+        (0, 0, 0, 1.0, 0.1),
+        (1, 0, 0, 2.0, 0.2),
+        (0, 1, 1, 3.0, 0.3),
+        (8, 8, 8, 4.0, 0.4),
+        (15, 15, 15, 5.0, 0.5),
+    ] {
         builder.insert(i, j, k, s, g);
     }
     let grid = builder.build();
@@ -435,21 +487,57 @@ fn structural_errors_name_the_problem() {
 
     type Edit<'a> = Box<dyn FnOnce(&mut Vec<u8>, &Layout) + 'a>;
     let cases: Vec<(Edit<'_>, &str)> = vec![
-        (Box::new(|b, l| put_u32(b, l.table + 4 * entry_111, 900)), "brick table entry 7 (offset 92) points to brick 900 of 2"),
-        (Box::new(|b, l| put_u32(b, l.table + 4 * entry_111, 0)), "points to brick 0, already used by entry 0"),
-        (Box::new(|b, l| put_u32(b, l.table + 4 * entry_111, EMPTY_BRICK)), "brick 1 (offset 180): is not referenced"),
+        (
+            Box::new(|b, l| put_u32(b, l.table + 4 * entry_111, 900)),
+            "brick table entry 7 (offset 92) points to brick 900 of 2",
+        ),
+        (
+            Box::new(|b, l| put_u32(b, l.table + 4 * entry_111, 0)),
+            "points to brick 0, already used by entry 0",
+        ),
+        (
+            Box::new(|b, l| put_u32(b, l.table + 4 * entry_111, EMPTY_BRICK)),
+            "brick 1 (offset 180): is not referenced",
+        ),
         (Box::new(|b, _| put_u32(b, 36, 4)), "occupied voxel count 4 does not match masks (5)"),
         // Brick 1's first: 3 -> 2.
-        (Box::new(|b, l| put_u32(b, l.bricks + 84 + 64, 2)), "brick 1 (offset 180): first = 2, expected 3"),
+        (
+            Box::new(|b, l| put_u32(b, l.bricks + 84 + 64, 2)),
+            "brick 1 (offset 180): first = 2, expected 3",
+        ),
         // Brick 0's prefix[1] (voxel (0,1,1) is in word 1, two voxels in word 0): 2 -> 1.
         (Box::new(|b, l| b[l.bricks + 68 + 2] = 1), "prefix[1] = 1, masks give 2"),
         // Brick 1's mask moved to word 7 where the grid is 16 = 2 * 8 deep: still inside, so
         // use a 9-voxel-wide case below for the outside check; here clear brick 1's mask.
-        (Box::new(|b, l| b[l.bricks + 84..l.bricks + 84 + 64].fill(0)), "brick 1 (offset 180): empty mask"),
-        (Box::new(|b, l| b[sigma_values(l) + 8..sigma_values(l) + 12].copy_from_slice(&f32::NAN.to_le_bytes())), "sigma_t value NaN at slot 2"),
-        (Box::new(|b, l| b[sigma_values(l)..sigma_values(l) + 4].copy_from_slice(&(-1.0f32).to_le_bytes())), "sigma_t value -1 at slot 0"),
-        (Box::new(|b, l| b[sigma_values(l) + 4..sigma_values(l) + 8].copy_from_slice(&0.0f32.to_le_bytes())), "sigma_t value 0 at slot 1"),
-        (Box::new(|b, l| b[gamma_values(l) + 16..gamma_values(l) + 20].copy_from_slice(&1.5f32.to_le_bytes())), "gamma value 1.5 at slot 4"),
+        (
+            Box::new(|b, l| b[l.bricks + 84..l.bricks + 84 + 64].fill(0)),
+            "brick 1 (offset 180): empty mask",
+        ),
+        (
+            Box::new(|b, l| {
+                b[sigma_values(l) + 8..sigma_values(l) + 12]
+                    .copy_from_slice(&f32::NAN.to_le_bytes())
+            }),
+            "sigma_t value NaN at slot 2",
+        ),
+        (
+            Box::new(|b, l| {
+                b[sigma_values(l)..sigma_values(l) + 4].copy_from_slice(&(-1.0f32).to_le_bytes())
+            }),
+            "sigma_t value -1 at slot 0",
+        ),
+        (
+            Box::new(|b, l| {
+                b[sigma_values(l) + 4..sigma_values(l) + 8].copy_from_slice(&0.0f32.to_le_bytes())
+            }),
+            "sigma_t value 0 at slot 1",
+        ),
+        (
+            Box::new(|b, l| {
+                b[gamma_values(l) + 16..gamma_values(l) + 20].copy_from_slice(&1.5f32.to_le_bytes())
+            }),
+            "gamma value 1.5 at slot 4",
+        ),
         (Box::new(|b, l| put_u32(b, l.channels, 9)), "unknown channel kind 9"),
         (Box::new(|b, l| put_u32(b, l.channels + 4, 2)), "unknown storage tag 2"),
         (Box::new(|b, l| put_u32(b, l.channels + 8 + 20, 0)), "channel 1 at offset"),
@@ -511,7 +599,9 @@ fn streams_are_read_only_as_far_as_the_header_allows() {
         // A valid grid followed by an endless stream: refused, and the read stops.
         let endless = bytes.as_slice().chain(std::io::repeat(7));
         match read_grid(endless) {
-            Err(FormatError::TrailingBytes { end, .. }) => assert_eq!(end, bytes.len() as u64, "{name}"),
+            Err(FormatError::TrailingBytes { end, .. }) => {
+                assert_eq!(end, bytes.len() as u64, "{name}")
+            }
             other => panic!("{name}: {other:?}"),
         }
         // Read in one-byte pieces: same grid.

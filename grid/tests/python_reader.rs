@@ -24,7 +24,10 @@ fn the_document_shows_the_tested_reader() {
     let reader = script[start..end].trim_end();
     let doc = std::fs::read_to_string(root().join("docs/grid-format.md")).unwrap();
     let block = format!("```python\n{reader}\n```");
-    assert!(doc.contains(&block), "docs/grid-format.md does not show tools/read_grid.py's reader verbatim");
+    assert!(
+        doc.contains(&block),
+        "docs/grid-format.md does not show tools/read_grid.py's reader verbatim"
+    );
 }
 
 fn python_numpy() -> bool {
@@ -57,7 +60,8 @@ fn random_grid(n: u32, fill: f64, seed: u64) -> SparseGrid {
 }
 
 fn load_npy(path: &Path) -> Vec<f32> {
-    let v = read_npy(std::fs::File::open(path).unwrap()).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let v = read_npy(std::fs::File::open(path).unwrap())
+        .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
     v.values
 }
 
@@ -69,7 +73,9 @@ fn python_reader_agrees_with_the_grid() {
     }
     let mut extra = random_grid(11, 0.3, 5);
     let occ = extra.occupied_voxels() as usize;
-    extra.add_channel(ChannelKind::AlbedoG, (0..occ).map(|s| s as f32 / occ as f32).collect()).unwrap();
+    extra
+        .add_channel(ChannelKind::AlbedoG, (0..occ).map(|s| s as f32 / occ as f32).collect())
+        .unwrap();
     extra.add_channel(ChannelKind::AlbedoR, vec![0.75; occ]).unwrap();
     // Version 2: the SGGX channels.
     let mut sggx = random_grid(10, 0.3, 6);
@@ -123,10 +129,18 @@ fn python_reader_agrees_with_the_grid() {
                 for i in 0..n {
                     let idx = (i + n * (j + n * k)) as usize;
                     let slot = grid.slot(i, j, k);
-                    assert_eq!(slots[idx], slot.map_or(-1.0, |s| s as f32), "{name} ({i}, {j}, {k})");
+                    assert_eq!(
+                        slots[idx],
+                        slot.map_or(-1.0, |s| s as f32),
+                        "{name} ({i}, {j}, {k})"
+                    );
                     let (s, g) = grid.voxel(i, j, k);
                     assert_eq!(sigma[idx], s, "{name} ({i}, {j}, {k})");
-                    assert_eq!(gamma[idx], if slot.is_some() { g } else { 0.0 }, "{name} ({i}, {j}, {k})");
+                    assert_eq!(
+                        gamma[idx],
+                        if slot.is_some() { g } else { 0.0 },
+                        "{name} ({i}, {j}, {k})"
+                    );
                     for (kind, data, values) in &extras {
                         let want = slot.map_or(0.0, |s| data.at(s));
                         assert_eq!(values[idx], want, "{name} {} ({i}, {j}, {k})", kind.name());

@@ -34,7 +34,13 @@ pub struct Throughput {
 ///
 /// # Errors
 /// When the thread pool cannot start.
-pub fn measure(grid: &SparseGrid, segs: &[Segment], options: &MarchOptions, threads: usize, passes: u32) -> Result<Throughput, String> {
+pub fn measure(
+    grid: &SparseGrid,
+    segs: &[Segment],
+    options: &MarchOptions,
+    threads: usize,
+    passes: u32,
+) -> Result<Throughput, String> {
     let pool = pool(threads)?;
     let counts = count_many(grid, segs, options);
     let dense_voxels_crossed: u64 = segs
@@ -48,16 +54,33 @@ pub fn measure(grid: &SparseGrid, segs: &[Segment], options: &MarchOptions, thre
     let packet = transmittance_many(grid, segs, &options.one_thread());
     let scalar = transmittance_many(grid, segs, &options.scalar().one_thread());
     let parallel = pool.install(|| transmittance_many(grid, segs, options));
-    let max_abs_packet_minus_scalar = packet.iter().zip(&scalar).map(|(a, b)| (a - b).abs()).fold(0.0f32, f32::max);
-    let parallel_matches_serial = parallel.iter().zip(&packet).all(|(a, b)| a.to_bits() == b.to_bits());
+    let max_abs_packet_minus_scalar =
+        packet.iter().zip(&scalar).map(|(a, b)| (a - b).abs()).fold(0.0f32, f32::max);
+    let parallel_matches_serial =
+        parallel.iter().zip(&packet).all(|(a, b)| a.to_bits() == b.to_bits());
     let sum_t = checksum(&packet);
     let mut v = [
-        Variant::new("scalar", || checksum(&transmittance_many(grid, segs, &options.scalar().one_thread()))),
+        Variant::new("scalar", || {
+            checksum(&transmittance_many(grid, segs, &options.scalar().one_thread()))
+        }),
         Variant::new("packet", || checksum(&transmittance_many(grid, segs, &options.one_thread()))),
-        Variant::new("parallel", || checksum(&pool.install(|| transmittance_many(grid, segs, options)))),
-        Variant::new("parallel_warm", || checksum(&pool.install(|| transmittance_many(grid, segs, options)))).warm(),
+        Variant::new("parallel", || {
+            checksum(&pool.install(|| transmittance_many(grid, segs, options)))
+        }),
+        Variant::new("parallel_warm", || {
+            checksum(&pool.install(|| transmittance_many(grid, segs, options)))
+        })
+        .warm(),
     ];
     alternate(&mut v, passes);
-    let variants = v.iter().zip([1, 1, threads, threads]).map(|(var, th)| (Timed::from(var), th)).collect();
-    Ok(Throughput { counts, dense_voxels_crossed, sum_t, max_abs_packet_minus_scalar, parallel_matches_serial, variants })
+    let variants =
+        v.iter().zip([1, 1, threads, threads]).map(|(var, th)| (Timed::from(var), th)).collect();
+    Ok(Throughput {
+        counts,
+        dense_voxels_crossed,
+        sum_t,
+        max_abs_packet_minus_scalar,
+        parallel_matches_serial,
+        variants,
+    })
 }

@@ -101,7 +101,13 @@ fn compare(
 ) -> Comparison {
     let counts = count_many(grid, segs, options);
     alternate(&mut variants, passes);
-    Comparison { key, description, items: segs.len(), counts: Some(counts), variants: [(&variants[0]).into(), (&variants[1]).into()] }
+    Comparison {
+        key,
+        description,
+        items: segs.len(),
+        counts: Some(counts),
+        variants: [(&variants[0]).into(), (&variants[1]).into()],
+    }
 }
 
 /// A pool of exactly `threads` workers.
@@ -119,11 +125,17 @@ pub fn pool(threads: usize) -> Result<rayon::ThreadPool, String> {
 ///
 /// # Errors
 /// When a thread pool cannot start.
-pub fn measure(settings: Settings, mut progress: impl FnMut(usize, usize)) -> Result<Headline, String> {
+pub fn measure(
+    settings: Settings,
+    mut progress: impl FnMut(usize, usize),
+) -> Result<Headline, String> {
     const TOTAL: usize = 7;
     let passes = settings.passes;
-    let (n_shell, (cw, ch), n_random, n_inverse) =
-        if settings.quick { (32, (40, 25), 2000, 4096) } else { (128, (400, 250), 100_000, 65_536) };
+    let (n_shell, (cw, ch), n_random, n_inverse) = if settings.quick {
+        (32, (40, 25), 2000, 4096)
+    } else {
+        (128, (400, 250), 100_000, 65_536)
+    };
     let shell_grid = shell(n_shell);
     let grid24 = random_grid(24, 0.4, 7);
     let cam = Camera::default().segments(cw, ch);
@@ -137,8 +149,12 @@ pub fn measure(settings: Settings, mut progress: impl FnMut(usize, usize)) -> Re
 
     let packet_scalar = |key, description: String, grid: &SparseGrid, segs: &[Segment]| {
         let variants = [
-            Variant::new("packet", || checksum(&transmittance_many(grid, segs, &exact.one_thread()))),
-            Variant::new("scalar", || checksum(&transmittance_many(grid, segs, &exact.scalar().one_thread()))),
+            Variant::new("packet", || {
+                checksum(&transmittance_many(grid, segs, &exact.one_thread()))
+            }),
+            Variant::new("scalar", || {
+                checksum(&transmittance_many(grid, segs, &exact.scalar().one_thread()))
+            }),
         ];
         compare(key, description, grid, segs, &exact, variants, passes)
     };
@@ -167,7 +183,9 @@ pub fn measure(settings: Settings, mut progress: impl FnMut(usize, usize)) -> Re
     let nonexp_exp = |key, description: String, grid: &SparseGrid, segs: &[Segment]| {
         let variants = [
             Variant::new("exp", || checksum(&transmittance_many(grid, segs, &exp.one_thread()))),
-            Variant::new("nonexp", || checksum(&transmittance_many(grid, segs, &exact.one_thread()))),
+            Variant::new("nonexp", || {
+                checksum(&transmittance_many(grid, segs, &exact.one_thread()))
+            }),
         ];
         compare(key, description, grid, segs, &exact, variants, passes)
     };

@@ -211,11 +211,7 @@ fn stats_for(
         ns_per_eval,
         max_ulp,
         median_ulp: median_of(&mut errors),
-        nonfinite_fraction: if counted == 0 {
-            f64::NAN
-        } else {
-            nonfinite as f64 / counted as f64
-        },
+        nonfinite_fraction: if counted == 0 { f64::NAN } else { nonfinite as f64 / counted as f64 },
         max_roundtrip,
         worst_finite,
         worst_roundtrip,
@@ -320,13 +316,7 @@ pub fn measure(opts: Options, mut progress: impl FnMut(u64, &str)) -> Measuremen
         progress(1, "maps");
     }
 
-    Measurement {
-        n_inputs: inputs.y.len(),
-        reps,
-        stats,
-        maps,
-        elapsed: start.elapsed(),
-    }
+    Measurement { n_inputs: inputs.y.len(), reps, stats, maps, elapsed: start.elapsed() }
 }
 
 #[cfg(test)]

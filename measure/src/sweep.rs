@@ -3,7 +3,6 @@
 use nonexp_core::inverse::E_M2;
 use nonexp_core::rng::SplitMix64;
 
-
 /// A seeded generator so every run measures the same inputs (the project's SplitMix64).
 pub struct Rng(SplitMix64);
 
@@ -127,10 +126,7 @@ pub fn inputs(n: usize, seed: u64) -> Inputs {
         let (yi, gi) = match rng.below(10) {
             0..=2 => point(rng.uniform(), rng.uniform()),
             3 | 4 => point(2f64.powf(-149.0 * rng.uniform()), rng.uniform()),
-            5 => point(
-                1.0 - rng.uniform() * 2f64.powf(-1.0 - 23.0 * rng.uniform()),
-                rng.uniform(),
-            ),
+            5 => point(1.0 - rng.uniform() * 2f64.powf(-1.0 - 23.0 * rng.uniform()), rng.uniform()),
             6 => {
                 let gi = rng.uniform();
                 let rel = 2f64.powf(-1.0 - 23.0 * rng.uniform());
@@ -145,10 +141,7 @@ pub fn inputs(n: usize, seed: u64) -> Inputs {
                 let gi = 2f64.powf(-1.0 - 40.0 * rng.uniform());
                 point(some_y(&mut rng), gi)
             }
-            _ => special
-                .get(i % special.len().max(1))
-                .copied()
-                .unwrap_or((0.5, 0.5)),
+            _ => special.get(i % special.len().max(1)).copied().unwrap_or((0.5, 0.5)),
         };
         y.push(yi);
         g.push(gi);

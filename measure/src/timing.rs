@@ -99,7 +99,17 @@ mod tests {
     fn every_variant_gets_every_pass() {
         let mut a_runs = 0;
         let mut b_runs = 0;
-        let mut v = [Variant::new("a", || { a_runs += 1; 1.0 }), Variant::new("b", || { b_runs += 1; 2.0 }).warm()];
+        let mut v = [
+            Variant::new("a", || {
+                a_runs += 1;
+                1.0
+            }),
+            Variant::new("b", || {
+                b_runs += 1;
+                2.0
+            })
+            .warm(),
+        ];
         alternate(&mut v, 4);
         assert_eq!((v[0].times.len(), v[1].times.len()), (4, 4));
         drop(v);

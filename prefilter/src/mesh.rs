@@ -16,7 +16,6 @@ use obvhs::ray::{Ray, RayHit};
 use obvhs::triangle::Triangle;
 use obvhs::BvhBuildParams;
 
-
 /// Diffuse colour of faces without a material (or whose `.mtl` is missing).
 pub const DEFAULT_COLOUR: [f32; 3] = [0.8, 0.8, 0.8];
 
@@ -56,14 +55,19 @@ impl Mesh {
         if !path.is_file() {
             return Err(Error::Input(format!("mesh {}: no such file", path.display())).into());
         }
-        let options = tobj::LoadOptions { triangulate: true, single_index: false, ..Default::default() };
-        let (models, materials) = tobj::load_obj(path, &options)
-            .map_err(|e| Error::Input(format!("mesh {}: not a readable OBJ file ({e})", path.display())))?;
+        let options =
+            tobj::LoadOptions { triangulate: true, single_index: false, ..Default::default() };
+        let (models, materials) = tobj::load_obj(path, &options).map_err(|e| {
+            Error::Input(format!("mesh {}: not a readable OBJ file ({e})", path.display()))
+        })?;
         let materials = match materials {
             Ok(m) => m,
             Err(e) => {
                 if models.iter().any(|m| m.mesh.material_id.is_some()) {
-                    eprintln!("warning: {}: materials not loaded ({e}); using grey", path.display());
+                    eprintln!(
+                        "warning: {}: materials not loaded ({e}); using grey",
+                        path.display()
+                    );
                 }
                 Vec::new()
             }
@@ -75,13 +79,18 @@ impl Mesh {
                 .material_id
                 .and_then(|id| materials.get(id))
                 .and_then(|mat| mat.diffuse)
-                .map_or(DEFAULT_COLOUR, |kd| kd.map(|c| if c.is_finite() { c.clamp(0.0, 1.0) } else { 0.0 }));
+                .map_or(DEFAULT_COLOUR, |kd| {
+                    kd.map(|c| if c.is_finite() { c.clamp(0.0, 1.0) } else { 0.0 })
+                });
             for tri in m.indices.chunks_exact(3) {
                 let mut corners = [[0.0f32; 3]; 3];
                 for (corner, &index) in corners.iter_mut().zip(tri) {
                     let base = index as usize * 3;
                     let p = m.positions.get(base..base + 3).ok_or_else(|| {
-                        Error::Input(format!("mesh {}: face refers to missing vertex {index}", path.display()))
+                        Error::Input(format!(
+                            "mesh {}: face refers to missing vertex {index}",
+                            path.display()
+                        ))
                     })?;
                     *corner = [p[0], p[1], p[2]];
                 }
@@ -132,9 +141,16 @@ impl RayCaster {
         if mesh.triangles.is_empty() {
             return Err(Error::Internal(format!("cannot cast rays against an empty mesh")));
         }
-        let triangles: Vec<Triangle> =
-            mesh.triangles.iter().map(|t| Triangle { v0: v3(t[0]), v1: v3(t[1]), v2: v3(t[2]) }).collect();
-        let bvh = build_cwbvh_from_tris(&triangles, BvhBuildParams::medium_build(), &mut Duration::default());
+        let triangles: Vec<Triangle> = mesh
+            .triangles
+            .iter()
+            .map(|t| Triangle { v0: v3(t[0]), v1: v3(t[1]), v2: v3(t[2]) })
+            .collect();
+        let bvh = build_cwbvh_from_tris(
+            &triangles,
+            BvhBuildParams::medium_build(),
+            &mut Duration::default(),
+        );
         Ok(RayCaster { bvh, triangles })
     }
 
@@ -152,19 +168,27 @@ impl RayCaster {
             return false;
         }
         let ray = Ray::new(v3(p0), d / len, 0.0, len);
-        !self.bvh.ray_traverse_miss(ray, |r, id| self.triangle(id).map_or(f32::INFINITY, |t| t.intersect(r)))
+        !self.bvh.ray_traverse_miss(ray, |r, id| {
+            self.triangle(id).map_or(f32::INFINITY, |t| t.intersect(r))
+        })
     }
 
     /// The nearest triangle along the ray `origin + t dir` (`dir` need not be unit length; `t`
     /// is in its units) for `t` in `[0, t_max)`: `(t, triangle index)`.
     pub fn first_hit(&self, origin: [f32; 3], dir: [f32; 3], t_max: f32) -> Option<(f32, u32)> {
         let d = v3(dir);
-        if !(d.length_squared() > 0.0 && d.is_finite() && origin.iter().all(|c| c.is_finite()) && t_max > 0.0) {
+        if !(d.length_squared() > 0.0
+            && d.is_finite()
+            && origin.iter().all(|c| c.is_finite())
+            && t_max > 0.0)
+        {
             return None;
         }
         let ray = Ray::new(v3(origin), d, 0.0, t_max);
         let mut hit = RayHit::none();
-        if self.bvh.ray_traverse(ray, &mut hit, |r, id| self.triangle(id).map_or(f32::INFINITY, |t| t.intersect(r))) {
+        if self.bvh.ray_traverse(ray, &mut hit, |r, id| {
+            self.triangle(id).map_or(f32::INFINITY, |t| t.intersect(r))
+        }) {
             let id = *self.bvh.primitive_indices.get(hit.primitive_id as usize)?;
             Some((hit.t, id))
         } else {
@@ -195,7 +219,9 @@ mod tests {
         assert!(!caster.segment_blocked([1.3, 0.6, 0.0], [1.3, 0.6, 1.0]), "passes beside");
         assert!(!caster.segment_blocked([0.3, 0.6, 0.0], [0.3, 0.6, 0.0]), "zero length");
         assert!(!caster.segment_blocked([f32::NAN, 0.6, 0.0], [0.3, 0.6, 1.0]));
-        let (t, id) = caster.first_hit([0.2, 0.7, 0.0], [0.0, 0.0, 2.0], 10.0).ok_or_else(|| format!("miss"))?;
+        let (t, id) = caster
+            .first_hit([0.2, 0.7, 0.0], [0.0, 0.0, 2.0], 10.0)
+            .ok_or_else(|| format!("miss"))?;
         assert!((t - 0.25).abs() < 1e-6, "t = {t} in units of |dir| = 2");
         assert_eq!(id, 1);
         assert!(caster.first_hit([0.2, 0.7, 0.0], [0.0, 0.0, 1.0], 0.4).is_none());
@@ -207,7 +233,10 @@ mod tests {
         let dir = tempfile::tempdir()?;
         let obj = dir.path().join("a.obj");
         std::fs::write(dir.path().join("a.mtl"), "newmtl red\nKd 1 0 0\n")?;
-        std::fs::write(&obj, "mtllib a.mtl\nv 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nusemtl red\nf 1 2 3 4\n")?;
+        std::fs::write(
+            &obj,
+            "mtllib a.mtl\nv 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nusemtl red\nf 1 2 3 4\n",
+        )?;
         let mesh = Mesh::load(&obj)?;
         assert_eq!(mesh.triangles.len(), 2, "quad triangulated");
         assert_eq!(mesh.colours, vec![[1.0, 0.0, 0.0]; 2]);
@@ -219,7 +248,10 @@ mod tests {
         std::fs::write(&empty, "v 0 0 0\n")?;
         let err = format!("{:#}", Mesh::load(&empty).err().ok_or_else(|| format!("accepted"))?);
         assert!(err.contains("no triangles"), "{err}");
-        let missing = format!("{:#}", Mesh::load(&dir.path().join("none.obj")).err().ok_or_else(|| format!("accepted"))?);
+        let missing = format!(
+            "{:#}",
+            Mesh::load(&dir.path().join("none.obj")).err().ok_or_else(|| format!("accepted"))?
+        );
         assert!(missing.contains("no such file"), "{missing}");
         Ok(())
     }

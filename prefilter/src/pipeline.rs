@@ -19,7 +19,8 @@ pub fn mesh_of(scene: &Scene) -> Mesh {
     for (face, &material) in scene.faces.iter().zip(&scene.face_material) {
         let corner = |i: u32| scene.positions.get(i as usize).copied().unwrap_or([0.0; 3]);
         mesh.triangles.push([corner(face[0]), corner(face[1]), corner(face[2])]);
-        let colour = scene.materials.get(material as usize).map_or(crate::mesh::DEFAULT_COLOUR, |m| m.1);
+        let colour =
+            scene.materials.get(material as usize).map_or(crate::mesh::DEFAULT_COLOUR, |m| m.1);
         mesh.colours.push(colour);
     }
     mesh
@@ -52,7 +53,13 @@ pub fn run_case(
 ) -> Result<Case> {
     let start = Instant::now();
     let placement = voxelize::placement(mesh.bounds(), n);
-    let grid = voxelize::voxelize(mesh, caster, &placement, &VoxelizeOptions { seed: options.seed, ..VoxelizeOptions::default() }, |_| {})?;
+    let grid = voxelize::voxelize(
+        mesh,
+        caster,
+        &placement,
+        &VoxelizeOptions { seed: options.seed, ..VoxelizeOptions::default() },
+        |_| {},
+    )?;
     let voxelize_s = start.elapsed().as_secs_f64();
     let memory = grid.memory();
     let file_bytes = format::encoded_len(&grid);

@@ -5,7 +5,14 @@
 use core::ops::{Add, Div, Mul, Sub};
 
 /// `f32` or `f64`.
-pub trait Coord: Copy + PartialOrd + Add<Output = Self> + Sub<Output = Self> + Mul<Output = Self> + Div<Output = Self> {
+pub trait Coord:
+    Copy
+    + PartialOrd
+    + Add<Output = Self>
+    + Sub<Output = Self>
+    + Mul<Output = Self>
+    + Div<Output = Self>
+{
     const ZERO: Self;
     const ONE: Self;
     fn sqrt(self) -> Self;

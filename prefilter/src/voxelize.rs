@@ -7,8 +7,8 @@
 //! colour the chords see.
 
 use crate::error::{Error, Result};
-use nonexp_grid::{ChannelKind, GridBuilder, SparseGrid, SGGX_CHANNELS};
 use nonexp_core::rng::SplitMix64;
+use nonexp_grid::{ChannelKind, GridBuilder, SparseGrid, SGGX_CHANNELS};
 use nonexp_simd::sggx::projected_area;
 use rayon::prelude::*;
 
@@ -42,7 +42,11 @@ pub fn placement(bounds: ([f32; 3], [f32; 3]), n: u32) -> Placement {
         extent = 1.0;
     }
     let n = n.max(1);
-    let m = if n >= 8 { MARGIN_FRACTION.max(MARGIN_VOXELS / (f64::from(n) - 2.0 * MARGIN_VOXELS)) } else { MARGIN_FRACTION };
+    let m = if n >= 8 {
+        MARGIN_FRACTION.max(MARGIN_VOXELS / (f64::from(n) - 2.0 * MARGIN_VOXELS))
+    } else {
+        MARGIN_FRACTION
+    };
     let edge = extent * (1.0 + 2.0 * m);
     Placement {
         origin: centre.map(|c| (c - 0.5 * edge) as f32),
@@ -96,7 +100,12 @@ fn overlap(tri: &[[f64; 3]; 3], c: [f64; 3], h: [f64; 3]) -> bool {
 
 /// The voxels triangle `tri` (in voxel coordinates, voxel `(i, j, k)` = `[i, i+1] x ...`)
 /// touches, as `(key, tri_index)` pairs pushed onto `out`.
-fn triangle_voxels(q: &[[f64; 3]; 3], n: u32, key: impl Fn(u32, u32, u32) -> u64, out: &mut Vec<u64>) {
+fn triangle_voxels(
+    q: &[[f64; 3]; 3],
+    n: u32,
+    key: impl Fn(u32, u32, u32) -> u64,
+    out: &mut Vec<u64>,
+) {
     let nf = f64::from(n);
     let mut lo = [0i64; 3];
     let mut hi = [0i64; 3];
@@ -128,7 +137,8 @@ fn triangle_voxels(q: &[[f64; 3]; 3], n: u32, key: impl Fn(u32, u32, u32) -> u64
                 let mut zmin = f64::INFINITY;
                 let mut zmax = f64::NEG_INFINITY;
                 for (cu, cw) in [(0.0, 0.0), (1.0, 0.0), (0.0, 1.0), (1.0, 1.0)] {
-                    let z = (offset - normal[u] * (iu as f64 + cu) - normal[w] * (iw as f64 + cw)) / normal[d];
+                    let z = (offset - normal[u] * (iu as f64 + cu) - normal[w] * (iw as f64 + cw))
+                        / normal[d];
                     zmin = zmin.min(z);
                     zmax = zmax.max(z);
                 }
@@ -164,7 +174,9 @@ pub fn occupied_with_triangle(mesh: &Mesh, p: &Placement) -> Vec<(u32, u32)> {
         .flat_map_iter(|(t, tri)| {
             let q = tri.map(|v| std::array::from_fn(|a| (f64::from(v[a]) - o[a]) / s));
             let mut out = Vec::new();
-            let key = |i: u32, j: u32, k: u32| ((u64::from(i) * nn + u64::from(j)) * nn + u64::from(k)) << 32 | t as u64;
+            let key = |i: u32, j: u32, k: u32| {
+                ((u64::from(i) * nn + u64::from(j)) * nn + u64::from(k)) << 32 | t as u64
+            };
             triangle_voxels(&q, n, key, &mut out);
             out
         })
@@ -263,12 +275,20 @@ fn estimate(
         match caster.first_hit(a, dir, 1.0) {
             Some((_, tri)) => {
                 hits += 1;
-                let c = mesh.colours.get(tri as usize).copied().unwrap_or(crate::mesh::DEFAULT_COLOUR);
+                let c =
+                    mesh.colours.get(tri as usize).copied().unwrap_or(crate::mesh::DEFAULT_COLOUR);
                 for (acc, v) in colour.iter_mut().zip(c) {
                     *acc += f64::from(v);
                 }
                 if let Some(n) = mesh.triangles.get(tri as usize).and_then(unit_normal) {
-                    for (acc, v) in normals.iter_mut().zip([n[0] * n[0], n[1] * n[1], n[2] * n[2], n[0] * n[1], n[0] * n[2], n[1] * n[2]]) {
+                    for (acc, v) in normals.iter_mut().zip([
+                        n[0] * n[0],
+                        n[1] * n[1],
+                        n[2] * n[2],
+                        n[0] * n[1],
+                        n[0] * n[2],
+                        n[1] * n[2],
+                    ]) {
                         *acc += v;
                     }
                 }
@@ -284,13 +304,18 @@ fn estimate(
     // Trace 1 by construction (unit normals); a voxel whose hits had no usable normal stays
     // isotropic.
     let trace = normals[0] + normals[1] + normals[2];
-    let sggx: [f64; 6] = if trace > 0.0 { normals.map(|v| v / trace) } else { ISOTROPIC_SGGX.map(f64::from) };
+    let sggx: [f64; 6] =
+        if trace > 0.0 { normals.map(|v| v / trace) } else { ISOTROPIC_SGGX.map(f64::from) };
     // sigma0 is the extinction the chords saw on average over their directions; the stored
     // sigma_t is the factor of the projected area, so divide by the chords' mean projected area.
     let mean_area = match options.sggx {
         true => {
             let m = sggx.map(|v| v as f32);
-            directions.iter().map(|&w| f64::from(projected_area(m, w.map(|c| c as f32)))).sum::<f64>() / directions.len().max(1) as f64
+            directions
+                .iter()
+                .map(|&w| f64::from(projected_area(m, w.map(|c| c as f32))))
+                .sum::<f64>()
+                / directions.len().max(1) as f64
         }
         false => 1.0,
     };
@@ -354,7 +379,11 @@ pub fn voxelize_occupied(
     }
     let mut grid = builder.build().with_placement(p.origin, p.voxel_size)?;
     if grid.occupied_voxels() as usize != voxels.len() {
-        return Err(Error::Internal(format!("voxelize: {} voxels found but {} stored", voxels.len(), grid.occupied_voxels())));
+        return Err(Error::Internal(format!(
+            "voxelize: {} voxels found but {} stored",
+            voxels.len(),
+            grid.occupied_voxels()
+        )));
     }
     let mut albedo = vec![[0.0f32; 3]; voxels.len()];
     for (&(key, _), e) in voxels.iter().zip(&estimates) {
@@ -363,7 +392,9 @@ pub fn voxelize_occupied(
             *slot = e.albedo;
         }
     }
-    for (c, kind) in [ChannelKind::AlbedoR, ChannelKind::AlbedoG, ChannelKind::AlbedoB].into_iter().enumerate() {
+    for (c, kind) in
+        [ChannelKind::AlbedoR, ChannelKind::AlbedoG, ChannelKind::AlbedoB].into_iter().enumerate()
+    {
         grid.add_channel(kind, albedo.iter().map(|a| a[c]).collect())?;
     }
     if options.sggx {
@@ -384,8 +415,8 @@ pub fn voxelize_occupied(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::mesh::DEFAULT_COLOUR;
     use crate::error::{ensure, TestResult};
+    use crate::mesh::DEFAULT_COLOUR;
 
     // ---------------------------------------------------------------------------------------
     // Reference for the overlap test: Sutherland-Hodgman clipping of the triangle against the
@@ -433,7 +464,9 @@ mod tests {
         for a in 0..=steps {
             for b in 0..=steps - a {
                 let (u, v) = (f64::from(a) / f64::from(steps), f64::from(b) / f64::from(steps));
-                let p: [f64; 3] = std::array::from_fn(|k| tri[0][k] + u * (tri[1][k] - tri[0][k]) + v * (tri[2][k] - tri[0][k]));
+                let p: [f64; 3] = std::array::from_fn(|k| {
+                    tri[0][k] + u * (tri[1][k] - tri[0][k]) + v * (tri[2][k] - tri[0][k])
+                });
                 if (0..3).all(|k| (p[k] - c[k]).abs() <= h[k]) {
                     return true;
                 }
@@ -450,7 +483,11 @@ mod tests {
     fn random_triangle(rng: &mut SplitMix64, snap: bool, spread: f64) -> [[f64; 3]; 3] {
         let mut coord = || {
             let x = rng.uniform(-spread, spread);
-            if snap { (x * 4.0).round() / 4.0 } else { (x as f32) as f64 }
+            if snap {
+                (x * 4.0).round() / 4.0
+            } else {
+                (x as f32) as f64
+            }
         };
         let mut t: [[f64; 3]; 3] = std::array::from_fn(|_| std::array::from_fn(|_| coord()));
         match rng.next_u64() % 8 {
@@ -485,7 +522,10 @@ mod tests {
             let h = std::array::from_fn(|_| f64::from((rng.next_u64() % 4 + 1) as u32) / 4.0);
             let expected = clipped_nonempty(&tri, c, h.map(|x| x + 1e-9));
             let got = triangle_box_overlap(&tri.map(to_f32), to_f32(c), to_f32(h));
-            ensure!(got == expected, "case {case}: {tri:?} box {c:?} +- {h:?}: got {got}, clipping says {expected}");
+            ensure!(
+                got == expected,
+                "case {case}: {tri:?} box {c:?} +- {h:?}: got {got}, clipping says {expected}"
+            );
             if expected && !clipped_nonempty(&tri, c, h.map(|x| x - 1e-9)) {
                 touching += 1;
             }
@@ -494,9 +534,15 @@ mod tests {
             } else {
                 no += 1;
             }
-            ensure!(got || !sampled_point_inside(&tri, c, h), "case {case}: a point of the triangle is inside the box");
+            ensure!(
+                got || !sampled_point_inside(&tri, c, h),
+                "case {case}: a point of the triangle is inside the box"
+            );
         }
-        ensure!(yes > 5000 && no > 5000 && touching > 1000, "coverage: {yes} overlap, {no} apart, {touching} touching");
+        ensure!(
+            yes > 5000 && no > 5000 && touching > 1000,
+            "coverage: {yes} overlap, {no} apart, {touching} touching"
+        );
         Ok(())
     }
 
@@ -515,9 +561,15 @@ mod tests {
             let inner = clipped_nonempty(&tri, c, h.map(|x| x - eps));
             let outer = clipped_nonempty(&tri, c, h.map(|x| x + eps));
             if inner {
-                ensure!(got, "case {case}: {tri:?} box {c:?} +- {h:?} overlaps but was reported apart");
+                ensure!(
+                    got,
+                    "case {case}: {tri:?} box {c:?} +- {h:?} overlaps but was reported apart"
+                );
             } else if !outer {
-                ensure!(!got, "case {case}: {tri:?} box {c:?} +- {h:?} is apart but was reported overlapping");
+                ensure!(
+                    !got,
+                    "case {case}: {tri:?} box {c:?} +- {h:?} is apart but was reported overlapping"
+                );
             } else {
                 undecided += 1;
             }
@@ -527,7 +579,10 @@ mod tests {
             yes += usize::from(got);
         }
         ensure!(undecided < 10, "{undecided} cases within 1e-9 of touching");
-        ensure!(yes > 5000 && yes < 45_000, "{yes} of 50000 overlap: the cases do not exercise both answers");
+        ensure!(
+            yes > 5000 && yes < 45_000,
+            "{yes} of 50000 overlap: the cases do not exercise both answers"
+        );
         Ok(())
     }
 
@@ -571,7 +626,9 @@ mod tests {
 
     /// The surface of the box `[lo, hi]` as 12 triangles.
     fn box_mesh(lo: [f64; 3], hi: [f64; 3]) -> Mesh {
-        let p = |x: usize, y: usize, z: usize| [[lo[0], hi[0]][x], [lo[1], hi[1]][y], [lo[2], hi[2]][z]];
+        let p = |x: usize, y: usize, z: usize| {
+            [[lo[0], hi[0]][x], [lo[1], hi[1]][y], [lo[2], hi[2]][z]]
+        };
         join(&[
             quad([p(0, 0, 0), p(1, 0, 0), p(1, 1, 0), p(0, 1, 0)], DEFAULT_COLOUR),
             quad([p(0, 0, 1), p(1, 0, 1), p(1, 1, 1), p(0, 1, 1)], DEFAULT_COLOUR),
@@ -595,7 +652,11 @@ mod tests {
     #[test]
     fn placement_is_a_cube_around_the_bounds_with_a_margin() {
         for n in [1u32, 2, 7, 8, 33, 64, 77, 78, 128, 256] {
-            for bounds in [([-1.0f32, 2.0, 3.0], [4.0, 2.5, 3.5]), ([0.0, 0.0, 5.0], [1.0, 1.0, 5.0]), ([2.0; 3], [2.0; 3])] {
+            for bounds in [
+                ([-1.0f32, 2.0, 3.0], [4.0, 2.5, 3.5]),
+                ([0.0, 0.0, 5.0], [1.0, 1.0, 5.0]),
+                ([2.0; 3], [2.0; 3]),
+            ] {
                 let p = placement(bounds, n);
                 let (lo, hi) = bounds;
                 let extent = (0..3).map(|a| f64::from(hi[a] - lo[a])).fold(0.0, f64::max);
@@ -605,11 +666,17 @@ mod tests {
                 for a in 0..3 {
                     let below = f64::from(lo[a]) - f64::from(p.origin[a]);
                     let above = f64::from(p.origin[a]) + f64::from(n) * s - f64::from(hi[a]);
-                    assert!((below - above).abs() < 1e-5 * (1.0 + s * f64::from(n)), "centred: n={n} {bounds:?}");
+                    assert!(
+                        (below - above).abs() < 1e-5 * (1.0 + s * f64::from(n)),
+                        "centred: n={n} {bounds:?}"
+                    );
                     if extent > 0.0 && a == 0 {
                         assert!(below >= 0.02 * extent * (1.0 - 1e-5), "2% margin: n={n} {below}");
                         if n >= 8 {
-                            assert!(below >= 1.5 * s * (1.0 - 1e-5), "1.5 voxel margin: n={n} {below} {s}");
+                            assert!(
+                                below >= 1.5 * s * (1.0 - 1e-5),
+                                "1.5 voxel margin: n={n} {below} {s}"
+                            );
                         }
                     }
                 }
@@ -622,13 +689,17 @@ mod tests {
         // Through the middle of layer 5, wider than the grid: exactly n^2 voxels, all at k = 5.
         let n = 16;
         let z = (5.0 + 0.5) / f64::from(n);
-        let wide = quad([[-1.0, -1.0, z], [2.0, -1.0, z], [2.0, 2.0, z], [-1.0, 2.0, z]], DEFAULT_COLOUR);
+        let wide =
+            quad([[-1.0, -1.0, z], [2.0, -1.0, z], [2.0, 2.0, z], [-1.0, 2.0, z]], DEFAULT_COLOUR);
         let v = occupied_voxels(&wide, &unit(n));
         ensure!(v.len() == (n * n) as usize && v.iter().all(|c| c[2] == 5), "{} voxels", v.len());
         // The unit square fitted by `placement`: an odd n puts its plane mid-layer; the count is
         // the square's extent in voxels squared, from the placement.
         for n in [9u32, 33, 101] {
-            let square = quad([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [1.0, 1.0, 0.0], [0.0, 1.0, 0.0]], DEFAULT_COLOUR);
+            let square = quad(
+                [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [1.0, 1.0, 0.0], [0.0, 1.0, 0.0]],
+                DEFAULT_COLOUR,
+            );
             let p = placement(square.bounds(), n);
             let (i0, d0) = voxel_coord(&p, 0, 0.0);
             let (i1, d1) = voxel_coord(&p, 0, 1.0);
@@ -653,7 +724,10 @@ mod tests {
         let e2 = cross(nn, e1);
         let h = side / 2.0;
         let corner = |a: f64, b: f64| std::array::from_fn(|k| 0.5 + a * h * e1[k] + b * h * e2[k]);
-        quad([corner(-1.0, -1.0), corner(1.0, -1.0), corner(1.0, 1.0), corner(-1.0, 1.0)], DEFAULT_COLOUR)
+        quad(
+            [corner(-1.0, -1.0), corner(1.0, -1.0), corner(1.0, 1.0), corner(-1.0, 1.0)],
+            DEFAULT_COLOUR,
+        )
     }
 
     #[test]
@@ -692,20 +766,34 @@ mod tests {
             ensure!(d0 > 0.1 && d1 > 0.1, "n={n}: faces on voxel planes");
             let l = (i1 - i0 + 1) as usize;
             let v = occupied_voxels(&cube, &p);
-            ensure!(v.len() == l.pow(3) - (l - 2).pow(3), "n={n}: {} voxels, shell of side {l}", v.len());
+            ensure!(
+                v.len() == l.pow(3) - (l - 2).pow(3),
+                "n={n}: {} voxels, shell of side {l}",
+                v.len()
+            );
             let (mid, _) = voxel_coord(&p, 0, 0.5);
             let mid = mid as u32;
             ensure!(v.binary_search(&[mid, mid, mid]).is_err(), "n={n}: the centre is filled");
         }
         // At a fixed placement the count grows like n^2 (6 faces of (0.6 n)^2 voxels), not n^3.
         let inner = box_mesh([0.2; 3], [0.8; 3]);
-        let counts: Vec<f64> = [32u32, 64, 128].iter().map(|&n| occupied_voxels(&inner, &unit(n)).len() as f64).collect();
+        let counts: Vec<f64> = [32u32, 64, 128]
+            .iter()
+            .map(|&n| occupied_voxels(&inner, &unit(n)).len() as f64)
+            .collect();
         for (w, n) in counts.windows(2).zip([32.0, 64.0]) {
             let ratio = w[1] / w[0];
-            ensure!((3.6..4.4).contains(&ratio), "doubling n = {n} multiplies the count by {ratio}: O(n^2) expected");
+            ensure!(
+                (3.6..4.4).contains(&ratio),
+                "doubling n = {n} multiplies the count by {ratio}: O(n^2) expected"
+            );
         }
         let faces = 6.0 * (0.6f64 * 128.0).powi(2);
-        ensure!((counts[2] / faces - 1.0).abs() < 0.05, "n=128: {} voxels, about {faces:.0} expected", counts[2]);
+        ensure!(
+            (counts[2] / faces - 1.0).abs() < 0.05,
+            "n=128: {} voxels, about {faces:.0} expected",
+            counts[2]
+        );
         Ok(())
     }
 
@@ -724,7 +812,11 @@ mod tests {
         };
         let mut crossing = 0u32;
         for _ in 0..samples {
-            let x = [(gauss() * 1e3).rem_euclid(1.0), (gauss() * 1e3).rem_euclid(1.0), (gauss() * 1e3).rem_euclid(1.0)];
+            let x = [
+                (gauss() * 1e3).rem_euclid(1.0),
+                (gauss() * 1e3).rem_euclid(1.0),
+                (gauss() * 1e3).rem_euclid(1.0),
+            ];
             let d = [gauss(), gauss(), gauss()];
             if d[2] == 0.0 {
                 continue;
@@ -743,7 +835,11 @@ mod tests {
     }
 
     fn channel(grid: &SparseGrid, kind: ChannelKind) -> TestResult<&nonexp_grid::ChannelData> {
-        grid.extra_channels().iter().find(|(k, _)| *k == kind).map(|(_, c)| c).ok_or_else(|| format!("no {kind:?}").into())
+        grid.extra_channels()
+            .iter()
+            .find(|(k, _)| *k == kind)
+            .map(|(_, c)| c)
+            .ok_or_else(|| format!("no {kind:?}").into())
     }
 
     fn albedo(grid: &SparseGrid, i: u32, j: u32, k: u32) -> TestResult<[f32; 3]> {
@@ -775,15 +871,24 @@ mod tests {
                     let (sigma, gamma) = grid.voxel(i, j, 4);
                     ensure!(gamma == 1.0 && sigma.is_finite() && sigma > 0.0);
                     let v = (-f64::from(sigma) * s).exp();
-                    ensure!((v - unblocked).abs() < 5.0 * per_voxel_err, "h={h} ({i},{j}): V = {v}, theory {unblocked}");
+                    ensure!(
+                        (v - unblocked).abs() < 5.0 * per_voxel_err,
+                        "h={h} ({i},{j}): V = {v}, theory {unblocked}"
+                    );
                     mean += v / f64::from(n * n);
                     ensure!(albedo(&grid, i, j, 4)? == [1.0, 0.0, 0.0], "a red wall is red");
                 }
             }
             let err = 5.0 * per_voxel_err / f64::from(n) + 1e-3;
-            ensure!((mean - unblocked).abs() < err, "h={h}: mean V = {mean}, theory {unblocked} +- {err}");
+            ensure!(
+                (mean - unblocked).abs() < err,
+                "h={h}: mean V = {mean}, theory {unblocked} +- {err}"
+            );
             let expected_sigma = -unblocked.ln() / s;
-            ensure!(expected_sigma > 1.0, "a mid-voxel wall blocks a good fraction ({expected_sigma})");
+            ensure!(
+                expected_sigma > 1.0,
+                "a mid-voxel wall blocks a good fraction ({expected_sigma})"
+            );
         }
         Ok(())
     }
@@ -799,14 +904,30 @@ mod tests {
         let mesh = wall(4.5 * s, [1.0, 0.0, 0.0]);
         let caster = RayCaster::new(&mesh)?;
         let rays = 2048;
-        let iso = voxelize(&mesh, &caster, &p, &VoxelizeOptions { rays_per_voxel: rays, seed: 3, sggx: false }, |_| {})?;
-        let aniso = voxelize(&mesh, &caster, &p, &VoxelizeOptions { rays_per_voxel: rays, seed: 3, sggx: true }, |_| {})?;
+        let iso = voxelize(
+            &mesh,
+            &caster,
+            &p,
+            &VoxelizeOptions { rays_per_voxel: rays, seed: 3, sggx: false },
+            |_| {},
+        )?;
+        let aniso = voxelize(
+            &mesh,
+            &caster,
+            &p,
+            &VoxelizeOptions { rays_per_voxel: rays, seed: 3, sggx: true },
+            |_| {},
+        )?;
         ensure!(iso.sggx().is_none(), "--isotropic stores no SGGX");
         let channels = aniso.sggx().ok_or_else(|| format!("no SGGX channels"))?;
         let want = [0.0, 0.0, 1.0, 0.0, 0.0, 0.0];
         for slot in 0..aniso.occupied_voxels() {
             for (c, w) in channels.iter().zip(want) {
-                ensure!((c.at(slot) - w).abs() < 1e-6, "slot {slot}: S = {:?}", channels.map(|c| c.at(slot)));
+                ensure!(
+                    (c.at(slot) - w).abs() < 1e-6,
+                    "slot {slot}: S = {:?}",
+                    channels.map(|c| c.at(slot))
+                );
             }
             let ratio = f64::from(aniso.sigma_t().at(slot)) / f64::from(iso.sigma_t().at(slot));
             // mean |w_z| over 2048 uniform directions: 1/2 +- 3 standard errors (0.29 / 45).
@@ -817,9 +938,22 @@ mod tests {
         let tilted = tilted_square([1.0, -2.0, 0.5], 0.7);
         let caster = RayCaster::new(&tilted)?;
         let p = placement(tilted.bounds(), 12);
-        let grid = voxelize(&tilted, &caster, &p, &VoxelizeOptions { rays_per_voxel: 64, seed: 1, sggx: true }, |_| {})?;
+        let grid = voxelize(
+            &tilted,
+            &caster,
+            &p,
+            &VoxelizeOptions { rays_per_voxel: 64, seed: 1, sggx: true },
+            |_| {},
+        )?;
         let channels = grid.sggx().ok_or_else(|| format!("no SGGX channels"))?;
-        let outer = [normal[0] * normal[0], normal[1] * normal[1], normal[2] * normal[2], normal[0] * normal[1], normal[0] * normal[2], normal[1] * normal[2]];
+        let outer = [
+            normal[0] * normal[0],
+            normal[1] * normal[1],
+            normal[2] * normal[2],
+            normal[0] * normal[1],
+            normal[0] * normal[2],
+            normal[1] * normal[2],
+        ];
         let mut hit = 0;
         for slot in 0..grid.occupied_voxels() {
             let m = channels.map(|c| f64::from(c.at(slot)));
@@ -845,14 +979,25 @@ mod tests {
         let s = f64::from(p.voxel_size);
         let rays = 256;
         let (z, end) = (4.5 * s, (4.0 + 1e-3) * s);
-        let mesh = quad([[-1.0, -1.0, z], [end, -1.0, z], [end, 2.0, z], [-1.0, 2.0, z]], DEFAULT_COLOUR);
+        let mesh =
+            quad([[-1.0, -1.0, z], [end, -1.0, z], [end, 2.0, z], [-1.0, 2.0, z]], DEFAULT_COLOUR);
         let caster = RayCaster::new(&mesh)?;
-        let grid = voxelize(&mesh, &caster, &p, &VoxelizeOptions { rays_per_voxel: rays, seed: 1, sggx: false }, |_| {})?;
+        let grid = voxelize(
+            &mesh,
+            &caster,
+            &p,
+            &VoxelizeOptions { rays_per_voxel: rays, seed: 1, sggx: false },
+            |_| {},
+        )?;
         ensure!(grid.occupied_voxels() == 5 * n && grid.slot(5, 0, 4).is_none());
         let floor = -(1.0 - 0.5 / f64::from(rays)).ln() / s;
         for j in 0..n {
             let grazed = f64::from(grid.voxel(4, j, 4).0);
-            ensure!(grazed >= floor * (1.0 - 1e-5) && grazed * s < 0.05, "(4,{j}): sigma0 s = {}", grazed * s);
+            ensure!(
+                grazed >= floor * (1.0 - 1e-5) && grazed * s < 0.05,
+                "(4,{j}): sigma0 s = {}",
+                grazed * s
+            );
             let crossed = f64::from(grid.voxel(3, j, 4).0);
             ensure!(crossed * s > 0.3, "(3,{j}): sigma0 s = {}", crossed * s);
         }
@@ -877,22 +1022,42 @@ mod tests {
         let s = f64::from(p.voxel_size);
         let (z, split) = (2.5 * s, 4.5 * s);
         let mesh = join(&[
-            quad([[-1.0, -1.0, z], [split, -1.0, z], [split, 2.0, z], [-1.0, 2.0, z]], [1.0, 0.0, 0.0]),
-            quad([[split, -1.0, z], [2.0, -1.0, z], [2.0, 2.0, z], [split, 2.0, z]], [0.0, 0.0, 1.0]),
+            quad(
+                [[-1.0, -1.0, z], [split, -1.0, z], [split, 2.0, z], [-1.0, 2.0, z]],
+                [1.0, 0.0, 0.0],
+            ),
+            quad(
+                [[split, -1.0, z], [2.0, -1.0, z], [2.0, 2.0, z], [split, 2.0, z]],
+                [0.0, 0.0, 1.0],
+            ),
         ]);
         let caster = RayCaster::new(&mesh)?;
-        let grid = voxelize(&mesh, &caster, &p, &VoxelizeOptions { rays_per_voxel: 1024, seed: 5, sggx: false }, |_| {})?;
+        let grid = voxelize(
+            &mesh,
+            &caster,
+            &p,
+            &VoxelizeOptions { rays_per_voxel: 1024, seed: 5, sggx: false },
+            |_| {},
+        )?;
         ensure!(grid.occupied_voxels() == n * n);
         for j in 0..n {
             for i in 0..n {
                 let a = albedo(&grid, i, j, 2)?;
-                ensure!(a.iter().all(|c| (0.0..=1.0).contains(c)) && a[1] == 0.0, "({i},{j}): {a:?}");
+                ensure!(
+                    a.iter().all(|c| (0.0..=1.0).contains(c)) && a[1] == 0.0,
+                    "({i},{j}): {a:?}"
+                );
                 match i.cmp(&4) {
                     std::cmp::Ordering::Less => ensure!(a == [1.0, 0.0, 0.0], "({i},{j}): {a:?}"),
-                    std::cmp::Ordering::Greater => ensure!(a == [0.0, 0.0, 1.0], "({i},{j}): {a:?}"),
+                    std::cmp::Ordering::Greater => {
+                        ensure!(a == [0.0, 0.0, 1.0], "({i},{j}): {a:?}")
+                    }
                     std::cmp::Ordering::Equal => {
                         ensure!((a[0] + a[2] - 1.0).abs() < 1e-5, "({i},{j}): {a:?}");
-                        ensure!((0.35..0.65).contains(&a[0]), "({i},{j}): {a:?} is not an even mix");
+                        ensure!(
+                            (0.35..0.65).contains(&a[0]),
+                            "({i},{j}): {a:?} is not an even mix"
+                        );
                     }
                 }
             }
@@ -902,7 +1067,10 @@ mod tests {
 
     #[test]
     fn the_result_does_not_depend_on_the_thread_count() -> crate::error::TestResult {
-        let mesh = join(&[box_mesh([0.1, 0.2, 0.15], [0.8, 0.7, 0.9]), tilted_square([1.0, -2.0, 0.5], 0.7)]);
+        let mesh = join(&[
+            box_mesh([0.1, 0.2, 0.15], [0.8, 0.7, 0.9]),
+            tilted_square([1.0, -2.0, 0.5], 0.7),
+        ]);
         let caster = RayCaster::new(&mesh)?;
         let p = placement(mesh.bounds(), 24);
         let options = VoxelizeOptions { rays_per_voxel: 16, seed: 9, sggx: false };
@@ -914,7 +1082,10 @@ mod tests {
         ensure!(a != c, "the seed changes nothing");
         ensure!(a.gamma() == &nonexp_grid::ChannelData::Constant(1.0), "gamma stored once");
         // One grey material: only sigma_t varies, gamma and the albedo channels are stored once.
-        ensure!(a.memory().payload_bytes == u64::from(a.occupied_voxels()) * 4, "only sigma_t per voxel");
+        ensure!(
+            a.memory().payload_bytes == u64::from(a.occupied_voxels()) * 4,
+            "only sigma_t per voxel"
+        );
         Ok(())
     }
 }

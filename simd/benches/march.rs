@@ -8,15 +8,15 @@
 #![allow(clippy::unwrap_used)]
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
-use nonexp_simd::counters::{Counts, NoCounter};
-use nonexp_simd::Segment;
-use nonexp_grid::SparseGrid;
-use nonexp_simd::march::{MarchOptions, count_many, transmittance_many};
-use nonexp_simd::packet::transmittance_packet;
 use nonexp_grid::fixtures::random_grid;
-use nonexp_simd::fixtures::random_segments;
 use nonexp_grid::fixtures::shell;
+use nonexp_grid::SparseGrid;
 use nonexp_simd::camera::Camera;
+use nonexp_simd::counters::{Counts, NoCounter};
+use nonexp_simd::fixtures::random_segments;
+use nonexp_simd::march::{count_many, transmittance_many, MarchOptions};
+use nonexp_simd::packet::transmittance_packet;
+use nonexp_simd::Segment;
 use std::hint::black_box;
 use std::time::Duration;
 
@@ -28,8 +28,16 @@ struct Case {
 
 fn cases() -> Vec<Case> {
     vec![
-        Case { name: "shell128_camera", grid: shell(128), segs: Camera::default().segments(400, 250) },
-        Case { name: "random24_random", grid: random_grid(24, 0.4, 7), segs: random_segments(10_000, 7) },
+        Case {
+            name: "shell128_camera",
+            grid: shell(128),
+            segs: Camera::default().segments(400, 250),
+        },
+        Case {
+            name: "random24_random",
+            grid: random_grid(24, 0.4, 7),
+            segs: random_segments(10_000, 7),
+        },
         Case { name: "shell128_random", grid: shell(128), segs: random_segments(100_000, 8) },
     ]
 }
@@ -38,7 +46,9 @@ fn cases() -> Vec<Case> {
 fn packets(grid: &SparseGrid, segs: &[Segment], options: &MarchOptions) -> Vec<f32> {
     let mut out = Vec::with_capacity(segs.len());
     for chunk in segs.chunks(8) {
-        out.extend_from_slice(&transmittance_packet(grid, chunk, options, &mut NoCounter)[..chunk.len()]);
+        out.extend_from_slice(
+            &transmittance_packet(grid, chunk, options, &mut NoCounter)[..chunk.len()],
+        );
     }
     out
 }
@@ -67,16 +77,28 @@ fn bench_modes(c: &mut Criterion) {
         report(&case, "exact", &exact);
         let mut g = c.benchmark_group(case.name);
         g.throughput(Throughput::Elements(case.segs.len() as u64));
-        g.sample_size(10).measurement_time(Duration::from_secs(4)).warm_up_time(Duration::from_secs(1));
+        g.sample_size(10)
+            .measurement_time(Duration::from_secs(4))
+            .warm_up_time(Duration::from_secs(1));
         let (grid, segs) = (&case.grid, &case.segs);
-        g.bench_function("scalar_exact", |b| b.iter(|| transmittance_many(grid, black_box(segs), &exact.scalar().one_thread())));
+        g.bench_function("scalar_exact", |b| {
+            b.iter(|| transmittance_many(grid, black_box(segs), &exact.scalar().one_thread()))
+        });
         g.bench_function("packet_exact", |b| b.iter(|| packets(grid, black_box(segs), &exact)));
-        g.bench_function("stream_exact", |b| b.iter(|| transmittance_many(grid, black_box(segs), &exact.one_thread())));
-        g.bench_function("scalar_exp", |b| b.iter(|| transmittance_many(grid, black_box(segs), &exp.scalar().one_thread())));
+        g.bench_function("stream_exact", |b| {
+            b.iter(|| transmittance_many(grid, black_box(segs), &exact.one_thread()))
+        });
+        g.bench_function("scalar_exp", |b| {
+            b.iter(|| transmittance_many(grid, black_box(segs), &exp.scalar().one_thread()))
+        });
         g.bench_function("packet_exp", |b| b.iter(|| packets(grid, black_box(segs), &exp)));
-        g.bench_function("stream_exp", |b| b.iter(|| transmittance_many(grid, black_box(segs), &exp.one_thread())));
+        g.bench_function("stream_exp", |b| {
+            b.iter(|| transmittance_many(grid, black_box(segs), &exp.one_thread()))
+        });
         // The rayon driver on a one-thread pool: its overhead against the plain serial loop.
-        g.bench_function("rayon1_exact", |b| b.iter(|| one.install(|| transmittance_many(grid, black_box(segs), &exact))));
+        g.bench_function("rayon1_exact", |b| {
+            b.iter(|| one.install(|| transmittance_many(grid, black_box(segs), &exact)))
+        });
         g.finish();
     }
 }
@@ -88,7 +110,11 @@ fn bench_fixed_step(c: &mut Criterion) {
     let mut g = c.benchmark_group("shell128_camera_fixed_step1");
     g.throughput(Throughput::Elements(case.segs.len() as u64));
     g.sample_size(10).measurement_time(Duration::from_secs(4)).warm_up_time(Duration::from_secs(1));
-    g.bench_function("scalar", |b| b.iter(|| transmittance_many(&case.grid, black_box(&case.segs), &fixed.scalar().one_thread())));
+    g.bench_function("scalar", |b| {
+        b.iter(|| {
+            transmittance_many(&case.grid, black_box(&case.segs), &fixed.scalar().one_thread())
+        })
+    });
     g.bench_function("packet", |b| b.iter(|| packets(&case.grid, black_box(&case.segs), &fixed)));
     g.finish();
 }
@@ -102,7 +128,9 @@ fn bench_threads(c: &mut Criterion) {
     for threads in [1usize, 2] {
         let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
         g.bench_function(format!("packet_exact_{threads}t"), |b| {
-            b.iter(|| pool.install(|| transmittance_many(&case.grid, black_box(&case.segs), &exact)))
+            b.iter(|| {
+                pool.install(|| transmittance_many(&case.grid, black_box(&case.segs), &exact))
+            })
         });
     }
     g.finish();

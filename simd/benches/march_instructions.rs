@@ -13,13 +13,13 @@
 //! `perf record -e cpu-clock`, which need more than one pass to see the marcher).
 #![allow(clippy::unwrap_used, clippy::panic)]
 
-use nonexp_simd::march::{MarchOptions, count_many, transmittance_many};
-use nonexp_simd::counters::NoCounter;
-use nonexp_simd::Segment;
 use nonexp_grid::fixtures::random_grid;
-use nonexp_simd::fixtures::random_segments;
 use nonexp_grid::fixtures::shell;
 use nonexp_simd::camera::Camera;
+use nonexp_simd::counters::NoCounter;
+use nonexp_simd::fixtures::random_segments;
+use nonexp_simd::march::{count_many, transmittance_many, MarchOptions};
+use nonexp_simd::Segment;
 use std::hint::black_box;
 
 fn main() {
@@ -45,22 +45,56 @@ fn main() {
     }
     if path == "count" {
         let c = count_many(&grid, &segs, &options);
-        println!("{case} {path} {mode}: sum T = {sum}, {} rays, {} steps ({} voxel, {} brick)", segs.len(), c.steps(), c.voxel_steps, c.brick_steps);
+        println!(
+            "{case} {path} {mode}: sum T = {sum}, {} rays, {} steps ({} voxel, {} brick)",
+            segs.len(),
+            c.steps(),
+            c.voxel_steps,
+            c.brick_steps
+        );
     }
 }
 
-fn one_pass(grid: &nonexp_grid::SparseGrid, segs: &[Segment], options: &MarchOptions, case: &str, path: &str, mode: &str) -> f32 {
+fn one_pass(
+    grid: &nonexp_grid::SparseGrid,
+    segs: &[Segment],
+    options: &MarchOptions,
+    case: &str,
+    path: &str,
+    mode: &str,
+) -> f32 {
     match path {
-        "scalar" => transmittance_many(grid, black_box(segs), &(*options).scalar().one_thread()).iter().sum(),
-        "packet" => segs.chunks(8).map(|c| nonexp_simd::packet::transmittance_packet(grid, black_box(c), options, &mut NoCounter)[..c.len()].iter().sum::<f32>()).sum(),
-        "stream" => transmittance_many(grid, black_box(segs), &(*options).one_thread()).iter().sum(),
+        "scalar" => transmittance_many(grid, black_box(segs), &(*options).scalar().one_thread())
+            .iter()
+            .sum(),
+        "packet" => segs
+            .chunks(8)
+            .map(|c| {
+                nonexp_simd::packet::transmittance_packet(
+                    grid,
+                    black_box(c),
+                    options,
+                    &mut NoCounter,
+                )[..c.len()]
+                    .iter()
+                    .sum::<f32>()
+            })
+            .sum(),
+        "stream" => {
+            transmittance_many(grid, black_box(segs), &(*options).one_thread()).iter().sum()
+        }
         "none" | "count" => 0.0,
         // Iterations against lane steps: how full the lanes are.
         "streamutil" => {
             let mut it = Iterations(0, 0);
             let mut out = vec![0.0; segs.len()];
             nonexp_simd::packet::transmittance_stream(grid, segs, options, &mut out, &mut it);
-            println!("{case} {mode}: {} stream iterations, {} lane steps, lanes {:.0}% full", it.0, it.1, 100.0 * it.1 as f64 / (8.0 * it.0 as f64));
+            println!(
+                "{case} {mode}: {} stream iterations, {} lane steps, lanes {:.0}% full",
+                it.0,
+                it.1,
+                100.0 * it.1 as f64 / (8.0 * it.0 as f64)
+            );
             0.0
         }
         "util" => {
@@ -68,7 +102,12 @@ fn one_pass(grid: &nonexp_grid::SparseGrid, segs: &[Segment], options: &MarchOpt
             for chunk in segs.chunks(8) {
                 let _ = nonexp_simd::packet::transmittance_packet(grid, chunk, options, &mut it);
             }
-            println!("{case} {mode}: {} packet iterations, {} lane steps, lanes {:.0}% full", it.0, it.1, 100.0 * it.1 as f64 / (8.0 * it.0 as f64));
+            println!(
+                "{case} {mode}: {} packet iterations, {} lane steps, lanes {:.0}% full",
+                it.0,
+                it.1,
+                100.0 * it.1 as f64 / (8.0 * it.0 as f64)
+            );
             0.0
         }
         other => panic!("unknown path {other}"),

@@ -23,7 +23,13 @@ impl Default for Camera {
     /// The peer's camera: eye (1.75, 1.3, -0.95) looking at the cube's centre, 24 degrees
     /// vertical field of view, segments of length 4.
     fn default() -> Self {
-        Camera { eye: [1.75, 1.3, -0.95], target: [0.5, 0.5, 0.5], up: [0.0, 1.0, 0.0], vfov_degrees: 24.0, length: 4.0 }
+        Camera {
+            eye: [1.75, 1.3, -0.95],
+            target: [0.5, 0.5, 0.5],
+            up: [0.0, 1.0, 0.0],
+            vfov_degrees: 24.0,
+            length: 4.0,
+        }
     }
 }
 
@@ -48,10 +54,14 @@ pub enum CameraError {
 impl core::fmt::Display for CameraError {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
         match self {
-            CameraError::FieldOfView(v) => write!(f, "field of view {v}: must be in (0, 180) degrees"),
+            CameraError::FieldOfView(v) => {
+                write!(f, "field of view {v}: must be in (0, 180) degrees")
+            }
             CameraError::Length(l) => write!(f, "segment length {l}: must be positive and finite"),
             CameraError::EyeAtTarget => f.write_str("the eye and the target are the same point"),
-            CameraError::Up => f.write_str("the up direction is zero or parallel to the viewing direction"),
+            CameraError::Up => {
+                f.write_str("the up direction is zero or parallel to the viewing direction")
+            }
         }
     }
 }
@@ -149,7 +159,13 @@ mod tests {
     /// centres are `(1 - 1/h) tan(fov/2)` from the axis: the pinhole model, from its definition.
     #[test]
     fn rays_follow_the_pinhole_model() {
-        let camera = Camera { eye: [0.2, -0.4, 3.0], target: [0.1, 0.3, -0.5], up: [0.0, 1.0, 0.0], vfov_degrees: 40.0, length: 2.5 };
+        let camera = Camera {
+            eye: [0.2, -0.4, 3.0],
+            target: [0.1, 0.3, -0.5],
+            up: [0.0, 1.0, 0.0],
+            vfov_degrees: 40.0,
+            length: 2.5,
+        };
         let (w, h) = (31u32, 21u32);
         let segs = camera.segments(w, h);
         assert_eq!(segs.len(), (w * h) as usize);
@@ -167,7 +183,10 @@ mod tests {
         }
         // Rows run left to right: the first pixel of a row is left of the last.
         let right = axis.cross(DVec3::Y);
-        assert!(direction(&segs[0]).dot(right) < 0.0 && direction(&segs[(w - 1) as usize]).dot(right) > 0.0);
+        assert!(
+            direction(&segs[0]).dot(right) < 0.0
+                && direction(&segs[(w - 1) as usize]).dot(right) > 0.0
+        );
     }
 
     #[test]
@@ -175,11 +194,21 @@ mod tests {
         assert_eq!(Camera::framing([0.0; 3], 1.0), Camera::default());
         let moved = Camera::framing([1.0, 2.0, 3.0], 2.0);
         assert_eq!(moved.target, [2.0, 3.0, 4.0]);
-        assert!(moved.length >= (DVec3::from_array(moved.target) - DVec3::from_array(moved.eye)).length() + 2.0 * 3f64.sqrt());
+        assert!(
+            moved.length
+                >= (DVec3::from_array(moved.target) - DVec3::from_array(moved.eye)).length()
+                    + 2.0 * 3f64.sqrt()
+        );
         let d = Camera::default();
         assert_eq!(d.validate(), Ok(()));
-        assert_eq!(Camera { vfov_degrees: 180.0, ..d }.validate(), Err(CameraError::FieldOfView(180.0)));
-        assert_eq!(Camera { length: f64::INFINITY, ..d }.validate(), Err(CameraError::Length(f64::INFINITY)));
+        assert_eq!(
+            Camera { vfov_degrees: 180.0, ..d }.validate(),
+            Err(CameraError::FieldOfView(180.0))
+        );
+        assert_eq!(
+            Camera { length: f64::INFINITY, ..d }.validate(),
+            Err(CameraError::Length(f64::INFINITY))
+        );
         assert_eq!(Camera { target: d.eye, ..d }.validate(), Err(CameraError::EyeAtTarget));
         assert_eq!(Camera { up: [0.0; 3], ..d }.validate(), Err(CameraError::Up));
         let along = [d.target[0] - d.eye[0], d.target[1] - d.eye[1], d.target[2] - d.eye[2]];

@@ -14,5 +14,9 @@ use crate::segment::Segment;
 #[must_use]
 pub fn random_segments(count: usize, seed: u64) -> Vec<Segment> {
     let mut rng = SplitMix64::new(seed);
-    (0..count).map(|_| Segment::from(core::array::from_fn::<f32, 6, _>(|_| rng.uniform(-0.3, 1.3) as f32))).collect()
+    (0..count)
+        .map(|_| {
+            Segment::from(core::array::from_fn::<f32, 6, _>(|_| rng.uniform(-0.3, 1.3) as f32))
+        })
+        .collect()
 }

@@ -43,7 +43,8 @@ fn brick_word(b: &Brick, w: usize) -> u32 {
         16 => b.first,
         17..21 => {
             let p = 2 * (w - 17);
-            u32::from(b.prefix.get(p).copied().unwrap_or(0)) | u32::from(b.prefix.get(p + 1).copied().unwrap_or(0)) << 16
+            u32::from(b.prefix.get(p).copied().unwrap_or(0))
+                | u32::from(b.prefix.get(p + 1).copied().unwrap_or(0)) << 16
         }
         _ => 0,
     }
@@ -51,7 +52,10 @@ fn brick_word(b: &Brick, w: usize) -> u32 {
 
 #[cfg(all(target_arch = "x86_64", target_feature = "avx2"))]
 mod imp {
-    use core::arch::x86_64::{__m256, __m256i, _mm256_mask_i32gather_epi32, _mm256_mask_i32gather_ps, _mm256_setzero_ps, _mm256_setzero_si256};
+    use core::arch::x86_64::{
+        __m256, __m256i, _mm256_mask_i32gather_epi32, _mm256_mask_i32gather_ps, _mm256_setzero_ps,
+        _mm256_setzero_si256,
+    };
 
     use wide::{f32x8, i32x8};
 
@@ -67,7 +71,14 @@ mod imp {
     pub fn u32s(base: &[u32], idx: i32x8, m: i32x8) -> i32x8 {
         // SAFETY: every lane set in `m` has `0 <= idx < base.len()` (checked by the caller,
         // `in_range`); lanes not set in `m` are not read.
-        let r = unsafe { _mm256_mask_i32gather_epi32::<4>(_mm256_setzero_si256(), base.as_ptr().cast::<i32>(), m256i(idx), m256i(m)) };
+        let r = unsafe {
+            _mm256_mask_i32gather_epi32::<4>(
+                _mm256_setzero_si256(),
+                base.as_ptr().cast::<i32>(),
+                m256i(idx),
+                m256i(m),
+            )
+        };
         wide::bytemuck::cast(r)
     }
 
@@ -78,7 +89,14 @@ mod imp {
         // so the slice is `BRICK_WORDS * len` readable, initialised 32-bit words (the padding
         // word is never indexed: `brick_word` maps it to 0 and callers index words 0..21); every
         // lane set in `m` is in range (checked by the caller).
-        let r = unsafe { _mm256_mask_i32gather_epi32::<4>(_mm256_setzero_si256(), bricks.as_ptr().cast::<i32>(), m256i(idx), m256i(m)) };
+        let r = unsafe {
+            _mm256_mask_i32gather_epi32::<4>(
+                _mm256_setzero_si256(),
+                bricks.as_ptr().cast::<i32>(),
+                m256i(idx),
+                m256i(m),
+            )
+        };
         wide::bytemuck::cast(r)
     }
 
@@ -87,7 +105,9 @@ mod imp {
     pub fn f32s(base: &[f32], idx: i32x8, m: i32x8) -> f32x8 {
         let mask: __m256 = wide::bytemuck::cast(m);
         // SAFETY: as `u32s`.
-        let r = unsafe { _mm256_mask_i32gather_ps::<4>(_mm256_setzero_ps(), base.as_ptr(), m256i(idx), mask) };
+        let r = unsafe {
+            _mm256_mask_i32gather_ps::<4>(_mm256_setzero_ps(), base.as_ptr(), m256i(idx), mask)
+        };
         wide::bytemuck::cast(r)
     }
 }
@@ -172,7 +192,11 @@ mod tests {
 
     #[test]
     fn lookups_match_the_fields_and_read_zero_off_range() {
-        let b = Brick { mask: core::array::from_fn(|i| 0x0123_4567_89ab_cdef_u64.rotate_left(8 * i as u32)), first: 77, prefix: core::array::from_fn(|i| 1000 + i as u16) };
+        let b = Brick {
+            mask: core::array::from_fn(|i| 0x0123_4567_89ab_cdef_u64.rotate_left(8 * i as u32)),
+            first: 77,
+            prefix: core::array::from_fn(|i| 1000 + i as u16),
+        };
         let bricks = [b, Brick { first: 5, ..b }];
         // Every word a traversal reads (mask halves, first, prefix pairs) of both bricks.
         for brick in 0..2 {
@@ -181,7 +205,11 @@ mod tests {
                 let got = brick_words(&bricks, idx, f32x8::splat(ON)).to_array();
                 for (l, g) in got.iter().enumerate() {
                     let w = w0 as usize + l;
-                    assert_eq!(*g as u32, brick_word(&bricks[brick as usize], w), "brick {brick} word {w}");
+                    assert_eq!(
+                        *g as u32,
+                        brick_word(&bricks[brick as usize], w),
+                        "brick {brick} word {w}"
+                    );
                 }
             }
         }
@@ -203,7 +231,8 @@ mod tests {
 
     #[test]
     fn popcount_counts_bits() {
-        let xs = [0u32, 1, u32::MAX, 0x8000_0000, 0x5555_5555, 0x0123_4567, 0xdead_beef, 0xffff_0000];
+        let xs =
+            [0u32, 1, u32::MAX, 0x8000_0000, 0x5555_5555, 0x0123_4567, 0xdead_beef, 0xffff_0000];
         let got = popcount(wide::bytemuck::cast(xs)).to_array();
         assert_eq!(got, xs.map(|x| x.count_ones() as i32));
     }

@@ -222,10 +222,7 @@ impl Real for F32x8 {
     #[inline(always)]
     fn splat_split(hi: f64, lo: f64) -> (Self, Self) {
         let head = hi as f32;
-        (
-            F32x8(f32x8::splat(head)),
-            F32x8(f32x8::splat(((hi - f64::from(head)) + lo) as f32)),
-        )
+        (F32x8(f32x8::splat(head)), F32x8(f32x8::splat(((hi - f64::from(head)) + lo) as f32)))
     }
 
     #[inline(always)]

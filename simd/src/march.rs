@@ -57,7 +57,12 @@ pub fn transmittance(grid: &SparseGrid, seg: &Segment, options: &MarchOptions) -
 }
 
 /// [`transmittance`], reporting steps and payload bytes to `counter`.
-pub fn transmittance_counted<C: Counter>(grid: &SparseGrid, seg: &Segment, options: &MarchOptions, counter: &mut C) -> f32 {
+pub fn transmittance_counted<C: Counter>(
+    grid: &SparseGrid,
+    seg: &Segment,
+    options: &MarchOptions,
+    counter: &mut C,
+) -> f32 {
     if let Some(s) = grid.sggx() {
         return sggx::transmittance(grid, s, seg, options);
     }
@@ -68,12 +73,23 @@ pub fn transmittance_counted<C: Counter>(grid: &SparseGrid, seg: &Segment, optio
 /// falls to `u` (in `(0, 1)`, else `None`), and the voxel where that happens; `None` if it stays
 /// above `u` to the end. Solved analytically inside the voxel (or fixed step) where it happens.
 #[must_use]
-pub fn sample(grid: &SparseGrid, seg: &Segment, u: f32, options: &MarchOptions) -> Option<FreeFlight> {
+pub fn sample(
+    grid: &SparseGrid,
+    seg: &Segment,
+    u: f32,
+    options: &MarchOptions,
+) -> Option<FreeFlight> {
     sample_counted(grid, seg, u, options, &mut NoCounter)
 }
 
 /// [`sample`], reporting steps and payload bytes to `counter`.
-pub fn sample_counted<C: Counter>(grid: &SparseGrid, seg: &Segment, u: f32, options: &MarchOptions, counter: &mut C) -> Option<FreeFlight> {
+pub fn sample_counted<C: Counter>(
+    grid: &SparseGrid,
+    seg: &Segment,
+    u: f32,
+    options: &MarchOptions,
+    counter: &mut C,
+) -> Option<FreeFlight> {
     if let Some(s) = grid.sggx() {
         return sggx::sample(grid, s, seg, u, options);
     }
@@ -88,7 +104,11 @@ pub const RAYS_PER_TASK: usize = 512;
 /// or one at a time, by `options.threads` in chunks of [`RAYS_PER_TASK`] across the current
 /// `rayon` pool or on the calling thread.
 #[must_use]
-pub fn transmittance_many(grid: &SparseGrid, segments: &[Segment], options: &MarchOptions) -> Vec<f32> {
+pub fn transmittance_many(
+    grid: &SparseGrid,
+    segments: &[Segment],
+    options: &MarchOptions,
+) -> Vec<f32> {
     let mut out = vec![0.0; segments.len()];
     match options.threads {
         Threads::One => fill_transmittance(grid, segments, options, &mut out),
@@ -100,7 +120,12 @@ pub fn transmittance_many(grid: &SparseGrid, segments: &[Segment], options: &Mar
     out
 }
 
-fn fill_transmittance(grid: &SparseGrid, segments: &[Segment], options: &MarchOptions, out: &mut [f32]) {
+fn fill_transmittance(
+    grid: &SparseGrid,
+    segments: &[Segment],
+    options: &MarchOptions,
+    out: &mut [f32],
+) {
     if options.lanes == Lanes::Scalar || grid.sggx().is_some() {
         for (o, seg) in out.iter_mut().zip(segments) {
             *o = transmittance(grid, seg, options);
@@ -113,7 +138,12 @@ fn fill_transmittance(grid: &SparseGrid, segments: &[Segment], options: &MarchOp
 /// Free-flight samples of every segment (`us[i]` for `segments[i]`; missing `u` give `None`),
 /// over lanes and threads as [`transmittance_many`].
 #[must_use]
-pub fn sample_many(grid: &SparseGrid, segments: &[Segment], us: &[f32], options: &MarchOptions) -> Vec<Option<FreeFlight>> {
+pub fn sample_many(
+    grid: &SparseGrid,
+    segments: &[Segment],
+    us: &[f32],
+    options: &MarchOptions,
+) -> Vec<Option<FreeFlight>> {
     let count = segments.len().min(us.len());
     let mut out = vec![None; segments.len()];
     let (segments, us) = (&segments[..count], &us[..count]);
@@ -127,7 +157,13 @@ pub fn sample_many(grid: &SparseGrid, segments: &[Segment], us: &[f32], options:
     out
 }
 
-fn fill_samples(grid: &SparseGrid, segments: &[Segment], us: &[f32], options: &MarchOptions, out: &mut [Option<FreeFlight>]) {
+fn fill_samples(
+    grid: &SparseGrid,
+    segments: &[Segment],
+    us: &[f32],
+    options: &MarchOptions,
+    out: &mut [Option<FreeFlight>],
+) {
     if options.lanes == Lanes::Scalar || grid.sggx().is_some() {
         for ((o, seg), &u) in out.iter_mut().zip(segments).zip(us) {
             *o = sample(grid, seg, u, options);

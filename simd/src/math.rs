@@ -62,17 +62,9 @@ fn exp_reduce(x: f32x8) -> (i32x8, f32x8, f32x8) {
     let rh = r_hi - c;
     let rl = (r_hi - rh) - c;
     // h(r) = (e^r - 1 - r) / r^2 by its Taylor series; the first omitted term is below 2e-9.
-    let h = [
-        1.0 / 40320.0,
-        1.0 / 5040.0,
-        1.0 / 720.0,
-        1.0 / 120.0,
-        1.0 / 24.0,
-        1.0 / 6.0,
-        0.5_f32,
-    ]
-    .iter()
-    .fold(splat(0.0), |acc, &coef| acc.mul_add(rh, splat(coef)));
+    let h = [1.0 / 40320.0, 1.0 / 5040.0, 1.0 / 720.0, 1.0 / 120.0, 1.0 / 24.0, 1.0 / 6.0, 0.5_f32]
+        .iter()
+        .fold(splat(0.0), |acc, &coef| acc.mul_add(rh, splat(coef)));
     // e^(rh + rl) = 1 + rh + rh^2 h + rl (1 + rh) + O(rl^2, rl rh^2).
     let lo = (rh * rh).mul_add(h, rl.mul_add(rh, rl));
     (k, rh, lo)

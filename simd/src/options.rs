@@ -49,7 +49,13 @@ impl MarchOptions {
     /// Exact DDA, non-exponential, packets across the current pool.
     #[must_use]
     pub const fn exact() -> Self {
-        MarchOptions { mode: Mode::Exact, exponential: false, skip_empty: true, threads: Threads::Pool, lanes: Lanes::Packets }
+        MarchOptions {
+            mode: Mode::Exact,
+            exponential: false,
+            skip_empty: true,
+            threads: Threads::Pool,
+            lanes: Lanes::Packets,
+        }
     }
     /// Fixed-step trilinear marching with steps of `step` voxel lengths, non-exponential.
     #[must_use]

@@ -12,7 +12,9 @@ use crate::flight::{beer_threshold, to_flight, valid_u, FreeFlight, THRESHOLD_SL
 use crate::options::{MarchOptions, Mode};
 use crate::segment::Segment;
 use crate::tail::in_tail_of_both;
-use crate::traverse::{dda, endpoints, march, setup, with_view, Accumulate, Channel, Lane, View, WithView};
+use crate::traverse::{
+    dda, endpoints, march, setup, with_view, Accumulate, Channel, Lane, View, WithView,
+};
 use nonexp_grid::SparseGrid;
 
 /// Transmittance by runs of equal `gamma` (the fused telescoping update), one ray; runs past
@@ -210,7 +212,8 @@ impl<C: Counter> WithView for ScalarSample<'_, C> {
             drive(&v, self.seg, self.options, true, &mut acc, self.counter);
             acc.hit
         } else {
-            let mut acc = SampleRuns { runs: Runs::new(), u: self.u, threshold: f32::NAN, hit: None };
+            let mut acc =
+                SampleRuns { runs: Runs::new(), u: self.u, threshold: f32::NAN, hit: None };
             drive(&v, self.seg, self.options, true, &mut acc, self.counter);
             acc.hit
         };
@@ -218,13 +221,23 @@ impl<C: Counter> WithView for ScalarSample<'_, C> {
     }
 }
 
-
 /// Transmittance along `seg` through a grid without SGGX channels.
-pub(crate) fn transmittance<C: Counter>(grid: &SparseGrid, seg: &Segment, options: &MarchOptions, counter: &mut C) -> f32 {
+pub(crate) fn transmittance<C: Counter>(
+    grid: &SparseGrid,
+    seg: &Segment,
+    options: &MarchOptions,
+    counter: &mut C,
+) -> f32 {
     with_view(grid, !options.exponential, ScalarT { seg, options, counter })
 }
 
 /// Free-flight sampling along `seg` through a grid without SGGX channels.
-pub(crate) fn sample<C: Counter>(grid: &SparseGrid, seg: &Segment, u: f32, options: &MarchOptions, counter: &mut C) -> Option<FreeFlight> {
+pub(crate) fn sample<C: Counter>(
+    grid: &SparseGrid,
+    seg: &Segment,
+    u: f32,
+    options: &MarchOptions,
+    counter: &mut C,
+) -> Option<FreeFlight> {
     with_view(grid, !options.exponential, ScalarSample { seg, u, options, counter })
 }

@@ -21,11 +21,11 @@ use nonexp_core::sampling::sample_distance;
 use nonexp_core::step::step;
 use nonexp_core::Real;
 
-use nonexp_grid::{ChannelData, SparseGrid};
-use crate::segment::Segment;
 use crate::flight::{to_flight, valid_u, FreeFlight};
 use crate::options::{MarchOptions, Mode};
+use crate::segment::Segment;
 use crate::traverse::{for_each_crossing, samples, ModeMix, NO_SLOT};
+use nonexp_grid::{ChannelData, SparseGrid};
 
 /// The six SGGX channels of a grid, `xx, yy, zz, xy, xz, yz` ([`SparseGrid::sggx`]).
 pub type Channels<'g> = [&'g ChannelData; 6];
@@ -55,9 +55,14 @@ struct Piece {
     gamma: f32,
 }
 
-
 /// The pieces of `seg` in order; false if the segment or the step is invalid.
-fn pieces(grid: &SparseGrid, channels: &Channels<'_>, seg: &Segment, options: &MarchOptions, out: &mut Vec<Piece>) -> bool {
+fn pieces(
+    grid: &SparseGrid,
+    channels: &Channels<'_>,
+    seg: &Segment,
+    options: &MarchOptions,
+    out: &mut Vec<Piece>,
+) -> bool {
     if !seg.is_finite() {
         return false;
     }
@@ -99,7 +104,12 @@ fn pieces(grid: &SparseGrid, channels: &Channels<'_>, seg: &Segment, options: &M
                     }
                 }
                 if mix.sigma > 0.0 {
-                    out.push(Piece { start: s.start, length: s.length, sigma: mix.sigma, gamma: mix.gamma() });
+                    out.push(Piece {
+                        start: s.start,
+                        length: s.length,
+                        sigma: mix.sigma,
+                        gamma: mix.gamma(),
+                    });
                 }
             }
         }
@@ -110,7 +120,12 @@ fn pieces(grid: &SparseGrid, channels: &Channels<'_>, seg: &Segment, options: &M
 /// Transmittance along `seg` through a grid with SGGX `channels` (what
 /// [`crate::march::transmittance`] returns for such grids; same modes and invalid-input rules).
 #[must_use]
-pub fn transmittance(grid: &SparseGrid, channels: Channels<'_>, seg: &Segment, options: &MarchOptions) -> f32 {
+pub fn transmittance(
+    grid: &SparseGrid,
+    channels: Channels<'_>,
+    seg: &Segment,
+    options: &MarchOptions,
+) -> f32 {
     let mut ps = Vec::new();
     if !pieces(grid, &channels, seg, options, &mut ps) {
         return f32::NAN;
@@ -126,7 +141,13 @@ pub fn transmittance(grid: &SparseGrid, channels: Channels<'_>, seg: &Segment, o
 /// [`crate::march::sample`] returns for such grids): the distance at which the transmittance
 /// falls to `u`, solved analytically inside the piece where it happens.
 #[must_use]
-pub fn sample(grid: &SparseGrid, channels: Channels<'_>, seg: &Segment, u: f32, options: &MarchOptions) -> Option<FreeFlight> {
+pub fn sample(
+    grid: &SparseGrid,
+    channels: Channels<'_>,
+    seg: &Segment,
+    u: f32,
+    options: &MarchOptions,
+) -> Option<FreeFlight> {
     if !valid_u(u) {
         return None;
     }
@@ -146,7 +167,9 @@ pub fn sample(grid: &SparseGrid, channels: Channels<'_>, seg: &Segment, u: f32, 
             // The voxel of the piece: where its middle lies (clamped to the grid).
             let mid = p.start + 0.5 * p.length;
             let voxel: [f32; 3] = core::array::from_fn(|a| {
-                ((seg.start[a] + mid * w[a] - grid.origin()[a]) / grid.voxel_size()).floor().clamp(0.0, n - 1.0)
+                ((seg.start[a] + mid * w[a] - grid.origin()[a]) / grid.voxel_size())
+                    .floor()
+                    .clamp(0.0, n - 1.0)
             });
             return Some(to_flight(distance, voxel));
         }

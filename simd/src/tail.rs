@@ -52,7 +52,12 @@ mod tests {
 
     #[test]
     fn never_says_yes_above_the_kink_also_for_subnormal_modes() {
-        let mut gs: Vec<f32> = vec![f32::from_bits(1), f32::from_bits(7), f32::from_bits(0x0040_0000), f32::MIN_POSITIVE];
+        let mut gs: Vec<f32> = vec![
+            f32::from_bits(1),
+            f32::from_bits(7),
+            f32::from_bits(0x0040_0000),
+            f32::MIN_POSITIVE,
+        ];
         gs.extend([1e-30f32, 1e-3, 0.1, 0.5, 0.999_999_9, 1.0]);
         let mut checked = 0;
         for &g in &gs {
@@ -74,8 +79,12 @@ mod tests {
                     assert!(scalar, "t = {t:e}, g = {g:e}: not in the tail");
                 }
                 let lanes = in_tail(F32x8::splat_f32(t), F32x8::splat_f32(g)).to_array();
-                assert!(lanes.iter().all(|&l| l == scalar), "t = {t:e}, g = {g:e}: lanes {lanes:?}, scalar {scalar}");
-                let both = in_tail_of_both_x8(f32x8::splat(t), f32x8::splat(g), f32x8::splat(1.0)).to_bitmask();
+                assert!(
+                    lanes.iter().all(|&l| l == scalar),
+                    "t = {t:e}, g = {g:e}: lanes {lanes:?}, scalar {scalar}"
+                );
+                let both = in_tail_of_both_x8(f32x8::splat(t), f32x8::splat(g), f32x8::splat(1.0))
+                    .to_bitmask();
                 assert_eq!(both == 0xff, scalar && in_tail(t, 1.0f32), "t = {t:e}, g = {g:e}");
                 checked += 1;
             }
@@ -88,7 +97,10 @@ mod tests {
     fn the_plain_comparison_would_be_wrong_for_a_subnormal_mode() {
         let g = f32::from_bits(7);
         let plain_kink = g * TAIL_KINK as f32;
-        assert!(!below_kink(plain_kink, g), "the plain product {plain_kink:e} rounds above the kink");
+        assert!(
+            !below_kink(plain_kink, g),
+            "the plain product {plain_kink:e} rounds above the kink"
+        );
         assert!(!in_tail(plain_kink, g));
     }
 }

@@ -38,10 +38,10 @@ use core::ops::ControlFlow;
 
 use nonexp_core::Real;
 
-use crate::segment::Segment;
 use crate::counters::{Counter, NoCounter};
-use nonexp_grid::{Brick, ChannelData, SparseGrid, EMPTY_BRICK};
 use crate::lanes::F32x8;
+use crate::segment::Segment;
+use nonexp_grid::{Brick, ChannelData, SparseGrid, EMPTY_BRICK};
 
 /// Iteration bound of the DDA for resolution `n`: `3 (n + 1) + 9 (b + 1)` with `b = ceil(n/8)`.
 ///
@@ -185,7 +185,14 @@ pub(crate) struct RaySetup<L: Lane> {
 /// Transforms a world segment to index space and clips it to the box `[lo, hi)^3` (index
 /// units): `[0, n)` for the DDA, `[-1/2, n + 1/2)` for trilinear marching.
 #[inline(always)]
-pub(crate) fn setup<L: Lane>(origin: [f32; 3], voxel_size: f32, p0: [L; 3], p1: [L; 3], lo: L, hi: L) -> RaySetup<L> {
+pub(crate) fn setup<L: Lane>(
+    origin: [f32; 3],
+    voxel_size: f32,
+    p0: [L; 3],
+    p1: [L; 3],
+    lo: L,
+    hi: L,
+) -> RaySetup<L> {
     let (zero, one) = (L::splat(0.0), L::splat(1.0));
     let inf = L::splat(f64::INFINITY);
     let vs = L::splat(f64::from(voxel_size));
@@ -280,8 +287,11 @@ impl Channel for Values<'_> {
             crate::gather::f32s(self.0, slots, lanes)
         } else {
             // Slots past i32::MAX: lane by lane.
-            let (slots, on): ([u32; 8], [u32; 8]) = (wide::bytemuck::cast(slots), wide::bytemuck::cast(lanes));
-            wide::f32x8::new(core::array::from_fn(|l| if on[l] != 0 { self.at(slots[l]) } else { 0.0 }))
+            let (slots, on): ([u32; 8], [u32; 8]) =
+                (wide::bytemuck::cast(slots), wide::bytemuck::cast(lanes));
+            wide::f32x8::new(core::array::from_fn(
+                |l| if on[l] != 0 { self.at(slots[l]) } else { 0.0 },
+            ))
         }
     }
 }
@@ -350,10 +360,18 @@ pub(crate) fn with_view<W: WithView>(grid: &SparseGrid, read_gamma: bool, w: W) 
     }
     let gamma = if read_gamma { grid.gamma() } else { &ChannelData::Constant(1.0) };
     match (grid.sigma_t(), gamma) {
-        (ChannelData::Constant(s), ChannelData::Constant(g)) => w.run(view(grid, Uniform(*s), Uniform(*g))),
-        (ChannelData::Constant(s), ChannelData::PerVoxel(g)) => w.run(view(grid, Uniform(*s), Values(g))),
-        (ChannelData::PerVoxel(s), ChannelData::Constant(g)) => w.run(view(grid, Values(s), Uniform(*g))),
-        (ChannelData::PerVoxel(s), ChannelData::PerVoxel(g)) => w.run(view(grid, Values(s), Values(g))),
+        (ChannelData::Constant(s), ChannelData::Constant(g)) => {
+            w.run(view(grid, Uniform(*s), Uniform(*g)))
+        }
+        (ChannelData::Constant(s), ChannelData::PerVoxel(g)) => {
+            w.run(view(grid, Uniform(*s), Values(g)))
+        }
+        (ChannelData::PerVoxel(s), ChannelData::Constant(g)) => {
+            w.run(view(grid, Values(s), Uniform(*g)))
+        }
+        (ChannelData::PerVoxel(s), ChannelData::PerVoxel(g)) => {
+            w.run(view(grid, Values(s), Values(g)))
+        }
     }
 }
 
@@ -392,7 +410,9 @@ pub(crate) fn dda<S: Channel, G: Channel, A: Accumulate, C: Counter>(
     let nf = v.n as f32;
     let s_end = r.s1;
     let mut s = r.s0;
-    let seed = |s: f32, ax: usize, lo: f32, hi: f32| -> f32 { s.fma(r.dn[ax], r.a[ax]).floor().max(lo).min(hi) };
+    let seed = |s: f32, ax: usize, lo: f32, hi: f32| -> f32 {
+        s.fma(r.dn[ax], r.a[ax]).floor().max(lo).min(hi)
+    };
     let mut ijk = [0, 1, 2].map(|ax| seed(s, ax, 0.0, nf - 1.0) as i32);
     let mut id = v.brick_id(ijk[0] as u32 >> 3, ijk[1] as u32 >> 3, ijk[2] as u32 >> 3);
     let mut dim: i32 = 1;
@@ -459,14 +479,18 @@ pub(crate) fn dda<S: Channel, G: Channel, A: Accumulate, C: Counter>(
 /// `gamma` is the sigma-weighted mean of the corners (1 where `sigma_t` is 0). Also returns the
 /// number of occupied corners read. Corner order and rounding are those of the packet path.
 #[inline(always)]
-pub(crate) fn trilinear<S: Channel, G: Channel>(v: &View<'_, S, G>, x: [f32; 3]) -> (f32, f32, u32) {
+pub(crate) fn trilinear<S: Channel, G: Channel>(
+    v: &View<'_, S, G>,
+    x: [f32; 3],
+) -> (f32, f32, u32) {
     let stencil = Stencil::at(x);
     let b = stencil.base.map(|c| c as i32);
     let (mut mix, mut reads) = (ModeMix::new(), 0u32);
     for dz in 0..2usize {
         for dy in 0..2usize {
             for dx in 0..2usize {
-                if let Some((s, g)) = v.voxel(b[0] + dx as i32, b[1] + dy as i32, b[2] + dz as i32) {
+                if let Some((s, g)) = v.voxel(b[0] + dx as i32, b[1] + dy as i32, b[2] + dz as i32)
+                {
                     mix.add(stencil.weight(dx, dy, dz) * s, g);
                     reads += 1;
                 }
@@ -514,7 +538,8 @@ pub(crate) fn march<S: Channel, G: Channel, A: Accumulate, C: Counter>(
             let cell = x.map(|c| (c * 0.125).floor().max(-1.0).min(nbf));
             if !v.grid.interpolation_support(cell[0] as i32, cell[1] as i32, cell[2] as i32) {
                 counter.brick_steps(1);
-                let exit = [0, 1, 2].map(|ax| ((cell[ax] + r.posf[ax]) * 8.0 - r.ac[ax]) * r.ic[ax]);
+                let exit =
+                    [0, 1, 2].map(|ax| ((cell[ax] + r.posf[ax]) * 8.0 - r.ac[ax]) * r.ic[ax]);
                 let s_exit = exit[0].min(exit[1]).min(exit[2]);
                 // The first sample at or after the cell exit is ceil(.. - 1/2); step back one
                 // so that rounding can never skip a sample beyond it.
@@ -603,7 +628,11 @@ impl std::error::Error for InvalidSegment {}
 ///
 /// # Errors
 /// [`InvalidSegment`] for non-finite endpoints (nothing is visited).
-pub fn for_each_crossing(grid: &SparseGrid, seg: &Segment, visit: impl FnMut(Crossing) -> ControlFlow<()>) -> Result<(), InvalidSegment> {
+pub fn for_each_crossing(
+    grid: &SparseGrid,
+    seg: &Segment,
+    visit: impl FnMut(Crossing) -> ControlFlow<()>,
+) -> Result<(), InvalidSegment> {
     struct Visit<'a, F> {
         seg: &'a Segment,
         visit: F,
@@ -617,7 +646,9 @@ pub fn for_each_crossing(grid: &SparseGrid, seg: &Segment, visit: impl FnMut(Cro
         fn piece(&mut self, _sigma: f32, _gamma: f32, s: f32, ds: f32, voxel: [f32; 3]) -> bool {
             let voxel = voxel.map(|c| c as u32);
             match self.grid.slot(voxel[0], voxel[1], voxel[2]) {
-                Some(slot) => (self.visit)(Crossing { voxel, slot, entry: s, length: ds }).is_break(),
+                Some(slot) => {
+                    (self.visit)(Crossing { voxel, slot, entry: s, length: ds }).is_break()
+                }
                 None => false,
             }
         }
@@ -641,7 +672,11 @@ pub fn for_each_crossing(grid: &SparseGrid, seg: &Segment, visit: impl FnMut(Cro
 ///
 /// # Errors
 /// [`InvalidSegment`] for non-finite endpoints (nothing is appended).
-pub fn crossings(grid: &SparseGrid, seg: &Segment, out: &mut Vec<Crossing>) -> Result<(), InvalidSegment> {
+pub fn crossings(
+    grid: &SparseGrid,
+    seg: &Segment,
+    out: &mut Vec<Crossing>,
+) -> Result<(), InvalidSegment> {
     for_each_crossing(grid, seg, |c| {
         out.push(c);
         ControlFlow::Continue(())
@@ -673,7 +708,12 @@ pub const NO_SLOT: u32 = u32::MAX;
 /// # Errors
 /// [`InvalidSegment`] for non-finite endpoints, a step that is not positive, or one that would
 /// need more than [`MAX_SAMPLES`] samples.
-pub fn samples(grid: &SparseGrid, seg: &Segment, step: f32, out: &mut Vec<Sample>) -> Result<(), InvalidSegment> {
+pub fn samples(
+    grid: &SparseGrid,
+    seg: &Segment,
+    step: f32,
+    out: &mut Vec<Sample>,
+) -> Result<(), InvalidSegment> {
     struct Collect<'a, 'g> {
         grid: &'g SparseGrid,
         out: &'a mut Vec<Sample>,

@@ -60,12 +60,7 @@ fn eval_batches<const N: usize>(case: &Case<N>, inputs: &[[f32; N]]) -> Vec<f32>
     let mut out = Vec::with_capacity(inputs.len());
     for chunk in inputs.chunks(8) {
         let mut args = [[0.0_f32; 8]; N];
-        for (lane, x) in chunk
-            .iter()
-            .chain(std::iter::repeat(&chunk[0]))
-            .take(8)
-            .enumerate()
-        {
+        for (lane, x) in chunk.iter().chain(std::iter::repeat(&chunk[0])).take(8).enumerate() {
             for j in 0..N {
                 args[j][lane] = x[j];
             }
@@ -92,39 +87,33 @@ fn run<const N: usize>(case: &Case<N>, inputs: &[[f32; N]]) -> Report {
         );
     }
 
-    let mut rep = Report {
-        total: inputs.len(),
-        ..Report::default()
-    };
+    let mut rep = Report { total: inputs.len(), ..Report::default() };
     for (x, &got) in inputs.iter().zip(&in_order) {
         let want64 = (case.scalar64)(x.map(f64::from));
         let want32 = (case.scalar32)(*x);
         let label = (case.regime)(*x);
         if got.is_nan() != want64.is_nan() || got.is_nan() != want32.is_nan() {
             if rep.nan_mismatch.len() < 10 {
-                rep.nan_mismatch.push(format!(
-                    "({}) lanes {got:e}, f32 {want32:e}, f64 {want64:e}",
-                    show(x)
-                ));
+                rep.nan_mismatch
+                    .push(format!("({}) lanes {got:e}, f32 {want32:e}, f64 {want64:e}", show(x)));
             }
             continue;
         }
         let (err, err32) = match case.unit {
             Some(unit) if got.is_finite() && want64.is_finite() => {
                 let u = unit(*x, want64);
-                (
-                    (f64::from(got) - want64).abs() / u,
-                    (got - want32).abs() as f64 / u,
-                )
+                ((f64::from(got) - want64).abs() / u, (got - want32).abs() as f64 / u)
             }
             _ => (ulp_err(got, want64), ulp_dist(got, want32) as f64),
         };
-        rep.vs_f64.entry(label).or_default().record(err, || {
-            format!("({}) lanes {got:e}, f64 {want64:e}", show(x))
-        });
-        rep.vs_f32.entry(label).or_default().record(err32, || {
-            format!("({}) lanes {got:e}, f32 {want32:e}", show(x))
-        });
+        rep.vs_f64
+            .entry(label)
+            .or_default()
+            .record(err, || format!("({}) lanes {got:e}, f64 {want64:e}", show(x)));
+        rep.vs_f32
+            .entry(label)
+            .or_default()
+            .record(err32, || format!("({}) lanes {got:e}, f32 {want32:e}", show(x)));
         if got.is_finite() && want64.is_finite() {
             rep.max_abs.record((f64::from(got) - want64).abs(), || {
                 format!("({}) lanes {got:e}, f64 {want64:e}", show(x))
@@ -139,12 +128,7 @@ fn run<const N: usize>(case: &Case<N>, inputs: &[[f32; N]]) -> Report {
 fn check<const N: usize>(case: &Case<N>, inputs: &[[f32; N]], tol64: f64, tol32: f64) -> Report {
     let rep = run(case, inputs);
     let unit = if case.unit.is_some() { "units" } else { "ulp" };
-    println!(
-        "== {} ({} inputs, {} batches of 8)",
-        case.name,
-        rep.total,
-        rep.total.div_ceil(8)
-    );
+    println!("== {} ({} inputs, {} batches of 8)", case.name, rep.total, rep.total.div_ceil(8));
     for (label, w) in &rep.vs_f64 {
         let w32 = &rep.vs_f32[label];
         println!(
@@ -155,38 +139,22 @@ fn check<const N: usize>(case: &Case<N>, inputs: &[[f32; N]], tol64: f64, tol32:
     let (m64, at64) = rep.max_vs_f64();
     let (m32, at32) = rep.max_vs_f32();
     println!("   overall: {m64:.3} {unit} vs f64 (tolerance {tol64}), {m32:.3} vs f32 (tolerance {tol32})");
-    println!(
-        "   largest absolute error vs f64: {:e} at {}",
-        rep.max_abs.max, rep.max_abs.at
-    );
+    println!("   largest absolute error vs f64: {:e} at {}", rep.max_abs.max, rep.max_abs.at);
     assert!(
         rep.nan_mismatch.is_empty(),
         "{}: NaN-ness differs: {:#?}",
         case.name,
         rep.nan_mismatch
     );
-    assert!(
-        m64 <= tol64,
-        "{}: {m64} {unit} vs f64 > {tol64} at {at64}",
-        case.name
-    );
-    assert!(
-        m32 <= tol32,
-        "{}: {m32} {unit} vs f32 > {tol32} at {at32}",
-        case.name
-    );
+    assert!(m64 <= tol64, "{}: {m64} {unit} vs f64 > {tol64} at {at64}", case.name);
+    assert!(m32 <= tol32, "{}: {m32} {unit} vs f32 > {tol32} at {at32}", case.name);
     rep
 }
 
 /// A tighter bound for one regime of a report.
 fn check_regime(rep: &Report, name: &str, regime: &str, tol64: f64) {
     let w = &rep.vs_f64[regime];
-    assert!(
-        w.max <= tol64,
-        "{name} [{regime}]: {} > {tol64} at {}",
-        w.max,
-        w.at
-    );
+    assert!(w.max <= tol64, "{name} [{regime}]: {} > {tol64} at {}", w.max, w.at);
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -215,16 +183,7 @@ fn gammas() -> Vec<f32> {
         1.0,
     ];
     g.extend((1..32).map(|i| i as f32 / 32.0));
-    g.extend([
-        -1e-38,
-        -1e-7,
-        -1.0,
-        next_up(1.0),
-        2.0,
-        f32::INFINITY,
-        f32::NEG_INFINITY,
-        f32::NAN,
-    ]);
+    g.extend([-1e-38, -1e-7, -1.0, next_up(1.0), 2.0, f32::INFINITY, f32::NEG_INFINITY, f32::NAN]);
     g
 }
 
@@ -304,9 +263,7 @@ fn random_transmittance(rng: &mut Rng) -> f32 {
 const RANDOM: usize = 200_000;
 
 fn product(a: &[f32], b: &[f32]) -> Vec<[f32; 2]> {
-    a.iter()
-        .flat_map(|&x| b.iter().map(move |&y| [x, y]))
-        .collect()
+    a.iter().flat_map(|&x| b.iter().map(move |&y| [x, y])).collect()
 }
 
 fn in_unit(x: f32) -> bool {
@@ -317,17 +274,8 @@ fn in_unit(x: f32) -> bool {
 
 #[test]
 fn transmittance_on_lanes() {
-    let mut taus: Vec<f32> = vec![
-        0.0,
-        -0.0,
-        1e-45,
-        1e-40,
-        1e-30,
-        1e-10,
-        2f32.powi(-24),
-        1e-6,
-        1e-4,
-    ];
+    let mut taus: Vec<f32> =
+        vec![0.0, -0.0, 1e-45, 1e-40, 1e-30, 1e-10, 2f32.powi(-24), 1e-6, 1e-4];
     taus.extend((0..=1024).map(|i| i as f32 / 256.0));
     taus.extend((-32..=32).map(|k| nudge(2.0, k)));
     taus.extend((-60..=20).map(|e| 10f64.powf(f64::from(e) / 8.0) as f32));
@@ -335,23 +283,13 @@ fn transmittance_on_lanes() {
         50.0, 80.0, 87.0, 88.0, 88.7, 89.0, 100.0, 103.0, 103.9, 104.0, 110.0, 150.0, 1e4, 1e10,
         3e38,
     ]);
-    taus.extend([
-        f32::INFINITY,
-        -1e-45,
-        -1e-7,
-        -1.0,
-        f32::NEG_INFINITY,
-        f32::NAN,
-    ]);
+    taus.extend([f32::INFINITY, -1e-45, -1e-7, -1.0, f32::NEG_INFINITY, f32::NAN]);
     let mut inputs = product(&taus, &gammas());
     let mut rng = Rng(1);
     inputs.extend((0..RANDOM).map(|_| [(rng.uniform() * 6.0) as f32, random_gamma(&mut rng)]));
-    inputs.extend((0..RANDOM / 4).map(|_| {
-        [
-            (rng.log_uniform(60.0) * 100.0) as f32,
-            random_gamma(&mut rng),
-        ]
-    }));
+    inputs.extend(
+        (0..RANDOM / 4).map(|_| [(rng.log_uniform(60.0) * 100.0) as f32, random_gamma(&mut rng)]),
+    );
     let case = Case {
         name: "kernel::transmittance",
         lanes: &|[t, g]| transmittance_x8(t, g),
@@ -377,10 +315,7 @@ fn optical_depth_on_lanes() {
     // Around the kink of random modes.
     inputs.extend((0..RANDOM / 4).map(|_| {
         let g = random_gamma(&mut rng);
-        [
-            (f64::from(g) * E_M2 * (1.0 + (rng.uniform() - 0.5) * 1e-3)) as f32,
-            g,
-        ]
+        [(f64::from(g) * E_M2 * (1.0 + (rng.uniform() - 0.5) * 1e-3)) as f32, g]
     }));
     let case = Case {
         name: "inverse::optical_depth",
@@ -405,17 +340,8 @@ fn optical_depth_on_lanes() {
 #[test]
 fn lambert_w0_on_lanes() {
     let x0 = -0.367_879_45_f32; // the f32 nearest -1/e (just below it)
-    let mut xs: Vec<f32> = vec![
-        x0,
-        next_down(x0),
-        -0.4,
-        -1.0,
-        f32::NEG_INFINITY,
-        f32::NAN,
-        0.0,
-        -0.0,
-        f32::INFINITY,
-    ];
+    let mut xs: Vec<f32> =
+        vec![x0, next_down(x0), -0.4, -1.0, f32::NEG_INFINITY, f32::NAN, 0.0, -0.0, f32::INFINITY];
     xs.extend((1..=2000).map(|k| nudge(x0, k)));
     xs.extend(
         (0..=120).map(|e| (-1.0 / std::f64::consts::E + 10f64.powf(-f64::from(e) / 15.0)) as f32),
@@ -425,15 +351,7 @@ fn lambert_w0_on_lanes() {
     xs.extend((-94..=2560).map(|i| i as f32 / 256.0));
     xs.extend((-360..=308).map(|e| 10f64.powf(f64::from(e) / 8.0) as f32));
     xs.extend((-360..=-8).map(|e| -(10f64.powf(f64::from(e) / 8.0) as f32)));
-    xs.extend([
-        1e-45,
-        -1e-45,
-        f32::MIN_POSITIVE,
-        -f32::MIN_POSITIVE,
-        f32::MAX,
-        1e30,
-        1e38,
-    ]);
+    xs.extend([1e-45, -1e-45, f32::MIN_POSITIVE, -f32::MIN_POSITIVE, f32::MAX, 1e30, 1e38]);
     let mut rng = Rng(4);
     xs.extend((0..RANDOM).map(|_| match rng.next_u64() % 3 {
         0 => (-1.0 / std::f64::consts::E + rng.log_uniform(40.0) * 0.6) as f32,
@@ -530,16 +448,8 @@ fn step_inputs() -> Vec<[f32; 3]> {
     }
     let mut rng = Rng(3);
     inputs.extend((0..RANDOM).map(|_| {
-        let s = if rng.next_u64() % 2 == 0 {
-            rng.uniform() * 4.0
-        } else {
-            rng.log_uniform(30.0)
-        };
-        [
-            random_transmittance(&mut rng),
-            s as f32,
-            random_gamma(&mut rng),
-        ]
+        let s = if rng.next_u64() % 2 == 0 { rng.uniform() * 4.0 } else { rng.log_uniform(30.0) };
+        [random_transmittance(&mut rng), s as f32, random_gamma(&mut rng)]
     }));
     inputs
 }
@@ -593,11 +503,7 @@ fn mixed_regimes_in_one_call() {
     let tau = optical_depth_x8(y, g);
     assert_eq!(&tau[..4], &[0.0, 1.5, 2.0, f32::INFINITY]);
     assert!(tau[7].is_nan());
-    close(
-        tau,
-        std::array::from_fn(|i| inverse::optical_depth(y[i], g[i])),
-        3,
-    );
+    close(tau, std::array::from_fn(|i| inverse::optical_depth(y[i], g[i])), 3);
     let g_bad = [nan, -0.1, 1.1, f32::INFINITY, 0.5, 0.5, 0.5, 0.5];
     let y_bad = [0.5, 0.5, 0.5, 0.5, nan, -1e-30, f32::INFINITY, 0.5];
     let tau_bad = optical_depth_x8(y_bad, g_bad);
@@ -607,12 +513,7 @@ fn mixed_regimes_in_one_call() {
     // The kernel at each of those depths gives y back, to a few ulp.
     let back = transmittance_x8(tau, g);
     for i in 0..7 {
-        assert!(
-            ulp_dist(back[i], y[i]) <= 4,
-            "lane {i}: f(f^-1({:e})) = {:e}",
-            y[i],
-            back[i]
-        );
+        assert!(ulp_dist(back[i], y[i]) <= 4, "lane {i}: f(f^-1({:e})) = {:e}", y[i], back[i]);
     }
     let t = transmittance_x8(
         [0.0, 2.0, 2.0, f32::INFINITY, 1.0, -1.0, nan, 1.0],
@@ -630,25 +531,12 @@ fn mixed_regimes_in_one_call() {
     assert_eq!(out[1], 0.5);
     assert_eq!(out[2], 0.0);
     assert!(out[7].is_nan());
-    close(
-        out,
-        std::array::from_fn(|i| step::step(tt[i], s[i], gg[i])),
-        3,
-    );
+    close(out, std::array::from_fn(|i| step::step(tt[i], s[i], gg[i])), 3);
     for i in 0..7 {
         assert!(out[i] <= tt[i], "lane {i}: step added light");
     }
 
-    let w = lambert_w0_x8([
-        -0.367_879_45,
-        -0.3,
-        -0.1,
-        0.0,
-        -0.0,
-        1.0,
-        f32::INFINITY,
-        -0.4,
-    ]);
+    let w = lambert_w0_x8([-0.367_879_45, -0.3, -0.1, 0.0, -0.0, 1.0, f32::INFINITY, -0.4]);
     assert_eq!(w[0], -1.0);
     assert_eq!(w[3].to_bits(), 0.0_f32.to_bits());
     assert_eq!(w[4].to_bits(), (-0.0_f32).to_bits());
@@ -658,16 +546,7 @@ fn mixed_regimes_in_one_call() {
         w,
         std::array::from_fn(|i| {
             lambert_w::lambert_w0(
-                [
-                    -0.367_879_45,
-                    -0.3,
-                    -0.1,
-                    0.0,
-                    -0.0,
-                    1.0,
-                    f32::INFINITY,
-                    -0.4,
-                ][i],
+                [-0.367_879_45, -0.3, -0.1, 0.0, -0.0, 1.0, f32::INFINITY, -0.4][i],
             )
         }),
         7,
@@ -686,10 +565,7 @@ fn other_generic_functions_on_lanes() {
     let (ya, ga) = (y.to_array(), g.to_array());
     for i in 0..8 {
         let s = inverse::optical_depth_with_derivatives(ya[i], ga[i]);
-        for (lane, scalar) in [
-            (d.d_y.to_array()[i], s.d_y),
-            (d.d_gamma.to_array()[i], s.d_gamma),
-        ] {
+        for (lane, scalar) in [(d.d_y.to_array()[i], s.d_y), (d.d_gamma.to_array()[i], s.d_gamma)] {
             assert!(
                 lane == scalar
                     || (lane.is_nan() && scalar.is_nan())
@@ -703,22 +579,14 @@ fn other_generic_functions_on_lanes() {
     let sa = s.to_array();
     for i in 0..8 {
         let want = lambert_w::wright_omega(f64::from(sa[i]));
-        assert!(
-            ulp_err(om[i], want) <= 4.0,
-            "omega({:e}) = {:e}, want {want:e}",
-            sa[i],
-            om[i]
-        );
+        assert!(ulp_err(om[i], want) <= 4.0, "omega({:e}) = {:e}, want {want:e}", sa[i], om[i]);
     }
     let mut run = step::ModeRun::new(F32x8::from([0.9; 8]), g);
     for sigma_dt in [0.1, 0.25, 0.05] {
         run.add(F32x8::from([sigma_dt; 8]));
     }
-    let voxel_by_voxel = step_x8(
-        step_x8(step_x8([0.9; 8], [0.1; 8], ga), [0.25; 8], ga),
-        [0.05; 8],
-        ga,
-    );
+    let voxel_by_voxel =
+        step_x8(step_x8(step_x8([0.9; 8], [0.1; 8], ga), [0.25; 8], ga), [0.05; 8], ga);
     let telescoped = run.transmittance().to_array();
     for i in 0..8 {
         assert!(
@@ -743,11 +611,19 @@ fn pair_steps_equal_eight_lane_steps_bitwise() {
     let col = |chunk: &[[f32; 3]], k: usize| F32x8::from(std::array::from_fn(|l| chunk[l][k]));
     let mut compared = 0;
     for (a, b) in inputs.chunks_exact(8).zip(shuffled.chunks_exact(8)) {
-        let pair = step::step(F32x8x2(col(a, 0), col(b, 0)), F32x8x2(col(a, 1), col(b, 1)), F32x8x2(col(a, 2), col(b, 2)));
+        let pair = step::step(
+            F32x8x2(col(a, 0), col(b, 0)),
+            F32x8x2(col(a, 1), col(b, 1)),
+            F32x8x2(col(a, 2), col(b, 2)),
+        );
         for (half, chunk) in [(pair.0, a), (pair.1, b)] {
             let alone = step::step(col(chunk, 0), col(chunk, 1), col(chunk, 2));
-            for ((got, want), input) in half.to_array().into_iter().zip(alone.to_array()).zip(chunk) {
-                assert!(got.to_bits() == want.to_bits(), "step{input:?}: pair {got} vs eight lanes {want}");
+            for ((got, want), input) in half.to_array().into_iter().zip(alone.to_array()).zip(chunk)
+            {
+                assert!(
+                    got.to_bits() == want.to_bits(),
+                    "step{input:?}: pair {got} vs eight lanes {want}"
+                );
                 compared += 1;
             }
         }

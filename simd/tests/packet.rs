@@ -2,17 +2,20 @@
 //! segments, every mode, free-flight sampling, partial packets, and the rayon/serial drivers.
 #![allow(clippy::unwrap_used, clippy::panic, clippy::expect_used)]
 
-use nonexp_simd::counters::{NoCounter, Counts, LaneCounts};
-use nonexp_simd::Segment;
-use nonexp_grid::{GridBuilder, SparseGrid};
-use nonexp_simd::march::{MarchOptions, sample, sample_counted, sample_many, transmittance, transmittance_counted, transmittance_many};
-use nonexp_simd::packet::{sample_packet, transmittance_packet};
+use nonexp_core::rng::SplitMix64;
 use nonexp_grid::fixtures::random_grid;
-use nonexp_simd::fixtures::random_segments;
 use nonexp_grid::fixtures::shell;
 use nonexp_grid::fixtures::shell_exponential;
+use nonexp_grid::{GridBuilder, SparseGrid};
 use nonexp_simd::camera::Camera;
-use nonexp_core::rng::SplitMix64;
+use nonexp_simd::counters::{Counts, LaneCounts, NoCounter};
+use nonexp_simd::fixtures::random_segments;
+use nonexp_simd::march::{
+    sample, sample_counted, sample_many, transmittance, transmittance_counted, transmittance_many,
+    MarchOptions,
+};
+use nonexp_simd::packet::{sample_packet, transmittance_packet};
+use nonexp_simd::Segment;
 
 /// Lane vs scalar tolerance on T. Both paths visit the same voxels with bitwise the same
 /// pieces and depths; they differ only in the step: the scalar f32 API works in f64 and
@@ -37,7 +40,11 @@ fn cases() -> Vec<(&'static str, SparseGrid, Vec<Segment>)> {
         ("shell64 exp-only camera", shell_exponential(64), cam),
         ("random24 random (incoherent)", random_grid(24, 0.4, 7), random_segments(4000, 5)),
         ("shell64 random (incoherent)", shell(64), random_segments(4000, 6)),
-        ("random13 placed random", random_grid(13, 0.5, 3).with_placement([0.1, -0.2, 0.05], 0.09).unwrap(), random_segments(3000, 7)),
+        (
+            "random13 placed random",
+            random_grid(13, 0.5, 3).with_placement([0.1, -0.2, 0.05], 0.09).unwrap(),
+            random_segments(3000, 7),
+        ),
     ]
 }
 
@@ -51,7 +58,11 @@ fn packets_match_scalar_lane_by_lane() {
                 for (lane, seg) in chunk.iter().enumerate() {
                     let want = transmittance(&grid, seg, &options);
                     let err = (t[lane] - want).abs();
-                    assert!(err <= LANE_TOL, "{name} {options:?} {seg:?}: lane {} vs scalar {want}", t[lane]);
+                    assert!(
+                        err <= LANE_TOL,
+                        "{name} {options:?} {seg:?}: lane {} vs scalar {want}",
+                        t[lane]
+                    );
                     worst = worst.max(err);
                 }
             }
@@ -64,7 +75,11 @@ fn packets_match_scalar_lane_by_lane() {
 fn packet_counts_equal_scalar_counts_per_lane() {
     // Same voxels visited, same payload read, lane by lane (a stronger check than T).
     for (name, grid, segs) in cases() {
-        for options in [MarchOptions::exact(), MarchOptions::exact().exponential(), MarchOptions::fixed_step(0.7)] {
+        for options in [
+            MarchOptions::exact(),
+            MarchOptions::exact().exponential(),
+            MarchOptions::fixed_step(0.7),
+        ] {
             for chunk in segs.chunks(8).step_by(3) {
                 let mut lanes = LaneCounts::default();
                 let _ = transmittance_packet(&grid, chunk, &options, &mut lanes);
@@ -81,7 +96,11 @@ fn packet_counts_equal_scalar_counts_per_lane() {
 #[test]
 fn packet_sampling_matches_scalar_lane_by_lane() {
     for (name, grid, segs) in cases() {
-        for options in [MarchOptions::exact(), MarchOptions::exact().exponential(), MarchOptions::fixed_step(0.5)] {
+        for options in [
+            MarchOptions::exact(),
+            MarchOptions::exact().exponential(),
+            MarchOptions::fixed_step(0.5),
+        ] {
             let mut rng = SplitMix64::new(9);
             let us: Vec<f32> = (0..segs.len()).map(|_| rng.uniform(0.01, 0.99) as f32).collect();
             let (mut worst, mut events) = (0.0f32, 0);
@@ -92,15 +111,24 @@ fn packet_sampling_matches_scalar_lane_by_lane() {
                     match (got[lane], want) {
                         (Some(g), Some(w)) => {
                             events += 1;
-                            assert_eq!(g.voxel, w.voxel, "{name} {options:?} {seg:?} u={}", u[lane]);
+                            assert_eq!(
+                                g.voxel, w.voxel,
+                                "{name} {options:?} {seg:?} u={}",
+                                u[lane]
+                            );
                             worst = worst.max((g.distance - w.distance).abs());
                         }
                         (None, None) => {}
-                        (g, w) => panic!("{name} {options:?} {seg:?} u={}: lane {g:?} vs scalar {w:?}", u[lane]),
+                        (g, w) => panic!(
+                            "{name} {options:?} {seg:?} u={}: lane {g:?} vs scalar {w:?}",
+                            u[lane]
+                        ),
                     }
                 }
             }
-            println!("{name} {options:?}: {events} events, max |distance lane - scalar| = {worst:.2e}");
+            println!(
+                "{name} {options:?}: {events} events, max |distance lane - scalar| = {worst:.2e}"
+            );
             // Distances are differences of f32 depths divided by sigma: a few ulp of the segment
             // length (<= 4 world units here); measured 1.7e-5 worst (fixed steps, sigma 0.1).
             // segment length (<= 4 world units here).
@@ -119,14 +147,19 @@ fn partial_packets_leave_padding_lanes_inert() {
             let t = transmittance_packet(&grid, &segs[..live], &options, &mut NoCounter);
             for lane in 0..8 {
                 if lane < live {
-                    assert!((t[lane] - transmittance(&grid, &segs[lane], &options)).abs() <= LANE_TOL);
+                    assert!(
+                        (t[lane] - transmittance(&grid, &segs[lane], &options)).abs() <= LANE_TOL
+                    );
                 } else {
                     assert_eq!(t[lane], 1.0, "padding lane {lane} of {live}");
                 }
             }
             let mut lanes = LaneCounts::default();
             let _ = transmittance_packet(&grid, &segs[..live], &options, &mut lanes);
-            assert!(lanes.0[live..].iter().all(|c| *c == Counts::default()), "padding lanes counted");
+            assert!(
+                lanes.0[live..].iter().all(|c| *c == Counts::default()),
+                "padding lanes counted"
+            );
             let us = vec![0.3f32; live];
             let f = sample_packet(&grid, &segs[..live], &us, &options, &mut NoCounter);
             assert!(f[live..].iter().all(Option::is_none));
@@ -146,7 +179,10 @@ fn partial_packets_leave_padding_lanes_inert() {
     let t = transmittance_packet(&grid, &mixed, &MarchOptions::exact(), &mut NoCounter);
     for (lane, seg) in mixed.iter().enumerate() {
         let want = transmittance(&grid, seg, &MarchOptions::exact());
-        assert!(want.is_nan() == t[lane].is_nan() && (want.is_nan() || (want - t[lane]).abs() <= LANE_TOL));
+        assert!(
+            want.is_nan() == t[lane].is_nan()
+                && (want.is_nan() || (want - t[lane]).abs() <= LANE_TOL)
+        );
     }
 }
 
@@ -168,13 +204,21 @@ fn many_drivers_agree() {
     }
     let uniform = b.build();
     for g in [&grid, &uniform] {
-        for options in [MarchOptions::exact(), MarchOptions::exact().exponential(), MarchOptions::fixed_step(0.8)] {
+        for options in [
+            MarchOptions::exact(),
+            MarchOptions::exact().exponential(),
+            MarchOptions::fixed_step(0.8),
+        ] {
             let stream = transmittance_many(g, &segs, &options.one_thread());
             for (i, chunk) in segs.chunks(8).enumerate() {
                 let t = transmittance_packet(g, chunk, &options, &mut NoCounter);
                 for (lane, seg) in chunk.iter().enumerate() {
                     let got = stream[8 * i + lane];
-                    assert!(got.to_bits() == t[lane].to_bits(), "{options:?} {seg:?}: stream {got} vs packet {}", t[lane]);
+                    assert!(
+                        got.to_bits() == t[lane].to_bits(),
+                        "{options:?} {seg:?}: stream {got} vs packet {}",
+                        t[lane]
+                    );
                 }
             }
         }
@@ -185,6 +229,10 @@ fn many_drivers_agree() {
     assert!(t[17].is_nan() && !t[16].is_nan() && !t[18].is_nan());
     assert_eq!(serial, parallel);
     assert_eq!(serial, pooled);
-    let us: Vec<f32> = (0..segs.len()).map(|i| (i as f32 * 0.618_034).fract().clamp(0.01, 0.99)).collect();
-    assert_eq!(sample_many(&grid, &segs, &us, &options), sample_many(&grid, &segs, &us, &options.one_thread()));
+    let us: Vec<f32> =
+        (0..segs.len()).map(|i| (i as f32 * 0.618_034).fract().clamp(0.01, 0.99)).collect();
+    assert_eq!(
+        sample_many(&grid, &segs, &us, &options),
+        sample_many(&grid, &segs, &us, &options.one_thread())
+    );
 }

@@ -5,12 +5,12 @@
 #![allow(clippy::unwrap_used, clippy::panic, clippy::expect_used)]
 
 use nonexp_core::kernel::transmittance as kernel;
-use nonexp_simd::Segment;
-use nonexp_grid::{SparseGrid, SGGX_CHANNELS};
-use nonexp_simd::march::{MarchOptions, sample, sample_many, transmittance, transmittance_many};
-use nonexp_grid::fixtures::random_grid;
 use nonexp_core::rng::SplitMix64;
+use nonexp_grid::fixtures::random_grid;
+use nonexp_grid::{SparseGrid, SGGX_CHANNELS};
+use nonexp_simd::march::{sample, sample_many, transmittance, transmittance_many, MarchOptions};
 use nonexp_simd::sggx::projected_area;
+use nonexp_simd::Segment;
 
 fn with_matrix(mut grid: SparseGrid, m: [f32; 6]) -> SparseGrid {
     let occ = grid.occupied_voxels() as usize;
@@ -22,7 +22,9 @@ fn with_matrix(mut grid: SparseGrid, m: [f32; 6]) -> SparseGrid {
 
 fn segments(n: usize, lo: f64, hi: f64, seed: u64) -> Vec<Segment> {
     let mut r = SplitMix64::new(seed);
-    (0..n).map(|_| Segment::from(core::array::from_fn::<f32, 6, _>(|_| r.uniform(lo, hi) as f32))).collect()
+    (0..n)
+        .map(|_| Segment::from(core::array::from_fn::<f32, 6, _>(|_| r.uniform(lo, hi) as f32)))
+        .collect()
 }
 
 fn all_options() -> Vec<MarchOptions> {
@@ -49,7 +51,12 @@ fn projected_area_is_the_norm_of_the_flake_projection() {
         // 1e-8) amplifies that, so compare squares.
         let a = projected_area(flat, w);
         assert!((a * a - want * want).abs() < 1e-6, "{w:?}: {a} vs {want}");
-        assert!((projected_area([1.0 / 3.0, 1.0 / 3.0, 1.0 / 3.0, 0.0, 0.0, 0.0], w) - 3f32.sqrt().recip()).abs() < 1e-6);
+        assert!(
+            (projected_area([1.0 / 3.0, 1.0 / 3.0, 1.0 / 3.0, 0.0, 0.0, 0.0], w)
+                - 3f32.sqrt().recip())
+            .abs()
+                < 1e-6
+        );
     }
     assert_eq!(projected_area([0.25, 4.0, 9.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0]), 2.0);
 }
@@ -90,7 +97,10 @@ fn a_flat_matrix_scales_by_the_normal_component() {
     let (sigma, g) = (3.0f32, 0.3f32);
     let dense = vec![sigma; (n * n * n) as usize];
     let gammas = vec![g; (n * n * n) as usize];
-    let grid = with_matrix(SparseGrid::from_dense(n, &dense, Some(&gammas)).unwrap(), [0.0, 0.0, 1.0, 0.0, 0.0, 0.0]);
+    let grid = with_matrix(
+        SparseGrid::from_dense(n, &dense, Some(&gammas)).unwrap(),
+        [0.0, 0.0, 1.0, 0.0, 0.0, 0.0],
+    );
     let mut r = SplitMix64::new(3);
     for _ in 0..500 {
         // Segments inside the unit cube: the whole length is inside.
@@ -105,7 +115,14 @@ fn a_flat_matrix_scales_by_the_normal_component() {
         assert!((beer - (-tau).exp()).abs() < 2e-5, "{p:?}: {beer} vs {}", (-tau).exp());
     }
     // Parallel to the surface: nothing blocks.
-    assert_eq!(transmittance(&grid, &Segment::from([0.1, 0.2, 0.5, 0.9, 0.7, 0.5]), &MarchOptions::exact()), 1.0);
+    assert_eq!(
+        transmittance(
+            &grid,
+            &Segment::from([0.1, 0.2, 0.5, 0.9, 0.7, 0.5]),
+            &MarchOptions::exact()
+        ),
+        1.0
+    );
 }
 
 /// The free-flight distance is where the transmittance of the segment cut there equals `u`.
@@ -119,13 +136,22 @@ fn free_flights_land_where_transmittance_is_u() {
         for seg in &segs {
             let u = r.uniform(0.05, 0.95) as f32;
             let Some(f) = sample(&grid, seg, u, &o) else {
-                assert!(transmittance(&grid, seg, &o) > u - 1e-5, "{o:?} {seg:?}: no event but T < u");
+                assert!(
+                    transmittance(&grid, seg, &o) > u - 1e-5,
+                    "{o:?} {seg:?}: no event but T < u"
+                );
                 continue;
             };
             let (p0, p1) = (seg.start, seg.end);
             let d = [p1[0] - p0[0], p1[1] - p0[1], p1[2] - p0[2]];
             let l = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
-            let cut: [f32; 6] = core::array::from_fn(|i| if i < 3 { p0[i] } else { p0[i - 3] + d[i - 3] / l * f.distance });
+            let cut: [f32; 6] = core::array::from_fn(|i| {
+                if i < 3 {
+                    p0[i]
+                } else {
+                    p0[i - 3] + d[i - 3] / l * f.distance
+                }
+            });
             if let nonexp_simd::march::Mode::FixedStep(_) = o.mode {
                 // A cut segment has other step positions; check only the bracket.
                 assert!(f.distance >= 0.0 && f.distance <= l * 1.0001);

@@ -13,10 +13,7 @@ use wide::f32x8;
 /// Every `stride`-th f32 bit pattern from `lo` to `hi` (both non-negative), with sign `sign`.
 fn strided(lo: f32, hi: f32, stride: u32, negative: bool) -> Vec<f32> {
     let (a, b) = (lo.to_bits(), hi.to_bits());
-    let mut v: Vec<f32> = (a..=b)
-        .step_by(stride as usize)
-        .map(f32::from_bits)
-        .collect();
+    let mut v: Vec<f32> = (a..=b).step_by(stride as usize).map(f32::from_bits).collect();
     v.push(hi);
     if negative {
         v.iter_mut().for_each(|x| *x = -*x);
@@ -38,15 +35,10 @@ fn measure(
         for i in 0..chunk.len() {
             let want = reference(f64::from(a[i]));
             let err = ulp_err(got[i], want);
-            worst.record(err, || {
-                format!("x={:e} got={:e} want={want:e}", a[i], got[i])
-            });
+            worst.record(err, || format!("x={:e} got={:e} want={want:e}", a[i], got[i]));
         }
     }
-    println!(
-        "{name:>22}: max {:.3} ulp over {} inputs at {}",
-        worst.max, worst.count, worst.at
-    );
+    println!("{name:>22}: max {:.3} ulp over {} inputs at {}", worst.max, worst.count, worst.at);
     worst
 }
 
@@ -66,9 +58,7 @@ fn kahan_exp_m1(x: f32x8) -> f32x8 {
 fn kahan_ln_1p(x: f32x8) -> f32x8 {
     let u = x + f32x8::ONE;
     let ln_u = u.ln();
-    let r = u
-        .simd_eq(f32x8::splat(f32::INFINITY))
-        .select(ln_u, ln_u * (x / (u - f32x8::ONE)));
+    let r = u.simd_eq(f32x8::splat(f32::INFINITY)).select(ln_u, ln_u * (x / (u - f32x8::ONE)));
     u.simd_eq(f32x8::ONE).select(x, r)
 }
 
@@ -115,12 +105,7 @@ fn check_specials(
         let got = lanes(F32x8::from(a)).to_array();
         for i in 0..chunk.len() {
             let want = reference(f64::from(a[i]));
-            assert_eq!(
-                got[i].is_nan(),
-                want.is_nan(),
-                "{name} NaN-ness at {}",
-                show(&a)
-            );
+            assert_eq!(got[i].is_nan(), want.is_nan(), "{name} NaN-ness at {}", show(&a));
             if want == 0.0 {
                 assert_eq!(
                     got[i].is_sign_negative(),
@@ -158,10 +143,7 @@ fn ln_within_1_ulp() {
     let mut neg = strided(f32::from_bits(1), f32::MAX, 9973, true);
     neg.push(f32::NEG_INFINITY);
     for x in neg {
-        assert!(
-            F32x8::splat(f64::from(x)).ln().to_array()[0].is_nan(),
-            "ln({x:e}) not NaN"
-        );
+        assert!(F32x8::splat(f64::from(x)).ln().to_array()[0].is_nan(), "ln({x:e}) not NaN");
     }
     check_specials("ln", Real::ln, f64::ln, 1.0);
 }
@@ -174,12 +156,7 @@ fn exp_m1_within_1_ulp() {
     // For comparison only: wide's own exp_m1 (exp(x) - 1 outside |x| < ln2/2) and Kahan's
     // (u - 1) x / ln u on wide's exp and ln.
     measure("wide exp_m1", &xs, |x| F32x8(x.0.exp_m1()), f64::exp_m1);
-    measure(
-        "Kahan on wide exp/ln",
-        &xs,
-        |x| F32x8(kahan_exp_m1(x.0)),
-        f64::exp_m1,
-    );
+    measure("Kahan on wide exp/ln", &xs, |x| F32x8(kahan_exp_m1(x.0)), f64::exp_m1);
     assert!(w.max <= 1.0, "exp_m1: {} at {}", w.max, w.at);
     check_specials("exp_m1", Real::exp_m1, f64::exp_m1, 1.0);
 }
@@ -194,7 +171,8 @@ fn exp_and_exp_m1_equal_the_separate_functions_bitwise() {
         a[..chunk.len()].copy_from_slice(chunk);
         let x = F32x8::from(a);
         let (e, em1) = x.exp_and_exp_m1();
-        let (e, em1, want_e, want_em1) = (e.to_array(), em1.to_array(), x.exp().to_array(), x.exp_m1().to_array());
+        let (e, em1, want_e, want_em1) =
+            (e.to_array(), em1.to_array(), x.exp().to_array(), x.exp_m1().to_array());
         for i in 0..8 {
             assert_eq!(e[i].to_bits(), want_e[i].to_bits(), "exp({:e})", a[i]);
             assert_eq!(em1[i].to_bits(), want_em1[i].to_bits(), "exp_m1({:e})", a[i]);
@@ -208,19 +186,11 @@ fn ln_1p_within_1_ulp() {
     xs.extend(strided(0.0, 1.0, STRIDE, true));
     let w = measure("ln_1p", &xs, Real::ln_1p, f64::ln_1p);
     measure("wide ln_1p", &xs, |x| F32x8(x.0.ln_1p()), f64::ln_1p);
-    measure(
-        "Kahan on wide ln",
-        &xs,
-        |x| F32x8(kahan_ln_1p(x.0)),
-        f64::ln_1p,
-    );
+    measure("Kahan on wide ln", &xs, |x| F32x8(kahan_ln_1p(x.0)), f64::ln_1p);
     assert!(w.max <= 1.0, "ln_1p: {} at {}", w.max, w.at);
     check_specials("ln_1p", Real::ln_1p, f64::ln_1p, 1.0);
     for x in [-1.5_f32, -2.0, -1e30, f32::NEG_INFINITY] {
-        assert!(
-            F32x8::splat(f64::from(x)).ln_1p().to_array()[0].is_nan(),
-            "ln_1p({x:e}) not NaN"
-        );
+        assert!(F32x8::splat(f64::from(x)).ln_1p().to_array()[0].is_nan(), "ln_1p({x:e}) not NaN");
     }
 }
 
@@ -259,10 +229,7 @@ fn min_max_return_the_other_operand_for_nan() {
 fn masks_select_any_all() {
     let a = F32x8::from([0.0, 1.0, 2.0, f32::NAN, 4.0, 5.0, 6.0, 7.0]);
     let m = a.lt(F32x8::splat(3.0));
-    assert_eq!(
-        m.to_array(),
-        [true, true, true, false, false, false, false, false]
-    );
+    assert_eq!(m.to_array(), [true, true, true, false, false, false, false, false]);
     assert_eq!(m.to_bitmask(), 0b0000_0111);
     assert!(F32x8::any(m));
     assert!(!F32x8::all(m));
@@ -281,9 +248,7 @@ fn masks_select_any_all() {
 fn mul_add_fuses_exactly_when_fma_is_enabled() {
     // (1 + 2^-12)^2 - (1 + 2^-11) = 2^-24: lost by two roundings, kept by one.
     let x = F32x8::splat(1.0 + 2f64.powi(-12));
-    let r = x
-        .mul_add(x, F32x8::splat(-(1.0 + 2f64.powi(-11))))
-        .to_array()[0];
+    let r = x.mul_add(x, F32x8::splat(-(1.0 + 2f64.powi(-11)))).to_array()[0];
     if cfg!(target_feature = "fma") {
         assert_eq!(r, 2f32.powi(-24));
     } else {
@@ -338,10 +303,7 @@ fn exhaustive() {
             }
             all
         });
-        println!(
-            "{name:>8}: max {:.4} ulp over all 2^32 inputs at {}",
-            worst.max, worst.at
-        );
+        println!("{name:>8}: max {:.4} ulp over all 2^32 inputs at {}", worst.max, worst.at);
         assert!(worst.max <= 1.0, "{name}: {} at {}", worst.max, worst.at);
     }
 }

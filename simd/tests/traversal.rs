@@ -3,18 +3,18 @@
 //! marcher, closed forms from theory, hand-counted counters, and degenerate rays.
 #![allow(clippy::unwrap_used, clippy::panic, clippy::expect_used)]
 
+use nonexp_core::rng::SplitMix64;
 use nonexp_core::sampling::sample_distance;
 use nonexp_core::step::step;
-use nonexp_simd::counters::{NoCounter, Counts, LaneCounts};
-use nonexp_simd::Segment;
-use nonexp_grid::{GridBuilder, SparseGrid};
-use nonexp_simd::march::{MarchOptions, Mode, sample, transmittance, transmittance_counted};
-use nonexp_simd::packet::transmittance_packet;
 use nonexp_grid::fixtures::random_grid;
-use nonexp_simd::fixtures::random_segments;
 use nonexp_grid::fixtures::shell;
-use nonexp_core::rng::SplitMix64;
+use nonexp_grid::{GridBuilder, SparseGrid};
+use nonexp_simd::counters::{Counts, LaneCounts, NoCounter};
+use nonexp_simd::fixtures::random_segments;
+use nonexp_simd::march::{sample, transmittance, transmittance_counted, MarchOptions, Mode};
+use nonexp_simd::packet::transmittance_packet;
 use nonexp_simd::traverse::step_bound;
+use nonexp_simd::Segment;
 
 /// One piece of the reference: `[t0, t1]` of the segment parameter in voxel `v` (if occupied).
 struct Piece {
@@ -86,7 +86,12 @@ fn reference_t(grid: &SparseGrid, seg: &Segment, exponential: bool) -> f64 {
 }
 
 /// Reference free flight: (distance, voxel) where T falls to u, by f64 pieces.
-fn reference_sample(grid: &SparseGrid, seg: &Segment, u: f64, exponential: bool) -> Option<(f64, [i64; 3])> {
+fn reference_sample(
+    grid: &SparseGrid,
+    seg: &Segment,
+    u: f64,
+    exponential: bool,
+) -> Option<(f64, [i64; 3])> {
     let (pieces, len) = reference_pieces(grid, seg);
     let mut t = 1.0f64;
     for p in pieces {
@@ -172,10 +177,20 @@ fn awkward_segments(grid: &SparseGrid, seed: u64) -> Vec<Segment> {
         // endpoints on voxel corners, half of them on brick corners
         let brick = rng.next_f64() < 0.5;
         let corner = |rng: &mut SplitMix64| -> [f64; 3] {
-            core::array::from_fn(|_| if brick { 8.0 * int(rng, -1.0, (n / 8.0).ceil()) } else { int(rng, -3.0, n + 3.0) })
+            core::array::from_fn(|_| {
+                if brick {
+                    8.0 * int(rng, -1.0, (n / 8.0).ceil())
+                } else {
+                    int(rng, -3.0, n + 3.0)
+                }
+            })
         };
         let p = corner(&mut rng);
-        let q = if rng.next_f64() < 0.5 { corner(&mut rng) } else { core::array::from_fn(|_| rng.uniform(-0.3 * n, 1.3 * n)) };
+        let q = if rng.next_f64() < 0.5 {
+            corner(&mut rng)
+        } else {
+            core::array::from_fn(|_| rng.uniform(-0.3 * n, 1.3 * n))
+        };
         idx.push([p[0], p[1], p[2], q[0], q[1], q[2]]);
     }
     for _ in 0..200 {
@@ -202,7 +217,11 @@ fn awkward_segments(grid: &SparseGrid, seed: u64) -> Vec<Segment> {
     let o = grid.origin();
     let mut out: Vec<Segment> = idx
         .iter()
-        .map(|s| Segment::from(core::array::from_fn::<f32, 6, _>(|i| (f64::from(o[i % 3]) + s[i] * f64::from(vs)) as f32)))
+        .map(|s| {
+            Segment::from(core::array::from_fn::<f32, 6, _>(|i| {
+                (f64::from(o[i % 3]) + s[i] * f64::from(vs)) as f32
+            }))
+        })
         .collect();
     let reversed: Vec<Segment> = out.iter().map(|s| Segment::new(s.end, s.start)).collect();
     out.extend(reversed);
@@ -245,7 +264,11 @@ fn the_reference_can_fail() {
     let segs = segments_around(&grid, 500, 3);
     let worst = segs
         .iter()
-        .map(|s| (f64::from(transmittance(&shifted, s, &MarchOptions::exact())) - reference_t(&grid, s, false)).abs())
+        .map(|s| {
+            (f64::from(transmittance(&shifted, s, &MarchOptions::exact()))
+                - reference_t(&grid, s, false))
+            .abs()
+        })
         .fold(0.0, f64::max);
     assert!(worst > 100.0 * T_TOL, "{worst}");
 }
@@ -276,7 +299,12 @@ fn uniform_grid_gives_the_closed_forms() {
     // FTC: constant sigma and gamma along the ray give f(sigma L, gamma) however the voxels cut it.
     let n = 20;
     let (sigma, gamma) = (3.5f32, 0.35f32);
-    let full = SparseGrid::from_dense(n, &vec![sigma; (n * n * n) as usize], Some(&vec![gamma; (n * n * n) as usize])).unwrap();
+    let full = SparseGrid::from_dense(
+        n,
+        &vec![sigma; (n * n * n) as usize],
+        Some(&vec![gamma; (n * n * n) as usize]),
+    )
+    .unwrap();
     let beer = SparseGrid::from_dense(n, &vec![sigma; (n * n * n) as usize], None).unwrap();
     let mut worst = [0.0f64; 3];
     for seg in segments_around(&full, 2000, 8) {
@@ -290,7 +318,10 @@ fn uniform_grid_gives_the_closed_forms() {
         let got = f64::from(transmittance(&full, &seg, &MarchOptions::exact().exponential()));
         worst[2] = worst[2].max((got - (-tau).exp()).abs());
     }
-    println!("uniform grid: f(sigma L, g) {:.2e}, gamma = 1 {:.2e}, --exp {:.2e}", worst[0], worst[1], worst[2]);
+    println!(
+        "uniform grid: f(sigma L, g) {:.2e}, gamma = 1 {:.2e}, --exp {:.2e}",
+        worst[0], worst[1], worst[2]
+    );
     assert!(worst.iter().all(|&w| w < 4e-6), "{worst:?}");
 }
 
@@ -311,7 +342,13 @@ fn invalid_and_empty_segments() {
         assert!(transmittance(&grid, &bad, &MarchOptions::fixed_step(0.5)).is_nan());
         assert_eq!(sample(&grid, &bad, 0.5, &o), None);
     }
-    for empty in [[0.5f32, 0.5, 0.5, 0.5, 0.5, 0.5], [-1.0, -1.0, -1.0, -0.5, 2.0, -1.0], [2.0, 0.0, 0.0, 3.0, 1.0, 1.0]].map(Segment::from) {
+    for empty in [
+        [0.5f32, 0.5, 0.5, 0.5, 0.5, 0.5],
+        [-1.0, -1.0, -1.0, -0.5, 2.0, -1.0],
+        [2.0, 0.0, 0.0, 3.0, 1.0, 1.0],
+    ]
+    .map(Segment::from)
+    {
         assert_eq!(transmittance(&grid, &empty, &o), 1.0);
         assert_eq!(transmittance(&grid, &empty, &MarchOptions::fixed_step(0.5)), 1.0);
     }
@@ -332,16 +369,16 @@ fn degenerate_rays(n: f32) -> Vec<Segment> {
     let v = 1.0 / n;
     let b = 8.0 * v;
     [
-        [0.5, 0.5, 0.5, 0.5, 0.5, 1.5],         // only z moves
-        [b, b, -0.5, b, b, 1.5],                // along a brick edge
-        [b, 0.3, 0.3, b, 0.3, 0.7],             // in a brick face
-        [0.0, 0.0, 0.0, 0.0, 0.0, 1.0],         // along the grid's edge
-        [1.0, 0.5, 0.5, 1.0, 0.5, 0.2],         // in the far x face (outside: half-open voxels)
-        [1.0, 1.0, 1.0, 0.0, 0.0, 0.0],         // corner to corner, reversed
-        [b, b, b, b - 0.5, b + 0.5, b],         // brick corner, diagonal in a plane
-        [2.0 * b, 0.5, 0.5, -1.0, 0.5, 0.5],    // on a brick boundary pointing backwards
+        [0.5, 0.5, 0.5, 0.5, 0.5, 1.5],      // only z moves
+        [b, b, -0.5, b, b, 1.5],             // along a brick edge
+        [b, 0.3, 0.3, b, 0.3, 0.7],          // in a brick face
+        [0.0, 0.0, 0.0, 0.0, 0.0, 1.0],      // along the grid's edge
+        [1.0, 0.5, 0.5, 1.0, 0.5, 0.2],      // in the far x face (outside: half-open voxels)
+        [1.0, 1.0, 1.0, 0.0, 0.0, 0.0],      // corner to corner, reversed
+        [b, b, b, b - 0.5, b + 0.5, b],      // brick corner, diagonal in a plane
+        [2.0 * b, 0.5, 0.5, -1.0, 0.5, 0.5], // on a brick boundary pointing backwards
         [3.0 * v, 3.0 * v, 3.0 * v, 3.0 * v - 1e-7, 3.0 * v, 3.0 * v], // tiny, backwards off a corner
-        [-1e30, 0.5, 0.5, 1e30, 0.5, 0.5],      // huge coordinates
+        [-1e30, 0.5, 0.5, 1e30, 0.5, 0.5],                             // huge coordinates
         [-1e30, -1e30, -1e30, 1e30, 1e30, 1e30],
         [0.3, 0.4, -1e30, 0.3, 0.4, 1e30],
         [0.5, 0.5, 0.5, 0.5 + 1e-30, 0.5, 0.5], // direction below f32 resolution
@@ -372,7 +409,9 @@ fn degenerate_rays_terminate_below_the_bound() {
             }
             // Only finite, representable cases have a meaningful reference.
             if seg.to_array().iter().all(|c| c.abs() < 10.0) {
-                let err = (f64::from(transmittance(&grid, seg, &MarchOptions::exact())) - reference_t(&grid, seg, false)).abs();
+                let err = (f64::from(transmittance(&grid, seg, &MarchOptions::exact()))
+                    - reference_t(&grid, seg, false))
+                .abs();
                 assert!(err < T_TOL, "n={n} {seg:?}: {err:e}");
             }
         }
@@ -386,7 +425,10 @@ fn rays_starting_inside_empty_bricks_enter_occupied_bricks_at_the_right_voxel() 
     // at every fractional offset inside an empty brick and cross into the occupied ones.
     let n = 32;
     let mut b = GridBuilder::new(n).unwrap();
-    for (i, (x, y, z)) in [(9u32, 3u32, 4u32), (17, 12, 4), (8, 8, 8), (23, 23, 23), (0, 31, 15)].into_iter().enumerate() {
+    for (i, (x, y, z)) in [(9u32, 3u32, 4u32), (17, 12, 4), (8, 8, 8), (23, 23, 23), (0, 31, 15)]
+        .into_iter()
+        .enumerate()
+    {
         b.insert(x, y, z, 40.0 + i as f32, 0.2 * i as f32);
     }
     let grid = b.build();
@@ -394,17 +436,26 @@ fn rays_starting_inside_empty_bricks_enter_occupied_bricks_at_the_right_voxel() 
     let mut worst = 0.0f64;
     let mut hits = 0;
     for _ in 0..20000 {
-        let target = [[9.5, 3.5, 4.5], [17.5, 12.5, 4.5], [8.5, 8.5, 8.5], [23.5, 23.5, 23.5], [0.5, 31.5, 15.5]][(rng.next_u64() % 5) as usize];
+        let target = [
+            [9.5, 3.5, 4.5],
+            [17.5, 12.5, 4.5],
+            [8.5, 8.5, 8.5],
+            [23.5, 23.5, 23.5],
+            [0.5, 31.5, 15.5],
+        ][(rng.next_u64() % 5) as usize];
         let start: [f64; 3] = core::array::from_fn(|i| target[i] + rng.uniform(-12.0, 12.0));
         let aim: [f64; 3] = core::array::from_fn(|i| target[i] + rng.uniform(-0.6, 0.6));
         let end: [f64; 3] = core::array::from_fn(|i| start[i] + 2.0 * (aim[i] - start[i]));
-        let seg: [f32; 6] = core::array::from_fn(|i| ((if i < 3 { start[i] } else { end[i - 3] }) / f64::from(n)) as f32);
+        let seg: [f32; 6] = core::array::from_fn(|i| {
+            ((if i < 3 { start[i] } else { end[i - 3] }) / f64::from(n)) as f32
+        });
         let seg = Segment::from(seg);
         let want = reference_t(&grid, &seg, false);
         if want < 1.0 {
             hits += 1;
         }
-        worst = worst.max((f64::from(transmittance(&grid, &seg, &MarchOptions::exact())) - want).abs());
+        worst =
+            worst.max((f64::from(transmittance(&grid, &seg, &MarchOptions::exact())) - want).abs());
     }
     println!("single-voxel bricks: {hits} hits, max error {worst:.2e}");
     assert!(hits > 5000);
@@ -456,7 +507,7 @@ fn counters_are_exact_on_a_hand_built_grid() {
     let mut c = Counts::default();
     let _ = transmittance_counted(&grid, &diag, &MarchOptions::exact(), &mut c);
     assert_eq!(c.occupied_voxels, 1, "{c:?}"); // passes voxel (1,1,1) only
-    // Fixed steps: every sample reads its occupied trilinear corners.
+                                               // Fixed steps: every sample reads its occupied trilinear corners.
     let mut c = Counts::default();
     let _ = transmittance_counted(&grid, &seg, &MarchOptions::fixed_step(1.0), &mut c);
     // Samples at x = -0.5 + (k + 1/2) along row y = z = 1.5 (centre of voxel 1): corners (x0, 1, 1)
@@ -528,7 +579,11 @@ fn fixed_step_skipping_equals_the_dense_march() {
     for (name, grid) in test_grids() {
         for step_voxels in [0.3f32, 1.0, 2.7] {
             for exponential in [false, true] {
-                let options = MarchOptions { mode: Mode::FixedStep(step_voxels), exponential, ..MarchOptions::exact() };
+                let options = MarchOptions {
+                    mode: Mode::FixedStep(step_voxels),
+                    exponential,
+                    ..MarchOptions::exact()
+                };
                 let mut segs = segments_around(&grid, 400, 21);
                 segs.extend(awkward_segments(&grid, 6).into_iter().step_by(7));
                 let mut worst = 0.0f64;
@@ -602,13 +657,19 @@ fn free_flight_matches_the_reference() {
                     (g, w) => {
                         // Only acceptable when T at the end is within rounding of u.
                         let t_end = reference_t(&grid, s, exponential);
-                        assert!((t_end - f64::from(u)).abs() < T_TOL, "{name}: {s:?} u={u}: {g:?} vs {w:?}, T_end {t_end}");
+                        assert!(
+                            (t_end - f64::from(u)).abs() < T_TOL,
+                            "{name}: {s:?} u={u}: {g:?} vs {w:?}, T_end {t_end}"
+                        );
                     }
                 }
             }
             println!("{name} exp={exponential}: {events} events, max distance error {worst:.2e}, {voxel_mismatch} voxel mismatches");
             assert!(events > 100, "{name}: {events}");
-            assert!(worst < 1e-4 * f64::from(grid.voxel_size() * grid.resolution() as f32), "{name}: {worst:e}");
+            assert!(
+                worst < 1e-4 * f64::from(grid.voxel_size() * grid.resolution() as f32),
+                "{name}: {worst:e}"
+            );
             assert_eq!(voxel_mismatch, 0, "{name}");
         }
     }
@@ -619,10 +680,11 @@ fn free_flight_matches_the_reference() {
 #[test]
 fn tail_runs_merge_across_gamma_changes() {
     use nonexp_grid::GridBuilder;
-    use nonexp_simd::march::{MarchOptions, transmittance};
+    use nonexp_simd::march::{transmittance, MarchOptions};
     use nonexp_simd::packet::transmittance_packet;
     let n = 16u32;
-    let gammas = [0.2f32, 0.9, 0.5, 0.05, 1.0, 0.7, 0.3, 0.6, 0.0, 0.8, 0.4, 0.95, 0.1, 0.65, 0.35, 0.5];
+    let gammas =
+        [0.2f32, 0.9, 0.5, 0.05, 1.0, 0.7, 0.3, 0.6, 0.0, 0.8, 0.4, 0.95, 0.1, 0.65, 0.35, 0.5];
     for sigma in [2.0f32, 8.0, 24.0] {
         let mut b = GridBuilder::new(n).unwrap();
         for (i, &g) in gammas.iter().enumerate() {
@@ -650,9 +712,11 @@ fn tail_runs_merge_across_gamma_changes() {
 #[test]
 fn crossings_give_the_same_transmittance_and_slots_match_coordinates() {
     use nonexp_core::step::step;
-    use nonexp_simd::march::{MarchOptions, transmittance};
+    use nonexp_simd::march::{transmittance, MarchOptions};
     use nonexp_simd::traverse::{crossings, Crossing};
-    let grid = nonexp_grid::fixtures::random_grid(24, 0.3, 7).with_placement([0.0; 3], 1.0).unwrap_or_else(|_| unreachable!());
+    let grid = nonexp_grid::fixtures::random_grid(24, 0.3, 7)
+        .with_placement([0.0; 3], 1.0)
+        .unwrap_or_else(|_| unreachable!());
     let coords = grid.occupied_coordinates();
     assert_eq!(coords.len(), grid.occupied_voxels() as usize);
     for (slot, c) in coords.iter().enumerate() {
@@ -679,11 +743,14 @@ fn crossings_give_the_same_transmittance_and_slots_match_coordinates() {
         visited += out.len();
         let length: f64 = out.iter().map(|c| f64::from(c.length)).sum();
         let (p0, p1) = (seg.start, seg.end);
-        let full = ((p1[0] - p0[0]).powi(2) + (p1[1] - p0[1]).powi(2) + (p1[2] - p0[2]).powi(2)).sqrt();
+        let full =
+            ((p1[0] - p0[0]).powi(2) + (p1[1] - p0[1]).powi(2) + (p1[2] - p0[2]).powi(2)).sqrt();
         assert!(length <= f64::from(full) * (1.0 + 1e-5) + 1e-5);
     }
     assert!(visited > 10_000, "segments crossed only {visited} voxels");
-    assert!(crossings(&grid, &Segment::from([f32::NAN, 0.0, 0.0, 1.0, 1.0, 1.0]), &mut out).is_err());
+    assert!(
+        crossings(&grid, &Segment::from([f32::NAN, 0.0, 0.0, 1.0, 1.0, 1.0]), &mut out).is_err()
+    );
 }
 
 /// The stencils of `samples`, evaluated with the grid's own values, give the dense f64
@@ -707,7 +774,10 @@ fn fixed_step_samples_rebuild_the_fixed_step_march() {
                 }
                 let (mut t, mut depth) = (1.0f64, 0.0f64);
                 for sample in &out {
-                    assert!(sample.length > 0.0 && sample.length <= step_voxels * grid.voxel_size() * 1.0001);
+                    assert!(
+                        sample.length > 0.0
+                            && sample.length <= step_voxels * grid.voxel_size() * 1.0001
+                    );
                     let (mut sigma, mut sg, mut weights) = (0.0f64, 0.0f64, 0.0f64);
                     for (&slot, &w) in sample.slots.iter().zip(&sample.weights) {
                         assert!((0.0..=1.0).contains(&w));
@@ -723,7 +793,10 @@ fn fixed_step_samples_rebuild_the_fixed_step_march() {
                         weights += f64::from(w);
                         used += 1;
                     }
-                    assert!(weights > 0.0 && weights <= 1.0 + 1e-5, "{name}: weights sum to {weights}");
+                    assert!(
+                        weights > 0.0 && weights <= 1.0 + 1e-5,
+                        "{name}: weights sum to {weights}"
+                    );
                     let gamma = if sigma > 0.0 { (sg / sigma).clamp(0.0, 1.0) } else { 1.0 };
                     t = step(t, sigma * f64::from(sample.length), gamma);
                     depth += sigma * f64::from(sample.length);
@@ -739,7 +812,9 @@ fn fixed_step_samples_rebuild_the_fixed_step_march() {
     }
     let grid = &test_grids()[0].1;
     let mut out = Vec::new();
-    assert!(samples(grid, &Segment::from([f32::NAN, 0.0, 0.0, 1.0, 1.0, 1.0]), 0.5, &mut out).is_err());
+    assert!(
+        samples(grid, &Segment::from([f32::NAN, 0.0, 0.0, 1.0, 1.0, 1.0]), 0.5, &mut out).is_err()
+    );
     assert!(samples(grid, &Segment::from([0.0, 0.0, 0.0, 1.0, 1.0, 1.0]), 0.0, &mut out).is_err());
     assert!(out.is_empty());
 }
@@ -753,7 +828,10 @@ fn for_each_crossing_visits_the_crossings_in_order_and_stops_on_break() {
     use core::ops::ControlFlow;
     use nonexp_simd::traverse::{crossings, for_each_crossing, Crossing};
     let same = |a: &Crossing, b: &Crossing| {
-        a.voxel == b.voxel && a.slot == b.slot && a.entry.to_bits() == b.entry.to_bits() && a.length.to_bits() == b.length.to_bits()
+        a.voxel == b.voxel
+            && a.slot == b.slot
+            && a.entry.to_bits() == b.entry.to_bits()
+            && a.length.to_bits() == b.length.to_bits()
     };
     let (mut segments_hit, mut visited, mut breaks) = (0usize, 0usize, 0usize);
     for (name, grid) in test_grids() {
@@ -783,11 +861,24 @@ fn for_each_crossing_visits_the_crossings_in_order_and_stops_on_break() {
                 assert!(c.entry >= 0.0 && c.length >= 0.0, "{name} {s:?}: {c:?}");
             }
             for w in got.windows(2) {
-                assert!(w[1].entry >= w[0].entry, "{name} {s:?}: entries decrease: {:?} then {:?}", w[0], w[1]);
-                assert!(w[0].exit() <= w[1].entry + 1e-6, "{name} {s:?}: {:?} overlaps {:?}", w[0], w[1]);
+                assert!(
+                    w[1].entry >= w[0].entry,
+                    "{name} {s:?}: entries decrease: {:?} then {:?}",
+                    w[0],
+                    w[1]
+                );
+                assert!(
+                    w[0].exit() <= w[1].entry + 1e-6,
+                    "{name} {s:?}: {:?} overlaps {:?}",
+                    w[0],
+                    w[1]
+                );
             }
             if let Some(last) = got.last() {
-                assert!(last.exit() <= s.length() * (1.0 + 1e-6) + 1e-6, "{name} {s:?}: {last:?} past the end");
+                assert!(
+                    last.exit() <= s.length() * (1.0 + 1e-6) + 1e-6,
+                    "{name} {s:?}: {last:?} past the end"
+                );
                 segments_hit += 1;
             }
             visited += got.len();
@@ -803,13 +894,23 @@ fn for_each_crossing_visits_the_crossings_in_order_and_stops_on_break() {
                     }
                 });
                 assert!(r.is_ok(), "{name} {s:?}");
-                assert_eq!(first.len(), k, "{name} {s:?}: break after {k} gave {} crossings", first.len());
-                assert!(first.iter().zip(&want).all(|(a, b)| same(a, b)), "{name} {s:?}: break after {k}: {first:?}");
+                assert_eq!(
+                    first.len(),
+                    k,
+                    "{name} {s:?}: break after {k} gave {} crossings",
+                    first.len()
+                );
+                assert!(
+                    first.iter().zip(&want).all(|(a, b)| same(a, b)),
+                    "{name} {s:?}: break after {k}: {first:?}"
+                );
                 breaks += 1;
             }
         }
     }
-    println!("for_each_crossing: {segments_hit} segments hit, {visited} crossings, {breaks} breaks");
+    println!(
+        "for_each_crossing: {segments_hit} segments hit, {visited} crossings, {breaks} breaks"
+    );
     assert!(segments_hit > 800, "only {segments_hit} segments crossed anything");
     assert!(visited > 5000, "only {visited} crossings");
     assert!(breaks == visited);

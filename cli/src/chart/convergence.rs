@@ -11,11 +11,11 @@ use plotters::prelude::*;
 
 use crate::atomic;
 use crate::error::UsageError;
-use nonexp_prefilter::fit::FitOptions;
 use crate::font;
+use crate::progress::Progress;
+use nonexp_prefilter::fit::FitOptions;
 use nonexp_prefilter::mesh::RayCaster;
 use nonexp_prefilter::pipeline::{self, Case};
-use crate::progress::Progress;
 use nonexp_prefilter::scene;
 
 pub const LONG_ABOUT: &str = "\
@@ -42,7 +42,11 @@ pub struct ConvergenceArgs {
     #[arg(short, long, value_name = "FILE.png", default_value = "out/convergence.png")]
     pub output: PathBuf,
     /// Scenes, comma separated.
-    #[arg(long, value_delimiter = ',', default_value = "plane,checkerboards,fractal,city-building,city,trees")]
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "plane,checkerboards,fractal,city-building,city,trees"
+    )]
     pub scenes: Vec<String>,
     /// Resolution of the convergence curves.
     #[arg(long, default_value_t = 64)]
@@ -72,7 +76,10 @@ fn usage(m: String) -> anyhow::Error {
 pub fn measure(args: &ConvergenceArgs) -> Result<Vec<SceneResult>> {
     for name in &args.scenes {
         if !scene::NAMES.contains(&name.as_str()) {
-            return Err(usage(format!("--scenes: unknown scene '{name}' (one of {})", scene::NAMES.join(", "))));
+            return Err(usage(format!(
+                "--scenes: unknown scene '{name}' (one of {})",
+                scene::NAMES.join(", ")
+            )));
         }
     }
     let mut resolutions: Vec<u32> = args.table_res.clone();
@@ -116,7 +123,15 @@ pub fn curves_csv(results: &[SceneResult], res: u32) -> String {
         for case in r.cases.iter().filter(|c| c.resolution == res) {
             for (exponential, fit) in &case.fits {
                 for rec in &fit.records {
-                    let _ = writeln!(s, "{},{},{res},{},{},{}", r.name, model_name(*exponential), rec.iteration, rec.epoch, rec.batch_l1);
+                    let _ = writeln!(
+                        s,
+                        "{},{},{res},{},{},{}",
+                        r.name,
+                        model_name(*exponential),
+                        rec.iteration,
+                        rec.epoch,
+                        rec.batch_l1
+                    );
                 }
             }
         }
@@ -157,7 +172,10 @@ pub fn table_csv(results: &[SceneResult]) -> String {
 
 pub fn table_md(results: &[SceneResult], epochs: u32, elapsed: f64) -> String {
     let mut s = String::new();
-    let _ = writeln!(s, "# Prefiltering: sparse size, held-out L1 and fit time per scene and resolution\n");
+    let _ = writeln!(
+        s,
+        "# Prefiltering: sparse size, held-out L1 and fit time per scene and resolution\n"
+    );
     let _ = writeln!(
         s,
         "Surface voxelization, then {epochs} epochs of Adam per model ('nonexp fit' defaults). Held-out L1: mean \
@@ -191,7 +209,6 @@ use super::{EXP, NONEXP};
 const WIDTH: u32 = 1800;
 const HEIGHT: u32 = 1100;
 
-
 /// Centred moving average over `window` points (the paper's thick lines average 40
 /// iterations); centred so the smooth curve does not lag the raw one.
 fn smoothed(points: &[(f64, f64)], window: usize) -> Vec<(f64, f64)> {
@@ -207,7 +224,8 @@ fn smoothed(points: &[(f64, f64)], window: usize) -> Vec<(f64, f64)> {
         .map(|(i, p)| {
             let lo = i.saturating_sub(half);
             let hi = (i + half + 1).min(points.len());
-            let sum = prefix.get(hi).copied().unwrap_or(0.0) - prefix.get(lo).copied().unwrap_or(0.0);
+            let sum =
+                prefix.get(hi).copied().unwrap_or(0.0) - prefix.get(lo).copied().unwrap_or(0.0);
             (p.0, sum / (hi - lo).max(1) as f64)
         })
         .collect()
@@ -226,7 +244,9 @@ fn y_ticks(lo: f64, hi: f64) -> Vec<f64> {
 fn panel(area: &Area, name: &str, case: &Case) -> Result<()> {
     let points = |exponential: bool| -> Vec<(f64, f64)> {
         case.fit(exponential)
-            .map(|f| f.records.iter().map(|r| (f64::from(r.iteration), r.batch_l1.max(1e-6))).collect())
+            .map(|f| {
+                f.records.iter().map(|r| (f64::from(r.iteration), r.batch_l1.max(1e-6))).collect()
+            })
             .unwrap_or_default()
     };
     let (pe, pn) = (points(true), points(false));
@@ -236,8 +256,15 @@ fn panel(area: &Area, name: &str, case: &Case) -> Result<()> {
     let (y0, y1) = if lo.is_finite() { (lo / 1.15, hi * 1.15) } else { (1e-3, 1.0) };
     let title = match comparison(case) {
         Some((e, n, lower, _, _, _)) => {
-            let change = if lower >= 0.0 { format!("{lower:.1}% lower") } else { format!("{:.1}% higher", -lower) };
-            format!("{name}, {} voxels: held-out exp {e:.4}, nonexp {n:.4} ({change})", case.memory.occupied_voxels)
+            let change = if lower >= 0.0 {
+                format!("{lower:.1}% lower")
+            } else {
+                format!("{:.1}% higher", -lower)
+            };
+            format!(
+                "{name}, {} voxels: held-out exp {e:.4}, nonexp {n:.4} ({change})",
+                case.memory.occupied_voxels
+            )
         }
         None => name.to_string(),
     };
@@ -266,7 +293,11 @@ fn panel(area: &Area, name: &str, case: &Case) -> Result<()> {
         chart.draw_series(LineSeries::new(pts.clone(), c.mix(0.35).stroke_width(1)))?;
         chart
             .draw_series(LineSeries::new(smoothed(&pts, window), c.stroke_width(3)))?
-            .label(if exponential { "exponential (gamma = 1)" } else { "non-exponential (gamma fitted)" })
+            .label(if exponential {
+                "exponential (gamma = 1)"
+            } else {
+                "non-exponential (gamma fitted)"
+            })
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], c.stroke_width(3)));
     }
     chart
@@ -312,9 +343,17 @@ pub fn render_png(results: &[SceneResult], res: u32, epochs: u32) -> Result<Vec<
 
 /// The files `-o FILE.png` implies.
 pub fn paths(png: &Path) -> [PathBuf; 4] {
-    let stem = png.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| "convergence".into());
+    let stem = png
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "convergence".into());
     let dir = png.parent().map(Path::to_path_buf).unwrap_or_default();
-    [png.to_path_buf(), png.with_extension("csv"), dir.join(format!("{stem}_table.md")), dir.join(format!("{stem}_table.csv"))]
+    [
+        png.to_path_buf(),
+        png.with_extension("csv"),
+        dir.join(format!("{stem}_table.md")),
+        dir.join(format!("{stem}_table.csv")),
+    ]
 }
 
 pub fn run(args: &ConvergenceArgs) -> Result<()> {
@@ -322,7 +361,12 @@ pub fn run(args: &ConvergenceArgs) -> Result<()> {
         return Err(usage(format!("-o {}: expected a .png path", args.output.display())));
     }
     let [png, csv, md, table] = paths(&args.output);
-    let outputs = [("-o", png.as_path()), ("curves", csv.as_path()), ("table", md.as_path()), ("table", table.as_path())];
+    let outputs = [
+        ("-o", png.as_path()),
+        ("curves", csv.as_path()),
+        ("table", md.as_path()),
+        ("table", table.as_path()),
+    ];
     atomic::check_paths(&[], &outputs)?;
     let start = Instant::now();
     let results = measure(args)?;

@@ -15,8 +15,8 @@ use crate::error::UsageError;
 use crate::font;
 use crate::progress::Progress;
 use nonexp_measure::inverse::{
-    self as measure, gamma_of_logit, Measurement, Method, MethodMap, MethodStats, MAP_LOGIT, MAP_LOGIT_EXACT,
-    MAP_LOG_Y, MAP_MAIN_COLS, MAP_NEAR_ONE_COLS, MAP_NEAR_ONE_K, MAP_ROWS,
+    self as measure, gamma_of_logit, Measurement, Method, MethodMap, MethodStats, MAP_LOGIT,
+    MAP_LOGIT_EXACT, MAP_LOG_Y, MAP_MAIN_COLS, MAP_NEAR_ONE_COLS, MAP_NEAR_ONE_K, MAP_ROWS,
 };
 
 /// A number for CSV: shortest round-trip decimal, `inf` for infinity.
@@ -77,7 +77,6 @@ const NO_INPUT: RGBColor = RGBColor(255, 255, 255);
 const FLOOR: f64 = 1e-2;
 
 use super::{text, Area};
-
 
 fn method_color(m: Method) -> RGBColor {
     match m {
@@ -154,11 +153,7 @@ fn panel_a(area: &Area, m: &Measurement) -> Result<()> {
     let stats = &m.stats;
     let (plot_area, side) = area.split_horizontally(1330);
     let max_ns = stats.iter().map(|s| s.ns_per_eval).fold(1.0, f64::max);
-    let finite_max = stats
-        .iter()
-        .map(|s| s.max_ulp)
-        .filter(|v| v.is_finite())
-        .fold(1.0, f64::max);
+    let finite_max = stats.iter().map(|s| s.max_ulp).filter(|v| v.is_finite()).fold(1.0, f64::max);
     let cap = 10f64.powf(finite_max.log10().ceil() + 1.0);
     let y_top = cap * 8.0;
     let x_max = max_ns * 1.12;
@@ -218,11 +213,7 @@ fn panel_a(area: &Area, m: &Measurement) -> Result<()> {
         let c = method_color(st.method);
         let (x, y_max, y_med) = (st.ns_per_eval, at(st.max_ulp), at(st.median_ulp));
         chart.draw_series(LineSeries::new([(x, y_max), (x, y_med)], c.stroke_width(2)))?;
-        chart.draw_series(std::iter::once(TriangleMarker::new(
-            (x, y_max),
-            10,
-            c.filled(),
-        )))?;
+        chart.draw_series(std::iter::once(TriangleMarker::new((x, y_max), 10, c.filled())))?;
         chart.draw_series(std::iter::once(Circle::new((x, y_med), 7, c.filled())))?;
         for y in [y_max, y_med] {
             let (px, py) = chart.backend_coord(&(x, y));
@@ -274,10 +265,7 @@ fn panel_a(area: &Area, m: &Measurement) -> Result<()> {
     side.draw(&Circle::new((12, y + 10), 7, BLACK.filled()))?;
     side.draw_text("median error", &text(17), (30, y))?;
     y += line;
-    side.draw(&PathElement::new(
-        vec![(2, y + 10), (24, y + 10)],
-        NONFINITE.stroke_width(2),
-    ))?;
+    side.draw(&PathElement::new(vec![(2, y + 10), (24, y + 10)], NONFINITE.stroke_width(2)))?;
     side.draw_text("cap: non-finite (NaN/inf)", &text(17), (30, y))?;
     y += line + 16;
     side.draw_text("method: max / median ulp,", &text(17), (0, y))?;
@@ -517,10 +505,8 @@ pub fn csv_path(png: &Path) -> PathBuf {
 
 /// Checks that `path` names a PNG file (so its CSV sibling is a different file).
 pub fn check_png_path(path: &Path) -> Result<()> {
-    let is_png = path
-        .extension()
-        .and_then(|e| e.to_str())
-        .is_some_and(|e| e.eq_ignore_ascii_case("png"));
+    let is_png =
+        path.extension().and_then(|e| e.to_str()).is_some_and(|e| e.eq_ignore_ascii_case("png"));
     if !is_png {
         return Err(UsageError(format!(
             "error: --output {}: the chart file must end in .png",
@@ -529,11 +515,9 @@ pub fn check_png_path(path: &Path) -> Result<()> {
         .into());
     }
     if path.is_dir() {
-        return Err(UsageError(format!(
-            "error: --output {}: is a directory",
-            path.display()
-        ))
-        .into());
+        return Err(
+            UsageError(format!("error: --output {}: is a directory", path.display())).into()
+        );
     }
     Ok(())
 }

@@ -8,12 +8,12 @@ use std::time::Instant;
 
 use anyhow::{Context, Result};
 use clap::Args;
+use nonexp_grid::fixtures::shell;
 use nonexp_grid::SparseGrid;
+use nonexp_simd::camera::Camera;
+use nonexp_simd::fixtures::random_segments;
 use nonexp_simd::march::{transmittance_many, MarchOptions, Mode};
 use nonexp_simd::Segment;
-use nonexp_simd::fixtures::random_segments;
-use nonexp_grid::fixtures::shell;
-use nonexp_simd::camera::Camera;
 use plotters::prelude::*;
 use rayon::prelude::*;
 
@@ -129,23 +129,12 @@ fn errors(t: &[f32], r: &[f64]) -> (f64, f64) {
         if !b.is_finite() {
             continue;
         }
-        let e = if a.is_finite() {
-            (f64::from(a) - b).abs()
-        } else {
-            f64::INFINITY
-        };
+        let e = if a.is_finite() { (f64::from(a) - b).abs() } else { f64::INFINITY };
         sum += e;
         max = max.max(e);
         count += 1;
     }
-    (
-        if count == 0 {
-            f64::NAN
-        } else {
-            sum / count as f64
-        },
-        max,
-    )
+    (if count == 0 { f64::NAN } else { sum / count as f64 }, max)
 }
 
 fn errors64(a: &[f64], b: &[f64]) -> (f64, f64) {
@@ -177,35 +166,21 @@ fn references(grid: &SparseGrid, segs: &[Segment]) -> Refs {
     let near: Vec<(f64, f64)> = segs
         .par_iter()
         .map_init(Vec::new, |scratch, s| {
-            (
-                oracle::nearest(grid, s, false, scratch).0,
-                oracle::nearest(grid, s, true, scratch).0,
-            )
+            (oracle::nearest(grid, s, false, scratch).0, oracle::nearest(grid, s, true, scratch).0)
         })
         .collect();
-    let tri: Vec<(f64, f64)> = segs
-        .par_iter()
-        .map(|s| oracle::trilinear(grid, s, REF_STEP))
-        .collect();
-    let chk: Vec<(f64, f64)> = segs
-        .par_iter()
-        .map(|s| oracle::trilinear(grid, s, CHECK_STEP))
-        .collect();
-    let split = |v: &[(f64, f64)]| {
-        [
-            v.iter().map(|p| p.0).collect(),
-            v.iter().map(|p| p.1).collect(),
-        ]
-    };
-    Refs {
-        nearest: split(&near),
-        trilinear: split(&tri),
-        check: split(&chk),
-    }
+    let tri: Vec<(f64, f64)> =
+        segs.par_iter().map(|s| oracle::trilinear(grid, s, REF_STEP)).collect();
+    let chk: Vec<(f64, f64)> =
+        segs.par_iter().map(|s| oracle::trilinear(grid, s, CHECK_STEP)).collect();
+    let split =
+        |v: &[(f64, f64)]| [v.iter().map(|p| p.0).collect(), v.iter().map(|p| p.1).collect()];
+    Refs { nearest: split(&near), trilinear: split(&tri), check: split(&chk) }
 }
 
 fn options(step: Option<f32>, exponential: bool) -> MarchOptions {
-    let o = MarchOptions { mode: step.map_or(Mode::Exact, Mode::FixedStep), ..MarchOptions::exact() };
+    let o =
+        MarchOptions { mode: step.map_or(Mode::Exact, Mode::FixedStep), ..MarchOptions::exact() };
     if exponential {
         o.exponential()
     } else {
@@ -224,10 +199,7 @@ pub fn measure(
     let start = Instant::now();
     let grid = shell(n);
     let sets: [(&'static str, Vec<Segment>); 2] = [
-        (
-            "camera",
-            Camera::default().segments(camera.0, camera.1),
-        ),
+        ("camera", Camera::default().segments(camera.0, camera.1)),
         ("random", random_segments(random, seed)),
     ];
     let variants: Vec<(bool, Option<f32>)> = [false, true]
@@ -258,11 +230,7 @@ pub fn measure(
         for &(exponential, step) in &variants {
             let t = transmittance_many(&grid, segs, &options(step, exponential).one_thread());
             let m = usize::from(exponential);
-            let reference = if step.is_some() {
-                &r.trilinear[m]
-            } else {
-                &r.nearest[m]
-            };
+            let reference = if step.is_some() { &r.trilinear[m] } else { &r.nearest[m] };
             let (mean_err, max_err) = errors(&t, reference);
             rows.push(Row {
                 set: name,
@@ -313,18 +281,8 @@ pub fn csv(m: &MarchMeasurement) -> String {
     let mut s = String::from("set,model,method,step_voxels,field,reference,rays,ns_per_ray,mean_abs_error,max_abs_error\n");
     for r in &m.rows {
         let (method, step, field, reference) = match r.step {
-            None => (
-                "exact-dda",
-                String::new(),
-                "nearest",
-                "f64-brute-force-nearest",
-            ),
-            Some(h) => (
-                "fixed-step",
-                format!("{h}"),
-                "trilinear",
-                "f64-fixed-step-1/64",
-            ),
+            None => ("exact-dda", String::new(), "nearest", "f64-brute-force-nearest"),
+            Some(h) => ("fixed-step", format!("{h}"), "trilinear", "f64-fixed-step-1/64"),
         };
         let _ = writeln!(
             s,
@@ -355,7 +313,6 @@ pub fn csv(m: &MarchMeasurement) -> String {
 }
 
 use super::{text, Area};
-
 
 use super::{EXP, NONEXP};
 const WIDTH: u32 = 1800;
@@ -428,28 +385,14 @@ fn step_label(h: f32) -> String {
 
 fn panel(area: &Area, m: &MarchMeasurement, set: &'static str, title: &str) -> Result<()> {
     let rows: Vec<&Row> = m.rows.iter().filter(|r| r.set == set).collect();
-    let ns = rows
-        .iter()
-        .map(|r| r.ns_per_ray)
-        .filter(|v| v.is_finite() && *v > 0.0);
+    let ns = rows.iter().map(|r| r.ns_per_ray).filter(|v| v.is_finite() && *v > 0.0);
     let (lo, hi) = ns.fold((f64::INFINITY, 0.0f64), |(a, b), v| (a.min(v), b.max(v)));
-    let (x0, x1) = if lo.is_finite() {
-        (lo / 1.6, hi * 1.6)
-    } else {
-        (1.0, 1e4)
-    };
-    let errs = rows
-        .iter()
-        .flat_map(|r| [r.mean_err, r.max_err])
-        .filter(|v| v.is_finite());
-    let (emin, emax) = errs.fold((f64::INFINITY, 0.0f64), |(a, b), v| {
-        (if v > 0.0 { a.min(v) } else { a }, b.max(v))
-    });
-    let y0 = if emin.is_finite() {
-        10f64.powf((emin.max(FLOOR) / 3.0).log10().floor())
-    } else {
-        FLOOR
-    };
+    let (x0, x1) = if lo.is_finite() { (lo / 1.6, hi * 1.6) } else { (1.0, 1e4) };
+    let errs = rows.iter().flat_map(|r| [r.mean_err, r.max_err]).filter(|v| v.is_finite());
+    let (emin, emax) = errs
+        .fold((f64::INFINITY, 0.0f64), |(a, b), v| (if v > 0.0 { a.min(v) } else { a }, b.max(v)));
+    let y0 =
+        if emin.is_finite() { 10f64.powf((emin.max(FLOOR) / 3.0).log10().floor()) } else { FLOOR };
     let y1 = 10f64.powf((emax.max(1e-3) * 3.0).log10().ceil()).min(10.0);
     let at = |v: f64| v.max(y0);
 
@@ -477,23 +420,11 @@ fn panel(area: &Area, m: &MarchMeasurement, set: &'static str, title: &str) -> R
 
     for exponential in [false, true] {
         let c = if exponential { EXP } else { NONEXP };
-        let name = if exponential {
-            "exponential"
-        } else {
-            "non-exponential"
-        };
-        let fixed: Vec<&&Row> = rows
-            .iter()
-            .filter(|r| r.exponential == exponential && r.step.is_some())
-            .collect();
-        let mean: Vec<(f64, f64)> = fixed
-            .iter()
-            .map(|r| (r.ns_per_ray, at(r.mean_err)))
-            .collect();
-        let max: Vec<(f64, f64)> = fixed
-            .iter()
-            .map(|r| (r.ns_per_ray, at(r.max_err)))
-            .collect();
+        let name = if exponential { "exponential" } else { "non-exponential" };
+        let fixed: Vec<&&Row> =
+            rows.iter().filter(|r| r.exponential == exponential && r.step.is_some()).collect();
+        let mean: Vec<(f64, f64)> = fixed.iter().map(|r| (r.ns_per_ray, at(r.mean_err))).collect();
+        let max: Vec<(f64, f64)> = fixed.iter().map(|r| (r.ns_per_ray, at(r.max_err))).collect();
         chart
             .draw_series(LineSeries::new(mean.clone(), c.stroke_width(3)))?
             .label(format!("{name}, fixed step (trilinear field): mean"))
@@ -523,18 +454,10 @@ fn panel(area: &Area, m: &MarchMeasurement, set: &'static str, title: &str) -> R
                 ))?;
             }
         }
-        if let Some(r) = rows
-            .iter()
-            .find(|r| r.exponential == exponential && r.step.is_none())
-        {
-            let (pm, px) = (
-                (r.ns_per_ray, at(r.mean_err)),
-                (r.ns_per_ray, at(r.max_err)),
-            );
-            chart.draw_series(std::iter::once(PathElement::new(
-                vec![pm, px],
-                c.stroke_width(1),
-            )))?;
+        if let Some(r) = rows.iter().find(|r| r.exponential == exponential && r.step.is_none()) {
+            let (pm, px) = ((r.ns_per_ray, at(r.mean_err)), (r.ns_per_ray, at(r.max_err)));
+            chart
+                .draw_series(std::iter::once(PathElement::new(vec![pm, px], c.stroke_width(1))))?;
             chart
                 .draw_series(std::iter::once(
                     EmptyElement::at(pm) + Rectangle::new([(-6, -6), (6, 6)], c.filled()),
@@ -596,10 +519,7 @@ pub fn render_png(m: &MarchMeasurement) -> Result<Vec<u8>> {
             (20, 46),
         )?;
         let panels = body.split_evenly((1, 2));
-        let cam_title = format!(
-            "camera rays ({}x{}, default camera)",
-            m.camera.0, m.camera.1
-        );
+        let cam_title = format!("camera rays ({}x{}, default camera)", m.camera.0, m.camera.1);
         let rnd_title = format!("{} random segments in [-0.3, 1.3]^3", m.random);
         if let [a, b] = panels.as_slice() {
             panel(a, m, "camera", &cam_title)?;
@@ -660,21 +580,18 @@ pub fn run(args: &MarchArgs) -> Result<()> {
         std::fs::create_dir_all(dir)
             .with_context(|| format!("creating directory {}", dir.display()))?;
     }
-    let m = measure(
-        args.grid_res,
-        camera,
-        args.random as usize,
-        args.passes,
-        args.seed,
-    );
+    let m = measure(args.grid_res, camera, args.random as usize, args.passes, args.seed);
     say!(
         "{:<7} {:<7} {:<10} {:>10} {:>12} {:>12}",
-        "set", "model", "method", "ns/ray", "mean err", "max err"
+        "set",
+        "model",
+        "method",
+        "ns/ray",
+        "mean err",
+        "max err"
     );
     for r in &m.rows {
-        let method = r
-            .step
-            .map_or("exact DDA".to_string(), |h| format!("step {h}"));
+        let method = r.step.map_or("exact DDA".to_string(), |h| format!("step {h}"));
         say!(
             "{:<7} {:<7} {:<10} {:>10.1} {:>12.3e} {:>12.3e}",
             r.set,

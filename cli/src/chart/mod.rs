@@ -6,7 +6,6 @@ pub mod march;
 
 use clap::{Args, Subcommand};
 
-
 #[derive(Subcommand, Debug)]
 pub enum ChartCommand {
     /// The f32 inverse tau = f^-1(y, gamma): accuracy vs cost and stability maps of ours,
@@ -51,12 +50,7 @@ impl MeasureArgs {
 pub struct InverseArgs {
     /// The PNG to write; the numbers of panel A go next to it with the extension .csv.
     /// Parent directories are created; both files are replaced atomically.
-    #[arg(
-        short,
-        long,
-        value_name = "FILE.png",
-        default_value = "out/inverse.png"
-    )]
+    #[arg(short, long, value_name = "FILE.png", default_value = "out/inverse.png")]
     pub output: std::path::PathBuf,
     #[command(flatten)]
     pub measure: MeasureArgs,
@@ -71,7 +65,8 @@ pub fn run(cmd: &ChartCommand) -> anyhow::Result<()> {
 }
 
 /// A drawing area of a chart bitmap.
-pub type Area<'a> = plotters::prelude::DrawingArea<plotters::prelude::BitMapBackend<'a>, plotters::coord::Shift>;
+pub type Area<'a> =
+    plotters::prelude::DrawingArea<plotters::prelude::BitMapBackend<'a>, plotters::coord::Shift>;
 
 /// Chart text in the embedded font.
 pub fn text(size: u32) -> plotters::style::TextStyle<'static> {

@@ -59,7 +59,8 @@ impl Dd {
     }
     fn pow10(e: i32) -> Dd {
         // 10^e by squaring in double-double; relative error ~1e-30, far below what we measure.
-        let (mut base, mut n) = if e >= 0 { (Dd::new(10.0), e) } else { (Dd::new(0.1).fix_tenth(), -e) };
+        let (mut base, mut n) =
+            if e >= 0 { (Dd::new(10.0), e) } else { (Dd::new(0.1).fix_tenth(), -e) };
         let mut acc = Dd::new(1.0);
         while n > 0 {
             if n & 1 == 1 {

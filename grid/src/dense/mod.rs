@@ -72,9 +72,20 @@ pub enum ImportError {
     /// `sigma_t` and `gamma` have different resolutions.
     ShapeMismatch { sigma: PathBuf, sigma_n: u32, gamma: PathBuf, gamma_n: u32 },
     /// `sigma_t` and `gamma` are `.vol` files with different bounding boxes.
-    PlacementMismatch { sigma: PathBuf, sigma_placement: Placement, gamma: PathBuf, gamma_placement: Placement },
+    PlacementMismatch {
+        sigma: PathBuf,
+        sigma_placement: Placement,
+        gamma: PathBuf,
+        gamma_placement: Placement,
+    },
     /// A value is out of range (`voxel` is `(i, j, k)` = `(x, y, z)`).
-    Value { path: PathBuf, channel: &'static str, voxel: [u32; 3], value: f32, expected: &'static str },
+    Value {
+        path: PathBuf,
+        channel: &'static str,
+        voxel: [u32; 3],
+        value: f32,
+        expected: &'static str,
+    },
     /// Building the grid failed.
     Grid { path: PathBuf, source: GridError },
 }
@@ -89,14 +100,16 @@ impl ImportError {
             | ImportError::Vol { path, .. }
             | ImportError::Value { path, .. }
             | ImportError::Grid { path, .. } => path,
-            ImportError::ShapeMismatch { gamma, .. } | ImportError::PlacementMismatch { gamma, .. } => gamma,
+            ImportError::ShapeMismatch { gamma, .. }
+            | ImportError::PlacementMismatch { gamma, .. } => gamma,
         }
     }
     /// The underlying I/O error, if reading failed (as opposed to the content being invalid).
     pub fn io_error(&self) -> Option<&io::Error> {
         match self {
             ImportError::Io { source, .. } => Some(source),
-            ImportError::Npy { source: NpyError::Io(e), .. } | ImportError::Vol { source: VolError::Io(e), .. } => Some(e),
+            ImportError::Npy { source: NpyError::Io(e), .. }
+            | ImportError::Vol { source: VolError::Io(e), .. } => Some(e),
             _ => None,
         }
     }
@@ -153,15 +166,21 @@ impl std::error::Error for ImportError {
 
 /// Reads a dense `.npy` or `.vol` file (by extension).
 pub fn load_dense(path: &Path) -> Result<DenseVolume, ImportError> {
-    let kind = DenseKind::of(path).ok_or_else(|| ImportError::Extension { path: path.to_path_buf() })?;
+    let kind =
+        DenseKind::of(path).ok_or_else(|| ImportError::Extension { path: path.to_path_buf() })?;
     let io_err = |source| ImportError::Io { path: path.to_path_buf(), source };
     if path.is_dir() {
-        return Err(io_err(io::Error::new(io::ErrorKind::InvalidInput, "is a directory, expected a file")));
+        return Err(io_err(io::Error::new(
+            io::ErrorKind::InvalidInput,
+            "is a directory, expected a file",
+        )));
     }
     let file = BufReader::with_capacity(1 << 20, File::open(path).map_err(io_err)?);
     match kind {
-        DenseKind::Npy => npy::read_npy(file).map_err(|source| ImportError::Npy { path: path.to_path_buf(), source }),
-        DenseKind::Vol => vol::read_vol(file).map_err(|source| ImportError::Vol { path: path.to_path_buf(), source }),
+        DenseKind::Npy => npy::read_npy(file)
+            .map_err(|source| ImportError::Npy { path: path.to_path_buf(), source }),
+        DenseKind::Vol => vol::read_vol(file)
+            .map_err(|source| ImportError::Vol { path: path.to_path_buf(), source }),
     }
 }
 
@@ -178,7 +197,10 @@ fn same_placement(a: &Placement, b: &Placement) -> bool {
 /// `gamma` in `[0, 1]`. Without a gamma file the grid is exponential everywhere (`gamma = 1`).
 /// The placement comes from the `.vol` bounding box, if any (both files' boxes must agree);
 /// `.npy` input is placed in the unit cube.
-pub fn import_dense(sigma_path: &Path, gamma_path: Option<&Path>) -> Result<SparseGrid, ImportError> {
+pub fn import_dense(
+    sigma_path: &Path,
+    gamma_path: Option<&Path>,
+) -> Result<SparseGrid, ImportError> {
     let sigma = load_dense(sigma_path)?;
     let n = sigma.resolution;
     let coords = |index: usize| {
@@ -256,7 +278,11 @@ pub(crate) enum ShortRead {
 /// Reads exactly `count` little-endian (or, with `swap`, big-endian) `f32` values. Memory grows
 /// with the bytes actually read, so a header that claims a huge array cannot make this allocate
 /// more than the input holds (plus one chunk).
-pub(crate) fn read_values(r: &mut impl Read, count: u64, swap: bool) -> Result<Vec<f32>, ShortRead> {
+pub(crate) fn read_values(
+    r: &mut impl Read,
+    count: u64,
+    swap: bool,
+) -> Result<Vec<f32>, ShortRead> {
     const CHUNK: usize = 1 << 20;
     let mut values = Vec::new();
     let mut buf = vec![0u8; CHUNK];

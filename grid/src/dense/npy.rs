@@ -267,7 +267,9 @@ impl Parser<'_> {
             }
             Some(b'-') => self.err("negative number"),
             _ => {
-                for (word, lit) in [("True", Lit::Bool(true)), ("False", Lit::Bool(false)), ("None", Lit::None)] {
+                for (word, lit) in
+                    [("True", Lit::Bool(true)), ("False", Lit::Bool(false)), ("None", Lit::None)]
+                {
                     if self.s.get(self.i..).is_some_and(|r| r.starts_with(word.as_bytes())) {
                         self.i += word.len();
                         return Ok(lit);
@@ -313,7 +315,11 @@ pub fn parse_header(text: &[u8]) -> Result<NpyHeader, NpyError> {
     };
     let fortran_order = match get("fortran_order")? {
         Lit::Bool(b) => *b,
-        other => return Err(NpyError::Header(format!("'fortran_order' is {other:?}, expected True or False"))),
+        other => {
+            return Err(NpyError::Header(format!(
+                "'fortran_order' is {other:?}, expected True or False"
+            )))
+        }
     };
     let shape = match get("shape")? {
         Lit::Seq(dims) => dims
@@ -385,7 +391,9 @@ pub fn read_npy(mut r: impl Read) -> Result<DenseVolume, NpyError> {
     let values = match read_values(&mut r, count, swap) {
         Ok(v) => v,
         Err(ShortRead::Io(e)) => return Err(NpyError::Io(e)),
-        Err(ShortRead::Eof(found)) => return Err(NpyError::TruncatedData { offset, expected: 4 * count, found }),
+        Err(ShortRead::Eof(found)) => {
+            return Err(NpyError::TruncatedData { offset, expected: 4 * count, found })
+        }
     };
     let extra = count_rest(&mut r).map_err(NpyError::Io)?;
     if extra > 0 {
@@ -401,19 +409,35 @@ mod tests {
 
     #[test]
     fn header_dicts_as_numpy_writes_them() {
-        let h = parse_header(b"{'descr': '<f4', 'fortran_order': False, 'shape': (4, 4, 4), }   \n").unwrap();
-        assert_eq!(h, NpyHeader { descr: "<f4".into(), fortran_order: false, shape: vec![4, 4, 4] });
+        let h =
+            parse_header(b"{'descr': '<f4', 'fortran_order': False, 'shape': (4, 4, 4), }   \n")
+                .unwrap();
+        assert_eq!(
+            h,
+            NpyHeader { descr: "<f4".into(), fortran_order: false, shape: vec![4, 4, 4] }
+        );
         let h = parse_header(b"{\"shape\":(3,),\"fortran_order\":True,\"descr\":\"|u1\"}").unwrap();
         assert_eq!(h.shape, vec![3]);
         assert!(h.fortran_order);
-        let h = parse_header(b"{'descr': [('a', '<f4'), ('b', '<i8')], 'fortran_order': False, 'shape': (2L, 2L)}").unwrap();
+        let h = parse_header(
+            b"{'descr': [('a', '<f4'), ('b', '<i8')], 'fortran_order': False, 'shape': (2L, 2L)}",
+        )
+        .unwrap();
         assert_eq!(h.descr, "[...]");
         assert_eq!(h.shape, vec![2, 2]);
     }
 
     #[test]
     fn malformed_headers_say_where() {
-        for bad in [&b""[..], b"{", b"{'descr' '<f4'}", b"{'descr': '<f4}", b"[1, 2]", b"{'shape': (-1,)}", b"{} x"] {
+        for bad in [
+            &b""[..],
+            b"{",
+            b"{'descr' '<f4'}",
+            b"{'descr': '<f4}",
+            b"[1, 2]",
+            b"{'shape': (-1,)}",
+            b"{} x",
+        ] {
             let e = parse_header(bad).unwrap_err();
             assert!(matches!(e, NpyError::Header(_)), "{e}");
         }

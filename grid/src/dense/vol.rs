@@ -174,7 +174,9 @@ pub fn read_vol(mut r: impl Read) -> Result<DenseVolume, VolError> {
     let values = match read_values(&mut r, count, false) {
         Ok(v) => v,
         Err(ShortRead::Io(e)) => return Err(VolError::Io(e)),
-        Err(ShortRead::Eof(found)) => return Err(VolError::TruncatedData { expected: 4 * count, found }),
+        Err(ShortRead::Eof(found)) => {
+            return Err(VolError::TruncatedData { expected: 4 * count, found })
+        }
     };
     let extra = count_rest(&mut r).map_err(VolError::Io)?;
     if extra > 0 {

@@ -23,7 +23,9 @@ impl Adam {
         self.steps = self.steps.saturating_add(1);
         let c1 = 1.0 - BETA1.powi(self.steps);
         let c2 = 1.0 - BETA2.powi(self.steps);
-        for ((p, g), (m, v)) in params.iter_mut().zip(grad).zip(self.m.iter_mut().zip(self.v.iter_mut())) {
+        for ((p, g), (m, v)) in
+            params.iter_mut().zip(grad).zip(self.m.iter_mut().zip(self.v.iter_mut()))
+        {
             *m = BETA1 * *m + (1.0 - BETA1) * g;
             *v = BETA2 * *v + (1.0 - BETA2) * g * g;
             let update = lr * (*m / c1) / ((*v / c2).sqrt() + EPSILON);

@@ -47,7 +47,14 @@ pub trait Stencil {
     /// `(sigma dt, gamma)` of the step (`dt` in voxel edges).
     fn depth_and_mode(&self, params: &Params, inv_voxel: f64) -> (f64, f64);
     /// Pushes the parameters' shares of `d/d(sigma dt) = d_depth` and `d/dgamma = d_mode`.
-    fn push(&self, params: &Params, inv_voxel: f64, d_depth: f64, d_mode: f64, out: &mut Vec<Contribution>);
+    fn push(
+        &self,
+        params: &Params,
+        inv_voxel: f64,
+        d_depth: f64,
+        d_mode: f64,
+        out: &mut Vec<Contribution>,
+    );
     /// Scales each voxel's extinction along this segment by `factor(slot)` (direction-dependent
     /// extinction: the voxel's projected area in the segment's direction).
     fn scale_extinction(&mut self, factor: impl Fn(u32) -> f32);
@@ -59,7 +66,14 @@ impl Stencil for Crossing {
         (depth(params, self, inv_voxel), gamma(params, self))
     }
     #[inline]
-    fn push(&self, params: &Params, inv_voxel: f64, d_depth: f64, d_mode: f64, out: &mut Vec<Contribution>) {
+    fn push(
+        &self,
+        params: &Params,
+        inv_voxel: f64,
+        d_depth: f64,
+        d_mode: f64,
+        out: &mut Vec<Contribution>,
+    ) {
         // d(sigma dt)/d(log_depth) = sigma dt.
         out.push((self.slot, d_depth * depth(params, self, inv_voxel), d_mode));
     }
@@ -74,13 +88,22 @@ impl Stencil for Crossing {
 impl Stencil for Sample {
     #[inline]
     fn depth_and_mode(&self, params: &Params, inv_voxel: f64) -> (f64, f64) {
-        let (density, weighted) = self.corners(params).fold((0.0, 0.0), |(d, w), (_, wd, g)| (d + wd, w + wd * g));
+        let (density, weighted) =
+            self.corners(params).fold((0.0, 0.0), |(d, w), (_, wd, g)| (d + wd, w + wd * g));
         let mode = if density > 0.0 { (weighted / density).clamp(0.0, 1.0) } else { 1.0 };
         (density * f64::from(self.length) * inv_voxel, mode)
     }
     #[inline]
-    fn push(&self, params: &Params, inv_voxel: f64, d_depth: f64, d_mode: f64, out: &mut Vec<Contribution>) {
-        let (density, weighted) = self.corners(params).fold((0.0, 0.0), |(d, w), (_, wd, g)| (d + wd, w + wd * g));
+    fn push(
+        &self,
+        params: &Params,
+        inv_voxel: f64,
+        d_depth: f64,
+        d_mode: f64,
+        out: &mut Vec<Contribution>,
+    ) {
+        let (density, weighted) =
+            self.corners(params).fold((0.0, 0.0), |(d, w), (_, wd, g)| (d + wd, w + wd * g));
         if density <= 0.0 {
             return;
         }
@@ -88,7 +111,11 @@ impl Stencil for Sample {
         let dt = f64::from(self.length) * inv_voxel;
         for (slot, wd, g) in self.corners(params) {
             // d/d log_depth_c of w_c d_c is w_c d_c itself.
-            out.push((slot, wd * (d_depth * dt + d_mode * (g - mode) / density), d_mode * wd / density));
+            out.push((
+                slot,
+                wd * (d_depth * dt + d_mode * (g - mode) / density),
+                d_mode * wd / density,
+            ));
         }
     }
     fn scale_extinction(&mut self, factor: impl Fn(u32) -> f32) {
@@ -108,10 +135,16 @@ trait Corners {
 impl Corners for Sample {
     #[inline]
     fn corners<'a>(&'a self, params: &'a Params) -> impl Iterator<Item = (u32, f64, f64)> + 'a {
-        self.slots.iter().zip(&self.weights).filter(|(&slot, _)| slot != NO_SLOT).map(move |(&slot, &w)| {
-            let i = slot as usize;
-            (slot, f64::from(w) * params.depth.get(i).copied().unwrap_or(0.0), params.gamma.get(i).copied().unwrap_or(1.0))
-        })
+        self.slots.iter().zip(&self.weights).filter(|(&slot, _)| slot != NO_SLOT).map(
+            move |(&slot, &w)| {
+                let i = slot as usize;
+                (
+                    slot,
+                    f64::from(w) * params.depth.get(i).copied().unwrap_or(0.0),
+                    params.gamma.get(i).copied().unwrap_or(1.0),
+                )
+            },
+        )
     }
 }
 
@@ -126,7 +159,12 @@ fn gamma(params: &Params, c: &Crossing) -> f64 {
 }
 
 /// Transmittance along the steps: telescoping, or Beer-Lambert when `exponential`.
-pub fn transmittance<S: Stencil>(params: &Params, steps: &[S], inv_voxel: f64, exponential: bool) -> f64 {
+pub fn transmittance<S: Stencil>(
+    params: &Params,
+    steps: &[S],
+    inv_voxel: f64,
+    exponential: bool,
+) -> f64 {
     if exponential {
         let total: f64 = steps.iter().map(|c| c.depth_and_mode(params, inv_voxel).0).sum();
         return (-total).exp();
@@ -216,7 +254,13 @@ pub const LANES: usize = nonexp_simd::lanes::LANES;
 
 /// The depth and mode of lane `k`'s `i`-th step, or an empty step (`sigma dt = 0`, which
 /// the core's step leaves unchanged, in exponential mode) where the lane has no such step.
-fn lane_step<S: Stencil>(params: &Params, lanes: &[&[S]], k: usize, i: Option<usize>, inv_voxel: f64) -> (f64, f64) {
+fn lane_step<S: Stencil>(
+    params: &Params,
+    lanes: &[&[S]],
+    k: usize,
+    i: Option<usize>,
+    inv_voxel: f64,
+) -> (f64, f64) {
     match lanes.get(k).and_then(|cs| cs.get(i?)) {
         Some(c) => c.depth_and_mode(params, inv_voxel),
         None => (0.0, 1.0),
@@ -227,7 +271,12 @@ fn lane_step<S: Stencil>(params: &Params, lanes: &[&[S]], k: usize, i: Option<us
 /// `lanes[k]` (f32 lanes; missing lanes read as empty segments). Lanes that ran out of
 /// crossings take empty steps. `states[j]` receives every lane's state before step `j`, and
 /// `states[max len]` the final one: the checkpoints of [`backward_x8`].
-pub fn transmittance_x8<S: Stencil>(params: &Params, lanes: &[&[S]], inv_voxel: f64, states: &mut Vec<[f32; LANES]>) -> [f64; LANES] {
+pub fn transmittance_x8<S: Stencil>(
+    params: &Params,
+    lanes: &[&[S]],
+    inv_voxel: f64,
+    states: &mut Vec<[f32; LANES]>,
+) -> [f64; LANES] {
     let steps = lanes.iter().take(LANES).map(|cs| cs.len()).max().unwrap_or(0);
     states.clear();
     let mut t = F32x8::splat_f32(1.0);
@@ -272,7 +321,8 @@ pub fn backward_x8<S: Stencil>(
     let end = states.last().copied().unwrap_or([1.0; LANES]);
     // Current state and adjoint per lane; idle lanes hold T = 1, which always inverts.
     let mut t: [f32; LANES] = core::array::from_fn(|k| if len[k] > 0 { end[k] } else { 1.0 });
-    let mut adj: [f32; LANES] = core::array::from_fn(|k| if len[k] > 0 { d_t[k] as f32 } else { 0.0 });
+    let mut adj: [f32; LANES] =
+        core::array::from_fn(|k| if len[k] > 0 { d_t[k] as f32 } else { 0.0 });
     let mut dead = [false; LANES];
     let mut fallbacks = 0u32;
     for j in 0..steps {
@@ -298,15 +348,25 @@ pub fn backward_x8<S: Stencil>(
         let back = match adjoint_step(F32x8::from_array(t), sdv, gv, dv) {
             Ok(back) => back,
             Err(_) => {
-                let lost: u32 = (0..LANES).filter(|&k| active[k] && (t[k] < f32::MIN_POSITIVE || t[k].is_nan())).fold(0, |m, k| m | 1 << k);
+                let lost: u32 = (0..LANES)
+                    .filter(|&k| active[k] && (t[k] < f32::MIN_POSITIVE || t[k].is_nan()))
+                    .fold(0, |m, k| m | 1 << k);
                 // A lane inconsistent with its step (not a tiny T): blame every active lane.
-                let lost = if lost == 0 { (0..LANES).filter(|&k| active[k]).fold(0, |m, k| m | 1 << k) } else { lost };
+                let lost = if lost == 0 {
+                    (0..LANES).filter(|&k| active[k]).fold(0, |m, k| m | 1 << k)
+                } else {
+                    lost
+                };
                 fallbacks |= lost;
                 adjoint_step_from(F32x8::from_array(prev), sdv, gv, dv)
             }
         };
-        let (tp, dsd, dg, dtp) =
-            (back.t_prev.to_array(), back.d_sigma_dt.to_array(), back.d_gamma.to_array(), back.d_t_prev.to_array());
+        let (tp, dsd, dg, dtp) = (
+            back.t_prev.to_array(),
+            back.d_sigma_dt.to_array(),
+            back.d_gamma.to_array(),
+            back.d_t_prev.to_array(),
+        );
         for k in 0..LANES {
             if !active[k] {
                 continue;
@@ -331,7 +391,11 @@ mod tests {
     use super::*;
 
     /// L(p) = sum over segments of |T(p) - ref|, and its gradient by `backward`.
-    fn loss_and_gradient<S: Stencil>(p: &Params, segs: &[(Vec<S>, f64)], exp: bool) -> (f64, Vec<f64>, Vec<f64>, u32) {
+    fn loss_and_gradient<S: Stencil>(
+        p: &Params,
+        segs: &[(Vec<S>, f64)],
+        exp: bool,
+    ) -> (f64, Vec<f64>, Vec<f64>, u32) {
         let mut ga = vec![0.0; p.gamma.len()];
         let mut gg = vec![0.0; p.gamma.len()];
         let (mut loss, mut fallbacks) = (0.0, 0);
@@ -360,7 +424,9 @@ mod tests {
 
     /// A small random grid's parameters and world segments, every ninth voxel linear and dense
     /// so some segments reach T = 0 exactly.
-    fn random_setup() -> crate::error::TestResult<(nonexp_grid::SparseGrid, Params, Vec<nonexp_simd::Segment>)> {
+    fn random_setup(
+    ) -> crate::error::TestResult<(nonexp_grid::SparseGrid, Params, Vec<nonexp_simd::Segment>)>
+    {
         let grid = nonexp_grid::fixtures::random_grid(6, 0.6, 11).with_placement([0.0; 3], 1.0)?;
         let m = grid.occupied_voxels() as usize;
         let mut r = crate::fit::segments::rng(5, 0, 0);
@@ -368,7 +434,13 @@ mod tests {
             (0..m).map(|i| if i % 9 == 0 { 1.6 } else { r.uniform(-2.5, 0.7) }).collect(),
             (0..m).map(|i| if i % 9 == 0 { 0.0 } else { r.uniform(0.05, 0.95) }).collect(),
         );
-        let segs = (0..400).map(|_| nonexp_simd::Segment::from(core::array::from_fn::<f32, 6, _>(|_| r.uniform(-1.0, 7.0) as f32))).collect();
+        let segs = (0..400)
+            .map(|_| {
+                nonexp_simd::Segment::from(core::array::from_fn::<f32, 6, _>(|_| {
+                    r.uniform(-1.0, 7.0) as f32
+                }))
+            })
+            .collect();
         Ok((grid, params, segs))
     }
 
@@ -395,7 +467,11 @@ mod tests {
 
     /// Gradients against central differences, both models; `fallback` demands that some
     /// segment exercised the non-exponential fallback.
-    fn check_against_finite_differences<S: Stencil>(params: &Params, segs: &[(Vec<S>, f64)], fallback: bool) {
+    fn check_against_finite_differences<S: Stencil>(
+        params: &Params,
+        segs: &[(Vec<S>, f64)],
+        fallback: bool,
+    ) {
         let m = params.gamma.len();
         for exp in [false, true] {
             let (_, ga, gg, fallbacks) = loss_and_gradient(params, segs, exp);
@@ -412,14 +488,22 @@ mod tests {
                 plus.sync();
                 minus.sync();
                 let fd = (loss(&plus, segs, exp) - loss(&minus, segs, exp)) / (2.0 * h);
-                assert!((fd - ga[slot]).abs() <= 1e-6 + 1e-5 * fd.abs(), "exp {exp} slot {slot}: d/da {} vs fd {fd}", ga[slot]);
+                assert!(
+                    (fd - ga[slot]).abs() <= 1e-6 + 1e-5 * fd.abs(),
+                    "exp {exp} slot {slot}: d/da {} vs fd {fd}",
+                    ga[slot]
+                );
                 if !exp && params.gamma[slot] > 0.0 {
                     let mut plus = params.clone();
                     let mut minus = params.clone();
                     plus.gamma[slot] += h;
                     minus.gamma[slot] -= h;
                     let fd = (loss(&plus, segs, exp) - loss(&minus, segs, exp)) / (2.0 * h);
-                    assert!((fd - gg[slot]).abs() <= 1e-6 + 1e-5 * fd.abs(), "slot {slot}: d/dg {} vs fd {fd}", gg[slot]);
+                    assert!(
+                        (fd - gg[slot]).abs() <= 1e-6 + 1e-5 * fd.abs(),
+                        "slot {slot}: d/dg {} vs fd {fd}",
+                        gg[slot]
+                    );
                 }
                 if ga[slot] != 0.0 {
                     checked += 1;
@@ -494,7 +578,11 @@ mod tests {
         Ok(())
     }
 
-    fn check_packet_against_scalar<S: Stencil>(params: &Params, mut segs: Vec<(Vec<S>, f64)>, opaque_needed: bool) {
+    fn check_packet_against_scalar<S: Stencil>(
+        params: &Params,
+        mut segs: Vec<(Vec<S>, f64)>,
+        opaque_needed: bool,
+    ) {
         let params = params.clone();
         let m = params.gamma.len();
         for i in 0..12 {
@@ -502,7 +590,8 @@ mod tests {
         }
         let mut states = Vec::new();
         let mut scalar_states = Vec::new();
-        let (mut packet_fallbacks, mut scalar_fallbacks, mut compared, mut opaque) = (0u32, 0u32, 0usize, 0usize);
+        let (mut packet_fallbacks, mut scalar_fallbacks, mut compared, mut opaque) =
+            (0u32, 0u32, 0usize, 0usize);
         let (mut out, mut reference) = (Vec::new(), Vec::new());
         let mut rest = &segs[..];
         let mut size = 1;
@@ -526,16 +615,30 @@ mod tests {
                 let mut one = [0.0; LANES];
                 one[k] = d_t[k];
                 out.clear();
-                packet_fallbacks += backward_x8(&params, &lanes, 1.0, &one, &states, &mut out).count_ones();
+                packet_fallbacks +=
+                    backward_x8(&params, &lanes, 1.0, &one, &states, &mut out).count_ones();
                 let mut lane_ref = Vec::new();
-                if backward(&params, cs, 1.0, false, ts, d_t[k], &mut scalar_states, &mut lane_ref) {
+                if backward(&params, cs, 1.0, false, ts, d_t[k], &mut scalar_states, &mut lane_ref)
+                {
                     scalar_fallbacks += 1;
                 }
                 assert_eq!(out.len(), lane_ref.len(), "lane {k}: contribution count");
                 for (p, q) in out.iter().zip(&lane_ref) {
                     assert_eq!(p.0, q.0);
-                    assert!(close(p.1, q.1, 0.0), "lane {k} slot {}: d/da {} vs scalar {}", p.0, p.1, q.1);
-                    assert!(close(p.2, q.2, 0.0), "lane {k} slot {}: d/dg {} vs scalar {}", p.0, p.2, q.2);
+                    assert!(
+                        close(p.1, q.1, 0.0),
+                        "lane {k} slot {}: d/da {} vs scalar {}",
+                        p.0,
+                        p.1,
+                        q.1
+                    );
+                    assert!(
+                        close(p.2, q.2, 0.0),
+                        "lane {k} slot {}: d/dg {} vs scalar {}",
+                        p.0,
+                        p.2,
+                        q.2
+                    );
                     compared += 1;
                 }
                 reference.extend_from_slice(&lane_ref);
@@ -546,12 +649,25 @@ mod tests {
             assert_eq!(out.len(), reference.len());
             let ((pa, pg, _), (sa, sg, mag)) = (per_slot(&out, m), per_slot(&reference, m));
             for s in 0..m {
-                assert!(close(pa[s], sa[s], mag[s]), "slot {s}: packet d/da {} vs scalar {}", pa[s], sa[s]);
-                assert!(close(pg[s], sg[s], mag[s]), "slot {s}: packet d/dg {} vs scalar {}", pg[s], sg[s]);
+                assert!(
+                    close(pa[s], sa[s], mag[s]),
+                    "slot {s}: packet d/da {} vs scalar {}",
+                    pa[s],
+                    sa[s]
+                );
+                assert!(
+                    close(pg[s], sg[s], mag[s]),
+                    "slot {s}: packet d/dg {} vs scalar {}",
+                    pg[s],
+                    sg[s]
+                );
             }
         }
         if opaque_needed {
-            assert!(opaque > 0 && scalar_fallbacks > 0 && packet_fallbacks > 0, "fallbacks {scalar_fallbacks} / {packet_fallbacks}");
+            assert!(
+                opaque > 0 && scalar_fallbacks > 0 && packet_fallbacks > 0,
+                "fallbacks {scalar_fallbacks} / {packet_fallbacks}"
+            );
         }
         assert!(compared > 1000, "only {compared} contributions compared");
     }

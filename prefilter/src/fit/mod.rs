@@ -15,15 +15,18 @@ pub mod segments;
 use std::time::Instant;
 
 use crate::error::Result;
+use nonexp_core::rng::SplitMix64;
 use nonexp_grid::{GridBuilder, SparseGrid, SGGX_CHANNELS};
 use nonexp_simd::sggx::projected_area;
-use nonexp_simd::Segment;
 use nonexp_simd::traverse::{crossings, samples, Crossing, Sample};
-use nonexp_core::rng::SplitMix64;
+use nonexp_simd::Segment;
 use rayon::prelude::*;
 
 use self::adam::Adam;
-use self::gradient::{backward, backward_x8, l1_slope, transmittance, transmittance_x8, Contribution, Params, Stencil, LANES, LOG_DEPTH_RANGE};
+use self::gradient::{
+    backward, backward_x8, l1_slope, transmittance, transmittance_x8, Contribution, Params,
+    Stencil, LANES, LOG_DEPTH_RANGE,
+};
 use self::segments::{anchored_segment, reference, rng, Frame};
 use crate::mesh::RayCaster;
 
@@ -111,7 +114,9 @@ impl FitReport {
         if v.is_empty() {
             return Vec::new();
         }
-        let at = |q: f64| v.get(((v.len() - 1) as f64 * q).round() as usize).copied().unwrap_or(f64::NAN);
+        let at = |q: f64| {
+            v.get(((v.len() - 1) as f64 * q).round() as usize).copied().unwrap_or(f64::NAN)
+        };
         [0.0, 0.25, 0.5, 0.75, 1.0].into_iter().map(at).collect()
     }
 }
@@ -162,7 +167,9 @@ impl<'a> Problem<'a> {
             structure,
             coordinates: structure.occupied_coordinates(),
             frame: Frame { origin: structure.origin(), voxel_size: structure.voxel_size() },
-            sggx: structure.sggx().map(|channels| (0..structure.occupied_voxels()).map(|slot| channels.map(|c| c.at(slot))).collect()),
+            sggx: structure.sggx().map(|channels| {
+                (0..structure.occupied_voxels()).map(|slot| channels.map(|c| c.at(slot))).collect()
+            }),
         }
     }
 
@@ -177,14 +184,24 @@ impl<'a> Problem<'a> {
     pub fn initial_params(&self) -> Params {
         let s = f64::from(self.frame.voxel_size);
         let log_depth = (0..self.coordinates.len() as u32)
-            .map(|slot| (f64::from(self.structure.sigma_t().at(slot)) * s).ln().clamp(LOG_DEPTH_RANGE.0, LOG_DEPTH_RANGE.1))
+            .map(|slot| {
+                (f64::from(self.structure.sigma_t().at(slot)) * s)
+                    .ln()
+                    .clamp(LOG_DEPTH_RANGE.0, LOG_DEPTH_RANGE.1)
+            })
             .collect();
         Params::new(log_depth, vec![1.0; self.coordinates.len()])
     }
 
     /// The segment anchored at voxel `slot` for draw `index` of `stream`, and the generator
     /// its reference continues from (so a reference computed once is the one `slice` would get).
-    fn segment(&self, seed: u64, stream: u64, index: usize, slot: u32) -> Option<(Segment, SplitMix64)> {
+    fn segment(
+        &self,
+        seed: u64,
+        stream: u64,
+        index: usize,
+        slot: u32,
+    ) -> Option<(Segment, SplitMix64)> {
         let &voxel = self.coordinates.get(slot as usize)?;
         let mut r = rng(seed, stream, index as u64);
         Some((anchored_segment(&self.frame, voxel, &mut r), r))
@@ -195,8 +212,12 @@ impl<'a> Problem<'a> {
     fn slice(&self, pass: &Pass<'_>, anchors: &[(usize, u32)], known: Option<&[f64]>) -> Partial {
         let grid = self.structure;
         match pass.options.march {
-            Some(h) => self.slice_with(pass, anchors, known, |seg, out: &mut Vec<Sample>| samples(grid, seg, h, out).is_ok()),
-            None => self.slice_with(pass, anchors, known, |seg, out: &mut Vec<Crossing>| crossings(grid, seg, out).is_ok()),
+            Some(h) => self.slice_with(pass, anchors, known, |seg, out: &mut Vec<Sample>| {
+                samples(grid, seg, h, out).is_ok()
+            }),
+            None => self.slice_with(pass, anchors, known, |seg, out: &mut Vec<Crossing>| {
+                crossings(grid, seg, out).is_ok()
+            }),
         }
     }
 
@@ -220,7 +241,9 @@ impl<'a> Problem<'a> {
         let mut waiting: Vec<(usize, usize, f64)> = Vec::new();
         let inv_voxel = 1.0 / f64::from(self.frame.voxel_size);
         for (i, &(index, slot)) in anchors.iter().enumerate() {
-            let Some((seg, mut r)) = self.segment(options.seed, stream, index, slot) else { continue };
+            let Some((seg, mut r)) = self.segment(options.seed, stream, index, slot) else {
+                continue;
+            };
             let t_ref = match known.and_then(|k| k.get(i)) {
                 Some(&t_ref) => t_ref,
                 None => {
@@ -235,7 +258,9 @@ impl<'a> Problem<'a> {
             if let (Some(sggx), Some(w)) = (&self.sggx, seg.direction()) {
                 // Direction-dependent extinction: each voxel's projected area along the segment.
                 for st in steps.iter_mut().skip(first) {
-                    st.scale_extinction(|slot| sggx.get(slot as usize).map_or(1.0, |&s| projected_area(s, w)));
+                    st.scale_extinction(|slot| {
+                        sggx.get(slot as usize).map_or(1.0, |&s| projected_area(s, w))
+                    });
                 }
             }
             if !options.exponential {
@@ -246,7 +271,16 @@ impl<'a> Problem<'a> {
             let t = transmittance(params, own, inv_voxel, true);
             out.loss += (t - t_ref).abs();
             if grad {
-                backward(params, own, inv_voxel, true, t, l1_slope(t, t_ref), &mut states, &mut out.contributions);
+                backward(
+                    params,
+                    own,
+                    inv_voxel,
+                    true,
+                    t,
+                    l1_slope(t, t_ref),
+                    &mut states,
+                    &mut out.contributions,
+                );
             }
             steps.truncate(first);
         }
@@ -264,14 +298,27 @@ impl<'a> Problem<'a> {
                 }
             }
             let n = group.len();
-            run_packet(params, &segments[..n], &references[..n], inv_voxel, grad, &mut lane_states, &mut out);
+            run_packet(
+                params,
+                &segments[..n],
+                &references[..n],
+                inv_voxel,
+                grad,
+                &mut lane_states,
+                &mut out,
+            );
         }
         out.total_s = start.elapsed().as_secs_f64();
         out
     }
 
     /// Runs `slice` over `anchors` (with their `known` references, if any) on all cores.
-    fn parallel(&self, pass: &Pass<'_>, anchors: &[(usize, u32)], known: Option<&[f64]>) -> Vec<Partial> {
+    fn parallel(
+        &self,
+        pass: &Pass<'_>,
+        anchors: &[(usize, u32)],
+        known: Option<&[f64]>,
+    ) -> Vec<Partial> {
         // A fixed slice size, not one derived from the thread count: slices fix the order of
         // the gradient sums and the packing of lanes, so this keeps results thread-independent.
         match known {
@@ -289,12 +336,21 @@ impl<'a> Problem<'a> {
     fn heldout_set(&self, options: &FitOptions) -> Heldout {
         let n = options.heldout_segments.max(1);
         let m = self.coordinates.len() as u64;
-        let anchors: Vec<(usize, u32)> =
-            (0..n).map(|i| (i, (rng(options.seed, STREAM_HELDOUT + 1, i as u64).next_u64() % m.max(1)) as u32)).collect();
+        let anchors: Vec<(usize, u32)> = (0..n)
+            .map(|i| {
+                (i, (rng(options.seed, STREAM_HELDOUT + 1, i as u64).next_u64() % m.max(1)) as u32)
+            })
+            .collect();
         let references = anchors
             .par_iter()
             .map(|&(index, slot)| match self.segment(options.seed, STREAM_HELDOUT, index, slot) {
-                Some((seg, mut r)) => f64::from(reference(self.caster, &self.frame, &seg, options.heldout_rays, &mut r)),
+                Some((seg, mut r)) => f64::from(reference(
+                    self.caster,
+                    &self.frame,
+                    &seg,
+                    options.heldout_rays,
+                    &mut r,
+                )),
                 None => 1.0,
             })
             .collect();
@@ -303,7 +359,13 @@ impl<'a> Problem<'a> {
 
     /// Mean loss on the held-out set.
     fn heldout_l1(&self, params: &Params, set: &Heldout, options: &FitOptions) -> f64 {
-        let pass = Pass { params, options, stream: STREAM_HELDOUT, rays: options.heldout_rays, grad: false };
+        let pass = Pass {
+            params,
+            options,
+            stream: STREAM_HELDOUT,
+            rays: options.heldout_rays,
+            grad: false,
+        };
         let parts = self.parallel(&pass, &set.anchors, Some(&set.references));
         parts.iter().map(|p| p.loss).sum::<f64>() / set.anchors.len().max(1) as f64
     }
@@ -329,10 +391,17 @@ impl<'a> Problem<'a> {
         let mut iteration = 0u32;
         for epoch in 0..options.epochs {
             shuffle(&mut order, &mut rng(options.seed, STREAM_SHUFFLE, u64::from(epoch)));
-            let anchors: Vec<(usize, u32)> = order.iter().map(|&slot| (slot as usize, slot)).collect();
+            let anchors: Vec<(usize, u32)> =
+                order.iter().map(|&slot| (slot as usize, slot)).collect();
             let mut epoch_loss = 0.0;
             for batch_anchors in anchors.chunks(batch) {
-                let pass = Pass { params: &params, options, stream: STREAM_TRAIN + u64::from(epoch), rays: options.jitter_rays, grad: true };
+                let pass = Pass {
+                    params: &params,
+                    options,
+                    stream: STREAM_TRAIN + u64::from(epoch),
+                    rays: options.jitter_rays,
+                    grad: true,
+                };
                 let parts = self.parallel(&pass, batch_anchors, None);
                 grad_depth.iter_mut().for_each(|g| *g = 0.0);
                 grad_gamma.iter_mut().for_each(|g| *g = 0.0);
@@ -343,7 +412,9 @@ impl<'a> Problem<'a> {
                     reference_s += p.reference_s;
                     total_s += p.total_s;
                     for &(slot, da, dg) in &p.contributions {
-                        if let (Some(a), Some(g)) = (grad_depth.get_mut(slot as usize), grad_gamma.get_mut(slot as usize)) {
+                        if let (Some(a), Some(g)) =
+                            (grad_depth.get_mut(slot as usize), grad_gamma.get_mut(slot as usize))
+                        {
                             *a += da;
                             *g += dg;
                         }
@@ -353,10 +424,22 @@ impl<'a> Problem<'a> {
                     nonexp_segments += batch_anchors.len() as u64;
                 }
                 let decay = options.lr_final.powf(f64::from(iteration) / total_steps);
-                adam_depth.step(&mut params.log_depth, &grad_depth, options.lr_depth * decay, LOG_DEPTH_RANGE.0, LOG_DEPTH_RANGE.1);
+                adam_depth.step(
+                    &mut params.log_depth,
+                    &grad_depth,
+                    options.lr_depth * decay,
+                    LOG_DEPTH_RANGE.0,
+                    LOG_DEPTH_RANGE.1,
+                );
                 params.sync();
                 if !options.exponential {
-                    adam_gamma.step(&mut params.gamma, &grad_gamma, options.lr_gamma * decay, 0.0, 1.0);
+                    adam_gamma.step(
+                        &mut params.gamma,
+                        &grad_gamma,
+                        options.lr_gamma * decay,
+                        0.0,
+                        1.0,
+                    );
                 }
                 let batch_l1 = loss / batch_anchors.len() as f64;
                 records.push(Record { iteration, epoch, batch_l1 });
@@ -375,7 +458,11 @@ impl<'a> Problem<'a> {
             heldout_l1,
             wall_s: start.elapsed().as_secs_f64(),
             reference_share: if total_s > 0.0 { reference_s / total_s } else { 0.0 },
-            fallback_share: if nonexp_segments > 0 { fallbacks as f64 / nonexp_segments as f64 } else { 0.0 },
+            fallback_share: if nonexp_segments > 0 {
+                fallbacks as f64 / nonexp_segments as f64
+            } else {
+                0.0
+            },
             segments_per_epoch: m,
         }
     }
@@ -394,7 +481,12 @@ impl<'a> Problem<'a> {
         let mut grid = builder.build().with_placement(self.frame.origin, self.frame.voxel_size)?;
         // A fit that ignored the SGGX matrices must not hand them on: its sigma_t means the
         // isotropic extinction.
-        for (kind, data) in self.structure.extra_channels().iter().filter(|(k, _)| self.sggx.is_some() || !SGGX_CHANNELS.contains(k)) {
+        for (kind, data) in self
+            .structure
+            .extra_channels()
+            .iter()
+            .filter(|(k, _)| self.sggx.is_some() || !SGGX_CHANNELS.contains(k))
+        {
             let values = (0..self.coordinates.len() as u32).map(|slot| data.at(slot)).collect();
             grid.add_channel(*kind, values)?;
         }
@@ -422,7 +514,10 @@ fn run_packet<S: Stencil>(
         d_t[k] = l1_slope(t[k], t_ref);
     }
     if grad {
-        out.fallbacks += u64::from(backward_x8(params, &lanes[..n], inv_voxel, &d_t, states, &mut out.contributions).count_ones());
+        out.fallbacks += u64::from(
+            backward_x8(params, &lanes[..n], inv_voxel, &d_t, states, &mut out.contributions)
+                .count_ones(),
+        );
     }
 }
 
@@ -433,4 +528,3 @@ fn shuffle(v: &mut [u32], r: &mut nonexp_core::rng::SplitMix64) {
         v.swap(i, j);
     }
 }
-

@@ -57,7 +57,8 @@ fn perpendicular_basis(d: [f32; 3]) -> ([f32; 3], [f32; 3]) {
 /// A segment through voxel `voxel`.
 pub fn anchored_segment(frame: &Frame, voxel: [u32; 3], r: &mut SplitMix64) -> Segment {
     let s = frame.voxel_size;
-    let p: [f32; 3] = core::array::from_fn(|a| frame.origin[a] + s * (voxel[a] as f32 + r.next_f64() as f32));
+    let p: [f32; 3] =
+        core::array::from_fn(|a| frame.origin[a] + s * (voxel[a] as f32 + r.next_f64() as f32));
     let d = direction(r);
     let length = SEGMENT_VOXELS * s;
     let back = r.next_f64() as f32 * length;
@@ -66,7 +67,13 @@ pub fn anchored_segment(frame: &Frame, voxel: [u32; 3], r: &mut SplitMix64) -> S
 }
 
 /// Filtered reference visibility of `seg`: the unblocked fraction of `k` jittered copies.
-pub fn reference(caster: &RayCaster, frame: &Frame, seg: &Segment, k: u32, r: &mut SplitMix64) -> f32 {
+pub fn reference(
+    caster: &RayCaster,
+    frame: &Frame,
+    seg: &Segment,
+    k: u32,
+    r: &mut SplitMix64,
+) -> f32 {
     let (p0, p1) = (seg.start, seg.end);
     let Some(d) = seg.direction().filter(|_| k > 0) else {
         return 1.0;

@@ -9,7 +9,13 @@ use super::Scene;
 
 /// A box spanning `along` on axis `axis` (0 = x, 2 = z), `across` on the other horizontal
 /// axis and `height` on y.
-fn span_box(b: &mut Builder, axis: usize, along: (f64, f64), across: (f64, f64), height: (f64, f64)) {
+fn span_box(
+    b: &mut Builder,
+    axis: usize,
+    along: (f64, f64),
+    across: (f64, f64),
+    height: (f64, f64),
+) {
     let (lo, hi): (V3, V3) = if axis == 0 {
         ([along.0, height.0, across.0], [along.1, height.1, across.1])
     } else {
@@ -29,7 +35,14 @@ struct Openings {
 
 /// A wall from `along.0` to `along.1` built as boxes around evenly spaced openings: full-height
 /// piers between them, a sill box below and a lintel box above each.
-fn wall(b: &mut Builder, axis: usize, along: (f64, f64), across: (f64, f64), height: (f64, f64), o: Openings) {
+fn wall(
+    b: &mut Builder,
+    axis: usize,
+    along: (f64, f64),
+    across: (f64, f64),
+    height: (f64, f64),
+    o: Openings,
+) {
     let n = f64::from(o.count);
     let pier = (along.1 - along.0 - n * o.width) / (n + 1.0);
     if o.count == 0 || pier <= 0.0 {
@@ -127,7 +140,8 @@ fn window_grid(b: &mut Builder, rng: &mut SplitMix64, lo: V3, hi: V3, dark: u32,
         }
         let step = (a1 - a0) / f64::from(cols);
         let outward = if across == lo[2] || across == lo[0] { -1.0 } else { 1.0 };
-        let across = if outward < 0.0 { (across - proud, across) } else { (across, across + proud) };
+        let across =
+            if outward < 0.0 { (across - proud, across) } else { (across, across + proud) };
         for r in 0..rows.saturating_sub(1) {
             let y = lo[1] + cell_h * (f64::from(r) + 0.5);
             for c in 0..cols {
@@ -169,7 +183,8 @@ pub fn city(seed: u64) -> Scene {
                     let lo_z = z0 + f64::from(lz) * (lot_z + gap) + inset;
                     let (hi_x, hi_z) = (lo_x + lot_x - 2.0 * inset, lo_z + lot_z - 2.0 * inset);
                     let centre = ((lo_x + hi_x) * 0.5, (lo_z + hi_z) * 0.5);
-                    let r = (centre.0 * centre.0 + centre.1 * centre.1).sqrt() / std::f64::consts::SQRT_2;
+                    let r = (centre.0 * centre.0 + centre.1 * centre.1).sqrt()
+                        / std::f64::consts::SQRT_2;
                     let height = (0.12 + 1.8 * rng.next_f64().powf(1.5) * (1.0 - 0.5 * r)).min(1.9);
                     let colour = facade_colour(&mut rng);
                     let own = b.material(&format!("building-{index:03}"), colour);
@@ -178,16 +193,29 @@ pub fn city(seed: u64) -> Scene {
                     let kind = rng.next_f64();
                     if kind < 0.35 {
                         b.cuboid([lo_x, base, lo_z], [hi_x, top, hi_z]);
-                        window_grid(&mut b, &mut rng, [lo_x, base, lo_z], [hi_x, top, hi_z], dark, lit);
+                        window_grid(
+                            &mut b,
+                            &mut rng,
+                            [lo_x, base, lo_z],
+                            [hi_x, top, hi_z],
+                            dark,
+                            lit,
+                        );
                     } else if kind < 0.6 && height > 0.4 {
                         // Setbacks: two or three tiers, each narrower than the one below.
                         let tiers = 2 + (rng.next_u64() % 2) as u32;
                         let (mut lo, mut hi, mut y) = ([lo_x, lo_z], [hi_x, hi_z], base);
                         for t in 0..tiers {
-                            let y1 = if t + 1 == tiers { top } else { y + (top - y) * rng.uniform(0.4, 0.65) };
+                            let y1 = if t + 1 == tiers {
+                                top
+                            } else {
+                                y + (top - y) * rng.uniform(0.4, 0.65)
+                            };
                             b.cuboid([lo[0], y, lo[1]], [hi[0], y1, hi[1]]);
-                            let shrink =
-                                [(hi[0] - lo[0]) * rng.uniform(0.1, 0.2), (hi[1] - lo[1]) * rng.uniform(0.1, 0.2)];
+                            let shrink = [
+                                (hi[0] - lo[0]) * rng.uniform(0.1, 0.2),
+                                (hi[1] - lo[1]) * rng.uniform(0.1, 0.2),
+                            ];
                             lo = [lo[0] + shrink[0], lo[1] + shrink[1]];
                             hi = [hi[0] - shrink[0], hi[1] - shrink[1]];
                             y = y1;
@@ -197,9 +225,14 @@ pub fn city(seed: u64) -> Scene {
                         if rng.next_f64() < 0.5 {
                             b.use_material(rooftop);
                             let (sx, sz) = ((hi_x - lo_x) * 0.3, (hi_z - lo_z) * 0.3);
-                            let (cx, cz) =
-                                (centre.0 + rng.uniform(-0.5, 0.5) * sx, centre.1 + rng.uniform(-0.5, 0.5) * sz);
-                            b.cuboid([cx - sx * 0.5, top, cz - sz * 0.5], [cx + sx * 0.5, top + 0.04, cz + sz * 0.5]);
+                            let (cx, cz) = (
+                                centre.0 + rng.uniform(-0.5, 0.5) * sx,
+                                centre.1 + rng.uniform(-0.5, 0.5) * sz,
+                            );
+                            b.cuboid(
+                                [cx - sx * 0.5, top, cz - sz * 0.5],
+                                [cx + sx * 0.5, top + 0.04, cz + sz * 0.5],
+                            );
                         }
                     }
                     b.use_material(own);
@@ -216,7 +249,8 @@ mod tests {
     use crate::mesh::{Mesh, RayCaster};
 
     fn mesh(scene: &Scene) -> Mesh {
-        let triangles = scene.faces.iter().map(|f| f.map(|i| scene.positions[i as usize])).collect();
+        let triangles =
+            scene.faces.iter().map(|f| f.map(|i| scene.positions[i as usize])).collect();
         let colours = scene.face_material.iter().map(|&m| scene.materials[m as usize].1).collect();
         Mesh { triangles, colours }
     }

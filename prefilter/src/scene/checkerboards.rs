@@ -41,8 +41,20 @@ fn panels() -> Vec<Panel> {
             checks: 12,
             colours: [black, white],
         },
-        Panel { centre: [0.0, 0.0, -1.0], u: [1.0, 0.0, 0.0], v: [0.0, 1.0, 0.0], checks: 12, colours: [red, cream] },
-        Panel { centre: [-1.0, 0.0, 0.0], u: [0.0, 0.0, -1.0], v: [0.0, 1.0, 0.0], checks: 10, colours: [blue, white] },
+        Panel {
+            centre: [0.0, 0.0, -1.0],
+            u: [1.0, 0.0, 0.0],
+            v: [0.0, 1.0, 0.0],
+            checks: 12,
+            colours: [red, cream],
+        },
+        Panel {
+            centre: [-1.0, 0.0, 0.0],
+            u: [0.0, 0.0, -1.0],
+            v: [0.0, 1.0, 0.0],
+            checks: 10,
+            colours: [blue, white],
+        },
         // A small horizontal shelf (axis-aligned, floating).
         Panel {
             centre: [0.675, -0.7, 0.675],
@@ -119,8 +131,12 @@ mod tests {
             if (nf[0] * ng[0] + nf[1] * ng[1] + nf[2] * ng[2]) < 0.999 {
                 continue; // different panels meeting at a corner
             }
-            let edge = length(scene.positions[a as usize].map(f64::from), scene.positions[b as usize].map(f64::from));
-            let longest = |t: [[f64; 3]; 3]| (0..3).map(|k| length(t[k], t[(k + 1) % 3])).fold(0.0, f64::max);
+            let edge = length(
+                scene.positions[a as usize].map(f64::from),
+                scene.positions[b as usize].map(f64::from),
+            );
+            let longest =
+                |t: [[f64; 3]; 3]| (0..3).map(|k| length(t[k], t[(k + 1) % 3])).fold(0.0, f64::max);
             let diagonal = edge >= 0.999 * longest(tf) && edge >= 0.999 * longest(tg);
             let alike = scene.face_material[f] == scene.face_material[g];
             assert_eq!(alike, diagonal, "triangles {f} and {g}");

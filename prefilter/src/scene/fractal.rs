@@ -60,7 +60,13 @@ pub fn menger(level: u32) -> Scene {
                         let mut normal = [0.0; 3];
                         normal[axis] = (2 * side - 1) as f64;
                         b.use_material(axis_materials[axis]);
-                        b.quad_facing(corner(0, 0), corner(1, 0), corner(1, 1), corner(0, 1), normal);
+                        b.quad_facing(
+                            corner(0, 0),
+                            corner(1, 0),
+                            corner(1, 1),
+                            corner(0, 1),
+                            normal,
+                        );
                     }
                 }
             }
@@ -94,7 +100,10 @@ mod tests {
             assert!((total - want).abs() < 1e-4 * want, "level {level}: area {total} vs {want}");
             let volume = assert_closed_outward(&scene);
             let want = 8.0 * (20.0f64 / 27.0).powi(level as i32);
-            assert!((volume - want).abs() < 1e-4 * want, "level {level}: volume {volume} vs {want}");
+            assert!(
+                (volume - want).abs() < 1e-4 * want,
+                "level {level}: volume {volume} vs {want}"
+            );
         }
     }
 
@@ -105,7 +114,8 @@ mod tests {
         assert!(!filled(1, 1, 1, 0) && !filled(1, 0, 1, 1) && !filled(1, 1, 2, 1));
         assert!(filled(1, 0, 0, 0) && filled(1, 1, 0, 0) && filled(1, 2, 2, 2));
         // Level 3: 20^3 solid cells.
-        let solid = (0..27u32 * 27 * 27).filter(|c| filled(3, c % 27, c / 27 % 27, c / 729)).count();
+        let solid =
+            (0..27u32 * 27 * 27).filter(|c| filled(3, c % 27, c / 27 % 27, c / 729)).count();
         assert_eq!(solid, 8000);
     }
 }

@@ -13,9 +13,9 @@ mod trees;
 
 use crate::error::{Error, Result};
 
-
 /// The scene names `generate` accepts.
-pub const NAMES: [&str; 6] = ["plane", "checkerboards", "fractal", "city-building", "city", "trees"];
+pub const NAMES: [&str; 6] =
+    ["plane", "checkerboards", "fractal", "city-building", "city", "trees"];
 
 /// A triangle mesh with one diffuse material per face.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -39,7 +39,10 @@ pub fn generate(name: &str, seed: u64) -> Result<Scene> {
         "city" => building::city(seed),
         "trees" => trees::trees(seed),
         _ => {
-            return Err(Error::Input(format!("unknown scene '{name}'; valid scenes: {}", NAMES.join(", "))));
+            return Err(Error::Input(format!(
+                "unknown scene '{name}'; valid scenes: {}",
+                NAMES.join(", ")
+            )));
         }
     })
 }
@@ -65,7 +68,11 @@ pub(crate) mod tests {
     pub fn area(t: [[f64; 3]; 3]) -> f64 {
         let e1 = [t[1][0] - t[0][0], t[1][1] - t[0][1], t[1][2] - t[0][2]];
         let e2 = [t[2][0] - t[0][0], t[2][1] - t[0][1], t[2][2] - t[0][2]];
-        let n = [e1[1] * e2[2] - e1[2] * e2[1], e1[2] * e2[0] - e1[0] * e2[2], e1[0] * e2[1] - e1[1] * e2[0]];
+        let n = [
+            e1[1] * e2[2] - e1[2] * e2[1],
+            e1[2] * e2[0] - e1[0] * e2[2],
+            e1[0] * e2[1] - e1[1] * e2[0],
+        ];
         0.5 * (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt()
     }
 
@@ -105,20 +112,36 @@ pub(crate) mod tests {
 
     #[test]
     fn every_scene_is_well_formed_and_fills_a_cube() -> crate::error::TestResult {
-        for (name, seed) in NAMES.iter().map(|&n| (n, 1)).chain([("city", 2), ("city", 3), ("trees", 2), ("trees", 3)])
-        {
+        for (name, seed) in NAMES.iter().map(|&n| (n, 1)).chain([
+            ("city", 2),
+            ("city", 3),
+            ("trees", 2),
+            ("trees", 3),
+        ]) {
             let scene = generate(name, seed)?;
             let n = scene.triangle_count();
             assert!((2..=200_000).contains(&n), "{name}: {n} triangles");
             assert!(name == "plane" || n >= 300, "{name}: {n} triangles");
             assert_eq!(scene.face_material.len(), n, "{name}");
-            assert!(scene.faces.iter().flatten().all(|&i| (i as usize) < scene.positions.len()), "{name}");
-            assert!(scene.face_material.iter().all(|&m| (m as usize) < scene.materials.len()), "{name}");
+            assert!(
+                scene.faces.iter().flatten().all(|&i| (i as usize) < scene.positions.len()),
+                "{name}"
+            );
+            assert!(
+                scene.face_material.iter().all(|&m| (m as usize) < scene.materials.len()),
+                "{name}"
+            );
             assert!(scene.positions.iter().flatten().all(|c| c.is_finite()), "{name}");
             for (m, (mat, kd)) in scene.materials.iter().enumerate() {
-                assert!(!mat.is_empty() && !mat.contains(char::is_whitespace), "{name}: material {mat:?}");
+                assert!(
+                    !mat.is_empty() && !mat.contains(char::is_whitespace),
+                    "{name}: material {mat:?}"
+                );
                 assert!(kd.iter().all(|c| (0.0..=1.0).contains(c)), "{name}: {mat} {kd:?}");
-                assert!(scene.materials[..m].iter().all(|(other, _)| other != mat), "{name}: {mat} twice");
+                assert!(
+                    scene.materials[..m].iter().all(|(other, _)| other != mat),
+                    "{name}: {mat} twice"
+                );
             }
             let smallest = (0..n).map(|f| area(corners(&scene, f))).fold(f64::INFINITY, f64::min);
             assert!(smallest > 1e-7, "{name}: a triangle of area {smallest}");
@@ -127,7 +150,10 @@ pub(crate) mod tests {
             let extent: Vec<f32> = (0..3).map(|a| hi[a] - lo[a]).collect();
             let largest = extent.iter().fold(0.0f32, |m, &e| m.max(e));
             assert!(largest >= 1.5, "{name}: extents {extent:?}");
-            assert!(extent.iter().all(|&e| e >= 0.5 * largest), "{name}: not roughly cubic, extents {extent:?}");
+            assert!(
+                extent.iter().all(|&e| e >= 0.5 * largest),
+                "{name}: not roughly cubic, extents {extent:?}"
+            );
         }
         Ok(())
     }
@@ -143,14 +169,17 @@ pub(crate) mod tests {
             let mesh = Mesh::load(&obj)?;
             assert_eq!(mesh.triangles.len(), scene.triangle_count(), "{name}");
             // The same triangles with the same colours, as exact bit patterns, in any order.
-            let key = |t: [[f32; 3]; 3], c: [f32; 3]| (t.map(|p| p.map(f32::to_bits)), c.map(f32::to_bits));
+            let key = |t: [[f32; 3]; 3], c: [f32; 3]| {
+                (t.map(|p| p.map(f32::to_bits)), c.map(f32::to_bits))
+            };
             let mut want: Vec<_> = (0..scene.triangle_count())
                 .map(|f| {
                     let t = scene.faces[f].map(|i| scene.positions[i as usize]);
                     key(t, scene.materials[scene.face_material[f] as usize].1)
                 })
                 .collect();
-            let mut got: Vec<_> = mesh.triangles.iter().zip(&mesh.colours).map(|(&t, &c)| key(t, c)).collect();
+            let mut got: Vec<_> =
+                mesh.triangles.iter().zip(&mesh.colours).map(|(&t, &c)| key(t, c)).collect();
             want.sort_unstable();
             got.sort_unstable();
             assert!(want == got, "{name}: the loaded triangles or colours differ");

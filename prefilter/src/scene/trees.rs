@@ -21,8 +21,12 @@ enum Crown {
 impl Crown {
     fn volume(&self) -> f64 {
         match self {
-            Crown::Ellipsoid { radii, .. } => 4.0 / 3.0 * std::f64::consts::PI * radii[0] * radii[1] * radii[2],
-            Crown::Cone { base, radius, apex } => std::f64::consts::PI * radius * radius * (apex - base[1]) / 3.0,
+            Crown::Ellipsoid { radii, .. } => {
+                4.0 / 3.0 * std::f64::consts::PI * radii[0] * radii[1] * radii[2]
+            }
+            Crown::Cone { base, radius, apex } => {
+                std::f64::consts::PI * radius * radius * (apex - base[1]) / 3.0
+            }
         }
     }
 
@@ -34,12 +38,20 @@ impl Crown {
                 Crown::Ellipsoid { centre, radii } => {
                     let y = 2.0 * q[1] - 1.0;
                     if q[0] * q[0] + y * y + q[2] * q[2] <= 1.0 {
-                        return [centre[0] + radii[0] * q[0], centre[1] + radii[1] * y, centre[2] + radii[2] * q[2]];
+                        return [
+                            centre[0] + radii[0] * q[0],
+                            centre[1] + radii[1] * y,
+                            centre[2] + radii[2] * q[2],
+                        ];
                     }
                 }
                 Crown::Cone { base, radius, apex } => {
                     if q[0] * q[0] + q[2] * q[2] <= (1.0 - q[1]) * (1.0 - q[1]) {
-                        return [base[0] + radius * q[0], base[1] + (apex - base[1]) * q[1], base[2] + radius * q[2]];
+                        return [
+                            base[0] + radius * q[0],
+                            base[1] + (apex - base[1]) * q[1],
+                            base[2] + radius * q[2],
+                        ];
                     }
                 }
             }
@@ -91,7 +103,8 @@ pub fn trees(seed: u64) -> Scene {
         b.material("leaf-2", [0.3, 0.6, 0.15]),
         b.material("leaf-3", [0.08, 0.32, 0.06]),
     ];
-    let needle = [b.material("needle-0", [0.05, 0.25, 0.1]), b.material("needle-1", [0.1, 0.32, 0.14])];
+    let needle =
+        [b.material("needle-0", [0.05, 0.25, 0.1]), b.material("needle-1", [0.1, 0.32, 0.14])];
     let deg = std::f64::consts::PI / 180.0;
     let mut crowns = Vec::new();
     for (t, (x, z)) in bases(&mut rng, 0.55).into_iter().enumerate() {
@@ -141,7 +154,11 @@ pub fn trees(seed: u64) -> Scene {
                 add(p, add(scale(u, size * a.cos()), scale(v, size * a.sin())))
             };
             let shade = rng.next_u64() as usize;
-            b.use_material(if *conifer { needle[shade % needle.len()] } else { leaf[shade % leaf.len()] });
+            b.use_material(if *conifer {
+                needle[shade % needle.len()]
+            } else {
+                leaf[shade % leaf.len()]
+            });
             b.tri(corner(0.0), corner(1.0), corner(2.0));
         }
     }
@@ -172,7 +189,8 @@ mod tests {
                     assert!(kd[0] > kd[1] && kd[1] > kd[2], "{name} is not brown");
                 }
             }
-            let leaves = count.get("leaf").copied().unwrap_or(0) + count.get("needle").copied().unwrap_or(0);
+            let leaves =
+                count.get("leaf").copied().unwrap_or(0) + count.get("needle").copied().unwrap_or(0);
             assert!((20_000..=60_000).contains(&leaves), "seed {seed}: {leaves} leaves");
             assert!(count.get("bark").copied().unwrap_or(0) > 200, "seed {seed}: {count:?}");
             assert!(count.contains_key("needle"), "seed {seed}: no conifer");

@@ -6,12 +6,11 @@ use nonexp_core::step::step;
 use nonexp_core::Real;
 use wide::f32x8;
 
+use super::dda::{lanes_of, mask_from_bits, AccumulateX8};
+use super::stream::Refill;
 use crate::flight::THRESHOLD_SLACK;
 use crate::lanes::{F32x8, LANES};
 use crate::tail::in_tail_of_both_x8;
-use super::dda::{AccumulateX8, lanes_of, mask_from_bits};
-use super::stream::{Refill};
-
 
 /// Transmittance by runs of equal `gamma` (the fused update), eight lanes.
 #[derive(Clone, Copy, Debug)]
@@ -38,7 +37,15 @@ impl RunsX8 {
 
 impl AccumulateX8 for RunsX8 {
     #[inline(always)]
-    fn pieces(&mut self, occ: f32x8, sigma: f32x8, gamma: f32x8, _s: f32x8, ds: f32x8, _voxel: &[f32x8; 3]) -> u32 {
+    fn pieces(
+        &mut self,
+        occ: f32x8,
+        sigma: f32x8,
+        gamma: f32x8,
+        _s: f32x8,
+        ds: f32x8,
+        _voxel: &[f32x8; 3],
+    ) -> u32 {
         let change = occ & gamma.simd_ne(self.gamma);
         // Past the kink of both modes the run goes on.
         let restart = change & !in_tail_of_both_x8(self.t, self.gamma, gamma);
@@ -73,7 +80,15 @@ pub(crate) struct BeerStreamX8<'o> {
 
 impl AccumulateX8 for BeerStreamX8<'_> {
     #[inline(always)]
-    fn pieces(&mut self, occ: f32x8, sigma: f32x8, gamma: f32x8, s: f32x8, ds: f32x8, voxel: &[f32x8; 3]) -> u32 {
+    fn pieces(
+        &mut self,
+        occ: f32x8,
+        sigma: f32x8,
+        gamma: f32x8,
+        s: f32x8,
+        ds: f32x8,
+        voxel: &[f32x8; 3],
+    ) -> u32 {
         self.beer.pieces(occ, sigma, gamma, s, ds, voxel)
     }
 }
@@ -97,7 +112,15 @@ impl Refill for BeerStreamX8<'_> {
 
 impl AccumulateX8 for BeerX8 {
     #[inline(always)]
-    fn pieces(&mut self, occ: f32x8, sigma: f32x8, _gamma: f32x8, _s: f32x8, ds: f32x8, _voxel: &[f32x8; 3]) -> u32 {
+    fn pieces(
+        &mut self,
+        occ: f32x8,
+        sigma: f32x8,
+        _gamma: f32x8,
+        _s: f32x8,
+        ds: f32x8,
+        _voxel: &[f32x8; 3],
+    ) -> u32 {
         self.depth = occ.select(sigma.mul_add(ds, self.depth), self.depth);
         0
     }
@@ -130,7 +153,13 @@ impl SampleRunsX8 {
 }
 
 #[inline(always)]
-pub(crate) fn record(distance: &mut [f32; LANES], voxel: &mut [[f32; 3]; LANES], bits: u32, d: f32x8, vox: &[f32x8; 3]) {
+pub(crate) fn record(
+    distance: &mut [f32; LANES],
+    voxel: &mut [[f32; 3]; LANES],
+    bits: u32,
+    d: f32x8,
+    vox: &[f32x8; 3],
+) {
     let (d, vx, vy, vz) = (d.to_array(), vox[0].to_array(), vox[1].to_array(), vox[2].to_array());
     for lane in lanes_of(bits) {
         distance[lane] = d[lane];
@@ -140,7 +169,15 @@ pub(crate) fn record(distance: &mut [f32; LANES], voxel: &mut [[f32; 3]; LANES],
 
 impl AccumulateX8 for SampleRunsX8 {
     #[inline(always)]
-    fn pieces(&mut self, occ: f32x8, sigma: f32x8, gamma: f32x8, s: f32x8, ds: f32x8, voxel: &[f32x8; 3]) -> u32 {
+    fn pieces(
+        &mut self,
+        occ: f32x8,
+        sigma: f32x8,
+        gamma: f32x8,
+        s: f32x8,
+        ds: f32x8,
+        voxel: &[f32x8; 3],
+    ) -> u32 {
         let zero = f32x8::splat(0.0);
         let one = f32x8::splat(1.0);
         let r = &mut self.runs;
@@ -157,7 +194,8 @@ impl AccumulateX8 for SampleRunsX8 {
             let g = need.select(r.gamma, one);
             let t = need.select(r.t, one);
             let u = need.select(self.u, one);
-            let thr = (F32x8(optical_depth(F32x8(u), F32x8(g)).0) - optical_depth(F32x8(t), F32x8(g))).0;
+            let thr =
+                (F32x8(optical_depth(F32x8(u), F32x8(g)).0) - optical_depth(F32x8(t), F32x8(g))).0;
             self.threshold = need.select(thr, self.threshold);
         }
         let after = sigma.mul_add(ds, r.depth);
@@ -198,13 +236,27 @@ pub(crate) struct SampleBeerX8 {
 impl SampleBeerX8 {
     /// `threshold` per lane is `-ln U` (computed by the caller as the scalar path does).
     pub fn new(threshold: f32x8) -> Self {
-        SampleBeerX8 { depth: f32x8::splat(0.0), threshold, distance: [f32::NAN; LANES], voxel: [[0.0; 3]; LANES], found: 0 }
+        SampleBeerX8 {
+            depth: f32x8::splat(0.0),
+            threshold,
+            distance: [f32::NAN; LANES],
+            voxel: [[0.0; 3]; LANES],
+            found: 0,
+        }
     }
 }
 
 impl AccumulateX8 for SampleBeerX8 {
     #[inline(always)]
-    fn pieces(&mut self, occ: f32x8, sigma: f32x8, _gamma: f32x8, s: f32x8, ds: f32x8, voxel: &[f32x8; 3]) -> u32 {
+    fn pieces(
+        &mut self,
+        occ: f32x8,
+        sigma: f32x8,
+        _gamma: f32x8,
+        s: f32x8,
+        ds: f32x8,
+        voxel: &[f32x8; 3],
+    ) -> u32 {
         let after = sigma.mul_add(ds, self.depth);
         let hit = occ & after.simd_ge(self.threshold);
         let stop = hit.to_bitmask();

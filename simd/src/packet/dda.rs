@@ -9,7 +9,6 @@ use crate::lanes::{F32x8, LANES};
 use crate::segment::Segment;
 use crate::traverse::{setup, step_bound, Channel, RaySetup, View};
 
-
 /// The lanes set in `bits` as a mask.
 #[inline(always)]
 pub(crate) fn mask_from_bits(bits: u32) -> f32x8 {
@@ -47,8 +46,17 @@ pub(crate) fn pad(segs: &[Segment]) -> ([Segment; LANES], u32) {
 
 /// Clips eight segments to the box `[lo, hi)^3` (index units).
 #[inline(always)]
-pub(crate) fn setup_x8(grid: &SparseGrid, segs: &[Segment; LANES], lo: f32, hi: f32) -> RaySetup<F32x8> {
-    let col = |c: usize| F32x8::from_array(core::array::from_fn(|lane| segs.get(lane).map_or(0.0, |s| s.to_array()[c])));
+pub(crate) fn setup_x8(
+    grid: &SparseGrid,
+    segs: &[Segment; LANES],
+    lo: f32,
+    hi: f32,
+) -> RaySetup<F32x8> {
+    let col = |c: usize| {
+        F32x8::from_array(core::array::from_fn(|lane| {
+            segs.get(lane).map_or(0.0, |s| s.to_array()[c])
+        }))
+    };
     let p0 = [col(0), col(1), col(2)];
     let p1 = [col(3), col(4), col(5)];
     setup(grid.origin(), grid.voxel_size(), p0, p1, F32x8::splat_f32(lo), F32x8::splat_f32(hi))
@@ -58,7 +66,15 @@ pub(crate) fn setup_x8(grid: &SparseGrid, segs: &[Segment; LANES], lo: f32, hi: 
 pub(crate) trait AccumulateX8 {
     /// Pieces `[s, s + ds]` of constant `sigma_t > 0` and `gamma` for the lanes set in `occ`
     /// (a mask). Returns the lanes that want to stop, as bits.
-    fn pieces(&mut self, occ: f32x8, sigma: f32x8, gamma: f32x8, s: f32x8, ds: f32x8, voxel: &[f32x8; 3]) -> u32;
+    fn pieces(
+        &mut self,
+        occ: f32x8,
+        sigma: f32x8,
+        gamma: f32x8,
+        s: f32x8,
+        ds: f32x8,
+        voxel: &[f32x8; 3],
+    ) -> u32;
 }
 
 /// Where the occupied voxel of each lane lies in its brick: enough to find its payload slot
@@ -89,7 +105,9 @@ pub(crate) fn slot_x8(bricks: &[nonexp_grid::Brick], at: &VoxelAt, occ: f32x8) -
     let first = gather::brick_words(bricks, base + i32x8::splat(FIRST_WORD), occ);
     let pair = gather::brick_words(bricks, base + i32x8::splat(PREFIX_WORD) + (z >> 1_u32), occ);
     let odd: u32x8 = wide::bytemuck::cast((z & i32x8::splat(1)) * i32x8::splat(16));
-    let prefix = wide::bytemuck::cast::<u32x8, i32x8>((wide::bytemuck::cast::<i32x8, u32x8>(pair) >> odd) & u32x8::splat(0xffff));
+    let prefix = wide::bytemuck::cast::<u32x8, i32x8>(
+        (wide::bytemuck::cast::<i32x8, u32x8>(pair) >> odd) & u32x8::splat(0xffff),
+    );
     first + prefix + below
 }
 
@@ -99,12 +117,28 @@ pub(crate) fn slot_x8(bricks: &[nonexp_grid::Brick], at: &VoxelAt, occ: f32x8) -
 /// entries at a time ([`crate::deferred::VoxelRunsX8`]).
 pub(crate) trait VisitX8 {
     /// Returns the lanes that want to stop, as bits.
-    fn visit<S: Channel, G: Channel>(&mut self, v: &View<'_, S, G>, occ_bits: u32, at: &VoxelAt, s: f32x8, ds: f32x8, voxel: &[f32x8; 3]) -> u32;
+    fn visit<S: Channel, G: Channel>(
+        &mut self,
+        v: &View<'_, S, G>,
+        occ_bits: u32,
+        at: &VoxelAt,
+        s: f32x8,
+        ds: f32x8,
+        voxel: &[f32x8; 3],
+    ) -> u32;
 }
 
 impl<A: AccumulateX8> VisitX8 for A {
     #[inline(always)]
-    fn visit<S: Channel, G: Channel>(&mut self, v: &View<'_, S, G>, occ_bits: u32, at: &VoxelAt, s: f32x8, ds: f32x8, voxel: &[f32x8; 3]) -> u32 {
+    fn visit<S: Channel, G: Channel>(
+        &mut self,
+        v: &View<'_, S, G>,
+        occ_bits: u32,
+        at: &VoxelAt,
+        s: f32x8,
+        ds: f32x8,
+        voxel: &[f32x8; 3],
+    ) -> u32 {
         let occ = mask_from_bits(occ_bits);
         let (sigma, gamma) = if View::<S, G>::BYTES == 0 {
             (v.sigma.at_x8(i32x8::splat(0), occ), v.gamma.at_x8(i32x8::splat(0), occ))
@@ -165,7 +199,8 @@ impl<'g> DdaX8<'g> {
     /// True if every traversing lane has fewer than `fraction` `n` voxel planes left to cross.
     #[inline(always)]
     pub(crate) fn nearly_done(&self, n: u32, fraction: f32) -> bool {
-        let planes = (self.s_end - self.s) * (self.dn[0].abs() + self.dn[1].abs() + self.dn[2].abs());
+        let planes =
+            (self.s_end - self.s) * (self.dn[0].abs() + self.dn[1].abs() + self.dn[2].abs());
         let far = planes.simd_ge(f32x8::splat(fraction * n as f32)).to_bitmask() & self.alive;
         far == 0
     }
@@ -173,9 +208,15 @@ impl<'g> DdaX8<'g> {
     /// Starts the rays of `r` in the lanes set in `lanes` (other lanes keep their state):
     /// seed the voxel at the clipped start, look up its brick, pick the cell size.
     #[inline(always)]
-    pub fn start<S: Channel, G: Channel>(&mut self, v: &View<'g, S, G>, r: &RaySetup<F32x8>, lanes: u32) {
+    pub fn start<S: Channel, G: Channel>(
+        &mut self,
+        v: &View<'g, S, G>,
+        r: &RaySetup<F32x8>,
+        lanes: u32,
+    ) {
         let m = mask_from_bits(lanes);
-        let pick = |new: [F32x8; 3], old: [f32x8; 3]| [0, 1, 2].map(|ax| m.select(new[ax].0, old[ax]));
+        let pick =
+            |new: [F32x8; 3], old: [f32x8; 3]| [0, 1, 2].map(|ax| m.select(new[ax].0, old[ax]));
         self.a = pick(r.a, self.a);
         self.dn = pick(r.dn, self.dn);
         self.ac = pick(r.ac, self.ac);
@@ -214,13 +255,19 @@ impl<'g> DdaX8<'g> {
     /// step to the nearest crossing, enter the next brick if the step left this one.
     #[inline(always)]
     #[allow(clippy::needless_range_loop)] // axes index several arrays at once
-    pub fn advance<S: Channel, G: Channel, A: VisitX8, C: Counter>(&mut self, v: &View<'g, S, G>, acc: &mut A, counter: &mut C) {
+    pub fn advance<S: Channel, G: Channel, A: VisitX8, C: Counter>(
+        &mut self,
+        v: &View<'g, S, G>,
+        acc: &mut A,
+        counter: &mut C,
+    ) {
         let (zero, one, eight) = (f32x8::splat(0.0), f32x8::splat(1.0), f32x8::splat(8.0));
         let eighth = f32x8::splat(0.125);
         let n_max = f32x8::splat(v.n as f32 - 1.0);
         let nfx = f32x8::splat(v.n as f32);
         let (ijk, dim) = (self.ijk, self.dim);
-        let next = [0, 1, 2].map(|ax| (self.posf[ax].mul_add(dim, ijk[ax]) - self.ac[ax]) * self.ic[ax]);
+        let next =
+            [0, 1, 2].map(|ax| (self.posf[ax].mul_add(dim, ijk[ax]) - self.ac[ax]) * self.ic[ax]);
         let s_exit = next[0].fast_min(next[1]).fast_min(next[2]).fast_min(self.s_end);
         let s = self.s;
         let s_new = s.fast_max(s_exit);
@@ -244,7 +291,11 @@ impl<'g> DdaX8<'g> {
             let occ_bits = wide::bytemuck::cast::<u32x8, f32x8>(set).to_bitmask() & voxel_level;
             // Exponential mode with one sigma reads nothing more: no branch on the mask bits.
             if occ_bits != 0 || View::<S, G>::BYTES == 0 {
-                let below = gather::popcount(w & wide::bytemuck::cast::<u32x8, i32x8>((u32x8::splat(1) << b) - u32x8::splat(1)));
+                let below = gather::popcount(
+                    w & wide::bytemuck::cast::<u32x8, i32x8>(
+                        (u32x8::splat(1) << b) - u32x8::splat(1),
+                    ),
+                );
                 let at = VoxelAt { brick: self.brick, z, half, below };
                 counter.payload(occ_bits, View::<S, G>::BYTES);
                 let stop = acc.visit(v, occ_bits, &at, s, s_new - s, &ijk);
@@ -310,12 +361,20 @@ pub(crate) fn dda_x8<S: Channel, G: Channel, A: VisitX8, C: Counter>(
 /// lanes of `lanes`, -1 for empty bricks (and for table entries past the bricks, which the
 /// scalar path also treats as empty) and for other lanes.
 #[inline(always)]
-pub(crate) fn brick_ids<S: Channel, G: Channel>(v: &View<'_, S, G>, bc: &[f32x8; 3], lanes: f32x8) -> i32x8 {
+pub(crate) fn brick_ids<S: Channel, G: Channel>(
+    v: &View<'_, S, G>,
+    bc: &[f32x8; 3],
+    lanes: f32x8,
+) -> i32x8 {
     let nb = f32x8::splat(v.nb as f32);
     // Exact: brick-table indices are below 2^24.
     let index = bc[2].mul_add(nb, bc[1]).mul_add(nb, bc[0]).fast_round_int();
     let id = gather::u32s(v.table, index, lanes);
-    let known = lanes & wide::bytemuck::cast::<i32x8, f32x8>(!id.simd_lt(i32x8::splat(0)) & id.simd_lt(i32x8::splat(i32::try_from(v.bricks.len()).unwrap_or(i32::MAX))));
+    let known = lanes
+        & wide::bytemuck::cast::<i32x8, f32x8>(
+            !id.simd_lt(i32x8::splat(0))
+                & id.simd_lt(i32x8::splat(i32::try_from(v.bricks.len()).unwrap_or(i32::MAX))),
+        );
     select_i32(known, id, i32x8::splat(-1))
 }
 

@@ -26,12 +26,12 @@
 use nonexp_core::step::step;
 use wide::{f32x8, i32x8};
 
+use super::dda::{lanes_of, mask_from_bits, slot_x8, AccumulateX8, VisitX8, VoxelAt};
+use super::stream::Refill;
 use crate::lanes::{F32x8, LANES};
 use crate::pair::F32x8x2;
 use crate::tail::in_tail_of_both_x8;
 use crate::traverse::{Channel, View};
-use super::dda::{AccumulateX8, VisitX8, VoxelAt, lanes_of, mask_from_bits, slot_x8};
-use super::stream::{Refill};
 
 /// Rows each column of a stream holds before the columns are stepped: 24 KB of entries per
 /// stream, which stay in the first- and second-level caches (64 and 256 rows measured the same).
@@ -45,7 +45,7 @@ pub(crate) const PACKET_ROWS: usize = 16;
 /// different columns. Two, because a row's two columns are stepped in one [`F32x8x2`] call (the
 /// step phases and [`Columns::entries`] are written for two; four measured slower).
 pub(crate) const CHAINS: usize = 2;
- const _: () = assert!(CHAINS == 2);
+const _: () = assert!(CHAINS == 2);
 
 /// 32-bit words of one row of every column: words `a`, then `b`, then `c` of each entry, each
 /// word as `CHAINS x LANES` (column-major by chain), so that a chain's row loads as one vector.
@@ -351,18 +351,34 @@ pub(crate) struct Effect {
 impl Payload {
     /// Row `r` of both chains with its payload.
     #[inline(always)]
-    fn row<S: Channel, G: Channel, const ROWS: usize>(view: &View<'_, S, G>, columns: &Columns<ROWS>, lens: &[f32x8; CHAINS], r: usize) -> [(Entry, Payload); CHAINS] {
+    fn row<S: Channel, G: Channel, const ROWS: usize>(
+        view: &View<'_, S, G>,
+        columns: &Columns<ROWS>,
+        lens: &[f32x8; CHAINS],
+        r: usize,
+    ) -> [(Entry, Payload); CHAINS] {
         let [e0, e1] = columns.entries(r, lens);
         [(e0, Payload::read(view, &e0)), (e1, Payload::read(view, &e1))]
     }
 
     #[inline(always)]
     fn read<S: Channel, G: Channel>(view: &View<'_, S, G>, e: &Entry) -> Self {
-        let end = e.has & wide::bytemuck::cast::<i32x8, f32x8>(e.b.simd_eq(i32x8::splat(END_BRICK as i32)));
+        let end = e.has
+            & wide::bytemuck::cast::<i32x8, f32x8>(e.b.simd_eq(i32x8::splat(END_BRICK as i32)));
         let voxel = e.has & !end;
-        let at = VoxelAt { brick: e.b, z: e.c & i32x8::splat(7), half: (e.c >> 3_u32) & i32x8::splat(1), below: e.c >> 4_u32 };
+        let at = VoxelAt {
+            brick: e.b,
+            z: e.c & i32x8::splat(7),
+            half: (e.c >> 3_u32) & i32x8::splat(1),
+            below: e.c >> 4_u32,
+        };
         let slot = slot_x8(view.bricks, &at, voxel);
-        Payload { voxel, end, sigma: view.sigma.at_x8(slot, voxel), gamma: view.gamma.at_x8(slot, voxel) }
+        Payload {
+            voxel,
+            end,
+            sigma: view.sigma.at_x8(slot, voxel),
+            gamma: view.gamma.at_x8(slot, voxel),
+        }
     }
 
     #[inline(always)]
@@ -385,9 +401,22 @@ impl Payload {
 
 impl<S: Channel, G: Channel, const ROWS: usize> VisitX8 for VoxelRunsX8<'_, '_, S, G, ROWS> {
     #[inline(always)]
-    fn visit<S2: Channel, G2: Channel>(&mut self, _v: &View<'_, S2, G2>, occ_bits: u32, at: &VoxelAt, _s: f32x8, ds: f32x8, _voxel: &[f32x8; 3]) -> u32 {
+    fn visit<S2: Channel, G2: Channel>(
+        &mut self,
+        _v: &View<'_, S2, G2>,
+        occ_bits: u32,
+        at: &VoxelAt,
+        _s: f32x8,
+        ds: f32x8,
+        _voxel: &[f32x8; 3],
+    ) -> u32 {
         let place = at.z | (at.half << 3_u32) | (at.below << 4_u32);
-        self.push(occ_bits, &ds.to_array(), &wide::bytemuck::cast(at.brick), &wide::bytemuck::cast(place));
+        self.push(
+            occ_bits,
+            &ds.to_array(),
+            &wide::bytemuck::cast(at.brick),
+            &wide::bytemuck::cast(place),
+        );
         0
     }
 }
@@ -432,7 +461,13 @@ pub(crate) struct ColumnRunsX8<'o, const ROWS: usize> {
 
 impl<'o, const ROWS: usize> ColumnRunsX8<'o, ROWS> {
     pub fn new(out: &'o mut [f32]) -> Self {
-        ColumnRunsX8 { chains: [Chain::START; CHAINS], columns: Columns::new(), seg_gamma: f32x8::ONE, seg_depth: f32x8::ZERO, out }
+        ColumnRunsX8 {
+            chains: [Chain::START; CHAINS],
+            columns: Columns::new(),
+            seg_gamma: f32x8::ONE,
+            seg_depth: f32x8::ZERO,
+            out,
+        }
     }
 
     /// Writes the open runs of the lanes in `bits`. Out of line: the traversal loop keeps only
@@ -485,13 +520,25 @@ impl RunEntry {
     fn add(&self, chain: &mut Chain, e: &Entry, out: &mut [f32]) {
         chain.gamma = e.has.select(self.gamma, chain.gamma);
         chain.depth = e.has.select(self.restart.select(e.a, chain.depth + e.a), chain.depth);
-        chain.end_rays((e.has & self.gamma.simd_eq(f32x8::splat(END_OF_RAY))).to_bitmask(), e.a, out);
+        chain.end_rays(
+            (e.has & self.gamma.simd_eq(f32x8::splat(END_OF_RAY))).to_bitmask(),
+            e.a,
+            out,
+        );
     }
 }
 
 impl<const ROWS: usize> AccumulateX8 for ColumnRunsX8<'_, ROWS> {
     #[inline(always)]
-    fn pieces(&mut self, occ: f32x8, sigma: f32x8, gamma: f32x8, _s: f32x8, ds: f32x8, _voxel: &[f32x8; 3]) -> u32 {
+    fn pieces(
+        &mut self,
+        occ: f32x8,
+        sigma: f32x8,
+        gamma: f32x8,
+        _s: f32x8,
+        ds: f32x8,
+        _voxel: &[f32x8; 3],
+    ) -> u32 {
         let zero = f32x8::splat(0.0);
         let change = occ & gamma.simd_ne(self.seg_gamma);
         let close = (change & self.seg_depth.simd_gt(zero)).to_bitmask();

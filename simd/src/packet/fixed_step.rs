@@ -2,16 +2,19 @@
 
 use wide::f32x8;
 
+use super::dda::{lanes_of, mask_from_bits, AccumulateX8};
 use crate::counters::Counter;
 use crate::lanes::{F32x8, LANES};
-use crate::traverse::{ModeMix, Stencil, Channel, RaySetup, View, MAX_SAMPLES};
-use super::dda::{AccumulateX8, lanes_of, mask_from_bits};
-
+use crate::traverse::{Channel, ModeMix, RaySetup, Stencil, View, MAX_SAMPLES};
 
 /// Trilinear `(sigma_t, gamma)` for the lanes in `lanes` (same corner order and rounding as
 /// the scalar [`trilinear`](crate::traverse::trilinear)), and the occupied corners read per lane.
 #[inline(always)]
-pub(crate) fn trilinear_x8<S: Channel, G: Channel>(v: &View<'_, S, G>, x: &[f32x8; 3], lanes: u32) -> (f32x8, f32x8, [u32; LANES]) {
+pub(crate) fn trilinear_x8<S: Channel, G: Channel>(
+    v: &View<'_, S, G>,
+    x: &[f32x8; 3],
+    lanes: u32,
+) -> (f32x8, f32x8, [u32; LANES]) {
     let stencil = Stencil::at(x.map(F32x8));
     let bi = stencil.base.map(|c| c.0.round_int().to_array());
     let mut mix = ModeMix::<F32x8>::new();
@@ -21,7 +24,11 @@ pub(crate) fn trilinear_x8<S: Channel, G: Channel>(v: &View<'_, S, G>, x: &[f32x
             for dx in 0..2usize {
                 let (mut s, mut g) = ([0.0f32; LANES], [0.0f32; LANES]);
                 for lane in lanes_of(lanes) {
-                    if let Some((sv, gv)) = v.voxel(bi[0][lane] + dx as i32, bi[1][lane] + dy as i32, bi[2][lane] + dz as i32) {
+                    if let Some((sv, gv)) = v.voxel(
+                        bi[0][lane] + dx as i32,
+                        bi[1][lane] + dy as i32,
+                        bi[2][lane] + dz as i32,
+                    ) {
                         s[lane] = sv;
                         g[lane] = gv;
                         reads[lane] += 1;
@@ -58,12 +65,26 @@ pub(crate) fn march_x8<S: Channel, G: Channel, A: AccumulateX8, C: Counter>(
         return alive_bits;
     }
     alive_bits &= !too_many;
-    let (a, dn, ac, ic, posf) = (r.a.map(|x| x.0), r.dn.map(|x| x.0), r.ac.map(|x| x.0), r.ic.map(|x| x.0), r.posf.map(|x| x.0));
-    let (one, half, eighth, eight) = (f32x8::splat(1.0), f32x8::splat(0.5), f32x8::splat(0.125), f32x8::splat(8.0));
+    let (a, dn, ac, ic, posf) = (
+        r.a.map(|x| x.0),
+        r.dn.map(|x| x.0),
+        r.ac.map(|x| x.0),
+        r.ic.map(|x| x.0),
+        r.posf.map(|x| x.0),
+    );
+    let (one, half, eighth, eight) =
+        (f32x8::splat(1.0), f32x8::splat(0.5), f32x8::splat(0.125), f32x8::splat(8.0));
     let nbf = f32x8::splat(v.nb as f32);
     let n_max = f32x8::splat(v.n as f32 - 1.0);
     let mut k = f32x8::splat(0.0);
-    let max_count = count.to_array().iter().zip(0..).filter(|(_, l)| alive_bits >> l & 1 == 1).map(|(c, _)| *c as u32).max().unwrap_or(0);
+    let max_count = count
+        .to_array()
+        .iter()
+        .zip(0..)
+        .filter(|(_, l)| alive_bits >> l & 1 == 1)
+        .map(|(c, _)| *c as u32)
+        .max()
+        .unwrap_or(0);
     for _ in 0..max_count.saturating_add(2) {
         let start = k.mul_add(hx, s0);
         alive_bits &= start.simd_lt(s1).to_bitmask();

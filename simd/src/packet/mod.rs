@@ -36,17 +36,17 @@ mod stream;
 use nonexp_grid::SparseGrid;
 use wide::f32x8;
 
+use self::accumulate::{BeerStreamX8, BeerX8, SampleBeerX8, SampleRunsX8};
+use self::dda::{dda_x8, lanes_of, mask_from_bits, pad, setup_x8, AccumulateX8};
+use self::deferred::{ColumnRunsX8, VoxelRunsX8, PACKET_ROWS, STREAM_ROWS};
+use self::fixed_step::march_x8;
+use self::stream::{stream_x8, Refill};
 use crate::counters::Counter;
 use crate::flight::{beer_threshold, to_flight, valid_u, FreeFlight};
 use crate::lanes::LANES;
 use crate::options::{MarchOptions, Mode};
 use crate::segment::Segment;
 use crate::traverse::{with_view, Channel, View, WithView};
-use self::accumulate::{BeerStreamX8, BeerX8, SampleBeerX8, SampleRunsX8};
-use self::dda::{AccumulateX8, dda_x8, lanes_of, mask_from_bits, pad, setup_x8};
-use self::fixed_step::{march_x8};
-use self::stream::{stream_x8, Refill};
-use self::deferred::{ColumnRunsX8, PACKET_ROWS, STREAM_ROWS, VoxelRunsX8};
 
 struct PacketT<'a, C> {
     segs: &'a [Segment],
@@ -161,7 +161,12 @@ fn drive_x8<S: Channel, G: Channel, A: AccumulateX8, C: Counter>(
 /// [`march::transmittance`](crate::march::transmittance), within a few ulp of it per lane.
 /// Grids with SGGX channels are marched isotropically here: their direction-dependent
 /// extinction is on the scalar path (`march::transmittance_many` takes it).
-pub fn transmittance_packet<C: Counter>(grid: &SparseGrid, segs: &[Segment], options: &MarchOptions, counter: &mut C) -> [f32; LANES] {
+pub fn transmittance_packet<C: Counter>(
+    grid: &SparseGrid,
+    segs: &[Segment],
+    options: &MarchOptions,
+    counter: &mut C,
+) -> [f32; LANES] {
     with_view(grid, !options.exponential, PacketT { segs, options, counter })
 }
 
@@ -191,7 +196,13 @@ impl<C: Counter> WithView for StreamT<'_, C> {
     fn run<S: Channel, G: Channel>(self, v: View<'_, S, G>) {
         let (segs, out, counter) = (self.segs, self.out, self.counter);
         if self.options.exponential {
-            stream_x8(&v, segs, out, |out| BeerStreamX8 { beer: BeerX8 { depth: f32x8::splat(0.0) }, out }, counter);
+            stream_x8(
+                &v,
+                segs,
+                out,
+                |out| BeerStreamX8 { beer: BeerX8 { depth: f32x8::splat(0.0) }, out },
+                counter,
+            );
         } else if G::BYTES != 0 {
             stream_x8(&v, segs, out, |out| VoxelRunsX8::<S, G, STREAM_ROWS>::new(v, out), counter);
         } else {
@@ -205,9 +216,17 @@ impl<C: Counter> WithView for StreamT<'_, C> {
 /// lanes are free, so incoherent rays keep the lanes busy; fixed steps go packet by packet. Per
 /// lane the result is that of [`transmittance_packet`] (the same traversal and accumulation;
 /// bitwise equal). `counter` sees lane slots, not rays.
-pub fn transmittance_stream<C: Counter>(grid: &SparseGrid, segs: &[Segment], options: &MarchOptions, out: &mut [f32], counter: &mut C) {
+pub fn transmittance_stream<C: Counter>(
+    grid: &SparseGrid,
+    segs: &[Segment],
+    options: &MarchOptions,
+    out: &mut [f32],
+    counter: &mut C,
+) {
     match options.mode {
-        Mode::Exact => with_view(grid, !options.exponential, StreamT { segs, out, options, counter }),
+        Mode::Exact => {
+            with_view(grid, !options.exponential, StreamT { segs, out, options, counter })
+        }
         Mode::FixedStep(_) => {
             for (chunk, o) in segs.chunks(LANES).zip(out.chunks_mut(LANES)) {
                 let t = transmittance_packet(grid, chunk, options, counter);

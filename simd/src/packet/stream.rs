@@ -1,12 +1,10 @@
 //! Streams of segments on eight lanes that are refilled as rays finish.
 
-
+use super::dda::{lanes_of, setup_x8, DdaX8, VisitX8};
 use crate::counters::Counter;
 use crate::lanes::LANES;
 use crate::segment::Segment;
 use crate::traverse::{Channel, View};
-use super::dda::{DdaX8, VisitX8, lanes_of, setup_x8};
-
 
 /// Accumulators that can end and restart single lanes (for [`stream_x8`]); they write the
 /// results into the output they hold.
@@ -42,7 +40,8 @@ pub(crate) fn stream_x8<'o, S: Channel, G: Channel, A: Refill, C: Counter>(
     let mut outs = out.chunks_mut(part);
     let mut accs: [A; STREAMS] = core::array::from_fn(|_| make(outs.next().unwrap_or_default()));
     let mut parts = segs.chunks(part);
-    let mut streams: [Stream<'_, '_>; STREAMS] = core::array::from_fn(|_| Stream::new(v, parts.next().unwrap_or_default()));
+    let mut streams: [Stream<'_, '_>; STREAMS] =
+        core::array::from_fn(|_| Stream::new(v, parts.next().unwrap_or_default()));
     loop {
         let mut busy = false;
         for (stream, acc) in streams.iter_mut().zip(accs.iter_mut()) {
@@ -68,18 +67,31 @@ pub(crate) struct Stream<'s, 'g> {
 
 impl<'s, 'g> Stream<'s, 'g> {
     fn new<S: Channel, G: Channel>(v: &View<'g, S, G>, segs: &'s [Segment]) -> Self {
-        Stream { d: DdaX8::new(v), lanes: StreamLanes { ray: [0; LANES], held: 0, invalid: 0, next: 0 }, rule: refill_rule(segs), segs, done: false }
+        Stream {
+            d: DdaX8::new(v),
+            lanes: StreamLanes { ray: [0; LANES], held: 0, invalid: 0, next: 0 },
+            rule: refill_rule(segs),
+            segs,
+            done: false,
+        }
     }
 
     /// Refills lanes if it is time, then one DDA iteration; false once every ray has ended
     /// and its result is written.
     #[inline(always)]
-    fn iterate<S: Channel, G: Channel, A: Refill, C: Counter>(&mut self, v: &View<'g, S, G>, acc: &mut A, counter: &mut C) -> bool {
+    fn iterate<S: Channel, G: Channel, A: Refill, C: Counter>(
+        &mut self,
+        v: &View<'g, S, G>,
+        acc: &mut A,
+        counter: &mut C,
+    ) -> bool {
         if self.done {
             return false;
         }
         let free = !self.d.alive & 0xff;
-        if (free.count_ones() >= self.rule.free && !self.d.nearly_done(v.n, self.rule.nearly_done)) || self.d.alive == 0 {
+        if (free.count_ones() >= self.rule.free && !self.d.nearly_done(v.n, self.rule.nearly_done))
+            || self.d.alive == 0
+        {
             let refilled = self.lanes.refill(v, self.segs, free, &mut self.d, acc);
             if !refilled && self.d.alive == 0 {
                 acc.flush();
@@ -126,7 +138,8 @@ pub(crate) fn refill_rule(segs: &[Segment]) -> RefillRule {
     if pairs == 0 {
         return REFILL_COHERENT;
     }
-    let cosines: f32 = dirs.windows(2).map(|w| w[0][0] * w[1][0] + w[0][1] * w[1][1] + w[0][2] * w[1][2]).sum();
+    let cosines: f32 =
+        dirs.windows(2).map(|w| w[0][0] * w[1][0] + w[0][1] * w[1][1] + w[0][2] * w[1][2]).sum();
     if cosines / pairs as f32 >= COHERENT_COSINE {
         REFILL_COHERENT
     } else {
@@ -149,7 +162,14 @@ impl StreamLanes {
     /// were none left. Out of line: it runs once per few rays, and the traversal loop keeps its
     /// registers.
     #[inline(never)]
-    fn refill<'g, S: Channel, G: Channel, A: Refill>(&mut self, v: &View<'g, S, G>, segs: &[Segment], free: u32, d: &mut DdaX8<'g>, acc: &mut A) -> bool {
+    fn refill<'g, S: Channel, G: Channel, A: Refill>(
+        &mut self,
+        v: &View<'g, S, G>,
+        segs: &[Segment],
+        free: u32,
+        d: &mut DdaX8<'g>,
+        acc: &mut A,
+    ) -> bool {
         let done = free & self.held;
         if done != 0 {
             acc.finish_lanes(done, &self.ray, self.invalid & done);

@@ -23,18 +23,10 @@ pub fn ulp_f32(r: f64) -> f64 {
 /// rounds to `got` = inf), infinite when only one is NaN or non-finite.
 pub fn ulp_err(got: f32, want: f64) -> f64 {
     if got.is_nan() || want.is_nan() {
-        return if got.is_nan() && want.is_nan() {
-            0.0
-        } else {
-            f64::INFINITY
-        };
+        return if got.is_nan() && want.is_nan() { 0.0 } else { f64::INFINITY };
     }
     if got.is_infinite() || want.is_infinite() {
-        return if f64::from(got) == want || got == want as f32 {
-            0.0
-        } else {
-            f64::INFINITY
-        };
+        return if f64::from(got) == want || got == want as f32 { 0.0 } else { f64::INFINITY };
     }
     (f64::from(got) - want).abs() / ulp_f32(want)
 }
@@ -52,11 +44,7 @@ fn ordered(x: f32) -> i64 {
 /// Number of f32 steps between `a` and `b`; 0 for two NaNs, `u64::MAX` for one.
 pub fn ulp_dist(a: f32, b: f32) -> u64 {
     if a.is_nan() || b.is_nan() {
-        return if a.is_nan() && b.is_nan() {
-            0
-        } else {
-            u64::MAX
-        };
+        return if a.is_nan() && b.is_nan() { 0 } else { u64::MAX };
     }
     (ordered(a) - ordered(b)).unsigned_abs()
 }
