@@ -15,7 +15,7 @@ use nonexp_grid::{ChannelData, SparseGrid};
 fn npy_bytes(major: u8, dict: &str, data: &[u8]) -> Vec<u8> {
     let preamble = if major == 1 { 10 } else { 12 };
     let mut header = dict.as_bytes().to_vec();
-    while (preamble + header.len() + 1) % 64 != 0 {
+    while !(preamble + header.len() + 1).is_multiple_of(64) {
         header.push(b' ');
     }
     header.push(b'\n');

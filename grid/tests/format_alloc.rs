@@ -50,7 +50,7 @@ fn huge_grid_headers() -> Vec<Vec<u8>> {
 fn huge_npy() -> Vec<u8> {
     let dict = b"{'descr': '<f4', 'fortran_order': False, 'shape': (2048, 2048, 2048), }";
     let mut header = dict.to_vec();
-    while (10 + header.len() + 1) % 64 != 0 {
+    while !(10 + header.len() + 1).is_multiple_of(64) {
         header.push(b' ');
     }
     header.push(b'\n');

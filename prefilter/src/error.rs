@@ -39,16 +39,18 @@ pub(crate) type TestResult<T = ()> = core::result::Result<T, Box<dyn std::error:
 /// `anyhow::ensure!` for the crate's tests: return an error with the message unless `cond`.
 #[cfg(test)]
 macro_rules! ensure {
-    ($cond:expr $(,)?) => {
-        if !$cond {
+    ($cond:expr $(,)?) => {{
+        let holds: bool = $cond;
+        if !holds {
             return Err(format!("check failed: {}", stringify!($cond)).into());
         }
-    };
-    ($cond:expr, $($msg:tt)+) => {
-        if !$cond {
+    }};
+    ($cond:expr, $($msg:tt)+) => {{
+        let holds: bool = $cond;
+        if !holds {
             return Err(format!($($msg)+).into());
         }
-    };
+    }};
 }
 #[cfg(test)]
 pub(crate) use ensure;

@@ -53,7 +53,7 @@ impl Mesh {
     /// [`DEFAULT_COLOUR`], with a warning on stderr). Errors name the file and what is wrong.
     pub fn load(path: &Path) -> Result<Mesh> {
         if !path.is_file() {
-            return Err(Error::Input(format!("mesh {}: no such file", path.display())).into());
+            return Err(Error::Input(format!("mesh {}: no such file", path.display())));
         }
         let options =
             tobj::LoadOptions { triangulate: true, single_index: false, ..Default::default() };
@@ -106,7 +106,7 @@ impl Mesh {
             }
         }
         if mesh.triangles.is_empty() {
-            return Err(Error::Input(format!("mesh {}: no triangles", path.display())).into());
+            return Err(Error::Input(format!("mesh {}: no triangles", path.display())));
         }
         Ok(mesh)
     }
@@ -139,7 +139,7 @@ impl RayCaster {
     /// Builds the BVH (a fraction of a second per million triangles).
     pub fn new(mesh: &Mesh) -> Result<RayCaster> {
         if mesh.triangles.is_empty() {
-            return Err(Error::Internal(format!("cannot cast rays against an empty mesh")));
+            return Err(Error::Internal("cannot cast rays against an empty mesh".to_string()));
         }
         let triangles: Vec<Triangle> = mesh
             .triangles
@@ -221,7 +221,7 @@ mod tests {
         assert!(!caster.segment_blocked([f32::NAN, 0.6, 0.0], [0.3, 0.6, 1.0]));
         let (t, id) = caster
             .first_hit([0.2, 0.7, 0.0], [0.0, 0.0, 2.0], 10.0)
-            .ok_or_else(|| format!("miss"))?;
+            .ok_or_else(|| "miss".to_string())?;
         assert!((t - 0.25).abs() < 1e-6, "t = {t} in units of |dir| = 2");
         assert_eq!(id, 1);
         assert!(caster.first_hit([0.2, 0.7, 0.0], [0.0, 0.0, 1.0], 0.4).is_none());
@@ -246,11 +246,11 @@ mod tests {
         assert_eq!(Mesh::load(&plain)?.colours, vec![DEFAULT_COLOUR]);
         let empty = dir.path().join("c.obj");
         std::fs::write(&empty, "v 0 0 0\n")?;
-        let err = format!("{:#}", Mesh::load(&empty).err().ok_or_else(|| format!("accepted"))?);
+        let err = format!("{:#}", Mesh::load(&empty).err().ok_or_else(|| "accepted".to_string())?);
         assert!(err.contains("no triangles"), "{err}");
         let missing = format!(
             "{:#}",
-            Mesh::load(&dir.path().join("none.obj")).err().ok_or_else(|| format!("accepted"))?
+            Mesh::load(&dir.path().join("none.obj")).err().ok_or_else(|| "accepted".to_string())?
         );
         assert!(missing.contains("no such file"), "{missing}");
         Ok(())

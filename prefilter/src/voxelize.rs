@@ -358,7 +358,7 @@ pub fn voxelize_occupied(
     progress: impl Fn(u64) + Sync,
 ) -> Result<SparseGrid> {
     if options.rays_per_voxel == 0 {
-        return Err(Error::Internal(format!("voxelize: rays per voxel must be at least 1")));
+        return Err(Error::Internal("voxelize: rays per voxel must be at least 1".to_string()));
     }
     let n = p.resolution;
     let estimates: Vec<VoxelEstimate> = voxels
@@ -919,7 +919,7 @@ mod tests {
             |_| {},
         )?;
         ensure!(iso.sggx().is_none(), "--isotropic stores no SGGX");
-        let channels = aniso.sggx().ok_or_else(|| format!("no SGGX channels"))?;
+        let channels = aniso.sggx().ok_or_else(|| "no SGGX channels".to_string())?;
         let want = [0.0, 0.0, 1.0, 0.0, 0.0, 0.0];
         for slot in 0..aniso.occupied_voxels() {
             for (c, w) in channels.iter().zip(want) {
@@ -945,7 +945,7 @@ mod tests {
             &VoxelizeOptions { rays_per_voxel: 64, seed: 1, sggx: true },
             |_| {},
         )?;
-        let channels = grid.sggx().ok_or_else(|| format!("no SGGX channels"))?;
+        let channels = grid.sggx().ok_or_else(|| "no SGGX channels".to_string())?;
         let outer = [
             normal[0] * normal[0],
             normal[1] * normal[1],

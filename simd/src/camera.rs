@@ -105,7 +105,7 @@ impl Camera {
             return Err(CameraError::Length(self.length));
         }
         let fwd = DVec3::from_array(self.target) - DVec3::from_array(self.eye);
-        if !(fwd.length() > 0.0) {
+        if fwd.length().is_nan() || fwd.length() <= 0.0 {
             return Err(CameraError::EyeAtTarget);
         }
         let up = DVec3::from_array(self.up);

@@ -448,7 +448,11 @@ fn step_inputs() -> Vec<[f32; 3]> {
     }
     let mut rng = Rng(3);
     inputs.extend((0..RANDOM).map(|_| {
-        let s = if rng.next_u64() % 2 == 0 { rng.uniform() * 4.0 } else { rng.log_uniform(30.0) };
+        let s = if rng.next_u64().is_multiple_of(2) {
+            rng.uniform() * 4.0
+        } else {
+            rng.log_uniform(30.0)
+        };
         [random_transmittance(&mut rng), s as f32, random_gamma(&mut rng)]
     }));
     inputs

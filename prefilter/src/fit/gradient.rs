@@ -446,7 +446,7 @@ mod tests {
 
     /// References away from the transmittance so `|T - ref|` is smooth at the parameters.
     fn reference_of(i: usize) -> f64 {
-        if i % 2 == 0 {
+        if i.is_multiple_of(2) {
             1.5
         } else {
             -0.5
