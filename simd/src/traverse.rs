@@ -152,6 +152,13 @@ impl<L: Lane> ModeMix<L> {
     }
 }
 
+/// `[f(0), f(1), f(2)]`, written out: `array::map` is not always inlined, and in the DDA's
+/// inner loop a call per step costs more than the step.
+#[inline(always)]
+pub(crate) fn per_axis<T>(f: impl Fn(usize) -> T) -> [T; 3] {
+    [f(0), f(1), f(2)]
+}
+
 /// True where `x` is finite.
 #[inline(always)]
 fn finite<L: Lane>(x: L) -> L::Mask {
@@ -413,7 +420,7 @@ pub(crate) fn dda<S: Channel, G: Channel, A: Accumulate, C: Counter>(
     let seed = |s: f32, ax: usize, lo: f32, hi: f32| -> f32 {
         s.fma(r.dn[ax], r.a[ax]).floor().max(lo).min(hi)
     };
-    let mut ijk = [0, 1, 2].map(|ax| seed(s, ax, 0.0, nf - 1.0) as i32);
+    let mut ijk = per_axis(|ax| seed(s, ax, 0.0, nf - 1.0) as i32);
     let mut id = v.brick_id(ijk[0] as u32 >> 3, ijk[1] as u32 >> 3, ijk[2] as u32 >> 3);
     let mut dim: i32 = 1;
     if id == EMPTY_BRICK {
@@ -423,7 +430,7 @@ pub(crate) fn dda<S: Channel, G: Channel, A: Accumulate, C: Counter>(
     let step_dir = r.sgn.map(|g| g as i32);
     let face = r.posf.map(|p| p as i32);
     for _ in 0..step_bound(v.n) {
-        let next = [0, 1, 2].map(|ax| ((ijk[ax] + face[ax] * dim) as f32 - r.ac[ax]) * r.ic[ax]);
+        let next = per_axis(|ax| ((ijk[ax] + face[ax] * dim) as f32 - r.ac[ax]) * r.ic[ax]);
         let s_exit = next[0].min(next[1]).min(next[2]).min(s_end);
         let s_new = s.max(s_exit);
         if dim == 1 {
@@ -533,13 +540,12 @@ pub(crate) fn march<S: Channel, G: Channel, A: Accumulate, C: Counter>(
         }
         let end = (k + 1.0).fma(h, s0).min(s1);
         let mid = 0.5 * (start + end);
-        let x = [0, 1, 2].map(|ax| mid.fma(r.dn[ax], r.a[ax]));
+        let x = per_axis(|ax| mid.fma(r.dn[ax], r.a[ax]));
         if skip {
             let cell = x.map(|c| (c * 0.125).floor().max(-1.0).min(nbf));
             if !v.grid.interpolation_support(cell[0] as i32, cell[1] as i32, cell[2] as i32) {
                 counter.brick_steps(1);
-                let exit =
-                    [0, 1, 2].map(|ax| ((cell[ax] + r.posf[ax]) * 8.0 - r.ac[ax]) * r.ic[ax]);
+                let exit = per_axis(|ax| ((cell[ax] + r.posf[ax]) * 8.0 - r.ac[ax]) * r.ic[ax]);
                 let s_exit = exit[0].min(exit[1]).min(exit[2]);
                 // The first sample at or after the cell exit is ceil(.. - 1/2); step back one
                 // so that rounding can never skip a sample beyond it.

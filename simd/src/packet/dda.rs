@@ -7,7 +7,7 @@ use crate::counters::Counter;
 use crate::gather::{self, BRICK_WORDS, FIRST_WORD, PREFIX_WORD};
 use crate::lanes::{F32x8, LANES};
 use crate::segment::Segment;
-use crate::traverse::{setup, step_bound, Channel, RaySetup, View};
+use crate::traverse::{per_axis, setup, step_bound, Channel, RaySetup, View};
 
 /// The lanes set in `bits` as a mask.
 #[inline(always)]
@@ -215,8 +215,7 @@ impl<'g> DdaX8<'g> {
         lanes: u32,
     ) {
         let m = mask_from_bits(lanes);
-        let pick =
-            |new: [F32x8; 3], old: [f32x8; 3]| [0, 1, 2].map(|ax| m.select(new[ax].0, old[ax]));
+        let pick = |new: [F32x8; 3], old: [f32x8; 3]| per_axis(|ax| m.select(new[ax].0, old[ax]));
         self.a = pick(r.a, self.a);
         self.dn = pick(r.dn, self.dn);
         self.ac = pick(r.ac, self.ac);
@@ -231,7 +230,7 @@ impl<'g> DdaX8<'g> {
         let eighth = f32x8::splat(0.125);
         let n_max = f32x8::splat(v.n as f32 - 1.0);
         let zero = f32x8::splat(0.0);
-        let ijk = [0, 1, 2].map(|ax| self.seed(ax, zero, n_max));
+        let ijk = per_axis(|ax| self.seed(ax, zero, n_max));
         let bc = ijk.map(|c| (c * eighth).floor());
         let started = mask_from_bits(start);
         let id = brick_ids(v, &bc, started);
@@ -266,8 +265,7 @@ impl<'g> DdaX8<'g> {
         let n_max = f32x8::splat(v.n as f32 - 1.0);
         let nfx = f32x8::splat(v.n as f32);
         let (ijk, dim) = (self.ijk, self.dim);
-        let next =
-            [0, 1, 2].map(|ax| (self.posf[ax].mul_add(dim, ijk[ax]) - self.ac[ax]) * self.ic[ax]);
+        let next = per_axis(|ax| (self.posf[ax].mul_add(dim, ijk[ax]) - self.ac[ax]) * self.ic[ax]);
         let s_exit = next[0].fast_min(next[1]).fast_min(next[2]).fast_min(self.s_end);
         let s = self.s;
         let s_new = s.fast_max(s_exit);

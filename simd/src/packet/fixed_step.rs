@@ -5,7 +5,7 @@ use wide::f32x8;
 use super::dda::{lanes_of, mask_from_bits, AccumulateX8};
 use crate::counters::Counter;
 use crate::lanes::{F32x8, LANES};
-use crate::traverse::{Channel, ModeMix, RaySetup, Stencil, View, MAX_SAMPLES};
+use crate::traverse::{per_axis, Channel, ModeMix, RaySetup, Stencil, View, MAX_SAMPLES};
 
 /// Trilinear `(sigma_t, gamma)` for the lanes in `lanes` (same corner order and rounding as
 /// the scalar [`trilinear`](crate::traverse::trilinear)), and the occupied corners read per lane.
@@ -93,7 +93,7 @@ pub(crate) fn march_x8<S: Channel, G: Channel, A: AccumulateX8, C: Counter>(
         }
         let end = (k + one).mul_add(hx, s0).min(s1);
         let mid = half * (start + end);
-        let x = [0, 1, 2].map(|ax| mid.mul_add(dn[ax], a[ax]));
+        let x = per_axis(|ax| mid.mul_add(dn[ax], a[ax]));
         let mut sample_bits = alive_bits;
         if skip {
             let cell = x.map(|c| (c * eighth).floor().max(-one).min(nbf));
@@ -107,7 +107,7 @@ pub(crate) fn march_x8<S: Channel, G: Channel, A: AccumulateX8, C: Counter>(
             if idle != 0 {
                 counter.brick_steps(idle);
                 sample_bits &= !idle;
-                let exit = [0, 1, 2].map(|ax| ((cell[ax] + posf[ax]) * eight - ac[ax]) * ic[ax]);
+                let exit = per_axis(|ax| ((cell[ax] + posf[ax]) * eight - ac[ax]) * ic[ax]);
                 let s_exit = exit[0].min(exit[1]).min(exit[2]);
                 let first = ((s_exit - s0) / hx - half).ceil() - one;
                 let jumped = (k + one).max(first.min(count));
