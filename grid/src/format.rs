@@ -542,8 +542,21 @@ fn inside_mask(n: u32, bx: u32, by: u32, bz: u32) -> [u64; 8] {
 }
 
 /// Parses and validates everything except the checksum's value.
-fn parse(data: &[u8]) -> Result<GridParts, FormatError> {
-    let mut cur = Cursor { data, pos: 0 };
+/// The header fields after the magic, as read (validated by [`parse_header`]).
+struct Header {
+    version: u32,
+    n: u32,
+    b: u32,
+    origin: [f32; 3],
+    voxel_size: f32,
+    occupied: u32,
+    brick_count: u32,
+    channel_count: u32,
+}
+
+/// Reads and checks the 64 header bytes: every count against its cap, before anything is
+/// allocated from it.
+fn parse_header(cur: &mut Cursor<'_>) -> Result<Header, FormatError> {
     let version = Fields(cur.take(12, || "magic and version".into())?).u32(8);
     let header = Fields(cur.take(HEADER_BYTES - 12, || "header".into())?);
     // Offsets below are absolute; header fields start at 12.
@@ -617,15 +630,18 @@ fn parse(data: &[u8]) -> Result<GridParts, FormatError> {
         return Err(header_error("reserved", 52 + at as u64, "reserved bytes must be zero".into()));
     }
 
-    // Brick table and brick records: lengths are checked against the file before any allocation.
-    let table_offset = cur.offset();
-    let table_bytes = cur.take(4 * table_len, || format!("brick table ({b}^3 entries)"))?;
-    let records_offset = cur.offset();
-    let records = cur.take(BRICK_RECORD_BYTES * u64::from(brick_count), || {
-        format!("brick records ({brick_count} x {BRICK_RECORD_BYTES})")
-    })?;
+    Ok(Header { version, n, b, origin, voxel_size, occupied, brick_count, channel_count })
+}
 
-    let mut bricks = Vec::with_capacity(brick_count as usize);
+/// The brick records: masks, first slots and prefix counts, each consistent with the ones
+/// before it and, all together, with the header's occupied count.
+fn parse_bricks(
+    records: &[u8],
+    records_offset: u64,
+    occupied: u32,
+) -> Result<Vec<Brick>, FormatError> {
+    let brick_count = records.len() / BRICK_RECORD_BYTES as usize;
+    let mut bricks = Vec::with_capacity(brick_count);
     let mut running: u64 = 0;
     for (id, record) in records.chunks_exact(BRICK_RECORD_BYTES as usize).enumerate() {
         let offset = records_offset + id as u64 * BRICK_RECORD_BYTES;
@@ -662,6 +678,20 @@ fn parse(data: &[u8]) -> Result<GridParts, FormatError> {
         return Err(FormatError::OccupiedMismatch { header: occupied, masks: running });
     }
 
+    Ok(bricks)
+}
+
+/// The brick table: every entry empty or naming a brick once, every brick named, and no
+/// brick with voxels outside the grid where it is placed.
+fn parse_table(
+    table_bytes: &[u8],
+    table_offset: u64,
+    records_offset: u64,
+    h: &Header,
+    bricks: &[Brick],
+) -> Result<Vec<u32>, FormatError> {
+    let (n, b, brick_count) = (h.n, h.b, h.brick_count);
+    let table_len = u64::from(b).pow(3);
     let mut brick_table = Vec::with_capacity(table_len as usize);
     let mut used_by = vec![u64::MAX; brick_count as usize];
     for (entry, bytes) in table_bytes.chunks_exact(4).enumerate() {
@@ -703,6 +733,16 @@ fn parse(data: &[u8]) -> Result<GridParts, FormatError> {
         });
     }
 
+    Ok(brick_table)
+}
+
+/// `sigma_t` (if present: its absence is reported after the file's length is checked), `gamma`
+/// (1 when absent: a file without it is exponential everywhere) and the other channels.
+type Channels = (Option<ChannelData>, ChannelData, Vec<(ChannelKind, ChannelData)>);
+
+/// The channels: known kinds of this version, each once, with valid values.
+fn parse_channels(cur: &mut Cursor<'_>, h: &Header) -> Result<Channels, FormatError> {
+    let (version, occupied, channel_count) = (h.version, h.occupied, h.channel_count);
     let mut sigma_t = None;
     let mut gamma = None;
     let mut extra: Vec<(ChannelKind, ChannelData)> = Vec::new();
@@ -751,20 +791,37 @@ fn parse(data: &[u8]) -> Result<GridParts, FormatError> {
             _ => extra.push((kind, channel)),
         }
     }
+    Ok((sigma_t, gamma.unwrap_or(ChannelData::Constant(1.0)), extra))
+}
+
+fn parse(data: &[u8]) -> Result<GridParts, FormatError> {
+    let mut cur = Cursor { data, pos: 0 };
+    let h = parse_header(&mut cur)?;
+    let (b, brick_count) = (h.b, h.brick_count);
+    // Brick table and brick records: lengths are checked against the file before any allocation.
+    let table_len = u64::from(b).pow(3);
+    let table_offset = cur.offset();
+    let table_bytes = cur.take(4 * table_len, || format!("brick table ({b}^3 entries)"))?;
+    let records_offset = cur.offset();
+    let records = cur.take(BRICK_RECORD_BYTES * u64::from(brick_count), || {
+        format!("brick records ({brick_count} x {BRICK_RECORD_BYTES})")
+    })?;
+    let bricks = parse_bricks(records, records_offset, h.occupied)?;
+    let brick_table = parse_table(table_bytes, table_offset, records_offset, &h, &bricks)?;
+    let (sigma_t, gamma, extra) = parse_channels(&mut cur, &h)?;
     cur.take(CHECKSUM_BYTES, || "checksum".into())?;
     if cur.pos != data.len() {
         return Err(FormatError::TrailingBytes { end: cur.offset(), file_len: data.len() as u64 });
     }
     let sigma_t = sigma_t.ok_or(FormatError::MissingSigmaT)?;
     Ok(GridParts {
-        resolution: n,
-        origin,
-        voxel_size,
+        resolution: h.n,
+        origin: h.origin,
+        voxel_size: h.voxel_size,
         brick_table,
         bricks,
         sigma_t,
-        // A file without gamma is exponential everywhere.
-        gamma: gamma.unwrap_or(ChannelData::Constant(1.0)),
+        gamma,
         extra,
     })
 }
