@@ -1,0 +1,109 @@
+//! The prefiltering pipeline through the crate's public API alone: scene, mesh, voxelization,
+//! both fits, the fitted grid, and the errors a caller gets for bad input.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
+use nonexp_grid::{ChannelData, ChannelKind};
+use nonexp_prefilter::fit::{FitOptions, Problem};
+use nonexp_prefilter::mesh::RayCaster;
+use nonexp_prefilter::{pipeline, scene, voxelize, Error};
+
+fn small(exponential: bool) -> FitOptions {
+    FitOptions {
+        exponential,
+        epochs: 6,
+        batch: 2000,
+        heldout_segments: 2048,
+        heldout_rays: 16,
+        ..FitOptions::default()
+    }
+}
+
+#[test]
+fn both_fits_lower_the_held_out_loss_and_keep_the_voxels() {
+    let mesh = pipeline::mesh_of(&scene::generate("checkerboards", 1).unwrap());
+    let caster = RayCaster::new(&mesh).unwrap();
+    let placement = voxelize::placement(mesh.bounds(), 12);
+    let grid = voxelize::voxelize(&mesh, &caster, &placement, &Default::default(), |_| {}).unwrap();
+    assert!(grid.occupied_voxels() > 100, "{} voxels", grid.occupied_voxels());
+    assert!(grid.sggx().is_some(), "the voxelizer stores SGGX matrices by default");
+    let problem = Problem::new(&grid, &caster);
+    for exponential in [true, false] {
+        let mut steps = 0;
+        let report = problem.fit(&small(exponential), |_, loss| {
+            assert!(loss.is_finite() && loss >= 0.0);
+            steps += 1;
+        });
+        assert_eq!(steps, report.records.len());
+        assert!(
+            report.heldout_l1 < 0.9 * report.initial_heldout_l1,
+            "exp {exponential}: held-out {} from {}",
+            report.heldout_l1,
+            report.initial_heldout_l1
+        );
+        let fitted = problem.fitted_grid(&report.params).unwrap();
+        assert_eq!(fitted.occupied_voxels(), grid.occupied_voxels());
+        assert_eq!(fitted.occupied_coordinates(), grid.occupied_coordinates());
+        assert_eq!((fitted.origin(), fitted.voxel_size()), (grid.origin(), grid.voxel_size()));
+        let albedo = |g: &nonexp_grid::SparseGrid| {
+            g.extra_channels()
+                .iter()
+                .find(|(k, _)| *k == ChannelKind::AlbedoR)
+                .map(|(_, c)| c.clone())
+        };
+        assert_eq!(albedo(&fitted), albedo(&grid), "albedo is kept");
+        if exponential {
+            assert_eq!(
+                fitted.gamma(),
+                &ChannelData::Constant(1.0),
+                "exp keeps gamma at 1, stored once"
+            );
+        } else {
+            let q = report.gamma_quartiles();
+            assert_eq!(q.len(), 5);
+            assert!(q.windows(2).all(|w| w[0] <= w[1]) && q[0] >= 0.0 && q[4] <= 1.0, "{q:?}");
+            assert!(q[0] < 1.0, "some voxel left exponential mode: {q:?}");
+        }
+    }
+}
+
+#[test]
+fn fits_do_not_depend_on_the_thread_count() {
+    let mesh = pipeline::mesh_of(&scene::generate("plane", 1).unwrap());
+    let caster = RayCaster::new(&mesh).unwrap();
+    let grid = voxelize::voxelize(
+        &mesh,
+        &caster,
+        &voxelize::placement(mesh.bounds(), 10),
+        &Default::default(),
+        |_| {},
+    )
+    .unwrap();
+    let problem = Problem::new(&grid, &caster);
+    let run = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        pool.install(|| problem.fit(&small(false), |_, _| {}))
+    };
+    let (one, two) = (run(1), run(2));
+    assert_eq!(one.params.log_depth, two.params.log_depth);
+    assert_eq!(one.params.gamma, two.params.gamma);
+    assert_eq!(one.heldout_l1.to_bits(), two.heldout_l1.to_bits());
+}
+
+#[test]
+fn bad_input_is_an_input_error_that_names_it() {
+    match scene::generate("no-such-scene", 1) {
+        Err(Error::Input(message)) => assert!(
+            message.contains("no-such-scene") && message.contains("city-building"),
+            "{message}"
+        ),
+        other => panic!("expected an input error, got {:?}", other.map(|s| s.triangle_count())),
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let missing = dir.path().join("missing.obj");
+    match nonexp_prefilter::mesh::Mesh::load(&missing) {
+        Err(Error::Input(message)) => assert!(message.contains("missing.obj"), "{message}"),
+        other => panic!("expected an input error, got {:?}", other.map(|m| m.triangles.len())),
+    }
+    let empty = nonexp_prefilter::mesh::Mesh::default();
+    assert!(RayCaster::new(&empty).is_err(), "no BVH over an empty mesh");
+}
