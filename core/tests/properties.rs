@@ -97,17 +97,21 @@ proptest! {
         prop_assert!(t32 <= t as f32 && t32 >= 0.0);
     }
 
-    /// f(f^-1(y)) = y within 2 ulp of y plus what one ulp of tau moves f, and f^-1(f(tau)) = tau
-    /// within 2 ulp of tau plus what one ulp of T moves the depth.
+    /// f(f^-1(y)) = y within 2 ulp of y plus what two ulp of tau move f, and f^-1(f(tau)) = tau
+    /// within 2 ulp of tau plus what two ulp of T move the depth: each direction allows the
+    /// kernel's and the inverse's own errors (both within 2 ulp on the golden sweeps, in f64).
     #[test]
     fn round_trips(y in prop_oneof![0.0..=1.0f64, (1u32..1000).prop_map(|k| 10f64.powf(-(k as f64) * 0.3))], g in gamma()) {
         prop_assume!(y > 0.0);
         let tau = optical_depth(y, g);
         prop_assume!(tau.is_finite());
         let back = transmittance(tau, g);
-        // Steepest slope within one ulp of tau (the left one at the kink).
+        // Steepest slope within one ulp of tau (the left one at the kink), over the inverse's
+        // error of up to 2 ulp of tau. (With one ulp, about 3 in 10^6 random inputs exceeded
+        // the bound in the FMA build and 1.5 in 10^5 without FMA: the inverse is off by up to
+        // 1.65 ulp in f64.)
         let slope = d_tau(tau, g).abs().max(d_tau(tau - ulp64(tau), g).abs());
-        let slack = slope * ulp64(tau);
+        let slack = 2.0 * slope * ulp64(tau);
         prop_assert!((back - y).abs() <= 2.0 * ulp64(y) + slack, "y={y} g={g} tau={tau} back={back}");
     }
 

@@ -28,7 +28,7 @@ use crate::traverse::{for_each_crossing, samples, ModeMix, NO_SLOT};
 use nonexp_grid::{ChannelData, SparseGrid};
 
 /// The six SGGX channels of a grid, `xx, yy, zz, xy, xz, yz` ([`SparseGrid::sggx`]).
-pub type Channels<'g> = [&'g ChannelData; 6];
+pub(crate) type Channels<'g> = [&'g ChannelData; 6];
 
 /// `sqrt(w^T S w)` for `S = [xx, yy, zz, xy, xz, yz]` and unit `w`: the factor a voxel's
 /// extinction takes along `w` (0 for a negative quadratic form, which a valid `S` never has).
@@ -120,7 +120,7 @@ fn pieces(
 /// Transmittance along `seg` through a grid with SGGX `channels` (what
 /// [`crate::march::transmittance`] returns for such grids; same modes and invalid-input rules).
 #[must_use]
-pub fn transmittance(
+pub(crate) fn transmittance(
     grid: &SparseGrid,
     channels: Channels<'_>,
     seg: &Segment,
@@ -141,7 +141,7 @@ pub fn transmittance(
 /// [`crate::march::sample`] returns for such grids): the distance at which the transmittance
 /// falls to `u`, solved analytically inside the piece where it happens.
 #[must_use]
-pub fn sample(
+pub(crate) fn sample(
     grid: &SparseGrid,
     channels: Channels<'_>,
     seg: &Segment,
