@@ -370,3 +370,46 @@ fn core_is_no_std() {
         lib.display()
     );
 }
+
+/// `1.89` as `(1, 89, 0)`.
+fn version(text: &str) -> (u32, u32, u32) {
+    let mut parts = text.split('.').map(|p| p.parse::<u32>().unwrap_or(0));
+    (parts.next().unwrap_or(0), parts.next().unwrap_or(0), parts.next().unwrap_or(0))
+}
+
+/// The workspace's `rust-version` is the real minimum toolchain: the newest `rust-version`
+/// that any locked dependency declares (clippy's `incompatible_msrv` lint, denied in CI,
+/// keeps the project's own code within it).
+#[test]
+fn rust_version_is_the_newest_a_dependency_needs() {
+    let manifest = std::fs::read_to_string(workspace().join("Cargo.toml")).expect("Cargo.toml");
+    let declared = manifest
+        .lines()
+        .find_map(|l| l.trim().strip_prefix("rust-version = \""))
+        .and_then(|rest| rest.strip_suffix('"'))
+        .expect("a rust-version line in the workspace Cargo.toml");
+    let metadata = cargo(&["metadata", "--format-version", "1"]);
+    // Every `"rust_version":"X"` of the packages, named by the package `"id"` before it (only
+    // packages have ids); no JSON parser needed for that.
+    let mut needed: Vec<((u32, u32, u32), String)> = Vec::new();
+    let mut rest = metadata.as_str();
+    while let Some(at) = rest.find("\"rust_version\":\"") {
+        let before = &rest[..at];
+        let name =
+            before.rsplit("\"id\":\"").next().and_then(|n| n.split('"').next()).unwrap_or("?");
+        let after = &rest[at + "\"rust_version\":\"".len()..];
+        let v = after.split('"').next().unwrap_or("");
+        needed.push((version(v), name.to_string()));
+        rest = after;
+    }
+    needed.sort();
+    let newest = needed.last().expect("cargo metadata lists packages with a rust_version");
+    assert!(needed.len() > 20, "only {} packages with a rust_version: {needed:?}", needed.len());
+    assert_eq!(
+        version(declared),
+        newest.0,
+        "workspace rust-version {declared}, but {} needs {:?}",
+        newest.1,
+        newest.0
+    );
+}
