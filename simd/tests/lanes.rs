@@ -74,7 +74,7 @@ fn eval_batches<const N: usize>(case: &Case<N>, inputs: &[[f32; N]]) -> Vec<f32>
 fn run<const N: usize>(case: &Case<N>, inputs: &[[f32; N]]) -> Report {
     let in_order = eval_batches(case, inputs);
     let mut idx: Vec<usize> = (0..inputs.len()).collect();
-    Rng(0x5eed_0000 + inputs.len() as u64).shuffle(&mut idx);
+    Rng::new(0x5eed_0000 + inputs.len() as u64).shuffle(&mut idx);
     let shuffled_inputs: Vec<[f32; N]> = idx.iter().map(|&i| inputs[i]).collect();
     let shuffled = eval_batches(case, &shuffled_inputs);
     for (k, &i) in idx.iter().enumerate() {
@@ -285,7 +285,7 @@ fn transmittance_on_lanes() {
     ]);
     taus.extend([f32::INFINITY, -1e-45, -1e-7, -1.0, f32::NEG_INFINITY, f32::NAN]);
     let mut inputs = product(&taus, &gammas());
-    let mut rng = Rng(1);
+    let mut rng = Rng::new(1);
     inputs.extend((0..RANDOM).map(|_| [(rng.uniform() * 6.0) as f32, random_gamma(&mut rng)]));
     inputs.extend(
         (0..RANDOM / 4).map(|_| [(rng.log_uniform(60.0) * 100.0) as f32, random_gamma(&mut rng)]),
@@ -310,7 +310,7 @@ fn optical_depth_on_lanes() {
     let gs = gammas();
     let mut inputs = product(&transmittances(1024), &gs);
     inputs.extend(kink_points(&gs, 16));
-    let mut rng = Rng(2);
+    let mut rng = Rng::new(2);
     inputs.extend((0..RANDOM).map(|_| [random_transmittance(&mut rng), random_gamma(&mut rng)]));
     // Around the kink of random modes.
     inputs.extend((0..RANDOM / 4).map(|_| {
@@ -352,7 +352,7 @@ fn lambert_w0_on_lanes() {
     xs.extend((-360..=308).map(|e| 10f64.powf(f64::from(e) / 8.0) as f32));
     xs.extend((-360..=-8).map(|e| -(10f64.powf(f64::from(e) / 8.0) as f32)));
     xs.extend([1e-45, -1e-45, f32::MIN_POSITIVE, -f32::MIN_POSITIVE, f32::MAX, 1e30, 1e38]);
-    let mut rng = Rng(4);
+    let mut rng = Rng::new(4);
     xs.extend((0..RANDOM).map(|_| match rng.next_u64() % 3 {
         0 => (-1.0 / std::f64::consts::E + rng.log_uniform(40.0) * 0.6) as f32,
         1 => (rng.uniform() * 20.0 - 0.36) as f32,
@@ -446,7 +446,7 @@ fn step_inputs() -> Vec<[f32; 3]> {
             inputs.push([y, s, g]);
         }
     }
-    let mut rng = Rng(3);
+    let mut rng = Rng::new(3);
     inputs.extend((0..RANDOM).map(|_| {
         let s = if rng.next_u64().is_multiple_of(2) {
             rng.uniform() * 4.0
@@ -608,7 +608,7 @@ fn pair_steps_equal_eight_lane_steps_bitwise() {
     use nonexp_simd::pair::F32x8x2;
     let inputs = step_inputs();
     let mut shuffled = inputs.clone();
-    let mut rng = Rng(11);
+    let mut rng = Rng::new(11);
     for i in (1..shuffled.len()).rev() {
         shuffled.swap(i, (rng.next_u64() % (i as u64 + 1)) as usize);
     }

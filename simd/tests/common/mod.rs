@@ -97,20 +97,19 @@ impl Worst {
     }
 }
 
-/// A small deterministic generator (SplitMix64) for shuffling lanes.
-pub struct Rng(pub u64);
+/// The project's seeded generator with the draws the lane tests use.
+pub struct Rng(nonexp_core::rng::SplitMix64);
 
 impl Rng {
+    pub fn new(seed: u64) -> Rng {
+        Rng(nonexp_core::rng::SplitMix64::new(seed))
+    }
     pub fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-        z ^ (z >> 31)
+        self.0.next_u64()
     }
     /// Uniform in [0, 1).
     pub fn uniform(&mut self) -> f64 {
-        (self.next_u64() >> 11) as f64 * 2f64.powi(-53)
+        self.0.next_f64()
     }
     /// `2^-(e * uniform)`: log-uniform in (2^-e, 1].
     pub fn log_uniform(&mut self, e: f64) -> f64 {
