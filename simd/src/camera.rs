@@ -33,6 +33,41 @@ impl Default for Camera {
     }
 }
 
+/// A camera's frame for one image size: where each image position looks.
+#[derive(Clone, Copy, Debug)]
+pub struct View {
+    eye: DVec3,
+    fwd: DVec3,
+    right: DVec3,
+    up: DVec3,
+    tan_half: f64,
+    width: f64,
+    height: f64,
+}
+
+impl View {
+    /// The eye.
+    #[must_use]
+    pub fn eye(&self) -> [f64; 3] {
+        self.eye.to_array()
+    }
+
+    /// The unit direction through image position `(x, y)`, in pixels from the top-left corner
+    /// of the image (pixel `(col, row)` covers `[col, col + 1) x [row, row + 1)`, its centre is
+    /// at `+ 0.5`). Square pixels; the vertical field of view spans the image's height.
+    #[must_use]
+    pub fn direction_at(&self, x: f64, y: f64) -> [f64; 3] {
+        self.direction(x, y).to_array()
+    }
+
+    fn direction(&self, x: f64, y: f64) -> DVec3 {
+        let (w, h, th) = (self.width, self.height, self.tan_half);
+        let py = (1.0 - y / h * 2.0) * th;
+        let px = (x / w * 2.0 - 1.0) * th * w / h;
+        unit(self.fwd + px * self.right + py * self.up)
+    }
+}
+
 /// `a / |a|` by division (a reciprocal would round the peer's rays differently).
 fn unit(a: DVec3) -> DVec3 {
     a / a.length()
@@ -116,21 +151,31 @@ impl Camera {
         Ok(())
     }
 
-    /// The segments of image row `row` (of `height`, top row 0), left to right, appended to
-    /// `out`: a band of rows needs no full-image segment array.
-    pub fn row_segments(&self, width: u32, height: u32, row: u32, out: &mut Vec<Segment>) {
+    /// The camera's frame for a `width x height` image, computed once per image.
+    #[must_use]
+    pub fn view(&self, width: u32, height: u32) -> View {
         let eye = DVec3::from_array(self.eye);
         let fwd = unit(DVec3::from_array(self.target) - eye);
         let right = unit(fwd.cross(DVec3::from_array(self.up)));
-        let upv = right.cross(fwd);
-        let th = (self.vfov_degrees.to_radians() / 2.0).tan();
-        let (w, h) = (f64::from(width), f64::from(height));
-        let py = (1.0 - (f64::from(row) + 0.5) / h * 2.0) * th;
+        View {
+            eye,
+            fwd,
+            right,
+            up: right.cross(fwd),
+            tan_half: (self.vfov_degrees.to_radians() / 2.0).tan(),
+            width: f64::from(width),
+            height: f64::from(height),
+        }
+    }
+
+    /// The segments of image row `row` (of `height`, top row 0), left to right, appended to
+    /// `out`: a band of rows needs no full-image segment array.
+    pub fn row_segments(&self, width: u32, height: u32, row: u32, out: &mut Vec<Segment>) {
+        let view = self.view(width, height);
         for col in 0..width {
-            let px = ((f64::from(col) + 0.5) / w * 2.0 - 1.0) * th * w / h;
-            let d = unit(fwd + px * right + py * upv);
-            let end = eye + self.length * d;
-            out.push(Segment::new(eye.as_vec3().to_array(), end.as_vec3().to_array()));
+            let d = view.direction(f64::from(col) + 0.5, f64::from(row) + 0.5);
+            let end = view.eye + self.length * d;
+            out.push(Segment::new(view.eye.as_vec3().to_array(), end.as_vec3().to_array()));
         }
     }
 

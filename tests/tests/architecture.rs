@@ -271,13 +271,18 @@ fn find_cycle(src: &Path) -> Option<Vec<String>> {
 
 #[test]
 fn no_module_imports_a_module_that_imports_it_back() {
-    let cycles: Vec<String> =
-        ["core/src", "grid/src", "simd/src", "prefilter/src", "measure/src", "cli/src"]
-            .iter()
-            .filter_map(|src| {
-                Some(format!("{src}: {}", find_cycle(&workspace().join(src))?.join(" -> ")))
-            })
-            .collect();
+    let cycles: Vec<String> = [
+        "core/src",
+        "grid/src",
+        "simd/src",
+        "prefilter/src",
+        "render/src",
+        "measure/src",
+        "cli/src",
+    ]
+    .iter()
+    .filter_map(|src| Some(format!("{src}: {}", find_cycle(&workspace().join(src))?.join(" -> "))))
+    .collect();
     assert!(cycles.is_empty(), "module import cycles (break each one):\n  {}", cycles.join("\n  "));
 }
 

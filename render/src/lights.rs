@@ -1,0 +1,29 @@
+//! The lights, as Mitsuba 3 defines them.
+
+/// A directional light (Mitsuba's `directional`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Sun {
+    /// The direction the light travels (towards the scene), need not be unit length.
+    pub direction: [f64; 3],
+    /// Irradiance on a surface facing the sun, linear RGB.
+    pub irradiance: [f32; 3],
+}
+
+/// Everything that emits.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Lights {
+    pub sun: Option<Sun>,
+    /// Radiance of a constant environment (Mitsuba's `constant`), linear RGB.
+    pub environment: [f32; 3],
+}
+
+impl Sun {
+    /// The unit direction towards the sun (against the light's travel); `None` for a zero or
+    /// non-finite direction.
+    #[must_use]
+    pub fn towards(&self) -> Option<[f64; 3]> {
+        let d = self.direction;
+        let len = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+        (len > 0.0 && len.is_finite()).then(|| d.map(|c| -c / len))
+    }
+}
