@@ -325,12 +325,12 @@ fn python_numpy() -> bool {
     Command::new("python3").args(["-c", "import numpy"]).output().is_ok_and(|o| o.status.success())
 }
 
+/// Needs python3 with numpy, which the README's test command does not: `.ci/run` installs
+/// numpy and runs it with `--ignored`, where a missing numpy fails it.
 #[test]
+#[ignore = "needs python3 with numpy: run by .ci/run after installing numpy"]
 fn npy_files_written_by_numpy() {
-    if !python_numpy() {
-        eprintln!("python3 with numpy not available: skipping");
-        return;
-    }
+    assert!(python_numpy(), "python3 with numpy is needed for this test (pip install numpy)");
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
     let script = r#"

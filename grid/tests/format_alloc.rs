@@ -74,11 +74,12 @@ fn huge_vol() -> Vec<u8> {
 }
 
 #[test]
+#[cfg(target_os = "linux")]
 fn huge_claims_do_not_allocate() {
-    let Some(_) = vm_peak() else {
-        eprintln!("no /proc/self/status: skipping the allocation measurement");
-        return;
-    };
+    assert!(
+        vm_peak().is_some(),
+        "no VmPeak in /proc/self/status: the allocation cannot be measured"
+    );
     // Warm up: the first allocations of this thread set up the allocator's arena.
     let small = SparseGrid::from_dense(4, &[1.0; 64], None).unwrap();
     let mut bytes = Vec::new();

@@ -1,7 +1,8 @@
 //! The Python reader of docs/grid-format.md (`tools/read_grid.py`) against files the Rust writer
-//! produced: every voxel's slot and every channel value must agree. Skipped (with a note) when
-//! python3 with numpy is not available; the check that the document shows the script's reader
-//! verbatim always runs.
+//! produced: every voxel's slot and every channel value must agree. That check needs python3
+//! with numpy, which the README's test command does not: it is ignored there, and `.ci/run`
+//! installs numpy and runs it with `--ignored` (a missing numpy then fails it). The check that
+//! the document shows the script's reader verbatim always runs.
 #![allow(clippy::unwrap_used, clippy::panic, clippy::expect_used)]
 
 use std::path::{Path, PathBuf};
@@ -66,11 +67,9 @@ fn load_npy(path: &Path) -> Vec<f32> {
 }
 
 #[test]
+#[ignore = "needs python3 with numpy: run by .ci/run after installing numpy"]
 fn python_reader_agrees_with_the_grid() {
-    if !python_numpy() {
-        eprintln!("python3 with numpy not available: skipping the Python reader check");
-        return;
-    }
+    assert!(python_numpy(), "python3 with numpy is needed for this test (pip install numpy)");
     let mut extra = random_grid(11, 0.3, 5);
     let occ = extra.occupied_voxels() as usize;
     extra
