@@ -3,7 +3,7 @@
 //! A [`SparseGrid`] stores per-voxel channels (`sigma_t`, `gamma`, albedo, SGGX matrices) for
 //! the occupied voxels of an `n^3` grid only, in `8^3` bricks with occupancy masks, so that
 //! memory grows with the surface of a scene and a marcher can skip empty space without reading
-//! payload ([`sparse`]). Grids are saved in the checksummed `.nxg` format ([`format`], see
+//! payload ([`sparse`]). Grids are saved in the checksummed `.nxg` format ([`format`](mod@format), see
 //! `docs/grid-format.md`), imported from and exported to dense NumPy `.npy` and Mitsuba 3 `.vol`
 //! volumes ([`dense`]), and every file is written atomically ([`atomic_file`]).
 //!

@@ -114,7 +114,7 @@ pub(crate) fn slot_x8(bricks: &[nonexp_grid::Brick], at: &VoxelAt, occ: f32x8) -
 /// What the exact DDA feeds: the occupied voxels of the lanes in `occ_bits`, crossed over
 /// `[s, s + ds]`. Accumulators of pieces ([`AccumulateX8`]) get the voxels' payload read here
 /// and now; an accumulator can instead take the addresses and read the payload later, eight
-/// entries at a time ([`crate::deferred::VoxelRunsX8`]).
+/// entries at a time (`deferred::VoxelRunsX8`).
 pub(crate) trait VisitX8 {
     /// Returns the lanes that want to stop, as bits.
     fn visit<S: Channel, G: Channel>(

@@ -1,4 +1,4 @@
-//! Packets of eight segments, one per lane of [`F32x8`]: the same traversal as
+//! Packets of eight segments, one per lane of [`F32x8`](crate::F32x8): the same traversal as
 //! [`traverse`](crate::traverse), lane by lane.
 //!
 //! Two drivers: [`transmittance_packet`] runs eight given segments to their ends;
@@ -17,14 +17,14 @@
 //! the same pieces. The brick table, masks, payload slots and values are read with one masked
 //! gather per lookup (AVX2 builds; a loop over the lanes otherwise, see `gather`).
 //!
-//! Per-piece math is the core's generic code on [`F32x8`]:
-//! [`nonexp_core::step::step`] for run flushes, [`optical_depth`] and
-//! [`sample_distance`] for free-flight sampling. Runs of equal `gamma` are fused per lane: a
+//! Per-piece math is the core's generic code on [`F32x8`](crate::F32x8):
+//! [`nonexp_core::step::step`] for run flushes, [`optical_depth`](nonexp_core::inverse::optical_depth) and
+//! [`sample_distance`](nonexp_core::sampling::sample_distance) for free-flight sampling. Runs of equal `gamma` are fused per lane: a
 //! lane needs a step (one inverse and one kernel) only when its own `gamma` changes. For
 //! transmittance the steps are deferred to a phase of their own (the crate's `deferred`
 //! module), so that lanes changing mode at different iterations still share one step;
 //! free-flight sampling needs the transmittance at once and steps the lanes that flush in that
-//! iteration together ([`RunsX8`]). Lanes that do not step are given `gamma = 1`, depth 0 so
+//! iteration together (`accumulate::RunsX8`). Lanes that do not step are given `gamma = 1`, depth 0 so
 //! that they never pull in the general branch.
 
 mod accumulate;
