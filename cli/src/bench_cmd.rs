@@ -165,7 +165,7 @@ fn run_headline(args: &BenchArgs) -> Result<()> {
     let start = Instant::now();
     let quick = args.quick;
     let passes = args.repeat.unwrap_or(if quick { 3 } else { 21 });
-    let mut progress = Progress::new(7, "comparisons");
+    let mut progress = Progress::new(headline::TOTAL as u64, "comparisons");
     let h = headline::measure(Settings { quick, passes }, |_, _| progress.step(1, "comparisons"))
         .map_err(anyhow::Error::msg)?;
     progress.finish();

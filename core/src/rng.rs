@@ -32,6 +32,16 @@ impl SplitMix64 {
     pub fn uniform(&mut self, lo: f64, hi: f64) -> f64 {
         lo + (hi - lo) * self.next_f64()
     }
+
+    /// The generator of draw `index` of stream `stream` under `seed`: one independent stream
+    /// per voxel, segment or pixel, so that results do not depend on how work is split between
+    /// threads.
+    #[must_use]
+    pub fn keyed(seed: u64, stream: u64, index: u64) -> Self {
+        let mut mix = SplitMix64::new(seed ^ stream.wrapping_mul(0x9E37_79B9_7F4A_7C15));
+        let base = mix.next_u64();
+        SplitMix64::new(base ^ index.wrapping_mul(0xD1B5_4A32_D192_ED03))
+    }
 }
 
 #[cfg(test)]
@@ -45,5 +55,16 @@ mod tests {
         assert_eq!(r.next_u64(), 0xe220_a839_7b1d_cdaf);
         assert_eq!(r.next_u64(), 0x6e78_9e6a_a1b9_65f4);
         assert_eq!(r.next_u64(), 0x06c4_5d18_8009_454f);
+    }
+
+    /// Keyed streams are reproducible, and neighbouring keys give unrelated streams.
+    #[test]
+    fn keyed_streams_are_distinct_and_repeatable() {
+        let first = |seed, stream, index| SplitMix64::keyed(seed, stream, index).next_u64();
+        assert_eq!(first(1, 2, 3), first(1, 2, 3));
+        let mut seen =
+            [first(1, 2, 3), first(1, 2, 4), first(1, 3, 3), first(2, 2, 3), first(1, 3, 2)];
+        seen.sort_unstable();
+        assert!(seen.windows(2).all(|w| w[0] != w[1]), "{seen:x?}");
     }
 }

@@ -121,6 +121,9 @@ pub fn pool(threads: usize) -> Result<rayon::ThreadPool, String> {
         .map_err(|e| format!("cannot start a pool of {threads} threads: {e}"))
 }
 
+/// The comparisons [`measure`] makes.
+pub const TOTAL: usize = 7;
+
 /// Measures every comparison; `progress(done, total)` after each.
 ///
 /// # Errors
@@ -129,7 +132,6 @@ pub fn measure(
     settings: Settings,
     mut progress: impl FnMut(usize, usize),
 ) -> Result<Headline, String> {
-    const TOTAL: usize = 7;
     let passes = settings.passes;
     let (n_shell, (cw, ch), n_random, n_inverse) = if settings.quick {
         (32, (40, 25), 2000, 4096)

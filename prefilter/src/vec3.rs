@@ -66,6 +66,14 @@ pub fn normalize<T: Coord>(a: [T; 3]) -> [T; 3] {
     }
 }
 
+/// A uniform direction on the unit sphere (uniform height, uniform azimuth).
+pub fn random_unit(r: &mut nonexp_core::rng::SplitMix64) -> [f64; 3] {
+    let z = r.uniform(-1.0, 1.0);
+    let phi = r.uniform(0.0, std::f64::consts::TAU);
+    let rho = (1.0 - z * z).max(0.0).sqrt();
+    [rho * phi.cos(), rho * phi.sin(), z]
+}
+
 /// `a / |a|` by division (non-finite for the zero vector).
 pub fn unit<T: Coord>(a: [T; 3]) -> [T; 3] {
     let l = dot(a, a).sqrt();

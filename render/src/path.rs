@@ -65,12 +65,6 @@ impl Rendered {
     }
 }
 
-/// Keys one generator per `(seed, pixel, sample)`.
-fn rng(seed: u64, pixel: u64, sample: u32) -> SplitMix64 {
-    let mut mix = SplitMix64::new(seed ^ pixel.wrapping_mul(0x9E37_79B9_7F4A_7C15));
-    SplitMix64::new(mix.next_u64() ^ u64::from(sample).wrapping_mul(0xD1B5_4A32_D192_ED03))
-}
-
 /// Uniform in `(0, 1)`, as free-flight sampling needs it.
 fn open_unit(r: &mut SplitMix64) -> f32 {
     loop {
@@ -185,7 +179,7 @@ pub fn render(
                     let pixel = u64::from(row) * u64::from(w) + u64::from(col);
                     let mut sum = [0.0f64; 3];
                     for s in 0..spp {
-                        let mut r = rng(settings.seed, pixel, s);
+                        let mut r = SplitMix64::keyed(settings.seed, pixel, u64::from(s));
                         let (x, y) = (f64::from(col) + r.next_f64(), f64::from(row) + r.next_f64());
                         let dir = view.direction_at(x, y);
                         let l = trace(medium, lights, settings, eye, dir, &mut r, &mut counts);

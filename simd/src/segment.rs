@@ -36,14 +36,6 @@ impl Segment {
         (len > 0.0 && len.is_finite()).then(|| d.map(|c| c / len))
     }
 
-    /// The point at world distance `s` from `start` along the direction (`None` as for
-    /// [`direction`](Self::direction)).
-    #[must_use]
-    pub fn at(&self, s: f32) -> Option<[f32; 3]> {
-        let w = self.direction()?;
-        Some(core::array::from_fn(|a| self.start[a] + s * w[a]))
-    }
-
     /// Both endpoints finite.
     #[must_use]
     pub fn is_finite(&self) -> bool {

@@ -10,7 +10,7 @@ use nonexp_core::rng::SplitMix64;
 use nonexp_simd::Segment;
 
 use crate::mesh::RayCaster;
-use crate::vec3::{cross, unit};
+use crate::vec3::{cross, random_unit, unit};
 
 /// Segment length in voxels.
 pub const SEGMENT_VOXELS: f32 = 20.0;
@@ -25,9 +25,7 @@ pub struct Frame {
 /// An independent random stream per `(seed, stream, index)`, so results do not depend on how
 /// work is split between threads.
 pub fn rng(seed: u64, stream: u64, index: u64) -> SplitMix64 {
-    let mut mix = SplitMix64::new(seed ^ stream.wrapping_mul(0x9E37_79B9_7F4A_7C15));
-    let base = mix.next_u64();
-    SplitMix64::new(base ^ index.wrapping_mul(0xD1B5_4A32_D192_ED03))
+    SplitMix64::keyed(seed, stream, index)
 }
 
 /// A standard normal pair (Box-Muller).
@@ -41,10 +39,7 @@ fn normal_pair(r: &mut SplitMix64) -> (f32, f32) {
 
 /// A uniform direction on the unit sphere.
 fn direction(r: &mut SplitMix64) -> [f32; 3] {
-    let z = r.uniform(-1.0, 1.0);
-    let phi = r.uniform(0.0, std::f64::consts::TAU);
-    let rho = (1.0 - z * z).max(0.0).sqrt();
-    [(rho * phi.cos()) as f32, (rho * phi.sin()) as f32, z as f32]
+    random_unit(r).map(|c| c as f32)
 }
 
 /// Two unit vectors perpendicular to the unit vector `d` and to each other.

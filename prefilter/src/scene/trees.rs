@@ -6,6 +6,7 @@ use nonexp_core::rng::SplitMix64;
 
 use super::builder::{add, basis, scale, Builder, V3};
 use super::Scene;
+use crate::vec3::random_unit;
 
 /// Leaves in the whole scene, shared between the crowns by volume.
 const LEAVES: f64 = 40_000.0;
@@ -57,14 +58,6 @@ impl Crown {
             }
         }
     }
-}
-
-/// A uniformly random unit vector.
-fn direction(rng: &mut SplitMix64) -> V3 {
-    let z = rng.uniform(-1.0, 1.0);
-    let phi = rng.uniform(0.0, std::f64::consts::TAU);
-    let r = (1.0 - z * z).max(0.0).sqrt();
-    [r * phi.cos(), r * phi.sin(), z]
 }
 
 /// Tree bases on the ground, at least `spacing` apart (rejection; fewer if it cannot fit).
@@ -146,7 +139,7 @@ pub fn trees(seed: u64) -> Scene {
         let count = (LEAVES * crown.volume() / total).round() as u32;
         for _ in 0..count {
             let p = crown.sample(&mut rng);
-            let (u, v) = basis(direction(&mut rng));
+            let (u, v) = basis(random_unit(&mut rng));
             let size = if *conifer { rng.uniform(0.014, 0.022) } else { rng.uniform(0.018, 0.03) };
             let turn = rng.uniform(0.0, std::f64::consts::TAU);
             let corner = |k: f64| {
