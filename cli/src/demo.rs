@@ -14,7 +14,7 @@ use nonexp_measure::inverse::{self as measure, Measurement};
 
 use crate::chart::inverse::csv_number;
 use crate::progress::Progress;
-use crate::render_cmd;
+use crate::render_transmittance_cmd;
 
 pub const LONG_ABOUT: &str = "\
 Write every demo artefact into one directory (created if missing; files are replaced atomically):
@@ -285,11 +285,11 @@ fn render_shell(dir: &Path) -> Result<()> {
         ("transmittance_exp", MarchOptions::exact().exponential()),
     ] {
         let start = std::time::Instant::now();
-        let pixels = render_cmd::render(&grid, &camera, w, h, &options, None);
+        let pixels = render_transmittance_cmd::render(&grid, &camera, w, h, &options, None);
         let secs = start.elapsed().as_secs_f64();
         let (exr, png) =
             crate::image::write_images(&dir.join(format!("{name}.exr")), w, h, &pixels)?;
-        let (mean, min, below) = render_cmd::summary(&pixels);
+        let (mean, min, below) = render_transmittance_cmd::summary(&pixels);
         say!(
             "{:<18} {:.3} M rays/s, mean T {mean:.4}, min T {min:.4}, {:.1}% of pixels below 1",
             if options.exponential { "exponential" } else { "non-exponential" },

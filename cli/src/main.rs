@@ -35,6 +35,7 @@ mod import_cmd;
 mod kernel_cmd;
 mod progress;
 mod render_cmd;
+mod render_transmittance_cmd;
 mod scene_cmd;
 mod transmittance_cmd;
 mod voxelize_cmd;
@@ -61,6 +62,8 @@ Examples:
   echo '-1,0.5,0.5,2,0.5,0.5' | nonexp transmittance g.nxg   # T along a segment (exact DDA)
   nonexp transmittance g.nxg --march 0.5 --exp < segs.csv    # fixed-step trilinear, Beer-Lambert
   nonexp render-transmittance g.nxg --res 400x250 -o t.exr   # + t.png preview
+  nonexp scene city-building -o cb.obj && nonexp render cb.obj -o mesh.exr   # the reference
+  nonexp render g.nxg -o nonexp.exr --stats s.json           # path-traced grid, + figures
   nonexp chart march -o out/march.png                        # marcher error vs time + out/march.csv
   nonexp bench --json                                        # headline speed ratios as JSON
   nonexp bench --grid g.npy --segments segs.csv --exp        # throughput on given files
@@ -91,8 +94,11 @@ enum Command {
     #[command(long_about = transmittance_cmd::LONG_ABOUT, after_help = grid_input::GRID_HELP)]
     Transmittance(transmittance_cmd::TransmittanceArgs),
     /// Render the transmittance through a grid (pinhole camera) to an EXR plus a PNG preview.
-    #[command(name = "render-transmittance", long_about = render_cmd::LONG_ABOUT, after_help = grid_input::GRID_HELP)]
-    RenderTransmittance(render_cmd::RenderArgs),
+    #[command(name = "render-transmittance", long_about = render_transmittance_cmd::LONG_ABOUT, after_help = grid_input::GRID_HELP)]
+    RenderTransmittance(render_transmittance_cmd::RenderArgs),
+    /// Path-trace a grid (non-exponential or --exp) or a mesh (the reference) to an RGB EXR + PNG.
+    #[command(long_about = render_cmd::LONG_ABOUT, after_help = grid_input::GRID_HELP)]
+    Render(render_cmd::RenderArgs),
     /// Measure the headline speed ratios (packet vs scalar, nonexp vs exp, cores, inverse).
     #[command(long_about = bench_cmd::LONG_ABOUT)]
     Bench(bench_cmd::BenchArgs),
@@ -114,7 +120,8 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Demo(args) => demo::run(&args),
         Command::Import(args) => import_cmd::run(&args),
         Command::Transmittance(args) => transmittance_cmd::run(&args),
-        Command::RenderTransmittance(args) => render_cmd::run(&args),
+        Command::RenderTransmittance(args) => render_transmittance_cmd::run(&args),
+        Command::Render(args) => render_cmd::run(&args),
         Command::Bench(args) => bench_cmd::run(&args),
         Command::Scene(args) => scene_cmd::run(&args),
         Command::Voxelize(args) => voxelize_cmd::run(&args),

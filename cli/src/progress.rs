@@ -24,6 +24,17 @@ impl Progress {
         Progress { bar, start: Instant::now(), shown: false }
     }
 
+    /// A bar of `total` steps that also shows the steps per second.
+    pub fn with_rate(total: u64, what: &str) -> Self {
+        let p = Progress::new(total, what);
+        if let Ok(style) = ProgressStyle::with_template(
+            "{msg:>12} [{bar:40}] {human_pos}/{human_len} {per_sec} ({elapsed}, eta {eta})",
+        ) {
+            p.bar.set_style(style.progress_chars("=> "));
+        }
+        p
+    }
+
     /// Advances by `n` steps and names the current phase.
     pub fn step(&mut self, n: u64, phase: &str) {
         if !self.shown && self.start.elapsed() > Duration::from_secs(1) {

@@ -1,237 +1,263 @@
-//! `nonexp render-transmittance GRID --res WxH [camera flags] -o T.exr`: an image of the
-//! transmittance through the grid along pinhole-camera rays, as a one-channel f32 EXR plus an
-//! 8-bit PNG preview.
+//! `nonexp render SCENE -o OUT.exr`: volumetric path tracing of a grid, or the triangle
+//! reference of a mesh, with Mitsuba 3's conventions.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 use std::time::Instant;
 
-use anyhow::Result;
+use anyhow::{Context, Result};
 use clap::Args;
-use nonexp_grid::SparseGrid;
-use nonexp_simd::camera::{Camera, CameraError};
-use nonexp_simd::march::{transmittance_many, MarchOptions};
-use rayon::prelude::*;
+use nonexp_render::lights::{Lights, Sun};
+use nonexp_render::medium::GridMedium;
+use nonexp_render::mesh::MeshScene;
+use nonexp_render::path::{render_reporting, Rendered, Settings};
+use nonexp_render::scene::Scene;
+use nonexp_simd::camera::Camera;
 
 use crate::error::UsageError;
-use crate::grid_input;
-use crate::image;
+use crate::grid_input::{self, parse_vec3};
 use crate::progress::Progress;
+use crate::render_transmittance_cmd::parse_res;
 
 pub const LONG_ABOUT: &str = "\
-Render the transmittance through a grid as seen by a pinhole camera: one ray segment per pixel \
-from the eye through the pixel centre, of length --length (world units), row-major from the \
-top-left pixel.
+Render a grid (volumetric path tracing) or a triangle mesh (the reference) to a linear RGB \
+OpenEXR image plus an sRGB PNG preview. The conventions are Mitsuba 3's, so an image can be \
+checked against Mitsuba 3 and scenes moved between the two ('nonexp export --mitsuba' writes \
+the matching Mitsuba scene):
 
-Camera defaults frame the grid: for the unit-cube placement (the default of 'nonexp import') \
-the eye is (1.75, 1.3, -0.95), looking at the centre (0.5, 0.5, 0.5), up (0, 1, 0), 24 degrees \
-vertical field of view, segments of length 4 (the OpenVDB peer's camera). For another placement \
-the same view is scaled and moved onto the grid's bounds (eye = origin + (1.75, 1.3, -0.95) x \
-edge, target = the centre, length = 4 x edge). The default length is never shorter than \
-|eye - target| + the box diagonal.
+Camera: pinhole, --eye --target --up, --fov the VERTICAL field of view in degrees (Mitsuba: \
+fov_axis=\"y\"), --res WxH, a box pixel filter with uniform jitter. By default the camera \
+looks along (-1.25, -0.8, 1.45) and stands just far enough back that the scene's whole \
+bounding box is in view.
 
-Model flags as in 'nonexp transmittance': exact DDA of the nearest-neighbour field by default, \
---march STEP for fixed-step trilinear marching (STEP in voxel lengths), --exp for Beer-Lambert; \
-grids with SGGX matrices get direction-dependent extinction (scalar marcher per ray).
+Lights: --sun DX,DY,DZ is the direction the light TRAVELS (Mitsuba 'directional'), \
+--sun-irradiance R,G,B the irradiance on a surface facing it, --env R,G,B the radiance of a \
+constant environment (Mitsuba 'constant'). --no-sun turns the sun off.
 
-Output: T.exr, an OpenEXR image with one 32-bit float channel 'Y' (the transmittance, 1 where a \
-ray misses the grid), ZIP-compressed scanlines; and next to it T.png (same stem), an 8-bit \
-grayscale preview with the sRGB transfer curve (T = 1 white, T = 0 black, NaN black). Both are \
-written atomically (encoded in memory, then a temporary file renamed over the target). Rays are \
-marched with the 8-lane packet marcher on all cores (--threads), a progress bar counts rows on \
-stderr (shown after a second, on a terminal). Prints the resolution, the time and rays per \
-second.
+Path length: --max-depth K as Mitsuba's max_depth: 1 shows emitters seen directly, 2 direct \
+light only, -1 unbounded with Russian roulette after 5 bounces (rr_depth 5). The image depends \
+only on --seed, not on the thread count.
 
-Exit status: 0 success; 2 bad arguments (--res not WxH with both in 1..=16384, -o not ending \
-in .exr, a degenerate camera) or a bad GRID (message naming the file and the problem); 1 if a \
-file cannot be written.";
+Surfaces (SCENE ending in .obj, with its .mtl): two-sided Lambertian with each material's Kd, \
+0.5 grey without one.
 
-/// Largest width or height accepted by --res.
-pub const MAX_SIDE: u32 = 16384;
+Volumes (any other SCENE: a nonexp grid, or a dense .npy/.vol sigma_t imported with gamma = 1): \
+sigma_t per world unit, nearest neighbour by the exact DDA (or --march STEP: fixed steps of \
+STEP voxel lengths, trilinear), the grid's RGB albedo (0.75 where the grid has none, \
+Mitsuba's default), an index-matched boundary. The phase function is isotropic, or, where the \
+grid carries SGGX matrices, the SGGX diffuse microflake phase function with the grid's \
+direction-dependent extinction. The transmittance model is non-exponential (the grid's gamma) \
+by default, --exp for Beer-Lambert: the integrator is the same, only transmittance and free \
+flights change. After a scattering event the next ray starts one voxel further on, so that \
+multiple scattering does not leak through a surface.
+
+Output: OUT.exr (channels R, G, B, 32-bit float) and OUT.png (clamped, sRGB), both written \
+atomically; a progress bar with samples per second on stderr; --stats S.json the figures: \
+samples, wall_s, samples_per_s, bytes_per_sample (bytes of non-empty voxel data read per path \
+sample), voxel_steps_per_sample, brick_steps_per_sample, threads.
+
+Exit status: 0 success; 2 bad arguments or a bad SCENE (the message names it); 1 if a file \
+cannot be written.";
 
 #[derive(Args, Debug)]
 pub struct RenderArgs {
-    /// The grid (nonexp grid file; .npy/.vol are imported on the fly with gamma = 1).
-    #[arg(value_name = "GRID")]
-    pub grid: PathBuf,
-    /// Image size in pixels, WIDTHxHEIGHT (each 1..=16384).
-    #[arg(long, value_name = "WxH", default_value = "400x250")]
-    pub res: String,
-    /// The EXR file to write; the PNG preview goes next to it with the extension .png.
-    #[arg(short, long, value_name = "T.exr")]
+    /// A grid (.nxg, .npy, .vol) or a triangle mesh (.obj with its .mtl).
+    #[arg(value_name = "SCENE")]
+    pub scene: PathBuf,
+    /// The EXR to write; the PNG preview goes next to it.
+    #[arg(short, long, value_name = "OUT.exr")]
     pub output: PathBuf,
-    /// Eye position x,y,z (world units; default: frames the grid, see above).
-    #[arg(long, value_name = "X,Y,Z", value_parser = grid_input::parse_vec3)]
+    /// Image size WIDTHxHEIGHT.
+    #[arg(long, value_name = "WxH", default_value = "320x240")]
+    pub res: String,
+    /// Samples per pixel.
+    #[arg(long, value_name = "N", default_value_t = 16, value_parser = clap::value_parser!(u32).range(1..=1_000_000))]
+    pub spp: u32,
+    /// Seed of every random number.
+    #[arg(long, value_name = "S", default_value_t = 1)]
+    pub seed: u64,
+    /// Longest path in segments (Mitsuba's max_depth); -1 unbounded.
+    #[arg(long, value_name = "K", default_value_t = -1, allow_negative_numbers = true, value_parser = clap::value_parser!(i32).range(-1..=10_000))]
+    pub max_depth: i32,
+    /// Eye position (default: the whole scene in view).
+    #[arg(long, value_name = "X,Y,Z", value_parser = parse_vec3, allow_hyphen_values = true)]
     pub eye: Option<[f64; 3]>,
-    /// Point looked at, x,y,z (default: the grid's centre).
-    #[arg(long, value_name = "X,Y,Z", value_parser = grid_input::parse_vec3)]
+    /// Point looked at (default: the scene's centre).
+    #[arg(long, value_name = "X,Y,Z", value_parser = parse_vec3, allow_hyphen_values = true)]
     pub target: Option<[f64; 3]>,
-    /// Up direction x,y,z (default 0,1,0).
-    #[arg(long, value_name = "X,Y,Z", value_parser = grid_input::parse_vec3)]
-    pub up: Option<[f64; 3]>,
-    /// Vertical field of view in degrees (default 24), in (0, 180).
-    #[arg(long, value_name = "DEG")]
-    pub fov: Option<f64>,
-    /// Ray segment length in world units (default: 4 x the grid edge, at least reaching past it).
-    #[arg(long, value_name = "L")]
-    pub length: Option<f64>,
-    /// Fixed-step trilinear marching with steps of STEP voxel lengths (default: exact DDA).
-    #[arg(long, value_name = "STEP", value_parser = grid_input::parse_step)]
-    pub march: Option<f32>,
-    /// Beer-Lambert (exponential) transmittance; gamma is ignored.
+    /// Up direction.
+    #[arg(long, value_name = "X,Y,Z", value_parser = parse_vec3, allow_hyphen_values = true, default_value = "0,1,0")]
+    pub up: [f64; 3],
+    /// Vertical field of view, degrees.
+    #[arg(long, value_name = "DEG", default_value_t = 24.0)]
+    pub fov: f64,
+    /// Direction the sunlight travels.
+    #[arg(long, value_name = "DX,DY,DZ", value_parser = parse_vec3, allow_hyphen_values = true, default_value = "-0.3,-1,0.8")]
+    pub sun: [f64; 3],
+    /// Irradiance on a surface facing the sun, linear RGB.
+    #[arg(long, value_name = "R,G,B", value_parser = parse_rgb, allow_hyphen_values = true, default_value = "3,3,3")]
+    pub sun_irradiance: [f32; 3],
+    /// No sun; the environment alone.
+    #[arg(long)]
+    pub no_sun: bool,
+    /// Radiance of the constant environment, linear RGB.
+    #[arg(long, value_name = "R,G,B", value_parser = parse_rgb, allow_hyphen_values = true, default_value = "0.3,0.3,0.3")]
+    pub env: [f32; 3],
+    /// Beer-Lambert transmittance (gamma ignored).
     #[arg(long)]
     pub exp: bool,
+    /// Fixed-step trilinear marching, STEP voxel lengths (default: exact DDA).
+    #[arg(long, value_name = "STEP", value_parser = grid_input::parse_step)]
+    pub march: Option<f32>,
+    /// March shadow rays from the light back to the point (the model is not reciprocal).
+    #[arg(long)]
+    pub reverse_shadow_rays: bool,
+    /// Write the render's figures as JSON.
+    #[arg(long, value_name = "S.json")]
+    pub stats: Option<PathBuf>,
     /// Worker threads (default: all cores).
     #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(1..=1024))]
     pub threads: Option<u32>,
 }
 
-fn usage(message: String) -> anyhow::Error {
-    UsageError(message).into()
-}
-
-/// Parses `WxH` (also `W*H`, `WXH`).
-pub fn parse_res(text: &str) -> Result<(u32, u32)> {
-    let bad = || {
-        usage(format!("error: --res {text:?}: expected WIDTHxHEIGHT with both in 1..={MAX_SIDE}, e.g. 400x250"))
-    };
-    let lower = text.trim().to_ascii_lowercase();
-    let (w, h) = lower.split_once(['x', '*']).ok_or_else(bad)?;
-    let w: u32 = w.trim().parse().map_err(|_| bad())?;
-    let h: u32 = h.trim().parse().map_err(|_| bad())?;
-    if !(1..=MAX_SIDE).contains(&w) || !(1..=MAX_SIDE).contains(&h) {
-        return Err(bad());
+fn parse_rgb(text: &str) -> Result<[f32; 3], String> {
+    let v = parse_vec3(text)?;
+    if v.iter().any(|&c| c < 0.0) {
+        return Err(format!("{text:?}: colours must not be negative"));
     }
-    Ok((w, h))
+    Ok(v.map(|c| c as f32))
 }
 
-/// The camera flags with the grid-framing defaults filled in.
-pub fn camera_for(grid: &SparseGrid, args: &RenderArgs) -> Result<Camera> {
-    let origin = grid.origin().map(f64::from);
-    let edge = f64::from(grid.resolution()) * f64::from(grid.voxel_size());
-    let mut camera = Camera::framing(origin, edge);
-    camera.eye = args.eye.unwrap_or(camera.eye);
-    camera.target = args.target.unwrap_or(camera.target);
-    camera.up = args.up.unwrap_or(camera.up);
-    camera.vfov_degrees = args.fov.unwrap_or(camera.vfov_degrees);
-    camera.length = args.length.unwrap_or_else(|| camera.reach(edge));
-    camera.validate().map_err(|e| {
-        usage(match e {
-            CameraError::FieldOfView(v) => format!("error: --fov {v}: must be in (0, 180) degrees"),
-            CameraError::Length(l) => format!("error: --length {l}: must be positive and finite"),
-            CameraError::EyeAtTarget => "error: --eye and --target are the same point".to_string(),
-            CameraError::Up => {
-                "error: --up is zero or parallel to the viewing direction".to_string()
-            }
-        })
-    })?;
+/// True for a SCENE read as a triangle mesh.
+pub fn is_mesh(path: &Path) -> bool {
+    path.extension().and_then(|e| e.to_str()).is_some_and(|e| e.eq_ignore_ascii_case("obj"))
+}
+
+/// The camera of the flags, framing `bounds` where they leave it open.
+pub fn camera(args: &RenderArgs, bounds: ([f64; 3], [f64; 3]), w: u32, h: u32) -> Result<Camera> {
+    let mut camera = Camera::showing(bounds.0, bounds.1, w, h);
+    let centre: [f64; 3] = core::array::from_fn(|a| 0.5 * (bounds.0[a] + bounds.1[a]));
+    camera.target = args.target.unwrap_or(centre);
+    if let Some(eye) = args.eye {
+        camera.eye = eye;
+    } else if args.target.is_some() {
+        camera.eye = core::array::from_fn(|a| camera.eye[a] + camera.target[a] - centre[a]);
+    }
+    camera.up = args.up;
+    camera.vfov_degrees = args.fov;
+    camera.validate().map_err(|e| UsageError(format!("error: camera: {e}")))?;
     Ok(camera)
 }
 
-/// Rows per parallel task.
-const BAND_ROWS: usize = 4;
-
-/// Renders `width x height` transmittance values (row-major from the top-left pixel) in the
-/// current rayon pool, reporting rows done to `progress`.
-pub fn render(
-    grid: &SparseGrid,
-    camera: &Camera,
-    width: u32,
-    height: u32,
-    options: &MarchOptions,
-    progress: Option<&Mutex<Progress>>,
-) -> Vec<f32> {
-    let w = width as usize;
-    let mut pixels = vec![0.0f32; w * height as usize];
-    pixels.par_chunks_mut(w * BAND_ROWS).enumerate().for_each(|(band, out)| {
-        let mut segs = Vec::with_capacity(out.len());
-        let first = (band * BAND_ROWS) as u32;
-        let rows = (out.len() / w.max(1)) as u32;
-        for row in first..first + rows {
-            camera.row_segments(width, height, row, &mut segs);
-        }
-        out.copy_from_slice(&transmittance_many(grid, &segs, &options.one_thread()));
-        if let Some(p) = progress {
-            if let Ok(mut p) = p.lock() {
-                p.step(u64::from(rows), "rows");
-            }
-        }
-    });
-    pixels
-}
-
-/// Summary statistics of an image: (mean, min, fraction with T < 1).
-pub fn summary(pixels: &[f32]) -> (f64, f64, f64) {
-    let n = pixels.len().max(1) as f64;
-    let mean = pixels.iter().map(|&t| f64::from(t)).sum::<f64>() / n;
-    let min = pixels.iter().map(|&t| f64::from(t)).fold(f64::INFINITY, f64::min);
-    let below = pixels.iter().filter(|&&t| t < 1.0).count() as f64 / n;
-    (mean, min, below)
+/// The lights of the flags.
+pub fn lights(args: &RenderArgs) -> Result<Lights> {
+    let sun = Sun { direction: args.sun, irradiance: args.sun_irradiance };
+    if !args.no_sun && sun.towards().is_none() {
+        return Err(UsageError("error: --sun: the direction must not be zero".into()).into());
+    }
+    Ok(Lights { sun: (!args.no_sun).then_some(sun), environment: args.env })
 }
 
 pub fn run(args: &RenderArgs) -> Result<()> {
     let (width, height) = parse_res(&args.res)?;
-    image::check_exr_path(&args.output)?;
-    let grid = grid_input::load(&args.grid, "GRID")?;
-    let camera = camera_for(&grid, args)?;
-    let options = grid_input::options(args.march, args.exp);
+    crate::image::check_exr_path(&args.output)?;
+    let libraries = nonexp_prefilter::mesh::material_libraries(&args.scene);
+    let mut inputs = vec![("SCENE", args.scene.as_path())];
+    inputs.extend(libraries.iter().map(|p| ("the mesh's .mtl", p.as_path())));
+    let png = args.output.with_extension("png");
+    let mut outputs = vec![("-o", args.output.as_path()), ("the PNG preview", png.as_path())];
+    outputs.extend(args.stats.as_deref().map(|p| ("--stats", p)));
+    crate::atomic::check_paths(&inputs, &outputs)?;
+    let settings = Settings {
+        width,
+        height,
+        spp: args.spp,
+        seed: args.seed,
+        max_depth: args.max_depth,
+        ..Settings::default()
+    };
+    let lights = lights(args)?;
     let pool = crate::transmittance_cmd::pool(args.threads)?;
-    let threads = pool
-        .as_ref()
-        .map_or_else(rayon::current_num_threads, rayon::ThreadPool::current_num_threads);
-    let progress = Mutex::new(Progress::new(u64::from(height), "rows"));
-    let start = Instant::now();
-    let pixels = match &pool {
-        Some(p) => p.install(|| render(&grid, &camera, width, height, &options, Some(&progress))),
-        None => render(&grid, &camera, width, height, &options, Some(&progress)),
-    };
-    let elapsed = start.elapsed().as_secs_f64();
-    if let Ok(p) = progress.into_inner() {
-        p.finish();
-    }
-    let (exr_path, png_path) = image::write_images(&args.output, width, height, &pixels)?;
-    let rays = f64::from(width) * f64::from(height);
-    let (mean, min, below) = summary(&pixels);
-    let model = match (args.march, args.exp) {
-        (None, false) => "exact DDA, non-exponential".to_string(),
-        (None, true) => "exact DDA, exponential".to_string(),
-        (Some(s), false) => format!("fixed step {s} voxels (trilinear), non-exponential"),
-        (Some(s), true) => format!("fixed step {s} voxels (trilinear), exponential"),
-    };
-    say!("grid        {}", grid_input::describe(&grid));
-    say!("model       {model}");
-    say!(
-        "camera      eye ({}, {}, {}), target ({}, {}, {}), fov {} deg, length {}",
-        camera.eye[0],
-        camera.eye[1],
-        camera.eye[2],
-        camera.target[0],
-        camera.target[1],
-        camera.target[2],
-        camera.vfov_degrees,
-        camera.length
-    );
-    say!("resolution  {width}x{height} ({rays} rays)");
-    say!(
-        "time        {elapsed:.4} s on {threads} threads, {:.3} M rays/s",
-        rays / elapsed.max(1e-9) / 1e6
-    );
-    say!("T           mean {mean:.4}, min {min:.4}, {:.1}% of pixels below 1", 100.0 * below);
-    say!("wrote {}", exr_path.display());
-    say!("wrote {}", png_path.display());
-    Ok(())
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn res_parsing() {
-        assert_eq!(parse_res("400x250").ok(), Some((400, 250)));
-        assert_eq!(parse_res(" 3X2 ").ok(), Some((3, 2)));
-        for bad in ["0x10", "10x0", "x10", "10", "axb", "20000x10", "-1x5"] {
-            assert!(parse_res(bad).is_err(), "{bad}");
+    let go = |scene: &dyn Scene| -> Result<(Rendered, f64, Camera)> {
+        let camera = camera(args, scene.bounds(), width, height)?;
+        let total = u64::from(width) * u64::from(height) * u64::from(args.spp);
+        let progress = Mutex::new(Progress::with_rate(total, "samples"));
+        let report = |n: u64| {
+            if let Ok(mut p) = progress.lock() {
+                p.step(n, "samples");
+            }
+        };
+        let start = Instant::now();
+        let rendered = match &pool {
+            Some(p) => p.install(|| render_reporting(scene, &lights, &camera, &settings, &report)),
+            None => render_reporting(scene, &lights, &camera, &settings, &report),
+        };
+        let wall = start.elapsed().as_secs_f64();
+        if let Ok(p) = progress.into_inner() {
+            p.finish();
         }
+        Ok((rendered, wall, camera))
+    };
+    let (rendered, wall, camera, what) = if is_mesh(&args.scene) {
+        let mesh = nonexp_prefilter::mesh::Mesh::load(&args.scene)?;
+        let what = format!("mesh, {} triangles", mesh.triangles.len());
+        let (r, w, c) = go(&MeshScene::new(mesh)?)?;
+        (r, w, c, what)
+    } else {
+        let grid = grid_input::load(&args.scene, "SCENE")?;
+        let mut medium =
+            GridMedium::new(&grid).with_options(grid_input::options(args.march, args.exp));
+        if args.reverse_shadow_rays {
+            medium = medium.with_shadow_rays_reversed();
+        }
+        let what = format!("grid {}", grid_input::describe(&grid));
+        let (r, w, c) = go(&medium)?;
+        (r, w, c, what)
+    };
+    let threads =
+        pool.as_ref().map_or_else(rayon::current_num_threads, |p| p.current_num_threads());
+    let written_png = rendered.image.save(&args.output).map_err(anyhow::Error::new)?;
+    let samples = rendered.samples as f64;
+    let per = |v: u64| v as f64 / samples.max(1.0);
+    let stats = serde_json::json!({
+        "scene": args.scene.display().to_string(),
+        "width": width, "height": height, "spp": args.spp, "seed": args.seed,
+        "max_depth": args.max_depth, "exponential": args.exp, "march_step": args.march,
+        "samples": rendered.samples,
+        "wall_s": wall,
+        "samples_per_s": samples / wall.max(1e-9),
+        "bytes_per_sample": rendered.bytes_per_sample(),
+        "voxel_steps_per_sample": per(rendered.counts.voxel_steps),
+        "brick_steps_per_sample": per(rendered.counts.brick_steps),
+        "threads": threads,
+        "mean": rendered.image.mean(),
+    });
+    if let Some(path) = &args.stats {
+        let text = serde_json::to_string_pretty(&stats).context("encoding --stats")?;
+        crate::atomic::write(path, format!("{text}\n").as_bytes())?;
     }
+    let (e, t) = (camera.eye, camera.target);
+    say!("scene       {what}");
+    let flag = |v: [f64; 3]| format!("{:.6},{:.6},{:.6}", v[0], v[1], v[2]);
+    say!("camera      --eye {} --target {} --fov {}", flag(e), flag(t), camera.vfov_degrees);
+    say!(
+        "image       {width}x{height}, {} spp, max depth {}, seed {}",
+        args.spp,
+        args.max_depth,
+        args.seed
+    );
+    say!("time        {wall:.3} s on {threads} threads, {:.0} samples/s", samples / wall.max(1e-9));
+    say!(
+        "access      {:.1} bytes/sample, {:.1} voxel steps/sample",
+        rendered.bytes_per_sample(),
+        per(rendered.counts.voxel_steps)
+    );
+    let m = rendered.image.mean();
+    say!("mean        {:.4} {:.4} {:.4}", m[0], m[1], m[2]);
+    say!("wrote {}", args.output.display());
+    say!("wrote {}", written_png.display());
+    if let Some(path) = &args.stats {
+        say!("wrote {}", path.display());
+    }
+    Ok(())
 }

@@ -16,8 +16,9 @@ use obvhs::ray::{Ray, RayHit};
 use obvhs::triangle::Triangle;
 use obvhs::BvhBuildParams;
 
-/// Diffuse colour of faces without a material (or whose `.mtl` is missing).
-pub const DEFAULT_COLOUR: [f32; 3] = [0.8, 0.8, 0.8];
+/// Diffuse colour of faces without a material (or whose `.mtl` is missing): the 0.5 grey of
+/// Mitsuba 3's `diffuse` BSDF, so that a mesh renders alike in both.
+pub const DEFAULT_COLOUR: [f32; 3] = [0.5, 0.5, 0.5];
 
 /// A triangle soup with one diffuse colour per triangle.
 #[derive(Clone, Debug, Default, PartialEq)]

@@ -28,4 +28,8 @@
 pub mod image;
 pub mod lights;
 pub mod medium;
+pub mod mesh;
 pub mod path;
+pub mod phase;
+pub mod scene;
+pub mod warp;

@@ -17,6 +17,22 @@ pub struct Lights {
     pub environment: [f32; 3],
 }
 
+/// The default sun: from above, behind and to the right of the default camera.
+pub const DEFAULT_SUN_DIRECTION: [f64; 3] = [-0.3, -1.0, 0.8];
+/// The default sun's irradiance: a surface facing it reflects about `Kd` in radiance.
+pub const DEFAULT_SUN_IRRADIANCE: [f32; 3] = [3.0; 3];
+/// The default environment's radiance: shadows stay readable.
+pub const DEFAULT_ENVIRONMENT: [f32; 3] = [0.3; 3];
+
+impl Default for Lights {
+    fn default() -> Self {
+        Lights {
+            sun: Some(Sun { direction: DEFAULT_SUN_DIRECTION, irradiance: DEFAULT_SUN_IRRADIANCE }),
+            environment: DEFAULT_ENVIRONMENT,
+        }
+    }
+}
+
 impl Sun {
     /// The unit direction towards the sun (against the light's travel); `None` for a zero or
     /// non-finite direction.

@@ -1,14 +1,19 @@
 //! A grid as a participating medium: its box, its extinction along a ray, free flights through
-//! it and its albedo.
+//! it, its albedo and its phase function.
 //!
 //! Rays are marched from where they enter the grid's box to where they leave it, so the segment
 //! handed to the marcher starts at the box (far camera positions cost no precision) and every
 //! free-flight distance is measured from that entry point.
 
 use nonexp_grid::{ChannelData, ChannelKind, SparseGrid};
-use nonexp_simd::counters::Counter;
+use nonexp_simd::counters::{Counter, Counts};
+use nonexp_simd::march::Lanes;
 use nonexp_simd::march::{sample_counted, transmittance_counted, MarchOptions};
+use nonexp_simd::packet::transmittance_stream;
 use nonexp_simd::Segment;
+
+use crate::phase::Phase;
+use crate::scene::{Event, Ray, Scene};
 
 /// The albedo of a grid that stores none: Mitsuba 3's default for a `heterogeneous` medium.
 pub const DEFAULT_ALBEDO: [f32; 3] = [0.75; 3];
@@ -20,6 +25,8 @@ pub struct GridMedium<'g> {
     albedo: [Option<&'g ChannelData>; 3],
     constant_albedo: [f32; 3],
     options: MarchOptions,
+    shadow_rays_reversed: bool,
+    occupied: ([f64; 3], [f64; 3]),
 }
 
 /// What a free flight from a point did.
@@ -29,6 +36,25 @@ pub enum Flight {
     Escaped,
     /// It scattered at `point`, in voxel `voxel`.
     Scattered { point: [f64; 3], voxel: [u32; 3] },
+}
+
+/// The box of the occupied voxels (the grid's box when none is): what there is to see.
+fn occupied_bounds(grid: &SparseGrid) -> ([f64; 3], [f64; 3]) {
+    let (mut lo, mut hi) = ([u32::MAX; 3], [0u32; 3]);
+    for v in grid.occupied_coordinates() {
+        for a in 0..3 {
+            lo[a] = lo[a].min(v[a]);
+            hi[a] = hi[a].max(v[a] + 1);
+        }
+    }
+    if lo[0] == u32::MAX {
+        (lo, hi) = ([0; 3], [grid.resolution(); 3]);
+    }
+    let (o, h) = (grid.origin().map(f64::from), f64::from(grid.voxel_size()));
+    (
+        core::array::from_fn(|a| o[a] + f64::from(lo[a]) * h),
+        core::array::from_fn(|a| o[a] + f64::from(hi[a]) * h),
+    )
 }
 
 fn add(a: [f64; 3], b: [f64; 3], t: f64) -> [f64; 3] {
@@ -50,6 +76,8 @@ impl<'g> GridMedium<'g> {
             ],
             constant_albedo: DEFAULT_ALBEDO,
             options: MarchOptions::exact(),
+            shadow_rays_reversed: false,
+            occupied: occupied_bounds(grid),
         }
     }
 
@@ -66,6 +94,15 @@ impl<'g> GridMedium<'g> {
     #[must_use]
     pub fn with_options(mut self, options: MarchOptions) -> Self {
         self.options = options;
+        self
+    }
+
+    /// The same medium with shadow rays marched from where they leave the grid back to the
+    /// point they start from. The non-exponential model is not reciprocal, so this changes the
+    /// image; by how much is what `nonexp chart reciprocity` shows.
+    #[must_use]
+    pub fn with_shadow_rays_reversed(mut self) -> Self {
+        self.shadow_rays_reversed = true;
         self
     }
 
@@ -154,6 +191,22 @@ impl<'g> GridMedium<'g> {
         }
     }
 
+    /// The shadow-ray segment along `ray` out of the box, in the direction it is marched.
+    fn shadow_segment(&self, ray: &Ray) -> Option<Segment> {
+        let (seg, _) = self.segment(ray.origin, ray.dir)?;
+        Some(if self.shadow_rays_reversed { Segment::new(seg.end, seg.start) } else { seg })
+    }
+
+    /// The phase function in `voxel`: SGGX diffuse microflakes where the grid carries SGGX
+    /// matrices, isotropic otherwise.
+    #[must_use]
+    pub fn phase(&self, voxel: [u32; 3]) -> Phase {
+        match (self.grid.sggx(), self.grid.slot(voxel[0], voxel[1], voxel[2])) {
+            (Some(channels), Some(slot)) => Phase::SggxDiffuse(channels.map(|c| c.at(slot))),
+            _ => Phase::Isotropic,
+        }
+    }
+
     /// The albedo in `voxel`.
     #[must_use]
     pub fn albedo(&self, voxel: [u32; 3]) -> [f32; 3] {
@@ -162,5 +215,52 @@ impl<'g> GridMedium<'g> {
             (Some(channel), Some(slot)) => channel.at(slot),
             _ => self.constant_albedo[c],
         })
+    }
+}
+
+impl Scene for GridMedium<'_> {
+    /// The occupied voxels' box, so that a grid and the mesh it was prefiltered from are
+    /// framed alike.
+    fn bounds(&self) -> ([f64; 3], [f64; 3]) {
+        self.occupied
+    }
+
+    fn fly(&self, ray: &Ray, u: f32, counts: &mut Counts) -> Event {
+        match GridMedium::fly(self, ray.origin, ray.dir, u, counts) {
+            Flight::Escaped => Event::Escaped,
+            Flight::Scattered { point, voxel } => {
+                Event::Medium { point, albedo: self.albedo(voxel), phase: self.phase(voxel) }
+            }
+        }
+    }
+
+    /// Packets of eight through the stream marcher (grids with SGGX matrices, whose extinction
+    /// depends on direction, and the scalar option go one ray at a time).
+    fn transmittances(&self, rays: &[Ray], out: &mut [f32], counts: &mut Counts) {
+        let mut segments = Vec::with_capacity(rays.len());
+        let mut inside = Vec::with_capacity(rays.len());
+        for (i, ray) in rays.iter().enumerate() {
+            out[i] = 1.0;
+            if let Some(seg) = self.shadow_segment(ray) {
+                segments.push(seg);
+                inside.push(i);
+            }
+        }
+        let mut t = vec![1.0f32; segments.len()];
+        if self.options.lanes == Lanes::Scalar || self.grid.sggx().is_some() {
+            for (t, seg) in t.iter_mut().zip(&segments) {
+                *t = transmittance_counted(self.grid, seg, &self.options, counts);
+            }
+        } else {
+            transmittance_stream(self.grid, &segments, &self.options, &mut t, counts);
+        }
+        for (&i, &t) in inside.iter().zip(&t) {
+            out[i] = t;
+        }
+    }
+
+    /// One voxel: the paper's rule against multiple scattering leaking through a surface.
+    fn offset(&self, _event: &Event) -> f64 {
+        self.voxel_size()
     }
 }

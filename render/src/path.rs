@@ -15,6 +15,11 @@
 //!
 //! Every random number comes from a generator keyed by `(seed, pixel, sample)`, so the image
 //! depends only on the seed, not on the thread count.
+//!
+//! Paths run in groups of eight in lockstep, one interaction per round, so that the shadow rays
+//! of a round (to the sun and to the environment, from every path of the group) go to the
+//! scene as one batch, which a grid marches in packets of eight. Each path draws its random
+//! numbers in the same order as it would alone, so grouping changes nothing in the image.
 
 use core::f64::consts::PI;
 
@@ -25,7 +30,12 @@ use rayon::prelude::*;
 
 use crate::image::Image;
 use crate::lights::Lights;
-use crate::medium::{Flight, GridMedium};
+use crate::phase::Phase;
+use crate::scene::{along, dot, Event, Ray, Scene};
+use crate::warp;
+
+/// Paths traced in lockstep: one packet of shadow rays per light.
+pub const PATHS_PER_GROUP: usize = 8;
 
 /// What to render.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -75,121 +85,208 @@ fn open_unit(r: &mut SplitMix64) -> f32 {
     }
 }
 
-/// A uniform direction on the unit sphere.
-fn sphere(r: &mut SplitMix64) -> [f64; 3] {
-    let z = r.uniform(-1.0, 1.0);
-    let phi = r.uniform(0.0, 2.0 * PI);
-    let rho = (1.0 - z * z).max(0.0).sqrt();
-    [rho * phi.cos(), rho * phi.sin(), z]
+/// How an interaction scatters light: a phase function in a medium, a Lambertian lobe on a
+/// surface.
+enum Lobe {
+    Phase(Phase),
+    Lambert([f64; 3]),
 }
 
-fn ahead(p: [f64; 3], dir: [f64; 3], t: f64) -> [f64; 3] {
-    [p[0] + t * dir[0], p[1] + t * dir[1], p[2] + t * dir[2]]
+impl Lobe {
+    /// A direction from the lobe itself (weight 1); `wi` points back along the incoming ray.
+    fn sample(&self, wi: [f64; 3], r: &mut SplitMix64) -> [f64; 3] {
+        match self {
+            Lobe::Phase(p) => p.sample(wi, r),
+            Lobe::Lambert(n) => warp::cosine_around(*n, r),
+        }
+    }
+
+    /// The lobe's value towards `wo` per unit albedo, cosine included (or an unbiased
+    /// estimate of it).
+    fn value(&self, wi: [f64; 3], wo: [f64; 3], r: &mut SplitMix64) -> f64 {
+        match self {
+            Lobe::Phase(p) => p.value(wi, wo, r),
+            Lobe::Lambert(n) => dot(*n, wo).max(0.0) / PI,
+        }
+    }
 }
 
-/// One path from `origin` along unit `dir`: its radiance.
-fn trace(
-    medium: &GridMedium<'_>,
-    lights: &Lights,
+/// One path in flight.
+struct Path {
+    ray: Ray,
+    throughput: [f64; 3],
+    radiance: [f64; 3],
+    scatters: u32,
+    rng: SplitMix64,
+    alive: bool,
+}
+
+/// A shadow ray and what it carries to its path if it gets through.
+struct Shadow {
+    path: usize,
+    ray: Ray,
+    weight: [f64; 3],
+}
+
+/// The lights as the integrator uses them: the environment, and the unit direction towards the
+/// sun with its irradiance.
+struct Emitters {
+    env: [f64; 3],
+    sun: Option<([f64; 3], [f64; 3])>,
+}
+
+/// Traces `paths` to the end, in lockstep.
+fn trace_group<S: Scene + ?Sized>(
+    scene: &S,
+    emitters: &Emitters,
     settings: &Settings,
-    mut origin: [f64; 3],
-    mut dir: [f64; 3],
-    r: &mut SplitMix64,
+    paths: &mut [Path],
     counts: &mut Counts,
-) -> [f64; 3] {
-    let env = lights.environment.map(f64::from);
-    let sun = lights.sun.and_then(|s| s.towards().map(|w| (w, s.irradiance.map(f64::from))));
-    let offset = medium.voxel_size();
+) {
     let allowed = |segments: u32| {
         settings.max_depth < 0 || i64::from(segments) <= i64::from(settings.max_depth)
     };
-    let mut throughput = [1.0f64; 3];
-    let mut radiance = [0.0f64; 3];
-    let mut scatters = 0u32;
-    loop {
-        match medium.fly(origin, dir, open_unit(r), counts) {
-            Flight::Escaped => {
-                if scatters == 0 && allowed(1) {
-                    for c in 0..3 {
-                        radiance[c] += throughput[c] * env[c];
-                    }
-                }
-                return radiance;
-            }
-            Flight::Scattered { point, voxel } => {
-                scatters += 1;
-                let albedo = medium.albedo(voxel);
-                for c in 0..3 {
-                    throughput[c] *= f64::from(albedo[c]);
-                }
-                if allowed(scatters + 1) {
-                    if let Some((towards, irradiance)) = sun {
-                        let t = f64::from(medium.transmittance(
-                            ahead(point, towards, offset),
-                            towards,
-                            counts,
-                        ));
-                        // Isotropic phase 1 / (4 pi) times the sun's irradiance.
+    let mut shadows: Vec<Shadow> = Vec::with_capacity(2 * paths.len());
+    let mut rays: Vec<Ray> = Vec::with_capacity(2 * paths.len());
+    let mut transmittance: Vec<f32> = Vec::with_capacity(2 * paths.len());
+    while paths.iter().any(|p| p.alive) {
+        shadows.clear();
+        for (index, path) in paths.iter_mut().enumerate().filter(|(_, p)| p.alive) {
+            let u = open_unit(&mut path.rng);
+            let event = scene.fly(&path.ray, u, counts);
+            let (point, albedo, lobe) = match event {
+                Event::Escaped => {
+                    if path.scatters == 0 && allowed(1) {
                         for c in 0..3 {
-                            radiance[c] += throughput[c] * irradiance[c] * t / (4.0 * PI);
+                            path.radiance[c] += path.throughput[c] * emitters.env[c];
                         }
                     }
-                    // A uniform direction: its pdf 1 / (4 pi) cancels the phase function.
-                    let w = sphere(r);
-                    let t = f64::from(medium.transmittance(ahead(point, w, offset), w, counts));
-                    for c in 0..3 {
-                        radiance[c] += throughput[c] * env[c] * t;
+                    path.alive = false;
+                    continue;
+                }
+                Event::Medium { point, albedo, phase } => (point, albedo, Lobe::Phase(phase)),
+                Event::Surface { point, normal, albedo } => (point, albedo, Lobe::Lambert(normal)),
+            };
+            let offset = scene.offset(&event);
+            let spawn = |dir: [f64; 3]| Ray {
+                origin: match lobe {
+                    Lobe::Phase(_) => along(point, dir, offset),
+                    Lobe::Lambert(n) => along(point, n, offset),
+                },
+                dir,
+            };
+            path.scatters += 1;
+            for (t, &a) in path.throughput.iter_mut().zip(&albedo) {
+                *t *= f64::from(a);
+            }
+            let wi = path.ray.dir.map(|c| -c);
+            if allowed(path.scatters + 1) {
+                if let Some((towards, irradiance)) = emitters.sun {
+                    let f = lobe.value(wi, towards, &mut path.rng);
+                    if f > 0.0 {
+                        let weight =
+                            core::array::from_fn(|c| path.throughput[c] * irradiance[c] * f);
+                        shadows.push(Shadow { path: index, ray: spawn(towards), weight });
                     }
                 }
-                if !allowed(scatters + 2) {
-                    return radiance;
+                // A direction from the lobe itself: its pdf cancels the lobe's value.
+                let w = lobe.sample(wi, &mut path.rng);
+                let weight = core::array::from_fn(|c| path.throughput[c] * emitters.env[c]);
+                shadows.push(Shadow { path: index, ray: spawn(w), weight });
+            }
+            if !allowed(path.scatters + 2) {
+                path.alive = false;
+                continue;
+            }
+            if path.scatters >= settings.rr_depth {
+                let q = path.throughput.iter().copied().fold(0.0f64, f64::max).min(0.95);
+                if path.rng.next_f64() >= q {
+                    path.alive = false;
+                    continue;
                 }
-                if scatters >= settings.rr_depth {
-                    let q = throughput.iter().copied().fold(0.0f64, f64::max).min(0.95);
-                    if r.next_f64() >= q {
-                        return radiance;
-                    }
-                    throughput = throughput.map(|c| c / q);
-                }
-                dir = sphere(r);
-                origin = ahead(point, dir, offset);
+                path.throughput = path.throughput.map(|c| c / q);
+            }
+            let dir = lobe.sample(wi, &mut path.rng);
+            path.ray = spawn(dir);
+        }
+        if shadows.is_empty() {
+            continue;
+        }
+        rays.clear();
+        rays.extend(shadows.iter().map(|s| s.ray));
+        transmittance.clear();
+        transmittance.resize(rays.len(), 0.0);
+        scene.transmittances(&rays, &mut transmittance, counts);
+        for (shadow, &t) in shadows.iter().zip(&transmittance) {
+            for (l, w) in paths[shadow.path].radiance.iter_mut().zip(shadow.weight) {
+                *l += w * f64::from(t);
             }
         }
     }
 }
 
-/// Renders the medium as `camera` sees it, rows across the current `rayon` pool.
+/// Renders the scene as `camera` sees it, rows across the current `rayon` pool.
 #[must_use]
-pub fn render(
-    medium: &GridMedium<'_>,
+pub fn render<S: Scene + ?Sized>(
+    scene: &S,
     lights: &Lights,
     camera: &Camera,
     settings: &Settings,
+) -> Rendered {
+    render_reporting(scene, lights, camera, settings, &|_| {})
+}
+
+/// [`render`], calling `progress` with the number of path samples of each finished row.
+#[must_use]
+pub fn render_reporting<S: Scene + ?Sized>(
+    scene: &S,
+    lights: &Lights,
+    camera: &Camera,
+    settings: &Settings,
+    progress: &(dyn Fn(u64) + Sync),
 ) -> Rendered {
     let (w, h) = (settings.width, settings.height);
     let view = camera.view(w, h);
     let eye = view.eye();
     let spp = settings.spp.max(1);
+    let emitters = Emitters {
+        env: lights.environment.map(f64::from),
+        sun: lights.sun.and_then(|s| s.towards().map(|w| (w, s.irradiance.map(f64::from)))),
+    };
     let rows: Vec<(Vec<[f32; 3]>, Counts)> = (0..h)
         .into_par_iter()
         .map(|row| {
             let mut counts = Counts::default();
-            let pixels = (0..w)
-                .map(|col| {
+            let mut sums = vec![[0.0f64; 3]; w as usize];
+            let work: Vec<(u32, u32)> =
+                (0..w).flat_map(|col| (0..spp).map(move |s| (col, s))).collect();
+            let mut paths = Vec::with_capacity(PATHS_PER_GROUP);
+            for group in work.chunks(PATHS_PER_GROUP) {
+                paths.clear();
+                for &(col, s) in group {
                     let pixel = u64::from(row) * u64::from(w) + u64::from(col);
-                    let mut sum = [0.0f64; 3];
-                    for s in 0..spp {
-                        let mut r = SplitMix64::keyed(settings.seed, pixel, u64::from(s));
-                        let (x, y) = (f64::from(col) + r.next_f64(), f64::from(row) + r.next_f64());
-                        let dir = view.direction_at(x, y);
-                        let l = trace(medium, lights, settings, eye, dir, &mut r, &mut counts);
-                        for c in 0..3 {
-                            sum[c] += l[c];
+                    let mut rng = SplitMix64::keyed(settings.seed, pixel, u64::from(s));
+                    let (x, y) = (f64::from(col) + rng.next_f64(), f64::from(row) + rng.next_f64());
+                    paths.push(Path {
+                        ray: Ray { origin: eye, dir: view.direction_at(x, y) },
+                        throughput: [1.0; 3],
+                        radiance: [0.0; 3],
+                        scatters: 0,
+                        rng,
+                        alive: true,
+                    });
+                }
+                trace_group(scene, &emitters, settings, &mut paths, &mut counts);
+                for (&(col, _), path) in group.iter().zip(&paths) {
+                    if let Some(sum) = sums.get_mut(col as usize) {
+                        for (s, l) in sum.iter_mut().zip(path.radiance) {
+                            *s += l;
                         }
                     }
-                    sum.map(|c| (c / f64::from(spp)) as f32)
-                })
-                .collect();
+                }
+            }
+            progress(u64::from(w) * u64::from(spp));
+            let pixels = sums.iter().map(|s| s.map(|c| (c / f64::from(spp)) as f32)).collect();
             (pixels, counts)
         })
         .collect();

@@ -7,6 +7,9 @@ use glam::DVec3;
 
 use crate::segment::Segment;
 
+/// The fraction of the image height (and width) left free on each side by [`Camera::showing`].
+pub const MARGIN: f64 = 0.04;
+
 /// A pinhole camera: segments from the eye through pixel centres.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Camera {
@@ -117,6 +120,44 @@ impl Camera {
         };
         camera.length = camera.reach(edge);
         camera
+    }
+
+    /// The default view's direction and field of view, moved back just far enough that the
+    /// whole box `[lo, hi]` is in a `width x height` image, with a margin of [`MARGIN`] of the
+    /// image on every side: what a user sees first of a scene should be all of it.
+    ///
+    /// Each corner `c` (relative to the box's centre, in the camera's frame: `x` right, `y` up,
+    /// `z` forward) is inside the frustum of an eye at distance `D` when `|x| <= tx (D + z)` and
+    /// `|y| <= ty (D + z)`, `tx`, `ty` the tangents of the half angles; `D` is the least that
+    /// holds for all eight.
+    #[must_use]
+    pub fn showing(lo: [f64; 3], hi: [f64; 3], width: u32, height: u32) -> Camera {
+        let d = Camera::default();
+        let (lo_v, hi_v) = (DVec3::from_array(lo), DVec3::from_array(hi));
+        let centre = 0.5 * (lo_v + hi_v);
+        let fwd = unit(DVec3::from_array(d.target) - DVec3::from_array(d.eye));
+        let right = unit(fwd.cross(DVec3::from_array(d.up)));
+        let up = right.cross(fwd);
+        let ty = (d.vfov_degrees.to_radians() / 2.0).tan() * (1.0 - 2.0 * MARGIN);
+        let tx = ty * f64::from(width.max(1)) / f64::from(height.max(1));
+        let mut dist = 0.0f64;
+        for corner in 0..8 {
+            let pick = |a: usize| if corner >> a & 1 == 1 { hi_v[a] } else { lo_v[a] };
+            let c = DVec3::new(pick(0), pick(1), pick(2)) - centre;
+            let (x, y, z) = (c.dot(right), c.dot(up), c.dot(fwd));
+            dist = dist.max(x.abs() / tx - z).max(y.abs() / ty - z);
+        }
+        let diagonal = (hi_v - lo_v).length();
+        // A point box still needs an eye apart from the target.
+        let dist = dist.max(1e-3 * diagonal).max(f64::MIN_POSITIVE.sqrt());
+        let eye = centre - dist * fwd;
+        Camera {
+            eye: eye.to_array(),
+            target: centre.to_array(),
+            up: d.up,
+            vfov_degrees: d.vfov_degrees,
+            length: dist + diagonal,
+        }
     }
 
     /// A segment length for a cube of side `edge` around the target: 4 edges (the default
@@ -258,5 +299,36 @@ mod tests {
         assert_eq!(Camera { up: [0.0; 3], ..d }.validate(), Err(CameraError::Up));
         let along = [d.target[0] - d.eye[0], d.target[1] - d.eye[1], d.target[2] - d.eye[2]];
         assert_eq!(Camera { up: along, ..d }.validate(), Err(CameraError::Up));
+    }
+
+    /// Every corner of the box projects inside the image, within the margin, and one of them
+    /// touches the margin: the pinhole projection of the corners, from its definition.
+    #[test]
+    fn showing_fits_the_box_tightly() {
+        for (lo, hi, w, h) in [
+            ([0.0, 0.0, 0.0], [1.0, 1.0, 1.0], 200u32, 200u32),
+            ([-3.0, 0.0, 1.0], [5.0, 0.5, 2.0], 400, 250),
+            ([0.0, -10.0, 0.0], [0.1, 10.0, 0.1], 100, 300),
+        ] {
+            let camera = Camera::showing(lo, hi, w, h);
+            assert_eq!(camera.validate(), Ok(()));
+            let view = camera.view(w, h);
+            let th = (camera.vfov_degrees.to_radians() / 2.0).tan();
+            let mut widest = 0.0f64;
+            for corner in 0..8 {
+                let pick = |a: usize| if corner >> a & 1 == 1 { hi[a] } else { lo[a] };
+                let p = DVec3::new(pick(0), pick(1), pick(2)) - view.eye;
+                let z = p.dot(view.fwd);
+                assert!(z > 0.0);
+                // Normalised image coordinates in [-1, 1] over the whole image.
+                let u = p.dot(view.right) / z / (th * f64::from(w) / f64::from(h));
+                let v = p.dot(view.up) / z / th;
+                let limit = 1.0 - 2.0 * MARGIN;
+                assert!(u.abs() <= limit + 1e-9 && v.abs() <= limit + 1e-9, "{u} {v}");
+                widest = widest.max(u.abs()).max(v.abs());
+                assert!(camera.length >= p.length(), "the rays end before the corner");
+            }
+            assert!(widest > 1.0 - 2.0 * MARGIN - 1e-9, "not tight: {widest}");
+        }
     }
 }

@@ -570,7 +570,7 @@ pub fn write(m: &MarchMeasurement, png_path: &Path) -> Result<(PathBuf, PathBuf)
 
 pub fn run(args: &MarchArgs) -> Result<()> {
     check_png_path(&args.output)?;
-    let camera = crate::render_cmd::parse_res(&args.camera).map_err(|_| {
+    let camera = crate::render_transmittance_cmd::parse_res(&args.camera).map_err(|_| {
         crate::error::UsageError(format!(
             "error: --camera {:?}: expected WIDTHxHEIGHT, e.g. 160x100",
             args.camera

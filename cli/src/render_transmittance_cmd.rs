@@ -1,0 +1,237 @@
+//! `nonexp render-transmittance GRID --res WxH [camera flags] -o T.exr`: an image of the
+//! transmittance through the grid along pinhole-camera rays, as a one-channel f32 EXR plus an
+//! 8-bit PNG preview.
+
+use std::path::PathBuf;
+use std::sync::Mutex;
+use std::time::Instant;
+
+use anyhow::Result;
+use clap::Args;
+use nonexp_grid::SparseGrid;
+use nonexp_simd::camera::{Camera, CameraError};
+use nonexp_simd::march::{transmittance_many, MarchOptions};
+use rayon::prelude::*;
+
+use crate::error::UsageError;
+use crate::grid_input;
+use crate::image;
+use crate::progress::Progress;
+
+pub const LONG_ABOUT: &str = "\
+Render the transmittance through a grid as seen by a pinhole camera: one ray segment per pixel \
+from the eye through the pixel centre, of length --length (world units), row-major from the \
+top-left pixel.
+
+Camera defaults frame the grid: for the unit-cube placement (the default of 'nonexp import') \
+the eye is (1.75, 1.3, -0.95), looking at the centre (0.5, 0.5, 0.5), up (0, 1, 0), 24 degrees \
+vertical field of view, segments of length 4 (the OpenVDB peer's camera). For another placement \
+the same view is scaled and moved onto the grid's bounds (eye = origin + (1.75, 1.3, -0.95) x \
+edge, target = the centre, length = 4 x edge). The default length is never shorter than \
+|eye - target| + the box diagonal.
+
+Model flags as in 'nonexp transmittance': exact DDA of the nearest-neighbour field by default, \
+--march STEP for fixed-step trilinear marching (STEP in voxel lengths), --exp for Beer-Lambert; \
+grids with SGGX matrices get direction-dependent extinction (scalar marcher per ray).
+
+Output: T.exr, an OpenEXR image with one 32-bit float channel 'Y' (the transmittance, 1 where a \
+ray misses the grid), ZIP-compressed scanlines; and next to it T.png (same stem), an 8-bit \
+grayscale preview with the sRGB transfer curve (T = 1 white, T = 0 black, NaN black). Both are \
+written atomically (encoded in memory, then a temporary file renamed over the target). Rays are \
+marched with the 8-lane packet marcher on all cores (--threads), a progress bar counts rows on \
+stderr (shown after a second, on a terminal). Prints the resolution, the time and rays per \
+second.
+
+Exit status: 0 success; 2 bad arguments (--res not WxH with both in 1..=16384, -o not ending \
+in .exr, a degenerate camera) or a bad GRID (message naming the file and the problem); 1 if a \
+file cannot be written.";
+
+/// Largest width or height accepted by --res.
+pub const MAX_SIDE: u32 = 16384;
+
+#[derive(Args, Debug)]
+pub struct RenderArgs {
+    /// The grid (nonexp grid file; .npy/.vol are imported on the fly with gamma = 1).
+    #[arg(value_name = "GRID")]
+    pub grid: PathBuf,
+    /// Image size in pixels, WIDTHxHEIGHT (each 1..=16384).
+    #[arg(long, value_name = "WxH", default_value = "400x250")]
+    pub res: String,
+    /// The EXR file to write; the PNG preview goes next to it with the extension .png.
+    #[arg(short, long, value_name = "T.exr")]
+    pub output: PathBuf,
+    /// Eye position x,y,z (world units; default: frames the grid, see above).
+    #[arg(long, value_name = "X,Y,Z", value_parser = grid_input::parse_vec3)]
+    pub eye: Option<[f64; 3]>,
+    /// Point looked at, x,y,z (default: the grid's centre).
+    #[arg(long, value_name = "X,Y,Z", value_parser = grid_input::parse_vec3)]
+    pub target: Option<[f64; 3]>,
+    /// Up direction x,y,z (default 0,1,0).
+    #[arg(long, value_name = "X,Y,Z", value_parser = grid_input::parse_vec3)]
+    pub up: Option<[f64; 3]>,
+    /// Vertical field of view in degrees (default 24), in (0, 180).
+    #[arg(long, value_name = "DEG")]
+    pub fov: Option<f64>,
+    /// Ray segment length in world units (default: 4 x the grid edge, at least reaching past it).
+    #[arg(long, value_name = "L")]
+    pub length: Option<f64>,
+    /// Fixed-step trilinear marching with steps of STEP voxel lengths (default: exact DDA).
+    #[arg(long, value_name = "STEP", value_parser = grid_input::parse_step)]
+    pub march: Option<f32>,
+    /// Beer-Lambert (exponential) transmittance; gamma is ignored.
+    #[arg(long)]
+    pub exp: bool,
+    /// Worker threads (default: all cores).
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(1..=1024))]
+    pub threads: Option<u32>,
+}
+
+fn usage(message: String) -> anyhow::Error {
+    UsageError(message).into()
+}
+
+/// Parses `WxH` (also `W*H`, `WXH`).
+pub fn parse_res(text: &str) -> Result<(u32, u32)> {
+    let bad = || {
+        usage(format!("error: --res {text:?}: expected WIDTHxHEIGHT with both in 1..={MAX_SIDE}, e.g. 400x250"))
+    };
+    let lower = text.trim().to_ascii_lowercase();
+    let (w, h) = lower.split_once(['x', '*']).ok_or_else(bad)?;
+    let w: u32 = w.trim().parse().map_err(|_| bad())?;
+    let h: u32 = h.trim().parse().map_err(|_| bad())?;
+    if !(1..=MAX_SIDE).contains(&w) || !(1..=MAX_SIDE).contains(&h) {
+        return Err(bad());
+    }
+    Ok((w, h))
+}
+
+/// The camera flags with the grid-framing defaults filled in.
+pub fn camera_for(grid: &SparseGrid, args: &RenderArgs) -> Result<Camera> {
+    let origin = grid.origin().map(f64::from);
+    let edge = f64::from(grid.resolution()) * f64::from(grid.voxel_size());
+    let mut camera = Camera::framing(origin, edge);
+    camera.eye = args.eye.unwrap_or(camera.eye);
+    camera.target = args.target.unwrap_or(camera.target);
+    camera.up = args.up.unwrap_or(camera.up);
+    camera.vfov_degrees = args.fov.unwrap_or(camera.vfov_degrees);
+    camera.length = args.length.unwrap_or_else(|| camera.reach(edge));
+    camera.validate().map_err(|e| {
+        usage(match e {
+            CameraError::FieldOfView(v) => format!("error: --fov {v}: must be in (0, 180) degrees"),
+            CameraError::Length(l) => format!("error: --length {l}: must be positive and finite"),
+            CameraError::EyeAtTarget => "error: --eye and --target are the same point".to_string(),
+            CameraError::Up => {
+                "error: --up is zero or parallel to the viewing direction".to_string()
+            }
+        })
+    })?;
+    Ok(camera)
+}
+
+/// Rows per parallel task.
+const BAND_ROWS: usize = 4;
+
+/// Renders `width x height` transmittance values (row-major from the top-left pixel) in the
+/// current rayon pool, reporting rows done to `progress`.
+pub fn render(
+    grid: &SparseGrid,
+    camera: &Camera,
+    width: u32,
+    height: u32,
+    options: &MarchOptions,
+    progress: Option<&Mutex<Progress>>,
+) -> Vec<f32> {
+    let w = width as usize;
+    let mut pixels = vec![0.0f32; w * height as usize];
+    pixels.par_chunks_mut(w * BAND_ROWS).enumerate().for_each(|(band, out)| {
+        let mut segs = Vec::with_capacity(out.len());
+        let first = (band * BAND_ROWS) as u32;
+        let rows = (out.len() / w.max(1)) as u32;
+        for row in first..first + rows {
+            camera.row_segments(width, height, row, &mut segs);
+        }
+        out.copy_from_slice(&transmittance_many(grid, &segs, &options.one_thread()));
+        if let Some(p) = progress {
+            if let Ok(mut p) = p.lock() {
+                p.step(u64::from(rows), "rows");
+            }
+        }
+    });
+    pixels
+}
+
+/// Summary statistics of an image: (mean, min, fraction with T < 1).
+pub fn summary(pixels: &[f32]) -> (f64, f64, f64) {
+    let n = pixels.len().max(1) as f64;
+    let mean = pixels.iter().map(|&t| f64::from(t)).sum::<f64>() / n;
+    let min = pixels.iter().map(|&t| f64::from(t)).fold(f64::INFINITY, f64::min);
+    let below = pixels.iter().filter(|&&t| t < 1.0).count() as f64 / n;
+    (mean, min, below)
+}
+
+pub fn run(args: &RenderArgs) -> Result<()> {
+    let (width, height) = parse_res(&args.res)?;
+    image::check_exr_path(&args.output)?;
+    let grid = grid_input::load(&args.grid, "GRID")?;
+    let camera = camera_for(&grid, args)?;
+    let options = grid_input::options(args.march, args.exp);
+    let pool = crate::transmittance_cmd::pool(args.threads)?;
+    let threads = pool
+        .as_ref()
+        .map_or_else(rayon::current_num_threads, rayon::ThreadPool::current_num_threads);
+    let progress = Mutex::new(Progress::new(u64::from(height), "rows"));
+    let start = Instant::now();
+    let pixels = match &pool {
+        Some(p) => p.install(|| render(&grid, &camera, width, height, &options, Some(&progress))),
+        None => render(&grid, &camera, width, height, &options, Some(&progress)),
+    };
+    let elapsed = start.elapsed().as_secs_f64();
+    if let Ok(p) = progress.into_inner() {
+        p.finish();
+    }
+    let (exr_path, png_path) = image::write_images(&args.output, width, height, &pixels)?;
+    let rays = f64::from(width) * f64::from(height);
+    let (mean, min, below) = summary(&pixels);
+    let model = match (args.march, args.exp) {
+        (None, false) => "exact DDA, non-exponential".to_string(),
+        (None, true) => "exact DDA, exponential".to_string(),
+        (Some(s), false) => format!("fixed step {s} voxels (trilinear), non-exponential"),
+        (Some(s), true) => format!("fixed step {s} voxels (trilinear), exponential"),
+    };
+    say!("grid        {}", grid_input::describe(&grid));
+    say!("model       {model}");
+    say!(
+        "camera      eye ({}, {}, {}), target ({}, {}, {}), fov {} deg, length {}",
+        camera.eye[0],
+        camera.eye[1],
+        camera.eye[2],
+        camera.target[0],
+        camera.target[1],
+        camera.target[2],
+        camera.vfov_degrees,
+        camera.length
+    );
+    say!("resolution  {width}x{height} ({rays} rays)");
+    say!(
+        "time        {elapsed:.4} s on {threads} threads, {:.3} M rays/s",
+        rays / elapsed.max(1e-9) / 1e6
+    );
+    say!("T           mean {mean:.4}, min {min:.4}, {:.1}% of pixels below 1", 100.0 * below);
+    say!("wrote {}", exr_path.display());
+    say!("wrote {}", png_path.display());
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn res_parsing() {
+        assert_eq!(parse_res("400x250").ok(), Some((400, 250)));
+        assert_eq!(parse_res(" 3X2 ").ok(), Some((3, 2)));
+        for bad in ["0x10", "10x0", "x10", "10", "axb", "20000x10", "-1x5"] {
+            assert!(parse_res(bad).is_err(), "{bad}");
+        }
+    }
+}

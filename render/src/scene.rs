@@ -1,0 +1,68 @@
+//! What the integrator asks of a scene, whether a grid or a triangle mesh: where a ray
+//! interacts first, and how much light gets through along shadow rays.
+//!
+//! Both kinds of scene answer the same two questions, so one integrator ([`crate::path`])
+//! renders both, with the same camera, lights and path-length rules, and the images of a mesh
+//! and of the grids prefiltered from it differ only by what the grids get wrong.
+
+use nonexp_simd::counters::Counts;
+
+use crate::phase::Phase;
+
+/// A ray from `origin` along the unit vector `dir`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Ray {
+    pub origin: [f64; 3],
+    pub dir: [f64; 3],
+}
+
+/// Where a ray interacts first.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Event {
+    /// It leaves the scene.
+    Escaped,
+    /// It scatters in a medium at `point`.
+    Medium {
+        point: [f64; 3],
+        /// Single-scattering albedo, linear RGB.
+        albedo: [f32; 3],
+        phase: Phase,
+    },
+    /// It hits a two-sided diffuse surface at `point`.
+    Surface {
+        point: [f64; 3],
+        /// The unit normal on the side the ray came from.
+        normal: [f64; 3],
+        /// Diffuse reflectance (`Kd`), linear RGB.
+        albedo: [f32; 3],
+    },
+}
+
+/// A scene the integrator can render.
+pub trait Scene: Sync {
+    /// The box around everything in the scene, `(min, max)`: what the default camera frames.
+    fn bounds(&self) -> ([f64; 3], [f64; 3]);
+
+    /// The first interaction along `ray`; `u`, uniform in `(0, 1)`, picks a free-flight
+    /// distance in media (surfaces ignore it).
+    fn fly(&self, ray: &Ray, u: f32, counts: &mut Counts) -> Event;
+
+    /// The transmittance along each of `rays` out of the scene, into `out` (same length).
+    /// Batches let a grid trace its shadow rays in packets.
+    fn transmittances(&self, rays: &[Ray], out: &mut [f32], counts: &mut Counts);
+
+    /// How far a ray leaving an interaction starts from it: along its direction after a
+    /// medium event, along the normal after a surface hit.
+    fn offset(&self, event: &Event) -> f64;
+}
+
+/// `p + t d`.
+#[must_use]
+pub fn along(p: [f64; 3], d: [f64; 3], t: f64) -> [f64; 3] {
+    [p[0] + t * d[0], p[1] + t * d[1], p[2] + t * d[2]]
+}
+
+#[must_use]
+pub(crate) fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
