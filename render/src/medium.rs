@@ -9,7 +9,7 @@ use nonexp_grid::{ChannelData, ChannelKind, SparseGrid};
 use nonexp_simd::counters::{Counter, Counts};
 use nonexp_simd::march::Lanes;
 use nonexp_simd::march::{sample_counted, transmittance_counted, MarchOptions};
-use nonexp_simd::packet::transmittance_stream;
+use nonexp_simd::packet::{sample_packet, transmittance_stream};
 use nonexp_simd::Segment;
 
 use crate::phase::Phase;
@@ -230,6 +230,44 @@ impl Scene for GridMedium<'_> {
             Flight::Escaped => Event::Escaped,
             Flight::Scattered { point, voxel } => {
                 Event::Medium { point, albedo: self.albedo(voxel), phase: self.phase(voxel) }
+            }
+        }
+    }
+
+    /// One packet of up to eight (grids with SGGX matrices and the scalar option go one ray at
+    /// a time).
+    fn flights(&self, rays: &[Ray], us: &[f32], out: &mut [Event], counts: &mut Counts) {
+        if self.options.lanes == Lanes::Scalar || self.grid.sggx().is_some() || rays.len() > 8 {
+            for ((o, ray), &u) in out.iter_mut().zip(rays).zip(us) {
+                *o = Scene::fly(self, ray, u, counts);
+            }
+            return;
+        }
+        let mut segments = [Segment::default(); 8];
+        let mut starts = [0.0f64; 8];
+        let mut lane_us = [0.0f32; 8];
+        let mut lanes = [0usize; 8];
+        let mut n = 0;
+        for (i, (ray, &u)) in rays.iter().zip(us).enumerate() {
+            out[i] = Event::Escaped;
+            if let Some((seg, start)) = self.segment(ray.origin, ray.dir) {
+                (segments[n], starts[n], lane_us[n], lanes[n]) = (seg, start, u, i);
+                n += 1;
+            }
+        }
+        if n == 0 {
+            return;
+        }
+        let found = sample_packet(self.grid, &segments[..n], &lane_us[..n], &self.options, counts);
+        for lane in 0..n {
+            if let Some(f) = found[lane] {
+                let ray = &rays[lanes[lane]];
+                let point = add(ray.origin, ray.dir, starts[lane] + f64::from(f.distance));
+                out[lanes[lane]] = Event::Medium {
+                    point,
+                    albedo: self.albedo(f.voxel),
+                    phase: self.phase(f.voxel),
+                };
             }
         }
     }

@@ -3,11 +3,14 @@
 //!
 //! A path's length counts its segments, as Mitsuba's `max_depth` does: 1 sees emitters directly
 //! (here the environment, through the medium's transmittance), 2 adds direct light (one
-//! scattering event, next-event estimation to the sun and the environment), -1 is unbounded
-//! with Russian roulette from [`Settings::rr_depth`] on. The environment is reached by
-//! next-event estimation (a uniform direction from each scattering point) and, for paths that
-//! never scattered, directly; a path that escapes after scattering adds nothing, so no light is
-//! counted twice.
+//! scattering event), -1 is unbounded with Russian roulette from [`Settings::rr_depth`] on.
+//!
+//! The sun, a delta light, is reached by next-event estimation alone: a shadow ray from every
+//! scattering point. The environment is reached by the path itself: its next direction is
+//! drawn from the phase function or the BSDF, and if that flight escapes, the environment's
+//! radiance is added. For a constant environment this is the estimator that next-event
+//! estimation with lobe-sampled directions would give, at the cost of one flight (which stops
+//! where it scatters) instead of a shadow ray marched out of the scene.
 //!
 //! After a scattering event, every ray leaving it (shadow rays and the continuing path) starts
 //! one voxel further along its direction. The paper does this so that multiple scattering does
@@ -17,7 +20,7 @@
 //! depends only on the seed, not on the thread count.
 //!
 //! Paths run in groups of eight in lockstep, one interaction per round, so that the shadow rays
-//! of a round (to the sun and to the environment, from every path of the group) go to the
+//! of a round (to the sun, from every path of the group) go to the
 //! scene as one batch, which a grid marches in packets of eight. Each path draws its random
 //! numbers in the same order as it would alone, so grouping changes nothing in the image.
 
@@ -149,14 +152,30 @@ fn trace_group<S: Scene + ?Sized>(
     let mut shadows: Vec<Shadow> = Vec::with_capacity(2 * paths.len());
     let mut rays: Vec<Ray> = Vec::with_capacity(2 * paths.len());
     let mut transmittance: Vec<f32> = Vec::with_capacity(2 * paths.len());
+    let (mut flying, mut flights, mut us, mut events) = (
+        Vec::with_capacity(paths.len()),
+        Vec::with_capacity(paths.len()),
+        Vec::with_capacity(paths.len()),
+        Vec::with_capacity(paths.len()),
+    );
     while paths.iter().any(|p| p.alive) {
         shadows.clear();
+        flying.clear();
+        flights.clear();
+        us.clear();
         for (index, path) in paths.iter_mut().enumerate().filter(|(_, p)| p.alive) {
-            let u = open_unit(&mut path.rng);
-            let event = scene.fly(&path.ray, u, counts);
+            flying.push(index);
+            flights.push(path.ray);
+            us.push(open_unit(&mut path.rng));
+        }
+        events.clear();
+        events.resize(flights.len(), Event::Escaped);
+        scene.flights(&flights, &us, &mut events, counts);
+        for (&index, &event) in flying.iter().zip(&events) {
+            let Some(path) = paths.get_mut(index) else { continue };
             let (point, albedo, lobe) = match event {
                 Event::Escaped => {
-                    if path.scatters == 0 && allowed(1) {
+                    if allowed(path.scatters + 1) {
                         for c in 0..3 {
                             path.radiance[c] += path.throughput[c] * emitters.env[c];
                         }
@@ -180,23 +199,17 @@ fn trace_group<S: Scene + ?Sized>(
                 *t *= f64::from(a);
             }
             let wi = path.ray.dir.map(|c| -c);
-            if allowed(path.scatters + 1) {
-                if let Some((towards, irradiance)) = emitters.sun {
-                    let f = lobe.value(wi, towards, &mut path.rng);
-                    if f > 0.0 {
-                        let weight =
-                            core::array::from_fn(|c| path.throughput[c] * irradiance[c] * f);
-                        shadows.push(Shadow { path: index, ray: spawn(towards), weight });
-                    }
-                }
-                // A direction from the lobe itself: its pdf cancels the lobe's value.
-                let w = lobe.sample(wi, &mut path.rng);
-                let weight = core::array::from_fn(|c| path.throughput[c] * emitters.env[c]);
-                shadows.push(Shadow { path: index, ray: spawn(w), weight });
-            }
-            if !allowed(path.scatters + 2) {
+            // Both the shadow ray and the next flight are segment `scatters + 1`.
+            if !allowed(path.scatters + 1) {
                 path.alive = false;
                 continue;
+            }
+            if let Some((towards, irradiance)) = emitters.sun {
+                let f = lobe.value(wi, towards, &mut path.rng);
+                if f > 0.0 {
+                    let weight = core::array::from_fn(|c| path.throughput[c] * irradiance[c] * f);
+                    shadows.push(Shadow { path: index, ray: spawn(towards), weight });
+                }
             }
             if path.scatters >= settings.rr_depth {
                 let q = path.throughput.iter().copied().fold(0.0f64, f64::max).min(0.95);

@@ -47,6 +47,14 @@ pub trait Scene: Sync {
     /// distance in media (surfaces ignore it).
     fn fly(&self, ray: &Ray, u: f32, counts: &mut Counts) -> Event;
 
+    /// [`fly`](Self::fly) for each of `rays` with `us`, into `out` (all of one length, at most
+    /// eight: a grid marches them as one packet).
+    fn flights(&self, rays: &[Ray], us: &[f32], out: &mut [Event], counts: &mut Counts) {
+        for ((o, ray), &u) in out.iter_mut().zip(rays).zip(us) {
+            *o = self.fly(ray, u, counts);
+        }
+    }
+
     /// The transmittance along each of `rays` out of the scene, into `out` (same length).
     /// Batches let a grid trace its shadow rays in packets.
     fn transmittances(&self, rays: &[Ray], out: &mut [f32], counts: &mut Counts);
