@@ -24,6 +24,7 @@ macro_rules! say_raw {
 mod atomic;
 mod bench_cmd;
 mod chart;
+mod compare_cmd;
 mod csv_filter;
 mod demo;
 mod error;
@@ -64,6 +65,8 @@ Examples:
   nonexp chart march -o out/march.png                        # marcher error vs time + out/march.csv
   nonexp bench --json                                        # headline speed ratios as JSON
   nonexp bench --grid g.npy --segments segs.csv --exp        # throughput on given files
+  nonexp compare mesh.exr nonexp.exr --json -o diff.png      # MSE, RMSE, max + false-colour map
+  nonexp compare --montage mesh.exr exp.exr nonexp.exr -o m.png  # side by side + differences
   nonexp demo                                                # everything into out/demo/";
 
 #[derive(Parser)]
@@ -105,6 +108,9 @@ enum Command {
     /// Fit sigma_t and gamma per voxel to the mesh's transmittance (Adam on an L1 loss).
     #[command(long_about = fit_cmd::LONG_ABOUT)]
     Fit(fit_cmd::FitArgs),
+    /// Compare EXR images: MSE, RMSE, max |A-B|; a false-colour difference image or a montage.
+    #[command(long_about = compare_cmd::LONG_ABOUT, after_long_help = chart::montage::HELP)]
+    Compare(compare_cmd::CompareArgs),
 }
 
 fn run(cli: Cli) -> anyhow::Result<()> {
@@ -119,6 +125,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Scene(args) => scene_cmd::run(&args),
         Command::Voxelize(args) => voxelize_cmd::run(&args),
         Command::Fit(args) => fit_cmd::run(&args),
+        Command::Compare(args) => compare_cmd::run(&args),
     }
 }
 

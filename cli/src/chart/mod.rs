@@ -3,6 +3,7 @@
 pub mod convergence;
 pub mod inverse;
 pub mod march;
+pub mod montage;
 
 use clap::{Args, Subcommand};
 
