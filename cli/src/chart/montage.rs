@@ -219,12 +219,10 @@ struct Prepared {
 impl Prepared {
     fn new(entries: &[(&str, &Image)]) -> Result<Prepared> {
         let usage = |m: String| -> anyhow::Error { UsageError(m).into() };
-        let [(ref_label, reference), rest @ ..] = entries else {
+        let [(ref_label, reference), _, ..] = entries else {
             return Err(usage(format!("error: need two images or more, got {}", entries.len())));
         };
-        if rest.is_empty() {
-            return Err(usage("error: need two images or more, got 1".into()));
-        }
+        let rest = &entries[1..];
         let size = (reference.width, reference.height);
         if size.0 == 0 || size.1 == 0 {
             return Err(usage(format!("error: {ref_label} is empty ({}x{})", size.0, size.1)));
