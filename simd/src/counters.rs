@@ -7,8 +7,9 @@
 //!
 //! What is counted (the paper's Table 1 counts "bytes of non-empty voxel data read"):
 //! - `payload_bytes`: 4 bytes per non-constant channel read, per occupied voxel whose payload
-//!   was read. Masks, the brick table and constant channels are not counted (they are index,
-//!   not voxel data). Exponential mode reads no `gamma`.
+//!   was read (`sigma_t`, `gamma`, and the six SGGX entries of grids that carry them). Masks,
+//!   the brick table and constant channels are not counted (they are index, not voxel data).
+//!   Exponential mode reads no `gamma`.
 //! - `occupied_voxels`: payload reads (occupied voxels visited by the DDA; in fixed-step mode,
 //!   occupied corners read by the trilinear lookups).
 //! - `voxel_steps`: DDA iterations inside occupied bricks (one mask-bit test each), or samples

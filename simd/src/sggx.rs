@@ -9,11 +9,15 @@
 //!
 //! The marchers in [`crate::march`] send grids with SGGX channels here. Each segment has one
 //! direction, so each voxel's extinction is a constant along it: the exact DDA's crossings
-//! ([`crate::traverse::for_each_crossing`]) or the fixed-step stencils
+//! ([`crate::traverse::for_each_crossing`], with its step counts) or the fixed-step stencils
 //! ([`crate::traverse::samples`]) with
 //! scaled extinction, telescoped by the core's step, give the same estimator as for isotropic
 //! grids. There is no packet path for these grids yet: packet entry points run this scalar path
 //! per segment.
+//!
+//! Counters see what is read: the DDA's steps, and per occupied voxel 4 bytes for each channel
+//! stored per voxel among `sigma_t`, `gamma` (not in exponential mode) and the six matrix
+//! entries. A free flight reads nothing beyond the voxel (or step) where it stops.
 
 use core::ops::ControlFlow;
 
@@ -21,10 +25,11 @@ use nonexp_core::sampling::sample_distance;
 use nonexp_core::step::step;
 use nonexp_core::Real;
 
+use crate::counters::Counter;
 use crate::flight::{to_flight, valid_u, FreeFlight};
 use crate::options::{MarchOptions, Mode};
 use crate::segment::Segment;
-use crate::traverse::{for_each_crossing, samples, ModeMix, NO_SLOT};
+use crate::traverse::{samples, walk_crossings, ModeMix, NO_SLOT};
 use nonexp_grid::{ChannelData, SparseGrid};
 
 /// The six SGGX channels of a grid, `xx, yy, zz, xy, xz, yz` ([`SparseGrid::sggx`]).
@@ -55,13 +60,24 @@ struct Piece {
     gamma: f32,
 }
 
-/// The pieces of `seg` in order; false if the segment or the step is invalid.
-fn pieces(
+/// Payload bytes an occupied voxel's read costs: 4 per channel stored per voxel among
+/// `sigma_t`, `gamma` (not read in exponential mode) and the six SGGX entries.
+fn voxel_bytes(grid: &SparseGrid, channels: &Channels<'_>, exponential: bool) -> u32 {
+    let stored = |c: &ChannelData| u32::from(matches!(c, ChannelData::PerVoxel(_)));
+    let gamma = if exponential { 0 } else { stored(grid.gamma()) };
+    4 * (stored(grid.sigma_t()) + gamma + channels.iter().map(|c| stored(c)).sum::<u32>())
+}
+
+/// Feeds the pieces of `seg` in order to `visit` until it breaks, counting what is read: the
+/// DDA's steps and each occupied voxel's payload (exact mode), or each sample evaluated and
+/// each occupied corner read (fixed steps). False if the segment or the step is invalid.
+fn pieces<C: Counter>(
     grid: &SparseGrid,
     channels: &Channels<'_>,
     seg: &Segment,
     options: &MarchOptions,
-    out: &mut Vec<Piece>,
+    counter: &mut C,
+    mut visit: impl FnMut(Piece) -> ControlFlow<()>,
 ) -> bool {
     if !seg.is_finite() {
         return false;
@@ -76,20 +92,23 @@ fn pieces(
     let sigma_t = grid.sigma_t();
     let gamma = grid.gamma();
     let area = |slot: u32| projected_area(matrix(channels, slot), w);
+    let bytes = voxel_bytes(grid, channels, options.exponential);
     match options.mode {
         Mode::Exact => {
-            let visited = for_each_crossing(grid, seg, |c| {
-                out.push(Piece {
+            let mut reads = 0u32;
+            let walked = walk_crossings(grid, seg, counter, |c| {
+                reads += 1;
+                visit(Piece {
                     start: c.entry,
                     length: c.length,
                     sigma: sigma_t.at(c.slot) * area(c.slot),
                     gamma: gamma.at(c.slot),
-                });
-                ControlFlow::Continue(())
+                })
             });
-            if visited.is_err() {
-                return false;
+            for _ in 0..reads {
+                counter.payload(1, bytes);
             }
+            walked.is_ok()
         }
         Mode::FixedStep(h) => {
             let mut ss = Vec::new();
@@ -97,83 +116,98 @@ fn pieces(
                 return false;
             }
             for s in &ss {
+                counter.voxel_steps(1);
                 let mut mix = ModeMix::<f32>::new();
                 for (&slot, &weight) in s.slots.iter().zip(&s.weights) {
                     if slot != NO_SLOT {
+                        counter.payload(1, bytes);
                         mix.add(weight * sigma_t.at(slot) * area(slot), gamma.at(slot));
                     }
                 }
                 if mix.sigma > 0.0 {
-                    out.push(Piece {
+                    let piece = Piece {
                         start: s.start,
                         length: s.length,
                         sigma: mix.sigma,
                         gamma: mix.gamma(),
-                    });
+                    };
+                    if visit(piece).is_break() {
+                        break;
+                    }
                 }
             }
+            true
         }
     }
-    true
 }
 
 /// Transmittance along `seg` through a grid with SGGX `channels` (what
 /// [`crate::march::transmittance`] returns for such grids; same modes and invalid-input rules).
 #[must_use]
-pub(crate) fn transmittance(
+pub(crate) fn transmittance<C: Counter>(
     grid: &SparseGrid,
     channels: Channels<'_>,
     seg: &Segment,
     options: &MarchOptions,
+    counter: &mut C,
 ) -> f32 {
-    let mut ps = Vec::new();
-    if !pieces(grid, &channels, seg, options, &mut ps) {
-        return f32::NAN;
+    let (mut depth, mut t) = (0.0f32, 1.0f32);
+    let valid = pieces(grid, &channels, seg, options, counter, |p| {
+        if options.exponential {
+            depth += p.sigma * p.length;
+        } else {
+            t = step(t, p.sigma * p.length, p.gamma);
+        }
+        ControlFlow::Continue(())
+    });
+    match (valid, options.exponential) {
+        (false, _) => f32::NAN,
+        (true, true) => Real::exp(-depth),
+        (true, false) => t,
     }
-    if options.exponential {
-        let depth: f32 = ps.iter().map(|p| p.sigma * p.length).sum();
-        return Real::exp(-depth);
-    }
-    ps.iter().fold(1.0f32, |t, p| step(t, p.sigma * p.length, p.gamma))
 }
 
 /// Free-flight sampling along `seg` through a grid with SGGX `channels` (what
 /// [`crate::march::sample`] returns for such grids): the distance at which the transmittance
-/// falls to `u`, solved analytically inside the piece where it happens.
+/// falls to `u`, solved analytically inside the piece where it happens. Nothing beyond that
+/// piece is read.
 #[must_use]
-pub(crate) fn sample(
+pub(crate) fn sample<C: Counter>(
     grid: &SparseGrid,
     channels: Channels<'_>,
     seg: &Segment,
     u: f32,
     options: &MarchOptions,
+    counter: &mut C,
 ) -> Option<FreeFlight> {
     if !valid_u(u) {
-        return None;
-    }
-    let mut ps = Vec::new();
-    if !pieces(grid, &channels, seg, options, &mut ps) {
         return None;
     }
     let w = seg.direction()?;
     let n = grid.resolution() as f32;
     let mut t = 1.0f32;
-    for p in &ps {
+    let mut found = None;
+    let valid = pieces(grid, &channels, seg, options, counter, |p| {
         let g = if options.exponential { 1.0 } else { p.gamma };
         let next = step(t, p.sigma * p.length, g);
-        if next <= u {
-            let inside = sample_distance(t, u, p.sigma, g, p.length).unwrap_or(p.length);
-            let distance = p.start + inside;
-            // The voxel of the piece: where its middle lies (clamped to the grid).
-            let mid = p.start + 0.5 * p.length;
-            let voxel: [f32; 3] = core::array::from_fn(|a| {
-                ((seg.start[a] + mid * w[a] - grid.origin()[a]) / grid.voxel_size())
-                    .floor()
-                    .clamp(0.0, n - 1.0)
-            });
-            return Some(to_flight(distance, voxel));
+        if next > u {
+            t = next;
+            return ControlFlow::Continue(());
         }
-        t = next;
+        let inside = sample_distance(t, u, p.sigma, g, p.length).unwrap_or(p.length);
+        // The voxel of the piece: where its middle lies (clamped to the grid).
+        let mid = p.start + 0.5 * p.length;
+        let voxel: [f32; 3] = core::array::from_fn(|a| {
+            ((seg.start[a] + mid * w[a] - grid.origin()[a]) / grid.voxel_size())
+                .floor()
+                .clamp(0.0, n - 1.0)
+        });
+        found = Some(to_flight(p.start + inside, voxel));
+        ControlFlow::Break(())
+    });
+    if valid {
+        found
+    } else {
+        None
     }
-    None
 }

@@ -639,8 +639,37 @@ pub fn for_each_crossing(
     seg: &Segment,
     visit: impl FnMut(Crossing) -> ControlFlow<()>,
 ) -> Result<(), InvalidSegment> {
-    struct Visit<'a, F> {
+    walk_crossings(grid, seg, &mut NoCounter, visit)
+}
+
+/// Drops payload events and passes the steps on: the caller of [`walk_crossings`] reads the
+/// payload itself, so it counts those bytes.
+struct StepsOnly<'c, C>(&'c mut C);
+
+impl<C: Counter> Counter for StepsOnly<'_, C> {
+    #[inline(always)]
+    fn voxel_steps(&mut self, lanes: u32) {
+        self.0.voxel_steps(lanes);
+    }
+    #[inline(always)]
+    fn brick_steps(&mut self, lanes: u32) {
+        self.0.brick_steps(lanes);
+    }
+    #[inline(always)]
+    fn payload(&mut self, _lanes: u32, _bytes: u32) {}
+}
+
+/// [`for_each_crossing`], reporting the DDA's voxel and brick steps to `counter` (not payload
+/// bytes: what `visit` reads is for it to count).
+pub(crate) fn walk_crossings<C: Counter>(
+    grid: &SparseGrid,
+    seg: &Segment,
+    counter: &mut C,
+    visit: impl FnMut(Crossing) -> ControlFlow<()>,
+) -> Result<(), InvalidSegment> {
+    struct Visit<'a, 'c, F, C> {
         seg: &'a Segment,
+        counter: StepsOnly<'c, C>,
         visit: F,
     }
     struct Pieces<'a, 'g, F> {
@@ -659,7 +688,7 @@ pub fn for_each_crossing(
             }
         }
     }
-    impl<F: FnMut(Crossing) -> ControlFlow<()>> WithView for Visit<'_, F> {
+    impl<F: FnMut(Crossing) -> ControlFlow<()>, C: Counter> WithView for Visit<'_, '_, F, C> {
         type Out = Result<(), InvalidSegment>;
         fn run<S: Channel, G: Channel>(mut self, v: View<'_, S, G>) -> Self::Out {
             let (p0, p1) = endpoints(self.seg);
@@ -667,11 +696,12 @@ pub fn for_each_crossing(
             if r.invalid {
                 return Err(InvalidSegment);
             }
-            dda(&v, &r, &mut Pieces { grid: v.grid, visit: &mut self.visit }, &mut NoCounter);
+            let mut pieces = Pieces { grid: v.grid, visit: &mut self.visit };
+            dda(&v, &r, &mut pieces, &mut self.counter);
             Ok(())
         }
     }
-    with_view(grid, false, Visit { seg, visit })
+    with_view(grid, false, Visit { seg, counter: StepsOnly(counter), visit })
 }
 
 /// The occupied voxels `seg` crosses ([`for_each_crossing`]), appended to `out`.

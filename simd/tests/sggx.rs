@@ -180,3 +180,55 @@ fn batches_agree_with_the_scalar_path() {
         }
     }
 }
+
+/// Counters see what the SGGX path reads: the same DDA steps and occupied voxels as the grid
+/// without matrices, 4 more bytes for each of the six entries per voxel; a free flight reads
+/// the crossings up to the one it stops in and no further.
+#[test]
+fn counters_see_the_matrices_and_flights_stop_reading() {
+    use nonexp_simd::counters::Counts;
+    use nonexp_simd::march::{sample_counted, transmittance_counted};
+    use nonexp_simd::traverse::crossings;
+    let plain = random_grid(20, 0.3, 21);
+    // A matrix of its own in every voxel (one shared by all would be stored once, and a value
+    // stored once is not voxel data).
+    let mut grid = plain.clone();
+    let occ = grid.occupied_voxels();
+    for (c, kind) in SGGX_CHANNELS.into_iter().enumerate() {
+        let base = [0.5f32, 0.2, 0.3, 0.1, -0.05, 0.01][c];
+        let values = (0..occ).map(|slot| base * (1.0 + slot as f32 / occ as f32)).collect();
+        grid.add_channel(kind, values).unwrap();
+    }
+    let segs = segments(300, -0.3, 1.3, 17);
+    let mut r = SplitMix64::new(19);
+    let (mut stopped_early, mut read) = (0, 0);
+    for (o, per_voxel) in
+        [(MarchOptions::exact(), 4 * 8), (MarchOptions::exact().exponential(), 4 * 7)]
+    {
+        for seg in &segs {
+            let (mut a, mut b) = (Counts::default(), Counts::default());
+            let _ = transmittance_counted(&plain, seg, &o.scalar(), &mut a);
+            let _ = transmittance_counted(&grid, seg, &o, &mut b);
+            assert_eq!(
+                (b.voxel_steps, b.brick_steps, b.occupied_voxels),
+                (a.voxel_steps, a.brick_steps, a.occupied_voxels),
+                "{seg:?}"
+            );
+            assert_eq!(b.payload_bytes, per_voxel * b.occupied_voxels, "{seg:?}");
+            read += b.occupied_voxels;
+            let u = r.uniform(0.05, 0.95) as f32;
+            let mut c = Counts::default();
+            let flight = sample_counted(&grid, seg, u, &o, &mut c);
+            let mut all = Vec::new();
+            crossings(&grid, seg, &mut all).unwrap();
+            let want = match flight {
+                Some(f) => all.iter().filter(|x| x.entry <= f.distance).count() as u64,
+                None => all.len() as u64,
+            };
+            assert_eq!(c.occupied_voxels, want, "{seg:?} u {u}: {flight:?}");
+            assert_eq!(c.payload_bytes, per_voxel * want);
+            stopped_early += usize::from(want < all.len() as u64);
+        }
+    }
+    assert!(read > 1000 && stopped_early > 50, "{read} voxels read, {stopped_early} early stops");
+}
