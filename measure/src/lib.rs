@@ -4,7 +4,9 @@
 //! timed side by side in one run, their passes interleaved ([`timing`]). [`headline`] holds the
 //! headline comparisons, [`files`] the throughput on given files (for the OpenVDB peer), and
 //! [`inverse`] the accuracy and cost of the f32 inverse methods over the input sweep of
-//! [`sweep`], against the f64 inverse. Results are plain data; formatting them is the caller's.
+//! [`sweep`], against the f64 inverse. [`render_eval`] prefilters the procedural scenes and
+//! renders each grid against its triangle mesh (image error, render cost), [`access`] counts
+//! the voxel data a path sample reads. Results are plain data; formatting them is the caller's.
 //!
 //! ```
 //! use nonexp_measure::inverse::{measure, Method, Options};
@@ -14,9 +16,11 @@
 //! ```
 #![forbid(unsafe_code)]
 
+pub mod access;
 pub mod cpu;
 pub mod files;
 pub mod headline;
 pub mod inverse;
+pub mod render_eval;
 pub mod sweep;
 pub mod timing;

@@ -1,9 +1,11 @@
 //! `nonexp chart …`: charts rendered to PNG with the numbers behind them as CSV.
 
+pub mod access;
 pub mod convergence;
 pub mod inverse;
 pub mod march;
 pub mod montage;
+pub mod render_error;
 
 use clap::{Args, Subcommand};
 
@@ -21,6 +23,14 @@ pub enum ChartCommand {
     /// scenes, plus a table of sparse sizes, held-out losses and fit times per resolution.
     #[command(long_about = convergence::LONG_ABOUT)]
     Convergence(convergence::ConvergenceArgs),
+    /// Image error against the triangle reference (MSE x100) of the naive voxelization, the exp
+    /// fit and the nonexp fit per scene and resolution, their render cost, and montages.
+    #[command(name = "render-error", long_about = render_error::LONG_ABOUT)]
+    RenderError(render_error::RenderErrorArgs),
+    /// Volume access: bytes of voxel data read per path sample against resolution per scene,
+    /// nonexp and exp renders, and whether it grows sublinearly.
+    #[command(long_about = access::LONG_ABOUT)]
+    Access(access::AccessArgs),
 }
 
 /// How much `chart inverse` (and `demo`) measures.
@@ -62,6 +72,8 @@ pub fn run(cmd: &ChartCommand) -> anyhow::Result<()> {
         ChartCommand::Inverse(args) => inverse::run(args),
         ChartCommand::March(args) => march::run(args),
         ChartCommand::Convergence(args) => convergence::run(args),
+        ChartCommand::RenderError(args) => render_error::run(args),
+        ChartCommand::Access(args) => access::run(args),
     }
 }
 

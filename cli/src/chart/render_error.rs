@@ -1,0 +1,646 @@
+//! `nonexp chart render-error`: image error against the triangle reference of the naive
+//! voxelization, the exponential fit and the non-exponential fit (the thesis's Fig. 7.12), the
+//! render cost of the two fits, and a montage per scene and resolution.
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::Result;
+use clap::Args;
+use nonexp_measure::render_eval::{self, CaseResult, EvalOptions, Method, SceneResult};
+use nonexp_prefilter::fit::FitOptions;
+use nonexp_prefilter::scene;
+use nonexp_render::path::Settings;
+use plotters::prelude::*;
+
+use super::{text, Area, EXP, NONEXP};
+use crate::atomic;
+use crate::error::UsageError;
+use crate::font;
+use crate::progress::Progress;
+
+/// Epochs of each fit unless --epochs or --full says otherwise: half of 'nonexp fit's default,
+/// so that the whole chart takes about a quarter of an hour on two cores.
+pub const DEFAULT_EPOCHS: u32 = 128;
+
+pub const LONG_ABOUT: &str = "\
+Image error of prefiltered grids against the triangle mesh they come from (the thesis's \
+Fig. 7.12), per scene and resolution. For each scene (--scenes) the mesh is rendered as the \
+reference, and at each resolution (--res) three grids are rendered with the same camera (framing \
+the MESH's bounding box, the 'nonexp render' default view) and the same lights (the 'nonexp \
+render' defaults: sun travelling (-0.3, -1, 0.8) of irradiance 3, environment 0.3):
+
+  naive   the surface voxelization as 'nonexp voxelize' writes it (initial sigma_t, gamma = 1), \
+rendered with Beer-Lambert (--exp)
+  exp     'nonexp fit --model exp' of it, rendered with Beer-Lambert
+  nonexp  'nonexp fit --model nonexp' of it, rendered with the non-exponential model
+
+Voxelization and fits use the commands' defaults: SGGX matrices from the surface normals (the \
+renderer then uses the SGGX diffuse microflake phase function and direction-dependent \
+extinction), 64 chords per voxel, seed 1, the exact voxel DDA. The fits run --epochs epochs \
+(default 128, half of 'nonexp fit's 256, to keep the chart to about a quarter of an hour on two \
+cores); --full uses 'nonexp fit's own defaults (256 epochs). Every image: --image WxH pixels, \
+--spp samples per pixel, --seed, unbounded path length with Russian roulette.
+
+The error is the MSE over pixels and R, G, B (linear values) against the mesh's image, \
+reported x100 as the thesis does. It includes Monte Carlo noise of both images; the noise floor \
+is the MSE between the mesh and the mesh rendered again with a seed far from the first \
+(mesh-reseeded). Render cost: each fitted grid is rendered --timing-passes times, exp and nonexp \
+alternating, on all threads; the ratio of wall times nonexp / exp is taken per pass and its \
+median reported.
+
+Writes (parent directories created, files replaced atomically):
+  FILE.png                       bars of MSE x100 (log scale) per scene, one panel per resolution
+  FILE.csv                       scene,res,method,transmittance,mse,mse_x100,rmse,max_abs,\
+non_finite,samples,samples_per_s,median_wall_s,bytes_per_sample,voxels_per_sample,\
+voxel_steps_per_sample,occupied_voxels,fit_epochs,fit_s,heldout_l1,time_ratio_nonexp_over_exp
+  FILE.md                        the tables, the settings and the issue's targets, pass or fail
+  montage-SCENE-RES.png          beside FILE.png: mesh | naive | exp | nonexp, differences below
+
+--quick: a tiny run for tests (plane, 8^3, 16x16 pixels, 2 spp, 2 epochs, one timing pass); \
+explicit flags override it. A progress bar shows the stage. Exit status 0 on success, 2 on bad \
+arguments, 1 if a file cannot be written.";
+
+#[derive(Args, Debug)]
+pub struct RenderErrorArgs {
+    /// The PNG to write; the CSV, the table and the montages go beside it.
+    #[arg(short, long, value_name = "FILE.png", default_value = "docs/render/render-error.png")]
+    pub output: PathBuf,
+    /// Grid resolutions, comma separated [default: 16,64].
+    #[arg(long, value_delimiter = ',', value_name = "N,...")]
+    pub res: Option<Vec<u32>>,
+    /// Scenes, comma separated [default: all six].
+    #[arg(long, value_delimiter = ',', value_name = "NAME,...")]
+    pub scenes: Option<Vec<String>>,
+    /// Samples per pixel [default: 16].
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(1..=100_000))]
+    pub spp: Option<u32>,
+    /// Image size WIDTHxHEIGHT [default: 200x200].
+    #[arg(long, value_name = "WxH", value_parser = parse_image)]
+    pub image: Option<(u32, u32)>,
+    /// Epochs of each fit [default: 128].
+    #[arg(long, value_name = "E", value_parser = clap::value_parser!(u32).range(1..=100_000))]
+    pub epochs: Option<u32>,
+    /// The 'nonexp fit' defaults for every fit (256 epochs), instead of --epochs.
+    #[arg(long, conflicts_with = "epochs")]
+    pub full: bool,
+    /// Timed renders of each fitted grid [default: 3].
+    #[arg(long, value_name = "P", value_parser = clap::value_parser!(u32).range(1..=100))]
+    pub timing_passes: Option<u32>,
+    /// Seed of the scenes, voxelization, fits and images.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// A tiny configuration for tests (see above).
+    #[arg(long)]
+    pub quick: bool,
+}
+
+/// Parses `WxH`.
+pub fn parse_image(text: &str) -> Result<(u32, u32), String> {
+    let lower = text.trim().to_ascii_lowercase();
+    let parsed = lower.split_once('x').and_then(|(w, h)| {
+        let (w, h): (u32, u32) = (w.trim().parse().ok()?, h.trim().parse().ok()?);
+        ((1..=4096).contains(&w) && (1..=4096).contains(&h)).then_some((w, h))
+    });
+    parsed.ok_or_else(|| format!("{text:?}: expected WIDTHxHEIGHT, both in 1..=4096"))
+}
+
+/// Checks scene names and resolutions (usage errors name the flag).
+pub fn check_scenes_and_res(scenes: &[String], res: &[u32]) -> Result<()> {
+    let usage = |m: String| -> anyhow::Error { UsageError(m).into() };
+    if let Some(bad) = scenes.iter().find(|s| !scene::NAMES.contains(&s.as_str())) {
+        let names = scene::NAMES.join(", ");
+        return Err(usage(format!("error: --scenes: unknown scene '{bad}' (one of {names})")));
+    }
+    if scenes.is_empty() || res.is_empty() {
+        return Err(usage("error: --scenes and --res need at least one value".into()));
+    }
+    if let Some(bad) = res.iter().find(|&&n| !(4..=256).contains(&n)) {
+        return Err(usage(format!("error: --res {bad}: resolutions must be in 4..=256")));
+    }
+    Ok(())
+}
+
+/// The run the flags describe.
+struct Plan {
+    scenes: Vec<String>,
+    res: Vec<u32>,
+    options: EvalOptions,
+}
+
+impl RenderErrorArgs {
+    fn plan(&self) -> Result<Plan> {
+        let q = self.quick;
+        let scenes = self.scenes.clone().unwrap_or_else(|| {
+            let all = if q { &["plane"][..] } else { &scene::NAMES[..] };
+            all.iter().map(|s| (*s).to_string()).collect()
+        });
+        let res = self.res.clone().unwrap_or_else(|| if q { vec![8] } else { vec![16, 64] });
+        check_scenes_and_res(&scenes, &res)?;
+        let (width, height) = self.image.unwrap_or(if q { (16, 16) } else { (200, 200) });
+        let epochs = match (self.full, self.epochs) {
+            (true, _) => FitOptions::default().epochs,
+            (false, Some(e)) => e,
+            (false, None) if q => 2,
+            (false, None) => DEFAULT_EPOCHS,
+        };
+        let options = EvalOptions {
+            settings: Settings {
+                width,
+                height,
+                spp: self.spp.unwrap_or(if q { 2 } else { 16 }),
+                seed: self.seed,
+                ..Settings::default()
+            },
+            fit: FitOptions { epochs, seed: self.seed, ..FitOptions::default() },
+            voxelize: nonexp_prefilter::voxelize::VoxelizeOptions {
+                seed: self.seed,
+                ..Default::default()
+            },
+            timing_passes: self.timing_passes.unwrap_or(if q { 1 } else { 3 }),
+            scene_seed: self.seed,
+            ..EvalOptions::default()
+        };
+        Ok(Plan { scenes, res, options })
+    }
+}
+
+/// The files `-o FILE.png` implies, besides the montages.
+pub fn paths(png: &Path) -> [PathBuf; 3] {
+    [png.to_path_buf(), png.with_extension("csv"), png.with_extension("md")]
+}
+
+/// The montage of `scene` at `res`, beside the chart.
+pub fn montage_path(png: &Path, scene: &str, res: u32) -> PathBuf {
+    let dir = png.parent().map(Path::to_path_buf).unwrap_or_default();
+    dir.join(format!("montage-{scene}-{res}.png"))
+}
+
+pub fn run(args: &RenderErrorArgs) -> Result<()> {
+    super::inverse::check_png_path(&args.output)?;
+    let plan = args.plan()?;
+    let [png, csv, md] = paths(&args.output);
+    let montages: Vec<PathBuf> = plan
+        .scenes
+        .iter()
+        .flat_map(|s| plan.res.iter().map(|&n| montage_path(&png, s, n)))
+        .collect();
+    let mut outputs =
+        vec![("-o", png.as_path()), ("the CSV", csv.as_path()), ("the table", md.as_path())];
+    outputs.extend(montages.iter().map(|p| ("a montage", p.as_path())));
+    atomic::check_paths(&[], &outputs)?;
+    let start = Instant::now();
+    let total = plan.options.steps(plan.res.len()) * plan.scenes.len() as u64;
+    let mut bar = Progress::new(total, "render-error");
+    let mut results = Vec::with_capacity(plan.scenes.len());
+    for name in &plan.scenes {
+        let r = render_eval::evaluate_scene(name, &plan.res, &plan.options, &mut |n, what| {
+            bar.step(n, what);
+        })?;
+        for case in &r.cases {
+            write_montage(case, &montage_path(&png, name, case.resolution))?;
+        }
+        results.push(r);
+    }
+    bar.finish();
+    let elapsed = start.elapsed().as_secs_f64();
+    atomic::write(&csv, csv_text(&results).as_bytes())?;
+    let table = md_text(&results, &plan.options, elapsed);
+    atomic::write(&md, table.as_bytes())?;
+    atomic::write(&png, &render_png(&results, &plan.options)?)?;
+    say_raw!("{table}");
+    for p in [&png, &csv, &md].into_iter().chain(&montages) {
+        say!("wrote {}", p.display());
+    }
+    Ok(())
+}
+
+/// Mesh | naive | exp | nonexp, with their differences to the mesh.
+fn write_montage(case: &CaseResult, out: &Path) -> Result<()> {
+    let entries: Vec<(&str, &nonexp_render::image::Image)> = [
+        (Method::Mesh, "mesh"),
+        (Method::Naive, "naive"),
+        (Method::Exp, "exp fit"),
+        (Method::Nonexp, "nonexp fit"),
+    ]
+    .iter()
+    .filter_map(|(m, label)| case.method(*m).map(|x| (*label, &x.shot.image)))
+    .collect();
+    super::montage::montage(&entries, out)?;
+    Ok(())
+}
+
+fn transmittance_name(method: Method) -> &'static str {
+    match method.exponential() {
+        None => "mesh",
+        Some(true) => "exp",
+        Some(false) => "nonexp",
+    }
+}
+
+/// The CSV: one row per scene, resolution and method.
+pub fn csv_text(results: &[SceneResult]) -> String {
+    let mut s = String::from(
+        "scene,res,method,transmittance,mse,mse_x100,rmse,max_abs,non_finite,samples,samples_per_s,median_wall_s,bytes_per_sample,voxels_per_sample,voxel_steps_per_sample,occupied_voxels,fit_epochs,fit_s,heldout_l1,time_ratio_nonexp_over_exp\n",
+    );
+    for r in results {
+        for c in &r.cases {
+            for m in &c.methods {
+                let f = &m.shot.figures;
+                let d = &m.difference;
+                let median_wall = f.samples as f64 / f.samples_per_s();
+                let (epochs, fit_s, heldout) = m.fit.map_or_else(
+                    || (String::new(), String::new(), String::new()),
+                    |x| {
+                        (
+                            x.epochs.to_string(),
+                            format!("{:.3}", x.wall_s),
+                            format!("{:.6}", x.heldout_l1),
+                        )
+                    },
+                );
+                let grid = m.method.exponential().is_some();
+                let occupied = if grid { c.occupied_voxels.to_string() } else { String::new() };
+                let ratio = if m.method == Method::Nonexp {
+                    format!("{:.4}", c.time_ratio())
+                } else {
+                    String::new()
+                };
+                let _ = writeln!(
+                    s,
+                    "{},{},{},{},{:.6e},{:.6},{:.6e},{:.6e},{},{},{:.1},{:.4},{:.3},{:.4},{:.4},{occupied},{epochs},{fit_s},{heldout},{ratio}",
+                    r.name,
+                    c.resolution,
+                    m.method.name(),
+                    transmittance_name(m.method),
+                    d.mse,
+                    100.0 * d.mse,
+                    d.rmse,
+                    d.max_abs,
+                    d.non_finite,
+                    f.samples,
+                    f.samples_per_s(),
+                    median_wall,
+                    f.bytes_per_sample,
+                    f.voxels_per_sample,
+                    f.voxel_steps_per_sample,
+                );
+            }
+        }
+    }
+    s
+}
+
+/// Thesis Fig. 7.12 (MSE x 100): naive, previous state of the art, non-exponential.
+pub const THESIS: [(&str, u32, [f64; 3]); 1] = [("city-building", 64, [2.82, 0.57, 0.26])];
+
+/// The issue's targets: nonexp at most this fraction of exp's MSE on these scenes at 64^3.
+pub const NONEXP_OVER_EXP_TARGET: f64 = 0.75;
+pub const OPAQUE_TARGET_SCENES: [&str; 2] = ["city-building", "checkerboards"];
+/// Nonexp render time at most this multiple of exp's.
+pub const TIME_RATIO_TARGET: f64 = 1.15;
+
+fn x100(v: Option<f64>) -> String {
+    v.map_or_else(|| "-".into(), |v| format!("{:.3}", 100.0 * v))
+}
+
+fn verdict(pass: bool) -> &'static str {
+    if pass {
+        "PASS"
+    } else {
+        "FAIL"
+    }
+}
+
+/// The MD report: settings, the MSE table, the cost table and the targets.
+pub fn md_text(results: &[SceneResult], options: &EvalOptions, elapsed: f64) -> String {
+    let mut s = String::new();
+    let st = &options.settings;
+    let _ = writeln!(s, "# Image error of prefiltered grids against the triangle reference\n");
+    let _ = writeln!(
+        s,
+        "Each scene's mesh and its grids rendered by `nonexp render`'s path tracer with one camera (framing the mesh's \
+         bounding box) and the default lights, {}x{} pixels, {} spp, seed {}, unbounded paths. MSE over pixels and \
+         R, G, B against the mesh's image, x100 (as in the thesis, Fig. 7.12). Grids: `naive` = the surface \
+         voxelization (`nonexp voxelize` defaults: initial sigma_t, gamma = 1) rendered with Beer-Lambert; `exp` = \
+         `nonexp fit --model exp`, rendered with Beer-Lambert; `nonexp` = `nonexp fit --model nonexp`, rendered \
+         non-exponentially. Every fit: {} epochs{} and otherwise the `nonexp fit` defaults.\n",
+        st.width,
+        st.height,
+        st.spp,
+        st.seed,
+        options.fit.epochs,
+        if options.fit.epochs == FitOptions::default().epochs {
+            " (the `nonexp fit` default)"
+        } else {
+            " (`nonexp fit` defaults to 256; `--full` uses it)"
+        }
+    );
+    let _ = writeln!(
+        s,
+        "Extinction model: **SGGX** throughout. `nonexp voxelize` stores each voxel's SGGX matrix by default, the fits \
+         use it (extinction `sigma_t sqrt(w^T S w)` along direction w), and the renderer uses it for both the \
+         direction-dependent extinction and the SGGX diffuse microflake phase function. (Isotropic grids, \
+         `--isotropic`, are not measured here.)\n"
+    );
+    let _ = writeln!(
+        s,
+        "The MSE includes the Monte Carlo noise of both images. `noise floor` is the MSE between the mesh and the mesh \
+         rendered again with a distant seed (twice the mesh's own noise variance); differences between methods \
+         smaller than it are not significant. Measured in {elapsed:.0} s on {} threads.\n",
+        rayon::current_num_threads()
+    );
+    mse_table(&mut s, results);
+    cost_table(&mut s, results, options);
+    targets(&mut s, results);
+    s
+}
+
+fn mse_table(s: &mut String, results: &[SceneResult]) {
+    let _ = writeln!(s, "## MSE x 100 against the mesh\n");
+    let _ = writeln!(s, "| scene | res | occupied voxels | noise floor | naive | exp | nonexp | nonexp / exp | nonexp / naive | thesis (naive, previous best, nonexp) |");
+    let _ = writeln!(s, "|---|---:|---:|---:|---:|---:|---:|---:|---:|---|");
+    for r in results {
+        for c in &r.cases {
+            let thesis = THESIS
+                .iter()
+                .find(|(n, res, _)| *n == r.name && *res == c.resolution)
+                .map_or_else(|| "-".into(), |(_, _, v)| format!("{}, {}, {}", v[0], v[1], v[2]));
+            let ratio = |a: Method, b: Method| match (c.mse(a), c.mse(b)) {
+                (Some(a), Some(b)) if b > 0.0 => format!("{:.2}", a / b),
+                _ => "-".into(),
+            };
+            let _ = writeln!(
+                s,
+                "| {} | {}^3 | {} | {} | {} | {} | {} | {} | {} | {thesis} |",
+                r.name,
+                c.resolution,
+                c.occupied_voxels,
+                x100(c.mse(Method::MeshReseeded)),
+                x100(c.mse(Method::Naive)),
+                x100(c.mse(Method::Exp)),
+                x100(c.mse(Method::Nonexp)),
+                ratio(Method::Nonexp, Method::Exp),
+                ratio(Method::Nonexp, Method::Naive),
+            );
+        }
+    }
+    let _ = writeln!(
+        s,
+        "\nThe thesis's scenes are its own meshes (these are procedural stand-ins) and its images have their own \
+         exposure, so only the ordering and the ratios are comparable.\n"
+    );
+}
+
+fn cost_table(s: &mut String, results: &[SceneResult], options: &EvalOptions) {
+    let _ = writeln!(s, "## Render cost of the fitted grids\n");
+    let _ = writeln!(
+        s,
+        "Samples per second (median of {} renders each, exp and nonexp alternating, same image, spp and threads), \
+         occupied voxels read and bytes of voxel data read per path sample. Ratio: median over the passes of \
+         nonexp wall time / exp wall time. The two grids differ (each is its own model's fit), so their paths, and \
+         the voxels they visit, differ too.\n",
+        options.timing_passes.max(1)
+    );
+    let _ = writeln!(s, "| scene | res | exp samples/s | nonexp samples/s | time ratio nonexp/exp | exp voxels/sample | nonexp voxels/sample | exp bytes/sample | nonexp bytes/sample |");
+    let _ = writeln!(s, "|---|---:|---:|---:|---:|---:|---:|---:|---:|");
+    for r in results {
+        for c in &r.cases {
+            let (Some(e), Some(n)) = (c.method(Method::Exp), c.method(Method::Nonexp)) else {
+                continue;
+            };
+            let (e, n) = (&e.shot.figures, &n.shot.figures);
+            let _ = writeln!(
+                s,
+                "| {} | {}^3 | {:.0} | {:.0} | {:.3} | {:.2} | {:.2} | {:.1} | {:.1} |",
+                r.name,
+                c.resolution,
+                e.samples_per_s(),
+                n.samples_per_s(),
+                c.time_ratio(),
+                e.voxels_per_sample,
+                n.voxels_per_sample,
+                e.bytes_per_sample,
+                n.bytes_per_sample
+            );
+        }
+    }
+    let _ = writeln!(s);
+}
+
+/// The median over all cases of their median time ratio.
+pub fn overall_time_ratio(results: &[SceneResult]) -> f64 {
+    let mut v: Vec<f64> =
+        results.iter().flat_map(|r| r.cases.iter().map(CaseResult::time_ratio)).collect();
+    nonexp_measure::timing::median_of(&mut v)
+}
+
+fn targets(s: &mut String, results: &[SceneResult]) {
+    let _ = writeln!(s, "## The issue's targets\n");
+    let _ = writeln!(s, "| target | measured | result |");
+    let _ = writeln!(s, "|---|---|---|");
+    let case = |name: &str, res: u32| {
+        results.iter().find(|r| r.name == name)?.cases.iter().find(|c| c.resolution == res)
+    };
+    for name in OPAQUE_TARGET_SCENES {
+        let target = format!("{name} 64^3: nonexp MSE <= {NONEXP_OVER_EXP_TARGET} x exp MSE");
+        let measured =
+            case(name, 64).and_then(|c| Some((c.mse(Method::Nonexp)?, c.mse(Method::Exp)?)));
+        let (m, v) = match measured {
+            Some((n, e)) => (
+                format!(
+                    "{:.3} vs {:.3} x 0.75 = {:.3} (ratio {:.2})",
+                    100.0 * n,
+                    100.0 * e,
+                    75.0 * e,
+                    n / e
+                ),
+                verdict(n <= NONEXP_OVER_EXP_TARGET * e),
+            ),
+            None => ("not measured".into(), "-"),
+        };
+        let _ = writeln!(s, "| {target} | {m} | {v} |");
+    }
+    for r in results {
+        for c in &r.cases {
+            let (Some(n), Some(v)) = (c.mse(Method::Nonexp), c.mse(Method::Naive)) else {
+                continue;
+            };
+            let _ = writeln!(
+                s,
+                "| {} {}^3: nonexp MSE below naive | {:.3} vs {:.3} | {} |",
+                r.name,
+                c.resolution,
+                100.0 * n,
+                100.0 * v,
+                verdict(n < v)
+            );
+        }
+    }
+    let ratio = overall_time_ratio(results);
+    let _ = writeln!(
+        s,
+        "| nonexp render time <= {TIME_RATIO_TARGET} x exp (median over cases of each case's median ratio) | {ratio:.3} | {} |",
+        verdict(ratio <= TIME_RATIO_TARGET)
+    );
+    let _ = writeln!(
+        s,
+        "\nMSE values x 100. Chart: the PNG of the same name; montages: `montage-SCENE-RES.png`."
+    );
+}
+
+const WIDTH: u32 = 1500;
+const PANEL: u32 = 440;
+const TITLE: u32 = 80;
+const NAIVE: RGBColor = RGBColor(140, 140, 140);
+
+/// The chart: one panel per resolution, bars of MSE x 100 per scene.
+pub fn render_png(results: &[SceneResult], options: &EvalOptions) -> Result<Vec<u8>> {
+    font::register()?;
+    let mut res: Vec<u32> =
+        results.iter().flat_map(|r| r.cases.iter().map(|c| c.resolution)).collect();
+    res.sort_unstable();
+    res.dedup();
+    let height = TITLE + PANEL * res.len().max(1) as u32;
+    let mut pixels = vec![255u8; (WIDTH * height * 3) as usize];
+    {
+        let root = BitMapBackend::with_buffer(&mut pixels, (WIDTH, height)).into_drawing_area();
+        root.fill(&WHITE)?;
+        let (title, body) = root.split_vertically(TITLE);
+        let st = &options.settings;
+        title.draw_text(
+            "Image error against the triangle reference: naive voxelization vs exp fit vs nonexp fit (MSE x 100, log scale)",
+            &text(24),
+            (20, 10),
+        )?;
+        title.draw_text(
+            &format!(
+                "{}x{} px, {} spp, SGGX grids, {} fit epochs; black tick: noise floor (mesh vs mesh with another seed). Lower is better.",
+                st.width, st.height, st.spp, options.fit.epochs
+            ),
+            &text(15).color(&RGBColor(60, 60, 60)),
+            (20, 44),
+        )?;
+        let panels = body.split_evenly((res.len().max(1), 1));
+        for (area, &n) in panels.iter().zip(&res) {
+            panel(area, results, n)?;
+        }
+        root.present()?;
+    }
+    super::rgb_png(WIDTH, height, &pixels)
+}
+
+/// Slots per scene on the x axis: a bar each for naive, exp and nonexp, then a gap.
+const SLOTS: i32 = 4;
+
+fn panel(area: &Area, results: &[SceneResult], n: u32) -> Result<()> {
+    use plotters::style::text_anchor::{HPos, Pos, VPos};
+    let cases: Vec<(&str, &CaseResult)> = results
+        .iter()
+        .filter_map(|r| Some((r.name.as_str(), r.cases.iter().find(|c| c.resolution == n)?)))
+        .collect();
+    let methods = [
+        (Method::Naive, NAIVE, "naive (voxelized, exp)"),
+        (Method::Exp, EXP, "exp fit"),
+        (Method::Nonexp, NONEXP, "nonexp fit"),
+    ];
+    let shown = [Method::MeshReseeded, Method::Naive, Method::Exp, Method::Nonexp];
+    let values: Vec<f64> = cases
+        .iter()
+        .flat_map(|(_, c)| shown.iter().filter_map(|m| c.mse(*m)))
+        .map(|v| 100.0 * v)
+        .filter(|v| *v > 0.0 && v.is_finite())
+        .collect();
+    let lo = values.iter().copied().fold(f64::INFINITY, f64::min);
+    let hi = values.iter().copied().fold(0.0f64, f64::max);
+    let (y0, y1) = if lo.is_finite() && hi > 0.0 { (lo / 2.0, hi * 2.5) } else { (1e-3, 1.0) };
+    let slots = SLOTS * cases.len().max(1) as i32;
+    let names: Vec<String> = cases.iter().map(|(name, _)| (*name).to_string()).collect();
+    let mut chart = ChartBuilder::on(area)
+        .caption(format!("{n}^3"), text(20))
+        .margin(16)
+        .x_label_area_size(36)
+        .y_label_area_size(80)
+        .build_cartesian_2d(
+            (0..slots).into_segmented(),
+            (y0..y1).log_scale().with_key_points(super::march::ticks125(y0, y1)),
+        )?;
+    chart
+        .configure_mesh()
+        .disable_x_mesh()
+        .set_tick_mark_size(LabelAreaPosition::Bottom, 0)
+        .x_labels(slots as usize + 1)
+        .y_desc("MSE x 100 (log)")
+        .x_label_formatter(&|v| match v {
+            SegmentValue::CenterOf(k) if k % SLOTS == 1 => {
+                names.get((k / SLOTS) as usize).cloned().unwrap_or_default()
+            }
+            _ => String::new(),
+        })
+        .y_label_formatter(&|v| super::montage::number(*v))
+        .label_style(text(15))
+        .axis_desc_style(text(15))
+        .bold_line_style(RGBColor(220, 220, 220))
+        .light_line_style(RGBColor(245, 245, 245))
+        .draw()?;
+    let above = text(13).pos(Pos::new(HPos::Center, VPos::Bottom));
+    for (k, (method, colour, label)) in (0i32..).zip(&methods) {
+        let bars: Vec<(i32, f64)> = (0i32..)
+            .zip(&cases)
+            .filter_map(|(i, (_, c))| Some((SLOTS * i + k, 100.0 * c.mse(*method)?)))
+            .filter(|(_, v)| *v > 0.0 && v.is_finite())
+            .collect();
+        let colour = *colour;
+        let rect = |&(x, v): &(i32, f64)| {
+            Rectangle::new(
+                [(SegmentValue::Exact(x), y0), (SegmentValue::Exact(x + 1), v)],
+                colour.filled(),
+            )
+        };
+        chart
+            .draw_series(bars.iter().map(rect))?
+            .label(*label)
+            .legend(move |(x, y)| Rectangle::new([(x, y - 6), (x + 16, y + 6)], colour.filled()));
+        chart.draw_series(bars.iter().map(|&(x, v)| {
+            Text::new(
+                super::montage::number(v),
+                (SegmentValue::CenterOf(x), v * 1.04),
+                above.clone(),
+            )
+        }))?;
+    }
+    let floors = (0i32..)
+        .zip(&cases)
+        .filter_map(|(i, (_, c))| Some((i, 100.0 * c.mse(Method::MeshReseeded)?)));
+    chart
+        .draw_series(floors.filter(|(_, v)| *v > 0.0).map(|(i, v)| {
+            let ends =
+                vec![(SegmentValue::Exact(SLOTS * i), v), (SegmentValue::Exact(SLOTS * i + 3), v)];
+            PathElement::new(ends, BLACK.stroke_width(2))
+        }))?
+        .label("noise floor")
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 16, y)], BLACK.stroke_width(2)));
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperRight)
+        .background_style(WHITE.mix(0.9))
+        .border_style(RGBColor(180, 180, 180))
+        .label_font(text(14))
+        .draw()?;
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn image_sizes_parse() {
+        assert_eq!(parse_image("16x8"), Ok((16, 8)));
+        assert_eq!(parse_image(" 200X100 "), Ok((200, 100)));
+        assert!(parse_image("0x5").is_err());
+        assert!(parse_image("5").is_err());
+        assert!(parse_image("5x5000").is_err());
+    }
+}

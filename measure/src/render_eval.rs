@@ -1,0 +1,438 @@
+//! Prefiltered grids as images: how far a grid's rendering is from the triangle mesh it was
+//! prefiltered from (the thesis's Fig. 7.12), what rendering it costs, and how much voxel data
+//! a path sample reads (the paper's Table 1).
+//!
+//! Each scene is generated, voxelized and fitted in memory by the same library calls as
+//! `nonexp scene`, `voxelize` and `fit` (so with their defaults the grids are the files those
+//! commands write). The mesh and every grid are rendered by one path tracer with one camera,
+//! framing the mesh's bounding box, and one set of lights, so two images differ only by what
+//! the grid gets wrong, plus Monte Carlo noise. The noise is measured too: the mesh rendered a
+//! second time with a seed far from the first ([`Method::MeshReseeded`]).
+//!
+//! The grids compared:
+//! - [`Method::Naive`]: the surface voxelization itself (initial `sigma_t`, `gamma = 1`),
+//!   rendered with Beer-Lambert;
+//! - [`Method::Exp`]: the exponential fit, rendered with Beer-Lambert;
+//! - [`Method::Nonexp`]: the non-exponential fit, rendered with the model.
+//!
+//! Render cost is timed on the two fitted grids, at the same image size, samples and threads,
+//! their renders alternating (exp, nonexp, then nonexp, exp, ...) so that the machine's drifts
+//! hit both alike; the ratio is taken per pass and its median reported.
+
+use std::time::Instant;
+
+use nonexp_grid::SparseGrid;
+use nonexp_prefilter::fit::{FitOptions, FitReport, Problem};
+use nonexp_prefilter::mesh::{Mesh, RayCaster};
+use nonexp_prefilter::voxelize::{self, VoxelizeOptions};
+use nonexp_prefilter::{pipeline, scene, Result};
+use nonexp_render::image::{Difference, Image};
+use nonexp_render::lights::Lights;
+use nonexp_render::medium::GridMedium;
+use nonexp_render::mesh::MeshScene;
+use nonexp_render::path::{render, Settings};
+use nonexp_render::scene::Scene;
+use nonexp_simd::camera::Camera;
+use nonexp_simd::march::MarchOptions;
+
+use crate::timing::median_of;
+
+/// Added to the seed for the second rendering of the mesh: far from the first, because renders
+/// with nearby seeds (1 and 2) had correlated block means and understated the noise.
+pub const RESEED: u64 = 0x9E37_79B9_7F4A_7C15;
+
+/// What an image shows.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Method {
+    /// The triangle mesh: the reference.
+    Mesh,
+    /// The mesh again with another seed: the noise floor of the comparison.
+    MeshReseeded,
+    /// The surface voxelization (initial `sigma_t`, `gamma = 1`), Beer-Lambert.
+    Naive,
+    /// The exponential fit, Beer-Lambert.
+    Exp,
+    /// The non-exponential fit, the model's transmittance.
+    Nonexp,
+}
+
+impl Method {
+    pub const ALL: [Method; 5] =
+        [Method::Mesh, Method::MeshReseeded, Method::Naive, Method::Exp, Method::Nonexp];
+
+    /// The name in tables and files.
+    #[must_use]
+    pub fn name(self) -> &'static str {
+        match self {
+            Method::Mesh => "mesh",
+            Method::MeshReseeded => "mesh-reseeded",
+            Method::Naive => "naive",
+            Method::Exp => "exp",
+            Method::Nonexp => "nonexp",
+        }
+    }
+
+    /// The transmittance a grid is rendered with: `Some(true)` Beer-Lambert, `Some(false)` the
+    /// non-exponential model, `None` for the mesh.
+    #[must_use]
+    pub fn exponential(self) -> Option<bool> {
+        match self {
+            Method::Mesh | Method::MeshReseeded => None,
+            Method::Naive | Method::Exp => Some(true),
+            Method::Nonexp => Some(false),
+        }
+    }
+}
+
+/// What a render read and cost.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Figures {
+    pub samples: u64,
+    /// Wall seconds of each timed render of this image (all alike but for the time).
+    pub wall_s: Vec<f64>,
+    /// Bytes of non-empty voxel data read per path sample (`Rendered::bytes_per_sample`).
+    pub bytes_per_sample: f64,
+    /// Occupied voxels whose payload was read, per path sample.
+    pub voxels_per_sample: f64,
+    /// Voxel-level DDA steps per path sample.
+    pub voxel_steps_per_sample: f64,
+}
+
+impl Figures {
+    /// Path samples per second, from the median wall time.
+    #[must_use]
+    pub fn samples_per_s(&self) -> f64 {
+        self.samples as f64 / median_of(&mut self.wall_s.clone()).max(1e-9)
+    }
+}
+
+/// One render: its image and figures.
+#[derive(Clone, Debug)]
+pub struct Shot {
+    pub image: Image,
+    pub figures: Figures,
+}
+
+/// Renders `scene` once, timed.
+#[must_use]
+pub fn shoot<S: Scene + ?Sized>(
+    scene: &S,
+    lights: &Lights,
+    camera: &Camera,
+    settings: &Settings,
+) -> Shot {
+    let start = Instant::now();
+    let r = render(scene, lights, camera, settings);
+    let wall = start.elapsed().as_secs_f64();
+    let per = |v: u64| v as f64 / r.samples.max(1) as f64;
+    let figures = Figures {
+        samples: r.samples,
+        wall_s: vec![wall],
+        bytes_per_sample: r.bytes_per_sample(),
+        voxels_per_sample: per(r.counts.occupied_voxels),
+        voxel_steps_per_sample: per(r.counts.voxel_steps),
+    };
+    Shot { image: r.image, figures }
+}
+
+/// The marcher options a grid is rendered with: the exact DDA, Beer-Lambert or the model.
+#[must_use]
+pub fn march_options(exponential: bool) -> MarchOptions {
+    if exponential {
+        MarchOptions::exact().exponential()
+    } else {
+        MarchOptions::exact()
+    }
+}
+
+/// The camera of every image of a mesh: [`Camera::showing`] its bounding box.
+#[must_use]
+pub fn camera_for(mesh: &Mesh, settings: &Settings) -> Camera {
+    let (lo, hi) = mesh.bounds();
+    Camera::showing(lo.map(f64::from), hi.map(f64::from), settings.width, settings.height)
+}
+
+/// How to prefilter and render.
+#[derive(Clone, Debug)]
+pub struct EvalOptions {
+    /// Image size, samples per pixel, seed, path length (the same for every image).
+    pub settings: Settings,
+    pub lights: Lights,
+    /// `nonexp voxelize`'s options (its defaults: SGGX matrices, 64 chords per voxel).
+    pub voxelize: VoxelizeOptions,
+    /// `nonexp fit`'s options; `exponential` is set per fit.
+    pub fit: FitOptions,
+    /// Timed renders of each fitted grid (at least one: the one whose image is kept).
+    pub timing_passes: u32,
+    /// Scene seed (`city` and `trees` use it).
+    pub scene_seed: u64,
+}
+
+impl Default for EvalOptions {
+    fn default() -> Self {
+        EvalOptions {
+            settings: Settings::default(),
+            lights: Lights::default(),
+            voxelize: VoxelizeOptions::default(),
+            fit: FitOptions::default(),
+            timing_passes: 3,
+            scene_seed: 1,
+        }
+    }
+}
+
+impl EvalOptions {
+    /// Progress steps of one scene at `resolutions` (see [`evaluate_scene`]).
+    #[must_use]
+    pub fn steps(&self, resolutions: usize) -> u64 {
+        let per_case = 2 + 2 * u64::from(self.fit.epochs) + 2 * u64::from(self.passes());
+        2 + resolutions as u64 * per_case
+    }
+
+    fn passes(&self) -> u32 {
+        self.timing_passes.max(1)
+    }
+}
+
+/// What a fit did.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FitSummary {
+    pub epochs: u32,
+    pub wall_s: f64,
+    pub train_l1: f64,
+    pub initial_heldout_l1: f64,
+    pub heldout_l1: f64,
+}
+
+impl FitSummary {
+    fn of(report: &FitReport, epochs: u32) -> FitSummary {
+        FitSummary {
+            epochs,
+            wall_s: report.wall_s,
+            train_l1: report.train_l1,
+            initial_heldout_l1: report.initial_heldout_l1,
+            heldout_l1: report.heldout_l1,
+        }
+    }
+}
+
+/// One image of a case and its difference to the mesh's.
+#[derive(Clone, Debug)]
+pub struct MethodResult {
+    pub method: Method,
+    pub shot: Shot,
+    pub difference: Difference,
+    pub fit: Option<FitSummary>,
+}
+
+/// One scene at one resolution.
+#[derive(Clone, Debug)]
+pub struct CaseResult {
+    pub resolution: u32,
+    pub occupied_voxels: u32,
+    pub voxelize_s: f64,
+    /// In the order of [`Method::ALL`].
+    pub methods: Vec<MethodResult>,
+    /// Per timing pass, the nonexp render's wall time over the exp render's.
+    pub time_ratios: Vec<f64>,
+}
+
+impl CaseResult {
+    #[must_use]
+    pub fn method(&self, method: Method) -> Option<&MethodResult> {
+        self.methods.iter().find(|m| m.method == method)
+    }
+
+    /// The difference of `method`'s image to the mesh's.
+    #[must_use]
+    pub fn mse(&self, method: Method) -> Option<f64> {
+        self.method(method).map(|m| m.difference.mse)
+    }
+
+    /// Median over the timing passes of nonexp render time / exp render time.
+    #[must_use]
+    pub fn time_ratio(&self) -> f64 {
+        median_of(&mut self.time_ratios.clone())
+    }
+}
+
+/// One scene at every resolution.
+#[derive(Clone, Debug)]
+pub struct SceneResult {
+    pub name: String,
+    pub triangles: usize,
+    pub camera: Camera,
+    pub cases: Vec<CaseResult>,
+}
+
+/// Generates, voxelizes, fits and renders scene `name` at each of `resolutions`.
+/// `progress(steps, what)` reports [`EvalOptions::steps`] in all: each mesh render, each
+/// voxelization, each fit epoch and each grid render is one step.
+///
+/// # Errors
+/// An unknown scene name ([`nonexp_prefilter::Error::Input`]), a resolution the voxelizer
+/// refuses, or a grid that cannot be built.
+pub fn evaluate_scene(
+    name: &str,
+    resolutions: &[u32],
+    options: &EvalOptions,
+    progress: &mut dyn FnMut(u64, &str),
+) -> Result<SceneResult> {
+    let mesh = pipeline::mesh_of(&scene::generate(name, options.scene_seed)?);
+    let caster = RayCaster::new(&mesh)?;
+    let triangles = mesh.triangles.len();
+    let camera = camera_for(&mesh, &options.settings);
+    let reference_scene = MeshScene::new(mesh.clone())?;
+    let (lights, settings) = (&options.lights, &options.settings);
+    progress(0, &format!("{name}: mesh"));
+    let reference = shoot(&reference_scene, lights, &camera, settings);
+    let reseeded = Settings { seed: settings.seed.wrapping_add(RESEED), ..*settings };
+    let reseeded = shoot(&reference_scene, lights, &camera, &reseeded);
+    progress(2, &format!("{name}: mesh"));
+    let mut cases = Vec::with_capacity(resolutions.len());
+    for &n in resolutions {
+        let meshes = vec![
+            compare(Method::Mesh, reference.clone(), &reference.image, None),
+            compare(Method::MeshReseeded, reseeded.clone(), &reference.image, None),
+        ];
+        let case = evaluate_case(&mesh, &caster, n, &camera, options, meshes, &mut |k, w| {
+            progress(k, &format!("{name} {n}^3 {w}"));
+        })?;
+        cases.push(case);
+    }
+    Ok(SceneResult { name: name.to_string(), triangles, camera, cases })
+}
+
+/// `shot` against the reference image.
+fn compare(method: Method, shot: Shot, reference: &Image, fit: Option<FitSummary>) -> MethodResult {
+    let difference = shot.image.difference(reference).unwrap_or(Difference {
+        mse: f64::NAN,
+        rmse: f64::NAN,
+        max_abs: f64::NAN,
+        non_finite: 0,
+    });
+    MethodResult { method, shot, difference, fit }
+}
+
+/// The three grids of one resolution, compared with the mesh's image, the first of `methods`
+/// (the mesh's rows, which the grids' are appended to).
+fn evaluate_case(
+    mesh: &Mesh,
+    caster: &RayCaster,
+    n: u32,
+    camera: &Camera,
+    options: &EvalOptions,
+    mut methods: Vec<MethodResult>,
+    progress: &mut dyn FnMut(u64, &str),
+) -> Result<CaseResult> {
+    let reference = methods.first().map_or_else(empty_image, |m| m.shot.image.clone());
+    let start = Instant::now();
+    progress(0, "voxelize");
+    let placement = voxelize::placement(mesh.bounds(), n);
+    let grid = voxelize::voxelize(mesh, caster, &placement, &options.voxelize, |_| {})?;
+    let voxelize_s = start.elapsed().as_secs_f64();
+    progress(1, "naive render");
+    let (lights, settings) = (&options.lights, &options.settings);
+    let naive = GridMedium::new(&grid).with_options(march_options(true));
+    let naive = shoot(&naive, lights, camera, settings);
+    progress(1, "fit");
+    let problem = Problem::new(&grid, caster);
+    let (exp_grid, exp_fit) = fit(&problem, true, options, progress)?;
+    let (nonexp_grid, nonexp_fit) = fit(&problem, false, options, progress)?;
+    let (exp_shot, nonexp_shot, time_ratios) =
+        timed_pair(&exp_grid, &nonexp_grid, camera, options, progress);
+    methods.push(compare(Method::Naive, naive, &reference, None));
+    methods.push(compare(Method::Exp, exp_shot, &reference, Some(exp_fit)));
+    methods.push(compare(Method::Nonexp, nonexp_shot, &reference, Some(nonexp_fit)));
+    Ok(CaseResult {
+        resolution: n,
+        occupied_voxels: grid.occupied_voxels(),
+        voxelize_s,
+        methods,
+        time_ratios,
+    })
+}
+
+/// Fits one model from the voxelization; one progress step per epoch.
+fn fit(
+    problem: &Problem<'_>,
+    exponential: bool,
+    options: &EvalOptions,
+    progress: &mut dyn FnMut(u64, &str),
+) -> Result<(SparseGrid, FitSummary)> {
+    let fit_options = FitOptions { exponential, ..options.fit.clone() };
+    let model = if exponential { "exp" } else { "nonexp" };
+    let mut done = 0u32;
+    let report = problem.fit(&fit_options, |epoch, loss| {
+        if epoch + 1 > done {
+            progress(u64::from(epoch + 1 - done), &format!("{model} fit, L1 {loss:.4}"));
+            done = epoch + 1;
+        }
+    });
+    progress(u64::from(fit_options.epochs.saturating_sub(done)), model);
+    let grid = problem.fitted_grid(&report.params)?;
+    Ok((grid, FitSummary::of(&report, fit_options.epochs)))
+}
+
+/// Renders the exp fit (Beer-Lambert) and the nonexp fit (the model) `passes` times each,
+/// alternating which goes first; returns both shots (every wall time recorded) and the
+/// per-pass ratios nonexp / exp.
+fn timed_pair(
+    exp_grid: &SparseGrid,
+    nonexp_grid: &SparseGrid,
+    camera: &Camera,
+    options: &EvalOptions,
+    progress: &mut dyn FnMut(u64, &str),
+) -> (Shot, Shot, Vec<f64>) {
+    let exp = GridMedium::new(exp_grid).with_options(march_options(true));
+    let nonexp = GridMedium::new(nonexp_grid).with_options(march_options(false));
+    let go = |medium: &GridMedium<'_>| shoot(medium, &options.lights, camera, &options.settings);
+    let (mut e, mut x): (Option<Shot>, Option<Shot>) = (None, None);
+    let mut ratios = Vec::new();
+    for pass in 0..options.passes() {
+        let (a, b) = if pass % 2 == 0 {
+            let a = go(&exp);
+            progress(1, "exp render");
+            (a, go(&nonexp))
+        } else {
+            let b = go(&nonexp);
+            progress(1, "nonexp render");
+            (go(&exp), b)
+        };
+        progress(1, "renders");
+        ratios.push(wall(&b) / wall(&a).max(1e-12));
+        e = Some(keep(e, a));
+        x = Some(keep(x, b));
+    }
+    let none = || Shot { image: empty_image(), figures: empty_figures() };
+    (e.unwrap_or_else(none), x.unwrap_or_else(none), ratios)
+}
+
+fn empty_image() -> Image {
+    Image::filled(0, 0, [0.0; 3])
+}
+
+fn empty_figures() -> Figures {
+    Figures {
+        samples: 0,
+        wall_s: Vec::new(),
+        bytes_per_sample: 0.0,
+        voxels_per_sample: 0.0,
+        voxel_steps_per_sample: 0.0,
+    }
+}
+
+fn wall(shot: &Shot) -> f64 {
+    shot.figures.wall_s.first().copied().unwrap_or(f64::NAN)
+}
+
+/// The first shot, with the wall time of `next` appended (the images are the same: the seed is).
+fn keep(first: Option<Shot>, next: Shot) -> Shot {
+    match first {
+        None => next,
+        Some(mut s) => {
+            s.figures.wall_s.extend(next.figures.wall_s);
+            s
+        }
+    }
+}
