@@ -27,6 +27,7 @@ pub struct GridMedium<'g> {
     options: MarchOptions,
     shadow_rays_reversed: bool,
     occupied: ([f64; 3], [f64; 3]),
+    sggx: bool,
 }
 
 /// What a free flight from a point did.
@@ -78,6 +79,7 @@ impl<'g> GridMedium<'g> {
             options: MarchOptions::exact(),
             shadow_rays_reversed: false,
             occupied: occupied_bounds(grid),
+            sggx: grid.sggx().is_some(),
         }
     }
 
@@ -191,6 +193,12 @@ impl<'g> GridMedium<'g> {
         }
     }
 
+    /// Whether rays go one at a time: by the options, or because extinction depends on
+    /// direction (SGGX), which the packet marcher does not model.
+    fn one_at_a_time(&self) -> bool {
+        self.options.lanes == Lanes::Scalar || self.sggx
+    }
+
     /// The shadow-ray segment along `ray` out of the box, in the direction it is marched.
     fn shadow_segment(&self, ray: &Ray) -> Option<Segment> {
         let (seg, _) = self.segment(ray.origin, ray.dir)?;
@@ -201,6 +209,9 @@ impl<'g> GridMedium<'g> {
     /// matrices, isotropic otherwise.
     #[must_use]
     pub fn phase(&self, voxel: [u32; 3]) -> Phase {
+        if !self.sggx {
+            return Phase::Isotropic;
+        }
         match (self.grid.sggx(), self.grid.slot(voxel[0], voxel[1], voxel[2])) {
             (Some(channels), Some(slot)) => Phase::SggxDiffuse(channels.map(|c| c.at(slot))),
             _ => Phase::Isotropic,
@@ -234,40 +245,36 @@ impl Scene for GridMedium<'_> {
         }
     }
 
-    /// One packet of up to eight (grids with SGGX matrices and the scalar option go one ray at
-    /// a time).
+    /// Packets of eight (grids with SGGX matrices and the scalar option go one ray at a time).
     fn flights(&self, rays: &[Ray], us: &[f32], out: &mut [Event], counts: &mut Counts) {
-        if self.options.lanes == Lanes::Scalar || self.grid.sggx().is_some() || rays.len() > 8 {
+        if self.one_at_a_time() {
             for ((o, ray), &u) in out.iter_mut().zip(rays).zip(us) {
                 *o = Scene::fly(self, ray, u, counts);
             }
             return;
         }
-        let mut segments = [Segment::default(); 8];
-        let mut starts = [0.0f64; 8];
-        let mut lane_us = [0.0f32; 8];
-        let mut lanes = [0usize; 8];
-        let mut n = 0;
+        let mut segments = Vec::with_capacity(rays.len());
+        let mut inside = Vec::with_capacity(rays.len());
+        let mut lane_us = Vec::with_capacity(rays.len());
         for (i, (ray, &u)) in rays.iter().zip(us).enumerate() {
             out[i] = Event::Escaped;
             if let Some((seg, start)) = self.segment(ray.origin, ray.dir) {
-                (segments[n], starts[n], lane_us[n], lanes[n]) = (seg, start, u, i);
-                n += 1;
+                segments.push(seg);
+                inside.push((i, start));
+                lane_us.push(u);
             }
         }
-        if n == 0 {
-            return;
-        }
-        let found = sample_packet(self.grid, &segments[..n], &lane_us[..n], &self.options, counts);
-        for lane in 0..n {
-            if let Some(f) = found[lane] {
-                let ray = &rays[lanes[lane]];
-                let point = add(ray.origin, ray.dir, starts[lane] + f64::from(f.distance));
-                out[lanes[lane]] = Event::Medium {
-                    point,
-                    albedo: self.albedo(f.voxel),
-                    phase: self.phase(f.voxel),
-                };
+        for ((segs, us), inside) in segments.chunks(8).zip(lane_us.chunks(8)).zip(inside.chunks(8))
+        {
+            let found = sample_packet(self.grid, segs, us, &self.options, counts);
+            for (f, &(i, start)) in found.iter().zip(inside) {
+                if let (Some(f), Some(ray)) = (f, rays.get(i)) {
+                    out[i] = Event::Medium {
+                        point: add(ray.origin, ray.dir, start + f64::from(f.distance)),
+                        albedo: self.albedo(f.voxel),
+                        phase: self.phase(f.voxel),
+                    };
+                }
             }
         }
     }
@@ -285,7 +292,7 @@ impl Scene for GridMedium<'_> {
             }
         }
         let mut t = vec![1.0f32; segments.len()];
-        if self.options.lanes == Lanes::Scalar || self.grid.sggx().is_some() {
+        if self.one_at_a_time() {
             for (t, seg) in t.iter_mut().zip(&segments) {
                 *t = transmittance_counted(self.grid, seg, &self.options, counts);
             }

@@ -19,10 +19,11 @@
 //! Every random number comes from a generator keyed by `(seed, pixel, sample)`, so the image
 //! depends only on the seed, not on the thread count.
 //!
-//! Paths run in groups of eight in lockstep, one interaction per round, so that the shadow rays
-//! of a round (to the sun, from every path of the group) go to the
-//! scene as one batch, which a grid marches in packets of eight. Each path draws its random
-//! numbers in the same order as it would alone, so grouping changes nothing in the image.
+//! Paths run in groups of [`PATHS_PER_GROUP`] in lockstep, one interaction per round: the
+//! flights of a round go to the scene as one batch, which a grid marches in packets of eight,
+//! and so do the round's shadow rays, which it marches as a stream of refilled packets. Each
+//! path draws its random numbers in the same order as it would alone, so grouping changes
+//! nothing in the image.
 
 use core::f64::consts::PI;
 
@@ -37,8 +38,9 @@ use crate::phase::Phase;
 use crate::scene::{along, dot, Event, Ray, Scene};
 use crate::warp;
 
-/// Paths traced in lockstep: one packet of shadow rays per light.
-pub const PATHS_PER_GROUP: usize = 8;
+/// Paths traced in lockstep: their flights go in packets of eight, their shadow rays in one
+/// stream, whose two interleaved halves keep their eight lanes full.
+pub const PATHS_PER_GROUP: usize = 32;
 
 /// What to render.
 #[derive(Clone, Copy, Debug, PartialEq)]

@@ -47,8 +47,8 @@ pub trait Scene: Sync {
     /// distance in media (surfaces ignore it).
     fn fly(&self, ray: &Ray, u: f32, counts: &mut Counts) -> Event;
 
-    /// [`fly`](Self::fly) for each of `rays` with `us`, into `out` (all of one length, at most
-    /// eight: a grid marches them as one packet).
+    /// [`fly`](Self::fly) for each of `rays` with `us`, into `out` (all of one length): a grid
+    /// marches them in packets of eight.
     fn flights(&self, rays: &[Ray], us: &[f32], out: &mut [Event], counts: &mut Counts) {
         for ((o, ray), &u) in out.iter_mut().zip(rays).zip(us) {
             *o = self.fly(ray, u, counts);

@@ -164,3 +164,35 @@ fn the_image_depends_on_the_seed_alone() {
     // The shell stores its modes per voxel: every occupied voxel a ray reads costs 4 bytes.
     assert!(one.bytes_per_sample() > 0.0 && one.counts.payload_bytes % 4 == 0);
 }
+
+/// Packets and the scalar marcher draw the same random numbers and take the same decisions up
+/// to float rounding, so their images agree pixel by pixel except where rounding flipped one
+/// decision of a path; and so their means agree within noise.
+#[test]
+fn packet_and_scalar_lanes_render_alike() {
+    let grid = nonexp_grid::fixtures::random_grid(16, 0.3, 4);
+    let lights = Lights::default();
+    let camera = Camera::showing([0.0; 3], [1.0; 3], 20, 20);
+    let settings = Settings { width: 20, height: 20, spp: 8, seed: 3, ..Settings::default() };
+    for options in [MarchOptions::exact(), MarchOptions::exact().exponential()] {
+        let packets =
+            render(&GridMedium::new(&grid).with_options(options), &lights, &camera, &settings);
+        let scalar = render(
+            &GridMedium::new(&grid).with_options(options.scalar()),
+            &lights,
+            &camera,
+            &settings,
+        );
+        let close = packets
+            .image
+            .pixels
+            .iter()
+            .zip(&scalar.image.pixels)
+            .filter(|(a, b)| (0..3).all(|c| (a[c] - b[c]).abs() <= 1e-4 * (1.0 + a[c].abs())))
+            .count();
+        assert!(close >= 390, "{close} of 400 pixels agree");
+        assert_eq!(packets.samples, scalar.samples);
+        let (a, b) = (packets.image.mean(), scalar.image.mean());
+        assert!((a[0] - b[0]).abs() < 0.01 * a[0], "{a:?} vs {b:?}");
+    }
+}
