@@ -639,9 +639,26 @@ pub fn for_each_crossing(
     seg: &Segment,
     visit: impl FnMut(Crossing) -> ControlFlow<()>,
 ) -> Result<(), InvalidSegment> {
-    struct Visit<'a, F> {
+    for_each_crossing_counted(grid, seg, false, &mut NoCounter, visit)
+}
+
+/// [`for_each_crossing`] reporting the traversal's steps and payload reads to `counter`, as
+/// the marchers do: the payload read per occupied voxel is `sigma_t`, and `gamma` too when
+/// `with_gamma` (the non-exponential model reads it).
+///
+/// # Errors
+/// [`InvalidSegment`] for non-finite endpoints (nothing is visited).
+pub fn for_each_crossing_counted<C: Counter>(
+    grid: &SparseGrid,
+    seg: &Segment,
+    with_gamma: bool,
+    counter: &mut C,
+    visit: impl FnMut(Crossing) -> ControlFlow<()>,
+) -> Result<(), InvalidSegment> {
+    struct Visit<'a, F, C> {
         seg: &'a Segment,
         visit: F,
+        counter: &'a mut C,
     }
     struct Pieces<'a, 'g, F> {
         grid: &'g SparseGrid,
@@ -659,7 +676,7 @@ pub fn for_each_crossing(
             }
         }
     }
-    impl<F: FnMut(Crossing) -> ControlFlow<()>> WithView for Visit<'_, F> {
+    impl<F: FnMut(Crossing) -> ControlFlow<()>, C: Counter> WithView for Visit<'_, F, C> {
         type Out = Result<(), InvalidSegment>;
         fn run<S: Channel, G: Channel>(mut self, v: View<'_, S, G>) -> Self::Out {
             let (p0, p1) = endpoints(self.seg);
@@ -667,11 +684,11 @@ pub fn for_each_crossing(
             if r.invalid {
                 return Err(InvalidSegment);
             }
-            dda(&v, &r, &mut Pieces { grid: v.grid, visit: &mut self.visit }, &mut NoCounter);
+            dda(&v, &r, &mut Pieces { grid: v.grid, visit: &mut self.visit }, self.counter);
             Ok(())
         }
     }
-    with_view(grid, false, Visit { seg, visit })
+    with_view(grid, with_gamma, Visit { seg, visit, counter })
 }
 
 /// The occupied voxels `seg` crosses ([`for_each_crossing`]), appended to `out`.
