@@ -4,7 +4,8 @@
 //! timed side by side in one run, their passes interleaved ([`timing`]). [`headline`] holds the
 //! headline comparisons, [`files`] the throughput on given files (for the OpenVDB peer), and
 //! [`inverse`] the accuracy and cost of the f32 inverse methods over the input sweep of
-//! [`sweep`], against the f64 inverse. Results are plain data; formatting them is the caller's.
+//! [`sweep`], against the f64 inverse; [`reciprocity`] maps the model's non-reciprocity across two
+//! voxels. Results are plain data; formatting them is the caller's.
 //!
 //! ```
 //! use nonexp_measure::inverse::{measure, Method, Options};
@@ -18,5 +19,6 @@ pub mod cpu;
 pub mod files;
 pub mod headline;
 pub mod inverse;
+pub mod reciprocity;
 pub mod sweep;
 pub mod timing;
