@@ -1,5 +1,5 @@
-//! End-to-end tests of `nonexp chart march` and `nonexp bench` (tiny workloads: these check the
-//! outputs' structure and the counts, never timings).
+//! End-to-end tests of `nonexp chart march`, `nonexp chart reciprocity` and `nonexp bench` (tiny
+//! workloads: these check the outputs' structure and the counts, never timings).
 
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
@@ -65,6 +65,51 @@ fn chart_march_writes_png_and_csv() {
     assert!(err("2") > err("0.125"), "{} vs {}", err("2"), err("0.125"));
     // Bad output names are usage errors.
     let o = run(&["chart", "march", "-o", s(&dir.path().join("m.jpg"))]);
+    assert_eq!(o.status.code(), Some(2));
+}
+
+#[test]
+fn chart_reciprocity_writes_png_csv_and_table() {
+    let dir = tempfile::tempdir().unwrap();
+    let png_path = dir.path().join("render/recip.png");
+    let o = run(&["chart", "reciprocity", "-o", s(&png_path), "--samples", "5"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let decoder = png::Decoder::new(std::io::BufReader::new(fs::File::open(&png_path).unwrap()));
+    let info = decoder.read_info().unwrap();
+    assert!(info.info().width > 800 && info.info().height > 400);
+    let csv = fs::read_to_string(dir.path().join("render/recip.csv")).unwrap();
+    let mut lines = csv.lines();
+    assert_eq!(lines.next(), Some("gamma_0,gamma_1,sigma_0,sigma_1,t_ab,t_ba,abs_diff"));
+    let rows: Vec<Vec<f64>> =
+        lines.map(|l| l.split(',').map(|v| v.parse().unwrap()).collect()).collect();
+    // Two gamma pairs, 5 x 5 samples (sigma = 0, 1, 2, 3, 4) each.
+    assert_eq!(rows.len(), 2 * 5 * 5);
+    for r in &rows {
+        assert_eq!(r.len(), 7, "{r:?}");
+        assert!([[0.1, 0.5], [0.0, 1.0]].contains(&[r[0], r[1]]), "{r:?}");
+        assert!(
+            [0.0, 1.0, 2.0, 3.0, 4.0].contains(&r[2]) && [0.0, 1.0, 2.0, 3.0, 4.0].contains(&r[3])
+        );
+        assert_eq!(r[6], (r[4] - r[5]).abs(), "{r:?}");
+        if r[2] == 0.0 || r[3] == 0.0 {
+            assert_eq!(r[6], 0.0, "an empty voxel is reciprocal: {r:?}");
+        }
+    }
+    // (0, 1) at (1, 1): linear then exponential gives (1 - 1/2) e^-1, exponential then linear
+    // max(0, e^-1 - 1/2) = 0; this is the largest difference on the grid.
+    let at = |g0: f64, s0: f64, s1: f64| {
+        rows.iter().find(|r| r[0] == g0 && r[2] == s0 && r[3] == s1).unwrap().clone()
+    };
+    let r = at(0.0, 1.0, 1.0);
+    assert!((r[4] - 0.5 * (-1f64).exp()).abs() < 1e-15 && r[5] == 0.0, "{r:?}");
+    let md = fs::read_to_string(dir.path().join("render/recip.md")).unwrap();
+    assert!(md.contains("| 0 | 1 | 0.1839 | 1 | 1 |"), "{md}");
+    assert!(md.contains("| 0.1 | 0.5 |"), "{md}");
+    assert!(stdout(&o).contains("max \\|dT\\|"), "{}", stdout(&o));
+    // Bad output names and sample counts are usage errors.
+    let o = run(&["chart", "reciprocity", "-o", s(&dir.path().join("r.jpg"))]);
+    assert_eq!(o.status.code(), Some(2));
+    let o = run(&["chart", "reciprocity", "-o", s(&png_path), "--samples", "1"]);
     assert_eq!(o.status.code(), Some(2));
 }
 

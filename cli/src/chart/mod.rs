@@ -3,6 +3,7 @@
 pub mod convergence;
 pub mod inverse;
 pub mod march;
+pub mod reciprocity;
 
 use clap::{Args, Subcommand};
 
@@ -20,6 +21,10 @@ pub enum ChartCommand {
     /// scenes, plus a table of sparse sizes, held-out losses and fit times per resolution.
     #[command(long_about = convergence::LONG_ABOUT)]
     Convergence(convergence::ConvergenceArgs),
+    /// Non-reciprocity |T(a->b) - T(b->a)| across two voxels over sigma_0, sigma_1 in [0, 4],
+    /// heat maps for (gamma_0, gamma_1) = (0.1, 0.5) and (0, 1), plus the grid as CSV.
+    #[command(long_about = reciprocity::LONG_ABOUT)]
+    Reciprocity(reciprocity::ReciprocityArgs),
 }
 
 /// How much `chart inverse` (and `demo`) measures.
@@ -61,6 +66,7 @@ pub fn run(cmd: &ChartCommand) -> anyhow::Result<()> {
         ChartCommand::Inverse(args) => inverse::run(args),
         ChartCommand::March(args) => march::run(args),
         ChartCommand::Convergence(args) => convergence::run(args),
+        ChartCommand::Reciprocity(args) => reciprocity::run(args),
     }
 }
 
