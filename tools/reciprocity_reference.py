@@ -12,8 +12,9 @@ Every inverse is checked by its residual |f(tau) - y|, and every golden value by
 evaluation with findroot in place of the closed form.
 
 Inputs are the exact binary f64 values of the printed decimals (gamma = 0.1 is the double
-nearest 0.1, as in the Rust test). Output: Rust tuple literals (g0, g1, s0, s1, T(a->b), T(b->a)) with
-17 significant digits, to paste into measure/src/reciprocity.rs.
+nearest 0.1, as in the Rust test). Output: Rust tuple literals (g0, g1, s0, s1, T(a->b), T(b->a)),
+the references rounded to the nearest f64 and written as the shortest decimal that round-trips,
+to paste into measure/src/reciprocity.rs.
 
 Usage (from the repository root): python3 tools/reciprocity_reference.py   (mpmath; deterministic)
 """
@@ -99,8 +100,7 @@ def main():
             ab, ba = both_ways(s0, s1, g0, g1, f_inv_closed)
             ab2, ba2 = both_ways(s0, s1, g0, g1, f_inv_root)
             assert abs(ab - ab2) < mpf(10) ** -40 and abs(ba - ba2) < mpf(10) ** -40
-            print(f"    ({g0f!r}, {g1f!r}, {s0f!r}, {s1f!r}, {mpmath.nstr(ab, 17, min_fixed=-30)}, "
-                  f"{mpmath.nstr(ba, 17, min_fixed=-30)}),")
+            print(f"    ({g0f!r}, {g1f!r}, {s0f!r}, {s1f!r}, {float(ab)!r}, {float(ba)!r}),")
             if abs(ab - ba) > best[0]:
                 best = (abs(ab - ba), (s0f, s1f))
         print(f"    // ({g0f}, {g1f}): largest |dT| of these points {mpmath.nstr(best[0], 6)} at {best[1]}")
