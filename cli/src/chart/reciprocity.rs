@@ -30,8 +30,16 @@ is zero on the axes (an empty voxel), for equal modes and for opaque pairs.
 
 Writes FILE.png, FILE.csv with the columns gamma_0,gamma_1,sigma_0,sigma_1,t_ab,t_ba,abs_diff \
 (one row per sample and gamma pair, 2 N^2 rows) and FILE.md, a table of the largest difference, \
-where it is and the mean over the samples. Prints the table and the paths written. Exit status 0 \
-on success, 2 on bad arguments, 1 if a file cannot be written.";
+where it is and the mean over the samples. Prints the table and the paths written.
+
+With --grid GRID (a fitted grid), the same question in a picture: GRID rendered \
+non-exponentially ('nonexp render' defaults, --image, --spp) with shadow rays marched from the \
+scattering point to the sun and again from the sun back to the point, with the same seed, so \
+the two images differ by the model's non-reciprocity alone; a third render with another seed \
+gives the Monte Carlo noise to compare with. FILE-image.png is the montage of the three and \
+their differences; the MSEs go into FILE.md.
+
+Exit status 0 on success, 2 on bad arguments or a bad GRID, 1 if a file cannot be written.";
 
 #[derive(Args, Debug)]
 pub struct ReciprocityArgs {
@@ -41,6 +49,60 @@ pub struct ReciprocityArgs {
     /// Samples per sigma axis, including 0 and 4 (81: steps of 0.05).
     #[arg(long, value_name = "N", default_value_t = 81, value_parser = clap::value_parser!(u32).range(2..=1001))]
     pub samples: u32,
+    /// A fitted grid to render with shadow rays both ways (see above).
+    #[arg(long, value_name = "GRID")]
+    pub grid: Option<PathBuf>,
+    /// Image size of the --grid renders.
+    #[arg(long, value_name = "WxH", default_value = "200x200")]
+    pub image: String,
+    /// Samples per pixel of the --grid renders.
+    #[arg(long, value_name = "N", default_value_t = 64, value_parser = clap::value_parser!(u32).range(1..=100_000))]
+    pub spp: u32,
+}
+
+/// The --grid renders: forward and reversed shadow rays with one seed, forward with another;
+/// returns the markdown lines of their differences.
+fn image_difference(args: &ReciprocityArgs, grid_path: &Path, png: &Path) -> Result<String> {
+    use nonexp_render::lights::Lights;
+    use nonexp_render::medium::GridMedium;
+    use nonexp_render::path::{render, Settings};
+    use nonexp_render::scene::Scene;
+    use nonexp_simd::camera::Camera;
+    let (width, height) = crate::render_transmittance_cmd::parse_res(&args.image)?;
+    let grid = crate::grid_input::load(grid_path, "--grid")?;
+    let forward = GridMedium::new(&grid);
+    let reversed = GridMedium::new(&grid).with_shadow_rays_reversed();
+    let (lo, hi) = Scene::bounds(&forward);
+    let camera = Camera::showing(lo, hi, width, height);
+    let settings = Settings { width, height, spp: args.spp, ..Settings::default() };
+    let lights = Lights::default();
+    let a = render(&forward, &lights, &camera, &settings).image;
+    let b = render(&reversed, &lights, &camera, &settings).image;
+    let c =
+        render(&forward, &lights, &camera, &Settings { seed: settings.seed + 1, ..settings }).image;
+    let out = png.with_file_name(format!(
+        "{}-image.png",
+        png.file_stem().and_then(|s| s.to_str()).unwrap_or("reciprocity")
+    ));
+    let report = super::montage::montage(
+        &[("point -> sun", &a), ("sun -> point", &b), ("point -> sun, another seed", &c)],
+        &out,
+    )?;
+    let mse = |i: usize| report.differences.get(i).map_or(f64::NAN, |d| d.mse);
+    say!("wrote {}", out.display());
+    Ok(format!(
+        "\n## A fitted grid rendered with shadow rays both ways\n\n\
+         `{}` ({}x{}, {} spp, `nonexp render` defaults, non-exponential), shadow rays marched \
+         from the point to the sun and from the sun to the point with the same seed: MSE {:.3e}. \
+         Monte Carlo noise (the same render with another seed): MSE {:.3e}. Montage: `{}`.\n",
+        grid_path.file_name().and_then(|n| n.to_str()).unwrap_or_default(),
+        width,
+        height,
+        args.spp,
+        mse(0),
+        mse(1),
+        out.file_name().and_then(|n| n.to_str()).unwrap_or_default()
+    ))
 }
 
 /// The grid of every map: `gamma_0,gamma_1,sigma_0,sigma_1,t_ab,t_ba,abs_diff`.
@@ -285,7 +347,10 @@ pub fn run(args: &ReciprocityArgs) -> Result<()> {
     let options = Options { samples: args.samples as usize, ..Options::default() };
     let maps = measure::measure(&options);
     let [png, csv_path, md] = paths(&args.output);
-    let table = table_md(&maps);
+    let mut table = table_md(&maps);
+    if let Some(grid) = &args.grid {
+        table.push_str(&image_difference(args, grid, &args.output)?);
+    }
     atomic::write(&csv_path, csv(&maps).as_bytes())?;
     atomic::write(&md, table.as_bytes())?;
     atomic::write(&png, &render_png(&maps)?)?;
