@@ -31,6 +31,8 @@ Write every demo artefact into one directory (created if missing; files are repl
   fitted_exp.nxg, fitted_nonexp.nxg   the grid fitted with each model ('nonexp fit', --prefilter-epochs)
   loss_exp.csv, loss_nonexp.csv  batch L1 per Adam step; summary_exp.json, summary_nonexp.json the fit summaries
   loss.png                       both loss curves in one chart; prefilter.md the size/loss/time table; prefilter.json both summaries
+  render_mesh.exr, render_exp.exr, render_nonexp.exr (+ .png)   the mesh and both fits path-traced ('nonexp render' conventions, 160x160, 16 spp, one camera)
+  render_montage.png             the three side by side with their differences to the mesh and MSEs
 
 Accuracy: error of tau in ulp of f32 against the f64 inverse of the same f32 inputs (max, \
 median), the fraction of NaN/inf results, and the largest round-trip error |f(tau) - y| \
@@ -262,6 +264,49 @@ fn prefilter(args: &DemoArgs) -> Result<()> {
     for p in [&png, &summary, &table] {
         say!("wrote {}", p.display());
     }
+    render_fits(dir, &mesh)
+}
+
+/// The mesh and both fits path-traced with one camera and the default lights, side by side.
+fn render_fits(dir: &Path, mesh_path: &Path) -> Result<()> {
+    use nonexp_render::{lights::Lights, medium::GridMedium, mesh::MeshScene, path, scene::Scene};
+    use nonexp_simd::camera::Camera;
+    use nonexp_simd::march::MarchOptions;
+    let (w, h, spp) = (160, 160, 16);
+    let mesh = MeshScene::new(nonexp_prefilter::mesh::Mesh::load(mesh_path)?)?;
+    let (lo, hi) = mesh.bounds();
+    let camera = Camera::showing(lo, hi, w, h);
+    let settings = path::Settings { width: w, height: h, spp, ..path::Settings::default() };
+    say!("\nPath-traced, {w}x{h}, {spp} spp, default lights, one camera framing the mesh:");
+    let mut images = Vec::new();
+    let start = std::time::Instant::now();
+    images.push(("mesh", path::render(&mesh, &Lights::default(), &camera, &settings)));
+    for (name, exponential) in [("exp", true), ("nonexp", false)] {
+        let grid = crate::grid_input::load(&dir.join(format!("fitted_{name}.nxg")), "fit")?;
+        let options =
+            if exponential { MarchOptions::exact().exponential() } else { MarchOptions::exact() };
+        let medium = GridMedium::new(&grid).with_options(options);
+        images.push((name, path::render(&medium, &Lights::default(), &camera, &settings)));
+    }
+    for (name, r) in &images {
+        let exr = dir.join(format!("render_{name}.exr"));
+        r.image.save(&exr).map_err(anyhow::Error::new)?;
+        say!("wrote {} (and .png)", exr.display());
+    }
+    let entries: Vec<(&str, &nonexp_render::image::Image)> =
+        images.iter().map(|(n, r)| (*n, &r.image)).collect();
+    let montage = dir.join("render_montage.png");
+    let report = crate::chart::montage::montage(&entries, &montage)?;
+    for ((name, r), d) in images.iter().skip(1).zip(&report.differences) {
+        say!(
+            "{name:<7} MSE vs mesh {:.3e} (x100: {:.4}), {:.1} bytes/sample",
+            d.mse,
+            100.0 * d.mse,
+            r.bytes_per_sample()
+        );
+    }
+    say!("rendered in {:.1} s", start.elapsed().as_secs_f64());
+    say!("wrote {}", montage.display());
     Ok(())
 }
 
