@@ -14,7 +14,6 @@ use nonexp_measure::inverse::{self as measure, Measurement};
 
 use crate::chart::inverse::csv_number;
 use crate::progress::Progress;
-use crate::render_transmittance_cmd;
 
 pub const LONG_ABOUT: &str = "\
 Write every demo artefact into one directory (created if missing; files are replaced atomically):
@@ -330,11 +329,18 @@ fn render_shell(dir: &Path) -> Result<()> {
         ("transmittance_exp", MarchOptions::exact().exponential()),
     ] {
         let start = std::time::Instant::now();
-        let pixels = render_transmittance_cmd::render(&grid, &camera, w, h, &options, None);
+        let pixels = nonexp_render::transmittance::transmittance_image(
+            &grid,
+            &camera,
+            w,
+            h,
+            &options,
+            &|_| {},
+        );
         let secs = start.elapsed().as_secs_f64();
         let (exr, png) =
             crate::image::write_images(&dir.join(format!("{name}.exr")), w, h, &pixels)?;
-        let (mean, min, below) = render_transmittance_cmd::summary(&pixels);
+        let (mean, min, below) = nonexp_render::transmittance::summary(&pixels);
         say!(
             "{:<18} {:.3} M rays/s, mean T {mean:.4}, min T {min:.4}, {:.1}% of pixels below 1",
             if options.exponential { "exponential" } else { "non-exponential" },

@@ -9,9 +9,8 @@ use std::time::Instant;
 use anyhow::Result;
 use clap::Args;
 use nonexp_grid::SparseGrid;
+use nonexp_render::transmittance::{summary, transmittance_image};
 use nonexp_simd::camera::{Camera, CameraError};
-use nonexp_simd::march::{transmittance_many, MarchOptions};
-use rayon::prelude::*;
 
 use crate::error::UsageError;
 use crate::grid_input;
@@ -128,47 +127,6 @@ pub fn camera_for(grid: &SparseGrid, args: &RenderArgs) -> Result<Camera> {
     Ok(camera)
 }
 
-/// Rows per parallel task.
-const BAND_ROWS: usize = 4;
-
-/// Renders `width x height` transmittance values (row-major from the top-left pixel) in the
-/// current rayon pool, reporting rows done to `progress`.
-pub fn render(
-    grid: &SparseGrid,
-    camera: &Camera,
-    width: u32,
-    height: u32,
-    options: &MarchOptions,
-    progress: Option<&Mutex<Progress>>,
-) -> Vec<f32> {
-    let w = width as usize;
-    let mut pixels = vec![0.0f32; w * height as usize];
-    pixels.par_chunks_mut(w * BAND_ROWS).enumerate().for_each(|(band, out)| {
-        let mut segs = Vec::with_capacity(out.len());
-        let first = (band * BAND_ROWS) as u32;
-        let rows = (out.len() / w.max(1)) as u32;
-        for row in first..first + rows {
-            camera.row_segments(width, height, row, &mut segs);
-        }
-        out.copy_from_slice(&transmittance_many(grid, &segs, &options.one_thread()));
-        if let Some(p) = progress {
-            if let Ok(mut p) = p.lock() {
-                p.step(u64::from(rows), "rows");
-            }
-        }
-    });
-    pixels
-}
-
-/// Summary statistics of an image: (mean, min, fraction with T < 1).
-pub fn summary(pixels: &[f32]) -> (f64, f64, f64) {
-    let n = pixels.len().max(1) as f64;
-    let mean = pixels.iter().map(|&t| f64::from(t)).sum::<f64>() / n;
-    let min = pixels.iter().map(|&t| f64::from(t)).fold(f64::INFINITY, f64::min);
-    let below = pixels.iter().filter(|&&t| t < 1.0).count() as f64 / n;
-    (mean, min, below)
-}
-
 pub fn run(args: &RenderArgs) -> Result<()> {
     let (width, height) = parse_res(&args.res)?;
     image::check_exr_path(&args.output)?;
@@ -181,9 +139,15 @@ pub fn run(args: &RenderArgs) -> Result<()> {
         .map_or_else(rayon::current_num_threads, rayon::ThreadPool::current_num_threads);
     let progress = Mutex::new(Progress::new(u64::from(height), "rows"));
     let start = Instant::now();
+    let rows_done = |rows: u32| {
+        if let Ok(mut p) = progress.lock() {
+            p.step(u64::from(rows), "rows");
+        }
+    };
+    let render = || transmittance_image(&grid, &camera, width, height, &options, &rows_done);
     let pixels = match &pool {
-        Some(p) => p.install(|| render(&grid, &camera, width, height, &options, Some(&progress))),
-        None => render(&grid, &camera, width, height, &options, Some(&progress)),
+        Some(p) => p.install(render),
+        None => render(),
     };
     let elapsed = start.elapsed().as_secs_f64();
     if let Ok(p) = progress.into_inner() {

@@ -32,4 +32,5 @@ pub mod mesh;
 pub mod path;
 pub mod phase;
 pub mod scene;
+pub mod transmittance;
 pub mod warp;
