@@ -25,9 +25,6 @@ pub trait Counter {
     fn brick_steps(&mut self, lanes: u32);
     /// One occupied voxel's payload read by each lane in `lanes`, `bytes` bytes each.
     fn payload(&mut self, lanes: u32, bytes: u32);
-    /// More bytes of an occupied voxel already reported by [`Counter::payload`] (channels read
-    /// beside the marcher's, such as SGGX matrices).
-    fn more_bytes(&mut self, lanes: u32, bytes: u32);
 }
 
 /// Counts nothing and costs nothing: every method is empty and inlined away.
@@ -41,8 +38,6 @@ impl Counter for NoCounter {
     fn brick_steps(&mut self, _lanes: u32) {}
     #[inline(always)]
     fn payload(&mut self, _lanes: u32, _bytes: u32) {}
-    #[inline(always)]
-    fn more_bytes(&mut self, _lanes: u32, _bytes: u32) {}
 }
 
 /// Totals over every lane (and every ray) that reported to it.
@@ -88,10 +83,6 @@ impl Counter for Counts {
         self.occupied_voxels += n;
         self.payload_bytes += n * u64::from(bytes);
     }
-    #[inline(always)]
-    fn more_bytes(&mut self, lanes: u32, bytes: u32) {
-        self.payload_bytes += u64::from(lanes.count_ones()) * u64::from(bytes);
-    }
 }
 
 /// Separate [`Counts`] for each of the eight lanes of a packet (per-ray counts from packets).
@@ -127,9 +118,5 @@ impl Counter for LaneCounts {
             c.occupied_voxels += 1;
             c.payload_bytes += u64::from(bytes);
         });
-    }
-    #[inline(always)]
-    fn more_bytes(&mut self, lanes: u32, bytes: u32) {
-        self.each(lanes, |c| c.payload_bytes += u64::from(bytes));
     }
 }

@@ -64,7 +64,7 @@ pub fn transmittance_counted<C: Counter>(
     counter: &mut C,
 ) -> f32 {
     if let Some(s) = grid.sggx() {
-        return sggx::transmittance(grid, s, seg, options, counter);
+        return sggx::transmittance(grid, s, seg, options);
     }
     scalar::transmittance(grid, seg, options, counter)
 }
@@ -91,7 +91,7 @@ pub fn sample_counted<C: Counter>(
     counter: &mut C,
 ) -> Option<FreeFlight> {
     if let Some(s) = grid.sggx() {
-        return sggx::sample(grid, s, seg, u, options, counter);
+        return sggx::sample(grid, s, seg, u, options);
     }
     scalar::sample(grid, seg, u, options, counter)
 }

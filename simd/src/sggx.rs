@@ -21,11 +21,10 @@ use nonexp_core::sampling::sample_distance;
 use nonexp_core::step::step;
 use nonexp_core::Real;
 
-use crate::counters::Counter;
 use crate::flight::{to_flight, valid_u, FreeFlight};
 use crate::options::{MarchOptions, Mode};
 use crate::segment::Segment;
-use crate::traverse::{for_each_crossing_counted, samples, ModeMix, NO_SLOT};
+use crate::traverse::{for_each_crossing, samples, ModeMix, NO_SLOT};
 use nonexp_grid::{ChannelData, SparseGrid};
 
 /// The six SGGX channels of a grid, `xx, yy, zz, xy, xz, yz` ([`SparseGrid::sggx`]).
@@ -57,13 +56,12 @@ struct Piece {
 }
 
 /// The pieces of `seg` in order; false if the segment or the step is invalid.
-fn pieces<C: Counter>(
+fn pieces(
     grid: &SparseGrid,
     channels: &Channels<'_>,
     seg: &Segment,
     options: &MarchOptions,
     out: &mut Vec<Piece>,
-    counter: &mut C,
 ) -> bool {
     if !seg.is_finite() {
         return false;
@@ -80,13 +78,7 @@ fn pieces<C: Counter>(
     let area = |slot: u32| projected_area(matrix(channels, slot), w);
     match options.mode {
         Mode::Exact => {
-            // The traversal counts sigma_t (and gamma); the matrix is read beside them.
-            let matrix_bytes: usize = channels.iter().map(|c| c.bytes_per_voxel()).sum();
-            let matrix_bytes = u32::try_from(matrix_bytes).unwrap_or(u32::MAX);
-            let with_gamma = !options.exponential;
-            let mut matrices = 0u32;
-            let visited = for_each_crossing_counted(grid, seg, with_gamma, counter, |c| {
-                matrices += 1;
+            let visited = for_each_crossing(grid, seg, |c| {
                 out.push(Piece {
                     start: c.entry,
                     length: c.length,
@@ -95,9 +87,6 @@ fn pieces<C: Counter>(
                 });
                 ControlFlow::Continue(())
             });
-            for _ in 0..matrices {
-                counter.more_bytes(1, matrix_bytes);
-            }
             if visited.is_err() {
                 return false;
             }
@@ -131,15 +120,14 @@ fn pieces<C: Counter>(
 /// Transmittance along `seg` through a grid with SGGX `channels` (what
 /// [`crate::march::transmittance`] returns for such grids; same modes and invalid-input rules).
 #[must_use]
-pub(crate) fn transmittance<C: Counter>(
+pub(crate) fn transmittance(
     grid: &SparseGrid,
     channels: Channels<'_>,
     seg: &Segment,
     options: &MarchOptions,
-    counter: &mut C,
 ) -> f32 {
     let mut ps = Vec::new();
-    if !pieces(grid, &channels, seg, options, &mut ps, counter) {
+    if !pieces(grid, &channels, seg, options, &mut ps) {
         return f32::NAN;
     }
     if options.exponential {
@@ -153,19 +141,18 @@ pub(crate) fn transmittance<C: Counter>(
 /// [`crate::march::sample`] returns for such grids): the distance at which the transmittance
 /// falls to `u`, solved analytically inside the piece where it happens.
 #[must_use]
-pub(crate) fn sample<C: Counter>(
+pub(crate) fn sample(
     grid: &SparseGrid,
     channels: Channels<'_>,
     seg: &Segment,
     u: f32,
     options: &MarchOptions,
-    counter: &mut C,
 ) -> Option<FreeFlight> {
     if !valid_u(u) {
         return None;
     }
     let mut ps = Vec::new();
-    if !pieces(grid, &channels, seg, options, &mut ps, counter) {
+    if !pieces(grid, &channels, seg, options, &mut ps) {
         return None;
     }
     let w = seg.direction()?;

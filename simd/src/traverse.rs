@@ -639,26 +639,9 @@ pub fn for_each_crossing(
     seg: &Segment,
     visit: impl FnMut(Crossing) -> ControlFlow<()>,
 ) -> Result<(), InvalidSegment> {
-    for_each_crossing_counted(grid, seg, false, &mut NoCounter, visit)
-}
-
-/// [`for_each_crossing`] reporting the traversal's steps and payload reads to `counter`, as
-/// the marchers do: the payload read per occupied voxel is `sigma_t`, and `gamma` too when
-/// `with_gamma` (the non-exponential model reads it).
-///
-/// # Errors
-/// [`InvalidSegment`] for non-finite endpoints (nothing is visited).
-pub fn for_each_crossing_counted<C: Counter>(
-    grid: &SparseGrid,
-    seg: &Segment,
-    with_gamma: bool,
-    counter: &mut C,
-    visit: impl FnMut(Crossing) -> ControlFlow<()>,
-) -> Result<(), InvalidSegment> {
-    struct Visit<'a, F, C> {
+    struct Visit<'a, F> {
         seg: &'a Segment,
         visit: F,
-        counter: &'a mut C,
     }
     struct Pieces<'a, 'g, F> {
         grid: &'g SparseGrid,
@@ -676,7 +659,7 @@ pub fn for_each_crossing_counted<C: Counter>(
             }
         }
     }
-    impl<F: FnMut(Crossing) -> ControlFlow<()>, C: Counter> WithView for Visit<'_, F, C> {
+    impl<F: FnMut(Crossing) -> ControlFlow<()>> WithView for Visit<'_, F> {
         type Out = Result<(), InvalidSegment>;
         fn run<S: Channel, G: Channel>(mut self, v: View<'_, S, G>) -> Self::Out {
             let (p0, p1) = endpoints(self.seg);
@@ -684,11 +667,11 @@ pub fn for_each_crossing_counted<C: Counter>(
             if r.invalid {
                 return Err(InvalidSegment);
             }
-            dda(&v, &r, &mut Pieces { grid: v.grid, visit: &mut self.visit }, self.counter);
+            dda(&v, &r, &mut Pieces { grid: v.grid, visit: &mut self.visit }, &mut NoCounter);
             Ok(())
         }
     }
-    with_view(grid, with_gamma, Visit { seg, visit, counter })
+    with_view(grid, false, Visit { seg, visit })
 }
 
 /// The occupied voxels `seg` crosses ([`for_each_crossing`]), appended to `out`.
