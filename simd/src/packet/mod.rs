@@ -183,6 +183,10 @@ pub fn sample_packet<C: Counter>(
     with_view(grid, !options.exponential, PacketSample { segs, us, options, counter })
 }
 
+/// Streams of at most this many segments run with [`PACKET_ROWS`]-deep columns (the results
+/// do not depend on the depth).
+const SHORT_STREAM: usize = 256;
+
 struct StreamT<'a, C> {
     segs: &'a [Segment],
     out: &'a mut [f32],
@@ -203,6 +207,14 @@ impl<C: Counter> WithView for StreamT<'_, C> {
                 |out| BeerStreamX8 { beer: BeerX8 { depth: f32x8::splat(0.0) }, out },
                 counter,
             );
+        } else if segs.len() <= SHORT_STREAM {
+            // Short streams (a renderer's batch of shadow rays) with short columns: zeroing and
+            // moving the long ones would cost more than their rays.
+            if G::BYTES != 0 {
+                stream_x8(&v, segs, out, |o| VoxelRunsX8::<S, G, PACKET_ROWS>::new(v, o), counter);
+            } else {
+                stream_x8(&v, segs, out, ColumnRunsX8::<PACKET_ROWS>::new, counter);
+            }
         } else if G::BYTES != 0 {
             stream_x8(&v, segs, out, |out| VoxelRunsX8::<S, G, STREAM_ROWS>::new(v, out), counter);
         } else {
