@@ -5,6 +5,7 @@ pub mod convergence;
 pub mod inverse;
 pub mod march;
 pub mod montage;
+pub mod reciprocity;
 pub mod render_error;
 
 use clap::{Args, Subcommand};
@@ -31,6 +32,10 @@ pub enum ChartCommand {
     /// nonexp and exp renders, and whether it grows sublinearly.
     #[command(long_about = access::LONG_ABOUT)]
     Access(access::AccessArgs),
+    /// Non-reciprocity |T(a->b) - T(b->a)| across two voxels over sigma_0, sigma_1 in [0, 4],
+    /// heat maps for (gamma_0, gamma_1) = (0.1, 0.5) and (0, 1), plus the grid as CSV.
+    #[command(long_about = reciprocity::LONG_ABOUT)]
+    Reciprocity(reciprocity::ReciprocityArgs),
 }
 
 /// How much `chart inverse` (and `demo`) measures.
@@ -74,6 +79,7 @@ pub fn run(cmd: &ChartCommand) -> anyhow::Result<()> {
         ChartCommand::Convergence(args) => convergence::run(args),
         ChartCommand::RenderError(args) => render_error::run(args),
         ChartCommand::Access(args) => access::run(args),
+        ChartCommand::Reciprocity(args) => reciprocity::run(args),
     }
 }
 
