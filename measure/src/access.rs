@@ -35,7 +35,7 @@ pub struct AccessOptions {
 impl Default for AccessOptions {
     fn default() -> Self {
         AccessOptions {
-            settings: Settings { width: 160, height: 160, spp: 8, ..Settings::default() },
+            settings: Settings { width: 200, height: 200, spp: 16, ..Settings::default() },
             lights: Lights::default(),
             voxelize: VoxelizeOptions::default(),
             fit_epochs: 0,

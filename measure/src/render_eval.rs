@@ -35,7 +35,7 @@ use nonexp_render::scene::Scene;
 use nonexp_simd::camera::Camera;
 use nonexp_simd::march::MarchOptions;
 
-use crate::timing::median_of;
+use crate::timing::{median_of, min_of};
 
 /// Added to the seed for the second rendering of the mesh: far from the first, because renders
 /// with nearby seeds (1 and 2) had correlated block means and understated the noise.
@@ -253,6 +253,14 @@ impl CaseResult {
     #[must_use]
     pub fn time_ratio(&self) -> f64 {
         median_of(&mut self.time_ratios.clone())
+    }
+
+    /// The nonexp render's best time over the exp render's best time: the least disturbed
+    /// pass of each, on a machine shared with other work.
+    #[must_use]
+    pub fn best_time_ratio(&self) -> f64 {
+        let best = |m| self.method(m).map_or(f64::NAN, |x| min_of(&x.shot.figures.wall_s));
+        best(Method::Nonexp) / best(Method::Exp)
     }
 }
 

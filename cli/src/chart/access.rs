@@ -31,7 +31,8 @@ nonexp fit then also reads its per-voxel gamma (32 bytes). What counts is the ma
 counter: 4 bytes per channel stored per voxel, for every occupied voxel a free flight or a \
 shadow ray visits; masks, brick tables and values stored once are index, not voxel data. The \
 camera frames the mesh's bounding box, so every resolution of a scene is seen alike; the \
-image is --image WxH at --spp.
+image is --image WxH at --spp (by default those of 'nonexp chart render-error', whose CSV has \
+the same figures for its fitted grids at 16^3 and 64^3). About a minute on two cores.
 
 Growth: the least-squares slope k of ln(bytes) against ln(resolution) (bytes ~ res^k), per \
 scene and model; k < 1 is sublinear (the issue's target).
@@ -57,10 +58,10 @@ pub struct AccessArgs {
     /// Scenes, comma separated [default: all six].
     #[arg(long, value_delimiter = ',', value_name = "NAME,...")]
     pub scenes: Option<Vec<String>>,
-    /// Samples per pixel [default: 8].
+    /// Samples per pixel [default: 16].
     #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(1..=100_000))]
     pub spp: Option<u32>,
-    /// Image size WIDTHxHEIGHT [default: 160x160].
+    /// Image size WIDTHxHEIGHT [default: 200x200].
     #[arg(long, value_name = "WxH", value_parser = parse_image)]
     pub image: Option<(u32, u32)>,
     /// Fit each model this many epochs before rendering (0: the voxelized grids).
@@ -282,6 +283,14 @@ pub fn md_text(results: &[AccessScene], options: &AccessOptions, elapsed: f64) -
             if pass { "PASS (sublinear)" } else { "FAIL" }
         );
     }
+    if options.fit_epochs == 0 {
+        let _ = writeln!(
+            s,
+            "\nOn these gamma = 1 grids the model's transmittance is Beer-Lambert's, so both renders trace the same \
+             paths and read the same channels. The fitted grids' figures at 16^3 and 64^3 (nonexp fits read their \
+             per-voxel gamma too, and their paths differ) are in `render-error.csv` and `render-error.md`."
+        );
+    }
     let _ = writeln!(
         s,
         "\nk is the least-squares slope of ln(bytes per sample) against ln(resolution): bytes ~ res^k. The paper's \
@@ -309,7 +318,7 @@ pub fn render_png(results: &[AccessScene], options: &AccessOptions) -> Result<Ve
         )?;
         let st = &options.settings;
         let what = if options.fit_epochs == 0 {
-            "voxelized grids".to_string()
+            "voxelized grids (gamma = 1: exp and nonexp coincide)".to_string()
         } else {
             format!("{}-epoch fits", options.fit_epochs)
         };

@@ -20,10 +20,6 @@ use crate::error::UsageError;
 use crate::font;
 use crate::progress::Progress;
 
-/// Epochs of each fit unless --epochs or --full says otherwise: half of 'nonexp fit's default,
-/// so that the whole chart takes about a quarter of an hour on two cores.
-pub const DEFAULT_EPOCHS: u32 = 128;
-
 pub const LONG_ABOUT: &str = "\
 Image error of prefiltered grids against the triangle mesh they come from (the thesis's \
 Fig. 7.12), per scene and resolution. For each scene (--scenes) the mesh is rendered as the \
@@ -38,23 +34,27 @@ rendered with Beer-Lambert (--exp)
 
 Voxelization and fits use the commands' defaults: SGGX matrices from the surface normals (the \
 renderer then uses the SGGX diffuse microflake phase function and direction-dependent \
-extinction), 64 chords per voxel, seed 1, the exact voxel DDA. The fits run --epochs epochs \
-(default 128, half of 'nonexp fit's 256, to keep the chart to about a quarter of an hour on two \
-cores); --full uses 'nonexp fit's own defaults (256 epochs). Every image: --image WxH pixels, \
---spp samples per pixel, --seed, unbounded path length with Russian roulette.
+extinction), 64 chords per voxel, seed 1, the exact voxel DDA, and 'nonexp fit's 256 epochs \
+per fit. The whole chart takes about 16 minutes on two shared cores, nine tenths of it in the \
+64^3 fits (fractal alone about 6 minutes); --epochs E shortens every fit, at a cost to nonexp: \
+its gamma moves towards linear only after the extinction has settled, and 128 epochs are not \
+enough for that at 64^3. Every image: --image WxH pixels, --spp samples per pixel, --seed, \
+unbounded path length with Russian roulette.
 
 The error is the MSE over pixels and R, G, B (linear values) against the mesh's image, \
 reported x100 as the thesis does. It includes Monte Carlo noise of both images; the noise floor \
 is the MSE between the mesh and the mesh rendered again with a seed far from the first \
 (mesh-reseeded). Render cost: each fitted grid is rendered --timing-passes times, exp and nonexp \
 alternating, on all threads; the ratio of wall times nonexp / exp is taken per pass and its \
-median reported.
+median reported (and, less disturbed by other work on the machine, the ratio of the best \
+times).
 
 Writes (parent directories created, files replaced atomically):
   FILE.png                       bars of MSE x100 (log scale) per scene, one panel per resolution
   FILE.csv                       scene,res,method,transmittance,mse,mse_x100,rmse,max_abs,\
 non_finite,samples,samples_per_s,median_wall_s,bytes_per_sample,voxels_per_sample,\
-voxel_steps_per_sample,occupied_voxels,fit_epochs,fit_s,heldout_l1,time_ratio_nonexp_over_exp
+voxel_steps_per_sample,occupied_voxels,fit_epochs,fit_s,heldout_l1,time_ratio_nonexp_over_exp,\
+time_ratio_best,wall_s (the timed renders' seconds, ';'-separated)
   FILE.md                        the tables, the settings and the issue's targets, pass or fail
   montage-SCENE-RES.png          beside FILE.png: mesh | naive | exp | nonexp, differences below
 
@@ -79,12 +79,9 @@ pub struct RenderErrorArgs {
     /// Image size WIDTHxHEIGHT [default: 200x200].
     #[arg(long, value_name = "WxH", value_parser = parse_image)]
     pub image: Option<(u32, u32)>,
-    /// Epochs of each fit [default: 128].
+    /// Epochs of each fit [default: 256, as 'nonexp fit'].
     #[arg(long, value_name = "E", value_parser = clap::value_parser!(u32).range(1..=100_000))]
     pub epochs: Option<u32>,
-    /// The 'nonexp fit' defaults for every fit (256 epochs), instead of --epochs.
-    #[arg(long, conflicts_with = "epochs")]
-    pub full: bool,
     /// Timed renders of each fitted grid [default: 3].
     #[arg(long, value_name = "P", value_parser = clap::value_parser!(u32).range(1..=100))]
     pub timing_passes: Option<u32>,
@@ -139,12 +136,7 @@ impl RenderErrorArgs {
         let res = self.res.clone().unwrap_or_else(|| if q { vec![8] } else { vec![16, 64] });
         check_scenes_and_res(&scenes, &res)?;
         let (width, height) = self.image.unwrap_or(if q { (16, 16) } else { (200, 200) });
-        let epochs = match (self.full, self.epochs) {
-            (true, _) => FitOptions::default().epochs,
-            (false, Some(e)) => e,
-            (false, None) if q => 2,
-            (false, None) => DEFAULT_EPOCHS,
-        };
+        let epochs = self.epochs.unwrap_or(if q { 2 } else { FitOptions::default().epochs });
         let options = EvalOptions {
             settings: Settings {
                 width,
@@ -242,7 +234,7 @@ fn transmittance_name(method: Method) -> &'static str {
 /// The CSV: one row per scene, resolution and method.
 pub fn csv_text(results: &[SceneResult]) -> String {
     let mut s = String::from(
-        "scene,res,method,transmittance,mse,mse_x100,rmse,max_abs,non_finite,samples,samples_per_s,median_wall_s,bytes_per_sample,voxels_per_sample,voxel_steps_per_sample,occupied_voxels,fit_epochs,fit_s,heldout_l1,time_ratio_nonexp_over_exp\n",
+        "scene,res,method,transmittance,mse,mse_x100,rmse,max_abs,non_finite,samples,samples_per_s,median_wall_s,bytes_per_sample,voxels_per_sample,voxel_steps_per_sample,occupied_voxels,fit_epochs,fit_s,heldout_l1,time_ratio_nonexp_over_exp,time_ratio_best,wall_s\n",
     );
     for r in results {
         for c in &r.cases {
@@ -262,14 +254,16 @@ pub fn csv_text(results: &[SceneResult]) -> String {
                 );
                 let grid = m.method.exponential().is_some();
                 let occupied = if grid { c.occupied_voxels.to_string() } else { String::new() };
-                let ratio = if m.method == Method::Nonexp {
-                    format!("{:.4}", c.time_ratio())
+                let (ratio, best) = if m.method == Method::Nonexp {
+                    (format!("{:.4}", c.time_ratio()), format!("{:.4}", c.best_time_ratio()))
                 } else {
-                    String::new()
+                    (String::new(), String::new())
                 };
+                let walls: Vec<String> = f.wall_s.iter().map(|w| format!("{w:.4}")).collect();
+                let walls = walls.join(";");
                 let _ = writeln!(
                     s,
-                    "{},{},{},{},{:.6e},{:.6},{:.6e},{:.6e},{},{},{:.1},{:.4},{:.3},{:.4},{:.4},{occupied},{epochs},{fit_s},{heldout},{ratio}",
+                    "{},{},{},{},{:.6e},{:.6},{:.6e},{:.6e},{},{},{:.1},{:.4},{:.3},{:.4},{:.4},{occupied},{epochs},{fit_s},{heldout},{ratio},{best},{walls}",
                     r.name,
                     c.resolution,
                     m.method.name(),
@@ -302,7 +296,7 @@ pub const OPAQUE_TARGET_SCENES: [&str; 2] = ["city-building", "checkerboards"];
 pub const TIME_RATIO_TARGET: f64 = 1.15;
 
 fn x100(v: Option<f64>) -> String {
-    v.map_or_else(|| "-".into(), |v| format!("{:.3}", 100.0 * v))
+    v.map_or_else(|| "-".into(), |v| super::montage::number(100.0 * v))
 }
 
 fn verdict(pass: bool) -> &'static str {
@@ -316,6 +310,7 @@ fn verdict(pass: bool) -> &'static str {
 /// The MD report: settings, the MSE table, the cost table and the targets.
 pub fn md_text(results: &[SceneResult], options: &EvalOptions, elapsed: f64) -> String {
     let mut s = String::new();
+    let (fit_s, render_s) = time_split(results);
     let st = &options.settings;
     let _ = writeln!(s, "# Image error of prefiltered grids against the triangle reference\n");
     let _ = writeln!(
@@ -334,7 +329,7 @@ pub fn md_text(results: &[SceneResult], options: &EvalOptions, elapsed: f64) -> 
         if options.fit.epochs == FitOptions::default().epochs {
             " (the `nonexp fit` default)"
         } else {
-            " (`nonexp fit` defaults to 256; `--full` uses it)"
+            " (`nonexp fit` defaults to 256)"
         }
     );
     let _ = writeln!(
@@ -348,13 +343,30 @@ pub fn md_text(results: &[SceneResult], options: &EvalOptions, elapsed: f64) -> 
         s,
         "The MSE includes the Monte Carlo noise of both images. `noise floor` is the MSE between the mesh and the mesh \
          rendered again with a distant seed (twice the mesh's own noise variance); differences between methods \
-         smaller than it are not significant. Measured in {elapsed:.0} s on {} threads.\n",
+         smaller than it are not significant. Measured in {elapsed:.0} s on {} threads: {fit_s:.0} s fitting, \
+         {render_s:.0} s rendering.\n",
         rayon::current_num_threads()
     );
     mse_table(&mut s, results);
     cost_table(&mut s, results, options);
     targets(&mut s, results);
     s
+}
+
+/// Seconds spent fitting and rendering (the mesh's two renders counted once per scene).
+fn time_split(results: &[SceneResult]) -> (f64, f64) {
+    let (mut fit, mut render) = (0.0, 0.0);
+    for r in results {
+        for (i, c) in r.cases.iter().enumerate() {
+            for m in &c.methods {
+                fit += m.fit.map_or(0.0, |f| f.wall_s);
+                if i == 0 || m.method.exponential().is_some() {
+                    render += m.shot.figures.wall_s.iter().sum::<f64>();
+                }
+            }
+        }
+    }
+    (fit, render)
 }
 
 fn mse_table(s: &mut String, results: &[SceneResult]) {
@@ -386,6 +398,16 @@ fn mse_table(s: &mut String, results: &[SceneResult]) {
             );
         }
     }
+    let mut ratios: Vec<f64> = results
+        .iter()
+        .flat_map(|r| r.cases.iter())
+        .filter_map(|c| Some(c.mse(Method::Nonexp)? / c.mse(Method::Exp)?))
+        .filter(|v| v.is_finite())
+        .collect();
+    let (lo, hi) = ratios.iter().fold((f64::INFINITY, 0.0f64), |(a, b), &v| (a.min(v), b.max(v)));
+    let median = nonexp_measure::timing::median_of(&mut ratios);
+    let _ =
+        writeln!(s, "\nnonexp / exp MSE over these cases: {lo:.2} to {hi:.2}, median {median:.2}.");
     let _ = writeln!(
         s,
         "\nThe thesis's scenes are its own meshes (these are procedural stand-ins) and its images have their own \
@@ -403,8 +425,8 @@ fn cost_table(s: &mut String, results: &[SceneResult], options: &EvalOptions) {
          the voxels they visit, differ too.\n",
         options.timing_passes.max(1)
     );
-    let _ = writeln!(s, "| scene | res | exp samples/s | nonexp samples/s | time ratio nonexp/exp | exp voxels/sample | nonexp voxels/sample | exp bytes/sample | nonexp bytes/sample |");
-    let _ = writeln!(s, "|---|---:|---:|---:|---:|---:|---:|---:|---:|");
+    let _ = writeln!(s, "| scene | res | exp samples/s | nonexp samples/s | time ratio nonexp/exp (median) | (best times) | exp voxels/sample | nonexp voxels/sample | exp bytes/sample | nonexp bytes/sample |");
+    let _ = writeln!(s, "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
     for r in results {
         for c in &r.cases {
             let (Some(e), Some(n)) = (c.method(Method::Exp), c.method(Method::Nonexp)) else {
@@ -413,12 +435,13 @@ fn cost_table(s: &mut String, results: &[SceneResult], options: &EvalOptions) {
             let (e, n) = (&e.shot.figures, &n.shot.figures);
             let _ = writeln!(
                 s,
-                "| {} | {}^3 | {:.0} | {:.0} | {:.3} | {:.2} | {:.2} | {:.1} | {:.1} |",
+                "| {} | {}^3 | {:.0} | {:.0} | {:.3} | {:.3} | {:.2} | {:.2} | {:.1} | {:.1} |",
                 r.name,
                 c.resolution,
                 e.samples_per_s(),
                 n.samples_per_s(),
                 c.time_ratio(),
+                c.best_time_ratio(),
                 e.voxels_per_sample,
                 n.voxels_per_sample,
                 e.bytes_per_sample,
