@@ -432,10 +432,27 @@ impl SparseGrid {
     pub fn extra_channels(&self) -> &[(ChannelKind, ChannelData)] {
         &self.extra
     }
+    /// The channel of `kind`, if the grid has it (`sigma_t` and `gamma` it always has).
+    pub fn channel(&self, kind: ChannelKind) -> Option<&ChannelData> {
+        match kind {
+            ChannelKind::SigmaT => Some(&self.sigma_t),
+            ChannelKind::Gamma => Some(&self.gamma),
+            _ => self.extra.iter().find(|(k, _)| *k == kind).map(|(_, c)| c),
+        }
+    }
+    /// Every channel's kind: `sigma_t`, `gamma`, then the others in the order they were added.
+    pub fn channel_kinds(&self) -> Vec<ChannelKind> {
+        let first = [ChannelKind::SigmaT, ChannelKind::Gamma];
+        first.into_iter().chain(self.extra.iter().map(|(k, _)| *k)).collect()
+    }
+    /// Channel `kind` at voxel `(i, j, k)`; `None` for an empty voxel or a missing channel.
+    #[inline]
+    pub fn value(&self, kind: ChannelKind, i: u32, j: u32, k: u32) -> Option<f32> {
+        Some(self.channel(kind)?.at(self.slot(i, j, k)?))
+    }
     /// The SGGX matrix channels in [`SGGX_CHANNELS`] order, if the grid has all six.
     pub fn sggx(&self) -> Option<[&ChannelData; 6]> {
-        let find = |kind: ChannelKind| self.extra.iter().find(|(k, _)| *k == kind).map(|(_, c)| c);
-        let [a, b, c, d, e, f] = SGGX_CHANNELS.map(find);
+        let [a, b, c, d, e, f] = SGGX_CHANNELS.map(|kind| self.channel(kind));
         Some([a?, b?, c?, d?, e?, f?])
     }
     /// Adds a channel of one value per occupied voxel (payload-slot order), stored once if

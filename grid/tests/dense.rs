@@ -6,10 +6,10 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use nonexp_grid::dense::npy::{read_npy, NpyError};
-use nonexp_grid::dense::vol::{read_vol, save_vol, VolError};
+use nonexp_grid::dense::npy::{read_npy, write_channel, NpyError};
+use nonexp_grid::dense::vol::{read_vol, save_vol, write_vol_channels, VolError};
 use nonexp_grid::dense::{import_dense, ImportError, Placement};
-use nonexp_grid::{ChannelData, SparseGrid};
+use nonexp_grid::{ChannelData, ChannelKind, SparseGrid};
 
 /// A `.npy` file: magic, version, header length, the dict padded to a multiple of 64, data.
 fn npy_bytes(major: u8, dict: &str, data: &[u8]) -> Vec<u8> {
@@ -362,4 +362,52 @@ np.save(d + "/gamma.npy", np.full((5, 5, 5), 0.25, np.float32))
     assert_eq!(grid.occupied_voxels() as usize, want.iter().filter(|&&v| v > 0.0).count());
     assert_eq!(grid.gamma(), &ChannelData::Constant(0.25));
     assert_eq!(grid.voxel(3, 0, 0), (1.5, 0.25));
+}
+
+#[test]
+fn npy_export_then_import_is_the_grid() {
+    let dir = tempfile::tempdir().unwrap();
+    let n = 13;
+    let (sigma, gamma) = shell(n);
+    let grid = SparseGrid::from_dense(n, &sigma, Some(&gamma)).unwrap();
+    let mut paths = Vec::new();
+    for kind in [ChannelKind::SigmaT, ChannelKind::Gamma] {
+        let mut bytes = Vec::new();
+        write_channel(&grid, kind, &mut bytes).unwrap();
+        // NumPy aligns the data to 64 bytes; the header is the one NumPy writes.
+        assert_eq!(bytes.len(), 128 + 4 * (n as usize).pow(3));
+        assert!(bytes.starts_with(b"\x93NUMPY\x01\x00\x76\x00{'descr': '<f4', 'fortran_order': False, 'shape': (13, 13, 13), }"));
+        assert_eq!(bytes[127], b'\n');
+        let dense = read_npy(bytes.as_slice()).unwrap();
+        // 0 in empty voxels, the voxel's value elsewhere.
+        let want: Vec<f32> = match kind {
+            ChannelKind::SigmaT => sigma.clone(),
+            _ => sigma.iter().zip(&gamma).map(|(&s, &g)| if s > 0.0 { g } else { 0.0 }).collect(),
+        };
+        assert_eq!(dense.values, want);
+        paths.push(write(dir.path(), &format!("{}.npy", kind.name()), &bytes));
+    }
+    let back = import_dense(&paths[0], Some(&paths[1])).unwrap();
+    assert_eq!(back, grid);
+}
+
+#[test]
+fn vol_with_three_channels() {
+    let grid = SparseGrid::from_dense(2, &[1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 2.0], None)
+        .unwrap()
+        .with_placement([1.0, 2.0, 3.0], 0.5)
+        .unwrap();
+    let mut bytes = Vec::new();
+    write_vol_channels(&grid, &mut bytes, |i, j, k| [i as f32, j as f32, k as f32 + 10.0]).unwrap();
+    let word = |at: usize| <[u8; 4]>::try_from(&bytes[at..at + 4]).unwrap();
+    let ints: Vec<i32> = (4..24).step_by(4).map(|at| i32::from_le_bytes(word(at))).collect();
+    assert_eq!(ints, [1, 2, 2, 2, 3]);
+    let floats: Vec<f32> =
+        (24..bytes.len()).step_by(4).map(|at| f32::from_le_bytes(word(at))).collect();
+    assert_eq!(floats[..6], [1.0, 2.0, 3.0, 2.0, 3.0, 4.0]);
+    // x fastest, then y, then z; channels interleaved.
+    assert_eq!(floats[6..9], [0.0, 0.0, 10.0]);
+    assert_eq!(floats[9..12], [1.0, 0.0, 10.0]);
+    assert_eq!(floats[12..15], [0.0, 1.0, 10.0]);
+    assert_eq!(floats[6 + 3 * 7..], [1.0, 1.0, 11.0]);
 }

@@ -15,10 +15,10 @@
 //! (dict, tuple, list, str, int, True/False/None) and nothing else.
 
 use core::fmt;
-use std::io::Read;
+use std::io::{self, BufWriter, Read, Write};
 
 use super::{count_rest, fill, read_values, DenseVolume, ShortRead};
-use crate::sparse::MAX_RESOLUTION;
+use crate::sparse::{ChannelKind, SparseGrid, MAX_RESOLUTION};
 
 /// The `.npy` magic string.
 pub const MAGIC: &[u8; 6] = b"\x93NUMPY";
@@ -400,6 +400,42 @@ pub fn read_npy(mut r: impl Read) -> Result<DenseVolume, NpyError> {
         return Err(NpyError::TrailingBytes { offset: offset + 4 * count, extra });
     }
     Ok(DenseVolume { resolution: n as u32, values, placement: None })
+}
+
+/// Writes a float32 `(n, n, n)` array as NumPy does (format version 1.0, `<f4`, C order, the
+/// header padded to a multiple of 64 bytes): element `[k, j, i]` holds `value(i, j, k)`, x
+/// fastest, as [`read_npy`] and `numpy.load` read it. The data is streamed row by row.
+pub fn write_npy(n: u32, w: impl Write, value: impl Fn(u32, u32, u32) -> f32) -> io::Result<()> {
+    let mut out = BufWriter::with_capacity(1 << 16, w);
+    let mut header =
+        format!("{{'descr': '<f4', 'fortran_order': False, 'shape': ({n}, {n}, {n}), }}");
+    while (MAGIC.len() + 4 + header.len() + 1) % 64 != 0 {
+        header.push(' ');
+    }
+    header.push('\n');
+    let len = u16::try_from(header.len()).map_err(|_| io::Error::other("npy header too long"))?;
+    out.write_all(MAGIC)?;
+    out.write_all(&[1, 0])?;
+    out.write_all(&len.to_le_bytes())?;
+    out.write_all(header.as_bytes())?;
+    let mut row = Vec::with_capacity(4 * n as usize);
+    for k in 0..n {
+        for j in 0..n {
+            row.clear();
+            for i in 0..n {
+                row.extend_from_slice(&value(i, j, k).to_le_bytes());
+            }
+            out.write_all(&row)?;
+        }
+    }
+    out.flush()
+}
+
+/// Writes one channel of the grid as a dense `(n, n, n)` `.npy` ([`write_npy`]), 0 in empty
+/// voxels (and everywhere, for a channel the grid does not have). `nonexp import` reads the
+/// `sigma_t` and `gamma` files back into the same grid, placed in the unit cube.
+pub fn write_channel(grid: &SparseGrid, kind: ChannelKind, w: impl Write) -> io::Result<()> {
+    write_npy(grid.resolution(), w, |i, j, k| grid.value(kind, i, j, k).unwrap_or(0.0))
 }
 
 #[cfg(test)]

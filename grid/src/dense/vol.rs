@@ -7,7 +7,7 @@
 //! | 3 | version, `3` |
 //! | 4..8 | `i32` encoding, `1` = float32 (the only one Mitsuba 3 supports) |
 //! | 8..20 | `i32` xres, yres, zres |
-//! | 20..24 | `i32` channels (Mitsuba: 1, 3 or 6; we read and write 1) |
+//! | 20..24 | `i32` channels (Mitsuba: 1, 3 or 6; we read 1 and write any) |
 //! | 24..48 | `f32` bbox xmin, ymin, zmin, xmax, ymax, zmax |
 //! | 48.. | `xres * yres * zres * channels` `f32`, `data[((z * yres + y) * xres + x) * channels + c]` |
 //!
@@ -196,6 +196,17 @@ pub fn grid_bbox(grid: &SparseGrid) -> [f32; 6] {
 /// Writes the grid's `sigma_t` as a dense single-channel float32 `.vol` (zeros in empty voxels,
 /// the bbox from the grid's placement). The data is streamed row by row.
 pub fn write_vol(grid: &SparseGrid, w: impl Write) -> io::Result<()> {
+    write_vol_channels(grid, w, |i, j, k| [grid.voxel(i, j, k).0])
+}
+
+/// Writes a dense float32 `.vol` of `C` channels over the grid's `n^3` voxels and placement
+/// (Mitsuba 3 reads 1, 3 and 6 channels; 3 is RGB): voxel `(i, j, k)` holds `value(i, j, k)`.
+/// The data is streamed row by row, x fastest, channels interleaved.
+pub fn write_vol_channels<const C: usize>(
+    grid: &SparseGrid,
+    w: impl Write,
+    value: impl Fn(u32, u32, u32) -> [f32; C],
+) -> io::Result<()> {
     let mut out = BufWriter::with_capacity(1 << 16, w);
     let n = grid.resolution();
     out.write_all(b"VOL")?;
@@ -204,16 +215,18 @@ pub fn write_vol(grid: &SparseGrid, w: impl Write) -> io::Result<()> {
     for _ in 0..3 {
         out.write_all(&(n as i32).to_le_bytes())?;
     }
-    out.write_all(&1i32.to_le_bytes())?;
+    out.write_all(&(C as i32).to_le_bytes())?;
     for v in grid_bbox(grid) {
         out.write_all(&v.to_le_bytes())?;
     }
-    let mut row = Vec::with_capacity(4 * n as usize);
+    let mut row = Vec::with_capacity(4 * C * n as usize);
     for k in 0..n {
         for j in 0..n {
             row.clear();
             for i in 0..n {
-                row.extend_from_slice(&grid.voxel(i, j, k).0.to_le_bytes());
+                for v in value(i, j, k) {
+                    row.extend_from_slice(&v.to_le_bytes());
+                }
             }
             out.write_all(&row)?;
         }
