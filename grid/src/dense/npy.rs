@@ -409,7 +409,7 @@ pub fn write_npy(n: u32, w: impl Write, value: impl Fn(u32, u32, u32) -> f32) ->
     let mut out = BufWriter::with_capacity(1 << 16, w);
     let mut header =
         format!("{{'descr': '<f4', 'fortran_order': False, 'shape': ({n}, {n}, {n}), }}");
-    while (MAGIC.len() + 4 + header.len() + 1) % 64 != 0 {
+    while !(MAGIC.len() + 4 + header.len() + 1).is_multiple_of(64) {
         header.push(' ');
     }
     header.push('\n');
