@@ -27,6 +27,7 @@ mod chart;
 mod csv_filter;
 mod demo;
 mod error;
+mod export_cmd;
 mod fit_cmd;
 mod font;
 mod grid_input;
@@ -64,6 +65,7 @@ Examples:
   nonexp chart march -o out/march.png                        # marcher error vs time + out/march.csv
   nonexp bench --json                                        # headline speed ratios as JSON
   nonexp bench --grid g.npy --segments segs.csv --exp        # throughput on given files
+  nonexp export g.nxg --mitsuba out/mi --spp 64              # Mitsuba 3 scene: mitsuba out/mi/scene.xml
   nonexp demo                                                # everything into out/demo/";
 
 #[derive(Parser)]
@@ -102,6 +104,9 @@ enum Command {
     /// Voxelize a triangle mesh's surface into a sparse grid (initial sigma_t, gamma = 1, albedo).
     #[command(long_about = voxelize_cmd::LONG_ABOUT)]
     Voxelize(voxelize_cmd::VoxelizeArgs),
+    /// Export a grid as a Mitsuba 3 scene (scene.xml + .vol volumes) or as dense .npy arrays.
+    #[command(long_about = export_cmd::LONG_ABOUT, after_help = grid_input::GRID_HELP)]
+    Export(export_cmd::ExportArgs),
     /// Fit sigma_t and gamma per voxel to the mesh's transmittance (Adam on an L1 loss).
     #[command(long_about = fit_cmd::LONG_ABOUT)]
     Fit(fit_cmd::FitArgs),
@@ -119,6 +124,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Scene(args) => scene_cmd::run(&args),
         Command::Voxelize(args) => voxelize_cmd::run(&args),
         Command::Fit(args) => fit_cmd::run(&args),
+        Command::Export(args) => export_cmd::run(&args),
     }
 }
 

@@ -7,7 +7,8 @@
 //! shadow rays ([`medium`]). Light comes from a sun (Mitsuba's `directional`: the direction it
 //! travels, the irradiance on a surface facing it) and a constant environment ([`lights`]). The
 //! integrator ([`path`]) samples free flights by the model's own inversion, adds next-event
-//! estimation to both lights, and counts path length as Mitsuba's `max_depth` does.
+//! estimation to both lights, and counts path length as Mitsuba's `max_depth` does. The same
+//! grid, camera and lights written as a Mitsuba 3 scene ([`mitsuba`]) render there.
 //!
 //! ```
 //! use nonexp_grid::SparseGrid;
@@ -28,4 +29,5 @@
 pub mod image;
 pub mod lights;
 pub mod medium;
+pub mod mitsuba;
 pub mod path;

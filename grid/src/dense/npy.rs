@@ -16,8 +16,10 @@
 
 use core::fmt;
 use std::io::{self, BufWriter, Read, Write};
+use std::path::{Path, PathBuf};
 
 use super::{count_rest, fill, read_values, DenseVolume, ShortRead};
+use crate::atomic_file::write_with;
 use crate::sparse::{ChannelKind, SparseGrid, MAX_RESOLUTION};
 
 /// The `.npy` magic string.
@@ -436,6 +438,29 @@ pub fn write_npy(n: u32, w: impl Write, value: impl Fn(u32, u32, u32) -> f32) ->
 /// `sigma_t` and `gamma` files back into the same grid, placed in the unit cube.
 pub fn write_channel(grid: &SparseGrid, kind: ChannelKind, w: impl Write) -> io::Result<()> {
     write_npy(grid.resolution(), w, |i, j, k| grid.value(kind, i, j, k).unwrap_or(0.0))
+}
+
+/// The file [`save_channels`] writes a channel to: its name, `.npy` (`sigma_t.npy`, ...).
+pub fn channel_file(kind: ChannelKind) -> String {
+    format!("{}.npy", kind.name())
+}
+
+/// Writes every channel of the grid ([`SparseGrid::channel_kinds`]) into the directory `dir`
+/// (created if missing) as [`channel_file`], each atomically. Returns the paths written.
+///
+/// # Errors
+/// Writing a file failed (the message names it).
+pub fn save_channels(grid: &SparseGrid, dir: &Path) -> io::Result<Vec<PathBuf>> {
+    std::fs::create_dir_all(dir)
+        .map_err(|e| io::Error::new(e.kind(), format!("creating {}: {e}", dir.display())))?;
+    let mut written = Vec::new();
+    for kind in grid.channel_kinds() {
+        let path = dir.join(channel_file(kind));
+        write_with(&path, |w| write_channel(grid, kind, w))
+            .map_err(|e| io::Error::new(e.kind(), format!("{}: {e}", path.display())))?;
+        written.push(path);
+    }
+    Ok(written)
 }
 
 #[cfg(test)]
