@@ -6,13 +6,9 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result};
 use clap::Args;
 use nonexp_grid::dense::npy;
-use nonexp_render::lights::{self, Lights};
 use nonexp_render::medium::GridMedium;
 use nonexp_render::mitsuba::{self, GridScene};
-use nonexp_render::path::Settings;
-use nonexp_simd::camera::Camera;
 
-use crate::error::UsageError;
 use crate::{atomic, grid_input, render_cmd};
 
 pub const LONG_ABOUT: &str = "\
@@ -28,7 +24,7 @@ gridvolumes with nearest-neighbour lookup, each to_world mapping the unit cube o
 isotropic phase; a perspective camera with fov_axis=\"y\" (--fov is the VERTICAL field of view; \
 Mitsuba's default axis is x), a box pixel filter, the independent sampler with --spp samples; \
 a directional sun (--sun is the direction the light travels, --sun-irradiance the irradiance on \
-a surface facing it; irradiance 0,0,0 leaves the sun out) and a constant environment (--env \
+a surface facing it; --no-sun leaves it out) and a constant environment (--env \
 radiance); the volpath integrator with --max-depth (Mitsuba's meaning: 1 = emitters seen \
 directly, 2 = direct light, -1 = unbounded) and rr_depth 5. Mitsuba has only Beer-Lambert \
 transmittance and isotropic extinction: a gamma other than 1 and SGGX channels are dropped, \
@@ -40,7 +36,7 @@ with a warning on stderr.
 --gamma DIR/gamma.npy' reads them back (placed in the unit cube: .npy has no placement).
 
 DIR is created if missing; every file is written atomically; a file that would overwrite GRID is \
-refused. The camera's defaults frame the grid as 'nonexp render' does. Exit status: 0 success; 2 bad arguments or a bad GRID (message naming the file); 1 if a file \
+refused. The flags and their defaults are those of 'nonexp render'. Exit status: 0 success; 2 bad arguments or a bad GRID (message naming the file); 1 if a file \
 cannot be written.";
 
 #[derive(Args, Debug)]
@@ -55,69 +51,21 @@ pub struct ExportArgs {
     /// Write every channel as a dense .npy into DIR.
     #[arg(long, value_name = "DIR")]
     pub npy: Option<PathBuf>,
-    /// Eye position x,y,z (default: frames the grid).
-    #[arg(long, value_name = "X,Y,Z", value_parser = grid_input::parse_vec3)]
-    pub eye: Option<[f64; 3]>,
-    /// Point looked at (default: the grid's centre).
-    #[arg(long, value_name = "X,Y,Z", value_parser = grid_input::parse_vec3)]
-    pub target: Option<[f64; 3]>,
-    /// Up direction (default 0,1,0).
-    #[arg(long, value_name = "X,Y,Z", value_parser = grid_input::parse_vec3)]
-    pub up: Option<[f64; 3]>,
-    /// Vertical field of view, degrees (default 24).
-    #[arg(long, value_name = "DEG")]
-    pub fov: Option<f64>,
-    /// Image size WIDTHxHEIGHT.
-    #[arg(long, value_name = "WxH", default_value = "200x200")]
-    pub res: String,
-    /// Samples per pixel.
-    #[arg(long, value_name = "N", default_value_t = Settings::default().spp)]
-    pub spp: u32,
-    /// The sampler's seed.
-    #[arg(long, value_name = "S", default_value_t = Settings::default().seed)]
-    pub seed: u64,
-    /// Direction the sun's light travels (default -0.5,-1,0.4).
-    #[arg(long, value_name = "DX,DY,DZ", value_parser = grid_input::parse_vec3)]
-    pub sun: Option<[f64; 3]>,
-    /// The sun's irradiance, linear RGB (default 3,3,3).
-    #[arg(long, value_name = "R,G,B", value_parser = grid_input::parse_vec3)]
-    pub sun_irradiance: Option<[f64; 3]>,
-    /// Constant environment radiance, linear RGB (default 0.3,0.3,0.3).
-    #[arg(long, value_name = "R,G,B", value_parser = grid_input::parse_vec3)]
-    pub env: Option<[f64; 3]>,
-    /// Longest path in segments, Mitsuba's max_depth (-1: unbounded).
-    #[arg(long, value_name = "K", default_value_t = Settings::default().max_depth, allow_negative_numbers = true)]
-    pub max_depth: i32,
+    #[command(flatten)]
+    pub view: render_cmd::ViewArgs,
 }
 
-fn usage(message: String) -> anyhow::Error {
-    UsageError(message).into()
-}
-
-fn scene(medium: &GridMedium<'_>, args: &ExportArgs) -> Result<GridScene> {
-    let (width, height) = render_cmd::parse_res(&args.res)?;
-    let (lo, hi) = medium.bounds();
-    let mut camera = Camera::framing(lo, hi[0] - lo[0]);
-    camera.eye = args.eye.unwrap_or(camera.eye);
-    camera.target = args.target.unwrap_or(camera.target);
-    camera.up = args.up.unwrap_or(camera.up);
-    camera.vfov_degrees = args.fov.unwrap_or(camera.vfov_degrees);
-    camera.validate().map_err(|e| usage(format!("error: camera: {e}")))?;
-    let lights = Lights::new(
-        args.sun.unwrap_or(lights::DEFAULT_SUN_DIRECTION),
-        args.sun_irradiance.unwrap_or(lights::DEFAULT_SUN_IRRADIANCE.map(f64::from)),
-        args.env.unwrap_or(lights::DEFAULT_ENVIRONMENT.map(f64::from)),
-    )
-    .map_err(|e| usage(format!("error: lights: {e}")))?;
-    let (spp, seed, max_depth) = (args.spp.max(1), args.seed, args.max_depth);
-    let settings = Settings { width, height, spp, seed, max_depth, ..Settings::default() };
-    Ok(GridScene::new(medium, camera, lights, settings))
+/// The scene of the flags, with the defaults of 'nonexp render' (the same functions).
+fn scene(medium: &GridMedium<'_>, view: &render_cmd::ViewArgs) -> Result<GridScene> {
+    let settings = render_cmd::settings(view)?;
+    let camera = render_cmd::camera(view, medium.bounds(), settings.width, settings.height)?;
+    Ok(GridScene::new(medium, camera, render_cmd::lights(view)?, settings))
 }
 
 pub fn run(args: &ExportArgs) -> Result<()> {
     let grid = grid_input::load(&args.grid, "GRID")?;
     let medium = GridMedium::new(&grid);
-    let scene = args.mitsuba.as_ref().map(|_| scene(&medium, args)).transpose()?;
+    let scene = args.mitsuba.as_ref().map(|_| scene(&medium, &args.view)).transpose()?;
     let mut outputs: Vec<(&str, PathBuf)> = Vec::new();
     if let Some(dir) = &args.mitsuba {
         outputs.extend(mitsuba::FILES.map(|f| ("--mitsuba", dir.join(f))));

@@ -216,7 +216,7 @@ fn default_scene_looks_at_the_grid_and_warns_about_gamma() {
         ("name=\"fov_axis\" value=\"y\"", "vertical field of view"),
         ("name=\"max_depth\" value=\"-1\"", "default max depth"),
         ("name=\"sample_count\" value=\"16\"", "default spp"),
-        ("name=\"direction\" value=\"-0.5, -1, 0.4\"", "default sun"),
+        ("name=\"direction\" value=\"-0.3, -1, 0.8\"", "default sun"),
         ("name=\"irradiance\" value=\"3, 3, 3\"", "default irradiance"),
         ("name=\"radiance\" value=\"0.3, 0.3, 0.3\"", "default environment"),
         ("gamma is 0.5 everywhere", "the warning, as a comment"),

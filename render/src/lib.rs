@@ -29,5 +29,9 @@
 pub mod image;
 pub mod lights;
 pub mod medium;
+pub mod mesh;
 pub mod mitsuba;
 pub mod path;
+pub mod phase;
+pub mod scene;
+pub mod warp;

@@ -319,7 +319,7 @@ mod tests {
             "<rfilter type=\"box\"/>",
             "<integer name=\"max_depth\" value=\"-1\"/>",
             "<integer name=\"rr_depth\" value=\"5\"/>",
-            "<vector name=\"direction\" value=\"-0.5, -1, 0.4\"/>",
+            "<vector name=\"direction\" value=\"-0.3, -1, 0.8\"/>",
             "<rgb name=\"irradiance\" value=\"3, 3, 3\"/>",
             "<rgb name=\"radiance\" value=\"0.3, 0.3, 0.3\"/>",
             "<matrix value=\"0.5 0 0 1 0 0.5 0 -2 0 0 0.5 0.5 0 0 0 1\"/>",
