@@ -8,6 +8,7 @@ use clap::Args;
 use nonexp_grid::dense::npy;
 use nonexp_render::medium::GridMedium;
 use nonexp_render::mitsuba::{self, GridScene};
+use nonexp_render::scene::Scene;
 
 use crate::{atomic, grid_input, render_cmd};
 
@@ -58,7 +59,9 @@ pub struct ExportArgs {
 /// The scene of the flags, with the defaults of 'nonexp render' (the same functions).
 fn scene(medium: &GridMedium<'_>, view: &render_cmd::ViewArgs) -> Result<GridScene> {
     let settings = render_cmd::settings(view)?;
-    let camera = render_cmd::camera(view, medium.bounds(), settings.width, settings.height)?;
+    // What the render command frames: the occupied voxels' box (Scene::bounds), not the grid's.
+    let framed = Scene::bounds(medium);
+    let camera = render_cmd::camera(view, framed, settings.width, settings.height)?;
     Ok(GridScene::new(medium, camera, render_cmd::lights(view)?, settings))
 }
 
