@@ -29,7 +29,9 @@ a surface facing it; --no-sun leaves it out) and a constant environment (--env \
 radiance); the volpath integrator with --max-depth (Mitsuba's meaning: 1 = emitters seen \
 directly, 2 = direct light, -1 = unbounded) and rr_depth 5. Mitsuba has only Beer-Lambert \
 transmittance and isotropic extinction: a gamma other than 1 and SGGX channels are dropped, \
-with a warning on stderr.
+with a warning on stderr. Unlike 'nonexp render', Mitsuba starts the rays leaving a scattering event \
+at the event, not one voxel further on: its images of a grid are darker where voxels shadow \
+themselves.
 
 --npy DIR writes each channel of the grid as a dense float32 array of shape (n, n, n) indexed \
 [z, y, x], 0 in empty voxels: DIR/sigma_t.npy, DIR/gamma.npy and one file per further channel \
@@ -83,9 +85,9 @@ pub fn run(args: &ExportArgs) -> Result<()> {
     say!("grid   {}", grid_input::describe(&grid));
     let mut written = Vec::new();
     if let (Some(dir), Some(mut scene)) = (&args.mitsuba, scene) {
-        scene.notes = mitsuba::unsupported(&grid);
-        for note in &scene.notes {
+        for note in mitsuba::unsupported(&grid) {
             eprintln!("warning: {}: {note}", args.grid.display());
+            scene.notes.push(note);
         }
         written.extend(mitsuba::save(dir, &medium, &scene).context("export --mitsuba")?);
     }

@@ -18,6 +18,10 @@
 //!
 //! Mitsuba has Beer-Lambert transmittance only and no direction-dependent extinction, so the
 //! grid's `gamma` and SGGX channels have no counterpart ([`unsupported`] says which apply).
+//!
+//! One rule of this crate's integrator has no counterpart either ([`RENDERER_DIFFERENCE`]):
+//! after a scattering event in a grid the next rays start one voxel further on, where Mitsuba
+//! starts them at the event. `tools/mitsuba_validate.py` measures what that changes.
 
 use std::fmt::Write as _;
 use std::io::{self, Write};
@@ -39,6 +43,11 @@ pub const ALBEDO_FILE: &str = "albedo.vol";
 pub const SCENE_FILE: &str = "scene.xml";
 /// The files [`save`] writes.
 pub const FILES: [&str; 3] = [SIGMA_T_FILE, ALBEDO_FILE, SCENE_FILE];
+
+/// What the scene renders differently from `nonexp render --exp`, written into every scene.
+pub const RENDERER_DIFFERENCE: &str = "nonexp render starts the rays leaving a scattering event \
+one voxel further along (the paper's rule against light leaking through a voxel-thick surface); \
+Mitsuba starts them at the event, so its grid images are darker where voxels shadow themselves.";
 
 /// A Mitsuba 3 scene of a grid's medium: everything but the volume data.
 #[derive(Clone, Debug, PartialEq)]
@@ -72,7 +81,7 @@ impl GridScene {
             settings,
             sigma_t_file: SIGMA_T_FILE.to_string(),
             albedo_file: ALBEDO_FILE.to_string(),
-            notes: Vec::new(),
+            notes: vec![RENDERER_DIFFERENCE.to_string()],
         }
     }
 
