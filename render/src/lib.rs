@@ -34,4 +34,5 @@ pub mod mitsuba;
 pub mod path;
 pub mod phase;
 pub mod scene;
+pub mod transmittance;
 pub mod warp;
