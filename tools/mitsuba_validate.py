@@ -28,6 +28,13 @@ error (Mitsuba, numpy or the nonexp binary missing, a command failed).
    their ratio is about 1 when the two agree; a z-score of the image means (standard error
    from the seed-to-seed block differences). Timing: wall time of the render alone and samples/s
    at equal spp, image size and threads; the grid's speed-up must reach --min-speedup.
+
+Known difference: `nonexp render` starts the rays leaving a scattering event in a grid one voxel
+further on (the paper's rule against light leaking through a surface); Mitsuba starts them at
+the event. On city-building 32^3 that makes nonexp's grid image about 12% brighter, far beyond
+noise, so the grid comparison fails until the renderer can turn the offset off (pass the flag
+with --grid-flags). With the offset at 0 (a patched build) the grid agreed: block ratio 1.01,
+channel means within 1.1 standard errors.
 """
 import argparse, json, os, re, resource, shlex, struct, subprocess, sys, time
 import xml.etree.ElementTree as ET
@@ -526,7 +533,9 @@ def report(fig, a):
                 print(f"  {label:22s}{m[0]:8.4f}{m[1]:8.4f}{m[2]:8.4f}{max(abs(z) for z in c['mean_z']):8.2f}"
                       f"{c['pixel_mse']:10.2e}{c['pixel_mse_noise_mitsuba']:10.2e}{c['block_mse']:10.2e}{c['block_mse_noise']:10.2e}{c['block_ratio']:7.2f}  {'ok' if c['ok'] else 'DIFFERS'}")
         if not c["ok"]:
-            failures.append(f"{kind}: nonexp and Mitsuba differ beyond noise (block ratio {c['block_ratio']:.2f}, max |z| {max(abs(z) for z in c['mean_z']):.1f})")
+            hint = (" -- nonexp render starts the rays leaving a scattering event one voxel further on, Mitsuba at"
+                    " the event (render::mitsuba::RENDERER_DIFFERENCE); with that offset at 0 the two agree") if kind == "grid" else ""
+            failures.append(f"{kind}: nonexp and Mitsuba differ beyond noise (block ratio {c['block_ratio']:.2f}, max |z| {max(abs(z) for z in c['mean_z']):.1f}){hint}")
     t = fig["timing"]
     print(f"\n  {'timing (render only)':22s}{'wall s':>10s}{'samples/s':>14s}{'CPU s':>10s}{'samples/CPU s':>15s}")
     for k in ("mitsuba_mesh", "nonexp_mesh", "mitsuba_grid", "nonexp_grid"):
