@@ -29,12 +29,11 @@ error (Mitsuba, numpy or the nonexp binary missing, a command failed).
    from the seed-to-seed block differences). Timing: wall time of the render alone and samples/s
    at equal spp, image size and threads; the grid's speed-up must reach --min-speedup.
 
-Known difference: `nonexp render` starts the rays leaving a scattering event in a grid one voxel
-further on (the paper's rule against light leaking through a surface); Mitsuba starts them at
-the event. On city-building 32^3 that makes nonexp's grid image about 12% brighter, far beyond
-noise, so the grid comparison fails until the renderer can turn the offset off (pass the flag
-with --grid-flags). With the offset at 0 (a patched build) the grid agreed: block ratio 1.01,
-channel means within 1.1 standard errors.
+Known difference: by default `nonexp render` starts the rays leaving a scattering event in a
+grid one voxel further on (the paper's rule against light leaking through a surface); Mitsuba
+starts them at the event. On city-building 32^3 that makes nonexp's grid image about 12%
+brighter, far beyond noise, so the grid is rendered with `--scatter-offset 0` here (the default
+of --grid-flags), which is Mitsuba's rule.
 """
 import argparse, json, os, re, resource, shlex, struct, subprocess, sys, time
 import xml.etree.ElementTree as ET
@@ -378,7 +377,7 @@ def main():
     ap.add_argument("--min-speedup", type=float, default=10.0)
     ap.add_argument("--max-ratio", type=float, default=1.3, help="largest block MSE / noise floor")
     ap.add_argument("--max-z", type=float, default=4.0, help="largest |z| of a channel mean")
-    ap.add_argument("--grid-flags", default="", help="more flags for 'nonexp render' of the grid")
+    ap.add_argument("--grid-flags", default="--scatter-offset 0", help="more flags for 'nonexp render' of the grid")
     ap.add_argument("--mitsuba-only", action="store_true", help="closed forms and Mitsuba renders only (NOT a validation)")
     ap.add_argument("--json", help="figures as JSON (default OUT/summary.json)")
     a = ap.parse_args()

@@ -78,6 +78,10 @@ pub struct RenderArgs {
     /// March shadow rays from the light back to the point (the model is not reciprocal).
     #[arg(long)]
     pub reverse_shadow_rays: bool,
+    /// How far rays leaving a scattering event start from it, in voxel lengths (the paper's
+    /// rule: 1; Mitsuba's volpath: 0).
+    #[arg(long, value_name = "VOXELS", default_value_t = 1.0, value_parser = parse_offset)]
+    pub scatter_offset: f64,
     /// Write the render's figures as JSON.
     #[arg(long, value_name = "S.json")]
     pub stats: Option<PathBuf>,
@@ -126,6 +130,13 @@ pub struct ViewArgs {
     /// Radiance of the constant environment, linear RGB.
     #[arg(long, value_name = "R,G,B", value_parser = parse_rgb, allow_hyphen_values = true, default_value = "0.3,0.3,0.3")]
     pub env: [f32; 3],
+}
+
+fn parse_offset(text: &str) -> Result<f64, String> {
+    match text.trim().parse::<f64>() {
+        Ok(v) if (0.0..=16.0).contains(&v) => Ok(v),
+        _ => Err(format!("{text:?}: expected a number of voxel lengths in [0, 16]")),
+    }
 }
 
 fn parse_rgb(text: &str) -> Result<[f32; 3], String> {
@@ -215,6 +226,7 @@ pub fn run(args: &RenderArgs) -> Result<()> {
         let grid = grid_input::load(&args.scene, "SCENE")?;
         let mut medium =
             GridMedium::new(&grid).with_options(grid_input::options(args.march, args.exp));
+        medium = medium.with_scatter_offset(args.scatter_offset);
         if args.reverse_shadow_rays {
             medium = medium.with_shadow_rays_reversed();
         }

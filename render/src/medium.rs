@@ -26,6 +26,7 @@ pub struct GridMedium<'g> {
     constant_albedo: [f32; 3],
     options: MarchOptions,
     shadow_rays_reversed: bool,
+    scatter_offset: f64,
     occupied: ([f64; 3], [f64; 3]),
     sggx: bool,
 }
@@ -78,6 +79,7 @@ impl<'g> GridMedium<'g> {
             constant_albedo: DEFAULT_ALBEDO,
             options: MarchOptions::exact(),
             shadow_rays_reversed: false,
+            scatter_offset: 1.0,
             occupied: occupied_bounds(grid),
             sggx: grid.sggx().is_some(),
         }
@@ -105,6 +107,14 @@ impl<'g> GridMedium<'g> {
     #[must_use]
     pub fn with_shadow_rays_reversed(mut self) -> Self {
         self.shadow_rays_reversed = true;
+        self
+    }
+
+    /// The same medium with rays leaving a scattering event starting `voxels` voxel lengths
+    /// from it (1 by default, the paper's rule; 0 is Mitsuba's, for comparing images with it).
+    #[must_use]
+    pub fn with_scatter_offset(mut self, voxels: f64) -> Self {
+        self.scatter_offset = voxels;
         self
     }
 
@@ -304,8 +314,9 @@ impl Scene for GridMedium<'_> {
         }
     }
 
-    /// One voxel: the paper's rule against multiple scattering leaking through a surface.
+    /// One voxel by default: the paper's rule against multiple scattering leaking through a
+    /// surface.
     fn offset(&self, _event: &Event) -> f64 {
-        self.voxel_size()
+        self.scatter_offset * self.voxel_size()
     }
 }

@@ -47,7 +47,8 @@ pub const FILES: [&str; 3] = [SIGMA_T_FILE, ALBEDO_FILE, SCENE_FILE];
 /// What the scene renders differently from `nonexp render --exp`, written into every scene.
 pub const RENDERER_DIFFERENCE: &str = "nonexp render starts the rays leaving a scattering event \
 one voxel further along (the paper's rule against light leaking through a voxel-thick surface); \
-Mitsuba starts them at the event, so its grid images are darker where voxels shadow themselves.";
+Mitsuba starts them at the event, so its grid images are darker where voxels shadow themselves; \
+nonexp render --scatter-offset 0 follows Mitsuba's rule.";
 
 /// A Mitsuba 3 scene of a grid's medium: everything but the volume data.
 #[derive(Clone, Debug, PartialEq)]
