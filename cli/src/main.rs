@@ -28,6 +28,7 @@ mod compare_cmd;
 mod csv_filter;
 mod demo;
 mod error;
+mod export_cmd;
 mod fit_cmd;
 mod font;
 mod grid_input;
@@ -70,6 +71,7 @@ Examples:
   nonexp bench --grid g.npy --segments segs.csv --exp        # throughput on given files
   nonexp compare mesh.exr nonexp.exr --json -o diff.png      # MSE, RMSE, max + false-colour map
   nonexp compare --montage mesh.exr exp.exr nonexp.exr -o m.png  # side by side + differences
+  nonexp export g.nxg --mitsuba out/mi --spp 64              # Mitsuba 3 scene: mitsuba out/mi/scene.xml
   nonexp demo                                                # everything into out/demo/";
 
 #[derive(Parser)]
@@ -111,6 +113,9 @@ enum Command {
     /// Voxelize a triangle mesh's surface into a sparse grid (initial sigma_t, gamma = 1, albedo).
     #[command(long_about = voxelize_cmd::LONG_ABOUT)]
     Voxelize(voxelize_cmd::VoxelizeArgs),
+    /// Export a grid as a Mitsuba 3 scene (scene.xml + .vol volumes) or as dense .npy arrays.
+    #[command(long_about = export_cmd::LONG_ABOUT, after_help = grid_input::GRID_HELP)]
+    Export(export_cmd::ExportArgs),
     /// Fit sigma_t and gamma per voxel to the mesh's transmittance (Adam on an L1 loss).
     #[command(long_about = fit_cmd::LONG_ABOUT)]
     Fit(fit_cmd::FitArgs),
@@ -133,6 +138,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Voxelize(args) => voxelize_cmd::run(&args),
         Command::Fit(args) => fit_cmd::run(&args),
         Command::Compare(args) => compare_cmd::run(&args),
+        Command::Export(args) => export_cmd::run(&args),
     }
 }
 

@@ -67,6 +67,33 @@ pub struct RenderArgs {
     /// The EXR to write; the PNG preview goes next to it.
     #[arg(short, long, value_name = "OUT.exr")]
     pub output: PathBuf,
+    #[command(flatten)]
+    pub view: ViewArgs,
+    /// Beer-Lambert transmittance (gamma ignored).
+    #[arg(long)]
+    pub exp: bool,
+    /// Fixed-step trilinear marching, STEP voxel lengths (default: exact DDA).
+    #[arg(long, value_name = "STEP", value_parser = grid_input::parse_step)]
+    pub march: Option<f32>,
+    /// March shadow rays from the light back to the point (the model is not reciprocal).
+    #[arg(long)]
+    pub reverse_shadow_rays: bool,
+    /// How far rays leaving a scattering event start from it, in voxel lengths (the paper's
+    /// rule: 1; Mitsuba's volpath: 0).
+    #[arg(long, value_name = "VOXELS", default_value_t = 1.0, value_parser = parse_offset)]
+    pub scatter_offset: f64,
+    /// Write the render's figures as JSON.
+    #[arg(long, value_name = "S.json")]
+    pub stats: Option<PathBuf>,
+    /// Worker threads (default: all cores).
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(1..=1024))]
+    pub threads: Option<u32>,
+}
+
+/// The image, camera, lights and path length: the flags 'nonexp render' and 'nonexp export
+/// --mitsuba' share, so that both describe the same picture with the same defaults.
+#[derive(Args, Debug)]
+pub struct ViewArgs {
     /// Image size WIDTHxHEIGHT.
     #[arg(long, value_name = "WxH", default_value = "320x240")]
     pub res: String,
@@ -103,21 +130,13 @@ pub struct RenderArgs {
     /// Radiance of the constant environment, linear RGB.
     #[arg(long, value_name = "R,G,B", value_parser = parse_rgb, allow_hyphen_values = true, default_value = "0.3,0.3,0.3")]
     pub env: [f32; 3],
-    /// Beer-Lambert transmittance (gamma ignored).
-    #[arg(long)]
-    pub exp: bool,
-    /// Fixed-step trilinear marching, STEP voxel lengths (default: exact DDA).
-    #[arg(long, value_name = "STEP", value_parser = grid_input::parse_step)]
-    pub march: Option<f32>,
-    /// March shadow rays from the light back to the point (the model is not reciprocal).
-    #[arg(long)]
-    pub reverse_shadow_rays: bool,
-    /// Write the render's figures as JSON.
-    #[arg(long, value_name = "S.json")]
-    pub stats: Option<PathBuf>,
-    /// Worker threads (default: all cores).
-    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(1..=1024))]
-    pub threads: Option<u32>,
+}
+
+fn parse_offset(text: &str) -> Result<f64, String> {
+    match text.trim().parse::<f64>() {
+        Ok(v) if (0.0..=16.0).contains(&v) => Ok(v),
+        _ => Err(format!("{text:?}: expected a number of voxel lengths in [0, 16]")),
+    }
 }
 
 fn parse_rgb(text: &str) -> Result<[f32; 3], String> {
@@ -134,7 +153,7 @@ pub fn is_mesh(path: &Path) -> bool {
 }
 
 /// The camera of the flags, framing `bounds` where they leave it open.
-pub fn camera(args: &RenderArgs, bounds: ([f64; 3], [f64; 3]), w: u32, h: u32) -> Result<Camera> {
+pub fn camera(args: &ViewArgs, bounds: ([f64; 3], [f64; 3]), w: u32, h: u32) -> Result<Camera> {
     let mut camera = Camera::showing(bounds.0, bounds.1, w, h);
     let centre: [f64; 3] = core::array::from_fn(|a| 0.5 * (bounds.0[a] + bounds.1[a]));
     camera.target = args.target.unwrap_or(centre);
@@ -150,7 +169,7 @@ pub fn camera(args: &RenderArgs, bounds: ([f64; 3], [f64; 3]), w: u32, h: u32) -
 }
 
 /// The lights of the flags.
-pub fn lights(args: &RenderArgs) -> Result<Lights> {
+pub fn lights(args: &ViewArgs) -> Result<Lights> {
     let sun = Sun { direction: args.sun, irradiance: args.sun_irradiance };
     if !args.no_sun && sun.towards().is_none() {
         return Err(UsageError("error: --sun: the direction must not be zero".into()).into());
@@ -158,8 +177,16 @@ pub fn lights(args: &RenderArgs) -> Result<Lights> {
     Ok(Lights { sun: (!args.no_sun).then_some(sun), environment: args.env })
 }
 
-pub fn run(args: &RenderArgs) -> Result<()> {
+/// The image size, samples, seed and path length of the flags.
+pub fn settings(args: &ViewArgs) -> Result<Settings> {
     let (width, height) = parse_res(&args.res)?;
+    let (spp, seed, max_depth) = (args.spp, args.seed, args.max_depth);
+    Ok(Settings { width, height, spp, seed, max_depth, ..Settings::default() })
+}
+
+pub fn run(args: &RenderArgs) -> Result<()> {
+    let settings = settings(&args.view)?;
+    let (width, height) = (settings.width, settings.height);
     crate::image::check_exr_path(&args.output)?;
     let libraries = nonexp_prefilter::mesh::material_libraries(&args.scene);
     let mut inputs = vec![("SCENE", args.scene.as_path())];
@@ -168,19 +195,11 @@ pub fn run(args: &RenderArgs) -> Result<()> {
     let mut outputs = vec![("-o", args.output.as_path()), ("the PNG preview", png.as_path())];
     outputs.extend(args.stats.as_deref().map(|p| ("--stats", p)));
     crate::atomic::check_paths(&inputs, &outputs)?;
-    let settings = Settings {
-        width,
-        height,
-        spp: args.spp,
-        seed: args.seed,
-        max_depth: args.max_depth,
-        ..Settings::default()
-    };
-    let lights = lights(args)?;
+    let lights = lights(&args.view)?;
     let pool = crate::transmittance_cmd::pool(args.threads)?;
     let go = |scene: &dyn Scene| -> Result<(Rendered, f64, Camera)> {
-        let camera = camera(args, scene.bounds(), width, height)?;
-        let total = u64::from(width) * u64::from(height) * u64::from(args.spp);
+        let camera = camera(&args.view, scene.bounds(), width, height)?;
+        let total = u64::from(width) * u64::from(height) * u64::from(settings.spp);
         let progress = Mutex::new(Progress::with_rate(total, "samples"));
         let report = |n: u64| {
             if let Ok(mut p) = progress.lock() {
@@ -207,6 +226,7 @@ pub fn run(args: &RenderArgs) -> Result<()> {
         let grid = grid_input::load(&args.scene, "SCENE")?;
         let mut medium =
             GridMedium::new(&grid).with_options(grid_input::options(args.march, args.exp));
+        medium = medium.with_scatter_offset(args.scatter_offset);
         if args.reverse_shadow_rays {
             medium = medium.with_shadow_rays_reversed();
         }
@@ -221,8 +241,8 @@ pub fn run(args: &RenderArgs) -> Result<()> {
     let per = |v: u64| v as f64 / samples.max(1.0);
     let stats = serde_json::json!({
         "scene": args.scene.display().to_string(),
-        "width": width, "height": height, "spp": args.spp, "seed": args.seed,
-        "max_depth": args.max_depth, "exponential": args.exp, "march_step": args.march,
+        "width": width, "height": height, "spp": settings.spp, "seed": settings.seed,
+        "max_depth": settings.max_depth, "exponential": args.exp, "march_step": args.march,
         "samples": rendered.samples,
         "wall_s": wall,
         "samples_per_s": samples / wall.max(1e-9),
@@ -242,9 +262,9 @@ pub fn run(args: &RenderArgs) -> Result<()> {
     say!("camera      --eye {} --target {} --fov {}", flag(e), flag(t), camera.vfov_degrees);
     say!(
         "image       {width}x{height}, {} spp, max depth {}, seed {}",
-        args.spp,
-        args.max_depth,
-        args.seed
+        settings.spp,
+        settings.max_depth,
+        settings.seed
     );
     say!("time        {wall:.3} s on {threads} threads, {:.0} samples/s", samples / wall.max(1e-9));
     say!(

@@ -1,0 +1,101 @@
+//! `nonexp export GRID [--mitsuba DIR] [--npy DIR]`: a grid as a Mitsuba 3 scene or as dense
+//! NumPy arrays (`nonexp_render::mitsuba`, `nonexp_grid::dense`).
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context, Result};
+use clap::Args;
+use nonexp_grid::dense::npy;
+use nonexp_render::medium::GridMedium;
+use nonexp_render::mitsuba::{self, GridScene};
+use nonexp_render::scene::Scene;
+
+use crate::{atomic, grid_input, render_cmd};
+
+pub const LONG_ABOUT: &str = "\
+Export a grid for other tools. At least one of --mitsuba and --npy; both may be given.
+
+--mitsuba DIR writes a Mitsuba 3 scene of the grid: DIR/sigma_t.vol (1 channel), DIR/albedo.vol \
+(3 channels, RGB: the grid's albedo, or 0.75 where it has none, as 'nonexp render' uses) and \
+DIR/scene.xml. Render it with 'mitsuba DIR/scene.xml' or in Python with \
+mi.set_variant('scalar_rgb'); mi.render(mi.load_file('DIR/scene.xml')). The conventions are \
+those of 'nonexp render': the grid is a cube with a null BSDF (index-matched boundary) over the \
+grid's box, filled with a heterogeneous medium whose sigma_t (per world unit) and albedo are \
+gridvolumes with nearest-neighbour lookup, each to_world mapping the unit cube onto the box, \
+isotropic phase; a perspective camera with fov_axis=\"y\" (--fov is the VERTICAL field of view; \
+Mitsuba's default axis is x), a box pixel filter, the independent sampler with --spp samples; \
+a directional sun (--sun is the direction the light travels, --sun-irradiance the irradiance on \
+a surface facing it; --no-sun leaves it out) and a constant environment (--env \
+radiance); the volpath integrator with --max-depth (Mitsuba's meaning: 1 = emitters seen \
+directly, 2 = direct light, -1 = unbounded) and rr_depth 5. Mitsuba has only Beer-Lambert \
+transmittance and isotropic extinction: a gamma other than 1 and SGGX channels are dropped, \
+with a warning on stderr. Unlike 'nonexp render', Mitsuba starts the rays leaving a scattering event \
+at the event, not one voxel further on: its images of a grid are darker where voxels shadow \
+themselves.
+
+--npy DIR writes each channel of the grid as a dense float32 array of shape (n, n, n) indexed \
+[z, y, x], 0 in empty voxels: DIR/sigma_t.npy, DIR/gamma.npy and one file per further channel \
+(albedo_r.npy, albedo_g.npy, albedo_b.npy, sggx_xx.npy ...). 'nonexp import DIR/sigma_t.npy \
+--gamma DIR/gamma.npy' reads them back (placed in the unit cube: .npy has no placement).
+
+DIR is created if missing; every file is written atomically; a file that would overwrite GRID is \
+refused. The flags and their defaults are those of 'nonexp render'. Exit status: 0 success; 2 bad arguments or a bad GRID (message naming the file); 1 if a file \
+cannot be written.";
+
+#[derive(Args, Debug)]
+#[command(group(clap::ArgGroup::new("what").required(true).multiple(true).args(["mitsuba", "npy"])))]
+pub struct ExportArgs {
+    /// The grid (nonexp grid file; .npy/.vol are imported on the fly with gamma = 1).
+    #[arg(value_name = "GRID")]
+    pub grid: PathBuf,
+    /// Write a Mitsuba 3 scene (scene.xml, sigma_t.vol, albedo.vol) into DIR.
+    #[arg(long, value_name = "DIR")]
+    pub mitsuba: Option<PathBuf>,
+    /// Write every channel as a dense .npy into DIR.
+    #[arg(long, value_name = "DIR")]
+    pub npy: Option<PathBuf>,
+    #[command(flatten)]
+    pub view: render_cmd::ViewArgs,
+}
+
+/// The scene of the flags, with the defaults of 'nonexp render' (the same functions).
+fn scene(medium: &GridMedium<'_>, view: &render_cmd::ViewArgs) -> Result<GridScene> {
+    let settings = render_cmd::settings(view)?;
+    // What the render command frames: the occupied voxels' box (Scene::bounds), not the grid's.
+    let framed = Scene::bounds(medium);
+    let camera = render_cmd::camera(view, framed, settings.width, settings.height)?;
+    Ok(GridScene::new(medium, camera, render_cmd::lights(view)?, settings))
+}
+
+pub fn run(args: &ExportArgs) -> Result<()> {
+    let grid = grid_input::load(&args.grid, "GRID")?;
+    let medium = GridMedium::new(&grid);
+    let scene = args.mitsuba.as_ref().map(|_| scene(&medium, &args.view)).transpose()?;
+    let mut outputs: Vec<(&str, PathBuf)> = Vec::new();
+    if let Some(dir) = &args.mitsuba {
+        outputs.extend(mitsuba::FILES.map(|f| ("--mitsuba", dir.join(f))));
+    }
+    if let Some(dir) = &args.npy {
+        outputs.extend(
+            grid.channel_kinds().into_iter().map(|k| ("--npy", dir.join(npy::channel_file(k)))),
+        );
+    }
+    let roles: Vec<(&str, &Path)> = outputs.iter().map(|(f, p)| (*f, p.as_path())).collect();
+    atomic::check_paths(&[("GRID", args.grid.as_path())], &roles)?;
+    say!("grid   {}", grid_input::describe(&grid));
+    let mut written = Vec::new();
+    if let (Some(dir), Some(mut scene)) = (&args.mitsuba, scene) {
+        for note in mitsuba::unsupported(&grid) {
+            eprintln!("warning: {}: {note}", args.grid.display());
+            scene.notes.push(note);
+        }
+        written.extend(mitsuba::save(dir, &medium, &scene).context("export --mitsuba")?);
+    }
+    if let Some(dir) = &args.npy {
+        written.extend(npy::save_channels(&grid, dir).context("export --npy")?);
+    }
+    for path in written {
+        say!("wrote  {}", path.display());
+    }
+    Ok(())
+}
