@@ -352,7 +352,7 @@ fn code_lines(text: &str) -> usize {
     for line in text.lines() {
         let t = line.trim();
         if in_text {
-            in_text = !(t.ends_with("\";") && !t.ends_with("\\\";"));
+            in_text = !t.ends_with("\";") || t.ends_with("\\\";");
             continue;
         }
         let opens_text = (t.starts_with("pub const ") || t.starts_with("const "))
