@@ -268,23 +268,20 @@ fn prefilter(args: &DemoArgs) -> Result<()> {
 
 /// The mesh and both fits path-traced with one camera and the default lights, side by side.
 fn render_fits(dir: &Path, mesh_path: &Path) -> Result<()> {
-    use nonexp_render::{lights::Lights, medium::GridMedium, mesh::MeshScene, path, scene::Scene};
-    use nonexp_simd::camera::Camera;
-    use nonexp_simd::march::MarchOptions;
+    use nonexp_measure::render_eval::{camera_for, march_options};
+    use nonexp_render::{lights::Lights, medium::GridMedium, mesh::MeshScene, path};
     let (w, h, spp) = (160, 160, 16);
-    let mesh = MeshScene::new(nonexp_prefilter::mesh::Mesh::load(mesh_path)?)?;
-    let (lo, hi) = mesh.bounds();
-    let camera = Camera::showing(lo, hi, w, h);
     let settings = path::Settings { width: w, height: h, spp, ..path::Settings::default() };
+    let mesh = nonexp_prefilter::mesh::Mesh::load(mesh_path)?;
+    let camera = camera_for(&mesh, &settings);
+    let mesh = MeshScene::new(mesh)?;
     say!("\nPath-traced, {w}x{h}, {spp} spp, default lights, one camera framing the mesh:");
     let mut images = Vec::new();
     let start = std::time::Instant::now();
     images.push(("mesh", path::render(&mesh, &Lights::default(), &camera, &settings)));
     for (name, exponential) in [("exp", true), ("nonexp", false)] {
         let grid = crate::grid_input::load(&dir.join(format!("fitted_{name}.nxg")), "fit")?;
-        let options =
-            if exponential { MarchOptions::exact().exponential() } else { MarchOptions::exact() };
-        let medium = GridMedium::new(&grid).with_options(options);
+        let medium = GridMedium::new(&grid).with_options(march_options(exponential));
         images.push((name, path::render(&medium, &Lights::default(), &camera, &settings)));
     }
     for (name, r) in &images {
