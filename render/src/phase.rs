@@ -12,7 +12,6 @@ use core::f64::consts::PI;
 
 use nonexp_core::rng::SplitMix64;
 
-use crate::scene::dot;
 use crate::warp;
 
 /// How a medium scatters.
@@ -88,7 +87,7 @@ impl Phase {
         match *self {
             Phase::Isotropic => 1.0 / (4.0 * PI),
             Phase::SggxDiffuse(s) => match sggx_visible_normal(s, wi, r) {
-                Some(wm) => dot(wm, wo).max(0.0) / PI,
+                Some(wm) => (wm[0] * wo[0] + wm[1] * wo[1] + wm[2] * wo[2]).max(0.0) / PI,
                 None => 1.0 / (4.0 * PI),
             },
         }
