@@ -463,13 +463,24 @@ fn targets(s: &mut String, results: &[SceneResult]) {
     let _ = writeln!(s, "## The issue's targets\n");
     let _ = writeln!(s, "| target | measured | result |");
     let _ = writeln!(s, "|---|---|---|");
-    let case = |name: &str, res: u32| {
-        results.iter().find(|r| r.name == name)?.cases.iter().find(|c| c.resolution == res)
-    };
+    opaque_targets(s, results);
+    naive_targets(s, results);
+    time_target(s, results);
+    let _ = writeln!(
+        s,
+        "\nMSE values x 100. Chart: the PNG of the same name; montages: `montage-SCENE-RES.png`."
+    );
+}
+
+/// Nonexp at most 0.75x exp's MSE on the opaque scenes at 64^3.
+fn opaque_targets(s: &mut String, results: &[SceneResult]) {
     for name in OPAQUE_TARGET_SCENES {
         let target = format!("{name} 64^3: nonexp MSE <= {NONEXP_OVER_EXP_TARGET} x exp MSE");
-        let measured =
-            case(name, 64).and_then(|c| Some((c.mse(Method::Nonexp)?, c.mse(Method::Exp)?)));
+        let case = results
+            .iter()
+            .find(|r| r.name == name)
+            .and_then(|r| r.cases.iter().find(|c| c.resolution == 64));
+        let measured = case.and_then(|c| Some((c.mse(Method::Nonexp)?, c.mse(Method::Exp)?)));
         let (m, v) = match measured {
             Some((n, e)) => (
                 format!(
@@ -485,31 +496,65 @@ fn targets(s: &mut String, results: &[SceneResult]) {
         };
         let _ = writeln!(s, "| {target} | {m} | {v} |");
     }
+}
+
+/// Nonexp below naive on every scene, per resolution, then case by case.
+fn naive_targets(s: &mut String, results: &[SceneResult]) {
+    let below = |c: &CaseResult| Some(c.mse(Method::Nonexp)? < c.mse(Method::Naive)?);
+    let mut res: Vec<u32> =
+        results.iter().flat_map(|r| r.cases.iter().map(|c| c.resolution)).collect();
+    res.sort_unstable();
+    res.dedup();
+    for n in res {
+        let cases = results
+            .iter()
+            .filter_map(|r| Some((&r.name, r.cases.iter().find(|c| c.resolution == n)?)));
+        let failed: Vec<&str> = cases
+            .clone()
+            .filter(|(_, c)| below(c) == Some(false))
+            .map(|(name, _)| name.as_str())
+            .collect();
+        let total = cases.count();
+        let measured = if failed.is_empty() {
+            format!("below on {total} of {total}")
+        } else {
+            format!("below on {} of {total}; not on {}", total - failed.len(), failed.join(", "))
+        };
+        let _ = writeln!(
+            s,
+            "| nonexp MSE below naive on every scene, {n}^3 | {measured} | {} |",
+            verdict(failed.is_empty())
+        );
+    }
     for r in results {
         for c in &r.cases {
             let (Some(n), Some(v)) = (c.mse(Method::Nonexp), c.mse(Method::Naive)) else {
                 continue;
             };
+            let (res, pass) = (c.resolution, verdict(n < v));
             let _ = writeln!(
                 s,
-                "| {} {}^3: nonexp MSE below naive | {:.3} vs {:.3} | {} |",
+                "| {} {res}^3: nonexp MSE below naive | {:.3} vs {:.3} | {pass} |",
                 r.name,
-                c.resolution,
                 100.0 * n,
-                100.0 * v,
-                verdict(n < v)
+                100.0 * v
             );
         }
     }
+}
+
+/// Nonexp render time at most 1.15x exp's.
+fn time_target(s: &mut String, results: &[SceneResult]) {
     let ratio = overall_time_ratio(results);
+    let ratios: Vec<f64> =
+        results.iter().flat_map(|r| r.cases.iter().map(CaseResult::time_ratio)).collect();
+    let within = ratios.iter().filter(|&&v| v <= TIME_RATIO_TARGET).count();
     let _ = writeln!(
         s,
-        "| nonexp render time <= {TIME_RATIO_TARGET} x exp (median over cases of each case's median ratio) | {ratio:.3} | {} |",
+        "| nonexp render time <= {TIME_RATIO_TARGET} x exp (median over cases of each case's median ratio) | {ratio:.3}; {within} of {} cases within, worst {:.3} | {} |",
+        ratios.len(),
+        ratios.iter().copied().fold(0.0f64, f64::max),
         verdict(ratio <= TIME_RATIO_TARGET)
-    );
-    let _ = writeln!(
-        s,
-        "\nMSE values x 100. Chart: the PNG of the same name; montages: `montage-SCENE-RES.png`."
     );
 }
 
