@@ -35,8 +35,9 @@ rendered with Beer-Lambert (--exp)
 Voxelization and fits use the commands' defaults: SGGX matrices from the surface normals (the \
 renderer then uses the SGGX diffuse microflake phase function and direction-dependent \
 extinction), 64 chords per voxel, seed 1, the exact voxel DDA, and 'nonexp fit's 256 epochs \
-per fit. The whole chart takes about 16 minutes on two shared cores, nine tenths of it in the \
-64^3 fits (fractal alone about 6 minutes); --epochs E shortens every fit, at a cost to nonexp: \
+per fit. The whole chart takes 9 to 16 minutes on two cores, depending on what else runs, nine \
+tenths of it in the 64^3 fits (fractal alone 3 to 6 minutes); --epochs E shortens every fit, at \
+a cost to nonexp: \
 its gamma moves towards linear only after the extinction has settled, and 128 epochs are not \
 enough for that at 64^3. Every image: --image WxH pixels, --spp samples per pixel, --seed, \
 unbounded path length with Russian roulette.
@@ -412,6 +413,14 @@ fn mse_table(s: &mut String, results: &[SceneResult]) {
         s,
         "\nThe thesis's scenes are its own meshes (these are procedural stand-ins) and its images have their own \
          exposure, so only the ordering and the ratios are comparable.\n"
+    );
+    let _ = writeln!(
+        s,
+        "The fits match transmittance only. Every grid keeps the voxelization's albedo, each voxel's mean Kd, which \
+         is not corrected for the light lost between scattering events inside the medium: a dense grid of albedo Kd \
+         reflects less than a surface of Kd. A fit that makes a half-transparent surface opaque (as it should, for \
+         its transmittance) can so darken the image and raise its error above the naive grid's, whose transparency \
+         lets the background through instead; the montages show where.\n"
     );
 }
 
