@@ -31,7 +31,7 @@ edge, target = the centre, length = 4 x edge). The default length is never short
 
 Model flags as in 'nonexp transmittance': exact DDA of the nearest-neighbour field by default, \
 --march STEP for fixed-step trilinear marching (STEP in voxel lengths), --exp for Beer-Lambert; \
-grids with SGGX matrices get direction-dependent extinction (scalar marcher per ray).
+grids with SGGX matrices get direction-dependent extinction.
 
 Output: T.exr, an OpenEXR image with one 32-bit float channel 'Y' (the transmittance, 1 where a \
 ray misses the grid), ZIP-compressed scanlines; and next to it T.png (same stem), an 8-bit \

@@ -29,7 +29,7 @@ estimator of the paper; it converges as STEP -> 0 and reaches half a voxel outsi
 --exp uses Beer-Lambert, T = exp(-sum sigma_t ds), on the same traversal; gamma is ignored. \
 A grid with SGGX matrices S (from 'nonexp voxelize' and 'nonexp fit') has direction-dependent \
 extinction: sigma_t of every voxel is scaled by sqrt(w^T S w) along the segment's direction w \
-(scalar marcher per segment, all cores).
+(packets on all cores, as for other grids).
 
 Output: T in [0, 1] per segment, f32, shortest round-trip decimal ('1', '0.36787945', \
 '1e-30'). A segment that misses the grid or has zero length gives 1; non-finite endpoints (or a \

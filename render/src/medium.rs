@@ -203,10 +203,9 @@ impl<'g> GridMedium<'g> {
         }
     }
 
-    /// Whether rays go one at a time: by the options, or because extinction depends on
-    /// direction (SGGX), which the packet marcher does not model.
+    /// Whether rays go one at a time (the scalar reference marcher), by the options.
     fn one_at_a_time(&self) -> bool {
-        self.options.lanes == Lanes::Scalar || self.sggx
+        self.options.lanes == Lanes::Scalar
     }
 
     /// The shadow-ray segment along `ray` out of the box, in the direction it is marched.
@@ -255,7 +254,7 @@ impl Scene for GridMedium<'_> {
         }
     }
 
-    /// Packets of eight (grids with SGGX matrices and the scalar option go one ray at a time).
+    /// Packets of eight (the scalar option goes one ray at a time).
     fn flights(&self, rays: &[Ray], us: &[f32], out: &mut [Event], counts: &mut Counts) {
         if self.one_at_a_time() {
             for ((o, ray), &u) in out.iter_mut().zip(rays).zip(us) {
@@ -289,8 +288,7 @@ impl Scene for GridMedium<'_> {
         }
     }
 
-    /// Packets of eight through the stream marcher (grids with SGGX matrices, whose extinction
-    /// depends on direction, and the scalar option go one ray at a time).
+    /// Packets of eight through the stream marcher (the scalar option goes one ray at a time).
     fn transmittances(&self, rays: &[Ray], out: &mut [f32], counts: &mut Counts) {
         let mut segments = Vec::with_capacity(rays.len());
         let mut inside = Vec::with_capacity(rays.len());

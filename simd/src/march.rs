@@ -30,7 +30,7 @@
 //!   `gamma` is not read.
 //!
 //! Grids with SGGX channels ([`crate::sggx`]) have direction-dependent extinction; every
-//! function here takes it into account (on the scalar path: there are no SGGX packets yet).
+//! function here, scalar and packet, takes it into account.
 //!
 //! Results for invalid input: NaN for non-finite endpoints (or a length that overflows) and
 //! for a fixed step that is not positive or would need more than
@@ -47,7 +47,6 @@ pub use crate::options::{Lanes, MarchOptions, Mode, Threads};
 use crate::packet;
 use crate::scalar;
 use crate::segment::Segment;
-use crate::sggx;
 
 /// Transmittance along `seg` (scalar reference path; see the module docs for modes and invalid
 /// input).
@@ -63,9 +62,6 @@ pub fn transmittance_counted<C: Counter>(
     options: &MarchOptions,
     counter: &mut C,
 ) -> f32 {
-    if let Some(s) = grid.sggx() {
-        return sggx::transmittance(grid, s, seg, options, counter);
-    }
     scalar::transmittance(grid, seg, options, counter)
 }
 
@@ -90,9 +86,6 @@ pub fn sample_counted<C: Counter>(
     options: &MarchOptions,
     counter: &mut C,
 ) -> Option<FreeFlight> {
-    if let Some(s) = grid.sggx() {
-        return sggx::sample(grid, s, seg, u, options, counter);
-    }
     scalar::sample(grid, seg, u, options, counter)
 }
 
@@ -126,7 +119,7 @@ fn fill_transmittance(
     options: &MarchOptions,
     out: &mut [f32],
 ) {
-    if options.lanes == Lanes::Scalar || grid.sggx().is_some() {
+    if options.lanes == Lanes::Scalar {
         for (o, seg) in out.iter_mut().zip(segments) {
             *o = transmittance(grid, seg, options);
         }
@@ -164,7 +157,7 @@ fn fill_samples(
     options: &MarchOptions,
     out: &mut [Option<FreeFlight>],
 ) {
-    if options.lanes == Lanes::Scalar || grid.sggx().is_some() {
+    if options.lanes == Lanes::Scalar {
         for ((o, seg), &u) in out.iter_mut().zip(segments).zip(us) {
             *o = sample(grid, seg, u, options);
         }

@@ -13,7 +13,7 @@ use crate::options::{MarchOptions, Mode};
 use crate::segment::Segment;
 use crate::tail::in_tail_of_both;
 use crate::traverse::{
-    dda, endpoints, march, setup, with_view, Accumulate, Channel, Lane, View, WithView,
+    dda, endpoints, march, setup, with_view, Accumulate, Channel, Extinction, Lane, View, WithView,
 };
 use nonexp_grid::SparseGrid;
 
@@ -137,7 +137,7 @@ impl Accumulate for SampleBeer {
 /// Runs a scalar accumulator over the traversal `options` selects; false if the options are
 /// invalid for this segment (NaN result).
 #[inline(always)]
-fn drive<S: Channel, G: Channel, A: Accumulate, C: Counter>(
+fn drive<S: Extinction, G: Channel, A: Accumulate, C: Counter>(
     v: &View<'_, S, G>,
     seg: &Segment,
     options: &MarchOptions,
@@ -176,7 +176,7 @@ struct ScalarT<'a, C> {
 impl<C: Counter> WithView for ScalarT<'_, C> {
     type Out = f32;
     #[inline(always)]
-    fn run<S: Channel, G: Channel>(self, v: View<'_, S, G>) -> f32 {
+    fn run<S: Extinction, G: Channel>(self, v: View<'_, S, G>) -> f32 {
         if self.options.exponential {
             let mut acc = Beer { depth: 0.0 };
             if !drive(&v, self.seg, self.options, self.options.skip_empty, &mut acc, self.counter) {
@@ -203,7 +203,7 @@ struct ScalarSample<'a, C> {
 impl<C: Counter> WithView for ScalarSample<'_, C> {
     type Out = Option<FreeFlight>;
     #[inline(always)]
-    fn run<S: Channel, G: Channel>(self, v: View<'_, S, G>) -> Option<FreeFlight> {
+    fn run<S: Extinction, G: Channel>(self, v: View<'_, S, G>) -> Option<FreeFlight> {
         if !valid_u(self.u) {
             return None;
         }
@@ -221,7 +221,7 @@ impl<C: Counter> WithView for ScalarSample<'_, C> {
     }
 }
 
-/// Transmittance along `seg` through a grid without SGGX channels.
+/// Transmittance along `seg`, one ray.
 pub(crate) fn transmittance<C: Counter>(
     grid: &SparseGrid,
     seg: &Segment,
@@ -231,7 +231,7 @@ pub(crate) fn transmittance<C: Counter>(
     with_view(grid, !options.exponential, ScalarT { seg, options, counter })
 }
 
-/// Free-flight sampling along `seg` through a grid without SGGX channels.
+/// Free-flight sampling along `seg`, one ray.
 pub(crate) fn sample<C: Counter>(
     grid: &SparseGrid,
     seg: &Segment,

@@ -41,6 +41,7 @@ use nonexp_core::Real;
 use crate::counters::{Counter, NoCounter};
 use crate::lanes::F32x8;
 use crate::segment::Segment;
+use crate::sggx::projected_area_of;
 use nonexp_grid::{Brick, ChannelData, SparseGrid, EMPTY_BRICK};
 
 /// Iteration bound of the DDA for resolution `n`: `3 (n + 1) + 9 (b + 1)` with `b = ceil(n/8)`.
@@ -157,6 +158,12 @@ impl<L: Lane> ModeMix<L> {
 #[inline(always)]
 pub(crate) fn per_axis<T>(f: impl Fn(usize) -> T) -> [T; 3] {
     [f(0), f(1), f(2)]
+}
+
+/// [`per_axis`] for the six entries of an SGGX matrix.
+#[inline(always)]
+fn per_entry<T>(f: impl Fn(usize) -> T) -> [T; 6] {
+    [f(0), f(1), f(2), f(3), f(4), f(5)]
 }
 
 /// True where `x` is finite.
@@ -303,6 +310,124 @@ impl Channel for Values<'_> {
     }
 }
 
+/// A channel whose representation is known only at run time: the SGGX entries, any of which
+/// a grid may store once (an axis-aligned scene has no off-diagonal terms). The branch is the
+/// same for every read of a march, so it costs a predicted jump.
+#[derive(Clone, Copy, Debug)]
+pub(crate) enum AnyChannel<'a> {
+    Uniform(Uniform),
+    Values(Values<'a>),
+}
+
+impl<'a> AnyChannel<'a> {
+    fn of(data: &'a ChannelData) -> Self {
+        match data {
+            ChannelData::Constant(v) => AnyChannel::Uniform(Uniform(*v)),
+            ChannelData::PerVoxel(v) => AnyChannel::Values(Values(v)),
+        }
+    }
+    fn bytes(self) -> u32 {
+        match self {
+            AnyChannel::Uniform(_) => Uniform::BYTES,
+            AnyChannel::Values(_) => Values::BYTES,
+        }
+    }
+    #[inline(always)]
+    fn at(self, slot: u32) -> f32 {
+        match self {
+            AnyChannel::Uniform(c) => c.at(slot),
+            AnyChannel::Values(c) => c.at(slot),
+        }
+    }
+    #[inline(always)]
+    fn at_x8(self, slots: wide::i32x8, lanes: wide::f32x8) -> wide::f32x8 {
+        match self {
+            AnyChannel::Uniform(c) => c.at_x8(slots, lanes),
+            AnyChannel::Values(c) => c.at_x8(slots, lanes),
+        }
+    }
+}
+
+/// The extinction a traversal reads: `sigma_t` alone, or `sigma_t` scaled by the SGGX
+/// projected area along the ray. The direction goes in as the ray's index-space rate `dn`
+/// (index units per world unit, what the traversal already holds); an isotropic channel
+/// ignores it, so isotropic grids pay nothing for the argument.
+pub(crate) trait Extinction: Copy {
+    /// A value depends on the voxel's payload slot (false: one value for the grid).
+    const PER_VOXEL: bool;
+    /// A value depends on the direction: the deferred payload reads of the packet marcher,
+    /// which no longer know the ray, do not apply.
+    const DIRECTIONAL: bool;
+    /// Bytes read per occupied voxel.
+    fn bytes(self) -> u32;
+    fn extinction(self, slot: u32, dn: [f32; 3]) -> f32;
+    /// [`Extinction::extinction`] of the slots in the lanes of `lanes`; other lanes: anything.
+    fn extinction_x8(
+        self,
+        slots: wide::i32x8,
+        lanes: wide::f32x8,
+        dn: &[wide::f32x8; 3],
+    ) -> wide::f32x8;
+}
+
+impl<C: Channel> Extinction for C {
+    const PER_VOXEL: bool = C::BYTES != 0;
+    const DIRECTIONAL: bool = false;
+    #[inline(always)]
+    fn bytes(self) -> u32 {
+        C::BYTES
+    }
+    #[inline(always)]
+    fn extinction(self, slot: u32, _dn: [f32; 3]) -> f32 {
+        Channel::at(self, slot)
+    }
+    #[inline(always)]
+    fn extinction_x8(
+        self,
+        slots: wide::i32x8,
+        lanes: wide::f32x8,
+        _dn: &[wide::f32x8; 3],
+    ) -> wide::f32x8 {
+        Channel::at_x8(self, slots, lanes)
+    }
+}
+
+/// `sigma_t` scaled by the SGGX projected area along the ray ([`crate::sggx`]).
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Sggx<'a, S> {
+    pub sigma: S,
+    /// `xx, yy, zz, xy, xz, yz`.
+    pub matrix: [AnyChannel<'a>; 6],
+    /// World units per index unit: turns the traversal's `dn` back into the unit direction.
+    pub voxel_size: f32,
+}
+
+impl<S: Channel> Extinction for Sggx<'_, S> {
+    const PER_VOXEL: bool = true;
+    const DIRECTIONAL: bool = true;
+    #[inline(always)]
+    fn bytes(self) -> u32 {
+        S::BYTES + self.matrix.iter().map(|c| c.bytes()).sum::<u32>()
+    }
+    #[inline(always)]
+    fn extinction(self, slot: u32, dn: [f32; 3]) -> f32 {
+        let w = per_axis(|ax| dn[ax] * self.voxel_size);
+        let m = per_entry(|e| self.matrix[e].at(slot));
+        Channel::at(self.sigma, slot) * projected_area_of(m, w)
+    }
+    #[inline(always)]
+    fn extinction_x8(
+        self,
+        slots: wide::i32x8,
+        lanes: wide::f32x8,
+        dn: &[wide::f32x8; 3],
+    ) -> wide::f32x8 {
+        let vs = wide::f32x8::splat(self.voxel_size);
+        let w = per_axis(|ax| F32x8(dn[ax] * vs));
+        let m = per_entry(|e| F32x8(self.matrix[e].at_x8(slots, lanes)));
+        Channel::at_x8(self.sigma, slots, lanes) * projected_area_of(m, w).0
+    }
+}
 /// The grid as the traversal sees it, with the channel representation fixed at compile time.
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct View<'g, S, G> {
@@ -315,9 +440,15 @@ pub(crate) struct View<'g, S, G> {
     pub gamma: G,
 }
 
-impl<'g, S: Channel, G: Channel> View<'g, S, G> {
+impl<'g, S: Extinction, G: Channel> View<'g, S, G> {
+    /// A read needs the voxel's payload slot (false: one value for the grid, nothing read).
+    pub const PER_VOXEL: bool = S::PER_VOXEL || G::BYTES != 0;
+
     /// Payload bytes read per occupied voxel.
-    pub const BYTES: u32 = S::BYTES + G::BYTES;
+    #[inline(always)]
+    pub fn bytes(&self) -> u32 {
+        self.sigma.bytes() + G::BYTES
+    }
 
     /// Brick-table entry of brick `(bx, by, bz)` (in range), [`EMPTY_BRICK`] when empty.
     #[inline(always)]
@@ -330,9 +461,10 @@ impl<'g, S: Channel, G: Channel> View<'g, S, G> {
     pub fn brick(&self, id: u32) -> Option<&'g Brick> {
         self.bricks.get(id as usize)
     }
-    /// `(sigma_t, gamma)` of voxel `(i, j, k)` (any integers), `None` if empty or outside.
+    /// `(sigma_t, gamma)` of voxel `(i, j, k)` (any integers) along a ray of index-space rate
+    /// `dn`, `None` if empty or outside.
     #[inline(always)]
-    pub fn voxel(&self, i: i32, j: i32, k: i32) -> Option<(f32, f32)> {
+    pub fn voxel(&self, i: i32, j: i32, k: i32, dn: [f32; 3]) -> Option<(f32, f32)> {
         let n = self.n as i32;
         if i < 0 || j < 0 || k < 0 || i >= n || j >= n || k >= n {
             return None;
@@ -340,21 +472,21 @@ impl<'g, S: Channel, G: Channel> View<'g, S, G> {
         let (i, j, k) = (i as u32, j as u32, k as u32);
         let brick = self.brick(self.brick_id(i >> 3, j >> 3, k >> 3))?;
         let slot = brick.slot(i, j, k)?;
-        Some((self.sigma.at(slot), self.gamma.at(slot)))
+        Some((self.sigma.extinction(slot, dn), Channel::at(self.gamma, slot)))
     }
 }
 
-/// Runs `body` on a [`View`] whose channel types match the grid (four combinations).
+/// Runs `body` on a [`View`] whose channel types match the grid (eight combinations).
 pub(crate) trait WithView {
     type Out;
-    fn run<S: Channel, G: Channel>(self, view: View<'_, S, G>) -> Self::Out;
+    fn run<S: Extinction, G: Channel>(self, view: View<'_, S, G>) -> Self::Out;
 }
 
 /// Dispatches once per call on the channel representation; `read_gamma = false` (exponential
-/// mode) never reads `gamma`.
+/// mode) never reads `gamma`. Grids with SGGX matrices get the directional extinction.
 #[inline]
 pub(crate) fn with_view<W: WithView>(grid: &SparseGrid, read_gamma: bool, w: W) -> W::Out {
-    fn view<S: Channel, G: Channel>(grid: &SparseGrid, sigma: S, gamma: G) -> View<'_, S, G> {
+    fn view<S: Extinction, G: Channel>(grid: &SparseGrid, sigma: S, gamma: G) -> View<'_, S, G> {
         View {
             grid,
             n: grid.resolution(),
@@ -365,20 +497,36 @@ pub(crate) fn with_view<W: WithView>(grid: &SparseGrid, read_gamma: bool, w: W) 
             gamma,
         }
     }
+    fn with_sigma<W: WithView, S: Channel>(
+        grid: &SparseGrid,
+        sigma: S,
+        gamma: &ChannelData,
+        w: W,
+    ) -> W::Out {
+        match grid.sggx() {
+            None => run_gamma(grid, sigma, gamma, w),
+            Some(m) => {
+                let sggx =
+                    Sggx { sigma, matrix: m.map(AnyChannel::of), voxel_size: grid.voxel_size() };
+                run_gamma(grid, sggx, gamma, w)
+            }
+        }
+    }
+    fn run_gamma<W: WithView, S: Extinction>(
+        grid: &SparseGrid,
+        sigma: S,
+        gamma: &ChannelData,
+        w: W,
+    ) -> W::Out {
+        match gamma {
+            ChannelData::Constant(g) => w.run(view(grid, sigma, Uniform(*g))),
+            ChannelData::PerVoxel(g) => w.run(view(grid, sigma, Values(g))),
+        }
+    }
     let gamma = if read_gamma { grid.gamma() } else { &ChannelData::Constant(1.0) };
-    match (grid.sigma_t(), gamma) {
-        (ChannelData::Constant(s), ChannelData::Constant(g)) => {
-            w.run(view(grid, Uniform(*s), Uniform(*g)))
-        }
-        (ChannelData::Constant(s), ChannelData::PerVoxel(g)) => {
-            w.run(view(grid, Uniform(*s), Values(g)))
-        }
-        (ChannelData::PerVoxel(s), ChannelData::Constant(g)) => {
-            w.run(view(grid, Values(s), Uniform(*g)))
-        }
-        (ChannelData::PerVoxel(s), ChannelData::PerVoxel(g)) => {
-            w.run(view(grid, Values(s), Values(g)))
-        }
+    match grid.sigma_t() {
+        ChannelData::Constant(s) => with_sigma(grid, Uniform(*s), gamma, w),
+        ChannelData::PerVoxel(s) => with_sigma(grid, Values(s), gamma, w),
     }
 }
 
@@ -404,7 +552,7 @@ pub(crate) fn endpoints(seg: &Segment) -> ([f32; 3], [f32; 3]) {
 /// Exact DDA: walks every voxel the clipped segment crosses, skipping empty bricks whole, and
 /// feeds occupied voxels with their exact segment lengths to `acc`.
 #[inline(always)]
-pub(crate) fn dda<S: Channel, G: Channel, A: Accumulate, C: Counter>(
+pub(crate) fn dda<S: Extinction, G: Channel, A: Accumulate, C: Counter>(
     v: &View<'_, S, G>,
     r: &RaySetup<f32>,
     acc: &mut A,
@@ -438,9 +586,11 @@ pub(crate) fn dda<S: Channel, G: Channel, A: Accumulate, C: Counter>(
             if let Some(brick) = v.brick(id) {
                 let (x, y, z) = (ijk[0] as u32, ijk[1] as u32, ijk[2] as u32);
                 if let Some(slot) = brick.slot(x, y, z) {
-                    counter.payload(1, View::<S, G>::BYTES);
+                    counter.payload(1, v.bytes());
                     let voxel = ijk.map(|c| c as f32);
-                    if acc.piece(v.sigma.at(slot), v.gamma.at(slot), s, s_new - s, voxel) {
+                    let (sigma, gamma) =
+                        (v.sigma.extinction(slot, r.dn), Channel::at(v.gamma, slot));
+                    if acc.piece(sigma, gamma, s, s_new - s, voxel) {
                         return;
                     }
                 }
@@ -486,9 +636,10 @@ pub(crate) fn dda<S: Channel, G: Channel, A: Accumulate, C: Counter>(
 /// `gamma` is the sigma-weighted mean of the corners (1 where `sigma_t` is 0). Also returns the
 /// number of occupied corners read. Corner order and rounding are those of the packet path.
 #[inline(always)]
-pub(crate) fn trilinear<S: Channel, G: Channel>(
+pub(crate) fn trilinear<S: Extinction, G: Channel>(
     v: &View<'_, S, G>,
     x: [f32; 3],
+    dn: [f32; 3],
 ) -> (f32, f32, u32) {
     let stencil = Stencil::at(x);
     let b = stencil.base.map(|c| c as i32);
@@ -496,7 +647,8 @@ pub(crate) fn trilinear<S: Channel, G: Channel>(
     for dz in 0..2usize {
         for dy in 0..2usize {
             for dx in 0..2usize {
-                if let Some((s, g)) = v.voxel(b[0] + dx as i32, b[1] + dy as i32, b[2] + dz as i32)
+                if let Some((s, g)) =
+                    v.voxel(b[0] + dx as i32, b[1] + dy as i32, b[2] + dz as i32, dn)
                 {
                     mix.add(stencil.weight(dx, dy, dz) * s, g);
                     reads += 1;
@@ -512,7 +664,7 @@ pub(crate) fn trilinear<S: Channel, G: Channel>(
 /// brick cells without interpolation support (bitwise the same result as not skipping).
 /// Returns false if the step is invalid or would need more than [`MAX_SAMPLES`] samples.
 #[inline(always)]
-pub(crate) fn march<S: Channel, G: Channel, A: Accumulate, C: Counter>(
+pub(crate) fn march<S: Extinction, G: Channel, A: Accumulate, C: Counter>(
     v: &View<'_, S, G>,
     r: &RaySetup<f32>,
     h: f32,
@@ -560,9 +712,9 @@ pub(crate) fn march<S: Channel, G: Channel, A: Accumulate, C: Counter>(
             k += 1.0;
             continue;
         }
-        let (sigma, gamma, reads) = trilinear(v, x);
+        let (sigma, gamma, reads) = trilinear(v, x, r.dn);
         for _ in 0..reads {
-            counter.payload(1, View::<S, G>::BYTES);
+            counter.payload(1, v.bytes());
         }
         if sigma > 0.0 {
             let voxel = x.map(|c| c.floor().max(0.0).min(nf - 1.0));
@@ -690,7 +842,7 @@ pub(crate) fn walk_crossings<C: Counter>(
     }
     impl<F: FnMut(Crossing) -> ControlFlow<()>, C: Counter> WithView for Visit<'_, '_, F, C> {
         type Out = Result<(), InvalidSegment>;
-        fn run<S: Channel, G: Channel>(mut self, v: View<'_, S, G>) -> Self::Out {
+        fn run<S: Extinction, G: Channel>(mut self, v: View<'_, S, G>) -> Self::Out {
             let (p0, p1) = endpoints(self.seg);
             let r = setup(v.grid.origin(), v.grid.voxel_size(), p0, p1, 0.0, v.n as f32);
             if r.invalid {
@@ -794,7 +946,7 @@ pub fn samples(
     }
     impl WithView for Visit<'_> {
         type Out = Result<(), InvalidSegment>;
-        fn run<S: Channel, G: Channel>(self, v: View<'_, S, G>) -> Self::Out {
+        fn run<S: Extinction, G: Channel>(self, v: View<'_, S, G>) -> Self::Out {
             let (p0, p1) = endpoints(self.seg);
             let r = setup(v.grid.origin(), v.grid.voxel_size(), p0, p1, -0.5, v.n as f32 + 0.5);
             if r.invalid {

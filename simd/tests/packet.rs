@@ -33,8 +33,42 @@ fn all_options() -> Vec<MarchOptions> {
     ]
 }
 
+/// `grid` with an SGGX matrix of its own in every voxel: `(1 - k) n n^T + k I / 3` for a random
+/// unit normal `n` and `k` in `[0.05, 1]` (a valid, positive definite `S`). Without
+/// `off_diagonal` the normals are axes, so the off-diagonal entries are 0 and stored once.
+fn with_random_matrices(mut grid: SparseGrid, seed: u64, off_diagonal: bool) -> SparseGrid {
+    let mut r = SplitMix64::new(seed);
+    let occ = grid.occupied_voxels() as usize;
+    let mut m: [Vec<f32>; 6] = Default::default();
+    for _ in 0..occ {
+        let n = if off_diagonal {
+            let v: [f64; 3] = core::array::from_fn(|_| r.uniform(-1.0, 1.0));
+            let len = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt().max(1e-3);
+            v.map(|c| c / len)
+        } else {
+            let mut v = [0.0; 3];
+            v[(r.uniform(0.0, 3.0) as usize).min(2)] = 1.0;
+            v
+        };
+        let k = r.uniform(0.05, 1.0);
+        let entry = |a: usize, b: usize| {
+            let identity = if a == b { k / 3.0 } else { 0.0 };
+            ((1.0 - k) * n[a] * n[b] + identity) as f32
+        };
+        for (c, (a, b)) in [(0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2)].into_iter().enumerate()
+        {
+            m[c].push(entry(a, b));
+        }
+    }
+    for (kind, values) in nonexp_grid::SGGX_CHANNELS.into_iter().zip(m) {
+        grid.add_channel(kind, values).unwrap();
+    }
+    grid
+}
+
 fn cases() -> Vec<(&'static str, SparseGrid, Vec<Segment>)> {
     let cam = Camera::default().segments(96, 60);
+    let cam_sggx = cam.clone();
     vec![
         ("shell64 camera (coherent)", shell(64), cam.clone()),
         ("shell64 exp-only camera", shell_exponential(64), cam),
@@ -45,6 +79,12 @@ fn cases() -> Vec<(&'static str, SparseGrid, Vec<Segment>)> {
             random_grid(13, 0.5, 3).with_placement([0.1, -0.2, 0.05], 0.09).unwrap(),
             random_segments(3000, 7),
         ),
+        (
+            "random24 SGGX random (incoherent)",
+            with_random_matrices(random_grid(24, 0.4, 7), 31, true),
+            random_segments(4000, 8),
+        ),
+        ("shell64 axis-aligned SGGX camera", with_random_matrices(shell(64), 32, false), cam_sggx),
     ]
 }
 

@@ -1,7 +1,7 @@
 //! Direction-dependent extinction (grids with SGGX channels) against theory: an isotropic
 //! matrix is a rescaled isotropic grid, a flat one gives `f(sigma |w . n| l)` on a homogeneous
 //! grid, free-flight distances land where the transmittance equals `u`, and the batch entry
-//! points agree with the scalar path.
+//! points (packets) agree with the scalar path.
 #![allow(clippy::unwrap_used, clippy::panic, clippy::expect_used)]
 
 use nonexp_core::kernel::transmittance as kernel;
@@ -165,20 +165,32 @@ fn free_flights_land_where_transmittance_is_u() {
     assert!(landed > 500, "only {landed} events");
 }
 
-/// The batch entry points (packets for isotropic grids) give the scalar path's values.
+/// The batch entry points (packets) give the scalar path's values: the same voxels and
+/// extinction, the lanes' f32 steps within the packet tolerance (`tests/packet.rs`).
 #[test]
 fn batches_agree_with_the_scalar_path() {
     let grid = with_matrix(random_grid(16, 0.3, 2), [0.4, 0.4, 0.2, 0.05, 0.0, -0.1]);
     let segs = segments(300, -0.3, 1.3, 13);
     let us: Vec<f32> = (0..segs.len()).map(|i| (i as f32 + 0.5) / segs.len() as f32).collect();
+    let mut events = 0;
     for o in all_options() {
         let many = transmittance_many(&grid, &segs, &o);
         let flights = sample_many(&grid, &segs, &us, &o);
         for (i, seg) in segs.iter().enumerate() {
-            assert_eq!(many[i].to_bits(), transmittance(&grid, seg, &o).to_bits());
-            assert_eq!(flights[i], sample(&grid, seg, us[i], &o));
+            let want = transmittance(&grid, seg, &o);
+            assert!((many[i] - want).abs() <= 4e-6, "{o:?} {seg:?}: {} vs {want}", many[i]);
+            match (flights[i], sample(&grid, seg, us[i], &o)) {
+                (Some(a), Some(b)) => {
+                    assert_eq!(a.voxel, b.voxel, "{o:?} {seg:?}");
+                    assert!((a.distance - b.distance).abs() < 5e-5, "{o:?} {seg:?}");
+                    events += 1;
+                }
+                (None, None) => {}
+                (a, b) => panic!("{o:?} {seg:?}: packet {a:?} vs scalar {b:?}"),
+            }
         }
     }
+    assert!(events > 300, "{events} events");
 }
 
 /// Counters see what the SGGX path reads: the same DDA steps and occupied voxels as the grid

@@ -7,7 +7,7 @@ use crate::counters::Counter;
 use crate::gather::{self, BRICK_WORDS, FIRST_WORD, PREFIX_WORD};
 use crate::lanes::{F32x8, LANES};
 use crate::segment::Segment;
-use crate::traverse::{per_axis, setup, step_bound, Channel, RaySetup, View};
+use crate::traverse::{per_axis, setup, step_bound, Channel, Extinction, RaySetup, View};
 
 /// The lanes set in `bits` as a mask.
 #[inline(always)]
@@ -111,42 +111,49 @@ pub(crate) fn slot_x8(bricks: &[nonexp_grid::Brick], at: &VoxelAt, occ: f32x8) -
     first + prefix + below
 }
 
+/// What one DDA iteration crossed, per lane.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Stretch<'a> {
+    /// World distance from the segment's start to where the cell is entered.
+    pub s: f32x8,
+    /// World length inside the cell.
+    pub ds: f32x8,
+    /// The cell's index coordinates.
+    pub voxel: &'a [f32x8; 3],
+    /// The ray's index units per world unit: direction-dependent extinction reads it.
+    pub dn: &'a [f32x8; 3],
+}
+
 /// What the exact DDA feeds: the occupied voxels of the lanes in `occ_bits`, crossed over
 /// `[s, s + ds]`. Accumulators of pieces ([`AccumulateX8`]) get the voxels' payload read here
 /// and now; an accumulator can instead take the addresses and read the payload later, eight
 /// entries at a time (`deferred::VoxelRunsX8`).
 pub(crate) trait VisitX8 {
     /// Returns the lanes that want to stop, as bits.
-    fn visit<S: Channel, G: Channel>(
+    fn visit<S: Extinction, G: Channel>(
         &mut self,
         v: &View<'_, S, G>,
         occ_bits: u32,
         at: &VoxelAt,
-        s: f32x8,
-        ds: f32x8,
-        voxel: &[f32x8; 3],
+        crossed: &Stretch<'_>,
     ) -> u32;
 }
 
 impl<A: AccumulateX8> VisitX8 for A {
     #[inline(always)]
-    fn visit<S: Channel, G: Channel>(
+    fn visit<S: Extinction, G: Channel>(
         &mut self,
         v: &View<'_, S, G>,
         occ_bits: u32,
         at: &VoxelAt,
-        s: f32x8,
-        ds: f32x8,
-        voxel: &[f32x8; 3],
+        crossed: &Stretch<'_>,
     ) -> u32 {
         let occ = mask_from_bits(occ_bits);
-        let (sigma, gamma) = if View::<S, G>::BYTES == 0 {
-            (v.sigma.at_x8(i32x8::splat(0), occ), v.gamma.at_x8(i32x8::splat(0), occ))
-        } else {
-            let slot = slot_x8(v.bricks, at, occ);
-            (v.sigma.at_x8(slot, occ), v.gamma.at_x8(slot, occ))
-        };
-        self.pieces(occ, sigma, gamma, s, ds, voxel)
+        let slot =
+            if View::<S, G>::PER_VOXEL { slot_x8(v.bricks, at, occ) } else { i32x8::splat(0) };
+        let sigma = v.sigma.extinction_x8(slot, occ, crossed.dn);
+        let gamma = Channel::at_x8(v.gamma, slot, occ);
+        self.pieces(occ, sigma, gamma, crossed.s, crossed.ds, crossed.voxel)
     }
 }
 
@@ -175,7 +182,7 @@ pub(crate) struct DdaX8<'g> {
 
 impl<'g> DdaX8<'g> {
     /// No lane traversing.
-    pub fn new<S: Channel, G: Channel>(v: &View<'g, S, G>) -> Self {
+    pub fn new<S: Extinction, G: Channel>(v: &View<'g, S, G>) -> Self {
         let z = [f32x8::splat(0.0); 3];
         DdaX8 {
             a: z,
@@ -208,7 +215,7 @@ impl<'g> DdaX8<'g> {
     /// Starts the rays of `r` in the lanes set in `lanes` (other lanes keep their state):
     /// seed the voxel at the clipped start, look up its brick, pick the cell size.
     #[inline(always)]
-    pub fn start<S: Channel, G: Channel>(
+    pub fn start<S: Extinction, G: Channel>(
         &mut self,
         v: &View<'g, S, G>,
         r: &RaySetup<F32x8>,
@@ -254,7 +261,7 @@ impl<'g> DdaX8<'g> {
     /// step to the nearest crossing, enter the next brick if the step left this one.
     #[inline(always)]
     #[allow(clippy::needless_range_loop)] // axes index several arrays at once
-    pub fn advance<S: Channel, G: Channel, A: VisitX8, C: Counter>(
+    pub fn advance<S: Extinction, G: Channel, A: VisitX8, C: Counter>(
         &mut self,
         v: &View<'g, S, G>,
         acc: &mut A,
@@ -288,15 +295,16 @@ impl<'g> DdaX8<'g> {
             let set = ((wu >> b) & u32x8::splat(1)).simd_eq(u32x8::splat(1));
             let occ_bits = wide::bytemuck::cast::<u32x8, f32x8>(set).to_bitmask() & voxel_level;
             // Exponential mode with one sigma reads nothing more: no branch on the mask bits.
-            if occ_bits != 0 || View::<S, G>::BYTES == 0 {
+            if occ_bits != 0 || !View::<S, G>::PER_VOXEL {
                 let below = gather::popcount(
                     w & wide::bytemuck::cast::<u32x8, i32x8>(
                         (u32x8::splat(1) << b) - u32x8::splat(1),
                     ),
                 );
                 let at = VoxelAt { brick: self.brick, z, half, below };
-                counter.payload(occ_bits, View::<S, G>::BYTES);
-                let stop = acc.visit(v, occ_bits, &at, s, s_new - s, &ijk);
+                counter.payload(occ_bits, v.bytes());
+                let crossed = Stretch { s, ds: s_new - s, voxel: &ijk, dn: &self.dn };
+                let stop = acc.visit(v, occ_bits, &at, &crossed);
                 self.alive &= !stop;
             }
         }
@@ -341,7 +349,7 @@ impl<'g> DdaX8<'g> {
 
 /// Exact DDA of one packet: the lanes in `live` from start to end.
 #[inline(always)]
-pub(crate) fn dda_x8<S: Channel, G: Channel, A: VisitX8, C: Counter>(
+pub(crate) fn dda_x8<S: Extinction, G: Channel, A: VisitX8, C: Counter>(
     v: &View<'_, S, G>,
     r: &RaySetup<F32x8>,
     live: u32,
@@ -359,7 +367,7 @@ pub(crate) fn dda_x8<S: Channel, G: Channel, A: VisitX8, C: Counter>(
 /// lanes of `lanes`, -1 for empty bricks (and for table entries past the bricks, which the
 /// scalar path also treats as empty) and for other lanes.
 #[inline(always)]
-pub(crate) fn brick_ids<S: Channel, G: Channel>(
+pub(crate) fn brick_ids<S: Extinction, G: Channel>(
     v: &View<'_, S, G>,
     bc: &[f32x8; 3],
     lanes: f32x8,

@@ -26,12 +26,12 @@
 use nonexp_core::step::step;
 use wide::{f32x8, i32x8};
 
-use super::dda::{lanes_of, mask_from_bits, slot_x8, AccumulateX8, VisitX8, VoxelAt};
+use super::dda::{lanes_of, mask_from_bits, slot_x8, AccumulateX8, Stretch, VisitX8, VoxelAt};
 use super::stream::Refill;
 use crate::lanes::{F32x8, LANES};
 use crate::pair::F32x8x2;
 use crate::tail::in_tail_of_both_x8;
-use crate::traverse::{Channel, View};
+use crate::traverse::{Channel, Extinction, View};
 
 /// Rows each column of a stream holds before the columns are stepped: 24 KB of entries per
 /// stream, which stay in the first- and second-level caches (64 and 256 rows measured the same).
@@ -290,8 +290,11 @@ pub(crate) struct VoxelRunsX8<'o, 'g, S, G, const ROWS: usize> {
     out: &'o mut [f32],
 }
 
-impl<'o, 'g, S: Channel, G: Channel, const ROWS: usize> VoxelRunsX8<'o, 'g, S, G, ROWS> {
+impl<'o, 'g, S: Extinction, G: Channel, const ROWS: usize> VoxelRunsX8<'o, 'g, S, G, ROWS> {
+    /// Only for extinction that does not depend on direction: the step phase reads the payload
+    /// without the ray.
     pub fn new(view: View<'g, S, G>, out: &'o mut [f32]) -> Self {
+        debug_assert!(!S::DIRECTIONAL);
         VoxelRunsX8 { view, chains: [Chain::START; CHAINS], columns: Columns::new(), out }
     }
 
@@ -329,6 +332,9 @@ impl<'o, 'g, S: Channel, G: Channel, const ROWS: usize> VoxelRunsX8<'o, 'g, S, G
     }
 }
 
+/// The direction the step phase reads payload with: none (see [`VoxelRunsX8::new`]).
+const NO_DIRECTION: [f32x8; 3] = [f32x8::ZERO; 3];
+
 /// The payload of one row of a [`VoxelRunsX8`] chain: which lanes hold a voxel and which the
 /// end of a ray, and the voxels' `sigma_t` and `gamma`.
 #[derive(Clone, Copy)]
@@ -351,7 +357,7 @@ pub(crate) struct Effect {
 impl Payload {
     /// Row `r` of both chains with its payload.
     #[inline(always)]
-    fn row<S: Channel, G: Channel, const ROWS: usize>(
+    fn row<S: Extinction, G: Channel, const ROWS: usize>(
         view: &View<'_, S, G>,
         columns: &Columns<ROWS>,
         lens: &[f32x8; CHAINS],
@@ -362,7 +368,7 @@ impl Payload {
     }
 
     #[inline(always)]
-    fn read<S: Channel, G: Channel>(view: &View<'_, S, G>, e: &Entry) -> Self {
+    fn read<S: Extinction, G: Channel>(view: &View<'_, S, G>, e: &Entry) -> Self {
         let end = e.has
             & wide::bytemuck::cast::<i32x8, f32x8>(e.b.simd_eq(i32x8::splat(END_BRICK as i32)));
         let voxel = e.has & !end;
@@ -376,8 +382,8 @@ impl Payload {
         Payload {
             voxel,
             end,
-            sigma: view.sigma.at_x8(slot, voxel),
-            gamma: view.gamma.at_x8(slot, voxel),
+            sigma: view.sigma.extinction_x8(slot, voxel, &NO_DIRECTION),
+            gamma: Channel::at_x8(view.gamma, slot, voxel),
         }
     }
 
@@ -399,21 +405,19 @@ impl Payload {
     }
 }
 
-impl<S: Channel, G: Channel, const ROWS: usize> VisitX8 for VoxelRunsX8<'_, '_, S, G, ROWS> {
+impl<S: Extinction, G: Channel, const ROWS: usize> VisitX8 for VoxelRunsX8<'_, '_, S, G, ROWS> {
     #[inline(always)]
-    fn visit<S2: Channel, G2: Channel>(
+    fn visit<S2: Extinction, G2: Channel>(
         &mut self,
         _v: &View<'_, S2, G2>,
         occ_bits: u32,
         at: &VoxelAt,
-        _s: f32x8,
-        ds: f32x8,
-        _voxel: &[f32x8; 3],
+        crossed: &Stretch<'_>,
     ) -> u32 {
         let place = at.z | (at.half << 3_u32) | (at.below << 4_u32);
         self.push(
             occ_bits,
-            &ds.to_array(),
+            &crossed.ds.to_array(),
             &wide::bytemuck::cast(at.brick),
             &wide::bytemuck::cast(place),
         );
@@ -421,7 +425,7 @@ impl<S: Channel, G: Channel, const ROWS: usize> VisitX8 for VoxelRunsX8<'_, '_, 
     }
 }
 
-impl<S: Channel, G: Channel, const ROWS: usize> Refill for VoxelRunsX8<'_, '_, S, G, ROWS> {
+impl<S: Extinction, G: Channel, const ROWS: usize> Refill for VoxelRunsX8<'_, '_, S, G, ROWS> {
     #[inline(never)]
     fn finish_lanes(&mut self, lanes: u32, rays: &[usize; LANES], invalid: u32) {
         let lanes = valid_lanes(self.out, rays, lanes, invalid);

@@ -5,17 +5,21 @@ use wide::f32x8;
 use super::dda::{lanes_of, mask_from_bits, AccumulateX8};
 use crate::counters::Counter;
 use crate::lanes::{F32x8, LANES};
-use crate::traverse::{per_axis, Channel, ModeMix, RaySetup, Stencil, View, MAX_SAMPLES};
+use crate::traverse::{
+    per_axis, Channel, Extinction, ModeMix, RaySetup, Stencil, View, MAX_SAMPLES,
+};
 
-/// Trilinear `(sigma_t, gamma)` for the lanes in `lanes` (same corner order and rounding as
+/// Trilinear `(sigma_t, gamma)` along rays of index-space rate `dn` for the lanes in `lanes` (same corner order and rounding as
 /// the scalar [`trilinear`](crate::traverse::trilinear)), and the occupied corners read per lane.
 #[inline(always)]
-pub(crate) fn trilinear_x8<S: Channel, G: Channel>(
+pub(crate) fn trilinear_x8<S: Extinction, G: Channel>(
     v: &View<'_, S, G>,
     x: &[f32x8; 3],
+    dn: &[f32x8; 3],
     lanes: u32,
 ) -> (f32x8, f32x8, [u32; LANES]) {
     let stencil = Stencil::at(x.map(F32x8));
+    let dn = dn.map(|d| d.to_array());
     let bi = stencil.base.map(|c| c.0.round_int().to_array());
     let mut mix = ModeMix::<F32x8>::new();
     let mut reads = [0u32; LANES];
@@ -28,6 +32,7 @@ pub(crate) fn trilinear_x8<S: Channel, G: Channel>(
                         bi[0][lane] + dx as i32,
                         bi[1][lane] + dy as i32,
                         bi[2][lane] + dz as i32,
+                        [dn[0][lane], dn[1][lane], dn[2][lane]],
                     ) {
                         s[lane] = sv;
                         g[lane] = gv;
@@ -44,7 +49,7 @@ pub(crate) fn trilinear_x8<S: Channel, G: Channel>(
 /// Fixed-step marching on eight lanes (see [`crate::traverse`]'s `march`). Lanes whose step
 /// count exceeds [`MAX_SAMPLES`] are returned as bits (their result is NaN).
 #[inline(always)]
-pub(crate) fn march_x8<S: Channel, G: Channel, A: AccumulateX8, C: Counter>(
+pub(crate) fn march_x8<S: Extinction, G: Channel, A: AccumulateX8, C: Counter>(
     v: &View<'_, S, G>,
     r: &RaySetup<F32x8>,
     live: u32,
@@ -116,10 +121,10 @@ pub(crate) fn march_x8<S: Channel, G: Channel, A: AccumulateX8, C: Counter>(
         }
         if sample_bits != 0 {
             counter.voxel_steps(sample_bits);
-            let (sigma, gamma, reads) = trilinear_x8(v, &x, sample_bits);
+            let (sigma, gamma, reads) = trilinear_x8(v, &x, &dn, sample_bits);
             for (lane, &r) in reads.iter().enumerate() {
                 for _ in 0..r {
-                    counter.payload(1 << lane, View::<S, G>::BYTES);
+                    counter.payload(1 << lane, v.bytes());
                 }
             }
             let occ = mask_from_bits(sample_bits) & sigma.simd_gt(f32x8::splat(0.0));

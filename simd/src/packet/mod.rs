@@ -46,7 +46,15 @@ use crate::flight::{beer_threshold, to_flight, valid_u, FreeFlight};
 use crate::lanes::LANES;
 use crate::options::{MarchOptions, Mode};
 use crate::segment::Segment;
-use crate::traverse::{with_view, Channel, View, WithView};
+use crate::traverse::{with_view, Channel, Extinction, View, WithView};
+
+/// Transmittance reads payload in the step phase ([`VoxelRunsX8`]) where `gamma` varies per
+/// voxel (so runs break at unpredictable voxels) and the extinction does not depend on the
+/// ray's direction (which the step phase no longer knows); otherwise runs are fused during the
+/// traversal ([`ColumnRunsX8`]).
+const fn deferred_reads<S: Extinction, G: Channel>() -> bool {
+    G::BYTES != 0 && !S::DIRECTIONAL
+}
 
 struct PacketT<'a, C> {
     segs: &'a [Segment],
@@ -57,7 +65,7 @@ struct PacketT<'a, C> {
 impl<C: Counter> WithView for PacketT<'_, C> {
     type Out = [f32; LANES];
     #[inline(always)]
-    fn run<S: Channel, G: Channel>(self, v: View<'_, S, G>) -> [f32; LANES] {
+    fn run<S: Extinction, G: Channel>(self, v: View<'_, S, G>) -> [f32; LANES] {
         let (segs, live) = pad(self.segs);
         let (t, bad) = if self.options.exponential {
             let mut acc = BeerX8 { depth: f32x8::splat(0.0) };
@@ -66,7 +74,7 @@ impl<C: Counter> WithView for PacketT<'_, C> {
         } else {
             let mut t = [1.0f32; LANES];
             let lanes = core::array::from_fn(|lane| lane);
-            let bad = if G::BYTES != 0 && self.options.mode == Mode::Exact {
+            let bad = if deferred_reads::<S, G>() && self.options.mode == Mode::Exact {
                 let mut acc = VoxelRunsX8::<S, G, PACKET_ROWS>::new(v, &mut t);
                 let r = setup_x8(v.grid, &segs, 0.0, v.n as f32);
                 dda_x8(&v, &r, live, &mut acc, self.counter);
@@ -96,7 +104,7 @@ struct PacketSample<'a, C> {
 impl<C: Counter> WithView for PacketSample<'_, C> {
     type Out = [Option<FreeFlight>; LANES];
     #[inline(always)]
-    fn run<S: Channel, G: Channel>(self, v: View<'_, S, G>) -> [Option<FreeFlight>; LANES] {
+    fn run<S: Extinction, G: Channel>(self, v: View<'_, S, G>) -> [Option<FreeFlight>; LANES] {
         let mut u = [0.5f32; LANES];
         let mut valid = 0u32;
         for (lane, &x) in self.us.iter().take(LANES.min(self.segs.len())).enumerate() {
@@ -130,7 +138,7 @@ impl<C: Counter> WithView for PacketSample<'_, C> {
 /// Runs a packet accumulator over the traversal `options` selects, for the lanes in `live`;
 /// returns the lanes whose result is NaN (invalid input or options).
 #[inline(always)]
-fn drive_x8<S: Channel, G: Channel, A: AccumulateX8, C: Counter>(
+fn drive_x8<S: Extinction, G: Channel, A: AccumulateX8, C: Counter>(
     v: &View<'_, S, G>,
     segs: &[Segment; LANES],
     live: u32,
@@ -159,8 +167,7 @@ fn drive_x8<S: Channel, G: Channel, A: AccumulateX8, C: Counter>(
 /// [`Counts`](crate::counters::Counts) sums them, [`NoCounter`](crate::counters::NoCounter)
 /// costs nothing). Same modes and invalid-input results as
 /// [`march::transmittance`](crate::march::transmittance), within a few ulp of it per lane.
-/// Grids with SGGX channels are marched isotropically here: their direction-dependent
-/// extinction is on the scalar path (`march::transmittance_many` takes it).
+/// Grids with SGGX channels get their direction-dependent extinction, lane by lane.
 pub fn transmittance_packet<C: Counter>(
     grid: &SparseGrid,
     segs: &[Segment],
@@ -172,7 +179,7 @@ pub fn transmittance_packet<C: Counter>(
 
 /// Free-flight samples of up to eight segments as one packet (`us[i]` for `segs[i]`), as
 /// [`march::sample`](crate::march::sample) per lane; lanes without a segment or a valid `u`
-/// give `None`. Counters and SGGX grids as for [`transmittance_packet`].
+/// give `None`. Counters as for [`transmittance_packet`].
 pub fn sample_packet<C: Counter>(
     grid: &SparseGrid,
     segs: &[Segment],
@@ -197,7 +204,7 @@ struct StreamT<'a, C> {
 impl<C: Counter> WithView for StreamT<'_, C> {
     type Out = ();
     #[inline(always)]
-    fn run<S: Channel, G: Channel>(self, v: View<'_, S, G>) {
+    fn run<S: Extinction, G: Channel>(self, v: View<'_, S, G>) {
         let (segs, out, counter) = (self.segs, self.out, self.counter);
         if self.options.exponential {
             stream_x8(
@@ -210,12 +217,12 @@ impl<C: Counter> WithView for StreamT<'_, C> {
         } else if segs.len() <= SHORT_STREAM {
             // Short streams (a renderer's batch of shadow rays) with short columns: zeroing and
             // moving the long ones would cost more than their rays.
-            if G::BYTES != 0 {
+            if deferred_reads::<S, G>() {
                 stream_x8(&v, segs, out, |o| VoxelRunsX8::<S, G, PACKET_ROWS>::new(v, o), counter);
             } else {
                 stream_x8(&v, segs, out, ColumnRunsX8::<PACKET_ROWS>::new, counter);
             }
-        } else if G::BYTES != 0 {
+        } else if deferred_reads::<S, G>() {
             stream_x8(&v, segs, out, |out| VoxelRunsX8::<S, G, STREAM_ROWS>::new(v, out), counter);
         } else {
             stream_x8(&v, segs, out, ColumnRunsX8::<STREAM_ROWS>::new, counter);

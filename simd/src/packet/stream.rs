@@ -4,7 +4,7 @@ use super::dda::{lanes_of, setup_x8, DdaX8, VisitX8};
 use crate::counters::Counter;
 use crate::lanes::LANES;
 use crate::segment::Segment;
-use crate::traverse::{Channel, View};
+use crate::traverse::{Channel, Extinction, View};
 
 /// Accumulators that can end and restart single lanes (for [`stream_x8`]); they write the
 /// results into the output they hold.
@@ -29,7 +29,7 @@ pub(crate) trait Refill: VisitX8 {
 /// `make`, on its half of `out`), one iteration of each in turn: one DDA iteration is a chain of
 /// dependent operations from one cell to the next, and the processor overlaps the two
 /// streams' chains.
-pub(crate) fn stream_x8<'o, S: Channel, G: Channel, A: Refill, C: Counter>(
+pub(crate) fn stream_x8<'o, S: Extinction, G: Channel, A: Refill, C: Counter>(
     v: &View<'_, S, G>,
     segs: &[Segment],
     out: &'o mut [f32],
@@ -66,7 +66,7 @@ pub(crate) struct Stream<'s, 'g> {
 }
 
 impl<'s, 'g> Stream<'s, 'g> {
-    fn new<S: Channel, G: Channel>(v: &View<'g, S, G>, segs: &'s [Segment]) -> Self {
+    fn new<S: Extinction, G: Channel>(v: &View<'g, S, G>, segs: &'s [Segment]) -> Self {
         Stream {
             d: DdaX8::new(v),
             lanes: StreamLanes { ray: [0; LANES], held: 0, invalid: 0, next: 0 },
@@ -79,7 +79,7 @@ impl<'s, 'g> Stream<'s, 'g> {
     /// Refills lanes if it is time, then one DDA iteration; false once every ray has ended
     /// and its result is written.
     #[inline(always)]
-    fn iterate<S: Channel, G: Channel, A: Refill, C: Counter>(
+    fn iterate<S: Extinction, G: Channel, A: Refill, C: Counter>(
         &mut self,
         v: &View<'g, S, G>,
         acc: &mut A,
@@ -162,7 +162,7 @@ impl StreamLanes {
     /// were none left. Out of line: it runs once per few rays, and the traversal loop keeps its
     /// registers.
     #[inline(never)]
-    fn refill<'g, S: Channel, G: Channel, A: Refill>(
+    fn refill<'g, S: Extinction, G: Channel, A: Refill>(
         &mut self,
         v: &View<'g, S, G>,
         segs: &[Segment],
