@@ -105,7 +105,7 @@ impl Refill for BeerStreamX8<'_> {
     }
     fn flush(&mut self) {}
     #[inline(always)]
-    fn reset(&mut self, lanes: u32) {
+    fn reset(&mut self, lanes: u32, _rays: &[usize; LANES], _dn: &[f32x8; 3]) {
         self.beer.depth = mask_from_bits(lanes).select(f32x8::splat(0.0), self.beer.depth);
     }
 }

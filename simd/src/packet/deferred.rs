@@ -273,10 +273,16 @@ pub(crate) fn valid_lanes(out: &mut [f32], rays: &[usize; LANES], lanes: u32, in
 /// The word `b` of a [`VoxelRunsX8`] entry that ends a ray (no brick has this index).
 pub(crate) const END_BRICK: u32 = u32::MAX;
 
+/// The word `b` of a [`VoxelRunsX8`] entry that starts a ray whose extinction depends on its
+/// direction (no brick has this index either).
+pub(crate) const START_BRICK: u32 = u32::MAX - 1;
+
 /// Transmittance by runs of equal `gamma` for grids whose `gamma` varies, with the payload read
 /// in the step phase. Entries: an occupied voxel (`a` its length `ds`, `b` its brick, `c` its
-/// place in the brick: `z | half << 3 | below << 4`, see [`VoxelAt`]) or the end of a ray (`a`
-/// the ray's index as bits, `b` [`END_BRICK`]).
+/// place in the brick: `z | half << 3 | below << 4`, see [`VoxelAt`]), the end of a ray (`a`
+/// the ray's index as bits, `b` [`END_BRICK`]) and, where extinction depends on direction, the
+/// start of a ray (`a` the ray's index as bits, `b` [`START_BRICK`]), whose direction the step
+/// phase then takes from `directions`.
 ///
 /// The step phase applies the scalar marcher's rule voxel by voxel: a voxel of another mode
 /// steps the run and starts a new one unless the run is in the tail of both modes, and the
@@ -288,14 +294,23 @@ pub(crate) struct VoxelRunsX8<'o, 'g, S, G, const ROWS: usize> {
     columns: Columns<ROWS>,
     /// Where ray `i`'s result goes: `out[i]`.
     out: &'o mut [f32],
+    /// The index-space rate of ray `i` (only for directional extinction; empty otherwise).
+    directions: Vec<[f32; 3]>,
+    /// The rate of the ray each chain's step phase is reading, per lane.
+    reading: [[f32x8; 3]; CHAINS],
 }
 
 impl<'o, 'g, S: Extinction, G: Channel, const ROWS: usize> VoxelRunsX8<'o, 'g, S, G, ROWS> {
-    /// Only for extinction that does not depend on direction: the step phase reads the payload
-    /// without the ray.
     pub fn new(view: View<'g, S, G>, out: &'o mut [f32]) -> Self {
-        debug_assert!(!S::DIRECTIONAL);
-        VoxelRunsX8 { view, chains: [Chain::START; CHAINS], columns: Columns::new(), out }
+        let directions = if S::DIRECTIONAL { vec![[0.0; 3]; out.len()] } else { Vec::new() };
+        VoxelRunsX8 {
+            view,
+            chains: [Chain::START; CHAINS],
+            columns: Columns::new(),
+            out,
+            directions,
+            reading: [[f32x8::ZERO; 3]; CHAINS],
+        }
     }
 
     /// Inline: a call here would make the traversal loop spill its registers at every
@@ -312,15 +327,15 @@ impl<'o, 'g, S: Extinction, G: Channel, const ROWS: usize> VoxelRunsX8<'o, 'g, S
     /// runs, and the step is a long chain the processor can overlap them with).
     #[inline(never)]
     fn step_columns(&mut self, all: bool) {
-        let VoxelRunsX8 { view, chains, columns, out } = self;
+        let VoxelRunsX8 { view, chains, columns, out, directions, reading } = self;
         let rows = columns.due(all);
         let [mut c0, mut c1] = *chains;
         let lens = columns.len_lanes();
-        let mut next = Payload::row(view, columns, &lens, 0);
+        let mut next = Payload::row(view, columns, &lens, 0, directions, reading);
         for r in 0..rows {
             let [(e0, p0), (e1, p1)] = next;
             if r + 1 < rows {
-                next = Payload::row(view, columns, &lens, r + 1);
+                next = Payload::row(view, columns, &lens, r + 1, directions, reading);
             }
             let (v0, v1) = (p0.effect(&c0), p1.effect(&c1));
             step_chains(&mut c0, &mut c1, v0.flush, v1.flush);
@@ -332,8 +347,25 @@ impl<'o, 'g, S: Extinction, G: Channel, const ROWS: usize> VoxelRunsX8<'o, 'g, S
     }
 }
 
-/// The direction the step phase reads payload with: none (see [`VoxelRunsX8::new`]).
-const NO_DIRECTION: [f32x8; 3] = [f32x8::ZERO; 3];
+/// The lanes of `e` that start a ray switch `reading` to that ray's rate.
+#[inline(always)]
+fn take_directions(e: &Entry, directions: &[[f32; 3]], reading: &mut [f32x8; 3]) {
+    let start =
+        e.has & wide::bytemuck::cast::<i32x8, f32x8>(e.b.simd_eq(i32x8::splat(START_BRICK as i32)));
+    let bits = start.to_bitmask();
+    if bits == 0 {
+        return;
+    }
+    let rays: [u32; LANES] = wide::bytemuck::cast(e.a);
+    let mut lanes = [reading[0].to_array(), reading[1].to_array(), reading[2].to_array()];
+    for lane in lanes_of(bits) {
+        let dn = directions.get(rays[lane] as usize).copied().unwrap_or([0.0; 3]);
+        for (ax, axis) in lanes.iter_mut().enumerate() {
+            axis[lane] = dn[ax];
+        }
+    }
+    *reading = [f32x8::new(lanes[0]), f32x8::new(lanes[1]), f32x8::new(lanes[2])];
+}
 
 /// The payload of one row of a [`VoxelRunsX8`] chain: which lanes hold a voxel and which the
 /// end of a ray, and the voxels' `sigma_t` and `gamma`.
@@ -355,23 +387,31 @@ pub(crate) struct Effect {
 }
 
 impl Payload {
-    /// Row `r` of both chains with its payload.
+    /// Row `r` of both chains with its payload, after taking the rays that start in it.
+    /// Rows must be read in order: `reading` follows the rays down the columns.
     #[inline(always)]
     fn row<S: Extinction, G: Channel, const ROWS: usize>(
         view: &View<'_, S, G>,
         columns: &Columns<ROWS>,
         lens: &[f32x8; CHAINS],
         r: usize,
+        directions: &[[f32; 3]],
+        reading: &mut [[f32x8; 3]; CHAINS],
     ) -> [(Entry, Payload); CHAINS] {
         let [e0, e1] = columns.entries(r, lens);
-        [(e0, Payload::read(view, &e0)), (e1, Payload::read(view, &e1))]
+        if S::DIRECTIONAL {
+            take_directions(&e0, directions, &mut reading[0]);
+            take_directions(&e1, directions, &mut reading[1]);
+        }
+        [(e0, Payload::read(view, &e0, &reading[0])), (e1, Payload::read(view, &e1, &reading[1]))]
     }
 
     #[inline(always)]
-    fn read<S: Extinction, G: Channel>(view: &View<'_, S, G>, e: &Entry) -> Self {
-        let end = e.has
-            & wide::bytemuck::cast::<i32x8, f32x8>(e.b.simd_eq(i32x8::splat(END_BRICK as i32)));
-        let voxel = e.has & !end;
+    fn read<S: Extinction, G: Channel>(view: &View<'_, S, G>, e: &Entry, dn: &[f32x8; 3]) -> Self {
+        let marker =
+            |m: u32| wide::bytemuck::cast::<i32x8, f32x8>(e.b.simd_eq(i32x8::splat(m as i32)));
+        let end = e.has & marker(END_BRICK);
+        let voxel = if S::DIRECTIONAL { e.has & !end & !marker(START_BRICK) } else { e.has & !end };
         let at = VoxelAt {
             brick: e.b,
             z: e.c & i32x8::splat(7),
@@ -382,7 +422,7 @@ impl Payload {
         Payload {
             voxel,
             end,
-            sigma: view.sigma.extinction_x8(slot, voxel, &NO_DIRECTION),
+            sigma: view.sigma.extinction_x8(slot, voxel, dn),
             gamma: Channel::at_x8(view.gamma, slot, voxel),
         }
     }
@@ -439,7 +479,18 @@ impl<S: Extinction, G: Channel, const ROWS: usize> Refill for VoxelRunsX8<'_, '_
         self.step_columns(true);
     }
     #[inline(always)]
-    fn reset(&mut self, _lanes: u32) {}
+    fn reset(&mut self, lanes: u32, rays: &[usize; LANES], dn: &[f32x8; 3]) {
+        if !S::DIRECTIONAL {
+            return;
+        }
+        let rates = dn.map(|d| d.to_array());
+        for lane in lanes_of(lanes) {
+            if let Some(d) = self.directions.get_mut(rays[lane]) {
+                *d = [rates[0][lane], rates[1][lane], rates[2][lane]];
+            }
+        }
+        self.push(lanes, &ray_bits(rays), &[START_BRICK; LANES], &[0; LANES]);
+    }
 }
 
 /// The mode of a [`ColumnRunsX8`] entry that ends a ray (its depth slot holds the ray's index).
@@ -577,7 +628,7 @@ impl<const ROWS: usize> Refill for ColumnRunsX8<'_, ROWS> {
         self.step_columns(true);
     }
     #[inline(always)]
-    fn reset(&mut self, lanes: u32) {
+    fn reset(&mut self, lanes: u32, _rays: &[usize; LANES], _dn: &[f32x8; 3]) {
         let m = mask_from_bits(lanes);
         // The run state is reset by the end-of-ray entry; only the open run is fresh here.
         self.seg_gamma = m.select(f32x8::splat(1.0), self.seg_gamma);

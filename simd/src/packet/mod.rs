@@ -48,12 +48,12 @@ use crate::options::{MarchOptions, Mode};
 use crate::segment::Segment;
 use crate::traverse::{with_view, Channel, Extinction, View, WithView};
 
-/// Transmittance reads payload in the step phase ([`VoxelRunsX8`]) where `gamma` varies per
-/// voxel (so runs break at unpredictable voxels) and the extinction does not depend on the
-/// ray's direction (which the step phase no longer knows); otherwise runs are fused during the
-/// traversal ([`ColumnRunsX8`]).
-const fn deferred_reads<S: Extinction, G: Channel>() -> bool {
-    G::BYTES != 0 && !S::DIRECTIONAL
+/// A packet's transmittance reads payload in the step phase ([`VoxelRunsX8`]) where `gamma`
+/// varies per voxel (so runs break at unpredictable voxels); otherwise runs are fused during the
+/// traversal ([`ColumnRunsX8`]). Streams do so for every grid; a single packet only where the
+/// extinction does not depend on direction, so that it needs no table of its rays' directions.
+const fn deferred_reads<S: Extinction, G: Channel>(stream: bool) -> bool {
+    G::BYTES != 0 && (stream || !S::DIRECTIONAL)
 }
 
 struct PacketT<'a, C> {
@@ -74,7 +74,7 @@ impl<C: Counter> WithView for PacketT<'_, C> {
         } else {
             let mut t = [1.0f32; LANES];
             let lanes = core::array::from_fn(|lane| lane);
-            let bad = if deferred_reads::<S, G>() && self.options.mode == Mode::Exact {
+            let bad = if deferred_reads::<S, G>(false) && self.options.mode == Mode::Exact {
                 let mut acc = VoxelRunsX8::<S, G, PACKET_ROWS>::new(v, &mut t);
                 let r = setup_x8(v.grid, &segs, 0.0, v.n as f32);
                 dda_x8(&v, &r, live, &mut acc, self.counter);
@@ -217,12 +217,12 @@ impl<C: Counter> WithView for StreamT<'_, C> {
         } else if segs.len() <= SHORT_STREAM {
             // Short streams (a renderer's batch of shadow rays) with short columns: zeroing and
             // moving the long ones would cost more than their rays.
-            if deferred_reads::<S, G>() {
+            if deferred_reads::<S, G>(true) {
                 stream_x8(&v, segs, out, |o| VoxelRunsX8::<S, G, PACKET_ROWS>::new(v, o), counter);
             } else {
                 stream_x8(&v, segs, out, ColumnRunsX8::<PACKET_ROWS>::new, counter);
             }
-        } else if deferred_reads::<S, G>() {
+        } else if deferred_reads::<S, G>(true) {
             stream_x8(&v, segs, out, |out| VoxelRunsX8::<S, G, STREAM_ROWS>::new(v, out), counter);
         } else {
             stream_x8(&v, segs, out, ColumnRunsX8::<STREAM_ROWS>::new, counter);

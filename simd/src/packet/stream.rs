@@ -1,5 +1,7 @@
 //! Streams of segments on eight lanes that are refilled as rays finish.
 
+use wide::f32x8;
+
 use super::dda::{lanes_of, setup_x8, DdaX8, VisitX8};
 use crate::counters::Counter;
 use crate::lanes::LANES;
@@ -14,8 +16,10 @@ pub(crate) trait Refill: VisitX8 {
     fn finish_lanes(&mut self, lanes: u32, rays: &[usize; LANES], invalid: u32);
     /// Writes every result still held.
     fn flush(&mut self);
-    /// Starts fresh rays in the lanes in `lanes` (after [`Refill::finish_lanes`] on them).
-    fn reset(&mut self, lanes: u32);
+    /// Starts fresh rays in the lanes in `lanes` (after [`Refill::finish_lanes`] on them): lane
+    /// `l` is ray `rays[l]`, of index-space rate `dn` (what direction-dependent extinction
+    /// needs).
+    fn reset(&mut self, lanes: u32, rays: &[usize; LANES], dn: &[f32x8; 3]);
 }
 
 /// Exact-DDA transmittance of a stream of segments on eight lanes that are refilled as they
@@ -189,7 +193,7 @@ impl StreamLanes {
         }
         let r = setup_x8(v.grid, &batch, 0.0, v.n as f32);
         d.start(v, &r, lanes);
-        acc.reset(lanes);
+        acc.reset(lanes, &self.ray, &r.dn.map(|d| d.0));
         self.invalid = (self.invalid & !lanes) | (r.invalid.to_bitmask() & lanes);
         self.held |= lanes;
         true
