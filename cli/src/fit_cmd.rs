@@ -12,6 +12,7 @@ use crate::atomic;
 use crate::error::UsageError;
 use crate::grid_input;
 use crate::progress::Progress;
+use nonexp_prefilter::fit::snap::pure_share;
 use nonexp_prefilter::fit::{FitOptions, FitReport, Problem};
 use nonexp_prefilter::mesh::{Mesh, RayCaster};
 
@@ -41,6 +42,12 @@ All cores; the result does not depend on the thread count. A progress bar shows 
 Held-out loss: --heldout segments from a separate random stream, never trained on, with \
 --heldout-rays jittered rays each; reported before and after the fit.
 
+Snapping (--snap-modes EPS, EPS in [0, 0.5], --model nonexp only: an exp fit has every gamma \
+at 1 already and refuses the flag): after the fit every gamma within EPS of 0 becomes exactly 0 \
+and every other gamma within EPS of 1 exactly 1, pure modes the marchers step without the \
+general inverse. The held-out loss is evaluated before and after snapping on the same segments; \
+heldout_l1 is always the loss of the grid written.
+
 Outputs: FITTED, a grid file with the same voxels and placement, the fitted sigma_t and gamma \
 (stored once when constant, as for exp), and GRID's albedo channels. --log writes \
 iteration,epoch,batch_l1 (one row per Adam step, loss before the step); --summary writes JSON \
@@ -48,7 +55,9 @@ with model, epochs, iterations, train_l1 (mean over the last epoch), heldout_l1,
 initial_heldout_l1, wall_s, occupied_voxels, resolution, segments_per_epoch, batch, lr_depth, \
 lr_gamma, lr_final, jitter_rays, heldout_segments, heldout_rays, seed, march, threads, \
 reference_share (thread time in ray casting), fallback_share, extinction (sggx or isotropic), gamma_quartiles (minimum, \
-quartiles, maximum of the fitted gamma). All files are written \
+quartiles, maximum of the fitted gamma, after snapping), snap_modes (EPS, or null), \
+heldout_l1_before_snap (equal to heldout_l1 without snapping), snapped_voxels, snapped_share \
+(of the occupied voxels) and pure_mode_share (gamma exactly 0 or 1 in the written grid). All files are written \
 atomically, after the fit; inputs are never overwritten.
 
 Exit status: 0 success, 2 bad arguments or input (missing or invalid grid or mesh, an output \
@@ -125,6 +134,10 @@ pub struct FitArgs {
     /// has none).
     #[arg(long)]
     pub isotropic: bool,
+    /// After the fit, set gamma within EPS of 0 to 0 and within EPS of 1 to 1 (EPS in [0, 0.5],
+    /// --model nonexp only).
+    #[arg(long, value_name = "EPS", allow_negative_numbers = true)]
+    pub snap_modes: Option<f64>,
 }
 
 /// One fit to run: inputs, outputs and settings, as the flags give them or as the demo sets them.
@@ -210,6 +223,17 @@ impl FitArgs {
                 return Err(usage(format!("--march must be a step of 0.01 to 64 voxels, got {h}")));
             }
         }
+        if let Some(eps) = self.snap_modes {
+            if !(0.0..=0.5).contains(&eps) {
+                return Err(usage(format!("--snap-modes must be in [0, 0.5], got {eps}")));
+            }
+            if self.model == Model::Exp {
+                return Err(usage(
+                    "--snap-modes applies to --model nonexp only (exp holds every gamma at 1)"
+                        .to_string(),
+                ));
+            }
+        }
         if self.epochs > 1_000_000 {
             return Err(usage(format!("--epochs must be at most 1000000, got {}", self.epochs)));
         }
@@ -225,6 +249,7 @@ impl FitArgs {
             heldout_rays: self.heldout_rays,
             seed: self.seed,
             march: self.march,
+            snap_modes: self.snap_modes,
         })
     }
 }
@@ -281,6 +306,11 @@ pub fn summary_json(args: &FitJob, grid: &SparseGrid, report: &FitReport) -> ser
         "reference_share": report.reference_share,
         "fallback_share": report.fallback_share,
         "gamma_quartiles": report.gamma_quartiles(),
+        "snap_modes": options.snap_modes,
+        "heldout_l1_before_snap": report.heldout_l1_before_snap,
+        "snapped_voxels": report.snapped_voxels,
+        "snapped_share": report.snapped_voxels as f64 / report.params.gamma.len().max(1) as f64,
+        "pure_mode_share": pure_share(&report.params.gamma),
     })
 }
 
@@ -356,6 +386,17 @@ fn print_report(args: &FitJob, grid: &SparseGrid, report: &FitReport, output: &P
         report.heldout_l1,
         report.initial_heldout_l1
     );
+    if let Some(eps) = args.options.snap_modes {
+        let voxels = report.params.gamma.len().max(1) as f64;
+        say!(
+            "  snapped gamma within {eps} of 0 or 1: {} voxels ({:.1}%), held-out L1 {:.5} before snapping, {:.5} after; {:.1}% of voxels now in a pure mode",
+            report.snapped_voxels,
+            100.0 * report.snapped_voxels as f64 / voxels,
+            report.heldout_l1_before_snap,
+            report.heldout_l1,
+            100.0 * pure_share(&report.params.gamma)
+        );
+    }
     say!(
         "  {:.0}% of thread time in ray casting; {:.2}% of segments needed the adjoint's fallback",
         100.0 * report.reference_share,

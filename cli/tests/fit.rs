@@ -144,6 +144,64 @@ fn fitting_lowers_the_loss_and_keeps_the_grid_structure() -> Result<()> {
     Ok(())
 }
 
+/// `--snap-modes EPS`: 0 writes the very grid an unsnapped fit writes, 0.5 leaves only pure
+/// modes in the file; the loss before snapping is the unsnapped fit's, the loss after it is
+/// the one reported as heldout_l1.
+#[test]
+fn snapping_modes_reports_both_losses_and_writes_pure_modes() -> Result<()> {
+    let dir = tempfile::tempdir()?;
+    let (mesh, grid_path) = small_case(dir.path())?;
+    let fit = |eps: Option<&str>, name: &str| -> Result<(PathBuf, serde_json::Value, String)> {
+        let out = dir.path().join(format!("{name}.nxg"));
+        let summary = dir.path().join(format!("{name}.json"));
+        let mut args = fit_args(&grid_path, &mesh, "nonexp", &out);
+        args.extend(["--summary", s(&summary)]);
+        if let Some(eps) = eps {
+            args.extend(["--snap-modes", eps]);
+        }
+        let o = run(&args);
+        ensure!(o.status.success(), "{name}: {}", stderr(&o));
+        Ok((out, json(&summary)?, stdout(&o)))
+    };
+    let (plain, plain_v, _) = fit(None, "plain")?;
+    let plain_l1 = number(&plain_v, "heldout_l1")?;
+    ensure!(number(&plain_v, "heldout_l1_before_snap")? == plain_l1, "{plain_v}");
+    ensure!(number(&plain_v, "snapped_voxels")? == 0.0, "{plain_v}");
+    let plain_grid = load(&plain)?;
+    let plain_gamma = values(&plain_grid, plain_grid.gamma());
+    let mixed = plain_gamma.iter().filter(|&&g| g > 0.0 && g < 1.0).count();
+    ensure!(mixed > 0, "the unsnapped fit has no mode strictly between 0 and 1");
+
+    let (zero, zero_v, zero_out) = fit(Some("0"), "zero")?;
+    ensure!(fs::read(&zero)? == fs::read(&plain)?, "--snap-modes 0 changed the grid");
+    ensure!(number(&zero_v, "snapped_voxels")? == 0.0, "{zero_v}");
+    ensure!(number(&zero_v, "heldout_l1")? == plain_l1, "{zero_v}");
+    ensure!(number(&zero_v, "heldout_l1_before_snap")? == plain_l1, "{zero_v}");
+    ensure!(number(&zero_v, "snap_modes")? == 0.0, "{zero_v}");
+    ensure!(zero_out.contains("before snapping"), "{zero_out}");
+
+    let (half, half_v, half_out) = fit(Some("0.5"), "half")?;
+    let g = values(&load(&half)?, load(&half)?.gamma());
+    ensure!(g.iter().all(|&g| g == 0.0 || g == 1.0), "a mode is not pure after --snap-modes 0.5");
+    ensure!(g.len() == plain_gamma.len());
+    // Every pure mode of the unsnapped grid stays where it was.
+    for (a, b) in plain_gamma.iter().zip(&g) {
+        ensure!(!(*a == 0.0 || *a == 1.0) || a == b, "pure mode {a} became {b}");
+    }
+    let snapped = number(&half_v, "snapped_voxels")?;
+    ensure!(snapped >= mixed as f64 && snapped <= g.len() as f64, "{snapped} vs {mixed} mixed");
+    ensure!(number(&half_v, "pure_mode_share")? == 1.0, "{half_v}");
+    ensure!(
+        (number(&half_v, "snapped_share")? - snapped / g.len() as f64).abs() < 1e-12,
+        "{half_v}"
+    );
+    ensure!(number(&half_v, "heldout_l1_before_snap")? == plain_l1, "{half_v}");
+    let after = number(&half_v, "heldout_l1")?;
+    ensure!(after != plain_l1 && (0.0..=1.0).contains(&after), "{half_v}");
+    ensure!(half_out.contains(&format!("{after:.5} after")), "{half_out}");
+    Ok(())
+}
+
 /// `--march STEP` fits through the fixed-step trilinear estimator: the fit lowers the held-out
 /// loss clearly, the summary names the estimator, the results differ from the exact DDA's,
 /// and a step that is not positive is refused.
@@ -266,6 +324,14 @@ fn bad_input_is_refused_and_nothing_is_overwritten() -> Result<()> {
     let mut same = fit_args(&grid, &mesh, "exp", &out);
     same.extend(["--log", s(&out)]);
     expect_usage(same, "name the same file")?;
+    for eps in ["0.6", "-0.1", "nan"] {
+        let mut bad = fit_args(&grid, &mesh, "nonexp", &out);
+        bad.extend(["--snap-modes", eps]);
+        expect_usage(bad, "--snap-modes")?;
+    }
+    let mut exp_snap = fit_args(&grid, &mesh, "exp", &out);
+    exp_snap.extend(["--snap-modes", "0.1"]);
+    expect_usage(exp_snap, "--snap-modes")?;
     // A mesh the grid was not voxelized from (moved far away) is caught before any work.
     let far = dir.path().join("far.obj");
     fs::write(&far, "v 10 10 10\nv 11 10 10\nv 11 11 10\nf 1 2 3\n")?;

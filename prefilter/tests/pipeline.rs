@@ -89,6 +89,46 @@ fn fits_do_not_depend_on_the_thread_count() {
     assert_eq!(one.heldout_l1.to_bits(), two.heldout_l1.to_bits());
 }
 
+/// The held-out loss a snapped fit reports is the loss of the grid it writes: evaluated again
+/// from the grid read back from its file, as a caller holding only the file would.
+#[test]
+fn snapped_fits_report_the_loss_of_the_written_grid() {
+    let mesh = pipeline::mesh_of(&scene::generate("city-building", 1).unwrap());
+    let caster = RayCaster::new(&mesh).unwrap();
+    let placement = voxelize::placement(mesh.bounds(), 12);
+    let grid = voxelize::voxelize(&mesh, &caster, &placement, &Default::default(), |_| {}).unwrap();
+    let problem = Problem::new(&grid, &caster);
+    let unsnapped = problem.fit(&small(false), |_, _| {});
+    assert_eq!(unsnapped.snapped_voxels, 0);
+    assert_eq!(unsnapped.heldout_l1.to_bits(), unsnapped.heldout_l1_before_snap.to_bits());
+    let mixed = unsnapped.params.gamma.iter().filter(|&&g| g > 0.0 && g < 1.0).count();
+    assert!(mixed > 0, "the fit left some mode between the pure ones");
+    for eps in [0.0, 0.5] {
+        let report = problem.fit(&FitOptions { snap_modes: Some(eps), ..small(false) }, |_, _| {});
+        assert_eq!(report.heldout_l1_before_snap.to_bits(), unsnapped.heldout_l1.to_bits());
+        if eps == 0.0 {
+            assert_eq!(report.snapped_voxels, 0);
+            assert_eq!(report.params.gamma, unsnapped.params.gamma);
+            assert_eq!(report.heldout_l1.to_bits(), unsnapped.heldout_l1.to_bits());
+        } else {
+            assert_eq!(report.snapped_voxels, mixed);
+            assert!(report.params.gamma.iter().all(|&g| g == 0.0 || g == 1.0));
+        }
+        let mut bytes = Vec::new();
+        nonexp_grid::format::write_grid(&problem.fitted_grid(&report.params).unwrap(), &mut bytes)
+            .unwrap();
+        let written = nonexp_grid::format::decode(&bytes).unwrap();
+        let again = Problem::new(&written, &caster);
+        let loss = again.heldout_loss(&again.grid_params(), &small(false));
+        // The file holds sigma_t in f32: the loss moves by far less than snapping moves it.
+        assert!(
+            (loss - report.heldout_l1).abs() < 1e-6,
+            "eps {eps}: {loss} vs {}",
+            report.heldout_l1
+        );
+    }
+}
+
 #[test]
 fn bad_input_is_an_input_error_that_names_it() {
     match scene::generate("no-such-scene", 1) {

@@ -11,6 +11,7 @@
 pub mod adam;
 pub mod gradient;
 pub mod segments;
+pub mod snap;
 
 use std::time::Instant;
 
@@ -58,6 +59,9 @@ pub struct FitOptions {
     /// Fixed-step trilinear marching with steps of this many voxel lengths (the paper's
     /// estimator) instead of the exact voxel DDA.
     pub march: Option<f32>,
+    /// After the fit, modes within this distance of 0 or 1 become exactly 0 or 1
+    /// ([`snap::snap_modes`]); the held-out loss is evaluated on both sides.
+    pub snap_modes: Option<f64>,
 }
 
 impl Default for FitOptions {
@@ -74,6 +78,7 @@ impl Default for FitOptions {
             heldout_rays: 32,
             seed: 1,
             march: None,
+            snap_modes: None,
         }
     }
 }
@@ -95,7 +100,13 @@ pub struct FitReport {
     pub train_l1: f64,
     /// Mean held-out loss before and after fitting.
     pub initial_heldout_l1: f64,
+    /// The loss of the returned parameters, after any snapping of modes.
     pub heldout_l1: f64,
+    /// The loss of the fitted parameters before snapping (equal to `heldout_l1` when nothing
+    /// was snapped).
+    pub heldout_l1_before_snap: f64,
+    /// Modes that snapping moved onto 0 or 1.
+    pub snapped_voxels: usize,
     pub wall_s: f64,
     /// Share of thread time spent on reference visibility (ray casting).
     pub reference_share: f64,
@@ -182,15 +193,31 @@ impl<'a> Problem<'a> {
 
     /// Starting point: the grid's `sigma_t` and `gamma = 1`.
     pub fn initial_params(&self) -> Params {
+        let mut params = self.grid_params();
+        params.gamma.fill(1.0);
+        params
+    }
+
+    /// The grid's own `sigma_t` and `gamma`: what a fitted grid read back from its file holds.
+    pub fn grid_params(&self) -> Params {
         let s = f64::from(self.frame.voxel_size);
-        let log_depth = (0..self.coordinates.len() as u32)
+        let slots = 0..self.coordinates.len() as u32;
+        let log_depth = slots
+            .clone()
             .map(|slot| {
                 (f64::from(self.structure.sigma_t().at(slot)) * s)
                     .ln()
                     .clamp(LOG_DEPTH_RANGE.0, LOG_DEPTH_RANGE.1)
             })
             .collect();
-        Params::new(log_depth, vec![1.0; self.coordinates.len()])
+        let gamma = slots.map(|slot| f64::from(self.structure.gamma().at(slot))).collect();
+        Params::new(log_depth, gamma)
+    }
+
+    /// The held-out loss of `params` on the set a fit with `options` evaluates: to check a
+    /// written grid against its fit's report without fitting again.
+    pub fn heldout_loss(&self, params: &Params, options: &FitOptions) -> f64 {
+        self.heldout_l1(params, &self.heldout_set(options), options)
     }
 
     /// The segment anchored at voxel `slot` for draw `index` of `stream`, and the generator
@@ -449,13 +476,22 @@ impl<'a> Problem<'a> {
             }
             train_l1 = epoch_loss / m.max(1) as f64;
         }
-        let heldout_l1 = self.heldout_l1(&params, &heldout, options);
+        let heldout_l1_before_snap = self.heldout_l1(&params, &heldout, options);
+        let snapped_voxels =
+            options.snap_modes.map_or(0, |eps| snap::snap_modes(&mut params.gamma, eps));
+        let heldout_l1 = if snapped_voxels > 0 {
+            self.heldout_l1(&params, &heldout, options)
+        } else {
+            heldout_l1_before_snap
+        };
         FitReport {
             params,
             records,
             train_l1,
             initial_heldout_l1,
             heldout_l1,
+            heldout_l1_before_snap,
+            snapped_voxels,
             wall_s: start.elapsed().as_secs_f64(),
             reference_share: if total_s > 0.0 { reference_s / total_s } else { 0.0 },
             fallback_share: if nonexp_segments > 0 {
