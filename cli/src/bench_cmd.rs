@@ -11,6 +11,7 @@ use anyhow::{Context, Result};
 use clap::Args;
 use nonexp_measure::cpu::Features;
 use nonexp_measure::files::{self, Throughput};
+use nonexp_measure::fitted::{self, Fitted};
 use nonexp_measure::headline::{self, Comparison, Settings, Timed};
 use nonexp_simd::march::MarchOptions;
 use nonexp_simd::Segment;
@@ -23,7 +24,7 @@ use crate::progress::Progress;
 
 pub const LONG_ABOUT: &str = "\
 Measure the headline speed ratios side by side in one run (a release build; takes about 10-30 s \
-on a 2-core machine, --quick about a second with tiny workloads for smoke tests). Each \
+on a 2-core machine plus the fitted grid's build, --quick a couple of seconds with tiny workloads for smoke tests). Each \
 comparison alternates its variants pass by pass (A B A B ...), after one untimed warm-up pass \
 each, and compares the median pass times, so machine noise hits both sides alike.
 
@@ -38,13 +39,25 @@ thread, shell(128) camera rays (..._random24: random segments on random_grid(24)
 of equal gamma fuse).
   cores_scaling                throughput with 2 threads / 1 thread: transmittance_many in pools of 2 and 1 threads on \
 rayon pools of 1 and 2 threads, shell(128) camera rays.
+  nonexp_vs_exp_fitted         nonexp_vs_exp on a fitted grid: city-building (the procedural scene) \
+voxelized at 64^3 with SGGX matrices and fitted with --model nonexp --epochs 32 --lr-gamma 0.15 \
+(gamma quartiles close to the default 256-epoch fit's; about 5-15 s, built once before the \
+comparisons and not timed; --quick: 16^3, 2 epochs), exp marching the same \
+grid with gamma ignored; 100,000 segments of length 8 from points uniform on the sphere of radius \
+4 towards points uniform in [-1, 1]^3 (the grid spans about [-1.05, 1.05]^3). The grid has SGGX \
+matrices, so transmittance_many marches it on the scalar SGGX path until SGGX packets exist.
+  sggx_packet_vs_scalar        packet_vs_scalar on the same fitted SGGX grid: transmittance_many \
+with default lanes / .scalar(), one thread, exact DDA, non-exponential, the 400x250 default \
+camera direction framing the grid's box (Camera::showing). Reads about 1.0 while SGGX grids go \
+to the scalar path in both variants.
   inverse_vs_newton5           throughput of the core's scalar f32 inverse \
 (nonexp_core::inverse::optical_depth) / Newton-5 (nonexp_core::reference::newton(y, g, 5)), \
 the same 65,536 inputs (y half log-uniform in [1e-6, 1], half uniform; gamma uniform).
 
 Also reported: segments (or evaluations) per second of every variant, voxel steps per second \
 (voxel-level DDA iterations counted with count_many in an untimed pass, divided by the time), \
-the raw pass times, thread counts, and the CPU features detected at run time and compiled in. \
+the raw pass times, thread counts, the fitted grid ('fitted_grid' in the JSON: resolution, \
+epochs, occupied voxels, gamma quartiles, held-out L1, build seconds), and the CPU features detected at run time and compiled in. \
 Ratios above 1 mean the first-named variant is faster, except nonexp_vs_exp (a cost ratio). The same ratios taken from each variant's best (fastest) pass are listed too ('best_pass_ratios' in the JSON): on a loaded machine they are closer to the uncontended figures.
 
 With --grid G --segments S.csv: time our exact transmittance over the given grid (a nonexp grid \
@@ -161,13 +174,33 @@ fn comparison_json(c: &Comparison, passes: u32) -> Value {
     }
 }
 
+fn fitted_json(f: &Fitted) -> Value {
+    json!({
+        "scene": fitted::SCENE,
+        "resolution": f.resolution,
+        "epochs": f.epochs,
+        "occupied_voxels": f.grid.occupied_voxels(),
+        "sggx": f.grid.sggx().is_some(),
+        "gamma_quartiles": f.gamma_quartiles,
+        "heldout_l1": f.heldout_l1,
+        "build_s": f.build_s,
+    })
+}
+
 fn run_headline(args: &BenchArgs) -> Result<()> {
     let start = Instant::now();
     let quick = args.quick;
     let passes = args.repeat.unwrap_or(if quick { 3 } else { 21 });
+    let (n, epochs) = fitted::size(quick);
+    let what = format!("fitting {} {n}^3, {epochs} epochs", fitted::SCENE);
+    let mut progress = Progress::new(fitted::steps(quick), &what);
+    let fit = fitted::build(quick, |k| progress.step(k, &what)).map_err(anyhow::Error::msg)?;
+    progress.finish();
     let mut progress = Progress::new(headline::TOTAL as u64, "comparisons");
-    let h = headline::measure(Settings { quick, passes }, |_, _| progress.step(1, "comparisons"))
-        .map_err(anyhow::Error::msg)?;
+    let h = headline::measure(Settings { quick, passes }, &fit, |_, _| {
+        progress.step(1, "comparisons");
+    })
+    .map_err(anyhow::Error::msg)?;
     progress.finish();
     let elapsed = start.elapsed().as_secs_f64();
     let mut root = Map::new();
@@ -183,6 +216,7 @@ fn run_headline(args: &BenchArgs) -> Result<()> {
         .map(|c| (c.key.to_string(), comparison_json(c, h.inverse_passes)))
         .collect();
     root.insert("details".into(), Value::Object(details));
+    root.insert("fitted_grid".into(), fitted_json(&fit));
     root.insert("cpu".into(), cpu_json());
     root.insert("threads_global_pool".into(), json!(rayon::current_num_threads()));
     root.insert("available_parallelism".into(), json!(available_parallelism()));
@@ -241,6 +275,16 @@ fn run_headline(args: &BenchArgs) -> Result<()> {
         );
     }
     say!();
+    say!(
+        "fitted grid: {} {}^3, {} voxels, {} epochs, gamma quartiles {:.3?}, held-out L1 {:.4}, built in {:.1} s (untimed)",
+        fitted::SCENE,
+        fit.resolution,
+        fit.grid.occupied_voxels(),
+        fit.epochs,
+        fit.gamma_quartiles,
+        fit.heldout_l1,
+        fit.build_s
+    );
     say!("cpu: {}", cpu_line());
     say!(
         "threads: global pool {}, available parallelism {}; measured in {elapsed:.1} s",

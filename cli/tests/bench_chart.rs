@@ -113,12 +113,14 @@ fn chart_reciprocity_writes_png_csv_and_table() {
     assert_eq!(o.status.code(), Some(2));
 }
 
-const RATIOS: [&str; 5] = [
+const RATIOS: [&str; 7] = [
     "packet_vs_scalar_coherent",
     "packet_vs_scalar_incoherent",
     "nonexp_vs_exp",
     "cores_scaling",
     "inverse_vs_newton5",
+    "nonexp_vs_exp_fitted",
+    "sggx_packet_vs_scalar",
 ];
 
 #[test]
@@ -146,6 +148,29 @@ fn bench_json_has_the_headline_ratios() {
         assert!(x["segments_per_s"].as_f64().unwrap() > 0.0);
         assert!(x["voxel_steps_per_s"].as_f64().unwrap() > 0.0);
         assert_eq!(x["times_s"].as_array().unwrap().len(), 3);
+    }
+    // The fitted grid of --quick: city-building at 16^3, 2 epochs, with SGGX matrices.
+    let f = &v["fitted_grid"];
+    assert_eq!(f["scene"].as_str(), Some("city-building"), "{f}");
+    assert_eq!((f["resolution"].as_u64(), f["epochs"].as_u64()), (Some(16), Some(2)), "{f}");
+    assert_eq!(f["sggx"].as_bool(), Some(true), "{f}");
+    assert!(f["occupied_voxels"].as_u64().unwrap() > 100, "{f}");
+    let q: Vec<f64> =
+        f["gamma_quartiles"].as_array().unwrap().iter().filter_map(Value::as_f64).collect();
+    assert!(q.len() == 5 && q.windows(2).all(|w| w[0] <= w[1]), "{f}");
+    assert!(q[0] >= 0.0 && q[4] <= 1.0 && q[0] < 1.0, "some mode left 1: {f}");
+    // Both fitted comparisons march through the grid; their variants and workloads.
+    for (key, variants, segments) in [
+        ("nonexp_vs_exp_fitted", ["exp", "nonexp"], 2000),
+        ("sggx_packet_vs_scalar", ["packet", "scalar"], 40 * 25),
+    ] {
+        let d = &v["details"][key];
+        assert_eq!(d["segments"].as_u64(), Some(segments), "{key}: {d}");
+        assert!(d["voxel_steps_per_pass"].as_u64().unwrap() > segments / 4, "{key}: {d}");
+        assert!(d["description"].as_str().unwrap().contains("fitted city-building 16^3"));
+        for variant in variants {
+            assert!(d["variants"][variant]["segments_per_s"].as_f64().unwrap() > 0.0, "{key}");
+        }
     }
     assert!(v["cpu"]["detected"].is_object() && v["cpu"]["compiled"]["avx2"].is_boolean());
     assert!(v["threads_global_pool"].as_u64().unwrap() >= 1);

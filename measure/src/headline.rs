@@ -1,6 +1,7 @@
 //! The headline speed ratios, each measured side by side in one run: packets against the scalar
 //! marcher (coherent and incoherent rays), non-exponential against exponential marching, two
-//! threads against one, and the f32 inverse against the published Newton-5.
+//! threads against one, the same on a fitted scene ([`crate::fitted`]), and the f32 inverse
+//! against the published Newton-5.
 
 use std::hint::black_box;
 
@@ -12,6 +13,7 @@ use nonexp_simd::fixtures::random_segments;
 use nonexp_simd::march::{count_many, transmittance_many, MarchOptions};
 use nonexp_simd::Segment;
 
+use crate::fitted::{camera_segments, sphere_segments, Fitted};
 use crate::inverse::Method;
 use crate::sweep::Rng;
 use crate::timing::{alternate, checksum, Variant};
@@ -122,14 +124,17 @@ pub fn pool(threads: usize) -> Result<rayon::ThreadPool, String> {
 }
 
 /// The comparisons [`measure`] makes.
-pub const TOTAL: usize = 7;
+pub const TOTAL: usize = 9;
 
-/// Measures every comparison; `progress(done, total)` after each.
+/// Measures every comparison, the `_fitted` and `sggx_` ones on `fitted` (built by
+/// [`crate::fitted::build`] with the same `quick`, outside any timing); `progress(done, total)`
+/// after each.
 ///
 /// # Errors
 /// When a thread pool cannot start.
 pub fn measure(
     settings: Settings,
+    fitted: &Fitted,
     mut progress: impl FnMut(usize, usize),
 ) -> Result<Headline, String> {
     let passes = settings.passes;
@@ -218,6 +223,24 @@ pub fn measure(
         &exact,
         variants,
         passes,
+    ));
+    progress(comparisons.len(), TOTAL);
+    let fitted_name =
+        format!("fitted city-building {}^3 ({} epochs)", fitted.resolution, fitted.epochs);
+    let sphere = sphere_segments(n_random, 3);
+    comparisons.push(nonexp_exp(
+        "nonexp_vs_exp_fitted",
+        format!("{fitted_name}, {n_random} segments from radius 4 into [-1,1]^3, transmittance_many, 1 thread"),
+        &fitted.grid,
+        &sphere,
+    ));
+    progress(comparisons.len(), TOTAL);
+    let fitted_cam = camera_segments(&fitted.grid, cw, ch);
+    comparisons.push(packet_scalar(
+        "sggx_packet_vs_scalar",
+        format!("{fitted_name}, SGGX, camera {cw}x{ch} framing the grid, exact non-exp, 1 thread"),
+        &fitted.grid,
+        &fitted_cam,
     ));
     progress(comparisons.len(), TOTAL);
 

@@ -2,7 +2,8 @@
 //!
 //! These machines are shared and noisy, so speed is only ever reported as ratios of variants
 //! timed side by side in one run, their passes interleaved ([`timing`]). [`headline`] holds the
-//! headline comparisons, [`files`] the throughput on given files (for the OpenVDB peer), and
+//! headline comparisons (on embedded test grids and on the fitted scene [`fitted`] builds),
+//! [`files`] the throughput on given files (for the OpenVDB peer), and
 //! [`inverse`] the accuracy and cost of the f32 inverse methods over the input sweep of
 //! [`sweep`], against the f64 inverse; [`reciprocity`] maps the model's non-reciprocity across two
 //! voxels. [`render_eval`] prefilters the procedural scenes and renders each grid against its
@@ -20,6 +21,7 @@
 pub mod access;
 pub mod cpu;
 pub mod files;
+pub mod fitted;
 pub mod headline;
 pub mod inverse;
 pub mod reciprocity;
