@@ -49,11 +49,18 @@ use crate::segment::Segment;
 use crate::traverse::{with_view, Channel, Extinction, View, WithView};
 
 /// A packet's transmittance reads payload in the step phase ([`VoxelRunsX8`]) where `gamma`
-/// varies per voxel (so runs break at unpredictable voxels); otherwise runs are fused during the
-/// traversal ([`ColumnRunsX8`]). Streams do so for every grid; a single packet only where the
-/// extinction does not depend on direction, so that it needs no table of its rays' directions.
+/// varies per voxel (so runs break at unpredictable voxels) or, in a stream, where extinction
+/// depends on direction (its six matrix reads would otherwise sit on the traversal's path; in
+/// exponential mode every voxel has `gamma = 1`, so a ray is one run and its step is
+/// `exp(-depth)`). Otherwise runs are fused during the traversal ([`ColumnRunsX8`]). A single
+/// packet never reads directional extinction in the step phase, so that it needs no table of its
+/// rays' directions.
 const fn deferred_reads<S: Extinction, G: Channel>(stream: bool) -> bool {
-    G::BYTES != 0 && (stream || !S::DIRECTIONAL)
+    if stream {
+        G::BYTES != 0 || S::DIRECTIONAL
+    } else {
+        G::BYTES != 0 && !S::DIRECTIONAL
+    }
 }
 
 struct PacketT<'a, C> {
@@ -206,7 +213,7 @@ impl<C: Counter> WithView for StreamT<'_, C> {
     #[inline(always)]
     fn run<S: Extinction, G: Channel>(self, v: View<'_, S, G>) {
         let (segs, out, counter) = (self.segs, self.out, self.counter);
-        if self.options.exponential {
+        if self.options.exponential && !S::DIRECTIONAL {
             stream_x8(
                 &v,
                 segs,
