@@ -32,10 +32,15 @@
 //! Grids with SGGX channels ([`crate::sggx`]) have direction-dependent extinction; every
 //! function here takes it into account (on the scalar path: there are no SGGX packets yet).
 //!
-//! Results for invalid input: NaN for non-finite endpoints (or a length that overflows) and
-//! for a fixed step that is not positive or would need more than
-//! [`MAX_SAMPLES`](crate::traverse::MAX_SAMPLES) samples; 1 for segments that miss the grid or
-//! have zero length.
+//! Results for invalid input: NaN for non-finite endpoints and for a fixed step that is not
+//! positive or would need more than [`MAX_SAMPLES`](crate::traverse::MAX_SAMPLES) samples; 1 for
+//! segments that miss the grid or have zero length.
+//!
+//! Far endpoints cost no accuracy: every path marches the part of the segment near the grid,
+//! cut in `f64` ([`Segment::clip_to_box`](crate::segment::Segment::clip_to_box)), so any finite
+//! endpoints (up to `f32::MAX`, and lengths past it) give the answer of the part inside the
+//! grid; free-flight distances are still measured from the segment's own start (within `f32`
+//! rounding of that distance).
 
 use rayon::prelude::*;
 

@@ -13,7 +13,7 @@ use crate::options::{MarchOptions, Mode};
 use crate::segment::Segment;
 use crate::tail::in_tail_of_both;
 use crate::traverse::{
-    dda, endpoints, march, setup, with_view, Accumulate, Channel, Lane, View, WithView,
+    dda, march, setup_segment, with_view, Accumulate, Channel, Lane, View, WithView,
 };
 use nonexp_grid::SparseGrid;
 
@@ -134,8 +134,9 @@ impl Accumulate for SampleBeer {
     }
 }
 
-/// Runs a scalar accumulator over the traversal `options` selects; false if the options are
-/// invalid for this segment (NaN result).
+/// Runs a scalar accumulator over the traversal `options` selects; the offset of the part
+/// marched (`RaySetup::offset`), or `None` if the options are invalid for this segment (NaN
+/// result).
 #[inline(always)]
 fn drive<S: Channel, G: Channel, A: Accumulate, C: Counter>(
     v: &View<'_, S, G>,
@@ -144,25 +145,24 @@ fn drive<S: Channel, G: Channel, A: Accumulate, C: Counter>(
     skip: bool,
     acc: &mut A,
     counter: &mut C,
-) -> bool {
-    let (p0, p1) = endpoints(seg);
+) -> Option<f32> {
     let g = v.grid;
     let n = v.n as f32;
     match options.mode {
         Mode::Exact => {
-            let r = setup(g.origin(), g.voxel_size(), p0, p1, 0.0, n);
+            let r = setup_segment(g, seg, 0.0, n);
             if r.invalid {
-                return false;
+                return None;
             }
             dda(v, &r, acc, counter);
-            true
+            Some(r.offset)
         }
         Mode::FixedStep(step) => {
-            let r = setup(g.origin(), g.voxel_size(), p0, p1, -0.5, n + 0.5);
+            let r = setup_segment(g, seg, -0.5, n + 0.5);
             if r.invalid {
-                return false;
+                return None;
             }
-            march(v, &r, step * g.voxel_size(), skip, acc, counter)
+            march(v, &r, step * g.voxel_size(), skip, acc, counter).then_some(r.offset)
         }
     }
 }
@@ -179,13 +179,17 @@ impl<C: Counter> WithView for ScalarT<'_, C> {
     fn run<S: Channel, G: Channel>(self, v: View<'_, S, G>) -> f32 {
         if self.options.exponential {
             let mut acc = Beer { depth: 0.0 };
-            if !drive(&v, self.seg, self.options, self.options.skip_empty, &mut acc, self.counter) {
+            if drive(&v, self.seg, self.options, self.options.skip_empty, &mut acc, self.counter)
+                .is_none()
+            {
                 return f32::NAN;
             }
             Real::exp(-acc.depth)
         } else {
             let mut acc = Runs::new();
-            if !drive(&v, self.seg, self.options, self.options.skip_empty, &mut acc, self.counter) {
+            if drive(&v, self.seg, self.options, self.options.skip_empty, &mut acc, self.counter)
+                .is_none()
+            {
                 return f32::NAN;
             }
             acc.finish()
@@ -207,17 +211,18 @@ impl<C: Counter> WithView for ScalarSample<'_, C> {
         if !valid_u(self.u) {
             return None;
         }
-        let hit = if self.options.exponential {
+        let (hit, offset) = if self.options.exponential {
             let mut acc = SampleBeer { depth: 0.0, threshold: beer_threshold(self.u), hit: None };
-            drive(&v, self.seg, self.options, true, &mut acc, self.counter);
-            acc.hit
+            let offset = drive(&v, self.seg, self.options, true, &mut acc, self.counter);
+            (acc.hit, offset)
         } else {
             let mut acc =
                 SampleRuns { runs: Runs::new(), u: self.u, threshold: f32::NAN, hit: None };
-            drive(&v, self.seg, self.options, true, &mut acc, self.counter);
-            acc.hit
+            let offset = drive(&v, self.seg, self.options, true, &mut acc, self.counter);
+            (acc.hit, offset)
         };
-        hit.map(|(d, voxel)| to_flight(d, voxel))
+        let offset = offset.unwrap_or(0.0);
+        hit.map(|(d, voxel)| to_flight(d + offset, voxel))
     }
 }
 

@@ -42,12 +42,93 @@ impl Segment {
         self.start.iter().chain(&self.end).all(|c| c.is_finite())
     }
 
+    /// The part of the segment inside the box `[lo, hi]` (world units), with the world distance
+    /// from `start` to the part's start. Computed in `f64` from the line's moment `start x end`,
+    /// whose products of `f32` values are exact, so the part is within `f64` rounding of the
+    /// exact one however far the endpoints are (up to `f32::MAX`): the marchers then work in
+    /// `f32` with coordinates of the size of the box, not of the endpoints. An endpoint inside
+    /// the box is kept bit for bit.
+    ///
+    /// ```
+    /// use nonexp_simd::segment::{Clip, Segment};
+    /// let far = Segment::new([-1.0e30, 0.5, 0.5], [1.0e30, 0.5, 0.5]);
+    /// let Clip::Inside { segment, offset } = far.clip_to_box([0.0; 3], [1.0; 3]) else {
+    ///     panic!("the segment crosses the box")
+    /// };
+    /// assert_eq!(segment, Segment::new([0.0, 0.5, 0.5], [1.0, 0.5, 0.5]));
+    /// assert_eq!(offset, 1.0e30_f32 as f64);
+    /// let away = Segment::new([2.0, 0.5, 0.5], [3.0, 0.5, 0.5]);
+    /// assert_eq!(away.clip_to_box([0.0; 3], [1.0; 3]), Clip::Outside);
+    /// let nan = Segment::new([f32::NAN, 0.5, 0.5], [3.0, 0.5, 0.5]);
+    /// assert_eq!(nan.clip_to_box([0.0; 3], [1.0; 3]), Clip::Invalid);
+    /// ```
+    #[must_use]
+    pub fn clip_to_box(&self, lo: [f64; 3], hi: [f64; 3]) -> Clip {
+        if !self.is_finite() {
+            return Clip::Invalid;
+        }
+        let (p0, p1) = (self.start.map(f64::from), self.end.map(f64::from));
+        let inside = |p: &[f64; 3]| (0..3).all(|a| p[a] >= lo[a] && p[a] <= hi[a]);
+        let (keep0, keep1) = (inside(&p0), inside(&p1));
+        if keep0 && keep1 {
+            return Clip::Inside { segment: *self, offset: 0.0 };
+        }
+        let d = [p1[0] - p0[0], p1[1] - p0[1], p1[2] - p0[2]];
+        let dd = dot(d, d);
+        if dd == 0.0 {
+            return Clip::Outside;
+        }
+        let u = d.map(|c| c / dd.sqrt());
+        // The point of the line nearest the world origin, `(d x m) / |d|^2` with the moment
+        // `m = p0 x p1`: `p0 - (p0 . u) u` would cancel to nothing for far endpoints.
+        let q = cross(d, cross(p0, p1)).map(|c| c / dd);
+        let (s_start, s_end) = (dot(p0, u), dot(p1, u));
+        let (mut t0, mut t1) = (s_start, s_end);
+        for a in 0..3 {
+            if u[a] != 0.0 {
+                let (ta, tb) = ((lo[a] - q[a]) / u[a], (hi[a] - q[a]) / u[a]);
+                t0 = t0.max(ta.min(tb));
+                t1 = t1.min(ta.max(tb));
+            } else if !(q[a] >= lo[a] && q[a] <= hi[a]) {
+                return Clip::Outside;
+            }
+        }
+        if t0 >= t1 {
+            return Clip::Outside;
+        }
+        let at = |t: f64| [0, 1, 2].map(|a| (q[a] + u[a] * t) as f32);
+        let start = if keep0 { self.start } else { at(t0) };
+        let end = if keep1 { self.end } else { at(t1) };
+        let offset = if keep0 { 0.0 } else { (t0 - s_start).max(0.0) };
+        Clip::Inside { segment: Segment { start, end }, offset }
+    }
+
     /// `[x0, y0, z0, x1, y1, z1]`, the order of the CSV files and the OpenVDB peer.
     #[must_use]
     pub const fn to_array(&self) -> [f32; 6] {
         let (a, b) = (self.start, self.end);
         [a[0], a[1], a[2], b[0], b[1], b[2]]
     }
+}
+
+/// Where a segment meets a box ([`Segment::clip_to_box`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Clip {
+    /// The part of the segment inside the box, and the world distance from the original start
+    /// to the part's start (0 when the start is inside).
+    Inside { segment: Segment, offset: f64 },
+    /// The segment misses the box, only touches it, or has zero length outside it.
+    Outside,
+    /// An endpoint is not finite.
+    Invalid,
+}
+
+fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
+fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
 }
 
 impl From<[f32; 6]> for Segment {

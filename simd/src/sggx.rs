@@ -29,7 +29,7 @@ use crate::counters::Counter;
 use crate::flight::{to_flight, valid_u, FreeFlight};
 use crate::options::{MarchOptions, Mode};
 use crate::segment::Segment;
-use crate::traverse::{samples, walk_crossings, ModeMix, NO_SLOT};
+use crate::traverse::{near_part, samples, walk_crossings, ModeMix, NO_SLOT};
 use nonexp_grid::{ChannelData, SparseGrid};
 
 /// The six SGGX channels of a grid, `xx, yy, zz, xy, xz, yz` ([`SparseGrid::sggx`]).
@@ -82,7 +82,8 @@ fn pieces<C: Counter>(
     if !seg.is_finite() {
         return false;
     }
-    let Some(w) = seg.direction() else {
+    // The direction of the part near the grid: that of a far segment's endpoints can overflow.
+    let Some(w) = near_part(grid, seg).0.direction() else {
         // Zero length: nothing to cross (an invalid fixed step is still reported).
         return match options.mode {
             Mode::FixedStep(h) => h > 0.0,
@@ -183,11 +184,14 @@ pub(crate) fn sample<C: Counter>(
     if !valid_u(u) {
         return None;
     }
-    let w = seg.direction()?;
+    // Voxels are found on the part near the grid (`f32` coordinates of the grid's size), flight
+    // distances measured from `seg.start`.
+    let (near, offset) = near_part(grid, seg);
+    let w = near.direction()?;
     let n = grid.resolution() as f32;
     let mut t = 1.0f32;
     let mut found = None;
-    let valid = pieces(grid, &channels, seg, options, counter, |p| {
+    let valid = pieces(grid, &channels, &near, options, counter, |p| {
         let g = if options.exponential { 1.0 } else { p.gamma };
         let next = step(t, p.sigma * p.length, g);
         if next > u {
@@ -198,11 +202,11 @@ pub(crate) fn sample<C: Counter>(
         // The voxel of the piece: where its middle lies (clamped to the grid).
         let mid = p.start + 0.5 * p.length;
         let voxel: [f32; 3] = core::array::from_fn(|a| {
-            ((seg.start[a] + mid * w[a] - grid.origin()[a]) / grid.voxel_size())
+            ((near.start[a] + mid * w[a] - grid.origin()[a]) / grid.voxel_size())
                 .floor()
                 .clamp(0.0, n - 1.0)
         });
-        found = Some(to_flight(p.start + inside, voxel));
+        found = Some(to_flight(p.start + inside + offset, voxel));
         ControlFlow::Break(())
     });
     if valid {

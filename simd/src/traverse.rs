@@ -4,8 +4,9 @@
 //!
 //! A segment is walked in *index space* (voxel `(i, j, k)` is the unit cube at `(i, j, k)`),
 //! parameterised by world distance `s` from its start, so a piece's world length is a difference
-//! of two `s` values and `sigma_t * ds` needs no further scaling. `setup` clips the segment to
-//! the grid box once; then one state struct is advanced by small verbs, as in NanoVDB's HDDA and
+//! of two `s` values and `sigma_t * ds` needs no further scaling. The segment is first cut to
+//! the grid's box in `f64` (`near_part`), so that index coordinates stay of the size of `n`
+//! whatever the endpoints; `setup` then clips that part to the box exactly, once; then one state struct is advanced by small verbs, as in NanoVDB's HDDA and
 //! pbrt's `DDAMajorantIterator`:
 //!
 //! - **one DDA, two cell sizes.** The state is the integer cell corner `ijk`, the cell size
@@ -40,7 +41,7 @@ use nonexp_core::Real;
 
 use crate::counters::{Counter, NoCounter};
 use crate::lanes::F32x8;
-use crate::segment::Segment;
+use crate::segment::{Clip, Segment};
 use nonexp_grid::{Brick, ChannelData, SparseGrid, EMPTY_BRICK};
 
 /// Iteration bound of the DDA for resolution `n`: `3 (n + 1) + 9 (b + 1)` with `b = ceil(n/8)`.
@@ -185,8 +186,11 @@ pub(crate) struct RaySetup<L: Lane> {
     pub s1: L,
     /// The segment is finite and overlaps the box with positive length.
     pub hit: L::Mask,
-    /// Some endpoint (or the length) is not finite: the result is NaN.
+    /// Some endpoint is not finite: the result is NaN.
     pub invalid: L::Mask,
+    /// World distance from the caller's segment start to the start of the part marched
+    /// (`near_part`): what free-flight distances and crossing entries add back.
+    pub offset: L,
 }
 
 /// Transforms a world segment to index space and clips it to the box `[lo, hi)^3` (index
@@ -224,6 +228,7 @@ pub(crate) fn setup<L: Lane>(
         s1: zero,
         hit: valid,
         invalid: !valid,
+        offset: zero,
     };
     let (mut s0, mut s1) = (zero, len);
     for ax in 0..3 {
@@ -395,10 +400,32 @@ pub(crate) trait Accumulate {
     fn point(&mut self, _x: [f32; 3], _s: f32, _ds: f32) {}
 }
 
-/// The segment endpoints as lanes of one type.
+/// The part of `seg` inside the grid's box grown by one voxel, and the world distance from
+/// `seg.start` to its start. Every marcher sets up this part, not `seg`: `setup` works in `f32`,
+/// where an endpoint at `1e6` would put the index-space start at `1e6 / voxel_size` and the
+/// crossings whole voxels off (and a length past `f32::MAX` would overflow). The voxel of margin
+/// leaves the exact clip, to `[0, n)` or `[-1/2, n + 1/2)`, to `setup`. A part that misses the
+/// box is a zero-length segment (nothing visited); non-finite input is passed on for `setup` to
+/// flag.
+#[inline]
+pub(crate) fn near_part(grid: &SparseGrid, seg: &Segment) -> (Segment, f32) {
+    let vs = f64::from(grid.voxel_size());
+    let width = f64::from(grid.resolution()) * vs;
+    let o = grid.origin().map(f64::from);
+    match seg.clip_to_box(o.map(|c| c - vs), o.map(|c| c + width + vs)) {
+        Clip::Inside { segment, offset } => (segment, offset as f32),
+        Clip::Outside => (Segment::new(grid.origin(), grid.origin()), 0.0),
+        Clip::Invalid => (*seg, 0.0),
+    }
+}
+
+/// [`setup`] of the [`near_part`] of `seg`, for the box `[lo, hi)^3` (index units).
 #[inline(always)]
-pub(crate) fn endpoints(seg: &Segment) -> ([f32; 3], [f32; 3]) {
-    (seg.start, seg.end)
+pub(crate) fn setup_segment(grid: &SparseGrid, seg: &Segment, lo: f32, hi: f32) -> RaySetup<f32> {
+    let (near, offset) = near_part(grid, seg);
+    let mut r = setup(grid.origin(), grid.voxel_size(), near.start, near.end, lo, hi);
+    r.offset = offset;
+    r
 }
 
 /// Exact DDA: walks every voxel the clipped segment crosses, skipping empty bricks whole, and
@@ -674,6 +701,7 @@ pub(crate) fn walk_crossings<C: Counter>(
     }
     struct Pieces<'a, 'g, F> {
         grid: &'g SparseGrid,
+        offset: f32,
         visit: &'a mut F,
     }
     impl<F: FnMut(Crossing) -> ControlFlow<()>> Accumulate for Pieces<'_, '_, F> {
@@ -682,7 +710,8 @@ pub(crate) fn walk_crossings<C: Counter>(
             let voxel = voxel.map(|c| c as u32);
             match self.grid.slot(voxel[0], voxel[1], voxel[2]) {
                 Some(slot) => {
-                    (self.visit)(Crossing { voxel, slot, entry: s, length: ds }).is_break()
+                    let entry = s + self.offset;
+                    (self.visit)(Crossing { voxel, slot, entry, length: ds }).is_break()
                 }
                 None => false,
             }
@@ -691,12 +720,11 @@ pub(crate) fn walk_crossings<C: Counter>(
     impl<F: FnMut(Crossing) -> ControlFlow<()>, C: Counter> WithView for Visit<'_, '_, F, C> {
         type Out = Result<(), InvalidSegment>;
         fn run<S: Channel, G: Channel>(mut self, v: View<'_, S, G>) -> Self::Out {
-            let (p0, p1) = endpoints(self.seg);
-            let r = setup(v.grid.origin(), v.grid.voxel_size(), p0, p1, 0.0, v.n as f32);
+            let r = setup_segment(v.grid, self.seg, 0.0, v.n as f32);
             if r.invalid {
                 return Err(InvalidSegment);
             }
-            let mut pieces = Pieces { grid: v.grid, visit: &mut self.visit };
+            let mut pieces = Pieces { grid: v.grid, offset: r.offset, visit: &mut self.visit };
             dda(&v, &r, &mut pieces, &mut self.counter);
             Ok(())
         }
@@ -752,6 +780,7 @@ pub fn samples(
 ) -> Result<(), InvalidSegment> {
     struct Collect<'a, 'g> {
         grid: &'g SparseGrid,
+        offset: f32,
         out: &'a mut Vec<Sample>,
     }
     impl Accumulate for Collect<'_, '_> {
@@ -765,6 +794,7 @@ pub fn samples(
             let stencil = Stencil::at(x);
             let b = stencil.base.map(|c| c as i32);
             let n = self.grid.resolution() as i32;
+            let start = start + self.offset;
             let mut sample = Sample { start, length: ds, slots: [NO_SLOT; 8], weights: [0.0; 8] };
             let mut any = false;
             for corner in 0..8usize {
@@ -795,13 +825,12 @@ pub fn samples(
     impl WithView for Visit<'_> {
         type Out = Result<(), InvalidSegment>;
         fn run<S: Channel, G: Channel>(self, v: View<'_, S, G>) -> Self::Out {
-            let (p0, p1) = endpoints(self.seg);
-            let r = setup(v.grid.origin(), v.grid.voxel_size(), p0, p1, -0.5, v.n as f32 + 0.5);
+            let r = setup_segment(v.grid, self.seg, -0.5, v.n as f32 + 0.5);
             if r.invalid {
                 return Err(InvalidSegment);
             }
             let h = self.step * v.grid.voxel_size();
-            let mut acc = Collect { grid: v.grid, out: self.out };
+            let mut acc = Collect { grid: v.grid, offset: r.offset, out: self.out };
             if march(&v, &r, h, true, &mut acc, &mut NoCounter) {
                 Ok(())
             } else {

@@ -333,7 +333,6 @@ fn invalid_and_empty_segments() {
         [f32::NAN, 0.5, 0.5, 0.5, 0.5, 0.5],
         [0.5, 0.5, 0.5, f32::INFINITY, 0.5, 0.5],
         [f32::NEG_INFINITY, 0.5, 0.5, f32::INFINITY, 0.5, 0.5],
-        [3e38, 0.5, 0.5, -3e38, 0.5, 0.5], // length overflows
     ]
     .map(Segment::from)
     {

@@ -7,7 +7,7 @@ use crate::counters::Counter;
 use crate::gather::{self, BRICK_WORDS, FIRST_WORD, PREFIX_WORD};
 use crate::lanes::{F32x8, LANES};
 use crate::segment::Segment;
-use crate::traverse::{per_axis, setup, step_bound, Channel, RaySetup, View};
+use crate::traverse::{near_part, per_axis, setup, step_bound, Channel, RaySetup, View};
 
 /// The lanes set in `bits` as a mask.
 #[inline(always)]
@@ -44,7 +44,7 @@ pub(crate) fn pad(segs: &[Segment]) -> ([Segment; LANES], u32) {
     (out, live)
 }
 
-/// Clips eight segments to the box `[lo, hi)^3` (index units).
+/// Clips the [`near_part`]s of eight segments to the box `[lo, hi)^3` (index units).
 #[inline(always)]
 pub(crate) fn setup_x8(
     grid: &SparseGrid,
@@ -52,14 +52,14 @@ pub(crate) fn setup_x8(
     lo: f32,
     hi: f32,
 ) -> RaySetup<F32x8> {
-    let col = |c: usize| {
-        F32x8::from_array(core::array::from_fn(|lane| {
-            segs.get(lane).map_or(0.0, |s| s.to_array()[c])
-        }))
-    };
+    let near = segs.map(|s| near_part(grid, &s));
+    let col = |c: usize| F32x8::from_array(near.map(|(s, _)| s.to_array()[c]));
     let p0 = [col(0), col(1), col(2)];
     let p1 = [col(3), col(4), col(5)];
-    setup(grid.origin(), grid.voxel_size(), p0, p1, F32x8::splat_f32(lo), F32x8::splat_f32(hi))
+    let (lo, hi) = (F32x8::splat_f32(lo), F32x8::splat_f32(hi));
+    let mut r = setup(grid.origin(), grid.voxel_size(), p0, p1, lo, hi);
+    r.offset = F32x8::from_array(near.map(|(_, offset)| offset));
+    r
 }
 
 /// What the packet traversal feeds: pieces for the lanes in `occ`.

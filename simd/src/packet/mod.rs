@@ -61,7 +61,7 @@ impl<C: Counter> WithView for PacketT<'_, C> {
         let (segs, live) = pad(self.segs);
         let (t, bad) = if self.options.exponential {
             let mut acc = BeerX8 { depth: f32x8::splat(0.0) };
-            let bad = drive_x8(&v, &segs, live, self.options, &mut acc, self.counter);
+            let (bad, _) = drive_x8(&v, &segs, live, self.options, &mut acc, self.counter);
             (acc.finish(), bad)
         } else {
             let mut t = [1.0f32; LANES];
@@ -75,7 +75,7 @@ impl<C: Counter> WithView for PacketT<'_, C> {
                 r.invalid.to_bitmask() & live
             } else {
                 let mut acc = ColumnRunsX8::<PACKET_ROWS>::new(&mut t);
-                let bad = drive_x8(&v, &segs, live, self.options, &mut acc, self.counter);
+                let (bad, _) = drive_x8(&v, &segs, live, self.options, &mut acc, self.counter);
                 acc.finish_lanes(0xff, &lanes, 0);
                 acc.flush();
                 bad
@@ -110,25 +110,26 @@ impl<C: Counter> WithView for PacketSample<'_, C> {
         for lane in lanes_of(valid) {
             segs[lane] = self.segs.get(lane).copied().unwrap_or_default();
         }
-        let (found, distance, voxel) = if self.options.exponential {
+        let (found, distance, voxel, offset) = if self.options.exponential {
             let mut acc = SampleBeerX8::new(f32x8::new(u.map(beer_threshold)));
-            let _ = drive_x8(&v, &segs, valid, self.options, &mut acc, self.counter);
-            (acc.found, acc.distance, acc.voxel)
+            let (_, offset) = drive_x8(&v, &segs, valid, self.options, &mut acc, self.counter);
+            (acc.found, acc.distance, acc.voxel, offset)
         } else {
             let mut acc = SampleRunsX8::new(f32x8::new(u));
-            let _ = drive_x8(&v, &segs, valid, self.options, &mut acc, self.counter);
-            (acc.found, acc.distance, acc.voxel)
+            let (_, offset) = drive_x8(&v, &segs, valid, self.options, &mut acc, self.counter);
+            (acc.found, acc.distance, acc.voxel, offset)
         };
         let mut out = [None; LANES];
         for lane in lanes_of(found & valid) {
-            out[lane] = Some(to_flight(distance[lane], voxel[lane]));
+            out[lane] = Some(to_flight(distance[lane] + offset[lane], voxel[lane]));
         }
         out
     }
 }
 
 /// Runs a packet accumulator over the traversal `options` selects, for the lanes in `live`;
-/// returns the lanes whose result is NaN (invalid input or options).
+/// returns the lanes whose result is NaN (invalid input or options) and each lane's offset of
+/// the part marched (`RaySetup::offset`).
 #[inline(always)]
 fn drive_x8<S: Channel, G: Channel, A: AccumulateX8, C: Counter>(
     v: &View<'_, S, G>,
@@ -137,18 +138,18 @@ fn drive_x8<S: Channel, G: Channel, A: AccumulateX8, C: Counter>(
     options: &MarchOptions,
     acc: &mut A,
     counter: &mut C,
-) -> u32 {
+) -> (u32, [f32; LANES]) {
     let n = v.n as f32;
     match options.mode {
         Mode::Exact => {
             let r = setup_x8(v.grid, segs, 0.0, n);
             dda_x8(v, &r, live, acc, counter);
-            r.invalid.to_bitmask() & live
+            (r.invalid.to_bitmask() & live, r.offset.to_array())
         }
         Mode::FixedStep(step) => {
             let r = setup_x8(v.grid, segs, -0.5, n + 0.5);
             let bad = march_x8(v, &r, live, step * v.grid.voxel_size(), true, acc, counter);
-            (r.invalid.to_bitmask() & live) | bad
+            ((r.invalid.to_bitmask() & live) | bad, r.offset.to_array())
         }
     }
 }
