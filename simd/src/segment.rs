@@ -74,6 +74,11 @@ impl Segment {
             return Clip::Inside { segment: *self, offset: 0.0 };
         }
         let d = [p1[0] - p0[0], p1[1] - p0[1], p1[2] - p0[2]];
+        let reach = p0.iter().chain(&p1).fold(0.0f64, |m, c| m.max(c.abs()));
+        let size = lo.iter().chain(&hi).fold(0.0f64, |m, c| m.max(c.abs()));
+        if reach <= SLAB_REACH * size {
+            return self.clip_by_slabs(p0, d, lo, hi, (keep0, keep1));
+        }
         let dd = dot(d, d);
         if dd == 0.0 {
             return Clip::Outside;
@@ -103,6 +108,38 @@ impl Segment {
         Clip::Inside { segment: Segment { start, end }, offset }
     }
 
+    /// [`Segment::clip_to_box`] by slabs along `start + t d`, `t` in `[0, 1]`: three divisions
+    /// instead of twelve. The entry point `start + t d` loses `|start| 2^-53` to cancellation,
+    /// harmless while `start` is within [`SLAB_REACH`] box sizes of the world origin.
+    fn clip_by_slabs(
+        &self,
+        p0: [f64; 3],
+        d: [f64; 3],
+        lo: [f64; 3],
+        hi: [f64; 3],
+        (keep0, keep1): (bool, bool),
+    ) -> Clip {
+        let (mut t0, mut t1) = (0.0f64, 1.0f64);
+        for a in 0..3 {
+            if d[a] != 0.0 {
+                let inv = 1.0 / d[a];
+                let (ta, tb) = ((lo[a] - p0[a]) * inv, (hi[a] - p0[a]) * inv);
+                t0 = t0.max(ta.min(tb));
+                t1 = t1.min(ta.max(tb));
+            } else if !(p0[a] >= lo[a] && p0[a] <= hi[a]) {
+                return Clip::Outside;
+            }
+        }
+        if t0 >= t1 {
+            return Clip::Outside;
+        }
+        let at = |t: f64| [0, 1, 2].map(|a| d[a].mul_add(t, p0[a]) as f32);
+        let start = if keep0 { self.start } else { at(t0) };
+        let end = if keep1 { self.end } else { at(t1) };
+        let offset = if keep0 { 0.0 } else { t0 * dot(d, d).sqrt() };
+        Clip::Inside { segment: Segment { start, end }, offset }
+    }
+
     /// `[x0, y0, z0, x1, y1, z1]`, the order of the CSV files and the OpenVDB peer.
     #[must_use]
     pub const fn to_array(&self) -> [f32; 6] {
@@ -122,6 +159,11 @@ pub enum Clip {
     /// An endpoint is not finite.
     Invalid,
 }
+
+/// Endpoints within this many box sizes of the world origin are clipped by slabs
+/// ([`Segment::clip_to_box`]): their cancellation error, at most `2^20 2^-53 = 2^-33` box
+/// sizes, stays far below the `2^-24` of rounding the clipped endpoints to `f32`.
+const SLAB_REACH: f64 = 1_048_576.0;
 
 fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
     a[0] * b[0] + a[1] * b[1] + a[2] * b[2]

@@ -54,13 +54,22 @@ pub(crate) fn setup_x8(
     lo: f32,
     hi: f32,
 ) -> RaySetup<F32x8> {
-    let near = segs.map(|s| near_part(grid, &s));
-    let col = |c: usize| F32x8::from_array(near.map(|(s, _)| s.to_array()[c]));
+    // Loops, not `array::map`, which is not always inlined here.
+    let mut coords = [[0.0f32; LANES]; 6];
+    let mut offsets = [0.0f32; LANES];
+    for (lane, seg) in segs.iter().enumerate() {
+        let (near, offset) = near_part(grid, seg);
+        for (c, x) in near.to_array().into_iter().enumerate() {
+            coords[c][lane] = x;
+        }
+        offsets[lane] = offset;
+    }
+    let col = |c: usize| F32x8::from_array(coords[c]);
     let p0 = [col(0), col(1), col(2)];
     let p1 = [col(3), col(4), col(5)];
     let (lo, hi) = (F32x8::splat_f32(lo), F32x8::splat_f32(hi));
     let mut r = setup(grid.origin(), grid.voxel_size(), p0, p1, lo, hi);
-    r.offset = F32x8::from_array(near.map(|(_, offset)| offset));
+    r.offset = F32x8::from_array(offsets);
     r
 }
 
