@@ -39,8 +39,11 @@ use crate::scene::{along, dot, Event, Ray, Scene};
 use crate::warp;
 
 /// Paths traced in lockstep: their flights go in packets of eight, their shadow rays in one
-/// stream, whose two interleaved halves keep their eight lanes full.
-pub const PATHS_PER_GROUP: usize = 32;
+/// stream, whose two interleaved halves keep their eight lanes full. 128 rendered fitted
+/// city-building (64^3, SGGX) 15-19% faster than 32, whose streams were too short to refill
+/// lanes well; 512 was no faster. Each path draws from its own generator, so the image does not
+/// depend on it.
+pub const PATHS_PER_GROUP: usize = 128;
 
 /// What to render.
 #[derive(Clone, Copy, Debug, PartialEq)]
