@@ -45,11 +45,10 @@ voxelized at 64^3 with SGGX matrices and fitted with --model nonexp --epochs 32 
 comparisons and not timed; --quick: 16^3, 2 epochs), exp marching the same \
 grid with gamma ignored; 100,000 segments of length 8 from points uniform on the sphere of radius \
 4 towards points uniform in [-1, 1]^3 (the grid spans about [-1.05, 1.05]^3). The grid has SGGX \
-matrices, so transmittance_many marches it on the scalar SGGX path until SGGX packets exist.
+matrices: both variants read them, in packets.
   sggx_packet_vs_scalar        packet_vs_scalar on the same fitted SGGX grid: transmittance_many \
 with default lanes / .scalar(), one thread, exact DDA, non-exponential, the 400x250 default \
-camera direction framing the grid's box (Camera::showing). Reads about 1.0 while SGGX grids go \
-to the scalar path in both variants.
+camera direction framing the grid's box (Camera::showing).
   inverse_vs_newton5           throughput of the core's scalar f32 inverse \
 (nonexp_core::inverse::optical_depth) / Newton-5 (nonexp_core::reference::newton(y, g, 5)), \
 the same 65,536 inputs (y half log-uniform in [1e-6, 1], half uniform; gamma uniform).
