@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Read a nonexp sparse grid file (format versions 1 and 2, docs/grid-format.md) with numpy.
+"""Read a nonexp sparse grid file (format versions 1 to 3, docs/grid-format.md) with numpy.
 
 Usage: python3 tools/read_grid.py GRID [OUT_DIR]
 
@@ -25,7 +25,7 @@ def read_grid(path):
     if data[:8] != b"NONEXPG\0":
         raise ValueError("not a nonexp grid file (bad magic)")
     (version,) = struct.unpack_from("<I", data, 8)
-    if version not in (1, 2):
+    if version not in (1, 2, 3):
         raise ValueError(f"unsupported version {version}")
     if zlib.crc32(data[:-4]) != struct.unpack_from("<I", data, len(data) - 4)[0]:
         raise ValueError("checksum mismatch")
@@ -38,10 +38,25 @@ def read_grid(path):
     channels = {}
     for _ in range(nch):
         kind, storage = struct.unpack_from("<2I", data, off)
-        count = 1 if storage == 0 else occ  # 0 = constant, 1 = one value per occupied voxel
-        values = np.frombuffer(data, "<f4", count, off + 8)
-        channels[NAMES[kind]] = np.full(occ, values[0], np.float32) if storage == 0 else values
-        off += 8 + 4 * count
+        off += 8
+        if storage == 0:  # one value for every occupied voxel
+            values = np.full(occ, np.frombuffer(data, "<f4", 1, off)[0], np.float32)
+            off += 4
+        elif storage == 1:  # f32 per occupied voxel
+            values = np.frombuffer(data, "<f4", occ, off)
+            off += 4 * occ
+        elif storage == 4:  # IEEE half float per occupied voxel (version 3)
+            values = np.frombuffer(data, "<f2", occ, off).astype(np.float32)
+            off += 2 * occ
+        elif storage in (2, 3):  # 8- or 16-bit codes over [lo, hi] (version 3)
+            lo, hi = np.frombuffer(data, "<f4", 2, off)
+            dtype, top = ("<u1", 255) if storage == 2 else ("<u2", 65535)
+            q = np.frombuffer(data, dtype, occ, off + 8).astype(np.float32)
+            values = lo + (hi - lo) * (q / np.float32(top))
+            off += 8 + np.dtype(dtype).itemsize * occ
+        else:
+            raise ValueError(f"unknown storage tag {storage}")
+        channels[NAMES[kind]] = values
     channels.setdefault("gamma", np.ones(occ, np.float32))
     return dict(n=n, origin=(ox, oy, oz), voxel_size=vs, table=table, bricks=bricks, channels=channels)
 

@@ -210,6 +210,7 @@ fn prefilter(args: &DemoArgs) -> Result<()> {
         n,
         &grid,
         &VoxelizeOptions { rays_per_voxel: 64, seed: 1, sggx: true },
+        nonexp_grid::Storage::F32,
     )?;
     let voxelize_s = start.elapsed().as_secs_f64();
     let mut fits = Vec::new();
@@ -229,6 +230,7 @@ fn prefilter(args: &DemoArgs) -> Result<()> {
                 ..FitOptions::default()
             },
             isotropic: false,
+            storage: nonexp_grid::Storage::F32,
         };
         let (input, report, fitted) = fit_cmd::fit_files(&fit_args, false)?;
         fit_cmd::write_outputs(&fit_args, &input, &report, &fitted)?;

@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use anyhow::Result;
 use clap::{Args, ValueEnum};
 use nonexp_grid::format;
-use nonexp_grid::SparseGrid;
+use nonexp_grid::{SparseGrid, Storage};
 
 use crate::atomic;
 use crate::error::UsageError;
@@ -138,6 +138,13 @@ pub struct FitArgs {
     /// --model nonexp only).
     #[arg(long, value_name = "EPS", allow_negative_numbers = true)]
     pub snap_modes: Option<f64>,
+    /// Precision the fitted grid's per-voxel channels are stored at: f32 (full; the fit itself always works in f32); compact (sigma_t as half
+    /// floats, gamma and albedo as 8-bit codes over [0, 1], SGGX entries as 16-bit codes over
+    /// their range: 3 to 15 instead of 8 to 32 bytes read per voxel); compact8 (SGGX entries
+    /// 8-bit too). Marchers read the compact values directly; compact files are format
+    /// version 3. Fails if a sigma_t exceeds 65504 (the largest half float).
+    #[arg(long, value_name = "STORAGE", default_value = "f32", value_parser = crate::grid_input::storage_parser())]
+    pub storage: Storage,
 }
 
 /// One fit to run: inputs, outputs and settings, as the flags give them or as the demo sets them.
@@ -151,6 +158,8 @@ pub struct FitJob {
     pub options: FitOptions,
     /// Ignore the grid's SGGX matrices.
     pub isotropic: bool,
+    /// Precision the fitted grid is written at (the fit works in f32).
+    pub storage: Storage,
 }
 
 impl FitJob {
@@ -192,6 +201,7 @@ impl FitArgs {
             summary: self.summary.clone(),
             options: self.options()?,
             isotropic: self.isotropic,
+            storage: self.storage,
         })
     }
 
@@ -357,8 +367,12 @@ pub fn write_outputs(
     report: &FitReport,
     fitted: &SparseGrid,
 ) -> Result<()> {
-    let mut bytes = Vec::with_capacity(format::encoded_len(fitted) as usize);
-    format::write_grid(fitted, &mut bytes)?;
+    let stored = fitted
+        .clone()
+        .with_storage(args.storage)
+        .map_err(|e| usage(format!("--storage {}: {e}", args.storage)))?;
+    let mut bytes = Vec::with_capacity(format::encoded_len(&stored) as usize);
+    format::write_grid(&stored, &mut bytes)?;
     atomic::write(&args.output, &bytes)?;
     if let Some(path) = &args.log {
         atomic::write(path, log_csv(report).as_bytes())?;

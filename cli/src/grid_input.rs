@@ -8,7 +8,7 @@ use std::path::Path;
 use anyhow::{Context, Result};
 use nonexp_grid::dense::{import_dense, DenseKind};
 use nonexp_grid::format::{self, FormatError};
-use nonexp_grid::SparseGrid;
+use nonexp_grid::{SparseGrid, Storage};
 
 use crate::error::UsageError;
 
@@ -19,6 +19,13 @@ other than .npy/.vol is read as a grid file). A dense sigma_t volume (.npy float
 or Mitsuba 3 .vol) is also accepted and imported on the fly as 'nonexp import' would, with \
 gamma = 1 everywhere (exponential). A missing, unreadable-as-grid or invalid file is an input \
 error (exit status 2) with a message naming the file and the problem.";
+
+/// The `--storage` values of the commands that write grids, for clap (listed in `--help`).
+pub fn storage_parser() -> impl clap::builder::TypedValueParser<Value = Storage> {
+    use clap::builder::TypedValueParser;
+    clap::builder::PossibleValuesParser::new(Storage::NAMES)
+        .map(|name: String| name.parse::<Storage>().unwrap_or_default())
+}
 
 fn usage(message: String) -> anyhow::Error {
     UsageError(message).into()

@@ -8,7 +8,7 @@ use anyhow::{Context, Result};
 use clap::Args;
 use nonexp_grid::dense::{import_dense, vol};
 use nonexp_grid::format;
-use nonexp_grid::{ChannelData, SparseGrid};
+use nonexp_grid::{ChannelData, SparseGrid, Storage};
 
 use crate::atomic;
 use crate::error::UsageError;
@@ -54,6 +54,13 @@ pub struct ImportArgs {
     /// Also write sigma_t as a dense Mitsuba 3 .vol file
     #[arg(long, value_name = "FILE.vol")]
     pub export_vol: Option<PathBuf>,
+    /// Precision the per-voxel channels are stored at: f32 (full); compact (sigma_t as half
+    /// floats, gamma and albedo as 8-bit codes over [0, 1], SGGX entries as 16-bit codes over
+    /// their range: 3 to 15 instead of 8 to 32 bytes read per voxel); compact8 (SGGX entries
+    /// 8-bit too). Marchers read the compact values directly; compact files are format
+    /// version 3. Fails if a sigma_t exceeds 65504 (the largest half float).
+    #[arg(long, value_name = "STORAGE", default_value = "f32", value_parser = crate::grid_input::storage_parser())]
+    pub storage: Storage,
 }
 
 fn usage(message: String) -> anyhow::Error {
@@ -80,7 +87,7 @@ pub fn report(grid: &SparseGrid, output: &Path, file_bytes: u64) -> String {
     let gamma = match grid.gamma() {
         ChannelData::Constant(g) if *g == 1.0 => "constant 1 (exponential everywhere)".to_string(),
         ChannelData::Constant(g) => format!("constant {g}"),
-        ChannelData::PerVoxel(_) => "per voxel".to_string(),
+        _ => "per voxel".to_string(),
     };
     let o = grid.origin();
     format!(
@@ -117,6 +124,9 @@ pub fn run(args: &ImportArgs) -> Result<()> {
         }
         Err(e) => return Err(usage(e.to_string())),
     };
+    let grid = grid
+        .with_storage(args.storage)
+        .map_err(|e| usage(format!("--storage {}: {e}", args.storage)))?;
     let mut bytes = Vec::with_capacity(usize::try_from(format::encoded_len(&grid)).unwrap_or(0));
     format::write_grid(&grid, &mut bytes).context("import: encoding the grid")?;
     atomic::write(&args.output, &bytes)?;

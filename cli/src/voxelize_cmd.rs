@@ -8,7 +8,7 @@ use std::time::Instant;
 use anyhow::{Context, Result};
 use clap::Args;
 use nonexp_grid::format;
-use nonexp_grid::{ChannelData, SparseGrid};
+use nonexp_grid::{ChannelData, SparseGrid, Storage};
 
 use crate::atomic;
 use crate::error::UsageError;
@@ -87,6 +87,13 @@ pub struct VoxelizeArgs {
     /// Leave out the SGGX normal distribution: isotropic extinction.
     #[arg(long)]
     pub isotropic: bool,
+    /// Precision the per-voxel channels are stored at: f32 (full); compact (sigma_t as half
+    /// floats, gamma and albedo as 8-bit codes over [0, 1], SGGX entries as 16-bit codes over
+    /// their range: 3 to 15 instead of 8 to 32 bytes read per voxel); compact8 (SGGX entries
+    /// 8-bit too). Marchers read the compact values directly; compact files are format
+    /// version 3. Fails if a sigma_t exceeds 65504 (the largest half float).
+    #[arg(long, value_name = "STORAGE", default_value = "f32", value_parser = crate::grid_input::storage_parser())]
+    pub storage: Storage,
 }
 
 fn usage(message: String) -> anyhow::Error {
@@ -111,7 +118,8 @@ fn check_args(mesh: &Path, res: u32, output: &Path, options: &VoxelizeOptions) -
 fn sigma_range(grid: &SparseGrid) -> (f32, f32, f64) {
     match grid.sigma_t() {
         ChannelData::Constant(v) => (*v, *v, f64::from(*v)),
-        ChannelData::PerVoxel(values) => {
+        data => {
+            let values = data.to_f32();
             let lo = values.iter().copied().fold(f32::INFINITY, f32::min);
             let hi = values.iter().copied().fold(f32::NEG_INFINITY, f32::max);
             let mean =
@@ -162,7 +170,7 @@ pub fn run(args: &VoxelizeArgs) -> Result<()> {
         seed: args.seed,
         sggx: !args.isotropic,
     };
-    voxelize_file(&args.mesh, args.res, &args.output, &options)
+    voxelize_file(&args.mesh, args.res, &args.output, &options, args.storage)
 }
 
 /// Voxelizes the mesh file `mesh_path` at `res`^3 into the grid file `output`, and reports.
@@ -171,6 +179,7 @@ pub fn voxelize_file(
     res: u32,
     output: &Path,
     options: &VoxelizeOptions,
+    storage: Storage,
 ) -> Result<()> {
     let start = Instant::now();
     check_args(mesh_path, res, output, options)?;
@@ -190,6 +199,8 @@ pub fn voxelize_file(
         b.finish();
     }
     let chords = start.elapsed().as_secs_f64();
+    let grid =
+        grid.with_storage(storage).map_err(|e| usage(format!("--storage {storage}: {e}")))?;
     let mut bytes = Vec::with_capacity(usize::try_from(format::encoded_len(&grid)).unwrap_or(0));
     format::write_grid(&grid, &mut bytes).context("voxelize: encoding the grid")?;
     atomic::write(output, &bytes)?;

@@ -101,6 +101,7 @@ fn voxelize_writes_the_shell_of_a_cube() -> Result<()> {
                 "sigma0 not finite and positive"
             ),
             ChannelData::Constant(x) => ensure!(x.is_finite() && *x > 0.0),
+            _ => ensure!(false, "sigma_t stored compactly without --storage"),
         }
 
         // The report.

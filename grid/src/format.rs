@@ -1,6 +1,7 @@
-//! The on-disk format of a [`SparseGrid`] (versions 1 and 2), its writer and its validating
-//! reader. Version 2 adds the SGGX channel kinds (codes 5-10); a grid without them is written as
-//! version 1, so files readable by earlier builds stay so.
+//! The on-disk format of a [`SparseGrid`] (versions 1 to 3), its writer and its validating
+//! reader. Version 2 adds the SGGX channel kinds (codes 5-10); version 3 adds the compact storage
+//! tags (8- and 16-bit codes, half floats: [`crate::storage`]). A grid is written in the oldest
+//! version that holds it, so files readable by earlier builds stay so.
 //!
 //! The layout mirrors the in-memory grid (see `docs/grid-format.md` for the byte table, a Python
 //! reader and the version policy). All integers are little-endian, `f32` values are IEEE-754
@@ -9,12 +10,25 @@
 //! | offset | bytes | content |
 //! | --- | --- | --- |
 //! | 0 | 8 | magic `b"NONEXPG\0"` |
-//! | 8 | 4 | `u32` version (1, or 2 when an SGGX channel is present) |
+//! | 8 | 4 | `u32` version (1; 2 when an SGGX channel is present; 3 when a channel is compact) |
 //! | 12 | 52 | header: resolution, bricks per axis, origin `f32[3]`, voxel size, occupied voxels, occupied bricks, channel count, flags, 12 reserved zero bytes |
 //! | 64 | `4 b^3` | brick table, `u32` per brick, `u32::MAX` = empty |
 //! | ... | `84 B` | per occupied brick: mask `u64[8]`, first `u32`, prefix `u16[8]` |
-//! | ... | ... | per channel: kind `u32`, storage `u32` (0 constant, 1 per voxel), then one `f32` or one per occupied voxel |
+//! | ... | ... | per channel: kind `u32`, storage `u32`, then the values (below) |
 //! | end - 4 | 4 | CRC-32/ISO-HDLC of bytes `[0, end - 4)` |
+//!
+//! Channel values by storage tag (`m` occupied voxels; no padding):
+//!
+//! | tag | name | values | allowed for |
+//! | --- | --- | --- | --- |
+//! | 0 | constant | one `f32` | every channel |
+//! | 1 | per voxel | `m` x `f32` | every channel |
+//! | 2 | 8-bit codes (v3) | `lo: f32`, `hi: f32`, `m` x `u8`; value `lo + (hi - lo) (q / 255)` | all but `sigma_t` |
+//! | 3 | 16-bit codes (v3) | `lo: f32`, `hi: f32`, `m` x `u16`; value `lo + (hi - lo) (q / 65535)` | albedo, SGGX |
+//! | 4 | half floats (v3) | `m` x IEEE binary16 | `sigma_t` |
+//!
+//! The allowed pairs are the ones the marchers have a reader for; `lo` and `hi` must be finite
+//! with `lo <= hi`.
 //!
 //! # Reading untrusted files
 //!
@@ -47,9 +61,11 @@ use crate::sparse::{
 /// First eight bytes of every grid file.
 pub const MAGIC: [u8; 8] = *b"NONEXPG\0";
 /// The newest format version this build writes and reads (it reads every version from 1).
-pub const VERSION: u32 = 2;
+pub const VERSION: u32 = 3;
 /// Channel kind codes each version defines: version `v` knows codes `0 ..= KNOWN_CODES[v - 1]`.
-const KNOWN_CODES: [u32; 2] = [4, 10];
+const KNOWN_CODES: [u32; 3] = [4, 10, 10];
+/// The first version with the compact storage tags.
+const COMPACT_VERSION: u32 = 3;
 /// Bytes before the brick table (magic, version and the fixed header).
 pub const HEADER_BYTES: u64 = 64;
 /// Bytes of one brick record: mask `u64[8]`, first `u32`, prefix `u16[8]`.
@@ -58,6 +74,34 @@ pub const BRICK_RECORD_BYTES: u64 = 84;
 pub const STORAGE_CONSTANT: u32 = 0;
 /// Storage tag of a channel stored as one value per occupied voxel.
 pub const STORAGE_PER_VOXEL: u32 = 1;
+/// Storage tag of 8-bit codes over `[lo, hi]` (version 3).
+pub const STORAGE_UNORM8: u32 = 2;
+/// Storage tag of 16-bit codes over `[lo, hi]` (version 3).
+pub const STORAGE_UNORM16: u32 = 3;
+/// Storage tag of half floats (version 3).
+pub const STORAGE_HALF: u32 = 4;
+
+/// The storage tag of `data`.
+fn storage_tag(data: &ChannelData) -> u32 {
+    match data {
+        ChannelData::Constant(_) => STORAGE_CONSTANT,
+        ChannelData::PerVoxel(_) => STORAGE_PER_VOXEL,
+        ChannelData::Unorm8 { .. } => STORAGE_UNORM8,
+        ChannelData::Unorm16 { .. } => STORAGE_UNORM16,
+        ChannelData::Half(_) => STORAGE_HALF,
+    }
+}
+
+/// Whether a channel of `kind` may be stored with `tag` (the pairs the marchers read).
+fn tag_allowed(kind: ChannelKind, tag: u32) -> bool {
+    match tag {
+        STORAGE_CONSTANT | STORAGE_PER_VOXEL => true,
+        STORAGE_UNORM8 => kind != ChannelKind::SigmaT,
+        STORAGE_UNORM16 => !matches!(kind, ChannelKind::SigmaT | ChannelKind::Gamma),
+        STORAGE_HALF => kind == ChannelKind::SigmaT,
+        _ => false,
+    }
+}
 /// Channels a file can hold (one per known [`ChannelKind`], no duplicates; version 1: 5).
 pub const MAX_CHANNELS: u32 = 11;
 
@@ -69,7 +113,9 @@ fn known_codes(version: u32) -> u32 {
 /// The oldest version that can hold these channels.
 fn version_for(channels: &[(ChannelKind, &ChannelData)]) -> u32 {
     let top = channels.iter().map(|(k, _)| k.code()).max().unwrap_or(0);
-    (1..=VERSION).find(|&v| top <= known_codes(v)).unwrap_or(VERSION)
+    let compact = channels.iter().any(|(_, c)| storage_tag(c) > STORAGE_PER_VOXEL);
+    let oldest = if compact { COMPACT_VERSION } else { 1 };
+    (oldest..=VERSION).find(|&v| top <= known_codes(v)).unwrap_or(VERSION)
 }
 /// Bytes of the trailing checksum.
 const CHECKSUM_BYTES: u64 = 4;
@@ -101,8 +147,10 @@ pub enum FormatError {
     OccupiedMismatch { header: u32, masks: u64 },
     /// A channel has a kind code this build does not know.
     UnknownChannel { index: u32, offset: u64, code: u32, version: u32 },
-    /// A channel has a storage tag other than constant (0) or per voxel (1).
-    UnknownStorage { index: u32, offset: u64, channel: &'static str, tag: u32 },
+    /// A channel has a storage tag its version does not define, or one not allowed for its kind.
+    UnknownStorage { index: u32, offset: u64, channel: &'static str, tag: u32, version: u32 },
+    /// The `[lo, hi]` range of a channel of codes is not finite and ordered.
+    CodeRange { channel: &'static str, offset: u64, lo: f32, hi: f32 },
     /// A channel kind appears twice.
     DuplicateChannel { index: u32, offset: u64, channel: &'static str },
     /// No `sigma_t` channel.
@@ -155,9 +203,13 @@ impl fmt::Display for FormatError {
                 "channel {index} at offset {offset}: unknown channel kind {code} (version {version} defines 0..={})",
                 known_codes(*version)
             ),
-            FormatError::UnknownStorage { index, offset, channel, tag } => write!(
+            FormatError::UnknownStorage { index, offset, channel, tag, version } => write!(
                 f,
-                "channel {index} ({channel}) at offset {offset}: unknown storage tag {tag} (0 constant, 1 per voxel)"
+                "channel {index} ({channel}) at offset {offset}: storage tag {tag} is unknown or not allowed for {channel} in version {version} (0 constant, 1 per voxel; from version 3: 2 8-bit codes, all but sigma_t; 3 16-bit codes, albedo and SGGX; 4 half floats, sigma_t)"
+            ),
+            FormatError::CodeRange { channel, offset, lo, hi } => write!(
+                f,
+                "{channel} code range [{lo}, {hi}] at offset {offset} must be finite with lo <= hi"
             ),
             FormatError::DuplicateChannel { index, offset, channel } => {
                 write!(f, "channel {index} at offset {offset}: duplicate channel {channel}")
@@ -204,6 +256,9 @@ fn channel_bytes(data: &ChannelData) -> u64 {
     8 + match data {
         ChannelData::Constant(_) => 4,
         ChannelData::PerVoxel(v) => 4 * v.len() as u64,
+        ChannelData::Unorm8 { values, .. } => 8 + values.len() as u64,
+        ChannelData::Unorm16 { values, .. } => 8 + 2 * values.len() as u64,
+        ChannelData::Half(values) => 2 * values.len() as u64,
     }
 }
 
@@ -249,14 +304,22 @@ pub fn write_grid(grid: &SparseGrid, w: impl Write) -> io::Result<()> {
         let bad = |e: FormatError| {
             io::Error::new(io::ErrorKind::InvalidInput, format!("cannot write the grid: {e}"))
         };
-        if let ChannelData::PerVoxel(v) = data {
-            if v.len() != occupied as usize {
-                return Err(bad(FormatError::Grid(GridError::Shape {
-                    channel: kind.name(),
-                    expected: occupied as usize,
-                    found: v.len(),
-                })));
-            }
+        if data.is_per_voxel() && data.stored_values() != occupied as usize {
+            return Err(bad(FormatError::Grid(GridError::Shape {
+                channel: kind.name(),
+                expected: occupied as usize,
+                found: data.stored_values(),
+            })));
+        }
+        let tag = storage_tag(data);
+        if !tag_allowed(*kind, tag) {
+            return Err(bad(FormatError::UnknownStorage {
+                index: 0,
+                offset,
+                channel: kind.name(),
+                tag,
+                version: VERSION,
+            }));
         }
         check_channel(*kind, data, occupied, offset + 8).map_err(bad)?;
         offset += channel_bytes(data);
@@ -295,15 +358,29 @@ pub fn write_grid(grid: &SparseGrid, w: impl Write) -> io::Result<()> {
     }
     for (kind, data) in &list {
         out.u32(kind.code())?;
+        out.u32(storage_tag(data))?;
         match data {
-            ChannelData::Constant(v) => {
-                out.u32(STORAGE_CONSTANT)?;
-                out.f32(*v)?;
-            }
+            ChannelData::Constant(v) => out.f32(*v)?,
             ChannelData::PerVoxel(values) => {
-                out.u32(STORAGE_PER_VOXEL)?;
                 for &v in values {
                     out.f32(v)?;
+                }
+            }
+            ChannelData::Unorm8 { values, lo, hi } => {
+                out.f32(*lo)?;
+                out.f32(*hi)?;
+                out.put(values)?;
+            }
+            ChannelData::Unorm16 { values, lo, hi } => {
+                out.f32(*lo)?;
+                out.f32(*hi)?;
+                for &q in values {
+                    out.put(&q.to_le_bytes())?;
+                }
+            }
+            ChannelData::Half(values) => {
+                for &q in values {
+                    out.put(&q.to_le_bytes())?;
                 }
             }
         }
@@ -323,7 +400,7 @@ pub fn save(grid: &SparseGrid, path: impl AsRef<Path>) -> io::Result<()> {
 // ---------------------------------------------------------------------------------------------
 // Reading
 
-/// Reads a grid written by [`write_grid`] (format version 1 or 2), validating everything.
+/// Reads a grid written by [`write_grid`] (format version 1 to 3), validating everything.
 ///
 /// Reads the 64-byte header first and then at most one byte more than the longest file that
 /// header allows, so neither a stream that never ends nor data following the grid is read
@@ -338,7 +415,8 @@ pub fn read_grid(mut r: impl Read) -> Result<SparseGrid, FormatError> {
     decode(&data)
 }
 
-/// The longest file a header allows (counts clamped to their caps; channels all per voxel).
+/// The longest file a header allows (counts clamped to their caps; channels all per voxel, with
+/// room for a code range).
 fn longest_file(header: Fields<'_>) -> u64 {
     let b = u64::from(header.u32(16).min(MAX_RESOLUTION.div_ceil(BRICK_EDGE)));
     let bricks = u64::from(header.u32(40)).min(b.pow(3));
@@ -347,7 +425,7 @@ fn longest_file(header: Fields<'_>) -> u64 {
     HEADER_BYTES
         + 4 * b.pow(3)
         + BRICK_RECORD_BYTES * bricks
-        + channels * (8 + 4 * voxels.max(1))
+        + channels * (16 + 4 * voxels.max(1))
         + CHECKSUM_BYTES
 }
 
@@ -510,16 +588,27 @@ fn check_channel(
             true => Ok(()),
             false => Err(FormatError::Value { channel, slot: None, offset, value: *v, expected }),
         },
-        ChannelData::PerVoxel(values) => match values.iter().position(|&v| !ok(v)) {
-            None => Ok(()),
-            Some(slot) => Err(FormatError::Value {
-                channel,
-                slot: Some(slot as u32),
-                offset: offset + 4 * slot as u64,
-                value: values.get(slot).copied().unwrap_or(f32::NAN),
-                expected,
-            }),
-        },
+        _ => {
+            let (header, width) = match data {
+                ChannelData::Unorm8 { lo, hi, .. } | ChannelData::Unorm16 { lo, hi, .. } => {
+                    if !(lo.is_finite() && hi.is_finite() && lo <= hi) {
+                        return Err(FormatError::CodeRange { channel, offset, lo: *lo, hi: *hi });
+                    }
+                    (8, data.bytes_per_voxel() as u64)
+                }
+                _ => (0, data.bytes_per_voxel() as u64),
+            };
+            match (0..data.stored_values() as u32).find(|&slot| !ok(data.at(slot))) {
+                None => Ok(()),
+                Some(slot) => Err(FormatError::Value {
+                    channel,
+                    slot: Some(slot),
+                    offset: offset + header + width * u64::from(slot),
+                    value: data.at(slot),
+                    expected,
+                }),
+            }
+        }
     }
 }
 
@@ -765,23 +854,47 @@ fn parse_channels(cur: &mut Cursor<'_>, h: &Header) -> Result<Channels, FormatEr
             return Err(FormatError::DuplicateChannel { index, offset, channel: name });
         }
         let values_offset = cur.offset();
+        if !tag_allowed(kind, tag) || (tag > STORAGE_PER_VOXEL && version < COMPACT_VERSION) {
+            return Err(FormatError::UnknownStorage {
+                index,
+                offset: offset + 4,
+                channel: name,
+                tag,
+                version,
+            });
+        }
+        let m = u64::from(occupied);
+        let mut values = |width: u64, what: &str| {
+            cur.take(width * m, || format!("channel {index} ({name}) values ({occupied} x {what})"))
+        };
         let channel = match tag {
             STORAGE_CONSTANT => ChannelData::Constant(
                 Fields(cur.take(4, || format!("channel {index} ({name}) value"))?).f32(0),
             ),
-            STORAGE_PER_VOXEL => {
-                let bytes = cur.take(4 * u64::from(occupied), || {
-                    format!("channel {index} ({name}) values ({occupied} x f32)")
-                })?;
-                ChannelData::PerVoxel(bytes.chunks_exact(4).map(|c| Fields(c).f32(0)).collect())
-            }
+            STORAGE_PER_VOXEL => ChannelData::PerVoxel(
+                values(4, "f32")?.chunks_exact(4).map(|c| Fields(c).f32(0)).collect(),
+            ),
+            STORAGE_HALF => ChannelData::Half(
+                values(2, "f16")?.chunks_exact(2).map(|c| Fields(c).u16(0)).collect(),
+            ),
             _ => {
-                return Err(FormatError::UnknownStorage {
-                    index,
-                    offset: offset + 4,
-                    channel: name,
-                    tag,
-                })
+                let range = Fields(cur.take(8, || format!("channel {index} ({name}) code range"))?);
+                let (lo, hi) = (range.f32(0), range.f32(4));
+                let mut values = |width: u64, what: &str| {
+                    cur.take(width * m, || {
+                        format!("channel {index} ({name}) values ({occupied} x {what})")
+                    })
+                };
+                if tag == STORAGE_UNORM8 {
+                    ChannelData::Unorm8 { values: values(1, "u8")?.to_vec(), lo, hi }
+                } else {
+                    let codes = values(2, "u16")?;
+                    ChannelData::Unorm16 {
+                        values: codes.chunks_exact(2).map(|c| Fields(c).u16(0)).collect(),
+                        lo,
+                        hi,
+                    }
+                }
             }
         };
         check_channel(kind, &channel, occupied, values_offset)?;

@@ -29,8 +29,10 @@ pub mod dense;
 pub mod fixtures;
 pub mod format;
 pub mod sparse;
+pub mod storage;
 
 pub use sparse::{
-    Brick, ChannelData, ChannelKind, GridBuilder, GridError, MemoryReport, SparseGrid, BRICK_EDGE,
-    BRICK_VOXELS, EMPTY_BRICK, MAX_RESOLUTION, SGGX_CHANNELS,
+    f16_to_f32, unorm16, unorm8, Brick, ChannelData, ChannelKind, GridBuilder, GridError,
+    MemoryReport, SparseGrid, BRICK_EDGE, BRICK_VOXELS, EMPTY_BRICK, MAX_RESOLUTION, SGGX_CHANNELS,
 };
+pub use storage::Storage;

@@ -25,6 +25,8 @@
 
 use core::fmt;
 
+use crate::storage::Storage;
+
 /// Voxels along one edge of a brick.
 pub const BRICK_EDGE: u32 = 8;
 /// Voxels in a brick.
@@ -120,28 +122,86 @@ impl ChannelKind {
 }
 
 /// The values of one channel over the occupied voxels.
+///
+/// Besides `f32`, a channel can be stored at the precision a scene needs (see
+/// [`crate::storage`]): fewer bytes per voxel is fewer bytes read per sample, which is what a
+/// marcher through a large grid waits on.
 #[derive(Clone, Debug, PartialEq)]
 pub enum ChannelData {
     /// The same value in every occupied voxel.
     Constant(f32),
     /// One value per occupied voxel, in payload-slot order.
     PerVoxel(Vec<f32>),
+    /// One 8-bit code `q` per occupied voxel, standing for [`unorm8`]`(q, lo, hi)`.
+    Unorm8 { values: Vec<u8>, lo: f32, hi: f32 },
+    /// One 16-bit code `q` per occupied voxel, standing for [`unorm16`]`(q, lo, hi)`.
+    Unorm16 { values: Vec<u16>, lo: f32, hi: f32 },
+    /// One IEEE-754 binary16 bit pattern per occupied voxel ([`f16_to_f32`]).
+    Half(Vec<u16>),
+}
+
+/// The value an 8-bit code stands for: `lo + (hi - lo) * (q / 255)`, in this order of `f32`
+/// operations (every reader, scalar or in lanes, rounds the same way). With `[lo, hi] = [0, 1]`
+/// it is `q / 255` exactly.
+#[inline(always)]
+#[must_use]
+pub fn unorm8(q: u8, lo: f32, hi: f32) -> f32 {
+    lo + (hi - lo) * (f32::from(q) / 255.0)
+}
+
+/// The value a 16-bit code stands for: `lo + (hi - lo) * (q / 65535)` (see [`unorm8`]).
+#[inline(always)]
+#[must_use]
+pub fn unorm16(q: u16, lo: f32, hi: f32) -> f32 {
+    lo + (hi - lo) * (f32::from(q) / 65535.0)
+}
+
+/// The `f32` value of an IEEE-754 binary16 bit pattern (exact: every half is an `f32`).
+#[inline(always)]
+#[must_use]
+pub fn f16_to_f32(bits: u16) -> f32 {
+    half::f16::from_bits(bits).to_f32()
 }
 
 impl ChannelData {
-    /// The value at payload slot `slot`.
+    /// The value at payload slot `slot` (NaN past the end).
     #[inline(always)]
     pub fn at(&self, slot: u32) -> f32 {
+        let slot = slot as usize;
         match self {
             ChannelData::Constant(v) => *v,
-            ChannelData::PerVoxel(values) => values.get(slot as usize).copied().unwrap_or(f32::NAN),
+            ChannelData::PerVoxel(values) => values.get(slot).copied().unwrap_or(f32::NAN),
+            ChannelData::Unorm8 { values, lo, hi } => {
+                values.get(slot).map_or(f32::NAN, |&q| unorm8(q, *lo, *hi))
+            }
+            ChannelData::Unorm16 { values, lo, hi } => {
+                values.get(slot).map_or(f32::NAN, |&q| unorm16(q, *lo, *hi))
+            }
+            ChannelData::Half(values) => values.get(slot).map_or(f32::NAN, |&b| f16_to_f32(b)),
         }
+    }
+    /// Values stored (1 for a constant).
+    pub fn stored_values(&self) -> usize {
+        match self {
+            ChannelData::Constant(_) => 1,
+            ChannelData::PerVoxel(v) => v.len(),
+            ChannelData::Unorm8 { values, .. } => values.len(),
+            ChannelData::Unorm16 { values, .. } | ChannelData::Half(values) => values.len(),
+        }
+    }
+    /// Whether one value per occupied voxel is stored (in any precision).
+    pub fn is_per_voxel(&self) -> bool {
+        !matches!(self, ChannelData::Constant(_))
+    }
+    /// Every value at `f32`, in slot order (one value for a constant).
+    pub fn to_f32(&self) -> Vec<f32> {
+        (0..self.stored_values() as u32).map(|slot| self.at(slot)).collect()
     }
     /// Bytes of payload this channel stores.
     pub fn payload_bytes(&self) -> usize {
         match self {
             ChannelData::Constant(_) => 0,
-            ChannelData::PerVoxel(values) => values.len() * 4,
+            _ => self.stored_values() * self.bytes_per_voxel(),
         }
     }
     /// Bytes read from this channel per voxel visited (0 for a constant).
@@ -149,6 +209,8 @@ impl ChannelData {
         match self {
             ChannelData::Constant(_) => 0,
             ChannelData::PerVoxel(_) => 4,
+            ChannelData::Unorm8 { .. } => 1,
+            ChannelData::Unorm16 { .. } | ChannelData::Half(_) => 2,
         }
     }
     /// `Constant` if all values are equal (bitwise), else `PerVoxel`.
@@ -487,6 +549,17 @@ impl SparseGrid {
         }
         let index = (x + padded * (y + padded * z)) as usize;
         self.support.get(index / 64).is_some_and(|w| w >> (index % 64) & 1 == 1)
+    }
+    /// The grid with its per-voxel channels stored as `storage` says (see
+    /// [`crate::storage`]); constant channels stay constant. Fails if a value cannot be
+    /// represented (a `sigma_t` above the largest half float, 65504).
+    pub fn with_storage(mut self, storage: Storage) -> Result<SparseGrid, GridError> {
+        self.sigma_t = crate::storage::convert(ChannelKind::SigmaT, &self.sigma_t, storage)?;
+        self.gamma = crate::storage::convert(ChannelKind::Gamma, &self.gamma, storage)?;
+        for (kind, data) in &mut self.extra {
+            *data = crate::storage::convert(*kind, data, storage)?;
+        }
+        Ok(self)
     }
     /// Bytes of payload read when visiting one occupied voxel for `(sigma_t, gamma)`.
     #[inline]

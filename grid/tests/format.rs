@@ -8,7 +8,7 @@
 use std::collections::HashSet;
 
 use nonexp_grid::format::{self, decode, encoded_len, read_grid, write_grid, FormatError};
-use nonexp_grid::{ChannelData, ChannelKind, GridBuilder, SparseGrid, EMPTY_BRICK};
+use nonexp_grid::{ChannelData, ChannelKind, GridBuilder, SparseGrid, Storage, EMPTY_BRICK};
 
 /// CRC-32/ISO-HDLC (reflected, polynomial 0xEDB88320, init and final xor 0xFFFFFFFF), bit by bit.
 fn crc32(bytes: &[u8]) -> u32 {
@@ -113,9 +113,9 @@ fn check_invariants(grid: &SparseGrid) {
     let occupied = running as usize;
     let check = |c: &ChannelData, ok: &dyn Fn(f32) -> bool| match c {
         ChannelData::Constant(v) => assert!(occupied == 0 || ok(*v), "constant {v}"),
-        ChannelData::PerVoxel(v) => {
-            assert_eq!(v.len(), occupied);
-            assert!(v.iter().all(|&x| ok(x)));
+        c => {
+            assert_eq!(c.stored_values(), occupied);
+            assert!(c.to_f32().iter().all(|&x| ok(x)));
         }
     };
     check(grid.sigma_t(), &|v| v.is_finite() && v > 0.0);
@@ -158,7 +158,26 @@ fn test_grids() -> Vec<(&'static str, SparseGrid)> {
         ("extra channels", with_extra),
         ("placement", random_grid(17, 0.1, 4).with_placement([-1.5, 2.25, 1000.0], 0.125).unwrap()),
         ("sggx channels (version 2)", with_sggx(random_grid(11, 0.3, 8))),
+        ("compact (version 3)", with_extra_compact()),
+        (
+            "compact sggx",
+            with_sggx(random_grid(11, 0.3, 8)).with_storage(Storage::Compact).unwrap(),
+        ),
+        (
+            "compact8 sggx",
+            with_sggx(random_grid(11, 0.3, 8)).with_storage(Storage::Compact8).unwrap(),
+        ),
     ]
+}
+
+/// A grid with albedo channels, stored compactly.
+fn with_extra_compact() -> SparseGrid {
+    let mut grid = random_grid(13, 0.3, 12);
+    let occ = grid.occupied_voxels() as usize;
+    grid.add_channel(ChannelKind::AlbedoR, (0..occ).map(|i| (i % 7) as f32 / 6.0).collect())
+        .unwrap();
+    grid.add_channel(ChannelKind::AlbedoG, vec![0.25; occ]).unwrap();
+    grid.with_storage(Storage::Compact).unwrap()
 }
 
 /// `grid` with the six SGGX channels (diagonal per voxel, off-diagonal one constant).
@@ -177,7 +196,13 @@ fn with_sggx(mut grid: SparseGrid) -> SparseGrid {
 
 /// The version field: 1 unless an SGGX channel needs version 2.
 fn expected_version(grid: &SparseGrid) -> u32 {
-    if grid.extra_channels().iter().any(|(k, _)| k.code() >= 5) {
+    let compact = |c: &ChannelData| c.is_per_voxel() && !matches!(c, ChannelData::PerVoxel(_));
+    if compact(grid.sigma_t())
+        || compact(grid.gamma())
+        || grid.extra_channels().iter().any(|(_, c)| compact(c))
+    {
+        3
+    } else if grid.extra_channels().iter().any(|(k, _)| k.code() >= 5) {
         2
     } else {
         1
@@ -200,6 +225,9 @@ fn round_trip_equals_the_original() {
         let per_channel = |c: &ChannelData| match c {
             ChannelData::Constant(_) => 12,
             ChannelData::PerVoxel(v) => 8 + 4 * v.len(),
+            ChannelData::Unorm8 { values, .. } => 16 + values.len(),
+            ChannelData::Unorm16 { values, .. } => 16 + 2 * values.len(),
+            ChannelData::Half(v) => 8 + 2 * v.len(),
         };
         let channels = per_channel(grid.sigma_t())
             + per_channel(grid.gamma())
@@ -539,9 +567,12 @@ fn structural_errors_name_the_problem() {
             "gamma value 1.5 at slot 4",
         ),
         (Box::new(|b, l| put_u32(b, l.channels, 9)), "unknown channel kind 9"),
-        (Box::new(|b, l| put_u32(b, l.channels + 4, 2)), "unknown storage tag 2"),
+        (
+            Box::new(|b, l| put_u32(b, l.channels + 4, 2)),
+            "storage tag 2 is unknown or not allowed for sigma_t in version 1",
+        ),
         (Box::new(|b, l| put_u32(b, l.channels + 8 + 20, 0)), "channel 1 at offset"),
-        (Box::new(|b, _| b[8] = 7), "unsupported version 7 (this build reads 1 to 2)"),
+        (Box::new(|b, _| b[8] = 7), "unsupported version 7 (this build reads 1 to 3)"),
         (Box::new(|b, _| b[0] = b'X'), "bad magic"),
     ];
     for (edit, want) in cases {

@@ -10,7 +10,7 @@ use std::process::Command;
 
 use nonexp_grid::dense::npy::read_npy;
 use nonexp_grid::format;
-use nonexp_grid::{ChannelData, ChannelKind, GridBuilder, SparseGrid};
+use nonexp_grid::{ChannelData, ChannelKind, GridBuilder, SparseGrid, Storage};
 
 fn root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap().to_path_buf()
@@ -82,7 +82,14 @@ fn python_reader_agrees_with_the_grid() {
     for (c, kind) in nonexp_grid::SGGX_CHANNELS.into_iter().enumerate() {
         sggx.add_channel(kind, (0..occ).map(|s| ((s + c) % 4) as f32 * 0.25).collect()).unwrap();
     }
+    // Version 3: compact storage (half floats, 8- and 16-bit codes).
+    let compact_sggx = sggx.clone().with_storage(Storage::Compact).unwrap();
+    let compact8_sggx = sggx.clone().with_storage(Storage::Compact8).unwrap();
+    let compact_extra = extra.clone().with_storage(Storage::Compact).unwrap();
     let grids = vec![
+        ("compact-sggx", compact_sggx),
+        ("compact8-sggx", compact8_sggx),
+        ("compact-extra", compact_extra),
         ("sggx", sggx),
         ("random", random_grid(19, 0.25, 1)),
         ("empty", GridBuilder::new(12).unwrap().build()),

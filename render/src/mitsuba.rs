@@ -289,7 +289,7 @@ pub fn unsupported(grid: &SparseGrid) -> Vec<String> {
     let gamma = match grid.gamma() {
         ChannelData::Constant(g) if *g == 1.0 => None,
         ChannelData::Constant(g) => Some(format!("is {g} everywhere")),
-        ChannelData::PerVoxel(_) => Some("varies per voxel".to_string()),
+        _ => Some("varies per voxel".to_string()),
     };
     if let Some(how) = gamma {
         out.push(format!(

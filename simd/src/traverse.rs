@@ -315,6 +315,71 @@ impl Channel for Values<'_> {
     }
 }
 
+/// Reads a compact channel's lanes one by one: the payload is a small share of a step's work,
+/// and a byte or half-word gather has no single instruction.
+#[inline(always)]
+fn per_lane(slots: wide::i32x8, lanes: wide::f32x8, at: impl Fn(u32) -> f32) -> wide::f32x8 {
+    let (slots, on): ([u32; 8], [u32; 8]) =
+        (wide::bytemuck::cast(slots), wide::bytemuck::cast(lanes));
+    wide::f32x8::new(core::array::from_fn(|l| if on[l] != 0 { at(slots[l]) } else { 0.0 }))
+}
+
+/// A channel of 8-bit codes over `[lo, hi]` ([`nonexp_grid::unorm8`]).
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Unorm8<'a> {
+    pub values: &'a [u8],
+    pub lo: f32,
+    pub hi: f32,
+}
+
+/// A channel of 16-bit codes over `[lo, hi]` ([`nonexp_grid::unorm16`]).
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Unorm16<'a> {
+    pub values: &'a [u16],
+    pub lo: f32,
+    pub hi: f32,
+}
+
+/// A channel of half floats.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Half<'a>(pub &'a [u16]);
+
+impl Channel for Unorm8<'_> {
+    const BYTES: u32 = 1;
+    #[inline(always)]
+    fn at(self, slot: u32) -> f32 {
+        self.values.get(slot as usize).map_or(0.0, |&q| nonexp_grid::unorm8(q, self.lo, self.hi))
+    }
+    #[inline(always)]
+    fn at_x8(self, slots: wide::i32x8, lanes: wide::f32x8) -> wide::f32x8 {
+        per_lane(slots, lanes, |slot| self.at(slot))
+    }
+}
+
+impl Channel for Unorm16<'_> {
+    const BYTES: u32 = 2;
+    #[inline(always)]
+    fn at(self, slot: u32) -> f32 {
+        self.values.get(slot as usize).map_or(0.0, |&q| nonexp_grid::unorm16(q, self.lo, self.hi))
+    }
+    #[inline(always)]
+    fn at_x8(self, slots: wide::i32x8, lanes: wide::f32x8) -> wide::f32x8 {
+        per_lane(slots, lanes, |slot| self.at(slot))
+    }
+}
+
+impl Channel for Half<'_> {
+    const BYTES: u32 = 2;
+    #[inline(always)]
+    fn at(self, slot: u32) -> f32 {
+        self.0.get(slot as usize).map_or(0.0, |&b| nonexp_grid::f16_to_f32(b))
+    }
+    #[inline(always)]
+    fn at_x8(self, slots: wide::i32x8, lanes: wide::f32x8) -> wide::f32x8 {
+        per_lane(slots, lanes, |slot| self.at(slot))
+    }
+}
+
 /// A channel whose representation is known only at run time: the SGGX entries, any of which
 /// a grid may store once (an axis-aligned scene has no off-diagonal terms). The branch is the
 /// same for every read of a march, so it costs a predicted jump.
@@ -322,6 +387,9 @@ impl Channel for Values<'_> {
 pub(crate) enum AnyChannel<'a> {
     Uniform(Uniform),
     Values(Values<'a>),
+    Unorm8(Unorm8<'a>),
+    Unorm16(Unorm16<'a>),
+    Half(Half<'a>),
 }
 
 impl<'a> AnyChannel<'a> {
@@ -329,12 +397,22 @@ impl<'a> AnyChannel<'a> {
         match data {
             ChannelData::Constant(v) => AnyChannel::Uniform(Uniform(*v)),
             ChannelData::PerVoxel(v) => AnyChannel::Values(Values(v)),
+            ChannelData::Unorm8 { values, lo, hi } => {
+                AnyChannel::Unorm8(Unorm8 { values, lo: *lo, hi: *hi })
+            }
+            ChannelData::Unorm16 { values, lo, hi } => {
+                AnyChannel::Unorm16(Unorm16 { values, lo: *lo, hi: *hi })
+            }
+            ChannelData::Half(v) => AnyChannel::Half(Half(v)),
         }
     }
     fn bytes(self) -> u32 {
         match self {
             AnyChannel::Uniform(_) => Uniform::BYTES,
             AnyChannel::Values(_) => Values::BYTES,
+            AnyChannel::Unorm8(_) => Unorm8::BYTES,
+            AnyChannel::Unorm16(_) => Unorm16::BYTES,
+            AnyChannel::Half(_) => Half::BYTES,
         }
     }
     #[inline(always)]
@@ -342,6 +420,9 @@ impl<'a> AnyChannel<'a> {
         match self {
             AnyChannel::Uniform(c) => c.at(slot),
             AnyChannel::Values(c) => c.at(slot),
+            AnyChannel::Unorm8(c) => c.at(slot),
+            AnyChannel::Unorm16(c) => c.at(slot),
+            AnyChannel::Half(c) => c.at(slot),
         }
     }
     #[inline(always)]
@@ -349,7 +430,24 @@ impl<'a> AnyChannel<'a> {
         match self {
             AnyChannel::Uniform(c) => c.at_x8(slots, lanes),
             AnyChannel::Values(c) => c.at_x8(slots, lanes),
+            AnyChannel::Unorm8(c) => c.at_x8(slots, lanes),
+            AnyChannel::Unorm16(c) => c.at_x8(slots, lanes),
+            AnyChannel::Half(c) => c.at_x8(slots, lanes),
         }
+    }
+}
+
+/// For representations the grid never gives the channel it stands for (`sigma_t` and `gamma`
+/// are read through their own types): counted at the widest, 4 bytes.
+impl Channel for AnyChannel<'_> {
+    const BYTES: u32 = 4;
+    #[inline(always)]
+    fn at(self, slot: u32) -> f32 {
+        AnyChannel::at(self, slot)
+    }
+    #[inline(always)]
+    fn at_x8(self, slots: wide::i32x8, lanes: wide::f32x8) -> wide::f32x8 {
+        AnyChannel::at_x8(self, slots, lanes)
     }
 }
 
@@ -526,12 +624,20 @@ pub(crate) fn with_view<W: WithView>(grid: &SparseGrid, read_gamma: bool, w: W) 
         match gamma {
             ChannelData::Constant(g) => w.run(view(grid, sigma, Uniform(*g))),
             ChannelData::PerVoxel(g) => w.run(view(grid, sigma, Values(g))),
+            ChannelData::Unorm8 { values, lo, hi } => {
+                w.run(view(grid, sigma, Unorm8 { values, lo: *lo, hi: *hi }))
+            }
+            // The file reader and `with_storage` store gamma in no other way (`tag_allowed`).
+            _ => w.run(view(grid, sigma, AnyChannel::of(gamma))),
         }
     }
     let gamma = if read_gamma { grid.gamma() } else { &ChannelData::Constant(1.0) };
     match grid.sigma_t() {
         ChannelData::Constant(s) => with_sigma(grid, Uniform(*s), gamma, w),
         ChannelData::PerVoxel(s) => with_sigma(grid, Values(s), gamma, w),
+        ChannelData::Half(s) => with_sigma(grid, Half(s), gamma, w),
+        // The file reader and `with_storage` store sigma_t in no other way (`tag_allowed`).
+        other => with_sigma(grid, AnyChannel::of(other), gamma, w),
     }
 }
 
