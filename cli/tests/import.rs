@@ -302,3 +302,34 @@ fn help_explains_formats() {
     let o = run(&["--help"]);
     assert!(stdout(&o).contains("import"));
 }
+
+/// `--storage compact` writes sigma_t as half floats (version 3): the file is the one the
+/// library writes for the grid stored so, and values are the nearest halves; a sigma_t beyond
+/// the largest half is an input error.
+#[test]
+fn storage_compact_writes_half_floats() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let sigma_path = write(d, "sigma.npy", &f32_npy(N, &sigma()));
+    let out = d.join("grid.nxg");
+    let o = run(&["import", s(&sigma_path), "-o", s(&out), "--storage", "compact"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let bytes = fs::read(&out).unwrap();
+    assert_eq!(u32::from_le_bytes(bytes[8..12].try_into().unwrap()), 3);
+    let grid = nonexp_grid::format::load(&out).unwrap();
+    assert!(matches!(grid.sigma_t(), ChannelData::Half(_)));
+    let dense = sigma();
+    for c in grid.occupied_coordinates() {
+        let want = dense[c[0] as usize + N * (c[1] as usize + N * c[2] as usize)];
+        let got = grid.voxel(c[0], c[1], c[2]).0;
+        // Half floats keep 11 significant bits.
+        assert!((got - want).abs() <= want * 2f32.powi(-11), "{c:?}: {got} vs {want}");
+    }
+    let mut big = sigma();
+    big[0] = 1e5;
+    let big_path = write(d, "big.npy", &f32_npy(N, &big));
+    let e = fails(&["import", s(&big_path), "-o", s(&out), "--storage", "compact"], 2);
+    assert!(e.contains("--storage compact") && e.contains("out of range"), "{e}");
+    let o = run(&["import", "--help"]);
+    assert!(stdout(&o).contains("compact8"), "import --help lacks the storage choices");
+}

@@ -25,8 +25,6 @@
 
 use core::fmt;
 
-use crate::storage::Storage;
-
 /// Voxels along one edge of a brick.
 pub const BRICK_EDGE: u32 = 8;
 /// Voxels in a brick.
@@ -123,8 +121,8 @@ impl ChannelKind {
 
 /// The values of one channel over the occupied voxels.
 ///
-/// Besides `f32`, a channel can be stored at the precision a scene needs (see
-/// [`crate::storage`]): fewer bytes per voxel is fewer bytes read per sample, which is what a
+/// Besides `f32`, a channel can be stored at the precision a scene needs (see the `storage`
+/// module): fewer bytes per voxel is fewer bytes read per sample, which is what a
 /// marcher through a large grid waits on.
 #[derive(Clone, Debug, PartialEq)]
 pub enum ChannelData {
@@ -550,14 +548,16 @@ impl SparseGrid {
         let index = (x + padded * (y + padded * z)) as usize;
         self.support.get(index / 64).is_some_and(|w| w >> (index % 64) & 1 == 1)
     }
-    /// The grid with its per-voxel channels stored as `storage` says (see
-    /// [`crate::storage`]); constant channels stay constant. Fails if a value cannot be
-    /// represented (a `sigma_t` above the largest half float, 65504).
-    pub fn with_storage(mut self, storage: Storage) -> Result<SparseGrid, GridError> {
-        self.sigma_t = crate::storage::convert(ChannelKind::SigmaT, &self.sigma_t, storage)?;
-        self.gamma = crate::storage::convert(ChannelKind::Gamma, &self.gamma, storage)?;
+    /// The grid with every channel replaced by `f(kind, channel)` (what the storage
+    /// conversions build on: the layout stays, only the payload's representation changes).
+    pub(crate) fn map_channels(
+        mut self,
+        mut f: impl FnMut(ChannelKind, &ChannelData) -> Result<ChannelData, GridError>,
+    ) -> Result<SparseGrid, GridError> {
+        self.sigma_t = f(ChannelKind::SigmaT, &self.sigma_t)?;
+        self.gamma = f(ChannelKind::Gamma, &self.gamma)?;
         for (kind, data) in &mut self.extra {
-            *data = crate::storage::convert(*kind, data, storage)?;
+            *data = f(*kind, data)?;
         }
         Ok(self)
     }

@@ -14,7 +14,7 @@
 use core::fmt;
 use core::str::FromStr;
 
-use crate::sparse::{ChannelData, ChannelKind, GridError};
+use crate::sparse::{ChannelData, ChannelKind, GridError, SparseGrid};
 
 /// How per-voxel channels are stored (see the module table).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -123,8 +123,17 @@ fn half_of(kind: ChannelKind, values: &[f32]) -> Result<ChannelData, GridError> 
     Ok(ChannelData::Half(out))
 }
 
+impl SparseGrid {
+    /// The grid with its per-voxel channels stored as `storage` says (see the module table);
+    /// constant channels stay constant. Fails if a value cannot be represented (a `sigma_t`
+    /// above the largest half float, 65504).
+    pub fn with_storage(self, storage: Storage) -> Result<SparseGrid, GridError> {
+        self.map_channels(|kind, data| convert(kind, data, storage))
+    }
+}
+
 /// Channel `data` of `kind` stored as `storage` says.
-pub(crate) fn convert(
+fn convert(
     kind: ChannelKind,
     data: &ChannelData,
     storage: Storage,
