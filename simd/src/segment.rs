@@ -43,11 +43,12 @@ impl Segment {
     }
 
     /// The part of the segment inside the box `[lo, hi]` (world units), with the world distance
-    /// from `start` to the part's start. Computed in `f64` from the line's moment `start x end`,
-    /// whose products of `f32` values are exact, so the part is within `f64` rounding of the
-    /// exact one however far the endpoints are (up to `f32::MAX`): the marchers then work in
-    /// `f32` with coordinates of the size of the box, not of the endpoints. An endpoint inside
-    /// the box is kept bit for bit.
+    /// from `start` to the part's start. Computed in `f64`: by slabs while the endpoints are
+    /// within `2^20` box sizes of the world origin, beyond that from the line's moment
+    /// `start x end`, whose products of `f32` values are exact, so the part is within `f64`
+    /// rounding of the exact one however far the endpoints are (up to `f32::MAX`): the marchers
+    /// then work in `f32` with coordinates of the size of the box, not of the endpoints. An
+    /// endpoint inside the box is kept bit for bit.
     ///
     /// ```
     /// use nonexp_simd::segment::{Clip, Segment};
