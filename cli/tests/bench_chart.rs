@@ -35,13 +35,14 @@ fn chart_march_writes_png_and_csv() {
     let mut lines = csv.lines();
     assert_eq!(
         lines.next(),
-        Some("set,model,method,step_voxels,field,reference,rays,ns_per_ray,mean_abs_error,max_abs_error")
+        Some("set,model,method,step_voxels,field,reference,rays,ns_per_ray,mean_abs_error,max_abs_error,storage,payload_bytes_per_ray")
     );
     let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
-    // 2 sets x 2 models x (exact + 5 steps), then per set and model the two reference checks.
-    assert_eq!(rows.len(), 2 * 2 * 6 + 2 * 2 * 2);
+    // 2 sets x 3 storage choices x 2 models x (exact + 5 steps), then per set and model the two
+    // reference checks.
+    assert_eq!(rows.len(), 2 * 3 * 2 * 6 + 2 * 2 * 2);
     for r in &rows {
-        assert_eq!(r.len(), 10, "{r:?}");
+        assert_eq!(r.len(), 12, "{r:?}");
     }
     for r in rows.iter().filter(|r| r[2] == "exact-dda" || r[2] == "fixed-step") {
         let ns: f64 = r[7].parse().unwrap();
@@ -49,16 +50,40 @@ fn chart_march_writes_png_and_csv() {
         let max: f64 = r[9].parse().unwrap();
         assert!(ns > 0.0 && mean.is_finite() && max >= mean, "{r:?}");
         if r[2] == "exact-dda" {
-            // f32 rounding of the exact field only.
-            assert!(max < 1e-4, "{r:?}");
+            if r[10] == "f32" {
+                // f32 rounding of the exact field only.
+                assert!(max < 1e-4, "{r:?}");
+            }
             assert_eq!(r[4], "nearest");
         } else {
             assert_eq!(r[4], "trilinear");
         }
     }
+    let find = |set: &str, model: &str, method: &str, storage: &str| -> &Vec<&str> {
+        rows.iter()
+            .find(|r| r[0] == set && r[1] == model && r[2] == method && r[10] == storage)
+            .unwrap()
+    };
+    let value = |r: &Vec<&str>, column: usize| -> f64 { r[column].parse().unwrap() };
+    // shell(N) stores sigma_t once and gamma per voxel: non-exponential rays read 4 bytes of
+    // gamma per voxel at f32 and 1 byte as an 8-bit code; exponential rays read no payload.
+    for set in ["camera", "random"] {
+        let f32_bytes = value(find(set, "nonexp", "exact-dda", "f32"), 11);
+        assert!(f32_bytes > 0.0);
+        for compact in ["compact", "compact8"] {
+            let r = find(set, "nonexp", "exact-dda", compact);
+            assert!((value(r, 11) - f32_bytes / 4.0).abs() < 0.06, "{r:?} vs {f32_bytes}");
+            assert_eq!(value(find(set, "exp", "exact-dda", compact), 11), 0.0);
+        }
+    }
+    // 8-bit gamma codes add their quantisation to the exact DDA's error.
+    let f32_err = value(find("camera", "nonexp", "exact-dda", "f32"), 8);
+    assert!(value(find("camera", "nonexp", "exact-dda", "compact"), 8) > f32_err);
     // Coarse steps are less accurate than fine ones (mean error, non-exponential, camera).
     let err = |step: &str| -> f64 {
-        rows.iter().find(|r| r[0] == "camera" && r[1] == "nonexp" && r[3] == step).unwrap()[8]
+        rows.iter()
+            .find(|r| r[0] == "camera" && r[1] == "nonexp" && r[3] == step && r[10] == "f32")
+            .unwrap()[8]
             .parse()
             .unwrap()
     };
@@ -66,6 +91,46 @@ fn chart_march_writes_png_and_csv() {
     // Bad output names are usage errors.
     let o = run(&["chart", "march", "-o", s(&dir.path().join("m.jpg"))]);
     assert_eq!(o.status.code(), Some(2));
+}
+
+#[test]
+fn chart_march_charts_a_grid_file_for_the_storage_choices_given() {
+    let dir = tempfile::tempdir().unwrap();
+    let grid_path = dir.path().join("random.nxg");
+    // Per-voxel sigma_t and gamma, off the unit cube: the ray sets follow the grid's box.
+    let grid = nonexp_grid::fixtures::random_grid(16, 0.5, 3)
+        .with_placement([10.0, -2.0, 3.0], 0.25)
+        .unwrap();
+    nonexp_grid::format::save(&grid, &grid_path).unwrap();
+    let png_path = dir.path().join("m.png");
+    let args = ["chart", "march", "-o", s(&png_path), "--grid", s(&grid_path)];
+    let small = ["--camera", "16x10", "--random", "64", "--passes", "1", "--storage", "compact8"];
+    let o = run(&[&args[..], &small[..]].concat());
+    assert!(o.status.success(), "{}", stderr(&o));
+    let csv = fs::read_to_string(dir.path().join("m.csv")).unwrap();
+    let rows: Vec<Vec<&str>> = csv.lines().skip(1).map(|l| l.split(',').collect()).collect();
+    // f32 is always measured: 2 sets x 2 storage choices x 2 models x 6 methods, and the checks.
+    assert_eq!(rows.len(), 2 * 2 * 2 * 6 + 2 * 2 * 2);
+    let bytes = |storage: &str| -> f64 {
+        let r = rows
+            .iter()
+            .find(|r| {
+                r[0] == "camera" && r[1] == "nonexp" && r[2] == "exact-dda" && r[10] == storage
+            })
+            .unwrap();
+        r[11].parse().unwrap()
+    };
+    // sigma_t 4 -> 2 bytes (half), gamma 4 -> 1 byte: 3/8 of the f32 payload.
+    assert!(bytes("f32") > 0.0);
+    // Exact f32 marching stays at f32 rounding: the rays and the references see one grid.
+    for r in rows.iter().filter(|r| r[2] == "exact-dda" && r[10] == "f32") {
+        assert!(r[9].parse::<f64>().unwrap() < 1e-4, "{r:?}");
+    }
+    assert!((bytes("compact8") / bytes("f32") - 3.0 / 8.0).abs() < 1e-3, "{csv}");
+    // An unknown storage choice names the flag's value and exits 2.
+    let o = run(&[&args[..], &["--storage", "f16"][..]].concat());
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("f16"), "{}", stderr(&o));
 }
 
 #[test]

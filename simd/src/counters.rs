@@ -50,7 +50,8 @@ pub struct Counts {
     pub brick_steps: u64,
     /// Occupied voxels whose payload was read.
     pub occupied_voxels: u64,
-    /// Payload bytes read (4 per non-constant channel per occupied voxel read).
+    /// Payload bytes read: per occupied voxel read, the stored width of each channel read per
+    /// voxel (4 bytes at `f32`, 1 or 2 for compact codes).
     pub payload_bytes: u64,
 }
 

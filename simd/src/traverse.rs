@@ -266,8 +266,11 @@ pub(crate) fn setup<L: Lane>(
 
 /// A per-voxel channel as the traversal reads it: one value, or one per payload slot.
 pub(crate) trait Channel: Copy {
+    /// A value depends on the voxel's payload slot (false: one value for the grid, never read
+    /// from the payload).
+    const PER_VOXEL: bool;
     /// Bytes read per occupied voxel (0 for a value stored once).
-    const BYTES: u32;
+    fn bytes(self) -> u32;
     fn at(self, slot: u32) -> f32;
     /// [`Channel::at`] of the slots (`u32` as bits) in the lanes of `lanes`; other lanes:
     /// anything.
@@ -283,7 +286,11 @@ pub(crate) struct Uniform(pub f32);
 pub(crate) struct Values<'a>(pub &'a [f32]);
 
 impl Channel for Uniform {
-    const BYTES: u32 = 0;
+    const PER_VOXEL: bool = false;
+    #[inline(always)]
+    fn bytes(self) -> u32 {
+        0
+    }
     #[inline(always)]
     fn at(self, _slot: u32) -> f32 {
         self.0
@@ -295,7 +302,11 @@ impl Channel for Uniform {
 }
 
 impl Channel for Values<'_> {
-    const BYTES: u32 = 4;
+    const PER_VOXEL: bool = true;
+    #[inline(always)]
+    fn bytes(self) -> u32 {
+        4
+    }
     #[inline(always)]
     fn at(self, slot: u32) -> f32 {
         self.0.get(slot as usize).copied().unwrap_or(0.0)
@@ -345,7 +356,11 @@ pub(crate) struct Unorm16<'a> {
 pub(crate) struct Half<'a>(pub &'a [u16]);
 
 impl Channel for Unorm8<'_> {
-    const BYTES: u32 = 1;
+    const PER_VOXEL: bool = true;
+    #[inline(always)]
+    fn bytes(self) -> u32 {
+        1
+    }
     #[inline(always)]
     fn at(self, slot: u32) -> f32 {
         self.values.get(slot as usize).map_or(0.0, |&q| nonexp_grid::unorm8(q, self.lo, self.hi))
@@ -357,7 +372,11 @@ impl Channel for Unorm8<'_> {
 }
 
 impl Channel for Unorm16<'_> {
-    const BYTES: u32 = 2;
+    const PER_VOXEL: bool = true;
+    #[inline(always)]
+    fn bytes(self) -> u32 {
+        2
+    }
     #[inline(always)]
     fn at(self, slot: u32) -> f32 {
         self.values.get(slot as usize).map_or(0.0, |&q| nonexp_grid::unorm16(q, self.lo, self.hi))
@@ -369,7 +388,11 @@ impl Channel for Unorm16<'_> {
 }
 
 impl Channel for Half<'_> {
-    const BYTES: u32 = 2;
+    const PER_VOXEL: bool = true;
+    #[inline(always)]
+    fn bytes(self) -> u32 {
+        2
+    }
     #[inline(always)]
     fn at(self, slot: u32) -> f32 {
         self.0.get(slot as usize).map_or(0.0, |&b| nonexp_grid::f16_to_f32(b))
@@ -380,9 +403,11 @@ impl Channel for Half<'_> {
     }
 }
 
-/// A channel whose representation is known only at run time: the SGGX entries, any of which
-/// a grid may store once (an axis-aligned scene has no off-diagonal terms). The branch is the
-/// same for every read of a march, so it costs a predicted jump.
+/// A channel whose representation is known only at run time. The SGGX entries take it, since
+/// a grid may store any of them once (an axis-aligned scene has no off-diagonal terms), and so
+/// do compact `sigma_t` and `gamma`: each representation read at compile time would be one
+/// more copy of every marcher, in every crate that calls one. The branch is the same for every
+/// read of a march, so it costs a predicted jump.
 #[derive(Clone, Copy, Debug)]
 pub(crate) enum AnyChannel<'a> {
     Uniform(Uniform),
@@ -406,13 +431,19 @@ impl<'a> AnyChannel<'a> {
             ChannelData::Half(v) => AnyChannel::Half(Half(v)),
         }
     }
+}
+
+/// Read per voxel whatever the variant: a constant held here reads the same for every slot.
+impl Channel for AnyChannel<'_> {
+    const PER_VOXEL: bool = true;
+    #[inline(always)]
     fn bytes(self) -> u32 {
         match self {
-            AnyChannel::Uniform(_) => Uniform::BYTES,
-            AnyChannel::Values(_) => Values::BYTES,
-            AnyChannel::Unorm8(_) => Unorm8::BYTES,
-            AnyChannel::Unorm16(_) => Unorm16::BYTES,
-            AnyChannel::Half(_) => Half::BYTES,
+            AnyChannel::Uniform(c) => Channel::bytes(c),
+            AnyChannel::Values(c) => Channel::bytes(c),
+            AnyChannel::Unorm8(c) => Channel::bytes(c),
+            AnyChannel::Unorm16(c) => Channel::bytes(c),
+            AnyChannel::Half(c) => Channel::bytes(c),
         }
     }
     #[inline(always)]
@@ -434,20 +465,6 @@ impl<'a> AnyChannel<'a> {
             AnyChannel::Unorm16(c) => c.at_x8(slots, lanes),
             AnyChannel::Half(c) => c.at_x8(slots, lanes),
         }
-    }
-}
-
-/// For representations the grid never gives the channel it stands for (`sigma_t` and `gamma`
-/// are read through their own types): counted at the widest, 4 bytes.
-impl Channel for AnyChannel<'_> {
-    const BYTES: u32 = 4;
-    #[inline(always)]
-    fn at(self, slot: u32) -> f32 {
-        AnyChannel::at(self, slot)
-    }
-    #[inline(always)]
-    fn at_x8(self, slots: wide::i32x8, lanes: wide::f32x8) -> wide::f32x8 {
-        AnyChannel::at_x8(self, slots, lanes)
     }
 }
 
@@ -474,11 +491,11 @@ pub(crate) trait Extinction: Copy {
 }
 
 impl<C: Channel> Extinction for C {
-    const PER_VOXEL: bool = C::BYTES != 0;
+    const PER_VOXEL: bool = C::PER_VOXEL;
     const DIRECTIONAL: bool = false;
     #[inline(always)]
     fn bytes(self) -> u32 {
-        C::BYTES
+        Channel::bytes(self)
     }
     #[inline(always)]
     fn extinction(self, slot: u32, _dn: [f32; 3]) -> f32 {
@@ -510,7 +527,7 @@ impl<S: Channel> Extinction for Sggx<'_, S> {
     const DIRECTIONAL: bool = true;
     #[inline(always)]
     fn bytes(self) -> u32 {
-        S::BYTES + self.matrix.iter().map(|c| c.bytes()).sum::<u32>()
+        self.sigma.bytes() + self.matrix.iter().map(|&c| Channel::bytes(c)).sum::<u32>()
     }
     #[inline(always)]
     fn extinction(self, slot: u32, dn: [f32; 3]) -> f32 {
@@ -545,12 +562,12 @@ pub(crate) struct View<'g, S, G> {
 
 impl<'g, S: Extinction, G: Channel> View<'g, S, G> {
     /// A read needs the voxel's payload slot (false: one value for the grid, nothing read).
-    pub const PER_VOXEL: bool = S::PER_VOXEL || G::BYTES != 0;
+    pub const PER_VOXEL: bool = S::PER_VOXEL || G::PER_VOXEL;
 
     /// Payload bytes read per occupied voxel.
     #[inline(always)]
     pub fn bytes(&self) -> u32 {
-        self.sigma.bytes() + G::BYTES
+        self.sigma.bytes() + Channel::bytes(self.gamma)
     }
 
     /// Brick-table entry of brick `(bx, by, bz)` (in range), [`EMPTY_BRICK`] when empty.
@@ -579,7 +596,7 @@ impl<'g, S: Extinction, G: Channel> View<'g, S, G> {
     }
 }
 
-/// Runs `body` on a [`View`] whose channel types match the grid (eight combinations).
+/// Runs `body` on a [`View`] whose channel types match the grid.
 pub(crate) trait WithView {
     type Out;
     fn run<S: Extinction, G: Channel>(self, view: View<'_, S, G>) -> Self::Out;
@@ -587,6 +604,11 @@ pub(crate) trait WithView {
 
 /// Dispatches once per call on the channel representation; `read_gamma = false` (exponential
 /// mode) never reads `gamma`. Grids with SGGX matrices get the directional extinction.
+///
+/// Twelve views: `sigma_t` and `gamma` each constant, full `f32`, or compact ([`AnyChannel`]),
+/// and SGGX grids with any `sigma_t`. Each view is a copy of every marcher, compiled into every
+/// crate that calls one; the compact ones share a copy because their reads cost more than the
+/// branch between them.
 #[inline]
 pub(crate) fn with_view<W: WithView>(grid: &SparseGrid, read_gamma: bool, w: W) -> W::Out {
     fn view<S: Extinction, G: Channel>(grid: &SparseGrid, sigma: S, gamma: G) -> View<'_, S, G> {
@@ -600,22 +622,7 @@ pub(crate) fn with_view<W: WithView>(grid: &SparseGrid, read_gamma: bool, w: W) 
             gamma,
         }
     }
-    fn with_sigma<W: WithView, S: Channel>(
-        grid: &SparseGrid,
-        sigma: S,
-        gamma: &ChannelData,
-        w: W,
-    ) -> W::Out {
-        match grid.sggx() {
-            None => run_gamma(grid, sigma, gamma, w),
-            Some(m) => {
-                let sggx =
-                    Sggx { sigma, matrix: m.map(AnyChannel::of), voxel_size: grid.voxel_size() };
-                run_gamma(grid, sggx, gamma, w)
-            }
-        }
-    }
-    fn run_gamma<W: WithView, S: Extinction>(
+    fn run<W: WithView, S: Extinction>(
         grid: &SparseGrid,
         sigma: S,
         gamma: &ChannelData,
@@ -624,20 +631,19 @@ pub(crate) fn with_view<W: WithView>(grid: &SparseGrid, read_gamma: bool, w: W) 
         match gamma {
             ChannelData::Constant(g) => w.run(view(grid, sigma, Uniform(*g))),
             ChannelData::PerVoxel(g) => w.run(view(grid, sigma, Values(g))),
-            ChannelData::Unorm8 { values, lo, hi } => {
-                w.run(view(grid, sigma, Unorm8 { values, lo: *lo, hi: *hi }))
-            }
-            // The file reader and `with_storage` store gamma in no other way (`tag_allowed`).
-            _ => w.run(view(grid, sigma, AnyChannel::of(gamma))),
+            compact => w.run(view(grid, sigma, AnyChannel::of(compact))),
         }
     }
     let gamma = if read_gamma { grid.gamma() } else { &ChannelData::Constant(1.0) };
-    match grid.sigma_t() {
-        ChannelData::Constant(s) => with_sigma(grid, Uniform(*s), gamma, w),
-        ChannelData::PerVoxel(s) => with_sigma(grid, Values(s), gamma, w),
-        ChannelData::Half(s) => with_sigma(grid, Half(s), gamma, w),
-        // The file reader and `with_storage` store sigma_t in no other way (`tag_allowed`).
-        other => with_sigma(grid, AnyChannel::of(other), gamma, w),
+    match (grid.sggx(), grid.sigma_t()) {
+        (Some(m), sigma) => {
+            let sigma = AnyChannel::of(sigma);
+            let matrix = m.map(AnyChannel::of);
+            run(grid, Sggx { sigma, matrix, voxel_size: grid.voxel_size() }, gamma, w)
+        }
+        (None, ChannelData::Constant(s)) => run(grid, Uniform(*s), gamma, w),
+        (None, ChannelData::PerVoxel(s)) => run(grid, Values(s), gamma, w),
+        (None, compact) => run(grid, AnyChannel::of(compact), gamma, w),
     }
 }
 

@@ -1,5 +1,6 @@
 //! `nonexp chart march`: error against time of the exact DDA and of fixed-step marching at
-//! several step sizes, exponential and non-exponential, on the embedded shell scene.
+//! several step sizes, exponential and non-exponential, on the embedded shell scene or a grid
+//! file, for each storage choice of the grid's channels.
 
 use std::fmt::Write as _;
 use std::hint::black_box;
@@ -9,10 +10,10 @@ use std::time::Instant;
 use anyhow::{Context, Result};
 use clap::Args;
 use nonexp_grid::fixtures::shell;
-use nonexp_grid::SparseGrid;
+use nonexp_grid::{SparseGrid, Storage};
 use nonexp_simd::camera::Camera;
 use nonexp_simd::fixtures::random_segments;
-use nonexp_simd::march::{transmittance_many, MarchOptions, Mode};
+use nonexp_simd::march::{count_many, transmittance_many, MarchOptions, Mode};
 use nonexp_simd::Segment;
 use plotters::prelude::*;
 use rayon::prelude::*;
@@ -28,7 +29,15 @@ Chart error against cost for the grid marchers: the exact DDA and fixed-step mar
 of 2, 1, 0.5, 0.25 and 0.125 voxel lengths, each non-exponential and exponential (Beer-Lambert), \
 on the embedded scene fixtures::shell(N) (a hollow sphere in the unit cube, sigma_t = 20, gamma \
 varying over the surface) with two ray sets: pinhole-camera rays (the default camera, WxH \
-pixels) and random segments with endpoints uniform in [-0.3, 1.3]^3.
+pixels) and random segments with endpoints uniform in [-0.3, 1.3]^3. --grid FILE charts a grid \
+file instead (.nxg, .npy or .vol); both ray sets are placed in its box as they are in the unit \
+cube.
+
+Storage: every variant is also run on the grid converted to each --storage choice (f32 always; \
+compact: half-float sigma_t, 8-bit gamma and albedo, 16-bit SGGX entries; compact8: 8-bit SGGX \
+entries too), against the references of the f32 grid, so that the error includes the \
+quantisation. The lower panels chart the means of every storage choice side by side, with the \
+payload bytes read per ray.
 
 Time: ns per ray, the 8-lane packet marcher on one thread (transmittance_many, one thread), median of \
 --passes timed passes over the whole ray set, all variants interleaved within each pass so that \
@@ -46,8 +55,9 @@ Nearest and trilinear are different fields: the DDA's curve is not its distance 
 trilinear answer (that difference is in the CSV, method=nearest-vs-trilinear).
 
 Writes FILE.png and FILE.csv with the columns \
-set,model,method,step_voxels,field,reference,rays,ns_per_ray,mean_abs_error,max_abs_error. \
-Prints a table and the paths written. Takes about 10-20 s at the defaults. Exit status 0 on \
+set,model,method,step_voxels,field,reference,rays,ns_per_ray,mean_abs_error,max_abs_error,\
+storage,payload_bytes_per_ray. Prints a table and the paths written. Takes about 30-60 s at the \
+defaults. Exit status 0 on \
 success, 2 on bad arguments, 1 if a file cannot be written.";
 
 #[derive(Args, Debug)]
@@ -55,7 +65,7 @@ pub struct MarchArgs {
     /// The PNG to write; the numbers go next to it with the extension .csv.
     #[arg(short, long, value_name = "FILE.png", default_value = "out/march.png")]
     pub output: PathBuf,
-    /// Resolution N of the shell(N) grid.
+    /// Resolution N of the shell(N) grid (unused with --grid).
     #[arg(long, value_name = "N", default_value_t = 64, value_parser = clap::value_parser!(u32).range(8..=256))]
     pub grid_res: u32,
     /// Camera rays, WIDTHxHEIGHT.
@@ -70,6 +80,18 @@ pub struct MarchArgs {
     /// Seed of the random segments.
     #[arg(long, default_value_t = 7)]
     pub seed: u64,
+    /// A grid file (.nxg, .npy, .vol) to chart instead of shell(N).
+    #[arg(long, value_name = "FILE")]
+    pub grid: Option<PathBuf>,
+    /// Storage choices to compare, comma-separated (f32 is always measured: it is the
+    /// reference the others' quantisation is measured against).
+    #[arg(
+        long,
+        value_name = "LIST",
+        value_delimiter = ',',
+        default_value = "f32,compact,compact8"
+    )]
+    pub storage: Vec<Storage>,
 }
 
 /// Fixed steps, in voxel lengths.
@@ -83,6 +105,7 @@ pub const CHECK_STEP: f64 = 1.0 / 32.0;
 #[derive(Clone, Debug)]
 pub struct Row {
     pub set: &'static str,
+    pub storage: Storage,
     pub exponential: bool,
     /// `None` = exact DDA.
     pub step: Option<f32>,
@@ -90,6 +113,8 @@ pub struct Row {
     pub ns_per_ray: f64,
     pub mean_err: f64,
     pub max_err: f64,
+    /// Payload bytes the marcher reads per ray (the storage's widths times the voxels read).
+    pub bytes_per_ray: f64,
 }
 
 impl Row {
@@ -114,7 +139,8 @@ pub struct RefCheck {
 }
 
 pub struct MarchMeasurement {
-    pub n: u32,
+    /// What was marched: `shell(N)`, or the grid file's name.
+    pub scene: String,
     pub camera: (u32, u32),
     pub random: usize,
     pub passes: u32,
@@ -188,30 +214,53 @@ fn options(step: Option<f32>, exponential: bool) -> MarchOptions {
     }
 }
 
-/// Runs the measurement.
-pub fn measure(
-    n: u32,
-    camera: (u32, u32),
-    random: usize,
-    passes: u32,
-    seed: u64,
-) -> MarchMeasurement {
+/// The grid and ray sets of a run.
+pub struct Workload {
+    pub scene: String,
+    pub grid: SparseGrid,
+    pub camera: (u32, u32),
+    pub random: usize,
+    pub seed: u64,
+}
+
+/// `p` in the unit cube's coordinates, placed in the grid's box.
+fn place(grid: &SparseGrid, p: [f32; 3]) -> [f32; 3] {
+    let (o, width) = (grid.origin(), grid.resolution() as f32 * grid.voxel_size());
+    [o[0] + p[0] * width, o[1] + p[1] * width, o[2] + p[2] * width]
+}
+
+/// Runs the measurement on `work.grid` stored as each of `storages` (f32 first, always).
+pub fn measure(work: &Workload, storages: &[Storage], passes: u32) -> Result<MarchMeasurement> {
     let start = Instant::now();
-    let grid = shell(n);
+    let mut choices = vec![Storage::F32];
+    choices.extend(storages.iter().copied().filter(|&c| c != Storage::F32));
+    choices.dedup();
+    let grids: Vec<(Storage, SparseGrid)> = choices
+        .iter()
+        .map(|&c| Ok((c, work.grid.clone().with_storage(c)?)))
+        .collect::<Result<_, nonexp_grid::GridError>>()
+        .with_context(|| format!("converting {} to each storage choice", work.scene))?;
+    let reference = &grids[0].1;
+    let placed = |segs: Vec<Segment>| -> Vec<Segment> {
+        segs.into_iter()
+            .map(|s| Segment { start: place(reference, s.start), end: place(reference, s.end) })
+            .collect()
+    };
     let sets: [(&'static str, Vec<Segment>); 2] = [
-        ("camera", Camera::default().segments(camera.0, camera.1)),
-        ("random", random_segments(random, seed)),
+        ("camera", placed(Camera::default().segments(work.camera.0, work.camera.1))),
+        ("random", placed(random_segments(work.random, work.seed))),
     ];
     let variants: Vec<(bool, Option<f32>)> = [false, true]
         .iter()
         .flat_map(|&e| std::iter::once((e, None)).chain(STEPS.iter().map(move |&s| (e, Some(s)))))
         .collect();
-    let total = 2 + (sets.len() * variants.len()) as u64 * (1 + u64::from(passes));
+    let runs = (grids.len() * sets.len() * variants.len()) as u64;
+    let total = 2 + runs * (1 + u64::from(passes));
     let mut progress = Progress::new(total, "references");
     let refs: Vec<Refs> = sets
         .iter()
         .map(|(_, segs)| {
-            let r = references(&grid, segs);
+            let r = references(reference, segs);
             progress.step(1, "references");
             r
         })
@@ -227,38 +276,46 @@ pub fn measure(
                 fields: errors64(&r.nearest[m], &r.trilinear[m]),
             });
         }
-        for &(exponential, step) in &variants {
-            let t = transmittance_many(&grid, segs, &options(step, exponential).one_thread());
-            let m = usize::from(exponential);
-            let reference = if step.is_some() { &r.trilinear[m] } else { &r.nearest[m] };
-            let (mean_err, max_err) = errors(&t, reference);
-            rows.push(Row {
-                set: name,
-                exponential,
-                step,
-                rays: segs.len(),
-                ns_per_ray: f64::NAN,
-                mean_err,
-                max_err,
-            });
-            progress.step(1, "errors");
+        for (storage, grid) in &grids {
+            for &(exponential, step) in &variants {
+                let o = options(step, exponential).one_thread();
+                let t = transmittance_many(grid, segs, &o);
+                let m = usize::from(exponential);
+                let reference = if step.is_some() { &r.trilinear[m] } else { &r.nearest[m] };
+                let (mean_err, max_err) = errors(&t, reference);
+                let bytes = count_many(grid, segs, &o).payload_bytes;
+                rows.push(Row {
+                    set: name,
+                    storage: *storage,
+                    exponential,
+                    step,
+                    rays: segs.len(),
+                    ns_per_ray: f64::NAN,
+                    mean_err,
+                    max_err,
+                    bytes_per_ray: bytes as f64 / segs.len().max(1) as f64,
+                });
+                progress.step(1, "errors");
+            }
         }
     }
-    // Timing: every pass runs every variant on every set, in the same order.
+    // Timing: every pass runs every variant on every set and storage, in the same order.
     let mut times: Vec<Vec<f64>> = vec![Vec::with_capacity(passes as usize); rows.len()];
     for _ in 0..passes {
         let mut i = 0;
         for (_, segs) in &sets {
-            for &(exponential, step) in &variants {
-                let o = options(step, exponential);
-                let t0 = Instant::now();
-                let t = transmittance_many(black_box(&grid), black_box(segs), &o.one_thread());
-                black_box(&t);
-                if let Some(v) = times.get_mut(i) {
-                    v.push(t0.elapsed().as_secs_f64() * 1e9 / segs.len().max(1) as f64);
+            for (_, grid) in &grids {
+                for &(exponential, step) in &variants {
+                    let o = options(step, exponential);
+                    let t0 = Instant::now();
+                    let t = transmittance_many(black_box(grid), black_box(segs), &o.one_thread());
+                    black_box(&t);
+                    if let Some(v) = times.get_mut(i) {
+                        v.push(t0.elapsed().as_secs_f64() * 1e9 / segs.len().max(1) as f64);
+                    }
+                    i += 1;
+                    progress.step(1, "timing");
                 }
-                i += 1;
-                progress.step(1, "timing");
             }
         }
     }
@@ -266,19 +323,19 @@ pub fn measure(
         row.ns_per_ray = median(t);
     }
     progress.finish();
-    MarchMeasurement {
-        n,
-        camera,
-        random,
+    Ok(MarchMeasurement {
+        scene: work.scene.clone(),
+        camera: work.camera,
+        random: work.random,
         passes,
         rows,
         checks,
         elapsed: start.elapsed().as_secs_f64(),
-    }
+    })
 }
 
 pub fn csv(m: &MarchMeasurement) -> String {
-    let mut s = String::from("set,model,method,step_voxels,field,reference,rays,ns_per_ray,mean_abs_error,max_abs_error\n");
+    let mut s = String::from("set,model,method,step_voxels,field,reference,rays,ns_per_ray,mean_abs_error,max_abs_error,storage,payload_bytes_per_ray\n");
     for r in &m.rows {
         let (method, step, field, reference) = match r.step {
             None => ("exact-dda", String::new(), "nearest", "f64-brute-force-nearest"),
@@ -286,13 +343,15 @@ pub fn csv(m: &MarchMeasurement) -> String {
         };
         let _ = writeln!(
             s,
-            "{},{},{method},{step},{field},{reference},{},{:.3},{:e},{:e}",
+            "{},{},{method},{step},{field},{reference},{},{:.3},{:e},{:e},{},{:.1}",
             r.set,
             r.model(),
             r.rays,
             r.ns_per_ray,
             r.mean_err,
-            r.max_err
+            r.max_err,
+            r.storage,
+            r.bytes_per_ray
         );
     }
     for c in &m.checks {
@@ -300,12 +359,12 @@ pub fn csv(m: &MarchMeasurement) -> String {
         let rays = m.rows.iter().find(|r| r.set == c.set).map_or(0, |r| r.rays);
         let _ = writeln!(
             s,
-            "{},{model},ref-1/32,0.03125,trilinear,f64-fixed-step-1/64,{rays},,{:e},{:e}",
+            "{},{model},ref-1/32,0.03125,trilinear,f64-fixed-step-1/64,{rays},,{:e},{:e},f32,",
             c.set, c.check.0, c.check.1
         );
         let _ = writeln!(
             s,
-            "{},{model},nearest-vs-trilinear,,nearest,f64-fixed-step-1/64,{rays},,{:e},{:e}",
+            "{},{model},nearest-vs-trilinear,,nearest,f64-fixed-step-1/64,{rays},,{:e},{:e},f32,",
             c.set, c.fields.0, c.fields.1
         );
     }
@@ -316,7 +375,9 @@ use super::{text, Area};
 
 use super::{EXP, NONEXP};
 const WIDTH: u32 = 1800;
-const HEIGHT: u32 = 1060;
+const HEIGHT: u32 = 1700;
+/// Height of the lower (storage) panels.
+const STORAGE_HEIGHT: u32 = 640;
 /// Errors below this are drawn on it (exact zeros).
 const FLOOR: f64 = 1e-10;
 
@@ -383,17 +444,27 @@ fn step_label(h: f32) -> String {
     }
 }
 
-fn panel(area: &Area, m: &MarchMeasurement, set: &'static str, title: &str) -> Result<()> {
-    let rows: Vec<&Row> = m.rows.iter().filter(|r| r.set == set).collect();
+/// Axis ranges `(time, error)` that hold `rows`' times and errors.
+fn ranges(rows: &[&Row], with_max: bool) -> ((f64, f64), (f64, f64)) {
     let ns = rows.iter().map(|r| r.ns_per_ray).filter(|v| v.is_finite() && *v > 0.0);
     let (lo, hi) = ns.fold((f64::INFINITY, 0.0f64), |(a, b), v| (a.min(v), b.max(v)));
-    let (x0, x1) = if lo.is_finite() { (lo / 1.6, hi * 1.6) } else { (1.0, 1e4) };
-    let errs = rows.iter().flat_map(|r| [r.mean_err, r.max_err]).filter(|v| v.is_finite());
+    let x = if lo.is_finite() { (lo / 1.6, hi * 1.6) } else { (1.0, 1e4) };
+    let errs = rows
+        .iter()
+        .flat_map(|r| [r.mean_err, if with_max { r.max_err } else { r.mean_err }])
+        .filter(|v| v.is_finite());
     let (emin, emax) = errs
         .fold((f64::INFINITY, 0.0f64), |(a, b), v| (if v > 0.0 { a.min(v) } else { a }, b.max(v)));
     let y0 =
         if emin.is_finite() { 10f64.powf((emin.max(FLOOR) / 3.0).log10().floor()) } else { FLOOR };
     let y1 = 10f64.powf((emax.max(1e-3) * 3.0).log10().ceil()).min(10.0);
+    (x, (y0, y1))
+}
+
+fn panel(area: &Area, m: &MarchMeasurement, set: &'static str, title: &str) -> Result<()> {
+    let rows: Vec<&Row> =
+        m.rows.iter().filter(|r| r.set == set && r.storage == Storage::F32).collect();
+    let ((x0, x1), (y0, y1)) = ranges(&rows, true);
     let at = |v: f64| v.max(y0);
 
     let mut chart = ChartBuilder::on(area)
@@ -493,6 +564,129 @@ fn panel(area: &Area, m: &MarchMeasurement, set: &'static str, title: &str) -> R
     Ok(())
 }
 
+/// Line style and marker of a storage choice in the lower panels.
+fn storage_style(storage: Storage) -> (&'static str, u32) {
+    match storage {
+        Storage::F32 => ("solid", 3),
+        Storage::Compact => ("dashed", 2),
+        Storage::Compact8 => ("dotted", 2),
+    }
+}
+
+fn storage_marker<DB: DrawingBackend, P: Clone + 'static>(
+    storage: Storage,
+    p: P,
+    c: RGBColor,
+) -> DynElement<'static, DB, P> {
+    match storage {
+        Storage::F32 => Circle::new(p, 6, c.filled()).into_dyn(),
+        Storage::Compact => TriangleMarker::new(p, 8, c.stroke_width(2)).into_dyn(),
+        Storage::Compact8 => Cross::new(p, 7, c.stroke_width(2)).into_dyn(),
+    }
+}
+
+/// Mean error against time for every storage choice: fixed steps as lines, the exact DDA as a
+/// lone marker, with the payload bytes per ray in the legend.
+fn storage_panel(area: &Area, m: &MarchMeasurement, set: &'static str, title: &str) -> Result<()> {
+    let rows: Vec<&Row> = m.rows.iter().filter(|r| r.set == set).collect();
+    let ((x0, x1), (y0, y1)) = ranges(&rows, false);
+    let at = |v: f64| v.max(y0);
+    let mut chart = ChartBuilder::on(area)
+        .caption(title, text(22))
+        .margin(18)
+        .x_label_area_size(56)
+        .y_label_area_size(90)
+        .build_cartesian_2d(
+            (x0..x1).log_scale().with_key_points(ticks125(x0, x1)),
+            (y0..y1).log_scale(),
+        )?;
+    chart
+        .configure_mesh()
+        .x_desc("time per ray (ns, log scale; one thread, packet marcher, median of passes)")
+        .y_desc("mean |T − T_ref(f32 grid)|")
+        .x_label_formatter(&|v| tick125(*v))
+        .y_label_formatter(&|v| pow10_label(*v))
+        .label_style(text(17))
+        .axis_desc_style(text(18))
+        .x_max_light_lines(1)
+        .light_line_style(RGBColor(240, 240, 240))
+        .bold_line_style(RGBColor(210, 210, 210))
+        .draw()?;
+    let mut storages: Vec<Storage> = rows.iter().map(|r| r.storage).collect();
+    storages.dedup();
+    for exponential in [false, true] {
+        let c = if exponential { EXP } else { NONEXP };
+        let name = if exponential { "exp" } else { "non-exp" };
+        for &storage in &storages {
+            let of: Vec<&&Row> = rows
+                .iter()
+                .filter(|r| r.exponential == exponential && r.storage == storage)
+                .collect();
+            let line: Vec<(f64, f64)> = of
+                .iter()
+                .filter(|r| r.step.is_some())
+                .map(|r| (r.ns_per_ray, at(r.mean_err)))
+                .collect();
+            let exact = of.iter().find(|r| r.step.is_none());
+            let bytes = |step: Option<f32>| {
+                of.iter().find(|r| r.step == step).map_or(f64::NAN, |r| r.bytes_per_ray)
+            };
+            let (style, width) = storage_style(storage);
+            let label = format!(
+                "{name}, {storage} ({style}): {:.0} B/ray exact DDA, {:.0} B/ray h=½",
+                bytes(None),
+                bytes(Some(0.5))
+            );
+            let series = match storage {
+                Storage::F32 => {
+                    chart.draw_series(LineSeries::new(line.clone(), c.stroke_width(width)))?
+                }
+                Storage::Compact => chart.draw_series(DashedLineSeries::new(
+                    line.clone(),
+                    10,
+                    6,
+                    c.stroke_width(width),
+                ))?,
+                Storage::Compact8 => chart.draw_series(DashedLineSeries::new(
+                    line.clone(),
+                    3,
+                    5,
+                    c.stroke_width(width),
+                ))?,
+            };
+            series.label(label).legend(move |(x, y)| {
+                EmptyElement::at((x, y))
+                    + PathElement::new(vec![(-12, 0), (12, 0)], c.stroke_width(width))
+                    + storage_marker(storage, (0, 0), c)
+            });
+            chart.draw_series(line.iter().map(|&p| storage_marker(storage, p, c)))?;
+            if let Some(r) = exact {
+                let p = (r.ns_per_ray, at(r.mean_err));
+                chart.draw_series(std::iter::once(storage_marker(storage, p, c)))?;
+                if storage == Storage::F32 {
+                    chart.draw_series(std::iter::once(
+                        EmptyElement::at(p)
+                            + Text::new(
+                                "exact DDA",
+                                (10, if exponential { 4 } else { -20 }),
+                                text(15).color(&c),
+                            ),
+                    ))?;
+                }
+            }
+        }
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::LowerRight)
+        .background_style(WHITE.mix(0.9))
+        .border_style(RGBColor(180, 180, 180))
+        .label_font(text(15))
+        .margin(10)
+        .draw()?;
+    Ok(())
+}
+
 /// Renders the chart to PNG bytes.
 pub fn render_png(m: &MarchMeasurement) -> Result<Vec<u8>> {
     font::register()?;
@@ -501,11 +695,12 @@ pub fn render_png(m: &MarchMeasurement) -> Result<Vec<u8>> {
         let root = BitMapBackend::with_buffer(&mut pixels, (WIDTH, HEIGHT)).into_drawing_area();
         root.fill(&WHITE)?;
         let (title, rest) = root.split_vertically(70);
-        let (body, foot) = rest.split_vertically(HEIGHT - 70 - 150);
+        let (body, rest) = rest.split_vertically(HEIGHT - 70 - 170 - STORAGE_HEIGHT);
+        let (foot, lower) = rest.split_vertically(170);
         title.draw_text(
             &format!(
-                "Marching error vs cost on shell({}) (sigma_t = 20, gamma over the surface): exact DDA and fixed steps h (voxel lengths)",
-                m.n
+                "Marching error vs cost on {}: exact DDA and fixed steps h (voxel lengths)",
+                m.scene
             ),
             &text(26),
             (20, 12),
@@ -522,8 +717,12 @@ pub fn render_png(m: &MarchMeasurement) -> Result<Vec<u8>> {
         let cam_title = format!("camera rays ({}x{}, default camera)", m.camera.0, m.camera.1);
         let rnd_title = format!("{} random segments in [-0.3, 1.3]^3", m.random);
         if let [a, b] = panels.as_slice() {
-            panel(a, m, "camera", &cam_title)?;
-            panel(b, m, "random", &rnd_title)?;
+            panel(a, m, "camera", &format!("{cam_title}, f32 storage"))?;
+            panel(b, m, "random", &format!("{rnd_title}, f32 storage"))?;
+        }
+        if let [a, b] = lower.split_evenly((1, 2)).as_slice() {
+            storage_panel(a, m, "camera", &format!("{cam_title}: each storage choice"))?;
+            storage_panel(b, m, "random", &format!("{rnd_title}: each storage choice"))?;
         }
         let grey = RGBColor(50, 50, 50);
         let check =
@@ -550,6 +749,7 @@ pub fn render_png(m: &MarchMeasurement) -> Result<Vec<u8>> {
                 fmt(check("random", false), |c| c.fields)
             ),
             "Errors of exactly 0 are drawn on the bottom axis. Time: ns per ray, 8-lane packets on one thread (transmittance_many, one thread), median of the passes.".to_string(),
+            "Below: the grid converted to each storage choice, marched against the references of the f32 grid (the error includes the quantisation); lines fixed steps, lone markers the exact DDA.".to_string(),
         ];
         for (i, l) in lines.iter().enumerate() {
             foot.draw_text(l, &text(16).color(&grey), (24, 8 + 26 * i as i32))?;
@@ -580,26 +780,38 @@ pub fn run(args: &MarchArgs) -> Result<()> {
         std::fs::create_dir_all(dir)
             .with_context(|| format!("creating directory {}", dir.display()))?;
     }
-    let m = measure(args.grid_res, camera, args.random as usize, args.passes, args.seed);
+    let (scene, grid) = match &args.grid {
+        Some(path) => (path.display().to_string(), crate::grid_input::load(path, "--grid")?),
+        None => (
+            format!("shell({}) (sigma_t = 20, gamma over the surface)", args.grid_res),
+            shell(args.grid_res),
+        ),
+    };
+    let work = Workload { scene, grid, camera, random: args.random as usize, seed: args.seed };
+    let m = measure(&work, &args.storage, args.passes)?;
     say!(
-        "{:<7} {:<7} {:<10} {:>10} {:>12} {:>12}",
+        "{:<7} {:<9} {:<7} {:<10} {:>10} {:>12} {:>12} {:>8}",
         "set",
+        "storage",
         "model",
         "method",
         "ns/ray",
         "mean err",
-        "max err"
+        "max err",
+        "B/ray"
     );
     for r in &m.rows {
         let method = r.step.map_or("exact DDA".to_string(), |h| format!("step {h}"));
         say!(
-            "{:<7} {:<7} {:<10} {:>10.1} {:>12.3e} {:>12.3e}",
+            "{:<7} {:<9} {:<7} {:<10} {:>10.1} {:>12.3e} {:>12.3e} {:>8.1}",
             r.set,
+            r.storage.name(),
             r.model(),
             method,
             r.ns_per_ray,
             r.mean_err,
-            r.max_err
+            r.max_err,
+            r.bytes_per_ray
         );
     }
     let (png, csv) = write(&m, &args.output)?;

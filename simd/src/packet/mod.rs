@@ -57,9 +57,9 @@ use crate::traverse::{with_view, Channel, Extinction, View, WithView};
 /// rays' directions.
 const fn deferred_reads<S: Extinction, G: Channel>(stream: bool) -> bool {
     if stream {
-        G::BYTES != 0 || S::DIRECTIONAL
+        G::PER_VOXEL || S::DIRECTIONAL
     } else {
-        G::BYTES != 0 && !S::DIRECTIONAL
+        G::PER_VOXEL && !S::DIRECTIONAL
     }
 }
 

@@ -166,7 +166,7 @@ fn free_flights_land_where_transmittance_is_u() {
 }
 
 /// The batch entry points (packets) give the scalar path's values: the same voxels and
-/// extinction, the lanes' f32 steps within the packet tolerance (`tests/packet.rs`).
+/// extinction, the lanes' f32 steps within the packet tolerance (`packet.rs`).
 #[test]
 fn batches_agree_with_the_scalar_path() {
     let grid = with_matrix(random_grid(16, 0.3, 2), [0.4, 0.4, 0.2, 0.05, 0.0, -0.1]);
