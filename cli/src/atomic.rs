@@ -46,9 +46,35 @@ pub fn same_file(a: &Path, b: &Path) -> bool {
     false
 }
 
+/// Fails unless a file can be created where `out` would go: its nearest existing ancestor is a
+/// directory we can write to (probed with a file of our own, removed at once). Runs before the
+/// work, so that a long run does not end on an output it cannot write.
+fn check_writable(flag: &str, out: &Path) -> Result<()> {
+    let parent = parent_dir(out);
+    let dir = parent
+        .ancestors()
+        .find(|d| !d.as_os_str().is_empty() && d.exists())
+        .map_or_else(|| PathBuf::from("."), Path::to_path_buf);
+    if !dir.is_dir() {
+        return Err(UsageError(format!(
+            "{}: {} is not a directory ({flag})",
+            out.display(),
+            dir.display()
+        ))
+        .into());
+    }
+    let probe = dir.join(format!(".nonexp-probe-{}", std::process::id()));
+    fs::OpenOptions::new().write(true).create_new(true).open(&probe).with_context(|| {
+        format!("{}: cannot write in {} ({flag})", out.display(), dir.display())
+    })?;
+    let _ = fs::remove_file(&probe);
+    Ok(())
+}
+
 /// Checks a subcommand's files before any work: every input exists and is a file, no output is
-/// a directory, names an input, or names another output. `(role, path)` pairs; the role (an
-/// argument name or flag) goes into the message. Failures are usage errors (exit status 2).
+/// a directory, names an input, or names another output, and every output's directory can be
+/// written. `(role, path)` pairs; the role (an argument name or flag) goes into the message.
+/// Failures are usage errors (exit status 2), except an unwritable directory (1).
 pub fn check_paths(inputs: &[(&str, &Path)], outputs: &[(&str, &Path)]) -> Result<()> {
     let usage = |m: String| -> anyhow::Error { UsageError(m).into() };
     for (role, path) in inputs {
@@ -86,6 +112,7 @@ pub fn check_paths(inputs: &[(&str, &Path)], outputs: &[(&str, &Path)]) -> Resul
                 )));
             }
         }
+        check_writable(flag, out)?;
     }
     Ok(())
 }

@@ -73,7 +73,7 @@ dense_voxels_crossed) and sum T, then per variant the median and best pass, segm
 voxel steps/s.
 
 Output: a table on stdout, or with --json one JSON object. Exit status 0 success; 2 bad \
-arguments, a bad grid or a malformed segments file ('S.csv: line N: ...'); 1 on I/O failure.";
+arguments, a bad grid or a malformed segments file ('error: S.csv: line N: ...'); 1 on I/O failure.";
 
 #[derive(Args, Debug)]
 pub struct BenchArgs {

@@ -127,7 +127,7 @@ pub fn for_each_row<R: BufRead + ?Sized>(
 }
 
 /// Runs `body` from stdin to a buffered stdout and maps its outcome to the exit-status
-/// contract: a malformed row is a [`UsageError`] `line N: ...` (status 2), a closed stdout
+/// contract: a malformed row is a [`UsageError`] `line N: ...` (status 2, printed after `error: `), a closed stdout
 /// (broken pipe) ends quietly, other I/O failures are runtime errors (status 1). Rows written
 /// before an error stay written.
 pub fn run_stdio(

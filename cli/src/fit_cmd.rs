@@ -15,6 +15,7 @@ use crate::progress::Progress;
 use nonexp_prefilter::fit::snap::pure_share;
 use nonexp_prefilter::fit::{FitOptions, FitReport, Problem};
 use nonexp_prefilter::mesh::{Mesh, RayCaster};
+use nonexp_prefilter::voxelize::{occupied_voxels, Placement};
 
 pub const LONG_ABOUT: &str = "\
 Fit sigma_t and gamma per voxel so the grid's transmittance matches the mesh's (the paper's \
@@ -284,6 +285,50 @@ fn check_cover(grid: &SparseGrid, mesh: &Mesh, args: &FitJob) -> Result<()> {
             o,
             args.mesh.display()
         )));
+    }
+    check_occupancy(grid, mesh, args)
+}
+
+/// Below this share of the grid's occupied voxels touching the mesh, the grid is refused: its
+/// voxels would be fitted to visibility through empty space.
+pub const MIN_GRID_ON_MESH: f64 = 0.5;
+/// Below this share either way (the grid's voxels on the mesh, the mesh's voxels in the grid), a
+/// warning names the mismatch: a grid voxelized from this mesh has both at or near 1.
+pub const WARN_MATCH: f64 = 0.95;
+
+/// Compares the grid's occupancy with the voxels the mesh's triangles overlap at the grid's
+/// placement, which for a grid voxelized from this mesh are the same voxels.
+fn check_occupancy(grid: &SparseGrid, mesh: &Mesh, args: &FitJob) -> Result<()> {
+    let placement = Placement {
+        origin: grid.origin(),
+        voxel_size: grid.voxel_size(),
+        resolution: grid.resolution(),
+    };
+    let touched = occupied_voxels(mesh, &placement);
+    let shared = touched.iter().filter(|&&[i, j, k]| grid.voxel(i, j, k).0 > 0.0).count() as f64;
+    let grid_on_mesh = shared / f64::from(grid.occupied_voxels().max(1));
+    let mesh_in_grid = shared / touched.len().max(1) as f64;
+    let what = format!(
+        "{:.1}% of the grid's {} occupied voxels touch the mesh, and {:.1}% of the {} voxels the mesh touches are occupied",
+        100.0 * grid_on_mesh,
+        grid.occupied_voxels(),
+        100.0 * mesh_in_grid,
+        touched.len()
+    );
+    if grid_on_mesh < MIN_GRID_ON_MESH {
+        return Err(usage(format!(
+            "{}: does not match the mesh {}: {what} (at least {:.0}% expected; was the grid voxelized from this mesh?)",
+            args.grid.display(),
+            args.mesh.display(),
+            100.0 * MIN_GRID_ON_MESH
+        )));
+    }
+    if grid_on_mesh < WARN_MATCH || mesh_in_grid < WARN_MATCH {
+        eprintln!(
+            "warning: {}: matches the mesh {} only in part: {what}",
+            args.grid.display(),
+            args.mesh.display()
+        );
     }
     Ok(())
 }

@@ -83,13 +83,19 @@ pub fn parse_vec3(text: &str) -> Result<[f64; 3], String> {
 /// A positive finite number of voxel lengths for `--march` (a clap value parser).
 pub fn parse_step(text: &str) -> Result<f32, String> {
     let v: f32 = text.trim().parse().map_err(|_| format!("{text:?} is not a number"))?;
-    if !(v.is_finite() && v >= 1e-4) {
+    if !(MIN_STEP..=MAX_STEP).contains(&v) {
         return Err(format!(
-            "{text:?}: the step must be a finite number of voxel lengths >= 0.0001"
+            "{text:?}: the step must be between 1/256 and 64 voxel lengths ({MIN_STEP} to {MAX_STEP})"
         ));
     }
     Ok(v)
 }
+
+/// The finest `--march` step, in voxel lengths: 256 samples per voxel crossed, far finer than
+/// the marchers' error needs (BENCHMARKS "Marching error vs cost") and a bound on the work.
+pub const MIN_STEP: f32 = 1.0 / 256.0;
+/// The coarsest `--march` step, in voxel lengths.
+pub const MAX_STEP: f32 = 64.0;
 
 /// The marching options of `--march STEP` / `--exp`.
 pub fn options(march: Option<f32>, exp: bool) -> nonexp_simd::march::MarchOptions {
@@ -130,7 +136,9 @@ mod tests {
         assert!(parse_vec3("1,2,x").is_err());
         assert!(parse_vec3("1,2,inf").is_err());
         assert_eq!(parse_step("0.5"), Ok(0.5));
-        for bad in ["0", "-1", "nan", "inf", "abc"] {
+        assert_eq!(parse_step("0.00390625"), Ok(MIN_STEP));
+        assert_eq!(parse_step("64"), Ok(MAX_STEP));
+        for bad in ["0", "-1", "nan", "inf", "abc", "0.0001", "0.0039", "64.5"] {
             assert!(parse_step(bad).is_err(), "{bad}");
         }
     }

@@ -23,7 +23,7 @@ Out-of-domain input is not an error: the core returns NaN for it (e.g. 'inverse'
 
 Exit status: 0 on success, also when stdout is closed early (broken pipe); 2 on a malformed row \
 (wrong number of fields, a field that is not a number): the run stops there with \
-'line N: <what is wrong>' on stderr, N counting every input line from 1, and the results of the \
+'error: line N: <what is wrong>' on stderr, N counting every input line from 1, and the results of the \
 rows before it stay printed; 1 on a read or write failure.";
 
 /// The function to evaluate; the fields each input row must have follow the colon.

@@ -35,6 +35,7 @@ mod grid_input;
 mod image;
 mod import_cmd;
 mod kernel_cmd;
+mod memory;
 mod progress;
 mod render_cmd;
 mod render_transmittance_cmd;
@@ -44,7 +45,7 @@ mod voxelize_cmd;
 
 use std::process::ExitCode;
 
-use clap::{Parser, Subcommand};
+use clap::{CommandFactory, FromArgMatches, Parser, Subcommand};
 
 use crate::error::UsageError;
 
@@ -142,18 +143,41 @@ fn run(cli: Cli) -> anyhow::Result<()> {
     }
 }
 
+/// Lets values such as `-1` reach their flag's range check, which names the flag and its
+/// range, instead of being taken for an unknown flag.
+fn negative_values_reach_range_checks(command: clap::Command) -> clap::Command {
+    command
+        .mut_args(
+            |a| if a.get_action().takes_values() { a.allow_negative_numbers(true) } else { a },
+        )
+        .mut_subcommands(negative_values_reach_range_checks)
+}
+
+/// One style for every message: `error: ` first.
+fn error_line(message: &str) -> String {
+    if message.starts_with("error:") {
+        message.to_string()
+    } else {
+        format!("error: {message}")
+    }
+}
+
 fn main() -> ExitCode {
-    let cli = Cli::parse();
+    let matches = negative_values_reach_range_checks(Cli::command()).get_matches();
+    let cli = match Cli::from_arg_matches(&matches) {
+        Ok(cli) => cli,
+        Err(e) => e.exit(),
+    };
     match run(cli) {
         Ok(()) => ExitCode::SUCCESS,
         Err(err) => {
             if let Some(usage) = err.downcast_ref::<UsageError>() {
-                eprintln!("{usage}");
+                eprintln!("{}", error_line(&usage.0));
                 ExitCode::from(2)
             } else if let Some(nonexp_prefilter::Error::Input(message)) =
                 err.downcast_ref::<nonexp_prefilter::Error>()
             {
-                eprintln!("{message}");
+                eprintln!("{}", error_line(message));
                 ExitCode::from(2)
             } else {
                 eprintln!("error: {err:#}");

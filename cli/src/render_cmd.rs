@@ -88,6 +88,9 @@ pub struct RenderArgs {
     /// Worker threads (default: all cores).
     #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(1..=1024))]
     pub threads: Option<u32>,
+    /// Refuse runs estimated to need more memory than this (bytes, or K/M/G/T: 512M, 8G).
+    #[arg(long, value_name = "SIZE", default_value = "4G", value_parser = crate::memory::parse_size)]
+    pub max_memory: u64,
 }
 
 /// The image, camera, lights and path length: the flags 'nonexp render' and 'nonexp export
@@ -195,6 +198,13 @@ pub fn run(args: &RenderArgs) -> Result<()> {
     let mut outputs = vec![("-o", args.output.as_path()), ("the PNG preview", png.as_path())];
     outputs.extend(args.stats.as_deref().map(|p| ("--stats", p)));
     crate::atomic::check_paths(&inputs, &outputs)?;
+    let estimate = crate::memory::image_estimate(
+        width,
+        height,
+        crate::memory::RENDER_BYTES_PER_PIXEL,
+        &args.scene,
+    );
+    crate::memory::check(&format!("--res {}", args.view.res), estimate, args.max_memory)?;
     let lights = lights(&args.view)?;
     let pool = crate::transmittance_cmd::pool(args.threads)?;
     let go = |scene: &dyn Scene| -> Result<(Rendered, f64, Camera)> {

@@ -60,13 +60,13 @@ pub struct RenderArgs {
     #[arg(short, long, value_name = "T.exr")]
     pub output: PathBuf,
     /// Eye position x,y,z (world units; default: frames the grid, see above).
-    #[arg(long, value_name = "X,Y,Z", value_parser = grid_input::parse_vec3)]
+    #[arg(long, value_name = "X,Y,Z", value_parser = grid_input::parse_vec3, allow_hyphen_values = true)]
     pub eye: Option<[f64; 3]>,
     /// Point looked at, x,y,z (default: the grid's centre).
-    #[arg(long, value_name = "X,Y,Z", value_parser = grid_input::parse_vec3)]
+    #[arg(long, value_name = "X,Y,Z", value_parser = grid_input::parse_vec3, allow_hyphen_values = true)]
     pub target: Option<[f64; 3]>,
     /// Up direction x,y,z (default 0,1,0).
-    #[arg(long, value_name = "X,Y,Z", value_parser = grid_input::parse_vec3)]
+    #[arg(long, value_name = "X,Y,Z", value_parser = grid_input::parse_vec3, allow_hyphen_values = true)]
     pub up: Option<[f64; 3]>,
     /// Vertical field of view in degrees (default 24), in (0, 180).
     #[arg(long, value_name = "DEG")]
@@ -83,6 +83,9 @@ pub struct RenderArgs {
     /// Worker threads (default: all cores).
     #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(1..=1024))]
     pub threads: Option<u32>,
+    /// Refuse runs estimated to need more memory than this (bytes, or K/M/G/T: 512M, 8G).
+    #[arg(long, value_name = "SIZE", default_value = "4G", value_parser = crate::memory::parse_size)]
+    pub max_memory: u64,
 }
 
 fn usage(message: String) -> anyhow::Error {
@@ -130,6 +133,18 @@ pub fn camera_for(grid: &SparseGrid, args: &RenderArgs) -> Result<Camera> {
 pub fn run(args: &RenderArgs) -> Result<()> {
     let (width, height) = parse_res(&args.res)?;
     image::check_exr_path(&args.output)?;
+    let preview = args.output.with_extension("png");
+    crate::atomic::check_paths(
+        &[("GRID", args.grid.as_path())],
+        &[("-o", args.output.as_path()), ("-o (its PNG preview)", preview.as_path())],
+    )?;
+    let estimate = crate::memory::image_estimate(
+        width,
+        height,
+        crate::memory::TRANSMITTANCE_BYTES_PER_PIXEL,
+        &args.grid,
+    );
+    crate::memory::check(&format!("--res {}", args.res), estimate, args.max_memory)?;
     let grid = grid_input::load(&args.grid, "GRID")?;
     let camera = camera_for(&grid, args)?;
     let options = grid_input::options(args.march, args.exp);

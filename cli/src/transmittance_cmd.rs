@@ -39,7 +39,7 @@ always in input order.
 
 Exit status: 0 on success, also when stdout is closed early (broken pipe); 2 on a bad GRID \
 (message naming the file and the problem), bad arguments, or a malformed row (wrong number of \
-fields, a field that is not a number): the run stops there with 'line N: <what is wrong>' on \
+fields, a field that is not a number): the run stops there with 'error: line N: <what is wrong>' on \
 stderr, N counting every input line from 1, after printing the results of every row before it; \
 1 on a read or write failure.";
 

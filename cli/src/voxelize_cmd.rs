@@ -64,9 +64,13 @@ file, then rename); an existing GRID is replaced, the mesh itself never.
 Report on stdout: triangles, resolution, voxel size and origin, occupied voxels and the empty \
 percentage, the sigma0 range, file size in bytes and MB, and the wall time.
 
-Exit status: 0 success; 2 bad input or usage (--res outside 1..=256, --rays-per-voxel 0, \
+Exit status: 0 success; 2 bad input or usage (--res outside 1..=256, --rays-per-voxel outside 1..=4096, \
 missing or unreadable mesh, output that is the mesh or a directory), with a message naming the \
 problem; 1 I/O or other runtime failure.";
+
+/// The most chords per voxel: 64 times the default, sigma0's noise 8 times lower, and on a
+/// 256^3 surface (about 4e5 occupied voxels) some 1.6e9 chords, minutes of work.
+pub const MAX_RAYS_PER_VOXEL: u32 = 4096;
 
 #[derive(Args, Debug)]
 pub struct VoxelizeArgs {
@@ -78,8 +82,9 @@ pub struct VoxelizeArgs {
     /// Output grid file.
     #[arg(short, long, value_name = "GRID")]
     pub output: PathBuf,
-    /// Random chords per voxel for sigma0 and albedo.
-    #[arg(long, value_name = "R", default_value_t = 64)]
+    /// Random chords per voxel for sigma0 and albedo, 1..=4096 (the work grows with
+    /// R x occupied voxels; sigma0's noise falls as 1/sqrt(R)).
+    #[arg(long, value_name = "R", default_value_t = 64, value_parser = clap::value_parser!(u32).range(1..=i64::from(MAX_RAYS_PER_VOXEL)))]
     pub rays_per_voxel: u32,
     /// Seed of the chords' random numbers.
     #[arg(long, default_value_t = 1)]
@@ -104,8 +109,11 @@ fn check_args(mesh: &Path, res: u32, output: &Path, options: &VoxelizeOptions) -
     if !(1..=MAX_RES).contains(&res) {
         return Err(usage(format!("--res {res} is outside 1..={MAX_RES}")));
     }
-    if options.rays_per_voxel == 0 {
-        return Err(usage("--rays-per-voxel must be at least 1".to_string()));
+    if !(1..=MAX_RAYS_PER_VOXEL).contains(&options.rays_per_voxel) {
+        return Err(usage(format!(
+            "--rays-per-voxel {} is outside 1..={MAX_RAYS_PER_VOXEL}",
+            options.rays_per_voxel
+        )));
     }
     let libraries = nonexp_prefilter::mesh::material_libraries(mesh);
     let mut inputs = vec![("MESH", mesh)];

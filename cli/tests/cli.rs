@@ -113,7 +113,7 @@ fn extra_functions() {
     assert_eq!(kernel(&["closed-form"], "0.5,1\n0.25,0\n"), ["NaN", "1.5"]);
     let o = run_with_input(&["kernel", "newton"], "0.5,1,2.5\n");
     assert_eq!(o.status.code(), Some(2));
-    assert!(stderr(&o).starts_with("line 1: field 3 (k)"), "{}", stderr(&o));
+    assert!(stderr(&o).starts_with("error: line 1: field 3 (k)"), "{}", stderr(&o));
 }
 
 #[test]
@@ -138,17 +138,21 @@ fn malformed_row_stops_with_line_number_and_exit_2() {
     assert_eq!(o.status.code(), Some(2));
     assert_eq!(stdout(&o), "1\n");
     let err = stderr(&o);
-    assert!(err.starts_with("line 4: "), "{err}");
+    assert!(err.starts_with("error: line 4: "), "{err}");
     assert!(err.contains("expected 2 fields"), "{err}");
 
     let o = run_with_input(&["kernel", "inverse", "--f64"], "0.5,1\n0.5,abc\n");
     assert_eq!(o.status.code(), Some(2));
     assert_eq!(stdout(&o), "0.6931471805599453\n");
-    assert!(stderr(&o).starts_with("line 2: field 2 (gamma)"), "{}", stderr(&o));
+    assert!(stderr(&o).starts_with("error: line 2: field 2 (gamma)"), "{}", stderr(&o));
 
     let o = run_with_input(&["kernel", "lambert-w0"], "1,2\n");
     assert_eq!(o.status.code(), Some(2));
-    assert!(stderr(&o).starts_with("line 1: expected 1 field (x), found 2"), "{}", stderr(&o));
+    assert!(
+        stderr(&o).starts_with("error: line 1: expected 1 field (x), found 2"),
+        "{}",
+        stderr(&o)
+    );
 }
 
 #[test]
@@ -324,4 +328,22 @@ fn a_closed_stdout_pipe_is_not_a_failure() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success() && !err.contains("panicked"), "status {:?}: {err}", out.status);
     assert!(obj.exists());
+}
+
+#[test]
+fn negative_numbers_reach_the_range_check_of_their_flag() {
+    for (args, flag) in [
+        (
+            vec!["fit", "g.nxg", "m.obj", "--model", "nonexp", "-o", "f.nxg", "--epochs", "-1"],
+            "--epochs",
+        ),
+        (vec!["voxelize", "m.obj", "--res", "-8", "-o", "g.nxg"], "--res"),
+        (vec!["render", "g.nxg", "-o", "r.exr", "--spp", "-4"], "--spp"),
+    ] {
+        let o = run(&args);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
+        let err = stderr(&o);
+        assert!(err.starts_with("error: invalid value '-"), "{args:?}: {err}");
+        assert!(err.contains(flag) && !err.contains("unexpected argument"), "{args:?}: {err}");
+    }
 }

@@ -298,6 +298,54 @@ fn the_result_does_not_depend_on_the_thread_count() -> Result<()> {
 }
 
 #[test]
+fn a_mesh_the_grid_was_not_voxelized_from_is_refused_or_warned_about() -> Result<()> {
+    let dir = tempfile::tempdir()?;
+    let (mesh, grid) = small_case(dir.path())?;
+    let loaded = nonexp_grid::format::load(&grid)?;
+    let (o, edge) = (loaded.origin(), loaded.voxel_size() * loaded.resolution() as f32);
+    let at = |u: f32, v: f32, w: f32| [o[0] + u * edge, o[1] + v * edge, o[2] + w * edge];
+    let vertex = |p: [f32; 3]| format!("v {} {} {}\n", p[0], p[1], p[2]);
+    let out = dir.path().join("out.nxg");
+    // Inside the grid's box, but one small triangle: almost none of the grid's voxels touch it.
+    let other = dir.path().join("other.obj");
+    let small = [at(0.45, 0.45, 0.5), at(0.55, 0.45, 0.5), at(0.5, 0.55, 0.5)];
+    fs::write(&other, format!("{}f 1 2 3\n", small.map(vertex).concat()))?;
+    let o = run(&fit_args(&grid, &other, "exp", &out));
+    ensure!(o.status.code() == Some(2), "status {:?}: {}", o.status.code(), stderr(&o));
+    let err = stderr(&o);
+    ensure!(err.starts_with("error: ") && err.contains("does not match the mesh"), "{err}");
+    ensure!(
+        err.contains("of the grid's") && err.contains("occupied voxels touch the mesh"),
+        "{err}"
+    );
+    ensure!(!out.exists());
+    // The grid's own mesh plus a large triangle across the box: every grid voxel is on the
+    // mesh, but many of the mesh's voxels are empty in the grid: fitted, with a warning.
+    let text = fs::read_to_string(&mesh)?;
+    let vertices = text.lines().filter(|l| l.starts_with("v ")).count();
+    let large = [at(0.1, 0.1, 0.1), at(0.9, 0.1, 0.9), at(0.1, 0.9, 0.9)];
+    let extra = format!(
+        "{}f {} {} {}\n",
+        large.map(vertex).concat(),
+        vertices + 1,
+        vertices + 2,
+        vertices + 3
+    );
+    let more = dir.path().join("more.obj");
+    fs::write(&more, format!("{text}\n{extra}"))?;
+    let o = run(&fit_args(&grid, &more, "exp", &out));
+    ensure!(o.status.success(), "{}", stderr(&o));
+    let err = stderr(&o);
+    ensure!(err.contains("warning: ") && err.contains("matches the mesh"), "{err}");
+    ensure!(err.contains("100.0% of the grid's"), "{err}");
+    // The grid's own mesh: no warning.
+    let o = run(&fit_args(&grid, &mesh, "exp", &out));
+    ensure!(o.status.success(), "{}", stderr(&o));
+    ensure!(!stderr(&o).contains("warning"), "{}", stderr(&o));
+    Ok(())
+}
+
+#[test]
 fn bad_input_is_refused_and_nothing_is_overwritten() -> Result<()> {
     let dir = tempfile::tempdir()?;
     let (mesh, grid) = small_case(dir.path())?;

@@ -134,7 +134,7 @@ fn malformed_rows_stop_after_printing_earlier_rows() {
     input.push_str(ACROSS_X);
     let o = run_with_input(&["transmittance", s(&grid)], &input);
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
-    assert!(stderr(&o).starts_with("line 5003: expected 6 fields"), "{}", stderr(&o));
+    assert!(stderr(&o).starts_with("error: line 5003: expected 6 fields"), "{}", stderr(&o));
     let out = stdout(&o);
     assert_eq!(out.lines().count(), 5000);
     assert!(out.lines().all(|l| l == "0.36787945"), "{}", &out[..40]);
@@ -347,6 +347,8 @@ fn render_usage_errors_exit_2() {
         (vec!["--fov", "180"], "--fov"),
         (vec!["--eye", "0.5,0.5,0.5", "--target", "0.5,0.5,0.5"], "same point"),
         (vec!["--up", "0,0,0"], "--up"),
+        (vec!["--march", "0.0001"], "between 1/256 and 64 voxel lengths"),
+        (vec!["--march", "100"], "--march"),
     ] {
         let mut full = vec!["render-transmittance", g, "-o", s(&exr)];
         full.extend_from_slice(&args);
@@ -358,6 +360,91 @@ fn render_usage_errors_exit_2() {
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("must end in .exr"), "{}", stderr(&o));
     assert!(!exr.exists());
+}
+
+#[test]
+fn render_never_writes_over_its_input_under_any_name() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let grid_path = d.join("block.nxg");
+    format::save(&central_block(8), &grid_path).unwrap();
+    let original = fs::read(&grid_path).unwrap();
+    // The grid under the preview's name, under the EXR's own name, and through a link.
+    let as_png = d.join("keep.png");
+    fs::copy(&grid_path, &as_png).unwrap();
+    let as_exr = d.join("g.exr");
+    fs::copy(&grid_path, &as_exr).unwrap();
+    let link = d.join("link.png");
+    std::os::unix::fs::symlink(&grid_path, &link).unwrap();
+    for (input, output) in
+        [(&as_png, d.join("keep.exr")), (&as_exr, as_exr.clone()), (&grid_path, d.join("link.exr"))]
+    {
+        let o = run_with_input(&["render-transmittance", s(input), "-o", s(&output)], "");
+        assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+        let err = stderr(&o);
+        assert!(err.starts_with("error: refusing to overwrite the input file"), "{err}");
+        assert_eq!(fs::read(input).unwrap(), original);
+    }
+    assert!(!d.join("keep.exr").exists() && !d.join("link.exr").exists());
+    assert_eq!(fs::read(&grid_path).unwrap(), original);
+}
+
+#[test]
+fn render_takes_camera_points_with_negative_coordinates() {
+    let dir = tempfile::tempdir().unwrap();
+    let grid_path = dir.path().join("block.nxg");
+    format::save(&central_block(8), &grid_path).unwrap();
+    let out = dir.path().join("t.exr");
+    let g = s(&grid_path);
+    let args = ["render-transmittance", g, "--res", "8x5", "--eye", "-2,0.5,0.5", "-o", s(&out)];
+    let o = run_with_input(&args, "");
+    assert!(o.status.success(), "{}", stderr(&o));
+    // Looking down +x through the block's centre: the centre pixel is darkened.
+    let (w, h, _, pixels) = read_exr(&out);
+    assert!(pixels[(h / 2) * w + w / 2] < 0.5, "{pixels:?}");
+}
+
+#[test]
+fn renders_over_the_memory_limit_are_refused_before_the_work() {
+    let dir = tempfile::tempdir().unwrap();
+    let grid_path = dir.path().join("block.nxg");
+    format::save(&central_block(8), &grid_path).unwrap();
+    let out = dir.path().join("t.exr");
+    let g = s(&grid_path);
+    // 16384^2 pixels at 11 bytes: 2.75 GiB, over a 1G limit; the same run under 4G would start.
+    for command in ["render-transmittance", "render"] {
+        let args = [command, g, "--res", "16384x16384", "--max-memory", "1G", "-o", s(&out)];
+        let o = run_with_input(&args, "");
+        assert_eq!(o.status.code(), Some(2), "{command}: {}", stderr(&o));
+        let err = stderr(&o);
+        assert!(err.starts_with("error: --res 16384x16384 needs about"), "{command}: {err}");
+        assert!(err.contains("over the limit of 1.0 GiB"), "{command}: {err}");
+        assert!(!out.exists());
+    }
+    let o = run_with_input(&["render-transmittance", g, "--max-memory", "1X", "-o", s(&out)], "");
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("--max-memory"), "{}", stderr(&o));
+}
+
+#[test]
+fn an_unwritable_output_directory_fails_before_the_work() {
+    let dir = tempfile::tempdir().unwrap();
+    let grid_path = dir.path().join("block.nxg");
+    format::save(&central_block(8), &grid_path).unwrap();
+    // A file where a directory of the output path should be: a usage error (2).
+    let blocker = dir.path().join("file");
+    fs::write(&blocker, b"x").unwrap();
+    let o = run_with_input(
+        &["render-transmittance", s(&grid_path), "-o", s(&blocker.join("t.exr"))],
+        "",
+    );
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("is not a directory (-o)"), "{}", stderr(&o));
+    // A directory nobody may create files in (/proc): an I/O failure (1), named.
+    let o = run_with_input(&["render-transmittance", s(&grid_path), "-o", "/proc/x.exr"], "");
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    let err = stderr(&o);
+    assert!(err.starts_with("error: /proc/x.exr: cannot write in /proc (-o)"), "{err}");
 }
 
 #[test]

@@ -156,12 +156,12 @@ fn bad_arguments_exit_with_status_2_and_name_the_problem() -> Result<()> {
         let e = stderr(&o);
         ensure!(e.contains("--res") && e.contains("256") && e.contains(res), "--res {res}: {e}");
     }
-    let o = run(&["voxelize", s(&obj), "--res", "8", "-o", s(&out), "--rays-per-voxel", "0"]);
-    ensure!(
-        o.status.code() == Some(2) && stderr(&o).contains("--rays-per-voxel"),
-        "{}",
-        stderr(&o)
-    );
+    for rays in ["0", "4097", "1000000000", "-1"] {
+        let o = run(&["voxelize", s(&obj), "--res", "8", "-o", s(&out), "--rays-per-voxel", rays]);
+        let e = stderr(&o);
+        ensure!(o.status.code() == Some(2), "--rays-per-voxel {rays}: {e}");
+        ensure!(e.contains("--rays-per-voxel") && e.contains("1..=4096"), "{rays}: {e}");
+    }
     let missing = dir.path().join("none.obj");
     let o = run(&["voxelize", s(&missing), "--res", "8", "-o", s(&out)]);
     ensure!(o.status.code() == Some(2) && stderr(&o).contains("none.obj"), "{}", stderr(&o));

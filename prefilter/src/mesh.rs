@@ -49,12 +49,98 @@ pub fn material_libraries(obj: &Path) -> Vec<PathBuf> {
     out
 }
 
+/// OBJ keywords the loader reads or may ignore without loss (texture coordinates, normals,
+/// groups and smoothing do not change a diffuse triangle soup).
+const KNOWN_KEYWORDS: [&str; 11] =
+    ["v", "vt", "vn", "f", "o", "g", "s", "mtllib", "usemtl", "l", "p"];
+
+/// What a pass over the OBJ text finds that `tobj` passes over in silence.
+#[derive(Default)]
+struct TextScan {
+    /// Lines with a keyword the loader does not know: count, first line number and text.
+    unknown: (usize, Option<(usize, String)>),
+    /// Materials named by `usemtl`, in order of first use.
+    used_materials: Vec<String>,
+    /// Whether a `mtllib` line names a library.
+    names_library: bool,
+}
+
+fn scan(text: &str) -> TextScan {
+    let mut out = TextScan::default();
+    for (number, line) in text.lines().enumerate() {
+        let mut words = line.split_whitespace();
+        let Some(keyword) = words.next() else { continue };
+        if keyword.starts_with('#') {
+            continue;
+        }
+        match keyword {
+            "usemtl" => {
+                let name = words.collect::<Vec<_>>().join(" ");
+                if !out.used_materials.contains(&name) {
+                    out.used_materials.push(name);
+                }
+            }
+            "mtllib" => out.names_library |= words.next().is_some(),
+            k if KNOWN_KEYWORDS.contains(&k) => {}
+            _ => {
+                out.unknown.0 += 1;
+                if out.unknown.1.is_none() {
+                    out.unknown.1 = Some((number + 1, line.trim().chars().take(80).collect()));
+                }
+            }
+        }
+    }
+    out
+}
+
+/// A material's `Kd` as the renderer uses it, and what was changed: non-finite components read
+/// as 0, the rest clamped to `[0, 1]` (a diffuse surface reflects at most what it receives).
+fn diffuse(name: &str, kd: [f32; 3], notes: &mut Vec<String>) -> [f32; 3] {
+    let used = kd.map(|c| if c.is_finite() { c.clamp(0.0, 1.0) } else { 0.0 });
+    if kd.iter().any(|c| !c.is_finite()) {
+        notes.push(format!("material {name:?}: Kd {kd:?} is not finite; read as {used:?}"));
+    } else if used != kd {
+        notes.push(format!("material {name:?}: Kd {kd:?} is outside [0, 1]; clamped to {used:?}"));
+    }
+    used
+}
+
+/// Whether the triangle has zero area (its edges are parallel, or a corner repeats).
+fn degenerate(t: &[[f32; 3]; 3]) -> bool {
+    let e = |a: usize| [t[a][0] - t[0][0], t[a][1] - t[0][1], t[a][2] - t[0][2]];
+    let (u, v) = (e(1), e(2));
+    let n = [u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0]];
+    n == [0.0; 3]
+}
+
 impl Mesh {
-    /// Reads an OBJ file (polygons are triangulated; a missing or broken `.mtl` leaves faces at
-    /// [`DEFAULT_COLOUR`], with a warning on stderr). Errors name the file and what is wrong.
+    /// Reads an OBJ file as [`Mesh::load_with_notes`] does, printing each note as a warning on
+    /// stderr (`warning: FILE: note`).
     pub fn load(path: &Path) -> Result<Mesh> {
+        let (mesh, notes) = Mesh::load_with_notes(path)?;
+        for note in notes {
+            eprintln!("warning: {}: {note}", path.display());
+        }
+        Ok(mesh)
+    }
+
+    /// Reads an OBJ file: polygons are triangulated, zero-area triangles dropped. Returns the
+    /// mesh and what a user should hear about: lines the loader does not know (counted, the
+    /// first shown), a material library that does not load, materials used but not defined
+    /// (their faces take [`DEFAULT_COLOUR`]), `Kd` values changed to be valid, and dropped
+    /// triangles. Errors name the file and what is wrong.
+    pub fn load_with_notes(path: &Path) -> Result<(Mesh, Vec<String>)> {
         if !path.is_file() {
             return Err(Error::Input(format!("mesh {}: no such file", path.display())));
+        }
+        let text = std::fs::read(path)
+            .map_err(|e| Error::Input(format!("mesh {}: cannot be read ({e})", path.display())))?;
+        let scanned = scan(&String::from_utf8_lossy(&text));
+        let mut notes = Vec::new();
+        if let (count @ 1.., Some((line, first))) = &scanned.unknown {
+            notes.push(format!(
+                "{count} line(s) not understood and skipped; the first, line {line}: {first:?}"
+            ));
         }
         let options =
             tobj::LoadOptions { triangulate: true, single_index: false, ..Default::default() };
@@ -64,25 +150,34 @@ impl Mesh {
         let materials = match materials {
             Ok(m) => m,
             Err(e) => {
-                if models.iter().any(|m| m.mesh.material_id.is_some()) {
-                    eprintln!(
-                        "warning: {}: materials not loaded ({e}); using grey",
-                        path.display()
-                    );
+                if scanned.names_library || !scanned.used_materials.is_empty() {
+                    notes.push(format!("materials not loaded ({e}); every face is grey"));
                 }
                 Vec::new()
             }
         };
+        if !materials.is_empty() {
+            let unknown: Vec<&String> = scanned
+                .used_materials
+                .iter()
+                .filter(|name| !materials.iter().any(|m| &m.name == *name))
+                .collect();
+            if !unknown.is_empty() {
+                notes.push(format!(
+                    "material(s) {unknown:?} used but not defined in the material library; their faces are grey"
+                ));
+            }
+        }
+        let colours: Vec<[f32; 3]> = materials
+            .iter()
+            .map(|m| m.diffuse.map_or(DEFAULT_COLOUR, |kd| diffuse(&m.name, kd, &mut notes)))
+            .collect();
         let mut mesh = Mesh::default();
+        let mut dropped = 0usize;
         for model in &models {
             let m = &model.mesh;
-            let colour = m
-                .material_id
-                .and_then(|id| materials.get(id))
-                .and_then(|mat| mat.diffuse)
-                .map_or(DEFAULT_COLOUR, |kd| {
-                    kd.map(|c| if c.is_finite() { c.clamp(0.0, 1.0) } else { 0.0 })
-                });
+            let colour =
+                m.material_id.and_then(|id| colours.get(id).copied()).unwrap_or(DEFAULT_COLOUR);
             for tri in m.indices.chunks_exact(3) {
                 let mut corners = [[0.0f32; 3]; 3];
                 for (corner, &index) in corners.iter_mut().zip(tri) {
@@ -102,14 +197,21 @@ impl Mesh {
                         model.name
                     )));
                 }
+                if degenerate(&corners) {
+                    dropped += 1;
+                    continue;
+                }
                 mesh.triangles.push(corners);
                 mesh.colours.push(colour);
             }
         }
+        if dropped > 0 {
+            notes.push(format!("{dropped} triangle(s) of zero area dropped"));
+        }
         if mesh.triangles.is_empty() {
             return Err(Error::Input(format!("mesh {}: no triangles", path.display())));
         }
-        Ok(mesh)
+        Ok((mesh, notes))
     }
 
     /// Axis-aligned bounds `(min, max)` of all vertices.
@@ -254,6 +356,53 @@ mod tests {
             Mesh::load(&dir.path().join("none.obj")).err().ok_or_else(|| "accepted".to_string())?
         );
         assert!(missing.contains("no such file"), "{missing}");
+        Ok(())
+    }
+
+    #[test]
+    fn problems_tobj_passes_over_are_named() -> crate::error::TestResult {
+        let dir = tempfile::tempdir()?;
+        let quad = "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\n";
+        let notes = |name: &str, obj: &str| -> Result<(Mesh, Vec<String>)> {
+            let path = dir.path().join(name);
+            std::fs::write(&path, obj).map_err(|e| Error::Input(e.to_string()))?;
+            Mesh::load_with_notes(&path)
+        };
+        // A clean file: no notes.
+        std::fs::write(dir.path().join("ok.mtl"), "newmtl red\nKd 1 0 0\n")?;
+        let (_, clean) = notes("ok.obj", &format!("mtllib ok.mtl\n{quad}usemtl red\nf 1 2 3 4\n"))?;
+        assert!(clean.is_empty(), "{clean:?}");
+        // Garbage lines: counted, the first shown with its line number.
+        let (mesh, n) = notes("junk.obj", &format!("{quad}hello world\nf 1 2 3\nxyz 1\n"))?;
+        assert_eq!(mesh.triangles.len(), 1);
+        assert_eq!(n.len(), 1, "{n:?}");
+        assert!(n[0].starts_with("2 line(s)") && n[0].contains("line 5: \"hello world\""), "{n:?}");
+        // A missing library.
+        let (mesh, n) =
+            notes("nomtl.obj", &format!("mtllib none.mtl\n{quad}usemtl red\nf 1 2 3\n"))?;
+        assert_eq!(mesh.colours, vec![DEFAULT_COLOUR]);
+        assert!(n.len() == 1 && n[0].starts_with("materials not loaded"), "{n:?}");
+        // An unknown material; a non-finite and an out-of-range Kd.
+        std::fs::write(
+            dir.path().join("bad.mtl"),
+            "newmtl a\nKd nan 0.5 0.5\nnewmtl b\nKd 2 0.5 -1\n",
+        )?;
+        let obj = format!(
+            "mtllib bad.mtl\n{quad}usemtl a\nf 1 2 3\nusemtl b\nf 1 3 4\nusemtl c\nf 1 2 4\n"
+        );
+        let (mesh, n) = notes("bad.obj", &obj)?;
+        assert_eq!(mesh.colours, vec![[0.0, 0.5, 0.5], [1.0, 0.5, 0.0], DEFAULT_COLOUR]);
+        assert_eq!(n.len(), 3, "{n:?}");
+        assert!(n.iter().any(|m| m.contains("[\"c\"] used but not defined")), "{n:?}");
+        assert!(n.iter().any(|m| m.contains("\"a\": Kd [NaN, 0.5, 0.5] is not finite")), "{n:?}");
+        assert!(
+            n.iter().any(|m| m.contains("\"b\": Kd [2.0, 0.5, -1.0] is outside [0, 1]")),
+            "{n:?}"
+        );
+        // Zero-area triangles: dropped and counted.
+        let (mesh, n) = notes("flat.obj", &format!("{quad}f 1 2 3\nf 1 1 2\nf 1 2 2\n"))?;
+        assert_eq!(mesh.triangles.len(), 1);
+        assert_eq!(n, vec!["2 triangle(s) of zero area dropped".to_string()]);
         Ok(())
     }
 }

@@ -192,7 +192,6 @@ fn unkey(key: u32, n: u32) -> [u32; 3] {
 
 /// Every voxel whose closed box overlaps a triangle, sorted (by `i`, then `j`, then `k`),
 /// without duplicates.
-#[allow(dead_code)] // library API, used by the tests
 pub fn occupied_voxels(mesh: &Mesh, p: &Placement) -> Vec<[u32; 3]> {
     occupied_with_triangle(mesh, p).into_iter().map(|(key, _)| unkey(key, p.resolution)).collect()
 }

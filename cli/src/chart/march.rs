@@ -770,6 +770,13 @@ pub fn write(m: &MarchMeasurement, png_path: &Path) -> Result<(PathBuf, PathBuf)
 
 pub fn run(args: &MarchArgs) -> Result<()> {
     check_png_path(&args.output)?;
+    if let Some(grid) = &args.grid {
+        let csv = args.output.with_extension("csv");
+        crate::atomic::check_paths(
+            &[("--grid", grid.as_path())],
+            &[("-o", args.output.as_path()), ("-o (its CSV)", csv.as_path())],
+        )?;
+    }
     let camera = crate::render_transmittance_cmd::parse_res(&args.camera).map_err(|_| {
         crate::error::UsageError(format!(
             "error: --camera {:?}: expected WIDTHxHEIGHT, e.g. 160x100",

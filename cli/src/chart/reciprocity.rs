@@ -80,10 +80,7 @@ fn image_difference(args: &ReciprocityArgs, grid_path: &Path, png: &Path) -> Res
     let b = render(&reversed, &lights, &camera, &settings).image;
     let c =
         render(&forward, &lights, &camera, &Settings { seed: settings.seed + 1, ..settings }).image;
-    let out = png.with_file_name(format!(
-        "{}-image.png",
-        png.file_stem().and_then(|s| s.to_str()).unwrap_or("reciprocity")
-    ));
+    let out = image_path(png);
     let report = super::montage::montage(
         &[("point -> sun", &a), ("sun -> point", &b), ("point -> sun, another seed", &c)],
         &out,
@@ -342,11 +339,27 @@ pub fn paths(png: &Path) -> [PathBuf; 3] {
     [png.to_path_buf(), png.with_extension("csv"), png.with_extension("md")]
 }
 
+/// The montage of the `--grid` renders, beside the chart.
+fn image_path(png: &Path) -> PathBuf {
+    png.with_file_name(format!(
+        "{}-image.png",
+        png.file_stem().and_then(|s| s.to_str()).unwrap_or("reciprocity")
+    ))
+}
+
 pub fn run(args: &ReciprocityArgs) -> Result<()> {
     check_png_path(&args.output)?;
+    let [png, csv_path, md] = paths(&args.output);
+    let image = image_path(&png);
+    let mut outputs = vec![("-o", png.as_path()), ("-o (CSV)", csv_path.as_path())];
+    outputs.push(("-o (table)", md.as_path()));
+    let inputs: Vec<(&str, &Path)> = args.grid.iter().map(|g| ("--grid", g.as_path())).collect();
+    if args.grid.is_some() {
+        outputs.push(("-o (image montage)", image.as_path()));
+    }
+    atomic::check_paths(&inputs, &outputs)?;
     let options = Options { samples: args.samples as usize, ..Options::default() };
     let maps = measure::measure(&options);
-    let [png, csv_path, md] = paths(&args.output);
     let mut table = table_md(&maps);
     if let Some(grid) = &args.grid {
         table.push_str(&image_difference(args, grid, &args.output)?);
