@@ -56,12 +56,7 @@ fn check_writable(flag: &str, out: &Path) -> Result<()> {
         .find(|d| !d.as_os_str().is_empty() && d.exists())
         .map_or_else(|| PathBuf::from("."), Path::to_path_buf);
     if !dir.is_dir() {
-        return Err(UsageError(format!(
-            "{}: {} is not a directory ({flag})",
-            out.display(),
-            dir.display()
-        ))
-        .into());
+        bail!("{}: {} is not a directory ({flag})", out.display(), dir.display());
     }
     let probe = dir.join(format!(".nonexp-probe-{}", std::process::id()));
     fs::OpenOptions::new().write(true).create_new(true).open(&probe).with_context(|| {
@@ -74,7 +69,8 @@ fn check_writable(flag: &str, out: &Path) -> Result<()> {
 /// Checks a subcommand's files before any work: every input exists and is a file, no output is
 /// a directory, names an input, or names another output, and every output's directory can be
 /// written. `(role, path)` pairs; the role (an argument name or flag) goes into the message.
-/// Failures are usage errors (exit status 2), except an unwritable directory (1).
+/// Failures are usage errors (exit status 2), except an output directory that cannot be made
+/// or written (1: an I/O failure, as it would be at the end).
 pub fn check_paths(inputs: &[(&str, &Path)], outputs: &[(&str, &Path)]) -> Result<()> {
     let usage = |m: String| -> anyhow::Error { UsageError(m).into() };
     for (role, path) in inputs {

@@ -431,14 +431,14 @@ fn an_unwritable_output_directory_fails_before_the_work() {
     let dir = tempfile::tempdir().unwrap();
     let grid_path = dir.path().join("block.nxg");
     format::save(&central_block(8), &grid_path).unwrap();
-    // A file where a directory of the output path should be: a usage error (2).
+    // A file where a directory of the output path should be: an I/O failure (1), named.
     let blocker = dir.path().join("file");
     fs::write(&blocker, b"x").unwrap();
     let o = run_with_input(
         &["render-transmittance", s(&grid_path), "-o", s(&blocker.join("t.exr"))],
         "",
     );
-    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
     assert!(stderr(&o).contains("is not a directory (-o)"), "{}", stderr(&o));
     // A directory nobody may create files in (/proc): an I/O failure (1), named.
     let o = run_with_input(&["render-transmittance", s(&grid_path), "-o", "/proc/x.exr"], "");
