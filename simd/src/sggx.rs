@@ -14,8 +14,9 @@
 //! isotropic ones. The packet marcher reads an SGGX voxel's payload during the traversal (the
 //! deferred reads of its step phase no longer know the ray's direction).
 //!
-//! Counters see what is read: per occupied voxel 4 bytes for each channel stored per voxel
-//! among `sigma_t`, `gamma` (not in exponential mode) and the six matrix entries. A free flight
+//! Counters see what is read: per occupied voxel the stored width (4 bytes at `f32`, 1 or 2 as
+//! compact codes) of each channel stored per voxel among `sigma_t`, `gamma` (not in
+//! exponential mode) and the six matrix entries. A free flight
 //! reads nothing beyond the voxel (or step) where it stops.
 
 use nonexp_core::Real;

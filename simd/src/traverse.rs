@@ -605,10 +605,11 @@ pub(crate) trait WithView {
 /// Dispatches once per call on the channel representation; `read_gamma = false` (exponential
 /// mode) never reads `gamma`. Grids with SGGX matrices get the directional extinction.
 ///
-/// Twelve views: `sigma_t` and `gamma` each constant, full `f32`, or compact ([`AnyChannel`]),
-/// and SGGX grids with any `sigma_t`. Each view is a copy of every marcher, compiled into every
-/// crate that calls one; the compact ones share a copy because their reads cost more than the
-/// branch between them.
+/// Eight views: `sigma_t` and `gamma` each stored once or as full `f32` (four), both read as
+/// [`AnyChannel`] when either is compact, and SGGX grids (any `sigma_t`) with `gamma` stored
+/// once, as `f32`, or compact. Each view is a copy of every marcher, compiled into every crate
+/// that calls one; compact channels share one because their reads cost more than the branch
+/// between representations.
 #[inline]
 pub(crate) fn with_view<W: WithView>(grid: &SparseGrid, read_gamma: bool, w: W) -> W::Out {
     fn view<S: Extinction, G: Channel>(grid: &SparseGrid, sigma: S, gamma: G) -> View<'_, S, G> {
@@ -622,28 +623,29 @@ pub(crate) fn with_view<W: WithView>(grid: &SparseGrid, read_gamma: bool, w: W) 
             gamma,
         }
     }
-    fn run<W: WithView, S: Extinction>(
+    fn sggx<W: WithView>(
         grid: &SparseGrid,
-        sigma: S,
+        matrix: [AnyChannel<'_>; 6],
         gamma: &ChannelData,
         w: W,
     ) -> W::Out {
+        let sigma =
+            Sggx { sigma: AnyChannel::of(grid.sigma_t()), matrix, voxel_size: grid.voxel_size() };
         match gamma {
             ChannelData::Constant(g) => w.run(view(grid, sigma, Uniform(*g))),
             ChannelData::PerVoxel(g) => w.run(view(grid, sigma, Values(g))),
             compact => w.run(view(grid, sigma, AnyChannel::of(compact))),
         }
     }
-    let gamma = if read_gamma { grid.gamma() } else { &ChannelData::Constant(1.0) };
-    match (grid.sggx(), grid.sigma_t()) {
-        (Some(m), sigma) => {
-            let sigma = AnyChannel::of(sigma);
-            let matrix = m.map(AnyChannel::of);
-            run(grid, Sggx { sigma, matrix, voxel_size: grid.voxel_size() }, gamma, w)
-        }
-        (None, ChannelData::Constant(s)) => run(grid, Uniform(*s), gamma, w),
-        (None, ChannelData::PerVoxel(s)) => run(grid, Values(s), gamma, w),
-        (None, compact) => run(grid, AnyChannel::of(compact), gamma, w),
+    use ChannelData::{Constant, PerVoxel};
+    let gamma = if read_gamma { grid.gamma() } else { &Constant(1.0) };
+    match (grid.sggx(), grid.sigma_t(), gamma) {
+        (Some(m), _, gamma) => sggx(grid, m.map(AnyChannel::of), gamma, w),
+        (None, Constant(s), Constant(g)) => w.run(view(grid, Uniform(*s), Uniform(*g))),
+        (None, Constant(s), PerVoxel(g)) => w.run(view(grid, Uniform(*s), Values(g))),
+        (None, PerVoxel(s), Constant(g)) => w.run(view(grid, Values(s), Uniform(*g))),
+        (None, PerVoxel(s), PerVoxel(g)) => w.run(view(grid, Values(s), Values(g))),
+        (None, sigma, gamma) => w.run(view(grid, AnyChannel::of(sigma), AnyChannel::of(gamma))),
     }
 }
 

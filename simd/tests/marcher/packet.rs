@@ -36,7 +36,11 @@ fn all_options() -> Vec<MarchOptions> {
 /// `grid` with an SGGX matrix of its own in every voxel: `(1 - k) n n^T + k I / 3` for a random
 /// unit normal `n` and `k` in `[0.05, 1]` (a valid, positive definite `S`). Without
 /// `off_diagonal` the normals are axes, so the off-diagonal entries are 0 and stored once.
-fn with_random_matrices(mut grid: SparseGrid, seed: u64, off_diagonal: bool) -> SparseGrid {
+pub(crate) fn with_random_matrices(
+    mut grid: SparseGrid,
+    seed: u64,
+    off_diagonal: bool,
+) -> SparseGrid {
     let mut r = SplitMix64::new(seed);
     let occ = grid.occupied_voxels() as usize;
     let mut m: [Vec<f32>; 6] = Default::default();

@@ -193,6 +193,49 @@ fn batches_agree_with_the_scalar_path() {
     assert!(events > 300, "{events} events");
 }
 
+/// Every marcher on a grid with a matrix of its own per voxel (off-diagonal terms, per-voxel
+/// `sigma_t` and `gamma`) against the `f64` oracle, which scales each voxel's extinction by the
+/// projected area on its own: the exact DDA against the nearest-neighbour field, fixed steps
+/// against the `f64` midpoint estimator at the same step. Tolerance: the `f32` rounding of
+/// about 50 steps per segment, as for isotropic grids (`far_segments.rs`).
+#[test]
+fn marchers_match_the_f64_oracle_on_per_voxel_matrices() {
+    use nonexp_simd::fixtures::oracle;
+    let grid = crate::packet::with_random_matrices(random_grid(16, 0.4, 5), 9, true);
+    let segs = segments(400, -0.3, 1.3, 17);
+    let mut scratch = Vec::new();
+    let mut worst = 0.0f64;
+    for o in all_options() {
+        let want: Vec<f64> = segs
+            .iter()
+            .map(|seg| match o.mode {
+                nonexp_simd::march::Mode::Exact => {
+                    oracle::nearest(&grid, seg, o.exponential, &mut scratch).0
+                }
+                nonexp_simd::march::Mode::FixedStep(h) => {
+                    let (t, beer) = oracle::trilinear(&grid, seg, f64::from(h));
+                    if o.exponential {
+                        beer
+                    } else {
+                        t
+                    }
+                }
+            })
+            .collect();
+        assert!(want.iter().filter(|&&t| t < 0.5).count() > 40, "{o:?}: the segments cross");
+        for scalar in [false, true] {
+            let options = if scalar { o.scalar() } else { o };
+            let got = transmittance_many(&grid, &segs, &options);
+            for ((seg, t), w) in segs.iter().zip(&got).zip(&want) {
+                let err = (f64::from(*t) - w).abs();
+                worst = worst.max(err);
+                assert!(err <= 5e-6, "{options:?} {seg:?}: T = {t}, f64 oracle {w}");
+            }
+        }
+    }
+    println!("per-voxel SGGX matrices: max |T - f64 oracle| = {worst:.3e}");
+}
+
 /// Counters see what the SGGX path reads: the same DDA steps and occupied voxels as the grid
 /// without matrices, 4 more bytes for each of the six entries per voxel; a free flight reads
 /// the crossings up to the one it stops in and no further.
