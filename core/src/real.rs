@@ -102,6 +102,13 @@ macro_rules! impl_real_scalar {
             }
             #[inline(always)]
             fn sqrt(self) -> Self {
+                // Both are correctly rounded. libm's is an inline `sqrtss` in the legacy SSE
+                // encoding, which inside AVX code waits on the upper halves of the vector
+                // registers (2.7x the time of an exponential fixed-step march of an SGGX grid);
+                // with `std`, the compiler's intrinsic takes the encoding of the target.
+                #[cfg(feature = "std")]
+                return <$t>::sqrt(self);
+                #[cfg(not(feature = "std"))]
                 $sqrt(self)
             }
             #[inline(always)]
