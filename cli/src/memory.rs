@@ -70,6 +70,7 @@ pub fn check(what: &str, estimate: u64, limit: u64) -> anyhow::Result<()> {
 
 #[cfg(test)]
 mod tests {
+    #![allow(clippy::unwrap_used)]
     use super::*;
 
     #[test]

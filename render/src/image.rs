@@ -130,9 +130,14 @@ impl Image {
     /// Reads an OpenEXR file: its R, G and B channels, or a single Y channel as grey (what
     /// `render-transmittance` writes). Any other channels (alpha, depth) are ignored.
     pub fn load(path: &Path) -> Result<Image, ImageError> {
-        let invalid = |reason: String| ImageError::Invalid { path: path.to_path_buf(), reason };
         let bytes = std::fs::read(path)
             .map_err(|source| ImageError::Io { path: path.to_path_buf(), source })?;
+        Image::from_exr_bytes(bytes)
+            .map_err(|reason| ImageError::Invalid { path: path.to_path_buf(), reason })
+    }
+
+    /// [`Image::load`] of a file's bytes; the error says what is wrong with them.
+    pub fn from_exr_bytes(bytes: Vec<u8>) -> Result<Image, String> {
         let image = x::read()
             .no_deep_data()
             .largest_resolution_level()
@@ -141,12 +146,12 @@ impl Image {
             .all_attributes()
             .non_parallel()
             .from_buffered(io::Cursor::new(bytes))
-            .map_err(|e| invalid(format!("not a readable OpenEXR image ({e})")))?;
+            .map_err(|e| format!("not a readable OpenEXR image ({e})"))?;
         let layer = image.layer_data;
         let size = layer.size;
         let (width, height) = (
-            u32::try_from(size.0).map_err(|_| invalid("image too wide".into()))?,
-            u32::try_from(size.1).map_err(|_| invalid("image too tall".into()))?,
+            u32::try_from(size.0).map_err(|_| "image too wide".to_string())?,
+            u32::try_from(size.1).map_err(|_| "image too tall".to_string())?,
         );
         let find = |name: &str| {
             layer.channel_data.list.iter().find(|c| c.name.eq(name)).map(|c| &c.sample_data)
@@ -167,10 +172,7 @@ impl Image {
             _ => {
                 let names: Vec<String> =
                     layer.channel_data.list.iter().map(|c| c.name.to_string()).collect();
-                return Err(invalid(format!(
-                    "no R, G, B or Y channel (channels: {})",
-                    names.join(", ")
-                )));
+                return Err(format!("no R, G, B or Y channel (channels: {})", names.join(", ")));
             }
         };
         let pixels = (0..size.0 * size.1).map(|i| [planes[0][i], planes[1][i], planes[2][i]]);
