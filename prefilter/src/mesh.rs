@@ -105,6 +105,30 @@ fn diffuse(name: &str, kd: [f32; 3], notes: &mut Vec<String>) -> [f32; 3] {
     used
 }
 
+/// The OBJ text `tobj` is given: positions, faces, groups and materials only. Normals and texture
+/// coordinates, which a diffuse triangle soup does not use, are dropped with their face indices:
+/// `tobj` panics on a face whose relative normal index points before the first normal
+/// (`fuzz/`'s obj_mesh target found it), and what is not parsed cannot fail.
+fn geometry_only(text: &str) -> String {
+    let mut out = String::with_capacity(text.len());
+    for line in text.lines() {
+        let mut words = line.split_whitespace();
+        match words.next() {
+            Some("vn" | "vt" | "vp") => {}
+            Some("f") => {
+                out.push('f');
+                for corner in words {
+                    out.push(' ');
+                    out.push_str(corner.split('/').next().unwrap_or(corner));
+                }
+            }
+            _ => out.push_str(line),
+        }
+        out.push('\n');
+    }
+    out
+}
+
 /// Whether the triangle has zero area (its edges are parallel, or a corner repeats).
 fn degenerate(t: &[[f32; 3]; 3]) -> bool {
     let e = |a: usize| [t[a][0] - t[0][0], t[a][1] - t[0][1], t[a][2] - t[0][2]];
@@ -144,9 +168,15 @@ impl Mesh {
         }
         let options =
             tobj::LoadOptions { triangulate: true, single_index: false, ..Default::default() };
-        let (models, materials) = tobj::load_obj(path, &options).map_err(|e| {
-            Error::Input(format!("mesh {}: not a readable OBJ file ({e})", path.display()))
-        })?;
+        let geometry = geometry_only(&String::from_utf8_lossy(&text));
+        let dir = path.parent().unwrap_or(Path::new("")).to_path_buf();
+        let (models, materials) =
+            tobj::load_obj_buf(&mut geometry.as_bytes(), &options, |library| {
+                tobj::load_mtl(dir.join(library))
+            })
+            .map_err(|e| {
+                Error::Input(format!("mesh {}: not a readable OBJ file ({e})", path.display()))
+            })?;
         let materials = match materials {
             Ok(m) => m,
             Err(e) => {
@@ -399,6 +429,12 @@ mod tests {
             n.iter().any(|m| m.contains("\"b\": Kd [2.0, 0.5, -1.0] is outside [0, 1]")),
             "{n:?}"
         );
+        // Normals and texture coordinates are not read: a relative normal index before the
+        // first normal made the parser panic (a crash the obj_mesh fuzz target found).
+        let crash = format!("{quad}vn 5 0 1\nf 1//1 2//-3 3//1\nf 1/1/1 2/2 3/-9/-9\n");
+        let (mesh, n) = notes("crash.obj", &crash)?;
+        assert_eq!(mesh.triangles.len(), 2);
+        assert!(n.is_empty(), "{n:?}");
         // Zero-area triangles: dropped and counted.
         let (mesh, n) = notes("flat.obj", &format!("{quad}f 1 2 3\nf 1 1 2\nf 1 2 2\n"))?;
         assert_eq!(mesh.triangles.len(), 1);

@@ -136,8 +136,23 @@ impl Image {
             .map_err(|reason| ImageError::Invalid { path: path.to_path_buf(), reason })
     }
 
-    /// [`Image::load`] of a file's bytes; the error says what is wrong with them.
+    /// [`Image::load`] of a file's bytes; the error says what is wrong with them. The header's
+    /// sizes are checked against [`MAX_EXR_SAMPLES`] before anything is decoded, so a small
+    /// file cannot claim gigabytes.
     pub fn from_exr_bytes(bytes: Vec<u8>) -> Result<Image, String> {
+        let meta = x::MetaData::read_from_buffered(io::Cursor::new(&bytes), false)
+            .map_err(|e| format!("not a readable OpenEXR image ({e})"))?;
+        let mut samples = 0u64;
+        for header in meta.headers.iter() {
+            let (w, h) = (header.layer_size.0 as u64, header.layer_size.1 as u64);
+            let channels = header.channels.list.len() as u64;
+            samples = samples.saturating_add(w.saturating_mul(h).saturating_mul(channels.max(3)));
+        }
+        if samples > MAX_EXR_SAMPLES {
+            return Err(format!(
+                "the header declares {samples} samples (pixels x channels), more than the {MAX_EXR_SAMPLES} this reader takes"
+            ));
+        }
         let image = x::read()
             .no_deep_data()
             .largest_resolution_level()
@@ -179,6 +194,10 @@ impl Image {
         Ok(Image { width, height, pixels: pixels.collect() })
     }
 }
+
+/// The most samples (pixels times channels, at least 3 per pixel) an OpenEXR file may declare:
+/// 2^28, an RGB image of 9459x9459 (89 million pixels), about 3 GB decoded.
+pub const MAX_EXR_SAMPLES: u64 = 1 << 28;
 
 /// The bytes of a one-channel (`Y`) f32 OpenEXR image.
 pub fn gray_exr_bytes(width: u32, height: u32, values: &[f32]) -> Result<Vec<u8>, String> {
