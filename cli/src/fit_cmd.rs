@@ -94,7 +94,7 @@ pub struct FitArgs {
     /// Output grid file.
     #[arg(short, long, value_name = "FITTED")]
     pub output: PathBuf,
-    /// Epochs (each occupied voxel anchors one segment per epoch).
+    /// Epochs (0..=1000000; each occupied voxel anchors one segment per epoch).
     #[arg(long, default_value_t = FitOptions::default().epochs)]
     pub epochs: u32,
     /// Write the loss per Adam step as CSV (iteration,epoch,batch_l1).
@@ -103,7 +103,7 @@ pub struct FitArgs {
     /// Write a JSON summary.
     #[arg(long, value_name = "JSON")]
     pub summary: Option<PathBuf>,
-    /// Segments per Adam step.
+    /// Segments per Adam step (1..=1048576).
     #[arg(long, default_value_t = FitOptions::default().batch)]
     pub batch: usize,
     /// Initial learning rate of ln(sigma_t s).
@@ -115,13 +115,13 @@ pub struct FitArgs {
     /// Factor the learning rates decay by over the fit (geometrically).
     #[arg(long, default_value_t = FitOptions::default().lr_final)]
     pub lr_final: f64,
-    /// Jittered rays per training segment (the filtered reference).
+    /// Jittered rays per training segment (the filtered reference; 1..=4096).
     #[arg(long, default_value_t = FitOptions::default().jitter_rays)]
     pub jitter_rays: u32,
-    /// Held-out segments.
+    /// Held-out segments (1..=1048576).
     #[arg(long, default_value_t = FitOptions::default().heldout_segments)]
     pub heldout: usize,
-    /// Jittered rays per held-out segment.
+    /// Jittered rays per held-out segment (1..=4096).
     #[arg(long, default_value_t = FitOptions::default().heldout_rays)]
     pub heldout_rays: u32,
     /// Seed of every random stream.
@@ -187,6 +187,10 @@ impl FitJob {
     }
 }
 
+/// Most segments a batch or the held-out set may hold: each keeps its reference and its voxel
+/// crossings in memory, dozens of crossings on a 64^3 grid and hundreds at 256^3.
+const MAX_SEGMENTS: usize = 1 << 20;
+
 fn usage(message: String) -> anyhow::Error {
     UsageError(message).into()
 }
@@ -218,8 +222,8 @@ impl FitArgs {
         positive(self.lr_gamma, "--lr-gamma")?;
         positive(self.lr_final, "--lr-final")?;
         for (v, flag) in [(self.batch, "--batch"), (self.heldout, "--heldout")] {
-            if v == 0 {
-                return Err(usage(format!("{flag} must be at least 1")));
+            if !(1..=MAX_SEGMENTS).contains(&v) {
+                return Err(usage(format!("{flag} must be in 1..={MAX_SEGMENTS}, got {v}")));
             }
         }
         for (v, flag) in

@@ -102,7 +102,8 @@ fn parse_row<P: Number>(
 }
 
 fn write_result<P: Number, W: Write>(out: &mut W, function: Function, v: &[P]) -> io::Result<()> {
-    let arg = |i: usize| v.get(i).copied().unwrap_or_else(|| P::splat(f64::NAN));
+    // parse_row checked the field count of the function.
+    let arg = |i: usize| v[i];
     match function {
         Function::Eval => writeln!(out, "{}", Shortest(kernel::transmittance(arg(0), arg(1)))),
         Function::Inverse => writeln!(out, "{}", Shortest(inverse::optical_depth(arg(0), arg(1)))),

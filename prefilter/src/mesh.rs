@@ -219,13 +219,13 @@ impl Mesh {
                         ))
                     })?;
                     *corner = [p[0], p[1], p[2]];
-                }
-                if corners.iter().flatten().any(|c| !c.is_finite()) {
-                    return Err(Error::Input(format!(
-                        "mesh {}: object '{}' has a non-finite vertex coordinate",
-                        path.display(),
-                        model.name
-                    )));
+                    if !corner.iter().all(|c| c.is_finite()) {
+                        return Err(Error::Input(format!(
+                            "mesh {}: object '{}', vertex {index} (counted from 0 in the object): coordinates {corner:?} are not finite",
+                            path.display(),
+                            model.name
+                        )));
+                    }
                 }
                 if degenerate(&corners) {
                     dropped += 1;

@@ -39,12 +39,11 @@ fn in_range(mask: f32x8, idx: i32x8, len: usize) -> i32x8 {
 #[inline(always)]
 fn brick_word(b: &Brick, w: usize) -> u32 {
     match w {
-        0..16 => (b.mask.get(w / 2).copied().unwrap_or(0) >> (32 * (w & 1))) as u32,
+        0..16 => (b.mask[w / 2] >> (32 * (w & 1))) as u32,
         16 => b.first,
         17..21 => {
             let p = 2 * (w - 17);
-            u32::from(b.prefix.get(p).copied().unwrap_or(0))
-                | u32::from(b.prefix.get(p + 1).copied().unwrap_or(0)) << 16
+            u32::from(b.prefix[p]) | u32::from(b.prefix[p + 1]) << 16
         }
         _ => 0,
     }
@@ -128,7 +127,7 @@ mod imp {
     pub fn u32s(base: &[u32], idx: i32x8, m: i32x8) -> i32x8 {
         let mut out = [0i32; 8];
         for (l, i) in lanes(idx, m) {
-            out[l] = base.get(i).copied().unwrap_or(0) as i32;
+            out[l] = base[i] as i32;
         }
         i32x8::new(out)
     }
@@ -138,7 +137,7 @@ mod imp {
         let words = super::BRICK_WORDS as usize;
         let mut out = [0i32; 8];
         for (l, i) in lanes(idx, m) {
-            out[l] = bricks.get(i / words).map_or(0, |b| super::brick_word(b, i % words)) as i32;
+            out[l] = super::brick_word(&bricks[i / words], i % words) as i32;
         }
         i32x8::new(out)
     }
@@ -147,7 +146,7 @@ mod imp {
     pub fn f32s(base: &[f32], idx: i32x8, m: i32x8) -> f32x8 {
         let mut out = [0.0f32; 8];
         for (l, i) in lanes(idx, m) {
-            out[l] = base.get(i).copied().unwrap_or(0.0);
+            out[l] = base[i];
         }
         f32x8::new(out)
     }

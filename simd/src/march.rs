@@ -170,7 +170,7 @@ fn fill_samples(
     }
     for ((segs, u), o) in segments.chunks(8).zip(us.chunks(8)).zip(out.chunks_mut(8)) {
         let f = packet::sample_packet(grid, segs, u, options, &mut NoCounter);
-        o.copy_from_slice(f.get(..o.len()).unwrap_or(&[]));
+        o.copy_from_slice(&f[..o.len()]);
     }
 }
 

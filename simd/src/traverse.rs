@@ -309,7 +309,7 @@ impl Channel for Values<'_> {
     }
     #[inline(always)]
     fn at(self, slot: u32) -> f32 {
-        self.0.get(slot as usize).copied().unwrap_or(0.0)
+        self.0[slot as usize]
     }
     #[inline(always)]
     fn at_x8(self, slots: wide::i32x8, lanes: wide::f32x8) -> wide::f32x8 {
@@ -363,7 +363,7 @@ impl Channel for Unorm8<'_> {
     }
     #[inline(always)]
     fn at(self, slot: u32) -> f32 {
-        self.values.get(slot as usize).map_or(0.0, |&q| nonexp_grid::unorm8(q, self.lo, self.hi))
+        nonexp_grid::unorm8(self.values[slot as usize], self.lo, self.hi)
     }
     #[inline(always)]
     fn at_x8(self, slots: wide::i32x8, lanes: wide::f32x8) -> wide::f32x8 {
@@ -379,7 +379,7 @@ impl Channel for Unorm16<'_> {
     }
     #[inline(always)]
     fn at(self, slot: u32) -> f32 {
-        self.values.get(slot as usize).map_or(0.0, |&q| nonexp_grid::unorm16(q, self.lo, self.hi))
+        nonexp_grid::unorm16(self.values[slot as usize], self.lo, self.hi)
     }
     #[inline(always)]
     fn at_x8(self, slots: wide::i32x8, lanes: wide::f32x8) -> wide::f32x8 {
@@ -395,7 +395,7 @@ impl Channel for Half<'_> {
     }
     #[inline(always)]
     fn at(self, slot: u32) -> f32 {
-        self.0.get(slot as usize).map_or(0.0, |&b| nonexp_grid::f16_to_f32(b))
+        nonexp_grid::f16_to_f32(self.0[slot as usize])
     }
     #[inline(always)]
     fn at_x8(self, slots: wide::i32x8, lanes: wide::f32x8) -> wide::f32x8 {
@@ -575,7 +575,7 @@ impl<'g, S: Extinction, G: Channel> View<'g, S, G> {
     pub fn brick_id(&self, bx: u32, by: u32, bz: u32) -> u32 {
         let b = self.nb as usize;
         let index = bx as usize + b * (by as usize + b * bz as usize);
-        self.table.get(index).copied().unwrap_or(EMPTY_BRICK)
+        self.table[index]
     }
     #[inline(always)]
     pub fn brick(&self, id: u32) -> Option<&'g Brick> {

@@ -224,8 +224,7 @@ fn smoothed(points: &[(f64, f64)], window: usize) -> Vec<(f64, f64)> {
         .map(|(i, p)| {
             let lo = i.saturating_sub(half);
             let hi = (i + half + 1).min(points.len());
-            let sum =
-                prefix.get(hi).copied().unwrap_or(0.0) - prefix.get(lo).copied().unwrap_or(0.0);
+            let sum = prefix[hi] - prefix[lo];
             (p.0, sum / (hi - lo).max(1) as f64)
         })
         .collect()

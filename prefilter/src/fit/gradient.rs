@@ -138,11 +138,7 @@ impl Corners for Sample {
         self.slots.iter().zip(&self.weights).filter(|(&slot, _)| slot != NO_SLOT).map(
             move |(&slot, &w)| {
                 let i = slot as usize;
-                (
-                    slot,
-                    f64::from(w) * params.depth.get(i).copied().unwrap_or(0.0),
-                    params.gamma.get(i).copied().unwrap_or(1.0),
-                )
+                (slot, f64::from(w) * params.depth[i], params.gamma[i])
             },
         )
     }
@@ -150,12 +146,12 @@ impl Corners for Sample {
 
 /// The optical depth `sigma dt` of a crossing (`dt` in voxel edges).
 fn depth(params: &Params, c: &Crossing, inv_voxel: f64) -> f64 {
-    let d = params.depth.get(c.slot as usize).copied().unwrap_or(0.0);
+    let d = params.depth[c.slot as usize];
     d * f64::from(c.length) * inv_voxel
 }
 
 fn gamma(params: &Params, c: &Crossing) -> f64 {
-    params.gamma.get(c.slot as usize).copied().unwrap_or(1.0)
+    params.gamma[c.slot as usize]
 }
 
 /// Transmittance along the steps: telescoping, or Beer-Lambert when `exponential`.
@@ -220,7 +216,7 @@ pub fn backward<S: Stencil>(
     for (i, c) in steps.iter().enumerate().rev() {
         let (sd, g) = c.depth_and_mode(params, inv_voxel);
         let back = if recomputed {
-            adjoint_step_from(states.get(i).copied().unwrap_or(0.0), sd, g, d_t)
+            adjoint_step_from(states[i], sd, g, d_t)
         } else {
             match adjoint_step(t, sd, g, d_t) {
                 Ok(back) => back,
@@ -234,7 +230,7 @@ pub fn backward<S: Stencil>(
                         s = step(s, sd, g);
                     }
                     recomputed = true;
-                    adjoint_step_from(states.get(i).copied().unwrap_or(0.0), sd, g, d_t)
+                    adjoint_step_from(states[i], sd, g, d_t)
                 }
             }
         };

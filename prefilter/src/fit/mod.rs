@@ -294,7 +294,7 @@ impl<'a> Problem<'a> {
                 waiting.push((first, steps.len() - first, t_ref));
                 continue;
             }
-            let own = steps.get(first..).unwrap_or(&[]);
+            let own = &steps[first..];
             let t = transmittance(params, own, inv_voxel, true);
             out.loss += (t - t_ref).abs();
             if grad {
@@ -320,7 +320,7 @@ impl<'a> Problem<'a> {
             let mut references = [0.0f64; LANES];
             for (k, &(first, len, t_ref)) in group.iter().enumerate() {
                 if let (Some(s), Some(r)) = (segments.get_mut(k), references.get_mut(k)) {
-                    *s = steps.get(first..first + len).unwrap_or(&[]);
+                    *s = &steps[first..first + len];
                     *r = t_ref;
                 }
             }
@@ -509,9 +509,9 @@ impl<'a> Problem<'a> {
         let s = f64::from(self.frame.voxel_size);
         let mut builder = GridBuilder::new(self.structure.resolution())?;
         for (slot, c) in self.coordinates.iter().enumerate() {
-            let a = params.log_depth.get(slot).copied().unwrap_or(LOG_DEPTH_RANGE.0);
+            let a = params.log_depth[slot];
             let sigma = ((a.exp() / s) as f32).max(f32::MIN_POSITIVE);
-            let g = params.gamma.get(slot).copied().unwrap_or(1.0) as f32;
+            let g = params.gamma[slot] as f32;
             builder.insert(c[0], c[1], c[2], sigma, g);
         }
         let mut grid = builder.build().with_placement(self.frame.origin, self.frame.voxel_size)?;

@@ -152,7 +152,7 @@ impl<const ROWS: usize> Columns<ROWS> {
     #[inline(always)]
     fn entries(&self, r: usize, lens: &[f32x8; CHAINS]) -> [Entry; CHAINS] {
         let at = f32x8::splat(r as f32);
-        let row = self.rows.get(r).copied().unwrap_or([0; ROW_WORDS]);
+        let row = self.rows[r];
         let lanes = |from: usize| -> [u32; LANES] {
             let mut out = [0; LANES];
             out.copy_from_slice(&row[from..from + LANES]);
@@ -181,10 +181,7 @@ impl<const ROWS: usize> Columns<ROWS> {
                 for i in 0..left {
                     for w in 0..3 {
                         let k = w * WORD_STRIDE + col;
-                        let from = self.rows.get(i + rows).map_or(0, |row| row[k]);
-                        if let Some(to) = self.rows.get_mut(i) {
-                            to[k] = from;
-                        }
+                        self.rows[i][k] = self.rows[i + rows][k];
                     }
                 }
                 let at = (left * ROW_WORDS + col) as u32;
@@ -359,7 +356,7 @@ fn take_directions(e: &Entry, directions: &[[f32; 3]], reading: &mut [f32x8; 3])
     let rays: [u32; LANES] = wide::bytemuck::cast(e.a);
     let mut lanes = [reading[0].to_array(), reading[1].to_array(), reading[2].to_array()];
     for lane in lanes_of(bits) {
-        let dn = directions.get(rays[lane] as usize).copied().unwrap_or([0.0; 3]);
+        let dn = directions[rays[lane] as usize];
         for (ax, axis) in lanes.iter_mut().enumerate() {
             axis[lane] = dn[ax];
         }

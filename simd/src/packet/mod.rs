@@ -123,7 +123,7 @@ impl<C: Counter> WithView for PacketSample<'_, C> {
         // Lanes without a valid u are left out of the traversal.
         let mut segs = [Segment::default(); LANES];
         for lane in lanes_of(valid) {
-            segs[lane] = self.segs.get(lane).copied().unwrap_or_default();
+            segs[lane] = self.segs[lane];
         }
         let (found, distance, voxel, offset) = if self.options.exponential {
             let mut acc = SampleBeerX8::new(f32x8::new(u.map(beer_threshold)));

@@ -1,0 +1,192 @@
+//! `nonexp`: the command-line layer over the library crates.
+//!
+//! Each subcommand lives in its own module; this file only parses arguments, dispatches and
+//! turns errors into exit statuses (0 success, 1 runtime failure, 2 usage or input error).
+//! It is a library beside the binary so that the fuzz targets reach the stdin CSV filters
+//! exactly as the binary runs them.
+#![forbid(unsafe_code)]
+
+/// `println!` for reports: a closed pipe (`nonexp fit ... | head`) ends the output quietly
+/// instead of panicking; the work and its files are already done.
+macro_rules! say {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stdout(), $($arg)*);
+    }};
+}
+
+/// `print!` with the same rule as [`say!`].
+macro_rules! say_raw {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        let _ = write!(std::io::stdout(), $($arg)*);
+    }};
+}
+
+mod atomic;
+mod bench_cmd;
+mod chart;
+mod compare_cmd;
+pub mod csv_filter;
+mod demo;
+mod error;
+mod export_cmd;
+mod fit_cmd;
+mod font;
+mod grid_input;
+mod image;
+mod import_cmd;
+pub mod kernel_cmd;
+mod memory;
+mod progress;
+mod render_cmd;
+mod render_transmittance_cmd;
+mod scene_cmd;
+pub mod transmittance_cmd;
+mod voxelize_cmd;
+
+use std::process::ExitCode;
+
+use clap::{CommandFactory, FromArgMatches, Parser, Subcommand};
+
+use crate::error::UsageError;
+
+/// Non-exponential transmittance (Vicini, Jakob, Kaplanyan 2021) from the command line.
+///
+/// The model: kernel f(tau, g) = g e^-tau + (1-g) max(0, 1 - tau/2) (optical depth tau >= 0,
+/// transmittance mode g in [0, 1], g = 1 exponential, g = 0 linear), its inverse
+/// tau = f^-1(y, g), and the telescoping ray-marching step T' = f(f^-1(T, g) + sigma dt, g).
+///
+/// Exit status: 0 success, 1 runtime failure (I/O, rendering), 2 usage or input error.
+const EXAMPLES: &str = "\
+Examples:
+  printf '0,0.5\\n1,1\\n' | nonexp kernel eval                 # T = f(tau, gamma) per row, f32
+  echo '0.5,1' | nonexp kernel inverse --f64                 # tau = -ln 0.5 in f64
+  nonexp chart inverse -o out/inverse.png                    # chart + out/inverse.csv
+  nonexp import sigma.npy --gamma gamma.npy -o g.nxg         # dense volume -> sparse grid file
+  echo '-1,0.5,0.5,2,0.5,0.5' | nonexp transmittance g.nxg   # T along a segment (exact DDA)
+  nonexp transmittance g.nxg --march 0.5 --exp < segs.csv    # fixed-step trilinear, Beer-Lambert
+  nonexp render-transmittance g.nxg --res 400x250 -o t.exr   # + t.png preview
+  nonexp scene city-building -o cb.obj && nonexp render cb.obj -o mesh.exr   # the reference
+  nonexp render g.nxg -o nonexp.exr --stats s.json           # path-traced grid, + figures
+  nonexp chart march -o out/march.png                        # marcher error vs time + out/march.csv
+  nonexp bench --json                                        # headline speed ratios as JSON
+  nonexp bench --grid g.npy --segments segs.csv --exp        # throughput on given files
+  nonexp compare mesh.exr nonexp.exr --json -o diff.png      # MSE, RMSE, max + false-colour map
+  nonexp compare --montage mesh.exr exp.exr nonexp.exr -o m.png  # side by side + differences
+  nonexp export g.nxg --mitsuba out/mi --spp 64              # Mitsuba 3 scene: mitsuba out/mi/scene.xml
+  nonexp demo                                                # everything into out/demo/";
+
+#[derive(Parser)]
+#[command(name = "nonexp", version, about, long_about, propagate_version = true, after_help = EXAMPLES)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Evaluate a core function on CSV rows from stdin, one result per line on stdout.
+    #[command(long_about = kernel_cmd::LONG_ABOUT)]
+    Kernel(kernel_cmd::KernelArgs),
+    /// Render a chart to PNG (plus the numbers behind it as CSV).
+    #[command(subcommand)]
+    Chart(chart::ChartCommand),
+    /// Write every demo artefact (charts, accuracy tables) into one directory.
+    #[command(long_about = demo::LONG_ABOUT)]
+    Demo(demo::DemoArgs),
+    /// Import a dense sigma_t (and gamma) .npy/.vol volume into a sparse grid file.
+    #[command(long_about = import_cmd::LONG_ABOUT)]
+    Import(import_cmd::ImportArgs),
+    /// Transmittance through a grid along segments x0,y0,z0,x1,y1,z1 read from stdin.
+    #[command(long_about = transmittance_cmd::LONG_ABOUT, after_help = grid_input::GRID_HELP)]
+    Transmittance(transmittance_cmd::TransmittanceArgs),
+    /// Render the transmittance through a grid (pinhole camera) to an EXR plus a PNG preview.
+    #[command(name = "render-transmittance", long_about = render_transmittance_cmd::LONG_ABOUT, after_help = grid_input::GRID_HELP)]
+    RenderTransmittance(render_transmittance_cmd::RenderArgs),
+    /// Path-trace a grid (non-exponential or --exp) or a mesh (the reference) to an RGB EXR + PNG.
+    #[command(long_about = render_cmd::LONG_ABOUT, after_help = grid_input::GRID_HELP)]
+    Render(render_cmd::RenderArgs),
+    /// Measure the headline speed ratios (packet vs scalar, nonexp vs exp, cores, inverse).
+    #[command(long_about = bench_cmd::LONG_ABOUT)]
+    Bench(bench_cmd::BenchArgs),
+    /// Write a procedural triangle scene (plane, checkerboards, fractal, city-building, city, trees) as OBJ + MTL.
+    #[command(long_about = scene_cmd::LONG_ABOUT)]
+    Scene(scene_cmd::SceneArgs),
+    /// Voxelize a triangle mesh's surface into a sparse grid (initial sigma_t, gamma = 1, albedo).
+    #[command(long_about = voxelize_cmd::LONG_ABOUT)]
+    Voxelize(voxelize_cmd::VoxelizeArgs),
+    /// Export a grid as a Mitsuba 3 scene (scene.xml + .vol volumes) or as dense .npy arrays.
+    #[command(long_about = export_cmd::LONG_ABOUT, after_help = grid_input::GRID_HELP)]
+    Export(export_cmd::ExportArgs),
+    /// Fit sigma_t and gamma per voxel to the mesh's transmittance (Adam on an L1 loss).
+    #[command(long_about = fit_cmd::LONG_ABOUT)]
+    Fit(fit_cmd::FitArgs),
+    /// Compare EXR images: MSE, RMSE, max |A-B|; a false-colour difference image or a montage.
+    #[command(long_about = compare_cmd::LONG_ABOUT, after_long_help = chart::montage::HELP)]
+    Compare(compare_cmd::CompareArgs),
+}
+
+fn run(cli: Cli) -> anyhow::Result<()> {
+    match cli.command {
+        Command::Kernel(args) => kernel_cmd::run(&args),
+        Command::Chart(cmd) => chart::run(&cmd),
+        Command::Demo(args) => demo::run(&args),
+        Command::Import(args) => import_cmd::run(&args),
+        Command::Transmittance(args) => transmittance_cmd::run(&args),
+        Command::RenderTransmittance(args) => render_transmittance_cmd::run(&args),
+        Command::Render(args) => render_cmd::run(&args),
+        Command::Bench(args) => bench_cmd::run(&args),
+        Command::Scene(args) => scene_cmd::run(&args),
+        Command::Voxelize(args) => voxelize_cmd::run(&args),
+        Command::Fit(args) => fit_cmd::run(&args),
+        Command::Compare(args) => compare_cmd::run(&args),
+        Command::Export(args) => export_cmd::run(&args),
+    }
+}
+
+/// Lets values such as `-1` reach their flag's range check, which names the flag and its
+/// range, instead of being taken for an unknown flag.
+fn negative_values_reach_range_checks(command: clap::Command) -> clap::Command {
+    command
+        .mut_args(
+            |a| if a.get_action().takes_values() { a.allow_negative_numbers(true) } else { a },
+        )
+        .mut_subcommands(negative_values_reach_range_checks)
+}
+
+/// One style for every message: `error: ` first.
+fn error_line(message: &str) -> String {
+    if message.starts_with("error:") {
+        message.to_string()
+    } else {
+        format!("error: {message}")
+    }
+}
+
+/// The `nonexp` binary: parses the arguments, runs the subcommand, maps its outcome to the exit
+/// status.
+pub fn main() -> ExitCode {
+    let matches = negative_values_reach_range_checks(Cli::command()).get_matches();
+    let cli = match Cli::from_arg_matches(&matches) {
+        Ok(cli) => cli,
+        Err(e) => e.exit(),
+    };
+    match run(cli) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(err) => {
+            if let Some(usage) = err.downcast_ref::<UsageError>() {
+                eprintln!("{}", error_line(&usage.0));
+                ExitCode::from(2)
+            } else if let Some(nonexp_prefilter::Error::Input(message)) =
+                err.downcast_ref::<nonexp_prefilter::Error>()
+            {
+                eprintln!("{}", error_line(message));
+                ExitCode::from(2)
+            } else {
+                eprintln!("error: {err:#}");
+                ExitCode::from(1)
+            }
+        }
+    }
+}
