@@ -188,6 +188,7 @@ const CASES: &[Case] = &[
     case("scene nosuch -o a.obj", 2, "nosuch"),
     case("scene plane -o adir", 2, "adir"),
     case("scene plane --seed -1 -o a.obj", 2, "--seed"),
+    case("scene plane -o /proc/a.obj", 1, "/proc"),
     // voxelize
     case("voxelize mesh.obj --res 8 -o mesh.obj", 2, "mesh.obj"),
     case("voxelize mesh.obj --res 8 -o mesh.mtl", 2, "mesh.mtl"),
@@ -205,11 +206,14 @@ const CASES: &[Case] = &[
     case("import npy/sigma_t.npy -o npy/sigma_t.npy", 2, "sigma_t.npy"),
     case("import npy/sigma_t.npy --export-vol npy/sigma_t.npy -o i.nxg", 2, "sigma_t.npy"),
     case("import npy/sigma_t.npy --gamma garbage.npy -o i.nxg", 2, "garbage.npy"),
+    case("import npy/sigma_t.npy -o /proc/i.nxg", 1, "/proc"),
     // export
     case("export trunc.nxg --npy out", 2, "trunc.nxg"),
     case("export grid.nxg --mitsuba out --spp 0", 2, "--spp"),
     case("export grid.nxg --npy grid.nxg", 1, "not a directory"),
     case("export grid.nxg --mitsuba out --res 0x0", 2, "--res"),
+    case("export grid.nxg --npy /proc/npy", 1, "/proc"),
+    case("export grid.nxg --mitsuba /proc/mi", 1, "/proc"),
     // fit
     case("fit grid.nxg mesh.obj --model nonexp -o grid.nxg", 2, "grid.nxg"),
     case("fit grid.nxg mesh.obj --model nonexp -o f.nxg --summary mesh.mtl", 2, "mesh.mtl"),
@@ -255,6 +259,8 @@ const CASES: &[Case] = &[
     case("compare t.exr wide.exr --montage -o wide.exr", 2, "wide.exr"),
     case("compare t.exr t.exr -o hard.exr", 2, "hard.exr"),
     case("compare t.exr missing.exr", 2, "missing.exr"),
+    case("compare t.exr t.exr -o /proc/d.png", 1, "/proc"),
+    case("compare --montage t.exr t.exr -o t.exr", 2, "t.exr"),
     // bench
     case("bench --grid garbage.bin --segments segs.csv", 2, "garbage.bin"),
     case("bench --grid grid.nxg --segments bad.csv", 2, "line 2"),
@@ -267,9 +273,12 @@ const CASES: &[Case] = &[
     case("chart march --grid garbage.bin -o c.png", 2, "garbage.bin"),
     case("chart march --grid grid.nxg -o grid.nxg", 2, "grid.nxg"),
     case("chart inverse -o adir", 2, "adir"),
+    case("chart inverse -o /proc/c.png", 1, "/proc"),
+    case("chart march --grid grid.nxg --storage f64 -o c.png", 2, "f64"),
     // demo
     case("demo -o grid.nxg", 2, "grid.nxg"),
     case("demo --inputs 0 -o d", 2, "--inputs"),
+    case("demo -o /proc/d", 1, "/proc"),
 ];
 
 #[test]

@@ -45,8 +45,11 @@ fuzz_target!(|data: &[u8]| {
     let result = if let Some(&function) = functions.get(pick) {
         kernel_cmd::filter(function, selector & 0x80 != 0, &mut reader, &mut out)
     } else {
-        let options =
-            if pick == functions.len() { MarchOptions::exact() } else { MarchOptions::fixed_step(0.5) };
+        let options = if pick == functions.len() {
+            MarchOptions::exact()
+        } else {
+            MarchOptions::fixed_step(0.5)
+        };
         let options = if selector & 0x40 != 0 { options.exponential() } else { options };
         transmittance_cmd::filter(grid(), options, None, &mut reader, &mut out)
     };

@@ -413,9 +413,25 @@ fn version(text: &str) -> (u32, u32, u32) {
     (parts.next().unwrap_or(0), parts.next().unwrap_or(0), parts.next().unwrap_or(0))
 }
 
+/// The target triple of the toolchain running the tests, from the `rustc` beside `cargo`.
+fn host() -> String {
+    let rustc = std::path::Path::new(env!("CARGO")).with_file_name("rustc");
+    let out = Command::new(&rustc)
+        .arg("-vV")
+        .output()
+        .unwrap_or_else(|e| panic!("cannot run {}: {e}", rustc.display()));
+    let text = String::from_utf8_lossy(&out.stdout).into_owned();
+    text.lines()
+        .find_map(|l| l.strip_prefix("host: "))
+        .map(str::to_string)
+        .unwrap_or_else(|| panic!("`rustc -vV` printed no host line:\n{text}"))
+}
+
 /// The workspace's `rust-version` is the real minimum toolchain: the newest `rust-version`
-/// that any locked dependency declares (clippy's `incompatible_msrv` lint, denied in CI,
-/// keeps the project's own code within it).
+/// that any locked dependency of the host platform declares (clippy's `incompatible_msrv`
+/// lint, denied in CI, keeps the project's own code within it). Dependencies of other
+/// platforms are left out because offline cargo has no sources for them unless something
+/// downloaded them before.
 #[test]
 fn rust_version_is_the_newest_a_dependency_needs() {
     let manifest = std::fs::read_to_string(workspace().join("Cargo.toml")).expect("Cargo.toml");
@@ -424,7 +440,7 @@ fn rust_version_is_the_newest_a_dependency_needs() {
         .find_map(|l| l.trim().strip_prefix("rust-version = \""))
         .and_then(|rest| rest.strip_suffix('"'))
         .expect("a rust-version line in the workspace Cargo.toml");
-    let metadata = cargo(&["metadata", "--format-version", "1"]);
+    let metadata = cargo(&["metadata", "--format-version", "1", "--filter-platform", &host()]);
     // Every `"rust_version":"X"` of the packages, named by the package `"id"` before it (only
     // packages have ids); no JSON parser needed for that.
     let mut needed: Vec<((u32, u32, u32), String)> = Vec::new();

@@ -5,7 +5,7 @@
 
 use std::path::{Path, PathBuf};
 
-use anyhow::{Context, Result};
+use anyhow::Result;
 use plotters::prelude::*;
 use plotters::style::colors::colormaps::ViridisRGB;
 
@@ -533,11 +533,8 @@ pub fn write(m: &Measurement, png_path: &Path) -> Result<(PathBuf, PathBuf)> {
 
 pub fn run(args: &InverseArgs) -> Result<()> {
     check_png_path(&args.output)?;
-    // Fail before measuring if the directory cannot be made.
-    if let Some(dir) = args.output.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir)
-            .with_context(|| format!("creating directory {}", dir.display()))?;
-    }
+    let csv = csv_path(&args.output);
+    crate::atomic::check_paths(&[], &[("-o", args.output.as_path()), ("-o's CSV", csv.as_path())])?;
     let options = args.measure.options();
     let mut progress = Progress::new(options.steps(), "inputs");
     let m = measure::measure(options, |n, phase| progress.step(n, phase));
