@@ -50,11 +50,11 @@ pub struct DemoArgs {
     /// Scene of the prefiltering demo (see 'nonexp scene --help').
     #[arg(long, default_value = "city-building")]
     pub scene: String,
-    /// Grid resolution of the prefiltering demo.
-    #[arg(long, value_name = "N", default_value_t = 32)]
+    /// Grid resolution of the prefiltering demo (4..=256).
+    #[arg(long, value_name = "N", default_value_t = 32, value_parser = clap::value_parser!(u32).range(4..=256))]
     pub prefilter_res: u32,
-    /// Epochs of each of its fits.
-    #[arg(long, value_name = "E", default_value_t = 128)]
+    /// Epochs of each of its fits (0..=1000000).
+    #[arg(long, value_name = "E", default_value_t = 128, value_parser = clap::value_parser!(u32).range(0..=1_000_000))]
     pub prefilter_epochs: u32,
 }
 

@@ -279,6 +279,10 @@ const CASES: &[Case] = &[
     case("demo -o grid.nxg", 2, "grid.nxg"),
     case("demo --inputs 0 -o d", 2, "--inputs"),
     case("demo -o /proc/d", 1, "/proc"),
+    case("demo --prefilter-res 100000 -o d", 2, "--prefilter-res"),
+    case("demo --prefilter-epochs 4000000000 -o d", 2, "--prefilter-epochs"),
+    case("chart convergence --epochs 4000000000 -o c.png", 2, "--epochs"),
+    case("chart convergence --res 100000 -o c.png", 2, "--res"),
 ];
 
 #[test]

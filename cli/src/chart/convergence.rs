@@ -48,14 +48,14 @@ pub struct ConvergenceArgs {
         default_value = "plane,checkerboards,fractal,city-building,city,trees"
     )]
     pub scenes: Vec<String>,
-    /// Resolution of the convergence curves.
+    /// Resolution of the convergence curves (4..=256).
     #[arg(long, default_value_t = 64)]
     pub res: u32,
     /// Resolutions of the table, comma separated (the curve resolution is always included).
     #[arg(long, value_delimiter = ',', default_value = "16,32,64,128")]
     pub table_res: Vec<u32>,
-    /// Epochs per fit.
-    #[arg(long, default_value_t = FitOptions::default().epochs)]
+    /// Epochs per fit (0..=1000000).
+    #[arg(long, default_value_t = FitOptions::default().epochs, value_parser = clap::value_parser!(u32).range(0..=1_000_000))]
     pub epochs: u32,
     /// Seed of scenes, voxelization and fits.
     #[arg(long, default_value_t = 1)]
