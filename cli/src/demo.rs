@@ -54,7 +54,7 @@ pub struct DemoArgs {
     #[arg(long, value_name = "N", default_value_t = 32, value_parser = clap::value_parser!(u32).range(4..=256))]
     pub prefilter_res: u32,
     /// Epochs of each of its fits (0..=1000000).
-    #[arg(long, value_name = "E", default_value_t = 128, value_parser = clap::value_parser!(u32).range(0..=1_000_000))]
+    #[arg(long, value_name = "E", default_value_t = 128, value_parser = clap::value_parser!(u32).range(0..=i64::from(crate::fit_cmd::MAX_EPOCHS)))]
     pub prefilter_epochs: u32,
 }
 

@@ -187,6 +187,10 @@ impl FitJob {
     }
 }
 
+/// Most epochs a fit may run (`fit`, `chart convergence`, the demo), so that a mistyped count
+/// is refused at once (the fits in BENCHMARKS.md run 1024 epochs at most).
+pub const MAX_EPOCHS: u32 = 1_000_000;
+
 /// Most segments a batch or the held-out set may hold: each keeps its reference and its voxel
 /// crossings in memory, dozens of crossings on a 64^3 grid and hundreds at 256^3.
 const MAX_SEGMENTS: usize = 1 << 20;
@@ -249,8 +253,11 @@ impl FitArgs {
                 ));
             }
         }
-        if self.epochs > 1_000_000 {
-            return Err(usage(format!("--epochs must be at most 1000000, got {}", self.epochs)));
+        if self.epochs > MAX_EPOCHS {
+            return Err(usage(format!(
+                "--epochs must be at most {MAX_EPOCHS}, got {}",
+                self.epochs
+            )));
         }
         Ok(FitOptions {
             exponential: self.model == Model::Exp,

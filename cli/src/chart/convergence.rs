@@ -55,7 +55,7 @@ pub struct ConvergenceArgs {
     #[arg(long, value_delimiter = ',', default_value = "16,32,64,128")]
     pub table_res: Vec<u32>,
     /// Epochs per fit (0..=1000000).
-    #[arg(long, default_value_t = FitOptions::default().epochs, value_parser = clap::value_parser!(u32).range(0..=1_000_000))]
+    #[arg(long, default_value_t = FitOptions::default().epochs, value_parser = clap::value_parser!(u32).range(0..=i64::from(crate::fit_cmd::MAX_EPOCHS)))]
     pub epochs: u32,
     /// Seed of scenes, voxelization and fits.
     #[arg(long, default_value_t = 1)]
