@@ -188,7 +188,7 @@ impl FitJob {
 }
 
 /// Most epochs a fit may run (`fit`, `chart convergence`, the demo), so that a mistyped count
-/// is refused at once (the fits in BENCHMARKS.md run 1024 epochs at most).
+/// is refused at once (the fits in BENCHMARKS.md run 256 epochs at most).
 pub const MAX_EPOCHS: u32 = 1_000_000;
 
 /// Most segments a batch or the held-out set may hold: each keeps its reference and its voxel
