@@ -15,9 +15,10 @@ use crate::error::UsageError;
 /// What the GRID argument accepts (for `--help` texts).
 pub const GRID_HELP: &str = "\
 GRID is a nonexp grid file (written by 'nonexp import', conventionally .nxg; any extension \
-other than .npy/.vol is read as a grid file). A dense sigma_t volume (.npy float32 (nz, ny, nx) \
-or Mitsuba 3 .vol) is also accepted and imported on the fly as 'nonexp import' would, with \
-gamma = 1 everywhere (exponential). A missing, unreadable-as-grid or invalid file is an input \
+other than .npy/.vol/.vdb is read as a grid file). A dense sigma_t volume (.npy float32 (nz, ny, nx) \
+or Mitsuba 3 .vol) or an OpenVDB .vdb file (its 'density' grid, or its only scalar grid) is \
+also accepted and imported on the fly as 'nonexp import' would, with gamma = 1 everywhere \
+(exponential). A missing, unreadable-as-grid or invalid file is an input \
 error (exit status 2) with a message naming the file and the problem.";
 
 /// The `--storage` values of the commands that write grids, for clap (listed in `--help`).
@@ -41,6 +42,17 @@ pub fn load(path: &Path, role: &str) -> Result<SparseGrid> {
             "error: {}: is a directory, expected a grid file ({role})",
             path.display()
         )));
+    }
+    if crate::import_cmd::is_vdb(path) {
+        let options = nonexp_grid::vdb::VdbOptions {
+            grid: None,
+            gamma_grid: None,
+            scale: 1.0,
+            max_voxels: (4u64 << 30) / crate::import_cmd::VDB_BYTES_PER_VOXEL,
+        };
+        return crate::import_cmd::load_vdb(path, &options)
+            .map(|(grid, _)| grid)
+            .map_err(|e| e.context(format!("reading {role}")));
     }
     if DenseKind::of(path).is_some() {
         return match import_dense(path, None) {

@@ -1,26 +1,49 @@
 //! `nonexp import SIGMA [--gamma GAMMA] -o GRID [--export-vol FILE.vol]`: dense volumes (NumPy
-//! `.npy`, Mitsuba 3 `.vol`) into a sparse grid file, with a short report of what was written.
+//! `.npy`, Mitsuba 3 `.vol`) and OpenVDB `.vdb` grids into a sparse grid file, with a short
+//! report of what was written.
 
 use std::fs;
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 use clap::Args;
-use nonexp_grid::dense::{import_dense, vol};
+use nonexp_grid::dense::{import_dense_with, vol};
 use nonexp_grid::format;
+use nonexp_grid::vdb::{import_vdb, VdbImport, VdbOptions};
 use nonexp_grid::{ChannelData, SparseGrid, Storage};
 
 use crate::atomic;
 use crate::error::UsageError;
 
 pub const LONG_ABOUT: &str = "\
-Import a dense sigma_t volume (and optionally a gamma volume) into a sparse grid file.
+Import a sigma_t volume (and optionally a gamma volume) into a sparse grid file.
 
 Input formats, chosen by extension:
-  .npy  NumPy array, dtype float32 ('<f4' or '>f4'), C order, shape (n, n, n) indexed [z, y, x] \
-(x fastest), format versions 1.0 to 3.0. Placed in the unit cube (voxel size 1/n).
-  .vol  Mitsuba 3 grid volume: 'VOL' version 3, float32 encoding, n x n x n, 1 channel. Its \
-bounding box (a cube) gives the placement: origin = min corner, voxel size = edge / n.
+  .vdb  OpenVDB file (format versions 222-224: OpenVDB 3 to 12). The density is the float (or \
+double) grid named by --grid (default: 'density', or the file's only scalar grid), and \
+sigma_t = --scale x its value on its ACTIVE voxels (inactive voxels are empty, whatever they \
+store; active tiles count as the voxels they cover). --gamma-grid NAME takes gamma from \
+another grid of the same file and transform, at each of those voxels (its value there, active \
+or not, so its background counts). Zlib, Blosc and no compression, active-mask compression and \
+half-float grids are read. Placement (cell-centred): OpenVDB centres voxel (i, j, k) at index point (i, j, k), \
+so it covers index cell [i - 1/2, i + 1/2), mapped by the grid's transform, which must be a \
+uniform scale plus translation (non-uniform scale, rotation and frustum maps are refused). The \
+grid becomes the smallest cube, from the active voxels' index box with its minimum corner moved \
+down to a multiple of 8 (OpenVDB's leaves become whole bricks); the report prints that corner \
+(\"OpenVDB index of voxel 0\"), and every voxel covers the same world box in both programs. \
+Refused, with the reason: level sets (class 'level set': convert to a fog volume first), \
+vector, integer and other non-scalar grids, NaN, infinite or negative densities, spans over \
+2048 voxels, more active voxels than --max-memory allows, instanced grids, and truncated or \
+corrupt files.
+  .npy  NumPy array, dtype float32 ('<f4' or '>f4'), C order, shape (nz, ny, nx) indexed \
+[z, y, x] (x fastest), or (nz, ny, nx, 3) for an RGB albedo, format versions 1.0 to 3.0. \
+Voxel size 1/n for the largest edge n, origin 0 (a cube fills the unit cube).
+  .vol  Mitsuba 3 grid volume: 'VOL' version 3, float32 encoding, xres x yres x zres, 1 channel \
+(3 for an RGB albedo). Its bounding box gives the placement: origin = min corner, voxel size = \
+edge / resolution, which must be the same on every axis (voxels are cubes).
+A box that is not a cube goes into the smallest cube that holds it, at its corner (0, 0, 0); \
+the rest of the cube is empty and costs nothing. --albedo adds albedo channels (RGB, or grey \
+from 1 channel), of the same shape and in [0, 1] where sigma_t > 0.
 
 sigma_t = 0 is empty space; elsewhere sigma_t must be finite and positive. gamma must have the \
 same shape and lie in [0, 1] wherever sigma_t > 0 (it is not looked at elsewhere); without \
@@ -42,12 +65,30 @@ file and the problem; 1 I/O failure (reading or writing failed).";
 
 #[derive(Args, Debug)]
 pub struct ImportArgs {
-    /// sigma_t as a dense n^3 volume (.npy float32 or .vol)
+    /// sigma_t as a dense n^3 volume (.npy float32 or .vol), or an OpenVDB .vdb file
     #[arg(value_name = "SIGMA")]
     pub sigma: PathBuf,
-    /// gamma volume of the same shape (default: 1 everywhere, exponential)
+    /// gamma volume of the same shape (default: 1 everywhere, exponential); for .vdb input,
+    /// use --gamma-grid
     #[arg(long, value_name = "GAMMA")]
     pub gamma: Option<PathBuf>,
+    /// Albedo volume of the same shape: 3 channels (RGB; a .vol of 3 channels or an .npy of
+    /// shape (nz, ny, nx, 3)) or 1 (grey), in [0, 1] where sigma_t > 0 (dense input only)
+    #[arg(long, value_name = "ALBEDO")]
+    pub albedo: Option<PathBuf>,
+    /// .vdb input: the density grid (default: 'density', or the file's only scalar grid)
+    #[arg(long, value_name = "NAME")]
+    pub grid: Option<String>,
+    /// .vdb input: the grid gamma is read from (same file and transform)
+    #[arg(long, value_name = "NAME")]
+    pub gamma_grid: Option<String>,
+    /// .vdb input: sigma_t = S x the density (per world unit)
+    #[arg(long, value_name = "S", default_value = "1", value_parser = parse_scale)]
+    pub scale: f64,
+    /// Refuse .vdb grids whose active voxels (tiles expanded) would need more memory than this
+    /// to import (bytes, or K/M/G/T: 512M, 8G)
+    #[arg(long, value_name = "SIZE", default_value = "4G", value_parser = crate::memory::parse_size)]
+    pub max_memory: u64,
     /// The grid file to write (replaced atomically)
     #[arg(short, long, value_name = "GRID")]
     pub output: PathBuf,
@@ -67,10 +108,75 @@ fn usage(message: String) -> anyhow::Error {
     UsageError(message).into()
 }
 
+/// A finite, positive `--scale`.
+fn parse_scale(text: &str) -> Result<f64, String> {
+    let s: f64 = text.trim().parse().map_err(|_| format!("{text:?} is not a number"))?;
+    if !(s.is_finite() && s > 0.0) {
+        return Err(format!("{text:?}: the scale must be finite and positive"));
+    }
+    Ok(s)
+}
+
+/// Peak bytes per active voxel of a `.vdb` import: the builder's entry (12 B), the sort's
+/// copy, and the grid's payload and index (measured: see BENCHMARKS "Importing OpenVDB").
+pub const VDB_BYTES_PER_VOXEL: u64 = 40;
+
+/// Whether `path` names an OpenVDB file, by its extension.
+pub fn is_vdb(path: &Path) -> bool {
+    path.extension().and_then(|e| e.to_str()).is_some_and(|e| e.eq_ignore_ascii_case("vdb"))
+}
+
+/// Reads `path` as an OpenVDB file into a grid; bad content is a usage error naming the file.
+pub fn load_vdb(path: &Path, options: &VdbOptions) -> Result<(SparseGrid, VdbImport)> {
+    let bytes = fs::read(path).with_context(|| format!("reading {}", path.display()))?;
+    import_vdb(&bytes, options).map_err(|e| usage(format!("{}: {e}", path.display())))
+}
+
+fn vdb_report(r: &VdbImport) -> String {
+    let t = r.transform;
+    let tiles = if r.active_tiles > 0 {
+        format!(" ({} from {} active tiles)", r.tile_voxels, r.active_tiles)
+    } else {
+        String::new()
+    };
+    format!(
+        "openvdb grid     '{}' ({}{}), compression {}\n\
+         openvdb gamma    {}\n\
+         openvdb map      voxel size {}, translation ({}, {}, {}) (voxel centres at index points)\n\
+         openvdb voxels   {} active{tiles}, index box ({}, {}, {}) to ({}, {}, {}), {} leaves\n\
+         openvdb index of voxel 0  ({}, {}, {})\n",
+        r.sigma_grid,
+        r.class.as_deref().unwrap_or("no class"),
+        if r.half { ", half floats" } else { "" },
+        r.compression,
+        r.gamma_grid
+            .as_deref()
+            .map_or("none (gamma = 1)".to_string(), |g| format!("from grid '{g}'")),
+        t.voxel_size,
+        t.translation[0],
+        t.translation[1],
+        t.translation[2],
+        r.active_voxels,
+        r.index_min[0],
+        r.index_min[1],
+        r.index_min[2],
+        r.index_max[0],
+        r.index_max[1],
+        r.index_max[2],
+        r.leaves,
+        r.base[0],
+        r.base[1],
+        r.base[2],
+    )
+}
+
 fn check_paths(args: &ImportArgs) -> Result<()> {
     let mut inputs = vec![("SIGMA", args.sigma.as_path())];
     if let Some(g) = &args.gamma {
         inputs.push(("GAMMA", g.as_path()));
+    }
+    if let Some(a) = &args.albedo {
+        inputs.push(("ALBEDO", a.as_path()));
     }
     let mut outputs = vec![("-o", args.output.as_path())];
     if let Some(v) = &args.export_vol {
@@ -117,12 +223,44 @@ pub fn report(grid: &SparseGrid, output: &Path, file_bytes: u64) -> String {
 /// `nonexp import`.
 pub fn run(args: &ImportArgs) -> Result<()> {
     check_paths(args)?;
-    let grid = match import_dense(&args.sigma, args.gamma.as_deref()) {
-        Ok(grid) => grid,
-        Err(e) if e.io_error().is_some() => {
-            return Err(anyhow::Error::new(e).context("import: reading input"))
+    let vdb = is_vdb(&args.sigma);
+    if !vdb {
+        let only_vdb = [
+            ("--grid", args.grid.is_some()),
+            ("--gamma-grid", args.gamma_grid.is_some()),
+            ("--scale", args.scale != 1.0),
+        ];
+        if let Some((flag, _)) = only_vdb.iter().find(|(_, given)| *given) {
+            return Err(usage(format!(
+                "{flag} applies to .vdb input only; {} is a dense volume",
+                args.sigma.display()
+            )));
         }
-        Err(e) => return Err(usage(e.to_string())),
+    } else if args.gamma.is_some() || args.albedo.is_some() {
+        return Err(usage(format!(
+            "--gamma and --albedo take dense volumes; for {} use --gamma-grid NAME (a grid of the same file); albedo from .vdb is not supported",
+            args.sigma.display()
+        )));
+    }
+    let mut vdb_text = String::new();
+    let grid = if vdb {
+        let options = VdbOptions {
+            grid: args.grid.as_deref(),
+            gamma_grid: args.gamma_grid.as_deref(),
+            scale: args.scale,
+            max_voxels: args.max_memory / VDB_BYTES_PER_VOXEL,
+        };
+        let (grid, r) = load_vdb(&args.sigma, &options)?;
+        vdb_text = vdb_report(&r);
+        grid
+    } else {
+        match import_dense_with(&args.sigma, args.gamma.as_deref(), args.albedo.as_deref()) {
+            Ok(grid) => grid,
+            Err(e) if e.io_error().is_some() => {
+                return Err(anyhow::Error::new(e).context("import: reading input"))
+            }
+            Err(e) => return Err(usage(e.to_string())),
+        }
     };
     let grid = grid
         .with_storage(args.storage)
@@ -135,6 +273,7 @@ pub fn run(args: &ImportArgs) -> Result<()> {
         .with_context(|| format!("reading the size of {}", args.output.display()))?
         .len();
     let mut text = report(&grid, &args.output, file_bytes);
+    text.push_str(&vdb_text);
     if let Some(path) = &args.export_vol {
         let mut dense = Vec::new();
         vol::write_vol(&grid, &mut dense).context("import: encoding the .vol file")?;

@@ -178,6 +178,14 @@ fn inputs() -> tempfile::TempDir {
     fs::write(p("nan.obj"), "v 0 0 0\nv 1 0 0\nv 0 nan 1\nf 1 2 3\n").unwrap();
     fs::write(p("segs.csv"), "0,0.5,0.5,1,0.5,0.5\n").unwrap();
     fs::write(p("bad.csv"), "0,0.5,0.5,1,0.5,0.5\n0,0.5,x,1,0.5,0.5\n").unwrap();
+    let vdb = Path::new(env!("CARGO_MANIFEST_DIR")).join("../grid/tests/fixtures/vdb");
+    for name in ["nonuniform", "levelset", "huge", "nan", "int"] {
+        fs::copy(vdb.join(format!("{name}.vdb")), p(&format!("{name}.vdb"))).unwrap();
+    }
+    let fog = fs::read(vdb.join("fog_blosc.vdb")).unwrap();
+    fs::write(p("fog.vdb"), &fog).unwrap();
+    fs::write(p("trunc.vdb"), &fog[..fog.len() * 2 / 3]).unwrap();
+    fs::write(p("garbage.vdb"), &garbage).unwrap();
     fs::create_dir(p("adir")).unwrap();
     dir
 }
@@ -207,6 +215,24 @@ const CASES: &[Case] = &[
     case("import npy/sigma_t.npy --export-vol npy/sigma_t.npy -o i.nxg", 2, "sigma_t.npy"),
     case("import npy/sigma_t.npy --gamma garbage.npy -o i.nxg", 2, "garbage.npy"),
     case("import npy/sigma_t.npy -o /proc/i.nxg", 1, "/proc"),
+    case("import garbage.vdb -o i.nxg", 2, "not an OpenVDB file"),
+    case("import trunc.vdb -o i.nxg", 2, "truncated"),
+    case("import nonuniform.vdb -o i.nxg", 2, "ScaleMap"),
+    case("import levelset.vdb -o i.nxg", 2, "level set"),
+    case("import huge.vdb -o i.nxg", 2, "--max-memory"),
+    case("import nan.vdb -o i.nxg", 2, "NaN"),
+    case("import int.vdb -o i.nxg", 2, "Tree_int32_5_4_3"),
+    case("import fog.vdb --grid smoke -o i.nxg", 2, "--grid smoke"),
+    case("import fog.vdb --gamma-grid smoke -o i.nxg", 2, "--gamma-grid smoke"),
+    case("import fog.vdb --scale 0 -o i.nxg", 2, "--scale"),
+    case("import fog.vdb --scale 1e309 -o i.nxg", 2, "--scale"),
+    case("import fog.vdb --scale 1e300 -o i.nxg", 2, "--scale"),
+    case("import fog.vdb --gamma npy/sigma_t.npy -o i.nxg", 2, "--gamma-grid"),
+    case("import npy/sigma_t.npy --grid density -o i.nxg", 2, "--grid"),
+    case("import npy/sigma_t.npy --albedo garbage.npy -o i.nxg", 2, "garbage.npy"),
+    case("import fog.vdb -o fog.vdb", 2, "fog.vdb"),
+    case("import fog.vdb --max-memory 1K -o i.nxg", 2, "--max-memory"),
+    case("transmittance nan.vdb --exp", 2, "nan.vdb"),
     // export
     case("export trunc.nxg --npy out", 2, "trunc.nxg"),
     case("export grid.nxg --mitsuba out --spp 0", 2, "--spp"),

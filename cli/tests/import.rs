@@ -176,9 +176,12 @@ fn bad_inputs_exit_2_and_name_the_problem() {
     let e = fails(&["import", s(&f8), "-o", o], 2);
     assert!(e.contains("f8.npy") && e.contains("'<f8' (float64)") && e.contains("astype"), "{e}");
 
-    let cube = write(d, "box.npy", &npy("<f4", "(2, 2, 4)", &[0; 64]));
-    let e = fails(&["import", s(&cube), "-o", o], 2);
-    assert!(e.contains("box.npy") && e.contains("not cubic"), "{e}");
+    let rgb = write(d, "rgb.npy", &npy("<f4", "(2, 2, 2, 3)", &[0; 96]));
+    let e = fails(&["import", s(&rgb), "-o", o], 2);
+    assert!(
+        e.contains("rgb.npy") && e.contains("3 values per voxel") && e.contains("--albedo"),
+        "{e}"
+    );
 
     let mut bad = sigma();
     bad[3 + N * (1 + N * 2)] = -2.0;
@@ -202,7 +205,10 @@ fn bad_inputs_exit_2_and_name_the_problem() {
 
     let small = write(d, "small.npy", &f32_npy(2, &[0.5; 8]));
     let e = fails(&["import", s(&good), "--gamma", s(&small), "-o", o], 2);
-    assert!(e.contains("small.npy") && e.contains("2^3") && e.contains("20^3"), "{e}");
+    assert!(
+        e.contains("small.npy") && e.contains("2 x 2 x 2") && e.contains("20 x 20 x 20"),
+        "{e}"
+    );
 
     let cut = write(d, "cut.npy", &f32_npy(N, &sigma())[..1000]);
     let e = fails(&["import", s(&cut), "-o", o], 2);
@@ -291,7 +297,10 @@ fn help_explains_formats() {
         ".npy",
         ".vol",
         "float32",
-        "(n, n, n)",
+        "(nz, ny, nx)",
+        ".vdb",
+        "--gamma-grid",
+        "cell-centred",
         "gamma",
         "atomically",
         "Exit status",

@@ -30,6 +30,7 @@ pub mod fixtures;
 pub mod format;
 pub mod sparse;
 pub mod storage;
+pub mod vdb;
 
 pub use sparse::{
     f16_to_f32, unorm16, unorm8, Brick, ChannelData, ChannelKind, GridBuilder, GridError,

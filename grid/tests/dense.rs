@@ -55,7 +55,7 @@ fn npy_float32_in_every_version_and_byte_order() {
     for major in [1, 2, 3] {
         let bytes = npy_bytes(major, &dict("<f4", false, "(3, 3, 3)"), &f32_le(&values));
         let v = read_npy(bytes.as_slice()).unwrap();
-        assert_eq!((v.resolution, v.placement), (3, None));
+        assert_eq!((v.shape, v.channels, v.placement), ([3, 3, 3], 1, None));
         assert_eq!(v.values, values, "version {major}");
     }
     let bytes = npy_bytes(1, &dict(">f4", false, "(3, 3, 3)"), &f32_be(&values));
@@ -80,13 +80,13 @@ fn npy_rejections_say_what_is_wrong() {
     let e = npy_err(&npy_bytes(1, &dict("<f4", true, "(3, 3, 3)"), &data));
     assert!(e.contains("Fortran order"), "{e}");
     let e = npy_err(&npy_bytes(1, &dict("<f4", false, "(9, 3)"), &data));
-    assert!(e.contains("shape (9, 3) is not 3-D") && e.contains("n^3"), "{e}");
+    assert!(e.contains("shape (9, 3) is not 3-D") && e.contains("(nz, ny, nx)"), "{e}");
     let e = npy_err(&npy_bytes(1, &dict("<f4", false, "(27,)"), &data));
     assert!(e.contains("shape (27,) is not 3-D"), "{e}");
-    let e = npy_err(&npy_bytes(1, &dict("<f4", false, "(3, 3, 1, 3)"), &data));
+    let e = npy_err(&npy_bytes(1, &dict("<f4", false, "(3, 3, 1, 2)"), &data));
+    assert!(e.contains("has 2 channels"), "{e}");
+    let e = npy_err(&npy_bytes(1, &dict("<f4", false, "(3, 1, 3, 3, 1)"), &data));
     assert!(e.contains("not 3-D"), "{e}");
-    let e = npy_err(&npy_bytes(1, &dict("<f4", false, "(1, 3, 9)"), &data));
-    assert!(e.contains("shape (1, 3, 9) is not cubic"), "{e}");
     let e = npy_err(&npy_bytes(1, &dict("<f4", false, "(0, 0, 0)"), &[]));
     assert!(e.contains("resolution 0"), "{e}");
     let e = npy_err(&npy_bytes(1, &dict("<f4", false, "(3, 3, 3)"), &data[..100]));
@@ -149,7 +149,7 @@ fn vol_hand_made() {
     let values = ramp3();
     let bbox = [-1.0, 2.0, 0.5, 2.0, 5.0, 3.5];
     let v = read_vol(vol_bytes(3, 1, [3, 3, 3], 1, bbox, &values).as_slice()).unwrap();
-    assert_eq!(v.resolution, 3);
+    assert_eq!(v.shape, [3, 3, 3]);
     assert_eq!(v.values, values);
     assert_eq!(v.placement, Some(Placement { origin: [-1.0, 2.0, 0.5], voxel_size: 1.0 }));
 
@@ -163,13 +163,14 @@ fn vol_hand_made() {
     assert!(
         err(vol_bytes(3, 2, [3, 3, 3], 1, UNIT, &values)).contains("encoding 2: only 1 (float32)")
     );
-    assert!(err(vol_bytes(3, 1, [3, 3, 3], 3, UNIT, &values)).contains("3 channels"));
-    assert!(err(vol_bytes(3, 1, [3, 9, 1], 1, UNIT, &values)).contains("3 x 9 x 1 is not cubic"));
+    assert!(err(vol_bytes(3, 1, [3, 3, 3], 6, UNIT, &values)).contains("6 channels"));
+    // 27 voxels of 1/3 along x but 1/9 along y: not cubes.
+    assert!(err(vol_bytes(3, 1, [3, 9, 1], 1, UNIT, &values)).contains("cubic voxels"));
     assert!(
         err(vol_bytes(3, 1, [-3, -3, -3], 1, UNIT, &values)).contains("resolution -3 x -3 x -3")
     );
     let e = err(vol_bytes(3, 1, [3, 3, 3], 1, [0.0, 0.0, 0.0, 1.0, 1.0, 2.0], &values));
-    assert!(e.contains("is not a cube"), "{e}");
+    assert!(e.contains("does not give cubic voxels"), "{e}");
     assert!(err(vol_bytes(3, 1, [3, 3, 3], 1, [0.0, 0.0, 0.0, 0.0, 1.0, 1.0], &values))
         .contains("is empty"));
     let e = err(vol_bytes(3, 1, [3, 3, 3], 1, UNIT, &values[..20]));
@@ -296,7 +297,10 @@ fn import_dense_checks_values_and_shapes() {
     let small =
         write(d, "small.npy", &npy_bytes(1, &dict("<f4", false, "(2, 2, 2)"), &f32_le(&[0.5; 8])));
     let e = msg(import_dense(&s, Some(&small)).unwrap_err());
-    assert!(e.contains("gamma is 2^3 but sigma_t") && e.contains("is 4^3"), "{e}");
+    assert!(
+        e.contains("gamma is 2 x 2 x 2 voxels but sigma_t") && e.contains("is 4 x 4 x 4"),
+        "{e}"
+    );
 
     let raw = write(d, "sigma.raw", &npy(&sigma));
     let e = msg(import_dense(&raw, None).unwrap_err());
@@ -357,7 +361,8 @@ np.save(d + "/gamma.npy", np.full((5, 5, 5), 0.25, np.float32))
     assert!(read("i4.npy").unwrap_err().to_string().contains("'<i4' (int32)"));
     assert!(read("fortran.npy").unwrap_err().to_string().contains("Fortran order"));
     assert!(read("flat.npy").unwrap_err().to_string().contains("shape (25, 5) is not 3-D"));
-    assert!(read("box.npy").unwrap_err().to_string().contains("shape (4, 5, 5) is not cubic"));
+    let boxed = read("box.npy").unwrap();
+    assert_eq!((boxed.shape, boxed.channels), ([5, 5, 4], 1));
     let grid = import_dense(&d.join("c.npy"), Some(&d.join("gamma.npy"))).unwrap();
     assert_eq!(grid.occupied_voxels() as usize, want.iter().filter(|&&v| v > 0.0).count());
     assert_eq!(grid.gamma(), &ChannelData::Constant(0.25));
@@ -410,4 +415,58 @@ fn vol_with_three_channels() {
     assert_eq!(floats[9..12], [1.0, 0.0, 10.0]);
     assert_eq!(floats[12..15], [0.0, 1.0, 10.0]);
     assert_eq!(floats[6 + 3 * 7..], [1.0, 1.0, 11.0]);
+}
+
+/// A box that is not a cube goes into the smallest cube at its corner, with the voxel size
+/// and origin its `.vol` box gives; a 3-channel `.vol` is an RGB albedo.
+#[test]
+fn boxes_and_albedo_volumes() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    // 4 x 2 x 3 voxels (x, y, z) of edge 0.5 from (1, 2, 3); sigma_t = 1 + x + 4 y + 8 z.
+    let shape = [4usize, 2, 3];
+    let voxels = shape.iter().product::<usize>();
+    let sigma: Vec<f32> = (0..voxels).map(|i| 1.0 + i as f32).collect();
+    let bbox = [1.0, 2.0, 3.0, 3.0, 3.0, 4.5];
+    let res = shape.map(|n| n as i32);
+    let sigma_path = d.join("sigma.vol");
+    std::fs::write(&sigma_path, vol_bytes(3, 1, res, 1, bbox, &sigma)).unwrap();
+    let albedo: Vec<f32> = (0..voxels * 3).map(|i| (i % 3) as f32 * 0.25 + 0.1).collect();
+    let albedo_path = d.join("albedo.vol");
+    std::fs::write(&albedo_path, vol_bytes(3, 1, res, 3, bbox, &albedo)).unwrap();
+    let grid =
+        nonexp_grid::dense::import_dense_with(&sigma_path, None, Some(&albedo_path)).unwrap();
+    assert_eq!(grid.resolution(), 4);
+    assert_eq!(grid.origin(), [1.0, 2.0, 3.0]);
+    assert_eq!(grid.voxel_size(), 0.5);
+    assert_eq!(grid.occupied_voxels() as usize, voxels);
+    for z in 0..3u32 {
+        for y in 0..2u32 {
+            for x in 0..4u32 {
+                let i = (x + 4 * y + 8 * z) as usize;
+                assert_eq!(grid.voxel(x, y, z).0, 1.0 + i as f32);
+                for (c, kind) in [ChannelKind::AlbedoR, ChannelKind::AlbedoG, ChannelKind::AlbedoB]
+                    .into_iter()
+                    .enumerate()
+                {
+                    assert_eq!(grid.value(kind, x, y, z), Some(c as f32 * 0.25 + 0.1));
+                }
+            }
+        }
+    }
+    assert_eq!(grid.voxel(0, 3, 0).0, 0.0, "the cube beyond the box is empty");
+    // A 3-channel volume as sigma_t is refused, naming --albedo.
+    let e = nonexp_grid::dense::import_dense(&albedo_path, None).unwrap_err().to_string();
+    assert!(e.contains("3 values per voxel") && e.contains("--albedo"), "{e}");
+    // An albedo of another shape is refused.
+    let other = d.join("other.vol");
+    std::fs::write(
+        &other,
+        vol_bytes(3, 1, [4, 2, 2], 3, [1.0, 2.0, 3.0, 3.0, 3.0, 4.0], &albedo[..48]),
+    )
+    .unwrap();
+    let e = nonexp_grid::dense::import_dense_with(&sigma_path, None, Some(&other))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("albedo is 4 x 2 x 2 voxels"), "{e}");
 }

@@ -1,11 +1,11 @@
 //! Dense volumes in and out: NumPy `.npy` ([`npy`]) and Mitsuba 3 `.vol` ([`vol`]) files, and
-//! [`import_dense`], which turns a `sigma_t` file (and optionally a `gamma` file) into a
-//! [`SparseGrid`].
+//! [`import_dense_with`], which turns a `sigma_t` file (and optionally `gamma` and albedo files)
+//! into a [`SparseGrid`].
 //!
-//! Both file kinds hold `n^3` values with x fastest, then y, then z (a NumPy array of shape
-//! `(nz, ny, nx)` in C order, Mitsuba's `data[((z * yres + y) * xres + x)]`), which is the order
-//! [`SparseGrid::from_dense`] takes. A `sigma_t` of zero is empty space; `gamma` is only looked
-//! at where `sigma_t > 0`.
+//! Both file kinds hold a box of `nx ny nz` voxels of one or more channels, channel fastest,
+//! then x, then y, then z (a NumPy array of shape `(nz, ny, nx)` or `(nz, ny, nx, c)` in C
+//! order, Mitsuba's `data[((z * yres + y) * xres + x) * channels + c]`). A `sigma_t` of zero is
+//! empty space; `gamma` and albedo are only looked at where `sigma_t > 0`.
 
 pub mod npy;
 pub mod vol;
@@ -15,7 +15,7 @@ use std::fs::File;
 use std::io::{self, BufReader, Read};
 use std::path::{Path, PathBuf};
 
-use crate::sparse::{GridError, SparseGrid};
+use crate::sparse::{ChannelKind, GridBuilder, GridError, SparseGrid};
 
 pub use npy::NpyError;
 pub use vol::VolError;
@@ -27,15 +27,31 @@ pub struct Placement {
     pub voxel_size: f32,
 }
 
-/// An `n^3` array of values read from a dense file.
+/// A box of values read from a dense file.
 #[derive(Clone, Debug, PartialEq)]
 pub struct DenseVolume {
-    /// Voxels along each axis.
-    pub resolution: u32,
-    /// `n^3` values, x fastest, then y, then z.
+    /// Voxels along x, y and z.
+    pub shape: [u32; 3],
+    /// Values per voxel (1, or 3 for RGB albedo).
+    pub channels: u32,
+    /// `nx ny nz channels` values, channel fastest, then x, then y, then z.
     pub values: Vec<f32>,
     /// Where the file places the volume, if it says (`.vol` files do, `.npy` files do not).
     pub placement: Option<Placement>,
+}
+
+impl DenseVolume {
+    /// The edge of the smallest cube that holds the box: the grid's resolution.
+    pub fn cube(&self) -> u32 {
+        self.shape.into_iter().max().unwrap_or(1)
+    }
+
+    /// Voxel `(x, y, z)` of value number `index / channels`.
+    pub fn voxel_of(&self, index: usize) -> [u32; 3] {
+        let v = index / self.channels.max(1) as usize;
+        let [nx, ny, _] = self.shape.map(|n| n as usize);
+        [(v % nx) as u32, (v / nx % ny) as u32, (v / nx / ny) as u32]
+    }
 }
 
 /// Which dense file kind a path names, by its extension.
@@ -69,8 +85,16 @@ pub enum ImportError {
     Npy { path: PathBuf, source: NpyError },
     /// The `.vol` file is malformed or of an unsupported kind.
     Vol { path: PathBuf, source: VolError },
-    /// `sigma_t` and `gamma` have different resolutions.
-    ShapeMismatch { sigma: PathBuf, sigma_n: u32, gamma: PathBuf, gamma_n: u32 },
+    /// `sigma_t` and another channel (`what`) have different shapes.
+    ShapeMismatch {
+        sigma: PathBuf,
+        sigma_shape: [u32; 3],
+        other: PathBuf,
+        other_shape: [u32; 3],
+        what: &'static str,
+    },
+    /// A file holds the wrong number of values per voxel for its role.
+    Channels { path: PathBuf, what: &'static str, found: u32, expected: &'static str },
     /// `sigma_t` and `gamma` are `.vol` files with different bounding boxes.
     PlacementMismatch {
         sigma: PathBuf,
@@ -99,9 +123,10 @@ impl ImportError {
             | ImportError::Npy { path, .. }
             | ImportError::Vol { path, .. }
             | ImportError::Value { path, .. }
+            | ImportError::Channels { path, .. }
             | ImportError::Grid { path, .. } => path,
-            ImportError::ShapeMismatch { gamma, .. }
-            | ImportError::PlacementMismatch { gamma, .. } => gamma,
+            ImportError::ShapeMismatch { other, .. } => other,
+            ImportError::PlacementMismatch { gamma, .. } => gamma,
         }
     }
     /// The underlying I/O error, if reading failed (as opposed to the content being invalid).
@@ -126,11 +151,16 @@ impl fmt::Display for ImportError {
             ),
             ImportError::Npy { path, source } => write!(f, "{}: {source}", path.display()),
             ImportError::Vol { path, source } => write!(f, "{}: {source}", path.display()),
-            ImportError::ShapeMismatch { sigma, sigma_n, gamma, gamma_n } => write!(
+            ImportError::ShapeMismatch { sigma, sigma_shape: [a, b, c], other, other_shape: [x, y, z], what } => write!(
                 f,
-                "{}: gamma is {gamma_n}^3 but sigma_t ({}) is {sigma_n}^3: both must have the same shape",
-                gamma.display(),
+                "{}: {what} is {x} x {y} x {z} voxels but sigma_t ({}) is {a} x {b} x {c}: both must have the same shape",
+                other.display(),
                 sigma.display()
+            ),
+            ImportError::Channels { path, what, found, expected } => write!(
+                f,
+                "{}: {found} values per voxel, but {what} takes {expected}",
+                path.display()
             ),
             ImportError::PlacementMismatch { sigma, sigma_placement, gamma, gamma_placement } => write!(
                 f,
@@ -193,79 +223,148 @@ fn same_placement(a: &Placement, b: &Placement) -> bool {
 }
 
 /// Imports `sigma_t` (and, if given, `gamma`) from dense `.npy` / `.vol` files into a sparse
-/// grid. Zero `sigma_t` is empty space; elsewhere `sigma_t` must be finite and positive, and
-/// `gamma` in `[0, 1]`. Without a gamma file the grid is exponential everywhere (`gamma = 1`).
-/// The placement comes from the `.vol` bounding box, if any (both files' boxes must agree);
-/// `.npy` input is placed in the unit cube.
+/// grid: [`import_dense_with`] without albedo.
 pub fn import_dense(
     sigma_path: &Path,
     gamma_path: Option<&Path>,
 ) -> Result<SparseGrid, ImportError> {
+    import_dense_with(sigma_path, gamma_path, None)
+}
+
+/// Imports `sigma_t`, and optionally `gamma` and an albedo (1 channel, grey, or 3, RGB), from
+/// dense `.npy` / `.vol` files into a sparse grid. Zero `sigma_t` is empty space; elsewhere
+/// `sigma_t` must be finite and positive, and `gamma` and albedo in `[0, 1]`. Without a gamma
+/// file the grid is exponential everywhere (`gamma = 1`).
+///
+/// A box that is not a cube goes into the smallest cube that holds it, at its corner `(0, 0,
+/// 0)`; the rest of the cube is empty and costs nothing in a sparse grid. The placement comes
+/// from a `.vol` bounding box, if any (every file's box must agree); `.npy` input gets voxels
+/// of edge `1 / n` for the cube's edge `n`, so a cube fills the unit cube.
+pub fn import_dense_with(
+    sigma_path: &Path,
+    gamma_path: Option<&Path>,
+    albedo_path: Option<&Path>,
+) -> Result<SparseGrid, ImportError> {
     let sigma = load_dense(sigma_path)?;
-    let n = sigma.resolution;
-    let coords = |index: usize| {
-        let n = n as usize;
-        [(index % n) as u32, (index / n % n) as u32, (index / n / n) as u32]
+    let scalar = |v: &DenseVolume, path: &Path, what| {
+        if v.channels == 1 {
+            Ok(())
+        } else {
+            Err(ImportError::Channels {
+                path: path.to_path_buf(),
+                what,
+                found: v.channels,
+                expected: "1",
+            })
+        }
     };
+    scalar(&sigma, sigma_path, "sigma_t (a 3-channel volume is an albedo: pass it with --albedo)")?;
     if let Some(index) = sigma.values.iter().position(|&s| !(s.is_finite() && s >= 0.0)) {
         return Err(ImportError::Value {
             path: sigma_path.to_path_buf(),
             channel: "sigma_t",
-            voxel: coords(index),
+            voxel: sigma.voxel_of(index),
             value: sigma.values.get(index).copied().unwrap_or(f32::NAN),
             expected: "must be finite and >= 0 (0 is empty space)",
         });
     }
     let mut placement = sigma.placement;
+    let mut companion = |path: &Path, what: &'static str| -> Result<DenseVolume, ImportError> {
+        let v = load_dense(path)?;
+        if v.shape != sigma.shape {
+            return Err(ImportError::ShapeMismatch {
+                sigma: sigma_path.to_path_buf(),
+                sigma_shape: sigma.shape,
+                other: path.to_path_buf(),
+                other_shape: v.shape,
+                what,
+            });
+        }
+        match (placement, v.placement) {
+            (Some(s), Some(g)) if !same_placement(&s, &g) => {
+                return Err(ImportError::PlacementMismatch {
+                    sigma: sigma_path.to_path_buf(),
+                    sigma_placement: s,
+                    gamma: path.to_path_buf(),
+                    gamma_placement: g,
+                })
+            }
+            (None, Some(g)) => placement = Some(g),
+            _ => {}
+        }
+        let c = v.channels as usize;
+        let bad = sigma
+            .values
+            .iter()
+            .enumerate()
+            .filter(|(_, &s)| s > 0.0)
+            .flat_map(|(i, _)| (i * c..i * c + c).filter_map(|j| v.values.get(j).map(|&x| (j, x))))
+            .find(|(_, x)| !(0.0..=1.0).contains(x));
+        if let Some((index, value)) = bad {
+            return Err(ImportError::Value {
+                path: path.to_path_buf(),
+                channel: what,
+                voxel: v.voxel_of(index),
+                value,
+                expected: "outside [0, 1] (checked where sigma_t > 0)",
+            });
+        }
+        Ok(v)
+    };
     let gamma = match gamma_path {
         None => None,
         Some(path) => {
-            let gamma = load_dense(path)?;
-            if gamma.resolution != n {
-                return Err(ImportError::ShapeMismatch {
-                    sigma: sigma_path.to_path_buf(),
-                    sigma_n: n,
-                    gamma: path.to_path_buf(),
-                    gamma_n: gamma.resolution,
-                });
-            }
-            match (placement, gamma.placement) {
-                (Some(s), Some(g)) if !same_placement(&s, &g) => {
-                    return Err(ImportError::PlacementMismatch {
-                        sigma: sigma_path.to_path_buf(),
-                        sigma_placement: s,
-                        gamma: path.to_path_buf(),
-                        gamma_placement: g,
-                    })
-                }
-                (None, Some(g)) => placement = Some(g),
-                _ => {}
-            }
-            let bad = sigma
-                .values
-                .iter()
-                .zip(&gamma.values)
-                .position(|(&s, &g)| s > 0.0 && !(0.0..=1.0).contains(&g));
-            if let Some(index) = bad {
-                return Err(ImportError::Value {
-                    path: path.to_path_buf(),
-                    channel: "gamma",
-                    voxel: coords(index),
-                    value: gamma.values.get(index).copied().unwrap_or(f32::NAN),
-                    expected: "outside [0, 1] (gamma is checked where sigma_t > 0)",
-                });
-            }
-            Some((path, gamma.values))
+            let g = companion(path, "gamma")?;
+            scalar(&g, path, "gamma")?;
+            Some(g)
         }
     };
-    let grid = SparseGrid::from_dense(n, &sigma.values, gamma.as_ref().map(|(_, g)| g.as_slice()))
-        .map_err(|source| ImportError::Grid { path: sigma_path.to_path_buf(), source })?;
-    match placement {
-        None => Ok(grid),
-        Some(p) => grid
-            .with_placement(p.origin, p.voxel_size)
-            .map_err(|source| ImportError::Grid { path: sigma_path.to_path_buf(), source }),
+    let albedo = match albedo_path {
+        None => None,
+        Some(path) => {
+            let a = companion(path, "albedo")?;
+            if !matches!(a.channels, 1 | 3) {
+                return Err(ImportError::Channels {
+                    path: path.to_path_buf(),
+                    what: "albedo",
+                    found: a.channels,
+                    expected: "1 (grey) or 3 (RGB)",
+                });
+            }
+            Some(a)
+        }
+    };
+    let n = sigma.cube();
+    let grid_err = |source| ImportError::Grid { path: sigma_path.to_path_buf(), source };
+    let mut builder = GridBuilder::new(n).map_err(grid_err)?;
+    let mut albedo_of = std::collections::HashMap::new();
+    for (index, &s) in sigma.values.iter().enumerate() {
+        if s > 0.0 {
+            let [i, j, k] = sigma.voxel_of(index);
+            let g = gamma.as_ref().and_then(|g| g.values.get(index).copied()).unwrap_or(1.0);
+            builder.insert(i, j, k, s, g);
+            if let Some(a) = &albedo {
+                let c = a.channels as usize;
+                let rgb = [0, 1, 2]
+                    .map(|ch| a.values.get(index * c + ch.min(c - 1)).copied().unwrap_or(0.0));
+                albedo_of.insert([i, j, k], rgb);
+            }
+        }
     }
+    let mut grid = builder.build();
+    if albedo.is_some() {
+        let coords = grid.occupied_coordinates();
+        for (ch, kind) in [ChannelKind::AlbedoR, ChannelKind::AlbedoG, ChannelKind::AlbedoB]
+            .into_iter()
+            .enumerate()
+        {
+            let values =
+                coords.iter().map(|c| albedo_of.get(c).map_or(0.0, |rgb| rgb[ch])).collect();
+            grid.add_channel(kind, values).map_err(grid_err)?;
+        }
+    }
+    let placement = placement.unwrap_or(Placement { origin: [0.0; 3], voxel_size: 1.0 / n as f32 });
+    grid.with_placement(placement.origin, placement.voxel_size).map_err(grid_err)
 }
 
 /// Why [`read_values`] stopped short.

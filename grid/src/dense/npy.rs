@@ -1,5 +1,5 @@
-//! NumPy `.npy` files holding a float32 array of shape `(n, n, n)` (indexed `[z, y, x]`, C
-//! order, so x is fastest).
+//! NumPy `.npy` files holding a float32 array of shape `(nz, ny, nx)` or `(nz, ny, nx, 3)`
+//! (indexed `[z, y, x]`, C order, so x is fastest).
 //!
 //! The format: the magic `\x93NUMPY`, a major and a minor version byte (1.0, 2.0 or 3.0), the
 //! header length (`u16` little-endian in 1.0, `u32` in 2.0 and 3.0), then the header, a Python
@@ -8,7 +8,7 @@
 //!
 //! Why a hand-written parser rather than the `npyz` crate: the subset we accept is tiny (one
 //! dtype, one shape rank, C order), and what matters is the error for everything else: say
-//! which dtype was found and how to convert it, say that the grid is cubic, cap the header and
+//! which dtype was found and how to convert it, say which shapes are accepted, cap the header and
 //! the data size before allocating. A general reader would hand back its own error types for
 //! dtypes it supports and we reject anyway, and it would add a dependency tree to a crate that
 //! otherwise has two small ones. The parser below accepts the Python literal subset NumPy writes
@@ -47,9 +47,9 @@ pub enum NpyError {
     Dtype(String),
     /// The array is stored in Fortran (column-major) order.
     FortranOrder,
-    /// The shape is not `(n, n, n)`.
+    /// The shape is not `(nz, ny, nx)` or `(nz, ny, nx, 3)`.
     Shape(Vec<u64>),
-    /// `n` is zero or above [`MAX_RESOLUTION`].
+    /// An edge is zero or above [`MAX_RESOLUTION`].
     Resolution(u64),
     /// The data is shorter than the shape implies.
     TruncatedData { offset: u64, expected: u64, found: u64 },
@@ -111,14 +111,15 @@ impl fmt::Display for NpyError {
                 f,
                 "array is stored in Fortran order: save a C-ordered array (np.save(path, np.ascontiguousarray(a)))"
             ),
-            NpyError::Shape(shape) if shape.len() != 3 => write!(
+            NpyError::Shape(shape) if shape.len() == 4 => write!(
                 f,
-                "shape {} is not 3-D: the grid is an n^3 cube, expected shape (n, n, n) indexed [z, y, x]",
-                shape_text(shape)
+                "shape {} has {} channels: expected (nz, ny, nx) indexed [z, y, x], or (nz, ny, nx, 3) for RGB",
+                shape_text(shape),
+                shape.get(3).copied().unwrap_or(0)
             ),
             NpyError::Shape(shape) => write!(
                 f,
-                "shape {} is not cubic: the grid is an n^3 cube, expected shape (n, n, n) indexed [z, y, x]",
+                "shape {} is not 3-D: expected (nz, ny, nx) indexed [z, y, x], or (nz, ny, nx, 3) for RGB",
                 shape_text(shape)
             ),
             NpyError::Resolution(n) => write!(f, "resolution {n} outside 1..={MAX_RESOLUTION}"),
@@ -336,7 +337,7 @@ pub fn parse_header(text: &[u8]) -> Result<NpyHeader, NpyError> {
     Ok(NpyHeader { descr, fortran_order, shape })
 }
 
-/// Reads a float32 `(n, n, n)` array. `<f4` and `>f4` are accepted; everything else is rejected
+/// Reads a float32 `(nz, ny, nx)` or `(nz, ny, nx, 3)` array. `<f4` and `>f4` are accepted; everything else is rejected
 /// with the reason (see [`NpyError`]). The values are not range-checked here.
 pub fn read_npy(mut r: impl Read) -> Result<DenseVolume, NpyError> {
     let mut pre = [0u8; 10];
@@ -382,14 +383,15 @@ pub fn read_npy(mut r: impl Read) -> Result<DenseVolume, NpyError> {
     if header.fortran_order {
         return Err(NpyError::FortranOrder);
     }
-    let n = match header.shape.as_slice() {
-        [z, y, x] if z == y && y == x => *x,
+    let (zyx, channels) = match header.shape.as_slice() {
+        &[z, y, x] => ([z, y, x], 1),
+        &[z, y, x, c @ (1 | 3)] => ([z, y, x], c),
         _ => return Err(NpyError::Shape(header.shape)),
     };
-    if n == 0 || n > u64::from(MAX_RESOLUTION) {
+    if let Some(&n) = zyx.iter().find(|&&n| n == 0 || n > u64::from(MAX_RESOLUTION)) {
         return Err(NpyError::Resolution(n));
     }
-    let count = n.pow(3);
+    let count = zyx.iter().product::<u64>() * channels;
     let values = match read_values(&mut r, count, swap) {
         Ok(v) => v,
         Err(ShortRead::Io(e)) => return Err(NpyError::Io(e)),
@@ -401,7 +403,8 @@ pub fn read_npy(mut r: impl Read) -> Result<DenseVolume, NpyError> {
     if extra > 0 {
         return Err(NpyError::TrailingBytes { offset: offset + 4 * count, extra });
     }
-    Ok(DenseVolume { resolution: n as u32, values, placement: None })
+    let [z, y, x] = zyx.map(|n| n as u32);
+    Ok(DenseVolume { shape: [x, y, z], channels: channels as u32, values, placement: None })
 }
 
 /// Writes a float32 `(n, n, n)` array as NumPy does (format version 1.0, `<f4`, C order, the

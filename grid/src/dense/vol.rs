@@ -7,7 +7,7 @@
 //! | 3 | version, `3` |
 //! | 4..8 | `i32` encoding, `1` = float32 (the only one Mitsuba 3 supports) |
 //! | 8..20 | `i32` xres, yres, zres |
-//! | 20..24 | `i32` channels (Mitsuba: 1, 3 or 6; we read 1 and write any) |
+//! | 20..24 | `i32` channels (Mitsuba: 1, 3 or 6; we read 1 and 3 and write any) |
 //! | 24..48 | `f32` bbox xmin, ymin, zmin, xmax, ymax, zmax |
 //! | 48.. | `xres * yres * zres * channels` `f32`, `data[((z * yres + y) * xres + x) * channels + c]` |
 //!
@@ -44,12 +44,10 @@ pub enum VolError {
     Version(u8),
     /// An encoding other than float32.
     Encoding(i32),
-    /// More than one channel.
+    /// A channel count other than 1 or 3.
     Channels(i32),
     /// A resolution is not positive or above [`MAX_RESOLUTION`].
     Resolution([i32; 3]),
-    /// The resolution is not `n x n x n`.
-    NotCubic([i32; 3]),
     /// The bounding box is not finite, empty, or not a cube.
     BBox { bbox: [f32; 6], reason: &'static str },
     /// The data is shorter than the resolution implies.
@@ -72,15 +70,11 @@ impl fmt::Display for VolError {
             }
             VolError::Channels(c) => write!(
                 f,
-                "the .vol file has {c} channels: sigma_t and gamma are scalar, so exactly 1 channel is supported"
+                "the .vol file has {c} channels: 1 (sigma_t, gamma, grey albedo) or 3 (RGB albedo) are supported"
             ),
             VolError::Resolution([x, y, z]) => {
                 write!(f, "resolution {x} x {y} x {z}: each must be in 1..={MAX_RESOLUTION}")
             }
-            VolError::NotCubic([x, y, z]) => write!(
-                f,
-                "resolution {x} x {y} x {z} is not cubic: the grid is an n^3 cube, xres = yres = zres required"
-            ),
             VolError::BBox { bbox, reason } => write!(
                 f,
                 "bounding box min ({}, {}, {}) max ({}, {}, {}) {reason}",
@@ -104,9 +98,10 @@ impl std::error::Error for VolError {
     }
 }
 
-/// The placement a bbox describes: origin at the min corner, voxel size = edge / n. The box must
-/// be finite, non-empty and a cube (edges equal up to f32 rounding of the corners).
-fn placement(bbox: [f32; 6], n: u32) -> Result<Placement, VolError> {
+/// The placement a bbox describes: origin at the min corner, voxel size = edge / resolution
+/// on each axis. The box must be finite and non-empty, and its voxels cubes (the three sizes
+/// equal up to f32 rounding of the corners).
+fn placement(bbox: [f32; 6], res: [u32; 3]) -> Result<Placement, VolError> {
     let bad = |reason| Err(VolError::BBox { bbox, reason });
     if !bbox.iter().all(|v| v.is_finite()) {
         return bad("is not finite");
@@ -116,23 +111,27 @@ fn placement(bbox: [f32; 6], n: u32) -> Result<Placement, VolError> {
     if !edges.iter().all(|&e| e > 0.0) {
         return bad("is empty (max must exceed min on every axis)");
     }
-    let longest = edges.iter().fold(0.0f64, |a, &e| a.max(e));
-    let shortest = edges.iter().fold(f64::INFINITY, |a, &e| a.min(e));
+    let sizes = [0, 1, 2].map(|d| edges[d] / f64::from(res[d]));
+    let largest = sizes.iter().fold(0.0f64, |a, &e| a.max(e));
+    let smallest = sizes.iter().fold(f64::INFINITY, |a, &e| a.min(e));
     let magnitude = bbox.iter().fold(0.0f64, |a, &v| a.max(f64::from(v).abs()));
     // Rounding the corners to f32 moves each edge by at most one ulp of the largest coordinate.
-    let tolerance = 1e-6 * longest + 4.0 * f64::from(f32::EPSILON) * magnitude;
-    if longest - shortest > tolerance {
-        return bad("is not a cube: the grid has cubic voxels, so the box must have equal edges");
+    let smallest_res = f64::from(res.into_iter().min().unwrap_or(1));
+    let tolerance = 1e-6 * largest + 4.0 * f64::from(f32::EPSILON) * magnitude / smallest_res;
+    if largest - smallest > tolerance {
+        return bad(
+            "does not give cubic voxels: each edge divided by its resolution must be the same",
+        );
     }
-    let voxel_size = ((edges[0] + edges[1] + edges[2]) / 3.0 / f64::from(n)) as f32;
+    let voxel_size = ((sizes[0] + sizes[1] + sizes[2]) / 3.0) as f32;
     if !(voxel_size.is_finite() && voxel_size > 0.0) {
         return bad("gives no positive f32 voxel size");
     }
     Ok(Placement { origin: [bbox[0], bbox[1], bbox[2]], voxel_size })
 }
 
-/// Reads a single-channel float32 `.vol` file with a cubic resolution; the bbox becomes the
-/// placement. The values are not range-checked here.
+/// Reads a float32 `.vol` file of 1 or 3 channels and any resolution with cubic voxels; the
+/// bbox becomes the placement. The values are not range-checked here.
 pub fn read_vol(mut r: impl Read) -> Result<DenseVolume, VolError> {
     let mut head = [0u8; HEADER_BYTES as usize];
     let got = fill(&mut r, &mut head).map_err(VolError::Io)?;
@@ -158,19 +157,16 @@ pub fn read_vol(mut r: impl Read) -> Result<DenseVolume, VolError> {
     }
     let res = [int(8), int(12), int(16)];
     let channels = int(20);
-    if channels != 1 {
+    if !matches!(channels, 1 | 3) {
         return Err(VolError::Channels(channels));
     }
     if !res.iter().all(|&v| v > 0 && v as u32 <= MAX_RESOLUTION) {
         return Err(VolError::Resolution(res));
     }
-    if !(res[0] == res[1] && res[1] == res[2]) {
-        return Err(VolError::NotCubic(res));
-    }
-    let n = res[0] as u32;
+    let shape = res.map(|v| v as u32);
     let bbox = [float(24), float(28), float(32), float(36), float(40), float(44)];
-    let placement = placement(bbox, n)?;
-    let count = u64::from(n).pow(3);
+    let placement = placement(bbox, shape)?;
+    let count = shape.iter().map(|&v| u64::from(v)).product::<u64>() * channels as u64;
     let values = match read_values(&mut r, count, false) {
         Ok(v) => v,
         Err(ShortRead::Io(e)) => return Err(VolError::Io(e)),
@@ -182,7 +178,7 @@ pub fn read_vol(mut r: impl Read) -> Result<DenseVolume, VolError> {
     if extra > 0 {
         return Err(VolError::TrailingBytes { extra });
     }
-    Ok(DenseVolume { resolution: n, values, placement: Some(placement) })
+    Ok(DenseVolume { shape, channels: channels as u32, values, placement: Some(placement) })
 }
 
 /// The bbox of a grid's placement: `origin` to `origin + n * voxel_size` (rounded once to f32).
@@ -247,18 +243,21 @@ mod tests {
 
     #[test]
     fn bbox_to_placement() {
-        let p = placement([0.0, 0.0, 0.0, 1.0, 1.0, 1.0], 64).unwrap();
+        let p = placement([0.0, 0.0, 0.0, 1.0, 1.0, 1.0], [64; 3]).unwrap();
         assert_eq!(p, Placement { origin: [0.0; 3], voxel_size: 1.0 / 64.0 });
-        let p = placement([-2.0, 1.0, 3.0, 2.0, 5.0, 7.0], 8).unwrap();
+        let p = placement([-2.0, 1.0, 3.0, 2.0, 5.0, 7.0], [8; 3]).unwrap();
         assert_eq!(p, Placement { origin: [-2.0, 1.0, 3.0], voxel_size: 0.5 });
-        assert!(placement([0.0, 0.0, 0.0, 1.0, 1.0, 2.0], 4).is_err());
-        assert!(placement([0.0, 0.0, 0.0, 1.0, 1.0, 1.01], 4).is_err());
-        assert!(placement([0.0, 0.0, 0.0, 0.0, 1.0, 1.0], 4).is_err());
-        assert!(placement([1.0, 0.0, 0.0, 0.0, 1.0, 1.0], 4).is_err());
-        assert!(placement([f32::NAN, 0.0, 0.0, 1.0, 1.0, 1.0], 4).is_err());
+        assert!(placement([0.0, 0.0, 0.0, 1.0, 1.0, 2.0], [4; 3]).is_err());
+        // A box of 4 x 4 x 8 voxels of edge 1/4: not a cube, but cubic voxels.
+        let p = placement([0.0, 0.0, 0.0, 1.0, 1.0, 2.0], [4, 4, 8]).unwrap();
+        assert_eq!(p, Placement { origin: [0.0; 3], voxel_size: 0.25 });
+        assert!(placement([0.0, 0.0, 0.0, 1.0, 1.0, 1.01], [4; 3]).is_err());
+        assert!(placement([0.0, 0.0, 0.0, 0.0, 1.0, 1.0], [4; 3]).is_err());
+        assert!(placement([1.0, 0.0, 0.0, 0.0, 1.0, 1.0], [4; 3]).is_err());
+        assert!(placement([f32::NAN, 0.0, 0.0, 1.0, 1.0, 1.0], [4; 3]).is_err());
         // Far from the origin, the corners round to f32 and the edges differ by an ulp.
         let o = 1000.3f32;
         let far = (f64::from(o) + 0.7) as f32;
-        assert!(placement([o, 0.0, 0.0, far, 0.7, 0.7], 7).is_ok());
+        assert!(placement([o, 0.0, 0.0, far, 0.7, 0.7], [7; 3]).is_ok());
     }
 }
