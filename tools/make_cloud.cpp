@@ -127,6 +127,12 @@ int main(int argc, char** argv) {
     auto xf = math::Transform::createLinearTransform(1.0 / res);
     xf->postTranslate(Vec3d(0.5 / res));
     grid->setTransform(xf);
+    // A transmittance-mode field for `nonexp import --gamma-grid gamma`: exponential (1) in the
+    // wisps, going linear (down to 0.15) in the dense core, where a cloud looks most solid.
+    FloatGrid::Ptr gamma = FloatGrid::create(1.0f);
+    gamma->setName("gamma");
+    gamma->setTransform(xf);
+    auto gacc = gamma->getAccessor();
     auto acc = grid->getAccessor();
     const double h = 1.0 / res;
     const double reach = kDisp * 2.0;  // |displacement| < kDisp * (sum of fBm amplitudes < 2)
@@ -147,7 +153,11 @@ int main(int argc, char** argv) {
                 double dens = std::min(1.0, -d / kEdge);
                 dens *= 0.875 + 0.125 * std::max(-1.0, std::min(1.0, noise2.fbm(x * 14.0, y * 14.0, z * 14.0, 3)));
                 const float v = float(std::min(1.0, dens));
-                if (v > 0.0f) acc.setValueOn(Coord(i, j, k), v);
+                if (v > 0.0f) {
+                    acc.setValueOn(Coord(i, j, k), v);
+                    const double core = std::max(0.0, std::min(1.0, (double(v) - 0.5) / 0.5));
+                    gacc.setValueOn(Coord(i, j, k), float(1.0 - 0.85 * core));
+                }
             }
         }
     }
@@ -155,7 +165,7 @@ int main(int argc, char** argv) {
     const auto t1 = clock::now();
     {
         io::File f(out);
-        f.write(GridPtrVec{grid});  // default compression: Blosc + active mask
+        f.write(GridPtrVec{grid, gamma});  // default compression: Blosc + active mask
         f.close();
     }
     const double writeS = std::chrono::duration<double>(clock::now() - t1).count();

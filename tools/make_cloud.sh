@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Builds tools/make_cloud.cpp (g++ -O1, into target/cloud/) and writes the procedural cumulus cloud
-# with OpenVDB (FloatGrid "density", fog volume, float32, Blosc, voxel size 1/RES, world [0,1]^3;
+# with OpenVDB (FloatGrid "density", fog volume, and FloatGrid "gamma", a transmittance-mode field;
+# float32, Blosc, voxel size 1/RES, world [0,1]^3;
 # see the comment at the top of make_cloud.cpp):
 #   target/cloud/cloud.vdb                       RES 256, about 1.06e6 active voxels (not committed)
 #   grid/tests/fixtures/vdb/cloud_small.vdb      RES 64, about 1.7e4 active voxels, ~80 KB (committed)

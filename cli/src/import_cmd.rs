@@ -250,8 +250,14 @@ pub fn run(args: &ImportArgs) -> Result<()> {
             scale: args.scale,
             max_voxels: args.max_memory / VDB_BYTES_PER_VOXEL,
         };
+        let started = std::time::Instant::now();
         let (grid, r) = load_vdb(&args.sigma, &options)?;
+        let seconds = started.elapsed().as_secs_f64();
         vdb_text = vdb_report(&r);
+        vdb_text.push_str(&format!(
+            "openvdb read     {:.1} ms (file read, decode, grid build)\n",
+            seconds * 1e3
+        ));
         grid
     } else {
         match import_dense_with(&args.sigma, args.gamma.as_deref(), args.albedo.as_deref()) {

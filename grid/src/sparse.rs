@@ -642,6 +642,11 @@ impl GridBuilder {
         }
         Ok(GridBuilder { resolution: n, voxels: Vec::new() })
     }
+    /// Makes room for `additional` more voxels, so that an importer that knows its count
+    /// grows the list once instead of doubling it (page faults dominate otherwise).
+    pub fn reserve(&mut self, additional: usize) {
+        self.voxels.reserve(additional);
+    }
     /// Sets voxel `(i, j, k)` (later inserts of the same voxel win). Coordinates outside the grid
     /// and `sigma_t <= 0` are ignored.
     pub fn insert(&mut self, i: u32, j: u32, k: u32, sigma_t: f32, gamma: f32) {

@@ -351,23 +351,26 @@ impl ScalarGrid {
         leaves + tiles
     }
 
-    /// Calls `f(ijk, value)` for every active voxel, tiles expanded.
+    /// Calls `f(ijk, value)` for every active voxel, tiles expanded: leaves first, ordered by
+    /// origin z, then y, then x, and inside each leaf x fastest. That is the order of our
+    /// bricks and of the voxels in a brick, so the grid builder's sort finds its input sorted.
     pub fn for_each_active(
         &self,
         mut f: impl FnMut([i32; 3], f64) -> Result<(), VdbError>,
     ) -> Result<(), VdbError> {
-        for leaf in &self.tree.leaves {
-            for (w, &word) in leaf.active.iter().enumerate() {
-                let mut bits = word;
-                while bits != 0 {
-                    let n = w * 64 + bits.trailing_zeros() as usize;
-                    bits &= bits - 1;
-                    let [x, y, z] = [(n >> 6) as i32, ((n >> 3) & 7) as i32, (n & 7) as i32];
-                    let o = leaf.origin;
-                    f(
-                        [o[0] + x, o[1] + y, o[2] + z],
-                        leaf.values.get(n).copied().unwrap_or(self.tree.background),
-                    )?;
+        let mut order: Vec<&Leaf> = self.tree.leaves.iter().collect();
+        order.sort_by_key(|l| [l.origin[2], l.origin[1], l.origin[0]]);
+        for leaf in order {
+            let o = leaf.origin;
+            for z in 0..8 {
+                for y in 0..8 {
+                    for x in 0..8 {
+                        let n = (x << 6) | (y << 3) | z;
+                        if leaf.active[n / 64] >> (n % 64) & 1 == 1 {
+                            let value = leaf.values.get(n).copied().unwrap_or(self.tree.background);
+                            f([o[0] + x as i32, o[1] + y as i32, o[2] + z as i32], value)?;
+                        }
+                    }
                 }
             }
         }
@@ -518,6 +521,7 @@ pub fn import_vdb(bytes: &[u8], options: &VdbOptions) -> Result<(SparseGrid, Vdb
     let lookup = gamma.as_ref().map(|g| (g, Lookup::new(&g.tree)));
     let mut builder =
         GridBuilder::new(n).map_err(|e| VdbError::new(format!("grid '{name}': {e}")))?;
+    builder.reserve(usize::try_from(active).unwrap_or(0));
     let mut tile_voxels = 0u64;
     sigma.for_each_active(|c, value| {
         let s = value * scale;
