@@ -28,6 +28,7 @@ pub mod dense;
 #[cfg(feature = "fixtures")]
 pub mod fixtures;
 pub mod format;
+pub mod nanovdb;
 pub mod sparse;
 pub mod storage;
 
