@@ -19,13 +19,21 @@ fn parent_dir(path: &Path) -> PathBuf {
 
 /// Writes `bytes` to `path` atomically, creating the parent directory if it is missing.
 pub fn write(path: &Path, bytes: &[u8]) -> Result<()> {
+    write_streamed(path, |out| out.write_all(bytes))
+}
+
+/// As [`write`], with the bytes produced by `body` as they are written (for outputs that are
+/// large next to what they are made from, such as a NanoVDB file).
+pub fn write_streamed<F>(path: &Path, body: F) -> Result<()>
+where
+    F: FnOnce(&mut dyn std::io::Write) -> std::io::Result<()>,
+{
     if path.is_dir() {
         bail!("{} is a directory, expected a file path", path.display());
     }
     let dir = parent_dir(path);
     fs::create_dir_all(&dir).with_context(|| format!("creating directory {}", dir.display()))?;
-    write_with(path, |out| out.write_all(bytes))
-        .with_context(|| format!("writing {}", path.display()))
+    write_with(path, body).with_context(|| format!("writing {}", path.display()))
 }
 
 /// Whether `a` and `b` name the same existing file (through symlinks, `..`, hard links).

@@ -1,11 +1,13 @@
-//! `nonexp export GRID [--mitsuba DIR] [--npy DIR]`: a grid as a Mitsuba 3 scene or as dense
-//! NumPy arrays (`nonexp_render::mitsuba`, `nonexp_grid::dense`).
+//! `nonexp export GRID [--mitsuba DIR] [--npy DIR] [--nanovdb OUT.nvdb]`: a grid as a Mitsuba 3
+//! scene, as dense NumPy arrays or as a NanoVDB file (`nonexp_render::mitsuba`,
+//! `nonexp_grid::dense`, `nonexp_grid::nanovdb`).
 
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 use clap::Args;
 use nonexp_grid::dense::npy;
+use nonexp_grid::{nanovdb, SGGX_CHANNELS};
 use nonexp_render::medium::GridMedium;
 use nonexp_render::mitsuba::{self, GridScene};
 use nonexp_render::scene::Scene;
@@ -13,7 +15,8 @@ use nonexp_render::scene::Scene;
 use crate::{atomic, grid_input, render_cmd};
 
 pub const LONG_ABOUT: &str = "\
-Export a grid for other tools. At least one of --mitsuba and --npy; both may be given.
+Export a grid for other tools. At least one of --mitsuba, --npy and --nanovdb; any of them may \
+be combined.
 
 --mitsuba DIR writes a Mitsuba 3 scene of the grid: DIR/sigma_t.vol (1 channel), DIR/albedo.vol \
 (3 channels, RGB: the grid's albedo, or 0.75 where it has none, as 'nonexp render' uses) and \
@@ -38,12 +41,25 @@ themselves.
 (albedo_r.npy, albedo_g.npy, albedo_b.npy, sggx_xx.npy ...). 'nonexp import DIR/sigma_t.npy \
 --gamma DIR/gamma.npy' reads them back (placed in the unit cube: .npy has no placement).
 
-DIR is created if missing; every file is written atomically; a file that would overwrite GRID is \
-refused. The flags and their defaults are those of 'nonexp render'. Exit status: 0 success; 2 bad arguments or a bad GRID (message naming the file); 1 if a file \
+--nanovdb OUT.nvdb writes one NanoVDB file (NanoVDB 32.4, as OpenVDB 10 and Debian 12's \
+libnanovdb have it; uncompressed) of named grids whose active voxels are the grid's occupied \
+voxels, background 0: sigma_t (float, class fog volume), gamma (float; left out when gamma is 1 \
+everywhere, an exponential grid) and, if the grid has albedo, albedo (Vec3f, RGB; a missing \
+component is 0.75, as 'nonexp render' uses). NanoVDB puts a voxel's value at its index point: \
+NanoVDB index (i, j, k) is our voxel (i, j, k), and the grid's map takes it to the voxel's \
+centre, world = voxel_size * (i, j, k) + origin + voxel_size / 2 (the world bounding box is \
+NanoVDB's, the map of the index box [min, max + 1], so half a voxel off the voxels' cells). The \
+SGGX channels are not exported (NanoVDB has no type for them), with a warning on stderr. \
+Statistics and the full checksum are NanoVDB's own: 'nanovdb_validate OUT.nvdb' checks every \
+node, 'nanovdb_print -l OUT.nvdb' lists the grids, their voxel counts and boxes (Debian: apt-get \
+install libnanovdb-tools), 'tools/nvdb_dump.sh OUT.nvdb' prints every voxel.
+
+DIR and the directory of OUT.nvdb are created if missing; every file is written atomically; a \
+file that would overwrite GRID is refused. The flags and their defaults are those of 'nonexp render'. Exit status: 0 success; 2 bad arguments or a bad GRID (message naming the file); 1 if a file \
 cannot be written.";
 
 #[derive(Args, Debug)]
-#[command(group(clap::ArgGroup::new("what").required(true).multiple(true).args(["mitsuba", "npy"])))]
+#[command(group(clap::ArgGroup::new("what").required(true).multiple(true).args(["mitsuba", "npy", "nanovdb"])))]
 pub struct ExportArgs {
     /// The grid (nonexp grid file; .npy/.vol are imported on the fly with gamma = 1).
     #[arg(value_name = "GRID")]
@@ -54,6 +70,9 @@ pub struct ExportArgs {
     /// Write every channel as a dense .npy into DIR.
     #[arg(long, value_name = "DIR")]
     pub npy: Option<PathBuf>,
+    /// Write sigma_t, gamma (unless 1 everywhere) and albedo as grids of one NanoVDB file (no SGGX).
+    #[arg(long, value_name = "OUT.nvdb")]
+    pub nanovdb: Option<PathBuf>,
     #[command(flatten)]
     pub view: render_cmd::ViewArgs,
 }
@@ -80,9 +99,19 @@ pub fn run(args: &ExportArgs) -> Result<()> {
             grid.channel_kinds().into_iter().map(|k| ("--npy", dir.join(npy::channel_file(k)))),
         );
     }
+    if let Some(path) = &args.nanovdb {
+        outputs.push(("--nanovdb", path.clone()));
+    }
     let roles: Vec<(&str, &Path)> = outputs.iter().map(|(f, p)| (*f, p.as_path())).collect();
     atomic::check_paths(&[("GRID", args.grid.as_path())], &roles)?;
     say!("grid   {}", grid_input::describe(&grid));
+    if args.nanovdb.is_some() && SGGX_CHANNELS.iter().any(|&k| grid.channel(k).is_some()) {
+        eprintln!(
+            "warning: {}: the SGGX channels (direction-dependent extinction) are not exported to \
+             NanoVDB, which has no type for them",
+            args.grid.display()
+        );
+    }
     let mut written = Vec::new();
     if let (Some(dir), Some(mut scene)) = (&args.mitsuba, scene) {
         for note in mitsuba::unsupported(&grid) {
@@ -96,6 +125,11 @@ pub fn run(args: &ExportArgs) -> Result<()> {
     }
     for path in written {
         say!("wrote  {}", path.display());
+    }
+    if let Some(path) = &args.nanovdb {
+        atomic::write_streamed(path, |out| nanovdb::write_nanovdb(&grid, out))
+            .context("export --nanovdb")?;
+        say!("wrote  {} ({})", path.display(), nanovdb::exported_grids(&grid).join(", "));
     }
     Ok(())
 }

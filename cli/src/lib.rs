@@ -116,7 +116,7 @@ enum Command {
     /// Voxelize a triangle mesh's surface into a sparse grid (initial sigma_t, gamma = 1, albedo).
     #[command(long_about = voxelize_cmd::LONG_ABOUT)]
     Voxelize(voxelize_cmd::VoxelizeArgs),
-    /// Export a grid as a Mitsuba 3 scene (scene.xml + .vol volumes) or as dense .npy arrays.
+    /// Export a grid as a Mitsuba 3 scene (scene.xml + .vol volumes), dense .npy arrays or a NanoVDB file.
     #[command(long_about = export_cmd::LONG_ABOUT, after_help = grid_input::GRID_HELP)]
     Export(export_cmd::ExportArgs),
     /// Fit sigma_t and gamma per voxel to the mesh's transmittance (Adam on an L1 loss).

@@ -1,7 +1,8 @@
 //! End-to-end tests of `nonexp export`: the Mitsuba scene's `.vol` files decoded by hand against
 //! the grid they came from, its XML parsed and its conventions looked up, the `.npy` files read
-//! back through `nonexp import`, the warnings for what Mitsuba cannot express, and the refusals
-//! (bad grid, overwriting the input) with exit status 2.
+//! back through `nonexp import`, the warnings for what Mitsuba cannot express, the NanoVDB
+//! file's header (its grids, checked against NanoVDB itself in grid/tests/nanovdb.rs), and the
+//! refusals (bad grid, overwriting the input) with exit status 2.
 
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
@@ -296,4 +297,98 @@ fn refusals_exit_with_status_2() {
         assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
     }
     assert!(!x.exists(), "a refused export writes nothing");
+}
+
+/// The grid names in a NanoVDB file's header: 16 bytes (magic, version, count, codec), then per
+/// grid a 176-byte record whose name length is at byte 136, followed by the name.
+fn nvdb_names(b: &[u8]) -> Vec<String> {
+    let mut at = 16;
+    (0..u16::from_le_bytes([b[12], b[13]]))
+        .map(|_| {
+            let len = u32::from_le_bytes(b[at + 136..at + 140].try_into().unwrap()) as usize;
+            let name = String::from_utf8(b[at + 176..at + 175 + len].to_vec()).unwrap();
+            at += 176 + len;
+            name
+        })
+        .collect()
+}
+
+#[test]
+fn nanovdb_file_holds_the_grids() {
+    let dir = tempfile::tempdir().unwrap();
+    let input = save(dir.path(), &grid(Some(0.25)));
+    let out = dir.path().join("new/dir/out.nvdb");
+    let npy = dir.path().join("npy");
+    let o = run(&["export", s(&input), "--nanovdb", s(&out), "--npy", s(&npy)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stderr(&o).is_empty(), "no SGGX, nothing to warn about: {}", stderr(&o));
+    let wrote = format!("wrote  {} (sigma_t, gamma, albedo)", out.display());
+    assert!(stdout(&o).contains(&wrote), "{}", stdout(&o));
+    let b = fs::read(&out).unwrap();
+    assert_eq!(&b[..8], b"NanoVDB0", "the NanoVDB magic");
+    assert_eq!(u32::from_le_bytes(b[8..12].try_into().unwrap()) >> 21, 32, "NanoVDB 32.x");
+    assert_eq!(nvdb_names(&b), ["sigma_t", "gamma", "albedo"]);
+    assert!(npy.join("sigma_t.npy").is_file(), "--npy in the same run");
+
+    // Exponential, no albedo: sigma_t alone.
+    let exp = SparseGrid::from_dense(2, &[1.0; 8], None).unwrap();
+    fs::create_dir(dir.path().join("exp")).unwrap();
+    let input = save(&dir.path().join("exp"), &exp);
+    let out = dir.path().join("exp.nvdb");
+    let o = run(&["export", s(&input), "--nanovdb", s(&out)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(nvdb_names(&fs::read(&out).unwrap()), ["sigma_t"]);
+}
+
+#[test]
+fn nanovdb_drops_sggx_with_a_warning() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut g = grid(None);
+    let count = g.occupied_voxels() as usize;
+    for kind in nonexp_grid::SGGX_CHANNELS {
+        g.add_channel(kind, vec![1.0 / 3.0; count]).unwrap();
+    }
+    let input = save(dir.path(), &g);
+    let out = dir.path().join("out.nvdb");
+    let o = run(&["export", s(&input), "--nanovdb", s(&out)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let err = stderr(&o);
+    assert!(err.starts_with(&format!("warning: {}: the SGGX channels", input.display())), "{err}");
+    assert_eq!(nvdb_names(&fs::read(&out).unwrap()), ["sigma_t", "albedo"]);
+    // What is left out of the file is what the renderer would use instead.
+    assert_eq!([nonexp_grid::nanovdb::MISSING_ALBEDO; 3], nonexp_render::medium::DEFAULT_ALBEDO);
+}
+
+#[test]
+fn nanovdb_refusals() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let input = save(d, &grid(None));
+    let before = fs::read(&input).unwrap();
+    // The output is a directory, or the input itself: usage errors, nothing written.
+    for (out, message) in [
+        (d.to_path_buf(), "is a directory, expected a file path (--nanovdb)"),
+        (input.clone(), "refusing to overwrite the input file"),
+    ] {
+        let o = run(&["export", s(&input), "--nanovdb", s(&out)]);
+        assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+        let err = stderr(&o);
+        assert!(err.starts_with("error: ") && err.contains(message), "{err}");
+        assert!(err.contains(s(&out)), "the message names the path: {err}");
+    }
+    assert_eq!(fs::read(&input).unwrap(), before);
+    // A bad grid: status 2, the message names it.
+    let bad = d.join("bad.nxg");
+    fs::write(&bad, b"not a grid").unwrap();
+    let o = run(&["export", s(&bad), "--nanovdb", s(&d.join("bad.nvdb"))]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).starts_with("error: ") && stderr(&o).contains(s(&bad)), "{}", stderr(&o));
+    assert!(!d.join("bad.nvdb").exists());
+    // An output that cannot be written (its directory would be inside a file): status 1.
+    let file = d.join("plain.txt");
+    fs::write(&file, b"x").unwrap();
+    let out = file.join("out.nvdb");
+    let o = run(&["export", s(&input), "--nanovdb", s(&out)]);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    assert!(stderr(&o).starts_with("error: "), "{}", stderr(&o));
 }
