@@ -5,7 +5,8 @@
 //! memory grows with the surface of a scene and a marcher can skip empty space without reading
 //! payload ([`sparse`]). Grids are saved in the checksummed `.nxg` format ([`format`](mod@format), see
 //! `docs/grid-format.md`), imported from and exported to dense NumPy `.npy` and Mitsuba 3 `.vol`
-//! volumes ([`dense`]), and every file is written atomically ([`atomic_file`]).
+//! volumes ([`dense`]), exported to NanoVDB `.nvdb` files ([`nanovdb`]), and every file is
+//! written atomically ([`atomic_file`]).
 //!
 //! This crate knows nothing of transmittance: `nonexp-simd` marches through its grids.
 //!

@@ -54,19 +54,19 @@ pub const MAGIC: u64 = 0x3042_4456_6f6e_614e;
 /// The NanoVDB version written (major, minor, patch); readers accept any file of the same major.
 pub const VERSION: [u32; 3] = [32, 4, 2];
 /// Every grid and node starts at a multiple of this many bytes of its grid's buffer.
-pub const ALIGNMENT: usize = 32;
+const ALIGNMENT: usize = 32;
 /// The albedo of a component the grid does not store: the renderer's default
 /// (`nonexp_render::medium::DEFAULT_ALBEDO`, Mitsuba 3's), so that the file renders as the grid.
 pub const MISSING_ALBEDO: f32 = 0.75;
 
 /// Bytes of the file header (magic, version, grid count, codec).
-pub const FILE_HEADER_BYTES: usize = 16;
+const FILE_HEADER_BYTES: usize = 16;
 /// Bytes of one grid's metadata record in the file header, before its name.
-pub const METADATA_BYTES: usize = 176;
+const METADATA_BYTES: usize = 176;
 /// Bytes of a grid's `GridData`, the start of its buffer.
-pub const GRID_DATA_BYTES: usize = 672;
+const GRID_DATA_BYTES: usize = 672;
 /// Bytes of a grid's `TreeData`, after its `GridData`.
-pub const TREE_DATA_BYTES: usize = 64;
+const TREE_DATA_BYTES: usize = 64;
 
 const GRID_TYPE_FLOAT: u32 = 1;
 const GRID_TYPE_VEC3F: u32 = 6;
@@ -91,7 +91,7 @@ const fn align(bytes: usize) -> usize {
 }
 
 /// NanoVDB's `io::stringHash`, which readers compare before the name when looking a grid up.
-pub fn name_hash(name: &str) -> u64 {
+fn name_hash(name: &str) -> u64 {
     name.bytes().fold(0u64, |hash, byte| {
         let overflow = hash >> 56;
         hash.wrapping_mul(67).wrapping_add(u64::from(byte) + overflow)
@@ -112,8 +112,9 @@ pub fn save(grid: &SparseGrid, path: impl AsRef<Path>) -> io::Result<()> {
 /// the grid has albedo (see the module documentation; SGGX channels are not exported).
 ///
 /// The nodes are encoded twice, once for the checksum that heads each grid and once for
-/// writing, so that memory stays at one node rather than the whole file, which is several times
-/// the grid's size (a leaf stores all 512 values of a brick). `out` should be buffered.
+/// writing, so that memory stays at one node (plus a few words of statistics per node) rather
+/// than the whole file, which is several times the grid's size: a leaf stores all 512 values of
+/// its brick. `out` should be buffered.
 pub fn write_nanovdb<W: Write>(grid: &SparseGrid, mut out: W) -> io::Result<()> {
     let topology = Topology::new(grid);
     let encoded: Vec<Encoded<'_>> =
