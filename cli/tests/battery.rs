@@ -214,6 +214,13 @@ const CASES: &[Case] = &[
     case("export grid.nxg --mitsuba out --res 0x0", 2, "--res"),
     case("export grid.nxg --npy /proc/npy", 1, "/proc"),
     case("export grid.nxg --mitsuba /proc/mi", 1, "/proc"),
+    case("export trunc.nxg --nanovdb out.nvdb", 2, "trunc.nxg"),
+    case("export grid.nxg --nanovdb grid.nxg", 2, "grid.nxg"),
+    case("export grid.nxg --nanovdb hard.exr", 2, "hard.exr"),
+    case("export grid.nxg --nanovdb link.exr", 2, "link.exr"),
+    case("export grid.nxg --nanovdb npy", 2, "npy"),
+    case("export grid.nxg --nanovdb keep.png/g.nvdb", 1, "keep.png"),
+    case("export grid.nxg --nanovdb /proc/g.nvdb", 1, "/proc"),
     // fit
     case("fit grid.nxg mesh.obj --model nonexp -o grid.nxg", 2, "grid.nxg"),
     case("fit grid.nxg mesh.obj --model nonexp -o f.nxg --summary mesh.mtl", 2, "mesh.mtl"),
