@@ -1,5 +1,6 @@
 //! Arbitrary bytes into the grid file reader: it must never panic, and whatever it accepts must
-//! be a grid whose lookups stay in bounds and which writes and reads back to the same grid.
+//! be a grid whose lookups stay in bounds, which writes and reads back to the same grid, and
+//! which the NanoVDB writer exports without a panic.
 //!
 //! Random bytes almost never pass the checksum, so half of the inputs get a correct CRC-32
 //! appended (selected by the first byte): that lets the fuzzer reach the structural checks.
@@ -27,6 +28,7 @@ fuzz_target!(|data: &[u8]| {
     let mut again = Vec::new();
     write_grid(&grid, &mut again).expect("an accepted grid must write");
     assert!(decode(&again).ok() == Some(grid.clone()), "round trip differs");
+    nonexp_grid::nanovdb::write_nanovdb(&grid, std::io::sink()).expect("a sink takes any file");
     let n = grid.resolution().min(64);
     let occupied = grid.occupied_voxels();
     for k in 0..n {
