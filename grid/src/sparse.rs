@@ -631,7 +631,7 @@ pub(crate) struct GridParts {
 #[derive(Clone, Debug)]
 pub struct GridBuilder {
     resolution: u32,
-    voxels: Vec<(u32, f32, f32)>,
+    voxels: Vec<(u64, f32, f32)>,
 }
 
 impl GridBuilder {
@@ -655,11 +655,12 @@ impl GridBuilder {
             self.voxels.push((self.key(i, j, k), sigma_t, gamma));
         }
     }
-    /// Sort key: brick id (x fastest) then local index, so payload follows brick order.
-    fn key(&self, i: u32, j: u32, k: u32) -> u32 {
-        let b = self.resolution.div_ceil(BRICK_EDGE);
-        let brick = (i >> 3) + b * ((j >> 3) + b * (k >> 3));
-        brick * BRICK_VOXELS as u32 + ((i & 7) + 8 * (j & 7) + 64 * (k & 7))
+    /// Sort key: brick id (x fastest) then local index, so payload follows brick order. In
+    /// `u64`: a 2048^3 grid has 2^33 voxels.
+    fn key(&self, i: u32, j: u32, k: u32) -> u64 {
+        let b = u64::from(self.resolution.div_ceil(BRICK_EDGE));
+        let brick = u64::from(i >> 3) + b * (u64::from(j >> 3) + b * u64::from(k >> 3));
+        brick * BRICK_VOXELS as u64 + u64::from((i & 7) + 8 * (j & 7) + 64 * (k & 7))
     }
     /// Packs the voxels.
     pub fn build(mut self) -> SparseGrid {
@@ -667,7 +668,7 @@ impl GridBuilder {
         let b = n.div_ceil(BRICK_EDGE);
         // Stable sort keeps insertion order among duplicates; keep the last of each key.
         self.voxels.sort_by_key(|v| v.0);
-        let mut unique: Vec<(u32, f32, f32)> = Vec::with_capacity(self.voxels.len());
+        let mut unique: Vec<(u64, f32, f32)> = Vec::with_capacity(self.voxels.len());
         for v in self.voxels {
             match unique.last_mut() {
                 Some(last) if last.0 == v.0 => *last = v,
@@ -678,8 +679,8 @@ impl GridBuilder {
         let mut bricks: Vec<Brick> = Vec::new();
         let mut current = u32::MAX;
         for (slot, &(key, _, _)) in unique.iter().enumerate() {
-            let brick_id = key / BRICK_VOXELS as u32;
-            let local = key % BRICK_VOXELS as u32;
+            let brick_id = (key / BRICK_VOXELS as u64) as u32;
+            let local = (key % BRICK_VOXELS as u64) as u32;
             if brick_id != current {
                 current = brick_id;
                 if let Some(entry) = brick_table.get_mut(brick_id as usize) {
@@ -888,5 +889,22 @@ mod tests {
         let grid = b.build();
         assert_eq!(grid.occupied_voxels(), 1);
         assert_eq!(grid.voxel(1, 2, 3), (2.0, 0.25));
+    }
+
+    #[test]
+    fn the_largest_grid_places_its_far_corners() {
+        // 2048^3 = 2^33 voxels: keys past u32 (brick 256^3 - 1 times 512).
+        let n = MAX_RESOLUTION;
+        let mut b = GridBuilder::new(n).unwrap();
+        let corners =
+            [[0, 0, 0], [n - 1, 0, 0], [0, n - 1, n - 1], [n - 1, n - 1, n - 1], [1700, 900, 2000]];
+        for (v, c) in corners.iter().enumerate() {
+            b.insert(c[0], c[1], c[2], 1.0 + v as f32, 1.0);
+        }
+        let grid = b.build();
+        assert_eq!(grid.occupied_voxels(), corners.len() as u32);
+        for (v, c) in corners.iter().enumerate() {
+            assert_eq!(grid.voxel(c[0], c[1], c[2]).0, 1.0 + v as f32, "{c:?}");
+        }
     }
 }
