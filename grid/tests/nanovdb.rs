@@ -755,3 +755,102 @@ fn nanovdb_reads_what_we_write() {
     assert_eq!(passed, ["sigma_t", "gamma"], "the grids before the change still pass");
     assert!(failed.len() == 1 && failed[0].starts_with("albedo"), "{failed:?}");
 }
+
+/// OpenVDB's dump of a fixture (`tools/make_vdb_fixtures.sh`): voxel size, translation, and
+/// the active voxels `(i, j, k) -> value` (no tiles in the files used here).
+type OpenVdbDump = (f64, [f64; 3], Vec<([i64; 3], f64)>);
+
+/// A fixture, its gamma grid, and OpenVDB's dump of each exported grid.
+type RoundTrip<'a> = (&'a str, Option<&'a str>, &'a [(&'a str, &'a str)]);
+
+fn openvdb_expect(name: &str) -> OpenVdbDump {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/vdb").join(name);
+    let text = std::fs::read_to_string(path).unwrap();
+    let (mut h, mut t, mut voxels) = (0.0, [0.0; 3], Vec::new());
+    for line in text.lines() {
+        if let Some(v) = line.strip_prefix("# voxel_size=") {
+            h = v.parse().unwrap();
+        } else if let Some(v) = line.strip_prefix("# translation=") {
+            let n = numbers(&v.split(',').collect::<Vec<_>>());
+            t = [n[0], n[1], n[2]];
+        } else if !line.starts_with('#') {
+            let f: Vec<&str> = line.split(',').collect();
+            assert_ne!(f[0], "tile", "{name}: this check takes fixtures without tiles");
+            let ijk: Vec<i64> = f[..3].iter().map(|v| v.parse().unwrap()).collect();
+            voxels.push(([ijk[0], ijk[1], ijk[2]], f[3].parse().unwrap()));
+        }
+    }
+    (h, t, voxels)
+}
+
+#[test]
+#[ignore = "needs the NanoVDB tools and headers: run by .ci/run after installing libnanovdb-tools libnanovdb-dev"]
+fn openvdb_files_keep_values_and_placement_through_nanovdb() {
+    use nonexp_grid::vdb::{import_vdb, VdbOptions};
+    let dump = dump_program();
+    let dir = tempfile::tempdir().unwrap();
+    let fixtures = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/vdb");
+    let cases: [RoundTrip; 4] = [
+        ("fog_blosc.vdb", None, &[("sigma_t", "fog_blosc.expect.csv")]),
+        ("fog_half.vdb", None, &[("sigma_t", "fog_half.expect.csv")]),
+        ("double.vdb", None, &[("sigma_t", "double.expect.csv")]),
+        ("gamma.vdb", Some("gamma"), &[("sigma_t", "gamma.density.expect.csv")]),
+    ];
+    for (file, gamma, grids) in cases {
+        let bytes = std::fs::read(fixtures.join(file)).unwrap();
+        let options = VdbOptions { grid: None, gamma_grid: gamma, scale: 1.0, max_voxels: 1 << 30 };
+        let (grid, _) = import_vdb(&bytes, &options).unwrap();
+        let path = dir.path().join(file.replace(".vdb", ".nvdb"));
+        nanovdb::save(&grid, &path).unwrap();
+        let (_, failed) = validate(&path);
+        assert!(failed.is_empty(), "{file}: nanovdb_validate failed {failed:?}");
+        let out = Command::new(&dump).arg(&path).output().unwrap();
+        assert!(out.status.success(), "{file}: {}", String::from_utf8_lossy(&out.stderr));
+        let text = String::from_utf8_lossy(&out.stdout).into_owned();
+        for &(name, expect) in grids {
+            let (h, t, voxels) = openvdb_expect(expect);
+            // The grid's block in the dump: its world000 line, then its voxels up to "end".
+            let start = text.find(&format!("grid {name} ")).unwrap();
+            let block = &text[start..text[start..].find(&format!("end {name}")).unwrap() + start];
+            let mut world000 = [0.0; 3];
+            let mut nano: BTreeMap<[i64; 3], u32> = BTreeMap::new();
+            for line in block.lines().map(|l| l.split_whitespace().collect::<Vec<_>>()) {
+                match line[0] {
+                    "world000" => {
+                        let w = numbers(&line[1..]);
+                        world000 = [w[0], w[1], w[2]];
+                    }
+                    "v" => {
+                        let ijk: Vec<i64> = line[1..4].iter().map(|v| v.parse().unwrap()).collect();
+                        nano.insert(
+                            [ijk[0], ijk[1], ijk[2]],
+                            line[4].parse::<f32>().unwrap().to_bits(),
+                        );
+                    }
+                    _ => {}
+                }
+            }
+            let hn = f64::from(grid.voxel_size());
+            let mut matched = 0;
+            for (ijk, value) in voxels.iter().filter(|(_, v)| *v > 0.0) {
+                // OpenVDB's voxel centre, and the NanoVDB voxel whose centre is nearest to it.
+                let centre = [0, 1, 2].map(|a| h * ijk[a] as f64 + t[a]);
+                let index = [0, 1, 2].map(|a| ((centre[a] - world000[a]) / hn).round() as i64);
+                for a in 0..3 {
+                    let placed = world000[a] + hn * index[a] as f64;
+                    assert!(
+                        (placed - centre[a]).abs() <= 1e-6 * (1.0 + centre[a].abs()),
+                        "{file} {name}: OpenVDB voxel {ijk:?} at {centre:?}, NanoVDB {index:?} at {placed}"
+                    );
+                }
+                assert_eq!(
+                    nano.get(&index),
+                    Some(&(*value as f32).to_bits()),
+                    "{file} {name}: {ijk:?}"
+                );
+                matched += 1;
+            }
+            assert_eq!(matched, nano.len(), "{file} {name}: no NanoVDB voxel beyond OpenVDB's");
+        }
+    }
+}

@@ -1,5 +1,6 @@
 //! The `.vdb` reader against files OpenVDB 10 wrote, and against OpenVDB's own dump of each
 //! (`tools/make_vdb_fixtures.sh`: `NAME.expect.csv`, read back with `openvdb::io::File`).
+#![allow(clippy::unwrap_used, clippy::panic)]
 
 use std::collections::HashMap;
 use std::path::PathBuf;

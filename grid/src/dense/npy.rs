@@ -383,9 +383,9 @@ pub fn read_npy(mut r: impl Read) -> Result<DenseVolume, NpyError> {
     if header.fortran_order {
         return Err(NpyError::FortranOrder);
     }
-    let (zyx, channels) = match header.shape.as_slice() {
-        &[z, y, x] => ([z, y, x], 1),
-        &[z, y, x, c @ (1 | 3)] => ([z, y, x], c),
+    let (zyx, channels) = match *header.shape.as_slice() {
+        [z, y, x] => ([z, y, x], 1),
+        [z, y, x, c @ (1 | 3)] => ([z, y, x], c),
         _ => return Err(NpyError::Shape(header.shape)),
     };
     if let Some(&n) = zyx.iter().find(|&&n| n == 0 || n > u64::from(MAX_RESOLUTION)) {

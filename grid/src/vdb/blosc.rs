@@ -140,6 +140,7 @@ fn unshuffle(typesize: usize, src: &[u8], dest: &mut [u8]) {
 
 #[cfg(test)]
 mod tests {
+    #![allow(clippy::unwrap_used)]
     use super::*;
 
     /// A chunk as Blosc lays it out, built by hand from the format's description: header,

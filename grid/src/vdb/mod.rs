@@ -304,7 +304,7 @@ fn read_transform(s: &mut Stream, grid: &str) -> Result<Transform, VdbError> {
         _ => return Err(refuse("is not linear".into())),
     };
     let voxel_size = scale[0];
-    if !(voxel_size.is_finite() && voxel_size > 0.0) || !translation.iter().all(|t| t.is_finite()) {
+    if !(voxel_size.is_finite() && voxel_size > 0.0 && translation.iter().all(|t| t.is_finite())) {
         return Err(refuse(format!("has scale {scale:?} and translation {translation:?}")));
     }
     if scale.iter().any(|&c| (c - voxel_size).abs() > 1e-9 * voxel_size) {
@@ -525,7 +525,7 @@ pub fn import_vdb(bytes: &[u8], options: &VdbOptions) -> Result<(SparseGrid, Vdb
     let mut tile_voxels = 0u64;
     sigma.for_each_active(|c, value| {
         let s = value * scale;
-        if !(value.is_finite() && value >= 0.0) || !(s as f32).is_finite() {
+        if !(value.is_finite() && value >= 0.0 && (s as f32).is_finite()) {
             let why = if value.is_finite() && value >= 0.0 {
                 format!("times --scale {scale} is {s}, past the largest f32")
             } else {
