@@ -19,7 +19,7 @@ pub const LONG_ABOUT: &str = "\
 Import a sigma_t volume (and optionally a gamma volume) into a sparse grid file.
 
 Input formats, chosen by extension:
-  .vdb  OpenVDB file (format versions 222-224: OpenVDB 3 to 12). The density is the float (or \
+  .vdb  OpenVDB file (format versions 222 to 224, which OpenVDB 3.0 and later write; tested with 10.0). The density is the float (or \
 double) grid named by --grid (default: 'density', or the file's only scalar grid), and \
 sigma_t = --scale x its value on its ACTIVE voxels (inactive voxels are empty, whatever they \
 store; active tiles count as the voxels they cover). --gamma-grid NAME takes gamma from \
@@ -30,7 +30,7 @@ so it covers index cell [i - 1/2, i + 1/2), mapped by the grid's transform, whic
 uniform scale plus translation (non-uniform scale, rotation and frustum maps are refused). The \
 grid becomes the smallest cube, from the active voxels' index box with its minimum corner moved \
 down to a multiple of 8 (OpenVDB's leaves become whole bricks); the report prints that corner \
-(\"OpenVDB index of voxel 0\"), and every voxel covers the same world box in both programs. \
+(\"openvdb index of voxel 0\"), and every voxel covers the same world box in both programs. \
 Refused, with the reason: level sets (class 'level set': convert to a fog volume first), \
 vector, integer and other non-scalar grids, NaN, infinite or negative densities, spans over \
 2048 voxels, more active voxels than --max-memory allows, instanced grids, and truncated or \

@@ -342,3 +342,79 @@ fn storage_compact_writes_half_floats() {
     let o = run(&["import", "--help"]);
     assert!(stdout(&o).contains("compact8"), "import --help lacks the storage choices");
 }
+
+/// A box of 6 x 2 x 3 voxels with an RGB albedo, as NumPy arrays: the grid is the 6^3 cube,
+/// and the albedo lands on the right voxels (read back through `export --npy`).
+#[test]
+fn boxes_with_albedo_import() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let (nx, ny, nz) = (6usize, 2, 3);
+    let sigma: Vec<f32> =
+        (0..nx * ny * nz).map(|i| if i % 4 == 0 { 0.0 } else { i as f32 }).collect();
+    let data: Vec<u8> = sigma.iter().flat_map(|v| v.to_le_bytes()).collect();
+    let s_path = write(d, "box.npy", &npy("<f4", "(3, 2, 6)", &data));
+    let albedo: Vec<f32> = (0..nx * ny * nz * 3).map(|i| (i % 7) as f32 / 8.0).collect();
+    let data: Vec<u8> = albedo.iter().flat_map(|v| v.to_le_bytes()).collect();
+    let a_path = write(d, "albedo.npy", &npy("<f4", "(3, 2, 6, 3)", &data));
+    let out = d.join("box.nxg");
+    let o = run(&["import", s(&s_path), "--albedo", s(&a_path), "-o", s(&out)]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(text.contains("resolution       6^3"), "{text}");
+    let occupied = sigma.iter().filter(|&&v| v > 0.0).count();
+    assert!(text.contains(&format!("occupied voxels  {occupied} ")), "{text}");
+    let grid = nonexp_grid::format::load(&out).unwrap();
+    assert_eq!(grid.voxel_size(), 1.0 / 6.0);
+    for (i, &v) in sigma.iter().enumerate() {
+        let (x, y, z) = ((i % nx) as u32, (i / nx % ny) as u32, (i / nx / ny) as u32);
+        assert_eq!(grid.voxel(x, y, z).0, v);
+        for (c, kind) in [
+            nonexp_grid::ChannelKind::AlbedoR,
+            nonexp_grid::ChannelKind::AlbedoG,
+            nonexp_grid::ChannelKind::AlbedoB,
+        ]
+        .into_iter()
+        .enumerate()
+        {
+            let want = if v > 0.0 { Some(albedo[i * 3 + c]) } else { None };
+            assert_eq!(grid.value(kind, x, y, z), want, "voxel ({x}, {y}, {z}) channel {c}");
+        }
+    }
+}
+
+/// An OpenVDB file end to end: the report names the grid, its transform and the corner, and
+/// the grid file holds OpenVDB's active voxels (`fog_blosc.expect.csv`, written by OpenVDB).
+#[test]
+fn openvdb_files_import() {
+    let fixtures = Path::new(env!("CARGO_MANIFEST_DIR")).join("../grid/tests/fixtures/vdb");
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("fog.nxg");
+    let vdb = fixtures.join("fog_blosc.vdb");
+    let o = run(&["import", s(&vdb), "--scale", "2", "-o", s(&out)]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let text = String::from_utf8_lossy(&o.stdout);
+    for want in [
+        "openvdb grid     'density' (fog volume), compression blosc + active values",
+        "voxel size 0.05, translation (1.5, -2, 0.25)",
+        "openvdb index of voxel 0  (-160, -40, -40)",
+    ] {
+        assert!(text.contains(want), "{want:?} in {text}");
+    }
+    let grid = nonexp_grid::format::load(&out).unwrap();
+    let expect = fs::read_to_string(fixtures.join("fog_blosc.expect.csv")).unwrap();
+    let mut n = 0;
+    for line in expect.lines().filter(|l| !l.starts_with('#')) {
+        let f: Vec<&str> = line.split(',').collect();
+        let c: Vec<i64> = f[..3].iter().map(|v| v.parse().unwrap()).collect();
+        let v: f32 = f[3].parse().unwrap();
+        let local = [c[0] + 160, c[1] + 40, c[2] + 40].map(|x| x as u32);
+        assert_eq!(grid.voxel(local[0], local[1], local[2]).0, 2.0 * v, "{c:?}");
+        n += usize::from(v > 0.0);
+    }
+    assert_eq!(grid.occupied_voxels() as usize, n);
+    // The same file on the fly: transmittance reads .vdb directly.
+    let o = run_with_input(&["transmittance", s(&vdb), "--exp"], "0,0,0,0,0,0.001\n");
+    assert_eq!(stdout(&o).trim(), "1", "a segment outside the fog is clear");
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+}

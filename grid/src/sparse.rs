@@ -666,15 +666,17 @@ impl GridBuilder {
     pub fn build(mut self) -> SparseGrid {
         let n = self.resolution;
         let b = n.div_ceil(BRICK_EDGE);
-        // Stable sort keeps insertion order among duplicates; keep the last of each key.
+        // Stable sort keeps insertion order among duplicates; keep the last of each key, in
+        // place (a copy would double the builder's peak memory).
         self.voxels.sort_by_key(|v| v.0);
-        let mut unique: Vec<(u64, f32, f32)> = Vec::with_capacity(self.voxels.len());
-        for v in self.voxels {
-            match unique.last_mut() {
-                Some(last) if last.0 == v.0 => *last = v,
-                _ => unique.push(v),
+        self.voxels.dedup_by(|later, kept| {
+            let same = later.0 == kept.0;
+            if same {
+                *kept = *later;
             }
-        }
+            same
+        });
+        let unique = self.voxels;
         let mut brick_table = vec![EMPTY_BRICK; (b as usize).pow(3)];
         let mut bricks: Vec<Brick> = Vec::new();
         let mut current = u32::MAX;

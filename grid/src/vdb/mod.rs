@@ -55,7 +55,7 @@ const MAGIC: [u8; 8] = [0x20, 0x42, 0x44, 0x56, 0, 0, 0, 0];
 /// `OPENVDB_FILE_VERSION_NODE_MASK_COMPRESSION`: per-grid compression and per-node value
 /// flags, written by OpenVDB 3.0 (2014) and later.
 const OLDEST_VERSION: u32 = 222;
-/// `OPENVDB_FILE_VERSION_MULTIPASS_IO`, what OpenVDB 6 to 12 write.
+/// `OPENVDB_FILE_VERSION_MULTIPASS_IO`, what OpenVDB has written since 6.0.
 const NEWEST_VERSION: u32 = 224;
 /// Separates a grid's name from the suffix that makes duplicate names unique.
 const NAME_SUFFIX_SEPARATOR: char = '\u{1e}';
