@@ -1,4 +1,4 @@
-//! `nonexp export GRID [--mitsuba DIR] [--npy DIR] [--nanovdb OUT.nvdb]`: a grid as a Mitsuba 3
+//! `nonexp export GRID [--mitsuba DIR] [--npy DIR] [--nanovdb OUT.nvdb] [--vdb OUT.vdb]`: a grid as a Mitsuba 3
 //! scene, as dense NumPy arrays or as a NanoVDB file (`nonexp_render::mitsuba`,
 //! `nonexp_grid::dense`, `nonexp_grid::nanovdb`).
 
@@ -7,6 +7,7 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result};
 use clap::Args;
 use nonexp_grid::dense::npy;
+use nonexp_grid::vdb::write as vdb_write;
 use nonexp_grid::{nanovdb, SGGX_CHANNELS};
 use nonexp_render::medium::GridMedium;
 use nonexp_render::mitsuba::{self, GridScene};
@@ -15,7 +16,7 @@ use nonexp_render::scene::Scene;
 use crate::{atomic, grid_input, render_cmd};
 
 pub const LONG_ABOUT: &str = "\
-Export a grid for other tools. At least one of --mitsuba, --npy and --nanovdb; any of them may \
+Export a grid for other tools. At least one of --mitsuba, --npy, --nanovdb and --vdb; any of them may \
 be combined.
 
 --mitsuba DIR writes a Mitsuba 3 scene of the grid: DIR/sigma_t.vol (1 channel), DIR/albedo.vol \
@@ -54,12 +55,22 @@ Statistics and the full checksum are NanoVDB's own: 'nanovdb_validate OUT.nvdb' 
 node, 'nanovdb_print -l OUT.nvdb' lists the grids, their voxel counts and boxes (Debian: apt-get \
 install libnanovdb-tools), 'tools/nvdb_dump.sh OUT.nvdb' prints every voxel.
 
-DIR and the directory of OUT.nvdb are created if missing; every file is written atomically; a \
+--vdb OUT.vdb writes one OpenVDB file (format 224, as OpenVDB 10 writes with zip compression \
+of the active values) of float grids density (sigma_t per world unit, class fog volume) and \
+gamma (left out when 1 everywhere), and vec3s albedo (RGB) when the grid has all three albedo \
+channels: one leaf per occupied brick, active voxels = occupied voxels, background 0. Index \
+(i, j, k) is our voxel (i, j, k) and the transform (uniform scale and translation) centres it, \
+world = voxel_size * (i, j, k) + origin + voxel_size / 2: OpenVDB's cell-centred convention, so \
+every voxel covers the same world box in both programs. 'nonexp import OUT.vdb --gamma-grid \
+gamma' reads it back; 'vdb_print -l OUT.vdb' (Debian: libopenvdb-tools) lists it. SGGX channels \
+are left out, with a warning.
+
+DIR and the directories of OUT.nvdb and OUT.vdb are created if missing; every file is written atomically; a \
 file that would overwrite GRID is refused. The flags and their defaults are those of 'nonexp render'. Exit status: 0 success; 2 bad arguments or a bad GRID (message naming the file); 1 if a file \
 cannot be written.";
 
 #[derive(Args, Debug)]
-#[command(group(clap::ArgGroup::new("what").required(true).multiple(true).args(["mitsuba", "npy", "nanovdb"])))]
+#[command(group(clap::ArgGroup::new("what").required(true).multiple(true).args(["mitsuba", "npy", "nanovdb", "vdb"])))]
 pub struct ExportArgs {
     /// The grid (nonexp grid file; .npy/.vol are imported on the fly with gamma = 1).
     #[arg(value_name = "GRID")]
@@ -73,6 +84,10 @@ pub struct ExportArgs {
     /// Write sigma_t, gamma (unless 1 everywhere) and albedo as grids of one NanoVDB file (no SGGX).
     #[arg(long, value_name = "OUT.nvdb")]
     pub nanovdb: Option<PathBuf>,
+    /// Write density (sigma_t), gamma (unless 1 everywhere) and albedo (vec3s) as grids of one
+    /// OpenVDB file (zlib, active values only; no SGGX).
+    #[arg(long, value_name = "OUT.vdb")]
+    pub vdb: Option<PathBuf>,
     #[command(flatten)]
     pub view: render_cmd::ViewArgs,
 }
@@ -102,15 +117,21 @@ pub fn run(args: &ExportArgs) -> Result<()> {
     if let Some(path) = &args.nanovdb {
         outputs.push(("--nanovdb", path.clone()));
     }
+    if let Some(path) = &args.vdb {
+        outputs.push(("--vdb", path.clone()));
+    }
     let roles: Vec<(&str, &Path)> = outputs.iter().map(|(f, p)| (*f, p.as_path())).collect();
     atomic::check_paths(&[("GRID", args.grid.as_path())], &roles)?;
     say!("grid   {}", grid_input::describe(&grid));
-    if args.nanovdb.is_some() && SGGX_CHANNELS.iter().any(|&k| grid.channel(k).is_some()) {
-        eprintln!(
-            "warning: {}: the SGGX channels (direction-dependent extinction) are not exported to \
-             NanoVDB, which has no type for them",
-            args.grid.display()
-        );
+    let sggx = SGGX_CHANNELS.iter().any(|&k| grid.channel(k).is_some());
+    for (flag, format) in [(&args.nanovdb, "NanoVDB"), (&args.vdb, "OpenVDB")] {
+        if flag.is_some() && sggx {
+            eprintln!(
+                "warning: {}: the SGGX channels (direction-dependent extinction) are not exported to \
+                 {format}, which has no type for them",
+                args.grid.display()
+            );
+        }
     }
     let mut written = Vec::new();
     if let (Some(dir), Some(mut scene)) = (&args.mitsuba, scene) {
@@ -130,6 +151,11 @@ pub fn run(args: &ExportArgs) -> Result<()> {
         atomic::write_streamed(path, |out| nanovdb::write_nanovdb(&grid, out))
             .context("export --nanovdb")?;
         say!("wrote  {} ({})", path.display(), nanovdb::exported_grids(&grid).join(", "));
+    }
+    if let Some(path) = &args.vdb {
+        atomic::write_streamed(path, |out| vdb_write::write_vdb(&grid, out))
+            .context("export --vdb")?;
+        say!("wrote  {} ({})", path.display(), vdb_write::exported_grids(&grid).join(", "));
     }
     Ok(())
 }

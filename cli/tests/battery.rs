@@ -247,6 +247,10 @@ const CASES: &[Case] = &[
     case("export grid.nxg --nanovdb npy", 2, "npy"),
     case("export grid.nxg --nanovdb keep.png/g.nvdb", 1, "keep.png"),
     case("export grid.nxg --nanovdb /proc/g.nvdb", 1, "/proc"),
+    case("export grid.nxg --vdb grid.nxg", 2, "grid.nxg"),
+    case("export grid.nxg --vdb link.exr", 2, "link.exr"),
+    case("export grid.nxg --vdb npy", 2, "npy"),
+    case("export grid.nxg --vdb /proc/g.vdb", 1, "/proc"),
     // fit
     case("fit grid.nxg mesh.obj --model nonexp -o grid.nxg", 2, "grid.nxg"),
     case("fit grid.nxg mesh.obj --model nonexp -o f.nxg --summary mesh.mtl", 2, "mesh.mtl"),

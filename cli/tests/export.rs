@@ -392,3 +392,34 @@ fn nanovdb_refusals() {
     assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
     assert!(stderr(&o).starts_with("error: "), "{}", stderr(&o));
 }
+
+/// `--vdb`: an OpenVDB file that `import` reads back to the same voxels, values and world
+/// placement (our reader on our writer; OpenVDB's own reading of these files is the ignored
+/// `openvdb_reads_the_vdb_files_we_write` test in grid/tests/nanovdb.rs).
+#[test]
+fn vdb_file_reads_back() {
+    let dir = tempfile::tempdir().unwrap();
+    let g = grid(Some(0.25)).with_placement([1.5, -2.0, 0.25], 0.125).unwrap();
+    let input = save(dir.path(), &g);
+    let out = dir.path().join("sub/out.vdb");
+    let o = run(&["export", s(&input), "--vdb", s(&out)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stdout(&o).contains("(density, gamma, albedo)"), "{}", stdout(&o));
+    let back = dir.path().join("back.nxg");
+    let o = run(&["import", s(&out), "--gamma-grid", "gamma", "-o", s(&back)]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let r = nonexp_grid::format::load(&back).unwrap();
+    assert_eq!(r.occupied_voxels(), g.occupied_voxels());
+    assert_eq!(r.voxel_size(), g.voxel_size());
+    let shift: Vec<f32> =
+        (0..3).map(|a| (r.origin()[a] - g.origin()[a]) / g.voxel_size()).collect();
+    let shift: Vec<u32> = shift.iter().map(|d| d.round() as u32).collect();
+    for (a, &d) in shift.iter().enumerate() {
+        let placed = r.origin()[a] - g.origin()[a] - d as f32 * g.voxel_size();
+        assert!(placed.abs() < 1e-6, "axis {a}: the same world box");
+    }
+    for [i, j, k] in g.occupied_coordinates() {
+        let there = r.voxel(i - shift[0], j - shift[1], k - shift[2]);
+        assert_eq!(there, g.voxel(i, j, k), "voxel ({i}, {j}, {k})");
+    }
+}

@@ -1,6 +1,7 @@
 //! Arbitrary bytes into the grid file reader: it must never panic, and whatever it accepts must
-//! be a grid whose lookups stay in bounds, which writes and reads back to the same grid, and
-//! which the NanoVDB writer exports without a panic.
+//! be a grid whose lookups stay in bounds, which writes and reads back to the same grid, which
+//! the NanoVDB writer exports without a panic, and whose OpenVDB file reads back with as many
+//! voxels.
 //!
 //! Random bytes almost never pass the checksum, so half of the inputs get a correct CRC-32
 //! appended (selected by the first byte): that lets the fuzzer reach the structural checks.
@@ -29,6 +30,18 @@ fuzz_target!(|data: &[u8]| {
     write_grid(&grid, &mut again).expect("an accepted grid must write");
     assert!(decode(&again).ok() == Some(grid.clone()), "round trip differs");
     nonexp_grid::nanovdb::write_nanovdb(&grid, std::io::sink()).expect("a sink takes any file");
+    let mut vdb = Vec::new();
+    nonexp_grid::vdb::write::write_vdb(&grid, &mut vdb).expect("a Vec takes any file");
+    if grid.occupied_voxels() > 0 {
+        let options = nonexp_grid::vdb::VdbOptions {
+            grid: None,
+            gamma_grid: None,
+            scale: 1.0,
+            max_voxels: u64::MAX,
+        };
+        let (back, _) = nonexp_grid::vdb::import_vdb(&vdb, &options).expect("our .vdb reads back");
+        assert_eq!(back.occupied_voxels(), grid.occupied_voxels(), "OpenVDB round trip");
+    }
     let n = grid.resolution().min(64);
     let occupied = grid.occupied_voxels();
     for k in 0..n {

@@ -854,3 +854,88 @@ fn openvdb_files_keep_values_and_placement_through_nanovdb() {
         }
     }
 }
+
+/// The grids of a `nvdb_dump` listing: name -> (voxel 0's world position, voxel -> value bits).
+type Dumped = BTreeMap<String, ([f64; 3], BTreeMap<[i64; 3], Vec<u32>>)>;
+
+fn parse_dump(text: &str) -> Dumped {
+    let mut out = Dumped::new();
+    let mut current = String::new();
+    for line in text.lines().map(|l| l.split_whitespace().collect::<Vec<_>>()) {
+        match line.first().copied() {
+            Some("grid") => {
+                current = line[1].to_string();
+                out.insert(current.clone(), ([0.0; 3], BTreeMap::new()));
+            }
+            Some("world000") => {
+                let w = numbers(&line[1..]);
+                if let Some(g) = out.get_mut(&current) {
+                    g.0 = [w[0], w[1], w[2]];
+                }
+            }
+            Some("v") => {
+                let ijk: Vec<i64> = line[1..4].iter().map(|v| v.parse().unwrap()).collect();
+                let bits = line[4..].iter().map(|v| v.parse::<f32>().unwrap().to_bits()).collect();
+                if let Some(g) = out.get_mut(&current) {
+                    g.1.insert([ijk[0], ijk[1], ijk[2]], bits);
+                }
+            }
+            _ => {}
+        }
+    }
+    out
+}
+
+#[test]
+#[ignore = "needs the NanoVDB tools (nanovdb_convert reads .vdb with OpenVDB): run by .ci/run after installing libnanovdb-tools libnanovdb-dev"]
+fn openvdb_reads_the_vdb_files_we_write() {
+    use nonexp_grid::vdb::write as vdb_write;
+    let dump = dump_program();
+    let dir = tempfile::tempdir().unwrap();
+    for (index, (case, grid)) in cases().into_iter().enumerate() {
+        let vdb = dir.path().join(format!("case{index}.vdb"));
+        let nvdb = dir.path().join(format!("case{index}.nvdb"));
+        vdb_write::save(&grid, &vdb).unwrap();
+        // OpenVDB reads the file (inside nanovdb_convert); NanoVDB's headers read its output.
+        let out = Command::new("nanovdb_convert")
+            .arg("-f")
+            .arg(&vdb)
+            .arg(&nvdb)
+            .output()
+            .unwrap_or_else(|e| panic!("cannot run nanovdb_convert ({e}): {INSTALL}"));
+        let names = vdb_write::exported_grids(&grid);
+        if grid.occupied_voxels() == 0 {
+            continue; // OpenVDB has nothing to convert in an empty grid
+        }
+        assert!(out.status.success(), "{case}: {}", String::from_utf8_lossy(&out.stderr));
+        let out = Command::new(&dump).arg(&nvdb).output().unwrap();
+        assert!(out.status.success(), "{case}: {}", String::from_utf8_lossy(&out.stderr));
+        let grids = parse_dump(&String::from_utf8_lossy(&out.stdout));
+        assert_eq!(
+            grids.keys().cloned().collect::<Vec<_>>().len(),
+            names.len(),
+            "{case}: {grids:?}"
+        );
+        let h = f64::from(grid.voxel_size());
+        let extent = h * f64::from(grid.resolution());
+        for name in names {
+            let (world000, voxels) = &grids[name];
+            for a in 0..3 {
+                let want = f64::from(grid.origin()[a]) + h / 2.0;
+                assert!(close(world000[a], want, extent), "{case} {name}: voxel 0 at {world000:?}");
+            }
+            let coords = grid.occupied_coordinates();
+            assert_eq!(voxels.len(), coords.len(), "{case} {name}: active voxels");
+            let ours = match name {
+                "density" => "sigma_t",
+                other => other,
+            };
+            for [i, j, k] in coords {
+                let want: Vec<u32> =
+                    expected_value(&grid, ours, [i, j, k]).iter().map(|v| v.to_bits()).collect();
+                let got = voxels.get(&[i64::from(i), i64::from(j), i64::from(k)]);
+                assert_eq!(got, Some(&want), "{case} {name} at ({i}, {j}, {k})");
+            }
+        }
+    }
+}

@@ -24,6 +24,7 @@ mod blosc;
 mod stream;
 pub mod tree;
 mod values;
+pub mod write;
 
 use core::fmt;
 
