@@ -35,7 +35,8 @@ pub mod storage;
 pub mod vdb;
 
 pub use sparse::{
-    f16_to_f32, unorm16, unorm8, Brick, ChannelData, ChannelKind, GridBuilder, GridError,
-    MemoryReport, SparseGrid, BRICK_EDGE, BRICK_VOXELS, EMPTY_BRICK, MAX_RESOLUTION, SGGX_CHANNELS,
+    f16_to_f32, unorm16, unorm8, Brick, BrickBuilder, ChannelData, ChannelKind, GridBuilder,
+    GridError, MemoryReport, SparseGrid, BRICK_EDGE, BRICK_VOXELS, EMPTY_BRICK, MAX_RESOLUTION,
+    SGGX_CHANNELS,
 };
 pub use storage::Storage;

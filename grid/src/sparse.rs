@@ -274,6 +274,9 @@ pub enum GridError {
     Placement,
     /// A channel was given twice.
     DuplicateChannel(&'static str),
+    /// A brick given to [`BrickBuilder`] lies outside the grid, was given twice, or came with
+    /// a number of values other than its occupied voxels.
+    Brick { brick: [u32; 3], problem: &'static str },
 }
 
 impl fmt::Display for GridError {
@@ -290,6 +293,9 @@ impl fmt::Display for GridError {
                 write!(f, "origin and voxel size must be finite, voxel size positive")
             }
             GridError::DuplicateChannel(name) => write!(f, "channel {name} given twice"),
+            GridError::Brick { brick: [x, y, z], problem } => {
+                write!(f, "brick ({x}, {y}, {z}) {problem}")
+            }
         }
     }
 }
@@ -722,6 +728,130 @@ impl GridBuilder {
     }
 }
 
+/// Collects whole bricks and packs them into a [`SparseGrid`], for input that already comes in
+/// `8^3` blocks (OpenVDB's leaves): no per-voxel sort and no copy of every voxel, which were
+/// two thirds of a `.vdb` import's time with [`GridBuilder`].
+#[derive(Clone, Debug)]
+pub struct BrickBuilder {
+    resolution: u32,
+    /// Brick id (x fastest), occupancy, and where its values start.
+    bricks: Vec<(u32, [u64; 8], usize)>,
+    sigma_t: Vec<f32>,
+    gamma: Vec<f32>,
+}
+
+impl BrickBuilder {
+    /// An empty `n^3` grid.
+    pub fn new(n: u32) -> Result<BrickBuilder, GridError> {
+        if n == 0 || n > MAX_RESOLUTION {
+            return Err(GridError::Resolution(u64::from(n)));
+        }
+        Ok(BrickBuilder {
+            resolution: n,
+            bricks: Vec::new(),
+            sigma_t: Vec::new(),
+            gamma: Vec::new(),
+        })
+    }
+
+    /// Adds brick `brick` (brick coordinates, voxels `8 brick .. 8 brick + 8`) with the voxels
+    /// `mask` marks (bit `x + 8 y` of word `z`, as [`Brick::mask`]) and their values in bit
+    /// order. An empty mask adds nothing; a brick may be given once.
+    pub fn push(
+        &mut self,
+        brick: [u32; 3],
+        mask: [u64; 8],
+        sigma_t: &[f32],
+        gamma: &[f32],
+    ) -> Result<(), GridError> {
+        let count = mask.iter().map(|w| w.count_ones() as usize).sum::<usize>();
+        if count == 0 {
+            return Ok(());
+        }
+        let n = self.resolution;
+        let b = n.div_ceil(BRICK_EDGE);
+        if brick.iter().any(|&c| c >= b) {
+            return Err(GridError::Brick { brick, problem: "lies outside the grid" });
+        }
+        if sigma_t.len() != count || gamma.len() != count {
+            return Err(GridError::Brick {
+                brick,
+                problem: "has a value count other than its voxel count",
+            });
+        }
+        // The last brick along an axis may reach past n: none of its voxels there may be set.
+        for (axis, &c) in brick.iter().enumerate() {
+            let inside = n - c * BRICK_EDGE;
+            if inside < BRICK_EDGE {
+                let outside = (0..512u32).filter(|&l| [l % 8, l / 8 % 8, l / 64][axis] >= inside);
+                if outside.into_iter().any(|l| mask[(l / 64) as usize] >> (l % 64) & 1 == 1) {
+                    return Err(GridError::Brick {
+                        brick,
+                        problem: "marks voxels outside the grid",
+                    });
+                }
+            }
+        }
+        let id = brick[0] + b * (brick[1] + b * brick[2]);
+        self.bricks.push((id, mask, self.sigma_t.len()));
+        self.sigma_t.extend_from_slice(sigma_t);
+        self.gamma.extend_from_slice(gamma);
+        Ok(())
+    }
+
+    /// Packs the bricks.
+    pub fn build(mut self) -> Result<SparseGrid, GridError> {
+        let n = self.resolution;
+        let b = n.div_ceil(BRICK_EDGE);
+        self.bricks.sort_unstable_by_key(|e| e.0);
+        let mut brick_table = vec![EMPTY_BRICK; (b as usize).pow(3)];
+        let mut bricks = Vec::with_capacity(self.bricks.len());
+        let in_order = self.bricks.windows(2).all(|w| w[0].2 < w[1].2);
+        let (mut sigma_t, mut gamma) = if in_order {
+            (std::mem::take(&mut self.sigma_t), std::mem::take(&mut self.gamma))
+        } else {
+            (Vec::with_capacity(self.sigma_t.len()), Vec::with_capacity(self.gamma.len()))
+        };
+        let mut first = 0u32;
+        for (k, &(id, mask, start)) in self.bricks.iter().enumerate() {
+            if k > 0 && self.bricks[k - 1].0 == id {
+                let brick = [id % b, id / b % b, id / b / b];
+                return Err(GridError::Brick { brick, problem: "was given twice" });
+            }
+            if let Some(entry) = brick_table.get_mut(id as usize) {
+                *entry = bricks.len() as u32;
+            }
+            let mut prefix = [0u16; 8];
+            let mut running = 0u16;
+            for (p, word) in prefix.iter_mut().zip(mask) {
+                *p = running;
+                running += word.count_ones() as u16;
+            }
+            if !in_order {
+                let end = start + usize::from(running);
+                sigma_t.extend_from_slice(&self.sigma_t[start..end]);
+                gamma.extend_from_slice(&self.gamma[start..end]);
+            }
+            bricks.push(Brick { mask, first, prefix });
+            first += u32::from(running);
+        }
+        let support = interpolation_support(b, &brick_table, &bricks);
+        Ok(SparseGrid {
+            resolution: n,
+            bricks_per_axis: b,
+            origin: [0.0; 3],
+            voxel_size: 1.0 / n as f32,
+            brick_table,
+            bricks,
+            occupied: first,
+            sigma_t: ChannelData::compact(sigma_t),
+            gamma: ChannelData::compact(gamma),
+            extra: Vec::new(),
+            support,
+        })
+    }
+}
+
 /// The dilated brick mask behind [`SparseGrid::interpolation_support`]: brick cell `c` (over
 /// `-1..=b` per axis) is set when some occupied voxel lies within one voxel of it, i.e. in the
 /// voxel range `8c - 1 ..= 8c + 8`. Trilinear interpolation with voxel centres at `i + 1/2`
@@ -908,5 +1038,47 @@ mod tests {
         for (v, c) in corners.iter().enumerate() {
             assert_eq!(grid.voxel(c[0], c[1], c[2]).0, 1.0 + v as f32, "{c:?}");
         }
+    }
+
+    #[test]
+    fn brick_builder_packs_bricks_in_any_order() {
+        let mut b = BrickBuilder::new(20).unwrap();
+        // Brick (2, 0, 0) first, then (0, 1, 0): payload must end up in brick order.
+        let mut m1 = [0u64; 8];
+        m1[3] = 1 << (2 + 8); // local (x, y, z) = (2, 1, 3): bit x + 8 y of word z
+        b.push([2, 0, 0], m1, &[5.0], &[0.5]).unwrap();
+        let mut m0 = [0u64; 8];
+        m0[0] = 0b11; // local (0, 0, 0) and (1, 0, 0)
+        b.push([0, 1, 0], m0, &[1.0, 2.0], &[1.0, 0.25]).unwrap();
+        b.push([1, 1, 1], [0; 8], &[], &[]).unwrap();
+        let grid = b.build().unwrap();
+        assert_eq!(grid.occupied_voxels(), 3);
+        assert_eq!(grid.voxel(18, 1, 3), (5.0, 0.5));
+        assert_eq!(grid.voxel(0, 8, 0), (1.0, 1.0));
+        assert_eq!(grid.voxel(1, 8, 0), (2.0, 0.25));
+        let mut voxel_built = GridBuilder::new(20).unwrap();
+        voxel_built.insert(18, 1, 3, 5.0, 0.5);
+        voxel_built.insert(0, 8, 0, 1.0, 1.0);
+        voxel_built.insert(1, 8, 0, 2.0, 0.25);
+        assert_eq!(grid, voxel_built.build(), "the same grid as voxel by voxel");
+    }
+
+    #[test]
+    fn brick_builder_refuses_bad_bricks() {
+        let one = {
+            let mut m = [0u64; 8];
+            m[0] = 1;
+            m
+        };
+        let mut b = BrickBuilder::new(20).unwrap();
+        assert!(b.push([3, 0, 0], one, &[1.0], &[1.0]).is_err(), "past the grid");
+        assert!(b.push([0, 0, 0], one, &[1.0, 2.0], &[1.0, 1.0]).is_err(), "value count");
+        // Brick 2 along x covers voxels 16..24 of a 20-voxel grid: local x = 4 is voxel 20.
+        let mut edge = [0u64; 8];
+        edge[0] = 1 << 4;
+        assert!(b.push([2, 0, 0], edge, &[1.0], &[1.0]).is_err(), "a voxel outside the grid");
+        b.push([0, 0, 0], one, &[1.0], &[1.0]).unwrap();
+        b.push([0, 0, 0], one, &[1.0], &[1.0]).unwrap();
+        assert!(b.build().is_err(), "a brick twice");
     }
 }

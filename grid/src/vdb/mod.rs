@@ -28,7 +28,7 @@ pub mod write;
 
 use core::fmt;
 
-use crate::sparse::{GridBuilder, SparseGrid, MAX_RESOLUTION};
+use crate::sparse::{BrickBuilder, SparseGrid, MAX_RESOLUTION};
 use stream::Stream;
 pub use tree::{Leaf, Lookup, Tile, Tree};
 use values::{Encoding, COMPRESS_ACTIVE_MASK, COMPRESS_BLOSC, COMPRESS_ZIP};
@@ -520,11 +520,10 @@ pub fn import_vdb(bytes: &[u8], options: &VdbOptions) -> Result<(SparseGrid, Vdb
     let scale = options.scale;
     let t = sigma.transform;
     let lookup = gamma.as_ref().map(|g| (g, Lookup::new(&g.tree)));
-    let mut builder =
-        GridBuilder::new(n).map_err(|e| VdbError::new(format!("grid '{name}': {e}")))?;
-    builder.reserve(usize::try_from(active).unwrap_or(0));
-    let mut tile_voxels = 0u64;
-    sigma.for_each_active(|c, value| {
+    let grid_error = |e: crate::sparse::GridError| VdbError::new(format!("grid '{name}': {e}"));
+    let mut builder = BrickBuilder::new(n).map_err(grid_error)?;
+    // One voxel's sigma_t and gamma, checked.
+    let voxel = |c: [i32; 3], value: f64| -> Result<(f32, f32), VdbError> {
         let s = value * scale;
         if !(value.is_finite() && value >= 0.0 && (s as f32).is_finite()) {
             let why = if value.is_finite() && value >= 0.0 {
@@ -532,7 +531,9 @@ pub fn import_vdb(bytes: &[u8], options: &VdbOptions) -> Result<(SparseGrid, Vdb
             } else {
                 "a density must be finite and >= 0 (0 is empty space)".into()
             };
-            return Err(VdbError::new(format!("grid '{name}': active voxel {c:?} is {value}: {why}")));
+            return Err(VdbError::new(format!(
+                "grid '{name}': active voxel {c:?} is {value}: {why}"
+            )));
         }
         let g = match &lookup {
             None => 1.0,
@@ -547,21 +548,76 @@ pub fn import_vdb(bytes: &[u8], options: &VdbOptions) -> Result<(SparseGrid, Vdb
                 v as f32
             }
         };
-        let local = [0, 1, 2].map(|d| (c[d] - base[d]) as u32);
-        builder.insert(local[0], local[1], local[2], s as f32, g);
-        Ok(())
-    })?;
-    for t in sigma.tree.tiles.iter().filter(|t| t.active) {
-        tile_voxels += u64::from(t.edge).pow(3);
+        Ok((s as f32, g))
+    };
+    // Leaves are bricks: OpenVDB's bit (x << 6) | (y << 3) | z is our bit x + 8 y + 64 z.
+    let (mut sigma_t, mut gammas) = (Vec::with_capacity(512), Vec::with_capacity(512));
+    for leaf in &sigma.tree.leaves {
+        let mut mask = [0u64; 8];
+        sigma_t.clear();
+        gammas.clear();
+        for (z, word) in mask.iter_mut().enumerate() {
+            for y in 0..8usize {
+                for x in 0..8usize {
+                    let n = (x << 6) | (y << 3) | z;
+                    if leaf.active[n / 64] >> (n % 64) & 1 == 0 {
+                        continue;
+                    }
+                    let value = leaf.values.get(n).copied().unwrap_or(sigma.tree.background);
+                    let o = leaf.origin;
+                    let (s, g) = voxel([o[0] + x as i32, o[1] + y as i32, o[2] + z as i32], value)?;
+                    if s > 0.0 {
+                        *word |= 1 << (x + 8 * y);
+                        sigma_t.push(s);
+                        gammas.push(g);
+                    }
+                }
+            }
+        }
+        let brick = [0, 1, 2].map(|d| ((leaf.origin[d] - base[d]) / 8) as u32);
+        builder.push(brick, mask, &sigma_t, &gammas).map_err(grid_error)?;
+    }
+    // Active tiles cover whole bricks, with one value (gamma may still vary).
+    let mut tile_voxels = 0u64;
+    for tile in sigma.tree.tiles.iter().filter(|t| t.active) {
+        tile_voxels += u64::from(tile.edge).pow(3);
+        let per_axis = (tile.edge / 8) as i32;
+        for bz in 0..per_axis {
+            for by in 0..per_axis {
+                for bx in 0..per_axis {
+                    let o = [0, 1, 2].map(|d| tile.origin[d] + 8 * [bx, by, bz][d]);
+                    sigma_t.clear();
+                    gammas.clear();
+                    for z in 0..8 {
+                        for y in 0..8 {
+                            for x in 0..8 {
+                                let (s, g) = voxel([o[0] + x, o[1] + y, o[2] + z], tile.value)?;
+                                sigma_t.push(s);
+                                gammas.push(g);
+                            }
+                        }
+                    }
+                    if sigma_t.first().is_some_and(|&s| s > 0.0) {
+                        let brick = [0, 1, 2].map(|d| ((o[d] - base[d]) / 8) as u32);
+                        builder
+                            .push(brick, [u64::MAX; 8], &sigma_t, &gammas)
+                            .map_err(grid_error)?;
+                    }
+                }
+            }
+        }
     }
     let origin =
         [0, 1, 2].map(|d| (t.voxel_size * (f64::from(base[d]) - 0.5) + t.translation[d]) as f32);
-    let grid = builder.build().with_placement(origin, t.voxel_size as f32).map_err(|e| {
-        VdbError::new(format!(
-            "grid '{name}': voxel size {} and translation {:?}: {e}",
-            t.voxel_size, t.translation
-        ))
-    })?;
+    let grid =
+        builder.build().map_err(grid_error)?.with_placement(origin, t.voxel_size as f32).map_err(
+            |e| {
+                VdbError::new(format!(
+                    "grid '{name}': voxel size {} and translation {:?}: {e}",
+                    t.voxel_size, t.translation
+                ))
+            },
+        )?;
     let report = VdbImport {
         sigma_grid: name,
         gamma_grid: gamma.as_ref().map(|g| g.info.name.clone()),
