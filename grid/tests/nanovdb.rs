@@ -603,8 +603,15 @@ fn save_is_atomic_and_write_errors_come_back() {
 
 const INSTALL: &str = "apt-get install libnanovdb-tools libnanovdb-dev g++";
 
-/// The dump program, compiled against the installed headers (again when its source changes).
+/// The dump program, compiled against the installed headers (again when its source changes),
+/// once per test run: the tests that use it run in parallel, and a binary rewritten while
+/// another test executes it fails with "text file busy".
 fn dump_program() -> PathBuf {
+    static BUILT: std::sync::OnceLock<PathBuf> = std::sync::OnceLock::new();
+    BUILT.get_or_init(compile_dump_program).clone()
+}
+
+fn compile_dump_program() -> PathBuf {
     let source = Path::new(env!("CARGO_MANIFEST_DIR")).join("../tools/nvdb_dump.cpp");
     let binary = Path::new(env!("CARGO_TARGET_TMPDIR")).join("nvdb_dump");
     if !Path::new("/usr/include/nanovdb/util/IO.h").exists() {
@@ -612,9 +619,10 @@ fn dump_program() -> PathBuf {
     }
     let modified = |p: &Path| std::fs::metadata(p).and_then(|m| m.modified()).ok();
     if modified(&binary).is_none() || modified(&binary) < modified(&source) {
+        let fresh = binary.with_extension("new");
         let out = Command::new("g++")
             .args(["-O1", "-std=c++17", "-I/usr/include", "-o"])
-            .arg(&binary)
+            .arg(&fresh)
             .arg(&source)
             .output()
             .unwrap_or_else(|e| panic!("cannot run g++ ({e}): {INSTALL}"));
@@ -624,6 +632,7 @@ fn dump_program() -> PathBuf {
             source.display(),
             String::from_utf8_lossy(&out.stderr)
         );
+        std::fs::rename(&fresh, &binary).unwrap();
     }
     binary
 }
