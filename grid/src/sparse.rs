@@ -648,11 +648,6 @@ impl GridBuilder {
         }
         Ok(GridBuilder { resolution: n, voxels: Vec::new() })
     }
-    /// Makes room for `additional` more voxels, so that an importer that knows its count
-    /// grows the list once instead of doubling it (page faults dominate otherwise).
-    pub fn reserve(&mut self, additional: usize) {
-        self.voxels.reserve(additional);
-    }
     /// Sets voxel `(i, j, k)` (later inserts of the same voxel win). Coordinates outside the grid
     /// and `sigma_t <= 0` are ignored.
     pub fn insert(&mut self, i: u32, j: u32, k: u32, sigma_t: f32, gamma: f32) {
@@ -670,8 +665,6 @@ impl GridBuilder {
     }
     /// Packs the voxels.
     pub fn build(mut self) -> SparseGrid {
-        let n = self.resolution;
-        let b = n.div_ceil(BRICK_EDGE);
         // Stable sort keeps insertion order among duplicates; keep the last of each key, in
         // place (a copy would double the builder's peak memory).
         self.voxels.sort_by_key(|v| v.0);
@@ -682,49 +675,57 @@ impl GridBuilder {
             }
             same
         });
-        let unique = self.voxels;
-        let mut brick_table = vec![EMPTY_BRICK; (b as usize).pow(3)];
-        let mut bricks: Vec<Brick> = Vec::new();
-        let mut current = u32::MAX;
-        for (slot, &(key, _, _)) in unique.iter().enumerate() {
-            let brick_id = (key / BRICK_VOXELS as u64) as u32;
-            let local = (key % BRICK_VOXELS as u64) as u32;
-            if brick_id != current {
-                current = brick_id;
-                if let Some(entry) = brick_table.get_mut(brick_id as usize) {
-                    *entry = bricks.len() as u32;
-                }
-                bricks.push(Brick { mask: [0; 8], first: slot as u32, prefix: [0; 8] });
+        let mut bricks: Vec<(u32, [u64; 8])> = Vec::new();
+        for &(key, _, _) in &self.voxels {
+            let id = (key / BRICK_VOXELS as u64) as u32;
+            let local = (key % BRICK_VOXELS as u64) as usize;
+            if bricks.last().is_none_or(|&(last, _)| last != id) {
+                bricks.push((id, [0; 8]));
             }
-            if let Some(brick) = bricks.last_mut() {
-                if let Some(word) = brick.mask.get_mut((local / 64) as usize) {
-                    *word |= 1u64 << (local % 64);
-                }
+            if let Some((_, mask)) = bricks.last_mut() {
+                mask[local / 64] |= 1u64 << (local % 64);
             }
         }
-        for brick in &mut bricks {
-            let mut running = 0u16;
-            for (prefix, word) in brick.prefix.iter_mut().zip(brick.mask) {
-                *prefix = running;
-                running += word.count_ones() as u16;
-            }
+        let sigma_t = self.voxels.iter().map(|v| v.1).collect();
+        let gamma = self.voxels.iter().map(|v| v.2).collect();
+        pack(self.resolution, &bricks, sigma_t, gamma)
+    }
+}
+
+/// The grid of `bricks` (ids ascending, x fastest, each with its occupancy) whose occupied
+/// voxels' values are `sigma_t` and `gamma` in brick order, then bit order: the one place both
+/// builders make a [`SparseGrid`].
+fn pack(n: u32, bricks: &[(u32, [u64; 8])], sigma_t: Vec<f32>, gamma: Vec<f32>) -> SparseGrid {
+    let b = n.div_ceil(BRICK_EDGE);
+    let mut brick_table = vec![EMPTY_BRICK; (b as usize).pow(3)];
+    let mut packed = Vec::with_capacity(bricks.len());
+    let mut first = 0u32;
+    for &(id, mask) in bricks {
+        if let Some(entry) = brick_table.get_mut(id as usize) {
+            *entry = packed.len() as u32;
         }
-        let sigma_t = ChannelData::compact(unique.iter().map(|v| v.1).collect());
-        let gamma = ChannelData::compact(unique.iter().map(|v| v.2).collect());
-        let support = interpolation_support(b, &brick_table, &bricks);
-        SparseGrid {
-            resolution: n,
-            bricks_per_axis: b,
-            origin: [0.0; 3],
-            voxel_size: 1.0 / n as f32,
-            brick_table,
-            bricks,
-            occupied: unique.len() as u32,
-            sigma_t,
-            gamma,
-            extra: Vec::new(),
-            support,
+        let mut prefix = [0u16; 8];
+        let mut running = 0u16;
+        for (p, word) in prefix.iter_mut().zip(mask) {
+            *p = running;
+            running += word.count_ones() as u16;
         }
+        packed.push(Brick { mask, first, prefix });
+        first += u32::from(running);
+    }
+    let support = interpolation_support(b, &brick_table, &packed);
+    SparseGrid {
+        resolution: n,
+        bricks_per_axis: b,
+        origin: [0.0; 3],
+        voxel_size: 1.0 / n as f32,
+        brick_table,
+        bricks: packed,
+        occupied: first,
+        sigma_t: ChannelData::compact(sigma_t),
+        gamma: ChannelData::compact(gamma),
+        extra: Vec::new(),
+        support,
     }
 }
 
@@ -801,54 +802,32 @@ impl BrickBuilder {
 
     /// Packs the bricks.
     pub fn build(mut self) -> Result<SparseGrid, GridError> {
-        let n = self.resolution;
-        let b = n.div_ceil(BRICK_EDGE);
+        let b = self.resolution.div_ceil(BRICK_EDGE);
         self.bricks.sort_unstable_by_key(|e| e.0);
-        let mut brick_table = vec![EMPTY_BRICK; (b as usize).pow(3)];
-        let mut bricks = Vec::with_capacity(self.bricks.len());
+        if let Some(w) = self.bricks.windows(2).find(|w| w[0].0 == w[1].0) {
+            let id = w[0].0;
+            return Err(GridError::Brick {
+                brick: [id % b, id / b % b, id / b / b],
+                problem: "was given twice",
+            });
+        }
+        // Bricks pushed in id order already have their values in brick order.
         let in_order = self.bricks.windows(2).all(|w| w[0].2 < w[1].2);
-        let (mut sigma_t, mut gamma) = if in_order {
-            (std::mem::take(&mut self.sigma_t), std::mem::take(&mut self.gamma))
+        let (sigma_t, gamma) = if in_order {
+            (self.sigma_t, self.gamma)
         } else {
-            (Vec::with_capacity(self.sigma_t.len()), Vec::with_capacity(self.gamma.len()))
-        };
-        let mut first = 0u32;
-        for (k, &(id, mask, start)) in self.bricks.iter().enumerate() {
-            if k > 0 && self.bricks[k - 1].0 == id {
-                let brick = [id % b, id / b % b, id / b / b];
-                return Err(GridError::Brick { brick, problem: "was given twice" });
-            }
-            if let Some(entry) = brick_table.get_mut(id as usize) {
-                *entry = bricks.len() as u32;
-            }
-            let mut prefix = [0u16; 8];
-            let mut running = 0u16;
-            for (p, word) in prefix.iter_mut().zip(mask) {
-                *p = running;
-                running += word.count_ones() as u16;
-            }
-            if !in_order {
-                let end = start + usize::from(running);
+            let mut sigma_t = Vec::with_capacity(self.sigma_t.len());
+            let mut gamma = Vec::with_capacity(self.gamma.len());
+            for &(_, mask, start) in &self.bricks {
+                let end = start + mask.iter().map(|w| w.count_ones() as usize).sum::<usize>();
                 sigma_t.extend_from_slice(&self.sigma_t[start..end]);
                 gamma.extend_from_slice(&self.gamma[start..end]);
             }
-            bricks.push(Brick { mask, first, prefix });
-            first += u32::from(running);
-        }
-        let support = interpolation_support(b, &brick_table, &bricks);
-        Ok(SparseGrid {
-            resolution: n,
-            bricks_per_axis: b,
-            origin: [0.0; 3],
-            voxel_size: 1.0 / n as f32,
-            brick_table,
-            bricks,
-            occupied: first,
-            sigma_t: ChannelData::compact(sigma_t),
-            gamma: ChannelData::compact(gamma),
-            extra: Vec::new(),
-            support,
-        })
+            (sigma_t, gamma)
+        };
+        let bricks: Vec<(u32, [u64; 8])> =
+            self.bricks.iter().map(|&(id, mask, _)| (id, mask)).collect();
+        Ok(pack(self.resolution, &bricks, sigma_t, gamma))
     }
 }
 
