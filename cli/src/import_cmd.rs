@@ -117,8 +117,10 @@ fn parse_scale(text: &str) -> Result<f64, String> {
     Ok(s)
 }
 
-/// Peak bytes per active voxel of a `.vdb` import: the builder's entry (12 B), the sort's
-/// copy, and the grid's payload and index (measured: see BENCHMARKS "Importing OpenVDB").
+/// Bytes per active voxel a `.vdb` import may hold at once, an upper estimate: the leaf values
+/// as read (8 B per voxel of a leaf, active or not), the bricks' two values (8 B), the grid's
+/// payload and index, and the file itself (the 10^6-voxel cloud peaks at 40 MB in all:
+/// BENCHMARKS "OpenVDB files in, NanoVDB out").
 pub const VDB_BYTES_PER_VOXEL: u64 = 40;
 
 /// Whether `path` names an OpenVDB file, by its extension.

@@ -352,42 +352,6 @@ impl ScalarGrid {
         leaves + tiles
     }
 
-    /// Calls `f(ijk, value)` for every active voxel, tiles expanded: leaves first, ordered by
-    /// origin z, then y, then x, and inside each leaf x fastest. That is the order of our
-    /// bricks and of the voxels in a brick, so the grid builder's sort finds its input sorted.
-    pub fn for_each_active(
-        &self,
-        mut f: impl FnMut([i32; 3], f64) -> Result<(), VdbError>,
-    ) -> Result<(), VdbError> {
-        let mut order: Vec<&Leaf> = self.tree.leaves.iter().collect();
-        order.sort_by_key(|l| [l.origin[2], l.origin[1], l.origin[0]]);
-        for leaf in order {
-            let o = leaf.origin;
-            for z in 0..8 {
-                for y in 0..8 {
-                    for x in 0..8 {
-                        let n = (x << 6) | (y << 3) | z;
-                        if leaf.active[n / 64] >> (n % 64) & 1 == 1 {
-                            let value = leaf.values.get(n).copied().unwrap_or(self.tree.background);
-                            f([o[0] + x as i32, o[1] + y as i32, o[2] + z as i32], value)?;
-                        }
-                    }
-                }
-            }
-        }
-        for t in self.tree.tiles.iter().filter(|t| t.active) {
-            let e = t.edge as i32;
-            for z in 0..e {
-                for y in 0..e {
-                    for x in 0..e {
-                        f([t.origin[0] + x, t.origin[1] + y, t.origin[2] + z], t.value)?;
-                    }
-                }
-            }
-        }
-        Ok(())
-    }
-
     /// Inclusive index bounding box of the active voxels, if there are any.
     pub fn active_bbox(&self) -> Option<([i32; 3], [i32; 3])> {
         let mut lo = [i64::MAX; 3];

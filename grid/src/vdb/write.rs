@@ -86,6 +86,9 @@ struct Shape {
     lowers: BTreeMap<usize, BTreeMap<usize, usize>>,
     /// Per brick: its origin in voxels.
     origins: Vec<[u32; 3]>,
+    /// Per brick: its active mask as a leaf stores it (bit `(x << 6) | (y << 3) | z`), written
+    /// twice per grid (topology and buffers) and the same for every grid.
+    leaf_masks: Vec<Vec<u8>>,
 }
 
 fn shape(grid: &SparseGrid) -> Shape {
@@ -106,7 +109,8 @@ fn shape(grid: &SparseGrid) -> Shape {
         let leaf = (((x >> 3) & 15) << 8) | (((y >> 3) & 15) << 4) | ((z >> 3) & 15);
         lowers.entry(lower).or_default().insert(leaf, entry as usize);
     }
-    Shape { lowers, origins }
+    let leaf_masks = (0..origins.len()).map(|brick| leaf_mask(grid, &origins, brick)).collect();
+    Shape { lowers, origins, leaf_masks }
 }
 
 fn mask_bytes(bits: impl Iterator<Item = usize>, count: usize) -> Vec<u8> {
@@ -157,7 +161,7 @@ fn encode_grid(
     let uppers = u32::from(!shape.lowers.is_empty());
     buf.extend_from_slice(&uppers.to_le_bytes());
     if uppers == 1 {
-        vec3d_i32(&mut buf, [0, 0, 0]);
+        coord(&mut buf, [0, 0, 0]);
         buf.extend_from_slice(&mask_bytes(shape.lowers.keys().copied(), 32768));
         buf.extend_from_slice(&[0u8; 4096]);
         node_values(&mut buf, &[])?;
@@ -166,14 +170,14 @@ fn encode_grid(
             buf.extend_from_slice(&[0u8; 512]);
             node_values(&mut buf, &[])?;
             for &brick in leaves.values() {
-                buf.extend_from_slice(&leaf_mask(grid, shape, brick));
+                buf.extend_from_slice(&shape.leaf_masks[brick]);
             }
         }
     }
     let block_pos = at + buf.len();
     for leaves in shape.lowers.values() {
         for &brick in leaves.values() {
-            buf.extend_from_slice(&leaf_mask(grid, shape, brick));
+            buf.extend_from_slice(&shape.leaf_masks[brick]);
             let mut values = Vec::new();
             let origin = shape.origins.get(brick).copied().unwrap_or_default();
             for n in 0..512u32 {
@@ -195,15 +199,15 @@ fn encode_grid(
     Ok(buf)
 }
 
-fn vec3d_i32(buf: &mut Vec<u8>, c: [i32; 3]) {
+fn coord(buf: &mut Vec<u8>, c: [i32; 3]) {
     for v in c {
         buf.extend_from_slice(&v.to_le_bytes());
     }
 }
 
 /// A leaf's active mask in OpenVDB's order (z fastest) from the brick's (x fastest).
-fn leaf_mask(grid: &SparseGrid, shape: &Shape, brick: usize) -> Vec<u8> {
-    let origin = shape.origins.get(brick).copied().unwrap_or_default();
+fn leaf_mask(grid: &SparseGrid, origins: &[[u32; 3]], brick: usize) -> Vec<u8> {
+    let origin = origins.get(brick).copied().unwrap_or_default();
     let bits = (0..512usize).filter(|&n| {
         let [x, y, z] = [n >> 6, (n >> 3) & 7, n & 7].map(|c| c as u32);
         grid.slot(origin[0] + x, origin[1] + y, origin[2] + z).is_some()
