@@ -44,11 +44,13 @@ pub fn load(path: &Path, role: &str) -> Result<SparseGrid> {
         )));
     }
     if crate::import_cmd::is_vdb(path) {
+        let limit =
+            crate::memory::parse_size(crate::memory::DEFAULT_LIMIT).map_err(anyhow::Error::msg)?;
         let options = nonexp_grid::vdb::VdbOptions {
             grid: None,
             gamma_grid: None,
             scale: 1.0,
-            max_voxels: (4u64 << 30) / crate::import_cmd::VDB_BYTES_PER_VOXEL,
+            max_voxels: limit / crate::import_cmd::VDB_BYTES_PER_VOXEL,
         };
         return crate::import_cmd::load_vdb(path, &options)
             .map(|(grid, _)| grid)

@@ -87,7 +87,7 @@ pub struct ImportArgs {
     pub scale: f64,
     /// Refuse .vdb grids whose active voxels (tiles expanded) would need more memory than this
     /// to import (bytes, or K/M/G/T: 512M, 8G)
-    #[arg(long, value_name = "SIZE", default_value = "4G", value_parser = crate::memory::parse_size)]
+    #[arg(long, value_name = "SIZE", default_value = crate::memory::DEFAULT_LIMIT, value_parser = crate::memory::parse_size)]
     pub max_memory: u64,
     /// The grid file to write (replaced atomically)
     #[arg(short, long, value_name = "GRID")]

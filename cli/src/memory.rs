@@ -5,6 +5,9 @@
 
 use crate::error::UsageError;
 
+/// The memory limit when `--max-memory` is not given (and for commands without the flag).
+pub const DEFAULT_LIMIT: &str = "4G";
+
 /// A size: bytes, or a number with `K`, `M`, `G` or `T` (powers of 1024, an optional `iB` or
 /// `B` after them), e.g. `512M`, `1.5G`, `8GiB`.
 pub fn parse_size(text: &str) -> Result<u64, String> {

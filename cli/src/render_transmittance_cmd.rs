@@ -84,7 +84,7 @@ pub struct RenderArgs {
     #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(1..=1024))]
     pub threads: Option<u32>,
     /// Refuse runs estimated to need more memory than this (bytes, or K/M/G/T: 512M, 8G).
-    #[arg(long, value_name = "SIZE", default_value = "4G", value_parser = crate::memory::parse_size)]
+    #[arg(long, value_name = "SIZE", default_value = crate::memory::DEFAULT_LIMIT, value_parser = crate::memory::parse_size)]
     pub max_memory: u64,
 }
 
