@@ -7,6 +7,7 @@
 
 use std::collections::HashSet;
 
+use nonexp_core::rng::SplitMix64;
 use nonexp_grid::format::{self, decode, encoded_len, read_grid, write_grid, FormatError};
 use nonexp_grid::{ChannelData, ChannelKind, GridBuilder, SparseGrid, Storage, EMPTY_BRICK};
 
@@ -37,26 +38,16 @@ fn get_u32(bytes: &[u8], at: usize) -> u32 {
     u32::from_le_bytes(bytes[at..at + 4].try_into().unwrap())
 }
 
-struct Rng(u64);
-impl Rng {
-    fn next(&mut self) -> f64 {
-        self.0 ^= self.0 << 13;
-        self.0 ^= self.0 >> 7;
-        self.0 ^= self.0 << 17;
-        (self.0 >> 11) as f64 / (1u64 << 53) as f64
-    }
-}
-
 /// A random grid: about `fill` of the voxels occupied, random sigma and gamma.
 fn random_grid(n: u32, fill: f64, seed: u64) -> SparseGrid {
-    let mut rng = Rng(seed | 1);
+    let mut rng = SplitMix64::new(seed);
     let total = (n as usize).pow(3);
     let mut sigma = vec![0.0f32; total];
     let mut gamma = vec![0.0f32; total];
     for (s, g) in sigma.iter_mut().zip(gamma.iter_mut()) {
-        if rng.next() < fill {
-            *s = (0.01 + 20.0 * rng.next()) as f32;
-            *g = rng.next() as f32;
+        if rng.next_f64() < fill {
+            *s = (0.01 + 20.0 * rng.next_f64()) as f32;
+            *g = rng.next_f64() as f32;
         }
     }
     SparseGrid::from_dense(n, &sigma, Some(&gamma)).unwrap()
@@ -210,8 +201,10 @@ fn expected_version(grid: &SparseGrid) -> u32 {
 }
 
 fn random_dense_sigma(n: u32, seed: u64) -> Vec<f32> {
-    let mut rng = Rng(seed);
-    (0..n.pow(3)).map(|_| if rng.next() < 0.5 { (1.0 + rng.next()) as f32 } else { 0.0 }).collect()
+    let mut rng = SplitMix64::new(seed);
+    (0..n.pow(3))
+        .map(|_| if rng.next_f64() < 0.5 { (1.0 + rng.next_f64()) as f32 } else { 0.0 })
+        .collect()
 }
 
 #[test]

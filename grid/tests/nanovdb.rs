@@ -17,6 +17,7 @@ use std::io::{self, Write};
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
+use nonexp_core::rng::SplitMix64;
 use nonexp_grid::{nanovdb, ChannelData, ChannelKind, GridBuilder, SparseGrid, Storage};
 
 // ---------------------------------------------------------------------------------------------
@@ -249,42 +250,33 @@ fn decode(buf: &[u8], s: Sizes) -> BTreeMap<[i32; 3], Vec<f32>> {
 // ---------------------------------------------------------------------------------------------
 // Test grids
 
-/// xorshift64, for grids that are the same on every run.
-struct Rng(u64);
-impl Rng {
-    fn next(&mut self) -> f64 {
-        self.0 ^= self.0 << 13;
-        self.0 ^= self.0 >> 7;
-        self.0 ^= self.0 << 17;
-        (self.0 >> 11) as f64 / (1u64 << 53) as f64
-    }
-    fn below(&mut self, n: u32) -> u32 {
-        ((self.next() * f64::from(n)) as u32).min(n - 1)
-    }
+/// Uniform in `0..n`.
+fn below(rng: &mut SplitMix64, n: u32) -> u32 {
+    ((rng.next_f64() * f64::from(n)) as u32).min(n - 1)
 }
 
 /// `count` random voxels in an `n^3` grid with per-voxel gamma (about half in a small cluster,
 /// so that some leaves hold many voxels), placed at `origin` with voxel size `h`.
 fn random(n: u32, count: usize, seed: u64, origin: [f32; 3], h: f32) -> SparseGrid {
-    let mut rng = Rng(seed | 1);
+    let mut rng = SplitMix64::new(seed);
     let mut b = GridBuilder::new(n).unwrap();
     for _ in 0..count {
-        let c = if rng.next() < 0.5 {
-            [rng.below(n), rng.below(n), rng.below(n)]
+        let c = if rng.next_f64() < 0.5 {
+            [below(&mut rng, n), below(&mut rng, n), below(&mut rng, n)]
         } else {
-            [0, 1, 2].map(|a| (n / 3 + a * 5 + rng.below(12)).min(n - 1))
+            [0, 1, 2].map(|a| (n / 3 + a * 5 + below(&mut rng, 12)).min(n - 1))
         };
-        let sigma = (0.01 + 50.0 * rng.next() * rng.next()) as f32;
-        b.insert(c[0], c[1], c[2], sigma, rng.next() as f32);
+        let sigma = (0.01 + 50.0 * rng.next_f64() * rng.next_f64()) as f32;
+        b.insert(c[0], c[1], c[2], sigma, rng.next_f64() as f32);
     }
     b.build().with_placement(origin, h).unwrap()
 }
 
 fn with_albedo(mut grid: SparseGrid, kinds: &[ChannelKind], seed: u64) -> SparseGrid {
-    let mut rng = Rng(seed | 1);
+    let mut rng = SplitMix64::new(seed);
     let count = grid.occupied_voxels() as usize;
     for &kind in kinds {
-        grid.add_channel(kind, (0..count).map(|_| rng.next() as f32).collect()).unwrap();
+        grid.add_channel(kind, (0..count).map(|_| rng.next_f64() as f32).collect()).unwrap();
     }
     grid
 }

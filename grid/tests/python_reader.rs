@@ -8,6 +8,7 @@
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
+use nonexp_core::rng::SplitMix64;
 use nonexp_grid::dense::npy::read_npy;
 use nonexp_grid::format;
 use nonexp_grid::{ChannelData, ChannelKind, GridBuilder, SparseGrid, Storage};
@@ -35,24 +36,14 @@ fn python_numpy() -> bool {
     Command::new("python3").args(["-c", "import numpy"]).output().is_ok_and(|o| o.status.success())
 }
 
-struct Rng(u64);
-impl Rng {
-    fn next(&mut self) -> f64 {
-        self.0 ^= self.0 << 13;
-        self.0 ^= self.0 >> 7;
-        self.0 ^= self.0 << 17;
-        (self.0 >> 11) as f64 / (1u64 << 53) as f64
-    }
-}
-
 fn random_grid(n: u32, fill: f64, seed: u64) -> SparseGrid {
-    let mut rng = Rng(seed);
+    let mut rng = SplitMix64::new(seed);
     let mut b = GridBuilder::new(n).unwrap();
     for k in 0..n {
         for j in 0..n {
             for i in 0..n {
-                if rng.next() < fill {
-                    b.insert(i, j, k, (0.1 + rng.next() * 5.0) as f32, rng.next() as f32);
+                if rng.next_f64() < fill {
+                    b.insert(i, j, k, (0.1 + rng.next_f64() * 5.0) as f32, rng.next_f64() as f32);
                 }
             }
         }
