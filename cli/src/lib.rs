@@ -64,6 +64,7 @@ Examples:
   echo '0.5,1' | nonexp kernel inverse --f64                 # tau = -ln 0.5 in f64
   nonexp chart inverse -o out/inverse.png                    # chart + out/inverse.csv
   nonexp import sigma.npy --gamma gamma.npy -o g.nxg         # dense volume -> sparse grid file
+  nonexp import cloud.vdb --scale 40 -o cloud.nxg            # OpenVDB density grid -> grid file
   echo '-1,0.5,0.5,2,0.5,0.5' | nonexp transmittance g.nxg   # T along a segment (exact DDA)
   nonexp transmittance g.nxg --march 0.5 --exp < segs.csv    # fixed-step trilinear, Beer-Lambert
   nonexp render-transmittance g.nxg --res 400x250 -o t.exr   # + t.png preview
@@ -95,7 +96,7 @@ enum Command {
     /// Write every demo artefact (charts, accuracy tables) into one directory.
     #[command(long_about = demo::LONG_ABOUT)]
     Demo(demo::DemoArgs),
-    /// Import a dense sigma_t (and gamma) .npy/.vol volume into a sparse grid file.
+    /// Import a dense .npy/.vol volume (sigma_t, gamma, albedo) or an OpenVDB .vdb grid into a sparse grid file.
     #[command(long_about = import_cmd::LONG_ABOUT)]
     Import(import_cmd::ImportArgs),
     /// Transmittance through a grid along segments x0,y0,z0,x1,y1,z1 read from stdin.
@@ -116,7 +117,7 @@ enum Command {
     /// Voxelize a triangle mesh's surface into a sparse grid (initial sigma_t, gamma = 1, albedo).
     #[command(long_about = voxelize_cmd::LONG_ABOUT)]
     Voxelize(voxelize_cmd::VoxelizeArgs),
-    /// Export a grid as a Mitsuba 3 scene (scene.xml + .vol volumes), dense .npy arrays or a NanoVDB file.
+    /// Export a grid as a Mitsuba 3 scene (scene.xml + .vol volumes), dense .npy arrays, a NanoVDB or an OpenVDB file.
     #[command(long_about = export_cmd::LONG_ABOUT, after_help = grid_input::GRID_HELP)]
     Export(export_cmd::ExportArgs),
     /// Fit sigma_t and gamma per voxel to the mesh's transmittance (Adam on an L1 loss).
