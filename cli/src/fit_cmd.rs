@@ -15,6 +15,7 @@ use crate::progress::Progress;
 use nonexp_prefilter::fit::snap::pure_share;
 use nonexp_prefilter::fit::{FitOptions, FitReport, Problem};
 use nonexp_prefilter::mesh::{Mesh, RayCaster};
+use nonexp_prefilter::voxel_class::VoxelClass;
 use nonexp_prefilter::voxelize::{occupied_voxels, Placement};
 
 pub const LONG_ABOUT: &str = "\
@@ -41,7 +42,14 @@ recomputed states where a step cannot be inverted (T reached 0); exp uses dT/dsi
 All cores; the result does not depend on the thread count. A progress bar shows the loss.
 
 Held-out loss: --heldout segments from a separate random stream, never trained on, with \
---heldout-rays jittered rays each; reported before and after the fit.
+--heldout-rays jittered rays each; reported before and after the fit, and split by the class of \
+each segment's anchor voxel (grids with SGGX matrices): one_normal (the largest eigenvalue of \
+the voxel's normal moment E[n n^T] is at least 0.9: flat surface), aggregate (the smallest is at \
+least 0.1: normals in every direction, as foliage, or a three-face corner), grazed (no chord of \
+the voxelizer hit the surface, so no normals: the isotropic matrix) and mixed_normals (the rest: \
+edges, creases, window reveals). heldout_by_class in the summary has, per class, \
+voxels, voxel_share, segments, initial_heldout_l1 and heldout_l1 (null without segments); it is \
+null for grids without SGGX matrices.
 
 Snapping (--snap-modes EPS, EPS in [0, 0.5], --model nonexp only: an exp fit has every gamma \
 at 1 already and refuses the flag): after the fit every gamma within EPS of 0 becomes exactly 0 \
@@ -58,8 +66,8 @@ lr_gamma, lr_final, jitter_rays, heldout_segments, heldout_rays, seed, march, th
 reference_share (thread time in ray casting), fallback_share, extinction (sggx or isotropic), gamma_quartiles (minimum, \
 quartiles, maximum of the fitted gamma, after snapping), snap_modes (EPS, or null), \
 heldout_l1_before_snap (equal to heldout_l1 without snapping), snapped_voxels, snapped_share \
-(of the occupied voxels) and pure_mode_share (gamma exactly 0 or 1 in the written grid). All files are written \
-atomically, after the fit; inputs are never overwritten.
+(of the occupied voxels), pure_mode_share (gamma exactly 0 or 1 in the written grid) and \
+heldout_by_class. All files are written atomically, after the fit; inputs are never overwritten.
 
 Exit status: 0 success, 2 bad arguments or input (missing or invalid grid or mesh, an output \
 naming an input), 1 a file cannot be written.";
@@ -377,7 +385,33 @@ pub fn summary_json(args: &FitJob, grid: &SparseGrid, report: &FitReport) -> ser
         "snapped_voxels": report.snapped_voxels,
         "snapped_share": report.snapped_voxels as f64 / report.params.gamma.len().max(1) as f64,
         "pure_mode_share": pure_share(&report.params.gamma),
+        "heldout_by_class": by_class_json(report),
     })
+}
+
+/// The held-out loss by voxel class, keyed by class name; null without normal statistics.
+fn by_class_json(report: &FitReport) -> serde_json::Value {
+    let Some(by_class) = report.heldout_by_class else {
+        return serde_json::Value::Null;
+    };
+    let voxels = by_class.iter().map(|c| c.voxels).sum::<usize>().max(1) as f64;
+    let finite =
+        |x: f64| if x.is_finite() { serde_json::Value::from(x) } else { serde_json::Value::Null };
+    let map = VoxelClass::ALL
+        .iter()
+        .zip(by_class)
+        .map(|(class, c)| {
+            let value = serde_json::json!({
+                "voxels": c.voxels,
+                "voxel_share": c.voxels as f64 / voxels,
+                "segments": c.segments,
+                "initial_heldout_l1": finite(c.initial_l1),
+                "heldout_l1": finite(c.l1),
+            });
+            (class.name().to_string(), value)
+        })
+        .collect::<serde_json::Map<_, _>>();
+    serde_json::Value::Object(map)
 }
 
 /// The loss log CSV.
@@ -466,6 +500,19 @@ fn print_report(args: &FitJob, grid: &SparseGrid, report: &FitReport, output: &P
             report.heldout_l1,
             100.0 * pure_share(&report.params.gamma)
         );
+    }
+    if let Some(by_class) = report.heldout_by_class {
+        let voxels = by_class.iter().map(|c| c.voxels).sum::<usize>().max(1) as f64;
+        for (class, c) in VoxelClass::ALL.iter().zip(by_class) {
+            say!(
+                "  held-out L1, {:<13} {:5.1}% of voxels, {:6} segments: {:.5} (from {:.5})",
+                class.name(),
+                100.0 * c.voxels as f64 / voxels,
+                c.segments,
+                c.l1,
+                c.initial_l1
+            );
+        }
     }
     say!(
         "  {:.0}% of thread time in ray casting; {:.2}% of segments needed the adjoint's fallback",

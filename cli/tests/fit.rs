@@ -94,6 +94,24 @@ fn fitting_lowers_the_loss_and_keeps_the_grid_structure() -> Result<()> {
         // The initial sigma_t is a per-voxel estimate only; fitting must improve on it clearly.
         ensure!(heldout < 0.8 * before, "{model}: held-out {heldout} vs {before} before fitting");
 
+        // The split by voxel class covers every voxel and every held-out segment once.
+        let classes = v.get("heldout_by_class").and_then(serde_json::Value::as_object);
+        let classes = classes.ok_or_else(|| anyhow!("no heldout_by_class: {v}"))?;
+        let names: Vec<&str> = classes.keys().map(String::as_str).collect();
+        ensure!(names.len() == 4, "{names:?}");
+        for name in ["one_normal", "mixed_normals", "aggregate", "grazed"] {
+            ensure!(classes.contains_key(name), "no class {name}: {names:?}");
+        }
+        let total = |key: &str| -> Result<f64> {
+            classes.values().map(|c| number(c, key)).sum::<Result<f64>>()
+        };
+        ensure!(total("voxels")? == input.occupied_voxels() as f64, "{v}");
+        ensure!(total("segments")? == number(&v, "heldout_segments")?, "{v}");
+        ensure!((total("voxel_share")? - 1.0).abs() < 1e-12, "{v}");
+        let one = &classes["one_normal"];
+        ensure!(number(one, "heldout_l1")? < number(one, "initial_heldout_l1")?, "{v}");
+        ensure!(stdout(&o).contains("held-out L1, one_normal"), "{}", stdout(&o));
+
         // One log row per Adam step: epochs x ceil(voxels / batch), loss before each step.
         let text = fs::read_to_string(&log)?;
         let mut lines = text.lines();
@@ -268,6 +286,8 @@ fn sggx_matrices_are_used_unless_isotropic() -> Result<()> {
         ensure!(o.status.success(), "{extinction}: {}", stderr(&o));
         let v = json(&summary)?;
         ensure!(v.get("extinction").and_then(serde_json::Value::as_str) == Some(extinction), "{v}");
+        // Classes come from the grid's normal statistics, used for extinction or not.
+        ensure!(v.get("heldout_by_class").is_some_and(serde_json::Value::is_object), "{v}");
         let g = load(&out)?;
         ensure!(
             g.sggx().is_some() == (extinction == "sggx"),
@@ -388,5 +408,59 @@ fn bad_input_is_refused_and_nothing_is_overwritten() -> Result<()> {
     expect_usage(fit_args(&mesh, &mesh, "exp", &out), "GRID")?;
     ensure!(fs::read(&grid)? == grid_bytes, "the input grid changed");
     ensure!(!out.exists(), "an output was written by a refused run");
+    Ok(())
+}
+
+/// `chart convergence`'s table carries the held-out loss by voxel class: four columns per
+/// class after the fixed ones, the voxel shares summing to one, a plane's voxels all one-normal
+/// or grazed, a building's mostly edges at this coarse resolution.
+#[test]
+fn the_convergence_table_splits_the_loss_by_voxel_class() -> Result<()> {
+    let dir = tempfile::tempdir()?;
+    let png = dir.path().join("c.png");
+    let o = run(&[
+        "chart",
+        "convergence",
+        "--scenes",
+        "plane,city-building",
+        "--res",
+        "12",
+        "--table-res",
+        "12",
+        "--epochs",
+        "3",
+        "-o",
+        s(&png),
+    ]);
+    ensure!(o.status.success(), "{}", stderr(&o));
+    let text = fs::read_to_string(dir.path().join("c_table.csv"))?;
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap_or_default().split(',').collect();
+    ensure!(header.len() == 12 + 16, "{header:?}");
+    ensure!(header[11] == "voxelize_s" && header[12] == "one_normal_voxel_share", "{header:?}");
+    ensure!(header[27] == "grazed_nonexp_lower_percent", "{header:?}");
+    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    ensure!(rows.len() == 2 && rows.iter().all(|r| r.len() == header.len()), "{text}");
+    let at = |row: &[&str], name: &str| -> Result<f64> {
+        let k = header.iter().position(|h| *h == name).context(name.to_string())?;
+        row[k].parse::<f64>().with_context(|| format!("{name}: '{}'", row[k]))
+    };
+    for row in &rows {
+        let shares: Result<Vec<f64>> = ["one_normal", "mixed_normals", "aggregate", "grazed"]
+            .iter()
+            .map(|c| at(row, &format!("{c}_voxel_share")))
+            .collect();
+        ensure!((shares?.iter().sum::<f64>() - 1.0).abs() < 1e-3, "{row:?}");
+    }
+    let plane = &rows[0];
+    ensure!(plane[0] == "plane", "{plane:?}");
+    ensure!(at(plane, "mixed_normals_voxel_share")? == 0.0, "{plane:?}");
+    let k = header.iter().position(|h| *h == "mixed_normals_exp_heldout_l1").unwrap_or(0);
+    ensure!(plane[k].is_empty(), "a class without segments has empty losses: {plane:?}");
+    ensure!(at(&rows[1], "mixed_normals_voxel_share")? > 0.2, "{:?}", rows[1]);
+    let md = fs::read_to_string(dir.path().join("c_table.md"))?;
+    ensure!(
+        md.contains("## Held-out L1 by voxel class") && md.contains("| city-building | 12^3 |")
+    );
     Ok(())
 }

@@ -2,7 +2,7 @@
 //!
 //! The pipeline, each step a module: procedural test scenes ([`scene`]), OBJ/MTL meshes and
 //! BVH ray casting ([`mesh`]), binary surface voxelization with the initial extinction, albedo
-//! and SGGX matrices ([`voxelize`]), and the fit of `sigma_t` and `gamma` per voxel to the
+//! and SGGX matrices ([`voxelize`]), the voxel classes those matrices define ([`voxel_class`]), and the fit of `sigma_t` and `gamma` per voxel to the
 //! mesh's transmittance ([`fit`]); [`pipeline`] runs them all in memory. Long steps report
 //! progress through callbacks, and every failure is an [`Error`] that says whether the input
 //! or the pipeline was at fault.
@@ -26,6 +26,7 @@ pub mod mesh;
 pub mod pipeline;
 pub mod scene;
 mod vec3;
+pub mod voxel_class;
 pub mod voxelize;
 
 pub use error::{Error, Result};

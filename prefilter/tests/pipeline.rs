@@ -89,6 +89,43 @@ fn fits_do_not_depend_on_the_thread_count() {
     assert_eq!(one.heldout_l1.to_bits(), two.heldout_l1.to_bits());
 }
 
+/// The split of the held-out loss by voxel class covers every segment once: the classes' means,
+/// weighted by their segments, give the overall mean; a plane is one normal throughout (but where it
+/// only grazes a voxel), a building has edges; a grid without normal statistics has no split.
+#[test]
+fn the_held_out_loss_splits_by_voxel_class() {
+    use nonexp_prefilter::voxel_class::VoxelClass;
+    let fit = |name: &str, n: u32, sggx: bool| {
+        let mesh = pipeline::mesh_of(&scene::generate(name, 1).unwrap());
+        let caster = RayCaster::new(&mesh).unwrap();
+        let placement = voxelize::placement(mesh.bounds(), n);
+        let options = voxelize::VoxelizeOptions { sggx, ..Default::default() };
+        let grid = voxelize::voxelize(&mesh, &caster, &placement, &options, |_| {}).unwrap();
+        let report = Problem::new(&grid, &caster).fit(&small(false), |_, _| {});
+        (grid.occupied_voxels() as usize, report)
+    };
+    let (voxels, plane) = fit("plane", 12, true);
+    let classes = plane.heldout_by_class.expect("SGGX grids have classes");
+    let grazed = classes[VoxelClass::Grazed.index()].voxels;
+    assert_eq!(classes[VoxelClass::OneNormal.index()].voxels + grazed, voxels, "{classes:?}");
+    assert!(grazed < voxels / 3, "{classes:?}");
+    let (voxels, building) = fit("city-building", 16, true);
+    let classes = building.heldout_by_class.unwrap();
+    assert_eq!(classes.iter().map(|c| c.voxels).sum::<usize>(), voxels);
+    assert_eq!(classes.iter().map(|c| c.segments).sum::<usize>(), small(false).heldout_segments);
+    for class in [VoxelClass::OneNormal, VoxelClass::MixedNormals] {
+        assert!(classes[class.index()].segments > 100, "{class:?}: {classes:?}");
+    }
+    let weighted = |l1: fn(&nonexp_prefilter::fit::ClassLoss) -> f64| {
+        classes.iter().filter(|c| c.segments > 0).map(|c| l1(c) * c.segments as f64).sum::<f64>()
+            / small(false).heldout_segments as f64
+    };
+    assert!((weighted(|c| c.l1) - building.heldout_l1).abs() < 1e-12, "{classes:?}");
+    assert!((weighted(|c| c.initial_l1) - building.initial_heldout_l1).abs() < 1e-12);
+    let (_, isotropic) = fit("city-building", 16, false);
+    assert!(isotropic.heldout_by_class.is_none());
+}
+
 /// The held-out loss a snapped fit reports is the loss of the grid it writes: evaluated again
 /// from the grid read back from its file, as a caller holding only the file would.
 #[test]

@@ -17,6 +17,7 @@ use nonexp_prefilter::fit::FitOptions;
 use nonexp_prefilter::mesh::RayCaster;
 use nonexp_prefilter::pipeline::{self, Case};
 use nonexp_prefilter::scene;
+use nonexp_prefilter::voxel_class::VoxelClass;
 
 pub const LONG_ABOUT: &str = "\
 Run the prefiltering pipeline (scene -> surface voxelization -> fit, exp and nonexp) on the \
@@ -30,7 +31,10 @@ Writes (parent directories created, files replaced atomically):
   FILE.csv         the curves: scene,model,resolution,iteration,epoch,batch_l1
   FILE_table.md    the table, markdown
   FILE_table.csv   scene,resolution,occupied_voxels,percent_empty,file_bytes,exp_heldout_l1,\
-nonexp_heldout_l1,nonexp_lower_percent,exp_fit_s,nonexp_fit_s,fit_time_ratio,voxelize_s
+nonexp_heldout_l1,nonexp_lower_percent,exp_fit_s,nonexp_fit_s,fit_time_ratio,voxelize_s, then \
+per voxel class C (one_normal, mixed_normals, aggregate, grazed; see 'nonexp fit --help') \
+C_voxel_share,C_exp_heldout_l1,C_nonexp_heldout_l1,C_nonexp_lower_percent (empty where a class \
+has no held-out segments). The markdown has a second table of the classes.
 
 Every fit uses the 'nonexp fit' defaults unless --epochs is given. This is long work (minutes \
 per 128^3 scene on two cores); a progress bar shows which fit runs. Exit status 0 on success, \
@@ -147,14 +151,43 @@ fn comparison(case: &Case) -> Option<(f64, f64, f64, f64, f64, f64)> {
     Some((e.heldout_l1, n.heldout_l1, lower, e.wall_s, n.wall_s, n.wall_s / e.wall_s))
 }
 
+/// Per voxel class of a case: `(voxel share, exp held-out, nonexp held-out, % lower)`, the
+/// losses NaN where the class has no held-out segments; `None` without classes.
+fn class_comparison(case: &Case) -> Option<[(f64, f64, f64, f64); VoxelClass::COUNT]> {
+    let e = case.fit(true)?.heldout_by_class?;
+    let n = case.fit(false)?.heldout_by_class?;
+    let voxels = e.iter().map(|c| c.voxels).sum::<usize>().max(1) as f64;
+    Some(core::array::from_fn(|k| {
+        let lower = 100.0 * (1.0 - n[k].l1 / e[k].l1);
+        (e[k].voxels as f64 / voxels, e[k].l1, n[k].l1, lower)
+    }))
+}
+
+/// A number for the CSV, empty when not finite.
+fn cell(x: f64, digits: usize) -> String {
+    if x.is_finite() {
+        format!("{x:.digits$}")
+    } else {
+        String::new()
+    }
+}
+
 pub fn table_csv(results: &[SceneResult]) -> String {
     let mut s = String::from(
-        "scene,resolution,occupied_voxels,percent_empty,file_bytes,exp_heldout_l1,nonexp_heldout_l1,nonexp_lower_percent,exp_fit_s,nonexp_fit_s,fit_time_ratio,voxelize_s\n",
+        "scene,resolution,occupied_voxels,percent_empty,file_bytes,exp_heldout_l1,nonexp_heldout_l1,nonexp_lower_percent,exp_fit_s,nonexp_fit_s,fit_time_ratio,voxelize_s",
     );
+    for class in VoxelClass::ALL {
+        let c = class.name();
+        let _ = write!(
+            s,
+            ",{c}_voxel_share,{c}_exp_heldout_l1,{c}_nonexp_heldout_l1,{c}_nonexp_lower_percent"
+        );
+    }
+    s.push('\n');
     for r in results {
         for c in &r.cases {
             if let Some((e, n, lower, es, ns, ratio)) = comparison(c) {
-                let _ = writeln!(
+                let _ = write!(
                     s,
                     "{},{},{},{:.3},{},{e:.6},{n:.6},{lower:.2},{es:.3},{ns:.3},{ratio:.4},{:.3}",
                     r.name,
@@ -164,6 +197,20 @@ pub fn table_csv(results: &[SceneResult]) -> String {
                     c.file_bytes,
                     c.voxelize_s
                 );
+                let classes = class_comparison(c);
+                for k in 0..VoxelClass::COUNT {
+                    let (share, e, n, lower) =
+                        classes.map_or((f64::NAN, f64::NAN, f64::NAN, f64::NAN), |t| t[k]);
+                    let _ = write!(
+                        s,
+                        ",{},{},{},{}",
+                        cell(share, 4),
+                        cell(e, 6),
+                        cell(n, 6),
+                        cell(lower, 2)
+                    );
+                }
+                s.push('\n');
             }
         }
     }
@@ -198,6 +245,33 @@ pub fn table_md(results: &[SceneResult], epochs: u32, elapsed: f64) -> String {
                     c.file_bytes as f64 / 1e6
                 );
             }
+        }
+    }
+    let _ = writeln!(
+        s,
+        "\n## Held-out L1 by voxel class\n\nEach held-out segment counts in the class of the voxel it \
+         is anchored in, by the spread of the voxel's normals (see 'nonexp fit --help'): share of \
+         the occupied voxels, and how much lower nonexp's loss is than exp's.\n"
+    );
+    let names: Vec<&str> = VoxelClass::ALL.iter().map(|c| c.name()).collect();
+    let _ = writeln!(s, "| scene | res | {} |", names.join(" | "));
+    let _ = writeln!(s, "|---|---:|{}", "---:|".repeat(names.len()));
+    for r in results {
+        for c in &r.cases {
+            let Some(classes) = class_comparison(c) else {
+                continue;
+            };
+            let cells: Vec<String> = classes
+                .iter()
+                .map(|&(share, _, _, lower)| {
+                    if lower.is_finite() {
+                        format!("{:.1}% of voxels: {lower:.1}%", 100.0 * share)
+                    } else {
+                        format!("{:.1}% of voxels", 100.0 * share)
+                    }
+                })
+                .collect();
+            let _ = writeln!(s, "| {} | {}^3 | {} |", r.name, c.resolution, cells.join(" | "));
         }
     }
     s

@@ -30,6 +30,7 @@ use self::gradient::{
 };
 use self::segments::{anchored_segment, reference, rng, Frame};
 use crate::mesh::RayCaster;
+use crate::voxel_class::VoxelClass;
 
 /// Random streams: training epochs use `TRAIN + epoch`.
 const STREAM_SHUFFLE: u64 = 1 << 40;
@@ -113,6 +114,22 @@ pub struct FitReport {
     /// Share of non-exponential segments whose adjoint needed recomputed states.
     pub fallback_share: f64,
     pub segments_per_epoch: usize,
+    /// The held-out loss split by the class of each segment's anchor voxel, in the order of
+    /// [`VoxelClass::ALL`]; `None` for grids without SGGX matrices (no normal statistics).
+    pub heldout_by_class: Option<[ClassLoss; VoxelClass::COUNT]>,
+}
+
+/// The held-out loss of the segments anchored in voxels of one [`VoxelClass`].
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct ClassLoss {
+    /// Occupied voxels of the class.
+    pub voxels: usize,
+    /// Held-out segments anchored in them.
+    pub segments: usize,
+    /// Mean loss of those segments before the fit (NaN without segments).
+    pub initial_l1: f64,
+    /// Mean loss of those segments with the returned parameters.
+    pub l1: f64,
 }
 
 impl FitReport {
@@ -156,9 +173,28 @@ struct Pass<'a> {
 struct Partial {
     contributions: Vec<Contribution>,
     loss: f64,
+    /// Loss and segments per class of the anchor voxel (when the problem has classes).
+    class_loss: [f64; VoxelClass::COUNT],
+    class_segments: [usize; VoxelClass::COUNT],
     fallbacks: u64,
     reference_s: f64,
     total_s: f64,
+}
+
+impl Partial {
+    fn add_loss(&mut self, class: Option<VoxelClass>, loss: f64) {
+        self.loss += loss;
+        if let Some(c) = class {
+            self.class_loss[c.index()] += loss;
+            self.class_segments[c.index()] += 1;
+        }
+    }
+}
+
+/// A held-out loss: the mean, and per class the mean and the number of segments.
+struct HeldoutL1 {
+    mean: f64,
+    by_class: [(f64, usize); VoxelClass::COUNT],
 }
 
 /// The fitting problem: the grid's structure and placement, the anchors, and the triangles.
@@ -169,19 +205,29 @@ pub struct Problem<'a> {
     pub frame: Frame,
     /// Each voxel's SGGX matrix (from the grid), when extinction depends on direction.
     pub sggx: Option<Vec<[f32; 6]>>,
+    /// Each voxel's class by its normals, for the held-out loss by class (grids with SGGX
+    /// matrices, whether or not the fit uses them).
+    pub classes: Option<Vec<VoxelClass>>,
 }
 
 impl<'a> Problem<'a> {
     pub fn new(structure: &'a SparseGrid, caster: &'a RayCaster) -> Problem<'a> {
+        let sggx: Option<Vec<[f32; 6]>> = structure.sggx().map(|channels| {
+            (0..structure.occupied_voxels()).map(|slot| channels.map(|c| c.at(slot))).collect()
+        });
         Problem {
             caster,
             structure,
             coordinates: structure.occupied_coordinates(),
             frame: Frame { origin: structure.origin(), voxel_size: structure.voxel_size() },
-            sggx: structure.sggx().map(|channels| {
-                (0..structure.occupied_voxels()).map(|slot| channels.map(|c| c.at(slot))).collect()
-            }),
+            classes: sggx.as_ref().map(|m| m.iter().map(|&s| VoxelClass::of(s)).collect()),
+            sggx,
         }
+    }
+
+    /// The class of voxel `slot`, if the grid has normal statistics.
+    fn class(&self, slot: u32) -> Option<VoxelClass> {
+        self.classes.as_ref().and_then(|c| c.get(slot as usize).copied())
     }
 
     /// Ignores the grid's SGGX matrices: every voxel's extinction the same in all directions.
@@ -217,7 +263,7 @@ impl<'a> Problem<'a> {
     /// The held-out loss of `params` on the set a fit with `options` evaluates: to check a
     /// written grid against its fit's report without fitting again.
     pub fn heldout_loss(&self, params: &Params, options: &FitOptions) -> f64 {
-        self.heldout_l1(params, &self.heldout_set(options), options)
+        self.heldout_l1(params, &self.heldout_set(options), options).mean
     }
 
     /// The segment anchored at voxel `slot` for draw `index` of `stream`, and the generator
@@ -265,7 +311,7 @@ impl<'a> Problem<'a> {
         // segments are done at once; non-exponential ones wait and go through the 8-lane path
         // at the end.
         let mut steps: Vec<S> = Vec::new();
-        let mut waiting: Vec<(usize, usize, f64)> = Vec::new();
+        let mut waiting: Vec<(usize, usize, f64, Option<VoxelClass>)> = Vec::new();
         let inv_voxel = 1.0 / f64::from(self.frame.voxel_size);
         for (i, &(index, slot)) in anchors.iter().enumerate() {
             let Some((seg, mut r)) = self.segment(options.seed, stream, index, slot) else {
@@ -291,12 +337,12 @@ impl<'a> Problem<'a> {
                 }
             }
             if !options.exponential {
-                waiting.push((first, steps.len() - first, t_ref));
+                waiting.push((first, steps.len() - first, t_ref, self.class(slot)));
                 continue;
             }
             let own = &steps[first..];
             let t = transmittance(params, own, inv_voxel, true);
-            out.loss += (t - t_ref).abs();
+            out.add_loss(self.class(slot), (t - t_ref).abs());
             if grad {
                 backward(
                     params,
@@ -317,11 +363,11 @@ impl<'a> Problem<'a> {
         let mut lane_states = Vec::new();
         for group in waiting.chunks(LANES) {
             let mut segments: [&[S]; LANES] = [&[]; LANES];
-            let mut references = [0.0f64; LANES];
-            for (k, &(first, len, t_ref)) in group.iter().enumerate() {
+            let mut references = [(0.0f64, None); LANES];
+            for (k, &(first, len, t_ref, class)) in group.iter().enumerate() {
                 if let (Some(s), Some(r)) = (segments.get_mut(k), references.get_mut(k)) {
                     *s = &steps[first..first + len];
-                    *r = t_ref;
+                    *r = (t_ref, class);
                 }
             }
             let n = group.len();
@@ -384,8 +430,8 @@ impl<'a> Problem<'a> {
         Heldout { anchors, references }
     }
 
-    /// Mean loss on the held-out set.
-    fn heldout_l1(&self, params: &Params, set: &Heldout, options: &FitOptions) -> f64 {
+    /// Mean loss on the held-out set, and per class.
+    fn heldout_l1(&self, params: &Params, set: &Heldout, options: &FitOptions) -> HeldoutL1 {
         let pass = Pass {
             params,
             options,
@@ -394,7 +440,27 @@ impl<'a> Problem<'a> {
             grad: false,
         };
         let parts = self.parallel(&pass, &set.anchors, Some(&set.references));
-        parts.iter().map(|p| p.loss).sum::<f64>() / set.anchors.len().max(1) as f64
+        let mut by_class = [(0.0, 0usize); VoxelClass::COUNT];
+        for p in &parts {
+            for (c, acc) in by_class.iter_mut().enumerate() {
+                acc.0 += p.class_loss[c];
+                acc.1 += p.class_segments[c];
+            }
+        }
+        HeldoutL1 {
+            mean: parts.iter().map(|p| p.loss).sum::<f64>() / set.anchors.len().max(1) as f64,
+            by_class: by_class.map(|(loss, n)| (if n > 0 { loss / n as f64 } else { f64::NAN }, n)),
+        }
+    }
+
+    /// Voxels per class, in the order of [`VoxelClass::ALL`].
+    fn class_voxels(&self) -> Option<[usize; VoxelClass::COUNT]> {
+        let classes = self.classes.as_ref()?;
+        let mut counts = [0usize; VoxelClass::COUNT];
+        for c in classes {
+            counts[c.index()] += 1;
+        }
+        Some(counts)
     }
 
     /// Fits; `progress(epoch, last batch loss)` is called after every step.
@@ -403,7 +469,7 @@ impl<'a> Problem<'a> {
         let m = self.coordinates.len();
         let mut params = self.initial_params();
         let heldout = self.heldout_set(options);
-        let initial_heldout_l1 = self.heldout_l1(&params, &heldout, options);
+        let initial = self.heldout_l1(&params, &heldout, options);
         let mut adam_depth = Adam::new(m);
         let mut adam_gamma = Adam::new(m);
         let batch = options.batch.max(1);
@@ -476,20 +542,29 @@ impl<'a> Problem<'a> {
             }
             train_l1 = epoch_loss / m.max(1) as f64;
         }
-        let heldout_l1_before_snap = self.heldout_l1(&params, &heldout, options);
+        let before_snap = self.heldout_l1(&params, &heldout, options);
+        let heldout_l1_before_snap = before_snap.mean;
         let snapped_voxels =
             options.snap_modes.map_or(0, |eps| snap::snap_modes(&mut params.gamma, eps));
-        let heldout_l1 = if snapped_voxels > 0 {
+        let last = if snapped_voxels > 0 {
             self.heldout_l1(&params, &heldout, options)
         } else {
-            heldout_l1_before_snap
+            before_snap
         };
+        let heldout_by_class = self.class_voxels().map(|voxels| {
+            core::array::from_fn(|c| ClassLoss {
+                voxels: voxels[c],
+                segments: last.by_class[c].1,
+                initial_l1: initial.by_class[c].0,
+                l1: last.by_class[c].0,
+            })
+        });
         FitReport {
             params,
             records,
             train_l1,
-            initial_heldout_l1,
-            heldout_l1,
+            initial_heldout_l1: initial.mean,
+            heldout_l1: last.mean,
             heldout_l1_before_snap,
             snapped_voxels,
             wall_s: start.elapsed().as_secs_f64(),
@@ -500,6 +575,7 @@ impl<'a> Problem<'a> {
                 0.0
             },
             segments_per_epoch: m,
+            heldout_by_class,
         }
     }
 
@@ -530,12 +606,12 @@ impl<'a> Problem<'a> {
     }
 }
 
-/// Loss and (with `grad`) gradient contributions of up to [`LANES`] non-exponential segments
-/// in one SIMD packet.
+/// Loss (into the class of each lane's anchor) and, with `grad`, gradient contributions of up
+/// to [`LANES`] non-exponential segments in one SIMD packet.
 fn run_packet<S: Stencil>(
     params: &Params,
     segments: &[&[S]],
-    references: &[f64],
+    references: &[(f64, Option<VoxelClass>)],
     inv_voxel: f64,
     grad: bool,
     states: &mut Vec<[f32; LANES]>,
@@ -545,8 +621,8 @@ fn run_packet<S: Stencil>(
     let n = segments.len().min(LANES);
     let t = transmittance_x8(params, &lanes[..n], inv_voxel, states);
     let mut d_t = [0.0f64; LANES];
-    for (k, &t_ref) in references.iter().enumerate().take(n) {
-        out.loss += (t[k] - t_ref).abs();
+    for (k, &(t_ref, class)) in references.iter().enumerate().take(n) {
+        out.add_loss(class, (t[k] - t_ref).abs());
         d_t[k] = l1_slope(t[k], t_ref);
     }
     if grad {
