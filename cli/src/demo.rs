@@ -209,7 +209,7 @@ fn prefilter(args: &DemoArgs) -> Result<()> {
         &mesh,
         n,
         &grid,
-        &VoxelizeOptions { rays_per_voxel: 64, seed: 1, sggx: true },
+        &VoxelizeOptions { rays_per_voxel: 64, seed: 1, sggx: true, split: false },
         nonexp_grid::Storage::F32,
     )?;
     let voxelize_s = start.elapsed().as_secs_f64();
@@ -231,6 +231,7 @@ fn prefilter(args: &DemoArgs) -> Result<()> {
             },
             isotropic: false,
             storage: nonexp_grid::Storage::F32,
+            model: if exponential { fit_cmd::Model::Exp } else { fit_cmd::Model::Nonexp },
         };
         let (input, report, fitted) = fit_cmd::fit_files(&fit_args, false)?;
         fit_cmd::write_outputs(&fit_args, &input, &report, &fitted)?;

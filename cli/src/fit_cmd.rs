@@ -75,10 +75,13 @@ naming an input), 1 a file cannot be written.";
 /// Which transmittance model the fit uses.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
 pub enum Model {
-    /// Per-voxel gamma in [0, 1] is fitted with sigma_t.
+    /// Per-voxel gamma in [0, 1] is fitted with sigma_t (the paper's model).
     Nonexp,
     /// Beer-Lambert: gamma is held at 1.
     Exp,
+    /// nonexp with mixed-normal voxels split in two parts, each with its own sigma_t, gamma
+    /// and SGGX matrix (GRID from 'nonexp voxelize --split').
+    NonexpSplit,
 }
 
 impl Model {
@@ -86,6 +89,7 @@ impl Model {
         match self {
             Model::Nonexp => "nonexp",
             Model::Exp => "exp",
+            Model::NonexpSplit => "nonexp-split",
         }
     }
 }
@@ -169,14 +173,32 @@ pub struct FitJob {
     pub isotropic: bool,
     /// Precision the fitted grid is written at (the fit works in f32).
     pub storage: Storage,
+    pub model: Model,
 }
 
 impl FitJob {
     fn model(&self) -> &'static str {
-        if self.options.exponential {
-            Model::Exp.name()
-        } else {
-            Model::Nonexp.name()
+        self.model.name()
+    }
+
+    /// A split grid is fitted by the split model only, and the split model needs one.
+    fn check_model(&self, grid: &SparseGrid) -> Result<()> {
+        let splits = grid.splits().len();
+        match (self.model, splits) {
+            (Model::NonexpSplit, 0) => Err(usage(format!(
+                "{}: GRID has no split voxels; --model nonexp-split needs a grid from 'nonexp voxelize --split'",
+                self.grid.display()
+            ))),
+            (Model::NonexpSplit, _) if self.isotropic => Err(usage(
+                "--isotropic does not apply to --model nonexp-split: its parts differ by their SGGX matrices"
+                    .to_string(),
+            )),
+            (Model::Nonexp | Model::Exp, k) if k > 0 => Err(usage(format!(
+                "{}: GRID has {k} split voxels (from 'nonexp voxelize --split'); fit it with --model nonexp-split, or voxelize without --split for --model {}",
+                self.grid.display(),
+                self.model.name()
+            ))),
+            _ => Ok(()),
         }
     }
 
@@ -219,6 +241,7 @@ impl FitArgs {
             options: self.options()?,
             isotropic: self.isotropic,
             storage: self.storage,
+            model: self.model,
         })
     }
 
@@ -428,6 +451,7 @@ pub fn fit_files(args: &FitJob, quiet: bool) -> Result<(SparseGrid, FitReport, S
     let options = &args.options;
     args.check_paths()?;
     let grid = grid_input::load(&args.grid, "GRID")?;
+    args.check_model(&grid)?;
     let mesh = Mesh::load(&args.mesh)?;
     check_cover(&grid, &mesh, args)?;
     let caster = RayCaster::new(&mesh)?;

@@ -55,6 +55,17 @@ grazing angle over a longer chord. With S, the stored sigma_t is sigma0 divided 
 mean projected area. --isotropic leaves S out (and sigma_t = sigma0): every direction alike, \
 24 bytes per voxel less.
 
+Split voxels (--split, for 'nonexp fit --model nonexp-split'): every mixed-normal voxel (the \
+largest eigenvalue of S below 0.9 and the smallest below 0.1: an edge, crease or window \
+reveal, where two faces meet) is cut in two by a plane between the hit points of its two main \
+normal groups (two-means on the hit normals' axes; the plane's normal runs from one group's \
+centroid to the other's, its offset misplaces the fewest hits). Each part gets the S of the \
+hits on its side and its own sigma_t, and later its own gamma: a ray's piece inside the voxel \
+divides at the plane into two pieces the telescoping march takes exactly. A voxel whose groups \
+have fewer than 3 hits each stays whole. The grid is format version 4, with one 20-byte \
+record (slot, plane) per split voxel and a second payload slot in every channel. Needs SGGX \
+(refuses --isotropic).
+
 The result depends only on the mesh, N, R and --seed (every voxel seeds its own generator), \
 not on the number of threads.
 
@@ -92,6 +103,10 @@ pub struct VoxelizeArgs {
     /// Leave out the SGGX normal distribution: isotropic extinction.
     #[arg(long)]
     pub isotropic: bool,
+    /// Cut mixed-normal voxels in two by a plane between their faces, each part with its own
+    /// sigma_t, gamma and SGGX matrix: the grid of --model nonexp-split (format version 4).
+    #[arg(long, conflicts_with = "isotropic")]
+    pub split: bool,
     /// Precision the per-voxel channels are stored at: f32 (full); compact (sigma_t as half
     /// floats, gamma and albedo as 8-bit codes over [0, 1], SGGX entries as 16-bit codes over
     /// their range: 3 to 15 instead of 8 to 32 bytes read per voxel); compact8 (SGGX entries
@@ -155,7 +170,7 @@ fn report(
         "wrote {}\n\
          triangles        {}\n\
          resolution       {n}^3, voxel size {}, origin ({}, {}, {})\n\
-         occupied voxels  {} ({:.3}% empty)\n\
+         occupied voxels  {} ({:.3}% empty){}\n\
          sigma0           {lo} .. {hi} (mean {mean:.4}) per unit length, gamma = 1\n\
          file size        {file_bytes} B ({:.3} MB)\n\
          wall time        {total:.3} s (mesh + BVH {load:.3} s, occupancy {occupancy:.3} s, chords {chords:.3} s)\n",
@@ -167,6 +182,10 @@ fn report(
         o[2],
         m.occupied_voxels,
         m.percent_empty(),
+        match grid.splits().len() {
+            0 => String::new(),
+            k => format!(", {k} split in two ({:.1}%)", 100.0 * f64::from(k) / m.occupied_voxels as f64),
+        },
         file_bytes as f64 / 1e6,
     )
 }
@@ -177,6 +196,7 @@ pub fn run(args: &VoxelizeArgs) -> Result<()> {
         rays_per_voxel: args.rays_per_voxel,
         seed: args.seed,
         sggx: !args.isotropic,
+        split: args.split,
     };
     voxelize_file(&args.mesh, args.res, &args.output, &options, args.storage)
 }

@@ -1,7 +1,8 @@
-//! The on-disk format of a [`SparseGrid`] (versions 1 to 3), its writer and its validating
+//! The on-disk format of a [`SparseGrid`] (versions 1 to 4), its writer and its validating
 //! reader. Version 2 adds the SGGX channel kinds (codes 5-10); version 3 adds the compact storage
-//! tags (8- and 16-bit codes, half floats: [`crate::storage`]). A grid is written in the oldest
-//! version that holds it, so files readable by earlier builds stay so.
+//! tags (8- and 16-bit codes, half floats: [`crate::storage`]); version 4 adds split voxels
+//! ([`crate::split`]). A grid is written in the oldest version that holds it, so files readable
+//! by earlier builds stay so.
 //!
 //! The layout mirrors the in-memory grid (see `docs/grid-format.md` for the byte table, a Python
 //! reader and the version policy). All integers are little-endian, `f32` values are IEEE-754
@@ -10,14 +11,16 @@
 //! | offset | bytes | content |
 //! | --- | --- | --- |
 //! | 0 | 8 | magic `b"NONEXPG\0"` |
-//! | 8 | 4 | `u32` version (1; 2 when an SGGX channel is present; 3 when a channel is compact) |
-//! | 12 | 52 | header: resolution, bricks per axis, origin `f32[3]`, voxel size, occupied voxels, occupied bricks, channel count, flags, 12 reserved zero bytes |
+//! | 8 | 4 | `u32` version (1; 2 when an SGGX channel is present; 3 when a channel is compact; 4 when voxels are split) |
+//! | 12 | 52 | header: resolution, bricks per axis, origin `f32[3]`, voxel size, occupied voxels, occupied bricks, channel count, flags, split voxels `k` (version 4 with flag 1, else zero), 8 reserved zero bytes |
 //! | 64 | `4 b^3` | brick table, `u32` per brick, `u32::MAX` = empty |
 //! | ... | `84 B` | per occupied brick: mask `u64[8]`, first `u32`, prefix `u16[8]` |
+//! | ... | `20 B` | per split voxel (flag 1), slots ascending: first part's slot `u32`, plane normal `f32[3]`, plane offset `f32` |
 //! | ... | ... | per channel: kind `u32`, storage `u32`, then the values (below) |
 //! | end - 4 | 4 | CRC-32/ISO-HDLC of bytes `[0, end - 4)` |
 //!
-//! Channel values by storage tag (`m` occupied voxels; no padding):
+//! Channel values by storage tag (`m` payload slots: occupied voxels plus split voxels; no
+//! padding):
 //!
 //! | tag | name | values | allowed for |
 //! | --- | --- | --- | --- |
@@ -53,6 +56,7 @@ use std::io::{self, BufWriter, Read, Write};
 use std::path::Path;
 
 use crate::atomic_file;
+use crate::split::{SplitPlane, Splits};
 use crate::sparse::{
     Brick, ChannelData, ChannelKind, GridError, GridParts, SparseGrid, BRICK_EDGE, BRICK_VOXELS,
     EMPTY_BRICK, MAX_RESOLUTION,
@@ -61,11 +65,17 @@ use crate::sparse::{
 /// First eight bytes of every grid file.
 pub const MAGIC: [u8; 8] = *b"NONEXPG\0";
 /// The newest format version this build writes and reads (it reads every version from 1).
-pub const VERSION: u32 = 3;
+pub const VERSION: u32 = 4;
 /// Channel kind codes each version defines: version `v` knows codes `0 ..= KNOWN_CODES[v - 1]`.
-const KNOWN_CODES: [u32; 3] = [4, 10, 10];
+const KNOWN_CODES: [u32; 4] = [4, 10, 10, 10];
 /// The first version with the compact storage tags.
 const COMPACT_VERSION: u32 = 3;
+/// The first version with split voxels.
+const SPLIT_VERSION: u32 = 4;
+/// Header flag: a split-voxel section follows the brick records.
+pub const FLAG_SPLITS: u32 = 1;
+/// Bytes of one split record: slot `u32`, normal `f32[3]`, offset `f32`.
+pub const SPLIT_RECORD_BYTES: u64 = 20;
 /// Bytes before the brick table (magic, version and the fixed header).
 pub const HEADER_BYTES: u64 = 64;
 /// Bytes of one brick record: mask `u64[8]`, first `u32`, prefix `u16[8]`.
@@ -110,11 +120,17 @@ fn known_codes(version: u32) -> u32 {
     KNOWN_CODES.get(version.saturating_sub(1) as usize).copied().unwrap_or(0)
 }
 
-/// The oldest version that can hold these channels.
-fn version_for(channels: &[(ChannelKind, &ChannelData)]) -> u32 {
+/// The oldest version that can hold these channels (and splits).
+fn version_for(channels: &[(ChannelKind, &ChannelData)], split: bool) -> u32 {
     let top = channels.iter().map(|(k, _)| k.code()).max().unwrap_or(0);
     let compact = channels.iter().any(|(_, c)| storage_tag(c) > STORAGE_PER_VOXEL);
-    let oldest = if compact { COMPACT_VERSION } else { 1 };
+    let oldest = if split {
+        SPLIT_VERSION
+    } else if compact {
+        COMPACT_VERSION
+    } else {
+        1
+    };
     (oldest..=VERSION).find(|&v| top <= known_codes(v)).unwrap_or(VERSION)
 }
 /// Bytes of the trailing checksum.
@@ -267,6 +283,7 @@ pub fn encoded_len(grid: &SparseGrid) -> u64 {
     HEADER_BYTES
         + 4 * grid.brick_table().len() as u64
         + BRICK_RECORD_BYTES * grid.bricks().len() as u64
+        + SPLIT_RECORD_BYTES * u64::from(grid.splits().len())
         + channels(grid).iter().map(|(_, c)| channel_bytes(c)).sum::<u64>()
         + CHECKSUM_BYTES
 }
@@ -297,17 +314,20 @@ impl<W: Write> CrcWriter<W> {
 pub fn write_grid(grid: &SparseGrid, w: impl Write) -> io::Result<()> {
     let list = channels(grid);
     let occupied = grid.occupied_voxels();
+    let slots = grid.payload_slots();
+    let splits = grid.splits();
     let mut offset = HEADER_BYTES
         + 4 * grid.brick_table().len() as u64
-        + BRICK_RECORD_BYTES * grid.bricks().len() as u64;
+        + BRICK_RECORD_BYTES * grid.bricks().len() as u64
+        + SPLIT_RECORD_BYTES * u64::from(splits.len());
     for (kind, data) in &list {
         let bad = |e: FormatError| {
             io::Error::new(io::ErrorKind::InvalidInput, format!("cannot write the grid: {e}"))
         };
-        if data.is_per_voxel() && data.stored_values() != occupied as usize {
+        if data.is_per_voxel() && data.stored_values() != slots as usize {
             return Err(bad(FormatError::Grid(GridError::Shape {
                 channel: kind.name(),
-                expected: occupied as usize,
+                expected: slots as usize,
                 found: data.stored_values(),
             })));
         }
@@ -328,7 +348,7 @@ pub fn write_grid(grid: &SparseGrid, w: impl Write) -> io::Result<()> {
     let mut out =
         CrcWriter { inner: BufWriter::with_capacity(1 << 16, w), crc: crc32fast::Hasher::new() };
     out.put(&MAGIC)?;
-    out.u32(version_for(&list))?;
+    out.u32(version_for(&list, !splits.is_empty()))?;
     out.u32(grid.resolution())?;
     out.u32(grid.bricks_per_axis())?;
     for c in grid.origin() {
@@ -338,8 +358,9 @@ pub fn write_grid(grid: &SparseGrid, w: impl Write) -> io::Result<()> {
     out.u32(occupied)?;
     out.u32(grid.bricks().len() as u32)?;
     out.u32(list.len() as u32)?;
-    out.u32(0)?; // flags
-    out.put(&[0u8; 12])?; // reserved
+    out.u32(if splits.is_empty() { 0 } else { FLAG_SPLITS })?;
+    out.u32(splits.len())?;
+    out.put(&[0u8; 8])?; // reserved
     for &id in grid.brick_table() {
         out.u32(id)?;
     }
@@ -355,6 +376,13 @@ pub fn write_grid(grid: &SparseGrid, w: impl Write) -> io::Result<()> {
             dst.copy_from_slice(&p.to_le_bytes());
         }
         out.put(&record)?;
+    }
+    for (_, slot, plane) in splits.iter() {
+        out.u32(slot)?;
+        for c in plane.normal {
+            out.f32(c)?;
+        }
+        out.f32(plane.offset)?;
     }
     for (kind, data) in &list {
         out.u32(kind.code())?;
@@ -400,7 +428,7 @@ pub fn save(grid: &SparseGrid, path: impl AsRef<Path>) -> io::Result<()> {
 // ---------------------------------------------------------------------------------------------
 // Reading
 
-/// Reads a grid written by [`write_grid`] (format version 1 to 3), validating everything.
+/// Reads a grid written by [`write_grid`] (format version 1 to 4), validating everything.
 ///
 /// Reads the 64-byte header first and then at most one byte more than the longest file that
 /// header allows, so neither a stream that never ends nor data following the grid is read
@@ -421,10 +449,13 @@ fn longest_file(header: Fields<'_>) -> u64 {
     let b = u64::from(header.u32(16).min(MAX_RESOLUTION.div_ceil(BRICK_EDGE)));
     let bricks = u64::from(header.u32(40)).min(b.pow(3));
     let voxels = u64::from(header.u32(36));
+    let splits = u64::from(header.u32(52)).min(voxels);
     let channels = u64::from(header.u32(44).min(MAX_CHANNELS));
+    let voxels = voxels + splits;
     HEADER_BYTES
         + 4 * b.pow(3)
         + BRICK_RECORD_BYTES * bricks
+        + SPLIT_RECORD_BYTES * splits
         + channels * (16 + 4 * voxels.max(1))
         + CHECKSUM_BYTES
 }
@@ -641,6 +672,8 @@ struct Header {
     occupied: u32,
     brick_count: u32,
     channel_count: u32,
+    /// Split voxels (0 without [`FLAG_SPLITS`]).
+    splits: u32,
 }
 
 /// Reads and checks the 64 header bytes: every count against its cap, before anything is
@@ -658,6 +691,7 @@ fn parse_header(cur: &mut Cursor<'_>) -> Result<Header, FormatError> {
     let brick_count = header.u32(field(40));
     let channel_count = header.u32(field(44));
     let flags = header.u32(field(48));
+    let splits = header.u32(field(52));
 
     if n == 0 || n > MAX_RESOLUTION {
         return Err(header_error(
@@ -708,18 +742,36 @@ fn parse_header(cur: &mut Cursor<'_>) -> Result<Header, FormatError> {
             format!("channel count {channel_count} outside 1..={max_channels} (one per channel kind of version {version})"),
         ));
     }
-    if flags != 0 {
+    let known_flags = if version >= SPLIT_VERSION { FLAG_SPLITS } else { 0 };
+    if flags & !known_flags != 0 {
         return Err(header_error(
             "flags",
             48,
-            format!("unknown flags {flags:#x} (version {version} defines none)"),
+            match known_flags {
+                0 => format!("unknown flags {flags:#x} (version {version} defines none)"),
+                k => format!("unknown flags {flags:#x} (version {version} defines {k:#x})"),
+            },
         ));
     }
-    if let Some(at) = header.0.get(field(52)..).and_then(|r| r.iter().position(|&x| x != 0)) {
-        return Err(header_error("reserved", 52 + at as u64, "reserved bytes must be zero".into()));
+    if flags & FLAG_SPLITS != 0 && splits > occupied {
+        return Err(header_error(
+            "split_voxels",
+            52,
+            format!("{splits} split voxels exceed the {occupied} occupied voxels"),
+        ));
     }
-
-    Ok(Header { version, n, b, origin, voxel_size, occupied, brick_count, channel_count })
+    let reserved_from = if flags & FLAG_SPLITS != 0 { 56 } else { 52 };
+    if let Some(at) =
+        header.0.get(field(reserved_from)..).and_then(|r| r.iter().position(|&x| x != 0))
+    {
+        return Err(header_error(
+            "reserved",
+            reserved_from + at as u64,
+            "reserved bytes must be zero".into(),
+        ));
+    }
+    let splits = if flags & FLAG_SPLITS != 0 { splits } else { 0 };
+    Ok(Header { version, n, b, origin, voxel_size, occupied, brick_count, channel_count, splits })
 }
 
 /// The brick records: masks, first slots and prefix counts, each consistent with the ones
@@ -832,6 +884,7 @@ type Channels = (Option<ChannelData>, ChannelData, Vec<(ChannelKind, ChannelData
 /// The channels: known kinds of this version, each once, with valid values.
 fn parse_channels(cur: &mut Cursor<'_>, h: &Header) -> Result<Channels, FormatError> {
     let (version, occupied, channel_count) = (h.version, h.occupied, h.channel_count);
+    let slots = occupied + h.splits;
     let mut sigma_t = None;
     let mut gamma = None;
     let mut extra: Vec<(ChannelKind, ChannelData)> = Vec::new();
@@ -863,9 +916,9 @@ fn parse_channels(cur: &mut Cursor<'_>, h: &Header) -> Result<Channels, FormatEr
                 version,
             });
         }
-        let m = u64::from(occupied);
+        let m = u64::from(slots);
         let mut values = |width: u64, what: &str| {
-            cur.take(width * m, || format!("channel {index} ({name}) values ({occupied} x {what})"))
+            cur.take(width * m, || format!("channel {index} ({name}) values ({slots} x {what})"))
         };
         let channel = match tag {
             STORAGE_CONSTANT => ChannelData::Constant(
@@ -882,7 +935,7 @@ fn parse_channels(cur: &mut Cursor<'_>, h: &Header) -> Result<Channels, FormatEr
                 let (lo, hi) = (range.f32(0), range.f32(4));
                 let mut values = |width: u64, what: &str| {
                     cur.take(width * m, || {
-                        format!("channel {index} ({name}) values ({occupied} x {what})")
+                        format!("channel {index} ({name}) values ({slots} x {what})")
                     })
                 };
                 if tag == STORAGE_UNORM8 {
@@ -921,6 +974,7 @@ fn parse(data: &[u8]) -> Result<GridParts, FormatError> {
     })?;
     let bricks = parse_bricks(records, records_offset, h.occupied)?;
     let brick_table = parse_table(table_bytes, table_offset, records_offset, &h, &bricks)?;
+    let splits = parse_splits(&mut cur, &h)?;
     let (sigma_t, gamma, extra) = parse_channels(&mut cur, &h)?;
     cur.take(CHECKSUM_BYTES, || "checksum".into())?;
     if cur.pos != data.len() {
@@ -936,7 +990,39 @@ fn parse(data: &[u8]) -> Result<GridParts, FormatError> {
         sigma_t,
         gamma,
         extra,
+        splits,
     })
+}
+
+/// The split records: slots ascending and occupied, planes finite with a normal.
+fn parse_splits(cur: &mut Cursor<'_>, h: &Header) -> Result<Splits, FormatError> {
+    let offset = cur.offset();
+    let count = h.splits;
+    let records = cur.take(SPLIT_RECORD_BYTES * u64::from(count), || {
+        format!("split records ({count} x {SPLIT_RECORD_BYTES})")
+    })?;
+    let mut list = Vec::with_capacity(count as usize);
+    for (i, r) in records.chunks_exact(SPLIT_RECORD_BYTES as usize).enumerate() {
+        let f = Fields(r);
+        let slot = f.u32(0);
+        let plane = SplitPlane { normal: [f.f32(4), f.f32(8), f.f32(12)], offset: f.f32(16) };
+        let at = offset + SPLIT_RECORD_BYTES * i as u64;
+        let bad = |message: String| FormatError::Header { field: "split", offset: at, message };
+        if list.last().is_some_and(|&(last, _): &(u32, SplitPlane)| slot <= last) {
+            return Err(bad(format!("split {i}: slot {slot} does not follow the previous one")));
+        }
+        if slot >= h.occupied {
+            return Err(bad(format!(
+                "split {i}: slot {slot} is not one of the {} occupied voxels",
+                h.occupied
+            )));
+        }
+        if !plane.is_valid() {
+            return Err(bad(format!("split {i}: plane {plane:?} is not finite with a normal")));
+        }
+        list.push((slot, plane));
+    }
+    Splits::new(h.occupied, list).map_err(|e| FormatError::Grid(GridError::Split(e)))
 }
 
 #[cfg(test)]

@@ -31,6 +31,7 @@ pub mod fixtures;
 pub mod format;
 pub mod nanovdb;
 pub mod sparse;
+pub mod split;
 pub mod storage;
 pub mod vdb;
 
@@ -39,4 +40,5 @@ pub use sparse::{
     GridError, MemoryReport, SparseGrid, BRICK_EDGE, BRICK_VOXELS, EMPTY_BRICK, MAX_RESOLUTION,
     SGGX_CHANNELS,
 };
+pub use split::{SplitPlane, Splits};
 pub use storage::Storage;

@@ -25,6 +25,8 @@
 
 use core::fmt;
 
+use crate::split::{SplitError, SplitPlane, Splits};
+
 /// Voxels along one edge of a brick.
 pub const BRICK_EDGE: u32 = 8;
 /// Voxels in a brick.
@@ -211,6 +213,27 @@ impl ChannelData {
             ChannelData::Unorm16 { .. } | ChannelData::Half(_) => 2,
         }
     }
+    /// The channel with the values at `slots` appended, in that order, in the same
+    /// representation (the second parts of split voxels start as copies of their first parts).
+    #[must_use]
+    pub fn with_copies(&self, slots: &[u32]) -> ChannelData {
+        fn extend<T: Copy>(values: &[T], slots: &[u32]) -> Vec<T> {
+            let mut out = values.to_vec();
+            out.extend(slots.iter().filter_map(|&s| values.get(s as usize).copied()));
+            out
+        }
+        match self {
+            ChannelData::Constant(v) => ChannelData::Constant(*v),
+            ChannelData::PerVoxel(v) => ChannelData::PerVoxel(extend(v, slots)),
+            ChannelData::Unorm8 { values, lo, hi } => {
+                ChannelData::Unorm8 { values: extend(values, slots), lo: *lo, hi: *hi }
+            }
+            ChannelData::Unorm16 { values, lo, hi } => {
+                ChannelData::Unorm16 { values: extend(values, slots), lo: *lo, hi: *hi }
+            }
+            ChannelData::Half(v) => ChannelData::Half(extend(v, slots)),
+        }
+    }
     /// `Constant` if all values are equal (bitwise), else `PerVoxel`.
     pub fn compact(values: Vec<f32>) -> ChannelData {
         match values.first() {
@@ -277,6 +300,8 @@ pub enum GridError {
     /// A brick given to [`BrickBuilder`] lies outside the grid, was given twice, or came with
     /// a number of values other than its occupied voxels.
     Brick { brick: [u32; 3], problem: &'static str },
+    /// A voxel split is invalid ([`crate::split`]).
+    Split(SplitError),
 }
 
 impl fmt::Display for GridError {
@@ -296,6 +321,7 @@ impl fmt::Display for GridError {
             GridError::Brick { brick: [x, y, z], problem } => {
                 write!(f, "brick ({x}, {y}, {z}) {problem}")
             }
+            GridError::Split(e) => write!(f, "{e}"),
         }
     }
 }
@@ -341,6 +367,8 @@ pub struct SparseGrid {
     sigma_t: ChannelData,
     gamma: ChannelData,
     extra: Vec<(ChannelKind, ChannelData)>,
+    /// Voxels cut in two parts; every per-voxel channel holds `occupied + splits` values.
+    splits: Splits,
     /// Derived from the masks: one bit per brick cell of the halo-padded brick grid
     /// (`(b + 2)^3`, offset 1) saying whether trilinear interpolation can be non-zero there.
     support: Vec<u64>,
@@ -450,6 +478,20 @@ impl SparseGrid {
     pub fn slot(&self, i: u32, j: u32, k: u32) -> Option<u32> {
         self.brick(i >> 3, j >> 3, k >> 3)?.slot(i, j, k)
     }
+    /// Payload slot of the part of voxel `voxel` that holds world point `point` (the voxel's
+    /// own slot unless it is split), if the voxel is occupied: what a renderer reads a
+    /// scattering event's albedo and phase function from.
+    pub fn slot_at(&self, voxel: [u32; 3], point: [f64; 3]) -> Option<u32> {
+        let slot = self.slot(voxel[0], voxel[1], voxel[2])?;
+        if self.splits.is_empty() {
+            return Some(slot);
+        }
+        let (o, vs) = (self.origin, f64::from(self.voxel_size));
+        let u = core::array::from_fn(|a| {
+            ((point[a] - f64::from(o[a])) / vs - f64::from(voxel[a])) as f32
+        });
+        Some(self.splits.part_at(slot, self.occupied, u))
+    }
     /// Index coordinates of every occupied voxel, in payload-slot order (entry `s` is the voxel
     /// whose slot is `s`): what per-voxel parameter arrays, such as a fit's, are indexed by.
     pub fn occupied_coordinates(&self) -> Vec<[u32; 3]> {
@@ -521,23 +563,86 @@ impl SparseGrid {
         let [a, b, c, d, e, f] = SGGX_CHANNELS.map(|kind| self.channel(kind));
         Some([a?, b?, c?, d?, e?, f?])
     }
-    /// Adds a channel of one value per occupied voxel (payload-slot order), stored once if
-    /// constant.
+    /// Adds a channel of one value per payload slot ([`Self::payload_slots`], in slot order),
+    /// stored once if constant.
     pub fn add_channel(&mut self, kind: ChannelKind, values: Vec<f32>) -> Result<(), GridError> {
         if matches!(kind, ChannelKind::SigmaT | ChannelKind::Gamma)
             || self.extra.iter().any(|(k, _)| *k == kind)
         {
             return Err(GridError::DuplicateChannel(kind.name()));
         }
-        if values.len() != self.occupied as usize {
-            return Err(GridError::Shape {
-                channel: kind.name(),
-                expected: self.occupied as usize,
-                found: values.len(),
-            });
-        }
+        self.check_length(kind, values.len())?;
         self.extra.push((kind, ChannelData::compact(values)));
         Ok(())
+    }
+    fn check_length(&self, kind: ChannelKind, found: usize) -> Result<(), GridError> {
+        let expected = self.payload_slots() as usize;
+        if found == expected {
+            Ok(())
+        } else {
+            Err(GridError::Shape { channel: kind.name(), expected, found })
+        }
+    }
+    /// Replaces the values of channel `kind` (one per payload slot, stored once if constant).
+    /// `sigma_t` must stay finite and positive, `gamma` in `[0, 1]`, the others finite.
+    pub fn set_channel(&mut self, kind: ChannelKind, values: Vec<f32>) -> Result<(), GridError> {
+        self.check_length(kind, values.len())?;
+        let ok = |v: f32| match kind {
+            ChannelKind::SigmaT => v.is_finite() && v > 0.0,
+            ChannelKind::Gamma => (0.0..=1.0).contains(&v),
+            _ => v.is_finite(),
+        };
+        if let Some((index, &value)) = values.iter().enumerate().find(|(_, &v)| !ok(v)) {
+            return Err(GridError::Value { channel: kind.name(), index, value });
+        }
+        let data = ChannelData::compact(values);
+        match kind {
+            ChannelKind::SigmaT => self.sigma_t = data,
+            ChannelKind::Gamma => self.gamma = data,
+            _ => match self.extra.iter_mut().find(|(k, _)| *k == kind) {
+                Some((_, c)) => *c = data,
+                None => self.extra.push((kind, data)),
+            },
+        }
+        Ok(())
+    }
+    /// The split voxels ([`crate::split`]).
+    #[inline(always)]
+    pub fn splits(&self) -> &Splits {
+        &self.splits
+    }
+    /// Payload slots: one per occupied voxel plus one per split voxel's second part.
+    #[inline]
+    pub fn payload_slots(&self) -> u32 {
+        self.occupied + self.splits.len()
+    }
+    /// Splits the voxels of `list` (first-part slot and plane, any order) in two; each second
+    /// part starts with a copy of its voxel's values in every channel. A grid already split
+    /// keeps its splits only if `list` holds them.
+    pub fn split(self, list: Vec<(u32, SplitPlane)>) -> Result<SparseGrid, GridError> {
+        let mut grid = self.without_splits();
+        grid.splits = Splits::new(grid.occupied, list).map_err(GridError::Split)?;
+        let primary = grid.splits.primary().to_vec();
+        grid.map_channels(|_, data| Ok(data.with_copies(&primary)))
+    }
+    /// The grid with every voxel whole again: each voxel keeps its first part's values.
+    #[must_use]
+    pub fn without_splits(mut self) -> SparseGrid {
+        if self.splits.is_empty() {
+            return self;
+        }
+        let occupied = self.occupied;
+        self.splits = Splits::default();
+        let keep = |data: &ChannelData| match truncated(data, occupied as usize) {
+            ChannelData::PerVoxel(v) => ChannelData::compact(v),
+            other => other,
+        };
+        self.sigma_t = keep(&self.sigma_t);
+        self.gamma = keep(&self.gamma);
+        for (_, data) in &mut self.extra {
+            *data = keep(data);
+        }
+        self
     }
     /// Whether trilinear interpolation (voxel centres at `i + 1/2`, empty voxels 0) can be
     /// non-zero anywhere in brick cell `(cx, cy, cz)`, which covers voxel coordinates
@@ -578,7 +683,9 @@ impl SparseGrid {
         let payload = self.sigma_t.payload_bytes()
             + self.gamma.payload_bytes()
             + self.extra.iter().map(|(_, c)| c.payload_bytes()).sum::<usize>();
-        let index = self.brick_table.len() * 4 + self.bricks.len() * core::mem::size_of::<Brick>();
+        let index = self.brick_table.len() * 4
+            + self.bricks.len() * core::mem::size_of::<Brick>()
+            + self.splits.index_bytes();
         MemoryReport {
             resolution: self.resolution,
             occupied_voxels: u64::from(self.occupied),
@@ -599,6 +706,7 @@ impl SparseGrid {
             sigma_t,
             gamma,
             extra,
+            splits,
         } = parts;
         let bricks_per_axis = resolution.div_ceil(BRICK_EDGE);
         let occupied = bricks.iter().map(Brick::count).sum();
@@ -614,6 +722,7 @@ impl SparseGrid {
             sigma_t,
             gamma,
             extra,
+            splits,
             support,
         }
         .with_placement(origin, voxel_size)
@@ -631,6 +740,7 @@ pub(crate) struct GridParts {
     pub sigma_t: ChannelData,
     pub gamma: ChannelData,
     pub extra: Vec<(ChannelKind, ChannelData)>,
+    pub splits: Splits,
 }
 
 /// Collects occupied voxels in any order and packs them into a [`SparseGrid`].
@@ -725,7 +835,25 @@ fn pack(n: u32, bricks: &[(u32, [u64; 8])], sigma_t: Vec<f32>, gamma: Vec<f32>) 
         sigma_t: ChannelData::compact(sigma_t),
         gamma: ChannelData::compact(gamma),
         extra: Vec::new(),
+        splits: Splits::default(),
         support,
+    }
+}
+
+/// The first `len` values of a per-voxel channel, in its representation.
+fn truncated(data: &ChannelData, len: usize) -> ChannelData {
+    match data {
+        ChannelData::Constant(v) => ChannelData::Constant(*v),
+        ChannelData::PerVoxel(v) => ChannelData::PerVoxel(v[..len.min(v.len())].to_vec()),
+        ChannelData::Unorm8 { values, lo, hi } => {
+            ChannelData::Unorm8 { values: values[..len.min(values.len())].to_vec(), lo: *lo, hi: *hi }
+        }
+        ChannelData::Unorm16 { values, lo, hi } => ChannelData::Unorm16 {
+            values: values[..len.min(values.len())].to_vec(),
+            lo: *lo,
+            hi: *hi,
+        },
+        ChannelData::Half(v) => ChannelData::Half(v[..len.min(v.len())].to_vec()),
     }
 }
 

@@ -2,7 +2,8 @@
 //!
 //! The pipeline, each step a module: procedural test scenes ([`scene`]), OBJ/MTL meshes and
 //! BVH ray casting ([`mesh`]), binary surface voxelization with the initial extinction, albedo
-//! and SGGX matrices ([`voxelize`]), the voxel classes those matrices define ([`voxel_class`]), and the fit of `sigma_t` and `gamma` per voxel to the
+//! and SGGX matrices ([`voxelize`]), the voxel classes those matrices define ([`voxel_class`]),
+//! the cut of mixed-normal voxels in two ([`split_plane`]), and the fit of `sigma_t` and `gamma` per voxel to the
 //! mesh's transmittance ([`fit`]); [`pipeline`] runs them all in memory. Long steps report
 //! progress through callbacks, and every failure is an [`Error`] that says whether the input
 //! or the pipeline was at fault.
@@ -25,6 +26,7 @@ pub mod fit;
 pub mod mesh;
 pub mod pipeline;
 pub mod scene;
+pub mod split_plane;
 mod vec3;
 pub mod voxel_class;
 pub mod voxelize;

@@ -13,7 +13,10 @@ use nonexp_simd::sggx::projected_area;
 use rayon::prelude::*;
 
 use crate::mesh::{Mesh, RayCaster};
+use crate::split_plane::{self, Hit};
 use crate::vec3::{cross, dot, sub};
+use crate::voxel_class::VoxelClass;
+use nonexp_grid::SplitPlane;
 
 /// Where the `n^3` grid sits in world space.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -204,11 +207,14 @@ pub struct VoxelizeOptions {
     /// Store each voxel's SGGX matrix (direction-dependent extinction from the surface
     /// normals); without it extinction is isotropic.
     pub sggx: bool,
+    /// Cut mixed-normal voxels in two ([`crate::split_plane`]), each part with its own
+    /// extinction and normals: the grid of the `nonexp-split` model. Needs `sggx`.
+    pub split: bool,
 }
 
 impl Default for VoxelizeOptions {
     fn default() -> Self {
-        VoxelizeOptions { rays_per_voxel: 64, seed: 1, sggx: true }
+        VoxelizeOptions { rays_per_voxel: 64, seed: 1, sggx: true, split: false }
     }
 }
 
@@ -218,6 +224,9 @@ struct VoxelEstimate {
     albedo: [f32; 3],
     /// `E[n n^T]` over the normals the chords hit: `xx, yy, zz, xy, xz, yz`.
     sggx: [f32; 6],
+    /// A mixed-normal voxel's cut, and its second part's `sigma_t` and SGGX matrix (`sigma_t`
+    /// and `sggx` above are then the first part's).
+    split: Option<(SplitPlane, f32, [f32; 6])>,
 }
 
 /// The SGGX matrix of a voxel no chord hit (it only grazes a triangle): isotropic.
@@ -253,6 +262,7 @@ fn estimate(
     let mut hits = 0u32;
     let mut normals = [0.0f64; 6];
     let mut directions = Vec::with_capacity(options.rays_per_voxel as usize);
+    let mut hit_list: Vec<Hit> = Vec::new();
     for _ in 0..options.rays_per_voxel {
         let x: [f64; 3] = std::array::from_fn(|a| rng.uniform(lo[a], hi[a]));
         let z = rng.uniform(-1.0, 1.0);
@@ -272,8 +282,17 @@ fn estimate(
         let b: [f32; 3] = std::array::from_fn(|i| (x[i] + t1 * d[i]) as f32);
         let dir = [b[0] - a[0], b[1] - a[1], b[2] - a[2]];
         match caster.first_hit(a, dir, 1.0) {
-            Some((_, tri)) => {
+            Some((t, tri)) => {
                 hits += 1;
+                if options.split {
+                    if let Some(n) = mesh.triangles.get(tri as usize).and_then(unit_normal) {
+                        let point = std::array::from_fn(|i| {
+                            let world = f64::from(a[i]) + f64::from(t) * f64::from(dir[i]);
+                            (world - lo[i]) / s
+                        });
+                        hit_list.push(Hit { point, normal: n });
+                    }
+                }
                 let c =
                     mesh.colours.get(tri as usize).copied().unwrap_or(crate::mesh::DEFAULT_COLOUR);
                 for (acc, v) in colour.iter_mut().zip(c) {
@@ -307,19 +326,36 @@ fn estimate(
         if trace > 0.0 { normals.map(|v| v / trace) } else { ISOTROPIC_SGGX.map(f64::from) };
     // sigma0 is the extinction the chords saw on average over their directions; the stored
     // sigma_t is the factor of the projected area, so divide by the chords' mean projected area.
-    let mean_area = match options.sggx {
-        true => {
-            let m = sggx.map(|v| v as f32);
-            directions
-                .iter()
-                .map(|&w| f64::from(projected_area(m, w.map(|c| c as f32))))
-                .sum::<f64>()
-                / directions.len().max(1) as f64
-        }
-        false => 1.0,
+    let sigma0 = initial_sigma(unblocked, options.rays_per_voxel, s);
+    let sigma_for = |m: [f32; 6]| {
+        let mean_area = match options.sggx {
+            true => {
+                directions
+                    .iter()
+                    .map(|&w| f64::from(projected_area(m, w.map(|c| c as f32))))
+                    .sum::<f64>()
+                    / directions.len().max(1) as f64
+            }
+            false => 1.0,
+        };
+        ((sigma0 / mean_area.max(1e-3)) as f32).max(f32::MIN_POSITIVE)
     };
-    let sigma = (initial_sigma(unblocked, options.rays_per_voxel, s) / mean_area.max(1e-3)) as f32;
-    VoxelEstimate { sigma_t: sigma.max(f32::MIN_POSITIVE), albedo, sggx: sggx.map(|v| v as f32) }
+    let sggx = sggx.map(|v| v as f32);
+    let cut = (options.split && options.sggx && VoxelClass::of(sggx) == VoxelClass::MixedNormals)
+        .then(|| split_plane::choose(&hit_list))
+        .flatten();
+    match cut {
+        Some(cut) => {
+            let [first, second] = cut.moments.map(|m| m.map(|v| v as f32));
+            VoxelEstimate {
+                sigma_t: sigma_for(first),
+                albedo,
+                sggx: first,
+                split: Some((cut.plane, sigma_for(second), second)),
+            }
+        }
+        None => VoxelEstimate { sigma_t: sigma_for(sggx), albedo, sggx, split: None },
+    }
 }
 
 /// Unit normal of a triangle in f64; `None` if degenerate.
@@ -406,6 +442,31 @@ pub fn voxelize_occupied(
         }
         for (c, kind) in SGGX_CHANNELS.into_iter().enumerate() {
             grid.add_channel(kind, sggx.iter().map(|m| m[c]).collect())?;
+        }
+    }
+    let cuts: Vec<(u32, &(SplitPlane, f32, [f32; 6]))> = voxels
+        .iter()
+        .zip(&estimates)
+        .filter_map(|(&(key, _), e)| {
+            let [i, j, k] = unkey(key, n);
+            Some((grid.slot(i, j, k)?, e.split.as_ref()?))
+        })
+        .collect();
+    if !cuts.is_empty() {
+        grid = grid.split(cuts.iter().map(|(slot, c)| (*slot, c.0)).collect())?;
+        // Second parts are numbered in slot order after the occupied voxels.
+        let mut ordered = cuts;
+        ordered.sort_by_key(|c| c.0);
+        let mut sigma = grid.sigma_t().to_f32();
+        sigma.truncate(grid.occupied_voxels() as usize);
+        sigma.extend(ordered.iter().map(|c| c.1 .1));
+        grid.set_channel(ChannelKind::SigmaT, sigma)?;
+        for (c, kind) in SGGX_CHANNELS.into_iter().enumerate() {
+            let Some(channel) = grid.channel(kind) else { continue };
+            let mut values: Vec<f32> =
+                (0..grid.occupied_voxels()).map(|slot| channel.at(slot)).collect();
+            values.extend(ordered.iter().map(|cut| cut.1 .2[c]));
+            grid.set_channel(kind, values)?;
         }
     }
     Ok(grid)
@@ -856,7 +917,7 @@ mod tests {
         let p = unit(n);
         let s = f64::from(p.voxel_size);
         let rays = 4096;
-        let options = VoxelizeOptions { rays_per_voxel: rays, seed: 3, sggx: false };
+        let options = VoxelizeOptions { rays_per_voxel: rays, seed: 3, sggx: false, split: false };
         for h in [0.5, 0.25] {
             let mesh = wall((4.0 + h) * s, [1.0, 0.0, 0.0]);
             let caster = RayCaster::new(&mesh)?;
@@ -907,14 +968,14 @@ mod tests {
             &mesh,
             &caster,
             &p,
-            &VoxelizeOptions { rays_per_voxel: rays, seed: 3, sggx: false },
+            &VoxelizeOptions { rays_per_voxel: rays, seed: 3, sggx: false, split: false },
             |_| {},
         )?;
         let aniso = voxelize(
             &mesh,
             &caster,
             &p,
-            &VoxelizeOptions { rays_per_voxel: rays, seed: 3, sggx: true },
+            &VoxelizeOptions { rays_per_voxel: rays, seed: 3, sggx: true, split: false },
             |_| {},
         )?;
         ensure!(iso.sggx().is_none(), "--isotropic stores no SGGX");
@@ -941,7 +1002,7 @@ mod tests {
             &tilted,
             &caster,
             &p,
-            &VoxelizeOptions { rays_per_voxel: 64, seed: 1, sggx: true },
+            &VoxelizeOptions { rays_per_voxel: 64, seed: 1, sggx: true, split: false },
             |_| {},
         )?;
         let channels = grid.sggx().ok_or_else(|| "no SGGX channels".to_string())?;
@@ -985,7 +1046,7 @@ mod tests {
             &mesh,
             &caster,
             &p,
-            &VoxelizeOptions { rays_per_voxel: rays, seed: 1, sggx: false },
+            &VoxelizeOptions { rays_per_voxel: rays, seed: 1, sggx: false, split: false },
             |_| {},
         )?;
         ensure!(grid.occupied_voxels() == 5 * n && grid.slot(5, 0, 4).is_none());
@@ -1035,7 +1096,7 @@ mod tests {
             &mesh,
             &caster,
             &p,
-            &VoxelizeOptions { rays_per_voxel: 1024, seed: 5, sggx: false },
+            &VoxelizeOptions { rays_per_voxel: 1024, seed: 5, sggx: false, split: false },
             |_| {},
         )?;
         ensure!(grid.occupied_voxels() == n * n);
@@ -1072,7 +1133,7 @@ mod tests {
         ]);
         let caster = RayCaster::new(&mesh)?;
         let p = placement(mesh.bounds(), 24);
-        let options = VoxelizeOptions { rays_per_voxel: 16, seed: 9, sggx: false };
+        let options = VoxelizeOptions { rays_per_voxel: 16, seed: 9, sggx: false, split: false };
         let one = rayon::ThreadPoolBuilder::new().num_threads(1).build()?;
         let a = one.install(|| voxelize(&mesh, &caster, &p, &options, |_| {}))?;
         let b = voxelize(&mesh, &caster, &p, &options, |_| {})?;

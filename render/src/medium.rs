@@ -214,23 +214,23 @@ impl<'g> GridMedium<'g> {
         Some(if self.shadow_rays_reversed { Segment::new(seg.end, seg.start) } else { seg })
     }
 
-    /// The phase function in `voxel`: SGGX diffuse microflakes where the grid carries SGGX
-    /// matrices, isotropic otherwise.
+    /// The phase function at `point` in `voxel`: SGGX diffuse microflakes where the grid
+    /// carries SGGX matrices, isotropic otherwise. In a split voxel, the part holding `point`.
     #[must_use]
-    pub fn phase(&self, voxel: [u32; 3]) -> Phase {
+    pub fn phase(&self, voxel: [u32; 3], point: [f64; 3]) -> Phase {
         if !self.sggx {
             return Phase::Isotropic;
         }
-        match (self.grid.sggx(), self.grid.slot(voxel[0], voxel[1], voxel[2])) {
+        match (self.grid.sggx(), self.grid.slot_at(voxel, point)) {
             (Some(channels), Some(slot)) => Phase::SggxDiffuse(channels.map(|c| c.at(slot))),
             _ => Phase::Isotropic,
         }
     }
 
-    /// The albedo in `voxel`.
+    /// The albedo at `point` in `voxel` (in a split voxel, of the part holding `point`).
     #[must_use]
-    pub fn albedo(&self, voxel: [u32; 3]) -> [f32; 3] {
-        let slot = self.grid.slot(voxel[0], voxel[1], voxel[2]);
+    pub fn albedo(&self, voxel: [u32; 3], point: [f64; 3]) -> [f32; 3] {
+        let slot = self.grid.slot_at(voxel, point);
         core::array::from_fn(|c| match (self.albedo[c], slot) {
             (Some(channel), Some(slot)) => channel.at(slot),
             _ => self.constant_albedo[c],
@@ -249,7 +249,8 @@ impl Scene for GridMedium<'_> {
         match GridMedium::fly(self, ray.origin, ray.dir, u, counts) {
             Flight::Escaped => Event::Escaped,
             Flight::Scattered { point, voxel } => {
-                Event::Medium { point, albedo: self.albedo(voxel), phase: self.phase(voxel) }
+                let (albedo, phase) = (self.albedo(voxel, point), self.phase(voxel, point));
+                Event::Medium { point, albedo, phase }
             }
         }
     }
@@ -278,11 +279,9 @@ impl Scene for GridMedium<'_> {
             let found = sample_packet(self.grid, segs, us, &self.options, counts);
             for (f, &(i, start)) in found.iter().zip(inside) {
                 if let (Some(f), Some(ray)) = (f, rays.get(i)) {
-                    out[i] = Event::Medium {
-                        point: add(ray.origin, ray.dir, start + f64::from(f.distance)),
-                        albedo: self.albedo(f.voxel),
-                        phase: self.phase(f.voxel),
-                    };
+                    let point = add(ray.origin, ray.dir, start + f64::from(f.distance));
+                    let (albedo, phase) = (self.albedo(f.voxel, point), self.phase(f.voxel, point));
+                    out[i] = Event::Medium { point, albedo, phase };
                 }
             }
         }

@@ -254,7 +254,12 @@ pub fn write_sigma_t(grid: &SparseGrid, w: impl Write) -> io::Result<()> {
 /// # Errors
 /// Writing to `w` failed.
 pub fn write_albedo(medium: &GridMedium<'_>, w: impl Write) -> io::Result<()> {
-    vol::write_vol_channels(medium.grid(), w, |i, j, k| medium.albedo([i, j, k]))
+    let grid = medium.grid();
+    let (o, vs) = (grid.origin().map(f64::from), f64::from(grid.voxel_size()));
+    vol::write_vol_channels(grid, w, |i, j, k| {
+        let point = core::array::from_fn(|a| o[a] + (f64::from([i, j, k][a]) + 0.5) * vs);
+        medium.albedo([i, j, k], point)
+    })
 }
 
 /// Writes [`FILES`] into the directory `dir` (created if missing), each atomically: the volumes of `medium`
@@ -295,6 +300,13 @@ pub fn unsupported(grid: &SparseGrid) -> Vec<String> {
         out.push(format!(
             "gamma {how}: Mitsuba 3 has only Beer-Lambert transmittance, so the scene renders \
              the grid as exponential (gamma = 1), as 'nonexp render --exp' does"
+        ));
+    }
+    if !grid.splits().is_empty() {
+        out.push(format!(
+            "the {} split voxels are written whole (a dense volume has one value per voxel): \
+             sigma_t of their first part, albedo of the part holding the voxel centre",
+            grid.splits().len()
         ));
     }
     if SGGX_CHANNELS.iter().any(|&k| grid.channel(k).is_some()) {

@@ -43,6 +43,7 @@ use crate::counters::{Counter, NoCounter};
 use crate::lanes::F32x8;
 use crate::segment::{Clip, Segment};
 use crate::sggx::projected_area_of;
+use nonexp_grid::split::{Splits, NOT_SPLIT};
 use nonexp_grid::{Brick, ChannelData, SparseGrid, EMPTY_BRICK};
 
 /// Iteration bound of the DDA for resolution `n`: `3 (n + 1) + 9 (b + 1)` with `b = ceil(n/8)`.
@@ -558,6 +559,9 @@ pub(crate) struct View<'g, S, G> {
     pub bricks: &'g [Brick],
     pub sigma: S,
     pub gamma: G,
+    /// The split voxels: none, for most grids, and then a split costs a failed bounds check.
+    pub splits: &'g Splits,
+    pub occupied: u32,
 }
 
 impl<'g, S: Extinction, G: Channel> View<'g, S, G> {
@@ -582,17 +586,24 @@ impl<'g, S: Extinction, G: Channel> View<'g, S, G> {
         self.bricks.get(id as usize)
     }
     /// `(sigma_t, gamma)` of voxel `(i, j, k)` (any integers) along a ray of index-space rate
-    /// `dn`, `None` if empty or outside.
+    /// `dn`, `None` if empty or outside; of a split voxel, the part on the side of index-space
+    /// point `x` (the plane extended beyond the voxel).
     #[inline(always)]
-    pub fn voxel(&self, i: i32, j: i32, k: i32, dn: [f32; 3]) -> Option<(f32, f32)> {
+    pub fn voxel(&self, i: i32, j: i32, k: i32, dn: [f32; 3], x: [f32; 3]) -> Option<(f32, f32)> {
         let n = self.n as i32;
         if i < 0 || j < 0 || k < 0 || i >= n || j >= n || k >= n {
             return None;
         }
+        let corner = [i as f32, j as f32, k as f32];
         let (i, j, k) = (i as u32, j as u32, k as u32);
         let brick = self.brick(self.brick_id(i >> 3, j >> 3, k >> 3))?;
-        let slot = brick.slot(i, j, k)?;
+        let slot = self.part_at(brick.slot(i, j, k)?, corner, x);
         Some((self.sigma.extinction(slot, dn), Channel::at(self.gamma, slot)))
+    }
+    /// The slot of the part of voxel `slot` (corner `corner`) holding index-space point `x`.
+    #[inline(always)]
+    pub fn part_at(&self, slot: u32, corner: [f32; 3], x: [f32; 3]) -> u32 {
+        self.splits.part_at(slot, self.occupied, per_axis(|ax| x[ax] - corner[ax]))
     }
 }
 
@@ -621,6 +632,8 @@ pub(crate) fn with_view<W: WithView>(grid: &SparseGrid, read_gamma: bool, w: W) 
             bricks: grid.bricks(),
             sigma,
             gamma,
+            splits: grid.splits(),
+            occupied: grid.occupied_voxels(),
         }
     }
     fn sggx<W: WithView>(
@@ -654,6 +667,20 @@ pub(crate) trait Accumulate {
     /// A piece `[s, s + ds]` (world distance from the segment start) in `voxel` (index
     /// coordinates; for fixed-step samples, the voxel of the sample point). Returns true to stop.
     fn piece(&mut self, sigma: f32, gamma: f32, s: f32, ds: f32, voxel: [f32; 3]) -> bool;
+    /// [`Self::piece`] of payload slot `slot` (exact traversal only): for accumulators that
+    /// report where a piece lies, as the public crossings do.
+    #[inline(always)]
+    fn piece_in(
+        &mut self,
+        _slot: u32,
+        sigma: f32,
+        gamma: f32,
+        s: f32,
+        ds: f32,
+        voxel: [f32; 3],
+    ) -> bool {
+        self.piece(sigma, gamma, s, ds, voxel)
+    }
     /// Accumulators that want the fixed-step sample points themselves (to interpolate on their
     /// own, as a differentiable marcher does) set this; `march` then calls [`Self::point`]
     /// instead of interpolating and calling `piece`. A constant, so others pay nothing.
@@ -739,9 +766,18 @@ pub(crate) fn dda<S: Extinction, G: Channel, A: Accumulate, C: Counter>(
                 if let Some(slot) = brick.slot(x, y, z) {
                     counter.payload(1, v.bytes());
                     let voxel = ijk.map(|c| c as f32);
-                    let (sigma, gamma) =
-                        (v.sigma.extinction(slot, r.dn), Channel::at(v.gamma, slot));
-                    if acc.piece(sigma, gamma, s, s_new - s, voxel) {
+                    let stop = match v.splits.of_slot().get(slot as usize) {
+                        Some(&split) if split != NOT_SPLIT => {
+                            counter.payload(1, v.bytes() + SPLIT_RECORD_BYTES);
+                            split_pieces(v, r, acc, slot, split, s, s_new, voxel)
+                        }
+                        _ => {
+                            let (sigma, gamma) =
+                                (v.sigma.extinction(slot, r.dn), Channel::at(v.gamma, slot));
+                            acc.piece_in(slot, sigma, gamma, s, s_new - s, voxel)
+                        }
+                    };
+                    if stop {
                         return;
                     }
                 }
@@ -783,6 +819,42 @@ pub(crate) fn dda<S: Extinction, G: Channel, A: Accumulate, C: Counter>(
     }
 }
 
+/// Bytes a marcher reads for a split voxel beyond its two parts' payload: the split index and
+/// the plane.
+const SPLIT_RECORD_BYTES: u32 = 20;
+
+/// The piece `[s, s_new]` of a ray through split voxel `slot` (corner `voxel`), cut where it
+/// crosses the plane into at most two pieces, each fed with its own part's payload. The plane's
+/// side is affine along the ray, so the cut is the zero of the line through its values at the
+/// piece's ends, inside the piece by construction.
+#[inline(never)]
+#[allow(clippy::too_many_arguments)]
+fn split_pieces<S: Extinction, G: Channel, A: Accumulate>(
+    v: &View<'_, S, G>,
+    r: &RaySetup<f32>,
+    acc: &mut A,
+    slot: u32,
+    split: u32,
+    s: f32,
+    s_new: f32,
+    voxel: [f32; 3],
+) -> bool {
+    let Some(plane) = v.splits.planes().get(split as usize) else { return false };
+    let second = v.occupied + split;
+    let side = |t: f32| plane.side(per_axis(|ax| t.fma(r.dn[ax], r.a[ax]) - voxel[ax]));
+    let (f0, f1) = (side(s), side(s_new));
+    let part = |f: f32| if f > 0.0 { second } else { slot };
+    let mut feed = |p: u32, from: f32, to: f32| {
+        let (sigma, gamma) = (v.sigma.extinction(p, r.dn), Channel::at(v.gamma, p));
+        acc.piece_in(p, sigma, gamma, from, to - from, voxel)
+    };
+    if (f0 > 0.0) == (f1 > 0.0) {
+        return feed(part(f0), s, s_new);
+    }
+    let cut = (s + (s_new - s) * (f0 / (f0 - f1))).max(s).min(s_new);
+    feed(part(f0), s, cut) || feed(part(f1), cut, s_new)
+}
+
 /// Trilinear `(sigma_t, gamma)` at index-space point `x` with voxel centres at `i + 1/2`;
 /// `gamma` is the sigma-weighted mean of the corners (1 where `sigma_t` is 0). Also returns the
 /// number of occupied corners read. Corner order and rounding are those of the packet path.
@@ -799,7 +871,7 @@ pub(crate) fn trilinear<S: Extinction, G: Channel>(
         for dy in 0..2usize {
             for dx in 0..2usize {
                 if let Some((s, g)) =
-                    v.voxel(b[0] + dx as i32, b[1] + dy as i32, b[2] + dz as i32, dn)
+                    v.voxel(b[0] + dx as i32, b[1] + dy as i32, b[2] + dz as i32, dn, x)
                 {
                     mix.add(stencil.weight(dx, dy, dz) * s, g);
                     reads += 1;
@@ -883,7 +955,8 @@ pub(crate) fn march<S: Extinction, G: Channel, A: Accumulate, C: Counter>(
 pub struct Crossing {
     /// Index coordinates.
     pub voxel: [u32; 3],
-    /// The voxel's payload slot in the grid's channels ([`ChannelData::at`]).
+    /// The voxel's payload slot in the grid's channels ([`ChannelData::at`]); for a split
+    /// voxel, the slot of the part this crossing lies in (one crossing per part crossed).
     pub slot: u32,
     /// World distance from the segment's start to where it enters the voxel (clipped to the
     /// segment).
@@ -985,12 +1058,23 @@ pub(crate) fn walk_crossings<C: Counter>(
         fn piece(&mut self, _sigma: f32, _gamma: f32, s: f32, ds: f32, voxel: [f32; 3]) -> bool {
             let voxel = voxel.map(|c| c as u32);
             match self.grid.slot(voxel[0], voxel[1], voxel[2]) {
-                Some(slot) => {
-                    let entry = s + self.offset;
-                    (self.visit)(Crossing { voxel, slot, entry, length: ds }).is_break()
-                }
+                Some(slot) => self.piece_in(slot, 0.0, 1.0, s, ds, voxel.map(|c| c as f32)),
                 None => false,
             }
+        }
+        #[inline(always)]
+        fn piece_in(
+            &mut self,
+            slot: u32,
+            _sigma: f32,
+            _gamma: f32,
+            s: f32,
+            ds: f32,
+            voxel: [f32; 3],
+        ) -> bool {
+            let voxel = voxel.map(|c| c as u32);
+            let entry = s + self.offset;
+            (self.visit)(Crossing { voxel, slot, entry, length: ds }).is_break()
         }
     }
     impl<F: FnMut(Crossing) -> ControlFlow<()>, C: Counter> WithView for Visit<'_, '_, F, C> {
@@ -1080,6 +1164,10 @@ pub fn samples(
                     continue;
                 }
                 if let Some(slot) = self.grid.slot(i as u32, j as u32, k as u32) {
+                    let occupied = self.grid.occupied_voxels();
+                    let lowest = [i as f32, j as f32, k as f32];
+                    let u = per_axis(|ax| x[ax] - lowest[ax]);
+                    let slot = self.grid.splits().part_at(slot, occupied, u);
                     let weight = stencil.weight(dx, dy, dz);
                     if weight > 0.0 {
                         sample.slots[corner] = slot;

@@ -213,15 +213,28 @@ pub struct Problem<'a> {
 impl<'a> Problem<'a> {
     pub fn new(structure: &'a SparseGrid, caster: &'a RayCaster) -> Problem<'a> {
         let sggx: Option<Vec<[f32; 6]>> = structure.sggx().map(|channels| {
-            (0..structure.occupied_voxels()).map(|slot| channels.map(|c| c.at(slot))).collect()
+            (0..structure.payload_slots()).map(|slot| channels.map(|c| c.at(slot))).collect()
         });
+        let occupied = structure.occupied_voxels() as usize;
         Problem {
             caster,
             structure,
             coordinates: structure.occupied_coordinates(),
             frame: Frame { origin: structure.origin(), voxel_size: structure.voxel_size() },
-            classes: sggx.as_ref().map(|m| m.iter().map(|&s| VoxelClass::of(s)).collect()),
+            classes: sggx.as_ref().map(|m| {
+                let whole = m.iter().take(occupied).enumerate();
+                whole.map(|(slot, &s)| Self::class_of(structure, slot as u32, s)).collect()
+            }),
             sggx,
+        }
+    }
+
+    /// A voxel's class: by its matrix, and mixed-normal for a split voxel, whose parts' matrices
+    /// are those of its faces.
+    fn class_of(structure: &SparseGrid, slot: u32, sggx: [f32; 6]) -> VoxelClass {
+        match structure.splits().of(slot, structure.occupied_voxels()) {
+            Some(_) => VoxelClass::MixedNormals,
+            None => VoxelClass::of(sggx),
         }
     }
 
@@ -245,9 +258,10 @@ impl<'a> Problem<'a> {
     }
 
     /// The grid's own `sigma_t` and `gamma`: what a fitted grid read back from its file holds.
+    /// One entry per payload slot: split voxels have a second part.
     pub fn grid_params(&self) -> Params {
         let s = f64::from(self.frame.voxel_size);
-        let slots = 0..self.coordinates.len() as u32;
+        let slots = 0..self.structure.payload_slots();
         let log_depth = slots
             .clone()
             .map(|slot| {
@@ -467,16 +481,17 @@ impl<'a> Problem<'a> {
     pub fn fit(&self, options: &FitOptions, mut progress: impl FnMut(u32, f64)) -> FitReport {
         let start = Instant::now();
         let m = self.coordinates.len();
+        let slots = self.structure.payload_slots() as usize;
         let mut params = self.initial_params();
         let heldout = self.heldout_set(options);
         let initial = self.heldout_l1(&params, &heldout, options);
-        let mut adam_depth = Adam::new(m);
-        let mut adam_gamma = Adam::new(m);
+        let mut adam_depth = Adam::new(slots);
+        let mut adam_gamma = Adam::new(slots);
         let batch = options.batch.max(1);
         let steps_per_epoch = m.div_ceil(batch).max(1);
         let total_steps = (steps_per_epoch as f64 * f64::from(options.epochs)).max(1.0);
-        let mut grad_depth = vec![0.0; m];
-        let mut grad_gamma = vec![0.0; m];
+        let mut grad_depth = vec![0.0; slots];
+        let mut grad_gamma = vec![0.0; slots];
         let mut records = Vec::new();
         let (mut train_l1, mut fallbacks, mut nonexp_segments) = (0.0, 0u64, 0u64);
         let (mut reference_s, mut total_s) = (0.0, 0.0);
@@ -579,18 +594,28 @@ impl<'a> Problem<'a> {
         }
     }
 
-    /// The fitted grid: the structure and placement of the input, the fitted `sigma_t` (world
-    /// units) and `gamma` (stored once when constant), and the input's other channels.
+    /// The fitted grid: the structure, splits and placement of the input, the fitted `sigma_t`
+    /// (world units) and `gamma` (stored once when constant), and the input's other channels.
     pub fn fitted_grid(&self, params: &Params) -> Result<SparseGrid> {
         let s = f64::from(self.frame.voxel_size);
+        let sigma_of = |a: f64| ((a.exp() / s) as f32).max(f32::MIN_POSITIVE);
         let mut builder = GridBuilder::new(self.structure.resolution())?;
         for (slot, c) in self.coordinates.iter().enumerate() {
-            let a = params.log_depth[slot];
-            let sigma = ((a.exp() / s) as f32).max(f32::MIN_POSITIVE);
             let g = params.gamma[slot] as f32;
-            builder.insert(c[0], c[1], c[2], sigma, g);
+            builder.insert(c[0], c[1], c[2], sigma_of(params.log_depth[slot]), g);
         }
         let mut grid = builder.build().with_placement(self.frame.origin, self.frame.voxel_size)?;
+        if !self.structure.splits().is_empty() {
+            grid = grid.split(self.structure.splits().to_list())?;
+            grid.set_channel(
+                nonexp_grid::ChannelKind::SigmaT,
+                params.log_depth.iter().map(|&a| sigma_of(a)).collect(),
+            )?;
+            grid.set_channel(
+                nonexp_grid::ChannelKind::Gamma,
+                params.gamma.iter().map(|&g| g as f32).collect(),
+            )?;
+        }
         // A fit that ignored the SGGX matrices must not hand them on: its sigma_t means the
         // isotropic extinction.
         for (kind, data) in self
@@ -599,7 +624,7 @@ impl<'a> Problem<'a> {
             .iter()
             .filter(|(k, _)| self.sggx.is_some() || !SGGX_CHANNELS.contains(k))
         {
-            let values = (0..self.coordinates.len() as u32).map(|slot| data.at(slot)).collect();
+            let values = (0..self.structure.payload_slots()).map(|slot| data.at(slot)).collect();
             grid.add_channel(*kind, values)?;
         }
         Ok(grid)

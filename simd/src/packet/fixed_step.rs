@@ -20,6 +20,7 @@ pub(crate) fn trilinear_x8<S: Extinction, G: Channel>(
 ) -> (f32x8, f32x8, [u32; LANES]) {
     let stencil = Stencil::at(x.map(F32x8));
     let dn = dn.map(|d| d.to_array());
+    let xs = x.map(|c| c.to_array());
     let bi = stencil.base.map(|c| c.0.round_int().to_array());
     let mut mix = ModeMix::<F32x8>::new();
     let mut reads = [0u32; LANES];
@@ -33,6 +34,7 @@ pub(crate) fn trilinear_x8<S: Extinction, G: Channel>(
                         bi[1][lane] + dy as i32,
                         bi[2][lane] + dz as i32,
                         [dn[0][lane], dn[1][lane], dn[2][lane]],
+                        [xs[0][lane], xs[1][lane], xs[2][lane]],
                     ) {
                         s[lane] = sv;
                         g[lane] = gv;
