@@ -14,6 +14,7 @@ use nonexp_measure::inverse::{self as measure, Measurement};
 
 use crate::chart::inverse::csv_number;
 use crate::progress::Progress;
+use nonexp_prefilter::fit::Model;
 
 pub const LONG_ABOUT: &str = "\
 Write every demo artefact into one directory (created if missing; files are replaced atomically):
@@ -246,11 +247,18 @@ fn prefilter(args: &DemoArgs) -> Result<()> {
         summaries.insert(name.to_string(), fit_cmd::summary_json(&fit_args, &input, &report));
         memory = Some(input.memory());
         file_bytes = nonexp_grid::format::encoded_len(&input);
-        fits.push((exponential, report));
+        let model = if exponential { Model::Exp } else { Model::Nonexp };
+        fits.push((model, report));
     }
     let Some(memory) = memory else { return Ok(()) };
-    let case =
-        nonexp_prefilter::pipeline::Case { resolution: n, memory, file_bytes, voxelize_s, fits };
+    let case = nonexp_prefilter::pipeline::Case {
+        resolution: n,
+        memory,
+        file_bytes,
+        voxelize_s,
+        split: None,
+        fits,
+    };
     let results = [SceneResult { name: args.scene.clone(), cases: vec![case] }];
     let png = dir.join("loss.png");
     atomic::write(&png, &convergence::render_png(&results, n, args.prefilter_epochs)?)?;

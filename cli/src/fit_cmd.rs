@@ -86,10 +86,16 @@ pub enum Model {
 
 impl Model {
     pub fn name(self) -> &'static str {
-        match self {
-            Model::Nonexp => "nonexp",
-            Model::Exp => "exp",
-            Model::NonexpSplit => "nonexp-split",
+        nonexp_prefilter::fit::Model::from(self).name()
+    }
+}
+
+impl From<Model> for nonexp_prefilter::fit::Model {
+    fn from(m: Model) -> Self {
+        match m {
+            Model::Nonexp => nonexp_prefilter::fit::Model::Nonexp,
+            Model::Exp => nonexp_prefilter::fit::Model::Exp,
+            Model::NonexpSplit => nonexp_prefilter::fit::Model::NonexpSplit,
         }
     }
 }

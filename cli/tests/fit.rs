@@ -436,9 +436,11 @@ fn the_convergence_table_splits_the_loss_by_voxel_class() -> Result<()> {
     let text = fs::read_to_string(dir.path().join("c_table.csv"))?;
     let mut lines = text.lines();
     let header: Vec<&str> = lines.next().unwrap_or_default().split(',').collect();
-    ensure!(header.len() == 12 + 16, "{header:?}");
+    ensure!(header.len() == 12 + 16 + 7 + 8, "{header:?}");
     ensure!(header[11] == "voxelize_s" && header[12] == "one_normal_voxel_share", "{header:?}");
     ensure!(header[27] == "grazed_nonexp_lower_percent", "{header:?}");
+    ensure!(header[28] == "split_heldout_l1" && header[34] == "split_file_ratio", "{header:?}");
+    ensure!(header[42] == "grazed_split_lower_percent", "{header:?}");
     let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
     ensure!(rows.len() == 2 && rows.iter().all(|r| r.len() == header.len()), "{text}");
     let at = |row: &[&str], name: &str| -> Result<f64> {
@@ -458,9 +460,60 @@ fn the_convergence_table_splits_the_loss_by_voxel_class() -> Result<()> {
     let k = header.iter().position(|h| *h == "mixed_normals_exp_heldout_l1").unwrap_or(0);
     ensure!(plane[k].is_empty(), "a class without segments has empty losses: {plane:?}");
     ensure!(at(&rows[1], "mixed_normals_voxel_share")? > 0.2, "{:?}", rows[1]);
+    // The building's edges are split; the plane has none to split.
+    ensure!(at(&rows[1], "split_voxels")? > 0.0 && at(plane, "split_voxels")? == 0.0);
+    ensure!(at(&rows[1], "split_file_ratio")? > 1.0, "{:?}", rows[1]);
+    ensure!(at(&rows[1], "split_heldout_l1")? > 0.0, "{:?}", rows[1]);
     let md = fs::read_to_string(dir.path().join("c_table.md"))?;
     ensure!(
         md.contains("## Held-out L1 by voxel class") && md.contains("| city-building | 12^3 |")
     );
+    Ok(())
+}
+
+/// `voxelize --split` and `fit --model nonexp-split` end to end: the split grid is version 4,
+/// the fit keeps its splits and names its model, and a model that does not match the grid is
+/// refused with exit status 2 and a message naming the fix.
+#[test]
+fn split_grids_fit_with_the_split_model_only() -> Result<()> {
+    let dir = tempfile::tempdir()?;
+    let mesh = dir.path().join("building.obj");
+    let (whole, split) = (dir.path().join("whole.nxg"), dir.path().join("split.nxg"));
+    let o = run(&["scene", "city-building", "-o", s(&mesh)]);
+    ensure!(o.status.success(), "scene: {}", stderr(&o));
+    for (grid, extra) in [(&whole, None), (&split, Some("--split"))] {
+        let mut args = vec!["voxelize", s(&mesh), "--res", "12", "-o", s(grid)];
+        args.extend(extra);
+        let o = run(&args);
+        ensure!(o.status.success(), "voxelize: {}", stderr(&o));
+    }
+    let g = load(&split)?;
+    ensure!(!g.splits().is_empty() && g.payload_slots() > g.occupied_voxels());
+    ensure!(fs::read(&split)?[8] == 4, "split grids are format version 4");
+    ensure!(load(&whole)?.splits().is_empty());
+    let out = dir.path().join("fitted.nxg");
+    let summary = dir.path().join("fit.json");
+    let mut args = fit_args(&split, &mesh, "nonexp-split", &out);
+    args.extend(["--summary", s(&summary)]);
+    let o = run(&args);
+    ensure!(o.status.success(), "fit: {}", stderr(&o));
+    let fitted = load(&out)?;
+    ensure!(fitted.splits() == g.splits(), "the fitted grid keeps the splits");
+    let report = json(&summary)?;
+    ensure!(report["model"] == "nonexp-split", "{report}");
+    ensure!(number(&report, "heldout_l1")? < number(&report, "initial_heldout_l1")?);
+    let refused = dir.path().join("refused.nxg");
+    for (grid, model, message) in [
+        (&split, "nonexp", "--model nonexp-split"),
+        (&split, "exp", "--model nonexp-split"),
+        (&whole, "nonexp-split", "voxelize --split"),
+    ] {
+        let o = run(&fit_args(grid, &mesh, model, &refused));
+        ensure!(o.status.code() == Some(2), "{model} on {}: {}", grid.display(), stderr(&o));
+        ensure!(stderr(&o).contains(message), "{}", stderr(&o));
+        ensure!(!refused.exists());
+    }
+    let o = run(&["voxelize", s(&mesh), "--res", "8", "--split", "--isotropic", "-o", s(&refused)]);
+    ensure!(o.status.code() == Some(2) && !refused.exists(), "{}", stderr(&o));
     Ok(())
 }

@@ -56,11 +56,11 @@ use std::io::{self, BufWriter, Read, Write};
 use std::path::Path;
 
 use crate::atomic_file;
-use crate::split::{SplitPlane, Splits};
 use crate::sparse::{
     Brick, ChannelData, ChannelKind, GridError, GridParts, SparseGrid, BRICK_EDGE, BRICK_VOXELS,
     EMPTY_BRICK, MAX_RESOLUTION,
 };
+use crate::split::{SplitPlane, Splits};
 
 /// First eight bytes of every grid file.
 pub const MAGIC: [u8; 8] = *b"NONEXPG\0";
@@ -1041,6 +1041,69 @@ mod tests {
         assert_eq!(m[0], 0xffff);
         assert_eq!(m[1], 0xffff);
         assert_eq!(m[2], 0);
+    }
+
+    fn split_grid() -> SparseGrid {
+        let sigma: Vec<f32> =
+            (0..27).map(|i| if i % 2 == 0 { 1.0 + i as f32 } else { 0.0 }).collect();
+        let grid = SparseGrid::from_dense(3, &sigma, None).unwrap();
+        let plane = |t: f32| SplitPlane { normal: [1.0, t, 0.0], offset: 0.5 };
+        let mut grid = grid.split(vec![(5, plane(0.5)), (2, plane(-1.0))]).unwrap();
+        let slots = grid.payload_slots();
+        grid.set_channel(ChannelKind::SigmaT, (0..slots).map(|s| 0.5 + s as f32).collect())
+            .unwrap();
+        grid.set_channel(ChannelKind::Gamma, (0..slots).map(|s| s as f32 / slots as f32).collect())
+            .unwrap();
+        grid
+    }
+
+    #[test]
+    fn split_grids_are_version_4_and_read_back() {
+        let grid = split_grid();
+        assert_eq!(grid.payload_slots(), grid.occupied_voxels() + 2);
+        let mut bytes = Vec::new();
+        write_grid(&grid, &mut bytes).unwrap();
+        assert_eq!(bytes.len() as u64, encoded_len(&grid));
+        assert_eq!(le_u32(&bytes, 8), Some(4));
+        assert_eq!(le_u32(&bytes, 48), Some(FLAG_SPLITS));
+        assert_eq!(le_u32(&bytes, 52), Some(2));
+        let back = decode(&bytes).unwrap();
+        assert_eq!(back, grid);
+        assert_eq!(back.splits().primary(), &[2, 5]);
+        // The same grid whole again is the version it was before splitting.
+        let whole = grid.without_splits();
+        let mut bytes = Vec::new();
+        write_grid(&whole, &mut bytes).unwrap();
+        assert_eq!(le_u32(&bytes, 8), Some(1));
+        assert_eq!(decode(&bytes).unwrap().payload_slots(), whole.occupied_voxels());
+    }
+
+    /// Rewrites bytes `at..at + 4` and the checksum, so that the structural check answers.
+    fn patched(mut bytes: Vec<u8>, at: usize, value: [u8; 4]) -> Vec<u8> {
+        bytes[at..at + 4].copy_from_slice(&value);
+        let body = bytes.len() - 4;
+        let crc = crc32fast::hash(&bytes[..body]);
+        bytes[body..].copy_from_slice(&crc.to_le_bytes());
+        bytes
+    }
+
+    #[test]
+    fn bad_split_records_are_named() {
+        let grid = split_grid();
+        let mut bytes = Vec::new();
+        write_grid(&grid, &mut bytes).unwrap();
+        let records = (HEADER_BYTES + 4 + BRICK_RECORD_BYTES) as usize;
+        let cases = [
+            (records, 5u32.to_le_bytes(), "does not follow"),
+            (records + 20, 99u32.to_le_bytes(), "not one of the"),
+            (records + 4, f32::NAN.to_bits().to_le_bytes(), "not finite"),
+            (52, 100u32.to_le_bytes(), "exceed"),
+            (8, 3u32.to_le_bytes(), "unknown flags"),
+        ];
+        for (at, value, message) in cases {
+            let err = decode(&patched(bytes.clone(), at, value)).unwrap_err().to_string();
+            assert!(err.contains(message), "patch at {at}: {err}");
+        }
     }
 
     #[test]

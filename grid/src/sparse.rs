@@ -845,9 +845,11 @@ fn truncated(data: &ChannelData, len: usize) -> ChannelData {
     match data {
         ChannelData::Constant(v) => ChannelData::Constant(*v),
         ChannelData::PerVoxel(v) => ChannelData::PerVoxel(v[..len.min(v.len())].to_vec()),
-        ChannelData::Unorm8 { values, lo, hi } => {
-            ChannelData::Unorm8 { values: values[..len.min(values.len())].to_vec(), lo: *lo, hi: *hi }
-        }
+        ChannelData::Unorm8 { values, lo, hi } => ChannelData::Unorm8 {
+            values: values[..len.min(values.len())].to_vec(),
+            lo: *lo,
+            hi: *hi,
+        },
         ChannelData::Unorm16 { values, lo, hi } => ChannelData::Unorm16 {
             values: values[..len.min(values.len())].to_vec(),
             lo: *lo,

@@ -170,6 +170,7 @@ impl Splits {
 
 #[cfg(test)]
 mod tests {
+    #![allow(clippy::unwrap_used)]
     use super::*;
 
     const X_HALF: SplitPlane = SplitPlane { normal: [1.0, 0.0, 0.0], offset: 0.5 };

@@ -1,17 +1,17 @@
 //! The Python reader of docs/grid-format.md (`tools/read_grid.py`) against files the Rust writer
-//! produced: every voxel's slot and every channel value must agree. That check needs python3
-//! with numpy, which the README's test command does not: it is ignored there, and `.ci/run`
-//! installs numpy and runs it with `--ignored` (a missing numpy then fails it). The check that
-//! the document shows the script's reader verbatim always runs.
+//! produced: every voxel's slot, every split and every payload slot's channel values must agree.
+//! That check needs python3 with numpy, which the README's test command does not: it is ignored
+//! there, and `.ci/run` installs numpy and runs it with `--ignored` (a missing numpy then fails
+//! it). The check that the document shows the script's reader verbatim always runs.
 #![allow(clippy::unwrap_used, clippy::panic, clippy::expect_used)]
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use nonexp_core::rng::SplitMix64;
-use nonexp_grid::dense::npy::read_npy;
+use nonexp_grid::dense::npy::{parse_header, read_npy, NpyHeader};
 use nonexp_grid::format;
-use nonexp_grid::{ChannelData, ChannelKind, GridBuilder, SparseGrid, Storage};
+use nonexp_grid::{ChannelData, ChannelKind, GridBuilder, SparseGrid, SplitPlane, Storage};
 
 fn root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap().to_path_buf()
@@ -57,6 +57,53 @@ fn load_npy(path: &Path) -> Vec<f32> {
     v.values
 }
 
+/// An `.npy` file of any dtype and shape (`read_npy` takes only volumes): its header and data.
+fn load_npy_raw(path: &Path) -> (NpyHeader, Vec<u8>) {
+    let bytes = std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    assert_eq!(&bytes[..8], b"\x93NUMPY\x01\x00", "{}", path.display());
+    let end = 10 + usize::from(u16::from_le_bytes([bytes[8], bytes[9]]));
+    let header = parse_header(&bytes[10..end]).unwrap();
+    (header, bytes[end..].to_vec())
+}
+
+/// A float32 array of `shape` from an `.npy` file.
+fn load_f32(path: &Path, shape: &[u64]) -> Vec<f32> {
+    let (header, data) = load_npy_raw(path);
+    assert_eq!(
+        (header.descr.as_str(), header.shape.as_slice()),
+        ("<f4", shape),
+        "{}",
+        path.display()
+    );
+    data.chunks_exact(4).map(|c| f32::from_le_bytes(c.try_into().unwrap())).collect()
+}
+
+/// A version 4 grid: a third of the voxels split (one plane through lattice points of
+/// `parts.npy`, so a point on the plane is checked), each second part with values of its own.
+fn split_grid() -> SparseGrid {
+    let grid = random_grid(13, 0.3, 7);
+    let occ = grid.occupied_voxels();
+    let mut rng = SplitMix64::new(8);
+    let mut unit = move || rng.next_f64() as f32;
+    let mut list: Vec<(u32, SplitPlane)> = (0..occ)
+        .filter(|s| s % 3 == 1)
+        .map(|s| {
+            let normal = [unit() * 2.0 - 1.0, unit() * 2.0 - 1.0, unit() * 2.0 - 1.0];
+            (s, SplitPlane { normal, offset: unit() - 0.5 })
+        })
+        .rev()
+        .collect();
+    list.push((0, SplitPlane { normal: [0.0, 0.0, 1.0], offset: 0.5 }));
+    let mut g = grid.split(list).unwrap();
+    let m = g.payload_slots() as usize;
+    assert!(m > occ as usize + 1);
+    let sigma = (0..m).map(|s| 0.1 + (s % 7) as f32 * 0.5).collect();
+    g.set_channel(ChannelKind::SigmaT, sigma).unwrap();
+    g.set_channel(ChannelKind::Gamma, (0..m).map(|s| (s % 5) as f32 * 0.25).collect()).unwrap();
+    g.add_channel(ChannelKind::AlbedoB, (0..m).map(|s| (s % 11) as f32 / 10.0).collect()).unwrap();
+    g
+}
+
 #[test]
 #[ignore = "needs python3 with numpy: run by .ci/run after installing numpy"]
 fn python_reader_agrees_with_the_grid() {
@@ -77,7 +124,12 @@ fn python_reader_agrees_with_the_grid() {
     let compact_sggx = sggx.clone().with_storage(Storage::Compact).unwrap();
     let compact8_sggx = sggx.clone().with_storage(Storage::Compact8).unwrap();
     let compact_extra = extra.clone().with_storage(Storage::Compact).unwrap();
+    // Version 4: split voxels, at f32 and compact.
+    let split = split_grid();
+    let compact_split = split.clone().with_storage(Storage::Compact8).unwrap();
     let grids = vec![
+        ("split", split),
+        ("compact-split", compact_split),
         ("compact-sggx", compact_sggx),
         ("compact8-sggx", compact8_sggx),
         ("compact-extra", compact_extra),
@@ -93,6 +145,9 @@ fn python_reader_agrees_with_the_grid() {
     for (name, grid) in grids {
         let file = dir.path().join(format!("{name}.nxg"));
         format::save(&grid, &file).unwrap();
+        // Version 4 exactly when voxels are split.
+        let version = u32::from_le_bytes(std::fs::read(&file).unwrap()[8..12].try_into().unwrap());
+        assert_eq!(version == 4, !grid.splits().is_empty(), "{name}: version {version}");
         let out = dir.path().join(name);
         std::fs::create_dir(&out).unwrap();
         let o = Command::new("python3").arg(&script).arg(&file).arg(&out).output().unwrap();
@@ -112,6 +167,45 @@ fn python_reader_agrees_with_the_grid() {
         let origin: Vec<f32> = get("origin").split(',').map(|c| c.parse().unwrap()).collect();
         assert_eq!(origin, grid.origin(), "{name}");
         assert_eq!(get("voxel_size").parse::<f32>().unwrap(), grid.voxel_size(), "{name}");
+        let mut kinds: Vec<&str> = grid.channel_kinds().iter().map(|k| k.name()).collect();
+        kinds.sort_unstable();
+        assert_eq!(get("channels"), kinds.join(","), "{name}");
+
+        // The splits, and every channel at every payload slot (second parts included).
+        let splits = grid.splits();
+        assert_eq!(get("splits"), splits.len().to_string(), "{name}");
+        let (header, records) = load_npy_raw(&out.join("splits.npy"));
+        assert_eq!(header.shape, [u64::from(splits.len())], "{name}");
+        let word = |r: &[u8], at: usize| u32::from_le_bytes(r[at..at + 4].try_into().unwrap());
+        let read: Vec<(u32, SplitPlane)> = records
+            .chunks_exact(20)
+            .map(|r| {
+                let f = |at| f32::from_bits(word(r, at));
+                (word(r, 0), SplitPlane { normal: [f(4), f(8), f(12)], offset: f(16) })
+            })
+            .collect();
+        let want: Vec<(u32, SplitPlane)> =
+            splits.primary().iter().copied().zip(splits.planes().iter().copied()).collect();
+        assert_eq!(read, want, "{name}");
+        let m = grid.payload_slots();
+        for kind in grid.channel_kinds() {
+            let file = out.join(format!("{}.payload.npy", kind.name()));
+            let values = load_f32(&file, &[u64::from(m)]);
+            let data = grid.channel(kind).unwrap();
+            for (s, &v) in values.iter().enumerate() {
+                assert_eq!(v, data.at(s as u32), "{name} {} slot {s}", kind.name());
+            }
+        }
+        // Which part holds a point: the 5^3 lattice of quarters in every split voxel.
+        let occ = grid.occupied_voxels();
+        let parts = load_f32(&out.join("parts.npy"), &[u64::from(splits.len()), 125]);
+        for (&slot, row) in splits.primary().iter().zip(parts.chunks_exact(125)) {
+            for (p, &got) in row.iter().enumerate() {
+                let u = [p % 5, p / 5 % 5, p / 25].map(|q| q as f32 / 4.0);
+                let want = splits.part_at(slot, occ, u);
+                assert_eq!(got, want as f32, "{name} slot {slot} at {u:?}");
+            }
+        }
 
         let slots = load_npy(&out.join("slots.npy"));
         let sigma = load_npy(&out.join("sigma_t.npy"));

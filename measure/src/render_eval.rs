@@ -13,7 +13,9 @@
 //! - [`Method::Naive`]: the surface voxelization itself (initial `sigma_t`, `gamma = 1`),
 //!   rendered with Beer-Lambert;
 //! - [`Method::Exp`]: the exponential fit, rendered with Beer-Lambert;
-//! - [`Method::Nonexp`]: the non-exponential fit, rendered with the model.
+//! - [`Method::Nonexp`]: the non-exponential fit, rendered with the model;
+//! - [`Method::NonexpSplit`]: the non-exponential fit of the split voxelization (its
+//!   mixed-normal voxels cut in two parts), rendered with the model.
 //!
 //! Render cost is timed on the two fitted grids, at the same image size, samples and threads,
 //! their renders alternating (exp, nonexp, then nonexp, exp, ...) so that the machine's drifts
@@ -54,11 +56,19 @@ pub enum Method {
     Exp,
     /// The non-exponential fit, the model's transmittance.
     Nonexp,
+    /// The non-exponential fit of the split voxelization (mixed-normal voxels cut in two).
+    NonexpSplit,
 }
 
 impl Method {
-    pub const ALL: [Method; 5] =
-        [Method::Mesh, Method::MeshReseeded, Method::Naive, Method::Exp, Method::Nonexp];
+    pub const ALL: [Method; 6] = [
+        Method::Mesh,
+        Method::MeshReseeded,
+        Method::Naive,
+        Method::Exp,
+        Method::Nonexp,
+        Method::NonexpSplit,
+    ];
 
     /// The name in tables and files.
     #[must_use]
@@ -69,6 +79,7 @@ impl Method {
             Method::Naive => "naive",
             Method::Exp => "exp",
             Method::Nonexp => "nonexp",
+            Method::NonexpSplit => "nonexp-split",
         }
     }
 
@@ -79,7 +90,7 @@ impl Method {
         match self {
             Method::Mesh | Method::MeshReseeded => None,
             Method::Naive | Method::Exp => Some(true),
-            Method::Nonexp => Some(false),
+            Method::Nonexp | Method::NonexpSplit => Some(false),
         }
     }
 }
@@ -185,7 +196,7 @@ impl EvalOptions {
     /// Progress steps of one scene at `resolutions` (see [`evaluate_scene`]).
     #[must_use]
     pub fn steps(&self, resolutions: usize) -> u64 {
-        let per_case = 2 + 2 * u64::from(self.fit.epochs) + 2 * u64::from(self.passes());
+        let per_case = 4 + 3 * u64::from(self.fit.epochs) + 2 * u64::from(self.passes());
         2 + resolutions as u64 * per_case
     }
 
@@ -352,6 +363,14 @@ fn evaluate_case(
     methods.push(compare(Method::Naive, naive, &reference, None));
     methods.push(compare(Method::Exp, exp_shot, &reference, Some(exp_fit)));
     methods.push(compare(Method::Nonexp, nonexp_shot, &reference, Some(nonexp_fit)));
+    progress(1, "split voxelize");
+    let split_options = VoxelizeOptions { split: true, ..options.voxelize };
+    let split = voxelize::voxelize(mesh, caster, &placement, &split_options, |_| {})?;
+    let (split_grid, split_fit) = fit(&Problem::new(&split, caster), false, options, progress)?;
+    let split_medium = GridMedium::new(&split_grid).with_options(march_options(false));
+    let split_shot = shoot(&split_medium, lights, camera, settings);
+    progress(1, "split render");
+    methods.push(compare(Method::NonexpSplit, split_shot, &reference, Some(split_fit)));
     Ok(CaseResult {
         resolution: n,
         occupied_voxels: grid.occupied_voxels(),

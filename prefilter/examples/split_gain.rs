@@ -16,11 +16,17 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let split = voxelize::voxelize(&mesh, &caster, &placement, &opts, |_| {})?;
     println!("{name} {n}: occupied {} split {}", plain.occupied_voxels(), split.splits().len());
     let fo = FitOptions { epochs, ..FitOptions::default() };
-    for (label, grid, exponential) in [("exp", &plain, true), ("nonexp", &plain, false), ("split", &split, false)] {
+    for (label, grid, exponential) in
+        [("exp", &plain, true), ("nonexp", &plain, false), ("split", &split, false)]
+    {
         let problem = Problem::new(grid, &caster);
         let r = problem.fit(&FitOptions { exponential, ..fo.clone() }, |_, _| {});
-        let by: Vec<String> = r.heldout_by_class.unwrap().iter().map(|c| format!("{:.5}", c.l1)).collect();
-        println!("{label}: heldout {:.5} initial {:.5} by class {:?} wall {:.1}s", r.heldout_l1, r.initial_heldout_l1, by, r.wall_s);
+        let by: Vec<String> =
+            r.heldout_by_class.unwrap().iter().map(|c| format!("{:.5}", c.l1)).collect();
+        println!(
+            "{label}: heldout {:.5} initial {:.5} by class {:?} wall {:.1}s",
+            r.heldout_l1, r.initial_heldout_l1, by, r.wall_s
+        );
     }
     Ok(())
 }

@@ -1,14 +1,14 @@
 //! The prefiltering pipeline end to end, in memory: scene -> surface voxelization -> fits of
-//! both models. What `chart convergence` and `demo` run; the subcommands `scene`, `voxelize`
+//! the models. What `chart convergence` and `demo` run; the subcommands `scene`, `voxelize`
 //! and `fit` run the same steps through files.
 
 use std::time::Instant;
 
 use crate::error::Result;
 use nonexp_grid::format;
-use nonexp_grid::MemoryReport;
+use nonexp_grid::{MemoryReport, SparseGrid};
 
-use crate::fit::{FitOptions, FitReport, Problem};
+use crate::fit::{FitOptions, FitReport, Model, Problem};
 use crate::mesh::{Mesh, RayCaster};
 use crate::scene::Scene;
 use crate::voxelize::{self, VoxelizeOptions};
@@ -32,43 +32,72 @@ pub struct Case {
     pub memory: MemoryReport,
     pub file_bytes: u64,
     pub voxelize_s: f64,
-    /// `(exponential, report)` per fitted model.
-    pub fits: Vec<(bool, FitReport)>,
+    /// The split grid of [`Model::NonexpSplit`], when that model was fitted.
+    pub split: Option<SplitGrid>,
+    /// `(model, report)` per fitted model.
+    pub fits: Vec<(Model, FitReport)>,
+}
+
+/// What the split voxelization of a case costs.
+#[derive(Clone, Copy, Debug)]
+pub struct SplitGrid {
+    pub split_voxels: u32,
+    pub memory: MemoryReport,
+    pub file_bytes: u64,
+    pub voxelize_s: f64,
 }
 
 impl Case {
-    pub fn fit(&self, exponential: bool) -> Option<&FitReport> {
-        self.fits.iter().find(|(e, _)| *e == exponential).map(|(_, r)| r)
+    pub fn fit(&self, model: Model) -> Option<&FitReport> {
+        self.fits.iter().find(|(m, _)| *m == model).map(|(_, r)| r)
     }
 }
 
-/// Voxelizes `mesh` at `n`^3 and fits each model of `models` (true = exponential).
+/// Voxelizes `mesh` at `n`^3 (and again with split voxels if a model needs them) and fits each
+/// model of `models`.
 pub fn run_case(
     mesh: &Mesh,
     caster: &RayCaster,
     n: u32,
     options: &FitOptions,
-    models: &[bool],
+    models: &[Model],
     mut progress: impl FnMut(&str),
 ) -> Result<Case> {
-    let start = Instant::now();
     let placement = voxelize::placement(mesh.bounds(), n);
-    let grid = voxelize::voxelize(
-        mesh,
-        caster,
-        &placement,
-        &VoxelizeOptions { seed: options.seed, ..VoxelizeOptions::default() },
-        |_| {},
-    )?;
-    let voxelize_s = start.elapsed().as_secs_f64();
-    let memory = grid.memory();
-    let file_bytes = format::encoded_len(&grid);
-    let problem = Problem::new(&grid, caster);
+    let voxelized = |split: bool| -> Result<(SparseGrid, f64)> {
+        let start = Instant::now();
+        let voxelize_options =
+            VoxelizeOptions { seed: options.seed, split, ..VoxelizeOptions::default() };
+        let grid = voxelize::voxelize(mesh, caster, &placement, &voxelize_options, |_| {})?;
+        Ok((grid, start.elapsed().as_secs_f64()))
+    };
+    let (grid, voxelize_s) = voxelized(false)?;
+    let split_grid = match models.contains(&Model::NonexpSplit) {
+        true => Some(voxelized(true)?),
+        false => None,
+    };
     let mut fits = Vec::new();
-    for &exponential in models {
-        progress(if exponential { "exp" } else { "nonexp" });
-        let report = problem.fit(&FitOptions { exponential, ..options.clone() }, |_, _| {});
-        fits.push((exponential, report));
+    for &model in models {
+        progress(model.name());
+        let structure = match (model, &split_grid) {
+            (Model::NonexpSplit, Some((g, _))) => g,
+            _ => &grid,
+        };
+        let problem = Problem::new(structure, caster);
+        let report = problem.fit(&model.options(options), |_, _| {});
+        fits.push((model, report));
     }
-    Ok(Case { resolution: n, memory, file_bytes, voxelize_s, fits })
+    Ok(Case {
+        resolution: n,
+        memory: grid.memory(),
+        file_bytes: format::encoded_len(&grid),
+        voxelize_s,
+        split: split_grid.map(|(g, voxelize_s)| SplitGrid {
+            split_voxels: g.splits().len(),
+            memory: g.memory(),
+            file_bytes: format::encoded_len(&g),
+            voxelize_s,
+        }),
+        fits,
+    })
 }

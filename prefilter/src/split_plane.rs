@@ -47,9 +47,14 @@ fn unit(a: [f64; 3]) -> Option<[f64; 3]> {
 fn moment(normals: impl Iterator<Item = [f64; 3]>) -> Option<[f64; 6]> {
     let mut m = [0.0f64; 6];
     for n in normals {
-        for (acc, v) in
-            m.iter_mut().zip([n[0] * n[0], n[1] * n[1], n[2] * n[2], n[0] * n[1], n[0] * n[2], n[1] * n[2]])
-        {
+        for (acc, v) in m.iter_mut().zip([
+            n[0] * n[0],
+            n[1] * n[1],
+            n[2] * n[2],
+            n[0] * n[1],
+            n[0] * n[2],
+            n[1] * n[2],
+        ]) {
             *acc += v;
         }
     }
@@ -61,9 +66,12 @@ fn moment(normals: impl Iterator<Item = [f64; 3]>) -> Option<[f64; 6]> {
 fn two_means(hits: &[Hit]) -> Option<Vec<bool>> {
     let first = hits.first()?.normal;
     // The second centre starts at the normal least aligned with the first.
-    let mut centres = [first, hits.iter().map(|h| h.normal).min_by(|a, b| {
-        dot(*a, first).abs().total_cmp(&dot(*b, first).abs())
-    })?];
+    let mut centres = [
+        first,
+        hits.iter()
+            .map(|h| h.normal)
+            .min_by(|a, b| dot(*a, first).abs().total_cmp(&dot(*b, first).abs()))?,
+    ];
     let mut labels = vec![false; hits.len()];
     for _ in 0..ROUNDS {
         let mut changed = false;

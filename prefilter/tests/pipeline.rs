@@ -184,3 +184,63 @@ fn bad_input_is_an_input_error_that_names_it() {
     let empty = nonexp_prefilter::mesh::Mesh::default();
     assert!(RayCaster::new(&empty).is_err(), "no BVH over an empty mesh");
 }
+
+/// `voxelize` with `split` cuts mixed-normal voxels only, each part with one face's normals,
+/// and the split model's fit lowers the held-out loss below the unsplit nonexp fit's on a scene
+/// of box edges; its fitted grid keeps the splits and survives the file format.
+#[test]
+fn split_voxels_cut_mixed_normal_voxels_and_fit_their_parts() {
+    use nonexp_prefilter::voxel_class::VoxelClass;
+    let mesh = pipeline::mesh_of(&scene::generate("city-building", 1).unwrap());
+    let caster = RayCaster::new(&mesh).unwrap();
+    let placement = voxelize::placement(mesh.bounds(), 24);
+    let whole =
+        voxelize::voxelize(&mesh, &caster, &placement, &Default::default(), |_| {}).unwrap();
+    let options = voxelize::VoxelizeOptions { split: true, ..Default::default() };
+    let split = voxelize::voxelize(&mesh, &caster, &placement, &options, |_| {}).unwrap();
+    assert_eq!(split.occupied_coordinates(), whole.occupied_coordinates());
+    let occupied = split.occupied_voxels();
+    let k = split.splits().len();
+    let matrix = |g: &nonexp_grid::SparseGrid, slot: u32| g.sggx().unwrap().map(|c| c.at(slot));
+    let mixed = (0..occupied)
+        .filter(|&s| VoxelClass::of(matrix(&whole, s)) == VoxelClass::MixedNormals)
+        .count() as u32;
+    assert!(k > mixed / 3 && k <= mixed, "{k} split of {mixed} mixed-normal voxels");
+    assert_eq!(split.payload_slots(), occupied + k);
+    let mut one_normal_parts = 0;
+    for (index, slot, _) in split.splits().iter() {
+        assert_eq!(VoxelClass::of(matrix(&whole, slot)), VoxelClass::MixedNormals);
+        for part in [slot, occupied + index] {
+            let m = matrix(&split, part);
+            assert!((m[0] + m[1] + m[2] - 1.0).abs() < 1e-5, "trace of part {part}: {m:?}");
+            if VoxelClass::of(m) == VoxelClass::OneNormal {
+                one_normal_parts += 1;
+            }
+        }
+    }
+    assert!(one_normal_parts > k, "{one_normal_parts} of {} parts hold one normal", 2 * k);
+    // Unsplit voxels keep the whole-voxel estimate.
+    for slot in (0..occupied).filter(|&s| split.splits().of(s, occupied).is_none()) {
+        assert_eq!(split.sigma_t().at(slot), whole.sigma_t().at(slot));
+        assert_eq!(matrix(&split, slot), matrix(&whole, slot));
+    }
+    let fit_options = FitOptions { epochs: 24, ..small(false) };
+    let plain = Problem::new(&whole, &caster).fit(&fit_options, |_, _| {});
+    let problem = Problem::new(&split, &caster);
+    let report = problem.fit(&fit_options, |_, _| {});
+    assert!(
+        report.heldout_l1 < 0.97 * plain.heldout_l1,
+        "split {} against nonexp {}",
+        report.heldout_l1,
+        plain.heldout_l1
+    );
+    let fitted = problem.fitted_grid(&report.params).unwrap();
+    assert_eq!(fitted.splits(), split.splits());
+    let mut bytes = Vec::new();
+    nonexp_grid::format::write_grid(&fitted, &mut bytes).unwrap();
+    let back = nonexp_grid::format::decode(&bytes).unwrap();
+    assert_eq!(back, fitted);
+    let again = Problem::new(&back, &caster)
+        .heldout_loss(&Problem::new(&back, &caster).grid_params(), &fit_options);
+    assert!((again - report.heldout_l1).abs() < 2e-4, "{again} vs {}", report.heldout_l1);
+}

@@ -13,18 +13,20 @@ use crate::atomic;
 use crate::error::UsageError;
 use crate::font;
 use crate::progress::Progress;
-use nonexp_prefilter::fit::FitOptions;
+use nonexp_prefilter::fit::{FitOptions, Model};
 use nonexp_prefilter::mesh::RayCaster;
 use nonexp_prefilter::pipeline::{self, Case};
 use nonexp_prefilter::scene;
 use nonexp_prefilter::voxel_class::VoxelClass;
 
 pub const LONG_ABOUT: &str = "\
-Run the prefiltering pipeline (scene -> surface voxelization -> fit, exp and nonexp) on the \
-procedural scenes and chart the training L1 loss against iteration for both models at --res \
+Run the prefiltering pipeline (scene -> surface voxelization -> fit of each of --models) on \
+the procedural scenes and chart the training L1 loss against iteration for each model at --res \
 (the paper's convergence figure), plus a table per scene and resolution (--table-res): \
 occupied voxels, % empty, grid file size, final held-out L1 of exp and nonexp, how much lower \
-nonexp is, and the fit times.
+nonexp is, and the fit times; with nonexp-split (voxelize --split, then fit --model \
+nonexp-split: mixed-normal voxels cut in two parts) also its held-out L1, how much lower than \
+exp, its fit time, split voxels and file size.
 
 Writes (parent directories created, files replaced atomically):
   FILE.png         one panel per scene: batch L1 per Adam step, exp and nonexp, at --res
@@ -34,7 +36,12 @@ Writes (parent directories created, files replaced atomically):
 nonexp_heldout_l1,nonexp_lower_percent,exp_fit_s,nonexp_fit_s,fit_time_ratio,voxelize_s, then \
 per voxel class C (one_normal, mixed_normals, aggregate, grazed; see 'nonexp fit --help') \
 C_voxel_share,C_exp_heldout_l1,C_nonexp_heldout_l1,C_nonexp_lower_percent (empty where a class \
-has no held-out segments). The markdown has a second table of the classes.
+has no held-out segments), then split_heldout_l1,split_lower_percent (against exp),\
+split_fit_s,split_fit_time_ratio (against nonexp),split_voxels,split_file_bytes,\
+split_file_ratio (against the unsplit grid's file), then per class C_split_heldout_l1,\
+C_split_lower_percent (all empty without nonexp-split in --models). Both models see the same \
+held-out segments (they are anchored in the same voxels). The markdown has a second table of \
+the classes.
 
 Every fit uses the 'nonexp fit' defaults unless --epochs is given. This is long work (minutes \
 per 128^3 scene on two cores); a progress bar shows which fit runs. Exit status 0 on success, \
@@ -64,6 +71,9 @@ pub struct ConvergenceArgs {
     /// Seed of scenes, voxelization and fits.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
+    /// Models to fit, comma separated (exp and nonexp are needed for the table).
+    #[arg(long, value_enum, value_delimiter = ',', default_value = "exp,nonexp,nonexp-split")]
+    pub models: Vec<crate::fit_cmd::Model>,
 }
 
 /// One scene's results at every resolution.
@@ -94,7 +104,10 @@ pub fn measure(args: &ConvergenceArgs) -> Result<Vec<SceneResult>> {
         return Err(usage(format!("resolution {bad} out of range 4..=256 (--res / --table-res)")));
     }
     let options = FitOptions { epochs: args.epochs, seed: args.seed, ..FitOptions::default() };
-    let total = (args.scenes.len() * resolutions.len() * 2) as u64;
+    let mut models: Vec<Model> = args.models.iter().map(|&m| m.into()).collect();
+    models.sort_by_key(|m| Model::ALL.iter().position(|a| a == m));
+    models.dedup();
+    let total = (args.scenes.len() * resolutions.len() * models.len()) as u64;
     let mut bar = Progress::new(total, "convergence");
     let mut out = Vec::new();
     for name in &args.scenes {
@@ -102,7 +115,7 @@ pub fn measure(args: &ConvergenceArgs) -> Result<Vec<SceneResult>> {
         let caster = RayCaster::new(&mesh)?;
         let mut cases = Vec::new();
         for &n in &resolutions {
-            let case = pipeline::run_case(&mesh, &caster, n, &options, &[true, false], |model| {
+            let case = pipeline::run_case(&mesh, &caster, n, &options, &models, |model| {
                 bar.step(1, &format!("{name} {n}^3 {model}"));
             })?;
             cases.push(case);
@@ -113,25 +126,17 @@ pub fn measure(args: &ConvergenceArgs) -> Result<Vec<SceneResult>> {
     Ok(out)
 }
 
-fn model_name(exponential: bool) -> &'static str {
-    if exponential {
-        "exp"
-    } else {
-        "nonexp"
-    }
-}
-
 pub fn curves_csv(results: &[SceneResult], res: u32) -> String {
     let mut s = String::from("scene,model,resolution,iteration,epoch,batch_l1\n");
     for r in results {
         for case in r.cases.iter().filter(|c| c.resolution == res) {
-            for (exponential, fit) in &case.fits {
+            for (model, fit) in &case.fits {
                 for rec in &fit.records {
                     let _ = writeln!(
                         s,
                         "{},{},{res},{},{},{}",
                         r.name,
-                        model_name(*exponential),
+                        model.name(),
                         rec.iteration,
                         rec.epoch,
                         rec.batch_l1
@@ -145,17 +150,53 @@ pub fn curves_csv(results: &[SceneResult], res: u32) -> String {
 
 /// `(exp held-out, nonexp held-out, % lower, exp s, nonexp s, ratio)` of a case.
 fn comparison(case: &Case) -> Option<(f64, f64, f64, f64, f64, f64)> {
-    let e = case.fit(true)?;
-    let n = case.fit(false)?;
+    let e = case.fit(Model::Exp)?;
+    let n = case.fit(Model::Nonexp)?;
     let lower = 100.0 * (1.0 - n.heldout_l1 / e.heldout_l1);
     Some((e.heldout_l1, n.heldout_l1, lower, e.wall_s, n.wall_s, n.wall_s / e.wall_s))
+}
+
+/// The split model against the others: held-out L1, % lower than exp, fit seconds, fit time
+/// against nonexp, split voxels, file bytes, file size against the unsplit grid.
+struct SplitComparison {
+    l1: f64,
+    lower: f64,
+    fit_s: f64,
+    time_ratio: f64,
+    split_voxels: u32,
+    file_bytes: u64,
+    file_ratio: f64,
+}
+
+fn split_comparison(case: &Case) -> Option<SplitComparison> {
+    let e = case.fit(Model::Exp)?;
+    let n = case.fit(Model::Nonexp)?;
+    let s = case.fit(Model::NonexpSplit)?;
+    let grid = case.split?;
+    Some(SplitComparison {
+        l1: s.heldout_l1,
+        lower: 100.0 * (1.0 - s.heldout_l1 / e.heldout_l1),
+        fit_s: s.wall_s,
+        time_ratio: s.wall_s / n.wall_s,
+        split_voxels: grid.split_voxels,
+        file_bytes: grid.file_bytes,
+        file_ratio: grid.file_bytes as f64 / case.file_bytes as f64,
+    })
+}
+
+/// Per voxel class: the split model's held-out L1 and % lower than exp (NaN where a class has
+/// no segments).
+fn class_split(case: &Case) -> Option<[(f64, f64); VoxelClass::COUNT]> {
+    let e = case.fit(Model::Exp)?.heldout_by_class?;
+    let s = case.fit(Model::NonexpSplit)?.heldout_by_class?;
+    Some(core::array::from_fn(|k| (s[k].l1, 100.0 * (1.0 - s[k].l1 / e[k].l1))))
 }
 
 /// Per voxel class of a case: `(voxel share, exp held-out, nonexp held-out, % lower)`, the
 /// losses NaN where the class has no held-out segments; `None` without classes.
 fn class_comparison(case: &Case) -> Option<[(f64, f64, f64, f64); VoxelClass::COUNT]> {
-    let e = case.fit(true)?.heldout_by_class?;
-    let n = case.fit(false)?.heldout_by_class?;
+    let e = case.fit(Model::Exp)?.heldout_by_class?;
+    let n = case.fit(Model::Nonexp)?.heldout_by_class?;
     let voxels = e.iter().map(|c| c.voxels).sum::<usize>().max(1) as f64;
     Some(core::array::from_fn(|k| {
         let lower = 100.0 * (1.0 - n[k].l1 / e[k].l1);
@@ -183,6 +224,11 @@ pub fn table_csv(results: &[SceneResult]) -> String {
             ",{c}_voxel_share,{c}_exp_heldout_l1,{c}_nonexp_heldout_l1,{c}_nonexp_lower_percent"
         );
     }
+    s.push_str(",split_heldout_l1,split_lower_percent,split_fit_s,split_fit_time_ratio,split_voxels,split_file_bytes,split_file_ratio");
+    for class in VoxelClass::ALL {
+        let c = class.name();
+        let _ = write!(s, ",{c}_split_heldout_l1,{c}_split_lower_percent");
+    }
     s.push('\n');
     for r in results {
         for c in &r.cases {
@@ -209,6 +255,27 @@ pub fn table_csv(results: &[SceneResult]) -> String {
                         cell(n, 6),
                         cell(lower, 2)
                     );
+                }
+                match split_comparison(c) {
+                    Some(t) => {
+                        let _ = write!(
+                            s,
+                            ",{:.6},{:.2},{:.3},{:.4},{},{},{:.4}",
+                            t.l1,
+                            t.lower,
+                            t.fit_s,
+                            t.time_ratio,
+                            t.split_voxels,
+                            t.file_bytes,
+                            t.file_ratio
+                        );
+                    }
+                    None => s.push_str(",,,,,,,"),
+                }
+                let classes = class_split(c);
+                for k in 0..VoxelClass::COUNT {
+                    let (l1, lower) = classes.map_or((f64::NAN, f64::NAN), |t| t[k]);
+                    let _ = write!(s, ",{},{}", cell(l1, 6), cell(lower, 2));
                 }
                 s.push('\n');
             }
@@ -247,11 +314,44 @@ pub fn table_md(results: &[SceneResult], epochs: u32, elapsed: f64) -> String {
             }
         }
     }
+    let splits: Vec<(&str, u32, SplitComparison)> = results
+        .iter()
+        .flat_map(|r| {
+            r.cases
+                .iter()
+                .filter_map(|c| Some((r.name.as_str(), c.resolution, split_comparison(c)?)))
+        })
+        .collect();
+    if !splits.is_empty() {
+        let _ = writeln!(
+            s,
+            "\n## nonexp-split: mixed-normal voxels cut in two\n\nThe same voxels and held-out segments; \
+             each mixed-normal voxel whose hits form two groups is cut by a plane into two parts with \
+             their own sigma_t, gamma and SGGX matrix ('nonexp voxelize --help'). Fit time against \
+             nonexp's, file size against the unsplit grid's.\n"
+        );
+        let _ = writeln!(s, "| scene | res | split voxels | split L1 | lower than exp by | fit | fit time ratio | file size | file ratio |");
+        let _ = writeln!(s, "|---|---:|---:|---:|---:|---:|---:|---:|---:|");
+        for (name, res, t) in &splits {
+            let _ = writeln!(
+                s,
+                "| {name} | {res}^3 | {} | {:.4} | {:.1}% | {:.1} s | {:.3} | {:.2} MB | {:.3} |",
+                t.split_voxels,
+                t.l1,
+                t.lower,
+                t.fit_s,
+                t.time_ratio,
+                t.file_bytes as f64 / 1e6,
+                t.file_ratio
+            );
+        }
+    }
     let _ = writeln!(
         s,
         "\n## Held-out L1 by voxel class\n\nEach held-out segment counts in the class of the voxel it \
          is anchored in, by the spread of the voxel's normals (see 'nonexp fit --help'): share of \
-         the occupied voxels, and how much lower nonexp's loss is than exp's.\n"
+         the occupied voxels, and how much lower nonexp's loss is than exp's (and nonexp-split's, \
+         after the slash).\n"
     );
     let names: Vec<&str> = VoxelClass::ALL.iter().map(|c| c.name()).collect();
     let _ = writeln!(s, "| scene | res | {} |", names.join(" | "));
@@ -261,13 +361,21 @@ pub fn table_md(results: &[SceneResult], epochs: u32, elapsed: f64) -> String {
             let Some(classes) = class_comparison(c) else {
                 continue;
             };
+            let split = class_split(c);
             let cells: Vec<String> = classes
                 .iter()
-                .map(|&(share, _, _, lower)| {
-                    if lower.is_finite() {
-                        format!("{:.1}% of voxels: {lower:.1}%", 100.0 * share)
-                    } else {
-                        format!("{:.1}% of voxels", 100.0 * share)
+                .enumerate()
+                .map(|(k, &(share, _, _, lower))| {
+                    let split_lower = split.map_or(f64::NAN, |t| t[k].1);
+                    match (lower.is_finite(), split_lower.is_finite()) {
+                        (true, true) => {
+                            format!(
+                                "{:.1}% of voxels: {lower:.1}% / {split_lower:.1}%",
+                                100.0 * share
+                            )
+                        }
+                        (true, false) => format!("{:.1}% of voxels: {lower:.1}%", 100.0 * share),
+                        _ => format!("{:.1}% of voxels", 100.0 * share),
                     }
                 })
                 .collect();
@@ -279,7 +387,7 @@ pub fn table_md(results: &[SceneResult], epochs: u32, elapsed: f64) -> String {
 
 use super::{text, Area};
 
-use super::{EXP, NONEXP};
+use super::{EXP, NONEXP, SPLIT};
 const WIDTH: u32 = 1800;
 const HEIGHT: u32 = 1100;
 
@@ -315,15 +423,16 @@ fn y_ticks(lo: f64, hi: f64) -> Vec<f64> {
 }
 
 fn panel(area: &Area, name: &str, case: &Case) -> Result<()> {
-    let points = |exponential: bool| -> Vec<(f64, f64)> {
-        case.fit(exponential)
+    let points = |model: Model| -> Vec<(f64, f64)> {
+        case.fit(model)
             .map(|f| {
                 f.records.iter().map(|r| (f64::from(r.iteration), r.batch_l1.max(1e-6))).collect()
             })
             .unwrap_or_default()
     };
-    let (pe, pn) = (points(true), points(false));
-    let all = pe.iter().chain(&pn);
+    let curves: Vec<(Model, Vec<(f64, f64)>)> =
+        case.fits.iter().map(|(m, _)| (*m, points(*m))).collect();
+    let all = curves.iter().flat_map(|(_, p)| p.iter());
     let x1 = all.clone().map(|p| p.0).fold(1.0f64, f64::max);
     let (lo, hi) = all.map(|p| p.1).fold((f64::INFINITY, 0.0f64), |(a, b), v| (a.min(v), b.max(v)));
     let (y0, y1) = if lo.is_finite() { (lo / 1.15, hi * 1.15) } else { (1e-3, 1.0) };
@@ -334,8 +443,11 @@ fn panel(area: &Area, name: &str, case: &Case) -> Result<()> {
             } else {
                 format!("{:.1}% higher", -lower)
             };
+            let split = split_comparison(case)
+                .map(|t| format!(", split {:.4} ({:.1}%)", t.l1, t.lower))
+                .unwrap_or_default();
             format!(
-                "{name}, {} voxels: held-out exp {e:.4}, nonexp {n:.4} ({change})",
+                "{name}, {} voxels: held-out exp {e:.4}, nonexp {n:.4} ({change}){split}",
                 case.memory.occupied_voxels
             )
         }
@@ -360,17 +472,17 @@ fn panel(area: &Area, name: &str, case: &Case) -> Result<()> {
         .light_line_style(RGBColor(240, 240, 240))
         .bold_line_style(RGBColor(215, 215, 215))
         .draw()?;
-    let window = (pe.len().max(pn.len()) / 25).clamp(1, 40);
-    for (exponential, pts) in [(true, pe), (false, pn)] {
-        let c = if exponential { EXP } else { NONEXP };
+    let window = (curves.iter().map(|(_, p)| p.len()).max().unwrap_or(0) / 25).clamp(1, 40);
+    for (model, pts) in curves {
+        let (c, label) = match model {
+            Model::Exp => (EXP, "exponential (gamma = 1)"),
+            Model::Nonexp => (NONEXP, "non-exponential (gamma fitted)"),
+            Model::NonexpSplit => (SPLIT, "nonexp-split (mixed voxels cut in two)"),
+        };
         chart.draw_series(LineSeries::new(pts.clone(), c.mix(0.35).stroke_width(1)))?;
         chart
             .draw_series(LineSeries::new(smoothed(&pts, window), c.stroke_width(3)))?
-            .label(if exponential {
-                "exponential (gamma = 1)"
-            } else {
-                "non-exponential (gamma fitted)"
-            })
+            .label(label)
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], c.stroke_width(3)));
     }
     chart
@@ -392,7 +504,7 @@ pub fn render_png(results: &[SceneResult], res: u32, epochs: u32) -> Result<Vec<
         root.fill(&WHITE)?;
         let (title, body) = root.split_vertically(64);
         title.draw_text(
-            &format!("Fitting convergence at {res}^3: L1 transmittance loss per Adam step, exponential vs non-exponential ({epochs} epochs)"),
+            &format!("Fitting convergence at {res}^3: L1 transmittance loss per Adam step, by model ({epochs} epochs)"),
             &text(24),
             (20, 10),
         )?;

@@ -96,6 +96,7 @@ pub fn text(size: u32) -> plotters::style::TextStyle<'static> {
 /// The two models' colours in every chart.
 pub const NONEXP: plotters::style::RGBColor = plotters::style::RGBColor(0, 84, 200);
 pub const EXP: plotters::style::RGBColor = plotters::style::RGBColor(220, 110, 0);
+pub const SPLIT: plotters::style::RGBColor = plotters::style::RGBColor(0, 150, 70);
 
 /// An 8-bit RGB PNG of a rendered chart bitmap.
 pub fn rgb_png(width: u32, height: u32, pixels: &[u8]) -> anyhow::Result<Vec<u8>> {

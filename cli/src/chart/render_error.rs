@@ -14,7 +14,7 @@ use nonexp_prefilter::scene;
 use nonexp_render::path::Settings;
 use plotters::prelude::*;
 
-use super::{text, Area, EXP, NONEXP};
+use super::{text, Area, EXP, NONEXP, SPLIT};
 use crate::atomic;
 use crate::error::UsageError;
 use crate::font;
@@ -209,13 +209,14 @@ pub fn run(args: &RenderErrorArgs) -> Result<()> {
     Ok(())
 }
 
-/// Mesh | naive | exp | nonexp, with their differences to the mesh.
+/// Mesh | naive | exp | nonexp | nonexp-split, with their differences to the mesh.
 fn write_montage(case: &CaseResult, out: &Path) -> Result<()> {
     let entries: Vec<(&str, &nonexp_render::image::Image)> = [
         (Method::Mesh, "mesh"),
         (Method::Naive, "naive"),
         (Method::Exp, "exp fit"),
         (Method::Nonexp, "nonexp fit"),
+        (Method::NonexpSplit, "nonexp-split fit"),
     ]
     .iter()
     .filter_map(|(m, label)| case.method(*m).map(|x| (*label, &x.shot.image)))
@@ -372,8 +373,8 @@ fn time_split(results: &[SceneResult]) -> (f64, f64) {
 
 fn mse_table(s: &mut String, results: &[SceneResult]) {
     let _ = writeln!(s, "## MSE x 100 against the mesh\n");
-    let _ = writeln!(s, "| scene | res | occupied voxels | noise floor | naive | exp | nonexp | nonexp / exp | nonexp / naive | thesis (naive, previous best, nonexp) |");
-    let _ = writeln!(s, "|---|---:|---:|---:|---:|---:|---:|---:|---:|---|");
+    let _ = writeln!(s, "| scene | res | occupied voxels | noise floor | naive | exp | nonexp | nonexp / exp | nonexp / naive | thesis (naive, previous best, nonexp) | nonexp-split | nonexp-split / exp |");
+    let _ = writeln!(s, "|---|---:|---:|---:|---:|---:|---:|---:|---:|---|---:|---:|");
     for r in results {
         for c in &r.cases {
             let thesis = THESIS
@@ -386,7 +387,7 @@ fn mse_table(s: &mut String, results: &[SceneResult]) {
             };
             let _ = writeln!(
                 s,
-                "| {} | {}^3 | {} | {} | {} | {} | {} | {} | {} | {thesis} |",
+                "| {} | {}^3 | {} | {} | {} | {} | {} | {} | {} | {thesis} | {} | {} |",
                 r.name,
                 c.resolution,
                 c.occupied_voxels,
@@ -396,6 +397,8 @@ fn mse_table(s: &mut String, results: &[SceneResult]) {
                 x100(c.mse(Method::Nonexp)),
                 ratio(Method::Nonexp, Method::Exp),
                 ratio(Method::Nonexp, Method::Naive),
+                x100(c.mse(Method::NonexpSplit)),
+                ratio(Method::NonexpSplit, Method::Exp),
             );
         }
     }
@@ -608,8 +611,9 @@ pub fn render_png(results: &[SceneResult], options: &EvalOptions) -> Result<Vec<
     super::rgb_png(WIDTH, height, &pixels)
 }
 
-/// Slots per scene on the x axis: a bar each for naive, exp and nonexp, then a gap.
-const SLOTS: i32 = 4;
+/// Slots per scene on the x axis: a bar each for naive, exp, nonexp and nonexp-split, then a
+/// gap.
+const SLOTS: i32 = 5;
 
 fn panel(area: &Area, results: &[SceneResult], n: u32) -> Result<()> {
     use plotters::style::text_anchor::{HPos, Pos, VPos};
@@ -621,8 +625,10 @@ fn panel(area: &Area, results: &[SceneResult], n: u32) -> Result<()> {
         (Method::Naive, NAIVE, "naive (voxelized, exp)"),
         (Method::Exp, EXP, "exp fit"),
         (Method::Nonexp, NONEXP, "nonexp fit"),
+        (Method::NonexpSplit, SPLIT, "nonexp-split fit"),
     ];
-    let shown = [Method::MeshReseeded, Method::Naive, Method::Exp, Method::Nonexp];
+    let shown =
+        [Method::MeshReseeded, Method::Naive, Method::Exp, Method::Nonexp, Method::NonexpSplit];
     let values: Vec<f64> = cases
         .iter()
         .flat_map(|(_, c)| shown.iter().filter_map(|m| c.mse(*m)))
@@ -693,7 +699,7 @@ fn panel(area: &Area, results: &[SceneResult], n: u32) -> Result<()> {
     chart
         .draw_series(floors.filter(|(_, v)| *v > 0.0).map(|(i, v)| {
             let ends =
-                vec![(SegmentValue::Exact(SLOTS * i), v), (SegmentValue::Exact(SLOTS * i + 3), v)];
+                vec![(SegmentValue::Exact(SLOTS * i), v), (SegmentValue::Exact(SLOTS * i + 4), v)];
             PathElement::new(ends, BLACK.stroke_width(2))
         }))?
         .label("noise floor")

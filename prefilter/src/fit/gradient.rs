@@ -539,6 +539,43 @@ mod tests {
         Ok(())
     }
 
+    /// Split voxels: a segment's pieces in the two parts of a voxel are two steps with their
+    /// own parameters, and the gradient reaches each part (exact and fixed steps).
+    #[test]
+    fn split_voxel_gradients_match_finite_differences() -> crate::error::TestResult<()> {
+        let (grid, _, world) = random_setup()?;
+        let occupied = grid.occupied_voxels();
+        let planes = (0..occupied).step_by(3).map(|slot| {
+            let t = f64::from(slot) * 0.37;
+            let normal = [t.cos() as f32, t.sin() as f32, 0.5];
+            (slot, nonexp_grid::SplitPlane { normal, offset: 0.2 + (t.sin() as f32).abs() * 0.6 })
+        });
+        let grid = grid.split(planes.collect())?;
+        let slots = grid.payload_slots() as usize;
+        let mut r = crate::fit::segments::rng(6, 0, 0);
+        let params = Params::new(
+            (0..slots).map(|i| if i % 9 == 0 { 1.6 } else { r.uniform(-2.5, 0.7) }).collect(),
+            (0..slots).map(|i| if i % 9 == 0 { 0.0 } else { r.uniform(0.05, 0.95) }).collect(),
+        );
+        let mut exact = Vec::new();
+        for (i, seg) in world.iter().enumerate() {
+            let mut cs = Vec::new();
+            let _ = nonexp_simd::traverse::crossings(&grid, seg, &mut cs);
+            exact.push((cs, reference_of(i)));
+        }
+        let second_parts = exact.iter().flat_map(|s| &s.0).filter(|c| c.slot >= occupied);
+        assert!(second_parts.count() > 200, "too few pieces in second parts");
+        check_against_finite_differences(&params, &exact, true);
+        let mut stepped = Vec::new();
+        for (i, seg) in world.iter().enumerate() {
+            let mut samples = Vec::new();
+            let _ = nonexp_simd::traverse::samples(&grid, seg, 0.45, &mut samples);
+            stepped.push((samples, reference_of(i)));
+        }
+        check_against_finite_differences(&params, &stepped, false);
+        Ok(())
+    }
+
     /// Per-slot sums of contributions.
     fn per_slot(out: &[Contribution], m: usize) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
         let (mut a, mut g, mut mag) = (vec![0.0; m], vec![0.0; m], vec![0.0; m]);

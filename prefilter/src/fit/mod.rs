@@ -39,6 +39,37 @@ const STREAM_TRAIN: u64 = 0;
 /// Segments per parallel task.
 const SLICE: usize = 256;
 
+/// The transmittance models a fit can fit.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Model {
+    /// Beer-Lambert: `gamma` held at 1.
+    Exp,
+    /// The paper's model: `sigma_t` and `gamma` per voxel.
+    Nonexp,
+    /// [`Model::Nonexp`] on a grid whose mixed-normal voxels are split in two parts
+    /// ([`crate::split_plane`]), each part with its own `sigma_t`, `gamma` and SGGX matrix.
+    NonexpSplit,
+}
+
+impl Model {
+    /// Every model, in the order reports list them.
+    pub const ALL: [Model; 3] = [Model::Exp, Model::Nonexp, Model::NonexpSplit];
+    /// The command-line name.
+    pub fn name(self) -> &'static str {
+        match self {
+            Model::Exp => "exp",
+            Model::Nonexp => "nonexp",
+            Model::NonexpSplit => "nonexp-split",
+        }
+    }
+    /// `options` for this model (which differ by whether `gamma` is fitted; the split is the
+    /// grid's).
+    #[must_use]
+    pub fn options(self, options: &FitOptions) -> FitOptions {
+        FitOptions { exponential: self == Model::Exp, ..options.clone() }
+    }
+}
+
 #[derive(Clone, Debug)]
 pub struct FitOptions {
     /// Beer-Lambert (`gamma` held at 1) instead of the non-exponential model.

@@ -185,7 +185,8 @@ pub fn transmittance_packet<C: Counter>(
     if split_exact(grid, options) {
         let mut out = [1.0f32; LANES];
         for (lane, seg) in segs.iter().enumerate().take(LANES) {
-            out[lane] = crate::scalar::transmittance(grid, seg, options, &mut OneLane::new(counter, lane));
+            out[lane] =
+                crate::scalar::transmittance(grid, seg, options, &mut OneLane::new(counter, lane));
         }
         return out;
     }
@@ -239,7 +240,8 @@ pub fn sample_packet<C: Counter>(
     if split_exact(grid, options) {
         let mut out = [None; LANES];
         for (lane, (seg, &u)) in segs.iter().zip(us).enumerate().take(LANES) {
-            out[lane] = crate::scalar::sample(grid, seg, u, options, &mut OneLane::new(counter, lane));
+            out[lane] =
+                crate::scalar::sample(grid, seg, u, options, &mut OneLane::new(counter, lane));
         }
         return out;
     }
