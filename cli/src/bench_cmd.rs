@@ -49,6 +49,11 @@ matrices: both variants read them, in packets.
   sggx_packet_vs_scalar        packet_vs_scalar on the same fitted SGGX grid: transmittance_many \
 with default lanes / .scalar(), one thread, exact DDA, non-exponential, the 400x250 default \
 camera direction framing the grid's box (Camera::showing).
+  split_vs_nonexp_fitted       cost ratio nonexp-split / nonexp: the same scene voxelized with \
+--split (mixed-normal voxels cut in two) and fitted alike, against the fitted grid above, the \
+same segments, transmittance_many, one thread. Exact packets through split voxels run the \
+scalar path lane by lane, so this is the packet API's cost; ..._scalar compares the scalar \
+marchers (.scalar()), where the only extra work is the plane cut in split voxels.
   inverse_vs_newton5           throughput of the core's scalar f32 inverse \
 (nonexp_core::inverse::optical_depth) / Newton-5 (nonexp_core::reference::newton(y, g, 5)), \
 the same 65,536 inputs (y half log-uniform in [1e-6, 1], half uniform; gamma uniform).

@@ -178,7 +178,7 @@ fn chart_reciprocity_writes_png_csv_and_table() {
     assert_eq!(o.status.code(), Some(2));
 }
 
-const RATIOS: [&str; 7] = [
+const RATIOS: [&str; 9] = [
     "packet_vs_scalar_coherent",
     "packet_vs_scalar_incoherent",
     "nonexp_vs_exp",
@@ -186,6 +186,8 @@ const RATIOS: [&str; 7] = [
     "inverse_vs_newton5",
     "nonexp_vs_exp_fitted",
     "sggx_packet_vs_scalar",
+    "split_vs_nonexp_fitted",
+    "split_vs_nonexp_fitted_scalar",
 ];
 
 #[test]
@@ -228,6 +230,8 @@ fn bench_json_has_the_headline_ratios() {
     for (key, variants, segments) in [
         ("nonexp_vs_exp_fitted", ["exp", "nonexp"], 2000),
         ("sggx_packet_vs_scalar", ["packet", "scalar"], 40 * 25),
+        ("split_vs_nonexp_fitted", ["nonexp", "split"], 2000),
+        ("split_vs_nonexp_fitted_scalar", ["nonexp", "split"], 2000),
     ] {
         let d = &v["details"][key];
         assert_eq!(d["segments"].as_u64(), Some(segments), "{key}: {d}");

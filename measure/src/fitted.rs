@@ -42,16 +42,19 @@ pub fn size(quick: bool) -> (u32, u32) {
     }
 }
 
-/// Progress steps of [`build`]: the voxelization, then one per epoch.
+/// Progress steps of [`build`]: per grid (whole, then split) the voxelization, then one per
+/// epoch.
 #[must_use]
 pub fn steps(quick: bool) -> u64 {
-    1 + u64::from(size(quick).1)
+    2 * (1 + u64::from(size(quick).1))
 }
 
 /// The grid and how it was made.
 #[derive(Clone, Debug)]
 pub struct Fitted {
     pub grid: SparseGrid,
+    /// The same scene voxelized with split voxels and fitted alike (the `nonexp-split` model).
+    pub split_grid: SparseGrid,
     pub resolution: u32,
     pub epochs: u32,
     /// Minimum, quartiles and maximum of the fitted modes.
@@ -61,8 +64,9 @@ pub struct Fitted {
     pub build_s: f64,
 }
 
-/// Generates, voxelizes (with SGGX matrices) and fits the scene non-exponentially;
-/// `progress(steps)` after the voxelization and after each epoch, [`steps`] in all.
+/// Generates, voxelizes (with SGGX matrices, whole and split) and fits the scene
+/// non-exponentially; `progress(steps)` after each voxelization and each epoch, [`steps`] in
+/// all.
 ///
 /// # Errors
 /// The message of a pipeline step that failed.
@@ -73,27 +77,32 @@ pub fn build(quick: bool, mut progress: impl FnMut(u64)) -> Result<Fitted, Strin
     let mesh = pipeline::mesh_of(&scene::generate(SCENE, 1).map_err(err)?);
     let caster = RayCaster::new(&mesh).map_err(err)?;
     let placement = voxelize::placement(mesh.bounds(), resolution);
-    let voxels =
-        voxelize::voxelize(&mesh, &caster, &placement, &Default::default(), |_| {}).map_err(err)?;
-    progress(1);
     let options = FitOptions {
         epochs,
         lr_gamma: LR_GAMMA,
         heldout_segments: HELDOUT_SEGMENTS,
         ..FitOptions::default()
     };
-    let problem = Problem::new(&voxels, &caster);
-    let mut done = 0u32;
-    let report = problem.fit(&options, |epoch, _| {
-        if epoch + 1 > done {
-            progress(u64::from(epoch + 1 - done));
-            done = epoch + 1;
-        }
-    });
-    progress(u64::from(epochs.saturating_sub(done)));
-    let grid = problem.fitted_grid(&report.params).map_err(err)?;
+    let mut fitted = |split: bool| {
+        let voxelize_options = voxelize::VoxelizeOptions { split, ..Default::default() };
+        let voxels = voxelize::voxelize(&mesh, &caster, &placement, &voxelize_options, |_| {})?;
+        progress(1);
+        let problem = Problem::new(&voxels, &caster);
+        let mut done = 0u32;
+        let report = problem.fit(&options, |epoch, _| {
+            if epoch + 1 > done {
+                progress(u64::from(epoch + 1 - done));
+                done = epoch + 1;
+            }
+        });
+        progress(u64::from(epochs.saturating_sub(done)));
+        Ok((problem.fitted_grid(&report.params)?, report))
+    };
+    let (grid, report) = fitted(false).map_err(err)?;
+    let (split_grid, _) = fitted(true).map_err(err)?;
     Ok(Fitted {
         grid,
+        split_grid,
         resolution,
         epochs,
         gamma_quartiles: report.gamma_quartiles(),

@@ -124,7 +124,7 @@ pub fn pool(threads: usize) -> Result<rayon::ThreadPool, String> {
 }
 
 /// The comparisons [`measure`] makes.
-pub const TOTAL: usize = 9;
+pub const TOTAL: usize = 11;
 
 /// Measures every comparison, the `_fitted` and `sggx_` ones on `fitted` (built by
 /// [`crate::fitted::build`] with the same `quick`, outside any timing); `progress(done, total)`
@@ -243,6 +243,26 @@ pub fn measure(
         &fitted_cam,
     ));
     progress(comparisons.len(), TOTAL);
+    for (key, lanes, options) in [
+        ("split_vs_nonexp_fitted", "transmittance_many", exact.one_thread()),
+        ("split_vs_nonexp_fitted_scalar", "scalar marcher", exact.scalar().one_thread()),
+    ] {
+        let (whole, split) = (&fitted.grid, &fitted.split_grid);
+        let variants = [
+            Variant::new("nonexp", || checksum(&transmittance_many(whole, &sphere, &options))),
+            Variant::new("split", || checksum(&transmittance_many(split, &sphere, &options))),
+        ];
+        comparisons.push(compare(
+            key,
+            format!("{fitted_name}, whole and split ({} voxels), {n_random} segments from radius 4 into [-1,1]^3, {lanes}, 1 thread", split.splits().len()),
+            split,
+            &sphere,
+            &exact,
+            variants,
+            passes,
+        ));
+        progress(comparisons.len(), TOTAL);
+    }
 
     // The inverse: ours against Newton-5 over the same arrays; each pass is short, so more.
     let (y, gamma) = inverse_inputs(n_inverse);

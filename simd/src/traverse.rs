@@ -821,7 +821,7 @@ pub(crate) fn dda<S: Extinction, G: Channel, A: Accumulate, C: Counter>(
 
 /// Bytes a marcher reads for a split voxel beyond its two parts' payload: the split index and
 /// the plane.
-const SPLIT_RECORD_BYTES: u32 = 20;
+pub(crate) const SPLIT_RECORD_BYTES: u32 = 20;
 
 /// The piece `[s, s_new]` of a ray through split voxel `slot` (corner `voxel`), cut where it
 /// crosses the plane into at most two pieces, each fed with its own part's payload. The plane's

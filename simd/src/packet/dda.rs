@@ -8,7 +8,7 @@ use crate::gather::{self, BRICK_WORDS, FIRST_WORD, PREFIX_WORD};
 use crate::lanes::{F32x8, LANES};
 use crate::segment::Segment;
 use crate::traverse::{
-    near_part, per_axis, setup, step_bound, Channel, Extinction, RaySetup, View,
+    near_part, per_axis, setup, step_bound, Channel, Extinction, RaySetup, View, SPLIT_RECORD_BYTES,
 };
 
 /// The lanes set in `bits` as a mask.
@@ -133,6 +133,8 @@ pub(crate) struct Stretch<'a> {
     pub voxel: &'a [f32x8; 3],
     /// The ray's index units per world unit: direction-dependent extinction reads it.
     pub dn: &'a [f32x8; 3],
+    /// The ray's index-space start: where a split voxel's plane cuts the piece.
+    pub a: &'a [f32x8; 3],
 }
 
 /// What the exact DDA feeds: the occupied voxels of the lanes in `occ_bits`, crossed over
@@ -160,12 +162,78 @@ impl<A: AccumulateX8> VisitX8 for A {
         crossed: &Stretch<'_>,
     ) -> u32 {
         let occ = mask_from_bits(occ_bits);
-        let slot =
-            if View::<S, G>::PER_VOXEL { slot_x8(v.bricks, at, occ) } else { i32x8::splat(0) };
+        let split = !v.splits.is_empty();
+        let slot = if View::<S, G>::PER_VOXEL || split {
+            slot_x8(v.bricks, at, occ)
+        } else {
+            i32x8::splat(0)
+        };
+        if split {
+            return split_pieces_x8(self, v, occ_bits, slot, crossed);
+        }
         let sigma = v.sigma.extinction_x8(slot, occ, crossed.dn);
         let gamma = Channel::at_x8(v.gamma, slot, occ);
         self.pieces(occ, sigma, gamma, crossed.s, crossed.ds, crossed.voxel)
     }
+}
+
+/// The pieces of the lanes in `occ_bits` through voxels with payload slots `slot`, cut where a
+/// lane's voxel is split ([`nonexp_grid::split`]), as the scalar `split_pieces` cuts them (the
+/// same formula, lane by lane): every lane's first piece in one call, then the second pieces of
+/// the lanes whose ray crosses their voxel's plane, so each lane still sees its pieces in order.
+#[inline(never)]
+fn split_pieces_x8<A: AccumulateX8, S: Extinction, G: Channel>(
+    acc: &mut A,
+    v: &View<'_, S, G>,
+    occ_bits: u32,
+    slot: i32x8,
+    crossed: &Stretch<'_>,
+) -> u32 {
+    let slots: [u32; LANES] = wide::bytemuck::cast(slot);
+    let (s, ds) = (crossed.s.to_array(), crossed.ds.to_array());
+    let (a, dn, voxel) = (
+        crossed.a.map(|c| c.to_array()),
+        crossed.dn.map(|c| c.to_array()),
+        crossed.voxel.map(|c| c.to_array()),
+    );
+    let (mut first, mut second) = (slots, [0u32; LANES]);
+    let (mut first_ds, mut second_s, mut second_ds) = (ds, [0.0f32; LANES], [0.0f32; LANES]);
+    let mut cut_bits = 0u32;
+    for lane in lanes_of(occ_bits) {
+        let Some((plane, other)) = v.splits.of(slots[lane], v.occupied) else { continue };
+        let side = |t: f32| {
+            plane.side(core::array::from_fn(|ax| {
+                crate::traverse::Lane::fma(t, dn[ax][lane], a[ax][lane]) - voxel[ax][lane]
+            }))
+        };
+        let (from, to) = (s[lane], s[lane] + ds[lane]);
+        let (f0, f1) = (side(from), side(to));
+        let part = |f: f32| if f > 0.0 { other } else { slots[lane] };
+        first[lane] = part(f0);
+        if (f0 > 0.0) != (f1 > 0.0) {
+            let cut = (from + (to - from) * (f0 / (f0 - f1))).max(from).min(to);
+            first_ds[lane] = cut - from;
+            second[lane] = part(f1);
+            second_s[lane] = cut;
+            second_ds[lane] = to - cut;
+            cut_bits |= 1 << lane;
+        }
+    }
+    let read = |slots: [u32; LANES], lanes: f32x8| {
+        let slot: i32x8 = wide::bytemuck::cast(slots);
+        (v.sigma.extinction_x8(slot, lanes, crossed.dn), Channel::at_x8(v.gamma, slot, lanes))
+    };
+    let occ = mask_from_bits(occ_bits);
+    let (sigma, gamma) = read(first, occ);
+    let mut stop = acc.pieces(occ, sigma, gamma, crossed.s, f32x8::new(first_ds), crossed.voxel);
+    let rest = cut_bits & !stop;
+    if rest != 0 {
+        let lanes = mask_from_bits(rest);
+        let (sigma, gamma) = read(second, lanes);
+        let (s2, ds2) = (f32x8::new(second_s), f32x8::new(second_ds));
+        stop |= acc.pieces(lanes, sigma, gamma, s2, ds2, crossed.voxel);
+    }
+    stop
 }
 
 /// The DDA state of eight lanes: one ray per lane, each with its own cell, cell size,
@@ -314,7 +382,16 @@ impl<'g> DdaX8<'g> {
                 );
                 let at = VoxelAt { brick: self.brick, z, half, below };
                 counter.payload(occ_bits, v.bytes());
-                let crossed = Stretch { s, ds: s_new - s, voxel: &ijk, dn: &self.dn };
+                if !v.splits.is_empty() {
+                    // A split voxel reads its split record and its second part, as in `dda`.
+                    let slots: [u32; LANES] =
+                        wide::bytemuck::cast(slot_x8(v.bricks, &at, mask_from_bits(occ_bits)));
+                    let split_bits = lanes_of(occ_bits)
+                        .filter(|&l| v.splits.of(slots[l], v.occupied).is_some())
+                        .fold(0u32, |b, l| b | 1 << l);
+                    counter.payload(split_bits, v.bytes() + SPLIT_RECORD_BYTES);
+                }
+                let crossed = Stretch { s, ds: s_new - s, voxel: &ijk, dn: &self.dn, a: &self.a };
                 let stop = acc.visit(v, occ_bits, &at, &crossed);
                 self.alive &= !stop;
             }

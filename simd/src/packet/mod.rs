@@ -81,7 +81,10 @@ impl<C: Counter> WithView for PacketT<'_, C> {
         } else {
             let mut t = [1.0f32; LANES];
             let lanes = core::array::from_fn(|lane| lane);
-            let bad = if deferred_reads::<S, G>(false) && self.options.mode == Mode::Exact {
+            let bad = if deferred_reads::<S, G>(false)
+                && self.options.mode == Mode::Exact
+                && v.splits.is_empty()
+            {
                 let mut acc = VoxelRunsX8::<S, G, PACKET_ROWS>::new(v, &mut t);
                 let r = setup_x8(v.grid, &segs, 0.0, v.n as f32);
                 dda_x8(&v, &r, live, &mut acc, self.counter);
@@ -182,49 +185,7 @@ pub fn transmittance_packet<C: Counter>(
     options: &MarchOptions,
     counter: &mut C,
 ) -> [f32; LANES] {
-    if split_exact(grid, options) {
-        let mut out = [1.0f32; LANES];
-        for (lane, seg) in segs.iter().enumerate().take(LANES) {
-            out[lane] =
-                crate::scalar::transmittance(grid, seg, options, &mut OneLane::new(counter, lane));
-        }
-        return out;
-    }
     with_view(grid, !options.exponential, PacketT { segs, options, counter })
-}
-
-/// Exact marching through split voxels ([`nonexp_grid::split`]) runs lane by lane on the
-/// scalar traversal, which cuts pieces at the planes; the packet DDA does not yet, so these
-/// packets give the scalar results bit for bit. Fixed steps read split voxels in lanes.
-fn split_exact(grid: &SparseGrid, options: &MarchOptions) -> bool {
-    !grid.splits().is_empty() && options.mode == Mode::Exact
-}
-
-/// A scalar march's events, which name lane 0, reported for lane `lane` of a packet.
-struct OneLane<'c, C> {
-    inner: &'c mut C,
-    shift: u32,
-}
-
-impl<'c, C: Counter> OneLane<'c, C> {
-    fn new(inner: &'c mut C, lane: usize) -> Self {
-        OneLane { inner, shift: lane as u32 }
-    }
-}
-
-impl<C: Counter> Counter for OneLane<'_, C> {
-    #[inline(always)]
-    fn voxel_steps(&mut self, lanes: u32) {
-        self.inner.voxel_steps(lanes << self.shift);
-    }
-    #[inline(always)]
-    fn brick_steps(&mut self, lanes: u32) {
-        self.inner.brick_steps(lanes << self.shift);
-    }
-    #[inline(always)]
-    fn payload(&mut self, lanes: u32, bytes: u32) {
-        self.inner.payload(lanes << self.shift, bytes);
-    }
 }
 
 /// Free-flight samples of up to eight segments as one packet (`us[i]` for `segs[i]`), as
@@ -237,14 +198,6 @@ pub fn sample_packet<C: Counter>(
     options: &MarchOptions,
     counter: &mut C,
 ) -> [Option<FreeFlight>; LANES] {
-    if split_exact(grid, options) {
-        let mut out = [None; LANES];
-        for (lane, (seg, &u)) in segs.iter().zip(us).enumerate().take(LANES) {
-            out[lane] =
-                crate::scalar::sample(grid, seg, u, options, &mut OneLane::new(counter, lane));
-        }
-        return out;
-    }
     with_view(grid, !options.exponential, PacketSample { segs, us, options, counter })
 }
 
@@ -275,12 +228,12 @@ impl<C: Counter> WithView for StreamT<'_, C> {
         } else if segs.len() <= SHORT_STREAM {
             // Short streams (a renderer's batch of shadow rays) with short columns: zeroing and
             // moving the long ones would cost more than their rays.
-            if deferred_reads::<S, G>(true) {
+            if deferred_reads::<S, G>(true) && v.splits.is_empty() {
                 stream_x8(&v, segs, out, |o| VoxelRunsX8::<S, G, PACKET_ROWS>::new(v, o), counter);
             } else {
                 stream_x8(&v, segs, out, ColumnRunsX8::<PACKET_ROWS>::new, counter);
             }
-        } else if deferred_reads::<S, G>(true) {
+        } else if deferred_reads::<S, G>(true) && v.splits.is_empty() {
             stream_x8(&v, segs, out, |out| VoxelRunsX8::<S, G, STREAM_ROWS>::new(v, out), counter);
         } else {
             stream_x8(&v, segs, out, ColumnRunsX8::<STREAM_ROWS>::new, counter);
@@ -301,11 +254,6 @@ pub fn transmittance_stream<C: Counter>(
     counter: &mut C,
 ) {
     match options.mode {
-        Mode::Exact if split_exact(grid, options) => {
-            for (o, seg) in out.iter_mut().zip(segs) {
-                *o = crate::scalar::transmittance(grid, seg, options, &mut *counter);
-            }
-        }
         Mode::Exact => {
             with_view(grid, !options.exponential, StreamT { segs, out, options, counter })
         }

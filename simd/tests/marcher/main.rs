@@ -5,5 +5,6 @@
 mod far_segments;
 mod packet;
 mod sggx;
+mod split;
 mod storage;
 mod traversal;
