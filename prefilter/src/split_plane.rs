@@ -84,8 +84,8 @@ fn two_means(hits: &[Hit]) -> Option<Vec<bool>> {
             let mut sum = [0.0f64; 3];
             for (h, _) in hits.iter().zip(&labels).filter(|(_, &l)| l == (g == 1)) {
                 let sign = if dot(h.normal, *centre) < 0.0 { -1.0 } else { 1.0 };
-                for a in 0..3 {
-                    sum[a] += sign * h.normal[a];
+                for (acc, n) in sum.iter_mut().zip(h.normal) {
+                    *acc += sign * n;
                 }
             }
             if let Some(u) = unit(sum) {
@@ -111,8 +111,8 @@ pub fn choose(hits: &[Hit]) -> Option<VoxelSplit> {
     let centroid = |g: bool| {
         let mut c = [0.0f64; 3];
         for (h, _) in hits.iter().zip(&labels).filter(|(_, &l)| l == g) {
-            for a in 0..3 {
-                c[a] += h.point[a];
+            for (acc, p) in c.iter_mut().zip(h.point) {
+                *acc += p;
             }
         }
         c.map(|v| v / count(g) as f64)
@@ -153,6 +153,7 @@ pub fn choose(hits: &[Hit]) -> Option<VoxelSplit> {
 
 #[cfg(test)]
 mod tests {
+    #![allow(clippy::unwrap_used)]
     use super::*;
 
     /// Hits on the two faces of an edge along z at `(x, y) = (0.5, 0.5)`: the face `x = 0.5`

@@ -224,10 +224,12 @@ struct VoxelEstimate {
     albedo: [f32; 3],
     /// `E[n n^T]` over the normals the chords hit: `xx, yy, zz, xy, xz, yz`.
     sggx: [f32; 6],
-    /// A mixed-normal voxel's cut, and its second part's `sigma_t` and SGGX matrix (`sigma_t`
-    /// and `sggx` above are then the first part's).
-    split: Option<(SplitPlane, f32, [f32; 6])>,
+    /// A mixed-normal voxel's cut (`sigma_t` and `sggx` above are then its first part's).
+    split: Option<SecondPart>,
 }
+
+/// The plane of a split voxel, and its second part's `sigma_t` and SGGX matrix.
+type SecondPart = (SplitPlane, f32, [f32; 6]);
 
 /// The SGGX matrix of a voxel no chord hit (it only grazes a triangle): isotropic.
 pub const ISOTROPIC_SGGX: [f32; 6] = [1.0 / 3.0, 1.0 / 3.0, 1.0 / 3.0, 0.0, 0.0, 0.0];
@@ -444,7 +446,7 @@ pub fn voxelize_occupied(
             grid.add_channel(kind, sggx.iter().map(|m| m[c]).collect())?;
         }
     }
-    let cuts: Vec<(u32, &(SplitPlane, f32, [f32; 6]))> = voxels
+    let cuts: Vec<(u32, &SecondPart)> = voxels
         .iter()
         .zip(&estimates)
         .filter_map(|(&(key, _), e)| {
