@@ -436,25 +436,31 @@ fn panel(area: &Area, name: &str, case: &Case) -> Result<()> {
     let x1 = all.clone().map(|p| p.0).fold(1.0f64, f64::max);
     let (lo, hi) = all.map(|p| p.1).fold((f64::INFINITY, 0.0f64), |(a, b), v| (a.min(v), b.max(v)));
     let (y0, y1) = if lo.is_finite() { (lo / 1.15, hi * 1.15) } else { (1e-3, 1.0) };
-    let title = match comparison(case) {
-        Some((e, n, lower, _, _, _)) => {
-            let change = if lower >= 0.0 {
-                format!("{lower:.1}% lower")
-            } else {
-                format!("{:.1}% higher", -lower)
-            };
-            let split = split_comparison(case)
-                .map(|t| format!(", split {:.4} ({:.1}%)", t.l1, t.lower))
-                .unwrap_or_default();
-            format!(
-                "{name}, {} voxels: held-out exp {e:.4}, nonexp {n:.4} ({change}){split}",
-                case.memory.occupied_voxels
-            )
+    let change = |lower: f64| {
+        if lower >= 0.0 {
+            format!("{lower:.1}% lower")
+        } else {
+            format!("{:.1}% higher", -lower)
         }
-        None => name.to_string(),
     };
+    // With the split model's figures the line is long: the voxel count goes (it is in the table).
+    let title = match (comparison(case), split_comparison(case)) {
+        (Some((e, n, lower, _, _, _)), Some(t)) => format!(
+            "{name}: exp {e:.4}, nonexp {n:.4} ({}), split {:.4} ({})",
+            change(lower),
+            t.l1,
+            change(t.lower)
+        ),
+        (Some((e, n, lower, _, _, _)), None) => format!(
+            "{name}, {} voxels: held-out exp {e:.4}, nonexp {n:.4} ({})",
+            case.memory.occupied_voxels,
+            change(lower)
+        ),
+        _ => name.to_string(),
+    };
+    let size = if case.fit(Model::NonexpSplit).is_some() { 14 } else { 17 };
     let mut chart = ChartBuilder::on(area)
-        .caption(title, text(17))
+        .caption(title, text(size))
         .margin(14)
         .x_label_area_size(46)
         .y_label_area_size(70)
