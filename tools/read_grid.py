@@ -6,7 +6,7 @@ Usage: python3 tools/read_grid.py GRID [OUT_DIR]
 Prints a summary as key=value lines. With OUT_DIR, also writes each channel as a dense float32
 array OUT_DIR/<channel>.npy of shape (n, n, n) indexed [z, y, x] (0 where empty; a split voxel
 shows its first part), each channel per payload slot as OUT_DIR/<channel>.payload.npy (length
-occupied + split voxels), the split records as OUT_DIR/splits.npy (the SPLIT dtype) and, for
+occupied + split voxels), the split records decoded (the SPLIT dtype: slot, normal, offset) as OUT_DIR/splits.npy and, for
 n <= 32, OUT_DIR/slots.npy with every voxel's payload slot (-1 where empty) as looked up by slot()
 and OUT_DIR/parts.npy with part() of every split voxel at the points {0, 1/4, ..., 1}^3
 (shape (splits, 125), point u = (a, b, c) / 4 at index a + 5 b + 25 c).
@@ -21,7 +21,8 @@ import struct, zlib
 import numpy as np
 
 BRICK = np.dtype([("mask", "<u8", 8), ("first", "<u4"), ("prefix", "<u2", 8)])  # 84 bytes, packed
-SPLIT = np.dtype([("slot", "<u4"), ("normal", "<f4", 3), ("offset", "<f4")])  # 20 bytes (version 4)
+SPLIT_RECORD = np.dtype([("slot", "<u4"), ("codes", "<i2", 2), ("offset", "<f4")])  # 12 bytes (v4)
+SPLIT = np.dtype([("slot", "<u4"), ("normal", "<f4", 3), ("offset", "<f4")])  # decoded
 NAMES = {0: "sigma_t", 1: "gamma", 2: "albedo_r", 3: "albedo_g", 4: "albedo_b",
          5: "sggx_xx", 6: "sggx_yy", 7: "sggx_zz", 8: "sggx_xy", 9: "sggx_xz", 10: "sggx_yz"}
 
@@ -41,8 +42,11 @@ def read_grid(path):
     off += 4 * b**3
     bricks = np.frombuffer(data, BRICK, nb, off)
     off += BRICK.itemsize * nb
-    splits = np.frombuffer(data, SPLIT, k, off)  # ascending slot; second part at slot occ + index
-    off += SPLIT.itemsize * k
+    records = np.frombuffer(data, SPLIT_RECORD, k, off)  # ascending slot; 2nd part at occ + index
+    off += SPLIT_RECORD.itemsize * k
+    splits = np.zeros(k, SPLIT)
+    splits["slot"], splits["offset"] = records["slot"], records["offset"]
+    splits["normal"] = octahedral(records["codes"])
     m = occ + k  # payload slots
     channels = {}
     for _ in range(nch):
@@ -69,6 +73,16 @@ def read_grid(path):
     channels.setdefault("gamma", np.ones(m, np.float32))
     return dict(n=n, origin=(ox, oy, oz), voxel_size=vs, table=table, bricks=bricks, occupied=occ,
                 splits=splits, channels=channels)
+
+def octahedral(codes):
+    """Normals (float32, |x| + |y| + |z| = 1) of octahedral 16-bit codes, shape (k, 2)."""
+    one, uv = np.float32(1), np.clip(codes, -16384, 16384).astype(np.float32) / np.float32(16384)
+    u, v = uv[:, 0], uv[:, 1]
+    z = one - np.abs(u) - np.abs(v)
+    sign = lambda t: np.where(t >= 0, one, -one)
+    x = np.where(z < 0, (one - np.abs(v)) * sign(u), u)
+    y = np.where(z < 0, (one - np.abs(u)) * sign(v), v)
+    return np.stack([x, y, z], axis=1).astype(np.float32)
 
 def slot(g, i, j, k):
     """Payload slot of voxel (i, j, k) = (x, y, z), or None if it is empty."""

@@ -17,7 +17,8 @@ use crate::{atomic, grid_input, render_cmd};
 
 pub const LONG_ABOUT: &str = "\
 Export a grid for other tools. At least one of --mitsuba, --npy, --nanovdb and --vdb; any of them may \
-be combined.
+be combined. Every format has one value per voxel: a split voxel ('nonexp voxelize --split') is \
+exported whole, with its first part's values, and a warning on stderr says so.
 
 --mitsuba DIR writes a Mitsuba 3 scene of the grid: DIR/sigma_t.vol (1 channel), DIR/albedo.vol \
 (3 channels, RGB: the grid's albedo, or 0.75 where it has none, as 'nonexp render' uses) and \
@@ -129,6 +130,20 @@ pub fn run(args: &ExportArgs) -> Result<()> {
             eprintln!(
                 "warning: {}: the SGGX channels (direction-dependent extinction) are not exported to \
                  {format}, which has no type for them",
+                args.grid.display()
+            );
+        }
+    }
+    let splits = grid.splits().len();
+    for (flag, format) in [
+        (args.npy.is_some(), "NumPy"),
+        (args.nanovdb.is_some(), "NanoVDB"),
+        (args.vdb.is_some(), "OpenVDB"),
+    ] {
+        if flag && splits > 0 {
+            eprintln!(
+                "warning: {}: the {splits} split voxels are exported whole, with their first part's \
+                 values: {format} has one value per voxel",
                 args.grid.display()
             );
         }

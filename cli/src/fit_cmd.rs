@@ -35,6 +35,14 @@ such grids; --isotropic ignores them (and the fitted grid has none). T_ref is th
 --jitter-rays copies of the segment, shifted perpendicular to it by a Gaussian of standard \
 deviation s/6 (s = voxel size), that no triangle blocks (a BVH over the triangles).
 
+Models: exp (Beer-Lambert, gamma held at 1), nonexp (the paper's: sigma_t and gamma per voxel) \
+and nonexp-split (nonexp on a grid from 'nonexp voxelize --split', whose mixed-normal voxels are \
+cut in two parts by a plane, each part with its own sigma_t, gamma and SGGX matrix: a segment's \
+piece inside such a voxel divides at the plane into two steps of the telescoping march, and the \
+gradient reaches each part). A split grid is fitted by nonexp-split only, and nonexp-split \
+needs a split grid; the fitted grid keeps the planes. Split voxels count as mixed_normals in \
+heldout_by_class, so the classes and the held-out segments are those of the unsplit grid.
+
 Optimiser: Adam on ln(sigma_t s) and gamma (projected into [0, 1]), one step per --batch \
 segments, learning rates decaying geometrically by --lr-final over the fit. Gradients: the \
 core's memoryless adjoint (reverse steps that invert the forward ones), falling back to \

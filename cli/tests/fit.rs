@@ -513,6 +513,10 @@ fn split_grids_fit_with_the_split_model_only() -> Result<()> {
         ensure!(stderr(&o).contains(message), "{}", stderr(&o));
         ensure!(!refused.exists());
     }
+    let npy = dir.path().join("npy");
+    let o = run(&["export", s(&out), "--npy", s(&npy)]);
+    ensure!(o.status.success(), "{}", stderr(&o));
+    ensure!(stderr(&o).contains("split voxels are exported whole"), "{}", stderr(&o));
     let o = run(&["voxelize", s(&mesh), "--res", "8", "--split", "--isotropic", "-o", s(&refused)]);
     ensure!(o.status.code() == Some(2) && !refused.exists(), "{}", stderr(&o));
     Ok(())

@@ -15,7 +15,7 @@
 //! | 12 | 52 | header: resolution, bricks per axis, origin `f32[3]`, voxel size, occupied voxels, occupied bricks, channel count, flags, split voxels `k` (version 4 with flag 1, else zero), 8 reserved zero bytes |
 //! | 64 | `4 b^3` | brick table, `u32` per brick, `u32::MAX` = empty |
 //! | ... | `84 B` | per occupied brick: mask `u64[8]`, first `u32`, prefix `u16[8]` |
-//! | ... | `20 B` | per split voxel (flag 1), slots ascending: first part's slot `u32`, plane normal `f32[3]`, plane offset `f32` |
+//! | ... | `12 B` | per split voxel (flag 1), slots ascending: first part's slot `u32`, the plane's normal as octahedral codes `i16[2]` and its offset `f32` ([`SplitPlane::codes`]) |
 //! | ... | ... | per channel: kind `u32`, storage `u32`, then the values (below) |
 //! | end - 4 | 4 | CRC-32/ISO-HDLC of bytes `[0, end - 4)` |
 //!
@@ -74,8 +74,8 @@ const COMPACT_VERSION: u32 = 3;
 const SPLIT_VERSION: u32 = 4;
 /// Header flag: a split-voxel section follows the brick records.
 pub const FLAG_SPLITS: u32 = 1;
-/// Bytes of one split record: slot `u32`, normal `f32[3]`, offset `f32`.
-pub const SPLIT_RECORD_BYTES: u64 = 20;
+/// Bytes of one split record: slot `u32`, octahedral normal `i16[2]`, offset `f32`.
+pub const SPLIT_RECORD_BYTES: u64 = 12;
 /// Bytes before the brick table (magic, version and the fixed header).
 pub const HEADER_BYTES: u64 = 64;
 /// Bytes of one brick record: mask `u64[8]`, first `u32`, prefix `u16[8]`.
@@ -378,11 +378,18 @@ pub fn write_grid(grid: &SparseGrid, w: impl Write) -> io::Result<()> {
         out.put(&record)?;
     }
     for (_, slot, plane) in splits.iter() {
+        // Planes of a grid are the ones codes give (`Splits::new`), so this is exact.
+        let (codes, offset) = plane.codes().ok_or_else(|| {
+            io::Error::new(
+                io::ErrorKind::InvalidInput,
+                format!("split of slot {slot}: invalid plane"),
+            )
+        })?;
         out.u32(slot)?;
-        for c in plane.normal {
-            out.f32(c)?;
+        for c in codes {
+            out.put(&c.to_le_bytes())?;
         }
-        out.f32(plane.offset)?;
+        out.f32(offset)?;
     }
     for (kind, data) in &list {
         out.u32(kind.code())?;
@@ -1005,7 +1012,8 @@ fn parse_splits(cur: &mut Cursor<'_>, h: &Header) -> Result<Splits, FormatError>
     for (i, r) in records.chunks_exact(SPLIT_RECORD_BYTES as usize).enumerate() {
         let f = Fields(r);
         let slot = f.u32(0);
-        let plane = SplitPlane { normal: [f.f32(4), f.f32(8), f.f32(12)], offset: f.f32(16) };
+        let codes = [f.u16(4) as i16, f.u16(6) as i16];
+        let plane = SplitPlane::from_codes(codes, f.f32(8));
         let at = offset + SPLIT_RECORD_BYTES * i as u64;
         let bad = |message: String| FormatError::Header { field: "split", offset: at, message };
         if list.last().is_some_and(|&(last, _): &(u32, SplitPlane)| slot <= last) {
@@ -1017,8 +1025,8 @@ fn parse_splits(cur: &mut Cursor<'_>, h: &Header) -> Result<Splits, FormatError>
                 h.occupied
             )));
         }
-        if !plane.is_valid() {
-            return Err(bad(format!("split {i}: plane {plane:?} is not finite with a normal")));
+        if !plane.offset.is_finite() {
+            return Err(bad(format!("split {i}: plane offset {} is not finite", plane.offset)));
         }
         list.push((slot, plane));
     }
@@ -1095,8 +1103,8 @@ mod tests {
         let records = (HEADER_BYTES + 4 + BRICK_RECORD_BYTES) as usize;
         let cases = [
             (records, 5u32.to_le_bytes(), "does not follow"),
-            (records + 20, 99u32.to_le_bytes(), "not one of the"),
-            (records + 4, f32::NAN.to_bits().to_le_bytes(), "not finite"),
+            (records + 12, 99u32.to_le_bytes(), "not one of the"),
+            (records + 8, f32::NAN.to_bits().to_le_bytes(), "not finite"),
             (52, 100u32.to_le_bytes(), "exceed"),
             (8, 3u32.to_le_bytes(), "unknown flags"),
         ];

@@ -16,13 +16,71 @@ pub const NOT_SPLIT: u32 = u32::MAX;
 
 /// The plane `normal . u = offset` in a voxel's own index coordinates `u` (the voxel is
 /// `[0, 1]^3`), so a plane means the same in every voxel and at every placement.
+///
+/// The file stores the normal in 4 bytes, as octahedral 16-bit codes ([`SplitPlane::codes`]):
+/// the planes of a grid are always the ones those codes give ([`Splits::new`] rounds them), so
+/// what a fit saw is what its file holds.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SplitPlane {
     pub normal: [f32; 3],
     pub offset: f32,
 }
 
+/// Steps of an octahedral code per unit, a power of two so that codes decode exactly and the
+/// planes of axis-aligned and diagonal faces are stored without rounding (a direction to about
+/// 6e-5 rad otherwise).
+const OCTAHEDRAL_SCALE: f32 = 16384.0;
+
+/// `+1` for `+0` and above, else `-1` (`signum` gives `-1` for `-0`).
+fn sign(x: f32) -> f32 {
+    if x >= 0.0 {
+        1.0
+    } else {
+        -1.0
+    }
+}
+
 impl SplitPlane {
+    /// The octahedral codes of the normal's direction, and the offset as it is: what the file
+    /// holds. Exact for the planes of a grid, which [`SplitPlane::stored`] made (their normals
+    /// are what codes give); `None` for an invalid plane.
+    #[must_use]
+    pub fn codes(&self) -> Option<([i16; 2], f32)> {
+        if !self.is_valid() {
+            return None;
+        }
+        let l1 = self.normal.iter().map(|c| c.abs()).sum::<f32>();
+        let [x, y, z] = self.normal.map(|c| c / l1);
+        let (u, v) =
+            if z < 0.0 { ((1.0 - y.abs()) * sign(x), (1.0 - x.abs()) * sign(y)) } else { (x, y) };
+        let code = |t: f32| {
+            (t * OCTAHEDRAL_SCALE).round().clamp(-OCTAHEDRAL_SCALE, OCTAHEDRAL_SCALE) as i16
+        };
+        Some(([code(u), code(v)], self.offset))
+    }
+
+    /// The plane of octahedral `codes` and `offset` (as [`SplitPlane::codes`] gives them).
+    #[must_use]
+    pub fn from_codes(codes: [i16; 2], offset: f32) -> SplitPlane {
+        let [u, v] = codes.map(|c| f32::from(c.clamp(-16384, 16384)) / OCTAHEDRAL_SCALE);
+        let z = 1.0 - u.abs() - v.abs();
+        let (x, y) =
+            if z < 0.0 { ((1.0 - v.abs()) * sign(u), (1.0 - u.abs()) * sign(v)) } else { (u, v) };
+        SplitPlane { normal: [x, y, z], offset }
+    }
+
+    /// The plane the file can hold nearest to this one, scaled to `|n_x| + |n_y| + |n_z| = 1`
+    /// (`None` for an invalid plane, or an offset that overflows when scaled).
+    #[must_use]
+    pub fn stored(&self) -> Option<SplitPlane> {
+        let (codes, offset) = self.codes()?;
+        if SplitPlane::from_codes(codes, offset) == *self {
+            return Some(*self); // already stored: rounding again must not move it
+        }
+        let offset = offset / self.normal.iter().map(|c| c.abs()).sum::<f32>();
+        offset.is_finite().then(|| SplitPlane::from_codes(codes, offset))
+    }
+
     /// Negative (or zero) in the voxel's first part, positive in its second. Affine in `u`, so
     /// along a ray it changes sign at most once: the one formula every marcher cuts pieces by.
     #[inline(always)]
@@ -60,7 +118,7 @@ pub enum SplitError {
     SlotOutOfRange { slot: u32, occupied: u32 },
     /// Two splits name the same slot.
     Duplicate { slot: u32 },
-    /// A plane is not finite or has a zero normal.
+    /// A plane is not finite, has a zero normal, or its offset overflows when scaled.
     Plane { slot: u32 },
 }
 
@@ -79,24 +137,25 @@ impl core::fmt::Display for SplitError {
 }
 
 impl Splits {
-    /// The splits of a grid with `occupied` voxels; `list` in any order.
+    /// The splits of a grid with `occupied` voxels; `list` in any order. Each plane becomes the
+    /// nearest one the file holds ([`SplitPlane::stored`]).
     pub fn new(occupied: u32, mut list: Vec<(u32, SplitPlane)>) -> Result<Splits, SplitError> {
         if list.is_empty() {
             return Ok(Splits::default());
         }
         list.sort_by_key(|&(slot, _)| slot);
         let mut of_slot = vec![NOT_SPLIT; occupied as usize];
-        for (index, &(slot, plane)) in list.iter().enumerate() {
+        for (index, &(slot, _)) in list.iter().enumerate() {
             let Some(entry) = of_slot.get_mut(slot as usize) else {
                 return Err(SplitError::SlotOutOfRange { slot, occupied });
             };
             if *entry != NOT_SPLIT {
                 return Err(SplitError::Duplicate { slot });
             }
-            if !plane.is_valid() {
-                return Err(SplitError::Plane { slot });
-            }
             *entry = index as u32;
+        }
+        for (slot, plane) in &mut list {
+            *plane = plane.stored().ok_or(SplitError::Plane { slot: *slot })?;
         }
         Ok(Splits {
             of_slot,
@@ -161,10 +220,10 @@ impl Splits {
     pub fn to_list(&self) -> Vec<(u32, SplitPlane)> {
         self.primary.iter().copied().zip(self.planes.iter().copied()).collect()
     }
-    /// Bytes of the index in memory (the per-slot table and the planes).
+    /// Bytes of the index in memory (the per-slot table, first slots and planes).
     #[must_use]
     pub fn index_bytes(&self) -> usize {
-        4 * self.of_slot.len() + 20 * self.primary.len()
+        4 * self.of_slot.len() + (4 + core::mem::size_of::<SplitPlane>()) * self.primary.len()
     }
 }
 
@@ -183,6 +242,37 @@ mod tests {
         let diagonal = SplitPlane { normal: [1.0, -1.0, 0.0], offset: 0.0 };
         assert!(diagonal.side([0.6, 0.4, 0.0]) > 0.0);
         assert!(diagonal.side([0.4, 0.6, 0.0]) < 0.0);
+    }
+
+    #[test]
+    fn stored_planes_keep_their_side_and_round_trip_their_codes() {
+        let mut r = 0x9e37_79b9_u32;
+        let mut next = || {
+            r ^= r << 13;
+            r ^= r >> 17;
+            r ^= r << 5;
+            (r as f32 / u32::MAX as f32) * 2.0 - 1.0
+        };
+        for _ in 0..20_000 {
+            let plane = SplitPlane { normal: [next(), next(), next()], offset: next() };
+            let stored = plane.stored().unwrap();
+            let (codes, offset) = stored.codes().unwrap();
+            assert_eq!(SplitPlane::from_codes(codes, offset), stored, "{plane:?}");
+            assert_eq!(stored.stored(), Some(stored), "storing is idempotent: {plane:?}");
+            // The same plane, to the codes' resolution: points well off it keep their side.
+            let l1 = plane.normal.iter().map(|c| c.abs()).sum::<f32>();
+            for _ in 0..4 {
+                let u = [next(), next(), next()].map(|c| 0.5 + 0.5 * c);
+                let d = plane.side(u) / l1;
+                if d.abs() > 1e-3 {
+                    assert_eq!(d > 0.0, stored.side(u) > 0.0, "{plane:?} at {u:?}");
+                }
+            }
+        }
+        for axis in [[1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, -1.0], [-0.0, 0.0, 1.0]] {
+            let stored = SplitPlane { normal: axis, offset: 0.5 }.stored().unwrap();
+            assert_eq!(stored, SplitPlane { normal: axis, offset: 0.5 }, "axes are exact");
+        }
     }
 
     #[test]

@@ -573,6 +573,15 @@ impl<'g, S: Extinction, G: Channel> View<'g, S, G> {
     pub fn bytes(&self) -> u32 {
         self.sigma.bytes() + Channel::bytes(self.gamma)
     }
+    /// Bytes of split index read per occupied voxel (none without split voxels).
+    #[inline(always)]
+    pub fn split_index_bytes(&self) -> u32 {
+        if self.splits.is_empty() {
+            0
+        } else {
+            SPLIT_INDEX_BYTES
+        }
+    }
 
     /// Brick-table entry of brick `(bx, by, bz)` (in range), [`EMPTY_BRICK`] when empty.
     #[inline(always)]
@@ -764,7 +773,7 @@ pub(crate) fn dda<S: Extinction, G: Channel, A: Accumulate, C: Counter>(
             if let Some(brick) = v.brick(id) {
                 let (x, y, z) = (ijk[0] as u32, ijk[1] as u32, ijk[2] as u32);
                 if let Some(slot) = brick.slot(x, y, z) {
-                    counter.payload(1, v.bytes());
+                    counter.payload(1, v.bytes() + v.split_index_bytes());
                     let voxel = ijk.map(|c| c as f32);
                     let stop = match v.splits.of_slot().get(slot as usize) {
                         Some(&split) if split != NOT_SPLIT => {
@@ -819,9 +828,10 @@ pub(crate) fn dda<S: Extinction, G: Channel, A: Accumulate, C: Counter>(
     }
 }
 
-/// Bytes a marcher reads for a split voxel beyond its two parts' payload: the split index and
-/// the plane.
-pub(crate) const SPLIT_RECORD_BYTES: u32 = 20;
+/// Bytes a marcher reads for a split voxel beyond its two parts' payload: the plane.
+pub(crate) const SPLIT_RECORD_BYTES: u32 = core::mem::size_of::<nonexp_grid::SplitPlane>() as u32;
+/// Bytes every voxel visit reads in a grid with split voxels: its entry of the split index.
+pub(crate) const SPLIT_INDEX_BYTES: u32 = 4;
 
 /// The piece `[s, s_new]` of a ray through split voxel `slot` (corner `voxel`), cut where it
 /// crosses the plane into at most two pieces, each fed with its own part's payload. The plane's
@@ -937,7 +947,7 @@ pub(crate) fn march<S: Extinction, G: Channel, A: Accumulate, C: Counter>(
         }
         let (sigma, gamma, reads) = trilinear(v, x, r.dn);
         for _ in 0..reads {
-            counter.payload(1, v.bytes());
+            counter.payload(1, v.bytes() + v.split_index_bytes());
         }
         if sigma > 0.0 {
             let voxel = x.map(|c| c.floor().max(0.0).min(nf - 1.0));

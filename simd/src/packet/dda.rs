@@ -381,7 +381,7 @@ impl<'g> DdaX8<'g> {
                     ),
                 );
                 let at = VoxelAt { brick: self.brick, z, half, below };
-                counter.payload(occ_bits, v.bytes());
+                counter.payload(occ_bits, v.bytes() + v.split_index_bytes());
                 if !v.splits.is_empty() {
                     // A split voxel reads its split record and its second part, as in `dda`.
                     let slots: [u32; LANES] =

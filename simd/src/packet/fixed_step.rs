@@ -126,7 +126,7 @@ pub(crate) fn march_x8<S: Extinction, G: Channel, A: AccumulateX8, C: Counter>(
             let (sigma, gamma, reads) = trilinear_x8(v, &x, &dn, sample_bits);
             for (lane, &r) in reads.iter().enumerate() {
                 for _ in 0..r {
-                    counter.payload(1 << lane, v.bytes());
+                    counter.payload(1 << lane, v.bytes() + v.split_index_bytes());
                 }
             }
             let occ = mask_from_bits(sample_bits) & sigma.simd_gt(f32x8::splat(0.0));
