@@ -62,7 +62,7 @@ normal groups (two-means on the hit normals' axes; the plane's normal runs from 
 centroid to the other's, its offset misplaces the fewest hits). Each part gets the S of the \
 hits on its side and its own sigma_t, and later its own gamma: a ray's piece inside the voxel \
 divides at the plane into two pieces the telescoping march takes exactly. A voxel whose groups \
-have fewer than 3 hits each stays whole. The grid is format version 4, with one 20-byte \
+have fewer than 3 hits each stays whole. The grid is format version 4, with one 12-byte \
 record (slot, plane) per split voxel and a second payload slot in every channel. Needs SGGX \
 (refuses --isotropic).
 

@@ -1,5 +1,6 @@
 //! The exact voxel DDA on eight lanes: per-lane state, brick and voxel lookups by gather.
 
+use nonexp_grid::split::NOT_SPLIT;
 use nonexp_grid::SparseGrid;
 use wide::{f32x8, i32x8, u32x8};
 
@@ -168,13 +169,22 @@ impl<A: AccumulateX8> VisitX8 for A {
         } else {
             i32x8::splat(0)
         };
-        if split {
+        if split && any_split(v, occ_bits, slot) {
             return split_pieces_x8(self, v, occ_bits, slot, crossed);
         }
         let sigma = v.sigma.extinction_x8(slot, occ, crossed.dn);
         let gamma = Channel::at_x8(v.gamma, slot, occ);
         self.pieces(occ, sigma, gamma, crossed.s, crossed.ds, crossed.voxel)
     }
+}
+
+/// Whether a lane of `occ_bits` is in a split voxel: most steps of a split grid are not, and
+/// they take the packet's ordinary reads.
+#[inline(always)]
+fn any_split<S: Extinction, G: Channel>(v: &View<'_, S, G>, occ_bits: u32, slot: i32x8) -> bool {
+    let slots: [u32; LANES] = wide::bytemuck::cast(slot);
+    let index = v.splits.of_slot();
+    lanes_of(occ_bits).any(|l| index.get(slots[l] as usize).is_some_and(|&s| s != NOT_SPLIT))
 }
 
 /// The pieces of the lanes in `occ_bits` through voxels with payload slots `slot`, cut where a
