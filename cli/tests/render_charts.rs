@@ -54,14 +54,15 @@ fn render_error_quick_writes_chart_tables_and_montage() {
     assert!(o.status.success(), "{}", stderr(&o));
     let (w, h) = assert_png(&png);
     assert!(w > 800 && h > 300, "{w}x{h}");
-    // Montage: four columns (mesh, naive, exp, nonexp) of 256-pixel tiles (16 px magnified 16x).
+    // Montage: five columns (mesh, naive, exp, nonexp, nonexp-split) of 256-pixel tiles (16 px
+    // magnified 16x).
     let (mw, mh) = assert_png(&dir.path().join("out/montage-plane-8.png"));
-    assert_eq!((mw, mh), (16 + 4 * (256 + 16), 16 + 2 * (30 + 256 + 16) + 110));
+    assert_eq!((mw, mh), (16 + 5 * (256 + 16), 16 + 2 * (30 + 256 + 16) + 110));
     let rows = table(&dir.path().join("out/re.csv"));
     let methods: Vec<&str> = rows.iter().map(|r| r["method"].as_str()).collect();
-    assert_eq!(methods, ["mesh", "mesh-reseeded", "naive", "exp", "nonexp"]);
+    assert_eq!(methods, ["mesh", "mesh-reseeded", "naive", "exp", "nonexp", "nonexp-split"]);
     let models: Vec<&str> = rows.iter().map(|r| r["transmittance"].as_str()).collect();
-    assert_eq!(models, ["mesh", "mesh", "exp", "exp", "nonexp"]);
+    assert_eq!(models, ["mesh", "mesh", "exp", "exp", "nonexp", "nonexp"]);
     for r in &rows {
         assert_eq!((r["scene"].as_str(), r["res"].as_str()), ("plane", "8"), "{r:?}");
         assert_eq!(num(r, "samples"), 16.0 * 16.0 * 2.0, "{r:?}");
@@ -80,7 +81,7 @@ fn render_error_quick_writes_chart_tables_and_montage() {
     // Another seed is other noise; an 8^3 slab of voxels is not a thin plane.
     let floor = num(by("mesh-reseeded"), "mse");
     assert!(floor > 0.0);
-    for m in ["naive", "exp", "nonexp"] {
+    for m in ["naive", "exp", "nonexp", "nonexp-split"] {
         assert!(num(by(m), "mse") > floor, "{m}: {} vs noise {floor}", num(by(m), "mse"));
         assert!(num(by(m), "occupied_voxels") > 0.0);
     }
@@ -89,11 +90,11 @@ fn render_error_quick_writes_chart_tables_and_montage() {
     // area 2.25, so at least 10 voxels are occupied.
     let occupied = num(by("naive"), "occupied_voxels");
     assert!((10.0..=512.0).contains(&occupied), "{occupied}");
-    for m in ["exp", "nonexp"] {
+    for m in ["exp", "nonexp", "nonexp-split"] {
         assert_eq!(num(by(m), "occupied_voxels"), occupied, "{m}");
     }
     // Fits ran 2 epochs and report a held-out loss; the naive grid is not fitted.
-    for m in ["exp", "nonexp"] {
+    for m in ["exp", "nonexp", "nonexp-split"] {
         assert_eq!(num(by(m), "fit_epochs"), 2.0);
         assert!(num(by(m), "heldout_l1") > 0.0 && num(by(m), "heldout_l1") < 1.0);
     }
@@ -102,6 +103,9 @@ fn render_error_quick_writes_chart_tables_and_montage() {
     // more per voxel than the exp fit, whose other channels (sigma_t, the SGGX matrices) are
     // the same.
     assert_eq!(bytes_per_voxel(by("nonexp")), bytes_per_voxel(by("exp")) + 4.0);
+    // A plane has no mixed-normal voxels: its split grid has no splits and reads what nonexp's
+    // does.
+    assert_eq!(bytes_per_voxel(by("nonexp-split")), bytes_per_voxel(by("nonexp")));
     assert!(num(by("nonexp"), "time_ratio_nonexp_over_exp") > 0.0);
     assert_eq!(by("exp")["time_ratio_nonexp_over_exp"], "");
     let md = fs::read_to_string(dir.path().join("out/re.md")).unwrap();
