@@ -125,21 +125,16 @@ pub fn run(args: &ExportArgs) -> Result<()> {
     atomic::check_paths(&[("GRID", args.grid.as_path())], &roles)?;
     say!("grid   {}", grid_input::describe(&grid));
     let sggx = SGGX_CHANNELS.iter().any(|&k| grid.channel(k).is_some());
-    for (flag, format) in [(&args.nanovdb, "NanoVDB"), (&args.vdb, "OpenVDB")] {
-        if flag.is_some() && sggx {
+    let splits = grid.splits().len();
+    let formats = [(args.npy.is_some(), "NumPy"), (args.nanovdb.is_some(), "NanoVDB")];
+    for (flag, format) in formats.into_iter().chain([(args.vdb.is_some(), "OpenVDB")]) {
+        if flag && sggx && format != "NumPy" {
             eprintln!(
                 "warning: {}: the SGGX channels (direction-dependent extinction) are not exported to \
                  {format}, which has no type for them",
                 args.grid.display()
             );
         }
-    }
-    let splits = grid.splits().len();
-    for (flag, format) in [
-        (args.npy.is_some(), "NumPy"),
-        (args.nanovdb.is_some(), "NanoVDB"),
-        (args.vdb.is_some(), "OpenVDB"),
-    ] {
         if flag && splits > 0 {
             eprintln!(
                 "warning: {}: the {splits} split voxels are exported whole, with their first part's \

@@ -197,23 +197,13 @@ impl FitJob {
 
     /// A split grid is fitted by the split model only, and the split model needs one.
     fn check_model(&self, grid: &SparseGrid) -> Result<()> {
-        let splits = grid.splits().len();
-        match (self.model, splits) {
-            (Model::NonexpSplit, 0) => Err(usage(format!(
-                "{}: GRID has no split voxels; --model nonexp-split needs a grid from 'nonexp voxelize --split'",
-                self.grid.display()
-            ))),
-            (Model::NonexpSplit, _) if self.isotropic => Err(usage(
-                "--isotropic does not apply to --model nonexp-split: its parts differ by their SGGX matrices"
-                    .to_string(),
-            )),
-            (Model::Nonexp | Model::Exp, k) if k > 0 => Err(usage(format!(
-                "{}: GRID has {k} split voxels (from 'nonexp voxelize --split'); fit it with --model nonexp-split, or voxelize without --split for --model {}",
-                self.grid.display(),
-                self.model.name()
-            ))),
-            _ => Ok(()),
+        if let Some(why) = nonexp_prefilter::fit::Model::from(self.model).mismatch(grid) {
+            return Err(usage(format!("{}: {why}", self.grid.display())));
         }
+        if self.model == Model::NonexpSplit && self.isotropic {
+            return Err(usage("--isotropic does not apply to --model nonexp-split: its parts differ by their SGGX matrices".to_string()));
+        }
+        Ok(())
     }
 
     fn check_paths(&self) -> Result<()> {

@@ -16,6 +16,10 @@
 //! - **grazed**: no chord of the voxelizer hit the surface (it clips a corner of the voxel), so
 //!   the voxel has no normals and keeps the isotropic matrix, exactly `diag(1/3, 1/3, 1/3)`.
 
+/// The SGGX matrix of a voxel no chord hit (it only grazes a triangle): isotropic, what the
+/// voxelizer stores for it and what marks the class [`VoxelClass::Grazed`].
+pub const ISOTROPIC_SGGX: [f32; 6] = [1.0 / 3.0, 1.0 / 3.0, 1.0 / 3.0, 0.0, 0.0, 0.0];
+
 /// The smallest largest eigenvalue of a one-normal voxel: at most a tenth of the normals'
 /// second moment off its main direction.
 pub const ONE_NORMAL_MIN: f64 = 0.9;
@@ -46,7 +50,7 @@ impl VoxelClass {
     /// trace; a matrix that is not positive or not finite counts as aggregate).
     #[must_use]
     pub fn of(s: [f32; 6]) -> VoxelClass {
-        if s == crate::voxelize::ISOTROPIC_SGGX {
+        if s == ISOTROPIC_SGGX {
             return VoxelClass::Grazed;
         }
         let [l1, _, l3] = eigenvalues(s.map(f64::from));
@@ -190,7 +194,7 @@ mod tests {
     fn foliage_and_corners_are_aggregate_and_unhit_voxels_grazed() {
         let corner = [([1.0, 0.0, 0.0], 1.0), ([0.0, 1.0, 0.0], 1.0), ([0.0, 0.0, 1.0], 1.0)];
         assert_eq!(VoxelClass::of(moment(&corner)), VoxelClass::Aggregate);
-        assert_eq!(VoxelClass::of(crate::voxelize::ISOTROPIC_SGGX), VoxelClass::Grazed);
+        assert_eq!(VoxelClass::of(ISOTROPIC_SGGX), VoxelClass::Grazed);
         let leaves = [([1.0, 0.2, 0.3], 1.0), ([-0.3, 1.0, 0.5], 1.0), ([0.4, -0.6, 1.0], 1.0)];
         assert_eq!(VoxelClass::of(moment(&leaves)), VoxelClass::Aggregate);
         // Out of a plane by just over and under the bound: l3 = 0.12 and 0.08.

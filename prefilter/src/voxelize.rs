@@ -16,6 +16,7 @@ use crate::mesh::{Mesh, RayCaster};
 use crate::split_plane::{self, Hit};
 use crate::vec3::{cross, dot, sub};
 use crate::voxel_class::VoxelClass;
+pub use crate::voxel_class::ISOTROPIC_SGGX;
 use nonexp_grid::SplitPlane;
 
 /// Where the `n^3` grid sits in world space.
@@ -230,9 +231,6 @@ struct VoxelEstimate {
 
 /// The plane of a split voxel, and its second part's `sigma_t` and SGGX matrix.
 type SecondPart = (SplitPlane, f32, [f32; 6]);
-
-/// The SGGX matrix of a voxel no chord hit (it only grazes a triangle): isotropic.
-pub const ISOTROPIC_SGGX: [f32; 6] = [1.0 / 3.0, 1.0 / 3.0, 1.0 / 3.0, 0.0, 0.0, 0.0];
 
 /// The initial extinction from the fraction of unblocked chords, clamped so that a voxel every
 /// chord crosses stays finite and a voxel no chord hit (it only grazes a triangle) keeps a small

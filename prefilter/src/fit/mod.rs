@@ -62,6 +62,21 @@ impl Model {
             Model::NonexpSplit => "nonexp-split",
         }
     }
+    /// Why this model cannot fit `grid`: a split grid is the split model's alone, and that
+    /// model needs one (its parts come from the voxelizer's hits).
+    pub fn mismatch(self, grid: &SparseGrid) -> Option<String> {
+        match (self, grid.splits().len()) {
+            (Model::NonexpSplit, 0) => Some(
+                "the grid has no split voxels; --model nonexp-split needs a grid from 'nonexp voxelize --split'"
+                    .to_string(),
+            ),
+            (Model::Exp | Model::Nonexp, k) if k > 0 => Some(format!(
+                "the grid has {k} split voxels (from 'nonexp voxelize --split'); fit it with --model nonexp-split, or voxelize without --split for --model {}",
+                self.name()
+            )),
+            _ => None,
+        }
+    }
     /// `options` for this model (which differ by whether `gamma` is fitted; the split is the
     /// grid's).
     #[must_use]
