@@ -82,6 +82,12 @@ pub struct RenderArgs {
     /// rule: 1; Mitsuba's volpath: 0).
     #[arg(long, value_name = "VOXELS", default_value_t = 1.0, value_parser = parse_offset)]
     pub scatter_offset: f64,
+    /// Which way that offset goes after scattering on SGGX microflakes: 'normal' (along the
+    /// flake normal the ray reflected about, out of the surface the voxel stands for) or
+    /// 'direction' (along the new ray, the paper's rule, which lets a low sun's shadow ray be
+    /// shadowed by the surface itself). Isotropic scattering always offsets along the ray.
+    #[arg(long, value_name = "WAY", value_enum, default_value_t = OffsetAlong::Normal)]
+    pub offset_along: OffsetAlong,
     /// Write the render's figures as JSON.
     #[arg(long, value_name = "S.json")]
     pub stats: Option<PathBuf>,
@@ -91,6 +97,13 @@ pub struct RenderArgs {
     /// Refuse runs estimated to need more memory than this (bytes, or K/M/G/T: 512M, 8G).
     #[arg(long, value_name = "SIZE", default_value = crate::memory::DEFAULT_LIMIT, value_parser = crate::memory::parse_size)]
     pub max_memory: u64,
+}
+
+/// Which way rays leaving a microflake scattering event are offset.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum OffsetAlong {
+    Normal,
+    Direction,
 }
 
 /// The image, camera, lights and path length: the flags 'nonexp render' and 'nonexp export
@@ -237,6 +250,9 @@ pub fn run(args: &RenderArgs) -> Result<()> {
         let mut medium =
             GridMedium::new(&grid).with_options(grid_input::options(args.march, args.exp));
         medium = medium.with_scatter_offset(args.scatter_offset);
+        if args.offset_along == OffsetAlong::Direction {
+            medium = medium.with_offset_along_direction();
+        }
         if args.reverse_shadow_rays {
             medium = medium.with_shadow_rays_reversed();
         }

@@ -27,6 +27,7 @@ pub struct GridMedium<'g> {
     options: MarchOptions,
     shadow_rays_reversed: bool,
     scatter_offset: f64,
+    offset_along_direction: bool,
     occupied: ([f64; 3], [f64; 3]),
     sggx: bool,
 }
@@ -80,6 +81,7 @@ impl<'g> GridMedium<'g> {
             options: MarchOptions::exact(),
             shadow_rays_reversed: false,
             scatter_offset: 1.0,
+            offset_along_direction: false,
             occupied: occupied_bounds(grid),
             sggx: grid.sggx().is_some(),
         }
@@ -115,6 +117,14 @@ impl<'g> GridMedium<'g> {
     #[must_use]
     pub fn with_scatter_offset(mut self, voxels: f64) -> Self {
         self.scatter_offset = voxels;
+        self
+    }
+
+    /// The same medium with rays leaving a scattering event offset along their own direction,
+    /// as the paper does, instead of along the flake normal they reflected about.
+    #[must_use]
+    pub fn with_offset_along_direction(mut self) -> Self {
+        self.offset_along_direction = true;
         self
     }
 
@@ -315,5 +325,9 @@ impl Scene for GridMedium<'_> {
     /// surface.
     fn offset(&self, _event: &Event) -> f64 {
         self.scatter_offset * self.voxel_size()
+    }
+
+    fn offset_along_normal(&self) -> bool {
+        !self.offset_along_direction
     }
 }

@@ -101,20 +101,22 @@ enum Lobe {
 }
 
 impl Lobe {
-    /// A direction from the lobe itself (weight 1); `wi` points back along the incoming ray.
-    fn sample(&self, wi: [f64; 3], r: &mut SplitMix64) -> [f64; 3] {
+    /// A direction from the lobe itself (weight 1), and the normal of the surface or flake it
+    /// left (`None` for the isotropic phase); `wi` points back along the incoming ray.
+    fn sample(&self, wi: [f64; 3], r: &mut SplitMix64) -> ([f64; 3], Option<[f64; 3]>) {
         match self {
-            Lobe::Phase(p) => p.sample(wi, r),
-            Lobe::Lambert(n) => warp::cosine_around(*n, r),
+            Lobe::Phase(p) => p.sample_with_flake(wi, r),
+            Lobe::Lambert(n) => (warp::cosine_around(*n, r), Some(*n)),
         }
     }
 
     /// The lobe's value towards `wo` per unit albedo, cosine included (or an unbiased
-    /// estimate of it).
-    fn value(&self, wi: [f64; 3], wo: [f64; 3], r: &mut SplitMix64) -> f64 {
+    /// estimate of it), and the normal that estimate reflected about, as in
+    /// [`sample`](Self::sample).
+    fn value(&self, wi: [f64; 3], wo: [f64; 3], r: &mut SplitMix64) -> (f64, Option<[f64; 3]>) {
         match self {
-            Lobe::Phase(p) => p.value(wi, wo, r),
-            Lobe::Lambert(n) => dot(*n, wo).max(0.0) / PI,
+            Lobe::Phase(p) => p.value_with_flake(wi, wo, r),
+            Lobe::Lambert(n) => (dot(*n, wo).max(0.0) / PI, Some(*n)),
         }
     }
 }
@@ -192,10 +194,11 @@ fn trace_group<S: Scene + ?Sized>(
                 Event::Surface { point, normal, albedo } => (point, albedo, Lobe::Lambert(normal)),
             };
             let offset = scene.offset(&event);
-            let spawn = |dir: [f64; 3]| Ray {
-                origin: match lobe {
-                    Lobe::Phase(_) => along(point, dir, offset),
-                    Lobe::Lambert(n) => along(point, n, offset),
+            let along_normal = scene.offset_along_normal();
+            let spawn = |dir: [f64; 3], normal: Option<[f64; 3]>| Ray {
+                origin: match normal {
+                    Some(n) if along_normal => along(point, n, offset),
+                    _ => along(point, dir, offset),
                 },
                 dir,
             };
@@ -210,10 +213,10 @@ fn trace_group<S: Scene + ?Sized>(
                 continue;
             }
             if let Some((towards, irradiance)) = emitters.sun {
-                let f = lobe.value(wi, towards, &mut path.rng);
+                let (f, normal) = lobe.value(wi, towards, &mut path.rng);
                 if f > 0.0 {
                     let weight = core::array::from_fn(|c| path.throughput[c] * irradiance[c] * f);
-                    shadows.push(Shadow { path: index, ray: spawn(towards), weight });
+                    shadows.push(Shadow { path: index, ray: spawn(towards, normal), weight });
                 }
             }
             if path.scatters >= settings.rr_depth {
@@ -224,8 +227,8 @@ fn trace_group<S: Scene + ?Sized>(
                 }
                 path.throughput = path.throughput.map(|c| c / q);
             }
-            let dir = lobe.sample(wi, &mut path.rng);
-            path.ray = spawn(dir);
+            let (dir, normal) = lobe.sample(wi, &mut path.rng);
+            path.ray = spawn(dir, normal);
         }
         if shadows.is_empty() {
             continue;

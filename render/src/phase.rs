@@ -39,12 +39,24 @@ fn normalize(v: [f64; 3]) -> Option<[f64; 3]> {
     (len > 0.0 && len.is_finite()).then(|| v.map(|c| c / len))
 }
 
+/// The share of `S`'s trace added to its diagonal before sampling: flat-surface voxels store a
+/// rank-one `S = n n^T`, for which the sampler's disk has zero width and its square roots lose
+/// every digit (the f32-rounded matrix is as likely to come out slightly indefinite as
+/// not). A lobe `1e-4` wide in `S` (about 0.6 degrees of normal spread) keeps the mapping well
+/// conditioned in f64 while changing the distribution by far less than the voxel's own spread.
+pub const SGGX_SAMPLING_FLOOR: f64 = 1e-4;
+
 /// A flake normal visible from unit `wi`, drawn from `max(0, wi.wm) D(wm) / sigma(wi)` (Heitz
 /// et al. 2015, Sec. 3.3: a cosine-weighted point of the disk, mapped through the square root
-/// of `S` projected on a frame around `wi`). `None` for a degenerate `S` seen edge-on.
+/// of `S` projected on a frame around `wi`), for `S` with [`SGGX_SAMPLING_FLOOR`] added.
+/// `None` only for an `S` that is zero or not finite.
 #[must_use]
 pub fn sggx_visible_normal(s: [f32; 6], wi: [f64; 3], r: &mut SplitMix64) -> Option<[f64; 3]> {
-    let m = matrix(s);
+    let mut m = matrix(s);
+    let floor = SGGX_SAMPLING_FLOOR * (m[0][0] + m[1][1] + m[2][2]);
+    for (a, row) in m.iter_mut().enumerate() {
+        row[a] += floor;
+    }
     let (wk, wj) = warp::frame(wi);
     let s_kk = form(&m, wk, wk);
     let s_jj = form(&m, wj, wj);
@@ -72,11 +84,21 @@ impl Phase {
     /// away from the point, back along the incoming ray), drawn from the phase function itself:
     /// its weight is 1.
     pub fn sample(&self, wi: [f64; 3], r: &mut SplitMix64) -> [f64; 3] {
+        self.sample_with_flake(wi, r).0
+    }
+
+    /// [`sample`](Self::sample), with the flake normal the direction was reflected about
+    /// (`None` for the isotropic phase): the side of the surface the new ray leaves from.
+    pub fn sample_with_flake(
+        &self,
+        wi: [f64; 3],
+        r: &mut SplitMix64,
+    ) -> ([f64; 3], Option<[f64; 3]>) {
         match *self {
-            Phase::Isotropic => warp::uniform_sphere(r),
+            Phase::Isotropic => (warp::uniform_sphere(r), None),
             Phase::SggxDiffuse(s) => match sggx_visible_normal(s, wi, r) {
-                Some(wm) => warp::cosine_around(wm, r),
-                None => warp::uniform_sphere(r),
+                Some(wm) => (warp::cosine_around(wm, r), Some(wm)),
+                None => (warp::uniform_sphere(r), None),
             },
         }
     }
@@ -84,11 +106,22 @@ impl Phase {
     /// An unbiased estimate of the phase function's value from `wi` to `wo` (both unit,
     /// pointing away from the point): exact for the isotropic one, one visible flake for SGGX.
     pub fn value(&self, wi: [f64; 3], wo: [f64; 3], r: &mut SplitMix64) -> f64 {
+        self.value_with_flake(wi, wo, r).0
+    }
+
+    /// [`value`](Self::value), with the visible flake normal the estimate used (`None` for the
+    /// isotropic phase).
+    pub fn value_with_flake(
+        &self,
+        wi: [f64; 3],
+        wo: [f64; 3],
+        r: &mut SplitMix64,
+    ) -> (f64, Option<[f64; 3]>) {
         match *self {
-            Phase::Isotropic => 1.0 / (4.0 * PI),
+            Phase::Isotropic => (1.0 / (4.0 * PI), None),
             Phase::SggxDiffuse(s) => match sggx_visible_normal(s, wi, r) {
-                Some(wm) => (wm[0] * wo[0] + wm[1] * wo[1] + wm[2] * wo[2]).max(0.0) / PI,
-                None => 1.0 / (4.0 * PI),
+                Some(wm) => ((wm[0] * wo[0] + wm[1] * wo[1] + wm[2] * wo[2]).max(0.0) / PI, Some(wm)),
+                None => (1.0 / (4.0 * PI), None),
             },
         }
     }

@@ -59,9 +59,18 @@ pub trait Scene: Sync {
     /// Batches let a grid trace its shadow rays in packets.
     fn transmittances(&self, rays: &[Ray], out: &mut [f32], counts: &mut Counts);
 
-    /// How far a ray leaving an interaction starts from it: along its direction after a
-    /// medium event, along the normal after a surface hit.
+    /// How far a ray leaving an interaction starts from it: along the normal of the surface
+    /// or microflake it reflected about (see [`offset_along_normal`](Self::offset_along_normal)),
+    /// along its own direction after isotropic scattering.
     fn offset(&self, event: &Event) -> f64;
+
+    /// Whether rays leaving a medium event start off along the flake normal they reflected
+    /// about, out of the surface the voxel stands for. Along their own direction instead (the
+    /// paper's rule), a shadow ray towards a low sun clears only `offset * cos` of the smeared
+    /// surface and is shadowed by the surface itself, which a mesh never is.
+    fn offset_along_normal(&self) -> bool {
+        true
+    }
 }
 
 /// `p + t d`.
