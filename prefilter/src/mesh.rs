@@ -268,6 +268,14 @@ fn v3(p: [f32; 3]) -> Vec3A {
     Vec3A::from_array(p)
 }
 
+/// A ray direction with every `-0.0` made `+0.0`. The BVH picks a ray's octant from the sign
+/// test `c < 0` but slabs from `1 / c`: for `-0.0` these disagree (`-inf` slabs in a positive
+/// octant) and the ray misses every triangle, which is what a shadow ray towards a sun with an
+/// exactly axis-aligned component (negated `+0.0`) would be.
+fn without_negative_zeros(d: Vec3A) -> Vec3A {
+    Vec3A::from_array(d.to_array().map(|c| if c == 0.0 { 0.0 } else { c }))
+}
+
 impl RayCaster {
     /// Builds the BVH (a fraction of a second per million triangles).
     pub fn new(mesh: &Mesh) -> Result<RayCaster> {
@@ -295,7 +303,7 @@ impl RayCaster {
     /// True if some triangle crosses the segment from `p0` to `p1` (endpoints excluded up to
     /// float rounding). A zero-length or non-finite segment is never blocked.
     pub fn segment_blocked(&self, p0: [f32; 3], p1: [f32; 3]) -> bool {
-        let d = v3(p1) - v3(p0);
+        let d = without_negative_zeros(v3(p1) - v3(p0));
         let len = d.length();
         if !(len > 0.0 && len.is_finite() && p0.iter().all(|c| c.is_finite())) {
             return false;
@@ -309,7 +317,7 @@ impl RayCaster {
     /// The nearest triangle along the ray `origin + t dir` (`dir` need not be unit length; `t`
     /// is in its units) for `t` in `[0, t_max)`: `(t, triangle index)`.
     pub fn first_hit(&self, origin: [f32; 3], dir: [f32; 3], t_max: f32) -> Option<(f32, u32)> {
-        let d = v3(dir);
+        let d = without_negative_zeros(v3(dir));
         if !(d.length_squared() > 0.0
             && d.is_finite()
             && origin.iter().all(|c| c.is_finite())
@@ -342,6 +350,29 @@ mod tests {
             ],
             colours: vec![DEFAULT_COLOUR; 2],
         }
+    }
+
+    /// Rays with a `-0.0` direction component (a shadow ray towards a sun travelling along
+    /// `(0, -0.45, 1)` has one) hit what the same ray with `+0.0` hits, in a tree deep enough to
+    /// have inner nodes.
+    #[test]
+    fn negative_zero_direction_components_still_hit() -> crate::error::TestResult {
+        let mut mesh = square(0.5);
+        for i in 0..200 {
+            let x = 3.0 + i as f32;
+            mesh.triangles.push([[x, 0.0, 0.0], [x + 0.5, 0.0, 0.0], [x, 0.5, 0.0]]);
+            mesh.colours.push(DEFAULT_COLOUR);
+        }
+        let caster = RayCaster::new(&mesh)?;
+        for dir in [[-0.0, 0.1, 1.0], [-0.0, -0.0, 1.0], [0.1, -0.0, 1.0], [-0.0, 0.45, 1.0]] {
+            for t_max in [f32::INFINITY, 10.0] {
+                let hit = caster.first_hit([0.3, 0.6, 0.0], dir, t_max);
+                assert!(hit.is_some_and(|(t, _)| (t - 0.5).abs() < 1e-6), "{dir:?}: {hit:?}");
+            }
+            let end = [0.3 + 2.0 * dir[0], 0.6 + 2.0 * dir[1], 2.0 * dir[2]];
+            assert!(caster.segment_blocked([0.3, 0.6, 0.0], end), "{dir:?}");
+        }
+        Ok(())
     }
 
     #[test]

@@ -39,12 +39,13 @@ fn normalize(v: [f64; 3]) -> Option<[f64; 3]> {
     (len > 0.0 && len.is_finite()).then(|| v.map(|c| c / len))
 }
 
-/// The share of `S`'s trace added to its diagonal before sampling: flat-surface voxels store a
-/// rank-one `S = n n^T`, for which the sampler's disk has zero width and its square roots lose
-/// every digit (the f32-rounded matrix is as likely to come out slightly indefinite as
-/// not). A lobe `1e-4` wide in `S` (about 0.6 degrees of normal spread) keeps the mapping well
-/// conditioned in f64 while changing the distribution by far less than the voxel's own spread.
-pub const SGGX_SAMPLING_FLOOR: f64 = 1e-4;
+/// The share of `S`'s trace added to its diagonal before sampling. Flat-surface voxels store
+/// a rank-one `S = n n^T`, for which the sampler's disk has zero width and its square roots
+/// lose every digit: the f32-rounded matrix (entries off by up to 6e-8) comes out slightly
+/// indefinite as often as not. A floor of 1e-6 lies above that rounding, so the matrix is
+/// positive definite and the mapping well conditioned in f64, and it spreads the normals like
+/// a GGX lobe of roughness 1e-3, which moves a flat voxel's shading by about 0.1%.
+pub const SGGX_SAMPLING_FLOOR: f64 = 1e-6;
 
 /// A flake normal visible from unit `wi`, drawn from `max(0, wi.wm) D(wm) / sigma(wi)` (Heitz
 /// et al. 2015, Sec. 3.3: a cosine-weighted point of the disk, mapped through the square root
@@ -120,7 +121,9 @@ impl Phase {
         match *self {
             Phase::Isotropic => (1.0 / (4.0 * PI), None),
             Phase::SggxDiffuse(s) => match sggx_visible_normal(s, wi, r) {
-                Some(wm) => ((wm[0] * wo[0] + wm[1] * wo[1] + wm[2] * wo[2]).max(0.0) / PI, Some(wm)),
+                Some(wm) => {
+                    ((wm[0] * wo[0] + wm[1] * wo[1] + wm[2] * wo[2]).max(0.0) / PI, Some(wm))
+                }
                 None => (1.0 / (4.0 * PI), None),
             },
         }
@@ -218,5 +221,40 @@ mod tests {
         }
         let mean = sum / f64::from(n);
         assert!((mean - 1.0).abs() < 0.01, "{mean}");
+    }
+
+    /// A voxel of flat surface stores the rank-one `S = n n^T` (in f32, exact zeros included
+    /// for an axis-aligned face). Its flakes all face `+-n`, so the diffuse-flake phase function
+    /// is the Lambertian lobe of the side `wi` is on: the value estimate averages to
+    /// `max(0, n'.wo) / pi` with `n' = sign(n.wi) n`, and sampled directions are cosine-
+    /// distributed around `n'` (`E[n'.wo] = 2/3`). The sampler must not fall back to the
+    /// isotropic phase, which gives `1 / (4 pi)`.
+    #[test]
+    fn a_flat_surface_scatters_as_a_lambertian_lobe() {
+        let unit = |v: [f64; 3]| normalize(v).unwrap();
+        let dot = |a: [f64; 3], b: [f64; 3]| a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+        let mut r = SplitMix64::new(11);
+        for n in [unit([2.0, -1.0, -2.0]), [0.0, 0.0, 1.0], [0.0, -1.0, 0.0], unit([1.0, 1.0, 0.0])]
+        {
+            let s = [n[0] * n[0], n[1] * n[1], n[2] * n[2], n[0] * n[1], n[0] * n[2], n[1] * n[2]]
+                .map(|v| v as f32);
+            let phase = Phase::SggxDiffuse(s);
+            for (wi, wo) in [
+                (unit([1.25, 0.8, -1.45]), unit([0.3, 1.0, -0.8])),
+                (unit([0.1, 0.2, 1.0]), unit([-0.7, 0.1, 0.7])),
+                (unit([0.9, -0.5, 0.3]), unit([0.5, -0.2, 0.1])),
+            ] {
+                let facing = if dot(n, wi) >= 0.0 { n } else { n.map(|c| -c) };
+                let want = dot(facing, wo).max(0.0) / PI;
+                let k = 20_000;
+                let mean = (0..k).map(|_| phase.value(wi, wo, &mut r)).sum::<f64>() / f64::from(k);
+                // The sampling floor (a GGX-like lobe of roughness 1e-3) moves it by about 1e-3.
+                assert!((mean - want).abs() <= 3e-3 * want + 1e-6, "n {n:?}: {mean} vs {want}");
+                let cos = (0..k).map(|_| dot(facing, phase.sample(wi, &mut r))).sum::<f64>();
+                let cos = cos / f64::from(k);
+                // Standard error of the cosine lobe's mean at this k: 0.0017.
+                assert!((cos - 2.0 / 3.0).abs() < 0.008, "n {n:?}: E[n.wo] = {cos}");
+            }
+        }
     }
 }

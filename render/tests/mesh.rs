@@ -75,3 +75,37 @@ fn a_plane_shades_its_far_side_from_the_sun() {
         assert!((f64::from(p[0]) - 0.1).abs() < 1e-6, "{p:?}");
     }
 }
+
+/// A sun whose direction has an exactly zero component (its shadow rays then carry `-0.0`)
+/// still casts shadows: a square at height 1 shades the ground under the camera completely,
+/// and with no environment and direct light only (the lit ground would light the square's
+/// underside, which lights the shaded ground) that ground is black. Without the shadow, the
+/// closed form is `Kd E cos(theta) / pi`.
+#[test]
+fn a_sun_along_an_axis_plane_casts_shadows() {
+    let s = 100.0;
+    let ground =
+        [[[-s, -s, 0.0], [s, -s, 0.0], [s, s, 0.0]], [[-s, -s, 0.0], [s, s, 0.0], [-s, s, 0.0]]];
+    // Its shadow along (0, 0.45, -1) covers x in [-0.5, 0.5], y in [-0.5, 0.2] on the ground,
+    // which the camera sees at |x|, |y| <= 0.18; the camera's rays pass height 1 at y >= -0.14.
+    let (a, b, c, d) =
+        ([-0.5, -0.95, 1.0], [0.5, -0.95, 1.0], [0.5, -0.25, 1.0], [-0.5, -0.25, 1.0]);
+    let triangles = [ground[0], ground[1], [a, b, c], [a, c, d]].to_vec();
+    let scene = MeshScene::new(Mesh { triangles, colours: vec![[0.5; 3]; 4] }).unwrap();
+    let lights = Lights {
+        sun: Some(Sun { direction: [0.0, 0.45, -1.0], irradiance: [5.0; 3] }),
+        environment: [0.0; 3],
+    };
+    let camera = Camera { vfov_degrees: 2.0, ..looking_from(10.0) };
+    let settings = Settings { width: 4, height: 4, spp: 4, max_depth: 2, ..Settings::default() };
+    let r = render(&scene, &lights, &camera, &settings);
+    let lit = 0.5 * 5.0 * (1.0 / 1.2025f64.sqrt()) / PI;
+    for p in &r.image.pixels {
+        assert!(p[0] == 0.0, "{p:?}: the ground is lit ({lit:.4} unshadowed)");
+    }
+    // The same scene with the sun turned a hair off the axis plane: the same shadow.
+    let lights =
+        Lights { sun: Some(Sun { direction: [1e-4, 0.45, -1.0], irradiance: [5.0; 3] }), ..lights };
+    let r = render(&scene, &lights, &camera, &settings);
+    assert!(r.image.pixels.iter().all(|p| p[0] == 0.0));
+}
