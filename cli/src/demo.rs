@@ -210,7 +210,7 @@ fn prefilter(args: &DemoArgs) -> Result<()> {
         &mesh,
         n,
         &grid,
-        &VoxelizeOptions { rays_per_voxel: 64, seed: 1, sggx: true, split: false },
+        &VoxelizeOptions::default(),
         nonexp_grid::Storage::F32,
     )?;
     let voxelize_s = start.elapsed().as_secs_f64();
@@ -233,6 +233,7 @@ fn prefilter(args: &DemoArgs) -> Result<()> {
             isotropic: false,
             storage: nonexp_grid::Storage::F32,
             model: if exponential { fit_cmd::Model::Exp } else { fit_cmd::Model::Nonexp },
+            appearance: fit_cmd::Appearance::Colour,
         };
         let (input, report, fitted) = fit_cmd::fit_files(&fit_args, false)?;
         fit_cmd::write_outputs(&fit_args, &input, &report, &fitted)?;

@@ -12,6 +12,7 @@ use crate::atomic;
 use crate::error::UsageError;
 use crate::grid_input;
 use crate::progress::Progress;
+use nonexp_prefilter::appearance;
 use nonexp_prefilter::fit::snap::pure_share;
 use nonexp_prefilter::fit::{FitOptions, FitReport, Problem};
 use nonexp_prefilter::mesh::{Mesh, RayCaster};
@@ -172,6 +173,20 @@ pub struct FitArgs {
     /// version 3. Fails if a sigma_t exceeds 65504 (the largest half float).
     #[arg(long, value_name = "STORAGE", default_value = "f32", value_parser = crate::grid_input::storage_parser())]
     pub storage: Storage,
+    /// After the fit, refit each voxel's albedo so that rays from outside the scene meet, where
+    /// the fitted grid scatters them, the colour the mesh shows them (see above): 'colour'
+    /// (default) or 'none' (keep the voxelization's albedo).
+    #[arg(long, value_name = "STEP", value_enum, default_value_t = Appearance::Colour)]
+    pub appearance: Appearance,
+}
+
+/// The appearance step after a fit.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum Appearance {
+    /// Albedo refitted to the mesh's colour along exterior rays.
+    Colour,
+    /// The voxelization's albedo kept.
+    None,
 }
 
 /// One fit to run: inputs, outputs and settings, as the flags give them or as the demo sets them.
@@ -188,6 +203,7 @@ pub struct FitJob {
     /// Precision the fitted grid is written at (the fit works in f32).
     pub storage: Storage,
     pub model: Model,
+    pub appearance: Appearance,
 }
 
 impl FitJob {
@@ -246,6 +262,7 @@ impl FitArgs {
             isotropic: self.isotropic,
             storage: self.storage,
             model: self.model,
+            appearance: self.appearance,
         })
     }
 
@@ -413,6 +430,8 @@ pub fn summary_json(args: &FitJob, grid: &SparseGrid, report: &FitReport) -> ser
         "snapped_share": report.snapped_voxels as f64 / report.params.gamma.len().max(1) as f64,
         "pure_mode_share": pure_share(&report.params.gamma),
         "heldout_by_class": by_class_json(report),
+        "appearance": args.appearance == Appearance::Colour,
+        "appearance_s": report.appearance_s,
     })
 }
 
@@ -474,7 +493,15 @@ pub fn fit_files(args: &FitJob, quiet: bool) -> Result<(SparseGrid, FitReport, S
     if let Some(bar) = bar {
         bar.finish();
     }
-    let fitted = problem.fitted_grid(&report.params)?;
+    let mut fitted = problem.fitted_grid(&report.params)?;
+    let mut report = report;
+    if args.appearance == Appearance::Colour {
+        let start = std::time::Instant::now();
+        let lines = appearance::LINES_PER_VOXEL * u64::from(fitted.occupied_voxels());
+        let exponential = args.model == Model::Exp;
+        appearance::fit_albedo(&mut fitted, &mesh, &caster, lines, options.seed, exponential)?;
+        report.appearance_s = Some(start.elapsed().as_secs_f64());
+    }
     Ok((grid, report, fitted))
 }
 
@@ -512,6 +539,9 @@ fn print_report(args: &FitJob, grid: &SparseGrid, report: &FitReport, output: &P
         report.records.len(),
         report.wall_s
     );
+    if let Some(s) = report.appearance_s {
+        say!("  albedo refitted to the mesh's colour along exterior rays in {s:.2} s");
+    }
     say!(
         "  L1: train {:.5}  held-out {:.5} (from {:.5} before fitting)",
         report.train_l1,

@@ -10,7 +10,7 @@ use clap::Args;
 use nonexp_render::lights::{Lights, Sun};
 use nonexp_render::medium::GridMedium;
 use nonexp_render::mesh::MeshScene;
-use nonexp_render::path::{render_reporting, Rendered, Settings};
+use nonexp_render::path::{render_reporting, PixelFilter, Rendered, Settings};
 use nonexp_render::scene::Scene;
 use nonexp_simd::camera::Camera;
 
@@ -26,7 +26,8 @@ checked against Mitsuba 3 and scenes moved between the two ('nonexp export --mit
 the matching Mitsuba scene):
 
 Camera: pinhole, --eye --target --up, --fov the VERTICAL field of view in degrees (Mitsuba: \
-fov_axis=\"y\"), --res WxH, a box pixel filter with uniform jitter. By default the camera \
+fov_axis=\"y\"), --res WxH, --filter box (uniform over the pixel, the default) or gaussian \
+(Mitsuba's: standard deviation 0.5 pixel, radius 2 pixels, the paper's image protocol). By default the camera \
 looks along (-1.25, -0.8, 1.45) and stands just far enough back that the scene's whole \
 bounding box is in view.
 
@@ -99,6 +100,13 @@ pub struct RenderArgs {
     pub max_memory: u64,
 }
 
+/// The pixel filter of the flags.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum FilterArg {
+    Box,
+    Gaussian,
+}
+
 /// Which way rays leaving a microflake scattering event are offset.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
 pub enum OffsetAlong {
@@ -134,6 +142,10 @@ pub struct ViewArgs {
     /// Vertical field of view, degrees.
     #[arg(long, value_name = "DEG", default_value_t = 24.0)]
     pub fov: f64,
+    /// Pixel filter: box (uniform over the pixel) or gaussian (Mitsuba's, standard deviation
+    /// 0.5 pixel, radius 2).
+    #[arg(long, value_name = "FILTER", value_enum, default_value_t = FilterArg::Box)]
+    pub filter: FilterArg,
     /// Direction the sunlight travels.
     #[arg(long, value_name = "DX,DY,DZ", value_parser = parse_vec3, allow_hyphen_values = true, default_value = "-0.3,-1,0.8")]
     pub sun: [f64; 3],
@@ -197,7 +209,11 @@ pub fn lights(args: &ViewArgs) -> Result<Lights> {
 pub fn settings(args: &ViewArgs) -> Result<Settings> {
     let (width, height) = parse_res(&args.res)?;
     let (spp, seed, max_depth) = (args.spp, args.seed, args.max_depth);
-    Ok(Settings { width, height, spp, seed, max_depth, ..Settings::default() })
+    let filter = match args.filter {
+        FilterArg::Box => PixelFilter::Box,
+        FilterArg::Gaussian => PixelFilter::Gaussian,
+    };
+    Ok(Settings { width, height, spp, seed, max_depth, filter, ..Settings::default() })
 }
 
 pub fn run(args: &RenderArgs) -> Result<()> {

@@ -15,7 +15,7 @@ use crate::error::UsageError;
 use crate::progress::Progress;
 use nonexp_prefilter::mesh::{Mesh, RayCaster};
 use nonexp_prefilter::voxelize::{
-    occupied_with_triangle, placement, voxelize_occupied, Placement, VoxelizeOptions,
+    occupied_with_triangle, placement, voxelize_occupied, AlbedoSource, Placement, VoxelizeOptions,
 };
 
 /// Largest accepted --res (a surface at 256^3 is a few million voxels at most).
@@ -42,9 +42,17 @@ V is clamped to [1/(2R), 1 - 1/(2R)], so a voxel every chord crosses stays finit
 triangle only grazes (no chord hit) keeps a small positive sigma0 and stays occupied. \
 gamma = 1 everywhere (exponential; stored once, no per-voxel cost).
 
-Albedo: the mean diffuse colour (Kd of the .mtl, grey without one) of the first triangle each \
-chord hits inside the voxel; a voxel no chord hit takes the colour of the lowest-numbered \
-triangle touching it. Stored as the channels albedo_r, albedo_g, albedo_b.
+Albedo (--albedo visible, the default): the colour the outside of the scene sees in the \
+voxel. R x occupied-voxels random lines from outside the grid's box (uniform over lines, so \
+every surface is hit in proportion to its area and to how much of the outside sees it) find \
+their first triangle, whose diffuse colour (Kd of the .mtl, grey without one) is credited to \
+the voxel (the part of a split voxel) that holds the hit; the voxel's albedo is the mean of \
+those colours, with the chords' mean colour counted as 2 more hits, so a voxel the outside \
+never sees keeps the chords' colour. A face hidden inside the object (a floor slab's top \
+behind a facade) then does not tint the voxel a viewer sees. --albedo chords: the chords' mean \
+alone, the mean Kd of the first triangle each chord hits inside the voxel (every face alike); \
+a voxel no chord hit takes the colour of the lowest-numbered triangle touching it. Stored as \
+the channels albedo_r, albedo_g, albedo_b.
 
 Direction-dependent extinction (SGGX, the paper's microflake model): S = E[n n^T] over the unit \
 normals of the triangles the chords hit (isotropic I/3 where none was hit), stored as the \
@@ -107,6 +115,11 @@ pub struct VoxelizeArgs {
     /// sigma_t, gamma and SGGX matrix: the grid of --model nonexp-split (format version 4).
     #[arg(long, conflicts_with = "isotropic")]
     pub split: bool,
+    /// Where each voxel's albedo comes from: visible (the colour seen from outside the scene,
+    /// the chords' mean as a prior) or chords (the mean colour of every face the chords hit
+    /// inside the voxel).
+    #[arg(long, value_name = "SOURCE", value_enum, default_value_t = AlbedoArg::Visible)]
+    pub albedo: AlbedoArg,
     /// Precision the per-voxel channels are stored at: f32 (full); compact (sigma_t as half
     /// floats, gamma and albedo as 8-bit codes over [0, 1], SGGX entries as 16-bit codes over
     /// their range: 3 to 15 instead of 8 to 32 bytes read per voxel); compact8 (SGGX entries
@@ -114,6 +127,13 @@ pub struct VoxelizeArgs {
     /// version 3. Fails if a sigma_t exceeds 65504 (the largest half float).
     #[arg(long, value_name = "STORAGE", default_value = "f32", value_parser = crate::grid_input::storage_parser())]
     pub storage: Storage,
+}
+
+/// `--albedo`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum AlbedoArg {
+    Visible,
+    Chords,
 }
 
 fn usage(message: String) -> anyhow::Error {
@@ -197,6 +217,10 @@ pub fn run(args: &VoxelizeArgs) -> Result<()> {
         seed: args.seed,
         sggx: !args.isotropic,
         split: args.split,
+        albedo: match args.albedo {
+            AlbedoArg::Visible => AlbedoSource::Visible,
+            AlbedoArg::Chords => AlbedoSource::Chords,
+        },
     };
     voxelize_file(&args.mesh, args.res, &args.output, &options, args.storage)
 }

@@ -65,7 +65,9 @@ fn render_error_quick_writes_chart_tables_and_montage() {
     assert_eq!(models, ["mesh", "mesh", "exp", "exp", "nonexp", "nonexp"]);
     for r in &rows {
         assert_eq!((r["scene"].as_str(), r["res"].as_str()), ("plane", "8"), "{r:?}");
-        assert_eq!(num(r, "samples"), 16.0 * 16.0 * 2.0, "{r:?}");
+        // The protocol: 8x8 pixels for 8^3, the grids at 2 spp and the mesh at 4 times that.
+        let spp = if r["transmittance"] == "mesh" { 8.0 } else { 2.0 };
+        assert_eq!(num(r, "samples"), 8.0 * 8.0 * spp, "{r:?}");
         assert_eq!(num(r, "non_finite"), 0.0, "{r:?}");
         assert!((num(r, "mse_x100") - 100.0 * num(r, "mse")).abs() < 1e-6, "{r:?}");
         assert!((num(r, "rmse") - num(r, "mse").sqrt()).abs() < 1e-6, "{r:?}");
@@ -108,11 +110,30 @@ fn render_error_quick_writes_chart_tables_and_montage() {
     assert_eq!(bytes_per_voxel(by("nonexp-split")), bytes_per_voxel(by("nonexp")));
     assert!(num(by("nonexp"), "time_ratio_nonexp_over_exp") > 0.0);
     assert_eq!(by("exp")["time_ratio_nonexp_over_exp"], "");
+    // The noise taken out: the mesh's variance is half its two seeds' MSE, and each grid's
+    // bias^2 is its MSE less both variances.
+    let mesh_var = num(by("mesh"), "noise_var");
+    assert!((mesh_var - floor / 2.0).abs() <= 1e-6 * floor, "{mesh_var} vs {floor}");
+    for m in ["naive", "exp", "nonexp", "nonexp-split"] {
+        let r = by(m);
+        assert!(num(r, "noise_var") > 0.0, "{m}");
+        let want = num(r, "mse") - num(r, "noise_var") - mesh_var;
+        assert!((num(r, "bias2") - want).abs() <= 1e-6 * num(r, "mse"), "{m}: {r:?}");
+        // The plane seen from the default camera: every channel alike, near the mesh's.
+        let b = num(r, "brightness_r");
+        assert!((0.5..1.5).contains(&b), "{m}: brightness {b}");
+        assert_eq!(r["brightness_r"], r["brightness_b"], "{m}: a grey plane");
+    }
+    for m in ["exp", "nonexp", "nonexp-split"] {
+        assert!(num(by(m), "appearance_s") >= 0.0, "{m}: the appearance step ran");
+    }
+    assert_eq!(by("naive")["appearance_s"], "");
     let md = fs::read_to_string(dir.path().join("out/re.md")).unwrap();
     assert!(md.contains("| plane | 8^3 |"), "{md}");
     assert!(md.contains("SGGX"), "{md}");
-    assert!(md.contains("city-building 64^3: nonexp MSE <= 0.75 x exp MSE | not measured"), "{md}");
-    assert!(md.contains("plane 8^3: nonexp MSE below naive"), "{md}");
+    assert!(md.contains("city-building 64^3: nonexp bias^2 <= 0.8 x exp's | not measured"), "{md}");
+    assert!(md.contains("plane 8^3: naive bias^2 >= 3 x the best fit's"), "{md}");
+    assert!(md.contains("## Brightness against the mesh"), "{md}");
     assert!(stdout(&o).contains("wrote"), "{}", stdout(&o));
 }
 

@@ -24,10 +24,12 @@
 use std::time::Instant;
 
 use nonexp_grid::SparseGrid;
+use nonexp_prefilter::appearance;
 use nonexp_prefilter::fit::{FitOptions, FitReport, Problem};
 use nonexp_prefilter::mesh::{Mesh, RayCaster};
 use nonexp_prefilter::voxelize::{self, VoxelizeOptions};
 use nonexp_prefilter::{pipeline, scene, Result};
+use nonexp_render::face_class::{classify, FaceClass};
 use nonexp_render::image::{Difference, Image};
 use nonexp_render::lights::Lights;
 use nonexp_render::medium::GridMedium;
@@ -166,13 +168,25 @@ pub fn camera_for(mesh: &Mesh, settings: &Settings) -> Camera {
 /// How to prefilter and render.
 #[derive(Clone, Debug)]
 pub struct EvalOptions {
-    /// Image size, samples per pixel, seed, path length (the same for every image).
+    /// Samples per pixel, seed, path length and pixel filter of every grid image; its image
+    /// size too, unless [`image_per_resolution`](Self::image_per_resolution).
     pub settings: Settings,
+    /// Render each resolution's images at `n x n` pixels (the thesis's protocol: image
+    /// resolution equal to grid resolution).
+    pub image_per_resolution: bool,
+    /// The mesh reference's samples per pixel, in multiples of the grids'.
+    pub mesh_spp_factor: u32,
+    /// Settings of the pictures in the montages, rendered once more per image (`None`: the
+    /// measured images themselves).
+    pub display: Option<Settings>,
     pub lights: Lights,
     /// `nonexp voxelize`'s options (its defaults: SGGX matrices, 64 chords per voxel).
     pub voxelize: VoxelizeOptions,
     /// `nonexp fit`'s options; `exponential` is set per fit.
     pub fit: FitOptions,
+    /// Refit each fitted grid's albedo to the mesh's colour along exterior rays, as `nonexp
+    /// fit` does by default ([`appearance::fit_albedo`]).
+    pub appearance: bool,
     /// Timed renders of each fitted grid (at least one: the one whose image is kept).
     pub timing_passes: u32,
     /// Scene seed (`city` and `trees` use it).
@@ -183,9 +197,13 @@ impl Default for EvalOptions {
     fn default() -> Self {
         EvalOptions {
             settings: Settings::default(),
+            image_per_resolution: false,
+            mesh_spp_factor: 1,
+            display: None,
             lights: Lights::default(),
             voxelize: VoxelizeOptions::default(),
             fit: FitOptions::default(),
+            appearance: true,
             timing_passes: 3,
             scene_seed: 1,
         }
@@ -196,12 +214,59 @@ impl EvalOptions {
     /// Progress steps of one scene at `resolutions` (see [`evaluate_scene`]).
     #[must_use]
     pub fn steps(&self, resolutions: usize) -> u64 {
-        let per_case = 4 + 3 * u64::from(self.fit.epochs) + 2 * u64::from(self.passes());
-        2 + resolutions as u64 * per_case
+        let per_case = 7 + 3 * u64::from(self.fit.epochs) + 2 * u64::from(self.passes());
+        resolutions as u64 * per_case
     }
 
     fn passes(&self) -> u32 {
         self.timing_passes.max(1)
+    }
+
+    /// The grids' settings at resolution `n`.
+    #[must_use]
+    pub fn settings_at(&self, n: u32) -> Settings {
+        match self.image_per_resolution {
+            true => Settings { width: n, height: n, ..self.settings },
+            false => self.settings,
+        }
+    }
+}
+
+/// An image's brightness against the mesh's: the ratio of its sum over the pixels that show
+/// the mesh to the mesh's sum there, per channel, and (channels averaged) per face class.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Brightness {
+    pub channels: [f64; 3],
+    /// In the order of [`FaceClass::ALL`]; NaN for a class no pixel shows.
+    pub classes: [f64; 4],
+}
+
+impl Brightness {
+    /// The mean over channels.
+    #[must_use]
+    pub fn overall(&self) -> f64 {
+        self.channels.iter().sum::<f64>() / 3.0
+    }
+
+    /// `image` against `mesh` over the pixels `classes` gives a class.
+    #[must_use]
+    pub fn of(image: &Image, mesh: &Image, classes: &[Option<FaceClass>]) -> Brightness {
+        let (mut num, mut den) = ([0.0f64; 3], [0.0f64; 3]);
+        let (mut cnum, mut cden) = ([0.0f64; 4], [0.0f64; 4]);
+        for ((a, m), class) in image.pixels.iter().zip(&mesh.pixels).zip(classes) {
+            let Some(class) = class else { continue };
+            for c in 0..3 {
+                num[c] += f64::from(a[c]);
+                den[c] += f64::from(m[c]);
+                cnum[class.index()] += f64::from(a[c]);
+                cden[class.index()] += f64::from(m[c]);
+            }
+        }
+        let ratio = |n: f64, d: f64| if d > 0.0 { n / d } else { f64::NAN };
+        Brightness {
+            channels: core::array::from_fn(|c| ratio(num[c], den[c])),
+            classes: core::array::from_fn(|k| ratio(cnum[k], cden[k])),
+        }
     }
 }
 
@@ -213,6 +278,8 @@ pub struct FitSummary {
     pub train_l1: f64,
     pub initial_heldout_l1: f64,
     pub heldout_l1: f64,
+    /// Seconds of the appearance step after the fit, if there was one.
+    pub appearance_s: Option<f64>,
 }
 
 impl FitSummary {
@@ -223,6 +290,7 @@ impl FitSummary {
             train_l1: report.train_l1,
             initial_heldout_l1: report.initial_heldout_l1,
             heldout_l1: report.heldout_l1,
+            appearance_s: None,
         }
     }
 }
@@ -232,8 +300,26 @@ impl FitSummary {
 pub struct MethodResult {
     pub method: Method,
     pub shot: Shot,
+    /// `shot` against the mesh's first image.
     pub difference: Difference,
     pub fit: Option<FitSummary>,
+    /// The image's Monte Carlo variance per pixel and channel: half the MSE between its
+    /// renders with two distant seeds.
+    pub noise_var: f64,
+    /// The squared error with the noise of both images taken out: `MSE(A, M) - var(A) -
+    /// var(M)` (for the mesh rows, `var(M)` and 0).
+    pub bias2: f64,
+    pub brightness: Brightness,
+    /// The montage's picture of it (`EvalOptions::display`), or `None` to show `shot`'s image.
+    pub display: Option<Image>,
+}
+
+impl MethodResult {
+    /// The picture to show.
+    #[must_use]
+    pub fn picture(&self) -> &Image {
+        self.display.as_ref().unwrap_or(&self.shot.image)
+    }
 }
 
 /// One scene at one resolution.
@@ -260,6 +346,18 @@ impl CaseResult {
         self.method(method).map(|m| m.difference.mse)
     }
 
+    /// `method`'s squared error with the noise taken out ([`MethodResult::bias2`]).
+    #[must_use]
+    pub fn bias2(&self, method: Method) -> Option<f64> {
+        self.method(method).map(|m| m.bias2)
+    }
+
+    /// The mesh image's own noise variance.
+    #[must_use]
+    pub fn noise_var(&self) -> Option<f64> {
+        self.method(Method::Mesh).map(|m| m.noise_var)
+    }
+
     /// Median over the timing passes of nonexp render time / exp render time.
     #[must_use]
     pub fn time_ratio(&self) -> f64 {
@@ -280,13 +378,13 @@ impl CaseResult {
 pub struct SceneResult {
     pub name: String,
     pub triangles: usize,
+    /// The camera of the last resolution (all frame the mesh's box alike).
     pub camera: Camera,
     pub cases: Vec<CaseResult>,
 }
 
 /// Generates, voxelizes, fits and renders scene `name` at each of `resolutions`.
-/// `progress(steps, what)` reports [`EvalOptions::steps`] in all: each mesh render, each
-/// voxelization, each fit epoch and each grid render is one step.
+/// `progress(steps, what)` reports [`EvalOptions::steps`] in all.
 ///
 /// # Errors
 /// An unknown scene name ([`nonexp_prefilter::Error::Input`]), a resolution the voxelizer
@@ -300,21 +398,11 @@ pub fn evaluate_scene(
     let mesh = pipeline::mesh_of(&scene::generate(name, options.scene_seed)?);
     let caster = RayCaster::new(&mesh)?;
     let triangles = mesh.triangles.len();
-    let camera = camera_for(&mesh, &options.settings);
-    let reference_scene = MeshScene::new(mesh.clone())?;
-    let (lights, settings) = (&options.lights, &options.settings);
-    progress(0, &format!("{name}: mesh"));
-    let reference = shoot(&reference_scene, lights, &camera, settings);
-    let reseeded = Settings { seed: settings.seed.wrapping_add(RESEED), ..*settings };
-    let reseeded = shoot(&reference_scene, lights, &camera, &reseeded);
-    progress(2, &format!("{name}: mesh"));
+    let mut camera = camera_for(&mesh, &options.settings);
     let mut cases = Vec::with_capacity(resolutions.len());
     for &n in resolutions {
-        let meshes = vec![
-            compare(Method::Mesh, reference.clone(), &reference.image, None),
-            compare(Method::MeshReseeded, reseeded.clone(), &reference.image, None),
-        ];
-        let case = evaluate_case(&mesh, &caster, n, &camera, options, meshes, &mut |k, w| {
+        camera = camera_for(&mesh, &options.settings_at(n));
+        let case = evaluate_case(&mesh, &caster, n, &camera, options, &mut |k, w| {
             progress(k, &format!("{name} {n}^3 {w}"));
         })?;
         cases.push(case);
@@ -322,55 +410,142 @@ pub fn evaluate_scene(
     Ok(SceneResult { name: name.to_string(), triangles, camera, cases })
 }
 
-/// `shot` against the reference image.
-fn compare(method: Method, shot: Shot, reference: &Image, fit: Option<FitSummary>) -> MethodResult {
-    let difference = shot.image.difference(reference).unwrap_or(Difference {
+/// The mesh's two images, its face classes and its display picture at one image size.
+struct Reference {
+    first: Image,
+    second: Image,
+    classes: Vec<Option<FaceClass>>,
+    noise_var: f64,
+}
+
+/// Two renders of `scene` with distant seeds, the first timed.
+fn two_seeds<S: Scene + ?Sized>(
+    scene: &S,
+    lights: &Lights,
+    camera: &Camera,
+    settings: &Settings,
+) -> (Shot, Image) {
+    let first = shoot(scene, lights, camera, settings);
+    let reseeded = Settings { seed: settings.seed.wrapping_add(RESEED), ..*settings };
+    let second = render(scene, lights, camera, &reseeded).image;
+    (first, second)
+}
+
+fn mse(a: &Image, b: &Image) -> f64 {
+    a.difference(b).map_or(f64::NAN, |d| d.mse)
+}
+
+/// `shot` (with its reseeded `second` image) against the mesh.
+fn judge(
+    method: Method,
+    shot: Shot,
+    second: &Image,
+    reference: &Reference,
+    fit: Option<FitSummary>,
+    display: Option<Image>,
+) -> MethodResult {
+    let difference = shot.image.difference(&reference.first).unwrap_or(Difference {
         mse: f64::NAN,
         rmse: f64::NAN,
         max_abs: f64::NAN,
         non_finite: 0,
     });
-    MethodResult { method, shot, difference, fit }
+    let noise_var = 0.5 * mse(&shot.image, second);
+    let bias2 = match method {
+        Method::Mesh | Method::MeshReseeded => reference.noise_var,
+        _ => difference.mse - noise_var - reference.noise_var,
+    };
+    let brightness = Brightness::of(&shot.image, &reference.first, &reference.classes);
+    MethodResult { method, shot, difference, fit, noise_var, bias2, brightness, display }
 }
 
-/// The three grids of one resolution, compared with the mesh's image, the first of `methods`
-/// (the mesh's rows, which the grids' are appended to).
+/// The mesh and every grid of one resolution, each rendered with two seeds and compared with
+/// the mesh's first image.
 fn evaluate_case(
     mesh: &Mesh,
     caster: &RayCaster,
     n: u32,
     camera: &Camera,
     options: &EvalOptions,
-    mut methods: Vec<MethodResult>,
     progress: &mut dyn FnMut(u64, &str),
 ) -> Result<CaseResult> {
-    let reference = methods.first().map_or_else(empty_image, |m| m.shot.image.clone());
+    let lights = &options.lights;
+    let settings = options.settings_at(n);
+    let mesh_settings =
+        Settings { spp: settings.spp.saturating_mul(options.mesh_spp_factor.max(1)), ..settings };
+    let display_camera = options.display.map(|d| (camera_for(mesh, &d), d));
+    let picture =
+        |scene: &dyn Scene| display_camera.as_ref().map(|(c, d)| render(scene, lights, c, d).image);
+    progress(0, "mesh");
+    let mesh_scene = MeshScene::new(mesh.clone())?;
+    let (mesh_shot, mesh_second) = two_seeds(&mesh_scene, lights, camera, &mesh_settings);
+    let classes = classify(&mesh_scene, lights, camera, settings.width, settings.height);
+    let reference = Reference {
+        noise_var: 0.5 * mse(&mesh_shot.image, &mesh_second),
+        first: mesh_shot.image.clone(),
+        second: mesh_second,
+        classes,
+    };
+    let mut methods = vec![judge(
+        Method::Mesh,
+        mesh_shot.clone(),
+        &reference.second,
+        &reference,
+        None,
+        picture(&mesh_scene),
+    )];
+    let reseeded = Shot { image: reference.second.clone(), figures: mesh_shot.figures.clone() };
+    methods.push(judge(Method::MeshReseeded, reseeded, &reference.first, &reference, None, None));
+    progress(2, "voxelize");
     let start = Instant::now();
-    progress(0, "voxelize");
     let placement = voxelize::placement(mesh.bounds(), n);
     let grid = voxelize::voxelize(mesh, caster, &placement, &options.voxelize, |_| {})?;
     let voxelize_s = start.elapsed().as_secs_f64();
     progress(1, "naive render");
-    let (lights, settings) = (&options.lights, &options.settings);
     let naive = GridMedium::new(&grid).with_options(march_options(true));
-    let naive = shoot(&naive, lights, camera, settings);
+    let (naive_shot, naive_second) = two_seeds(&naive, lights, camera, &settings);
+    methods.push(judge(
+        Method::Naive,
+        naive_shot,
+        &naive_second,
+        &reference,
+        None,
+        picture(&naive),
+    ));
     progress(1, "fit");
     let problem = Problem::new(&grid, caster);
-    let (exp_grid, exp_fit) = fit(&problem, true, options, progress)?;
-    let (nonexp_grid, nonexp_fit) = fit(&problem, false, options, progress)?;
+    let (exp_grid, exp_fit) = fit(&problem, mesh, caster, true, options, progress)?;
+    let (nonexp_grid, nonexp_fit) = fit(&problem, mesh, caster, false, options, progress)?;
     let (exp_shot, nonexp_shot, time_ratios) =
-        timed_pair(&exp_grid, &nonexp_grid, camera, options, progress);
-    methods.push(compare(Method::Naive, naive, &reference, None));
-    methods.push(compare(Method::Exp, exp_shot, &reference, Some(exp_fit)));
-    methods.push(compare(Method::Nonexp, nonexp_shot, &reference, Some(nonexp_fit)));
+        timed_pair(&exp_grid, &nonexp_grid, camera, &settings, options, progress);
+    for (method, grid, shot, summary) in [
+        (Method::Exp, &exp_grid, exp_shot, exp_fit),
+        (Method::Nonexp, &nonexp_grid, nonexp_shot, nonexp_fit),
+    ] {
+        let exponential = method == Method::Exp;
+        let medium = GridMedium::new(grid).with_options(march_options(exponential));
+        let reseeded = Settings { seed: settings.seed.wrapping_add(RESEED), ..settings };
+        let second = render(&medium, lights, camera, &reseeded).image;
+        methods.push(judge(method, shot, &second, &reference, Some(summary), picture(&medium)));
+    }
     progress(1, "split voxelize");
     let split_options = VoxelizeOptions { split: true, ..options.voxelize };
     let split = voxelize::voxelize(mesh, caster, &placement, &split_options, |_| {})?;
-    let (split_grid, split_fit) = fit(&Problem::new(&split, caster), false, options, progress)?;
+    let split_problem = Problem::new(&split, caster);
+    let (split_grid, split_fit) = fit(&split_problem, mesh, caster, false, options, progress)?;
     let split_medium = GridMedium::new(&split_grid).with_options(march_options(false));
-    let split_shot = shoot(&split_medium, lights, camera, settings);
+    let (split_shot, split_second) = two_seeds(&split_medium, lights, camera, &settings);
     progress(1, "split render");
-    methods.push(compare(Method::NonexpSplit, split_shot, &reference, Some(split_fit)));
+    let split_picture = picture(&split_medium);
+    methods.push(judge(
+        Method::NonexpSplit,
+        split_shot,
+        &split_second,
+        &reference,
+        Some(split_fit),
+        split_picture,
+    ));
+    progress(1, "done");
     Ok(CaseResult {
         resolution: n,
         occupied_voxels: grid.occupied_voxels(),
@@ -380,9 +555,12 @@ fn evaluate_case(
     })
 }
 
-/// Fits one model from the voxelization; one progress step per epoch.
+/// Fits one model from the voxelization, then its albedo if the options say so; one progress
+/// step per epoch.
 fn fit(
     problem: &Problem<'_>,
+    mesh: &Mesh,
+    caster: &RayCaster,
     exponential: bool,
     options: &EvalOptions,
     progress: &mut dyn FnMut(u64, &str),
@@ -397,8 +575,15 @@ fn fit(
         }
     });
     progress(u64::from(fit_options.epochs.saturating_sub(done)), model);
-    let grid = problem.fitted_grid(&report.params)?;
-    Ok((grid, FitSummary::of(&report, fit_options.epochs)))
+    let mut grid = problem.fitted_grid(&report.params)?;
+    let mut summary = FitSummary::of(&report, fit_options.epochs);
+    if options.appearance {
+        let start = Instant::now();
+        let lines = appearance::LINES_PER_VOXEL * u64::from(grid.occupied_voxels());
+        appearance::fit_albedo(&mut grid, mesh, caster, lines, fit_options.seed, exponential)?;
+        summary.appearance_s = Some(start.elapsed().as_secs_f64());
+    }
+    Ok((grid, summary))
 }
 
 /// Renders the exp fit (Beer-Lambert) and the nonexp fit (the model) `passes` times each,
@@ -408,12 +593,13 @@ fn timed_pair(
     exp_grid: &SparseGrid,
     nonexp_grid: &SparseGrid,
     camera: &Camera,
+    settings: &Settings,
     options: &EvalOptions,
     progress: &mut dyn FnMut(u64, &str),
 ) -> (Shot, Shot, Vec<f64>) {
     let exp = GridMedium::new(exp_grid).with_options(march_options(true));
     let nonexp = GridMedium::new(nonexp_grid).with_options(march_options(false));
-    let go = |medium: &GridMedium<'_>| shoot(medium, &options.lights, camera, &options.settings);
+    let go = |medium: &GridMedium<'_>| shoot(medium, &options.lights, camera, settings);
     let (mut e, mut x): (Option<Shot>, Option<Shot>) = (None, None);
     let mut ratios = Vec::new();
     for pass in 0..options.passes() {

@@ -21,6 +21,7 @@
 //! ```
 #![forbid(unsafe_code)]
 
+pub mod appearance;
 pub mod error;
 pub mod fit;
 pub mod mesh;
@@ -28,6 +29,7 @@ pub mod pipeline;
 pub mod scene;
 pub mod split_plane;
 mod vec3;
+pub mod visible_albedo;
 pub mod voxel_class;
 pub mod voxelize;
 

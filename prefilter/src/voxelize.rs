@@ -15,6 +15,7 @@ use rayon::prelude::*;
 use crate::mesh::{Mesh, RayCaster};
 use crate::split_plane::{self, Hit};
 use crate::vec3::{cross, dot, sub};
+use crate::visible_albedo;
 use crate::voxel_class::VoxelClass;
 pub use crate::voxel_class::ISOTROPIC_SGGX;
 use nonexp_grid::SplitPlane;
@@ -211,12 +212,31 @@ pub struct VoxelizeOptions {
     /// Cut mixed-normal voxels in two ([`crate::split_plane`]), each part with its own
     /// extinction and normals: the grid of the `nonexp-split` model. Needs `sggx`.
     pub split: bool,
+    /// Where a voxel's albedo comes from.
+    pub albedo: AlbedoSource,
 }
 
 impl Default for VoxelizeOptions {
     fn default() -> Self {
-        VoxelizeOptions { rays_per_voxel: 64, seed: 1, sggx: true, split: false }
+        VoxelizeOptions {
+            rays_per_voxel: 64,
+            seed: 1,
+            sggx: true,
+            split: false,
+            albedo: AlbedoSource::Visible,
+        }
     }
+}
+
+/// Where a voxel's albedo comes from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum AlbedoSource {
+    /// The mean colour the voxel's chords hit: every face inside the voxel alike.
+    Chords,
+    /// The colour the outside of the scene sees in the voxel ([`crate::visible_albedo`]), the
+    /// chords' mean where it sees little: a hidden face does not tint what a viewer sees.
+    #[default]
+    Visible,
 }
 
 /// What the random chords of one voxel found.
@@ -467,6 +487,19 @@ pub fn voxelize_occupied(
                 (0..grid.occupied_voxels()).map(|slot| channel.at(slot)).collect();
             values.extend(ordered.iter().map(|cut| cut.1 .2[c]));
             grid.set_channel(kind, values)?;
+        }
+    }
+    if options.albedo == AlbedoSource::Visible {
+        let lines = u64::from(options.rays_per_voxel) * u64::from(grid.occupied_voxels());
+        let hits = visible_albedo::exterior_hits(mesh, caster, &grid, lines, options.seed);
+        let kinds = [ChannelKind::AlbedoR, ChannelKind::AlbedoG, ChannelKind::AlbedoB];
+        let channels = kinds.map(|k| grid.channel(k).cloned());
+        let prior: Vec<[f32; 3]> = (0..grid.payload_slots())
+            .map(|slot| channels.each_ref().map(|c| c.as_ref().map_or(0.0, |c| c.at(slot))))
+            .collect();
+        let albedo = hits.albedo(&prior);
+        for (c, kind) in kinds.into_iter().enumerate() {
+            grid.set_channel(kind, albedo.iter().map(|a| a[c]).collect())?;
         }
     }
     Ok(grid)
@@ -917,7 +950,13 @@ mod tests {
         let p = unit(n);
         let s = f64::from(p.voxel_size);
         let rays = 4096;
-        let options = VoxelizeOptions { rays_per_voxel: rays, seed: 3, sggx: false, split: false };
+        let options = VoxelizeOptions {
+            rays_per_voxel: rays,
+            seed: 3,
+            sggx: false,
+            split: false,
+            albedo: AlbedoSource::Chords,
+        };
         for h in [0.5, 0.25] {
             let mesh = wall((4.0 + h) * s, [1.0, 0.0, 0.0]);
             let caster = RayCaster::new(&mesh)?;
@@ -968,14 +1007,26 @@ mod tests {
             &mesh,
             &caster,
             &p,
-            &VoxelizeOptions { rays_per_voxel: rays, seed: 3, sggx: false, split: false },
+            &VoxelizeOptions {
+                rays_per_voxel: rays,
+                seed: 3,
+                sggx: false,
+                split: false,
+                albedo: AlbedoSource::Chords,
+            },
             |_| {},
         )?;
         let aniso = voxelize(
             &mesh,
             &caster,
             &p,
-            &VoxelizeOptions { rays_per_voxel: rays, seed: 3, sggx: true, split: false },
+            &VoxelizeOptions {
+                rays_per_voxel: rays,
+                seed: 3,
+                sggx: true,
+                split: false,
+                albedo: AlbedoSource::Chords,
+            },
             |_| {},
         )?;
         ensure!(iso.sggx().is_none(), "--isotropic stores no SGGX");
@@ -1002,7 +1053,13 @@ mod tests {
             &tilted,
             &caster,
             &p,
-            &VoxelizeOptions { rays_per_voxel: 64, seed: 1, sggx: true, split: false },
+            &VoxelizeOptions {
+                rays_per_voxel: 64,
+                seed: 1,
+                sggx: true,
+                split: false,
+                albedo: AlbedoSource::Chords,
+            },
             |_| {},
         )?;
         let channels = grid.sggx().ok_or_else(|| "no SGGX channels".to_string())?;
@@ -1046,7 +1103,13 @@ mod tests {
             &mesh,
             &caster,
             &p,
-            &VoxelizeOptions { rays_per_voxel: rays, seed: 1, sggx: false, split: false },
+            &VoxelizeOptions {
+                rays_per_voxel: rays,
+                seed: 1,
+                sggx: false,
+                split: false,
+                albedo: AlbedoSource::Chords,
+            },
             |_| {},
         )?;
         ensure!(grid.occupied_voxels() == 5 * n && grid.slot(5, 0, 4).is_none());
@@ -1096,7 +1159,13 @@ mod tests {
             &mesh,
             &caster,
             &p,
-            &VoxelizeOptions { rays_per_voxel: 1024, seed: 5, sggx: false, split: false },
+            &VoxelizeOptions {
+                rays_per_voxel: 1024,
+                seed: 5,
+                sggx: false,
+                split: false,
+                albedo: AlbedoSource::Chords,
+            },
             |_| {},
         )?;
         ensure!(grid.occupied_voxels() == n * n);
@@ -1133,7 +1202,13 @@ mod tests {
         ]);
         let caster = RayCaster::new(&mesh)?;
         let p = placement(mesh.bounds(), 24);
-        let options = VoxelizeOptions { rays_per_voxel: 16, seed: 9, sggx: false, split: false };
+        let options = VoxelizeOptions {
+            rays_per_voxel: 16,
+            seed: 9,
+            sggx: false,
+            split: false,
+            albedo: AlbedoSource::Chords,
+        };
         let one = rayon::ThreadPoolBuilder::new().num_threads(1).build()?;
         let a = one.install(|| voxelize(&mesh, &caster, &p, &options, |_| {}))?;
         let b = voxelize(&mesh, &caster, &p, &options, |_| {})?;

@@ -26,6 +26,7 @@
 //! ```
 #![forbid(unsafe_code)]
 
+pub mod face_class;
 pub mod image;
 pub mod lights;
 pub mod medium;

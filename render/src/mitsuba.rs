@@ -10,7 +10,7 @@
 //!   lookup reads voxel `floor(p * n)` of the unit-cube point `p`: voxel `(i, j, k)` of the grid.
 //! - The camera is a `perspective` sensor with `fov_axis="y"` (the field of view is vertical,
 //!   as [`Camera::vfov_degrees`]; Mitsuba's default axis is x), a `lookat` transform, an
-//!   `hdrfilm` with a `box` reconstruction filter (each sample uniform over its pixel) and the
+//!   `hdrfilm` with the render's reconstruction filter (`box` or `gaussian`) and the
 //!   `independent` sampler.
 //! - The sun is a `directional` emitter (`direction` is where the light travels, `irradiance`
 //!   the irradiance on a surface facing it), the environment a `constant` one (`radiance`).
@@ -34,7 +34,7 @@ use nonexp_simd::camera::Camera;
 
 use crate::lights::Lights;
 use crate::medium::GridMedium;
-use crate::path::Settings;
+use crate::path::{PixelFilter, Settings};
 
 /// The file names a scene refers to, relative to its own directory (Mitsuba resolves them
 /// there).
@@ -136,11 +136,15 @@ impl GridScene {
             "    <sampler type=\"independent\">\n      <integer name=\"sample_count\" value=\"{}\"/>\n      \
              <integer name=\"seed\" value=\"{}\"/>\n    </sampler>\n    <film type=\"hdrfilm\">\n      \
              <integer name=\"width\" value=\"{}\"/>\n      <integer name=\"height\" value=\"{}\"/>\n      \
-             <string name=\"pixel_format\" value=\"rgb\"/>\n      <rfilter type=\"box\"/>\n    </film>\n  </sensor>\n",
+             <string name=\"pixel_format\" value=\"rgb\"/>\n      <rfilter type=\"{}\"/>\n    </film>\n  </sensor>\n",
             s.spp.max(1),
             s.seed,
             s.width,
-            s.height
+            s.height,
+            match s.filter {
+                PixelFilter::Box => "box",
+                PixelFilter::Gaussian => "gaussian",
+            }
         );
     }
 

@@ -50,18 +50,68 @@ pub const PATHS_PER_GROUP: usize = 128;
 pub struct Settings {
     pub width: u32,
     pub height: u32,
-    /// Samples per pixel (box filter: uniform positions over the pixel).
+    /// Samples per pixel, their positions drawn from [`filter`](Self::filter).
     pub spp: u32,
     pub seed: u64,
     /// Longest path in segments (Mitsuba's `max_depth`); -1 for unbounded.
     pub max_depth: i32,
     /// Scattering events before Russian roulette may end a path (Mitsuba's `rr_depth`).
     pub rr_depth: u32,
+    /// How a pixel weighs the image plane around it.
+    pub filter: PixelFilter,
 }
 
 impl Default for Settings {
     fn default() -> Self {
-        Settings { width: 200, height: 200, spp: 16, seed: 1, max_depth: -1, rr_depth: 5 }
+        Settings {
+            width: 200,
+            height: 200,
+            spp: 16,
+            seed: 1,
+            max_depth: -1,
+            rr_depth: 5,
+            filter: PixelFilter::Box,
+        }
+    }
+}
+
+/// A pixel's reconstruction filter, as Mitsuba 3's `rfilter`. Sample positions are drawn from
+/// the filter itself (each sample has weight 1), which converges to the image Mitsuba's
+/// weighted splatting of uniform samples converges to: the radiance averaged under the filter.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum PixelFilter {
+    /// Uniform over the pixel (Mitsuba's `box`).
+    #[default]
+    Box,
+    /// Mitsuba's `gaussian`: standard deviation 0.5 pixel, cut at 4 deviations (2 pixels) and
+    /// lowered by its value there, `max(0, exp(-x^2 / (2 s^2)) - exp(-8))` in x and in y.
+    Gaussian,
+}
+
+/// Mitsuba's `gaussian` filter: its standard deviation and radius, in pixels.
+const GAUSSIAN_STDDEV: f64 = 0.5;
+const GAUSSIAN_RADIUS: f64 = 4.0 * GAUSSIAN_STDDEV;
+
+impl PixelFilter {
+    /// A sample's image-plane coordinate along one axis for the pixel of index `pixel`, in
+    /// pixels (the pixel spans `[pixel, pixel + 1)`).
+    fn position(self, pixel: u32, r: &mut SplitMix64) -> f64 {
+        let corner = f64::from(pixel);
+        match self {
+            PixelFilter::Box => corner + r.next_f64(),
+            PixelFilter::Gaussian => {
+                let alpha = -1.0 / (2.0 * GAUSSIAN_STDDEV * GAUSSIAN_STDDEV);
+                let floor = (alpha * GAUSSIAN_RADIUS * GAUSSIAN_RADIUS).exp();
+                // Rejection from the uniform box under the filter's peak: 3.2 tries on average.
+                loop {
+                    let x = (2.0 * r.next_f64() - 1.0) * GAUSSIAN_RADIUS;
+                    let weight = ((alpha * x * x).exp() - floor).max(0.0) / (1.0 - floor);
+                    if r.next_f64() < weight {
+                        return corner + 0.5 + x;
+                    }
+                }
+            }
+        }
     }
 }
 
@@ -287,7 +337,8 @@ pub fn render_reporting<S: Scene + ?Sized>(
                 for &(col, s) in group {
                     let pixel = u64::from(row) * u64::from(w) + u64::from(col);
                     let mut rng = SplitMix64::keyed(settings.seed, pixel, u64::from(s));
-                    let (x, y) = (f64::from(col) + rng.next_f64(), f64::from(row) + rng.next_f64());
+                    let x = settings.filter.position(col, &mut rng);
+                    let y = settings.filter.position(row, &mut rng);
                     paths.push(Path {
                         ray: Ray { origin: eye, dir: view.direction_at(x, y) },
                         throughput: [1.0; 3],
@@ -321,5 +372,46 @@ pub fn render_reporting<S: Scene + ?Sized>(
         image: Image { width: w, height: h, pixels },
         samples: u64::from(w) * u64::from(h) * u64::from(spp),
         counts,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Positions drawn for Mitsuba's gaussian filter follow `max(0, exp(-x^2 / (2 s^2)) -
+    /// exp(-8))` on `[-2, 2]` around the pixel's centre: their second and fourth moments
+    /// against the filter's, integrated by the midpoint rule. The box filter stays uniform
+    /// over the pixel.
+    #[test]
+    fn pixel_filters_draw_from_their_weights() {
+        let f = |x: f64| ((-x * x / 0.5).exp() - (-8.0f64).exp()).max(0.0);
+        let k = 200_000;
+        let (mut w, mut m2, mut m4) = (0.0, 0.0, 0.0);
+        for i in 0..k {
+            let x = -2.0 + 4.0 * (f64::from(i) + 0.5) / f64::from(k);
+            w += f(x);
+            m2 += f(x) * x * x;
+            m4 += f(x) * x.powi(4);
+        }
+        let (want2, want4) = (m2 / w, m4 / w);
+        let mut r = SplitMix64::new(21);
+        let n = 400_000;
+        let (mut s2, mut s4, mut widest) = (0.0, 0.0, 0.0f64);
+        for _ in 0..n {
+            let x = PixelFilter::Gaussian.position(7, &mut r) - 7.5;
+            s2 += x * x;
+            s4 += x.powi(4);
+            widest = widest.max(x.abs());
+        }
+        let (s2, s4) = (s2 / f64::from(n), s4 / f64::from(n));
+        // Standard errors at this n: about 1e-4 (second moment) and 2.5e-4 (fourth).
+        assert!((s2 - want2).abs() < 6e-4, "E[x^2] {s2} vs {want2}");
+        assert!((s4 - want4).abs() < 1.5e-3, "E[x^4] {s4} vs {want4}");
+        assert!(widest <= 2.0, "{widest}");
+        for _ in 0..1000 {
+            let x = PixelFilter::Box.position(3, &mut r);
+            assert!((3.0..4.0).contains(&x), "{x}");
+        }
     }
 }

@@ -196,3 +196,43 @@ fn packet_and_scalar_lanes_render_alike() {
         assert!((a[0] - b[0]).abs() < 0.01 * a[0], "{a:?} vs {b:?}");
     }
 }
+
+/// A one-voxel slab of flat microflakes (`S = z z^T`, the matrix `nonexp voxelize` stores for
+/// a face normal to z) under a low sun, direct light only: the camera ray scatters with
+/// probability `1 - exp(-sigma s)`, the visible flake is the slab's normal, and a shadow ray
+/// that starts one voxel out along that normal has left the slab, so the radiance is
+/// `a E cos(theta) / pi (1 - exp(-sigma s))`, a Lambertian surface's times the coverage. A
+/// shadow ray offset along its own direction (the paper's rule) rises only `cos(theta)` of a
+/// voxel and is shadowed by the slab itself.
+#[test]
+fn a_flat_flake_slab_under_a_low_sun_shades_as_a_lambertian_surface() {
+    use nonexp_grid::SGGX_CHANNELS;
+    use nonexp_render::lights::Sun;
+    let (n, sigma) = (8u32, 16.0f32);
+    let mut grid = slab(n, 3, sigma, 1.0);
+    let voxels = grid.occupied_voxels() as usize;
+    for (kind, value) in SGGX_CHANNELS.into_iter().zip([0.0f32, 0.0, 1.0, 0.0, 0.0, 0.0]) {
+        grid.add_channel(kind, vec![value; voxels]).unwrap();
+    }
+    // Light travelling down at cos(theta) = 0.3 to the slab's normal.
+    let cos = 0.3f64;
+    let sun = Sun { direction: [(1.0 - cos * cos).sqrt(), 0.0, -cos], irradiance: [2.0; 3] };
+    let lights = Lights { sun: Some(sun), environment: [0.0; 3] };
+    let albedo = 0.6f32;
+    let settings =
+        Settings { width: 16, height: 16, spp: 64, seed: 5, max_depth: 2, ..Settings::default() };
+    let medium = GridMedium::new(&grid)
+        .with_albedo([albedo; 3])
+        .with_options(MarchOptions::exact().exponential());
+    let coverage = 1.0 - (-f64::from(sigma) / f64::from(n)).exp();
+    let lit = f64::from(albedo) * 2.0 * cos / core::f64::consts::PI;
+    let want = lit * coverage;
+    // Each sample is `lit` (it scattered) or 0: a scaled Bernoulli of mean `coverage`.
+    let samples = f64::from(16 * 16 * 64);
+    let err = lit * (coverage * (1.0 - coverage) / samples).sqrt();
+    let (mean, _) = mean_and_error(&render(&medium, &lights, &overhead(), &settings));
+    assert!((mean - want).abs() < 4.0 * err + 2e-3 * want, "{mean} vs {want} +- {err}");
+    let along_ray = medium.clone().with_offset_along_direction();
+    let (darker, _) = mean_and_error(&render(&along_ray, &lights, &overhead(), &settings));
+    assert!(darker < want - 10.0 * err, "offset along the ray: {darker} vs {want} +- {err}");
+}

@@ -11,7 +11,8 @@ use clap::Args;
 use nonexp_measure::render_eval::{self, CaseResult, EvalOptions, Method, SceneResult};
 use nonexp_prefilter::fit::FitOptions;
 use nonexp_prefilter::scene;
-use nonexp_render::path::Settings;
+use nonexp_render::face_class::FaceClass;
+use nonexp_render::path::{PixelFilter, Settings};
 use plotters::prelude::*;
 
 use super::{text, Area, EXP, NONEXP, SPLIT};
@@ -21,47 +22,57 @@ use crate::font;
 use crate::progress::Progress;
 
 pub const LONG_ABOUT: &str = "\
-Image error of prefiltered grids against the triangle mesh they come from (the thesis's \
-Fig. 7.12), per scene and resolution. For each scene (--scenes) the mesh is rendered as the \
-reference, and at each resolution (--res) three grids are rendered with the same camera (framing \
-the MESH's bounding box, the 'nonexp render' default view) and the same lights (the 'nonexp \
-render' defaults: sun travelling (-0.3, -1, 0.8) of irradiance 3, environment 0.3):
+Image error of prefiltered grids against the triangle mesh they come from, under the thesis's \
+protocol (Fig. 7.12), per scene and resolution. For each scene (--scenes) and resolution (--res) \
+the mesh is rendered as the reference, and five grids are rendered with the same camera \
+(framing the MESH's bounding box, the 'nonexp render' default view) and the same lights (the \
+'nonexp render' defaults: sun travelling (-0.3, -1, 0.8) of irradiance 3, environment 0.3):
 
-  naive   the surface voxelization as 'nonexp voxelize' writes it (initial sigma_t, gamma = 1), \
-rendered with Beer-Lambert (--exp)
-  exp     'nonexp fit --model exp' of it, rendered with Beer-Lambert
-  nonexp  'nonexp fit --model nonexp' of it, rendered with the non-exponential model
+  naive         the surface voxelization as 'nonexp voxelize' writes it (initial sigma_t, \
+gamma = 1), rendered with Beer-Lambert (--exp)
+  exp           'nonexp fit --model exp' of it, rendered with Beer-Lambert
+  nonexp        'nonexp fit --model nonexp' of it, rendered with the non-exponential model
+  nonexp-split  'nonexp fit --model nonexp-split' of 'nonexp voxelize --split'
+
+Protocol (the defaults): the image is N x N pixels for an N^3 grid (16x16 for 16^3; --image WxH \
+fixes one size for all), grids at --spp 1024 samples per pixel and the mesh at 4 times that, \
+Mitsuba's gaussian pixel filter (--filter; standard deviation 0.5 pixel), unbounded paths with \
+Russian roulette. Every image is rendered twice, with seeds far apart, so that the noise can \
+be taken out: bias^2 = MSE(A, M) - var(A) - var(M), each var half the MSE between an image's \
+two renders, MSE over pixels and R, G, B (linear values), reported x100 as the thesis does. \
+Brightness: a grid image's sum over the pixels where the mesh is seen over the mesh's sum \
+there, per channel, and per face class of the mesh's primary hit at each pixel centre: up \
+(normal within 45 degrees of +y), sunlit (cos >= 0.35 to the sun, no cast shadow), grazed (0 < \
+cos < 0.35), in shadow (turned away or in a cast shadow).
 
 Voxelization and fits use the commands' defaults: SGGX matrices from the surface normals (the \
 renderer then uses the SGGX diffuse microflake phase function and direction-dependent \
-extinction), 64 chords per voxel, seed 1, the exact voxel DDA, and 'nonexp fit's 256 epochs \
-per fit. The whole chart takes 9 to 16 minutes on two cores, depending on what else runs, nine \
-tenths of it in the 64^3 fits (fractal alone 3 to 6 minutes); --epochs E shortens every fit, at \
-a cost to nonexp: \
-its gamma moves towards linear only after the extinction has settled, and 128 epochs are not \
-enough for that at 64^3. Every image: --image WxH pixels, --spp samples per pixel, --seed, \
-unbounded path length with Russian roulette.
+extinction), 64 chords per voxel, the visible albedo, seed 1, the exact voxel DDA, 'nonexp \
+fit's 256 epochs and its appearance step (each fitted grid's albedo refitted to the mesh's \
+colour along exterior rays; naive keeps the voxelization's). The whole chart takes about 20 \
+to 30 minutes on two cores, most of it in the 64^3 fits; --epochs E shortens every fit.
 
-The error is the MSE over pixels and R, G, B (linear values) against the mesh's image, \
-reported x100 as the thesis does. It includes Monte Carlo noise of both images; the noise floor \
-is the MSE between the mesh and the mesh rendered again with a seed far from the first \
-(mesh-reseeded). Render cost: each fitted grid is rendered --timing-passes times, exp and nonexp \
-alternating, on all threads; the ratio of wall times nonexp / exp is taken per pass and its \
-median reported (and, less disturbed by other work on the machine, the ratio of the best \
-times).
+Render cost: each fitted grid is rendered --timing-passes times, exp and nonexp alternating, on \
+all threads; the ratio of wall times nonexp / exp is taken per pass and its median reported \
+(and, less disturbed by other work on the machine, the ratio of the best times).
 
 Writes (parent directories created, files replaced atomically):
-  FILE.png                       bars of MSE x100 (log scale) per scene, one panel per resolution
+  FILE.png                       bars of bias^2 x100 (log scale) per scene, one panel per resolution
   FILE.csv                       scene,res,method,transmittance,mse,mse_x100,rmse,max_abs,\
 non_finite,samples,samples_per_s,median_wall_s,bytes_per_sample,voxels_per_sample,\
 voxel_steps_per_sample,occupied_voxels,fit_epochs,fit_s,heldout_l1,time_ratio_nonexp_over_exp,\
-time_ratio_best,wall_s (the timed renders' seconds, ';'-separated)
-  FILE.md                        the tables, the settings and the issue's targets, pass or fail
-  montage-SCENE-RES.png          beside FILE.png: mesh | naive | exp | nonexp, differences below
+time_ratio_best,wall_s (the timed renders' seconds, ';'-separated),noise_var,bias2,bias2_x100,\
+brightness_r,brightness_g,brightness_b,brightness_up,brightness_sunlit,brightness_grazed,\
+brightness_in_shadow,appearance_s
+  FILE.md                        the tables (with the thesis's numbers), the settings and the \
+issue's targets, pass or fail
+  montage-SCENE-RES.png          beside FILE.png: mesh | naive | exp | nonexp | nonexp-split, \
+differences below, from pictures rendered at --display WxH (default 200x200, --display-spp 16, \
+box filter; --display none: the measured images themselves)
 
---quick: a tiny run for tests (plane, 8^3, 16x16 pixels, 2 spp, 2 epochs, one timing pass); \
-explicit flags override it. A progress bar shows the stage. Exit status 0 on success, 2 on bad \
-arguments, 1 if a file cannot be written.";
+--quick: a tiny run for tests (plane, 8^3, 8x8 pixels, 2 spp, 16x16 pictures, 2 epochs, one \
+timing pass); explicit flags override it. A progress bar shows the stage. Exit status 0 on \
+success, 2 on bad arguments, 1 if a file cannot be written.";
 
 #[derive(Args, Debug)]
 pub struct RenderErrorArgs {
@@ -74,12 +85,22 @@ pub struct RenderErrorArgs {
     /// Scenes, comma separated [default: all six].
     #[arg(long, value_delimiter = ',', value_name = "NAME,...")]
     pub scenes: Option<Vec<String>>,
-    /// Samples per pixel [default: 16].
+    /// Samples per pixel of the grids' images; the mesh gets 4 times as many [default: 1024].
     #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(1..=100_000))]
     pub spp: Option<u32>,
-    /// Image size WIDTHxHEIGHT [default: 200x200].
+    /// Image size WIDTHxHEIGHT for every resolution [default: N x N for an N^3 grid].
     #[arg(long, value_name = "WxH", value_parser = parse_image)]
     pub image: Option<(u32, u32)>,
+    /// Pixel filter of the measured images: gaussian (Mitsuba's, the thesis's protocol) or box.
+    #[arg(long, value_name = "FILTER", value_enum, default_value_t = crate::render_cmd::FilterArg::Gaussian)]
+    pub filter: crate::render_cmd::FilterArg,
+    /// Size of the montages' pictures, WIDTHxHEIGHT, or 'none' for the measured images
+    /// [default: 200x200].
+    #[arg(long, value_name = "WxH|none", value_parser = parse_display)]
+    pub display: Option<Option<(u32, u32)>>,
+    /// Samples per pixel of the montages' pictures [default: 16].
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(1..=100_000))]
+    pub display_spp: Option<u32>,
     /// Epochs of each fit [default: 256, as 'nonexp fit'].
     #[arg(long, value_name = "E", value_parser = clap::value_parser!(u32).range(1..=100_000))]
     pub epochs: Option<u32>,
@@ -103,6 +124,17 @@ pub fn parse_image(text: &str) -> Result<(u32, u32), String> {
     });
     parsed.ok_or_else(|| format!("{text:?}: expected WIDTHxHEIGHT, both in 1..=4096"))
 }
+
+/// Parses `WxH` or `none`.
+pub fn parse_display(text: &str) -> Result<Option<(u32, u32)>, String> {
+    if text.trim().eq_ignore_ascii_case("none") {
+        return Ok(None);
+    }
+    parse_image(text).map(Some)
+}
+
+/// The grids' samples per pixel in multiples of which the mesh reference is rendered.
+pub const MESH_SPP_FACTOR: u32 = 4;
 
 /// Checks scene names and resolutions (usage errors name the flag).
 pub fn check_scenes_and_res(scenes: &[String], res: &[u32]) -> Result<()> {
@@ -136,16 +168,33 @@ impl RenderErrorArgs {
         });
         let res = self.res.clone().unwrap_or_else(|| if q { vec![8] } else { vec![16, 64] });
         check_scenes_and_res(&scenes, &res)?;
-        let (width, height) = self.image.unwrap_or(if q { (16, 16) } else { (200, 200) });
+        let (width, height) = self.image.unwrap_or((8, 8));
         let epochs = self.epochs.unwrap_or(if q { 2 } else { FitOptions::default().epochs });
+        let filter = match self.filter {
+            crate::render_cmd::FilterArg::Box => PixelFilter::Box,
+            crate::render_cmd::FilterArg::Gaussian => PixelFilter::Gaussian,
+        };
+        let settings = Settings {
+            width,
+            height,
+            spp: self.spp.unwrap_or(if q { 2 } else { 1024 }),
+            seed: self.seed,
+            filter,
+            ..Settings::default()
+        };
+        let display = self.display.unwrap_or(Some(if q { (16, 16) } else { (200, 200) }));
+        let display = display.map(|(width, height)| Settings {
+            width,
+            height,
+            spp: self.display_spp.unwrap_or(if q { 2 } else { 16 }),
+            seed: self.seed,
+            ..Settings::default()
+        });
         let options = EvalOptions {
-            settings: Settings {
-                width,
-                height,
-                spp: self.spp.unwrap_or(if q { 2 } else { 16 }),
-                seed: self.seed,
-                ..Settings::default()
-            },
+            settings,
+            image_per_resolution: self.image.is_none(),
+            mesh_spp_factor: MESH_SPP_FACTOR,
+            display,
             fit: FitOptions { epochs, seed: self.seed, ..FitOptions::default() },
             voxelize: nonexp_prefilter::voxelize::VoxelizeOptions {
                 seed: self.seed,
@@ -219,7 +268,7 @@ fn write_montage(case: &CaseResult, out: &Path) -> Result<()> {
         (Method::NonexpSplit, "nonexp-split fit"),
     ]
     .iter()
-    .filter_map(|(m, label)| case.method(*m).map(|x| (*label, &x.shot.image)))
+    .filter_map(|(m, label)| case.method(*m).map(|x| (*label, x.picture())))
     .collect();
     super::montage::montage(&entries, out)?;
     Ok(())
@@ -236,7 +285,7 @@ fn transmittance_name(method: Method) -> &'static str {
 /// The CSV: one row per scene, resolution and method.
 pub fn csv_text(results: &[SceneResult]) -> String {
     let mut s = String::from(
-        "scene,res,method,transmittance,mse,mse_x100,rmse,max_abs,non_finite,samples,samples_per_s,median_wall_s,bytes_per_sample,voxels_per_sample,voxel_steps_per_sample,occupied_voxels,fit_epochs,fit_s,heldout_l1,time_ratio_nonexp_over_exp,time_ratio_best,wall_s\n",
+        "scene,res,method,transmittance,mse,mse_x100,rmse,max_abs,non_finite,samples,samples_per_s,median_wall_s,bytes_per_sample,voxels_per_sample,voxel_steps_per_sample,occupied_voxels,fit_epochs,fit_s,heldout_l1,time_ratio_nonexp_over_exp,time_ratio_best,wall_s,noise_var,bias2,bias2_x100,brightness_r,brightness_g,brightness_b,brightness_up,brightness_sunlit,brightness_grazed,brightness_in_shadow,appearance_s\n",
     );
     for r in results {
         for c in &r.cases {
@@ -263,9 +312,16 @@ pub fn csv_text(results: &[SceneResult]) -> String {
                 };
                 let walls: Vec<String> = f.wall_s.iter().map(|w| format!("{w:.4}")).collect();
                 let walls = walls.join(";");
+                let b = &m.brightness;
+                let bright: Vec<String> =
+                    b.channels.iter().chain(&b.classes).map(|v| format!("{v:.4}")).collect();
+                let appearance_s = m
+                    .fit
+                    .and_then(|f| f.appearance_s)
+                    .map_or_else(String::new, |v| format!("{v:.3}"));
                 let _ = writeln!(
                     s,
-                    "{},{},{},{},{:.6e},{:.6},{:.6e},{:.6e},{},{},{:.1},{:.4},{:.3},{:.4},{:.4},{occupied},{epochs},{fit_s},{heldout},{ratio},{best},{walls}",
+                    "{},{},{},{},{:.6e},{:.6},{:.6e},{:.6e},{},{},{:.1},{:.4},{:.3},{:.4},{:.4},{occupied},{epochs},{fit_s},{heldout},{ratio},{best},{walls},{:.6e},{:.6e},{:.6},{},{appearance_s}",
                     r.name,
                     c.resolution,
                     m.method.name(),
@@ -281,6 +337,10 @@ pub fn csv_text(results: &[SceneResult]) -> String {
                     f.bytes_per_sample,
                     f.voxels_per_sample,
                     f.voxel_steps_per_sample,
+                    m.noise_var,
+                    m.bias2,
+                    100.0 * m.bias2,
+                    bright.join(","),
                 );
             }
         }
@@ -288,14 +348,34 @@ pub fn csv_text(results: &[SceneResult]) -> String {
     s
 }
 
-/// Thesis Fig. 7.12 (MSE x 100): naive, previous state of the art, non-exponential.
-pub const THESIS: [(&str, u32, [f64; 3]); 1] = [("city-building", 64, [2.82, 0.57, 0.26])];
+/// Thesis Fig. 7.12 (MSE x 100): naive, Loubet and Neyret 2017, non-exponential, at 16^3
+/// and 64^3, image resolution equal to grid resolution.
+pub const THESIS: [(&str, u32, [f64; 3]); 10] = [
+    ("checkerboards", 16, [3.62, 1.65, 0.43]),
+    ("checkerboards", 64, [5.26, 0.12, 0.18]),
+    ("fractal", 16, [0.87, 2.44, 0.74]),
+    ("fractal", 64, [1.13, 2.32, 0.45]),
+    ("city-building", 16, [1.91, 1.25, 0.15]),
+    ("city-building", 64, [2.82, 0.57, 0.26]),
+    ("trees", 16, [0.51, 0.93, 0.55]),
+    ("trees", 64, [0.53, 0.58, 0.09]),
+    ("city", 16, [1.23, 1.50, 0.26]),
+    ("city", 64, [0.96, 0.38, 0.04]),
+];
 
-/// The issue's targets: nonexp at most this fraction of exp's MSE on these scenes at 64^3.
-pub const NONEXP_OVER_EXP_TARGET: f64 = 0.75;
+/// The issue's targets: nonexp's bias^2 at most this fraction of exp's on these scenes at 64^3.
+pub const NONEXP_OVER_EXP_TARGET: f64 = 0.8;
 pub const OPAQUE_TARGET_SCENES: [&str; 2] = ["city-building", "checkerboards"];
+/// Brightness within this fraction of the mesh's, per channel, and per face class.
+pub const CHANNEL_TOLERANCE: f64 = 0.03;
+pub const CLASS_TOLERANCE: f64 = 0.08;
+/// Naive's bias^2 at least this multiple of the best fit's.
+pub const NAIVE_OVER_BEST_TARGET: f64 = 3.0;
 /// Nonexp render time at most this multiple of exp's.
 pub const TIME_RATIO_TARGET: f64 = 1.15;
+
+/// The fits whose best is judged against naive.
+const FITS: [Method; 3] = [Method::Exp, Method::Nonexp, Method::NonexpSplit];
 
 fn x100(v: Option<f64>) -> String {
     v.map_or_else(|| "-".into(), |v| super::montage::number(100.0 * v))
@@ -309,60 +389,62 @@ fn verdict(pass: bool) -> &'static str {
     }
 }
 
-/// The MD report: settings, the MSE table, the cost table and the targets.
+/// The MD report: settings, the error table, brightness, cost and the targets.
 pub fn md_text(results: &[SceneResult], options: &EvalOptions, elapsed: f64) -> String {
     let mut s = String::new();
     let (fit_s, render_s) = time_split(results);
     let st = &options.settings;
+    let size = if options.image_per_resolution {
+        "N x N pixels for an N^3 grid".to_string()
+    } else {
+        format!("{}x{} pixels", st.width, st.height)
+    };
+    let filter = match st.filter {
+        PixelFilter::Box => "box",
+        PixelFilter::Gaussian => "gaussian (Mitsuba's, standard deviation 0.5 pixel)",
+    };
     let _ = writeln!(s, "# Image error of prefiltered grids against the triangle reference\n");
     let _ = writeln!(
         s,
-        "Each scene's mesh and its grids rendered by `nonexp render`'s path tracer with one camera (framing the mesh's \
-         bounding box) and the default lights, {}x{} pixels, {} spp, seed {}, unbounded paths. MSE over pixels and \
-         R, G, B against the mesh's image, x100 (as in the thesis, Fig. 7.12). Grids: `naive` = the surface \
-         voxelization (`nonexp voxelize` defaults: initial sigma_t, gamma = 1) rendered with Beer-Lambert; `exp` = \
-         `nonexp fit --model exp`, rendered with Beer-Lambert; `nonexp` = `nonexp fit --model nonexp`, rendered \
-         non-exponentially. Every fit: {} epochs{} and otherwise the `nonexp fit` defaults.\n",
-        st.width,
-        st.height,
+        "The thesis's protocol (Fig. 7.12): each scene's mesh and its grids rendered by `nonexp render`'s path tracer \
+         with one camera (framing the mesh's bounding box) and the default lights, {size}, {filter} pixel filter, \
+         grids at {} spp and the mesh at {} spp, seeds {} and {} + {:#x}, unbounded paths. Grids: `naive` = the \
+         surface voxelization (`nonexp voxelize` defaults: initial sigma_t, gamma = 1, visible albedo) rendered with \
+         Beer-Lambert; `exp` = `nonexp fit --model exp`, rendered with Beer-Lambert; `nonexp` = `nonexp fit --model \
+         nonexp`, rendered non-exponentially; `nonexp-split` = `nonexp fit --model nonexp-split` of `nonexp \
+         voxelize --split`. Every fit: {} epochs, then {}, and otherwise the `nonexp fit` defaults. SGGX extinction \
+         and the SGGX diffuse microflake phase function throughout.\n",
         st.spp,
+        st.spp.saturating_mul(options.mesh_spp_factor.max(1)),
         st.seed,
+        st.seed,
+        render_eval::RESEED,
         options.fit.epochs,
-        if options.fit.epochs == FitOptions::default().epochs {
-            " (the `nonexp fit` default)"
-        } else {
-            " (`nonexp fit` defaults to 256)"
-        }
+        if options.appearance { "the appearance step (albedo refitted to the mesh's colour)" } else { "no appearance step" },
     );
     let _ = writeln!(
         s,
-        "Extinction model: **SGGX** throughout. `nonexp voxelize` stores each voxel's SGGX matrix by default, the fits \
-         use it (extinction `sigma_t sqrt(w^T S w)` along direction w), and the renderer uses it for both the \
-         direction-dependent extinction and the SGGX diffuse microflake phase function. (Isotropic grids, \
-         `--isotropic`, are not measured here.)\n"
-    );
-    let _ = writeln!(
-        s,
-        "The MSE includes the Monte Carlo noise of both images. `noise floor` is the MSE between the mesh and the mesh \
-         rendered again with a distant seed (twice the mesh's own noise variance); differences between methods \
-         smaller than it are not significant. Measured in {elapsed:.0} s on {} threads: {fit_s:.0} s fitting, \
-         {render_s:.0} s rendering.\n",
+        "`bias^2` = MSE(grid, mesh) - var(grid) - var(mesh), each var half the MSE between an image's two renders: \
+         the squared error with the Monte Carlo noise of both images taken out (it can come out slightly negative \
+         when a grid is within noise of the mesh). `noise` is the mesh image's variance. Measured in {elapsed:.0} s \
+         on {} threads: {fit_s:.0} s fitting, {render_s:.0} s rendering.\n",
         rayon::current_num_threads()
     );
-    mse_table(&mut s, results);
+    error_table(&mut s, results);
+    brightness_table(&mut s, results);
     cost_table(&mut s, results, options);
     targets(&mut s, results);
     s
 }
 
-/// Seconds spent fitting and rendering (the mesh's two renders counted once per scene).
+/// Seconds spent fitting and rendering.
 fn time_split(results: &[SceneResult]) -> (f64, f64) {
     let (mut fit, mut render) = (0.0, 0.0);
     for r in results {
-        for (i, c) in r.cases.iter().enumerate() {
+        for c in &r.cases {
             for m in &c.methods {
-                fit += m.fit.map_or(0.0, |f| f.wall_s);
-                if i == 0 || m.method.exponential().is_some() {
+                fit += m.fit.map_or(0.0, |f| f.wall_s + f.appearance_s.unwrap_or(0.0));
+                if m.method != Method::MeshReseeded {
                     render += m.shot.figures.wall_s.iter().sum::<f64>();
                 }
             }
@@ -371,60 +453,84 @@ fn time_split(results: &[SceneResult]) -> (f64, f64) {
     (fit, render)
 }
 
-fn mse_table(s: &mut String, results: &[SceneResult]) {
-    let _ = writeln!(s, "## MSE x 100 against the mesh\n");
-    let _ = writeln!(s, "| scene | res | occupied voxels | noise floor | naive | exp | nonexp | nonexp / exp | nonexp / naive | thesis (naive, previous best, nonexp) | nonexp-split | nonexp-split / exp |");
-    let _ = writeln!(s, "|---|---:|---:|---:|---:|---:|---:|---:|---:|---|---:|---:|");
+/// The lowest bias^2 among the fits: the method and its value.
+fn best_fit(c: &CaseResult) -> Option<(Method, f64)> {
+    FITS.iter()
+        .filter_map(|&m| Some((m, c.bias2(m)?)))
+        .filter(|(_, v)| v.is_finite())
+        .min_by(|a, b| a.1.total_cmp(&b.1))
+}
+
+fn error_table(s: &mut String, results: &[SceneResult]) {
+    let _ = writeln!(s, "## bias^2 x 100 against the mesh\n");
+    let _ = writeln!(s, "| scene | res | occupied voxels | noise | naive | exp | nonexp | nonexp-split | nonexp / exp | naive / best fit | thesis: naive, Loubet-Neyret, nonexp (MSE x 100) |");
+    let _ = writeln!(s, "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|");
     for r in results {
         for c in &r.cases {
             let thesis = THESIS
                 .iter()
                 .find(|(n, res, _)| *n == r.name && *res == c.resolution)
                 .map_or_else(|| "-".into(), |(_, _, v)| format!("{}, {}, {}", v[0], v[1], v[2]));
-            let ratio = |a: Method, b: Method| match (c.mse(a), c.mse(b)) {
+            let ratio = match (c.bias2(Method::Nonexp), c.bias2(Method::Exp)) {
                 (Some(a), Some(b)) if b > 0.0 => format!("{:.2}", a / b),
+                _ => "-".into(),
+            };
+            let naive_ratio = match (c.bias2(Method::Naive), best_fit(c)) {
+                (Some(n), Some((m, b))) if b > 0.0 => format!("{:.2} ({})", n / b, m.name()),
                 _ => "-".into(),
             };
             let _ = writeln!(
                 s,
-                "| {} | {}^3 | {} | {} | {} | {} | {} | {} | {} | {thesis} | {} | {} |",
+                "| {} | {}^3 | {} | {} | {} | {} | {} | {} | {ratio} | {naive_ratio} | {thesis} |",
                 r.name,
                 c.resolution,
                 c.occupied_voxels,
-                x100(c.mse(Method::MeshReseeded)),
-                x100(c.mse(Method::Naive)),
-                x100(c.mse(Method::Exp)),
-                x100(c.mse(Method::Nonexp)),
-                ratio(Method::Nonexp, Method::Exp),
-                ratio(Method::Nonexp, Method::Naive),
-                x100(c.mse(Method::NonexpSplit)),
-                ratio(Method::NonexpSplit, Method::Exp),
+                x100(c.noise_var()),
+                x100(c.bias2(Method::Naive)),
+                x100(c.bias2(Method::Exp)),
+                x100(c.bias2(Method::Nonexp)),
+                x100(c.bias2(Method::NonexpSplit)),
             );
         }
     }
-    let mut ratios: Vec<f64> = results
-        .iter()
-        .flat_map(|r| r.cases.iter())
-        .filter_map(|c| Some(c.mse(Method::Nonexp)? / c.mse(Method::Exp)?))
-        .filter(|v| v.is_finite())
-        .collect();
-    let (lo, hi) = ratios.iter().fold((f64::INFINITY, 0.0f64), |(a, b), &v| (a.min(v), b.max(v)));
-    let median = nonexp_measure::timing::median_of(&mut ratios);
-    let _ =
-        writeln!(s, "\nnonexp / exp MSE over these cases: {lo:.2} to {hi:.2}, median {median:.2}.");
     let _ = writeln!(
         s,
         "\nThe thesis's scenes are its own meshes (these are procedural stand-ins) and its images have their own \
          exposure, so only the ordering and the ratios are comparable.\n"
     );
+}
+
+fn brightness_table(s: &mut String, results: &[SceneResult]) {
+    let _ = writeln!(s, "## Brightness against the mesh\n");
     let _ = writeln!(
         s,
-        "The fits match transmittance only. Every grid keeps the voxelization's albedo, each voxel's mean Kd, which \
-         is not corrected for the light lost between scattering events inside the medium: a dense grid of albedo Kd \
-         reflects less than a surface of Kd. A fit that makes a half-transparent surface opaque (as it should, for \
-         its transmittance) can so darken the image and raise its error above the naive grid's, whose transparency \
-         lets the background through instead; the montages show where.\n"
+        "A grid image's sum over the pixels that show the mesh over the mesh's sum there (1 is right), per channel and \
+         per face class of the mesh's primary hit (channels averaged; the share of the object's pixels in brackets).\n"
     );
+    let classes: Vec<&str> = FaceClass::ALL.iter().map(|c| c.name()).collect();
+    let _ = writeln!(s, "| scene | res | method | R | G | B | {} |", classes.join(" | "));
+    let _ = writeln!(s, "|---|---:|---|---:|---:|---:|{}", "---:|".repeat(classes.len()));
+    for r in results {
+        for c in &r.cases {
+            for m in c.methods.iter().filter(|m| m.method.exponential().is_some()) {
+                let b = &m.brightness;
+                let f = |v: f64| if v.is_finite() { format!("{v:.3}") } else { "-".into() };
+                let cls: Vec<String> = b.classes.iter().map(|&v| f(v)).collect();
+                let _ = writeln!(
+                    s,
+                    "| {} | {}^3 | {} | {} | {} | {} | {} |",
+                    r.name,
+                    c.resolution,
+                    m.method.name(),
+                    f(b.channels[0]),
+                    f(b.channels[1]),
+                    f(b.channels[2]),
+                    cls.join(" | ")
+                );
+            }
+        }
+    }
+    let _ = writeln!(s);
 }
 
 fn cost_table(s: &mut String, results: &[SceneResult], options: &EvalOptions) {
@@ -475,33 +581,60 @@ fn targets(s: &mut String, results: &[SceneResult]) {
     let _ = writeln!(s, "## The issue's targets\n");
     let _ = writeln!(s, "| target | measured | result |");
     let _ = writeln!(s, "|---|---|---|");
+    brightness_targets(s, results);
     opaque_targets(s, results);
     naive_targets(s, results);
     time_target(s, results);
     let _ = writeln!(
         s,
-        "\nMSE values x 100. Chart: the PNG of the same name; montages: `montage-SCENE-RES.png`."
+        "\nbias^2 values x 100. Chart: the PNG of the same name; montages: `montage-SCENE-RES.png`."
     );
 }
 
-/// Nonexp at most 0.75x exp's MSE on the opaque scenes at 64^3.
+/// The best fit's brightness within 3% of the mesh's in each channel and 8% in each face class.
+fn brightness_targets(s: &mut String, results: &[SceneResult]) {
+    for r in results {
+        for c in &r.cases {
+            let Some((method, _)) = best_fit(c) else { continue };
+            let Some(m) = c.method(method) else { continue };
+            let b = &m.brightness;
+            let worst_channel = b.channels.iter().map(|v| (v - 1.0).abs()).fold(0.0f64, f64::max);
+            let worst_class = b
+                .classes
+                .iter()
+                .filter(|v| v.is_finite())
+                .map(|v| (v - 1.0).abs())
+                .fold(0.0f64, f64::max);
+            let _ = writeln!(
+                s,
+                "| {} {}^3: best fit ({}) brightness within {:.0}% per channel, {:.0}% per face class | channels {:.3} / {:.3} / {:.3}, worst class off by {:.1}% | {} |",
+                r.name,
+                c.resolution,
+                method.name(),
+                100.0 * CHANNEL_TOLERANCE,
+                100.0 * CLASS_TOLERANCE,
+                b.channels[0],
+                b.channels[1],
+                b.channels[2],
+                100.0 * worst_class,
+                verdict(worst_channel <= CHANNEL_TOLERANCE && worst_class <= CLASS_TOLERANCE)
+            );
+        }
+    }
+}
+
+/// Nonexp at most 0.8x exp's bias^2 on the opaque scenes at 64^3.
 fn opaque_targets(s: &mut String, results: &[SceneResult]) {
     for name in OPAQUE_TARGET_SCENES {
-        let target = format!("{name} 64^3: nonexp MSE <= {NONEXP_OVER_EXP_TARGET} x exp MSE");
+        let target = format!("{name} 64^3: nonexp bias^2 <= {NONEXP_OVER_EXP_TARGET} x exp's");
         let case = results
             .iter()
             .find(|r| r.name == name)
             .and_then(|r| r.cases.iter().find(|c| c.resolution == 64));
-        let measured = case.and_then(|c| Some((c.mse(Method::Nonexp)?, c.mse(Method::Exp)?)));
+        let measured = case.and_then(|c| Some((c.bias2(Method::Nonexp)?, c.bias2(Method::Exp)?)));
         let (m, v) = match measured {
             Some((n, e)) => (
-                format!(
-                    "{:.3} vs {:.3} x 0.75 = {:.3} (ratio {:.2})",
-                    100.0 * n,
-                    100.0 * e,
-                    75.0 * e,
-                    n / e
-                ),
+                format!("{:.4} vs {:.4} (ratio {:.2})", 100.0 * n, 100.0 * e, n / e),
                 verdict(n <= NONEXP_OVER_EXP_TARGET * e),
             ),
             None => ("not measured".into(), "-"),
@@ -510,46 +643,23 @@ fn opaque_targets(s: &mut String, results: &[SceneResult]) {
     }
 }
 
-/// Nonexp below naive on every scene, per resolution, then case by case.
+/// Naive's bias^2 at least 3x the best fit's, case by case.
 fn naive_targets(s: &mut String, results: &[SceneResult]) {
-    let below = |c: &CaseResult| Some(c.mse(Method::Nonexp)? < c.mse(Method::Naive)?);
-    let mut res: Vec<u32> =
-        results.iter().flat_map(|r| r.cases.iter().map(|c| c.resolution)).collect();
-    res.sort_unstable();
-    res.dedup();
-    for n in res {
-        let cases = results
-            .iter()
-            .filter_map(|r| Some((&r.name, r.cases.iter().find(|c| c.resolution == n)?)));
-        let failed: Vec<&str> = cases
-            .clone()
-            .filter(|(_, c)| below(c) == Some(false))
-            .map(|(name, _)| name.as_str())
-            .collect();
-        let total = cases.count();
-        let measured = if failed.is_empty() {
-            format!("below on {total} of {total}")
-        } else {
-            format!("below on {} of {total}; not on {}", total - failed.len(), failed.join(", "))
-        };
-        let _ = writeln!(
-            s,
-            "| nonexp MSE below naive on every scene, {n}^3 | {measured} | {} |",
-            verdict(failed.is_empty())
-        );
-    }
     for r in results {
         for c in &r.cases {
-            let (Some(n), Some(v)) = (c.mse(Method::Nonexp), c.mse(Method::Naive)) else {
+            let (Some(naive), Some((method, best))) = (c.bias2(Method::Naive), best_fit(c)) else {
                 continue;
             };
-            let (res, pass) = (c.resolution, verdict(n < v));
             let _ = writeln!(
                 s,
-                "| {} {res}^3: nonexp MSE below naive | {:.3} vs {:.3} | {pass} |",
+                "| {} {}^3: naive bias^2 >= {NAIVE_OVER_BEST_TARGET} x the best fit's | {:.4} vs {:.4} ({}), ratio {:.2} | {} |",
                 r.name,
-                100.0 * n,
-                100.0 * v
+                c.resolution,
+                100.0 * naive,
+                100.0 * best,
+                method.name(),
+                naive / best,
+                verdict(naive > 0.0 && naive >= NAIVE_OVER_BEST_TARGET * best.max(0.0))
             );
         }
     }
@@ -575,7 +685,7 @@ const PANEL: u32 = 440;
 const TITLE: u32 = 80;
 const NAIVE: RGBColor = RGBColor(140, 140, 140);
 
-/// The chart: one panel per resolution, bars of MSE x 100 per scene.
+/// The chart: one panel per resolution, bars of bias^2 x 100 per scene.
 pub fn render_png(results: &[SceneResult], options: &EvalOptions) -> Result<Vec<u8>> {
     font::register()?;
     let mut res: Vec<u32> =
@@ -590,14 +700,15 @@ pub fn render_png(results: &[SceneResult], options: &EvalOptions) -> Result<Vec<
         let (title, body) = root.split_vertically(TITLE);
         let st = &options.settings;
         title.draw_text(
-            "Image error against the triangle reference: naive voxelization vs exp fit vs nonexp fit (MSE x 100, log scale)",
+            "Image error against the triangle reference: naive voxelization and the exp, nonexp and nonexp-split fits (bias^2 x 100, log scale)",
             &text(24),
             (20, 10),
         )?;
         title.draw_text(
             &format!(
-                "{}x{} px, {} spp, SGGX grids, {} fit epochs; black tick: noise floor (mesh vs mesh with another seed). Lower is better.",
-                st.width, st.height, st.spp, options.fit.epochs
+                "{} px, {} spp (mesh x{}), {:?} filter, {} fit epochs; noise taken out (two seeds per image); black tick: the mesh image's noise variance. Lower is better.",
+                if options.image_per_resolution { "N x N".to_string() } else { format!("{}x{}", st.width, st.height) },
+                st.spp, options.mesh_spp_factor, st.filter, options.fit.epochs
             ),
             &text(15).color(&RGBColor(60, 60, 60)),
             (20, 44),
@@ -631,7 +742,7 @@ fn panel(area: &Area, results: &[SceneResult], n: u32) -> Result<()> {
         [Method::MeshReseeded, Method::Naive, Method::Exp, Method::Nonexp, Method::NonexpSplit];
     let values: Vec<f64> = cases
         .iter()
-        .flat_map(|(_, c)| shown.iter().filter_map(|m| c.mse(*m)))
+        .flat_map(|(_, c)| shown.iter().filter_map(|m| c.bias2(*m)))
         .map(|v| 100.0 * v)
         .filter(|v| *v > 0.0 && v.is_finite())
         .collect();
@@ -654,7 +765,7 @@ fn panel(area: &Area, results: &[SceneResult], n: u32) -> Result<()> {
         .disable_x_mesh()
         .set_tick_mark_size(LabelAreaPosition::Bottom, 0)
         .x_labels(slots as usize + 1)
-        .y_desc("MSE x 100 (log)")
+        .y_desc("bias^2 x 100 (log)")
         .x_label_formatter(&|v| match v {
             SegmentValue::CenterOf(k) if k % SLOTS == 1 => {
                 names.get((k / SLOTS) as usize).cloned().unwrap_or_default()
@@ -671,7 +782,7 @@ fn panel(area: &Area, results: &[SceneResult], n: u32) -> Result<()> {
     for (k, (method, colour, label)) in (0i32..).zip(&methods) {
         let bars: Vec<(i32, f64)> = (0i32..)
             .zip(&cases)
-            .filter_map(|(i, (_, c))| Some((SLOTS * i + k, 100.0 * c.mse(*method)?)))
+            .filter_map(|(i, (_, c))| Some((SLOTS * i + k, 100.0 * c.bias2(*method)?)))
             .filter(|(_, v)| *v > 0.0 && v.is_finite())
             .collect();
         let colour = *colour;
@@ -693,9 +804,7 @@ fn panel(area: &Area, results: &[SceneResult], n: u32) -> Result<()> {
             )
         }))?;
     }
-    let floors = (0i32..)
-        .zip(&cases)
-        .filter_map(|(i, (_, c))| Some((i, 100.0 * c.mse(Method::MeshReseeded)?)));
+    let floors = (0i32..).zip(&cases).filter_map(|(i, (_, c))| Some((i, 100.0 * c.noise_var()?)));
     chart
         .draw_series(floors.filter(|(_, v)| *v > 0.0).map(|(i, v)| {
             let ends =

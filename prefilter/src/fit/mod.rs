@@ -155,6 +155,9 @@ pub struct FitReport {
     /// Modes that snapping moved onto 0 or 1.
     pub snapped_voxels: usize,
     pub wall_s: f64,
+    /// Seconds of the appearance step ([`crate::appearance`]) that followed the fit, if one
+    /// did (the fit itself leaves it `None`).
+    pub appearance_s: Option<f64>,
     /// Share of thread time spent on reference visibility (ray casting).
     pub reference_share: f64,
     /// Share of non-exponential segments whose adjoint needed recomputed states.
@@ -629,6 +632,7 @@ impl<'a> Problem<'a> {
             heldout_l1_before_snap,
             snapped_voxels,
             wall_s: start.elapsed().as_secs_f64(),
+            appearance_s: None,
             reference_share: if total_s > 0.0 { reference_s / total_s } else { 0.0 },
             fallback_share: if nonexp_segments > 0 {
                 fallbacks as f64 / nonexp_segments as f64

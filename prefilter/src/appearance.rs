@@ -1,0 +1,199 @@
+//! The albedo of a fitted grid, chosen so that a ray from outside meets, where the grid
+//! scatters it, the colour the mesh shows along the same ray.
+//!
+//! Fitting moves extinction between voxels: at coarse resolutions a facade voxel may become
+//! thinner and the voxel behind it, which holds the floor slabs inside, thicker. Light then
+//! scatters in the slab voxel and takes its white, where the mesh shows brick. Here random
+//! lines from outside the scene ([`crate::visible_albedo::ExteriorLines`]) are marched through
+//! the fitted grid with the model it is rendered with; each payload slot the line crosses takes
+//! the share `T_in - T_out` of the line's scattering that happens in it, and that share votes
+//! for the colour of the first triangle the same line hits in the mesh. A slot's albedo is the
+//! vote-weighted mean colour, with its voxelization albedo as a prior worth
+//! [`PRIOR_WEIGHT`] full votes. Lines that miss the mesh vote for nothing: where the grid
+//! scatters light the mesh lets through, colour cannot mend the error.
+
+use nonexp_core::step::step;
+use nonexp_grid::{ChannelKind, SparseGrid};
+use nonexp_simd::sggx::projected_area;
+use nonexp_simd::traverse::crossings;
+use nonexp_simd::Segment;
+use rayon::prelude::*;
+
+use crate::error::Result;
+use crate::mesh::{Mesh, RayCaster, DEFAULT_COLOUR};
+use crate::visible_albedo::{tasks, ExteriorLines};
+
+/// Exterior lines per occupied voxel: as many as the voxelizer's default chords.
+pub const LINES_PER_VOXEL: u64 = 64;
+
+/// Votes the voxelization albedo counts for in a slot's fitted albedo (a vote is one line's
+/// whole scattering).
+pub const PRIOR_WEIGHT: f64 = 8.0;
+
+const ALBEDO: [ChannelKind; 3] = [ChannelKind::AlbedoR, ChannelKind::AlbedoG, ChannelKind::AlbedoB];
+
+/// Vote sums per payload slot.
+#[derive(Clone)]
+struct Votes {
+    colour: Vec<[f64; 3]>,
+    weight: Vec<f64>,
+}
+
+impl Votes {
+    fn new(slots: usize) -> Self {
+        Votes { colour: vec![[0.0; 3]; slots], weight: vec![0.0; slots] }
+    }
+
+    fn merge(mut self, other: Votes) -> Self {
+        for (a, b) in self.colour.iter_mut().zip(&other.colour) {
+            for c in 0..3 {
+                a[c] += b[c];
+            }
+        }
+        for (a, b) in self.weight.iter_mut().zip(&other.weight) {
+            *a += b;
+        }
+        self
+    }
+}
+
+/// What [`fit_albedo`] did.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct AppearanceReport {
+    pub lines: u64,
+    /// Lines that hit the mesh and so voted.
+    pub voting_lines: u64,
+    /// Mean absolute change of the albedo over slots and channels.
+    pub mean_change: f64,
+}
+
+/// The part of `line` inside the box `[lo, hi]`, if any, as world points.
+fn clip(
+    start: [f64; 3],
+    dir: [f64; 3],
+    length: f64,
+    lo: [f64; 3],
+    hi: [f64; 3],
+) -> Option<Segment> {
+    let (mut t0, mut t1) = (0.0f64, length);
+    for a in 0..3 {
+        if dir[a] == 0.0 {
+            if start[a] < lo[a] || start[a] > hi[a] {
+                return None;
+            }
+            continue;
+        }
+        let (near, far) = ((lo[a] - start[a]) / dir[a], (hi[a] - start[a]) / dir[a]);
+        t0 = t0.max(near.min(far));
+        t1 = t1.min(near.max(far));
+    }
+    let at = |t: f64| core::array::from_fn(|i| (start[i] + t * dir[i]) as f32);
+    (t0 < t1).then(|| Segment::new(at(t0), at(t1)))
+}
+
+/// Replaces `grid`'s albedo by the colour-matched one (see the module's notes), marching
+/// `lines` exterior lines with Beer-Lambert if `exponential`, else with the grid's modes. A
+/// grid without albedo channels gets them.
+///
+/// # Errors
+/// Only if the grid refuses the new channels, which valid albedos in [0, 1] never cause.
+pub fn fit_albedo(
+    grid: &mut SparseGrid,
+    mesh: &Mesh,
+    caster: &RayCaster,
+    lines: u64,
+    seed: u64,
+    exponential: bool,
+) -> Result<AppearanceReport> {
+    let slots = grid.payload_slots() as usize;
+    let around = ExteriorLines::around(grid);
+    let lo = grid.origin().map(f64::from);
+    let edge = f64::from(grid.resolution()) * f64::from(grid.voxel_size());
+    let hi = lo.map(|c| c + edge);
+    let view: &SparseGrid = grid;
+    let (sigma, gamma, sggx) = (view.sigma_t(), view.gamma(), view.sggx());
+    let (votes, voting) = tasks(lines)
+        .fold(
+            || (Votes::new(slots), 0u64),
+            |(mut acc, mut voting), (task, count)| {
+                let mut r = ExteriorLines::task_rng(seed, task);
+                let mut cs = Vec::new();
+                for _ in 0..count {
+                    let line = around.draw(&mut r);
+                    let Some((_, tri)) = caster.first_hit(
+                        line.start.map(|c| c as f32),
+                        line.dir.map(|c| c as f32),
+                        line.length as f32,
+                    ) else {
+                        continue;
+                    };
+                    let Some(seg) = clip(line.start, line.dir, line.length, lo, hi) else {
+                        continue;
+                    };
+                    voting += 1;
+                    let colour = mesh.colours.get(tri as usize).copied().unwrap_or(DEFAULT_COLOUR);
+                    cs.clear();
+                    if crossings(view, &seg, &mut cs).is_err() {
+                        continue;
+                    }
+                    let w = seg.direction().unwrap_or([0.0, 0.0, 1.0]);
+                    let mut t = 1.0f32;
+                    for c in &cs {
+                        let area =
+                            sggx.map_or(1.0, |m| projected_area(m.map(|ch| ch.at(c.slot)), w));
+                        let sigma_dt = sigma.at(c.slot) * area * c.length;
+                        let next = if exponential {
+                            t * (-sigma_dt).exp()
+                        } else {
+                            step(t, sigma_dt, gamma.at(c.slot))
+                        };
+                        let share = f64::from(t - next);
+                        if let (Some(v), Some(s)) = (
+                            acc.weight.get_mut(c.slot as usize),
+                            acc.colour.get_mut(c.slot as usize),
+                        ) {
+                            *v += share;
+                            for k in 0..3 {
+                                s[k] += share * f64::from(colour[k]);
+                            }
+                        }
+                        t = next;
+                        if t <= 0.0 {
+                            break;
+                        }
+                    }
+                }
+                (acc, voting)
+            },
+        )
+        .reduce(|| (Votes::new(slots), 0), |a, b| (a.0.merge(b.0), a.1 + b.1));
+    let prior: Vec<[f32; 3]> = (0..slots as u32)
+        .map(|slot| ALBEDO.map(|k| grid.channel(k).map_or(DEFAULT_COLOUR[0], |c| c.at(slot))))
+        .collect();
+    let mut change = 0.0f64;
+    let albedo: Vec<[f32; 3]> = prior
+        .iter()
+        .zip(votes.colour.iter().zip(&votes.weight))
+        .map(|(p, (sum, &weight))| {
+            let fitted: [f32; 3] = core::array::from_fn(|c| {
+                let v = (sum[c] + PRIOR_WEIGHT * f64::from(p[c])) / (weight + PRIOR_WEIGHT);
+                v.clamp(0.0, 1.0) as f32
+            });
+            change += (0..3).map(|c| f64::from((fitted[c] - p[c]).abs())).sum::<f64>();
+            fitted
+        })
+        .collect();
+    for (c, kind) in ALBEDO.into_iter().enumerate() {
+        let values: Vec<f32> = albedo.iter().map(|a| a[c]).collect();
+        if grid.channel(kind).is_some() {
+            grid.set_channel(kind, values)?;
+        } else {
+            grid.add_channel(kind, values)?;
+        }
+    }
+    Ok(AppearanceReport {
+        lines,
+        voting_lines: voting,
+        mean_change: change / (3 * slots.max(1)) as f64,
+    })
+}

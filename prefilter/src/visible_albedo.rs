@@ -1,0 +1,178 @@
+//! The albedo a voxel shows to the world outside the scene.
+//!
+//! The chords of [`crate::voxelize`] start inside each voxel, so they see every face in it
+//! alike: the hidden top of a floor slab behind a brick facade counts as much as the brick. A
+//! camera or a light outside the scene sees only what is not hidden. Here random lines from
+//! outside the scene's box, uniform over lines (every surface element is hit in proportion to
+//! its area and to how much of the outside sees it), find their first triangle; its colour is
+//! credited to the payload slot that holds the hit point (the part of a split voxel on the
+//! hit's side). A voxel's albedo is the mean over those hits, with the chords' mean as a prior
+//! worth [`CHORD_PRIOR_HITS`] hits, so voxels the outside never sees keep the chords' colour.
+
+use nonexp_core::rng::SplitMix64;
+use nonexp_grid::SparseGrid;
+use rayon::prelude::*;
+
+use crate::mesh::{Mesh, RayCaster, DEFAULT_COLOUR};
+use crate::vec3::{cross, dot};
+
+/// How many exterior hits the chords' mean colour counts for in a voxel's albedo.
+pub const CHORD_PRIOR_HITS: f64 = 2.0;
+
+/// Lines cast per task; each task draws from its own generator, so the result does not
+/// depend on the number of threads.
+const LINES_PER_TASK: u64 = 4096;
+
+/// Colour sums and hit counts per payload slot.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ExteriorHits {
+    pub colour_sum: Vec<[f64; 3]>,
+    pub hits: Vec<u32>,
+}
+
+impl ExteriorHits {
+    fn new(slots: usize) -> Self {
+        ExteriorHits { colour_sum: vec![[0.0; 3]; slots], hits: vec![0; slots] }
+    }
+
+    fn merge(mut self, other: ExteriorHits) -> Self {
+        for (a, b) in self.colour_sum.iter_mut().zip(&other.colour_sum) {
+            for c in 0..3 {
+                a[c] += b[c];
+            }
+        }
+        for (a, b) in self.hits.iter_mut().zip(&other.hits) {
+            *a += b;
+        }
+        self
+    }
+
+    /// The albedo of each slot: exterior hits' mean colour, with `prior` (the chords' mean per
+    /// slot) counted as [`CHORD_PRIOR_HITS`] hits.
+    #[must_use]
+    pub fn albedo(&self, prior: &[[f32; 3]]) -> Vec<[f32; 3]> {
+        prior
+            .iter()
+            .zip(self.colour_sum.iter().zip(&self.hits))
+            .map(|(p, (sum, &hits))| {
+                let n = f64::from(hits) + CHORD_PRIOR_HITS;
+                core::array::from_fn(|c| ((sum[c] + CHORD_PRIOR_HITS * f64::from(p[c])) / n) as f32)
+            })
+            .collect()
+    }
+}
+
+/// A unit vector uniform on the sphere and two unit vectors completing it to an orthonormal
+/// frame.
+fn direction_and_frame(r: &mut SplitMix64) -> ([f64; 3], [f64; 3], [f64; 3]) {
+    let z = r.uniform(-1.0, 1.0);
+    let phi = r.uniform(0.0, core::f64::consts::TAU);
+    let s = (1.0 - z * z).max(0.0).sqrt();
+    let d = [s * phi.cos(), s * phi.sin(), z];
+    let helper = if d[0].abs() < 0.9 { [1.0, 0.0, 0.0] } else { [0.0, 1.0, 0.0] };
+    let u = cross(d, helper);
+    let len = dot(u, u).sqrt();
+    let u = u.map(|c| c / len);
+    (d, u, cross(d, u))
+}
+
+/// Random lines through the sphere around a grid's box, uniform over lines: each starts
+/// outside the sphere and is long enough to leave it.
+#[derive(Clone, Copy, Debug)]
+pub struct ExteriorLines {
+    centre: [f64; 3],
+    radius: f64,
+}
+
+/// One line: `start + t dir` for `t` in `[0, length]`, `dir` unit.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Line {
+    pub start: [f64; 3],
+    pub dir: [f64; 3],
+    pub length: f64,
+}
+
+impl ExteriorLines {
+    #[must_use]
+    pub fn around(grid: &SparseGrid) -> Self {
+        let edge = f64::from(grid.resolution()) * f64::from(grid.voxel_size());
+        let centre = grid.origin().map(|o| f64::from(o) + 0.5 * edge);
+        ExteriorLines { centre, radius: 0.5 * edge * 3f64.sqrt() }
+    }
+
+    /// A direction uniform on the sphere, then a point uniform on the disk across it through
+    /// the centre.
+    pub fn draw(&self, r: &mut SplitMix64) -> Line {
+        let (dir, u, v) = direction_and_frame(r);
+        let (rho, theta) =
+            (self.radius * r.next_f64().sqrt(), r.uniform(0.0, core::f64::consts::TAU));
+        let (a, b) = (rho * theta.cos(), rho * theta.sin());
+        let start = core::array::from_fn(|i| {
+            self.centre[i] + a * u[i] + b * v[i] - 1.01 * self.radius * dir[i]
+        });
+        Line { start, dir, length: 2.02 * self.radius }
+    }
+
+    /// The generator of task `task` of a run seeded with `seed`.
+    #[must_use]
+    pub fn task_rng(seed: u64, task: u64) -> SplitMix64 {
+        SplitMix64::keyed(seed, task, 0x5EE_0F_0_1DE)
+    }
+}
+
+/// Tasks of at most [`LINES_PER_TASK`] lines covering `lines`: `(task, lines in it)`.
+pub fn tasks(lines: u64) -> impl ParallelIterator<Item = (u64, u64)> {
+    (0..lines.div_ceil(LINES_PER_TASK))
+        .into_par_iter()
+        .map(move |task| (task, LINES_PER_TASK.min(lines - task * LINES_PER_TASK)))
+}
+
+/// Casts `lines` random lines through the sphere around `grid`'s box and credits each first
+/// hit's colour to the payload slot holding it.
+#[must_use]
+pub fn exterior_hits(
+    mesh: &Mesh,
+    caster: &RayCaster,
+    grid: &SparseGrid,
+    lines: u64,
+    seed: u64,
+) -> ExteriorHits {
+    let slots = grid.payload_slots() as usize;
+    let origin = grid.origin().map(f64::from);
+    let (n, s) = (grid.resolution(), f64::from(grid.voxel_size()));
+    let lines_around = ExteriorLines::around(grid);
+    tasks(lines)
+        .fold(
+            || ExteriorHits::new(slots),
+            |mut acc, (task, count)| {
+                let mut r = ExteriorLines::task_rng(seed, task);
+                for _ in 0..count {
+                    let line = lines_around.draw(&mut r);
+                    let Some((t, tri)) = caster.first_hit(
+                        line.start.map(|c| c as f32),
+                        line.dir.map(|c| c as f32),
+                        line.length as f32,
+                    ) else {
+                        continue;
+                    };
+                    let point: [f64; 3] =
+                        core::array::from_fn(|i| line.start[i] + f64::from(t) * line.dir[i]);
+                    let cell = core::array::from_fn(|i| {
+                        ((point[i] - origin[i]) / s).floor().clamp(0.0, f64::from(n - 1)) as u32
+                    });
+                    let Some(slot) = grid.slot_at(cell, point) else { continue };
+                    let colour = mesh.colours.get(tri as usize).copied().unwrap_or(DEFAULT_COLOUR);
+                    if let (Some(sum), Some(h)) =
+                        (acc.colour_sum.get_mut(slot as usize), acc.hits.get_mut(slot as usize))
+                    {
+                        for c in 0..3 {
+                            sum[c] += f64::from(colour[c]);
+                        }
+                        *h += 1;
+                    }
+                }
+                acc
+            },
+        )
+        .reduce(|| ExteriorHits::new(slots), ExteriorHits::merge)
+}
