@@ -12,7 +12,7 @@ use std::process::Command;
 
 use anyhow::{anyhow, ensure, Context, Result};
 use nonexp_grid::format::load;
-use nonexp_grid::{ChannelData, SparseGrid};
+use nonexp_grid::{ChannelData, ChannelKind, SparseGrid};
 
 /// `nonexp scene checkerboards` voxelized at 12^3: (mesh, grid).
 fn small_case(dir: &Path) -> Result<(PathBuf, PathBuf)> {
@@ -150,13 +150,40 @@ fn fitting_lowers_the_loss_and_keeps_the_grid_structure() -> Result<()> {
                 ensure!(g.iter().any(|&g| g < 0.99), "nonexp fit left gamma at 1");
             }
         }
-        // Albedo goes through unchanged.
+        // The SGGX matrices go through unchanged; the appearance step (on by default) refits
+        // the albedo, within [0, 1].
         ensure!(
             fitted.extra_channels().len() == input.extra_channels().len()
                 && !input.extra_channels().is_empty()
         );
+        let is_albedo = |k: &ChannelKind| {
+            matches!(k, ChannelKind::AlbedoR | ChannelKind::AlbedoG | ChannelKind::AlbedoB)
+        };
+        let mut albedo_moved = false;
         for ((ka, a), (kb, b)) in fitted.extra_channels().iter().zip(input.extra_channels()) {
-            ensure!(ka == kb && values(&fitted, a) == values(&input, b), "{ka:?} changed");
+            ensure!(ka == kb, "{ka:?} vs {kb:?}");
+            if is_albedo(ka) {
+                let v = values(&fitted, a);
+                ensure!(v.iter().all(|x| (0.0..=1.0).contains(x)), "{ka:?} out of [0, 1]");
+                albedo_moved |= v != values(&input, b);
+            } else {
+                ensure!(values(&fitted, a) == values(&input, b), "{ka:?} changed");
+            }
+        }
+        ensure!(albedo_moved, "{model}: the appearance step left the albedo as it was");
+        ensure!(v.get("appearance") == Some(&serde_json::Value::Bool(true)), "{v}");
+        ensure!(number(&v, "appearance_s")? > 0.0, "{v}");
+        ensure!(stdout(&o).contains("albedo refitted"), "{}", stdout(&o));
+
+        // Without it, the albedo goes through unchanged.
+        let kept = dir.path().join(format!("{model}-kept.nxg"));
+        let mut args = fit_args(&grid_path, &mesh, model, &kept);
+        args.extend(["--appearance", "none"]);
+        let o = run(&args);
+        ensure!(o.status.success(), "{model}: {}", stderr(&o));
+        let kept = load(&kept)?;
+        for ((ka, a), (_, b)) in kept.extra_channels().iter().zip(input.extra_channels()) {
+            ensure!(values(&kept, a) == values(&input, b), "--appearance none: {ka:?} changed");
         }
     }
     Ok(())

@@ -115,3 +115,52 @@ fn bad_arguments_exit_2_and_name_the_problem() {
     assert!(!out.exists(), "nothing is written when the arguments are bad");
     assert_eq!(fs::read_to_string(&mtl).unwrap(), "newmtl m\nKd 0.5 0.25 0.8\n");
 }
+
+/// `--filter gaussian` moves samples up to two pixels from their pixel's centre: on a uniform
+/// plane every pixel still shows the closed form exactly. An unknown filter is refused.
+#[test]
+fn the_gaussian_filter_keeps_a_uniform_plane_exact() {
+    let dir = tempfile::tempdir().unwrap();
+    let obj = plane_obj(dir.path());
+    let out = dir.path().join("g.exr");
+    let args = [
+        "render",
+        s(&obj),
+        "-o",
+        s(&out),
+        "--res",
+        "6x5",
+        "--spp",
+        "4",
+        "--eye",
+        "0.3,0.2,10",
+        "--target",
+        "0,0,0",
+        "--fov",
+        "10",
+        "--sun",
+        "0.6,0,-0.8",
+        "--sun-irradiance",
+        "3,2,1",
+        "--env",
+        "0.3,0.4,0.5",
+        "--filter",
+        "gaussian",
+    ];
+    let o = run(&args);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let image = Image::load(&out).unwrap();
+    let kd = [0.5, 0.25, 0.8];
+    let (e, l) = ([3.0, 2.0, 1.0], [0.3, 0.4, 0.5]);
+    for p in &image.pixels {
+        for c in 0..3 {
+            let want = kd[c] * (e[c] * 0.8 / PI + l[c]);
+            assert!((f64::from(p[c]) - want).abs() < 1e-5, "{p:?} vs {want}");
+        }
+    }
+    let mut bad = args.to_vec();
+    *bad.last_mut().unwrap() = "tent";
+    let o = run(&bad);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("--filter"), "{}", stderr(&o));
+}

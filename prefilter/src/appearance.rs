@@ -28,7 +28,7 @@ pub const LINES_PER_VOXEL: u64 = 64;
 
 /// Votes the voxelization albedo counts for in a slot's fitted albedo (a vote is one line's
 /// whole scattering).
-pub const PRIOR_WEIGHT: f64 = 8.0;
+pub const PRIOR_WEIGHT: f64 = 1.0;
 
 const ALBEDO: [ChannelKind; 3] = [ChannelKind::AlbedoR, ChannelKind::AlbedoG, ChannelKind::AlbedoB];
 
