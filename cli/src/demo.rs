@@ -233,7 +233,7 @@ fn prefilter(args: &DemoArgs) -> Result<()> {
             isotropic: false,
             storage: nonexp_grid::Storage::F32,
             model: if exponential { fit_cmd::Model::Exp } else { fit_cmd::Model::Nonexp },
-            appearance: fit_cmd::Appearance::Colour,
+            appearance: true,
         };
         let (input, report, fitted) = fit_cmd::fit_files(&fit_args, false)?;
         fit_cmd::write_outputs(&fit_args, &input, &report, &fitted)?;

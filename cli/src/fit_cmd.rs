@@ -4,6 +4,7 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use anyhow::Result;
+use clap::builder::{PossibleValuesParser, TypedValueParser};
 use clap::{Args, ValueEnum};
 use nonexp_grid::format;
 use nonexp_grid::{SparseGrid, Storage};
@@ -16,8 +17,8 @@ use nonexp_prefilter::appearance;
 use nonexp_prefilter::fit::snap::pure_share;
 use nonexp_prefilter::fit::{FitOptions, FitReport, Problem};
 use nonexp_prefilter::mesh::{Mesh, RayCaster};
+use nonexp_prefilter::mesh_match::MeshMatch;
 use nonexp_prefilter::voxel_class::VoxelClass;
-use nonexp_prefilter::voxelize::{occupied_voxels, Placement};
 
 pub const LONG_ABOUT: &str = "\
 Fit sigma_t and gamma per voxel so the grid's transmittance matches the mesh's (the paper's \
@@ -176,17 +177,8 @@ pub struct FitArgs {
     /// After the fit, refit each voxel's albedo so that rays from outside the scene meet, where
     /// the fitted grid scatters them, the colour the mesh shows them (see above): 'colour'
     /// (default) or 'none' (keep the voxelization's albedo).
-    #[arg(long, value_name = "STEP", value_enum, default_value_t = Appearance::Colour)]
-    pub appearance: Appearance,
-}
-
-/// The appearance step after a fit.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
-pub enum Appearance {
-    /// Albedo refitted to the mesh's colour along exterior rays.
-    Colour,
-    /// The voxelization's albedo kept.
-    None,
+    #[arg(long, value_name = "STEP", action = clap::ArgAction::Set, default_value = "colour", value_parser = PossibleValuesParser::new(["colour", "none"]).map(|s| s == "colour"))]
+    pub appearance: bool,
 }
 
 /// One fit to run: inputs, outputs and settings, as the flags give them or as the demo sets them.
@@ -203,7 +195,8 @@ pub struct FitJob {
     /// Precision the fitted grid is written at (the fit works in f32).
     pub storage: Storage,
     pub model: Model,
-    pub appearance: Appearance,
+    /// Run the appearance step ([`appearance::refit`]) after the fit.
+    pub appearance: bool,
 }
 
 impl FitJob {
@@ -328,70 +321,16 @@ impl FitArgs {
     }
 }
 
-/// The grid must cover the mesh (it should have been voxelized from it).
+/// The grid must have been voxelized from the mesh ([`MeshMatch`]): refused if not, warned
+/// about if only in part.
 fn check_cover(grid: &SparseGrid, mesh: &Mesh, args: &FitJob) -> Result<()> {
-    if grid.occupied_voxels() == 0 {
-        return Err(usage(format!(
-            "{}: the grid has no occupied voxels (GRID)",
-            args.grid.display()
-        )));
+    let found = MeshMatch::of(grid, mesh);
+    let (grid_name, mesh_name) = (args.grid.display(), args.mesh.display());
+    if let Some(why) = found.refusal() {
+        return Err(usage(format!("{grid_name} (GRID) and {mesh_name} (MESH): {why}")));
     }
-    let (lo, hi) = mesh.bounds();
-    let o = grid.origin();
-    let edge = grid.voxel_size() * grid.resolution() as f32;
-    let slack = grid.voxel_size();
-    let covered = (0..3).all(|a| lo[a] >= o[a] - slack && hi[a] <= o[a] + edge + slack);
-    if !covered {
-        return Err(usage(format!(
-            "the grid {} (box {:?} + {edge}) does not cover the mesh {} (bounds {lo:?} .. {hi:?}): was it voxelized from this mesh?",
-            args.grid.display(),
-            o,
-            args.mesh.display()
-        )));
-    }
-    check_occupancy(grid, mesh, args)
-}
-
-/// Below this share of the grid's occupied voxels touching the mesh, the grid is refused: its
-/// voxels would be fitted to visibility through empty space.
-pub const MIN_GRID_ON_MESH: f64 = 0.5;
-/// Below this share either way (the grid's voxels on the mesh, the mesh's voxels in the grid), a
-/// warning names the mismatch: a grid voxelized from this mesh has both at or near 1.
-pub const WARN_MATCH: f64 = 0.95;
-
-/// Compares the grid's occupancy with the voxels the mesh's triangles overlap at the grid's
-/// placement, which for a grid voxelized from this mesh are the same voxels.
-fn check_occupancy(grid: &SparseGrid, mesh: &Mesh, args: &FitJob) -> Result<()> {
-    let placement = Placement {
-        origin: grid.origin(),
-        voxel_size: grid.voxel_size(),
-        resolution: grid.resolution(),
-    };
-    let touched = occupied_voxels(mesh, &placement);
-    let shared = touched.iter().filter(|&&[i, j, k]| grid.voxel(i, j, k).0 > 0.0).count() as f64;
-    let grid_on_mesh = shared / f64::from(grid.occupied_voxels().max(1));
-    let mesh_in_grid = shared / touched.len().max(1) as f64;
-    let what = format!(
-        "{:.1}% of the grid's {} occupied voxels touch the mesh, and {:.1}% of the {} voxels the mesh touches are occupied",
-        100.0 * grid_on_mesh,
-        grid.occupied_voxels(),
-        100.0 * mesh_in_grid,
-        touched.len()
-    );
-    if grid_on_mesh < MIN_GRID_ON_MESH {
-        return Err(usage(format!(
-            "{}: does not match the mesh {}: {what} (at least {:.0}% expected; was the grid voxelized from this mesh?)",
-            args.grid.display(),
-            args.mesh.display(),
-            100.0 * MIN_GRID_ON_MESH
-        )));
-    }
-    if grid_on_mesh < WARN_MATCH || mesh_in_grid < WARN_MATCH {
-        eprintln!(
-            "warning: {}: matches the mesh {} only in part: {what}",
-            args.grid.display(),
-            args.mesh.display()
-        );
+    if let Some(what) = found.warning() {
+        eprintln!("warning: {grid_name}: {what} ({mesh_name})");
     }
     Ok(())
 }
@@ -430,7 +369,7 @@ pub fn summary_json(args: &FitJob, grid: &SparseGrid, report: &FitReport) -> ser
         "snapped_share": report.snapped_voxels as f64 / report.params.gamma.len().max(1) as f64,
         "pure_mode_share": pure_share(&report.params.gamma),
         "heldout_by_class": by_class_json(report),
-        "appearance": args.appearance == Appearance::Colour,
+        "appearance": args.appearance,
         "appearance_s": report.appearance_s,
     })
 }
@@ -493,14 +432,11 @@ pub fn fit_files(args: &FitJob, quiet: bool) -> Result<(SparseGrid, FitReport, S
     if let Some(bar) = bar {
         bar.finish();
     }
-    let mut fitted = problem.fitted_grid(&report.params)?;
-    let mut report = report;
-    if args.appearance == Appearance::Colour {
-        let start = std::time::Instant::now();
-        let lines = appearance::LINES_PER_VOXEL * u64::from(fitted.occupied_voxels());
+    let (mut fitted, mut report) = (problem.fitted_grid(&report.params)?, report);
+    if args.appearance {
         let exponential = args.model == Model::Exp;
-        appearance::fit_albedo(&mut fitted, &mesh, &caster, lines, options.seed, exponential)?;
-        report.appearance_s = Some(start.elapsed().as_secs_f64());
+        let (_, s) = appearance::refit(&mut fitted, &mesh, &caster, options.seed, exponential)?;
+        report.appearance_s = Some(s);
     }
     Ok((grid, report, fitted))
 }

@@ -6,6 +6,7 @@ use std::sync::Mutex;
 use std::time::Instant;
 
 use anyhow::{Context, Result};
+use clap::builder::{PossibleValuesParser, TypedValueParser};
 use clap::Args;
 use nonexp_render::lights::{Lights, Sun};
 use nonexp_render::medium::GridMedium;
@@ -87,8 +88,8 @@ pub struct RenderArgs {
     /// flake normal the ray reflected about, out of the surface the voxel stands for) or
     /// 'direction' (along the new ray, the paper's rule, which lets a low sun's shadow ray be
     /// shadowed by the surface itself). Isotropic scattering always offsets along the ray.
-    #[arg(long, value_name = "WAY", value_enum, default_value_t = OffsetAlong::Normal)]
-    pub offset_along: OffsetAlong,
+    #[arg(long, value_name = "WAY", action = clap::ArgAction::Set, default_value = "normal", value_parser = PossibleValuesParser::new(["normal", "direction"]).map(|s| s == "direction"))]
+    pub offset_along: bool,
     /// Write the render's figures as JSON.
     #[arg(long, value_name = "S.json")]
     pub stats: Option<PathBuf>,
@@ -100,18 +101,15 @@ pub struct RenderArgs {
     pub max_memory: u64,
 }
 
-/// The pixel filter of the flags.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
-pub enum FilterArg {
-    Box,
-    Gaussian,
-}
-
-/// Which way rays leaving a microflake scattering event are offset.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
-pub enum OffsetAlong {
-    Normal,
-    Direction,
+/// `--filter`: box or gaussian.
+pub fn filter_parser() -> impl TypedValueParser<Value = PixelFilter> {
+    PossibleValuesParser::new(["box", "gaussian"]).map(|s| {
+        if s == "gaussian" {
+            PixelFilter::Gaussian
+        } else {
+            PixelFilter::Box
+        }
+    })
 }
 
 /// The image, camera, lights and path length: the flags 'nonexp render' and 'nonexp export
@@ -144,8 +142,8 @@ pub struct ViewArgs {
     pub fov: f64,
     /// Pixel filter: box (uniform over the pixel) or gaussian (Mitsuba's, standard deviation
     /// 0.5 pixel, radius 2).
-    #[arg(long, value_name = "FILTER", value_enum, default_value_t = FilterArg::Box)]
-    pub filter: FilterArg,
+    #[arg(long, value_name = "FILTER", default_value = "box", value_parser = filter_parser())]
+    pub filter: PixelFilter,
     /// Direction the sunlight travels.
     #[arg(long, value_name = "DX,DY,DZ", value_parser = parse_vec3, allow_hyphen_values = true, default_value = "-0.3,-1,0.8")]
     pub sun: [f64; 3],
@@ -209,10 +207,7 @@ pub fn lights(args: &ViewArgs) -> Result<Lights> {
 pub fn settings(args: &ViewArgs) -> Result<Settings> {
     let (width, height) = parse_res(&args.res)?;
     let (spp, seed, max_depth) = (args.spp, args.seed, args.max_depth);
-    let filter = match args.filter {
-        FilterArg::Box => PixelFilter::Box,
-        FilterArg::Gaussian => PixelFilter::Gaussian,
-    };
+    let filter = args.filter;
     Ok(Settings { width, height, spp, seed, max_depth, filter, ..Settings::default() })
 }
 
@@ -266,7 +261,7 @@ pub fn run(args: &RenderArgs) -> Result<()> {
         let mut medium =
             GridMedium::new(&grid).with_options(grid_input::options(args.march, args.exp));
         medium = medium.with_scatter_offset(args.scatter_offset);
-        if args.offset_along == OffsetAlong::Direction {
+        if args.offset_along {
             medium = medium.with_offset_along_direction();
         }
         if args.reverse_shadow_rays {

@@ -6,6 +6,7 @@ use std::sync::Mutex;
 use std::time::Instant;
 
 use anyhow::{Context, Result};
+use clap::builder::{PossibleValuesParser, TypedValueParser};
 use clap::Args;
 use nonexp_grid::format;
 use nonexp_grid::{ChannelData, SparseGrid, Storage};
@@ -118,8 +119,8 @@ pub struct VoxelizeArgs {
     /// Where each voxel's albedo comes from: visible (the colour seen from outside the scene,
     /// the chords' mean as a prior) or chords (the mean colour of every face the chords hit
     /// inside the voxel).
-    #[arg(long, value_name = "SOURCE", value_enum, default_value_t = AlbedoArg::Visible)]
-    pub albedo: AlbedoArg,
+    #[arg(long, value_name = "SOURCE", default_value = "visible", value_parser = PossibleValuesParser::new(["visible", "chords"]).map(|s| if s == "chords" { AlbedoSource::Chords } else { AlbedoSource::Visible }))]
+    pub albedo: AlbedoSource,
     /// Precision the per-voxel channels are stored at: f32 (full); compact (sigma_t as half
     /// floats, gamma and albedo as 8-bit codes over [0, 1], SGGX entries as 16-bit codes over
     /// their range: 3 to 15 instead of 8 to 32 bytes read per voxel); compact8 (SGGX entries
@@ -127,13 +128,6 @@ pub struct VoxelizeArgs {
     /// version 3. Fails if a sigma_t exceeds 65504 (the largest half float).
     #[arg(long, value_name = "STORAGE", default_value = "f32", value_parser = crate::grid_input::storage_parser())]
     pub storage: Storage,
-}
-
-/// `--albedo`.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
-pub enum AlbedoArg {
-    Visible,
-    Chords,
 }
 
 fn usage(message: String) -> anyhow::Error {
@@ -217,10 +211,7 @@ pub fn run(args: &VoxelizeArgs) -> Result<()> {
         seed: args.seed,
         sggx: !args.isotropic,
         split: args.split,
-        albedo: match args.albedo {
-            AlbedoArg::Visible => AlbedoSource::Visible,
-            AlbedoArg::Chords => AlbedoSource::Chords,
-        },
+        albedo: args.albedo,
     };
     voxelize_file(&args.mesh, args.res, &args.output, &options, args.storage)
 }

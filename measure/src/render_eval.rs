@@ -578,10 +578,9 @@ fn fit(
     let mut grid = problem.fitted_grid(&report.params)?;
     let mut summary = FitSummary::of(&report, fit_options.epochs);
     if options.appearance {
-        let start = Instant::now();
-        let lines = appearance::LINES_PER_VOXEL * u64::from(grid.occupied_voxels());
-        appearance::fit_albedo(&mut grid, mesh, caster, lines, fit_options.seed, exponential)?;
-        summary.appearance_s = Some(start.elapsed().as_secs_f64());
+        let (_, seconds) =
+            appearance::refit(&mut grid, mesh, caster, fit_options.seed, exponential)?;
+        summary.appearance_s = Some(seconds);
     }
     Ok((grid, summary))
 }

@@ -67,6 +67,24 @@ pub struct AppearanceReport {
     pub mean_change: f64,
 }
 
+/// [`fit_albedo`] with [`LINES_PER_VOXEL`] lines per occupied voxel, timed: what `nonexp fit`
+/// runs after every fit unless told not to.
+///
+/// # Errors
+/// As [`fit_albedo`].
+pub fn refit(
+    grid: &mut SparseGrid,
+    mesh: &Mesh,
+    caster: &RayCaster,
+    seed: u64,
+    exponential: bool,
+) -> Result<(AppearanceReport, f64)> {
+    let start = std::time::Instant::now();
+    let lines = LINES_PER_VOXEL * u64::from(grid.occupied_voxels());
+    let report = fit_albedo(grid, mesh, caster, lines, seed, exponential)?;
+    Ok((report, start.elapsed().as_secs_f64()))
+}
+
 /// The part of `line` inside the box `[lo, hi]`, if any, as world points.
 fn clip(
     start: [f64; 3],

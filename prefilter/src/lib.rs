@@ -25,6 +25,7 @@ pub mod appearance;
 pub mod error;
 pub mod fit;
 pub mod mesh;
+pub mod mesh_match;
 pub mod pipeline;
 pub mod scene;
 pub mod split_plane;

@@ -92,8 +92,8 @@ pub struct RenderErrorArgs {
     #[arg(long, value_name = "WxH", value_parser = parse_image)]
     pub image: Option<(u32, u32)>,
     /// Pixel filter of the measured images: gaussian (Mitsuba's, the thesis's protocol) or box.
-    #[arg(long, value_name = "FILTER", value_enum, default_value_t = crate::render_cmd::FilterArg::Gaussian)]
-    pub filter: crate::render_cmd::FilterArg,
+    #[arg(long, value_name = "FILTER", default_value = "gaussian", value_parser = crate::render_cmd::filter_parser())]
+    pub filter: PixelFilter,
     /// Size of the montages' pictures, WIDTHxHEIGHT, or 'none' for the measured images
     /// [default: 200x200].
     #[arg(long, value_name = "WxH|none", value_parser = parse_display)]
@@ -170,10 +170,7 @@ impl RenderErrorArgs {
         check_scenes_and_res(&scenes, &res)?;
         let (width, height) = self.image.unwrap_or((8, 8));
         let epochs = self.epochs.unwrap_or(if q { 2 } else { FitOptions::default().epochs });
-        let filter = match self.filter {
-            crate::render_cmd::FilterArg::Box => PixelFilter::Box,
-            crate::render_cmd::FilterArg::Gaussian => PixelFilter::Gaussian,
-        };
+        let filter = self.filter;
         let settings = Settings {
             width,
             height,
