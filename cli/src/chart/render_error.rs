@@ -7,6 +7,7 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::Result;
+use clap::builder::TypedValueParser;
 use clap::Args;
 use nonexp_measure::render_eval::{self, CaseResult, EvalOptions, Method, SceneResult};
 use nonexp_prefilter::fit::FitOptions;
@@ -49,7 +50,7 @@ Voxelization and fits use the commands' defaults: SGGX matrices from the surface
 renderer then uses the SGGX diffuse microflake phase function and direction-dependent \
 extinction), 64 chords per voxel, the visible albedo, seed 1, the exact voxel DDA, 'nonexp \
 fit's 256 epochs and its appearance step (each fitted grid's albedo refitted to the mesh's \
-colour along exterior rays; naive keeps the voxelization's). The whole chart takes about 20 \
+colour along exterior rays; naive keeps the voxelization's; --appearance none skips it). The whole chart takes about 20 \
 to 30 minutes on two cores, most of it in the 64^3 fits; --epochs E shortens every fit.
 
 Render cost: each fitted grid is rendered --timing-passes times, exp and nonexp alternating, on \
@@ -98,6 +99,10 @@ pub struct RenderErrorArgs {
     /// [default: 200x200].
     #[arg(long, value_name = "WxH|none", value_parser = parse_display)]
     pub display: Option<Option<(u32, u32)>>,
+    /// The appearance step after each fit, as 'nonexp fit --appearance': colour (default) or
+    /// none.
+    #[arg(long, value_name = "STEP", action = clap::ArgAction::Set, default_value = "colour", value_parser = clap::builder::PossibleValuesParser::new(["colour", "none"]).map(|s| s == "colour"))]
+    pub appearance: bool,
     /// Samples per pixel of the montages' pictures [default: 16].
     #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(1..=100_000))]
     pub display_spp: Option<u32>,
@@ -199,6 +204,7 @@ impl RenderErrorArgs {
             },
             timing_passes: self.timing_passes.unwrap_or(if q { 1 } else { 3 }),
             scene_seed: self.seed,
+            appearance: self.appearance,
             ..EvalOptions::default()
         };
         Ok(Plan { scenes, res, options })
