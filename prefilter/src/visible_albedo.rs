@@ -21,7 +21,7 @@ pub const CHORD_PRIOR_HITS: f64 = 2.0;
 
 /// Lines cast per task; each task draws from its own generator, so the result does not
 /// depend on the number of threads.
-const LINES_PER_TASK: u64 = 4096;
+pub const LINES_PER_TASK: u64 = 4096;
 
 /// Colour sums and hit counts per payload slot.
 #[derive(Clone, Debug, PartialEq)]
@@ -116,7 +116,7 @@ impl ExteriorLines {
     /// The generator of task `task` of a run seeded with `seed`.
     #[must_use]
     pub fn task_rng(seed: u64, task: u64) -> SplitMix64 {
-        SplitMix64::keyed(seed, task, 0x5EE_0F_0_1DE)
+        SplitMix64::keyed(seed, task, 0x0005_EE0F_01DE)
     }
 }
 
