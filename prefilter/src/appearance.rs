@@ -21,7 +21,7 @@ use rayon::prelude::*;
 
 use crate::error::Result;
 use crate::mesh::{Mesh, RayCaster, DEFAULT_COLOUR};
-use crate::visible_albedo::{tasks, ExteriorLines};
+use crate::visible_albedo::{tasks, ColourVotes, ExteriorLines};
 
 /// Exterior lines per occupied voxel: as many as the voxelizer's default chords.
 pub const LINES_PER_VOXEL: u64 = 64;
@@ -31,31 +31,6 @@ pub const LINES_PER_VOXEL: u64 = 64;
 pub const PRIOR_WEIGHT: f64 = 1.0;
 
 const ALBEDO: [ChannelKind; 3] = [ChannelKind::AlbedoR, ChannelKind::AlbedoG, ChannelKind::AlbedoB];
-
-/// Vote sums per payload slot.
-#[derive(Clone)]
-struct Votes {
-    colour: Vec<[f64; 3]>,
-    weight: Vec<f64>,
-}
-
-impl Votes {
-    fn new(slots: usize) -> Self {
-        Votes { colour: vec![[0.0; 3]; slots], weight: vec![0.0; slots] }
-    }
-
-    fn merge(mut self, other: Votes) -> Self {
-        for (a, b) in self.colour.iter_mut().zip(&other.colour) {
-            for c in 0..3 {
-                a[c] += b[c];
-            }
-        }
-        for (a, b) in self.weight.iter_mut().zip(&other.weight) {
-            *a += b;
-        }
-        self
-    }
-}
 
 /// What [`fit_albedo`] did.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -132,7 +107,7 @@ pub fn fit_albedo(
     let (sigma, gamma, sggx) = (view.sigma_t(), view.gamma(), view.sggx());
     let (votes, voting) = tasks(lines)
         .fold(
-            || (Votes::new(slots), 0u64),
+            || (ColourVotes::new(slots), 0u64),
             |(mut acc, mut voting), (task, count)| {
                 let mut r = ExteriorLines::task_rng(seed, task);
                 let mut cs = Vec::new();
@@ -165,16 +140,7 @@ pub fn fit_albedo(
                         } else {
                             step(t, sigma_dt, gamma.at(c.slot))
                         };
-                        let share = f64::from(t - next);
-                        if let (Some(v), Some(s)) = (
-                            acc.weight.get_mut(c.slot as usize),
-                            acc.colour.get_mut(c.slot as usize),
-                        ) {
-                            *v += share;
-                            for k in 0..3 {
-                                s[k] += share * f64::from(colour[k]);
-                            }
-                        }
+                        acc.add(c.slot, colour, f64::from(t - next));
                         t = next;
                         if t <= 0.0 {
                             break;
@@ -184,23 +150,16 @@ pub fn fit_albedo(
                 (acc, voting)
             },
         )
-        .reduce(|| (Votes::new(slots), 0), |a, b| (a.0.merge(b.0), a.1 + b.1));
+        .reduce(|| (ColourVotes::new(slots), 0), |a, b| (a.0.merge(b.0), a.1 + b.1));
     let prior: Vec<[f32; 3]> = (0..slots as u32)
         .map(|slot| ALBEDO.map(|k| grid.channel(k).map_or(DEFAULT_COLOUR[0], |c| c.at(slot))))
         .collect();
-    let mut change = 0.0f64;
-    let albedo: Vec<[f32; 3]> = prior
+    let albedo = votes.mean_with_prior(&prior, PRIOR_WEIGHT);
+    let change: f64 = albedo
         .iter()
-        .zip(votes.colour.iter().zip(&votes.weight))
-        .map(|(p, (sum, &weight))| {
-            let fitted: [f32; 3] = core::array::from_fn(|c| {
-                let v = (sum[c] + PRIOR_WEIGHT * f64::from(p[c])) / (weight + PRIOR_WEIGHT);
-                v.clamp(0.0, 1.0) as f32
-            });
-            change += (0..3).map(|c| f64::from((fitted[c] - p[c]).abs())).sum::<f64>();
-            fitted
-        })
-        .collect();
+        .zip(&prior)
+        .map(|(a, p)| (0..3).map(|c| f64::from((a[c] - p[c]).abs())).sum::<f64>())
+        .sum();
     for (c, kind) in ALBEDO.into_iter().enumerate() {
         let values: Vec<f32> = albedo.iter().map(|a| a[c]).collect();
         if grid.channel(kind).is_some() {

@@ -23,40 +23,56 @@ pub const CHORD_PRIOR_HITS: f64 = 2.0;
 /// depend on the number of threads.
 pub const LINES_PER_TASK: u64 = 4096;
 
-/// Colour sums and hit counts per payload slot.
+/// Colours voted for, per payload slot: weighted sums and the weights.
 #[derive(Clone, Debug, PartialEq)]
-pub struct ExteriorHits {
-    pub colour_sum: Vec<[f64; 3]>,
-    pub hits: Vec<u32>,
+pub struct ColourVotes {
+    pub colour: Vec<[f64; 3]>,
+    pub weight: Vec<f64>,
 }
 
-impl ExteriorHits {
-    fn new(slots: usize) -> Self {
-        ExteriorHits { colour_sum: vec![[0.0; 3]; slots], hits: vec![0; slots] }
+impl ColourVotes {
+    #[must_use]
+    pub fn new(slots: usize) -> Self {
+        ColourVotes { colour: vec![[0.0; 3]; slots], weight: vec![0.0; slots] }
     }
 
-    fn merge(mut self, other: ExteriorHits) -> Self {
-        for (a, b) in self.colour_sum.iter_mut().zip(&other.colour_sum) {
+    /// Adds a vote of `weight` for `colour` to `slot` (ignored outside the slots).
+    pub fn add(&mut self, slot: u32, colour: [f32; 3], weight: f64) {
+        if let (Some(sum), Some(w)) =
+            (self.colour.get_mut(slot as usize), self.weight.get_mut(slot as usize))
+        {
+            for (s, c) in sum.iter_mut().zip(colour) {
+                *s += weight * f64::from(c);
+            }
+            *w += weight;
+        }
+    }
+
+    #[must_use]
+    pub fn merge(mut self, other: ColourVotes) -> Self {
+        for (a, b) in self.colour.iter_mut().zip(&other.colour) {
             for c in 0..3 {
                 a[c] += b[c];
             }
         }
-        for (a, b) in self.hits.iter_mut().zip(&other.hits) {
+        for (a, b) in self.weight.iter_mut().zip(&other.weight) {
             *a += b;
         }
         self
     }
 
-    /// The albedo of each slot: exterior hits' mean colour, with `prior` (the chords' mean per
-    /// slot) counted as [`CHORD_PRIOR_HITS`] hits.
+    /// Each slot's vote-weighted mean colour, with `prior` (one colour per slot) counted as
+    /// `prior_weight` votes, clamped to `[0, 1]`.
     #[must_use]
-    pub fn albedo(&self, prior: &[[f32; 3]]) -> Vec<[f32; 3]> {
+    pub fn mean_with_prior(&self, prior: &[[f32; 3]], prior_weight: f64) -> Vec<[f32; 3]> {
         prior
             .iter()
-            .zip(self.colour_sum.iter().zip(&self.hits))
-            .map(|(p, (sum, &hits))| {
-                let n = f64::from(hits) + CHORD_PRIOR_HITS;
-                core::array::from_fn(|c| ((sum[c] + CHORD_PRIOR_HITS * f64::from(p[c])) / n) as f32)
+            .zip(self.colour.iter().zip(&self.weight))
+            .map(|(p, (sum, &weight))| {
+                core::array::from_fn(|c| {
+                    let v = (sum[c] + prior_weight * f64::from(p[c])) / (weight + prior_weight);
+                    v.clamp(0.0, 1.0) as f32
+                })
             })
             .collect()
     }
@@ -128,7 +144,7 @@ pub fn tasks(lines: u64) -> impl ParallelIterator<Item = (u64, u64)> {
 }
 
 /// Casts `lines` random lines through the sphere around `grid`'s box and credits each first
-/// hit's colour to the payload slot holding it.
+/// hit's colour to the payload slot holding it, one vote per hit.
 #[must_use]
 pub fn exterior_hits(
     mesh: &Mesh,
@@ -136,14 +152,14 @@ pub fn exterior_hits(
     grid: &SparseGrid,
     lines: u64,
     seed: u64,
-) -> ExteriorHits {
+) -> ColourVotes {
     let slots = grid.payload_slots() as usize;
     let origin = grid.origin().map(f64::from);
     let (n, s) = (grid.resolution(), f64::from(grid.voxel_size()));
     let lines_around = ExteriorLines::around(grid);
     tasks(lines)
         .fold(
-            || ExteriorHits::new(slots),
+            || ColourVotes::new(slots),
             |mut acc, (task, count)| {
                 let mut r = ExteriorLines::task_rng(seed, task);
                 for _ in 0..count {
@@ -162,17 +178,10 @@ pub fn exterior_hits(
                     });
                     let Some(slot) = grid.slot_at(cell, point) else { continue };
                     let colour = mesh.colours.get(tri as usize).copied().unwrap_or(DEFAULT_COLOUR);
-                    if let (Some(sum), Some(h)) =
-                        (acc.colour_sum.get_mut(slot as usize), acc.hits.get_mut(slot as usize))
-                    {
-                        for c in 0..3 {
-                            sum[c] += f64::from(colour[c]);
-                        }
-                        *h += 1;
-                    }
+                    acc.add(slot, colour, 1.0);
                 }
                 acc
             },
         )
-        .reduce(|| ExteriorHits::new(slots), ExteriorHits::merge)
+        .reduce(|| ColourVotes::new(slots), ColourVotes::merge)
 }

@@ -497,7 +497,7 @@ pub fn voxelize_occupied(
         let prior: Vec<[f32; 3]> = (0..grid.payload_slots())
             .map(|slot| channels.each_ref().map(|c| c.as_ref().map_or(0.0, |c| c.at(slot))))
             .collect();
-        let albedo = hits.albedo(&prior);
+        let albedo = hits.mean_with_prior(&prior, visible_albedo::CHORD_PRIOR_HITS);
         for (c, kind) in kinds.into_iter().enumerate() {
             grid.set_channel(kind, albedo.iter().map(|a| a[c]).collect())?;
         }

@@ -56,13 +56,13 @@ fn the_outside_sees_only_the_red_cube() {
         voxelize::voxelize(&mesh, &caster, &placement, &Default::default(), |_| {}).unwrap();
     let hits = exterior_hits(&mesh, &caster, &visible, 200_000, 3);
     let mut seen = 0;
-    for (slot, (sum, &n)) in hits.colour_sum.iter().zip(&hits.hits).enumerate() {
-        if n == 0 {
+    for (slot, (sum, &n)) in hits.colour.iter().zip(&hits.weight).enumerate() {
+        if n == 0.0 {
             continue;
         }
         seen += 1;
         for c in 0..3 {
-            let mean = sum[c] / f64::from(n);
+            let mean = sum[c] / n;
             assert!((mean - f64::from(RED[c])).abs() < 1e-6, "slot {slot}: {mean} in channel {c}");
         }
     }
@@ -72,7 +72,7 @@ fn the_outside_sees_only_the_red_cube() {
     let mut tinted = 0;
     for slot in 0..visible.occupied_voxels() {
         let (c, v) = (albedo(&by_chords, slot), albedo(&visible, slot));
-        if c[1] > 0.2 && hits.hits[slot as usize] >= 50 {
+        if c[1] > 0.2 && hits.weight[slot as usize] >= 50.0 {
             tinted += 1;
             assert!(v[1] < 0.1 + 0.25 * (c[1] - 0.1), "slot {slot}: chords {c:?}, visible {v:?}");
         }
