@@ -50,8 +50,11 @@ Mitsuba's default), an index-matched boundary. The phase function is isotropic, 
 grid carries SGGX matrices, the SGGX diffuse microflake phase function with the grid's \
 direction-dependent extinction. The transmittance model is non-exponential (the grid's gamma) \
 by default, --exp for Beer-Lambert: the integrator is the same, only transmittance and free \
-flights change. After a scattering event the next ray starts one voxel further on, so that \
-multiple scattering does not leak through a surface.
+flights change. After a scattering event the next ray starts one voxel (--scatter-offset) \
+further on, so that multiple scattering does not leak through a surface: along the microflake \
+normal it reflected about on SGGX grids (--offset-along normal, out of the surface the voxel \
+stands for), along its own direction after isotropic scattering or with --offset-along \
+direction.
 
 Output: OUT.exr (channels R, G, B, 32-bit float) and OUT.png (clamped, sRGB), both written \
 atomically; a progress bar with samples per second on stderr; --stats S.json the figures: \

@@ -13,8 +13,11 @@
 //! where it scatters) instead of a shadow ray marched out of the scene.
 //!
 //! After a scattering event, every ray leaving it (shadow rays and the continuing path) starts
-//! one voxel further along its direction. The paper does this so that multiple scattering does
-//! not leak through a surface a voxel thick.
+//! one voxel further on, so that multiple scattering does not leak through a surface a voxel
+//! thick (the paper's rule). On microflakes the step goes along the flake normal the ray
+//! reflected about ([`Scene::offset_along_normal`]), out of the surface the voxel stands for;
+//! along the ray itself, as the paper has it, a shadow ray towards a low sun would still cross
+//! the rest of that surface.
 //!
 //! Every random number comes from a generator keyed by `(seed, pixel, sample)`, so the image
 //! depends only on the seed, not on the thread count.
