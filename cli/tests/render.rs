@@ -25,6 +25,19 @@ fn plane_obj(dir: &Path) -> std::path::PathBuf {
     obj
 }
 
+/// Every pixel of `plane_obj` seen from above under `--sun 0.6,0,-0.8 --sun-irradiance 3,2,1
+/// --env 0.3,0.4,0.5` shows the closed form `Kd (E cos(theta) / pi + L_env)`, cos(theta) = 0.8.
+fn assert_lit_plane(image: &Image) {
+    let kd = [0.5, 0.25, 0.8];
+    let (e, l) = ([3.0, 2.0, 1.0], [0.3, 0.4, 0.5]);
+    for p in &image.pixels {
+        for c in 0..3 {
+            let want = kd[c] * (e[c] * 0.8 / PI + l[c]);
+            assert!((f64::from(p[c]) - want).abs() < 1e-5, "{p:?}: channel {c} should be {want}");
+        }
+    }
+}
+
 #[test]
 fn a_plane_renders_its_closed_form_and_reports_its_figures() {
     let dir = tempfile::tempdir().unwrap();
@@ -61,14 +74,7 @@ fn a_plane_renders_its_closed_form_and_reports_its_figures() {
     assert!(o.status.success(), "{}", stderr(&o));
     let image = Image::load(&out).unwrap();
     assert_eq!((image.width, image.height), (5, 4));
-    let kd = [0.5, 0.25, 0.8];
-    let (e, l) = ([3.0, 2.0, 1.0], [0.3, 0.4, 0.5]);
-    for p in &image.pixels {
-        for c in 0..3 {
-            let want = kd[c] * (e[c] * 0.8 / PI + l[c]);
-            assert!((f64::from(p[c]) - want).abs() < 1e-5, "{p:?}: channel {c} should be {want}");
-        }
-    }
+    assert_lit_plane(&image);
     assert_eq!(&fs::read(dir.path().join("img.png")).unwrap()[..8], b"\x89PNG\r\n\x1a\n");
     let json: serde_json::Value = serde_json::from_slice(&fs::read(&stats).unwrap()).unwrap();
     assert_eq!(json["samples"], 5 * 4 * 3);
@@ -150,14 +156,8 @@ fn the_gaussian_filter_keeps_a_uniform_plane_exact() {
     let o = run(&args);
     assert!(o.status.success(), "{}", stderr(&o));
     let image = Image::load(&out).unwrap();
-    let kd = [0.5, 0.25, 0.8];
-    let (e, l) = ([3.0, 2.0, 1.0], [0.3, 0.4, 0.5]);
-    for p in &image.pixels {
-        for c in 0..3 {
-            let want = kd[c] * (e[c] * 0.8 / PI + l[c]);
-            assert!((f64::from(p[c]) - want).abs() < 1e-5, "{p:?} vs {want}");
-        }
-    }
+    assert_eq!((image.width, image.height), (6, 5));
+    assert_lit_plane(&image);
     let mut bad = args.to_vec();
     *bad.last_mut().unwrap() = "tent";
     let o = run(&bad);

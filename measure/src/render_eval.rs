@@ -242,12 +242,6 @@ pub struct Brightness {
 }
 
 impl Brightness {
-    /// The mean over channels.
-    #[must_use]
-    pub fn overall(&self) -> f64 {
-        self.channels.iter().sum::<f64>() / 3.0
-    }
-
     /// `image` against `mesh` over the pixels `classes` gives a class.
     #[must_use]
     pub fn of(image: &Image, mesh: &Image, classes: &[Option<FaceClass>]) -> Brightness {
@@ -426,9 +420,13 @@ fn two_seeds<S: Scene + ?Sized>(
     settings: &Settings,
 ) -> (Shot, Image) {
     let first = shoot(scene, lights, camera, settings);
-    let reseeded = Settings { seed: settings.seed.wrapping_add(RESEED), ..*settings };
-    let second = render(scene, lights, camera, &reseeded).image;
+    let second = render(scene, lights, camera, &reseeded(settings)).image;
     (first, second)
+}
+
+/// `settings` with the seed moved by [`RESEED`]: the second image of every pair.
+fn reseeded(settings: &Settings) -> Settings {
+    Settings { seed: settings.seed.wrapping_add(RESEED), ..*settings }
 }
 
 fn mse(a: &Image, b: &Image) -> f64 {
@@ -494,8 +492,8 @@ fn evaluate_case(
         None,
         picture(&mesh_scene),
     )];
-    let reseeded = Shot { image: reference.second.clone(), figures: mesh_shot.figures.clone() };
-    methods.push(judge(Method::MeshReseeded, reseeded, &reference.first, &reference, None, None));
+    let mesh_again = Shot { image: reference.second.clone(), figures: mesh_shot.figures.clone() };
+    methods.push(judge(Method::MeshReseeded, mesh_again, &reference.first, &reference, None, None));
     progress(2, "voxelize");
     let start = Instant::now();
     let placement = voxelize::placement(mesh.bounds(), n);
@@ -524,8 +522,7 @@ fn evaluate_case(
     ] {
         let exponential = method == Method::Exp;
         let medium = GridMedium::new(grid).with_options(march_options(exponential));
-        let reseeded = Settings { seed: settings.seed.wrapping_add(RESEED), ..settings };
-        let second = render(&medium, lights, camera, &reseeded).image;
+        let second = render(&medium, lights, camera, &reseeded(&settings)).image;
         methods.push(judge(method, shot, &second, &reference, Some(summary), picture(&medium)));
     }
     progress(1, "split voxelize");

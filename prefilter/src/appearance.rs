@@ -14,9 +14,9 @@
 
 use nonexp_core::step::step;
 use nonexp_grid::{ChannelKind, SparseGrid};
+use nonexp_simd::segment::Clip;
 use nonexp_simd::sggx::projected_area;
 use nonexp_simd::traverse::crossings;
-use nonexp_simd::Segment;
 use rayon::prelude::*;
 
 use crate::error::Result;
@@ -60,30 +60,6 @@ pub fn refit(
     Ok((report, start.elapsed().as_secs_f64()))
 }
 
-/// The part of `line` inside the box `[lo, hi]`, if any, as world points.
-fn clip(
-    start: [f64; 3],
-    dir: [f64; 3],
-    length: f64,
-    lo: [f64; 3],
-    hi: [f64; 3],
-) -> Option<Segment> {
-    let (mut t0, mut t1) = (0.0f64, length);
-    for a in 0..3 {
-        if dir[a] == 0.0 {
-            if start[a] < lo[a] || start[a] > hi[a] {
-                return None;
-            }
-            continue;
-        }
-        let (near, far) = ((lo[a] - start[a]) / dir[a], (hi[a] - start[a]) / dir[a]);
-        t0 = t0.max(near.min(far));
-        t1 = t1.min(near.max(far));
-    }
-    let at = |t: f64| core::array::from_fn(|i| (start[i] + t * dir[i]) as f32);
-    (t0 < t1).then(|| Segment::new(at(t0), at(t1)))
-}
-
 /// Replaces `grid`'s albedo by the colour-matched one (see the module's notes), marching
 /// `lines` exterior lines with Beer-Lambert if `exponential`, else with the grid's modes. A
 /// grid without albedo channels gets them.
@@ -113,18 +89,13 @@ pub fn fit_albedo(
                 let mut cs = Vec::new();
                 for _ in 0..count {
                     let line = around.draw(&mut r);
-                    let Some((_, tri)) = caster.first_hit(
-                        line.start.map(|c| c as f32),
-                        line.dir.map(|c| c as f32),
-                        line.length as f32,
-                    ) else {
-                        continue;
-                    };
-                    let Some(seg) = clip(line.start, line.dir, line.length, lo, hi) else {
+                    let Some((_, tri)) = line.first_hit(caster) else { continue };
+                    let Clip::Inside { segment: seg, .. } = line.segment().clip_to_box(lo, hi)
+                    else {
                         continue;
                     };
                     voting += 1;
-                    let colour = mesh.colours.get(tri as usize).copied().unwrap_or(DEFAULT_COLOUR);
+                    let colour = mesh.colour(tri);
                     cs.clear();
                     if crossings(view, &seg, &mut cs).is_err() {
                         continue;

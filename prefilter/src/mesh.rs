@@ -244,6 +244,12 @@ impl Mesh {
         Ok((mesh, notes))
     }
 
+    /// The diffuse colour (`Kd`) of triangle `tri`, [`DEFAULT_COLOUR`] where it has none.
+    #[must_use]
+    pub fn colour(&self, tri: u32) -> [f32; 3] {
+        self.colours.get(tri as usize).copied().unwrap_or(DEFAULT_COLOUR)
+    }
+
     /// Axis-aligned bounds `(min, max)` of all vertices.
     pub fn bounds(&self) -> ([f32; 3], [f32; 3]) {
         let mut lo = [f32::INFINITY; 3];

@@ -11,9 +11,10 @@
 
 use nonexp_core::rng::SplitMix64;
 use nonexp_grid::SparseGrid;
+use nonexp_simd::Segment;
 use rayon::prelude::*;
 
-use crate::mesh::{Mesh, RayCaster, DEFAULT_COLOUR};
+use crate::mesh::{Mesh, RayCaster};
 use crate::vec3::{cross, dot};
 
 /// How many exterior hits the chords' mean colour counts for in a voxel's albedo.
@@ -108,6 +109,29 @@ pub struct Line {
     pub length: f64,
 }
 
+impl Line {
+    /// The first triangle along the line: distance and triangle.
+    #[must_use]
+    pub fn first_hit(&self, caster: &RayCaster) -> Option<(f64, u32)> {
+        let to32 = |v: [f64; 3]| v.map(|c| c as f32);
+        let (t, tri) = caster.first_hit(to32(self.start), to32(self.dir), self.length as f32)?;
+        Some((f64::from(t), tri))
+    }
+
+    /// `start + t dir`.
+    #[must_use]
+    pub fn at(&self, t: f64) -> [f64; 3] {
+        core::array::from_fn(|i| self.start[i] + t * self.dir[i])
+    }
+
+    /// The whole line as a segment.
+    #[must_use]
+    pub fn segment(&self) -> Segment {
+        let to32 = |v: [f64; 3]| v.map(|c| c as f32);
+        Segment::new(to32(self.start), to32(self.at(self.length)))
+    }
+}
+
 impl ExteriorLines {
     #[must_use]
     pub fn around(grid: &SparseGrid) -> Self {
@@ -164,21 +188,13 @@ pub fn exterior_hits(
                 let mut r = ExteriorLines::task_rng(seed, task);
                 for _ in 0..count {
                     let line = lines_around.draw(&mut r);
-                    let Some((t, tri)) = caster.first_hit(
-                        line.start.map(|c| c as f32),
-                        line.dir.map(|c| c as f32),
-                        line.length as f32,
-                    ) else {
-                        continue;
-                    };
-                    let point: [f64; 3] =
-                        core::array::from_fn(|i| line.start[i] + f64::from(t) * line.dir[i]);
+                    let Some((t, tri)) = line.first_hit(caster) else { continue };
+                    let point = line.at(t);
                     let cell = core::array::from_fn(|i| {
                         ((point[i] - origin[i]) / s).floor().clamp(0.0, f64::from(n - 1)) as u32
                     });
                     let Some(slot) = grid.slot_at(cell, point) else { continue };
-                    let colour = mesh.colours.get(tri as usize).copied().unwrap_or(DEFAULT_COLOUR);
-                    acc.add(slot, colour, 1.0);
+                    acc.add(slot, mesh.colour(tri), 1.0);
                 }
                 acc
             },

@@ -313,8 +313,7 @@ fn estimate(
                         hit_list.push(Hit { point, normal: n });
                     }
                 }
-                let c =
-                    mesh.colours.get(tri as usize).copied().unwrap_or(crate::mesh::DEFAULT_COLOUR);
+                let c = mesh.colour(tri);
                 for (acc, v) in colour.iter_mut().zip(c) {
                     *acc += f64::from(v);
                 }
@@ -337,7 +336,7 @@ fn estimate(
     let albedo = if hits > 0 {
         colour.map(|c| (c / f64::from(hits)) as f32)
     } else {
-        mesh.colours.get(fallback_triangle as usize).copied().unwrap_or(crate::mesh::DEFAULT_COLOUR)
+        mesh.colour(fallback_triangle)
     };
     // Trace 1 by construction (unit normals); a voxel whose hits had no usable normal stays
     // isotropic.

@@ -76,12 +76,7 @@ impl Scene for MeshScene {
         Event::Surface {
             point: crate::scene::along(ray.origin, ray.dir, t),
             normal: n.map(|c| c * side),
-            albedo: self
-                .mesh
-                .colours
-                .get(tri as usize)
-                .copied()
-                .unwrap_or(nonexp_prefilter::mesh::DEFAULT_COLOUR),
+            albedo: self.mesh.colour(tri),
         }
     }
 
