@@ -46,16 +46,7 @@ pub fn image_estimate(width: u32, height: u32, per_pixel: u64, input: &std::path
     u64::from(width) * u64::from(height) * per_pixel + input
 }
 
-/// `bytes` in the unit that reads best (`3.2 GiB`).
-pub fn show(bytes: u64) -> String {
-    let b = bytes as f64;
-    match bytes {
-        0..=1023 => format!("{bytes} B"),
-        1024..=1_048_575 => format!("{:.1} KiB", b / 1024.0),
-        1_048_576..=1_073_741_823 => format!("{:.1} MiB", b / 1_048_576.0),
-        _ => format!("{:.1} GiB", b / 1_073_741_824.0),
-    }
-}
+pub use nonexp_grid::input_file::human_bytes as show;
 
 /// Fails when `estimate` (bytes) exceeds `limit`, naming what asked for it (`what`, e.g.
 /// `--res 16384x16384`).

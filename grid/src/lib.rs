@@ -29,6 +29,7 @@ pub mod dense;
 #[cfg(feature = "fixtures")]
 pub mod fixtures;
 pub mod format;
+pub mod input_file;
 pub mod nanovdb;
 pub mod sparse;
 pub mod split;

@@ -1,0 +1,224 @@
+//! Input files checked before a byte of them is read: every file the tool reads must be a
+//! regular file (through symbolic links) no longer than a bound its caller states.
+//!
+//! Reading a path blindly is how `/dev/zero` named as a material library takes all the memory
+//! of a machine, a FIFO hangs a run forever, and a gigabyte of something else is read whole
+//! before its first four bytes are found wrong. The file is opened non-blocking (a FIFO swapped
+//! in after the check cannot hang the open), checked again through the open handle, and read
+//! through a `take` of one byte past the bound, so a file that grows while it is read is
+//! caught too.
+
+use std::fmt;
+use std::fs::{self, File};
+use std::io::{self, Read};
+use std::path::{Path, PathBuf};
+
+/// What is wrong with an input file, before or while it is read.
+#[derive(Debug)]
+pub enum Problem {
+    /// Nothing exists at the path.
+    Missing,
+    /// The path is a directory.
+    Directory,
+    /// A device, FIFO or socket: reading it may never end, or never begin.
+    NotRegular(&'static str),
+    /// The file is longer than the caller's bound (`len` may be a lower bound, for a file that
+    /// grew while it was read).
+    TooLarge {
+        /// The file's length in bytes.
+        len: u64,
+        /// The caller's bound in bytes.
+        limit: u64,
+    },
+    /// The file system refused (permissions, I/O errors).
+    Io(io::Error),
+}
+
+/// An input file that cannot be read, with its path.
+#[derive(Debug)]
+pub struct InputFileError {
+    /// The path as given.
+    pub path: PathBuf,
+    /// What is wrong with it.
+    pub problem: Problem,
+}
+
+impl InputFileError {
+    /// Whether the input itself is at fault (exit status 2) rather than the machine (1).
+    #[must_use]
+    pub fn is_bad_input(&self) -> bool {
+        !matches!(self.problem, Problem::Io(_))
+    }
+}
+
+impl fmt::Display for InputFileError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let path = self.path.display();
+        match &self.problem {
+            Problem::Missing => write!(f, "{path}: no such file"),
+            Problem::Directory => write!(f, "{path}: is a directory, expected a file"),
+            Problem::NotRegular(kind) => write!(f, "{path}: is {kind}, not a regular file"),
+            Problem::TooLarge { len, limit } => write!(
+                f,
+                "{path}: is {}, over the limit of {} for this input",
+                human_bytes(*len),
+                human_bytes(*limit)
+            ),
+            Problem::Io(e) => write!(f, "{path}: cannot be read ({e})"),
+        }
+    }
+}
+
+impl std::error::Error for InputFileError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match &self.problem {
+            Problem::Io(e) => Some(e),
+            _ => None,
+        }
+    }
+}
+
+/// `bytes` in the unit that reads best (`3.2 GiB`).
+#[must_use]
+pub fn human_bytes(bytes: u64) -> String {
+    let b = bytes as f64;
+    match bytes {
+        0..=1023 => format!("{bytes} B"),
+        1024..=1_048_575 => format!("{:.1} KiB", b / 1024.0),
+        1_048_576..=1_073_741_823 => format!("{:.1} MiB", b / 1_048_576.0),
+        _ => format!("{:.1} GiB", b / 1_073_741_824.0),
+    }
+}
+
+/// The kind of a file that is neither a regular file nor a directory, as a message names it.
+fn kind_of(file_type: fs::FileType) -> &'static str {
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::FileTypeExt;
+        if file_type.is_fifo() {
+            return "a FIFO (named pipe)";
+        }
+        if file_type.is_char_device() {
+            return "a character device";
+        }
+        if file_type.is_block_device() {
+            return "a block device";
+        }
+        if file_type.is_socket() {
+            return "a socket";
+        }
+    }
+    let _ = file_type;
+    "not a file"
+}
+
+/// Why `meta` cannot be read as an input, if it cannot.
+fn check(meta: &fs::Metadata, limit: u64) -> Result<(), Problem> {
+    if meta.is_dir() {
+        return Err(Problem::Directory);
+    }
+    if !meta.is_file() {
+        return Err(Problem::NotRegular(kind_of(meta.file_type())));
+    }
+    if meta.len() > limit {
+        return Err(Problem::TooLarge { len: meta.len(), limit });
+    }
+    Ok(())
+}
+
+/// Opens `path` for reading if it is a regular file of at most `limit` bytes: the open file and
+/// its length.
+pub fn open(path: &Path, limit: u64) -> Result<(File, u64), InputFileError> {
+    let fail = |problem| InputFileError { path: path.to_path_buf(), problem };
+    let meta = match fs::metadata(path) {
+        Ok(m) => m,
+        Err(e) if e.kind() == io::ErrorKind::NotFound => return Err(fail(Problem::Missing)),
+        Err(e) => return Err(fail(Problem::Io(e))),
+    };
+    check(&meta, limit).map_err(fail)?;
+    let mut options = fs::OpenOptions::new();
+    options.read(true);
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::OpenOptionsExt;
+        options.custom_flags(libc::O_NONBLOCK);
+    }
+    let file = options.open(path).map_err(|e| fail(Problem::Io(e)))?;
+    let meta = file.metadata().map_err(|e| fail(Problem::Io(e)))?;
+    check(&meta, limit).map_err(fail)?;
+    Ok((file, meta.len()))
+}
+
+/// Reads all of `path` if it is a regular file of at most `limit` bytes.
+pub fn read(path: &Path, limit: u64) -> Result<Vec<u8>, InputFileError> {
+    let (file, len) = open(path, limit)?;
+    let fail = |problem| InputFileError { path: path.to_path_buf(), problem };
+    let mut bytes = Vec::with_capacity(usize::try_from(len).unwrap_or(0));
+    file.take(limit.saturating_add(1))
+        .read_to_end(&mut bytes)
+        .map_err(|e| fail(Problem::Io(e)))?;
+    if bytes.len() as u64 > limit {
+        return Err(fail(Problem::TooLarge { len: bytes.len() as u64, limit }));
+    }
+    Ok(bytes)
+}
+
+/// Reads `path` as UTF-8 text (invalid sequences replaced) under the rules of [`read`].
+pub fn read_text(path: &Path, limit: u64) -> Result<String, InputFileError> {
+    let bytes = read(path, limit)?;
+    Ok(match String::from_utf8(bytes) {
+        Ok(text) => text,
+        Err(e) => String::from_utf8_lossy(e.as_bytes()).into_owned(),
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used, clippy::panic)]
+    use super::*;
+
+    #[test]
+    fn regular_files_within_the_bound_are_read() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("a.txt");
+        fs::write(&path, b"12345").unwrap();
+        assert_eq!(read(&path, 5).unwrap(), b"12345");
+        let e = read(&path, 4).unwrap_err();
+        assert!(matches!(e.problem, Problem::TooLarge { len: 5, limit: 4 }), "{e}");
+        assert!(e.is_bad_input());
+        assert!(e.to_string().contains("a.txt: is 5 B, over the limit of 4 B"), "{e}");
+    }
+
+    #[test]
+    fn missing_files_and_directories_are_named() {
+        let dir = tempfile::tempdir().unwrap();
+        let e = read(&dir.path().join("nope"), 10).unwrap_err();
+        assert!(matches!(e.problem, Problem::Missing) && e.to_string().ends_with("no such file"));
+        let e = read(dir.path(), 10).unwrap_err();
+        assert!(matches!(e.problem, Problem::Directory), "{e}");
+    }
+
+    #[cfg(unix)]
+    #[test]
+    fn devices_fifos_and_links_to_them_are_refused_without_reading() {
+        let dir = tempfile::tempdir().unwrap();
+        let e = read(Path::new("/dev/zero"), u64::MAX).unwrap_err();
+        assert!(e.to_string().contains("/dev/zero: is a character device"), "{e}");
+        let fifo = dir.path().join("pipe");
+        let made = std::process::Command::new("mkfifo").arg(&fifo).status().unwrap();
+        assert!(made.success());
+        let e = read(&fifo, u64::MAX).unwrap_err();
+        assert!(e.to_string().contains("is a FIFO (named pipe)"), "{e}");
+        let link = dir.path().join("link");
+        std::os::unix::fs::symlink(&fifo, &link).unwrap();
+        assert!(matches!(read(&link, u64::MAX).unwrap_err().problem, Problem::NotRegular(_)));
+    }
+
+    #[test]
+    fn sizes_read_in_their_unit() {
+        assert_eq!(human_bytes(1023), "1023 B");
+        assert_eq!(human_bytes(1536), "1.5 KiB");
+        assert_eq!(human_bytes(64 << 20), "64.0 MiB");
+        assert_eq!(human_bytes(3 << 30), "3.0 GiB");
+    }
+}
