@@ -1,23 +1,23 @@
-//! Atomic output files for the subcommands: the library's temp-file-and-rename writer, plus
-//! creating missing parent directories and error context.
+//! The subcommands' outputs, held until the command has done all its work and then
+//! committed together (`nonexp_grid::output_files`): a failed or interrupted command leaves
+//! none of them ([`discard`], and the signal handler in `lib.rs`).
 
-use std::fs;
-use std::path::{Path, PathBuf};
+use std::path::Path;
+use std::sync::{Mutex, MutexGuard, PoisonError};
 
-use anyhow::{bail, Context, Result};
-use nonexp_grid::atomic_file::write_with;
+use anyhow::{Context, Result};
+use nonexp_grid::output_files::{self, same_file, OutputProblem, OutputSet};
 
 use crate::error::UsageError;
 
-/// The directory `path` lives in (`.` for a bare file name).
-fn parent_dir(path: &Path) -> PathBuf {
-    match path.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
-        _ => PathBuf::from("."),
-    }
+/// The command's outputs.
+static PENDING: Mutex<OutputSet> = Mutex::new(OutputSet::new());
+
+fn pending() -> MutexGuard<'static, OutputSet> {
+    PENDING.lock().unwrap_or_else(PoisonError::into_inner)
 }
 
-/// Writes `bytes` to `path` atomically, creating the parent directory if it is missing.
+/// Stages `bytes` for `path`, creating the parent directory if it is missing.
 pub fn write(path: &Path, bytes: &[u8]) -> Result<()> {
     write_streamed(path, |out| out.write_all(bytes))
 }
@@ -28,50 +28,42 @@ pub fn write_streamed<F>(path: &Path, body: F) -> Result<()>
 where
     F: FnOnce(&mut dyn std::io::Write) -> std::io::Result<()>,
 {
-    if path.is_dir() {
-        bail!("{} is a directory, expected a file path", path.display());
-    }
-    let dir = parent_dir(path);
-    fs::create_dir_all(&dir).with_context(|| format!("creating directory {}", dir.display()))?;
-    write_with(path, body).with_context(|| format!("writing {}", path.display()))
+    pending().stage(path, body).with_context(|| format!("writing {}", path.display()))
 }
 
-/// Whether `a` and `b` name the same existing file (through symlinks, `..`, hard links).
-pub fn same_file(a: &Path, b: &Path) -> bool {
-    let (Ok(ca), Ok(cb)) = (fs::canonicalize(a), fs::canonicalize(b)) else {
-        return false;
-    };
-    if ca == cb {
-        return true;
-    }
-    #[cfg(unix)]
-    {
-        use std::os::unix::fs::MetadataExt;
-        if let (Ok(ma), Ok(mb)) = (fs::metadata(&ca), fs::metadata(&cb)) {
-            return ma.dev() == mb.dev() && ma.ino() == mb.ino();
-        }
-    }
-    false
+/// Puts every staged output in place.
+pub fn commit() -> Result<()> {
+    Ok(pending().commit()?)
 }
 
-/// Fails unless a file can be created where `out` would go: its nearest existing ancestor is a
-/// directory we can write to (probed with a file of our own, removed at once). Runs before the
-/// work, so that a long run does not end on an output it cannot write.
-fn check_writable(flag: &str, out: &Path) -> Result<()> {
-    let parent = parent_dir(out);
-    let dir = parent
-        .ancestors()
-        .find(|d| !d.as_os_str().is_empty() && d.exists())
-        .map_or_else(|| PathBuf::from("."), Path::to_path_buf);
-    if !dir.is_dir() {
-        bail!("{}: {} is not a directory ({flag})", out.display(), dir.display());
+/// Drops every staged output, leaving no temporary behind.
+pub fn discard() {
+    pending().discard();
+}
+
+/// Fails when `path` (given to `flag`) ends in the extension of a format other than `ext`, the
+/// one `flag` writes (`what`): a usage error, before any work.
+pub fn expect_extension(flag: &str, path: &Path, ext: &str, what: &str) -> Result<()> {
+    match output_files::foreign_extension(path, ext) {
+        None => Ok(()),
+        Some(named) => Err(UsageError(format!(
+            "{flag} {}: .{} names {named}, but {flag} writes {what} (.{ext})",
+            path.display(),
+            path.extension().unwrap_or_default().to_string_lossy()
+        ))
+        .into()),
     }
-    let probe = dir.join(format!(".nonexp-probe-{}", std::process::id()));
-    fs::OpenOptions::new().write(true).create_new(true).open(&probe).with_context(|| {
-        format!("{}: cannot write in {} ({flag})", out.display(), dir.display())
-    })?;
-    let _ = fs::remove_file(&probe);
-    Ok(())
+}
+
+/// Fails unless `path` is a regular file (through links) that can be opened: a missing file, a
+/// directory, a device or a FIFO is a usage error naming `role`, a file the system will not
+/// open an I/O failure. Opens nothing that could block (see `nonexp_grid::input_file`).
+pub fn check_input(role: &str, path: &Path) -> Result<()> {
+    match nonexp_grid::input_file::open(path, u64::MAX) {
+        Ok(_) => Ok(()),
+        Err(e) if e.is_bad_input() => Err(UsageError(format!("{e} ({role})")).into()),
+        Err(e) => Err(anyhow::Error::new(e).context(format!("reading {role}"))),
+    }
 }
 
 /// Checks a subcommand's files before any work: every input exists and is a file, no output is
@@ -82,15 +74,7 @@ fn check_writable(flag: &str, out: &Path) -> Result<()> {
 pub fn check_paths(inputs: &[(&str, &Path)], outputs: &[(&str, &Path)]) -> Result<()> {
     let usage = |m: String| -> anyhow::Error { UsageError(m).into() };
     for (role, path) in inputs {
-        if !path.exists() {
-            return Err(usage(format!("{}: no such file ({role})", path.display())));
-        }
-        if path.is_dir() {
-            return Err(usage(format!(
-                "{}: is a directory, expected a file ({role})",
-                path.display()
-            )));
-        }
+        check_input(role, path)?;
     }
     for (i, (flag, out)) in outputs.iter().enumerate() {
         if out.is_dir() {
@@ -116,7 +100,11 @@ pub fn check_paths(inputs: &[(&str, &Path)], outputs: &[(&str, &Path)]) -> Resul
                 )));
             }
         }
-        check_writable(flag, out)?;
+        match output_files::check(out) {
+            Ok(()) => {}
+            Err(OutputProblem::Unusable(m)) => return Err(usage(format!("{m} ({flag})"))),
+            Err(OutputProblem::Io(m)) => anyhow::bail!("{m} ({flag})"),
+        }
     }
     Ok(())
 }
@@ -124,13 +112,17 @@ pub fn check_paths(inputs: &[(&str, &Path)], outputs: &[(&str, &Path)]) -> Resul
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::fs;
 
     #[test]
     fn creates_parents_and_replaces() -> Result<()> {
         let dir = tempfile::tempdir()?;
         let target = dir.path().join("a/b/c.txt");
         write(&target, b"one")?;
+        commit()?;
         write(&target, b"two")?;
+        assert_eq!(fs::read(&target)?, b"one", "staged, not yet committed");
+        commit()?;
         assert_eq!(fs::read(&target)?, b"two");
         // No temp files are left behind.
         assert_eq!(fs::read_dir(dir.path().join("a/b"))?.count(), 1);

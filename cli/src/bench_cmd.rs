@@ -17,7 +17,7 @@ use nonexp_simd::march::MarchOptions;
 use nonexp_simd::Segment;
 use serde_json::{json, Map, Value};
 
-use crate::csv_filter::{for_each_row, parse_fields, RowError};
+use crate::csv_filter::{for_each_row, RowError};
 use crate::error::UsageError;
 use crate::grid_input;
 use crate::progress::Progress;
@@ -300,26 +300,21 @@ fn run_headline(args: &BenchArgs) -> Result<()> {
 
 /// Reads `x0,y0,z0,x1,y1,z1` rows.
 fn read_segments(path: &std::path::Path) -> Result<Vec<Segment>> {
-    const FIELDS: [&str; 6] = ["x0", "y0", "z0", "x1", "y1", "z1"];
-    if !path.is_file() {
-        return Err(
-            UsageError(format!("error: {}: no such file (--segments)", path.display())).into()
-        );
-    }
+    crate::atomic::check_input("--segments", path)?;
     let file = File::open(path).with_context(|| format!("opening {}", path.display()))?;
     let mut input = BufReader::new(file);
     let mut segs = Vec::new();
     let mut values: Vec<f32> = Vec::with_capacity(6);
     let r = for_each_row(&mut input, |line, text| {
-        parse_fields(text, &FIELDS, line, &mut values)?;
-        let mut s = [0.0f32; 6];
-        for (a, b) in s.iter_mut().zip(&values) {
-            *a = *b;
-        }
-        segs.push(Segment::from(s));
+        segs.push(crate::csv_filter::segment_row(text, line, &mut values)?);
         Ok(())
     });
     match r {
+        Ok(()) if segs.is_empty() => Err(UsageError(format!(
+            "error: {}: no segments in the file (--segments): a throughput needs at least one",
+            path.display()
+        ))
+        .into()),
         Ok(()) => Ok(segs),
         Err(RowError::Input { line, message }) => {
             Err(UsageError(format!("error: {}: line {line}: {message}", path.display())).into())

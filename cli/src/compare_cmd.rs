@@ -66,9 +66,25 @@ fn load(args: &CompareArgs) -> Result<(Vec<String>, Vec<Image>)> {
     if labels.len() != n {
         bail!(UsageError(format!("error: --labels: {} labels for {n} images", labels.len())));
     }
-    let images =
-        args.images.iter().map(|p| Image::load(p).map_err(|e| UsageError(format!("error: {e}"))));
-    let images = images.collect::<Result<Vec<Image>, UsageError>>()?;
+    let loaded = args
+        .images
+        .iter()
+        .map(|p| Image::load_with_channels(p).map_err(|e| UsageError(format!("error: {e}"))));
+    let loaded = loaded.collect::<Result<Vec<(Image, usize)>, UsageError>>()?;
+    for (path, (_, channels)) in args.images.iter().zip(&loaded).skip(1) {
+        if *channels != loaded[0].1 {
+            let kind =
+                |c: usize| if c == 1 { "one channel (Y)" } else { "three channels (R, G, B)" };
+            eprintln!(
+                "warning: {} has {} and {} has {}: the Y values are compared with each of R, G and B",
+                args.images[0].display(),
+                kind(loaded[0].1),
+                path.display(),
+                kind(*channels)
+            );
+        }
+    }
+    let images: Vec<Image> = loaded.into_iter().map(|(image, _)| image).collect();
     montage::check_sizes(args.images.iter().map(|p| p.display()).zip(&images))?;
     Ok((labels, images))
 }

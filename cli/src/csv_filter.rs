@@ -57,6 +57,33 @@ impl<P: Number> Display for Shortest<P> {
     }
 }
 
+/// The fields of a segment row.
+pub const SEGMENT_FIELDS: [&str; 6] = ["x0", "y0", "z0", "x1", "y1", "z1"];
+
+/// Parses a segment row `x0,y0,z0,x1,y1,z1`, every coordinate within the world's bound
+/// ([`nonexp_grid::WORLD_LIMIT`]: beyond it, marching would give NaN).
+pub fn segment_row(
+    text: &str,
+    line: u64,
+    values: &mut Vec<f32>,
+) -> Result<nonexp_simd::Segment, RowError> {
+    parse_fields(text, &SEGMENT_FIELDS, line, values)?;
+    let mut s = [0.0f32; 6];
+    for ((slot, &v), name) in s.iter_mut().zip(values.iter()).zip(SEGMENT_FIELDS) {
+        if v.abs() > nonexp_grid::WORLD_LIMIT {
+            return Err(RowError::Input {
+                line,
+                message: format!(
+                    "{name} = {v:e} is beyond the world's bound of {:e}",
+                    nonexp_grid::WORLD_LIMIT
+                ),
+            });
+        }
+        *slot = v;
+    }
+    Ok(nonexp_simd::Segment::from(s))
+}
+
 /// Parses a row of exactly `names.len()` comma-separated numbers into `values`.
 pub fn parse_fields<P: Number>(
     text: &str,
@@ -134,6 +161,7 @@ pub fn run_stdio(
     command: &str,
     body: impl FnOnce(&mut dyn BufRead, &mut BufWriter<io::StdoutLock<'static>>) -> Result<(), RowError>,
 ) -> anyhow::Result<()> {
+    crate::stdout::require_open().map_err(|e| e.context(command.to_string()))?;
     let stdin = io::stdin();
     let mut input = stdin.lock();
     let mut out = BufWriter::with_capacity(1 << 16, io::stdout().lock());

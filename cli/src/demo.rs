@@ -181,6 +181,7 @@ pub fn run(args: &DemoArgs) -> Result<()> {
         );
     }
     say!("measured in {:.1} s", m.elapsed.as_secs_f64());
+    atomic::commit()?;
     for p in [&png, &csv, &md_path, &acc_csv_path] {
         say!("wrote {}", p.display());
     }
@@ -204,6 +205,8 @@ fn prefilter(args: &DemoArgs) -> Result<()> {
     );
     let mesh = dir.join("scene.obj");
     crate::scene_cmd::write_scene(&args.scene, 1, &mesh)?;
+    // Each step reads what the one before wrote.
+    atomic::commit()?;
     let grid = dir.join(format!("scene{n}.nxg"));
     let start = std::time::Instant::now();
     crate::voxelize_cmd::voxelize_file(
@@ -213,6 +216,7 @@ fn prefilter(args: &DemoArgs) -> Result<()> {
         &VoxelizeOptions::default(),
         nonexp_grid::Storage::F32,
     )?;
+    atomic::commit()?;
     let voxelize_s = start.elapsed().as_secs_f64();
     let mut fits = Vec::new();
     let mut summaries = serde_json::Map::new();
@@ -237,6 +241,7 @@ fn prefilter(args: &DemoArgs) -> Result<()> {
         };
         let (input, report, fitted) = fit_cmd::fit_files(&fit_args, false)?;
         fit_cmd::write_outputs(&fit_args, &input, &report, &fitted)?;
+        atomic::commit()?;
         say!(
             "{name:<7} held-out L1 {:.5} (from {:.5}), train {:.5}, {:.1} s -> {}",
             report.heldout_l1,
@@ -272,6 +277,7 @@ fn prefilter(args: &DemoArgs) -> Result<()> {
         convergence::table_md(&results, args.prefilter_epochs, start.elapsed().as_secs_f64())
             .as_bytes(),
     )?;
+    atomic::commit()?;
     for p in [&png, &summary, &table] {
         say!("wrote {}", p.display());
     }
@@ -298,7 +304,8 @@ fn render_fits(dir: &Path, mesh_path: &Path) -> Result<()> {
     }
     for (name, r) in &images {
         let exr = dir.join(format!("render_{name}.exr"));
-        r.image.save(&exr).map_err(anyhow::Error::new)?;
+        crate::image::write_rgb(&exr, &r.image)?;
+        atomic::commit()?;
         say!("wrote {} (and .png)", exr.display());
     }
     let entries: Vec<(&str, &nonexp_render::image::Image)> =
@@ -313,6 +320,7 @@ fn render_fits(dir: &Path, mesh_path: &Path) -> Result<()> {
             r.bytes_per_sample()
         );
     }
+    atomic::commit()?;
     say!("rendered in {:.1} s", start.elapsed().as_secs_f64());
     say!("wrote {}", montage.display());
     Ok(())
@@ -356,6 +364,7 @@ fn render_shell(dir: &Path) -> Result<()> {
             f64::from(w * h) / secs.max(1e-9) / 1e6,
             100.0 * below
         );
+        atomic::commit()?;
         say!("wrote {}", exr.display());
         say!("wrote {}", png.display());
     }

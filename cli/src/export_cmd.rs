@@ -123,6 +123,12 @@ pub fn run(args: &ExportArgs) -> Result<()> {
     }
     let roles: Vec<(&str, &Path)> = outputs.iter().map(|(f, p)| (*f, p.as_path())).collect();
     atomic::check_paths(&[("GRID", args.grid.as_path())], &roles)?;
+    if let Some(path) = &args.nanovdb {
+        atomic::expect_extension("--nanovdb", path, "nvdb", "a NanoVDB file")?;
+    }
+    if let Some(path) = &args.vdb {
+        atomic::expect_extension("--vdb", path, "vdb", "an OpenVDB file")?;
+    }
     say!("grid   {}", grid_input::describe(&grid));
     let sggx = SGGX_CHANNELS.iter().any(|&k| grid.channel(k).is_some());
     let splits = grid.splits().len();

@@ -34,15 +34,7 @@ fn usage(message: String) -> anyhow::Error {
 
 /// Loads the grid `path` names; `role` names the argument in messages (e.g. "GRID").
 pub fn load(path: &Path, role: &str) -> Result<SparseGrid> {
-    if !path.exists() {
-        return Err(usage(format!("error: {}: no such file ({role})", path.display())));
-    }
-    if path.is_dir() {
-        return Err(usage(format!(
-            "error: {}: is a directory, expected a grid file ({role})",
-            path.display()
-        )));
-    }
+    crate::atomic::check_input(role, path)?;
     if crate::import_cmd::is_vdb(path) {
         let limit =
             crate::memory::parse_size(crate::memory::DEFAULT_LIMIT).map_err(anyhow::Error::msg)?;
@@ -86,10 +78,25 @@ pub fn parse_vec3(text: &str) -> Result<[f64; 3], String> {
     let mut v = [0.0; 3];
     for (slot, p) in v.iter_mut().zip(&parts) {
         let x: f64 = p.parse().map_err(|_| format!("{p:?} is not a number"))?;
-        if !x.is_finite() {
-            return Err(format!("{p:?} is not finite"));
+        if !(x.abs() <= f64::from(nonexp_grid::WORLD_LIMIT)) {
+            return Err(format!(
+                "{p:?} is not a finite number within the world's bound of {:e}",
+                nonexp_grid::WORLD_LIMIT
+            ));
         }
         *slot = x;
+    }
+    Ok(v)
+}
+
+/// A positive length within the world's bound, in world units (a clap value parser).
+pub fn parse_length(text: &str) -> Result<f64, String> {
+    let v: f64 = text.trim().parse().map_err(|_| format!("{text:?} is not a number"))?;
+    if !(v > 0.0 && v <= f64::from(nonexp_grid::WORLD_LIMIT)) {
+        return Err(format!(
+            "{text:?}: the length must be positive and at most the world's bound of {:e}",
+            nonexp_grid::WORLD_LIMIT
+        ));
     }
     Ok(v)
 }

@@ -41,3 +41,11 @@ pub fn write_images(
     atomic::write(&png_path, &gray_png_bytes(width, height, pixels).map_err(anyhow::Error::msg)?)?;
     Ok((exr_path.to_path_buf(), png_path))
 }
+
+/// Stages a rendered image as `X.exr` and its preview `X.png`; returns the preview's path.
+pub fn write_rgb(exr_path: &Path, image: &nonexp_render::image::Image) -> Result<PathBuf> {
+    let png_path = exr_path.with_extension("png");
+    atomic::write(exr_path, &image.exr_bytes().map_err(anyhow::Error::msg)?)?;
+    atomic::write(&png_path, &image.png_bytes().map_err(anyhow::Error::msg)?)?;
+    Ok(png_path)
+}

@@ -2,7 +2,6 @@
 //! `.npy`, Mitsuba 3 `.vol`) and OpenVDB `.vdb` grids into a sparse grid file, with a short
 //! report of what was written.
 
-use std::fs;
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
@@ -130,7 +129,27 @@ pub fn is_vdb(path: &Path) -> bool {
 
 /// Reads `path` as an OpenVDB file into a grid; bad content is a usage error naming the file.
 pub fn load_vdb(path: &Path, options: &VdbOptions) -> Result<(SparseGrid, VdbImport)> {
-    let bytes = fs::read(path).with_context(|| format!("reading {}", path.display()))?;
+    let bytes = nonexp_grid::input_file::read_after_prefix(
+        path,
+        options.max_voxels.saturating_mul(VDB_BYTES_PER_VOXEL),
+        nonexp_grid::vdb::MAGIC.len(),
+        |head| {
+            if head == nonexp_grid::vdb::MAGIC {
+                Ok(())
+            } else {
+                Err("not an OpenVDB file (it does not start with the VDB magic number)".to_string())
+            }
+        },
+    )
+    .map_err(|e| {
+        if matches!(e.problem, nonexp_grid::input_file::Problem::TooLarge { .. }) {
+            usage(format!("{e} (raise the limit with --max-memory)"))
+        } else if e.is_bad_input() {
+            usage(e.to_string())
+        } else {
+            anyhow::Error::new(e).context("reading the .vdb file")
+        }
+    })?;
     import_vdb(&bytes, options).map_err(|e| usage(format!("{}: {e}", path.display())))
 }
 
@@ -180,8 +199,10 @@ fn check_paths(args: &ImportArgs) -> Result<()> {
     if let Some(a) = &args.albedo {
         inputs.push(("ALBEDO", a.as_path()));
     }
+    atomic::expect_extension("-o", &args.output, "nxg", "a nonexp grid")?;
     let mut outputs = vec![("-o", args.output.as_path())];
     if let Some(v) = &args.export_vol {
+        atomic::expect_extension("--export-vol", v, "vol", "a Mitsuba 3 volume")?;
         outputs.push(("--export-vol", v.as_path()));
     }
     atomic::check_paths(&inputs, &outputs)
@@ -276,10 +297,8 @@ pub fn run(args: &ImportArgs) -> Result<()> {
     let mut bytes = Vec::with_capacity(usize::try_from(format::encoded_len(&grid)).unwrap_or(0));
     format::write_grid(&grid, &mut bytes).context("import: encoding the grid")?;
     atomic::write(&args.output, &bytes)?;
+    let file_bytes = bytes.len() as u64;
     drop(bytes);
-    let file_bytes = fs::metadata(&args.output)
-        .with_context(|| format!("reading the size of {}", args.output.display()))?
-        .len();
     let mut text = report(&grid, &args.output, file_bytes);
     text.push_str(&vdb_text);
     if let Some(path) = &args.export_vol {

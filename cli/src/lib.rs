@@ -6,21 +6,23 @@
 //! exactly as the binary runs them.
 #![forbid(unsafe_code)]
 
-/// `println!` for reports: a closed pipe (`nonexp fit ... | head`) ends the output quietly
-/// instead of panicking; the work and its files are already done.
+/// `println!` for reports, through [`stdout`]: a failed write does not panic, it makes the
+/// exit status 1 once the work and its files are done; a broken pipe (`nonexp fit ... | head`)
+/// ends the output quietly.
 macro_rules! say {
-    ($($arg:tt)*) => {{
-        use std::io::Write as _;
-        let _ = writeln!(std::io::stdout(), $($arg)*);
-    }};
+    () => {
+        $crate::stdout::write(format_args!("\n"))
+    };
+    ($($arg:tt)*) => {
+        $crate::stdout::write(format_args!("{}\n", format_args!($($arg)*)))
+    };
 }
 
 /// `print!` with the same rule as [`say!`].
 macro_rules! say_raw {
-    ($($arg:tt)*) => {{
-        use std::io::Write as _;
-        let _ = write!(std::io::stdout(), $($arg)*);
-    }};
+    ($($arg:tt)*) => {
+        $crate::stdout::write(format_args!($($arg)*))
+    };
 }
 
 mod atomic;
@@ -42,6 +44,7 @@ mod progress;
 mod render_cmd;
 mod render_transmittance_cmd;
 mod scene_cmd;
+mod stdout;
 pub mod transmittance_cmd;
 mod voxelize_cmd;
 
@@ -57,7 +60,21 @@ use crate::error::UsageError;
 /// transmittance mode g in [0, 1], g = 1 exponential, g = 0 linear), its inverse
 /// tau = f^-1(y, g), and the telescoping ray-marching step T' = f(f^-1(T, g) + sigma dt, g).
 ///
-/// Exit status: 0 success, 1 runtime failure (I/O, rendering), 2 usage or input error.
+/// Exit status: 0 success, 1 runtime failure (I/O, rendering, a failed write to standard
+/// output), 2 usage or input error, 130 and 143 interrupted by SIGINT and SIGTERM.
+///
+/// Files. Every input must be a regular file (or a link to one): devices, FIFOs and sockets
+/// are refused before anything is read, and each kind has a bound (EXR images 1 GiB, .vdb
+/// files --max-memory, meshes and their materials and textures as `voxelize --help` says;
+/// grid and .npy files are read no further than their headers allow). Outputs are checked
+/// before the work (a name too long, a directory that cannot be written, an extension that
+/// names another format) and written when it is done, all of a command's outputs or none:
+/// each goes to a temporary beside it (.nonexp-HASH-PID-N.tmp), and all are renamed into
+/// place together, under a lock on their directories. A link is written through to its
+/// target; a FIFO or character device (/dev/stdout, /dev/null) is written into, not
+/// replaced; block devices and sockets are refused. SIGINT and SIGTERM remove every
+/// temporary before the exit; those a SIGKILL leaves are removed by the next write of the
+/// same output.
 const EXAMPLES: &str = "\
 Examples:
   printf '0,0.5\\n1,1\\n' | nonexp kernel eval                 # T = f(tau, gamma) per row, f32
@@ -173,7 +190,12 @@ pub fn main() -> ExitCode {
         Ok(cli) => cli,
         Err(e) => e.exit(),
     };
-    match run(cli) {
+    remove_temporaries_on_signals();
+    let outcome = run(cli).and_then(|()| atomic::commit());
+    if outcome.is_err() {
+        atomic::discard();
+    }
+    match outcome.and_then(|()| stdout::finish()) {
         Ok(()) => ExitCode::SUCCESS,
         Err(err) => {
             if let Some(usage) = err.downcast_ref::<UsageError>() {
@@ -190,4 +212,23 @@ pub fn main() -> ExitCode {
             }
         }
     }
+}
+
+/// On SIGINT or SIGTERM: removes every temporary of the run (staged outputs included, so that
+/// nothing of an interrupted run is left) and exits with the shell's status for the signal,
+/// 128 + its number (130, 143). SIGKILL cannot be caught; the temporaries it leaves are
+/// removed by the next write of the same output (`nonexp_grid::atomic_file`).
+fn remove_temporaries_on_signals() {
+    use signal_hook::consts::{SIGINT, SIGTERM};
+    let Ok(mut signals) = signal_hook::iterator::Signals::new([SIGINT, SIGTERM]) else {
+        return;
+    };
+    std::thread::spawn(move || {
+        if let Some(signal) = signals.forever().next() {
+            let _held = nonexp_grid::atomic_file::remove_temporaries();
+            let name = if signal == SIGINT { "SIGINT" } else { "SIGTERM" };
+            eprintln!("\ninterrupted by {name}: no output written");
+            std::process::exit(128 + signal);
+        }
+    });
 }

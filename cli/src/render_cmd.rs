@@ -224,6 +224,9 @@ pub fn run(args: &RenderArgs) -> Result<()> {
     let png = args.output.with_extension("png");
     let mut outputs = vec![("-o", args.output.as_path()), ("the PNG preview", png.as_path())];
     outputs.extend(args.stats.as_deref().map(|p| ("--stats", p)));
+    if let Some(p) = &args.stats {
+        crate::atomic::expect_extension("--stats", p, "json", "a JSON document")?;
+    }
     crate::atomic::check_paths(&inputs, &outputs)?;
     let estimate = crate::memory::image_estimate(
         width,
@@ -276,7 +279,7 @@ pub fn run(args: &RenderArgs) -> Result<()> {
     };
     let threads =
         pool.as_ref().map_or_else(rayon::current_num_threads, |p| p.current_num_threads());
-    let written_png = rendered.image.save(&args.output).map_err(anyhow::Error::new)?;
+    let written_png = crate::image::write_rgb(&args.output, &rendered.image)?;
     let samples = rendered.samples as f64;
     let per = |v: u64| v as f64 / samples.max(1.0);
     let stats = serde_json::json!({

@@ -72,7 +72,7 @@ pub struct RenderArgs {
     #[arg(long, value_name = "DEG")]
     pub fov: Option<f64>,
     /// Ray segment length in world units (default: 4 x the grid edge, at least reaching past it).
-    #[arg(long, value_name = "L")]
+    #[arg(long, value_name = "L", value_parser = grid_input::parse_length)]
     pub length: Option<f64>,
     /// Fixed-step trilinear marching with steps of STEP voxel lengths (default: exact DDA).
     #[arg(long, value_name = "STEP", value_parser = grid_input::parse_step)]

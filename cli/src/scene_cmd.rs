@@ -72,7 +72,19 @@ pub fn write_scene(name: &str, seed: u64, obj: &Path) -> Result<()> {
         ))
         .into());
     }
+    if let Ok(nonexp_grid::atomic_file::Destination::Stream(_)) =
+        nonexp_grid::atomic_file::destination(obj)
+    {
+        return Err(UsageError(format!(
+            "-o {}: the OBJ is written with its material library beside it, so -o must name a file",
+            obj.display()
+        ))
+        .into());
+    }
     let mtl = mtl_path(obj);
+    if mtl != obj {
+        crate::atomic::expect_extension("-o", obj, "obj", "a Wavefront OBJ mesh")?;
+    }
     if mtl == obj {
         return Err(UsageError(format!(
             "-o {}: the OBJ path must not end in .mtl (the MTL is written beside it with that extension)",
@@ -124,6 +136,7 @@ mod tests {
         let dir = tempfile::tempdir()?;
         let output = dir.path().join("my scene.obj");
         run(&SceneArgs { name: "checkerboards".into(), output: output.clone(), seed: 1 })?;
+        crate::atomic::commit()?;
         assert!(dir.path().join("my scene.mtl").is_file());
         let mesh = Mesh::load(&output)?;
         assert!(mesh.colours.iter().all(|&c| c != nonexp_prefilter::mesh::DEFAULT_COLOUR));

@@ -9,7 +9,7 @@ use nonexp_grid::SparseGrid;
 use nonexp_simd::march::{transmittance_many, MarchOptions};
 use nonexp_simd::Segment;
 
-use crate::csv_filter::{for_each_row, parse_fields, run_stdio, RowError, Shortest};
+use crate::csv_filter::{for_each_row, run_stdio, segment_row, RowError, Shortest};
 use crate::grid_input;
 
 pub const LONG_ABOUT: &str = "\
@@ -45,8 +45,6 @@ stderr, N counting every input line from 1, after printing the results of every 
 
 /// Rows per batch given to the parallel packet marcher.
 pub const BATCH: usize = 4096;
-
-const FIELDS: [&str; 6] = ["x0", "y0", "z0", "x1", "y1", "z1"];
 
 #[derive(Args, Debug)]
 pub struct TransmittanceArgs {
@@ -114,12 +112,7 @@ pub fn filter<R: BufRead + ?Sized, W: Write + ?Sized>(
     let mut batch = Batch { grid, options, pool, segments: Vec::with_capacity(BATCH) };
     let mut values: Vec<f32> = Vec::with_capacity(6);
     let result = for_each_row(input, |line, text| {
-        parse_fields(text, &FIELDS, line, &mut values)?;
-        let mut seg = [0.0f32; 6];
-        for (s, v) in seg.iter_mut().zip(&values) {
-            *s = *v;
-        }
-        batch.segments.push(Segment::from(seg));
+        batch.segments.push(segment_row(text, line, &mut values)?);
         if batch.segments.len() >= BATCH {
             batch.flush(out)?;
         }

@@ -1,6 +1,5 @@
 //! `nonexp voxelize`: triangle mesh -> sparse grid file with initial sigma_t, gamma = 1, albedo.
 
-use std::fs;
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 use std::time::Instant;
@@ -147,6 +146,7 @@ fn check_args(mesh: &Path, res: u32, output: &Path, options: &VoxelizeOptions) -
     let libraries = nonexp_prefilter::mesh::material_libraries(mesh);
     let mut inputs = vec![("MESH", mesh)];
     inputs.extend(libraries.iter().map(|p| ("MESH's material library", p.as_path())));
+    atomic::expect_extension("-o", output, "nxg", "a nonexp grid")?;
     atomic::check_paths(&inputs, &[("-o", output)])?;
     Ok(())
 }
@@ -247,10 +247,8 @@ pub fn voxelize_file(
     let mut bytes = Vec::with_capacity(usize::try_from(format::encoded_len(&grid)).unwrap_or(0));
     format::write_grid(&grid, &mut bytes).context("voxelize: encoding the grid")?;
     atomic::write(output, &bytes)?;
+    let file_bytes = bytes.len() as u64;
     drop(bytes);
-    let file_bytes = fs::metadata(output)
-        .with_context(|| format!("reading the size of {}", output.display()))?
-        .len();
     say_raw!(
         "{}",
         report(

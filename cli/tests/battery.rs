@@ -35,8 +35,11 @@ fn snapshot(dir: &Path) -> BTreeMap<PathBuf, Vec<u8>> {
             } else if meta.is_dir() {
                 out.insert(rel.join(""), Vec::new());
                 stack.push(path);
-            } else {
+            } else if meta.is_file() {
                 out.insert(rel, fs::read(&path).unwrap());
+            } else {
+                // FIFOs and sockets: their kind, never their content (a FIFO would block).
+                out.insert(rel, format!("<{:?}>", meta.file_type()).into_bytes());
             }
         }
     }
@@ -187,7 +190,58 @@ fn inputs() -> tempfile::TempDir {
     fs::write(p("trunc.vdb"), &fog[..fog.len() * 2 / 3]).unwrap();
     fs::write(p("garbage.vdb"), &garbage).unwrap();
     fs::create_dir(p("adir")).unwrap();
+    special_inputs(d);
     dir
+}
+
+/// Inputs that are not regular files, or not what their names say: a FIFO and links to it
+/// under every input extension, links to `/dev/zero`, OBJ files whose material library is one
+/// of those, a socket, a large file of another kind, and inputs with coordinates past the
+/// world's bound.
+fn special_inputs(d: &Path) {
+    use std::os::unix::fs::symlink;
+    let p = |name: &str| d.join(name);
+    let made = Command::new("mkfifo").arg(p("fifo")).status().unwrap();
+    assert!(made.success(), "mkfifo");
+    for ext in ["nxg", "exr", "npy", "csv", "obj", "mtl", "vdb"] {
+        symlink("fifo", p(&format!("fifo.{ext}"))).unwrap();
+        symlink("/dev/zero", p(&format!("zero.{ext}"))).unwrap();
+    }
+    let plane = fs::read_to_string(p("mesh.obj")).unwrap();
+    let with_library = |name: &str| {
+        plane
+            .lines()
+            .map(|l| {
+                if l.starts_with("mtllib") {
+                    format!("mtllib {name}\n")
+                } else {
+                    format!("{l}\n")
+                }
+            })
+            .collect::<String>()
+    };
+    fs::write(p("zero_mtl.obj"), with_library("zero.mtl")).unwrap();
+    fs::write(p("fifo_mtl.obj"), with_library("fifo.mtl")).unwrap();
+    drop(std::os::unix::net::UnixListener::bind(p("sock")).unwrap());
+    symlink("sock", p("sock.exr")).unwrap();
+    symlink("sock", p("sock.obj")).unwrap();
+    // 16 MiB that are not an OpenVDB file: refused from its first bytes, not read whole.
+    let big: Vec<u8> = (0u32..1 << 24).map(|i| (i.wrapping_mul(2654435761) >> 11) as u8).collect();
+    fs::write(p("big.vdb"), &big).unwrap();
+    fs::write(p("big.exr"), &big).unwrap();
+    fs::write(p("far.csv"), "0,0,0,3e38,0,0\n").unwrap();
+    fs::write(p("empty.csv"), "# x0,y0,z0,x1,y1,z1\n").unwrap();
+    fs::write(p("far.obj"), "v 0 0 0\nv 3e38 0 0\nv 0 1 0\nf 1 2 3\n").unwrap();
+    // A Mitsuba 3 grid volume whose bounding box spans 3e38: finite, and past the world's bound.
+    let mut vol = b"VOL\x03".to_vec();
+    for v in [1i32, 2, 2, 2, 1] {
+        vol.extend_from_slice(&v.to_le_bytes());
+    }
+    for v in [0.0f32, 0.0, 0.0, 3e38, 3e38, 3e38].into_iter().chain([1.0; 8]) {
+        vol.extend_from_slice(&v.to_le_bytes());
+    }
+    fs::write(p("huge.vol"), vol).unwrap();
+    symlink("/dev/full", p("full.png")).unwrap();
 }
 
 /// The cases, by command. Paths are relative to the inputs' directory, where each case runs.
@@ -320,6 +374,53 @@ const CASES: &[Case] = &[
     case("demo --prefilter-epochs 4000000000 -o d", 2, "--prefilter-epochs"),
     case("chart convergence --epochs 4000000000 -o c.png", 2, "--epochs"),
     case("chart convergence --res 100000 -o c.png", 2, "--res"),
+    // Inputs that are not bounded regular files: refused before a byte is read.
+    case("transmittance fifo.nxg", 2, "FIFO"),
+    case("render-transmittance zero.nxg -o z.exr", 2, "character device"),
+    case("render fifo.nxg -o r.exr", 2, "FIFO"),
+    case("compare fifo.exr t.exr", 2, "FIFO"),
+    case("compare big.exr t.exr", 2, "not an OpenEXR file"),
+    case("import fifo.npy -o i.nxg", 2, "FIFO"),
+    case("import zero.vdb -o i.nxg", 2, "character device"),
+    case("import big.vdb -o i.nxg", 2, "not an OpenVDB file"),
+    case("import fifo.vdb --max-memory 1K -o i.nxg", 2, "FIFO"),
+    case("bench --grid grid.nxg --segments fifo.csv", 2, "FIFO"),
+    case("bench --grid zero.nxg --segments segs.csv", 2, "character device"),
+    case("export fifo.nxg --npy out", 2, "FIFO"),
+    case("fit grid.nxg fifo.obj --model nonexp -o f.nxg", 2, "FIFO"),
+    case("voxelize zero.obj --res 8 -o v.nxg", 2, "character device"),
+    case("voxelize zero_mtl.obj --res 8 -o v.nxg", 2, "zero.mtl"),
+    case("voxelize fifo_mtl.obj --res 8 -o v.nxg", 2, "fifo.mtl"),
+    case("render fifo_mtl.obj -o r.exr", 2, "fifo.mtl"),
+    // Outputs that are neither files nor streams, or that cannot hold the name.
+    case("scene plane -o sock.obj", 2, "socket"),
+    case("render-transmittance grid.nxg --res 8x8 -o sock.exr", 2, "socket"),
+    case("scene plane -o /dev/null", 2, "/dev/null"),
+    case("render-transmittance grid.nxg --res 8x8 -o /dev/full", 2, ".exr"),
+    // Several outputs: all or none (full.png is a link to /dev/full).
+    case("render grid.nxg --res 8x8 --spp 1 -o full.exr", 1, "No space left"),
+    case("render grid.nxg --res 8x8 --spp 1 -o r.exr --stats keep.png/s.json", 1, "keep.png"),
+    case("render grid.nxg --res 8x8 --spp 1 -o r.exr --stats adir", 2, "adir"),
+    // Finite inputs that would give NaN.
+    case("render-transmittance grid.nxg --length 1e39 -o t2.exr", 2, "--length"),
+    case("render-transmittance grid.nxg --eye 1e31,0,0 -o t2.exr", 2, "--eye"),
+    case("transmittance huge.vol", 2, "origin and voxel size"),
+    with_stdin("transmittance grid.nxg", "0,0,0,3e38,0,0\n", 2, "line 1: x1"),
+    case("bench --grid grid.nxg --segments far.csv", 2, "line 1: x1"),
+    // Exit status 2, naming the input.
+    case("voxelize far.obj --res 8 -o v.nxg", 2, "far.obj"),
+    case("render far.obj -o r.exr", 2, "far.obj"),
+    case("render grid.nxg --max-memory 99999999T -o r.exr", 2, "16 EiB"),
+    case("render grid.nxg --max-memory 0.1 -o r.exr", 2, "at least 1 byte"),
+    // Foreign extensions.
+    case("import npy/sigma_t.npy -o out.npy", 2, "NumPy array"),
+    case("voxelize mesh.obj --res 8 -o v.vdb", 2, "OpenVDB"),
+    case("fit grid.nxg mesh.obj --model nonexp -o f.nxg --log f.json", 2, "JSON"),
+    case("export grid.nxg --nanovdb g.vdb", 2, "OpenVDB"),
+    case("render grid.nxg -o r.exr --stats r.csv", 2, "CSV"),
+    case("scene plane -o p.ply", 2, "PLY"),
+    // Input that would be ignored.
+    case("bench --grid grid.nxg --segments empty.csv", 2, "no segments"),
 ];
 
 #[test]
@@ -437,4 +538,323 @@ fn killed_long_runs_leave_no_output_and_their_inputs_intact() {
         let after = snapshot(d);
         assert!(after == before, "{args:?}, killed: {}", differences(&before, &after));
     }
+}
+
+/// The long-name cases, which need a name longer than a source line should be.
+#[test]
+fn names_the_file_system_cannot_hold_are_refused_before_the_work() {
+    let dir = inputs();
+    let d = dir.path();
+    let long = format!("{}.exr", "n".repeat(252));
+    let before = snapshot(d);
+    for args in [
+        vec!["render", "grid.nxg", "--res", "8x8", "-o", long.as_str()],
+        vec!["render", "grid.nxg", "--res", "8x8", "-o", "r.exr", "--stats", long.as_str()],
+        vec!["render-transmittance", "grid.nxg", "--res", "8x8", "-o", long.as_str()],
+    ] {
+        let args: Vec<String> = args.into_iter().map(str::to_string).collect();
+        let (status, stderr, elapsed) = run_bounded(d, &args, "", REFUSAL_BOUND);
+        assert_eq!(status, Some(2), "{args:?}: {stderr}");
+        assert!(stderr.starts_with("error: ") && stderr.contains("256 bytes long"), "{stderr}");
+        assert!(elapsed < REFUSAL_BOUND);
+        assert_eq!(snapshot(d), before, "{args:?}");
+    }
+}
+
+/// The kind of file at `path` (not following a link), for checking that outputs leave devices,
+/// FIFOs and links what they were.
+fn kind(path: &Path) -> String {
+    format!("{:?}", fs::symlink_metadata(path).unwrap().file_type())
+}
+
+/// Runs `nonexp ARGS` in `dir` while another thread reads everything from the FIFO `fifo`.
+fn run_reading_fifo(dir: &Path, args: &[&str], fifo: &Path) -> (std::process::Output, Vec<u8>) {
+    let path = fifo.to_path_buf();
+    let reader = std::thread::spawn(move || fs::read(path).unwrap());
+    let out = Command::new(BIN).args(args).current_dir(dir).output().unwrap();
+    (out, reader.join().unwrap())
+}
+
+#[test]
+fn outputs_that_are_devices_fifos_or_links_stay_what_they_were() {
+    use std::os::unix::fs::symlink;
+    let dir = inputs();
+    let d = dir.path();
+    let ok = |args: &[&str]| {
+        let o = Command::new(BIN).args(args).current_dir(d).output().unwrap();
+        assert!(o.status.success(), "{args:?}: {}", String::from_utf8_lossy(&o.stderr));
+    };
+    ok(&["export", "grid.nxg", "--nanovdb", "plain.nvdb"]);
+    let plain = fs::read(d.join("plain.nvdb")).unwrap();
+    // A FIFO, and a link to one: the reader gets the whole file, the FIFO stays a FIFO.
+    Command::new("mkfifo").arg(d.join("out.nvdb")).status().unwrap();
+    symlink("out.nvdb", d.join("via.nvdb")).unwrap();
+    for name in ["out.nvdb", "via.nvdb"] {
+        let (o, read) =
+            run_reading_fifo(d, &["export", "grid.nxg", "--nanovdb", name], &d.join(name));
+        assert!(o.status.success(), "{name}: {}", String::from_utf8_lossy(&o.stderr));
+        assert!(
+            read == plain,
+            "{name}: the reader got {} bytes, not the file's {}",
+            read.len(),
+            plain.len()
+        );
+    }
+    assert!(kind(&d.join("out.nvdb")).contains("fifo"), "{}", kind(&d.join("out.nvdb")));
+    assert!(kind(&d.join("via.nvdb")).contains("symlink"));
+    // Character devices are written into, never replaced.
+    let o =
+        Command::new(BIN).args(["export", "grid.nxg", "--nanovdb", "/dev/full"]).output().unwrap();
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{stderr}");
+    assert!(stderr.contains("/dev/full") && stderr.contains("No space left"), "{stderr}");
+    ok(&["export", "grid.nxg", "--nanovdb", "/dev/null"]);
+    for dev in ["/dev/full", "/dev/null"] {
+        assert!(kind(Path::new(dev)).contains("char"), "{dev} is now {}", kind(Path::new(dev)));
+    }
+    // A link to a regular file is written through, atomically; the link stays a link.
+    fs::write(d.join("real.nvdb"), b"old").unwrap();
+    symlink("real.nvdb", d.join("link.nvdb")).unwrap();
+    ok(&["export", "grid.nxg", "--nanovdb", "link.nvdb"]);
+    assert!(kind(&d.join("link.nvdb")).contains("symlink"));
+    assert!(fs::read(d.join("real.nvdb")).unwrap() == plain);
+    let temporaries: Vec<String> = fs::read_dir(d)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .filter(|n| n.starts_with(".nonexp-"))
+        .collect();
+    assert!(temporaries.is_empty(), "{temporaries:?}");
+}
+
+/// Sends `signal` (by name, to `kill`) to a run of `args` in `dir` after `after`; returns the
+/// exit status, or None when the run ended before the signal was sent.
+fn signal_after(dir: &Path, args: &[&str], signal: &str, after: Duration) -> Option<i32> {
+    let mut child = Command::new(BIN)
+        .args(args)
+        .current_dir(dir)
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(after);
+    if child.try_wait().unwrap().is_some() {
+        return None;
+    }
+    let sent = Command::new("kill").args([signal, &child.id().to_string()]).status().unwrap();
+    assert!(sent.success(), "kill {signal}");
+    child.wait().unwrap().code()
+}
+
+#[test]
+fn sigint_and_sigterm_remove_every_temporary_and_exit_130_and_143() {
+    let dir = inputs();
+    let d = dir.path();
+    // A grid whose export writes tens of megabytes, so that signals land during the writes.
+    let big = {
+        let n = 160usize;
+        let mut npy = b"\x93NUMPY\x01\x00".to_vec();
+        let mut header =
+            format!("{{'descr': '<f4', 'fortran_order': False, 'shape': ({n}, {n}, {n}), }}");
+        while (10 + header.len() + 1) % 64 != 0 {
+            header.push(' ');
+        }
+        header.push('\n');
+        npy.extend_from_slice(&(header.len() as u16).to_le_bytes());
+        npy.extend_from_slice(header.as_bytes());
+        for i in 0..n * n * n {
+            npy.extend_from_slice(&(1.0 + (i % 7) as f32).to_le_bytes());
+        }
+        npy
+    };
+    fs::write(d.join("big.npy"), big).unwrap();
+    let made = Command::new(BIN)
+        .args(["import", "big.npy", "-o", "big.nxg"])
+        .current_dir(d)
+        .output()
+        .unwrap();
+    assert!(made.status.success(), "{}", String::from_utf8_lossy(&made.stderr));
+    let long_runs: [(&[&str], &[u64]); 3] = [
+        (
+            &[
+                "fit", "grid.nxg", "mesh.obj", "--model", "nonexp", "--epochs", "1000000", "-o",
+                "f.nxg", "--log", "f.csv",
+            ],
+            &[1500],
+        ),
+        (
+            &[
+                "render", "grid.nxg", "--spp", "1000000", "--res", "64x64", "-o", "r.exr",
+                "--stats", "r.json",
+            ],
+            &[1500],
+        ),
+        (
+            &["export", "big.nxg", "--npy", "out", "--nanovdb", "big.nvdb", "--vdb", "big.vdb"],
+            &[150, 400, 700, 1000],
+        ),
+    ];
+    let mut interrupted = 0;
+    for (args, delays) in long_runs {
+        for (signal, status) in [("-INT", 130), ("-TERM", 143)] {
+            for &ms in delays {
+                let before = snapshot(d);
+                match signal_after(d, args, signal, Duration::from_millis(ms)) {
+                    Some(code) => {
+                        assert_eq!(code, status, "{args:?} {signal} after {ms} ms");
+                        interrupted += 1;
+                        let after = snapshot(d);
+                        assert!(
+                            after == before,
+                            "{args:?} {signal} after {ms} ms: {}",
+                            differences(&before, &after)
+                        );
+                    }
+                    None => {
+                        // Finished first: every output is there, whole, and no temporary.
+                        let names: Vec<String> = fs::read_dir(d)
+                            .unwrap()
+                            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+                            .collect();
+                        assert!(!names.iter().any(|n| n.starts_with(".nonexp-")), "{names:?}");
+                        let _ = fs::remove_dir_all(d.join("out"));
+                        for f in ["big.nvdb", "big.vdb"] {
+                            let _ = fs::remove_file(d.join(f));
+                        }
+                    }
+                }
+            }
+        }
+    }
+    assert!(interrupted >= 8, "only {interrupted} runs were still going when signalled");
+}
+
+#[test]
+fn concurrent_runs_writing_the_same_names_leave_one_runs_outputs() {
+    let dir = inputs();
+    let d = dir.path();
+    let render = |seed: &str, out: &str| -> Vec<String> {
+        [
+            "render",
+            "grid.nxg",
+            "--res",
+            "32x32",
+            "--spp",
+            "64",
+            "--seed",
+            seed,
+            "-o",
+            out,
+            "--stats",
+            &out.replace(".exr", ".json"),
+        ]
+        .map(str::to_string)
+        .to_vec()
+    };
+    // Each seed's outputs alone, to tell the sets apart.
+    let mut alone = Vec::new();
+    for seed in ["1", "2"] {
+        let out = format!("alone{seed}.exr");
+        let o = Command::new(BIN).args(render(seed, &out)).current_dir(d).output().unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        alone.push((
+            fs::read(d.join(&out)).unwrap(),
+            fs::read(d.join(out.replace(".exr", ".png"))).unwrap(),
+        ));
+    }
+    for trial in 0..6 {
+        let children: Vec<_> = ["1", "2"]
+            .map(|seed| {
+                Command::new(BIN)
+                    .args(render(seed, "r.exr"))
+                    .current_dir(d)
+                    .stdout(Stdio::null())
+                    .spawn()
+                    .unwrap()
+            })
+            .into_iter()
+            .collect();
+        for mut c in children {
+            assert!(c.wait().unwrap().success());
+        }
+        let exr = fs::read(d.join("r.exr")).unwrap();
+        let png = fs::read(d.join("r.png")).unwrap();
+        let json: serde_json::Value =
+            serde_json::from_slice(&fs::read(d.join("r.json")).unwrap()).unwrap();
+        let seed = json["seed"].as_u64().unwrap() as usize;
+        assert!(seed == 1 || seed == 2, "{json}");
+        assert!(
+            exr == alone[seed - 1].0,
+            "trial {trial}: the EXR is not seed {seed}'s, as the JSON is"
+        );
+        assert!(
+            png == alone[seed - 1].1,
+            "trial {trial}: the PNG is not seed {seed}'s, as the JSON is"
+        );
+    }
+}
+
+/// Runs `nonexp ARGS` under `sh` with `redirect` applied to its standard output.
+fn run_with_stdout(args: &str, redirect: &str, stdin: &str) -> std::process::Output {
+    let script = format!("exec \"$0\" {args} {redirect}");
+    let mut child = Command::new("sh")
+        .args(["-c", &script, BIN])
+        .stdin(Stdio::piped())
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    {
+        use std::io::Write;
+        let _ = child.stdin.take().unwrap().write_all(stdin.as_bytes());
+    }
+    child.wait_with_output().unwrap()
+}
+
+#[test]
+fn results_lost_on_stdout_are_exit_status_1() {
+    let dir = inputs();
+    let grid = dir.path().join("grid.nxg");
+    let grid = grid.to_str().unwrap();
+    for (args, stdin) in [
+        ("kernel eval".to_string(), "0.5,0.5\n"),
+        ("kernel inverse".to_string(), "0.5,0.5\n"),
+        (format!("transmittance {grid}"), "0,0.5,0.5,1,0.5,0.5\n"),
+        ("scene plane -o ".to_string() + dir.path().join("s.obj").to_str().unwrap(), ""),
+    ] {
+        for (redirect, names) in
+            [(">&-", "standard output is closed"), (">/dev/full", "No space left")]
+        {
+            let o = run_with_stdout(&args, redirect, stdin);
+            let stderr = String::from_utf8_lossy(&o.stderr);
+            assert_eq!(o.status.code(), Some(1), "{args} {redirect}: {stderr}");
+            assert!(
+                stderr.starts_with("error: ") && stderr.contains(names),
+                "{args} {redirect}: {stderr}"
+            );
+        }
+    }
+}
+
+#[test]
+fn compare_says_when_it_compares_grey_with_colour() {
+    let dir = inputs();
+    let d = dir.path();
+    let o = Command::new(BIN)
+        .args(["render", "grid.nxg", "--res", "8x8", "--spp", "4", "-o", "rgb.exr"])
+        .current_dir(d)
+        .output()
+        .unwrap();
+    assert!(o.status.success());
+    let o =
+        Command::new(BIN).args(["compare", "t.exr", "rgb.exr"]).current_dir(d).output().unwrap();
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{stderr}");
+    assert!(
+        stderr.contains(
+            "warning: t.exr has one channel (Y) and rgb.exr has three channels (R, G, B)"
+        ),
+        "{stderr}"
+    );
+    let o = Command::new(BIN).args(["compare", "t.exr", "t.exr"]).current_dir(d).output().unwrap();
+    assert!(o.status.success() && o.stderr.is_empty(), "{}", String::from_utf8_lossy(&o.stderr));
 }

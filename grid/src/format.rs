@@ -51,7 +51,6 @@
 //! content is invalid (a writer bug, a hand-made file) gets the precise structural error.
 
 use core::fmt;
-use std::fs::File;
 use std::io::{self, BufWriter, Read, Write};
 use std::path::Path;
 
@@ -468,8 +467,15 @@ fn longest_file(header: Fields<'_>) -> u64 {
 }
 
 /// Reads the grid file at `path` (see [`read_grid`]).
+/// Anything but a regular file is refused before it is opened for reading (a FIFO would block
+/// the open, a device never end).
 pub fn load(path: impl AsRef<Path>) -> Result<SparseGrid, FormatError> {
-    read_grid(File::open(path)?)
+    let (file, _) =
+        crate::input_file::open(path.as_ref(), u64::MAX).map_err(|e| match e.problem {
+            crate::input_file::Problem::Io(io) => FormatError::Io(io),
+            _ => FormatError::Io(io::Error::new(io::ErrorKind::InvalidInput, e.to_string())),
+        })?;
+    read_grid(file)
 }
 
 /// Decodes a whole grid file held in memory (see [`read_grid`]).

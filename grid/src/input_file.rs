@@ -30,6 +30,8 @@ pub enum Problem {
         /// The caller's bound in bytes.
         limit: u64,
     },
+    /// The first bytes show a file of another kind.
+    WrongKind(String),
     /// The file system refused (permissions, I/O errors).
     Io(io::Error),
 }
@@ -64,6 +66,7 @@ impl fmt::Display for InputFileError {
                 human_bytes(*len),
                 human_bytes(*limit)
             ),
+            Problem::WrongKind(what) => write!(f, "{path}: {what}"),
             Problem::Io(e) => write!(f, "{path}: cannot be read ({e})"),
         }
     }
@@ -154,9 +157,33 @@ pub fn read(path: &Path, limit: u64) -> Result<Vec<u8>, InputFileError> {
     let (file, len) = open(path, limit)?;
     let fail = |problem| InputFileError { path: path.to_path_buf(), problem };
     let mut bytes = Vec::with_capacity(usize::try_from(len).unwrap_or(0));
-    file.take(limit.saturating_add(1))
+    file.take(limit.saturating_add(1)).read_to_end(&mut bytes).map_err(|e| fail(Problem::Io(e)))?;
+    if bytes.len() as u64 > limit {
+        return Err(fail(Problem::TooLarge { len: bytes.len() as u64, limit }));
+    }
+    Ok(bytes)
+}
+
+/// Reads `path` as [`read`] does, once its first `prefix` bytes (fewer in a shorter file) pass
+/// `check`: a file of another kind is refused after a few bytes, not after all of them.
+pub fn read_after_prefix(
+    path: &Path,
+    limit: u64,
+    prefix: usize,
+    check: impl FnOnce(&[u8]) -> Result<(), String>,
+) -> Result<Vec<u8>, InputFileError> {
+    let (file, len) = open(path, limit)?;
+    let fail = |problem| InputFileError { path: path.to_path_buf(), problem };
+    let mut reader = file.take(limit.saturating_add(1));
+    let mut bytes = Vec::with_capacity(prefix);
+    reader
+        .by_ref()
+        .take(prefix as u64)
         .read_to_end(&mut bytes)
         .map_err(|e| fail(Problem::Io(e)))?;
+    check(&bytes).map_err(|what| fail(Problem::WrongKind(what)))?;
+    bytes.reserve(usize::try_from(len).unwrap_or(0).saturating_sub(bytes.len()));
+    reader.read_to_end(&mut bytes).map_err(|e| fail(Problem::Io(e)))?;
     if bytes.len() as u64 > limit {
         return Err(fail(Problem::TooLarge { len: bytes.len() as u64, limit }));
     }
@@ -212,6 +239,24 @@ mod tests {
         let link = dir.path().join("link");
         std::os::unix::fs::symlink(&fifo, &link).unwrap();
         assert!(matches!(read(&link, u64::MAX).unwrap_err().problem, Problem::NotRegular(_)));
+    }
+
+    #[test]
+    fn files_of_another_kind_are_refused_from_their_first_bytes() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("big.bin");
+        fs::write(&path, vec![7u8; 1 << 20]).unwrap();
+        let mut seen = 0;
+        let e = read_after_prefix(&path, u64::MAX, 4, |head| {
+            seen = head.len();
+            Err(format!("starts with {head:?}"))
+        })
+        .unwrap_err();
+        assert_eq!(seen, 4);
+        assert!(e.is_bad_input() && e.to_string().ends_with("big.bin: starts with [7, 7, 7, 7]"));
+        let all = read_after_prefix(&path, u64::MAX, 4, |_| Ok(())).unwrap();
+        assert_eq!(all.len(), 1 << 20);
+        assert!(read_after_prefix(&path, 1000, 4, |_| Ok(())).is_err());
     }
 
     #[test]

@@ -31,6 +31,7 @@ pub mod fixtures;
 pub mod format;
 pub mod input_file;
 pub mod nanovdb;
+pub mod output_files;
 pub mod sparse;
 pub mod split;
 pub mod storage;
@@ -39,7 +40,7 @@ pub mod vdb;
 pub use sparse::{
     f16_to_f32, unorm16, unorm8, Brick, BrickBuilder, ChannelData, ChannelKind, GridBuilder,
     GridError, MemoryReport, SparseGrid, BRICK_EDGE, BRICK_VOXELS, EMPTY_BRICK, MAX_RESOLUTION,
-    SGGX_CHANNELS,
+    SGGX_CHANNELS, WORLD_LIMIT,
 };
 pub use split::{SplitPlane, Splits};
 pub use storage::Storage;

@@ -36,6 +36,12 @@ pub const EMPTY_BRICK: u32 = u32::MAX;
 /// Largest supported resolution (keeps every index and count in `u32`).
 pub const MAX_RESOLUTION: u32 = 2048;
 
+/// The largest coordinate magnitude anything in the world may have (grid corners, segment
+/// and mesh coordinates, camera positions). Marching takes differences and products of
+/// coordinates in f32: far below this bound they stay finite (swept in the tests), and a grid
+/// or segment beyond it would give NaN, so such inputs are refused where they are read.
+pub const WORLD_LIMIT: f32 = 1e30;
+
 /// The quantity a channel holds. The numeric codes are part of the file format.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum ChannelKind {
@@ -315,7 +321,10 @@ impl fmt::Display for GridError {
                 write!(f, "{channel}[{index}] = {value} is out of range")
             }
             GridError::Placement => {
-                write!(f, "origin and voxel size must be finite, voxel size positive")
+                write!(
+                    f,
+                    "origin and voxel size must be finite, voxel size positive, and the whole grid within {WORLD_LIMIT:e} of the world's origin"
+                )
             }
             GridError::DuplicateChannel(name) => write!(f, "channel {name} given twice"),
             GridError::Brick { brick: [x, y, z], problem } => {
@@ -441,7 +450,9 @@ impl SparseGrid {
         origin: [f32; 3],
         voxel_size: f32,
     ) -> Result<SparseGrid, GridError> {
-        if !(voxel_size > 0.0 && voxel_size.is_finite() && origin.iter().all(|c| c.is_finite())) {
+        let far_corner = f64::from(self.resolution) * f64::from(voxel_size);
+        let within = |c: f32| f64::from(c).abs() + far_corner <= f64::from(WORLD_LIMIT);
+        if !(voxel_size > 0.0 && voxel_size.is_finite() && origin.iter().all(|&c| within(c))) {
             return Err(GridError::Placement);
         }
         self.origin = origin;

@@ -21,6 +21,13 @@ pub struct Image {
     pub pixels: Vec<[f32; 3]>,
 }
 
+/// The longest EXR file [`Image::load`] reads: [`MAX_EXR_SAMPLES`] f32 samples uncompressed,
+/// with a mebibyte for the header and offset tables.
+pub const MAX_IMAGE_BYTES: u64 = 4 * MAX_EXR_SAMPLES + (1 << 20);
+
+/// The first four bytes of every OpenEXR file.
+const EXR_MAGIC: [u8; 4] = [0x76, 0x2f, 0x31, 0x01];
+
 /// Why an image could not be read or written.
 #[derive(Debug)]
 pub enum ImageError {
@@ -130,9 +137,26 @@ impl Image {
     /// Reads an OpenEXR file: its R, G and B channels, or a single Y channel as grey (what
     /// `render-transmittance` writes). Any other channels (alpha, depth) are ignored.
     pub fn load(path: &Path) -> Result<Image, ImageError> {
-        let bytes = std::fs::read(path)
-            .map_err(|source| ImageError::Io { path: path.to_path_buf(), source })?;
-        Image::from_exr_bytes(bytes)
+        Image::load_with_channels(path).map(|(image, _)| image)
+    }
+
+    /// [`Image::load`], with the number of colour channels the file has (1 for Y, 3 for R, G,
+    /// B), so that a caller comparing a grey image with a colour one can say so.
+    pub fn load_with_channels(path: &Path) -> Result<(Image, usize), ImageError> {
+        let bytes = nonexp_grid::input_file::read_after_prefix(path, MAX_IMAGE_BYTES, 4, |head| {
+            if head == EXR_MAGIC {
+                Ok(())
+            } else {
+                Err("not an OpenEXR file (it does not start with the EXR magic number)".to_string())
+            }
+        })
+        .map_err(|e| match e.problem {
+            nonexp_grid::input_file::Problem::Io(source) => {
+                ImageError::Io { path: path.to_path_buf(), source }
+            }
+            _ => ImageError::Invalid { path: path.to_path_buf(), reason: e.to_string() },
+        })?;
+        Image::decode_exr(bytes)
             .map_err(|reason| ImageError::Invalid { path: path.to_path_buf(), reason })
     }
 
@@ -140,6 +164,11 @@ impl Image {
     /// sizes are checked against [`MAX_EXR_SAMPLES`] before anything is decoded, so a small
     /// file cannot claim gigabytes.
     pub fn from_exr_bytes(bytes: Vec<u8>) -> Result<Image, String> {
+        Image::decode_exr(bytes).map(|(image, _)| image)
+    }
+
+    /// [`Image::from_exr_bytes`] with the file's number of colour channels.
+    fn decode_exr(bytes: Vec<u8>) -> Result<(Image, usize), String> {
         let meta = x::MetaData::read_from_buffered(io::Cursor::new(&bytes), false)
             .map_err(|e| format!("not a readable OpenEXR image ({e})"))?;
         let mut samples = 0u64;
@@ -178,20 +207,24 @@ impl Image {
                 x::FlatSamples::U32(v) => v.iter().map(|&u| u as f32).collect(),
             }
         };
-        let planes: [Vec<f32>; 3] = match (find("R"), find("G"), find("B"), find("Y")) {
-            (Some(r), Some(g), Some(b), _) => [values(r), values(g), values(b)],
-            (_, _, _, Some(y)) => {
-                let y = values(y);
-                [y.clone(), y.clone(), y]
-            }
-            _ => {
-                let names: Vec<String> =
-                    layer.channel_data.list.iter().map(|c| c.name.to_string()).collect();
-                return Err(format!("no R, G, B or Y channel (channels: {})", names.join(", ")));
-            }
-        };
+        let (planes, channels): ([Vec<f32>; 3], usize) =
+            match (find("R"), find("G"), find("B"), find("Y")) {
+                (Some(r), Some(g), Some(b), _) => ([values(r), values(g), values(b)], 3),
+                (_, _, _, Some(y)) => {
+                    let y = values(y);
+                    ([y.clone(), y.clone(), y], 1)
+                }
+                _ => {
+                    let names: Vec<String> =
+                        layer.channel_data.list.iter().map(|c| c.name.to_string()).collect();
+                    return Err(format!(
+                        "no R, G, B or Y channel (channels: {})",
+                        names.join(", ")
+                    ));
+                }
+            };
         let pixels = (0..size.0 * size.1).map(|i| [planes[0][i], planes[1][i], planes[2][i]]);
-        Ok(Image { width, height, pixels: pixels.collect() })
+        Ok((Image { width, height, pixels: pixels.collect() }, channels))
     }
 }
 

@@ -11,7 +11,6 @@ pub mod npy;
 pub mod vol;
 
 use core::fmt;
-use std::fs::File;
 use std::io::{self, BufReader, Read};
 use std::path::{Path, PathBuf};
 
@@ -79,6 +78,8 @@ impl DenseKind {
 pub enum ImportError {
     /// Opening or reading the file failed.
     Io { path: PathBuf, source: io::Error },
+    /// The path is not a regular file (a device, a FIFO, a directory, missing).
+    File(crate::input_file::InputFileError),
     /// The extension is neither `.npy` nor `.vol`.
     Extension { path: PathBuf },
     /// The `.npy` file is malformed or of an unsupported kind.
@@ -125,6 +126,7 @@ impl ImportError {
             | ImportError::Value { path, .. }
             | ImportError::Channels { path, .. }
             | ImportError::Grid { path, .. } => path,
+            ImportError::File(e) => &e.path,
             ImportError::ShapeMismatch { other, .. } => other,
             ImportError::PlacementMismatch { gamma, .. } => gamma,
         }
@@ -144,6 +146,7 @@ impl fmt::Display for ImportError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
             ImportError::Io { path, source } => write!(f, "{}: {source}", path.display()),
+            ImportError::File(e) => write!(f, "{e}"),
             ImportError::Extension { path } => write!(
                 f,
                 "{}: unknown file kind: expected a .npy (NumPy float32 array) or .vol (Mitsuba 3 grid) file",
@@ -205,7 +208,11 @@ pub fn load_dense(path: &Path) -> Result<DenseVolume, ImportError> {
             "is a directory, expected a file",
         )));
     }
-    let file = BufReader::with_capacity(1 << 20, File::open(path).map_err(io_err)?);
+    let (file, _) = crate::input_file::open(path, u64::MAX).map_err(|e| match e.problem {
+        crate::input_file::Problem::Io(source) => io_err(source),
+        _ => ImportError::File(e),
+    })?;
+    let file = BufReader::with_capacity(1 << 20, file);
     match kind {
         DenseKind::Npy => npy::read_npy(file)
             .map_err(|source| ImportError::Npy { path: path.to_path_buf(), source }),

@@ -52,7 +52,7 @@ impl fmt::Display for VdbError {
 impl std::error::Error for VdbError {}
 
 /// `int64` 0x56444220, "` BDV`".
-const MAGIC: [u8; 8] = [0x20, 0x42, 0x44, 0x56, 0, 0, 0, 0];
+pub const MAGIC: [u8; 8] = [0x20, 0x42, 0x44, 0x56, 0, 0, 0, 0];
 /// `OPENVDB_FILE_VERSION_NODE_MASK_COMPRESSION`: per-grid compression and per-node value
 /// flags, written by OpenVDB 3.0 (2014) and later.
 const OLDEST_VERSION: u32 = 222;

@@ -1,0 +1,70 @@
+//! Standard output for reports and results: a write that fails is remembered and turns the
+//! exit status to 1, since a result the user cannot see is a lost result.
+//!
+//! The standard library treats a closed standard output (`>&-`) as a sink that accepts every
+//! byte, so the closed descriptor is found at start, by trying to duplicate it. A broken pipe
+//! (`nonexp ... | head`) is the reader's choice and ends the output quietly.
+
+use std::fmt;
+use std::io::{self, Write};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Mutex, PoisonError};
+
+/// Whether anything was written (or tried to be).
+static WROTE: AtomicBool = AtomicBool::new(false);
+
+/// The first failure of a write to standard output, as a message.
+static FAILURE: Mutex<Option<String>> = Mutex::new(None);
+
+fn record(failure: String) {
+    let mut first = FAILURE.lock().unwrap_or_else(PoisonError::into_inner);
+    first.get_or_insert(failure);
+}
+
+/// Whether standard output is open (a descriptor that can be written).
+pub fn is_open() -> bool {
+    #[cfg(unix)]
+    {
+        use std::os::fd::AsFd;
+        io::stdout().as_fd().try_clone_to_owned().is_ok()
+    }
+    #[cfg(not(unix))]
+    true
+}
+
+/// Fails at once when standard output is closed, for commands whose result goes there.
+pub fn require_open() -> anyhow::Result<()> {
+    if is_open() {
+        Ok(())
+    } else {
+        anyhow::bail!("standard output is closed: the results would be lost")
+    }
+}
+
+/// Writes `args` (what `say!` formats), remembering a failure.
+pub fn write(args: fmt::Arguments<'_>) {
+    WROTE.store(true, Ordering::Relaxed);
+    let result = io::stdout().lock().write_fmt(args);
+    if let Err(e) = result {
+        if e.kind() != io::ErrorKind::BrokenPipe {
+            record(format!("writing to standard output: {e}"));
+        }
+    }
+}
+
+/// At the end of a command: flushes standard output and fails if any write to it failed, or if
+/// it is closed and something was written to it.
+pub fn finish() -> anyhow::Result<()> {
+    if let Err(e) = io::stdout().flush() {
+        if e.kind() != io::ErrorKind::BrokenPipe {
+            record(format!("writing to standard output: {e}"));
+        }
+    }
+    if WROTE.load(Ordering::Relaxed) && !is_open() {
+        record("standard output is closed: the report was lost".to_string());
+    }
+    match FAILURE.lock().unwrap_or_else(PoisonError::into_inner).take() {
+        Some(failure) => Err(anyhow::Error::msg(failure)),
+        None => Ok(()),
+    }
+}
