@@ -3,6 +3,7 @@
 //! none of them ([`discard`], and the signal handler in `lib.rs`).
 
 use std::path::Path;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Mutex, MutexGuard, PoisonError};
 
 use anyhow::{Context, Result};
@@ -12,6 +13,17 @@ use crate::error::UsageError;
 
 /// The command's outputs.
 static PENDING: Mutex<OutputSet> = Mutex::new(OutputSet::new());
+
+/// Set by the signal handler: no output is staged or committed after it.
+static INTERRUPTED: AtomicBool = AtomicBool::new(false);
+
+/// Parks the calling thread for good once the run is interrupted, so that the signal handler,
+/// which exits the process, finds the outputs unlocked and nothing more is put in place.
+fn stop_if_interrupted() {
+    while INTERRUPTED.load(Ordering::SeqCst) {
+        std::thread::park();
+    }
+}
 
 fn pending() -> MutexGuard<'static, OutputSet> {
     PENDING.lock().unwrap_or_else(PoisonError::into_inner)
@@ -28,17 +40,37 @@ pub fn write_streamed<F>(path: &Path, body: F) -> Result<()>
 where
     F: FnOnce(&mut dyn std::io::Write) -> std::io::Result<()>,
 {
+    stop_if_interrupted();
     pending().stage(path, body).with_context(|| format!("writing {}", path.display()))
 }
 
 /// Puts every staged output in place.
 pub fn commit() -> Result<()> {
+    stop_if_interrupted();
     Ok(pending().commit()?)
 }
 
 /// Drops every staged output, leaving no temporary behind.
 pub fn discard() {
     pending().discard();
+}
+
+/// For a signal handler: stops every later stage and commit, then discards what is staged,
+/// waiting at most `patience` for an output being staged (or committed) to finish, since a
+/// stream commit may wait on a reader forever.
+pub fn interrupt(patience: std::time::Duration) {
+    INTERRUPTED.store(true, Ordering::SeqCst);
+    let start = std::time::Instant::now();
+    loop {
+        match PENDING.try_lock() {
+            Ok(mut set) => return set.discard(),
+            Err(std::sync::TryLockError::Poisoned(p)) => return p.into_inner().discard(),
+            Err(std::sync::TryLockError::WouldBlock) if start.elapsed() < patience => {
+                std::thread::sleep(std::time::Duration::from_millis(5));
+            }
+            Err(std::sync::TryLockError::WouldBlock) => return,
+        }
+    }
 }
 
 /// Fails when `path` (given to `flag`) ends in the extension of a format other than `ext`, the

@@ -60,8 +60,9 @@ impl<P: Number> Display for Shortest<P> {
 /// The fields of a segment row.
 pub const SEGMENT_FIELDS: [&str; 6] = ["x0", "y0", "z0", "x1", "y1", "z1"];
 
-/// Parses a segment row `x0,y0,z0,x1,y1,z1`, every coordinate within the world's bound
-/// ([`nonexp_grid::WORLD_LIMIT`]: beyond it, marching would give NaN).
+/// Parses a segment row `x0,y0,z0,x1,y1,z1`, every finite coordinate within the world's bound
+/// ([`nonexp_grid::WORLD_LIMIT`]: beyond it, marching would give NaN; a non-finite one gives
+/// NaN, which is what it asks for).
 pub fn segment_row(
     text: &str,
     line: u64,
@@ -70,7 +71,7 @@ pub fn segment_row(
     parse_fields(text, &SEGMENT_FIELDS, line, values)?;
     let mut s = [0.0f32; 6];
     for ((slot, &v), name) in s.iter_mut().zip(values.iter()).zip(SEGMENT_FIELDS) {
-        if v.abs() > nonexp_grid::WORLD_LIMIT {
+        if v.is_finite() && v.abs() > nonexp_grid::WORLD_LIMIT {
             return Err(RowError::Input {
                 line,
                 message: format!(

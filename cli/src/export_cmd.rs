@@ -155,10 +155,20 @@ pub fn run(args: &ExportArgs) -> Result<()> {
             eprintln!("warning: {}: {note}", args.grid.display());
             scene.notes.push(note);
         }
-        written.extend(mitsuba::save(dir, &medium, &scene).context("export --mitsuba")?);
+        for name in mitsuba::FILES {
+            let path = dir.join(name);
+            atomic::write_streamed(&path, |w| mitsuba::write_file(name, &medium, &scene, w))
+                .context("export --mitsuba")?;
+            written.push(path);
+        }
     }
     if let Some(dir) = &args.npy {
-        written.extend(npy::save_channels(&grid, dir).context("export --npy")?);
+        for kind in grid.channel_kinds() {
+            let path = dir.join(npy::channel_file(kind));
+            atomic::write_streamed(&path, |w| npy::write_channel(&grid, kind, w))
+                .context("export --npy")?;
+            written.push(path);
+        }
     }
     for path in written {
         say!("wrote  {}", path.display());

@@ -219,17 +219,22 @@ impl FitJob {
         let libraries = nonexp_prefilter::mesh::material_libraries(&self.mesh);
         let mut inputs = vec![("GRID", self.grid.as_path()), ("MESH", self.mesh.as_path())];
         inputs.extend(libraries.iter().map(|p| ("MESH's material library", p.as_path())));
-        atomic::expect_extension("-o", &self.output, "nxg", "a nonexp grid")?;
         let mut outputs = vec![("-o", self.output.as_path())];
         if let Some(p) = &self.log {
-            atomic::expect_extension("--log", p, "csv", "a CSV table")?;
             outputs.push(("--log", p.as_path()));
         }
         if let Some(p) = &self.summary {
-            atomic::expect_extension("--summary", p, "json", "a JSON document")?;
             outputs.push(("--summary", p.as_path()));
         }
-        atomic::check_paths(&inputs, &outputs)
+        atomic::check_paths(&inputs, &outputs)?;
+        atomic::expect_extension("-o", &self.output, "nxg", "a nonexp grid")?;
+        if let Some(p) = &self.log {
+            atomic::expect_extension("--log", p, "csv", "a CSV table")?;
+        }
+        match &self.summary {
+            Some(p) => atomic::expect_extension("--summary", p, "json", "a JSON document"),
+            None => Ok(()),
+        }
     }
 }
 

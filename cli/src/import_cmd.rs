@@ -199,13 +199,16 @@ fn check_paths(args: &ImportArgs) -> Result<()> {
     if let Some(a) = &args.albedo {
         inputs.push(("ALBEDO", a.as_path()));
     }
-    atomic::expect_extension("-o", &args.output, "nxg", "a nonexp grid")?;
     let mut outputs = vec![("-o", args.output.as_path())];
     if let Some(v) = &args.export_vol {
-        atomic::expect_extension("--export-vol", v, "vol", "a Mitsuba 3 volume")?;
         outputs.push(("--export-vol", v.as_path()));
     }
-    atomic::check_paths(&inputs, &outputs)
+    atomic::check_paths(&inputs, &outputs)?;
+    atomic::expect_extension("-o", &args.output, "nxg", "a nonexp grid")?;
+    match &args.export_vol {
+        Some(v) => atomic::expect_extension("--export-vol", v, "vol", "a Mitsuba 3 volume"),
+        None => Ok(()),
+    }
 }
 
 /// The report printed after a successful import.

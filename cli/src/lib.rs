@@ -225,6 +225,7 @@ fn remove_temporaries_on_signals() {
     };
     std::thread::spawn(move || {
         if let Some(signal) = signals.forever().next() {
+            atomic::interrupt(std::time::Duration::from_secs(2));
             let _held = nonexp_grid::atomic_file::remove_temporaries();
             let name = if signal == SIGINT { "SIGINT" } else { "SIGTERM" };
             eprintln!("\ninterrupted by {name}: no output written");

@@ -224,10 +224,10 @@ pub fn run(args: &RenderArgs) -> Result<()> {
     let png = args.output.with_extension("png");
     let mut outputs = vec![("-o", args.output.as_path()), ("the PNG preview", png.as_path())];
     outputs.extend(args.stats.as_deref().map(|p| ("--stats", p)));
+    crate::atomic::check_paths(&inputs, &outputs)?;
     if let Some(p) = &args.stats {
         crate::atomic::expect_extension("--stats", p, "json", "a JSON document")?;
     }
-    crate::atomic::check_paths(&inputs, &outputs)?;
     let estimate = crate::memory::image_estimate(
         width,
         height,

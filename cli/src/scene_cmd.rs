@@ -92,6 +92,7 @@ pub fn write_scene(name: &str, seed: u64, obj: &Path) -> Result<()> {
         ))
         .into());
     }
+    crate::atomic::check_paths(&[], &[("-o", obj), ("-o's material library", mtl.as_path())])?;
     if mtl.is_dir() {
         return Err(UsageError(format!(
             "{}: is a directory, cannot write the MTL there",

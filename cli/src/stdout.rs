@@ -21,15 +21,19 @@ fn record(failure: String) {
     first.get_or_insert(failure);
 }
 
-/// Whether standard output is open (a descriptor that can be written).
+/// Whether standard output is open. A process started with it closed finds it open on
+/// `/dev/null`: the standard library reopens closed standard descriptors there, read-write,
+/// before `main`, where a shell's `>/dev/null` opens it write-only. So on Linux a descriptor 1
+/// that is `/dev/null` opened read-write was closed.
 pub fn is_open() -> bool {
-    #[cfg(unix)]
-    {
-        use std::os::fd::AsFd;
-        io::stdout().as_fd().try_clone_to_owned().is_ok()
-    }
-    #[cfg(not(unix))]
-    true
+    let Ok(target) = std::fs::read_link("/proc/self/fd/1") else { return true };
+    let Ok(info) = std::fs::read_to_string("/proc/self/fdinfo/1") else { return true };
+    let flags = info
+        .lines()
+        .find_map(|l| l.strip_prefix("flags:"))
+        .and_then(|f| u32::from_str_radix(f.trim(), 8).ok());
+    let read_write = flags.is_some_and(|f| f & 0o3 == 0o2);
+    !(target == std::path::Path::new("/dev/null") && read_write)
 }
 
 /// Fails at once when standard output is closed, for commands whose result goes there.

@@ -146,8 +146,8 @@ fn check_args(mesh: &Path, res: u32, output: &Path, options: &VoxelizeOptions) -
     let libraries = nonexp_prefilter::mesh::material_libraries(mesh);
     let mut inputs = vec![("MESH", mesh)];
     inputs.extend(libraries.iter().map(|p| ("MESH's material library", p.as_path())));
-    atomic::expect_extension("-o", output, "nxg", "a nonexp grid")?;
     atomic::check_paths(&inputs, &[("-o", output)])?;
+    atomic::expect_extension("-o", output, "nxg", "a nonexp grid")?;
     Ok(())
 }
 

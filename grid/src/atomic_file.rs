@@ -54,7 +54,11 @@ pub fn destination(path: &Path) -> io::Result<Destination> {
     for _ in 0..MAX_LINKS {
         let meta = match fs::symlink_metadata(&target) {
             Ok(m) => m,
-            Err(e) if e.kind() == io::ErrorKind::NotFound => return Ok(Destination::File(target)),
+            Err(e)
+                if matches!(e.kind(), io::ErrorKind::NotFound | io::ErrorKind::NotADirectory) =>
+            {
+                return Ok(Destination::File(target))
+            }
             Err(e) => return Err(e),
         };
         let kind = meta.file_type();

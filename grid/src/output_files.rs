@@ -50,6 +50,7 @@ fn directory_of(path: &Path) -> PathBuf {
 /// created (its nearest existing ancestor is a directory that can be written, probed with a
 /// file of our own, removed at once), or a stream such as `/dev/stdout`.
 pub fn check(out: &Path) -> Result<(), OutputProblem> {
+    check_name_lengths(out, out)?;
     let target = match atomic_file::destination(out) {
         Ok(Destination::Stream(_)) => return Ok(()),
         Ok(Destination::File(target)) => target,
@@ -58,15 +59,7 @@ pub fn check(out: &Path) -> Result<(), OutputProblem> {
         }
         Err(e) => return Err(OutputProblem::Io(format!("{}: {e}", out.display()))),
     };
-    for part in out.components().chain(target.components()) {
-        let len = part.as_os_str().len();
-        if len > NAME_MAX {
-            return Err(OutputProblem::Unusable(format!(
-                "{}: a name in it is {len} bytes long, over the {NAME_MAX} a file name may have",
-                out.display()
-            )));
-        }
-    }
+    check_name_lengths(out, &target)?;
     let parent = directory_of(&target);
     let dir = parent
         .ancestors()
@@ -84,6 +77,21 @@ pub fn check(out: &Path) -> Result<(), OutputProblem> {
         OutputProblem::Io(format!("{}: cannot write in {} ({e})", out.display(), dir.display()))
     })?;
     let _ = fs::remove_file(&probe);
+    Ok(())
+}
+
+/// Fails when a component of `path` (the output `out`, or where its links lead) is longer than
+/// [`NAME_MAX`].
+fn check_name_lengths(out: &Path, path: &Path) -> Result<(), OutputProblem> {
+    for part in path.components() {
+        let len = part.as_os_str().len();
+        if len > NAME_MAX {
+            return Err(OutputProblem::Unusable(format!(
+                "{}: a name in it is {len} bytes long, over the {NAME_MAX} a file name may have",
+                out.display()
+            )));
+        }
+    }
     Ok(())
 }
 
@@ -107,7 +115,7 @@ pub fn same_file(a: &Path, b: &Path) -> bool {
 }
 
 /// File extensions that name a format this project reads or writes, with that format's name.
-const KNOWN_EXTENSIONS: [(&str, &str); 19] = [
+const KNOWN_EXTENSIONS: [(&str, &str); 18] = [
     ("nxg", "a nonexp grid"),
     ("npy", "a NumPy array"),
     ("vol", "a Mitsuba 3 volume"),
@@ -126,7 +134,6 @@ const KNOWN_EXTENSIONS: [(&str, &str); 19] = [
     ("gltf", "a glTF scene"),
     ("glb", "a binary glTF scene"),
     ("ply", "a PLY mesh"),
-    ("txt", "a text file"),
 ];
 
 /// When `path`'s extension names a format other than `expected` (an extension, without the
@@ -145,13 +152,16 @@ pub fn foreign_extension(path: &Path, expected: &str) -> Option<&'static str> {
 #[derive(Debug, Default)]
 pub struct OutputSet {
     staged: Vec<Staged>,
+    /// Directories made for the staged outputs, outermost first: removed again (when empty)
+    /// if the outputs are discarded, so that a failed run leaves no trace.
+    made_directories: Vec<PathBuf>,
 }
 
 impl OutputSet {
     /// An empty set.
     #[must_use]
     pub const fn new() -> Self {
-        OutputSet { staged: Vec::new() }
+        OutputSet { staged: Vec::new(), made_directories: Vec::new() }
     }
 
     /// Stages what `body` writes for `path` (see [`atomic_file::stage`]), creating the parent
@@ -166,7 +176,15 @@ impl OutputSet {
                 format!("{} is a directory, expected a file path", path.display()),
             ));
         }
-        fs::create_dir_all(directory_of(path))?;
+        let dir = directory_of(path);
+        let mut missing: Vec<PathBuf> = dir
+            .ancestors()
+            .take_while(|d| !d.as_os_str().is_empty() && !d.exists())
+            .map(Path::to_path_buf)
+            .collect();
+        missing.reverse();
+        fs::create_dir_all(&dir)?;
+        self.made_directories.extend(missing);
         let staged = atomic_file::stage(path, body)?;
         self.staged.retain(|s| s.target() != staged.target());
         self.staged.push(staged);
@@ -179,6 +197,7 @@ impl OutputSet {
     /// cannot be taken back. An error names the output that failed and those already in place.
     pub fn commit(&mut self) -> io::Result<()> {
         let mut staged = std::mem::take(&mut self.staged);
+        self.made_directories.clear();
         staged.sort_by_key(|s| !s.is_stream());
         let mut dirs: Vec<PathBuf> = staged
             .iter()
@@ -213,6 +232,9 @@ impl OutputSet {
     /// Drops every staged output, leaving no temporary behind.
     pub fn discard(&mut self) {
         self.staged.clear();
+        for dir in self.made_directories.drain(..).rev() {
+            let _ = fs::remove_dir(dir);
+        }
     }
 }
 
@@ -244,9 +266,11 @@ mod tests {
         assert_eq!(fs::read(&b).unwrap(), b"two");
         assert_eq!(fs::read_dir(dir.path().join("x")).unwrap().count(), 2, "no temporaries");
         set.stage(&a, |w| w.write_all(b"dropped")).unwrap();
+        set.stage(&dir.path().join("new/deeper/c.txt"), |w| w.write_all(b"c")).unwrap();
         set.discard();
         assert_eq!(fs::read(&a).unwrap(), b"three");
         assert_eq!(fs::read_dir(dir.path().join("x")).unwrap().count(), 2);
+        assert!(!dir.path().join("new").exists(), "the directories made for it are gone too");
     }
 
     #[test]

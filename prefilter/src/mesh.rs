@@ -31,6 +31,9 @@ pub struct Mesh {
 /// The material libraries (`mtllib`) an OBJ file names that exist, resolved as the loader
 /// resolves them (beside the OBJ): inputs too, so outputs must not overwrite them.
 pub fn material_libraries(obj: &Path) -> Vec<PathBuf> {
+    if !obj.is_file() {
+        return Vec::new();
+    }
     let Ok(text) = std::fs::read(obj) else { return Vec::new() };
     let dir = obj.parent().unwrap_or(Path::new(""));
     let mut out = Vec::new();

@@ -276,19 +276,28 @@ pub fn save(dir: &Path, medium: &GridMedium<'_>, scene: &GridScene) -> io::Resul
         |path: &Path, e: io::Error| io::Error::new(e.kind(), format!("{}: {e}", path.display()));
     std::fs::create_dir_all(dir)
         .map_err(|e| io::Error::new(e.kind(), format!("creating {}: {e}", dir.display())))?;
-    let xml = scene.to_xml();
     let mut written = Vec::new();
     for name in FILES {
         let path = dir.join(name);
-        write_with(&path, |w| match name {
-            SIGMA_T_FILE => write_sigma_t(medium.grid(), w),
-            ALBEDO_FILE => write_albedo(medium, w),
-            _ => w.write_all(xml.as_bytes()),
-        })
-        .map_err(|e| named(&path, e))?;
+        write_with(&path, |w| write_file(name, medium, scene, w)).map_err(|e| named(&path, e))?;
         written.push(path);
     }
     Ok(written)
+}
+
+/// Writes the file of [`FILES`] named `name` into `w`: for callers that put files in place
+/// themselves (all of a run's outputs at once, say).
+pub fn write_file(
+    name: &str,
+    medium: &GridMedium<'_>,
+    scene: &GridScene,
+    w: &mut dyn Write,
+) -> io::Result<()> {
+    match name {
+        SIGMA_T_FILE => write_sigma_t(medium.grid(), w),
+        ALBEDO_FILE => write_albedo(medium, w),
+        _ => w.write_all(scene.to_xml().as_bytes()),
+    }
 }
 
 /// What of the grid a Mitsuba scene leaves out, one sentence each (empty if nothing).
