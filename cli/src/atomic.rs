@@ -7,7 +7,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Mutex, MutexGuard, PoisonError};
 
 use anyhow::{Context, Result};
-use nonexp_grid::output_files::{self, same_file, OutputProblem, OutputSet};
+use nonexp_grid::output_files::{self, OutputProblem, OutputSet};
 
 use crate::error::UsageError;
 
@@ -98,47 +98,15 @@ pub fn check_input(role: &str, path: &Path) -> Result<()> {
     }
 }
 
-/// Checks a subcommand's files before any work: every input exists and is a file, no output is
-/// a directory, names an input, or names another output, and every output's directory can be
-/// written. `(role, path)` pairs; the role (an argument name or flag) goes into the message.
-/// Failures are usage errors (exit status 2), except an output directory that cannot be made
-/// or written (1: an I/O failure, as it would be at the end).
+/// Checks a subcommand's files before any work ([`output_files::check_run`]): usage errors
+/// (exit status 2), except an output directory that cannot be made or written (1: an I/O
+/// failure, as it would be at the end).
 pub fn check_paths(inputs: &[(&str, &Path)], outputs: &[(&str, &Path)]) -> Result<()> {
-    let usage = |m: String| -> anyhow::Error { UsageError(m).into() };
-    for (role, path) in inputs {
-        check_input(role, path)?;
+    match output_files::check_run(inputs, outputs) {
+        Ok(()) => Ok(()),
+        Err(OutputProblem::Unusable(m)) => Err(UsageError(m).into()),
+        Err(OutputProblem::Io(m)) => Err(anyhow::Error::msg(m)),
     }
-    for (i, (flag, out)) in outputs.iter().enumerate() {
-        if out.is_dir() {
-            return Err(usage(format!(
-                "{}: is a directory, expected a file path ({flag})",
-                out.display()
-            )));
-        }
-        for (role, input) in inputs {
-            if same_file(out, input) {
-                return Err(usage(format!(
-                    "refusing to overwrite the input file {} ({role}) with {flag} {}",
-                    input.display(),
-                    out.display()
-                )));
-            }
-        }
-        for (other_flag, other) in outputs.iter().take(i) {
-            if out == other || same_file(out, other) {
-                return Err(usage(format!(
-                    "{other_flag} and {flag} name the same file {}",
-                    out.display()
-                )));
-            }
-        }
-        match output_files::check(out) {
-            Ok(()) => {}
-            Err(OutputProblem::Unusable(m)) => return Err(usage(format!("{m} ({flag})"))),
-            Err(OutputProblem::Io(m)) => anyhow::bail!("{m} ({flag})"),
-        }
-    }
-    Ok(())
 }
 
 #[cfg(test)]

@@ -9,10 +9,10 @@ use std::time::Instant;
 
 use anyhow::{Context, Result};
 use clap::Args;
-use nonexp_measure::cpu::Features;
 use nonexp_measure::files::{self, Throughput};
-use nonexp_measure::fitted::{self, Fitted};
-use nonexp_measure::headline::{self, Comparison, Settings, Timed};
+use nonexp_measure::fitted;
+use nonexp_measure::headline::{self, Settings};
+use nonexp_measure::json::{comparison_json, cpu_json, cpu_line, fitted_json, timed_json};
 use nonexp_simd::march::MarchOptions;
 use nonexp_simd::Segment;
 use serde_json::{json, Map, Value};
@@ -21,6 +21,10 @@ use crate::csv_filter::{for_each_row, RowError};
 use crate::error::UsageError;
 use crate::grid_input;
 use crate::progress::Progress;
+
+fn available_parallelism() -> usize {
+    std::thread::available_parallelism().map_or(0, std::num::NonZeroUsize::get)
+}
 
 pub const LONG_ABOUT: &str = "\
 Measure the headline speed ratios side by side in one run (a release build; takes about 10-30 s \
@@ -103,92 +107,6 @@ pub struct BenchArgs {
     /// File mode: threads of the parallel variant.
     #[arg(long, value_name = "N", default_value_t = 2, value_parser = clap::value_parser!(u32).range(1..=1024))]
     pub threads: u32,
-}
-
-/// The JSON of one variant over `items` items (`per` names them) with `steps` voxel steps per pass.
-fn timed_json(t: &Timed, items: usize, steps: Option<u64>, per: &str) -> Map<String, Value> {
-    let mut o = Map::new();
-    o.insert("median_pass_s".into(), json!(t.median));
-    o.insert("best_pass_s".into(), json!(t.best));
-    o.insert(format!("{per}_per_s"), json!(items as f64 / t.median));
-    if let Some(s) = steps {
-        o.insert("voxel_steps_per_s".into(), json!(s as f64 / t.median));
-    }
-    o.insert("times_s".into(), json!(t.times));
-    o
-}
-
-fn features_json(f: &Features) -> Value {
-    Value::Object(f.list().iter().map(|(k, v)| ((*k).to_string(), json!(v))).collect())
-}
-
-fn cpu_json() -> Value {
-    json!({
-        "arch": std::env::consts::ARCH,
-        "detected": Features::detected().map_or(json!({}), |f| features_json(&f)),
-        "compiled": features_json(&Features::compiled()),
-    })
-}
-
-fn cpu_line() -> String {
-    let list = |f: Option<Features>| {
-        f.map_or(String::new(), |f| {
-            f.list()
-                .iter()
-                .map(|(k, v)| format!("{k}={}", if *v { "yes" } else { "no" }))
-                .collect::<Vec<_>>()
-                .join(" ")
-        })
-    };
-    format!(
-        "detected {}; compiled in {}",
-        list(Features::detected()),
-        list(Some(Features::compiled()))
-    )
-}
-
-fn available_parallelism() -> usize {
-    std::thread::available_parallelism().map_or(0, std::num::NonZeroUsize::get)
-}
-
-fn comparison_json(c: &Comparison, passes: u32) -> Value {
-    let per = if c.counts.is_some() { "segments" } else { "evals" };
-    let steps = c.counts.map(|k| k.voxel_steps);
-    let variants: Map<String, Value> = c
-        .variants
-        .iter()
-        .map(|t| (t.name.to_string(), Value::Object(timed_json(t, c.items, steps, per))))
-        .collect();
-    match c.counts {
-        Some(k) => json!({
-            "description": c.description,
-            "segments": c.items,
-            "voxel_steps_per_pass": k.voxel_steps,
-            "brick_steps_per_pass": k.brick_steps,
-            "occupied_voxels_read_per_pass": k.occupied_voxels,
-            "payload_bytes_per_pass": k.payload_bytes,
-            "variants": Value::Object(variants),
-        }),
-        None => json!({
-            "description": c.description,
-            "inputs": c.items,
-            "passes": passes,
-            "variants": Value::Object(variants),
-        }),
-    }
-}
-
-fn fitted_json(f: &Fitted) -> Value {
-    json!({
-        "scene": fitted::SCENE,
-        "resolution": f.resolution,
-        "epochs": f.epochs,
-        "occupied_voxels": f.grid.occupied_voxels(),
-        "sggx": f.grid.sggx().is_some(),
-        "gamma_quartiles": f.gamma_quartiles,
-        "heldout_l1": f.heldout_l1,
-        "build_s": f.build_s,
-    })
 }
 
 fn run_headline(args: &BenchArgs) -> Result<()> {

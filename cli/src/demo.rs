@@ -1,6 +1,5 @@
 //! `nonexp demo`: everything a person should look at first, written into one directory.
 
-use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
@@ -10,9 +9,8 @@ use crate::atomic;
 use crate::chart::inverse::{self, fmt_ulp};
 use crate::chart::MeasureArgs;
 use crate::error::UsageError;
-use nonexp_measure::inverse::{self as measure, Measurement};
+use nonexp_measure::inverse as measure;
 
-use crate::chart::inverse::csv_number;
 use crate::progress::Progress;
 use nonexp_prefilter::fit::Model;
 
@@ -59,77 +57,6 @@ pub struct DemoArgs {
     pub prefilter_epochs: u32,
 }
 
-fn accuracy_csv(m: &Measurement) -> String {
-    let mut s = String::from(
-        "method,ns_per_eval,max_ulp,median_ulp,nonfinite_fraction,max_roundtrip_error\n",
-    );
-    for st in &m.stats {
-        let _ = writeln!(
-            s,
-            "{},{:.3},{},{},{},{}",
-            st.method.name(),
-            st.ns_per_eval,
-            csv_number(st.max_ulp),
-            csv_number(st.median_ulp),
-            csv_number(st.nonfinite_fraction),
-            csv_number(st.max_roundtrip)
-        );
-    }
-    s
-}
-
-/// A compact decimal for the markdown table: exponent notation below 1e-3.
-fn short(v: f32) -> String {
-    if v != 0.0 && v.abs() < 1e-3 {
-        format!("{v:e}")
-    } else {
-        format!("{v}")
-    }
-}
-
-fn accuracy_md(m: &Measurement) -> String {
-    let mut s = String::new();
-    let _ = writeln!(s, "# Inverse kernel in f32: accuracy and cost\n");
-    let _ = writeln!(
-        s,
-        "`tau = f^-1(y, gamma)` for {} f32 inputs in (0,1] x [0,1] (uniform, log-uniform `y` down to the \
-         smallest subnormal, `y` near 1, the kink `y = gamma e^-2`, `gamma` near 0 and 1, and a grid of hard \
-         cases). Error in ulp of f32 against the f64 inverse of the same inputs; round trip \
-         `|f(tau) - y|` with `f` in f64 at the f32 `tau` (finite results only). Time: median of {} runs \
-         over all inputs, one core, this process.\n",
-        m.n_inputs, m.reps
-    );
-    let _ = writeln!(s, "| method | ns/eval | max ulp | median ulp | non-finite | max \\|f(f^-1(y)) - y\\| | worst finite input (y, gamma) | worst round trip at (y, gamma) |");
-    let _ = writeln!(s, "|---|---:|---:|---:|---:|---:|---|---|");
-    for st in &m.stats {
-        let (wy, wg, _) = st.worst_finite;
-        let worst =
-            if wy.is_nan() { "-".to_string() } else { format!("({}, {})", short(wy), short(wg)) };
-        let (ry, rg) = st.worst_roundtrip;
-        let worst_rt =
-            if ry.is_nan() { "-".to_string() } else { format!("({}, {})", short(ry), short(rg)) };
-        let _ = writeln!(
-            s,
-            "| {} | {:.2} | {} | {} | {:.3}% | {:.3e} | {} | {} |",
-            st.method.label(),
-            st.ns_per_eval,
-            fmt_ulp(st.max_ulp),
-            fmt_ulp(st.median_ulp),
-            100.0 * st.nonfinite_fraction,
-            st.max_roundtrip,
-            worst,
-            worst_rt
-        );
-    }
-    let _ = writeln!(
-        s,
-        "\nNewton-k is the official PyTorch/CUDA operator's iteration (its start guess and clamps, k steps, \
-         the operator uses 5); the closed form is `A + W0(B e^-A)` evaluated literally in f32. \
-         A max of `inf` means some results were NaN or infinite. Chart: `inverse.png`."
-    );
-    s
-}
-
 fn check_dir(dir: &Path) -> Result<()> {
     if dir.exists() && !dir.is_dir() {
         return Err(UsageError(format!(
@@ -153,8 +80,8 @@ pub fn run(args: &DemoArgs) -> Result<()> {
     let (png, csv) = inverse::write(&m, &dir.join("inverse.png"))?;
     let md_path = dir.join("accuracy.md");
     let acc_csv_path = dir.join("accuracy.csv");
-    atomic::write(&md_path, accuracy_md(&m).as_bytes())?;
-    atomic::write(&acc_csv_path, accuracy_csv(&m).as_bytes())?;
+    atomic::write(&md_path, inverse::accuracy_md(&m).as_bytes())?;
+    atomic::write(&acc_csv_path, inverse::panel_a_csv(&m.stats).as_bytes())?;
 
     say!(
         "Inverse kernel tau = f^-1(y, gamma) in f32, {} inputs, errors vs the f64 inverse:",

@@ -1,6 +1,5 @@
 //! `nonexp fit`: fits sigma_t (and gamma) of a voxelized grid to the mesh's transmittance.
 
-use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use anyhow::Result;
@@ -345,75 +344,13 @@ fn check_cover(grid: &SparseGrid, mesh: &Mesh, args: &FitJob) -> Result<()> {
 
 /// The summary JSON.
 pub fn summary_json(args: &FitJob, grid: &SparseGrid, report: &FitReport) -> serde_json::Value {
-    let options = &args.options;
-    serde_json::json!({
-        "model": args.model(),
-        "epochs": options.epochs,
-        "iterations": report.records.len(),
-        "train_l1": report.train_l1,
-        "heldout_l1": report.heldout_l1,
-        "initial_heldout_l1": report.initial_heldout_l1,
-        "wall_s": report.wall_s,
-        "occupied_voxels": grid.occupied_voxels(),
-        "resolution": grid.resolution(),
-        "segments_per_epoch": report.segments_per_epoch,
-        "batch": options.batch,
-        "lr_depth": options.lr_depth,
-        "lr_gamma": options.lr_gamma,
-        "lr_final": options.lr_final,
-        "jitter_rays": options.jitter_rays,
-        "heldout_segments": options.heldout_segments,
-        "heldout_rays": options.heldout_rays,
-        "seed": options.seed,
-        "extinction": if grid.sggx().is_some() && !args.isotropic { "sggx" } else { "isotropic" },
-        "march": options.march.map_or(serde_json::Value::from("exact"), |h| serde_json::Value::from(f64::from(h))),
-        "threads": rayon::current_num_threads(),
-        "reference_share": report.reference_share,
-        "fallback_share": report.fallback_share,
-        "gamma_quartiles": report.gamma_quartiles(),
-        "snap_modes": options.snap_modes,
-        "heldout_l1_before_snap": report.heldout_l1_before_snap,
-        "snapped_voxels": report.snapped_voxels,
-        "snapped_share": report.snapped_voxels as f64 / report.params.gamma.len().max(1) as f64,
-        "pure_mode_share": pure_share(&report.params.gamma),
-        "heldout_by_class": by_class_json(report),
-        "appearance": args.appearance,
-        "appearance_s": report.appearance_s,
-    })
-}
-
-/// The held-out loss by voxel class, keyed by class name; null without normal statistics.
-fn by_class_json(report: &FitReport) -> serde_json::Value {
-    let Some(by_class) = report.heldout_by_class else {
-        return serde_json::Value::Null;
+    let isotropic = grid.sggx().is_none() || args.isotropic;
+    let run = nonexp_measure::json::FitRun {
+        model: args.model(),
+        isotropic,
+        appearance: args.appearance,
     };
-    let voxels = by_class.iter().map(|c| c.voxels).sum::<usize>().max(1) as f64;
-    let finite =
-        |x: f64| if x.is_finite() { serde_json::Value::from(x) } else { serde_json::Value::Null };
-    let map = VoxelClass::ALL
-        .iter()
-        .zip(by_class)
-        .map(|(class, c)| {
-            let value = serde_json::json!({
-                "voxels": c.voxels,
-                "voxel_share": c.voxels as f64 / voxels,
-                "segments": c.segments,
-                "initial_heldout_l1": finite(c.initial_l1),
-                "heldout_l1": finite(c.l1),
-            });
-            (class.name().to_string(), value)
-        })
-        .collect::<serde_json::Map<_, _>>();
-    serde_json::Value::Object(map)
-}
-
-/// The loss log CSV.
-pub fn log_csv(report: &FitReport) -> String {
-    let mut s = String::from("iteration,epoch,batch_l1\n");
-    for r in &report.records {
-        let _ = writeln!(s, "{},{},{}", r.iteration, r.epoch, r.batch_l1);
-    }
-    s
+    nonexp_measure::json::fit_summary(&run, &args.options, grid, report)
 }
 
 /// Loads, fits, returns the report and the fitted grid; writes nothing.
@@ -464,7 +401,7 @@ pub fn write_outputs(
     format::write_grid(&stored, &mut bytes)?;
     atomic::write(&args.output, &bytes)?;
     if let Some(path) = &args.log {
-        atomic::write(path, log_csv(report).as_bytes())?;
+        atomic::write(path, nonexp_measure::json::fit_log_csv(report).as_bytes())?;
     }
     if let Some(path) = &args.summary {
         let json = serde_json::to_string_pretty(&summary_json(args, grid, report))?;

@@ -78,7 +78,7 @@ pub fn parse_vec3(text: &str) -> Result<[f64; 3], String> {
     let mut v = [0.0; 3];
     for (slot, p) in v.iter_mut().zip(&parts) {
         let x: f64 = p.parse().map_err(|_| format!("{p:?} is not a number"))?;
-        if !(x.abs() <= f64::from(nonexp_grid::WORLD_LIMIT)) {
+        if !(x.is_finite() && x.abs() <= f64::from(nonexp_grid::WORLD_LIMIT)) {
             return Err(format!(
                 "{p:?} is not a finite number within the world's bound of {:e}",
                 nonexp_grid::WORLD_LIMIT

@@ -26,7 +26,7 @@ pub fn parse_size(text: &str) -> Result<u64, String> {
         _ => return Err(format!("{text:?}: unknown unit {unit:?} (K, M, G or T)")),
     };
     let bytes = value * scale as f64;
-    if !(bytes >= 1.0) {
+    if bytes.is_nan() || bytes < 1.0 {
         return Err(format!("{text:?}: the size must be at least 1 byte"));
     }
     if bytes >= u64::MAX as f64 {

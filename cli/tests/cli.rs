@@ -247,7 +247,7 @@ fn chart_inverse_writes_png_and_csv() {
 
     let rows = csv_rows(
         &png_path.with_extension("csv"),
-        "method,ns_per_eval,max_ulp,median_ulp,nonfinite_fraction",
+        "method,ns_per_eval,max_ulp,median_ulp,nonfinite_fraction,max_roundtrip_error",
     );
     let names: Vec<&str> = rows.iter().map(|r| r[0].as_str()).collect();
     let mut expected = vec!["ours".to_string()];

@@ -80,6 +80,51 @@ pub fn check(out: &Path) -> Result<(), OutputProblem> {
     Ok(())
 }
 
+/// Checks a run's files before any work: every input is a regular file that can be opened
+/// (see [`crate::input_file`]), no output is a directory, names an input (through links,
+/// `..` or hard links) or another output, and every output can be written ([`check`]).
+/// `(role, path)` pairs; the role (an argument name or flag) goes into the message. A problem
+/// with the machine rather than the names (an unwritable directory) is an
+/// [`OutputProblem::Io`]; every other is [`OutputProblem::Unusable`].
+pub fn check_run(inputs: &[(&str, &Path)], outputs: &[(&str, &Path)]) -> Result<(), OutputProblem> {
+    use OutputProblem::{Io, Unusable};
+    for (role, path) in inputs {
+        if let Err(e) = crate::input_file::open(path, u64::MAX) {
+            let message = format!("{e} ({role})");
+            return Err(if e.is_bad_input() { Unusable(message) } else { Io(message) });
+        }
+    }
+    for (i, (flag, out)) in outputs.iter().enumerate() {
+        if out.is_dir() {
+            return Err(Unusable(format!(
+                "{}: is a directory, expected a file path ({flag})",
+                out.display()
+            )));
+        }
+        if let Some((role, input)) = inputs.iter().find(|(_, input)| same_file(out, input)) {
+            return Err(Unusable(format!(
+                "refusing to overwrite the input file {} ({role}) with {flag} {}",
+                input.display(),
+                out.display()
+            )));
+        }
+        let earlier = outputs.iter().take(i);
+        if let Some((other_flag, _)) =
+            earlier.into_iter().find(|(_, o)| o == out || same_file(out, o))
+        {
+            return Err(Unusable(format!(
+                "{other_flag} and {flag} name the same file {}",
+                out.display()
+            )));
+        }
+        check(out).map_err(|e| match e {
+            Unusable(m) => Unusable(format!("{m} ({flag})")),
+            Io(m) => Io(format!("{m} ({flag})")),
+        })?;
+    }
+    Ok(())
+}
+
 /// Fails when a component of `path` (the output `out`, or where its links lead) is longer than
 /// [`NAME_MAX`].
 fn check_name_lengths(out: &Path, path: &Path) -> Result<(), OutputProblem> {

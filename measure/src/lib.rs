@@ -24,6 +24,7 @@ pub mod files;
 pub mod fitted;
 pub mod headline;
 pub mod inverse;
+pub mod json;
 pub mod reciprocity;
 pub mod render_eval;
 pub mod sweep;

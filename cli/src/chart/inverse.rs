@@ -3,6 +3,7 @@
 //! Panel A plots error (ulp) against cost (ns per evaluation); panel B maps the error of each
 //! method over `log10 y` and `gamma`.
 
+use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use anyhow::Result;
@@ -30,17 +31,73 @@ pub fn csv_number(v: f64) -> String {
 
 /// The panel-A numbers as CSV: `method,ns_per_eval,max_ulp,median_ulp,nonfinite_fraction`.
 pub fn panel_a_csv(stats: &[MethodStats]) -> String {
-    let mut s = String::from("method,ns_per_eval,max_ulp,median_ulp,nonfinite_fraction\n");
+    let mut s = String::from(
+        "method,ns_per_eval,max_ulp,median_ulp,nonfinite_fraction,max_roundtrip_error\n",
+    );
     for st in stats {
         s.push_str(&format!(
-            "{},{:.3},{},{},{}\n",
+            "{},{:.3},{},{},{},{}\n",
             st.method.name(),
             st.ns_per_eval,
             csv_number(st.max_ulp),
             csv_number(st.median_ulp),
-            csv_number(st.nonfinite_fraction)
+            csv_number(st.nonfinite_fraction),
+            csv_number(st.max_roundtrip)
         ));
     }
+    s
+}
+
+/// A compact decimal for the markdown table: exponent notation below 1e-3.
+fn short(v: f32) -> String {
+    if v != 0.0 && v.abs() < 1e-3 {
+        format!("{v:e}")
+    } else {
+        format!("{v}")
+    }
+}
+
+/// The accuracy and cost table of the inverse (`demo`'s `inverse_accuracy.md`).
+pub fn accuracy_md(m: &Measurement) -> String {
+    let mut s = String::new();
+    let _ = writeln!(s, "# Inverse kernel in f32: accuracy and cost\n");
+    let _ = writeln!(
+        s,
+        "`tau = f^-1(y, gamma)` for {} f32 inputs in (0,1] x [0,1] (uniform, log-uniform `y` down to the \
+         smallest subnormal, `y` near 1, the kink `y = gamma e^-2`, `gamma` near 0 and 1, and a grid of hard \
+         cases). Error in ulp of f32 against the f64 inverse of the same inputs; round trip \
+         `|f(tau) - y|` with `f` in f64 at the f32 `tau` (finite results only). Time: median of {} runs \
+         over all inputs, one core, this process.\n",
+        m.n_inputs, m.reps
+    );
+    let _ = writeln!(s, "| method | ns/eval | max ulp | median ulp | non-finite | max \\|f(f^-1(y)) - y\\| | worst finite input (y, gamma) | worst round trip at (y, gamma) |");
+    let _ = writeln!(s, "|---|---:|---:|---:|---:|---:|---|---|");
+    for st in &m.stats {
+        let (wy, wg, _) = st.worst_finite;
+        let worst =
+            if wy.is_nan() { "-".to_string() } else { format!("({}, {})", short(wy), short(wg)) };
+        let (ry, rg) = st.worst_roundtrip;
+        let worst_rt =
+            if ry.is_nan() { "-".to_string() } else { format!("({}, {})", short(ry), short(rg)) };
+        let _ = writeln!(
+            s,
+            "| {} | {:.2} | {} | {} | {:.3}% | {:.3e} | {} | {} |",
+            st.method.label(),
+            st.ns_per_eval,
+            fmt_ulp(st.max_ulp),
+            fmt_ulp(st.median_ulp),
+            100.0 * st.nonfinite_fraction,
+            st.max_roundtrip,
+            worst,
+            worst_rt
+        );
+    }
+    let _ = writeln!(
+        s,
+        "\nNewton-k is the official PyTorch/CUDA operator's iteration (its start guess and clamps, k steps, \
+         the operator uses 5); the closed form is `A + W0(B e^-A)` evaluated literally in f32. \
+         A max of `inf` means some results were NaN or infinite. Chart: `inverse.png`."
+    );
     s
 }
 
