@@ -105,7 +105,7 @@ pub fn check_paths(inputs: &[(&str, &Path)], outputs: &[(&str, &Path)]) -> Resul
     match output_files::check_run(inputs, outputs) {
         Ok(()) => Ok(()),
         Err(OutputProblem::Unusable(m)) => Err(UsageError(m).into()),
-        Err(OutputProblem::Io(m)) => Err(anyhow::Error::msg(m)),
+        Err(OutputProblem::Io(m, cause)) => Err(anyhow::Error::msg(cause).context(m)),
     }
 }
 

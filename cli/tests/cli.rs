@@ -255,7 +255,7 @@ fn chart_inverse_writes_png_and_csv() {
     expected.push("closed-form".to_string());
     assert_eq!(names, expected);
     for r in &rows {
-        assert_eq!(r.len(), 5);
+        assert_eq!(r.len(), 6);
         assert!(num(&r[1]) > 0.0, "{r:?}");
     }
     let ours = &rows[0];

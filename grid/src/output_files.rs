@@ -24,14 +24,16 @@ pub enum OutputProblem {
     /// The path cannot name an output: a directory, a block device, a socket, a link loop, or
     /// a name longer than [`NAME_MAX`]. The user's to fix.
     Unusable(String),
-    /// The file system refuses (no permission, no such device).
-    Io(String),
+    /// The file system refuses (no permission, no such device): what was tried, and why it
+    /// failed.
+    Io(String, String),
 }
 
 impl fmt::Display for OutputProblem {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
-            OutputProblem::Unusable(m) | OutputProblem::Io(m) => f.write_str(m),
+            OutputProblem::Unusable(m) => f.write_str(m),
+            OutputProblem::Io(m, cause) => write!(f, "{m}: {cause}"),
         }
     }
 }
@@ -57,7 +59,7 @@ pub fn check(out: &Path) -> Result<(), OutputProblem> {
         Err(e) if e.kind() == io::ErrorKind::InvalidInput => {
             return Err(OutputProblem::Unusable(e.to_string()))
         }
-        Err(e) => return Err(OutputProblem::Io(format!("{}: {e}", out.display()))),
+        Err(e) => return Err(OutputProblem::Io(out.display().to_string(), e.to_string())),
     };
     check_name_lengths(out, &target)?;
     let parent = directory_of(&target);
@@ -66,15 +68,17 @@ pub fn check(out: &Path) -> Result<(), OutputProblem> {
         .find(|d| !d.as_os_str().is_empty() && d.exists())
         .map_or_else(|| PathBuf::from("."), Path::to_path_buf);
     if !dir.is_dir() {
-        return Err(OutputProblem::Io(format!(
-            "{}: {} is not a directory",
-            out.display(),
-            dir.display()
-        )));
+        return Err(OutputProblem::Io(
+            format!("{}: {} is not a directory", out.display(), dir.display()),
+            "an output's directory must be a directory".to_string(),
+        ));
     }
     let probe = dir.join(format!(".nonexp-probe-{}", std::process::id()));
     fs::OpenOptions::new().write(true).create_new(true).open(&probe).map_err(|e| {
-        OutputProblem::Io(format!("{}: cannot write in {} ({e})", out.display(), dir.display()))
+        OutputProblem::Io(
+            format!("{}: cannot write in {}", out.display(), dir.display()),
+            e.to_string(),
+        )
     })?;
     let _ = fs::remove_file(&probe);
     Ok(())
@@ -90,8 +94,11 @@ pub fn check_run(inputs: &[(&str, &Path)], outputs: &[(&str, &Path)]) -> Result<
     use OutputProblem::{Io, Unusable};
     for (role, path) in inputs {
         if let Err(e) = crate::input_file::open(path, u64::MAX) {
-            let message = format!("{e} ({role})");
-            return Err(if e.is_bad_input() { Unusable(message) } else { Io(message) });
+            return Err(if e.is_bad_input() {
+                Unusable(format!("{e} ({role})"))
+            } else {
+                Io(format!("{} ({role})", e.path.display()), e.to_string())
+            });
         }
     }
     for (i, (flag, out)) in outputs.iter().enumerate() {
@@ -119,7 +126,7 @@ pub fn check_run(inputs: &[(&str, &Path)], outputs: &[(&str, &Path)]) -> Result<
         }
         check(out).map_err(|e| match e {
             Unusable(m) => Unusable(format!("{m} ({flag})")),
-            Io(m) => Io(format!("{m} ({flag})")),
+            Io(m, cause) => Io(format!("{m} ({flag})"), cause),
         })?;
     }
     Ok(())

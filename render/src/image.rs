@@ -154,6 +154,10 @@ impl Image {
             nonexp_grid::input_file::Problem::Io(source) => {
                 ImageError::Io { path: path.to_path_buf(), source }
             }
+            nonexp_grid::input_file::Problem::Missing => ImageError::Io {
+                path: path.to_path_buf(),
+                source: io::Error::new(io::ErrorKind::NotFound, "no such file"),
+            },
             _ => ImageError::Invalid { path: path.to_path_buf(), reason: e.to_string() },
         })?;
         Image::decode_exr(bytes)

@@ -210,6 +210,9 @@ pub fn load_dense(path: &Path) -> Result<DenseVolume, ImportError> {
     }
     let (file, _) = crate::input_file::open(path, u64::MAX).map_err(|e| match e.problem {
         crate::input_file::Problem::Io(source) => io_err(source),
+        crate::input_file::Problem::Missing => {
+            io_err(io::Error::new(io::ErrorKind::NotFound, "no such file"))
+        }
         _ => ImportError::File(e),
     })?;
     let file = BufReader::with_capacity(1 << 20, file);
