@@ -114,7 +114,8 @@ impl From<Model> for nonexp_prefilter::fit::Model {
 pub struct FitArgs {
     /// Voxelized grid (from 'nonexp voxelize').
     pub grid: PathBuf,
-    /// The mesh it was voxelized from (Wavefront OBJ).
+    /// The mesh it was voxelized from (.obj, .gltf, .glb, .ply).
+    #[arg(long_help = format!("The mesh it was voxelized from. {}", nonexp_prefilter::mesh::limits::SUMMARY))]
     pub mesh: PathBuf,
     /// Transmittance model.
     #[arg(long, value_enum)]
@@ -216,9 +217,9 @@ impl FitJob {
     }
 
     fn check_paths(&self) -> Result<()> {
-        let libraries = nonexp_prefilter::mesh::material_libraries(&self.mesh);
+        let companions = nonexp_prefilter::mesh::companion_files(&self.mesh);
         let mut inputs = vec![("GRID", self.grid.as_path()), ("MESH", self.mesh.as_path())];
-        inputs.extend(libraries.iter().map(|p| ("MESH's material library", p.as_path())));
+        inputs.extend(companions.iter().map(|(role, p)| (role.as_str(), p.as_path())));
         let mut outputs = vec![("-o", self.output.as_path())];
         if let Some(p) = &self.log {
             outputs.push(("--log", p.as_path()));

@@ -40,8 +40,9 @@ Path length: --max-depth K as Mitsuba's max_depth: 1 shows emitters seen directl
 light only, -1 unbounded with Russian roulette after 5 bounces (rr_depth 5). The image depends \
 only on --seed, not on the thread count.
 
-Surfaces (SCENE ending in .obj, with its .mtl): two-sided Lambertian with each material's Kd, \
-0.5 grey without one.
+Surfaces (SCENE ending in .obj with its .mtl, .gltf, .glb or .ply): two-sided Lambertian with \
+each material's Kd (0.5 grey without one), its map_Kd or glTF base colour texture (bilinear, \
+repeating, 8-bit images sRGB-decoded) or the PLY's vertex colours.
 
 Volumes (any other SCENE: a nonexp grid, or a dense .npy/.vol sigma_t imported with gamma = 1): \
 sigma_t per world unit, nearest neighbour by the exact DDA (or --march STEP: fixed steps of \
@@ -66,8 +67,8 @@ cannot be written.";
 
 #[derive(Args, Debug)]
 pub struct RenderArgs {
-    /// A grid (.nxg, .npy, .vol) or a triangle mesh (.obj with its .mtl).
-    #[arg(value_name = "SCENE")]
+    /// A grid (.nxg, .npy, .vol) or a triangle mesh (.obj with its .mtl, .gltf, .glb, .ply).
+    #[arg(value_name = "SCENE", long_help = format!("A grid (.nxg, .npy, .vol) or a triangle mesh. {}", nonexp_prefilter::mesh::limits::SUMMARY))]
     pub scene: PathBuf,
     /// The EXR to write; the PNG preview goes next to it.
     #[arg(short, long, value_name = "OUT.exr")]
@@ -178,7 +179,7 @@ fn parse_rgb(text: &str) -> Result<[f32; 3], String> {
 
 /// True for a SCENE read as a triangle mesh.
 pub fn is_mesh(path: &Path) -> bool {
-    path.extension().and_then(|e| e.to_str()).is_some_and(|e| e.eq_ignore_ascii_case("obj"))
+    nonexp_prefilter::mesh::is_mesh_path(path)
 }
 
 /// The camera of the flags, framing `bounds` where they leave it open.
@@ -218,9 +219,9 @@ pub fn run(args: &RenderArgs) -> Result<()> {
     let settings = settings(&args.view)?;
     let (width, height) = (settings.width, settings.height);
     crate::image::check_exr_path(&args.output)?;
-    let libraries = nonexp_prefilter::mesh::material_libraries(&args.scene);
+    let companions = nonexp_prefilter::mesh::companion_files(&args.scene);
     let mut inputs = vec![("SCENE", args.scene.as_path())];
-    inputs.extend(libraries.iter().map(|p| ("the mesh's .mtl", p.as_path())));
+    inputs.extend(companions.iter().map(|(role, p)| (role.as_str(), p.as_path())));
     let png = args.output.with_extension("png");
     let mut outputs = vec![("-o", args.output.as_path()), ("the PNG preview", png.as_path())];
     outputs.extend(args.stats.as_deref().map(|p| ("--stats", p)));

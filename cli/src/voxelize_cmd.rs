@@ -94,7 +94,8 @@ pub const MAX_RAYS_PER_VOXEL: u32 = 4096;
 
 #[derive(Args, Debug)]
 pub struct VoxelizeArgs {
-    /// Input mesh (Wavefront OBJ, with or without materials).
+    /// Input mesh (.obj with its .mtl and textures, .gltf, .glb, .ply).
+    #[arg(long_help = format!("Input mesh. {}", nonexp_prefilter::mesh::limits::SUMMARY))]
     pub mesh: PathBuf,
     /// Grid resolution n (n^3 voxels), at most 256.
     #[arg(long, value_name = "N")]
@@ -144,9 +145,9 @@ fn check_args(mesh: &Path, res: u32, output: &Path, options: &VoxelizeOptions) -
             options.rays_per_voxel
         )));
     }
-    let libraries = nonexp_prefilter::mesh::material_libraries(mesh);
+    let companions = nonexp_prefilter::mesh::companion_files(mesh);
     let mut inputs = vec![("MESH", mesh)];
-    inputs.extend(libraries.iter().map(|p| ("MESH's material library", p.as_path())));
+    inputs.extend(companions.iter().map(|(role, p)| (role.as_str(), p.as_path())));
     atomic::check_paths(&inputs, &[("-o", output)])?;
     Ok(())
 }

@@ -89,13 +89,13 @@ pub fn fit_albedo(
                 let mut cs = Vec::new();
                 for _ in 0..count {
                     let line = around.draw(&mut r);
-                    let Some((_, tri)) = line.first_hit(caster) else { continue };
+                    let Some((t_hit, tri)) = line.first_hit(caster) else { continue };
                     let Clip::Inside { segment: seg, .. } = line.segment().clip_to_box(lo, hi)
                     else {
                         continue;
                     };
                     voting += 1;
-                    let colour = mesh.colour(tri);
+                    let colour = mesh.colour_at(tri, line.at(t_hit));
                     cs.clear();
                     if crossings(view, &seg, &mut cs).is_err() {
                         continue;

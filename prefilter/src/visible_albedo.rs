@@ -194,7 +194,7 @@ pub fn exterior_hits(
                         ((point[i] - origin[i]) / s).floor().clamp(0.0, f64::from(n - 1)) as u32
                     });
                     let Some(slot) = grid.slot_at(cell, point) else { continue };
-                    acc.add(slot, mesh.colour(tri), 1.0);
+                    acc.add(slot, mesh.colour_at(tri, point), 1.0);
                 }
                 acc
             },

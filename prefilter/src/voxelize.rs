@@ -304,16 +304,15 @@ fn estimate(
         match caster.first_hit(a, dir, 1.0) {
             Some((t, tri)) => {
                 hits += 1;
+                let world: [f64; 3] =
+                    std::array::from_fn(|i| f64::from(a[i]) + f64::from(t) * f64::from(dir[i]));
                 if options.split {
                     if let Some(n) = mesh.triangles.get(tri as usize).and_then(unit_normal) {
-                        let point = std::array::from_fn(|i| {
-                            let world = f64::from(a[i]) + f64::from(t) * f64::from(dir[i]);
-                            (world - lo[i]) / s
-                        });
+                        let point = std::array::from_fn(|i| (world[i] - lo[i]) / s);
                         hit_list.push(Hit { point, normal: n });
                     }
                 }
-                let c = mesh.colour(tri);
+                let c = mesh.colour_at(tri, world);
                 for (acc, v) in colour.iter_mut().zip(c) {
                     *acc += f64::from(v);
                 }
@@ -704,7 +703,7 @@ mod tests {
 
     fn quad(corners: [[f64; 3]; 4], colour: [f32; 3]) -> Mesh {
         let c = corners.map(to_f32);
-        Mesh { triangles: vec![[c[0], c[1], c[2]], [c[0], c[2], c[3]]], colours: vec![colour; 2] }
+        Mesh::untextured(vec![[c[0], c[1], c[2]], [c[0], c[2], c[3]]], vec![colour; 2])
     }
 
     fn join(meshes: &[Mesh]) -> Mesh {

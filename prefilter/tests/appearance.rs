@@ -37,7 +37,7 @@ fn cube_with_hidden_square() -> Mesh {
     triangles.push([a, b, c]);
     triangles.push([a, c, d]);
     colours.extend([WHITE; 2]);
-    Mesh { triangles, colours }
+    Mesh::untextured(triangles, colours)
 }
 
 fn albedo(grid: &nonexp_grid::SparseGrid, slot: u32) -> [f32; 3] {

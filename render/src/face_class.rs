@@ -119,7 +119,7 @@ mod tests {
         let floor = [[0.0, -1.0, -1.0], [4.0, -1.0, -1.0], [4.0, -1.0, 1.0], [0.0, -1.0, 1.0]];
         let quad = |q: [[f32; 3]; 4]| [[q[0], q[1], q[2]], [q[0], q[2], q[3]]];
         let triangles = [quad(wall), quad(floor)].concat();
-        let scene = MeshScene::new(Mesh { colours: vec![[0.5; 3]; 4], triangles }).unwrap();
+        let scene = MeshScene::new(Mesh::untextured(triangles, vec![[0.5; 3]; 4])).unwrap();
         let camera = Camera {
             eye: [6.0, 1.0, 0.0],
             target: [0.0, -0.2, 0.0],

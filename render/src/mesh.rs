@@ -73,10 +73,11 @@ impl Scene for MeshScene {
             return Event::Escaped;
         }
         let side = if dot(n, ray.dir) > 0.0 { -1.0 / len } else { 1.0 / len };
+        let point = crate::scene::along(ray.origin, ray.dir, t);
         Event::Surface {
-            point: crate::scene::along(ray.origin, ray.dir, t),
+            point,
             normal: n.map(|c| c * side),
-            albedo: self.mesh.colour(tri),
+            albedo: self.mesh.colour_at(tri, point),
         }
     }
 

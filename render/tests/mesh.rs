@@ -15,7 +15,7 @@ use nonexp_simd::camera::Camera;
 fn plane(kd: [f32; 3]) -> MeshScene {
     let s = 100.0;
     let (a, b, c, d) = ([-s, -s, 0.0], [s, -s, 0.0], [s, s, 0.0], [-s, s, 0.0]);
-    MeshScene::new(Mesh { triangles: vec![[a, b, c], [a, c, d]], colours: vec![kd; 2] }).unwrap()
+    MeshScene::new(Mesh::untextured(vec![[a, b, c], [a, c, d]], vec![kd; 2])).unwrap()
 }
 
 /// A narrow camera looking at the origin from `z` (above for positive `z`).
@@ -91,7 +91,7 @@ fn a_sun_along_an_axis_plane_casts_shadows() {
     let (a, b, c, d) =
         ([-0.5, -0.95, 1.0], [0.5, -0.95, 1.0], [0.5, -0.25, 1.0], [-0.5, -0.25, 1.0]);
     let triangles = [ground[0], ground[1], [a, b, c], [a, c, d]].to_vec();
-    let scene = MeshScene::new(Mesh { triangles, colours: vec![[0.5; 3]; 4] }).unwrap();
+    let scene = MeshScene::new(Mesh::untextured(triangles, vec![[0.5; 3]; 4])).unwrap();
     let lights = Lights {
         sun: Some(Sun { direction: [0.0, 0.45, -1.0], irradiance: [5.0; 3] }),
         environment: [0.0; 3],

@@ -252,7 +252,7 @@ mod tests {
         let triangles =
             scene.faces.iter().map(|f| f.map(|i| scene.positions[i as usize])).collect();
         let colours = scene.face_material.iter().map(|&m| scene.materials[m as usize].1).collect();
-        Mesh { triangles, colours }
+        Mesh::untextured(triangles, colours)
     }
 
     /// Rays straight through the building along z on a fine grid: the walls stop most of them,
