@@ -30,14 +30,14 @@ fn stripes_png() -> Vec<u8> {
     bytes
 }
 
-/// A wall at `z`, spanning `[-1, 2]^2` (beyond the unit cube on every side), with texture
-/// coordinates `u = x` (one repetition per world unit, so per 4 voxels), `v = y`.
+/// The unit square at height `z`, with texture coordinates `u = x`, `v = y`: the texture once
+/// across it, 4 voxels of 4 texels.
 fn write_wall(dir: &std::path::Path, z: f64) -> std::path::PathBuf {
     std::fs::write(dir.join("stripes.png"), stripes_png()).unwrap();
     std::fs::write(dir.join("wall.mtl"), "newmtl stripes\nmap_Kd stripes.png\n").unwrap();
     let obj = format!(
-        "mtllib wall.mtl\nv -1 -1 {z}\nv 2 -1 {z}\nv 2 2 {z}\nv -1 2 {z}\n\
-         vt -1 -1\nvt 2 -1\nvt 2 2\nvt -1 2\nusemtl stripes\nf 1/1 2/2 3/3 4/4\n"
+        "mtllib wall.mtl\nv 0 0 {z}\nv 1 0 {z}\nv 1 1 {z}\nv 0 1 {z}\n\
+         vt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\nusemtl stripes\nf 1/1 2/2 3/3 4/4\n"
     );
     let path = dir.join("wall.obj");
     std::fs::write(&path, obj).unwrap();
@@ -53,30 +53,37 @@ fn albedo(grid: &SparseGrid, i: u32, j: u32, k: u32) -> [f32; 3] {
 }
 
 /// Each voxel's albedo is `(1 - f, 0, f)` for its column's blue fraction `f`: exactly where the
-/// column is one colour, and within 0.04 elsewhere. The chords' hit points are uniform over the
-/// wall's area in the voxel, so the estimate of `f` is a binomial mean of 4096 chords, standard
-/// deviation at most `0.5 / 64 = 0.0078`: 0.04 is five of them.
+/// column is one colour, and within 0.04 elsewhere. The grid has voxels of side 1/4 from -1/4
+/// to 5/4, so the square's voxels are `1..=4` on x and y, in layer `k = 2`. The voxelizer's
+/// albedo (`--albedo visible`, the default) is the mean colour of the first hits of lines from
+/// outside the grid, uniform over lines, which cross a plane uniformly over its area (Crofton):
+/// its expectation is the area mean. A voxel's square (area 1/16) is hit by a fraction
+/// `(1/16) / (2 pi R^2)` of the lines, `R = 1.30` the radius of the sphere around the grid:
+/// at 65536 lines per occupied voxel (16 or more of them), over 6000 hits, so the estimate of
+/// `f` has a standard deviation under `0.5 / sqrt(6000) = 0.0065`, and the chords' mean, worth
+/// 2 hits as a prior, moves it by under 0.001. (The chords of `--albedo chords` start at
+/// uniform points inside the voxel, so they weight its area by the chord length through each
+/// point, most at the voxel's centre: not the area mean.)
 #[test]
 fn voxel_albedos_are_the_texture_area_means() {
-    let n = 4;
-    let placement = Placement { origin: [0.0; 3], voxel_size: 1.0 / n as f32, resolution: n };
+    let placement = Placement { origin: [-0.25, -0.25, 0.0], voxel_size: 0.25, resolution: 6 };
     let dir = tempfile::tempdir().unwrap();
-    let obj = write_wall(dir.path(), 2.5 / f64::from(n));
+    let obj = write_wall(dir.path(), 2.5 * 0.25);
     let (mesh, notes) = Mesh::load_with_notes(&obj).unwrap();
     assert!(notes.is_empty(), "{notes:?}");
     let caster = RayCaster::new(&mesh).unwrap();
     let options = VoxelizeOptions {
-        rays_per_voxel: 4096,
+        rays_per_voxel: 65536,
         seed: 11,
         sggx: false,
         split: false,
-        albedo: AlbedoSource::Chords,
+        albedo: AlbedoSource::Visible,
     };
     let grid = voxelize::voxelize(&mesh, &caster, &placement, &options, |_| {}).unwrap();
-    assert_eq!(grid.occupied_voxels(), n * n);
-    for j in 0..n {
-        for (i, &f) in BLUE_FRACTION.iter().enumerate() {
-            let a = albedo(&grid, i as u32, j, 2);
+    assert!(grid.occupied_voxels() >= 16);
+    for j in 1..=4 {
+        for (i, &f) in (1..=4).zip(&BLUE_FRACTION) {
+            let a = albedo(&grid, i, j, 2);
             let want = [1.0 - f, 0.0, f];
             assert_eq!(a[1], 0.0, "({i},{j}): {a:?}");
             if f == 0.0 {

@@ -235,10 +235,8 @@ impl Mesh {
         if degenerate(&corners) {
             return false;
         }
-        if shading != Shading::Constant && self.shading.len() < self.triangles.len() {
+        if shading != Shading::Constant || !self.shading.is_empty() {
             self.shading.resize(self.triangles.len(), Shading::Constant);
-        }
-        if !self.shading.is_empty() {
             self.shading.push(shading);
         }
         self.triangles.push(corners);
@@ -384,6 +382,31 @@ mod tests {
             ],
             vec![DEFAULT_COLOUR; 2],
         )
+    }
+
+    /// Barycentrics of the right triangle `(0,0,0), (1,0,0), (0,1,0)` are the point's `x` and
+    /// `y` (its height above the plane does not count); untextured triangles keep no shading.
+    #[test]
+    fn colours_at_points_interpolate_the_corners() -> crate::error::TestResult {
+        let mut mesh = Mesh::default();
+        let right = [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]];
+        assert!(mesh.push(right, [0.2; 3], Shading::Constant));
+        assert!(!mesh.push([[0.0; 3]; 3], [0.2; 3], Shading::Constant), "zero area");
+        assert!(mesh.shading.is_empty() && mesh.triangles.len() == 1);
+        let rgb = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
+        assert!(mesh.push(right, [1.0 / 3.0; 3], Shading::VertexColours(rgb)));
+        assert_eq!(mesh.shading, vec![Shading::Constant, Shading::VertexColours(rgb)]);
+        assert_eq!(mesh.colour_at(0, [0.3, 0.3, 0.0]), [0.2; 3]);
+        assert_eq!(mesh.colour_at(1, [0.25, 0.5, 0.7]), [0.25, 0.25, 0.5]);
+        assert_eq!(mesh.colour_at(1, [2.0, -1.0, 0.0]), [0.0, 1.0, 0.0], "clamped to corner 1");
+        let texture = Texture::from_linear(2, 1, vec![[1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]);
+        mesh.textures.push(texture.ok_or("texture")?);
+        let st = [[0.25, 0.5], [0.75, 0.5], [0.25, 0.5]];
+        let factor = [0.5, 1.0, 1.0];
+        assert!(mesh.push(right, [0.0; 3], Shading::Textured { texture: 0, st, factor }));
+        assert_eq!(mesh.colour_at(2, [0.0, 0.0, 0.0]), [0.5, 0.0, 0.0], "factor times texel");
+        assert_eq!(mesh.colour_at(2, [1.0, 0.0, 0.0]), [0.0, 0.0, 1.0]);
+        Ok(())
     }
 
     /// Rays with a `-0.0` direction component (a shadow ray towards a sun travelling along
