@@ -179,7 +179,7 @@ fn barycentrics(t: &[[f32; 3]; 3], p: [f64; 3]) -> (f64, f64) {
     let (a11, a12, a22) = (dot(e1, e1), dot(e1, e2), dot(e2, e2));
     let (r1, r2) = (dot(d, e1), dot(d, e2));
     let det = a11 * a22 - a12 * a12;
-    if !(det > 0.0) {
+    if det.is_nan() || det <= 0.0 {
         return (0.0, 0.0);
     }
     let b1 = ((a22 * r1 - a12 * r2) / det).clamp(0.0, 1.0);

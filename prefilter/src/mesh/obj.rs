@@ -206,13 +206,22 @@ fn material_colours(
     Ok(out)
 }
 
+/// What `tobj` reads from an OBJ and its libraries: the models, the materials, the library
+/// each material comes from, and each library named.
+struct Parsed {
+    models: Vec<tobj::Model>,
+    materials: Vec<tobj::Material>,
+    library_of: Vec<PathBuf>,
+    libraries: Vec<Library>,
+}
+
 /// The models, materials, each material's library and the libraries of an OBJ text. Each
 /// material library is read through `input_file`: a missing or unparsable one is a note, one
 /// that is not a readable file (a device, over the bound) an error.
 fn parse(
     path: &Path,
     text: &str,
-) -> Result<(Vec<tobj::Model>, Vec<tobj::Material>, Vec<PathBuf>, Vec<Library>)> {
+) -> Result<Parsed> {
     let options =
         tobj::LoadOptions { triangulate: true, single_index: false, ..Default::default() };
     let dir = path.parent().unwrap_or(Path::new("")).to_path_buf();
@@ -253,7 +262,7 @@ fn parse(
     let materials = materials.unwrap_or_default();
     let mut library_of = library_of.into_inner();
     library_of.resize(materials.len(), dir.clone());
-    Ok((models, materials, library_of, libraries.into_inner()))
+    Ok(Parsed { models, materials, library_of, libraries: libraries.into_inner() })
 }
 
 /// Reads an OBJ file: polygons are triangulated, zero-area triangles dropped, `map_Kd` textures
@@ -273,7 +282,7 @@ pub(super) fn load(path: &Path) -> Result<(Mesh, Vec<Note>)> {
             "{count} line(s) not understood and skipped; the first, line {line}: {first:?}"
         ));
     }
-    let (models, materials, library_of, libraries) = parse(path, &text)?;
+    let Parsed { models, materials, library_of, libraries } = parse(path, &text)?;
     for library in &libraries {
         match &library.text {
             Ok(mtl) => {
