@@ -20,6 +20,7 @@ fuzz_target!(|data: &[u8]| {
         return;
     };
     assert_eq!(mesh.triangles.len(), mesh.colours.len());
+    assert!(mesh.shading.is_empty() || mesh.shading.len() == mesh.triangles.len());
     assert!(!mesh.triangles.is_empty());
     for t in &mesh.triangles {
         assert!(t.iter().flatten().all(|c| c.is_finite()));

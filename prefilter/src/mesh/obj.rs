@@ -184,7 +184,7 @@ fn material_colours(
         };
         if let Some(kd) = m.diffuse.filter(|kd| *kd != [1.0; 3]) {
             notes.push(format!(
-                "material {:?}: Kd {kd:?} is not applied: its map_Kd is the diffuse colour (as Blender and Mitsuba read it)",
+                "material {:?}: Kd {kd:?} is not applied: its map_Kd is the diffuse colour (as Blender reads it back)",
                 m.name
             ));
         }
