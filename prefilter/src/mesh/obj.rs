@@ -58,14 +58,28 @@ fn scan(text: &str) -> TextScan {
     out
 }
 
+/// Whether a statement the diffuse model does not read says what it assumes anyway: the
+/// colour-only and diffuse illumination models (`illum 0`, `illum 1`) and full opacity (`d 1`,
+/// `Tr 0`), as this project's own scene writer emits them.
+fn agrees_with_diffuse(keyword: &str, value: &str) -> bool {
+    let number = value.trim().parse::<f64>().ok();
+    match keyword {
+        "illum" => matches!(value.trim(), "0" | "1"),
+        "d" => number == Some(1.0),
+        "Tr" => number == Some(0.0),
+        _ => false,
+    }
+}
+
 /// The MTL statements the diffuse model does not use, each with the number of materials that
 /// have it, in order of first appearance.
 fn unused_statements(mtl: &str) -> Vec<(String, usize)> {
     let mut out: Vec<(String, usize)> = Vec::new();
     let mut in_material: Vec<String> = Vec::new();
     for line in mtl.lines() {
+        let line = line.trim();
         let Some(keyword) = line.split_whitespace().next() else { continue };
-        if keyword.starts_with('#') {
+        if keyword.starts_with('#') || agrees_with_diffuse(keyword, &line[keyword.len()..]) {
             continue;
         }
         if keyword == "newmtl" {
@@ -458,6 +472,18 @@ mod tests {
         );
         assert!(missing.contains("no such file"), "{missing}");
         Ok(())
+    }
+
+    /// One entry per statement, counting the materials that have it; `illum 1` and `d 1` say
+    /// what the diffuse model assumes and are not counted, `illum 2` and `d 0.5` are.
+    #[test]
+    fn unused_mtl_statements_are_counted_once_per_material() {
+        let mtl = "newmtl a\nKd 1 0 0\nKs 1 1 1\nKs 1 1 1\nillum 1\nd 1\n\
+                   newmtl b\nKs 0 0 0\nillum 2\nd 0.5\nmap_Kd x.png\nmap_Bump n.png\n";
+        let want = [("Ks", 2), ("illum", 1), ("d", 1), ("map_Bump", 1)]
+            .map(|(k, n)| (k.to_string(), n))
+            .to_vec();
+        assert_eq!(unused_statements(mtl), want);
     }
 
     #[test]
