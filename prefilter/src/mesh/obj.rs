@@ -232,10 +232,7 @@ struct Parsed {
 /// The models, materials, each material's library and the libraries of an OBJ text. Each
 /// material library is read through `input_file`: a missing or unparsable one is a note, one
 /// that is not a readable file (a device, over the bound) an error.
-fn parse(
-    path: &Path,
-    text: &str,
-) -> Result<Parsed> {
+fn parse(path: &Path, text: &str) -> Result<Parsed> {
     let options =
         tobj::LoadOptions { triangulate: true, single_index: false, ..Default::default() };
     let dir = path.parent().unwrap_or(Path::new("")).to_path_buf();
