@@ -315,9 +315,13 @@ fn cargo_tree(package: &str, edges: &str) -> BTreeSet<String> {
 const APPLICATION_CRATES: [&str; 7] =
     ["clap", "plotters", "exr", "png", "indicatif", "anyhow", "serde_json"];
 
-fn assert_no_application_crates(package: &str) {
+/// Asserts that `package` depends on no application crate except those in `decoders`.
+fn assert_no_application_crates(package: &str, decoders: &[&str]) {
     let names = cargo_tree(package, "normal,build,dev");
-    let found: Vec<&str> = APPLICATION_CRATES.into_iter().filter(|c| names.contains(*c)).collect();
+    let found: Vec<&str> = APPLICATION_CRATES
+        .into_iter()
+        .filter(|c| names.contains(*c) && !decoders.contains(c))
+        .collect();
     // How each one gets in: the inverted tree from the offending crate up to `package`.
     let edges = "normal,build,dev";
     let how: Vec<String> =
@@ -332,7 +336,9 @@ fn assert_no_application_crates(package: &str) {
 
 #[test]
 fn prefilter_does_not_depend_on_command_line_crates() {
-    assert_no_application_crates("nonexp-prefilter");
+    // `png` and `serde_json` are also the decoders under `image` (PNG textures) and `gltf`
+    // (glTF's JSON), which the mesh loaders need: allowed as those, not as output writers.
+    assert_no_application_crates("nonexp-prefilter", &["png", "serde_json"]);
 }
 
 #[test]
