@@ -389,6 +389,9 @@ const CASES: &[Case] = &[
     case("export fifo.nxg --npy out", 2, "FIFO"),
     case("fit grid.nxg fifo.obj --model nonexp -o f.nxg", 2, "FIFO"),
     case("voxelize zero.obj --res 8 -o v.nxg", 2, "character device"),
+    case("voxelize zero_mtl.obj --res 8 -o v.nxg", 2, "zero.mtl"),
+    case("voxelize fifo_mtl.obj --res 8 -o v.nxg", 2, "fifo.mtl"),
+    case("render fifo_mtl.obj -o r.exr", 2, "fifo.mtl"),
     // Outputs that are neither files nor streams, or that cannot hold the name.
     case("scene plane -o sock.obj", 2, "socket"),
     case("render-transmittance grid.nxg --res 8x8 -o sock.exr", 2, "socket"),
@@ -405,6 +408,8 @@ const CASES: &[Case] = &[
     with_stdin("transmittance grid.nxg", "0,0,0,3e38,0,0\n", 2, "line 1: x1"),
     case("bench --grid grid.nxg --segments far.csv", 2, "line 1: x1"),
     // Exit status 2, naming the input.
+    case("voxelize far.obj --res 8 -o v.nxg", 2, "far.obj"),
+    case("render far.obj -o r.exr", 2, "far.obj"),
     case("render grid.nxg --max-memory 99999999T -o r.exr", 2, "16 EiB"),
     case("render grid.nxg --max-memory 0.1 -o r.exr", 2, "at least 1 byte"),
     // Foreign extensions.
