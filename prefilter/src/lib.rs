@@ -22,10 +22,13 @@
 #![forbid(unsafe_code)]
 
 pub mod appearance;
+pub mod bvh;
+pub mod coincident;
 pub mod error;
 pub mod fit;
 pub mod mesh;
 pub mod mesh_match;
+pub mod occupancy;
 pub mod pipeline;
 pub mod scene;
 pub mod split_plane;

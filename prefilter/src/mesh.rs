@@ -6,15 +6,12 @@
 //! traversal); this module only adapts both to what the pipeline asks.
 
 use std::path::{Path, PathBuf};
-use std::time::Duration;
 
 use crate::error::{Error, Result};
 use glam::Vec3A;
-use obvhs::cwbvh::builder::build_cwbvh_from_tris;
 use obvhs::cwbvh::CwBvh;
 use obvhs::ray::{Ray, RayHit};
 use obvhs::triangle::Triangle;
-use obvhs::BvhBuildParams;
 
 /// Diffuse colour of faces without a material (or whose `.mtl` is missing): the 0.5 grey of
 /// Mitsuba 3's `diffuse` BSDF, so that a mesh renders alike in both.
@@ -283,8 +280,14 @@ fn without_negative_zeros(d: Vec3A) -> Vec3A {
 }
 
 impl RayCaster {
-    /// Builds the BVH (a fraction of a second per million triangles).
+    /// Builds the BVH ([`crate::bvh`]: `O(n log n)` even on degenerate meshes).
     pub fn new(mesh: &Mesh) -> Result<RayCaster> {
+        RayCaster::with_progress(mesh, &|_| {})
+    }
+
+    /// [`RayCaster::new`], calling `progress` with the number of triangles just placed in the
+    /// BVH (`mesh.triangles.len()` in all).
+    pub fn with_progress(mesh: &Mesh, progress: &(dyn Fn(u64) + Sync)) -> Result<RayCaster> {
         if mesh.triangles.is_empty() {
             return Err(Error::Internal("cannot cast rays against an empty mesh".to_string()));
         }
@@ -293,11 +296,7 @@ impl RayCaster {
             .iter()
             .map(|t| Triangle { v0: v3(t[0]), v1: v3(t[1]), v2: v3(t[2]) })
             .collect();
-        let bvh = build_cwbvh_from_tris(
-            &triangles,
-            BvhBuildParams::medium_build(),
-            &mut Duration::default(),
-        );
+        let bvh = crate::bvh::build(&triangles, progress);
         Ok(RayCaster { bvh, triangles })
     }
 

@@ -103,14 +103,16 @@ fn overlap(tri: &[[f64; 3]; 3], c: [f64; 3], h: [f64; 3]) -> bool {
     !separates(cross(edges[0], edges[1]))
 }
 
-/// The voxels triangle `tri` (in voxel coordinates, voxel `(i, j, k)` = `[i, i+1] x ...`)
-/// touches, as `(key, tri_index)` pairs pushed onto `out`.
-fn triangle_voxels(
-    q: &[[f64; 3]; 3],
-    n: u32,
-    key: impl Fn(u32, u32, u32) -> u64,
-    out: &mut Vec<u64>,
-) {
+/// Triangle `tri` in the voxel coordinates of `p` (voxel `(i, j, k)` = `[i, i+1] x ...`).
+pub(crate) fn voxel_coordinates(tri: &[[f32; 3]; 3], p: &Placement) -> [[f64; 3]; 3] {
+    let o = p.origin.map(f64::from);
+    let s = f64::from(p.voxel_size);
+    tri.map(|v| std::array::from_fn(|a| (f64::from(v[a]) - o[a]) / s))
+}
+
+/// The range of voxels `lo..=hi` the bounds of triangle `q` (in voxel coordinates) touch in an
+/// `n^3` grid, and the axis its normal points along most; `None` outside the grid or for NaN.
+pub(crate) fn voxel_range(q: &[[f64; 3]; 3], n: u32) -> Option<([i64; 3], [i64; 3], usize)> {
     let nf = f64::from(n);
     let mut lo = [0i64; 3];
     let mut hi = [0i64; 3];
@@ -118,19 +120,31 @@ fn triangle_voxels(
         let mn = q[0][a].min(q[1][a]).min(q[2][a]);
         let mx = q[0][a].max(q[1][a]).max(q[2][a]);
         if !(mn <= nf && mx >= 0.0) {
-            return; // outside the grid, or NaN
+            return None;
         }
         // Closed voxel boxes: voxel i touches [mn, mx] iff i <= mx and i + 1 >= mn.
         lo[a] = ((mn.ceil() - 1.0).max(0.0)) as i64;
         hi[a] = (mx.floor().min(nf - 1.0)) as i64;
         if lo[a] > hi[a] {
-            return;
+            return None;
         }
     }
     let normal = cross(sub(q[1], q[0]), sub(q[2], q[0]));
+    let d = (0..3).fold(0, |best, a| if normal[a].abs() > normal[best].abs() { a } else { best });
+    Some((lo, hi, d))
+}
+
+/// The voxels triangle `q` (in voxel coordinates) touches, as `key(i, j, k)` pushed onto `out`.
+pub(crate) fn triangle_voxels(
+    q: &[[f64; 3]; 3],
+    n: u32,
+    key: impl Fn(u32, u32, u32) -> u64,
+    out: &mut Vec<u64>,
+) {
+    let Some((lo, hi, d)) = voxel_range(q, n) else { return };
+    let normal = cross(sub(q[1], q[0]), sub(q[2], q[0]));
     // Sweep the two axes the triangle spreads over most; along the third (the normal's dominant
     // axis) only the few voxels the plane passes through in that column are tested.
-    let d = (0..3).fold(0, |best, a| if normal[a].abs() > normal[best].abs() { a } else { best });
     let (u, w) = ((d + 1) % 3, (d + 2) % 3);
     let offset = dot(normal, q[0]);
     let flat = normal[d] == 0.0 || !normal[d].is_finite();
@@ -166,29 +180,10 @@ fn triangle_voxels(
 }
 
 /// Each occupied voxel's key `(i n + j) n + k` with the lowest index of a triangle touching it,
-/// sorted by key.
+/// sorted by key. Unbounded: [`crate::occupancy::occupied_within_bounds`] refuses meshes whose
+/// triangles lie over one another by the hundred.
 pub fn occupied_with_triangle(mesh: &Mesh, p: &Placement) -> Vec<(u32, u32)> {
-    let n = p.resolution;
-    let o = p.origin.map(f64::from);
-    let s = f64::from(p.voxel_size);
-    let nn = u64::from(n);
-    let mut pairs: Vec<u64> = mesh
-        .triangles
-        .par_iter()
-        .enumerate()
-        .flat_map_iter(|(t, tri)| {
-            let q = tri.map(|v| std::array::from_fn(|a| (f64::from(v[a]) - o[a]) / s));
-            let mut out = Vec::new();
-            let key = |i: u32, j: u32, k: u32| {
-                ((u64::from(i) * nn + u64::from(j)) * nn + u64::from(k)) << 32 | t as u64
-            };
-            triangle_voxels(&q, n, key, &mut out);
-            out
-        })
-        .collect();
-    pairs.par_sort_unstable();
-    pairs.dedup_by_key(|v| *v >> 32);
-    pairs.into_iter().map(|v| ((v >> 32) as u32, v as u32)).collect()
+    crate::occupancy::dense_pass(mesh, p, &|_| {})
 }
 
 fn unkey(key: u32, n: u32) -> [u32; 3] {
