@@ -12,8 +12,9 @@ use nonexp_grid::{SparseGrid, Storage};
 use crate::atomic;
 use crate::error::UsageError;
 use crate::grid_input;
-use crate::progress::Progress;
+use crate::progress::{with_bar, Progress};
 use nonexp_prefilter::appearance;
+use nonexp_prefilter::coincident::without_coincident_noted;
 use nonexp_prefilter::fit::snap::pure_share;
 use nonexp_prefilter::fit::{FitOptions, FitReport, Problem};
 use nonexp_prefilter::mesh::{Mesh, RayCaster};
@@ -414,9 +415,10 @@ pub fn fit_files(args: &FitJob, quiet: bool) -> Result<(SparseGrid, FitReport, S
     args.check_paths()?;
     let grid = grid_input::load(&args.grid, "GRID")?;
     args.check_model(&grid)?;
-    let mesh = Mesh::load(&args.mesh)?;
+    let mesh = without_coincident_noted(Mesh::load(&args.mesh)?, &args.mesh);
     check_cover(&grid, &mesh, args)?;
-    let caster = RayCaster::new(&mesh)?;
+    let caster =
+        with_bar(mesh.triangles.len() as u64, "BVH", |b| RayCaster::with_progress(&mesh, b))?;
     let mut problem = Problem::new(&grid, &caster);
     if args.isotropic {
         problem = problem.isotropic();

@@ -1,6 +1,7 @@
 //! A progress bar on stderr that appears only once work has taken more than a second (and only
 //! when stderr is a terminal: indicatif hides it otherwise).
 
+use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
@@ -48,4 +49,13 @@ impl Progress {
     pub fn finish(self) {
         self.bar.finish_and_clear();
     }
+}
+
+/// Runs `work` with a bar of `total` steps named `what`, which `work` advances through the
+/// callback it is given (from any thread).
+pub fn with_bar<T>(total: u64, what: &str, work: impl FnOnce(&(dyn Fn(u64) + Sync)) -> T) -> T {
+    let bar = Mutex::new(Progress::new(total, what));
+    let out = work(&|n| bar.lock().map_or((), |mut b| b.step(n, what)));
+    let _ = bar.into_inner().map(Progress::finish);
+    out
 }

@@ -2,7 +2,6 @@
 
 use std::fs;
 use std::path::{Path, PathBuf};
-use std::sync::Mutex;
 use std::time::Instant;
 
 use anyhow::{Context, Result};
@@ -13,10 +12,12 @@ use nonexp_grid::{ChannelData, SparseGrid, Storage};
 
 use crate::atomic;
 use crate::error::UsageError;
-use crate::progress::Progress;
+use crate::progress::with_bar;
+use nonexp_prefilter::coincident::without_coincident_noted;
 use nonexp_prefilter::mesh::{Mesh, RayCaster};
+use nonexp_prefilter::occupancy::occupied_within_bounds;
 use nonexp_prefilter::voxelize::{
-    occupied_with_triangle, placement, voxelize_occupied, AlbedoSource, Placement, VoxelizeOptions,
+    placement, voxelize_occupied, AlbedoSource, Placement, VoxelizeOptions,
 };
 
 /// Largest accepted --res (a surface at 256^3 is a few million voxels at most).
@@ -75,6 +76,18 @@ have fewer than 3 hits each stays whole. The grid is format version 4, with one 
 record (slot, plane) per split voxel and a second payload slot in every channel. Needs SGGX \
 (refuses --isotropic).
 
+Degenerate meshes: triangles that coincide exactly with an earlier one (the same three \
+corners in any order and the same colour) are dropped, with a warning that counts them: no \
+ray can see a copy, and each copy would make every voxel and ray there cost once more. \
+Triangles that lie over one another without coinciding (nested, a fan of large triangles) \
+cannot be dropped, and make both the occupancy and the chords cost in proportion to the \
+overlap, so the mesh is refused (exit status 2) when its triangles together span more than \
+16777216 (2^24) voxel columns at the resolution asked (a triangle spans the columns of its \
+projection on the axis plane it faces most; a surface spans about two thirds of a column per \
+occupied voxel, so no surface a 256^3 grid can hold comes near). The message gives the count; \
+a lower --res divides it by about the square of the factor. The BVH is built top down in \
+O(n log n) whatever the triangles are.
+
 The result depends only on the mesh, N, R and --seed (every voxel seeds its own generator), \
 not on the number of threads.
 
@@ -85,8 +98,8 @@ Report on stdout: triangles, resolution, voxel size and origin, occupied voxels 
 percentage, the sigma0 range, file size in bytes and MB, and the wall time.
 
 Exit status: 0 success; 2 bad input or usage (--res outside 1..=256, --rays-per-voxel outside 1..=4096, \
-missing or unreadable mesh, output that is the mesh or a directory), with a message naming the \
-problem; 1 I/O or other runtime failure.";
+missing or unreadable mesh, a mesh beyond the bound above, output that is the mesh or a \
+directory), with a message naming the problem; 1 I/O or other runtime failure.";
 
 /// The most chords per voxel: 64 times the default, sigma0's noise 8 times lower, and on a
 /// 256^3 surface (about 4e5 occupied voxels) some 1.6e9 chords, minutes of work.
@@ -226,21 +239,19 @@ pub fn voxelize_file(
 ) -> Result<()> {
     let start = Instant::now();
     check_args(mesh_path, res, output, options)?;
-    let mesh = Mesh::load(mesh_path)?;
-    let caster = RayCaster::new(&mesh)?;
+    let mesh = without_coincident_noted(Mesh::load(mesh_path)?, mesh_path);
+    let caster =
+        with_bar(mesh.triangles.len() as u64, "BVH", |b| RayCaster::with_progress(&mesh, b))?;
     let loaded = start.elapsed().as_secs_f64();
     let p = placement(mesh.bounds(), res);
-    let voxels = occupied_with_triangle(&mesh, &p);
+    let voxels = with_bar(mesh.triangles.len() as u64, "occupancy", |b| {
+        occupied_within_bounds(&mesh, &p, b)
+    })
+    .map_err(|e| usage(format!("mesh {}: {e}", mesh_path.display())))?;
     let occupied = start.elapsed().as_secs_f64();
-    let bar = Mutex::new(Progress::new(voxels.len() as u64, "voxelize"));
-    let grid = voxelize_occupied(&mesh, &caster, &p, &voxels, options, |done| {
-        if let Ok(mut b) = bar.lock() {
-            b.step(done, "sigma0+albedo+normals");
-        }
+    let grid = with_bar(voxels.len() as u64, "voxelize", |b| {
+        voxelize_occupied(&mesh, &caster, &p, &voxels, options, b)
     })?;
-    if let Ok(b) = bar.into_inner() {
-        b.finish();
-    }
     let chords = start.elapsed().as_secs_f64();
     let grid =
         grid.with_storage(storage).map_err(|e| usage(format!("--storage {storage}: {e}")))?;
