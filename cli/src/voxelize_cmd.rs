@@ -82,9 +82,9 @@ ray can see a copy, and each copy would make every voxel and ray there cost once
 Triangles that lie over one another without coinciding (nested, a fan of large triangles) \
 cannot be dropped, and make both the occupancy and the chords cost in proportion to the \
 overlap, so the mesh is refused (exit status 2) when its triangles together span more than \
-16777216 (2^24) voxel columns at the resolution asked (a triangle spans the columns of its \
-projection on the axis plane it faces most; a surface spans about two thirds of a column per \
-occupied voxel, so no surface a 256^3 grid can hold comes near). The message gives the count; \
+16777216 (2^24) voxel columns at the resolution asked (a triangle spans the columns its \
+bounding box covers across the axis its normal is nearest; a surface spans about two thirds of \
+a column per occupied voxel, so no surface a 256^3 grid can hold comes near). The message gives the count; \
 a lower --res divides it by about the square of the factor. The BVH is built top down in \
 O(n log n) whatever the triangles are.
 

@@ -1,8 +1,8 @@
 //! Which voxels a mesh's triangles touch, in work and memory bounded ahead of time.
 //!
-//! The cost of finding a triangle's voxels is the number of voxel columns it spans (its
-//! projection on the plane it faces most), so a mesh costs the sum of its triangles' projected
-//! areas in voxels: about the number of occupied voxels for a surface, but `k` times that when
+//! The cost of finding a triangle's voxels is the number of voxel columns it spans (those its
+//! bounding box covers across the axis its normal is nearest), so a mesh costs about the sum of
+//! its triangles' projected areas in voxels: about the number of occupied voxels for a surface, but `k` times that when
 //! `k` triangles lie over one another (nested copies, a fan of big triangles). The chords of a
 //! voxel then cost `k` times as much too: a ray must test every triangle over the point it hits
 //! to know the nearest. No data structure removes that for triangles in one plane, so the sum
@@ -82,7 +82,8 @@ pub fn occupied_within_bounds(
     if spanned > MAX_TRIANGLE_COLUMNS {
         return Err(Error::Input(format!(
             "its {} triangles span {spanned} voxel columns together at {}^3, more than the \
-             {MAX_TRIANGLE_COLUMNS} allowed: many large triangles lie over one another",
+             {MAX_TRIANGLE_COLUMNS} allowed: large triangles lie over one another or cross the grid \
+             by the hundred",
             mesh.triangles.len(),
             p.resolution
         )));
