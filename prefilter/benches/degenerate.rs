@@ -70,8 +70,11 @@ fn prepared(mesh: Mesh) -> (Mesh, RayCaster) {
     (mesh, caster)
 }
 
+/// A case's name and the mesh it makes of a size.
+type Maker = (&'static str, fn(usize) -> Mesh);
+
 fn degenerate(c: &mut Criterion) {
-    let makers: [(&str, fn(usize) -> Mesh); 4] =
+    let makers: [Maker; 4] =
         [("random", random), ("coincident", coincident), ("nested", nested), ("point", point)];
     let options = VoxelizeOptions { rays_per_voxel: 8, ..VoxelizeOptions::default() };
     for size in [20_000, 200_000] {
