@@ -10,13 +10,11 @@
 //! keeps its lowest triangle in a dense array of `n^3` entries (64 MB at 256^3), so the memory
 //! does not grow with the overlaps.
 
-use std::sync::atomic::{AtomicU32, Ordering};
-
 use rayon::prelude::*;
 
 use crate::error::{Error, Result};
 use crate::mesh::Mesh;
-use crate::voxelize::{triangle_voxels, voxel_coordinates, voxel_range, Placement};
+use crate::voxelize::{dense_pass, voxel_coordinates, voxel_range, Placement};
 
 /// The most voxel columns the triangles of one mesh may span together: 2^24 (16.8M), 256 times
 /// the columns of one face of a 256^3 grid. A surface spans about two thirds of a column per
@@ -24,50 +22,12 @@ use crate::voxelize::{triangle_voxels, voxel_coordinates, voxel_range, Placement
 /// beyond it, triangles lie over one another by the hundred.
 pub const MAX_TRIANGLE_COLUMNS: u64 = 1 << 24;
 
-/// Triangles per progress step.
-const CHUNK: usize = 4096;
-
 /// The voxel columns triangle `tri` spans in placement `p` (0 outside the grid).
 fn columns(tri: &[[f32; 3]; 3], p: &Placement) -> u64 {
     let q = voxel_coordinates(tri, p);
     let Some((lo, hi, d)) = voxel_range(&q, p.resolution) else { return 0 };
     let span = |a: usize| (hi[a] - lo[a] + 1) as u64;
     span((d + 1) % 3) * span((d + 2) % 3)
-}
-
-/// Each occupied voxel's key `(i n + j) n + k` with the lowest index of a triangle touching it,
-/// sorted by key. `progress` is called with the number of triangles just done.
-pub(crate) fn dense_pass(
-    mesh: &Mesh,
-    p: &Placement,
-    progress: &(dyn Fn(u64) + Sync),
-) -> Vec<(u32, u32)> {
-    let n = u64::from(p.resolution);
-    let cells = (n * n * n) as usize;
-    let lowest: Vec<AtomicU32> = (0..cells).map(|_| AtomicU32::new(u32::MAX)).collect();
-    mesh.triangles.par_chunks(CHUNK).enumerate().for_each(|(chunk, tris)| {
-        let mut keys = Vec::new();
-        for (i, tri) in tris.iter().enumerate() {
-            let t = (chunk * CHUNK + i) as u32;
-            keys.clear();
-            let key = |i: u32, j: u32, k: u32| (u64::from(i) * n + u64::from(j)) * n + u64::from(k);
-            triangle_voxels(&voxel_coordinates(tri, p), p.resolution, key, &mut keys);
-            for &k in &keys {
-                if let Some(l) = lowest.get(k as usize) {
-                    l.fetch_min(t, Ordering::Relaxed);
-                }
-            }
-        }
-        progress(tris.len() as u64);
-    });
-    lowest
-        .iter()
-        .enumerate()
-        .filter_map(|(key, l)| {
-            let t = l.load(Ordering::Relaxed);
-            (t != u32::MAX).then_some((key as u32, t))
-        })
-        .collect()
 }
 
 /// [`crate::voxelize::occupied_with_triangle`] within the bound [`MAX_TRIANGLE_COLUMNS`]

@@ -11,6 +11,7 @@ use nonexp_core::rng::SplitMix64;
 use nonexp_grid::{ChannelKind, GridBuilder, SparseGrid, SGGX_CHANNELS};
 use nonexp_simd::sggx::projected_area;
 use rayon::prelude::*;
+use std::sync::atomic::{AtomicU32, Ordering};
 
 use crate::mesh::{Mesh, RayCaster};
 use crate::split_plane::{self, Hit};
@@ -180,10 +181,48 @@ pub(crate) fn triangle_voxels(
 }
 
 /// Each occupied voxel's key `(i n + j) n + k` with the lowest index of a triangle touching it,
-/// sorted by key. Unbounded: [`crate::occupancy::occupied_within_bounds`] refuses meshes whose
+/// sorted by key. Unbounded: the occupancy module's bounded version refuses meshes whose
 /// triangles lie over one another by the hundred.
 pub fn occupied_with_triangle(mesh: &Mesh, p: &Placement) -> Vec<(u32, u32)> {
-    crate::occupancy::dense_pass(mesh, p, &|_| {})
+    dense_pass(mesh, p, &|_| {})
+}
+
+/// Triangles per progress step of [`dense_pass`].
+const CHUNK: usize = 4096;
+
+/// Each occupied voxel's key `(i n + j) n + k` with the lowest index of a triangle touching it,
+/// sorted by key. `progress` is called with the number of triangles just done.
+pub(crate) fn dense_pass(
+    mesh: &Mesh,
+    p: &Placement,
+    progress: &(dyn Fn(u64) + Sync),
+) -> Vec<(u32, u32)> {
+    let n = u64::from(p.resolution);
+    let cells = (n * n * n) as usize;
+    let lowest: Vec<AtomicU32> = (0..cells).map(|_| AtomicU32::new(u32::MAX)).collect();
+    mesh.triangles.par_chunks(CHUNK).enumerate().for_each(|(chunk, tris)| {
+        let mut keys = Vec::new();
+        for (i, tri) in tris.iter().enumerate() {
+            let t = (chunk * CHUNK + i) as u32;
+            keys.clear();
+            let key = |i: u32, j: u32, k: u32| (u64::from(i) * n + u64::from(j)) * n + u64::from(k);
+            triangle_voxels(&voxel_coordinates(tri, p), p.resolution, key, &mut keys);
+            for &k in &keys {
+                if let Some(l) = lowest.get(k as usize) {
+                    l.fetch_min(t, Ordering::Relaxed);
+                }
+            }
+        }
+        progress(tris.len() as u64);
+    });
+    lowest
+        .iter()
+        .enumerate()
+        .filter_map(|(key, l)| {
+            let t = l.load(Ordering::Relaxed);
+            (t != u32::MAX).then_some((key as u32, t))
+        })
+        .collect()
 }
 
 fn unkey(key: u32, n: u32) -> [u32; 3] {

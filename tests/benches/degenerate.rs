@@ -1,5 +1,5 @@
 //! Mesh preparation on degenerate meshes against random triangles, side by side in one run:
-//! `cargo bench -p nonexp-prefilter --bench degenerate`.
+//! `cargo bench -p nonexp-tests --bench degenerate`.
 //!
 //! Each case times the three steps a voxelization runs on a mesh: dropping coincident copies
 //! and building the BVH (`bvh`), the occupied voxels at 32^3 (`occupied`), and the whole
