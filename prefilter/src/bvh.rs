@@ -173,7 +173,7 @@ mod tests {
 
     fn mesh(triangles: Vec<[[f32; 3]; 3]>) -> Mesh {
         let colours = vec![DEFAULT_COLOUR; triangles.len()];
-        Mesh { triangles, colours }
+        Mesh::untextured(triangles, colours)
     }
 
     /// Random triangles, copies of one triangle, nested triangles about one centroid, slivers

@@ -84,11 +84,11 @@ mod tests {
             let dz = i as f32 / copies as f32 * 0.25;
             *t = t.map(|[x, y, z]| [x, y, z + dz]);
         }
-        let mesh = Mesh { colours: vec![DEFAULT_COLOUR; copies], triangles };
+        let mesh = Mesh::untextured(triangles, vec![DEFAULT_COLOUR; copies]);
         let refused = occupied_within_bounds(&mesh, &unit(16), &|_| {});
         let expected = format!("span {} voxel columns", copies as u64 * 121);
         assert!(matches!(&refused, Err(Error::Input(m)) if m.contains(&expected)), "{refused:?}");
-        let few = Mesh { triangles: vec![LEGS; 3], colours: vec![DEFAULT_COLOUR; 3] };
+        let few = Mesh::untextured(vec![LEGS; 3], vec![DEFAULT_COLOUR; 3]);
         let accepted = occupied_within_bounds(&few, &unit(16), &|_| {});
         assert_eq!(accepted, Ok(crate::voxelize::occupied_with_triangle(&few, &unit(16))));
         // The triangle is x, y >= 0.5, x + y <= 11 at z = 0.5; closed voxel (i, j, 0) touches it

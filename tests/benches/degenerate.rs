@@ -21,7 +21,7 @@ use std::time::Duration;
 
 fn mesh(triangles: Vec<[[f32; 3]; 3]>) -> Mesh {
     let colours = vec![DEFAULT_COLOUR; triangles.len()];
-    Mesh { triangles, colours }
+    Mesh::untextured(triangles, colours)
 }
 
 fn random(n: usize) -> Mesh {
