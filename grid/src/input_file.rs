@@ -53,22 +53,27 @@ impl InputFileError {
     }
 }
 
-impl fmt::Display for InputFileError {
+impl fmt::Display for Problem {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        let path = self.path.display();
-        match &self.problem {
-            Problem::Missing => write!(f, "{path}: no such file"),
-            Problem::Directory => write!(f, "{path}: is a directory, expected a file"),
-            Problem::NotRegular(kind) => write!(f, "{path}: is {kind}, not a regular file"),
+        match self {
+            Problem::Missing => write!(f, "no such file"),
+            Problem::Directory => write!(f, "is a directory, expected a file"),
+            Problem::NotRegular(kind) => write!(f, "is {kind}, not a regular file"),
             Problem::TooLarge { len, limit } => write!(
                 f,
-                "{path}: is {}, over the limit of {} for this input",
+                "is {}, over the limit of {} for this input",
                 human_bytes(*len),
                 human_bytes(*limit)
             ),
-            Problem::WrongKind(what) => write!(f, "{path}: {what}"),
-            Problem::Io(e) => write!(f, "{path}: cannot be read ({e})"),
+            Problem::WrongKind(what) => write!(f, "{what}"),
+            Problem::Io(e) => write!(f, "cannot be read ({e})"),
         }
+    }
+}
+
+impl fmt::Display for InputFileError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{}: {}", self.path.display(), self.problem)
     }
 }
 

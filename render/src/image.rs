@@ -158,7 +158,9 @@ impl Image {
                 path: path.to_path_buf(),
                 source: io::Error::new(io::ErrorKind::NotFound, "no such file"),
             },
-            _ => ImageError::Invalid { path: path.to_path_buf(), reason: e.to_string() },
+            problem => {
+                ImageError::Invalid { path: path.to_path_buf(), reason: problem.to_string() }
+            }
         })?;
         Image::decode_exr(bytes)
             .map_err(|reason| ImageError::Invalid { path: path.to_path_buf(), reason })
