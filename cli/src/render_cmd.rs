@@ -259,6 +259,21 @@ pub fn run(args: &RenderArgs) -> Result<()> {
         Ok((rendered, wall, camera))
     };
     let (rendered, wall, camera, what) = if is_mesh(&args.scene) {
+        let grid_only = [
+            (args.exp, "--exp"),
+            (args.march.is_some(), "--march"),
+            (args.reverse_shadow_rays, "--reverse-shadow-rays"),
+            (args.scatter_offset != 1.0, "--scatter-offset"),
+            (args.offset_along, "--offset-along direction"),
+        ];
+        let ignored: Vec<&str> = grid_only.iter().filter(|(on, _)| *on).map(|(_, f)| *f).collect();
+        if !ignored.is_empty() {
+            let scene = args.scene.display();
+            eprintln!(
+                "warning: {scene}: {} apply to grids only; a mesh ignores them",
+                ignored.join(", ")
+            );
+        }
         let mesh = nonexp_prefilter::mesh::Mesh::load(&args.scene)?;
         let what = format!("mesh, {} triangles", mesh.triangles.len());
         let (r, w, c) = go(&MeshScene::new(mesh)?)?;

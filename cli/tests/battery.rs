@@ -865,7 +865,7 @@ fn results_lost_on_stdout_are_exit_status_1() {
 }
 
 #[test]
-fn compare_says_when_it_compares_grey_with_colour() {
+fn ignored_input_is_said_by_name() {
     let dir = inputs();
     let d = dir.path();
     let o = Command::new(BIN)
@@ -882,6 +882,20 @@ fn compare_says_when_it_compares_grey_with_colour() {
         stderr.contains(
             "warning: t.exr has one channel (Y) and rgb.exr has three channels (R, G, B)"
         ),
+        "{stderr}"
+    );
+    let o = Command::new(BIN)
+        .args([
+            "render", "mesh.obj", "--res", "8x8", "--spp", "1", "--exp", "--march", "0.5", "-o",
+            "m.exr",
+        ])
+        .current_dir(d)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{stderr}");
+    assert!(
+        stderr.contains("mesh.obj: --exp, --march apply to grids only; a mesh ignores them"),
         "{stderr}"
     );
     let o = Command::new(BIN).args(["compare", "t.exr", "t.exr"]).current_dir(d).output().unwrap();
