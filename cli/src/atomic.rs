@@ -98,6 +98,16 @@ pub fn check_input(role: &str, path: &Path) -> Result<()> {
     }
 }
 
+/// Fails unless the input `path` (given as `role`) is a regular file of at most `limit` bytes,
+/// the bound named by `bound` in the message (a flag that raises it, or where it is stated).
+pub fn check_size(role: &str, path: &Path, limit: u64, bound: &str) -> Result<()> {
+    match nonexp_grid::input_file::open(path, limit) {
+        Ok(_) => Ok(()),
+        Err(e) if e.is_bad_input() => Err(UsageError(format!("{e} ({role}; {bound})")).into()),
+        Err(e) => Err(anyhow::Error::new(e).context(format!("reading {role}"))),
+    }
+}
+
 /// Checks a subcommand's files before any work ([`output_files::check_run`]): usage errors
 /// (exit status 2), except an output directory that cannot be made or written (1: an I/O
 /// failure, as it would be at the end).

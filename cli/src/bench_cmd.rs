@@ -70,7 +70,8 @@ Ratios above 1 mean the first-named variant is faster, except nonexp_vs_exp (a c
 
 With --grid G --segments S.csv: time our exact transmittance over the given grid (a nonexp grid \
 file, or a dense .npy/.vol imported with gamma = 1: the OpenVDB peer's input) and the segments \
-(CSV x0,y0,z0,x1,y1,z1, world units; '#' and blank lines skipped), exponential with --exp: the \
+(CSV x0,y0,z0,x1,y1,z1, world units; '#' and blank lines skipped; a regular file of at most 1 GiB \
+with at least one segment, every finite coordinate within 1e30), exponential with --exp: the \
 scalar marcher on 1 thread, the packet marcher on 1 thread, and the packet marcher on --threads \
 threads (default 2), --repeat R alternating passes each (default 20); 'parallel' is timed like the \
 others (its threads idle during the other variants' passes, as the peer's do), 'parallel_warm' \
@@ -216,9 +217,17 @@ fn run_headline(args: &BenchArgs) -> Result<()> {
     Ok(())
 }
 
+/// The longest `--segments` file: about 20 million rows of six numbers, 0.5 GB of segments.
+const MAX_SEGMENT_FILE_BYTES: u64 = 1 << 30;
+
 /// Reads `x0,y0,z0,x1,y1,z1` rows.
 fn read_segments(path: &std::path::Path) -> Result<Vec<Segment>> {
-    crate::atomic::check_input("--segments", path)?;
+    crate::atomic::check_size(
+        "--segments",
+        path,
+        MAX_SEGMENT_FILE_BYTES,
+        "segment files are read up to 1 GiB",
+    )?;
     let file = File::open(path).with_context(|| format!("opening {}", path.display()))?;
     let mut input = BufReader::new(file);
     let mut segs = Vec::new();

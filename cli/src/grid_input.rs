@@ -49,6 +49,9 @@ pub fn load(path: &Path, role: &str) -> Result<SparseGrid> {
             .map_err(|e| e.context(format!("reading {role}")));
     }
     if DenseKind::of(path).is_some() {
+        let limit =
+            crate::memory::parse_size(crate::memory::DEFAULT_LIMIT).map_err(anyhow::Error::msg)?;
+        crate::atomic::check_size(role, path, limit, "dense volumes are read up to 4 GiB")?;
         return match import_dense(path, None) {
             Ok(g) => Ok(g),
             Err(e) if e.io_error().is_some() => {

@@ -33,7 +33,8 @@ down to a multiple of 8 (OpenVDB's leaves become whole bricks); the report print
 Refused, with the reason: level sets (class 'level set': convert to a fog volume first), \
 vector, integer and other non-scalar grids, NaN, infinite or negative densities, spans over \
 2048 voxels, more active voxels than --max-memory allows, instanced grids, and truncated or \
-corrupt files.
+corrupt files. Every input must be a regular file no longer than --max-memory (a .vdb, .npy or \
+.vol of another kind is refused from its first bytes).
   .npy  NumPy array, dtype float32 ('<f4' or '>f4'), C order, shape (nz, ny, nx) indexed \
 [z, y, x] (x fastest), or (nz, ny, nx, 3) for an RGB albedo, format versions 1.0 to 3.0. \
 Voxel size 1/n for the largest edge n, origin 0 (a cube fills the unit cube).
@@ -286,6 +287,14 @@ pub fn run(args: &ImportArgs) -> Result<()> {
         ));
         grid
     } else {
+        let dense = [
+            ("SIGMA", Some(&args.sigma)),
+            ("--gamma", args.gamma.as_ref()),
+            ("--albedo", args.albedo.as_ref()),
+        ];
+        for (role, path) in dense.iter().filter_map(|(r, p)| p.map(|p| (r, p))) {
+            atomic::check_size(role, path, args.max_memory, "the limit is --max-memory")?;
+        }
         match import_dense_with(&args.sigma, args.gamma.as_deref(), args.albedo.as_deref()) {
             Ok(grid) => grid,
             Err(e) if e.io_error().is_some() => {

@@ -384,6 +384,7 @@ const CASES: &[Case] = &[
     case("import zero.vdb -o i.nxg", 2, "character device"),
     case("import big.vdb -o i.nxg", 2, "not an OpenVDB file"),
     case("import fifo.vdb --max-memory 1K -o i.nxg", 2, "FIFO"),
+    case("import npy/sigma_t.npy --max-memory 1K -o i.nxg", 2, "--max-memory"),
     case("bench --grid grid.nxg --segments fifo.csv", 2, "FIFO"),
     case("bench --grid zero.nxg --segments segs.csv", 2, "character device"),
     case("export fifo.nxg --npy out", 2, "FIFO"),
