@@ -87,15 +87,10 @@ pub fn expect_extension(flag: &str, path: &Path, ext: &str, what: &str) -> Resul
     }
 }
 
-/// Fails unless `path` is a regular file (through links) that can be opened: a missing file, a
-/// directory, a device or a FIFO is a usage error naming `role`, a file the system will not
-/// open an I/O failure. Opens nothing that could block (see `nonexp_grid::input_file`).
+/// Fails unless `path` is a regular file (through links) that can be opened ([`check_paths`]
+/// with one input and no output).
 pub fn check_input(role: &str, path: &Path) -> Result<()> {
-    match nonexp_grid::input_file::open(path, u64::MAX) {
-        Ok(_) => Ok(()),
-        Err(e) if e.is_bad_input() => Err(UsageError(format!("{e} ({role})")).into()),
-        Err(e) => Err(anyhow::Error::new(e).context(format!("reading {role}"))),
-    }
+    check_paths(&[(role, path)], &[])
 }
 
 /// Fails unless the input `path` (given as `role`) is a regular file of at most `limit` bytes,

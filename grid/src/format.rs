@@ -470,11 +470,12 @@ fn longest_file(header: Fields<'_>) -> u64 {
 /// Anything but a regular file is refused before it is opened for reading (a FIFO would block
 /// the open, a device never end).
 pub fn load(path: impl AsRef<Path>) -> Result<SparseGrid, FormatError> {
-    let (file, _) =
-        crate::input_file::open(path.as_ref(), u64::MAX).map_err(|e| match e.problem {
-            crate::input_file::Problem::Io(io) => FormatError::Io(io),
-            _ => FormatError::Io(io::Error::new(io::ErrorKind::InvalidInput, e.to_string())),
-        })?;
+    let (file, _) = crate::input_file::open(path.as_ref(), u64::MAX).map_err(|e| {
+        FormatError::Io(
+            e.into_io_error()
+                .unwrap_or_else(|e| io::Error::new(io::ErrorKind::InvalidInput, e.to_string())),
+        )
+    })?;
     read_grid(file)
 }
 

@@ -51,6 +51,17 @@ impl InputFileError {
     pub fn is_bad_input(&self) -> bool {
         !matches!(self.problem, Problem::Io(_))
     }
+
+    /// The error as the `io::Error` a plain open would have given, for callers whose error
+    /// type has room for I/O failures only: a missing file is `NotFound`, a refusal of the
+    /// file system its own error; what is wrong with the file itself comes back as `Err`.
+    pub fn into_io_error(self) -> Result<io::Error, InputFileError> {
+        match self.problem {
+            Problem::Io(e) => Ok(e),
+            Problem::Missing => Ok(io::Error::new(io::ErrorKind::NotFound, "no such file")),
+            _ => Err(self),
+        }
+    }
 }
 
 impl fmt::Display for Problem {
@@ -159,14 +170,7 @@ pub fn open(path: &Path, limit: u64) -> Result<(File, u64), InputFileError> {
 
 /// Reads all of `path` if it is a regular file of at most `limit` bytes.
 pub fn read(path: &Path, limit: u64) -> Result<Vec<u8>, InputFileError> {
-    let (file, len) = open(path, limit)?;
-    let fail = |problem| InputFileError { path: path.to_path_buf(), problem };
-    let mut bytes = Vec::with_capacity(usize::try_from(len).unwrap_or(0));
-    file.take(limit.saturating_add(1)).read_to_end(&mut bytes).map_err(|e| fail(Problem::Io(e)))?;
-    if bytes.len() as u64 > limit {
-        return Err(fail(Problem::TooLarge { len: bytes.len() as u64, limit }));
-    }
-    Ok(bytes)
+    read_after_prefix(path, limit, 0, |_| Ok(()))
 }
 
 /// Reads `path` as [`read`] does, once its first `prefix` bytes (fewer in a shorter file) pass
@@ -193,15 +197,6 @@ pub fn read_after_prefix(
         return Err(fail(Problem::TooLarge { len: bytes.len() as u64, limit }));
     }
     Ok(bytes)
-}
-
-/// Reads `path` as UTF-8 text (invalid sequences replaced) under the rules of [`read`].
-pub fn read_text(path: &Path, limit: u64) -> Result<String, InputFileError> {
-    let bytes = read(path, limit)?;
-    Ok(match String::from_utf8(bytes) {
-        Ok(text) => text,
-        Err(e) => String::from_utf8_lossy(e.as_bytes()).into_owned(),
-    })
 }
 
 #[cfg(test)]
@@ -262,6 +257,21 @@ mod tests {
         let all = read_after_prefix(&path, u64::MAX, 4, |_| Ok(())).unwrap();
         assert_eq!(all.len(), 1 << 20);
         assert!(read_after_prefix(&path, 1000, 4, |_| Ok(())).is_err());
+    }
+
+    #[test]
+    fn a_missing_grid_file_stays_an_io_not_found() {
+        let dir = tempfile::tempdir().unwrap();
+        let e = crate::format::load(dir.path().join("none.nxg")).unwrap_err();
+        assert!(
+            matches!(&e, crate::format::FormatError::Io(io) if io.kind() == io::ErrorKind::NotFound),
+            "{e:?}"
+        );
+        let e = crate::format::load(dir.path()).unwrap_err();
+        assert!(
+            matches!(&e, crate::format::FormatError::Io(io) if io.kind() == io::ErrorKind::InvalidInput),
+            "{e:?}"
+        );
     }
 
     #[test]

@@ -97,7 +97,7 @@ pub fn check_run(inputs: &[(&str, &Path)], outputs: &[(&str, &Path)]) -> Result<
             return Err(if e.is_bad_input() {
                 Unusable(format!("{e} ({role})"))
             } else {
-                Io(format!("{} ({role})", e.path.display()), e.to_string())
+                Io(format!("reading {role}"), e.to_string())
             });
         }
     }
@@ -253,7 +253,7 @@ impl OutputSet {
         staged.sort_by_key(|s| !s.is_stream());
         let mut dirs: Vec<PathBuf> = staged
             .iter()
-            .filter(|s| matches!(atomic_file::destination(s.target()), Ok(Destination::File(_))))
+            .filter(|s| !s.is_stream())
             .filter_map(|s| fs::canonicalize(directory_of(s.target())).ok())
             .collect();
         dirs.sort();

@@ -150,16 +150,10 @@ impl Image {
                 Err("not an OpenEXR file (it does not start with the EXR magic number)".to_string())
             }
         })
-        .map_err(|e| match e.problem {
-            nonexp_grid::input_file::Problem::Io(source) => {
-                ImageError::Io { path: path.to_path_buf(), source }
-            }
-            nonexp_grid::input_file::Problem::Missing => ImageError::Io {
-                path: path.to_path_buf(),
-                source: io::Error::new(io::ErrorKind::NotFound, "no such file"),
-            },
-            problem => {
-                ImageError::Invalid { path: path.to_path_buf(), reason: problem.to_string() }
+        .map_err(|e| match e.into_io_error() {
+            Ok(source) => ImageError::Io { path: path.to_path_buf(), source },
+            Err(e) => {
+                ImageError::Invalid { path: path.to_path_buf(), reason: e.problem.to_string() }
             }
         })?;
         Image::decode_exr(bytes)

@@ -208,13 +208,8 @@ pub fn load_dense(path: &Path) -> Result<DenseVolume, ImportError> {
             "is a directory, expected a file",
         )));
     }
-    let (file, _) = crate::input_file::open(path, u64::MAX).map_err(|e| match e.problem {
-        crate::input_file::Problem::Io(source) => io_err(source),
-        crate::input_file::Problem::Missing => {
-            io_err(io::Error::new(io::ErrorKind::NotFound, "no such file"))
-        }
-        _ => ImportError::File(e),
-    })?;
+    let (file, _) = crate::input_file::open(path, u64::MAX)
+        .map_err(|e| e.into_io_error().map_or_else(ImportError::File, io_err))?;
     let file = BufReader::with_capacity(1 << 20, file);
     match kind {
         DenseKind::Npy => npy::read_npy(file)
