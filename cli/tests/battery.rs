@@ -11,40 +11,13 @@ use std::collections::BTreeMap;
 use std::fs;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
-use common::{run, s, BIN};
+use common::{run, run_bounded, s, snapshot, BIN};
 
 /// Longest a refusal may take. Every case below is refused before its work starts; the work
 /// itself (a 16384^2 render, a billion rays per voxel) would take minutes to hours.
 const REFUSAL_BOUND: Duration = Duration::from_secs(30);
-
-/// Every file under `dir` (recursively, not following links) with its bytes; a symbolic link
-/// maps to its target's path.
-fn snapshot(dir: &Path) -> BTreeMap<PathBuf, Vec<u8>> {
-    let mut out = BTreeMap::new();
-    let mut stack = vec![dir.to_path_buf()];
-    while let Some(d) = stack.pop() {
-        for entry in fs::read_dir(&d).unwrap() {
-            let path = entry.unwrap().path();
-            let meta = fs::symlink_metadata(&path).unwrap();
-            let rel = path.strip_prefix(dir).unwrap().to_path_buf();
-            if meta.file_type().is_symlink() {
-                let target = fs::read_link(&path).unwrap();
-                out.insert(rel, target.to_string_lossy().as_bytes().to_vec());
-            } else if meta.is_dir() {
-                out.insert(rel.join(""), Vec::new());
-                stack.push(path);
-            } else if meta.is_file() {
-                out.insert(rel, fs::read(&path).unwrap());
-            } else {
-                // FIFOs and sockets: their kind, never their content (a FIFO would block).
-                out.insert(rel, format!("<{:?}>", meta.file_type()).into_bytes());
-            }
-        }
-    }
-    out
-}
 
 /// What differs between two snapshots, one line per path.
 fn differences(before: &BTreeMap<PathBuf, Vec<u8>>, after: &BTreeMap<PathBuf, Vec<u8>>) -> String {
@@ -60,49 +33,6 @@ fn differences(before: &BTreeMap<PathBuf, Vec<u8>>, after: &BTreeMap<PathBuf, Ve
         lines.push(format!("created {}", path.display()));
     }
     lines.join(", ")
-}
-
-/// Runs `nonexp ARGS` in `dir` with `stdin`, killing it past `bound`. Returns the exit status
-/// (None when killed), stderr and the time taken.
-fn run_bounded(
-    dir: &Path,
-    args: &[String],
-    stdin: &str,
-    bound: Duration,
-) -> (Option<i32>, String, Duration) {
-    let mut child = Command::new(BIN)
-        .args(args)
-        .current_dir(dir)
-        .stdin(Stdio::piped())
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let start = Instant::now();
-    {
-        use std::io::Write;
-        let mut input = child.stdin.take().unwrap();
-        let _ = input.write_all(stdin.as_bytes());
-    }
-    let mut stderr = child.stderr.take().unwrap();
-    let reader = std::thread::spawn(move || {
-        let mut text = String::new();
-        let _ = std::io::Read::read_to_string(&mut stderr, &mut text);
-        text
-    });
-    let status = loop {
-        if let Some(status) = child.try_wait().unwrap() {
-            break status.code();
-        }
-        if start.elapsed() > bound {
-            child.kill().unwrap();
-            child.wait().unwrap();
-            break None;
-        }
-        std::thread::sleep(Duration::from_millis(5));
-    };
-    let elapsed = start.elapsed();
-    (status, reader.join().unwrap(), elapsed)
 }
 
 /// One hostile invocation: what it runs, the exit status it must end with, and a piece of text
@@ -433,7 +363,8 @@ fn every_command_refuses_hostile_input_and_leaves_everything_as_it_was() {
     for c in CASES {
         let before = snapshot(d);
         let args: Vec<String> = c.args.split_whitespace().map(str::to_string).collect();
-        let (status, stderr, elapsed) = run_bounded(d, &args, c.stdin, REFUSAL_BOUND);
+        let r = run_bounded(d, &args, c.stdin, REFUSAL_BOUND);
+        let (status, stderr, elapsed) = (r.status, r.stderr, r.elapsed);
         if elapsed > slowest.0 {
             slowest = (elapsed, c.args);
         }
@@ -487,9 +418,9 @@ fn every_command_refuses_hostile_input_and_leaves_everything_as_it_was() {
     );
 }
 
-/// Starts `nonexp ARGS` in `dir`, waits until it has worked for `after`, kills it (SIGKILL, no
-/// chance to clean up) and returns whether it was still running when killed.
-fn kill_after(dir: &Path, args: &[&str], after: Duration) -> bool {
+/// Starts `nonexp ARGS` in `dir`, output discarded, and lets it work for `after`: the run, or
+/// None when it had already ended.
+fn running_after(dir: &Path, args: &[&str], after: Duration) -> Option<std::process::Child> {
     let mut child = Command::new(BIN)
         .args(args)
         .current_dir(dir)
@@ -498,10 +429,16 @@ fn kill_after(dir: &Path, args: &[&str], after: Duration) -> bool {
         .spawn()
         .unwrap();
     std::thread::sleep(after);
-    let running = child.try_wait().unwrap().is_none();
+    child.try_wait().unwrap().is_none().then_some(child)
+}
+
+/// Starts `nonexp ARGS` in `dir`, waits until it has worked for `after`, kills it (SIGKILL, no
+/// chance to clean up) and returns whether it was still running when killed.
+fn kill_after(dir: &Path, args: &[&str], after: Duration) -> bool {
+    let Some(mut child) = running_after(dir, args, after) else { return false };
     child.kill().unwrap();
     child.wait().unwrap();
-    running
+    true
 }
 
 #[test]
@@ -554,7 +491,8 @@ fn names_the_file_system_cannot_hold_are_refused_before_the_work() {
         vec!["render-transmittance", "grid.nxg", "--res", "8x8", "-o", long.as_str()],
     ] {
         let args: Vec<String> = args.into_iter().map(str::to_string).collect();
-        let (status, stderr, elapsed) = run_bounded(d, &args, "", REFUSAL_BOUND);
+        let r = run_bounded(d, &args, "", REFUSAL_BOUND);
+        let (status, stderr, elapsed) = (r.status, r.stderr, r.elapsed);
         assert_eq!(status, Some(2), "{args:?}: {stderr}");
         assert!(stderr.starts_with("error: ") && stderr.contains("256 bytes long"), "{stderr}");
         assert!(elapsed < REFUSAL_BOUND);
@@ -649,17 +587,7 @@ fn remove_created(dir: &Path, made: &BTreeMap<PathBuf, Vec<u8>>) {
 /// Sends `signal` (by name, to `kill`) to a run of `args` in `dir` after `after`; returns the
 /// exit status, or None when the run ended before the signal was sent.
 fn signal_after(dir: &Path, args: &[&str], signal: &str, after: Duration) -> Option<i32> {
-    let mut child = Command::new(BIN)
-        .args(args)
-        .current_dir(dir)
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
-    std::thread::sleep(after);
-    if child.try_wait().unwrap().is_some() {
-        return None;
-    }
+    let mut child = running_after(dir, args, after)?;
     let sent = Command::new("kill").args([signal, &child.id().to_string()]).status().unwrap();
     assert!(sent.success(), "kill {signal}");
     child.wait().unwrap().code()

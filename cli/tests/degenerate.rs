@@ -8,57 +8,24 @@
 
 mod common;
 
-use std::collections::BTreeMap;
 use std::fmt::Write;
 use std::fs;
-use std::path::{Path, PathBuf};
-use std::process::{Command, Stdio};
+use std::path::Path;
 use std::time::{Duration, Instant};
 
-use common::BIN;
+use common::{run_bounded, snapshot};
 
 /// Longest any case may take: each is well under a few seconds when the cost stays near
 /// linear, and minutes to hours when it does not.
 const BOUND: Duration = Duration::from_secs(90);
-
-/// Every file in `dir` with its bytes.
-fn snapshot(dir: &Path) -> BTreeMap<PathBuf, Vec<u8>> {
-    fs::read_dir(dir)
-        .unwrap()
-        .map(|e| {
-            let path = e.unwrap().path();
-            let bytes = fs::read(&path).unwrap();
-            (path, bytes)
-        })
-        .collect()
-}
 
 /// Runs `nonexp voxelize OBJ --res N -o grid.nxg` in `dir`, killing it past [`BOUND`]:
 /// the exit status (None when killed), stdout and stderr.
 fn voxelize(dir: &Path, obj: &str, res: u32) -> (Option<i32>, String, String) {
     let res = res.to_string();
     let args = ["voxelize", obj, "--res", &res, "-o", "grid.nxg", "--rays-per-voxel", "8"];
-    let mut child = Command::new(BIN)
-        .args(args)
-        .current_dir(dir)
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let start = Instant::now();
-    let status = loop {
-        if let Some(status) = child.try_wait().unwrap() {
-            break status.code();
-        }
-        if start.elapsed() > BOUND {
-            child.kill().unwrap();
-            break None;
-        }
-        std::thread::sleep(Duration::from_millis(10));
-    };
-    let out = child.wait_with_output().unwrap();
-    let text = |b: Vec<u8>| String::from_utf8(b).unwrap();
-    (status, text(out.stdout), text(out.stderr))
+    let r = run_bounded(dir, &args, "", BOUND);
+    (r.status, r.stdout, r.stderr)
 }
 
 /// An OBJ file of the given vertices and triangles (0-based indices).
