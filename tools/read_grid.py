@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Read a nonexp sparse grid file (format versions 1 to 4, docs/grid-format.md) with numpy.
+"""Read a nonexp sparse grid file (format versions 1 to 5, docs/grid-format.md) with numpy.
 
 Usage: python3 tools/read_grid.py GRID [OUT_DIR]
 
@@ -31,7 +31,7 @@ def read_grid(path):
     if data[:8] != b"NONEXPG\0":
         raise ValueError("not a nonexp grid file (bad magic)")
     (version,) = struct.unpack_from("<I", data, 8)
-    if version not in (1, 2, 3, 4):
+    if version not in (1, 2, 3, 4, 5):
         raise ValueError(f"unsupported version {version}")
     if zlib.crc32(data[:-4]) != struct.unpack_from("<I", data, len(data) - 4)[0]:
         raise ValueError("checksum mismatch")
@@ -44,6 +44,11 @@ def read_grid(path):
     off += BRICK.itemsize * nb
     records = np.frombuffer(data, SPLIT_RECORD, k, off)  # ascending slot; 2nd part at occ + index
     off += SPLIT_RECORD.itemsize * k
+    scene_bounds = None  # the box of the grid's source, lo then hi (flag 2, version 5)
+    if flags & 2:
+        lo_hi = np.frombuffer(data, "<f4", 6, off)
+        scene_bounds = (tuple(lo_hi[:3]), tuple(lo_hi[3:]))
+        off += 24
     splits = np.zeros(k, SPLIT)
     splits["slot"], splits["offset"] = records["slot"], records["offset"]
     splits["normal"] = octahedral(records["codes"])
@@ -72,7 +77,7 @@ def read_grid(path):
         channels[NAMES[kind]] = values
     channels.setdefault("gamma", np.ones(m, np.float32))
     return dict(n=n, origin=(ox, oy, oz), voxel_size=vs, table=table, bricks=bricks, occupied=occ,
-                splits=splits, channels=channels)
+                splits=splits, scene_bounds=scene_bounds, channels=channels)
 
 def octahedral(codes):
     """Normals (float32, |x| + |y| + |z| = 1) of octahedral 16-bit codes, shape (k, 2)."""
@@ -131,6 +136,8 @@ def main(argv):
     print(f"voxel_size={float(g['voxel_size'])!r}")
     print(f"occupied={g['occupied']}")
     print(f"splits={len(g['splits'])}")
+    if g["scene_bounds"] is not None:
+        print("scene_bounds=" + ",".join(repr(float(c)) for c in g["scene_bounds"][0] + g["scene_bounds"][1]))
     print(f"bricks={len(g['bricks'])}")
     print("channels=" + ",".join(sorted(g["channels"])))
     if len(argv) == 3:

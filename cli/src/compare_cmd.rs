@@ -4,7 +4,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Result};
 use clap::Args;
-use nonexp_render::image::{Difference, Image};
+use nonexp_render::image::{Difference, Image, Provenance};
 use serde_json::json;
 
 use crate::atomic;
@@ -18,7 +18,10 @@ MSE, RMSE and max |A - B| of linear RGB OpenEXR images (R, G, B, or one Y channe
 over every pixel and channel; values where either image is NaN or inf are left out and counted \
 (non_finite). Prints a line per comparison, or with --json one object: a, b, width, height, mse, \
 rmse, max_abs, non_finite (B against A); with -o, 'output' (path, width, height, colour scale); \
-with --montage, 'images' (path, label and the four numbers of each image against the first).
+with --montage, 'images' (path, label and the four numbers of each image against the first). \
+When two images say which camera made them (the nonexpCamera attribute 'nonexp render' and \
+'render-transmittance' write) and the cameras differ, a warning says so, and why when a grid \
+that keeps no scene bounds was framed by its voxels rather than by its mesh.
 
 -o diff.png draws the difference image of A and B. --montage IMAGES... -o FILE.png draws the \
 images side by side over their differences to the first, the reference: 'mesh exp nonexp' gives \
@@ -69,9 +72,16 @@ fn load(args: &CompareArgs) -> Result<(Vec<String>, Vec<Image>)> {
     let loaded = args
         .images
         .iter()
-        .map(|p| Image::load_with_channels(p).map_err(|e| UsageError(format!("error: {e}"))));
-    let loaded = loaded.collect::<Result<Vec<(Image, usize)>, UsageError>>()?;
-    for (path, (_, channels)) in args.images.iter().zip(&loaded).skip(1) {
+        .map(|p| Image::load_with_provenance(p).map_err(|e| UsageError(format!("error: {e}"))));
+    let loaded = loaded.collect::<Result<Vec<(Image, usize, Provenance)>, UsageError>>()?;
+    let first = args.images[0].display().to_string();
+    for (path, (_, _, provenance)) in args.images.iter().zip(&loaded).skip(1) {
+        let other = path.display().to_string();
+        if let Some(why) = loaded[0].2.camera_difference(&first, provenance, &other) {
+            eprintln!("warning: {why}");
+        }
+    }
+    for (path, (_, channels, _)) in args.images.iter().zip(&loaded).skip(1) {
         if *channels != loaded[0].1 {
             let kind =
                 |c: usize| if c == 1 { "one channel (Y)" } else { "three channels (R, G, B)" };
@@ -84,7 +94,7 @@ fn load(args: &CompareArgs) -> Result<(Vec<String>, Vec<Image>)> {
             );
         }
     }
-    let images: Vec<Image> = loaded.into_iter().map(|(image, _)| image).collect();
+    let images: Vec<Image> = loaded.into_iter().map(|(image, _, _)| image).collect();
     montage::check_sizes(args.images.iter().map(|p| p.display()).zip(&images))?;
     Ok((labels, images))
 }

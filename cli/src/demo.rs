@@ -231,7 +231,8 @@ fn render_fits(dir: &Path, mesh_path: &Path) -> Result<()> {
     }
     for (name, r) in &images {
         let exr = dir.join(format!("render_{name}.exr"));
-        crate::image::write_rgb(&exr, &r.image)?;
+        let provenance = crate::render_cmd::provenance(&camera, None, false);
+        crate::image::write_rgb(&exr, &r.image, &provenance)?;
         atomic::commit()?;
         say!("wrote {} (and .png)", exr.display());
     }
@@ -282,8 +283,9 @@ fn render_shell(dir: &Path) -> Result<()> {
             &|_| {},
         );
         let secs = start.elapsed().as_secs_f64();
-        let (exr, png) =
-            crate::image::write_images(&dir.join(format!("{name}.exr")), w, h, &pixels)?;
+        let provenance = crate::render_cmd::provenance(&camera, None, true);
+        let exr = dir.join(format!("{name}.exr"));
+        let (exr, png) = crate::image::write_images(&exr, w, h, &pixels, &provenance)?;
         let (mean, min, below) = nonexp_render::transmittance::summary(&pixels);
         say!(
             "{:<18} {:.3} M rays/s, mean T {mean:.4}, min T {min:.4}, {:.1}% of pixels below 1",

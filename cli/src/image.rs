@@ -4,7 +4,7 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::Result;
-use nonexp_render::image::{gray_exr_bytes, gray_png_bytes};
+use nonexp_render::image::{gray_exr_bytes_with, gray_png_bytes, Provenance};
 
 use crate::atomic;
 use crate::error::UsageError;
@@ -35,17 +35,23 @@ pub fn write_images(
     width: u32,
     height: u32,
     pixels: &[f32],
+    provenance: &Provenance,
 ) -> Result<(PathBuf, PathBuf)> {
     let png_path = exr_path.with_extension("png");
-    atomic::write(exr_path, &gray_exr_bytes(width, height, pixels).map_err(anyhow::Error::msg)?)?;
+    let exr = gray_exr_bytes_with(width, height, pixels, provenance).map_err(anyhow::Error::msg)?;
+    atomic::write(exr_path, &exr)?;
     atomic::write(&png_path, &gray_png_bytes(width, height, pixels).map_err(anyhow::Error::msg)?)?;
     Ok((exr_path.to_path_buf(), png_path))
 }
 
 /// Stages a rendered image as `X.exr` and its preview `X.png`; returns the preview's path.
-pub fn write_rgb(exr_path: &Path, image: &nonexp_render::image::Image) -> Result<PathBuf> {
+pub fn write_rgb(
+    exr_path: &Path,
+    image: &nonexp_render::image::Image,
+    provenance: &Provenance,
+) -> Result<PathBuf> {
     let png_path = exr_path.with_extension("png");
-    atomic::write(exr_path, &image.exr_bytes().map_err(anyhow::Error::msg)?)?;
+    atomic::write(exr_path, &image.exr_bytes_with(provenance).map_err(anyhow::Error::msg)?)?;
     atomic::write(&png_path, &image.png_bytes().map_err(anyhow::Error::msg)?)?;
     Ok(png_path)
 }

@@ -8,12 +8,14 @@ use std::time::Instant;
 use anyhow::{Context, Result};
 use clap::builder::{PossibleValuesParser, TypedValueParser};
 use clap::Args;
+use nonexp_render::image::Provenance;
 use nonexp_render::lights::{Lights, Sun};
 use nonexp_render::medium::GridMedium;
 use nonexp_render::mesh::MeshScene;
 use nonexp_render::path::{render_reporting, PixelFilter, Rendered, Settings};
+use nonexp_render::scene::Framing;
 use nonexp_render::scene::Scene;
-use nonexp_simd::camera::Camera;
+use nonexp_simd::camera::{Camera, CameraFlags};
 
 use crate::error::UsageError;
 use crate::grid_input::{self, parse_vec3};
@@ -30,7 +32,11 @@ Camera: pinhole, --eye --target --up, --fov the VERTICAL field of view in degree
 fov_axis=\"y\"), --res WxH, --filter box (uniform over the pixel, the default) or gaussian \
 (Mitsuba's: standard deviation 0.5 pixel, radius 2 pixels, the paper's image protocol). By default the camera \
 looks along (-1.25, -0.8, 1.45) and stands just far enough back that the scene's whole \
-bounding box is in view.
+bounding box is in view: a mesh's bounds, or the scene bounds a grid keeps ('nonexp voxelize' \
+keeps the mesh's, 'nonexp fit' hands them on), so a mesh and its grids get one camera; a grid \
+that keeps none is framed by its occupied voxels. The camera is printed as the flags that give \
+it back, and written into the EXR header (the text attribute nonexpCamera), \
+where 'nonexp compare' reads it.
 
 Lights: --sun DX,DY,DZ is the direction the light TRAVELS (Mitsuba 'directional'), \
 --sun-irradiance R,G,B the irradiance on a surface facing it, --env R,G,B the radiance of a \
@@ -184,18 +190,17 @@ pub fn is_mesh(path: &Path) -> bool {
 
 /// The camera of the flags, framing `bounds` where they leave it open.
 pub fn camera(args: &ViewArgs, bounds: ([f64; 3], [f64; 3]), w: u32, h: u32) -> Result<Camera> {
-    let mut camera = Camera::showing(bounds.0, bounds.1, w, h);
-    let centre: [f64; 3] = core::array::from_fn(|a| 0.5 * (bounds.0[a] + bounds.1[a]));
-    camera.target = args.target.unwrap_or(centre);
-    if let Some(eye) = args.eye {
-        camera.eye = eye;
-    } else if args.target.is_some() {
-        camera.eye = core::array::from_fn(|a| camera.eye[a] + camera.target[a] - centre[a]);
-    }
-    camera.up = args.up;
-    camera.vfov_degrees = args.fov;
-    camera.validate().map_err(|e| UsageError(format!("error: camera: {e}")))?;
-    Ok(camera)
+    let (eye, target, up, vfov_degrees) = (args.eye, args.target, Some(args.up), Some(args.fov));
+    let flags = CameraFlags { eye, target, up, vfov_degrees, length: None };
+    let camera = flags.resolve(bounds.0, bounds.1, w, h);
+    Ok(camera.map_err(|e| UsageError(format!("error: camera: {e}")))?)
+}
+
+/// What an image says of its camera: the flags that give it back and, when the flags left the
+/// view to the scene, the box that was framed.
+pub fn provenance(camera: &Camera, framed: Option<Framing>, length: bool) -> Provenance {
+    let framing = framed.map(|f| f.name().to_string());
+    Provenance { camera: Some(camera.flags(length)), framing }
 }
 
 /// The lights of the flags.
@@ -238,7 +243,7 @@ pub fn run(args: &RenderArgs) -> Result<()> {
     crate::memory::check(&format!("--res {}", args.view.res), estimate, args.max_memory)?;
     let lights = lights(&args.view)?;
     let pool = crate::transmittance_cmd::pool(args.threads)?;
-    let go = |scene: &dyn Scene| -> Result<(Rendered, f64, Camera)> {
+    let go = |scene: &dyn Scene| -> Result<(Rendered, f64, Camera, Framing)> {
         let camera = camera(&args.view, scene.bounds(), width, height)?;
         let total = u64::from(width) * u64::from(height) * u64::from(settings.spp);
         let progress = Mutex::new(Progress::with_rate(total, "samples"));
@@ -256,9 +261,9 @@ pub fn run(args: &RenderArgs) -> Result<()> {
         if let Ok(p) = progress.into_inner() {
             p.finish();
         }
-        Ok((rendered, wall, camera))
+        Ok((rendered, wall, camera, scene.framing()))
     };
-    let (rendered, wall, camera, what) = if is_mesh(&args.scene) {
+    let ((rendered, wall, camera, framing), what) = if is_mesh(&args.scene) {
         let grid_only = [
             (args.exp, "--exp"),
             (args.march.is_some(), "--march"),
@@ -276,8 +281,7 @@ pub fn run(args: &RenderArgs) -> Result<()> {
         }
         let mesh = nonexp_prefilter::mesh::Mesh::load(&args.scene)?;
         let what = format!("mesh, {} triangles", mesh.triangles.len());
-        let (r, w, c) = go(&MeshScene::new(mesh)?)?;
-        (r, w, c, what)
+        (go(&MeshScene::new(mesh)?)?, what)
     } else {
         let grid = grid_input::load(&args.scene, "SCENE")?;
         let mut medium =
@@ -290,12 +294,13 @@ pub fn run(args: &RenderArgs) -> Result<()> {
             medium = medium.with_shadow_rays_reversed();
         }
         let what = format!("grid {}", grid_input::describe(&grid));
-        let (r, w, c) = go(&medium)?;
-        (r, w, c, what)
+        (go(&medium)?, what)
     };
     let threads =
         pool.as_ref().map_or_else(rayon::current_num_threads, |p| p.current_num_threads());
-    let written_png = crate::image::write_rgb(&args.output, &rendered.image)?;
+    let framed = (args.view.eye.is_none() || args.view.target.is_none()).then_some(framing);
+    let provenance = provenance(&camera, framed, false);
+    let written_png = crate::image::write_rgb(&args.output, &rendered.image, &provenance)?;
     let samples = rendered.samples as f64;
     let per = |v: u64| v as f64 / samples.max(1.0);
     let stats = serde_json::json!({
@@ -315,10 +320,11 @@ pub fn run(args: &RenderArgs) -> Result<()> {
         let text = serde_json::to_string_pretty(&stats).context("encoding --stats")?;
         crate::atomic::write(path, format!("{text}\n").as_bytes())?;
     }
-    let (e, t) = (camera.eye, camera.target);
     say!("scene       {what}");
-    let flag = |v: [f64; 3]| format!("{:.6},{:.6},{:.6}", v[0], v[1], v[2]);
-    say!("camera      --eye {} --target {} --fov {}", flag(e), flag(t), camera.vfov_degrees);
+    say!("camera      {}", camera.flags(false));
+    if let Some(f) = framed {
+        say!("framing     {}", f.name());
+    }
     say!(
         "image       {width}x{height}, {} spp, max depth {}, seed {}",
         settings.spp,

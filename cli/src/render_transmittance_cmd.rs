@@ -8,9 +8,9 @@ use std::time::Instant;
 
 use anyhow::Result;
 use clap::Args;
-use nonexp_grid::SparseGrid;
+use nonexp_render::medium::framed_box;
 use nonexp_render::transmittance::{summary, transmittance_image};
-use nonexp_simd::camera::{Camera, CameraError};
+use nonexp_simd::camera::{Camera, CameraError, CameraFlags};
 
 use crate::error::UsageError;
 use crate::grid_input;
@@ -22,12 +22,14 @@ Render the transmittance through a grid as seen by a pinhole camera: one ray seg
 from the eye through the pixel centre, of length --length (world units), row-major from the \
 top-left pixel.
 
-Camera defaults frame the grid: for the unit-cube placement (the default of 'nonexp import') \
-the eye is (1.75, 1.3, -0.95), looking at the centre (0.5, 0.5, 0.5), up (0, 1, 0), 24 degrees \
-vertical field of view, segments of length 4 (the OpenVDB peer's camera). For another placement \
-the same view is scaled and moved onto the grid's bounds (eye = origin + (1.75, 1.3, -0.95) x \
-edge, target = the centre, length = 4 x edge). The default length is never shorter than \
-|eye - target| + the box diagonal.
+Camera defaults are those of 'nonexp render', so the two frame a grid alike: the camera looks \
+along (-1.25, -0.8, 1.45) at the centre of the scene bounds the grid keeps (those of the mesh \
+it was voxelized from), or of its occupied voxels when it keeps none, up (0, 1, 0), 24 degrees \
+vertical field of view, just far enough back that the whole box is in view; segments run from \
+the eye to |eye - target| + the box diagonal. A --target alone moves the eye with it. The \
+camera is printed as the flags that give it back (the OpenVDB peer's camera is --eye \
+1.75,1.3,-0.95 --target 0.5,0.5,0.5 --length 4 on a unit-cube grid). The camera also goes into the EXR header, \
+as 'nonexp render' writes it.
 
 Model flags as in 'nonexp transmittance': exact DDA of the nearest-neighbour field by default, \
 --march STEP for fixed-step trilinear marching (STEP in voxel lengths), --exp for Beer-Lambert; \
@@ -59,10 +61,10 @@ pub struct RenderArgs {
     /// The EXR file to write; the PNG preview goes next to it with the extension .png.
     #[arg(short, long, value_name = "T.exr")]
     pub output: PathBuf,
-    /// Eye position x,y,z (world units; default: frames the grid, see above).
+    /// Eye position x,y,z (world units; default: the whole scene in view, see above).
     #[arg(long, value_name = "X,Y,Z", value_parser = grid_input::parse_vec3, allow_hyphen_values = true)]
     pub eye: Option<[f64; 3]>,
-    /// Point looked at, x,y,z (default: the grid's centre).
+    /// Point looked at, x,y,z (default: the centre of the scene bounds, see above).
     #[arg(long, value_name = "X,Y,Z", value_parser = grid_input::parse_vec3, allow_hyphen_values = true)]
     pub target: Option<[f64; 3]>,
     /// Up direction x,y,z (default 0,1,0).
@@ -71,7 +73,7 @@ pub struct RenderArgs {
     /// Vertical field of view in degrees (default 24), in (0, 180).
     #[arg(long, value_name = "DEG")]
     pub fov: Option<f64>,
-    /// Ray segment length in world units (default: 4 x the grid edge, at least reaching past it).
+    /// Ray segment length in world units (default: reaching past the far side of the box).
     #[arg(long, value_name = "L", value_parser = grid_input::parse_length)]
     pub length: Option<f64>,
     /// Fixed-step trilinear marching with steps of STEP voxel lengths (default: exact DDA).
@@ -107,17 +109,17 @@ pub fn parse_res(text: &str) -> Result<(u32, u32)> {
     Ok((w, h))
 }
 
-/// The camera flags with the grid-framing defaults filled in.
-pub fn camera_for(grid: &SparseGrid, args: &RenderArgs) -> Result<Camera> {
-    let origin = grid.origin().map(f64::from);
-    let edge = f64::from(grid.resolution()) * f64::from(grid.voxel_size());
-    let mut camera = Camera::framing(origin, edge);
-    camera.eye = args.eye.unwrap_or(camera.eye);
-    camera.target = args.target.unwrap_or(camera.target);
-    camera.up = args.up.unwrap_or(camera.up);
-    camera.vfov_degrees = args.fov.unwrap_or(camera.vfov_degrees);
-    camera.length = args.length.unwrap_or_else(|| camera.reach(edge));
-    camera.validate().map_err(|e| {
+/// The camera flags with `nonexp render`'s defaults filled in, framing `[lo, hi]`.
+pub fn camera_for(
+    (lo, hi): ([f64; 3], [f64; 3]),
+    args: &RenderArgs,
+    width: u32,
+    height: u32,
+) -> Result<Camera> {
+    let (eye, target, up, vfov_degrees, length) =
+        (args.eye, args.target, args.up, args.fov, args.length);
+    let flags = CameraFlags { eye, target, up, vfov_degrees, length };
+    flags.resolve(lo, hi, width, height).map_err(|e| {
         usage(match e {
             CameraError::FieldOfView(v) => format!("error: --fov {v}: must be in (0, 180) degrees"),
             CameraError::Length(l) => format!("error: --length {l}: must be positive and finite"),
@@ -126,8 +128,7 @@ pub fn camera_for(grid: &SparseGrid, args: &RenderArgs) -> Result<Camera> {
                 "error: --up is zero or parallel to the viewing direction".to_string()
             }
         })
-    })?;
-    Ok(camera)
+    })
 }
 
 pub fn run(args: &RenderArgs) -> Result<()> {
@@ -146,7 +147,9 @@ pub fn run(args: &RenderArgs) -> Result<()> {
     );
     crate::memory::check(&format!("--res {}", args.res), estimate, args.max_memory)?;
     let grid = grid_input::load(&args.grid, "GRID")?;
-    let camera = camera_for(&grid, args)?;
+    let (bounds, framing) = framed_box(&grid);
+    let camera = camera_for(bounds, args, width, height)?;
+    let framed = (args.eye.is_none() || args.target.is_none()).then_some(framing);
     let options = grid_input::options(args.march, args.exp);
     let pool = crate::transmittance_cmd::pool(args.threads)?;
     let threads = pool
@@ -168,7 +171,9 @@ pub fn run(args: &RenderArgs) -> Result<()> {
     if let Ok(p) = progress.into_inner() {
         p.finish();
     }
-    let (exr_path, png_path) = image::write_images(&args.output, width, height, &pixels)?;
+    let provenance = crate::render_cmd::provenance(&camera, framed, true);
+    let (exr_path, png_path) =
+        image::write_images(&args.output, width, height, &pixels, &provenance)?;
     let rays = f64::from(width) * f64::from(height);
     let (mean, min, below) = summary(&pixels);
     let model = match (args.march, args.exp) {
@@ -179,17 +184,10 @@ pub fn run(args: &RenderArgs) -> Result<()> {
     };
     say!("grid        {}", grid_input::describe(&grid));
     say!("model       {model}");
-    say!(
-        "camera      eye ({}, {}, {}), target ({}, {}, {}), fov {} deg, length {}",
-        camera.eye[0],
-        camera.eye[1],
-        camera.eye[2],
-        camera.target[0],
-        camera.target[1],
-        camera.target[2],
-        camera.vfov_degrees,
-        camera.length
-    );
+    say!("camera      {}", camera.flags(true));
+    if let Some(f) = framed {
+        say!("framing     {}", f.name());
+    }
     say!("resolution  {width}x{height} ({rays} rays)");
     say!(
         "time        {elapsed:.4} s on {threads} threads, {:.3} M rays/s",

@@ -621,6 +621,8 @@ fn sigint_and_sigterm_remove_every_temporary_and_exit_130_and_143() {
         .output()
         .unwrap();
     assert!(made.status.success(), "{}", String::from_utf8_lossy(&made.stderr));
+    // Delays in ms; the export's are fractions (in %) of how long it takes whole on this
+    // machine, so that the signals land while it writes however fast the machine is.
     let long_runs: [(&[&str], &[u64]); 3] = [
         (
             &[
@@ -638,28 +640,33 @@ fn sigint_and_sigterm_remove_every_temporary_and_exit_130_and_143() {
         ),
         (
             &["export", "big.nxg", "--npy", "out", "--nanovdb", "big.nvdb", "--vdb", "big.vdb"],
-            &[150, 400, 700, 1000],
+            &[10, 30, 50, 70],
         ),
     ];
-    // What each run leaves when it completes, to tell a whole set of outputs from a part.
-    let complete = |args: &[&str]| -> BTreeMap<PathBuf, Vec<u8>> {
+    // What each run leaves when it completes, to tell a whole set of outputs from a part, and
+    // how long it takes.
+    let complete = |args: &[&str]| -> (BTreeMap<PathBuf, Vec<u8>>, Duration) {
         let before = snapshot(d);
         if args[0] != "export" {
-            return BTreeMap::new();
+            return (BTreeMap::new(), Duration::ZERO);
         }
+        let start = std::time::Instant::now();
         let o = Command::new(BIN).args(args).current_dir(d).output().unwrap();
+        let took = start.elapsed();
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
         let after = snapshot(d);
         let made: BTreeMap<PathBuf, Vec<u8>> =
             after.into_iter().filter(|(p, _)| !before.contains_key(p)).collect();
         remove_created(d, &made);
-        made
+        (made, took)
     };
     let mut interrupted = 0;
     for (args, delays) in long_runs {
-        let whole = complete(args);
+        let (whole, took) = complete(args);
         for (signal, status) in [("-INT", 130), ("-TERM", 143)] {
-            for &ms in delays {
+            for &delay in delays {
+                let ms =
+                    if whole.is_empty() { delay } else { took.as_millis() as u64 * delay / 100 };
                 let before = snapshot(d);
                 let code = signal_after(d, args, signal, Duration::from_millis(ms));
                 let after = snapshot(d);

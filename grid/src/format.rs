@@ -1,7 +1,7 @@
-//! The on-disk format of a [`SparseGrid`] (versions 1 to 4), its writer and its validating
+//! The on-disk format of a [`SparseGrid`] (versions 1 to 5), its writer and its validating
 //! reader. Version 2 adds the SGGX channel kinds (codes 5-10); version 3 adds the compact storage
 //! tags (8- and 16-bit codes, half floats: [`crate::storage`]); version 4 adds split voxels
-//! ([`crate::split`]). A grid is written in the oldest version that holds it, so files readable
+//! ([`crate::split`]); version 5 adds the scene bounds ([`SceneBounds`]). A grid is written in the oldest version that holds it, so files readable
 //! by earlier builds stay so.
 //!
 //! The layout mirrors the in-memory grid (see `docs/grid-format.md` for the byte table, a Python
@@ -11,11 +11,12 @@
 //! | offset | bytes | content |
 //! | --- | --- | --- |
 //! | 0 | 8 | magic `b"NONEXPG\0"` |
-//! | 8 | 4 | `u32` version (1; 2 when an SGGX channel is present; 3 when a channel is compact; 4 when voxels are split) |
+//! | 8 | 4 | `u32` version (1; 2 when an SGGX channel is present; 3 when a channel is compact; 4 when voxels are split; 5 when the scene bounds are kept) |
 //! | 12 | 52 | header: resolution, bricks per axis, origin `f32[3]`, voxel size, occupied voxels, occupied bricks, channel count, flags, split voxels `k` (version 4 with flag 1, else zero), 8 reserved zero bytes |
 //! | 64 | `4 b^3` | brick table, `u32` per brick, `u32::MAX` = empty |
 //! | ... | `84 B` | per occupied brick: mask `u64[8]`, first `u32`, prefix `u16[8]` |
 //! | ... | `12 B` | per split voxel (flag 1), slots ascending: first part's slot `u32`, the plane's normal as octahedral codes `i16[2]` and its offset `f32` ([`SplitPlane::codes`]) |
+//! | ... | 24 | scene bounds (flag 2, version 5): `lo: f32[3]`, `hi: f32[3]`, finite, `lo <= hi` |
 //! | ... | ... | per channel: kind `u32`, storage `u32`, then the values (below) |
 //! | end - 4 | 4 | CRC-32/ISO-HDLC of bytes `[0, end - 4)` |
 //!
@@ -56,23 +57,29 @@ use std::path::Path;
 
 use crate::atomic_file;
 use crate::sparse::{
-    Brick, ChannelData, ChannelKind, GridError, GridParts, SparseGrid, BRICK_EDGE, BRICK_VOXELS,
-    EMPTY_BRICK, MAX_RESOLUTION,
+    Brick, ChannelData, ChannelKind, GridError, GridParts, SceneBounds, SparseGrid, BRICK_EDGE,
+    BRICK_VOXELS, EMPTY_BRICK, MAX_RESOLUTION,
 };
 use crate::split::{SplitPlane, Splits};
 
 /// First eight bytes of every grid file.
 pub const MAGIC: [u8; 8] = *b"NONEXPG\0";
 /// The newest format version this build writes and reads (it reads every version from 1).
-pub const VERSION: u32 = 4;
+pub const VERSION: u32 = 5;
 /// Channel kind codes each version defines: version `v` knows codes `0 ..= KNOWN_CODES[v - 1]`.
-const KNOWN_CODES: [u32; 4] = [4, 10, 10, 10];
+const KNOWN_CODES: [u32; 5] = [4, 10, 10, 10, 10];
 /// The first version with the compact storage tags.
 const COMPACT_VERSION: u32 = 3;
 /// The first version with split voxels.
 const SPLIT_VERSION: u32 = 4;
 /// Header flag: a split-voxel section follows the brick records.
 pub const FLAG_SPLITS: u32 = 1;
+/// The first version with scene bounds.
+const BOUNDS_VERSION: u32 = 5;
+/// Header flag: the scene bounds follow the split records (or the brick records).
+pub const FLAG_SCENE_BOUNDS: u32 = 2;
+/// Bytes of the scene bounds: `lo: f32[3]`, `hi: f32[3]`.
+pub const SCENE_BOUNDS_BYTES: u64 = 24;
 /// Bytes of one split record: slot `u32`, octahedral normal `i16[2]`, offset `f32`.
 pub const SPLIT_RECORD_BYTES: u64 = 12;
 /// Bytes before the brick table (magic, version and the fixed header).
@@ -119,11 +126,13 @@ fn known_codes(version: u32) -> u32 {
     KNOWN_CODES.get(version.saturating_sub(1) as usize).copied().unwrap_or(0)
 }
 
-/// The oldest version that can hold these channels (and splits).
-fn version_for(channels: &[(ChannelKind, &ChannelData)], split: bool) -> u32 {
+/// The oldest version that can hold these channels (and splits, and scene bounds).
+fn version_for(channels: &[(ChannelKind, &ChannelData)], split: bool, bounds: bool) -> u32 {
     let top = channels.iter().map(|(k, _)| k.code()).max().unwrap_or(0);
     let compact = channels.iter().any(|(_, c)| storage_tag(c) > STORAGE_PER_VOXEL);
-    let oldest = if split {
+    let oldest = if bounds {
+        BOUNDS_VERSION
+    } else if split {
         SPLIT_VERSION
     } else if compact {
         COMPACT_VERSION
@@ -283,6 +292,7 @@ pub fn encoded_len(grid: &SparseGrid) -> u64 {
         + 4 * grid.brick_table().len() as u64
         + BRICK_RECORD_BYTES * grid.bricks().len() as u64
         + SPLIT_RECORD_BYTES * u64::from(grid.splits().len())
+        + if grid.scene_bounds().is_some() { SCENE_BOUNDS_BYTES } else { 0 }
         + channels(grid).iter().map(|(_, c)| channel_bytes(c)).sum::<u64>()
         + CHECKSUM_BYTES
 }
@@ -318,7 +328,8 @@ pub fn write_grid(grid: &SparseGrid, w: impl Write) -> io::Result<()> {
     let mut offset = HEADER_BYTES
         + 4 * grid.brick_table().len() as u64
         + BRICK_RECORD_BYTES * grid.bricks().len() as u64
-        + SPLIT_RECORD_BYTES * u64::from(splits.len());
+        + SPLIT_RECORD_BYTES * u64::from(splits.len())
+        + if grid.scene_bounds().is_some() { SCENE_BOUNDS_BYTES } else { 0 };
     for (kind, data) in &list {
         let bad = |e: FormatError| {
             io::Error::new(io::ErrorKind::InvalidInput, format!("cannot write the grid: {e}"))
@@ -347,7 +358,8 @@ pub fn write_grid(grid: &SparseGrid, w: impl Write) -> io::Result<()> {
     let mut out =
         CrcWriter { inner: BufWriter::with_capacity(1 << 16, w), crc: crc32fast::Hasher::new() };
     out.put(&MAGIC)?;
-    out.u32(version_for(&list, !splits.is_empty()))?;
+    let bounds = grid.scene_bounds();
+    out.u32(version_for(&list, !splits.is_empty(), bounds.is_some()))?;
     out.u32(grid.resolution())?;
     out.u32(grid.bricks_per_axis())?;
     for c in grid.origin() {
@@ -357,7 +369,8 @@ pub fn write_grid(grid: &SparseGrid, w: impl Write) -> io::Result<()> {
     out.u32(occupied)?;
     out.u32(grid.bricks().len() as u32)?;
     out.u32(list.len() as u32)?;
-    out.u32(if splits.is_empty() { 0 } else { FLAG_SPLITS })?;
+    let split_flag = if splits.is_empty() { 0 } else { FLAG_SPLITS };
+    out.u32(split_flag | if bounds.is_some() { FLAG_SCENE_BOUNDS } else { 0 })?;
     out.u32(splits.len())?;
     out.put(&[0u8; 8])?; // reserved
     for &id in grid.brick_table() {
@@ -389,6 +402,11 @@ pub fn write_grid(grid: &SparseGrid, w: impl Write) -> io::Result<()> {
             out.put(&c.to_le_bytes())?;
         }
         out.f32(offset)?;
+    }
+    if let Some(b) = bounds {
+        for c in b.lo.into_iter().chain(b.hi) {
+            out.f32(c)?;
+        }
     }
     for (kind, data) in &list {
         out.u32(kind.code())?;
@@ -688,6 +706,8 @@ struct Header {
     channel_count: u32,
     /// Split voxels (0 without [`FLAG_SPLITS`]).
     splits: u32,
+    /// Whether the scene bounds are kept ([`FLAG_SCENE_BOUNDS`]).
+    bounds: bool,
 }
 
 /// Reads and checks the 64 header bytes: every count against its cap, before anything is
@@ -756,7 +776,11 @@ fn parse_header(cur: &mut Cursor<'_>) -> Result<Header, FormatError> {
             format!("channel count {channel_count} outside 1..={max_channels} (one per channel kind of version {version})"),
         ));
     }
-    let known_flags = if version >= SPLIT_VERSION { FLAG_SPLITS } else { 0 };
+    let known_flags = match version {
+        BOUNDS_VERSION.. => FLAG_SPLITS | FLAG_SCENE_BOUNDS,
+        SPLIT_VERSION => FLAG_SPLITS,
+        _ => 0,
+    };
     if flags & !known_flags != 0 {
         return Err(header_error(
             "flags",
@@ -785,7 +809,19 @@ fn parse_header(cur: &mut Cursor<'_>) -> Result<Header, FormatError> {
         ));
     }
     let splits = if flags & FLAG_SPLITS != 0 { splits } else { 0 };
-    Ok(Header { version, n, b, origin, voxel_size, occupied, brick_count, channel_count, splits })
+    let bounds = flags & FLAG_SCENE_BOUNDS != 0;
+    Ok(Header {
+        version,
+        n,
+        b,
+        origin,
+        voxel_size,
+        occupied,
+        brick_count,
+        channel_count,
+        splits,
+        bounds,
+    })
 }
 
 /// The brick records: masks, first slots and prefix counts, each consistent with the ones
@@ -989,6 +1025,7 @@ fn parse(data: &[u8]) -> Result<GridParts, FormatError> {
     let bricks = parse_bricks(records, records_offset, h.occupied)?;
     let brick_table = parse_table(table_bytes, table_offset, records_offset, &h, &bricks)?;
     let splits = parse_splits(&mut cur, &h)?;
+    let scene_bounds = if h.bounds { Some(parse_scene_bounds(&mut cur)?) } else { None };
     let (sigma_t, gamma, extra) = parse_channels(&mut cur, &h)?;
     cur.take(CHECKSUM_BYTES, || "checksum".into())?;
     if cur.pos != data.len() {
@@ -1005,7 +1042,28 @@ fn parse(data: &[u8]) -> Result<GridParts, FormatError> {
         gamma,
         extra,
         splits,
+        scene_bounds,
     })
+}
+
+/// The scene bounds: six finite values, ordered, within the world.
+fn parse_scene_bounds(cur: &mut Cursor<'_>) -> Result<SceneBounds, FormatError> {
+    let offset = cur.offset();
+    let f = Fields(cur.take(SCENE_BOUNDS_BYTES, || "scene bounds".into())?);
+    let lo = [f.f32(0), f.f32(4), f.f32(8)];
+    let hi = [f.f32(12), f.f32(16), f.f32(20)];
+    let bounds = SceneBounds { lo, hi };
+    if !bounds.is_valid() {
+        return Err(header_error(
+            "scene_bounds",
+            offset,
+            format!(
+                "scene bounds {lo:?} to {hi:?} are not finite, ordered (lo <= hi) and within {:e}",
+                crate::WORLD_LIMIT
+            ),
+        ));
+    }
+    Ok(bounds)
 }
 
 /// The split records: slots ascending and occupied, planes finite with a normal.
@@ -1114,6 +1172,55 @@ mod tests {
             (records + 8, f32::NAN.to_bits().to_le_bytes(), "not finite"),
             (52, 100u32.to_le_bytes(), "exceed"),
             (8, 3u32.to_le_bytes(), "unknown flags"),
+        ];
+        for (at, value, message) in cases {
+            let err = decode(&patched(bytes.clone(), at, value)).unwrap_err().to_string();
+            assert!(err.contains(message), "patch at {at}: {err}");
+        }
+    }
+
+    #[test]
+    fn scene_bounds_make_version_5_and_read_back() {
+        let bounds = SceneBounds { lo: [-0.25, 0.0, 0.125], hi: [0.75, 0.5, 0.625] };
+        for grid in [split_grid(), split_grid().without_splits()] {
+            let kept = grid.clone().with_scene_bounds(Some(bounds)).unwrap();
+            let mut bytes = Vec::new();
+            write_grid(&kept, &mut bytes).unwrap();
+            assert_eq!(bytes.len() as u64, encoded_len(&kept));
+            assert_eq!(le_u32(&bytes, 8), Some(5));
+            let split = u32::from(!grid.splits().is_empty());
+            assert_eq!(le_u32(&bytes, 48), Some(split | FLAG_SCENE_BOUNDS));
+            let back = decode(&bytes).unwrap();
+            assert_eq!(back.scene_bounds(), Some(bounds));
+            assert_eq!(back, kept);
+            // Forgetting the bounds gives back the version the grid had without them.
+            let mut bytes = Vec::new();
+            write_grid(&kept.with_scene_bounds(None).unwrap(), &mut bytes).unwrap();
+            assert_eq!(le_u32(&bytes, 8), Some(if split == 1 { 4 } else { 1 }));
+        }
+    }
+
+    #[test]
+    fn bad_scene_bounds_are_refused() {
+        let grid = split_grid().without_splits();
+        let bounds = SceneBounds { lo: [0.0; 3], hi: [1.0; 3] };
+        for bad in [
+            SceneBounds { lo: [f32::NAN, 0.0, 0.0], ..bounds },
+            SceneBounds { hi: [1.0, -1.0, 1.0], ..bounds },
+            SceneBounds { hi: [1.0, 1.0, f32::INFINITY], ..bounds },
+            SceneBounds { lo: [-2e30, 0.0, 0.0], ..bounds },
+        ] {
+            let err = grid.clone().with_scene_bounds(Some(bad)).unwrap_err();
+            assert!(matches!(err, GridError::SceneBounds(_)), "{bad:?}: {err}");
+        }
+        let mut bytes = Vec::new();
+        write_grid(&grid.with_scene_bounds(Some(bounds)).unwrap(), &mut bytes).unwrap();
+        let at = (HEADER_BYTES + 4 + BRICK_RECORD_BYTES) as usize;
+        let cases = [
+            (at, f32::NAN.to_bits().to_le_bytes(), "scene bounds"),
+            (at + 16, (-1.0f32).to_bits().to_le_bytes(), "ordered"),
+            // Version 4 defines no bounds flag.
+            (8, 4u32.to_le_bytes(), "unknown flags 0x2 (version 4 defines 0x1)"),
         ];
         for (at, value, message) in cases {
             let err = decode(&patched(bytes.clone(), at, value)).unwrap_err().to_string();

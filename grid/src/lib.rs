@@ -39,8 +39,8 @@ pub mod vdb;
 
 pub use sparse::{
     f16_to_f32, unorm16, unorm8, Brick, BrickBuilder, ChannelData, ChannelKind, GridBuilder,
-    GridError, MemoryReport, SparseGrid, BRICK_EDGE, BRICK_VOXELS, EMPTY_BRICK, MAX_RESOLUTION,
-    SGGX_CHANNELS, WORLD_LIMIT,
+    GridError, MemoryReport, SceneBounds, SparseGrid, BRICK_EDGE, BRICK_VOXELS, EMPTY_BRICK,
+    MAX_RESOLUTION, SGGX_CHANNELS, WORLD_LIMIT,
 };
 pub use split::{SplitPlane, Splits};
 pub use storage::Storage;

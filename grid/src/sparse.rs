@@ -308,6 +308,9 @@ pub enum GridError {
     Brick { brick: [u32; 3], problem: &'static str },
     /// A voxel split is invalid ([`crate::split`]).
     Split(SplitError),
+    /// Scene bounds that are not finite, not ordered (`lo <= hi` on every axis) or not within
+    /// [`WORLD_LIMIT`].
+    SceneBounds(SceneBounds),
 }
 
 impl fmt::Display for GridError {
@@ -331,6 +334,11 @@ impl fmt::Display for GridError {
                 write!(f, "brick ({x}, {y}, {z}) {problem}")
             }
             GridError::Split(e) => write!(f, "{e}"),
+            GridError::SceneBounds(b) => write!(
+                f,
+                "scene bounds {:?} to {:?} must be finite, ordered (lo <= hi) and within {WORLD_LIMIT:e} of the world's origin",
+                b.lo, b.hi
+            ),
         }
     }
 }
@@ -363,6 +371,28 @@ impl MemoryReport {
     }
 }
 
+/// The world box of what a grid was made from, such as the mesh a grid was voxelized from.
+///
+/// A renderer frames a grid by this box when it is kept, so that the grid and its source get
+/// the same default camera: the voxels that touch a surface reach up to a voxel past it, and a
+/// camera fitted to them stands further back than one fitted to the mesh.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SceneBounds {
+    /// The least corner.
+    pub lo: [f32; 3],
+    /// The greatest corner.
+    pub hi: [f32; 3],
+}
+
+impl SceneBounds {
+    /// Whether the box can be kept: finite, ordered and within [`WORLD_LIMIT`].
+    #[must_use]
+    pub fn is_valid(&self) -> bool {
+        let inside = |c: f32| c.is_finite() && c.abs() <= WORLD_LIMIT;
+        (0..3).all(|a| inside(self.lo[a]) && inside(self.hi[a]) && self.lo[a] <= self.hi[a])
+    }
+}
+
 /// The sparse grid. Build it with [`SparseGrid::from_dense`] or [`GridBuilder`].
 #[derive(Clone, Debug, PartialEq)]
 pub struct SparseGrid {
@@ -378,6 +408,8 @@ pub struct SparseGrid {
     extra: Vec<(ChannelKind, ChannelData)>,
     /// Voxels cut in two parts; every per-voxel channel holds `occupied + splits` values.
     splits: Splits,
+    /// The box of the grid's source, when it is known.
+    scene_bounds: Option<SceneBounds>,
     /// Derived from the masks: one bit per brick cell of the halo-padded brick grid
     /// (`(b + 2)^3`, offset 1) saying whether trilinear interpolation can be non-zero there.
     support: Vec<u64>,
@@ -457,6 +489,28 @@ impl SparseGrid {
         }
         self.origin = origin;
         self.voxel_size = voxel_size;
+        Ok(self)
+    }
+
+    /// The box of the grid's source (a mesh's bounds), kept with the grid and in its file.
+    #[inline]
+    pub fn scene_bounds(&self) -> Option<SceneBounds> {
+        self.scene_bounds
+    }
+
+    /// Keeps `bounds` as the box of the grid's source (`None` forgets it).
+    ///
+    /// # Errors
+    /// [`GridError::SceneBounds`] when the box is not finite, ordered and within
+    /// [`WORLD_LIMIT`].
+    pub fn with_scene_bounds(
+        mut self,
+        bounds: Option<SceneBounds>,
+    ) -> Result<SparseGrid, GridError> {
+        if let Some(b) = bounds.filter(|b| !b.is_valid()) {
+            return Err(GridError::SceneBounds(b));
+        }
+        self.scene_bounds = bounds;
         Ok(self)
     }
     /// Occupied voxels.
@@ -718,6 +772,7 @@ impl SparseGrid {
             gamma,
             extra,
             splits,
+            scene_bounds,
         } = parts;
         let bricks_per_axis = resolution.div_ceil(BRICK_EDGE);
         let occupied = bricks.iter().map(Brick::count).sum();
@@ -734,9 +789,11 @@ impl SparseGrid {
             gamma,
             extra,
             splits,
+            scene_bounds: None,
             support,
         }
-        .with_placement(origin, voxel_size)
+        .with_placement(origin, voxel_size)?
+        .with_scene_bounds(scene_bounds)
     }
 }
 
@@ -752,6 +809,7 @@ pub(crate) struct GridParts {
     pub gamma: ChannelData,
     pub extra: Vec<(ChannelKind, ChannelData)>,
     pub splits: Splits,
+    pub scene_bounds: Option<SceneBounds>,
 }
 
 /// Collects occupied voxels in any order and packs them into a [`SparseGrid`].
@@ -847,6 +905,7 @@ fn pack(n: u32, bricks: &[(u32, [u64; 8])], sigma_t: Vec<f32>, gamma: Vec<f32>) 
         gamma: ChannelData::compact(gamma),
         extra: Vec::new(),
         splits: Splits::default(),
+        scene_bounds: None,
         support,
     }
 }

@@ -127,7 +127,13 @@ fn python_reader_agrees_with_the_grid() {
     // Version 4: split voxels, at f32 and compact.
     let split = split_grid();
     let compact_split = split.clone().with_storage(Storage::Compact8).unwrap();
+    // Version 5: the scene bounds, with and without splits.
+    let bounds = Some(nonexp_grid::SceneBounds { lo: [-0.5, 0.125, 0.0], hi: [0.75, 1.5, 0.3] });
+    let bounded = random_grid(9, 0.4, 7).with_scene_bounds(bounds).unwrap();
+    let bounded_split = split.clone().with_scene_bounds(bounds).unwrap();
     let grids = vec![
+        ("bounded", bounded),
+        ("bounded-split", bounded_split),
         ("split", split),
         ("compact-split", compact_split),
         ("compact-sggx", compact_sggx),
@@ -145,9 +151,17 @@ fn python_reader_agrees_with_the_grid() {
     for (name, grid) in grids {
         let file = dir.path().join(format!("{name}.nxg"));
         format::save(&grid, &file).unwrap();
-        // Version 4 exactly when voxels are split.
+        // Version 5 exactly when the scene bounds are kept, else 4 when voxels are split.
         let version = u32::from_le_bytes(std::fs::read(&file).unwrap()[8..12].try_into().unwrap());
-        assert_eq!(version == 4, !grid.splits().is_empty(), "{name}: version {version}");
+        let expected = match (grid.scene_bounds(), grid.splits().is_empty()) {
+            (Some(_), _) => Some(5),
+            (None, false) => Some(4),
+            (None, true) => None,
+        };
+        match expected {
+            Some(v) => assert_eq!(version, v, "{name}"),
+            None => assert!(version < 4, "{name}: version {version}"),
+        }
         let out = dir.path().join(name);
         std::fs::create_dir(&out).unwrap();
         let o = Command::new("python3").arg(&script).arg(&file).arg(&out).output().unwrap();
@@ -167,6 +181,11 @@ fn python_reader_agrees_with_the_grid() {
         let origin: Vec<f32> = get("origin").split(',').map(|c| c.parse().unwrap()).collect();
         assert_eq!(origin, grid.origin(), "{name}");
         assert_eq!(get("voxel_size").parse::<f32>().unwrap(), grid.voxel_size(), "{name}");
+        let kept = summary.lines().find_map(|l| l.strip_prefix("scene_bounds="));
+        let kept: Option<Vec<f32>> =
+            kept.map(|b| b.split(',').map(|c| c.parse().unwrap()).collect());
+        let written = grid.scene_bounds().map(|b| [b.lo, b.hi].concat());
+        assert_eq!(kept, written, "{name}");
         let mut kinds: Vec<&str> = grid.channel_kinds().iter().map(|k| k.name()).collect();
         kinds.sort_unstable();
         assert_eq!(get("channels"), kinds.join(","), "{name}");

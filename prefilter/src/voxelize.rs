@@ -464,7 +464,10 @@ pub fn voxelize_occupied(
         let [i, j, k] = unkey(key, n);
         builder.insert(i, j, k, e.sigma_t, 1.0);
     }
-    let mut grid = builder.build().with_placement(p.origin, p.voxel_size)?;
+    let (lo, hi) = mesh.bounds();
+    let kept = Some(nonexp_grid::SceneBounds { lo, hi }).filter(nonexp_grid::SceneBounds::is_valid);
+    let mut grid =
+        builder.build().with_placement(p.origin, p.voxel_size)?.with_scene_bounds(kept)?;
     if grid.occupied_voxels() as usize != voxels.len() {
         return Err(Error::Internal(format!(
             "voxelize: {} voxels found but {} stored",

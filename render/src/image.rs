@@ -9,6 +9,7 @@ use std::fmt;
 use std::io;
 use std::path::{Path, PathBuf};
 
+use exr::meta::attribute::AttributeValue;
 use exr::prelude as x;
 use exr::prelude::{ReadChannels as _, ReadLayers as _, WritableImage as _};
 use nonexp_grid::atomic_file;
@@ -47,6 +48,75 @@ impl fmt::Display for ImageError {
 }
 
 impl std::error::Error for ImageError {}
+
+/// What a renderer says of an image in its EXR header (the text attribute `nonexpCamera`: the
+/// camera flags, then `; framing: ` and the framed box when the flags left the view to it), so
+/// that a comparison of two images can tell when their cameras differ and why: a grid that keeps
+/// no scene bounds is framed by its voxels, not by its mesh. One attribute, because the EXR
+/// writer orders several by hash, and the same image must give the same bytes.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct Provenance {
+    /// The camera as the command-line flags that give it back.
+    pub camera: Option<String>,
+    /// The box the default camera framed, when the flags left the view to it
+    /// ([`Framing::name`](crate::scene::Framing::name)).
+    pub framing: Option<String>,
+}
+
+/// The EXR header attribute of a [`Provenance`], and the separator of its two parts.
+const CAMERA_ATTRIBUTE: &str = "nonexpCamera";
+const FRAMING_SEPARATOR: &str = "; framing: ";
+
+impl Provenance {
+    fn attribute(&self) -> Option<(x::Text, AttributeValue)> {
+        let mut value = self.camera.clone()?;
+        if let Some(framing) = &self.framing {
+            value.push_str(FRAMING_SEPARATOR);
+            value.push_str(framing);
+        }
+        let text = x::Text::new_or_none(value)?;
+        Some((x::Text::from(CAMERA_ATTRIBUTE), AttributeValue::Text(text)))
+    }
+
+    /// Why image `a` (of `self`) and image `b` (of `other`) are not views through the same
+    /// camera, when both say which camera made them and the two differ.
+    #[must_use]
+    pub fn camera_difference(&self, a: &str, other: &Provenance, b: &str) -> Option<String> {
+        let (ca, cb) = (self.camera.as_deref()?, other.camera.as_deref()?);
+        if ca == cb {
+            return None;
+        }
+        let mut why = format!(
+            "{a} and {b} were rendered with different cameras ({a}: {ca}; {b}: {cb}), so their \
+             difference is partly one of view"
+        );
+        let unbounded = crate::scene::Framing::OccupiedVoxels.name();
+        for (name, p) in [(a, self), (b, other)] {
+            if p.framing.as_deref() == Some(unbounded) {
+                why.push_str(&format!(
+                    ". {name} is of a grid that keeps no scene bounds: its default camera framed \
+                     its occupied voxels, not its mesh; voxelize the mesh again (grids keep its \
+                     bounds) or pass the other image's camera flags"
+                ));
+            }
+        }
+        Some(why)
+    }
+
+    fn of(attributes: &x::LayerAttributes) -> Provenance {
+        let Some(AttributeValue::Text(t)) = attributes.other.get(&x::Text::from(CAMERA_ATTRIBUTE))
+        else {
+            return Provenance::default();
+        };
+        let text = t.to_string();
+        match text.split_once(FRAMING_SEPARATOR) {
+            Some((camera, framing)) => {
+                Provenance { camera: Some(camera.into()), framing: Some(framing.into()) }
+            }
+            None => Provenance { camera: Some(text), framing: None },
+        }
+    }
+}
 
 /// How far apart two images of the same size are, over every pixel and channel.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -106,13 +176,19 @@ impl Image {
 
     /// The bytes of a linear RGB OpenEXR file: channels R, G, B as 32-bit floats, ZIP scanlines.
     pub fn exr_bytes(&self) -> Result<Vec<u8>, String> {
+        self.exr_bytes_with(&Provenance::default())
+    }
+
+    /// [`Image::exr_bytes`] with `provenance` in the header.
+    pub fn exr_bytes_with(&self, provenance: &Provenance) -> Result<Vec<u8>, String> {
         let channel = |c: usize| {
             x::AnyChannel::new(
                 ["R", "G", "B"][c],
                 x::FlatSamples::F32(self.pixels.iter().map(|p| p[c]).collect()),
             )
         };
-        encode_exr(self.width, self.height, [channel(0), channel(1), channel(2)].into_iter())
+        let channels = [channel(0), channel(1), channel(2)].into_iter();
+        encode_exr(self.width, self.height, channels, provenance)
     }
 
     /// The bytes of the sRGB PNG preview: each channel clamped to [0, 1] (NaN to 0) and put
@@ -143,6 +219,11 @@ impl Image {
     /// [`Image::load`], with the number of colour channels the file has (1 for Y, 3 for R, G,
     /// B), so that a caller comparing a grey image with a colour one can say so.
     pub fn load_with_channels(path: &Path) -> Result<(Image, usize), ImageError> {
+        Image::load_with_provenance(path).map(|(image, channels, _)| (image, channels))
+    }
+
+    /// [`Image::load_with_channels`], with what the renderer said of the image.
+    pub fn load_with_provenance(path: &Path) -> Result<(Image, usize, Provenance), ImageError> {
         let bytes = nonexp_grid::input_file::read_after_prefix(path, MAX_IMAGE_BYTES, 4, |head| {
             if head == EXR_MAGIC {
                 Ok(())
@@ -164,11 +245,11 @@ impl Image {
     /// sizes are checked against [`MAX_EXR_SAMPLES`] before anything is decoded, so a small
     /// file cannot claim gigabytes.
     pub fn from_exr_bytes(bytes: Vec<u8>) -> Result<Image, String> {
-        Image::decode_exr(bytes).map(|(image, _)| image)
+        Image::decode_exr(bytes).map(|(image, _, _)| image)
     }
 
-    /// [`Image::from_exr_bytes`] with the file's number of colour channels.
-    fn decode_exr(bytes: Vec<u8>) -> Result<(Image, usize), String> {
+    /// [`Image::from_exr_bytes`] with the file's number of colour channels and provenance.
+    fn decode_exr(bytes: Vec<u8>) -> Result<(Image, usize, Provenance), String> {
         let meta = x::MetaData::read_from_buffered(io::Cursor::new(&bytes), false)
             .map_err(|e| format!("not a readable OpenEXR image ({e})"))?;
         let mut samples = 0u64;
@@ -224,7 +305,8 @@ impl Image {
                 }
             };
         let pixels = (0..size.0 * size.1).map(|i| [planes[0][i], planes[1][i], planes[2][i]]);
-        Ok((Image { width, height, pixels: pixels.collect() }, channels))
+        let provenance = Provenance::of(&layer.attributes);
+        Ok((Image { width, height, pixels: pixels.collect() }, channels, provenance))
     }
 }
 
@@ -234,8 +316,18 @@ pub const MAX_EXR_SAMPLES: u64 = 1 << 28;
 
 /// The bytes of a one-channel (`Y`) f32 OpenEXR image.
 pub fn gray_exr_bytes(width: u32, height: u32, values: &[f32]) -> Result<Vec<u8>, String> {
+    gray_exr_bytes_with(width, height, values, &Provenance::default())
+}
+
+/// [`gray_exr_bytes`] with `provenance` in the header.
+pub fn gray_exr_bytes_with(
+    width: u32,
+    height: u32,
+    values: &[f32],
+    provenance: &Provenance,
+) -> Result<Vec<u8>, String> {
     let channel = x::AnyChannel::new("Y", x::FlatSamples::F32(values.to_vec()));
-    encode_exr(width, height, std::iter::once(channel))
+    encode_exr(width, height, std::iter::once(channel), provenance)
 }
 
 /// The bytes of an 8-bit grey PNG of `values` through [`srgb8`].
@@ -267,11 +359,14 @@ fn encode_exr(
     width: u32,
     height: u32,
     channels: impl Iterator<Item = x::AnyChannel<x::FlatSamples>>,
+    provenance: &Provenance,
 ) -> Result<Vec<u8>, String> {
     let list: x::SmallVec<[x::AnyChannel<x::FlatSamples>; 4]> = channels.collect();
+    let mut attributes = x::LayerAttributes::default();
+    attributes.other.extend(provenance.attribute());
     let layer = x::Layer::new(
         (width as usize, height as usize),
-        x::LayerAttributes::default(),
+        attributes,
         x::Encoding::SMALL_LOSSLESS,
         x::AnyChannels::sort(list),
     );
@@ -308,6 +403,40 @@ fn png_bytes(
 mod tests {
     #![allow(clippy::unwrap_used)]
     use super::*;
+
+    #[test]
+    fn provenance_reads_back_and_the_bytes_do_not_vary() {
+        let image = Image::filled(3, 2, [0.25, 0.5, 1.0]);
+        let camera = Some("--eye 1,2,3 --target 0,0,0 --up 0,1,0 --fov 24".to_string());
+        for provenance in [
+            Provenance::default(),
+            Provenance { camera: camera.clone(), framing: None },
+            Provenance { camera, framing: Some("mesh bounds".into()) },
+        ] {
+            let bytes = image.exr_bytes_with(&provenance).unwrap();
+            // Encoded again (a new attribute map, a new hash order), the file is the same.
+            assert_eq!(image.exr_bytes_with(&provenance.clone()).unwrap(), bytes);
+            let (back, channels, read) = Image::decode_exr(bytes).unwrap();
+            assert_eq!((back, channels, read), (image.clone(), 3, provenance.clone()));
+            let grey = gray_exr_bytes_with(3, 2, &[0.5; 6], &provenance).unwrap();
+            assert_eq!(Image::decode_exr(grey).unwrap().2, provenance);
+        }
+    }
+
+    #[test]
+    fn camera_differences_are_named_with_their_cause() {
+        let camera = |eye: &str| Some(format!("--eye {eye} --target 0,0,0"));
+        let mesh = Provenance { camera: camera("1,2,3"), framing: Some("mesh bounds".into()) };
+        let unbounded = crate::scene::Framing::OccupiedVoxels.name().to_string();
+        let grid = Provenance { camera: camera("2,2,3"), framing: Some(unbounded) };
+        let why = mesh.camera_difference("m.exr", &grid, "g.exr").unwrap();
+        assert!(why.contains("--eye 1,2,3") && why.contains("--eye 2,2,3"), "{why}");
+        assert!(why.contains("g.exr is of a grid that keeps no scene bounds"), "{why}");
+        assert!(!why.contains("m.exr is of a grid"), "{why}");
+        let same = Provenance { camera: camera("1,2,3"), framing: None };
+        assert_eq!(mesh.camera_difference("a", &same, "b"), None);
+        assert_eq!(mesh.camera_difference("a", &Provenance::default(), "b"), None);
+    }
 
     #[test]
     fn srgb_ends_and_middle() {

@@ -13,7 +13,7 @@ use nonexp_simd::packet::{sample_packet, transmittance_stream};
 use nonexp_simd::Segment;
 
 use crate::phase::Phase;
-use crate::scene::{Event, Ray, Scene};
+use crate::scene::{Event, Framing, Ray, Scene};
 
 /// The albedo of a grid that stores none: Mitsuba 3's default for a `heterogeneous` medium.
 pub const DEFAULT_ALBEDO: [f32; 3] = [0.75; 3];
@@ -28,7 +28,7 @@ pub struct GridMedium<'g> {
     shadow_rays_reversed: bool,
     scatter_offset: f64,
     offset_along_direction: bool,
-    occupied: ([f64; 3], [f64; 3]),
+    framed: (([f64; 3], [f64; 3]), Framing),
     sggx: bool,
 }
 
@@ -39,6 +39,16 @@ pub enum Flight {
     Escaped,
     /// It scattered at `point`, in voxel `voxel`.
     Scattered { point: [f64; 3], voxel: [u32; 3] },
+}
+
+/// The box a default camera frames for `grid`: the scene bounds it keeps (those of the mesh it
+/// was voxelized from), so that the grid and its mesh are seen alike, else its occupied voxels.
+#[must_use]
+pub fn framed_box(grid: &SparseGrid) -> (([f64; 3], [f64; 3]), Framing) {
+    match grid.scene_bounds() {
+        Some(b) => ((b.lo.map(f64::from), b.hi.map(f64::from)), Framing::KeptSceneBounds),
+        None => (occupied_bounds(grid), Framing::OccupiedVoxels),
+    }
 }
 
 /// The box of the occupied voxels (the grid's box when none is): what there is to see.
@@ -82,7 +92,7 @@ impl<'g> GridMedium<'g> {
             shadow_rays_reversed: false,
             scatter_offset: 1.0,
             offset_along_direction: false,
-            occupied: occupied_bounds(grid),
+            framed: framed_box(grid),
             sggx: grid.sggx().is_some(),
         }
     }
@@ -249,10 +259,13 @@ impl<'g> GridMedium<'g> {
 }
 
 impl Scene for GridMedium<'_> {
-    /// The occupied voxels' box, so that a grid and the mesh it was prefiltered from are
-    /// framed alike.
+    /// [`framed_box`].
     fn bounds(&self) -> ([f64; 3], [f64; 3]) {
-        self.occupied
+        self.framed.0
+    }
+
+    fn framing(&self) -> Framing {
+        self.framed.1
     }
 
     fn fly(&self, ray: &Ray, u: f32, counts: &mut Counts) -> Event {

@@ -7,7 +7,7 @@
 use nonexp_prefilter::mesh::{Mesh, RayCaster};
 use nonexp_simd::counters::Counts;
 
-use crate::scene::{dot, Event, Ray, Scene};
+use crate::scene::{dot, Event, Framing, Ray, Scene};
 
 /// A mesh ready for rays.
 pub struct MeshScene {
@@ -56,6 +56,10 @@ impl MeshScene {
 impl Scene for MeshScene {
     fn bounds(&self) -> ([f64; 3], [f64; 3]) {
         self.bounds
+    }
+
+    fn framing(&self) -> Framing {
+        Framing::MeshBounds
     }
 
     fn fly(&self, ray: &Ray, _u: f32, _counts: &mut Counts) -> Event {

@@ -38,10 +38,38 @@ pub enum Event {
     },
 }
 
+/// Which box a scene's default camera frames. A mesh and the grid made from it frame the same
+/// box when the grid keeps the mesh's bounds; images carry this name, so that a comparison of
+/// two of them can say why their cameras differ.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Framing {
+    /// The bounds of a mesh's triangles.
+    MeshBounds,
+    /// The bounds of the scene a grid was made from, kept in the grid.
+    KeptSceneBounds,
+    /// The occupied voxels of a grid that keeps no scene bounds.
+    OccupiedVoxels,
+}
+
+impl Framing {
+    /// The name images carry in their EXR header ([`Provenance`](crate::image::Provenance)).
+    #[must_use]
+    pub fn name(self) -> &'static str {
+        match self {
+            Framing::MeshBounds => "mesh bounds",
+            Framing::KeptSceneBounds => "scene bounds kept in the grid",
+            Framing::OccupiedVoxels => "occupied voxels (the grid keeps no scene bounds)",
+        }
+    }
+}
+
 /// A scene the integrator can render.
 pub trait Scene: Sync {
     /// The box around everything in the scene, `(min, max)`: what the default camera frames.
     fn bounds(&self) -> ([f64; 3], [f64; 3]);
+
+    /// Which box [`bounds`](Self::bounds) is.
+    fn framing(&self) -> Framing;
 
     /// The first interaction along `ray`; `u`, uniform in `(0, 1)`, picks a free-flight
     /// distance in media (surfaces ignore it).

@@ -106,7 +106,94 @@ impl core::fmt::Display for CameraError {
 
 impl std::error::Error for CameraError {}
 
+/// The camera settings a user may leave open: [`CameraFlags::resolve`] fills them in from the
+/// box to show, as `nonexp render` and `nonexp render-transmittance` both do.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct CameraFlags {
+    pub eye: Option<[f64; 3]>,
+    pub target: Option<[f64; 3]>,
+    pub up: Option<[f64; 3]>,
+    /// Vertical field of view, degrees.
+    pub vfov_degrees: Option<f64>,
+    /// Segment length (world units).
+    pub length: Option<f64>,
+}
+
+impl CameraFlags {
+    /// The camera of the flags, the rest taken from [`Camera::showing`] the box `[lo, hi]` in a
+    /// `width x height` image. A target given without an eye moves the eye with it, so the
+    /// view keeps its direction and distance.
+    ///
+    /// What the flags leave open is rounded to [`PRINTED_DIGITS`] significant digits, so that
+    /// the camera [`Camera::flags`] prints is the camera that was used: passed back, it gives
+    /// the same image.
+    ///
+    /// # Errors
+    /// The first problem of the resulting camera, as [`Camera::validate`] finds it.
+    pub fn resolve(
+        &self,
+        lo: [f64; 3],
+        hi: [f64; 3],
+        width: u32,
+        height: u32,
+    ) -> Result<Camera, CameraError> {
+        let shown = Camera::showing(lo, hi, width, height);
+        let round = |v: [f64; 3]| v.map(rounded);
+        let target = self.target.unwrap_or_else(|| round(shown.target));
+        let eye = self.eye.unwrap_or_else(|| {
+            round(core::array::from_fn(|a| shown.eye[a] + target[a] - shown.target[a]))
+        });
+        // Rounded up, so that the default segments still leave the box.
+        let length = self.length.unwrap_or_else(|| rounded(shown.length * (1.0 + 1e-6)));
+        let camera = Camera {
+            eye,
+            target,
+            up: self.up.unwrap_or(shown.up),
+            vfov_degrees: self.vfov_degrees.unwrap_or(shown.vfov_degrees),
+            length,
+        };
+        camera.validate().map(|()| camera)
+    }
+}
+
+/// Significant digits of the camera values [`CameraFlags::resolve`] makes and
+/// [`Camera::flags`] prints.
+pub const PRINTED_DIGITS: usize = 7;
+
+/// `v` to [`PRINTED_DIGITS`] significant digits (the nearest `f64` to that decimal).
+fn rounded(v: f64) -> f64 {
+    format!("{v:.*e}", PRINTED_DIGITS - 1).parse().unwrap_or(v)
+}
+
+/// A number as a user would type it: plain decimals for everyday magnitudes, scientific
+/// notation for the rest, and in both the fewest digits that read back as `v`.
+fn typed(v: f64) -> String {
+    if v == 0.0 || (1e-4..1e15).contains(&v.abs()) {
+        format!("{v}")
+    } else {
+        format!("{v:e}")
+    }
+}
+
 impl Camera {
+    /// The camera as the command-line flags that give it back: `--eye X,Y,Z --target X,Y,Z
+    /// --up X,Y,Z --fov DEG`, then `--length L` when `with_length`.
+    #[must_use]
+    pub fn flags(&self, with_length: bool) -> String {
+        let v = |v: [f64; 3]| v.map(typed).join(",");
+        let mut out = format!(
+            "--eye {} --target {} --up {} --fov {}",
+            v(self.eye),
+            v(self.target),
+            v(self.up),
+            typed(self.vfov_degrees)
+        );
+        if with_length {
+            out.push_str(&format!(" --length {}", typed(self.length)));
+        }
+        out
+    }
+
     /// The default view moved and scaled onto the cube `origin + [0, edge]^3`: the eye at
     /// `origin + (1.75, 1.3, -0.95) edge`, looking at the centre, segments long enough to leave
     /// the cube ([`reach`](Self::reach)).
@@ -299,6 +386,61 @@ mod tests {
         assert_eq!(Camera { up: [0.0; 3], ..d }.validate(), Err(CameraError::Up));
         let along = [d.target[0] - d.eye[0], d.target[1] - d.eye[1], d.target[2] - d.eye[2]];
         assert_eq!(Camera { up: along, ..d }.validate(), Err(CameraError::Up));
+    }
+
+    #[test]
+    fn resolved_cameras_print_as_flags_that_give_them_back() {
+        let parse = |t: &str| -> [f64; 3] {
+            let v: Vec<f64> = t.split(',').map(|c| c.parse().unwrap()).collect();
+            [v[0], v[1], v[2]]
+        };
+        for (lo, hi) in [
+            ([0.0, 0.0, 0.0], [1.0, 1.0, 1.0]),
+            ([-3.1, 0.2, 1.0], [5.0, 0.5, 2.7]),
+            ([1e20, 0.0, 0.0], [3e20, 1e20, 1e20]),
+            ([1e-9, 0.0, 0.0], [3e-9, 1e-9, 1e-9]),
+        ] {
+            let camera = CameraFlags::default().resolve(lo, hi, 320, 240).unwrap();
+            let text = camera.flags(true);
+            let words: Vec<&str> = text.split(' ').collect();
+            assert_eq!(words.len(), 10, "{text}");
+            let back = Camera {
+                eye: parse(words[1]),
+                target: parse(words[3]),
+                up: parse(words[5]),
+                vfov_degrees: words[7].parse().unwrap(),
+                length: words[9].parse().unwrap(),
+            };
+            assert_eq!(back, camera, "{text}");
+            // Seven significant digits at most, and no long decimals.
+            assert!(words.iter().all(|w| w.len() <= 48), "{text}");
+            for number in words.iter().skip(1).step_by(2).flat_map(|w| w.split(',')) {
+                let mantissa = number.split('e').next().unwrap();
+                let digits = mantissa.chars().filter(char::is_ascii_digit).count();
+                let leading = mantissa.trim_start_matches(['-', '0', '.']).len();
+                assert!(leading <= PRINTED_DIGITS + 1 && digits <= 12, "{number} in {text}");
+            }
+            // Within a rounding of the framing camera.
+            let shown = Camera::showing(lo, hi, 320, 240);
+            for a in 0..3 {
+                let tol = 1e-6 * shown.length;
+                assert!((camera.eye[a] - shown.eye[a]).abs() <= tol, "{text}");
+                assert!((camera.target[a] - shown.target[a]).abs() <= tol, "{text}");
+            }
+            assert!(camera.length >= shown.length, "{text}");
+        }
+        // A target alone moves the eye with it; given values are kept as they are.
+        let lo_hi = ([0.0; 3], [1.0; 3]);
+        let plain = CameraFlags::default().resolve(lo_hi.0, lo_hi.1, 100, 100).unwrap();
+        let flags = CameraFlags { target: Some([1.5, 0.5, 0.5]), ..CameraFlags::default() };
+        let moved = flags.resolve(lo_hi.0, lo_hi.1, 100, 100).unwrap();
+        assert_eq!(moved.target, [1.5, 0.5, 0.5]);
+        assert!((moved.eye[0] - plain.eye[0] - 1.0).abs() < 1e-6);
+        let flags = CameraFlags { eye: Some([0.1, 0.2, 0.3]), ..CameraFlags::default() };
+        let given = flags.resolve(lo_hi.0, lo_hi.1, 100, 100).unwrap();
+        assert_eq!(given.eye, [0.1, 0.2, 0.3]);
+        let flags = CameraFlags { eye: Some([0.5; 3]), ..CameraFlags::default() };
+        assert_eq!(flags.resolve(lo_hi.0, lo_hi.1, 100, 100), Err(CameraError::EyeAtTarget));
     }
 
     /// Every corner of the box projects inside the image, within the margin, and one of them

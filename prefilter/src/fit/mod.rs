@@ -654,7 +654,10 @@ impl<'a> Problem<'a> {
             let g = params.gamma[slot] as f32;
             builder.insert(c[0], c[1], c[2], sigma_of(params.log_depth[slot]), g);
         }
-        let mut grid = builder.build().with_placement(self.frame.origin, self.frame.voxel_size)?;
+        let mut grid = builder
+            .build()
+            .with_placement(self.frame.origin, self.frame.voxel_size)?
+            .with_scene_bounds(self.structure.scene_bounds())?;
         if !self.structure.splits().is_empty() {
             grid = grid.split(self.structure.splits().to_list())?;
             grid.set_channel(
