@@ -9,7 +9,7 @@
 # Usage: tools/compare_openvdb_vdb.sh [FILE.vdb ...]   (default: the fixtures and the cloud)
 # Env:   PEER=path/to/peer_march  NONEXP=path/to/nonexp  SEGMENTS=5000
 # Needs: the peer built (../shared/peers/openvdb/build.sh target/peer_openvdb/peer_march) and,
-# for the cloud, tools/make_cloud.sh.
+# for the cloud, bash tools/make_cloud.sh target/cloud.
 set -euo pipefail
 
 PEER=${PEER:-target/peer_openvdb/peer_march}

@@ -6,7 +6,7 @@
 # /usr/bin/time. Prints the medians over rounds and their ratio.
 #
 # Usage: tools/compare_vdb_import.sh [FILE.vdb] [ROUNDS]   (default target/cloud/cloud.vdb, 11)
-# Needs: libopenvdb-dev, g++ (the OpenVDB program is built on first use), tools/make_cloud.sh.
+# Needs: libopenvdb-dev, g++ (the OpenVDB program is built on first use), bash tools/make_cloud.sh target/cloud.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 FILE=${1:-target/cloud/cloud.vdb}
