@@ -286,9 +286,9 @@ fn render_shell(dir: &Path) -> Result<()> {
             crate::image::write_images(&dir.join(format!("{name}.exr")), w, h, &pixels)?;
         let (mean, min, below) = nonexp_render::transmittance::summary(&pixels);
         say!(
-            "{:<18} {:.3} M rays/s, mean T {mean:.4}, min T {min:.4}, {:.1}% of pixels below 1",
+            "{:<18} {}, mean T {mean:.4}, min T {min:.4}, {:.1}% of pixels below 1",
             if options.exponential { "exponential" } else { "non-exponential" },
-            f64::from(w * h) / secs.max(1e-9) / 1e6,
+            nonexp_measure::readable::rate_of(f64::from(w * h) / secs.max(1e-9), "rays"),
             100.0 * below
         );
         atomic::commit()?;

@@ -12,6 +12,7 @@ use crate::atomic;
 use crate::error::UsageError;
 use crate::grid_input;
 use crate::progress::{with_bar, Progress};
+use nonexp_measure::readable::{plural, plural_n};
 use nonexp_prefilter::appearance;
 use nonexp_prefilter::coincident::without_coincident_noted;
 use nonexp_prefilter::fit::snap::pure_share;
@@ -415,12 +416,12 @@ pub fn write_outputs(
 
 fn print_report(args: &FitJob, grid: &SparseGrid, report: &FitReport, output: &Path) {
     say!(
-        "fit {}: {} voxels at {}^3, {} epochs ({} steps) in {:.1} s",
+        "fit {}: {} at {}^3, {} ({}) in {:.1} s",
         args.model(),
-        grid.occupied_voxels(),
+        plural(grid.occupied_voxels(), "voxel"),
         grid.resolution(),
-        args.options.epochs,
-        report.records.len(),
+        plural(args.options.epochs, "epoch"),
+        plural_n(report.records.len(), "step"),
         report.wall_s
     );
     if let Some(s) = report.appearance_s {
@@ -446,14 +447,13 @@ fn print_report(args: &FitJob, grid: &SparseGrid, report: &FitReport, output: &P
     if let Some(by_class) = report.heldout_by_class {
         let voxels = by_class.iter().map(|c| c.voxels).sum::<usize>().max(1) as f64;
         for (class, c) in VoxelClass::ALL.iter().zip(by_class) {
-            say!(
-                "  held-out L1, {:<13} {:5.1}% of voxels, {:6} segments: {:.5} (from {:.5})",
-                class.name(),
-                100.0 * c.voxels as f64 / voxels,
-                c.segments,
-                c.l1,
-                c.initial_l1
-            );
+            let loss = match c.segments {
+                0 => " (none held out)".to_string(),
+                _ => format!(": {:.5} (from {:.5})", c.l1, c.initial_l1),
+            };
+            let (name, share) = (class.name(), 100.0 * c.voxels as f64 / voxels);
+            let segments = plural_n(c.segments, "segment");
+            say!("  held-out L1, {name:<13} {share:5.1}% of voxels, {segments:>15}{loss}");
         }
     }
     say!(

@@ -11,6 +11,7 @@ use nonexp_grid::format::{self, FormatError};
 use nonexp_grid::{SparseGrid, Storage};
 
 use crate::error::UsageError;
+use nonexp_measure::readable::{number, numbers, plural};
 
 /// What the GRID argument accepts (for `--help` texts).
 pub const GRID_HELP: &str = "\
@@ -137,15 +138,12 @@ pub fn options(march: Option<f32>, exp: bool) -> nonexp_simd::march::MarchOption
 
 /// One line describing the grid (resolution, occupancy, placement).
 pub fn describe(grid: &SparseGrid) -> String {
-    let o = grid.origin();
     format!(
-        "{}^3, {} occupied voxels, origin ({}, {}, {}), voxel size {}",
+        "{}^3, {}, origin ({}), voxel size {}",
         grid.resolution(),
-        grid.occupied_voxels(),
-        o[0],
-        o[1],
-        o[2],
-        grid.voxel_size()
+        plural(grid.occupied_voxels(), "occupied voxel"),
+        numbers(grid.origin().map(f64::from)),
+        number(f64::from(grid.voxel_size()))
     )
 }
 

@@ -13,6 +13,7 @@ use nonexp_grid::{ChannelData, SparseGrid, Storage};
 
 use crate::atomic;
 use crate::error::UsageError;
+use nonexp_measure::readable::{list, number, numbers};
 
 pub const LONG_ABOUT: &str = "\
 Import a sigma_t volume (and optionally a gamma volume) into a sparse grid file.
@@ -164,9 +165,9 @@ fn vdb_report(r: &VdbImport) -> String {
     format!(
         "openvdb grid     '{}' ({}{}), compression {}\n\
          openvdb gamma    {}\n\
-         openvdb map      voxel size {}, translation ({}, {}, {}) (voxel centres at index points)\n\
-         openvdb voxels   {} active{tiles}, index box ({}, {}, {}) to ({}, {}, {}), {} leaves\n\
-         openvdb index of voxel 0  ({}, {}, {})\n",
+         openvdb map      voxel size {}, translation ({}) (voxel centres at index points)\n\
+         openvdb voxels   {} active{tiles}, index box ({}) to ({}), {} leaves\n\
+         openvdb index of voxel 0  ({})\n",
         r.sigma_grid,
         r.class.as_deref().unwrap_or("no class"),
         if r.half { ", half floats" } else { "" },
@@ -174,21 +175,13 @@ fn vdb_report(r: &VdbImport) -> String {
         r.gamma_grid
             .as_deref()
             .map_or("none (gamma = 1)".to_string(), |g| format!("from grid '{g}'")),
-        t.voxel_size,
-        t.translation[0],
-        t.translation[1],
-        t.translation[2],
+        number(t.voxel_size),
+        numbers(t.translation),
         r.active_voxels,
-        r.index_min[0],
-        r.index_min[1],
-        r.index_min[2],
-        r.index_max[0],
-        r.index_max[1],
-        r.index_max[2],
+        list(r.index_min),
+        list(r.index_max),
         r.leaves,
-        r.base[0],
-        r.base[1],
-        r.base[2],
+        list(r.base),
     )
 }
 
@@ -219,17 +212,16 @@ pub fn report(grid: &SparseGrid, output: &Path, file_bytes: u64) -> String {
     let table = u64::from(grid.bricks_per_axis()).pow(3);
     let gamma = match grid.gamma() {
         ChannelData::Constant(g) if *g == 1.0 => "constant 1 (exponential everywhere)".to_string(),
-        ChannelData::Constant(g) => format!("constant {g}"),
+        ChannelData::Constant(g) => format!("constant {}", number(f64::from(*g))),
         _ => "per voxel".to_string(),
     };
-    let o = grid.origin();
     format!(
         "wrote {}\n\
          resolution       {n}^3 ({} voxels)\n\
          occupied voxels  {} ({:.2}% empty)\n\
          bricks           {} of {table} occupied (8^3 voxels each)\n\
          gamma            {gamma}\n\
-         placement        origin ({}, {}, {}), voxel size {}\n\
+         placement        origin ({}), voxel size {}\n\
          memory           payload {} B, index {} B, total {} B\n\
          file size        {file_bytes} B\n",
         output.display(),
@@ -237,10 +229,8 @@ pub fn report(grid: &SparseGrid, output: &Path, file_bytes: u64) -> String {
         m.occupied_voxels,
         m.percent_empty(),
         m.occupied_bricks,
-        o[0],
-        o[1],
-        o[2],
-        grid.voxel_size(),
+        numbers(grid.origin().map(f64::from)),
+        number(f64::from(grid.voxel_size())),
         m.payload_bytes,
         m.index_bytes,
         m.total_bytes(),

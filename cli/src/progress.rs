@@ -4,7 +4,7 @@
 use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
-use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressState, ProgressStyle};
 
 pub struct Progress {
     bar: ProgressBar,
@@ -25,13 +25,17 @@ impl Progress {
         Progress { bar, start: Instant::now(), shown: false }
     }
 
-    /// A bar of `total` steps that also shows the steps per second.
+    /// A bar of `total` steps that also shows the steps per second, to 4 significant digits
+    /// (indicatif's `{per_sec}` adds four decimals to every digit of the integer part).
     pub fn with_rate(total: u64, what: &str) -> Self {
         let p = Progress::new(total, what);
         if let Ok(style) = ProgressStyle::with_template(
-            "{msg:>12} [{bar:40}] {human_pos}/{human_len} {per_sec} ({elapsed}, eta {eta})",
+            "{msg:>12} [{bar:40}] {human_pos}/{human_len} {rate} ({elapsed}, eta {eta})",
         ) {
-            p.bar.set_style(style.progress_chars("=> "));
+            let rate = |s: &ProgressState, w: &mut dyn std::fmt::Write| {
+                let _ = w.write_str(&nonexp_measure::readable::rate(s.per_sec()));
+            };
+            p.bar.set_style(style.with_key("rate", rate).progress_chars("=> "));
         }
         p
     }

@@ -325,7 +325,11 @@ pub fn run(args: &RenderArgs) -> Result<()> {
         settings.max_depth,
         settings.seed
     );
-    say!("time        {wall:.3} s on {threads} threads, {:.0} samples/s", samples / wall.max(1e-9));
+    say!(
+        "time        {wall:.3} s on {}, {}",
+        nonexp_measure::readable::plural_n(threads, "thread"),
+        nonexp_measure::readable::rate_of(samples / wall.max(1e-9), "samples")
+    );
     say!(
         "access      {:.1} bytes/sample, {:.1} voxel steps/sample",
         rendered.bytes_per_sample(),

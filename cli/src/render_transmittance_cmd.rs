@@ -192,8 +192,9 @@ pub fn run(args: &RenderArgs) -> Result<()> {
     );
     say!("resolution  {width}x{height} ({rays} rays)");
     say!(
-        "time        {elapsed:.4} s on {threads} threads, {:.3} M rays/s",
-        rays / elapsed.max(1e-9) / 1e6
+        "time        {elapsed:.4} s on {}, {}",
+        nonexp_measure::readable::plural_n(threads, "thread"),
+        nonexp_measure::readable::rate_of(rays / elapsed.max(1e-9), "rays")
     );
     say!("T           mean {mean:.4}, min {min:.4}, {:.1}% of pixels below 1", 100.0 * below);
     say!("wrote {}", exr_path.display());

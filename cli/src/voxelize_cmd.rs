@@ -12,6 +12,7 @@ use nonexp_grid::{ChannelData, SparseGrid, Storage};
 use crate::atomic;
 use crate::error::UsageError;
 use crate::progress::with_bar;
+use nonexp_measure::readable::{number, numbers};
 use nonexp_prefilter::coincident::without_coincident_noted;
 use nonexp_prefilter::mesh::{Mesh, RayCaster};
 use nonexp_prefilter::occupancy::occupied_within_bounds;
@@ -109,8 +110,9 @@ pub struct VoxelizeArgs {
     /// Input mesh (.obj with its .mtl and textures, .gltf, .glb, .ply).
     #[arg(long_help = format!("Input mesh. {}", nonexp_prefilter::mesh::limits::SUMMARY))]
     pub mesh: PathBuf,
-    /// Grid resolution n (n^3 voxels), at most 256.
-    #[arg(long, value_name = "N")]
+    /// Grid resolution n (n^3 voxels), at most 256; 64 resolves a scene's facades and
+    /// window reveals and fits in seconds.
+    #[arg(long, value_name = "N", default_value_t = 64)]
     pub res: u32,
     /// Output grid file.
     #[arg(short, long, value_name = "GRID")]
@@ -192,28 +194,28 @@ fn report(
     let [load, occupancy, chords, total] = phases;
     let m = grid.memory();
     let n = p.resolution;
-    let o = p.origin;
     let (lo, hi, mean) = sigma_range(grid);
     format!(
         "wrote {}\n\
          triangles        {}\n\
-         resolution       {n}^3, voxel size {}, origin ({}, {}, {})\n\
+         resolution       {n}^3, voxel size {}, origin ({})\n\
          occupied voxels  {} ({:.3}% empty){}\n\
-         sigma0           {lo} .. {hi} (mean {mean:.4}) per unit length, gamma = 1\n\
+         sigma0           {} .. {} (mean {}) per unit length, gamma = 1\n\
          file size        {file_bytes} B ({:.3} MB)\n\
          wall time        {total:.3} s (mesh + BVH {load:.3} s, occupancy {occupancy:.3} s, chords {chords:.3} s)\n",
         output.display(),
         mesh.triangles.len(),
-        p.voxel_size,
-        o[0],
-        o[1],
-        o[2],
+        number(f64::from(p.voxel_size)),
+        numbers(p.origin.map(f64::from)),
         m.occupied_voxels,
         m.percent_empty(),
         match grid.splits().len() {
             0 => String::new(),
             k => format!(", {k} split in two ({:.1}%)", 100.0 * f64::from(k) / m.occupied_voxels as f64),
         },
+        number(f64::from(lo)),
+        number(f64::from(hi)),
+        number(mean),
         file_bytes as f64 / 1e6,
     )
 }

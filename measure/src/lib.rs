@@ -8,7 +8,8 @@
 //! [`sweep`], against the f64 inverse; [`reciprocity`] maps the model's non-reciprocity across two
 //! voxels. [`render_eval`] prefilters the procedural scenes and renders each grid against its
 //! triangle mesh (image error, render cost), [`access`] counts the voxel data a path sample
-//! reads. Results are plain data; formatting them is the caller's.
+//! reads. Results are plain data; formatting them is the caller's, with [`readable`] for the
+//! numbers a person reads (rates, counts, values of any magnitude).
 //!
 //! ```
 //! use nonexp_measure::inverse::{measure, Method, Options};
@@ -25,6 +26,7 @@ pub mod fitted;
 pub mod headline;
 pub mod inverse;
 pub mod json;
+pub mod readable;
 pub mod reciprocity;
 pub mod render_eval;
 pub mod sweep;

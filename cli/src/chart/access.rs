@@ -217,12 +217,12 @@ pub fn md_text(results: &[AccessScene], options: &AccessOptions, elapsed: f64) -
         "Grids: {}. Multiple scattering with next-event estimation (`nonexp render` defaults), {}x{} pixels, {} spp, \
          camera framing the mesh's bounding box. Counted: 4 bytes per channel stored per voxel (sigma_t, gamma unless \
          Beer-Lambert, six SGGX entries) for every occupied voxel a free flight or shadow ray visits. Measured in \
-         {elapsed:.0} s on {} threads.\n",
+         {elapsed:.0} s on {}.\n",
         grids(options),
         st.width,
         st.height,
         st.spp,
-        rayon::current_num_threads()
+        nonexp_measure::readable::plural_n(rayon::current_num_threads(), "thread")
     );
     let res: Vec<u32> =
         results.first().map(|r| r.rows.iter().map(|x| x.resolution).collect()).unwrap_or_default();

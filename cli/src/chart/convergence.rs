@@ -293,9 +293,9 @@ pub fn table_md(results: &[SceneResult], epochs: u32, elapsed: f64) -> String {
     let _ = writeln!(
         s,
         "Surface voxelization, then {epochs} epochs of Adam per model ('nonexp fit' defaults). Held-out L1: mean \
-         |T - T_ref| on segments never trained on. Fit time: wall seconds on {} threads, including ray casting. \
+         |T - T_ref| on segments never trained on. Fit time: wall seconds on {}, including ray casting. \
          Measured in {elapsed:.0} s.\n",
-        rayon::current_num_threads()
+        nonexp_measure::readable::plural_n(rayon::current_num_threads(), "thread")
     );
     let _ = writeln!(s, "| scene | res | occupied voxels | % empty | file size | exp L1 | nonexp L1 | nonexp lower by | exp fit | nonexp fit | time ratio |");
     let _ = writeln!(s, "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|");

@@ -430,8 +430,8 @@ pub fn md_text(results: &[SceneResult], options: &EvalOptions, elapsed: f64) -> 
         "`bias^2` = MSE(grid, mesh) - var(grid) - var(mesh), each var half the MSE between an image's two renders: \
          the squared error with the Monte Carlo noise of both images taken out (it can come out slightly negative \
          when a grid is within noise of the mesh). `noise` is the mesh image's variance. Measured in {elapsed:.0} s \
-         on {} threads: {fit_s:.0} s fitting, {render_s:.0} s rendering.\n",
-        rayon::current_num_threads()
+         on {}: {fit_s:.0} s fitting, {render_s:.0} s rendering.\n",
+        nonexp_measure::readable::plural_n(rayon::current_num_threads(), "thread")
     );
     error_table(&mut s, results);
     brightness_table(&mut s, results);
