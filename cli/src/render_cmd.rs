@@ -325,12 +325,12 @@ pub fn run(args: &RenderArgs) -> Result<()> {
     if let Some(f) = framed {
         say!("framing     {}", f.name());
     }
-    say!(
-        "image       {width}x{height}, {} spp, max depth {}, seed {}",
-        settings.spp,
-        settings.max_depth,
-        settings.seed
-    );
+    let depth = match settings.max_depth {
+        -1 => "unbounded (Russian roulette from 5)".to_string(),
+        d => d.to_string(),
+    };
+    let (spp, seed) = (settings.spp, settings.seed);
+    say!("image       {width}x{height}, {spp} spp, max depth {depth}, seed {seed}");
     say!(
         "time        {wall:.3} s on {}, {}",
         nonexp_measure::readable::plural_n(threads, "thread"),

@@ -162,6 +162,8 @@ fn special_inputs(d: &Path) {
     fs::write(p("far.csv"), "0,0,0,3e38,0,0\n").unwrap();
     fs::write(p("empty.csv"), "# x0,y0,z0,x1,y1,z1\n").unwrap();
     fs::write(p("far.obj"), "v 0 0 0\nv 3e38 0 0\nv 0 1 0\nf 1 2 3\n").unwrap();
+    // Within the world's bound, and too large for the BVH's f32 surface areas.
+    fs::write(p("vast.obj"), "v 0 0 0\nv 2e19 0 0\nv 0 2e19 0\nf 1 2 3\n").unwrap();
     // A Mitsuba 3 grid volume whose bounding box spans 3e38: finite, and past the world's bound.
     let mut vol = b"VOL\x03".to_vec();
     for v in [1i32, 2, 2, 2, 1] {
@@ -340,6 +342,8 @@ const CASES: &[Case] = &[
     case("bench --grid grid.nxg --segments far.csv", 2, "line 1: x1"),
     // Exit status 2, naming the input.
     case("voxelize far.obj --res 8 -o v.nxg", 2, "far.obj"),
+    case("voxelize vast.obj --res 8 -o v.nxg", 2, "bound of 1e18"),
+    case("render vast.obj -o r.exr", 2, "vast.obj"),
     case("render far.obj -o r.exr", 2, "far.obj"),
     case("render grid.nxg --max-memory 99999999T -o r.exr", 2, "16 EiB"),
     case("render grid.nxg --max-memory 0.1 -o r.exr", 2, "at least 1 byte"),

@@ -516,7 +516,9 @@ fn split_grids_fit_with_the_split_model_only() -> Result<()> {
     }
     let g = load(&split)?;
     ensure!(!g.splits().is_empty() && g.payload_slots() > g.occupied_voxels());
-    ensure!(fs::read(&split)?[8] == 4, "split grids are format version 4");
+    // Split voxels came in version 4; voxelized grids also keep their mesh's bounds (5).
+    let bytes = fs::read(&split)?;
+    ensure!(bytes[8] == 5 && bytes[48] & 1 == 1, "a voxelized split grid is version 5, flag 1");
     ensure!(load(&whole)?.splits().is_empty());
     let out = dir.path().join("fitted.nxg");
     let summary = dir.path().join("fit.json");

@@ -48,8 +48,14 @@ pub mod limits {
     /// The bounds as a sentence, for the `--help` of commands that read meshes.
     pub const SUMMARY: &str = "Meshes: .obj (with its .mtl and map_Kd textures), .gltf or .glb \
         (glTF 2.0), .ply. Input bounds: mesh files 4 GiB, material libraries 64 MiB, texture \
-        images 1 GiB and 2^28 pixels each, glTF buffers 4 GiB.";
+        images 1 GiB and 2^28 pixels each, glTF buffers 4 GiB; coordinates within 1e18 of the \
+        origin.";
 }
+
+/// The largest mesh coordinate [`Mesh::load`] accepts, in absolute value: the BVH builder's
+/// surface-area heuristic squares extents in `f32`, which overflow (and its binning fails) for
+/// meshes about 1e19 across.
+pub const MESH_COORDINATE_LIMIT: f32 = 1e18;
 
 /// The mesh file extensions [`Mesh::load`] reads.
 pub const MESH_EXTENSIONS: [&str; 4] = ["obj", "gltf", "glb", "ply"];
@@ -224,7 +230,7 @@ impl Mesh {
         if mesh.triangles.is_empty() {
             return Err(Error::Input(format!("mesh {}: no triangles", path.display())));
         }
-        let limit = nonexp_grid::WORLD_LIMIT;
+        let limit = MESH_COORDINATE_LIMIT;
         let far = mesh
             .triangles
             .iter()
@@ -232,7 +238,7 @@ impl Mesh {
             .find(|(_, t)| t.iter().flatten().any(|c| c.abs() > limit));
         if let Some((index, corners)) = far {
             return Err(Error::Input(format!(
-                "mesh {}: triangle {index} (counted from 0) has a corner in {corners:?}, beyond the world's bound of {limit:e} (far past it, voxel placement and marching lose every digit)",
+                "mesh {}: triangle {index} (counted from 0) has a corner in {corners:?}, beyond the bound of {limit:e} on mesh coordinates (past it, the BVH's surface areas overflow f32)",
                 path.display()
             )));
         }
