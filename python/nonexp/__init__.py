@@ -1,0 +1,181 @@
+"""nonexp: non-exponential transmittance (Vicini, Jakob and Kaplanyan 2021) on NumPy arrays.
+
+The functions broadcast their arguments as NumPy does and compute in float32 when every array
+argument is float32, in float64 otherwise (inputs that are not float are converted). The work
+runs in Rust with the interpreter's lock released; no Python loop touches the elements.
+
+- transmittance(tau, gamma)                 the kernel f(tau, gamma)
+- optical_depth(t, gamma)                   its inverse f^-1(t, gamma), accurate to a few ulp
+- step(t, sigma_dt, gamma)                  one telescoping step
+- adjoint_step(t, sigma_dt, gamma, d_t)     its memoryless adjoint
+- sample_distance(t_in, u, sigma, gamma, length)   a free-flight distance in one segment
+- transmittance_steps(sigmat, gamma)        the official operator's forward pass, [rays, steps]
+- transmittance_steps_backward(...)         and its backward pass
+- Grid.open(path)                           a sparse grid, marched over (N, 6) segments
+"""
+
+from __future__ import annotations
+
+import numpy as _np
+
+from . import _native
+from ._native import Grid as _NativeGrid
+
+__all__ = [
+    "transmittance",
+    "optical_depth",
+    "step",
+    "adjoint_step",
+    "AdjointStep",
+    "sample_distance",
+    "transmittance_steps",
+    "transmittance_steps_backward",
+    "Grid",
+]
+
+
+def _prepare(*arrays):
+    """The arguments broadcast together, as contiguous flat arrays of one float type."""
+    arrays = [_np.asarray(a) for a in arrays]
+    single = all(a.dtype == _np.float32 for a in arrays)
+    dtype = _np.float32 if single else _np.float64
+    shaped = _np.broadcast_arrays(*arrays)
+    shape = shaped[0].shape
+    flat = [_np.ascontiguousarray(a, dtype=dtype).reshape(-1) for a in shaped]
+    return flat, shape, not single
+
+
+def _elementwise(native, *arrays):
+    flat, shape, double = _prepare(*arrays)
+    return native(*flat, double).reshape(shape)
+
+
+def transmittance(tau, gamma):
+    """The transmittance f(tau, gamma) after optical depth tau in transmittance mode gamma
+    (0 linear, 1 exponential): g e^-tau + (1 - g) max(0, 1 - tau/2). NaN outside the domain
+    (tau >= 0, 0 <= gamma <= 1)."""
+    return _elementwise(_native.transmittance, tau, gamma)
+
+
+def optical_depth(t, gamma):
+    """The inverse f^-1(t, gamma): the optical depth at which the transmittance is t. Accurate
+    to a few ulp over the whole domain (0 <= t <= 1, 0 <= gamma <= 1; t = 0 gives 2 for
+    gamma = 0 and inf otherwise), where five Newton steps are off by up to 63%."""
+    return _elementwise(_native.optical_depth, t, gamma)
+
+
+def step(t, sigma_dt, gamma):
+    """One telescoping step: f(f^-1(t, gamma) + sigma_dt, gamma), never above t."""
+    return _elementwise(_native.step, t, sigma_dt, gamma)
+
+
+class AdjointStep(tuple):
+    """(t_prev, d_sigma_dt, d_gamma, d_t_prev, lost) of adjoint_step, as arrays."""
+
+    __slots__ = ()
+    _fields = ("t_prev", "d_sigma_dt", "d_gamma", "d_t_prev", "lost")
+
+    def __new__(cls, values):
+        return super().__new__(cls, values)
+
+    t_prev = property(lambda self: self[0], doc="the transmittance before the step")
+    d_sigma_dt = property(lambda self: self[1], doc="dL/d(sigma_dt)")
+    d_gamma = property(lambda self: self[2], doc="dL/dgamma")
+    d_t_prev = property(lambda self: self[3], doc="dL/dt_prev, to carry to the step before")
+    lost = property(lambda self: self[4], doc="where t_prev could not be recovered (NaN there)")
+
+
+def adjoint_step(t, sigma_dt, gamma, d_t):
+    """The memoryless adjoint of step: from the transmittance t after the step, recovers the
+    one before by inversion and returns the gradients times the incoming adjoint d_t. Where
+    t is 0 or subnormal the state before cannot be recovered: `lost` is true there and the
+    other values NaN (recompute the state forward, as transmittance_steps_backward does)."""
+    flat, shape, double = _prepare(t, sigma_dt, gamma, d_t)
+    values = _native.adjoint_step(*flat, double)
+    return AdjointStep(v.reshape(shape) for v in values)
+
+
+def sample_distance(t_in, u, sigma, gamma, length):
+    """The distance into a segment of constant extinction sigma and mode gamma, entered with
+    transmittance t_in, at which the transmittance falls to u; NaN where it does not within
+    length (or sigma is 0)."""
+    return _elementwise(_native.sample_distance, t_in, u, sigma, gamma, length)
+
+
+def _rays_steps(sigmat, gamma):
+    flat, shape, double = _prepare(sigmat, gamma)
+    if len(shape) != 2:
+        raise ValueError(f"sigmat and gamma must broadcast to [rays, steps], got shape {shape}")
+    return flat, shape, double
+
+
+def transmittance_steps(sigmat, gamma):
+    """The official operator's forward pass on CPU: sigmat (the optical depth sigma_t * dt of
+    each step) and gamma of shape [rays, steps], in ray order; returns T of the same shape,
+    T[r, i] the transmittance after step i of ray r, from T = 1. Each step is the exact
+    telescoping update (the official operator inverts with five Newton steps instead)."""
+    flat, shape, double = _rays_steps(sigmat, gamma)
+    return _native.transmittance_steps(*flat, shape[1], double).reshape(shape)
+
+
+def transmittance_steps_backward(sigmat, gamma, t_final, grad_t):
+    """The backward pass of transmittance_steps by the memoryless adjoint: from each ray's
+    final transmittance t_final ([rays], T[:, -1] of the forward pass) and the upstream
+    gradient grad_t on every output ([rays, steps]), returns (grad_sigmat, grad_gamma), each
+    [rays, steps]. No forward state is stored: earlier states are recovered by inverting the
+    steps; a ray whose transmittance was rounded away to 0 is recomputed forward. Gradients are
+    exact derivatives, not clamped (the official operator clamps them)."""
+    flat, shape, double = _rays_steps(sigmat, gamma)
+    dtype = _np.float64 if double else _np.float32
+    grad = _np.ascontiguousarray(_np.broadcast_to(_np.asarray(grad_t), shape), dtype=dtype).reshape(-1)
+    final = _np.ascontiguousarray(_np.asarray(t_final, dtype=dtype).reshape(-1))
+    d_s, d_g, _ = _native.transmittance_steps_backward(flat[0], flat[1], final, grad, shape[1], double)
+    return d_s.reshape(shape), d_g.reshape(shape)
+
+
+def _segments(segments):
+    s = _np.ascontiguousarray(segments, dtype=_np.float32)
+    if s.ndim != 2 or s.shape[1] != 6:
+        raise ValueError(f"segments must have shape (N, 6) (start x, y, z, end x, y, z), got {s.shape}")
+    return s.reshape(-1)
+
+
+class Grid:
+    """A sparse grid file, read and validated once; its transmittance and free flights over
+    arrays of segments. Errors are OSError (the file cannot be read) or ValueError (it is not
+    a valid grid), with the reader's message naming the file and the problem."""
+
+    __slots__ = ("_grid",)
+
+    def __init__(self, native):
+        self._grid = native
+
+    @classmethod
+    def open(cls, path):
+        """Reads a grid file (.nxg)."""
+        return cls(_NativeGrid.open(str(path)))
+
+    resolution = property(lambda self: self._grid.resolution, doc="voxels per axis")
+    origin = property(lambda self: tuple(self._grid.origin), doc="world position of voxel corner (0, 0, 0)")
+    voxel_size = property(lambda self: self._grid.voxel_size, doc="world edge length of a voxel")
+    occupied_voxels = property(lambda self: self._grid.occupied_voxels, doc="voxels with sigma_t > 0")
+    scene_bounds = property(
+        lambda self: self._grid.scene_bounds, doc="(lo, hi) of the mesh the grid was made from, or None"
+    )
+
+    def transmittance(self, segments, step=None, exponential=False):
+        """T along each row of segments (N, 6): by the exact DDA of the nearest-neighbour field,
+        or fixed trilinear steps of `step` voxel lengths; the grid's gamma, or Beer-Lambert
+        with exponential=True. Returns float32 [N]."""
+        return self._grid.transmittance(_segments(segments), step, exponential)
+
+    def sample(self, segments, u, step=None, exponential=False):
+        """Free flights along each row of segments (N, 6) for uniform numbers u [N]: returns
+        (distance [N] float32, NaN where the flight leaves the segment; voxel [N, 3] int64,
+        -1 there)."""
+        u = _np.ascontiguousarray(_np.broadcast_to(_np.asarray(u, dtype=_np.float32), (len(segments),)))
+        distance, voxel = self._grid.sample(_segments(segments), u, step, exponential)
+        return distance, voxel.reshape(-1, 3)
+
+    def __repr__(self):
+        return repr(self._grid)

@@ -1,0 +1,144 @@
+//! A sparse grid and the batch marchers over `(N, 6)` segment arrays (start x, y, z, end x,
+//! y, z, world units), exact or fixed step, non-exponential or Beer-Lambert.
+
+use std::path::PathBuf;
+
+use nonexp_grid::SparseGrid;
+use nonexp_simd::march::{sample_many, transmittance_many, MarchOptions};
+use nonexp_simd::Segment;
+use numpy::{PyArray1, PyReadonlyArray1};
+use pyo3::exceptions::{PyOSError, PyValueError};
+use pyo3::prelude::*;
+
+/// A sparse grid (`.nxg`), read and validated once.
+#[pyclass(module = "nonexp", frozen)]
+pub struct Grid {
+    grid: SparseGrid,
+}
+
+fn options(step: Option<f32>, exponential: bool) -> PyResult<MarchOptions> {
+    let options = match step {
+        None => MarchOptions::exact(),
+        Some(s) if s.is_finite() && s > 0.0 => MarchOptions::fixed_step(s),
+        Some(s) => {
+            return Err(PyValueError::new_err(format!(
+                "step {s}: a fixed step is a positive number of voxel lengths"
+            )))
+        }
+    };
+    Ok(if exponential { options.exponential() } else { options })
+}
+
+fn segments(flat: &PyReadonlyArray1<'_, f32>) -> PyResult<Vec<Segment>> {
+    let values = flat.as_slice().map_err(|e| PyValueError::new_err(format!("segments: {e}")))?;
+    if values.len() % 6 != 0 {
+        return Err(PyValueError::new_err(format!(
+            "segments: {} values are not rows of 6 (start x, y, z, end x, y, z)",
+            values.len()
+        )));
+    }
+    let rows = values.chunks_exact(6);
+    Ok(rows.map(|r| Segment { start: [r[0], r[1], r[2]], end: [r[3], r[4], r[5]] }).collect())
+}
+
+#[pymethods]
+impl Grid {
+    /// Reads a grid file; errors carry the reader's message, naming the file and the problem.
+    #[staticmethod]
+    fn open(path: PathBuf) -> PyResult<Grid> {
+        match nonexp_grid::format::load(&path) {
+            Ok(grid) => Ok(Grid { grid }),
+            Err(e) => {
+                let message = format!("{}: {e}", path.display());
+                Err(match e {
+                    nonexp_grid::format::FormatError::Io(_) => PyOSError::new_err(message),
+                    _ => PyValueError::new_err(message),
+                })
+            }
+        }
+    }
+
+    /// Voxels per axis.
+    #[getter]
+    fn resolution(&self) -> u32 {
+        self.grid.resolution()
+    }
+
+    /// World position of the grid's corner `(0, 0, 0)`.
+    #[getter]
+    fn origin(&self) -> [f32; 3] {
+        self.grid.origin()
+    }
+
+    /// World edge length of a voxel.
+    #[getter]
+    fn voxel_size(&self) -> f32 {
+        self.grid.voxel_size()
+    }
+
+    /// Voxels with `sigma_t > 0`.
+    #[getter]
+    fn occupied_voxels(&self) -> u32 {
+        self.grid.occupied_voxels()
+    }
+
+    /// The box of the mesh the grid was made from, `(lo, hi)`, or None.
+    #[getter]
+    fn scene_bounds(&self) -> Option<([f32; 3], [f32; 3])> {
+        self.grid.scene_bounds().map(|b| (b.lo, b.hi))
+    }
+
+    /// Transmittance along each segment of a flat `[N * 6]` float32 array.
+    #[pyo3(signature = (segments_flat, step=None, exponential=false))]
+    fn transmittance<'py>(
+        &self,
+        py: Python<'py>,
+        segments_flat: PyReadonlyArray1<'py, f32>,
+        step: Option<f32>,
+        exponential: bool,
+    ) -> PyResult<Bound<'py, PyArray1<f32>>> {
+        let (segments, options) = (segments(&segments_flat)?, options(step, exponential)?);
+        let out = py.detach(|| transmittance_many(&self.grid, &segments, &options));
+        Ok(PyArray1::from_vec(py, out))
+    }
+
+    /// Free flights along each segment for uniform numbers `u`: `(distance, voxel)`, distance
+    /// NaN and voxel -1 where the flight leaves the segment.
+    #[pyo3(signature = (segments_flat, u, step=None, exponential=false))]
+    fn sample<'py>(
+        &self,
+        py: Python<'py>,
+        segments_flat: PyReadonlyArray1<'py, f32>,
+        u: PyReadonlyArray1<'py, f32>,
+        step: Option<f32>,
+        exponential: bool,
+    ) -> PyResult<(Bound<'py, PyArray1<f32>>, Bound<'py, PyArray1<i64>>)> {
+        let (segments, options) = (segments(&segments_flat)?, options(step, exponential)?);
+        let u = u.as_slice().map_err(|e| PyValueError::new_err(format!("u: {e}")))?;
+        if u.len() != segments.len() {
+            return Err(PyValueError::new_err(format!(
+                "{} values of u for {} segments",
+                u.len(),
+                segments.len()
+            )));
+        }
+        let flights = py.detach(|| sample_many(&self.grid, &segments, u, &options));
+        let distance = flights.iter().map(|f| f.map_or(f32::NAN, |f| f.distance)).collect();
+        let voxel = flights
+            .iter()
+            .flat_map(|f| f.map_or([-1; 3], |f| f.voxel.map(i64::from)))
+            .collect();
+        Ok((PyArray1::from_vec(py, distance), PyArray1::from_vec(py, voxel)))
+    }
+
+    fn __repr__(&self) -> String {
+        let g = &self.grid;
+        format!(
+            "Grid(resolution={}, occupied_voxels={}, origin={:?}, voxel_size={})",
+            g.resolution(),
+            g.occupied_voxels(),
+            g.origin(),
+            g.voxel_size()
+        )
+    }
+}
