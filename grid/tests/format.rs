@@ -565,7 +565,7 @@ fn structural_errors_name_the_problem() {
             "storage tag 2 is unknown or not allowed for sigma_t in version 1",
         ),
         (Box::new(|b, l| put_u32(b, l.channels + 8 + 20, 0)), "channel 1 at offset"),
-        (Box::new(|b, _| b[8] = 7), "unsupported version 7 (this build reads 1 to 4)"),
+        (Box::new(|b, _| b[8] = 7), "unsupported version 7 (this build reads 1 to 5)"),
         (Box::new(|b, _| b[0] = b'X'), "bad magic"),
     ];
     for (edit, want) in cases {

@@ -124,10 +124,8 @@ impl Grid {
         }
         let flights = py.detach(|| sample_many(&self.grid, &segments, u, &options));
         let distance = flights.iter().map(|f| f.map_or(f32::NAN, |f| f.distance)).collect();
-        let voxel = flights
-            .iter()
-            .flat_map(|f| f.map_or([-1; 3], |f| f.voxel.map(i64::from)))
-            .collect();
+        let voxel =
+            flights.iter().flat_map(|f| f.map_or([-1; 3], |f| f.voxel.map(i64::from))).collect();
         Ok((PyArray1::from_vec(py, distance), PyArray1::from_vec(py, voxel)))
     }
 

@@ -122,7 +122,8 @@ pub struct CameraFlags {
 impl CameraFlags {
     /// The camera of the flags, the rest taken from [`Camera::showing`] the box `[lo, hi]` in a
     /// `width x height` image. A target given without an eye moves the eye with it, so the
-    /// view keeps its direction and distance.
+    /// view keeps its direction and distance; the default length reaches past the whole box
+    /// from wherever the eye is.
     ///
     /// What the flags leave open is rounded to [`PRINTED_DIGITS`] significant digits, so that
     /// the camera [`Camera::flags`] prints is the camera that was used: passed back, it gives
@@ -143,8 +144,13 @@ impl CameraFlags {
         let eye = self.eye.unwrap_or_else(|| {
             round(core::array::from_fn(|a| shown.eye[a] + target[a] - shown.target[a]))
         });
-        // Rounded up, so that the default segments still leave the box.
-        let length = self.length.unwrap_or_else(|| rounded(shown.length * (1.0 + 1e-6)));
+        // From wherever the eye is, a segment of this length reaches past every point of the
+        // box (no point of it is further than the centre plus half the diagonal); rounded up.
+        let length = self.length.unwrap_or_else(|| {
+            let (lo_v, hi_v) = (DVec3::from_array(lo), DVec3::from_array(hi));
+            let reach = (DVec3::from_array(eye) - 0.5 * (lo_v + hi_v)).length();
+            rounded((reach + (hi_v - lo_v).length()) * (1.0 + 1e-6))
+        });
         let camera = Camera {
             eye,
             target,
@@ -439,6 +445,18 @@ mod tests {
         let flags = CameraFlags { eye: Some([0.1, 0.2, 0.3]), ..CameraFlags::default() };
         let given = flags.resolve(lo_hi.0, lo_hi.1, 100, 100).unwrap();
         assert_eq!(given.eye, [0.1, 0.2, 0.3]);
+        // A far eye gets segments that still reach the box.
+        let far = CameraFlags { eye: Some([12.0, -1.0, -30.0]), ..CameraFlags::default() };
+        let far = far.resolve(lo_hi.0, lo_hi.1, 100, 100).unwrap();
+        for corner in 0..8 {
+            let c = DVec3::new(
+                f64::from(corner & 1),
+                f64::from(corner >> 1 & 1),
+                f64::from(corner >> 2),
+            );
+            let d = (c - DVec3::from_array(far.eye)).length();
+            assert!(far.length >= d, "corner {corner}: {d} beyond {}", far.length);
+        }
         let flags = CameraFlags { eye: Some([0.5; 3]), ..CameraFlags::default() };
         assert_eq!(flags.resolve(lo_hi.0, lo_hi.1, 100, 100), Err(CameraError::EyeAtTarget));
     }
