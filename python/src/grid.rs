@@ -10,6 +10,9 @@ use numpy::{PyArray1, PyReadonlyArray1};
 use pyo3::exceptions::{PyOSError, PyValueError};
 use pyo3::prelude::*;
 
+/// Free-flight distances and the voxels they ended in (three per flight).
+type Flights<'py> = (Bound<'py, PyArray1<f32>>, Bound<'py, PyArray1<i64>>);
+
 /// A sparse grid (`.nxg`), read and validated once.
 #[pyclass(module = "nonexp", frozen)]
 pub struct Grid {
@@ -31,7 +34,7 @@ fn options(step: Option<f32>, exponential: bool) -> PyResult<MarchOptions> {
 
 fn segments(flat: &PyReadonlyArray1<'_, f32>) -> PyResult<Vec<Segment>> {
     let values = flat.as_slice().map_err(|e| PyValueError::new_err(format!("segments: {e}")))?;
-    if values.len() % 6 != 0 {
+    if !values.len().is_multiple_of(6) {
         return Err(PyValueError::new_err(format!(
             "segments: {} values are not rows of 6 (start x, y, z, end x, y, z)",
             values.len()
@@ -112,7 +115,7 @@ impl Grid {
         u: PyReadonlyArray1<'py, f32>,
         step: Option<f32>,
         exponential: bool,
-    ) -> PyResult<(Bound<'py, PyArray1<f32>>, Bound<'py, PyArray1<i64>>)> {
+    ) -> PyResult<Flights<'py>> {
         let (segments, options) = (segments(&segments_flat)?, options(step, exponential)?);
         let u = u.as_slice().map_err(|e| PyValueError::new_err(format!("u: {e}")))?;
         if u.len() != segments.len() {

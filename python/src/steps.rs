@@ -98,7 +98,7 @@ fn transmittance_steps<'py>(
 }
 
 fn check_layout(len: usize, steps: usize) -> PyResult<()> {
-    if steps == 0 && len > 0 || steps > 0 && len % steps != 0 {
+    if steps == 0 && len > 0 || steps > 0 && !len.is_multiple_of(steps) {
         return Err(PyValueError::new_err(format!(
             "{len} values are not a whole number of rays of {steps} steps"
         )));
