@@ -15,7 +15,7 @@ use std::path::{Path, PathBuf};
 use nonexp_render::image::Image;
 
 fn fixture(path: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../prefilter/tests/fixtures").join(path)
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../mesh/tests/fixtures").join(path)
 }
 
 /// An 8x1 PNG, four red texels then four blue, each 255 or 0 (sRGB-decoded to exactly 1 or 0).

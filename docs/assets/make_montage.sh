@@ -6,7 +6,7 @@ set -eu
 cd "$(dirname "$0")"
 nonexp=${NONEXP:-../../target/release/nonexp}
 work=$(mktemp -d)
-box=../../prefilter/tests/fixtures/gltf/BoxTextured.gltf
+box=../../mesh/tests/fixtures/gltf/BoxTextured.gltf
 view="--res 256x256 --spp 64 --seed 1"
 for mesh in inputs/quadrants.obj "$box"; do
     name=$(basename "$mesh" | sed 's/\.[^.]*$//')

@@ -1,7 +1,7 @@
 //! Prefiltering triangle scenes into sparse non-exponential volumes (DESIGN.md §2).
 //!
-//! The pipeline, each step a module: procedural test scenes ([`scene`]), OBJ/MTL meshes and
-//! BVH ray casting ([`mesh`]), binary surface voxelization with the initial extinction, albedo
+//! The pipeline, each step a module: procedural test scenes ([`scene`]), OBJ/MTL, glTF and PLY meshes
+//! and BVH ray casting ([`mesh`], the `nonexp-mesh` crate), binary surface voxelization with the initial extinction, albedo
 //! and SGGX matrices ([`voxelize`]), the voxel classes those matrices define ([`voxel_class`]),
 //! the cut of mixed-normal voxels in two ([`split_plane`]), and the fit of `sigma_t` and `gamma` per voxel to the
 //! mesh's transmittance ([`fit`]); [`pipeline`] runs them all in memory. Long steps report
@@ -22,11 +22,8 @@
 #![forbid(unsafe_code)]
 
 pub mod appearance;
-pub mod bvh;
 pub mod coincident;
-pub mod error;
 pub mod fit;
-pub mod mesh;
 pub mod mesh_match;
 pub mod occupancy;
 pub mod pipeline;
@@ -37,4 +34,11 @@ pub mod visible_albedo;
 pub mod voxel_class;
 pub mod voxelize;
 
-pub use error::{Error, Result};
+#[cfg(test)]
+mod test_support;
+
+/// Meshes and their BVH, from their own crate (the renderer needs them without the rest).
+pub use nonexp_mesh as mesh;
+/// Errors are the mesh crate's: one type from the mesh file to the fitted grid.
+pub use nonexp_mesh::error;
+pub use nonexp_mesh::{Error, Result};

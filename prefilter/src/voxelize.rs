@@ -543,8 +543,8 @@ pub fn voxelize_occupied(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::error::{ensure, TestResult};
     use crate::mesh::DEFAULT_COLOUR;
+    use crate::test_support::{ensure, TestResult};
 
     // ---------------------------------------------------------------------------------------
     // Reference for the overlap test: Sutherland-Hodgman clipping of the triangle against the
@@ -637,7 +637,8 @@ mod tests {
     }
 
     #[test]
-    fn overlap_matches_clipping_on_snapped_cases_including_touching() -> crate::error::TestResult {
+    fn overlap_matches_clipping_on_snapped_cases_including_touching(
+    ) -> crate::test_support::TestResult {
         // Quarter-integer coordinates against boxes with quarter-integer faces: many triangles
         // touch a face, edge or corner exactly. Every such distance between triangle and box is
         // 0 or far above 1e-9, so clipping against the box grown by 1e-9 is an exact reference
@@ -675,7 +676,7 @@ mod tests {
     }
 
     #[test]
-    fn overlap_matches_clipping_on_random_cases() -> crate::error::TestResult {
+    fn overlap_matches_clipping_on_random_cases() -> crate::test_support::TestResult {
         // Continuous coordinates: the reference is two-sided (box shrunk and grown by 1e-9);
         // only cases closer than that to touching are undecided, and those must be rare.
         let mut rng = SplitMix64::new(11);
@@ -813,7 +814,7 @@ mod tests {
     }
 
     #[test]
-    fn an_axis_aligned_plane_occupies_one_layer_of_its_extent() -> crate::error::TestResult {
+    fn an_axis_aligned_plane_occupies_one_layer_of_its_extent() -> crate::test_support::TestResult {
         // Through the middle of layer 5, wider than the grid: exactly n^2 voxels, all at k = 5.
         let n = 16;
         let z = (5.0 + 0.5) / f64::from(n);
@@ -859,7 +860,8 @@ mod tests {
     }
 
     #[test]
-    fn a_tilted_plane_occupies_area_times_the_l1_norm_of_its_normal() -> crate::error::TestResult {
+    fn a_tilted_plane_occupies_area_times_the_l1_norm_of_its_normal(
+    ) -> crate::test_support::TestResult {
         // A closed unit cube meets a plane iff its centre is within |n|_1 / 2 of it (n a unit
         // normal), so a plane region of area A (in voxel units) occupies about A |n|_1 voxels,
         // plus a rim along its boundary.
@@ -884,7 +886,7 @@ mod tests {
     }
 
     #[test]
-    fn a_closed_box_occupies_its_shell_only() -> crate::error::TestResult {
+    fn a_closed_box_occupies_its_shell_only() -> crate::test_support::TestResult {
         // Fitted by `placement`: the faces lie mid-layer, so the count is a shell of one voxel.
         let cube = box_mesh([0.0; 3], [1.0; 3]);
         for n in [16u32, 64, 200] {
@@ -980,7 +982,8 @@ mod tests {
     }
 
     #[test]
-    fn sigma0_of_a_wall_matches_the_fraction_of_chords_it_blocks() -> crate::error::TestResult {
+    fn sigma0_of_a_wall_matches_the_fraction_of_chords_it_blocks() -> crate::test_support::TestResult
+    {
         let n = 8;
         let p = unit(n);
         let s = f64::from(p.voxel_size);
@@ -1031,7 +1034,7 @@ mod tests {
     /// stored sigma_t is the isotropic sigma0 over the chords' mean projected area `mean |w_z|`
     /// (about 1/2 for uniform directions), so the chords' mean extinction is unchanged.
     #[test]
-    fn sggx_of_a_flat_wall_is_its_normal() -> crate::error::TestResult {
+    fn sggx_of_a_flat_wall_is_its_normal() -> crate::test_support::TestResult {
         let n = 8;
         let p = unit(n);
         let s = f64::from(p.voxel_size);
@@ -1122,7 +1125,7 @@ mod tests {
     }
 
     #[test]
-    fn a_grazed_voxel_keeps_a_small_positive_sigma0() -> crate::error::TestResult {
+    fn a_grazed_voxel_keeps_a_small_positive_sigma0() -> crate::test_support::TestResult {
         // The wall through the middle of layer 4 ends 0.001 voxels into column i = 4: those
         // voxels are occupied, but a chord must pass through that thin strip to be blocked.
         // (A wall near a voxel *face* would not do: every chord through that face crosses it.)
@@ -1172,7 +1175,7 @@ mod tests {
     }
 
     #[test]
-    fn a_two_colour_wall_mixes_colours_only_where_they_meet() -> crate::error::TestResult {
+    fn a_two_colour_wall_mixes_colours_only_where_they_meet() -> crate::test_support::TestResult {
         // Red for x < 4.5 voxels, blue beyond: voxels i < 4 are red, i > 4 blue, and i = 4 holds
         // both halves, which chords hit about equally often.
         let n = 8;
@@ -1230,7 +1233,7 @@ mod tests {
     }
 
     #[test]
-    fn the_result_does_not_depend_on_the_thread_count() -> crate::error::TestResult {
+    fn the_result_does_not_depend_on_the_thread_count() -> crate::test_support::TestResult {
         let mesh = join(&[
             box_mesh([0.1, 0.2, 0.15], [0.8, 0.7, 0.9]),
             tilted_square([1.0, -2.0, 0.5], 0.7),

@@ -108,7 +108,7 @@ mod tests {
     #![allow(clippy::unwrap_used)]
     use super::*;
     use crate::lights::Sun;
-    use nonexp_prefilter::mesh::Mesh;
+    use nonexp_mesh::Mesh;
 
     /// A wall facing +x (the square x = 0, y and z in [-1, 1]) and, below it, a floor facing
     /// +y (y = -1), seen from +x and a little above: the floor's pixels are up, the wall's are

@@ -4,7 +4,7 @@
 //! `twosided` `diffuse`), found through the prefilter's BVH, so the reference sees exactly the
 //! triangles the grids were prefiltered from.
 
-use nonexp_prefilter::mesh::{Mesh, RayCaster};
+use nonexp_mesh::{Mesh, RayCaster};
 use nonexp_simd::counters::Counts;
 
 use crate::scene::{dot, Event, Framing, Ray, Scene};
@@ -30,7 +30,7 @@ impl MeshScene {
     ///
     /// # Errors
     /// The mesh has no triangles.
-    pub fn new(mesh: Mesh) -> nonexp_prefilter::Result<MeshScene> {
+    pub fn new(mesh: Mesh) -> nonexp_mesh::Result<MeshScene> {
         let caster = RayCaster::new(&mesh)?;
         let (lo, hi) = mesh.bounds();
         let bounds = (lo.map(f64::from), hi.map(f64::from));

@@ -5,7 +5,7 @@
 
 use core::f64::consts::PI;
 
-use nonexp_prefilter::mesh::Mesh;
+use nonexp_mesh::Mesh;
 use nonexp_render::lights::{Lights, Sun};
 use nonexp_render::mesh::MeshScene;
 use nonexp_render::path::{render, Settings};

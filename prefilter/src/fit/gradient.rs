@@ -421,7 +421,7 @@ mod tests {
     /// A small random grid's parameters and world segments, every ninth voxel linear and dense
     /// so some segments reach T = 0 exactly.
     fn random_setup(
-    ) -> crate::error::TestResult<(nonexp_grid::SparseGrid, Params, Vec<nonexp_simd::Segment>)>
+    ) -> crate::test_support::TestResult<(nonexp_grid::SparseGrid, Params, Vec<nonexp_simd::Segment>)>
     {
         let grid = nonexp_grid::fixtures::random_grid(6, 0.6, 11).with_placement([0.0; 3], 1.0)?;
         let m = grid.occupied_voxels() as usize;
@@ -450,7 +450,7 @@ mod tests {
     }
 
     /// The random problem's segments as exact crossings.
-    fn random_problem() -> crate::error::TestResult<(Params, Segments)> {
+    fn random_problem() -> crate::test_support::TestResult<(Params, Segments)> {
         let (grid, params, world) = random_setup()?;
         let mut segs = Vec::new();
         for (i, seg) in world.iter().enumerate() {
@@ -515,7 +515,7 @@ mod tests {
     /// Exact crossings, including segments that linear voxels make fully opaque (the fallback
     /// path).
     #[test]
-    fn gradients_match_finite_differences() -> crate::error::TestResult<()> {
+    fn gradients_match_finite_differences() -> crate::test_support::TestResult<()> {
         let (params, segs) = random_problem()?;
         check_against_finite_differences(&params, &segs, true);
         Ok(())
@@ -524,7 +524,7 @@ mod tests {
     /// Fixed-step trilinear samples: the gradient reaches all eight corners, through the
     /// interpolated depth and the depth-weighted mode.
     #[test]
-    fn fixed_step_gradients_match_finite_differences() -> crate::error::TestResult<()> {
+    fn fixed_step_gradients_match_finite_differences() -> crate::test_support::TestResult<()> {
         let (grid, params, world) = random_setup()?;
         for step in [0.45f32, 1.0] {
             let mut segs = Vec::new();
@@ -542,7 +542,7 @@ mod tests {
     /// Split voxels: a segment's pieces in the two parts of a voxel are two steps with their
     /// own parameters, and the gradient reaches each part (exact and fixed steps).
     #[test]
-    fn split_voxel_gradients_match_finite_differences() -> crate::error::TestResult<()> {
+    fn split_voxel_gradients_match_finite_differences() -> crate::test_support::TestResult<()> {
         let (grid, _, world) = random_setup()?;
         let occupied = grid.occupied_voxels();
         let planes = (0..occupied).step_by(3).map(|slot| {
@@ -597,7 +597,7 @@ mod tests {
     /// groups of every size 1..=8 (with segments outside the grid: no steps); exact crossings
     /// and fixed-step samples.
     #[test]
-    fn packet_matches_scalar() -> crate::error::TestResult<()> {
+    fn packet_matches_scalar() -> crate::test_support::TestResult<()> {
         let (params, segs) = random_problem()?;
         check_packet_against_scalar(&params, segs, true);
         let (grid, params, world) = random_setup()?;

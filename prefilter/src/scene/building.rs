@@ -259,7 +259,7 @@ mod tests {
     /// but the window openings (front and back aligned) let some through; with no openings
     /// none would pass, with no walls all would.
     #[test]
-    fn walls_have_openings() -> crate::error::TestResult<()> {
+    fn walls_have_openings() -> crate::test_support::TestResult<()> {
         let caster = RayCaster::new(&mesh(&city_building()))?;
         let (mut through, mut total) = (0, 0);
         for j in 0..60 {
@@ -280,7 +280,7 @@ mod tests {
     /// Looking down on the city: the ground between blocks, many roof heights, nothing above
     /// y = 1; every building has its own material.
     #[test]
-    fn the_city_has_streets_and_varied_heights() -> crate::error::TestResult<()> {
+    fn the_city_has_streets_and_varied_heights() -> crate::test_support::TestResult<()> {
         let scene = city(1);
         let caster = RayCaster::new(&mesh(&scene))?;
         let mut heights = std::collections::BTreeSet::new();

@@ -111,7 +111,7 @@ pub(crate) mod tests {
     }
 
     #[test]
-    fn every_scene_is_well_formed_and_fills_a_cube() -> crate::error::TestResult {
+    fn every_scene_is_well_formed_and_fills_a_cube() -> crate::test_support::TestResult {
         for (name, seed) in NAMES.iter().map(|&n| (n, 1)).chain([
             ("city", 2),
             ("city", 3),
@@ -159,7 +159,7 @@ pub(crate) mod tests {
     }
 
     #[test]
-    fn obj_and_mtl_load_back_exactly() -> crate::error::TestResult {
+    fn obj_and_mtl_load_back_exactly() -> crate::test_support::TestResult {
         let dir = tempfile::tempdir()?;
         for name in NAMES {
             let scene = generate(name, 1)?;
@@ -188,7 +188,7 @@ pub(crate) mod tests {
     }
 
     #[test]
-    fn same_seed_same_scene_and_only_city_and_trees_use_it() -> crate::error::TestResult {
+    fn same_seed_same_scene_and_only_city_and_trees_use_it() -> crate::test_support::TestResult {
         for name in NAMES {
             let a = generate(name, 1)?;
             assert!(a == generate(name, 1)?, "{name}");
@@ -214,7 +214,7 @@ pub(crate) mod tests {
     }
 
     #[test]
-    fn opaque_scenes_are_closed_and_outward() -> crate::error::TestResult {
+    fn opaque_scenes_are_closed_and_outward() -> crate::test_support::TestResult {
         for name in ["fractal", "city-building"] {
             assert_closed_outward(&generate(name, 1)?);
         }

@@ -1,25 +1,30 @@
-//! Triangle scenes: loading meshes (Wavefront OBJ with MTL, glTF 2.0, PLY) and casting rays
-//! against them.
+//! Triangle meshes: loading them (Wavefront OBJ with MTL, glTF 2.0, PLY) and casting rays
+//! against them. The prefilter voxelizes and fits against them, the renderer draws them as
+//! the reference; this crate is what both need and nothing more, so a renderer that embeds
+//! the reference does not pull in the voxelizer and the fit.
 //!
 //! The triangles are the ground truth the prefiltering pipeline fits a volume to: voxelization
 //! asks which voxels they touch and which colour a ray sees, fitting asks whether a segment is
 //! blocked. Parsing is `tobj`'s, `gltf`'s and `ply-rs-bw`'s, images are `image`'s, and the BVH
-//! is `obvhs`'s (a compressed 8-wide BVH with SIMD traversal); this module adapts them to what
+//! is `obvhs`'s (a compressed 8-wide BVH with SIMD traversal); this crate adapts them to what
 //! the pipeline asks: a triangle soup whose diffuse colour is a function of the point hit.
 //!
 //! Every file a mesh brings (the mesh, its material libraries, textures and buffers) is read
 //! through [`nonexp_grid::input_file`] under one of the bounds of [`limits`], so a device, a FIFO
 //! or an oversized file is refused before it is read.
 
+pub mod bvh;
+pub mod error;
 mod gltf;
 mod obj;
 mod ply;
 pub mod texture;
 
+pub use error::{Error, Result};
+
 use std::fmt;
 use std::path::{Path, PathBuf};
 
-use crate::error::{Error, Result};
 use glam::Vec3A;
 use nonexp_grid::input_file::{self, InputFileError};
 use obvhs::cwbvh::CwBvh;

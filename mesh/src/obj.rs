@@ -441,7 +441,7 @@ pub(super) fn companion_files(obj: &Path) -> Vec<(String, PathBuf)> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::mesh::DEFAULT_COLOUR;
+    use crate::DEFAULT_COLOUR;
 
     #[test]
     fn loads_obj_with_and_without_materials_and_rejects_bad_files() -> crate::error::TestResult {

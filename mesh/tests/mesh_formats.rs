@@ -6,8 +6,8 @@
 
 use std::path::{Path, PathBuf};
 
-use nonexp_prefilter::mesh::texture::srgb_to_linear;
-use nonexp_prefilter::mesh::{Mesh, Shading};
+use nonexp_mesh::texture::srgb_to_linear;
+use nonexp_mesh::{Mesh, Shading};
 
 fn fixture(path: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures").join(path)

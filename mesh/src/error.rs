@@ -1,4 +1,4 @@
-//! The prefiltering pipeline's error type.
+//! The error type of meshes and of the prefiltering pipeline built on them.
 //!
 //! Two kinds, because a caller reacts to them differently: bad input is the user's to fix (a
 //! command-line tool reports it as a usage error), a broken invariant is a bug to report.
@@ -35,22 +35,3 @@ pub type Result<T> = core::result::Result<T, Error>;
 /// What the crate's own tests return: any error, with `?` on strings and library errors alike.
 #[cfg(test)]
 pub(crate) type TestResult<T = ()> = core::result::Result<T, Box<dyn std::error::Error>>;
-
-/// `anyhow::ensure!` for the crate's tests: return an error with the message unless `cond`.
-#[cfg(test)]
-macro_rules! ensure {
-    ($cond:expr $(,)?) => {{
-        let holds: bool = $cond;
-        if !holds {
-            return Err(format!("check failed: {}", stringify!($cond)).into());
-        }
-    }};
-    ($cond:expr, $($msg:tt)+) => {{
-        let holds: bool = $cond;
-        if !holds {
-            return Err(format!($($msg)+).into());
-        }
-    }};
-}
-#[cfg(test)]
-pub(crate) use ensure;

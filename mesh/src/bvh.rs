@@ -166,7 +166,7 @@ fn sah_cut(input: &Input, order: &[u32], bin: &impl Fn(u32) -> usize) -> usize {
 
 #[cfg(test)]
 mod tests {
-    use crate::mesh::{Mesh, RayCaster, DEFAULT_COLOUR};
+    use crate::{Mesh, RayCaster, DEFAULT_COLOUR};
     use nonexp_core::rng::SplitMix64;
     use obvhs::ray::Ray;
     use obvhs::triangle::Triangle;
