@@ -35,7 +35,12 @@ typedef struct NonexpGrid NonexpGrid;
 // of `step` voxel lengths with trilinear interpolation; `exponential` for Beer-Lambert
 // (gamma ignored) instead of the grid's transmittance modes.
 typedef struct NonexpMarchOptions {
+  // 0 for the exact DDA, or the fixed step in voxel lengths, which must be finite and
+  // positive (anything else is [`NonexpStatus::InvalidArgument`]). Zeroed options, like a
+  // null pointer, mean the exact march.
   float step;
+  // True for Beer-Lambert `exp(-tau)` whatever each voxel's `gamma`: the classical result
+  // on the same grid and the same march, to compare against.
   bool exponential;
 } NonexpMarchOptions;
 

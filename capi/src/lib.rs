@@ -9,6 +9,7 @@
 // The boundary is raw pointers from C: each is checked (null, alignment, length overflow)
 // before it becomes a slice, and nothing else here is unsafe.
 #![allow(unsafe_code)]
+#![warn(missing_docs)]
 
 use std::cell::RefCell;
 use std::ffi::{c_char, CStr, CString};
@@ -45,7 +46,12 @@ pub enum NonexpStatus {
 #[repr(C)]
 #[derive(Clone, Copy, Debug, Default)]
 pub struct NonexpMarchOptions {
+    /// 0 for the exact DDA, or the fixed step in voxel lengths, which must be finite and
+    /// positive (anything else is [`NonexpStatus::InvalidArgument`]). Zeroed options, like a
+    /// null pointer, mean the exact march.
     pub step: f32,
+    /// True for Beer-Lambert `exp(-tau)` whatever each voxel's `gamma`: the classical result
+    /// on the same grid and the same march, to compare against.
     pub exponential: bool,
 }
 

@@ -140,8 +140,11 @@ pub fn optical_depth<P: Precision>(y: P, g: P) -> P {
 /// `tau = f^-1(y, g)` with `dtau/dy = 1 / f_tau(tau)` and `dtau/dg = -f_g(tau) / f_tau(tau)`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct DepthWithDerivatives<P> {
+    /// The optical depth, as [`optical_depth`] gives it (NaN outside the domain).
     pub tau: P,
+    /// `dtau/dy`, never positive; `-2` in linear mode (`g = 0`) for `y > 0`.
     pub d_y: P,
+    /// `dtau/dg` at fixed `y`, the derivative a fit of the mode `gamma` needs.
     pub d_gamma: P,
 }
 

@@ -34,6 +34,8 @@ pub trait Real:
     /// rounded to the lane type, and the rounded remainder.
     fn splat_split(hi: f64, lo: f64) -> (Self, Self);
 
+    /// `e^self`; where the model needs it next to `exp_m1` of the same argument, prefer
+    /// [`Real::exp_and_exp_m1`], which lane types can make cheaper.
     fn exp(self) -> Self;
     /// `exp(self) - 1`, accurate near 0.
     fn exp_m1(self) -> Self;
@@ -43,23 +45,35 @@ pub trait Real:
     fn exp_and_exp_m1(self) -> (Self, Self) {
         (self.exp(), self.exp_m1())
     }
+    /// Natural logarithm; for `ln(1 + x)` with `x` near 0 use [`Real::ln_1p`], which does not
+    /// lose the digits of `x` to the rounding of `1 + x`.
     fn ln(self) -> Self;
     /// `ln(1 + self)`, accurate near 0.
     fn ln_1p(self) -> Self;
+    /// Square root, correctly rounded (IEEE 754 requires it of `f32` and `f64`).
     fn sqrt(self) -> Self;
     /// `self * a + b`; fused where the target has FMA, otherwise two roundings.
     fn mul_add(self, a: Self, b: Self) -> Self;
+    /// Absolute value: clears the sign bit, so `-0` gives `+0` and NaN stays NaN.
     fn abs(self) -> Self;
     /// Lane-wise minimum; returns the other operand where one is NaN.
     fn min(self, other: Self) -> Self;
     /// Lane-wise maximum; returns the other operand where one is NaN.
     fn max(self, other: Self) -> Self;
 
+    /// `self < other`, lane by lane. Like every comparison here it is ordered: false in a lane
+    /// where either operand is NaN, so a domain check written as comparisons rejects NaN.
     fn lt(self, other: Self) -> Self::Mask;
+    /// `self <= other`, lane by lane; false where either operand is NaN.
     fn le(self, other: Self) -> Self::Mask;
+    /// `self > other`, lane by lane; false where either operand is NaN.
     fn gt(self, other: Self) -> Self::Mask;
+    /// `self >= other`, lane by lane; false where either operand is NaN.
     fn ge(self, other: Self) -> Self::Mask;
+    /// `self == other`, lane by lane; false where either operand is NaN, and true for
+    /// `-0 == +0`.
     fn eq(self, other: Self) -> Self::Mask;
+    /// Set in the lanes that hold NaN, which every comparison above reports as false.
     fn is_nan(self) -> Self::Mask;
 
     /// `mask ? a : b`, lane by lane.
@@ -213,7 +227,10 @@ impl_real_scalar!(
 pub trait Precision: Real {
     /// The arithmetic the formulas run in.
     type Work: Real;
+    /// An argument in the working arithmetic; exact (widening `f32` to `f64` loses nothing).
     fn to_work(self) -> Self::Work;
+    /// A result rounded back from the working arithmetic: for `f32`, the single rounding its
+    /// accuracy bound counts.
     fn from_work(w: Self::Work) -> Self;
 }
 

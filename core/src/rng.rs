@@ -10,11 +10,14 @@
 pub struct SplitMix64(u64);
 
 impl SplitMix64 {
+    /// The generator whose state is `seed`. Every seed, 0 included, gives the full period and
+    /// the same sequence as the reference implementation (Vigna's `splitmix64.c`).
     #[must_use]
     pub fn new(seed: u64) -> Self {
         SplitMix64(seed)
     }
 
+    /// The next 64 uniformly distributed bits; the other draws are built on it.
     pub fn next_u64(&mut self) -> u64 {
         self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
         let mut z = self.0;

@@ -35,6 +35,7 @@ const ALBEDO: [ChannelKind; 3] = [ChannelKind::AlbedoR, ChannelKind::AlbedoG, Ch
 /// What [`fit_albedo`] did.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct AppearanceReport {
+    /// Exterior lines drawn, voting or not.
     pub lines: u64,
     /// Lines that hit the mesh and so voted.
     pub voting_lines: u64,

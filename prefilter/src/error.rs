@@ -30,6 +30,7 @@ impl From<nonexp_grid::GridError> for Error {
     }
 }
 
+/// The crate's fallible results, every failure an [`Error`].
 pub type Result<T> = core::result::Result<T, Error>;
 
 /// What the crate's own tests return: any error, with `?` on strings and library errors alike.

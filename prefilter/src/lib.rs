@@ -20,6 +20,7 @@
 //! # Ok::<(), nonexp_prefilter::Error>(())
 //! ```
 #![forbid(unsafe_code)]
+#![warn(missing_docs)]
 
 pub mod appearance;
 pub mod bvh;

@@ -21,9 +21,30 @@ pub enum MeshMatch {
     /// The grid has no occupied voxel.
     Empty,
     /// The mesh's bounds reach outside the grid's box (by more than a voxel).
-    NotCovered { lo: [f32; 3], hi: [f32; 3], origin: [f32; 3], edge: f32 },
+    NotCovered {
+        /// The mesh's minimum corner, world units.
+        lo: [f32; 3],
+        /// The mesh's maximum corner.
+        hi: [f32; 3],
+        /// The grid box's minimum corner.
+        origin: [f32; 3],
+        /// The grid box's edge, `resolution * voxel_size`.
+        edge: f32,
+    },
     /// The grid's occupancy against the voxels the mesh's triangles overlap at its placement.
-    Occupancy { grid_on_mesh: f64, mesh_in_grid: f64, occupied: u32, touched: usize },
+    Occupancy {
+        /// Share of the grid's occupied voxels that a triangle overlaps, in `[0, 1]`; below
+        /// [`MIN_GRID_ON_MESH`] the grid is refused.
+        grid_on_mesh: f64,
+        /// Share of the voxels the triangles overlap that the grid occupies, in `[0, 1]`: low
+        /// when the grid misses part of the mesh.
+        mesh_in_grid: f64,
+        /// Occupied voxels of the grid: the denominator of `grid_on_mesh`.
+        occupied: u32,
+        /// Voxels the triangles overlap at the grid's placement: the denominator of
+        /// `mesh_in_grid`.
+        touched: usize,
+    },
 }
 
 impl MeshMatch {

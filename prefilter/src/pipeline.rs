@@ -28,9 +28,13 @@ pub fn mesh_of(scene: &Scene) -> Mesh {
 
 /// One scene at one resolution: the voxelized grid and the fits.
 pub struct Case {
+    /// Voxels along each axis of the cubic grid.
     pub resolution: u32,
+    /// The unsplit grid's size in memory, as voxelized (before any fit).
     pub memory: MemoryReport,
+    /// The unsplit grid's size in the file format.
     pub file_bytes: u64,
+    /// Seconds the unsplit voxelization took.
     pub voxelize_s: f64,
     /// The split grid of [`Model::NonexpSplit`], when that model was fitted.
     pub split: Option<SplitGrid>,
@@ -41,13 +45,18 @@ pub struct Case {
 /// What the split voxelization of a case costs.
 #[derive(Clone, Copy, Debug)]
 pub struct SplitGrid {
+    /// Voxels cut in two, each with a second payload slot.
     pub split_voxels: u32,
+    /// The split grid's size in memory.
     pub memory: MemoryReport,
+    /// The split grid's size in the file format.
     pub file_bytes: u64,
+    /// Seconds the split voxelization took.
     pub voxelize_s: f64,
 }
 
 impl Case {
+    /// The report of `model`'s fit, if `model` was among those [`run_case`] was asked for.
     pub fn fit(&self, model: Model) -> Option<&FitReport> {
         self.fits.iter().find(|(m, _)| *m == model).map(|(_, r)| r)
     }

@@ -24,7 +24,10 @@ pub struct Hit {
 /// of the hits on that side (`xx, yy, zz, xy, xz, yz`, trace 1).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct VoxelSplit {
+    /// The cut, in the voxel's own `[0, 1]^3` coordinates.
     pub plane: SplitPlane,
+    /// Each part's normal moments, first the part with `side <= 0`: the SGGX matrices of the
+    /// two payload slots.
     pub moments: [[f64; 6]; 2],
 }
 

@@ -27,11 +27,15 @@ pub const LINES_PER_TASK: u64 = 4096;
 /// Colours voted for, per payload slot: weighted sums and the weights.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ColourVotes {
+    /// Per slot, the sum of `weight * colour` over its votes (linear RGB, unclamped).
     pub colour: Vec<[f64; 3]>,
+    /// Per slot, the sum of its votes' weights: 0 where nothing voted, so the mean is left to
+    /// the prior.
     pub weight: Vec<f64>,
 }
 
 impl ColourVotes {
+    /// No votes yet for `slots` payload slots.
     #[must_use]
     pub fn new(slots: usize) -> Self {
         ColourVotes { colour: vec![[0.0; 3]; slots], weight: vec![0.0; slots] }
@@ -49,6 +53,8 @@ impl ColourVotes {
         }
     }
 
+    /// Both tallies summed slot by slot: how per-thread votes combine. Meant for tallies of
+    /// the same slots; slots of `other` beyond `self`'s are dropped.
     #[must_use]
     pub fn merge(mut self, other: ColourVotes) -> Self {
         for (a, b) in self.colour.iter_mut().zip(&other.colour) {
@@ -104,8 +110,12 @@ pub struct ExteriorLines {
 /// One line: `start + t dir` for `t` in `[0, length]`, `dir` unit.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Line {
+    /// A point outside the sphere around the grid, world units.
     pub start: [f64; 3],
+    /// Unit direction.
     pub dir: [f64; 3],
+    /// World distance from `start` to past the far side of the sphere, so the line crosses the
+    /// whole grid.
     pub length: f64,
 }
 
@@ -133,6 +143,8 @@ impl Line {
 }
 
 impl ExteriorLines {
+    /// Lines around `grid`: the sphere is the one circumscribing its box, so every line that
+    /// meets the box is drawn with the same density.
     #[must_use]
     pub fn around(grid: &SparseGrid) -> Self {
         let edge = f64::from(grid.resolution()) * f64::from(grid.voxel_size());

@@ -30,9 +30,14 @@ pub const AGGREGATE_MIN: f64 = 0.1;
 /// How the normals inside a voxel spread; see the module docs for the definition.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum VoxelClass {
+    /// `l1 >= 0.9`: one face, which a single lobe and a linear mode can represent.
     OneNormal,
+    /// `l3 < 0.1` but not one normal: faces meeting along a line, the voxels a split cuts.
     MixedNormals,
+    /// `l3 >= 0.1`: normals in every direction, as in foliage or at a three-face corner; also
+    /// any matrix that is not positive and finite.
     Aggregate,
+    /// No chord hit: the matrix is exactly [`ISOTROPIC_SGGX`] and says nothing of the surface.
     Grazed,
 }
 
@@ -44,6 +49,7 @@ impl VoxelClass {
         VoxelClass::Aggregate,
         VoxelClass::Grazed,
     ];
+    /// Number of classes: the length of per-class tables such as [`VoxelClass::ALL`].
     pub const COUNT: usize = 4;
 
     /// The class of a voxel whose SGGX matrix is `s` (`xx, yy, zz, xy, xz, yz`, any positive

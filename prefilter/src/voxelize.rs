@@ -24,8 +24,11 @@ use nonexp_grid::SplitPlane;
 /// Where the `n^3` grid sits in world space.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Placement {
+    /// World position of the grid's minimum corner.
     pub origin: [f32; 3],
+    /// Edge of one cubic voxel, world units.
     pub voxel_size: f32,
+    /// Voxels along each axis, the `n` of `n^3`.
     pub resolution: u32,
 }
 
@@ -235,10 +238,14 @@ pub fn occupied_voxels(mesh: &Mesh, p: &Placement) -> Vec<[u32; 3]> {
     occupied_with_triangle(mesh, p).into_iter().map(|(key, _)| unkey(key, p.resolution)).collect()
 }
 
+/// How [`voxelize`] builds the grid; the default stores SGGX matrices, splits no voxel and
+/// takes the visible albedo.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct VoxelizeOptions {
     /// Random chords per voxel for the initial extinction, albedo and normal distribution.
     pub rays_per_voxel: u32,
+    /// Keys each voxel's chords (with the voxel's index) and the exterior lines of the
+    /// visible albedo: the same seed gives the same grid whatever the thread count.
     pub seed: u64,
     /// Store each voxel's SGGX matrix (direction-dependent extinction from the surface
     /// normals); without it extinction is isotropic.

@@ -9,11 +9,18 @@ pub struct Adam {
     steps: i32,
 }
 
+/// Decay of the first-moment (mean gradient) estimate per step: Kingma and Ba's default.
 pub const BETA1: f64 = 0.9;
+/// Decay of the second-moment (mean squared gradient) estimate per step: Kingma and Ba's
+/// default.
 pub const BETA2: f64 = 0.999;
+/// Added to the root of the second moment so a parameter whose gradient has always been zero
+/// takes a zero step rather than 0/0.
 pub const EPSILON: f64 = 1e-8;
 
 impl Adam {
+    /// Moments for `len` parameters, all zero: the first steps are bias-corrected, so they
+    /// are not damped by this start.
     pub fn new(len: usize) -> Adam {
         Adam { m: vec![0.0; len], v: vec![0.0; len], steps: 0 }
     }

@@ -25,6 +25,8 @@ pub struct Params {
 }
 
 impl Params {
+    /// Parameters from both vectors, one entry per payload slot each, with the derived depths
+    /// computed once here.
     pub fn new(log_depth: Vec<f64>, gamma: Vec<f64>) -> Params {
         let mut p = Params { log_depth, gamma, depth: Vec::new() };
         p.sync();

@@ -85,10 +85,13 @@ impl Model {
     }
 }
 
+/// How [`Problem::fit`] optimises, and how it measures the result.
 #[derive(Clone, Debug)]
 pub struct FitOptions {
     /// Beer-Lambert (`gamma` held at 1) instead of the non-exponential model.
     pub exponential: bool,
+    /// Passes over the occupied voxels, each anchoring one fresh segment per voxel; 0 fits
+    /// nothing and reports the losses of the starting point.
     pub epochs: u32,
     /// Segments per Adam step.
     pub batch: usize,
@@ -97,11 +100,17 @@ pub struct FitOptions {
     pub lr_depth: f64,
     /// Learning rate of `gamma` at the start (same decay).
     pub lr_gamma: f64,
+    /// Factor both learning rates have decayed by at the last step: 1 keeps them constant.
     pub lr_final: f64,
     /// Jittered rays per training segment.
     pub jitter_rays: u32,
+    /// Segments of the held-out loss, drawn once and never trained on (0 counts as 1).
     pub heldout_segments: usize,
+    /// Jittered rays per held-out segment: more than [`FitOptions::jitter_rays`], so the
+    /// held-out loss measures the fit and not the noise of its reference.
     pub heldout_rays: u32,
+    /// Keys every random stream of the fit: the same seed gives the same fit whatever the
+    /// thread count.
     pub seed: u64,
     /// Fixed-step trilinear marching with steps of this many voxel lengths (the paper's
     /// estimator) instead of the exact voxel DDA.
@@ -133,15 +142,20 @@ impl Default for FitOptions {
 /// The loss of one Adam step.
 #[derive(Clone, Copy, Debug)]
 pub struct Record {
+    /// Adam steps before this one, counted across epochs.
     pub iteration: u32,
+    /// The epoch the step belongs to, from 0.
     pub epoch: u32,
     /// Mean `|T - T_ref|` over the batch, before the step.
     pub batch_l1: f64,
 }
 
+/// What [`Problem::fit`] found, and what it cost.
 #[derive(Clone, Debug)]
 pub struct FitReport {
+    /// The fitted parameters, after any snapping of modes: what [`Problem::fitted_grid`] takes.
     pub params: Params,
+    /// One per Adam step, in order: the loss curve.
     pub records: Vec<Record>,
     /// Mean training loss over the last epoch.
     pub train_l1: f64,
@@ -154,6 +168,7 @@ pub struct FitReport {
     pub heldout_l1_before_snap: f64,
     /// Modes that snapping moved onto 0 or 1.
     pub snapped_voxels: usize,
+    /// Seconds the fit took, held-out evaluations included.
     pub wall_s: f64,
     /// Seconds of the appearance step ([`crate::appearance`]) that followed the fit, if one
     /// did (the fit itself leaves it `None`).
@@ -162,6 +177,7 @@ pub struct FitReport {
     pub reference_share: f64,
     /// Share of non-exponential segments whose adjoint needed recomputed states.
     pub fallback_share: f64,
+    /// Training segments per epoch: one per occupied voxel.
     pub segments_per_epoch: usize,
     /// The held-out loss split by the class of each segment's anchor voxel, in the order of
     /// [`VoxelClass::ALL`]; `None` for grids without SGGX matrices (no normal statistics).
@@ -248,9 +264,14 @@ struct HeldoutL1 {
 
 /// The fitting problem: the grid's structure and placement, the anchors, and the triangles.
 pub struct Problem<'a> {
+    /// The triangles, for the reference transmittance of every segment.
     pub caster: &'a RayCaster,
+    /// The voxelized grid: which voxels are occupied, their splits, and the starting
+    /// `sigma_t` (its `gamma` is read by [`Problem::grid_params`], not by the fit).
     pub structure: &'a SparseGrid,
+    /// Each occupied voxel's coordinates, indexed by slot: the anchors of the segments.
     pub coordinates: Vec<[u32; 3]>,
+    /// The grid's placement in the world, shared with the references.
     pub frame: Frame,
     /// Each voxel's SGGX matrix (from the grid), when extinction depends on direction.
     pub sggx: Option<Vec<[f32; 6]>>,
@@ -260,6 +281,8 @@ pub struct Problem<'a> {
 }
 
 impl<'a> Problem<'a> {
+    /// The problem of fitting `structure` to the mesh behind `caster`; it direction-weights
+    /// extinction by the grid's SGGX matrices when it has them (see [`Problem::isotropic`]).
     pub fn new(structure: &'a SparseGrid, caster: &'a RayCaster) -> Problem<'a> {
         let sggx: Option<Vec<[f32; 6]>> = structure.sggx().map(|channels| {
             (0..structure.payload_slots()).map(|slot| channels.map(|c| c.at(slot))).collect()

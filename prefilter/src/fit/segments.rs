@@ -18,7 +18,9 @@ pub const SEGMENT_VOXELS: f32 = 20.0;
 /// Where the grid sits in the world: voxel `(i, j, k)` spans `origin + s [i, i + 1]` etc.
 #[derive(Clone, Copy, Debug)]
 pub struct Frame {
+    /// World position of the grid's minimum corner, voxel `(0, 0, 0)`'s.
     pub origin: [f32; 3],
+    /// Edge of one (cubic) voxel in world units; segment lengths and depths scale with it.
     pub voxel_size: f32,
 }
 

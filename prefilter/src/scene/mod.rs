@@ -20,6 +20,7 @@ pub const NAMES: [&str; 6] =
 /// A triangle mesh with one diffuse material per face.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Scene {
+    /// Vertex positions in world units; the voxelizer fits its grid to their bounds.
     pub positions: Vec<[f32; 3]>,
     /// Vertex indices, 0-based, counter-clockwise seen from the front.
     pub faces: Vec<[u32; 3]>,
@@ -48,6 +49,7 @@ pub fn generate(name: &str, seed: u64) -> Result<Scene> {
 }
 
 impl Scene {
+    /// Faces in the scene, every one a triangle: the size a scene's costs are quoted against.
     pub fn triangle_count(&self) -> usize {
         self.faces.len()
     }
