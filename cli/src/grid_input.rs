@@ -1,14 +1,10 @@
-//! Reading the GRID argument of `transmittance`, `render-transmittance` and `bench --grid`: a
-//! nonexp grid file (`format::load`), or a dense `.npy` / `.vol` sigma_t volume imported on the
-//! fly (`dense::import_dense`, gamma = 1).
+//! The GRID argument of `transmittance`, `render-transmittance` and `bench --grid`, read by
+//! [`nonexp_grid::open()`], and the flag values the grid commands share.
 
-use std::io;
-use std::path::Path;
-
-use anyhow::{Context, Result};
-use nonexp_grid::dense::{import_dense, DenseKind};
-use nonexp_grid::format::{self, FormatError};
+use anyhow::Result;
+use nonexp_grid::open::{OpenError, OpenOptions};
 use nonexp_grid::{SparseGrid, Storage};
+use std::path::Path;
 
 use crate::error::UsageError;
 use nonexp_measure::readable::{number, numbers, plural};
@@ -29,48 +25,32 @@ pub fn storage_parser() -> impl clap::builder::TypedValueParser<Value = Storage>
         .map(|name: String| name.parse::<Storage>().unwrap_or_default())
 }
 
-fn usage(message: String) -> anyhow::Error {
-    UsageError(message).into()
-}
-
 /// Loads the grid `path` names; `role` names the argument in messages (e.g. "GRID").
 pub fn load(path: &Path, role: &str) -> Result<SparseGrid> {
     crate::atomic::check_input(role, path)?;
-    if crate::import_cmd::is_vdb(path) {
-        let limit =
-            crate::memory::parse_size(crate::memory::DEFAULT_LIMIT).map_err(anyhow::Error::msg)?;
-        let options = nonexp_grid::vdb::VdbOptions {
-            grid: None,
-            gamma_grid: None,
-            scale: 1.0,
-            max_voxels: limit / crate::import_cmd::VDB_BYTES_PER_VOXEL,
-        };
-        return crate::import_cmd::load_vdb(path, &options)
-            .map(|(grid, _)| grid)
-            .map_err(|e| e.context(format!("reading {role}")));
+    nonexp_grid::open_with(path, &OpenOptions::new())
+        .map_err(|e| open_error(e, role, "grids are read up to 4 GiB"))
+}
+
+/// `e` as the command's error: a usage error (exit status 2) naming the file and `role` when
+/// the file is at fault, with `bound` saying how large an input may be when it is too large;
+/// an I/O failure (1) otherwise.
+pub fn open_error(e: OpenError, role: &str, bound: &str) -> anyhow::Error {
+    if e.is_too_large() {
+        return UsageError(format!("{e} ({role}; {bound})")).into();
     }
-    if DenseKind::of(path).is_some() {
-        let limit =
-            crate::memory::parse_size(crate::memory::DEFAULT_LIMIT).map_err(anyhow::Error::msg)?;
-        crate::atomic::check_size(role, path, limit, "dense volumes are read up to 4 GiB")?;
-        return match import_dense(path, None) {
-            Ok(g) => Ok(g),
-            Err(e) if e.io_error().is_some() => {
-                Err(anyhow::Error::new(e).context(format!("reading {role}")))
-            }
-            Err(e) => Err(usage(format!("error: {role}: {e}"))),
-        };
+    if !e.is_bad_input() {
+        let what = format!("reading {} ({role})", e.path().display());
+        return anyhow::Error::new(e).context(what);
     }
-    match format::load(path) {
-        Ok(g) => Ok(g),
-        Err(FormatError::Io(e)) if e.kind() != io::ErrorKind::UnexpectedEof => {
-            Err(e).with_context(|| format!("reading the grid file {} ({role})", path.display()))
+    UsageError(match &e {
+        OpenError::Grid { path, source } => {
+            format!("error: {}: not a valid nonexp grid file ({role}): {source}", path.display())
         }
-        Err(e) => Err(usage(format!(
-            "error: {}: not a valid nonexp grid file ({role}): {e}",
-            path.display()
-        ))),
-    }
+        OpenError::Dense(_) => format!("error: {role}: {e}"),
+        _ => e.to_string(),
+    })
+    .into()
 }
 
 /// `"x,y,z"` as three finite numbers (a clap value parser).

@@ -8,7 +8,8 @@ use anyhow::{Context, Result};
 use clap::Args;
 use nonexp_grid::dense::{import_dense_with, vol};
 use nonexp_grid::format;
-use nonexp_grid::vdb::{import_vdb, VdbImport, VdbOptions};
+use nonexp_grid::open::{open_vdb, GridFormat, OpenOptions};
+use nonexp_grid::vdb::VdbImport;
 use nonexp_grid::{ChannelData, SparseGrid, Storage};
 
 use crate::atomic;
@@ -118,43 +119,6 @@ fn parse_scale(text: &str) -> Result<f64, String> {
     Ok(s)
 }
 
-/// Bytes per active voxel a `.vdb` import may hold at once, an upper estimate: the leaf values
-/// as read (8 B per voxel of a leaf, active or not), the bricks' two values (8 B), the grid's
-/// payload and index, and the file itself (the 10^6-voxel cloud peaks at 40 MB in all:
-/// BENCHMARKS "OpenVDB files in, NanoVDB out").
-pub const VDB_BYTES_PER_VOXEL: u64 = 40;
-
-/// Whether `path` names an OpenVDB file, by its extension.
-pub fn is_vdb(path: &Path) -> bool {
-    path.extension().and_then(|e| e.to_str()).is_some_and(|e| e.eq_ignore_ascii_case("vdb"))
-}
-
-/// Reads `path` as an OpenVDB file into a grid; bad content is a usage error naming the file.
-pub fn load_vdb(path: &Path, options: &VdbOptions) -> Result<(SparseGrid, VdbImport)> {
-    let bytes = nonexp_grid::input_file::read_after_prefix(
-        path,
-        options.max_voxels.saturating_mul(VDB_BYTES_PER_VOXEL),
-        nonexp_grid::vdb::MAGIC.len(),
-        |head| {
-            if head == nonexp_grid::vdb::MAGIC {
-                Ok(())
-            } else {
-                Err("not an OpenVDB file (it does not start with the VDB magic number)".to_string())
-            }
-        },
-    )
-    .map_err(|e| {
-        if matches!(e.problem, nonexp_grid::input_file::Problem::TooLarge { .. }) {
-            usage(format!("{e} (raise the limit with --max-memory)"))
-        } else if e.is_bad_input() {
-            usage(e.to_string())
-        } else {
-            anyhow::Error::new(e).context("reading the .vdb file")
-        }
-    })?;
-    import_vdb(&bytes, options).map_err(|e| usage(format!("{}: {e}", path.display())))
-}
-
 fn vdb_report(r: &VdbImport) -> String {
     let t = r.transform;
     let tiles = if r.active_tiles > 0 {
@@ -240,7 +204,7 @@ pub fn report(grid: &SparseGrid, output: &Path, file_bytes: u64) -> String {
 /// `nonexp import`.
 pub fn run(args: &ImportArgs) -> Result<()> {
     check_paths(args)?;
-    let vdb = is_vdb(&args.sigma);
+    let vdb = GridFormat::of(&args.sigma) == GridFormat::Vdb;
     if !vdb {
         let only_vdb = [
             ("--grid", args.grid.is_some()),
@@ -261,14 +225,16 @@ pub fn run(args: &ImportArgs) -> Result<()> {
     }
     let mut vdb_text = String::new();
     let grid = if vdb {
-        let options = VdbOptions {
+        let options = OpenOptions {
             grid: args.grid.as_deref(),
             gamma_grid: args.gamma_grid.as_deref(),
             scale: args.scale,
-            max_voxels: args.max_memory / VDB_BYTES_PER_VOXEL,
+            max_memory: args.max_memory,
         };
         let started = std::time::Instant::now();
-        let (grid, r) = load_vdb(&args.sigma, &options)?;
+        let (grid, r) = open_vdb(&args.sigma, &options).map_err(|e| {
+            crate::grid_input::open_error(e, "SIGMA", "raise the limit with --max-memory")
+        })?;
         let seconds = started.elapsed().as_secs_f64();
         vdb_text = vdb_report(&r);
         vdb_text.push_str(&format!(

@@ -6,7 +6,8 @@
 //! payload ([`sparse`]). Grids are saved in the checksummed `.nxg` format ([`format`](mod@format), see
 //! `docs/grid-format.md`), imported from and exported to dense NumPy `.npy` and Mitsuba 3 `.vol`
 //! volumes ([`dense`]), exported to NanoVDB `.nvdb` files ([`nanovdb`]), and every file is
-//! written atomically ([`atomic_file`]).
+//! written atomically ([`atomic_file`]). [`open()`] reads any of the files it knows (`.nxg`,
+//! `.npy`, `.vol`, `.vdb`) by extension: the one call an embedder needs to get a grid.
 //!
 //! This crate knows nothing of transmittance: `nonexp-simd` marches through its grids.
 //!
@@ -31,12 +32,14 @@ pub mod fixtures;
 pub mod format;
 pub mod input_file;
 pub mod nanovdb;
+pub mod open;
 pub mod output_files;
 pub mod sparse;
 pub mod split;
 pub mod storage;
 pub mod vdb;
 
+pub use open::{open, open_with, GridFormat, OpenError, OpenOptions};
 pub use sparse::{
     f16_to_f32, unorm16, unorm8, Brick, BrickBuilder, ChannelData, ChannelKind, GridBuilder,
     GridError, MemoryReport, SceneBounds, SparseGrid, BRICK_EDGE, BRICK_VOXELS, EMPTY_BRICK,
