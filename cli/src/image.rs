@@ -1,4 +1,4 @@
-//! Image paths and the one-channel images of `render-transmittance` (the encoders live in
+//! Image sizes and paths, and the one-channel images of `render-transmittance` (the encoders live in
 //! `nonexp_render::image`).
 
 use std::path::{Path, PathBuf};
@@ -54,4 +54,36 @@ pub fn write_rgb(
     atomic::write(exr_path, &image.exr_bytes_with(provenance).map_err(anyhow::Error::msg)?)?;
     atomic::write(&png_path, &image.png_bytes().map_err(anyhow::Error::msg)?)?;
     Ok(png_path)
+}
+
+/// Largest width or height accepted by --res.
+pub const MAX_SIDE: u32 = 16384;
+
+/// Parses `WxH` (also `W*H`, `WXH`).
+pub fn parse_res(text: &str) -> Result<(u32, u32)> {
+    let bad = || {
+        usage(format!("error: --res {text:?}: expected WIDTHxHEIGHT with both in 1..={MAX_SIDE}, e.g. 400x250"))
+    };
+    let lower = text.trim().to_ascii_lowercase();
+    let (w, h) = lower.split_once(['x', '*']).ok_or_else(bad)?;
+    let w: u32 = w.trim().parse().map_err(|_| bad())?;
+    let h: u32 = h.trim().parse().map_err(|_| bad())?;
+    if !(1..=MAX_SIDE).contains(&w) || !(1..=MAX_SIDE).contains(&h) {
+        return Err(bad());
+    }
+    Ok((w, h))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn res_parsing() {
+        assert_eq!(parse_res("400x250").ok(), Some((400, 250)));
+        assert_eq!(parse_res(" 3X2 ").ok(), Some((3, 2)));
+        for bad in ["0x10", "10x0", "x10", "10", "axb", "20000x10", "-1x5"] {
+            assert!(parse_res(bad).is_err(), "{bad}");
+        }
+    }
 }

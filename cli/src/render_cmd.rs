@@ -19,8 +19,8 @@ use nonexp_simd::camera::{Camera, CameraFlags};
 
 use crate::error::UsageError;
 use crate::grid_input::{self, parse_vec3};
+use crate::image::parse_res;
 use crate::progress::Progress;
-use crate::render_transmittance_cmd::parse_res;
 
 pub const LONG_ABOUT: &str = "\
 Render a grid (volumetric path tracing) or a triangle mesh (the reference) to a linear RGB \

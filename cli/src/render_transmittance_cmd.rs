@@ -14,7 +14,7 @@ use nonexp_simd::camera::{Camera, CameraError, CameraFlags};
 
 use crate::error::UsageError;
 use crate::grid_input;
-use crate::image;
+use crate::image::{self, parse_res};
 use crate::progress::Progress;
 
 pub const LONG_ABOUT: &str = "\
@@ -46,9 +46,6 @@ second.
 Exit status: 0 success; 2 bad arguments (--res not WxH with both in 1..=16384, -o not ending \
 in .exr, a degenerate camera) or a bad GRID (message naming the file and the problem); 1 if a \
 file cannot be written.";
-
-/// Largest width or height accepted by --res.
-pub const MAX_SIDE: u32 = 16384;
 
 #[derive(Args, Debug)]
 pub struct RenderArgs {
@@ -92,21 +89,6 @@ pub struct RenderArgs {
 
 fn usage(message: String) -> anyhow::Error {
     UsageError(message).into()
-}
-
-/// Parses `WxH` (also `W*H`, `WXH`).
-pub fn parse_res(text: &str) -> Result<(u32, u32)> {
-    let bad = || {
-        usage(format!("error: --res {text:?}: expected WIDTHxHEIGHT with both in 1..={MAX_SIDE}, e.g. 400x250"))
-    };
-    let lower = text.trim().to_ascii_lowercase();
-    let (w, h) = lower.split_once(['x', '*']).ok_or_else(bad)?;
-    let w: u32 = w.trim().parse().map_err(|_| bad())?;
-    let h: u32 = h.trim().parse().map_err(|_| bad())?;
-    if !(1..=MAX_SIDE).contains(&w) || !(1..=MAX_SIDE).contains(&h) {
-        return Err(bad());
-    }
-    Ok((w, h))
 }
 
 /// The camera flags with `nonexp render`'s defaults filled in, framing `[lo, hi]`.
@@ -198,18 +180,4 @@ pub fn run(args: &RenderArgs) -> Result<()> {
     say!("wrote {}", exr_path.display());
     say!("wrote {}", png_path.display());
     Ok(())
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn res_parsing() {
-        assert_eq!(parse_res("400x250").ok(), Some((400, 250)));
-        assert_eq!(parse_res(" 3X2 ").ok(), Some((3, 2)));
-        for bad in ["0x10", "10x0", "x10", "10", "axb", "20000x10", "-1x5"] {
-            assert!(parse_res(bad).is_err(), "{bad}");
-        }
-    }
 }

@@ -177,18 +177,74 @@ fn resolve(path: &[String], current: &[String], mods: &Modules) -> Option<Vec<St
     (0..=full.len()).rev().map(|n| full[..n].to_vec()).find(|m| mods.contains(m))
 }
 
-/// The module graph of the crate whose sources are under `src`: an edge for each intra-crate
-/// `use` and inline `crate::`/`super::`/`self::` path, except in `#[cfg(test)] mod .. { .. }`
+/// The sources of the crate under `src`: each file's module path and text.
+fn crate_sources(src: &Path) -> Vec<(Vec<String>, String)> {
+    rs_files(src).iter().map(|f| (module_of(src, f), read(f))).collect()
+}
+
+/// The path that starts at `t[k]` (`crate`, `super` or `self`), and the index past it.
+fn path_at(t: &[String], mut k: usize) -> (Vec<String>, usize) {
+    let mut path = vec![t[k].clone()];
+    k += 1;
+    while t.get(k).is_some_and(|x| x == "::")
+        && t.get(k + 1).is_some_and(|x| x.starts_with(is_ident))
+    {
+        path.push(t[k + 1].clone());
+        k += 2;
+    }
+    (path, k)
+}
+
+/// The intra-crate paths (`crate::`, `super::`, `self::`) among `t`: those inside an attribute,
+/// such as clap's `#[arg(value_parser = crate::a::parse)]`, are references like any other.
+fn inline_paths(t: &[String]) -> Vec<Vec<String>> {
+    let mut out = Vec::new();
+    let mut k = 0;
+    while k < t.len() {
+        if ["crate", "super", "self"].contains(&t[k].as_str())
+            && t.get(k + 1).is_some_and(|x| x == "::")
+        {
+            let (path, end) = path_at(t, k);
+            out.push(path);
+            k = end;
+        } else {
+            k += 1;
+        }
+    }
+    out
+}
+
+/// Whether the attribute whose tokens (inside the brackets) are `inner` sets a module's file
+/// (`#[path = ..]`, also under `cfg_attr`): a file the scan would file under another module.
+fn sets_module_path(inner: &[String]) -> bool {
+    let direct =
+        inner.first().is_some_and(|x| x == "path") && inner.get(1).is_some_and(|x| x == "=");
+    let under_cfg_attr = inner.first().is_some_and(|x| x == "cfg_attr")
+        && inner
+            .windows(3)
+            .any(|w| [",", "path", "="] == [&w[0], &w[1], &w[2]].map(String::as_str));
+    direct || under_cfg_attr
+}
+
+/// What the module scan of a crate found: the module graph, and the `#[path]` attributes that
+/// would put a file under a module other than the one its place says.
+#[derive(Default)]
+struct Scan {
+    graph: Graph,
+    path_attributes: Vec<String>,
+}
+
+/// The module graph of a crate's `sources`: an edge for each intra-crate `use` and inline
+/// `crate::`/`super::`/`self::` path, attributes included, except in `#[cfg(test)] mod .. { .. }`
 /// blocks; `mod x;` declarations and references to a module's own items are no edges.
-fn module_graph(src: &Path) -> Graph {
-    let files = rs_files(src);
-    let mods: Modules = files.iter().map(|f| module_of(src, f)).collect();
-    let mut graph = Graph::new();
-    for file in &files {
-        let (me, t) = (module_of(src, file), tokens(&read(file)));
-        let edges = graph.entry(show(&me)).or_default();
+fn module_graph(sources: &[(Vec<String>, String)]) -> Scan {
+    let mods: Modules = sources.iter().map(|(m, _)| m.clone()).collect();
+    let mut scan = Scan::default();
+    for (me, text) in sources {
+        let t = tokens(text);
+        let edges = scan.graph.entry(show(me)).or_default();
         let mut add = |path: &[String], scope: &[String]| {
-            if let Some(target) = resolve(path, scope, &mods).filter(|m| *m != me) {
+            if let Some(target) = resolve(path, scope, &mods).filter(|m| m != me) {
                 edges.insert(show(&target));
             }
         };
@@ -200,7 +256,12 @@ fn module_graph(src: &Path) -> Graph {
             if tok == "#" && (at(k + 1) == "[" || (at(k + 1) == "!" && at(k + 2) == "[")) {
                 let open = if at(k + 1) == "[" { k + 1 } else { k + 2 };
                 k = skip_group(&t, open);
-                cfg_test |= t[open + 1..k - 1].concat() == "cfg(test)";
+                let inner = &t[open + 1..k.saturating_sub(1).max(open + 1)];
+                inline_paths(inner).iter().for_each(|path| add(path, &scope));
+                if sets_module_path(inner) {
+                    scan.path_attributes.push(format!("{}: #[{}]", show(me), inner.concat()));
+                }
+                cfg_test |= inner.concat() == "cfg(test)";
                 continue; // further attributes and `pub` keep `cfg_test` for the item.
             } else if tok == "pub" {
                 k = if at(k + 1) == "(" { skip_group(&t, k + 1) } else { k + 1 };
@@ -222,13 +283,9 @@ fn module_graph(src: &Path) -> Graph {
                 paths.iter().for_each(|path| add(path, &scope));
                 k = end + 1;
             } else if ["crate", "super", "self"].contains(&tok) && at(k + 1) == "::" {
-                let mut path = vec![t[k].clone()];
-                k += 1;
-                while at(k) == "::" && at(k + 1).starts_with(is_ident) {
-                    path.push(t[k + 1].clone());
-                    k += 2;
-                }
+                let (path, end) = path_at(&t, k);
                 add(&path, &scope);
+                k = end;
             } else {
                 if tok == "{" {
                     braces.push(false);
@@ -240,11 +297,11 @@ fn module_graph(src: &Path) -> Graph {
             cfg_test = false;
         }
     }
-    graph
+    scan
 }
 
-/// A cycle in the module graph of the crate under `src`, as module paths (first = last).
-fn find_cycle(src: &Path) -> Option<Vec<String>> {
+/// A cycle in `graph`, as module paths (first = last).
+fn find_cycle(graph: &Graph) -> Option<Vec<String>> {
     fn visit(
         g: &Graph,
         m: &str,
@@ -262,11 +319,55 @@ fn find_cycle(src: &Path) -> Option<Vec<String>> {
         path.pop();
         cycle
     }
-    let graph = module_graph(src);
-    let edges: usize = graph.values().map(BTreeSet::len).sum();
-    assert!(graph.len() > 1 && edges > 0, "{}: no modules or no references found", src.display());
     let mut done = BTreeSet::new();
-    graph.keys().find_map(|m| visit(&graph, m, &mut Vec::new(), &mut done))
+    graph.keys().find_map(|m| visit(graph, m, &mut Vec::new(), &mut done))
+}
+
+/// What breaks the module rules in a crate's `sources`: an import cycle, and `#[path]`
+/// attributes (which move a module's file out of the scan's sight).
+fn module_problems(sources: &[(Vec<String>, String)]) -> Vec<String> {
+    let scan = module_graph(sources);
+    let cycle = find_cycle(&scan.graph).map(|c| format!("import cycle {}", c.join(" -> ")));
+    cycle.into_iter().chain(scan.path_attributes).collect()
+}
+
+/// Synthetic crates for the checker itself: `(module, source)` pairs.
+fn synthetic(files: &[(&str, &str)]) -> Vec<(Vec<String>, String)> {
+    let module = |m: &str| m.split("::").filter(|s| !s.is_empty()).map(String::from).collect();
+    files.iter().map(|(m, text)| (module(m), text.to_string())).collect()
+}
+
+#[test]
+fn import_cycles_behind_attributes_are_found() {
+    let b = ("b", "use crate::a::A;\npub fn parse(_: &str) -> Result<u8, String> { Ok(1) }\n");
+    let hidden = [
+        // clap's derive: the path sits inside the attribute's arguments.
+        "pub struct A {\n    #[arg(long, value_parser = crate::b::parse)]\n    pub x: u8,\n}\n",
+        "#[cfg(feature = \"x\")]\nuse crate::b::parse;\npub struct A;\n",
+        "#[cfg(feature = \"x\")]\n#[allow(unused)]\npub(crate) use super::b;\npub struct A;\n",
+        "#[doc = \"]\"]\n#[cfg_attr(test, derive(crate::b::Derive))]\npub struct A;\n",
+        "#![allow(dead_code)]\npub struct A;\nfn f() -> u8 { crate::b::parse(\"\").unwrap_or(0) }\n",
+    ];
+    for a in hidden {
+        let problems = module_problems(&synthetic(&[("", "mod a;\nmod b;\n"), ("a", a), b]));
+        assert_eq!(problems, ["import cycle crate::a -> crate::b -> crate::a"], "a.rs:\n{a}");
+    }
+}
+
+#[test]
+fn attributes_without_a_cycle_pass_and_path_attributes_are_named() {
+    let a = "#[derive(Debug)]\npub struct A {\n    #[arg(long, value_parser = crate::b::parse)]\n    pub x: u8,\n}\n#[cfg(test)]\nmod tests {\n    use crate::b;\n}\n";
+    let b = "pub fn parse(_: &str) -> Result<u8, String> { Ok(1) }\n#[cfg(test)]\nmod tests {\n    use crate::a::A;\n}\n";
+    let sources = synthetic(&[("", "mod a;\nmod b;\n"), ("a", a), ("b", b)]);
+    assert_eq!(module_problems(&sources), Vec::<String>::new());
+    let scan = module_graph(&sources);
+    assert_eq!(scan.graph["crate::a"], BTreeSet::from(["crate::b".to_string()]));
+
+    let moved =
+        synthetic(&[("", "#[path = \"elsewhere.rs\"]\nmod a;\n"), ("a", "pub struct A;\n")]);
+    assert_eq!(module_problems(&moved), ["crate: #[path=]"]);
+    let moved = synthetic(&[("", "#[cfg_attr(unix, path = \"u.rs\")]\nmod a;\n"), ("a", "")]);
+    assert_eq!(module_problems(&moved).len(), 1);
 }
 
 #[test]
@@ -281,9 +382,15 @@ fn no_module_imports_a_module_that_imports_it_back() {
         "cli/src",
     ]
     .iter()
-    .filter_map(|src| Some(format!("{src}: {}", find_cycle(&workspace().join(src))?.join(" -> "))))
+    .flat_map(|src| {
+        let sources = crate_sources(&workspace().join(src));
+        let scan = module_graph(&sources);
+        let edges: usize = scan.graph.values().map(BTreeSet::len).sum();
+        assert!(scan.graph.len() > 1 && edges > 0, "{src}: no modules or no references found");
+        module_problems(&sources).into_iter().map(move |p| format!("{src}: {p}"))
+    })
     .collect();
-    assert!(cycles.is_empty(), "module import cycles (break each one):\n  {}", cycles.join("\n  "));
+    assert!(cycles.is_empty(), "module rules broken (fix each one):\n  {}", cycles.join("\n  "));
 }
 
 /// Stdout of `cargo <args>` run offline in the workspace root; panics if cargo cannot be run,

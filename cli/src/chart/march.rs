@@ -777,7 +777,7 @@ pub fn run(args: &MarchArgs) -> Result<()> {
             &[("-o", args.output.as_path()), ("-o (its CSV)", csv.as_path())],
         )?;
     }
-    let camera = crate::render_transmittance_cmd::parse_res(&args.camera).map_err(|_| {
+    let camera = crate::image::parse_res(&args.camera).map_err(|_| {
         crate::error::UsageError(format!(
             "error: --camera {:?}: expected WIDTHxHEIGHT, e.g. 160x100",
             args.camera

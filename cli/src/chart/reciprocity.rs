@@ -68,7 +68,7 @@ fn image_difference(args: &ReciprocityArgs, grid_path: &Path, png: &Path) -> Res
     use nonexp_render::path::{render, Settings};
     use nonexp_render::scene::Scene;
     use nonexp_simd::camera::Camera;
-    let (width, height) = crate::render_transmittance_cmd::parse_res(&args.image)?;
+    let (width, height) = crate::image::parse_res(&args.image)?;
     let grid = crate::grid_input::load(grid_path, "--grid")?;
     let forward = GridMedium::new(&grid);
     let reversed = GridMedium::new(&grid).with_shadow_rays_reversed();
