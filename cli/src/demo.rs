@@ -21,7 +21,7 @@ Write every demo artefact into one directory (created if missing; files are repl
   inverse.csv   the numbers of panel A: method,ns_per_eval,max_ulp,median_ulp,nonfinite_fraction
   accuracy.md   table of ours vs Newton-1..8 vs the literal closed form, in f32
   accuracy.csv  the same table: method,ns_per_eval,max_ulp,median_ulp,nonfinite_fraction,max_roundtrip_error
-  shell128.nxg  the embedded grid fixtures::shell(128) (hollow sphere, sigma_t = 20, gamma varying over the surface) as a grid file, for 'nonexp transmittance' and 'nonexp render-transmittance'
+  shell128.nxg  the embedded grid procedural::shell(128) (hollow sphere, sigma_t = 20, gamma varying over the surface) as a grid file, for 'nonexp transmittance' and 'nonexp render-transmittance'
   transmittance.exr / .png       its transmittance, 400x250 default camera, exact DDA, non-exponential (one f32 channel Y; 8-bit sRGB preview)
   transmittance_exp.exr / .png   the same with Beer-Lambert (exponential)
   scene.obj / scene.mtl          the prefiltering demo's procedural scene (--scene, seed 1)
@@ -256,7 +256,7 @@ fn render_fits(dir: &Path, mesh_path: &Path) -> Result<()> {
 
 /// The transmittance images of the embedded shell, non-exponential and exponential.
 fn render_shell(dir: &Path) -> Result<()> {
-    use nonexp_grid::fixtures::shell;
+    use nonexp_grid::procedural::shell;
     use nonexp_simd::camera::Camera;
     use nonexp_simd::march::MarchOptions;
     let (w, h) = (400, 250);

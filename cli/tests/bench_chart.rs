@@ -98,7 +98,7 @@ fn chart_march_charts_a_grid_file_for_the_storage_choices_given() {
     let dir = tempfile::tempdir().unwrap();
     let grid_path = dir.path().join("random.nxg");
     // Per-voxel sigma_t and gamma, off the unit cube: the ray sets follow the grid's box.
-    let grid = nonexp_grid::fixtures::random_grid(16, 0.5, 3)
+    let grid = nonexp_grid::procedural::random_grid(16, 0.5, 3)
         .with_placement([10.0, -2.0, 3.0], 0.25)
         .unwrap();
     nonexp_grid::format::save(&grid, &grid_path).unwrap();

@@ -151,11 +151,11 @@ fn malformed_rows_stop_after_printing_earlier_rows() {
 #[test]
 fn threads_and_batches_do_not_change_results() {
     let dir = tempfile::tempdir().unwrap();
-    let grid = nonexp_grid::fixtures::random_grid(12, 0.4, 3);
+    let grid = nonexp_grid::procedural::random_grid(12, 0.4, 3);
     let path = dir.path().join("r.nxg");
     format::save(&grid, &path).unwrap();
     let mut input = String::new();
-    for seg in nonexp_simd::fixtures::random_segments(9000, 5) {
+    for seg in nonexp_simd::segment::random_segments(9000, 5) {
         let row: Vec<String> = seg.to_array().iter().map(|v| format!("{v:?}")).collect();
         input.push_str(&row.join(","));
         input.push('\n');
@@ -166,7 +166,7 @@ fn threads_and_batches_do_not_change_results() {
     assert_eq!(stdout(&a), stdout(&b));
     assert_eq!(stdout(&a).lines().count(), 9000);
     // Within f32 rounding of the library's scalar path.
-    let scalar: Vec<f32> = nonexp_simd::fixtures::random_segments(9000, 5)
+    let scalar: Vec<f32> = nonexp_simd::segment::random_segments(9000, 5)
         .iter()
         .map(|sg| {
             nonexp_simd::march::transmittance(&grid, sg, &nonexp_simd::march::MarchOptions::exact())

@@ -27,13 +27,12 @@
 
 pub mod atomic_file;
 pub mod dense;
-#[cfg(feature = "fixtures")]
-pub mod fixtures;
 pub mod format;
 pub mod input_file;
 pub mod nanovdb;
 pub mod open;
 pub mod output_files;
+pub mod procedural;
 pub mod sparse;
 pub mod split;
 pub mod storage;

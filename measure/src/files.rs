@@ -3,8 +3,8 @@
 
 use nonexp_grid::SparseGrid;
 use nonexp_simd::counters::Counts;
-use nonexp_simd::fixtures::oracle;
 use nonexp_simd::march::{count_many, transmittance_many, MarchOptions};
+use nonexp_simd::reference;
 use nonexp_simd::Segment;
 use rayon::prelude::*;
 
@@ -47,7 +47,7 @@ pub fn measure(
         .par_iter()
         .map_init(Vec::new, |scratch, s| {
             let mut c = 0u64;
-            oracle::pieces(grid, s, scratch, |_, _| c += 1);
+            reference::pieces(grid, s, scratch, |_, _| c += 1);
             c
         })
         .sum();

@@ -5,12 +5,12 @@
 
 use std::hint::black_box;
 
-use nonexp_grid::fixtures::{random_grid, shell};
+use nonexp_grid::procedural::{random_grid, shell};
 use nonexp_grid::SparseGrid;
 use nonexp_simd::camera::Camera;
 use nonexp_simd::counters::Counts;
-use nonexp_simd::fixtures::random_segments;
 use nonexp_simd::march::{count_many, transmittance_many, MarchOptions};
+use nonexp_simd::segment::random_segments;
 use nonexp_simd::Segment;
 
 use crate::fitted::{camera_segments, sphere_segments, Fitted};

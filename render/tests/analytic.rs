@@ -146,7 +146,7 @@ fn the_image_depends_on_the_seed_alone() {
         }),
         environment: [0.2, 0.25, 0.3],
     };
-    let grid = nonexp_grid::fixtures::shell(32);
+    let grid = nonexp_grid::procedural::shell(32);
     let medium = GridMedium::new(&grid);
     let camera = Camera::framing([0.0; 3], 1.0);
     let settings = Settings { width: 32, height: 24, spp: 4, seed: 9, ..Settings::default() };
@@ -170,7 +170,7 @@ fn the_image_depends_on_the_seed_alone() {
 /// decision of a path; and so their means agree within noise.
 #[test]
 fn packet_and_scalar_lanes_render_alike() {
-    let grid = nonexp_grid::fixtures::random_grid(16, 0.3, 4);
+    let grid = nonexp_grid::procedural::random_grid(16, 0.3, 4);
     let lights = Lights::default();
     let camera = Camera::showing([0.0; 3], [1.0; 3], 20, 20);
     let settings = Settings { width: 20, height: 20, spp: 8, seed: 3, ..Settings::default() };

@@ -8,14 +8,14 @@
 #![allow(clippy::unwrap_used)]
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
-use nonexp_grid::fixtures::random_grid;
-use nonexp_grid::fixtures::shell;
+use nonexp_grid::procedural::random_grid;
+use nonexp_grid::procedural::shell;
 use nonexp_grid::SparseGrid;
 use nonexp_simd::camera::Camera;
 use nonexp_simd::counters::{Counts, NoCounter};
-use nonexp_simd::fixtures::random_segments;
 use nonexp_simd::march::{count_many, transmittance_many, MarchOptions};
 use nonexp_simd::packet::transmittance_packet;
+use nonexp_simd::segment::random_segments;
 use nonexp_simd::Segment;
 use std::hint::black_box;
 use std::time::Duration;

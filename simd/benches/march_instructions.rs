@@ -13,12 +13,12 @@
 //! `perf record -e cpu-clock`, which need more than one pass to see the marcher).
 #![allow(clippy::unwrap_used, clippy::panic)]
 
-use nonexp_grid::fixtures::random_grid;
-use nonexp_grid::fixtures::shell;
+use nonexp_grid::procedural::random_grid;
+use nonexp_grid::procedural::shell;
 use nonexp_simd::camera::Camera;
 use nonexp_simd::counters::NoCounter;
-use nonexp_simd::fixtures::random_segments;
 use nonexp_simd::march::{count_many, transmittance_many, MarchOptions};
+use nonexp_simd::segment::random_segments;
 use nonexp_simd::Segment;
 use std::hint::black_box;
 

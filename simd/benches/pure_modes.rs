@@ -12,7 +12,7 @@
 #![allow(clippy::unwrap_used)]
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
-use nonexp_grid::fixtures::shell;
+use nonexp_grid::procedural::shell;
 use nonexp_grid::SparseGrid;
 use nonexp_simd::camera::Camera;
 use nonexp_simd::march::{transmittance_many, MarchOptions};

@@ -11,7 +11,7 @@
 //! public traversal of the occupied voxels a segment crosses ([`traverse`]), the scalar and
 //! 8-ray packet marchers for transmittance and free-flight sampling behind one API ([`march`]),
 //! direction-dependent (SGGX) extinction ([`sggx`]), pinhole camera rays ([`camera`]) and
-//! `rayon` across packets.
+//! `rayon` across packets; brute-force `f64` marchers ([`reference`]) measure their error.
 //!
 //! ```
 //! use nonexp_grid::SparseGrid;
@@ -44,8 +44,6 @@
 
 pub mod camera;
 pub mod counters;
-#[cfg(feature = "fixtures")]
-pub mod fixtures;
 mod flight;
 mod gather;
 pub mod lanes;
@@ -54,6 +52,7 @@ mod math;
 mod options;
 pub mod packet;
 pub mod pair;
+pub mod reference;
 mod scalar;
 pub mod segment;
 pub mod sggx;

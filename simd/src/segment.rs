@@ -1,4 +1,7 @@
-//! The straight pieces of rays that every marcher takes.
+//! The straight pieces of rays that every marcher takes, and the random sets of them that
+//! `nonexp bench`, the charts and the tests march.
+
+use nonexp_core::rng::SplitMix64;
 
 /// A segment in world space from `start` to `end`. Its parameter is world distance from
 /// `start`: the traversal's entry and exit values, free-flight distances and step lengths are
@@ -184,4 +187,16 @@ impl From<Segment> for [f32; 6] {
     fn from(s: Segment) -> Self {
         s.to_array()
     }
+}
+
+/// `count` segments with both endpoints uniform in `[-0.3, 1.3]^3` (the OpenVDB peer's random
+/// segments), from `seed`: incoherent rays, many of them partly or wholly outside the unit cube.
+#[must_use]
+pub fn random_segments(count: usize, seed: u64) -> Vec<Segment> {
+    let mut rng = SplitMix64::new(seed);
+    (0..count)
+        .map(|_| {
+            Segment::from(core::array::from_fn::<f32, 6, _>(|_| rng.uniform(-0.3, 1.3) as f32))
+        })
+        .collect()
 }

@@ -422,6 +422,49 @@ fn cargo_tree(package: &str, edges: &str) -> BTreeSet<String> {
 const APPLICATION_CRATES: [&str; 7] =
     ["clap", "plotters", "exr", "png", "indicatif", "anyhow", "serde_json"];
 
+/// `(crate, feature)` for each `crate feature "name"` line of a `cargo tree -e features` listing.
+fn enabled_features(tree: &str) -> BTreeSet<(String, String)> {
+    tree.lines()
+        .filter_map(|l| {
+            let (krate, rest) = l.split_once(" feature \"")?;
+            Some((krate.trim().to_string(), rest.split('"').next()?.to_string()))
+        })
+        .collect()
+}
+
+/// The workspace features that hold test inputs only; the shipped binary must build without them.
+const TEST_ONLY_FEATURES: &[&str] = &["fixtures"];
+
+/// The test-only features of workspace crates among `features`.
+fn test_only(features: &BTreeSet<(String, String)>) -> Vec<String> {
+    features
+        .iter()
+        .filter(|(c, f)| c.starts_with("nonexp-") && TEST_ONLY_FEATURES.contains(&f.as_str()))
+        .map(|(c, f)| format!("{c}/{f}"))
+        .collect()
+}
+
+#[test]
+fn test_only_features_are_read_from_a_feature_tree() {
+    let tree = "nonexp-cli v0.1.0 (/w/cli)\nnonexp-grid feature \"default\"\nnonexp-simd feature \"fixtures\" (*)\nserde feature \"fixtures\"\n";
+    assert_eq!(test_only(&enabled_features(tree)), ["nonexp-simd/fixtures"]);
+}
+
+#[test]
+fn the_binary_is_built_without_test_only_features() {
+    let tree = cargo(&["tree", "-p", "nonexp-cli", "-e", "normal,features", "--prefix", "none"]);
+    let features = enabled_features(&tree);
+    for lib in ["nonexp-grid", "nonexp-simd", "nonexp-measure"] {
+        assert!(features.iter().any(|(c, _)| c == lib), "the feature tree omits {lib}:\n{tree}");
+    }
+    let found = test_only(&features);
+    assert!(
+        found.is_empty(),
+        "the normal build of nonexp-cli enables {found:?}: test inputs ship in the binary; keep \
+         them to [dev-dependencies] or move what the product needs to a public module"
+    );
+}
+
 /// Asserts that `package` depends on no application crate except those in `decoders`.
 fn assert_no_application_crates(package: &str, decoders: &[&str]) {
     let names = cargo_tree(package, "normal,build,dev");
@@ -491,7 +534,7 @@ fn code_lines_skip_help_texts_comments_and_blanks() {
 
 #[test]
 fn command_line_crate_stays_thin() {
-    const LIMIT: usize = 3000;
+    const LIMIT: usize = 2960;
     let src = workspace().join("cli/src");
     let files = rs_files(&src).into_iter().filter(|f| !f.starts_with(src.join("chart")));
     let counts: Vec<(String, usize)> = files

@@ -9,11 +9,11 @@ use std::time::Instant;
 
 use anyhow::{Context, Result};
 use clap::Args;
-use nonexp_grid::fixtures::shell;
+use nonexp_grid::procedural::shell;
 use nonexp_grid::{SparseGrid, Storage};
 use nonexp_simd::camera::Camera;
-use nonexp_simd::fixtures::random_segments;
 use nonexp_simd::march::{count_many, transmittance_many, MarchOptions, Mode};
+use nonexp_simd::segment::random_segments;
 use nonexp_simd::Segment;
 use plotters::prelude::*;
 use rayon::prelude::*;
@@ -22,12 +22,12 @@ use crate::atomic;
 use crate::chart::inverse::check_png_path;
 use crate::font;
 use crate::progress::Progress;
-use nonexp_simd::fixtures::oracle;
+use nonexp_simd::reference;
 
 pub const LONG_ABOUT: &str = "\
 Chart error against cost for the grid marchers: the exact DDA and fixed-step marching with steps \
 of 2, 1, 0.5, 0.25 and 0.125 voxel lengths, each non-exponential and exponential (Beer-Lambert), \
-on the embedded scene fixtures::shell(N) (a hollow sphere in the unit cube, sigma_t = 20, gamma \
+on the embedded scene procedural::shell(N) (a hollow sphere in the unit cube, sigma_t = 20, gamma \
 varying over the surface) with two ray sets: pinhole-camera rays (the default camera, WxH \
 pixels) and random segments with endpoints uniform in [-0.3, 1.3]^3. --grid FILE charts a grid \
 file instead (.nxg, .npy or .vol); both ray sets are placed in its box as they are in the unit \
@@ -192,13 +192,16 @@ fn references(grid: &SparseGrid, segs: &[Segment]) -> Refs {
     let near: Vec<(f64, f64)> = segs
         .par_iter()
         .map_init(Vec::new, |scratch, s| {
-            (oracle::nearest(grid, s, false, scratch).0, oracle::nearest(grid, s, true, scratch).0)
+            (
+                reference::nearest(grid, s, false, scratch).0,
+                reference::nearest(grid, s, true, scratch).0,
+            )
         })
         .collect();
     let tri: Vec<(f64, f64)> =
-        segs.par_iter().map(|s| oracle::trilinear(grid, s, REF_STEP)).collect();
+        segs.par_iter().map(|s| reference::trilinear(grid, s, REF_STEP)).collect();
     let chk: Vec<(f64, f64)> =
-        segs.par_iter().map(|s| oracle::trilinear(grid, s, CHECK_STEP)).collect();
+        segs.par_iter().map(|s| reference::trilinear(grid, s, CHECK_STEP)).collect();
     let split =
         |v: &[(f64, f64)]| [v.iter().map(|p| p.0).collect(), v.iter().map(|p| p.1).collect()];
     Refs { nearest: split(&near), trilinear: split(&tri), check: split(&chk) }

@@ -423,7 +423,8 @@ mod tests {
     fn random_setup(
     ) -> crate::error::TestResult<(nonexp_grid::SparseGrid, Params, Vec<nonexp_simd::Segment>)>
     {
-        let grid = nonexp_grid::fixtures::random_grid(6, 0.6, 11).with_placement([0.0; 3], 1.0)?;
+        let grid =
+            nonexp_grid::procedural::random_grid(6, 0.6, 11).with_placement([0.0; 3], 1.0)?;
         let m = grid.occupied_voxels() as usize;
         let mut r = crate::fit::segments::rng(5, 0, 0);
         let params = Params::new(

@@ -4,7 +4,7 @@
 //!
 //! - closed forms on a grid of constant `sigma_t` and `gamma` (axis-aligned chords of known
 //!   length: `T = f(sigma chord, gamma)`, the flight at `tau_U / sigma` past the entry);
-//! - the `f64` oracle (`nonexp_simd::fixtures::oracle`, its own clip and plane crossings) on a
+//! - the `f64` oracle (`nonexp_simd::reference`, its own clip and plane crossings) on a
 //!   near segment of the *same line*: the far endpoints are exact multiples of one direction
 //!   through the world origin, so the line is known exactly and the near segment's `f64`
 //!   answer is the far segment's.
@@ -14,11 +14,11 @@ use core::ops::ControlFlow;
 
 use nonexp_core::inverse::optical_depth;
 use nonexp_core::kernel::transmittance as kernel;
-use nonexp_grid::fixtures::shell;
+use nonexp_grid::procedural::shell;
 use nonexp_grid::{SparseGrid, SGGX_CHANNELS};
-use nonexp_simd::fixtures::oracle;
 use nonexp_simd::march::{sample, sample_many, transmittance, transmittance_many, MarchOptions};
 use nonexp_simd::packet::{sample_packet, transmittance_packet};
+use nonexp_simd::reference;
 use nonexp_simd::traverse::{for_each_crossing, samples};
 use nonexp_simd::Segment;
 
@@ -303,10 +303,10 @@ fn oblique_far_segments_match_the_f64_oracle() {
             .iter()
             .map(|(_, near)| match o.mode {
                 nonexp_simd::march::Mode::Exact => {
-                    oracle::nearest(&grid, near, o.exponential, &mut scratch).0
+                    reference::nearest(&grid, near, o.exponential, &mut scratch).0
                 }
                 nonexp_simd::march::Mode::FixedStep(h) => {
-                    let (t, beer) = oracle::trilinear(&grid, near, f64::from(h));
+                    let (t, beer) = reference::trilinear(&grid, near, f64::from(h));
                     if o.exponential {
                         beer
                     } else {
@@ -336,7 +336,7 @@ fn the_far_axis_segment_through_the_shell_matches_the_f64_oracle() {
     let near = Segment::new([-2.0, 0.5, 0.5], [2.0, 0.5, 0.5]);
     let mut scratch = Vec::new();
     for exponential in [false, true] {
-        let want = oracle::nearest(&grid, &near, exponential, &mut scratch).0;
+        let want = reference::nearest(&grid, &near, exponential, &mut scratch).0;
         for seg in [far, Segment::new(far.end, far.start)] {
             for o in [MarchOptions::exact(), MarchOptions::exact().scalar()] {
                 let o = if exponential { o.exponential() } else { o };

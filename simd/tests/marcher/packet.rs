@@ -3,18 +3,18 @@
 #![allow(clippy::unwrap_used, clippy::panic, clippy::expect_used)]
 
 use nonexp_core::rng::SplitMix64;
-use nonexp_grid::fixtures::random_grid;
-use nonexp_grid::fixtures::shell;
-use nonexp_grid::fixtures::shell_exponential;
+use nonexp_grid::procedural::random_grid;
+use nonexp_grid::procedural::shell;
+use nonexp_grid::procedural::shell_exponential;
 use nonexp_grid::{GridBuilder, SparseGrid};
 use nonexp_simd::camera::Camera;
 use nonexp_simd::counters::{Counts, LaneCounts, NoCounter};
-use nonexp_simd::fixtures::random_segments;
 use nonexp_simd::march::{
     sample, sample_counted, sample_many, transmittance, transmittance_counted, transmittance_many,
     MarchOptions,
 };
 use nonexp_simd::packet::{sample_packet, transmittance_packet};
+use nonexp_simd::segment::random_segments;
 use nonexp_simd::Segment;
 
 /// Lane vs scalar tolerance on T. Both paths visit the same voxels with bitwise the same

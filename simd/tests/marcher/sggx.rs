@@ -6,7 +6,7 @@
 
 use nonexp_core::kernel::transmittance as kernel;
 use nonexp_core::rng::SplitMix64;
-use nonexp_grid::fixtures::random_grid;
+use nonexp_grid::procedural::random_grid;
 use nonexp_grid::{SparseGrid, SGGX_CHANNELS};
 use nonexp_simd::march::{sample, sample_many, transmittance, transmittance_many, MarchOptions};
 use nonexp_simd::sggx::projected_area;
@@ -200,7 +200,7 @@ fn batches_agree_with_the_scalar_path() {
 /// about 50 steps per segment, as for isotropic grids (`far_segments.rs`).
 #[test]
 fn marchers_match_the_f64_oracle_on_per_voxel_matrices() {
-    use nonexp_simd::fixtures::oracle;
+    use nonexp_simd::reference;
     let grid = crate::packet::with_random_matrices(random_grid(16, 0.4, 5), 9, true);
     let segs = segments(400, -0.3, 1.3, 17);
     let mut scratch = Vec::new();
@@ -210,10 +210,10 @@ fn marchers_match_the_f64_oracle_on_per_voxel_matrices() {
             .iter()
             .map(|seg| match o.mode {
                 nonexp_simd::march::Mode::Exact => {
-                    oracle::nearest(&grid, seg, o.exponential, &mut scratch).0
+                    reference::nearest(&grid, seg, o.exponential, &mut scratch).0
                 }
                 nonexp_simd::march::Mode::FixedStep(h) => {
-                    let (t, beer) = oracle::trilinear(&grid, seg, f64::from(h));
+                    let (t, beer) = reference::trilinear(&grid, seg, f64::from(h));
                     if o.exponential {
                         beer
                     } else {

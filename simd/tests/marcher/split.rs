@@ -9,14 +9,14 @@
 use nonexp_core::kernel::transmittance as kernel;
 use nonexp_core::rng::SplitMix64;
 use nonexp_core::step::step;
-use nonexp_grid::fixtures::random_grid;
+use nonexp_grid::procedural::random_grid;
 use nonexp_grid::{ChannelKind, SparseGrid, SplitPlane, Storage, SGGX_CHANNELS};
 use nonexp_simd::counters::{Counts, LaneCounts, NoCounter};
-use nonexp_simd::fixtures::random_segments;
 use nonexp_simd::march::{
     sample, sample_many, transmittance, transmittance_counted, transmittance_many, MarchOptions,
 };
 use nonexp_simd::packet::{sample_packet, transmittance_packet, transmittance_stream};
+use nonexp_simd::segment::random_segments;
 use nonexp_simd::traverse::{crossings, samples, Crossing, NO_SLOT};
 use nonexp_simd::Segment;
 

@@ -4,7 +4,7 @@
 #![allow(clippy::unwrap_used, clippy::panic)]
 
 use nonexp_core::rng::SplitMix64;
-use nonexp_grid::fixtures::random_grid;
+use nonexp_grid::procedural::random_grid;
 use nonexp_grid::{ChannelData, SparseGrid, Storage, SGGX_CHANNELS};
 use nonexp_simd::counters::Counts;
 use nonexp_simd::march::{count_many, sample, transmittance, transmittance_many, MarchOptions};

@@ -6,13 +6,13 @@
 use nonexp_core::rng::SplitMix64;
 use nonexp_core::sampling::sample_distance;
 use nonexp_core::step::step;
-use nonexp_grid::fixtures::random_grid;
-use nonexp_grid::fixtures::shell;
+use nonexp_grid::procedural::random_grid;
+use nonexp_grid::procedural::shell;
 use nonexp_grid::{GridBuilder, SparseGrid};
 use nonexp_simd::counters::{Counts, LaneCounts, NoCounter};
-use nonexp_simd::fixtures::random_segments;
 use nonexp_simd::march::{sample, transmittance, transmittance_counted, MarchOptions, Mode};
 use nonexp_simd::packet::transmittance_packet;
+use nonexp_simd::segment::random_segments;
 use nonexp_simd::traverse::step_bound;
 use nonexp_simd::Segment;
 
@@ -713,7 +713,7 @@ fn crossings_give_the_same_transmittance_and_slots_match_coordinates() {
     use nonexp_core::step::step;
     use nonexp_simd::march::{transmittance, MarchOptions};
     use nonexp_simd::traverse::{crossings, Crossing};
-    let grid = nonexp_grid::fixtures::random_grid(24, 0.3, 7)
+    let grid = nonexp_grid::procedural::random_grid(24, 0.3, 7)
         .with_placement([0.0; 3], 1.0)
         .unwrap_or_else(|_| unreachable!());
     let coords = grid.occupied_coordinates();

@@ -1,4 +1,6 @@
-//! Deterministic procedural grids for tests, benchmarks and the demo.
+//! Deterministic procedural grids: the scenes `nonexp demo`, `nonexp bench` and the charts
+//! measure on, and the tests' grids. They are built in code, so every build measures the same
+//! grid without a data file, and a run of the OpenVDB peer can be matched voxel for voxel.
 //!
 //! The shell follows the OpenVDB peer's `make_case.py` (`shell128`) formula for formula, in
 //! `f64` rounded once to `f32`, so its sigma field matches the peer's data; `random_grid`
