@@ -7,9 +7,9 @@ use std::ffi::{CStr, CString};
 use std::ptr;
 
 use nonexp_capi::*;
-use nonexp_grid::fixtures::random_grid;
-use nonexp_simd::fixtures::random_segments;
+use nonexp_grid::procedural::random_grid;
 use nonexp_simd::march::{sample_many, transmittance_many, MarchOptions};
+use nonexp_simd::segment::random_segments;
 
 fn last_error() -> String {
     unsafe { CStr::from_ptr(nonexp_last_error()) }.to_string_lossy().into_owned()

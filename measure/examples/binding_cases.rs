@@ -7,8 +7,8 @@
 use std::io::Write;
 use std::path::PathBuf;
 
-use nonexp_grid::fixtures::{random_grid, shell};
-use nonexp_simd::fixtures::random_segments;
+use nonexp_grid::procedural::{random_grid, shell};
+use nonexp_simd::segment::random_segments;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let Some(dir) = std::env::args_os().nth(1).map(PathBuf::from) else {
