@@ -17,7 +17,7 @@ use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::Path;
 
 use nonexp_core::{inverse, kernel, step};
-use nonexp_grid::format::{self, FormatError};
+use nonexp_grid::open::OpenError;
 use nonexp_grid::SparseGrid;
 use nonexp_simd::march::{sample_many, transmittance_many, MarchOptions};
 use nonexp_simd::Segment;
@@ -131,7 +131,8 @@ pub extern "C" fn nonexp_step_f32(t: f32, sigma_dt: f32, gamma: f32) -> f32 {
     step::step(t, sigma_dt, gamma)
 }
 
-/// Reads the grid file at `path` (a NUL-terminated UTF-8 path) into `*out`.
+/// Opens the grid file at `path` (a NUL-terminated UTF-8 path) into `*out`: `.nxg`, dense
+/// `.npy` / `.vol` (gamma 1), or OpenVDB `.vdb` (its density grid, gamma 1).
 ///
 /// # Safety
 /// `path` must be null or a NUL-terminated string; `out` null or valid for one write.
@@ -149,15 +150,15 @@ pub unsafe extern "C" fn nonexp_grid_open(
         let Ok(text) = bytes.to_str() else {
             return fail(NonexpStatus::InvalidArgument, "nonexp_grid_open: path is not UTF-8");
         };
-        match format::load(Path::new(text)) {
+        match nonexp_grid::open(Path::new(text)) {
             Ok(grid) => {
                 let boxed = Box::into_raw(Box::new(NonexpGrid { grid }));
                 // SAFETY: non-null and valid for a write by the caller's contract.
                 unsafe { out.write(boxed) };
                 NonexpStatus::Ok
             }
-            Err(e @ FormatError::Io(_)) => fail(NonexpStatus::Io, format!("{text}: {e}")),
-            Err(e) => fail(NonexpStatus::InvalidFile, format!("{text}: {e}")),
+            Err(e @ OpenError::File(_)) => fail(NonexpStatus::Io, e.to_string()),
+            Err(e) => fail(NonexpStatus::InvalidFile, e.to_string()),
         }
     })
 }

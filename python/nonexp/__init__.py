@@ -151,9 +151,11 @@ class Grid:
         self._grid = native
 
     @classmethod
-    def open(cls, path):
-        """Reads a grid file (.nxg)."""
-        return cls(_NativeGrid.open(str(path)))
+    def open(cls, path, grid=None, gamma_grid=None, scale=1.0):
+        """Opens a grid file of any supported kind: .nxg; a dense .npy / .vol of sigma_t
+        (gamma 1); an OpenVDB .vdb (sigma_t = scale * its density grid, named by `grid` or the
+        file's only scalar grid; gamma from `gamma_grid`, else 1)."""
+        return cls(_NativeGrid.open(str(path), grid, gamma_grid, scale))
 
     resolution = property(lambda self: self._grid.resolution, doc="voxels per axis")
     origin = property(lambda self: tuple(self._grid.origin), doc="world position of voxel corner (0, 0, 0)")

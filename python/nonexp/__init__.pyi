@@ -37,7 +37,13 @@ def transmittance_steps_backward(
 
 class Grid:
     @classmethod
-    def open(cls, path: Union[str, PathLike]) -> "Grid": ...
+    def open(
+        cls,
+        path: Union[str, PathLike],
+        grid: Optional[str] = None,
+        gamma_grid: Optional[str] = None,
+        scale: float = 1.0,
+    ) -> "Grid": ...
     @property
     def resolution(self) -> int: ...
     @property

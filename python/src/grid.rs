@@ -3,6 +3,7 @@
 
 use std::path::PathBuf;
 
+use nonexp_grid::open::{OpenError, OpenOptions};
 use nonexp_grid::SparseGrid;
 use nonexp_simd::march::{sample_many, transmittance_many, MarchOptions};
 use nonexp_simd::Segment;
@@ -13,7 +14,7 @@ use pyo3::prelude::*;
 /// Free-flight distances and the voxels they ended in (three per flight).
 type Flights<'py> = (Bound<'py, PyArray1<f32>>, Bound<'py, PyArray1<i64>>);
 
-/// A sparse grid (`.nxg`), read and validated once.
+/// A sparse grid, read and validated once.
 #[pyclass(module = "nonexp", frozen)]
 pub struct Grid {
     grid: SparseGrid,
@@ -46,18 +47,22 @@ fn segments(flat: &PyReadonlyArray1<'_, f32>) -> PyResult<Vec<Segment>> {
 
 #[pymethods]
 impl Grid {
-    /// Reads a grid file; errors carry the reader's message, naming the file and the problem.
+    /// Opens a grid file of any supported kind (`.nxg`; dense `.npy` / `.vol` with gamma 1;
+    /// OpenVDB `.vdb`, its density `grid` scaled by `scale`, gamma from `gamma_grid`). Errors
+    /// carry the reader's message, naming the file and the problem.
     #[staticmethod]
-    fn open(path: PathBuf) -> PyResult<Grid> {
-        match nonexp_grid::format::load(&path) {
+    #[pyo3(signature = (path, grid=None, gamma_grid=None, scale=1.0))]
+    fn open(
+        path: PathBuf,
+        grid: Option<&str>,
+        gamma_grid: Option<&str>,
+        scale: f64,
+    ) -> PyResult<Grid> {
+        let options = OpenOptions { grid, gamma_grid, scale, ..OpenOptions::new() };
+        match nonexp_grid::open_with(&path, &options) {
             Ok(grid) => Ok(Grid { grid }),
-            Err(e) => {
-                let message = format!("{}: {e}", path.display());
-                Err(match e {
-                    nonexp_grid::format::FormatError::Io(_) => PyOSError::new_err(message),
-                    _ => PyValueError::new_err(message),
-                })
-            }
+            Err(e @ OpenError::File(_)) => Err(PyOSError::new_err(e.to_string())),
+            Err(e) => Err(PyValueError::new_err(e.to_string())),
         }
     }
 

@@ -301,3 +301,17 @@ def test_grid_errors_name_the_file(tmp_path):
         grid.transmittance(np.zeros((3, 5)))
     with pytest.raises(ValueError, match="step"):
         grid.transmittance(np.zeros((1, 6)), step=-1.0)
+
+
+def test_grid_opens_a_dense_numpy_volume(tmp_path):
+    """A .npy of sigma_t (written by NumPy) opens as the unit cube with gamma = 1."""
+    path = tmp_path / "fog.npy"
+    np.save(path, np.full((4, 4, 4), 3.0, np.float32))
+    grid = nonexp.Grid.open(path)
+    assert (grid.resolution, grid.occupied_voxels, grid.voxel_size) == (4, 64, 0.25)
+    t = grid.transmittance(np.array([[-1, 0.5, 0.5, 2, 0.5, 0.5]], np.float32))
+    assert abs(t[0] - np.exp(-3.0)) <= 2e-6
+    bad = tmp_path / "bad.npy"
+    bad.write_bytes(b"\x93NUMPY\x01\x00garbage")
+    with pytest.raises(ValueError, match="bad.npy"):
+        nonexp.Grid.open(bad)

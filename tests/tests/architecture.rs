@@ -376,10 +376,12 @@ fn no_module_imports_a_module_that_imports_it_back() {
         "core/src",
         "grid/src",
         "simd/src",
+        "mesh/src",
         "prefilter/src",
         "render/src",
         "measure/src",
         "cli/src",
+        "capi/src",
     ]
     .iter()
     .flat_map(|src| {
@@ -482,6 +484,23 @@ fn assert_no_application_crates(package: &str, decoders: &[&str]) {
          {found:?}; keep them in the cli crate. They come in through:\n{}",
         how.concat()
     );
+}
+
+#[test]
+fn the_renderer_needs_meshes_not_the_prefilter() {
+    // A renderer that embeds the triangle reference gets the mesh crate, not the voxelizer
+    // and the fit.
+    let names = cargo_tree("nonexp-render", "normal");
+    assert!(names.contains("nonexp-mesh"), "nonexp-render should use nonexp-mesh: {names:?}");
+    assert!(
+        !names.contains("nonexp-prefilter"),
+        "nonexp-render depends on nonexp-prefilter (normal edges); take meshes from nonexp-mesh"
+    );
+}
+
+#[test]
+fn mesh_does_not_depend_on_command_line_crates() {
+    assert_no_application_crates("nonexp-mesh", &["png", "serde_json"]);
 }
 
 #[test]
