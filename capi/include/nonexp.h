@@ -72,7 +72,8 @@ double nonexp_step(double t, double sigma_dt, double gamma);
 // [`nonexp_step`] in single precision.
 float nonexp_step_f32(float t, float sigma_dt, float gamma);
 
-// Reads the grid file at `path` (a NUL-terminated UTF-8 path) into `*out`.
+// Opens the grid file at `path` (a NUL-terminated UTF-8 path) into `*out`: `.nxg`, dense
+// `.npy` / `.vol` (gamma 1), or OpenVDB `.vdb` (its density grid, gamma 1).
 //
 // # Safety
 // `path` must be null or a NUL-terminated string; `out` null or valid for one write.

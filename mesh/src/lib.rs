@@ -13,6 +13,9 @@
 //! through [`nonexp_grid::input_file`] under one of the bounds of [`limits`], so a device, a FIFO
 //! or an oversized file is refused before it is read.
 
+#![forbid(unsafe_code)]
+#![warn(missing_docs)]
+
 pub mod bvh;
 pub mod error;
 mod gltf;

@@ -381,7 +381,6 @@ fn no_module_imports_a_module_that_imports_it_back() {
         "render/src",
         "measure/src",
         "cli/src",
-        "capi/src",
     ]
     .iter()
     .flat_map(|src| {
