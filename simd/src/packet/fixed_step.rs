@@ -10,7 +10,7 @@ use crate::traverse::{
 };
 
 /// Trilinear `(sigma_t, gamma)` along rays of index-space rate `dn` for the lanes in `lanes` (same corner order and rounding as
-/// the scalar [`trilinear`](crate::traverse::trilinear)), and the occupied corners read per lane.
+/// the scalar [`trilinear`](crate::traverse::fixed_step::trilinear)), and the occupied corners read per lane.
 #[inline(always)]
 pub(crate) fn trilinear_x8<S: Extinction, G: Channel>(
     v: &View<'_, S, G>,
