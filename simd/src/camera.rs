@@ -321,6 +321,7 @@ impl Camera {
 
 #[cfg(test)]
 mod tests {
+    #![allow(clippy::unwrap_used)]
     use super::*;
 
     fn direction(s: &Segment) -> DVec3 {
