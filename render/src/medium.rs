@@ -7,9 +7,10 @@
 
 use nonexp_grid::{ChannelData, ChannelKind, SparseGrid};
 use nonexp_simd::counters::{Counter, Counts};
-use nonexp_simd::march::Lanes;
-use nonexp_simd::march::{sample_counted, transmittance_counted, MarchOptions};
-use nonexp_simd::packet::{sample_packet, transmittance_stream};
+use nonexp_simd::march::{
+    sample_counted, sample_many_counted, transmittance_counted, transmittance_many_counted,
+    MarchOptions,
+};
 use nonexp_simd::Segment;
 
 use crate::phase::Phase;
@@ -105,8 +106,8 @@ impl<'g> GridMedium<'g> {
         self
     }
 
-    /// The same medium marched with `options` (fixed steps, Beer-Lambert); batch settings do
-    /// not matter here.
+    /// The same medium marched with `options` (fixed steps, Beer-Lambert, scalar lanes);
+    /// `threads` does not matter here, since batches of rays run on the renderer's threads.
     #[must_use]
     pub fn with_options(mut self, options: MarchOptions) -> Self {
         self.options = options;
@@ -223,9 +224,10 @@ impl<'g> GridMedium<'g> {
         }
     }
 
-    /// Whether rays go one at a time (the scalar reference marcher), by the options.
-    fn one_at_a_time(&self) -> bool {
-        self.options.lanes == Lanes::Scalar
+    /// The options of a batch of rays: its lanes as the medium's options say, on the calling
+    /// thread, since the renderer spreads its own work across threads.
+    fn batch(&self) -> MarchOptions {
+        self.options.one_thread()
     }
 
     /// The shadow-ray segment along `ray` out of the box, in the direction it is marched.
@@ -278,14 +280,8 @@ impl Scene for GridMedium<'_> {
         }
     }
 
-    /// Packets of eight (the scalar option goes one ray at a time).
+    /// The batch free flights of the rays that enter the box ([`sample_many_counted`]).
     fn flights(&self, rays: &[Ray], us: &[f32], out: &mut [Event], counts: &mut Counts) {
-        if self.one_at_a_time() {
-            for ((o, ray), &u) in out.iter_mut().zip(rays).zip(us) {
-                *o = Scene::fly(self, ray, u, counts);
-            }
-            return;
-        }
         let mut segments = Vec::with_capacity(rays.len());
         let mut inside = Vec::with_capacity(rays.len());
         let mut lane_us = Vec::with_capacity(rays.len());
@@ -297,20 +293,19 @@ impl Scene for GridMedium<'_> {
                 lane_us.push(u);
             }
         }
-        for ((segs, us), inside) in segments.chunks(8).zip(lane_us.chunks(8)).zip(inside.chunks(8))
-        {
-            let found = sample_packet(self.grid, segs, us, &self.options, counts);
-            for (f, &(i, start)) in found.iter().zip(inside) {
-                if let (Some(f), Some(ray)) = (f, rays.get(i)) {
-                    let point = add(ray.origin, ray.dir, start + f64::from(f.distance));
-                    let (albedo, phase) = (self.albedo(f.voxel, point), self.phase(f.voxel, point));
-                    out[i] = Event::Medium { point, albedo, phase };
-                }
+        let mut found = vec![None; segments.len()];
+        sample_many_counted(self.grid, &segments, &lane_us, &self.batch(), &mut found, counts);
+        for (f, &(i, start)) in found.iter().zip(&inside) {
+            if let (Some(f), Some(ray)) = (f, rays.get(i)) {
+                let point = add(ray.origin, ray.dir, start + f64::from(f.distance));
+                let (albedo, phase) = (self.albedo(f.voxel, point), self.phase(f.voxel, point));
+                out[i] = Event::Medium { point, albedo, phase };
             }
         }
     }
 
-    /// Packets of eight through the stream marcher (the scalar option goes one ray at a time).
+    /// The batch transmittances of the shadow rays that cross the box
+    /// ([`transmittance_many_counted`]).
     fn transmittances(&self, rays: &[Ray], out: &mut [f32], counts: &mut Counts) {
         let mut segments = Vec::with_capacity(rays.len());
         let mut inside = Vec::with_capacity(rays.len());
@@ -322,13 +317,7 @@ impl Scene for GridMedium<'_> {
             }
         }
         let mut t = vec![1.0f32; segments.len()];
-        if self.one_at_a_time() {
-            for (t, seg) in t.iter_mut().zip(&segments) {
-                *t = transmittance_counted(self.grid, seg, &self.options, counts);
-            }
-        } else {
-            transmittance_stream(self.grid, &segments, &self.options, &mut t, counts);
-        }
+        transmittance_many_counted(self.grid, &segments, &self.batch(), &mut t, counts);
         for (&i, &t) in inside.iter().zip(&t) {
             out[i] = t;
         }

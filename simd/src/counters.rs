@@ -87,6 +87,26 @@ impl Counter for Counts {
     }
 }
 
+/// A counter the batch functions ([`crate::march::transmittance_many_counted`],
+/// [`crate::march::sample_many_counted`]) can split across `rayon` tasks: each task counts into
+/// its own `Self::default()`, and the tasks' counters are merged into the caller's.
+pub trait BatchCounter: Counter + Default + Send {
+    /// Adds the events `other` received to this counter.
+    fn merge(&mut self, other: Self);
+}
+
+impl BatchCounter for NoCounter {
+    #[inline(always)]
+    fn merge(&mut self, _other: Self) {}
+}
+
+impl BatchCounter for Counts {
+    #[inline]
+    fn merge(&mut self, other: Self) {
+        self.add(&other);
+    }
+}
+
 /// Separate [`Counts`] for each of the eight lanes of a packet (per-ray counts from packets).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct LaneCounts(pub [Counts; 8]);

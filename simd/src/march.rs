@@ -46,7 +46,7 @@ use rayon::prelude::*;
 
 use nonexp_grid::SparseGrid;
 
-use crate::counters::{Counter, Counts, NoCounter};
+use crate::counters::{BatchCounter, Counter, Counts, NoCounter};
 pub use crate::flight::FreeFlight;
 pub use crate::options::{Lanes, MarchOptions, Mode, Threads};
 use crate::packet;
@@ -108,29 +108,70 @@ pub fn transmittance_many(
     options: &MarchOptions,
 ) -> Vec<f32> {
     let mut out = vec![0.0; segments.len()];
-    match options.threads {
-        Threads::One => fill_transmittance(grid, segments, options, &mut out),
-        Threads::Pool => out
-            .par_chunks_mut(RAYS_PER_TASK)
-            .zip(segments.par_chunks(RAYS_PER_TASK))
-            .for_each(|(o, s)| fill_transmittance(grid, s, options, o)),
-    }
+    transmittance_many_counted(grid, segments, options, &mut out, &mut NoCounter);
     out
 }
 
-fn fill_transmittance(
+/// [`transmittance_many`] into `out` (`out[i]` for `segments[i]`, as far as both go), reporting
+/// steps and payload bytes to `counter`. The results are those of [`transmittance_many`] bit for
+/// bit, and the counts the sum of every segment's.
+///
+/// ```
+/// use nonexp_grid::SparseGrid;
+/// use nonexp_simd::counters::Counts;
+/// use nonexp_simd::march::{transmittance_many, transmittance_many_counted, MarchOptions};
+/// use nonexp_simd::Segment;
+/// let grid = SparseGrid::from_dense(2, &[4.0; 8], Some(&[0.5; 8])).unwrap();
+/// let segs = [Segment::new([-1.0, 0.25, 0.25], [2.0, 0.25, 0.25]); 10];
+/// let (mut out, mut counts) = (vec![0.0; segs.len()], Counts::default());
+/// transmittance_many_counted(&grid, &segs, &MarchOptions::exact(), &mut out, &mut counts);
+/// assert_eq!(out, transmittance_many(&grid, &segs, &MarchOptions::exact()));
+/// assert_eq!(counts.occupied_voxels, 2 * 10); // two voxels along each segment
+/// ```
+pub fn transmittance_many_counted<C: BatchCounter>(
     grid: &SparseGrid,
     segments: &[Segment],
     options: &MarchOptions,
     out: &mut [f32],
+    counter: &mut C,
+) {
+    let count = segments.len().min(out.len());
+    let (segments, out) = (&segments[..count], &mut out[..count]);
+    match options.threads {
+        Threads::One => fill_transmittance(grid, segments, options, out, counter),
+        Threads::Pool => counter.merge(
+            out.par_chunks_mut(RAYS_PER_TASK)
+                .zip(segments.par_chunks(RAYS_PER_TASK))
+                .map(|(o, s)| {
+                    let mut task = C::default();
+                    fill_transmittance(grid, s, options, o, &mut task);
+                    task
+                })
+                .reduce(C::default, merged),
+        ),
+    }
+}
+
+/// `a` with `b`'s counts added: how the batch functions combine their tasks' counters.
+fn merged<C: BatchCounter>(mut a: C, b: C) -> C {
+    a.merge(b);
+    a
+}
+
+fn fill_transmittance<C: Counter>(
+    grid: &SparseGrid,
+    segments: &[Segment],
+    options: &MarchOptions,
+    out: &mut [f32],
+    counter: &mut C,
 ) {
     if options.lanes == Lanes::Scalar {
         for (o, seg) in out.iter_mut().zip(segments) {
-            *o = transmittance(grid, seg, options);
+            *o = transmittance_counted(grid, seg, options, counter);
         }
         return;
     }
-    packet::transmittance_stream(grid, segments, options, out, &mut NoCounter);
+    packet::transmittance_stream(grid, segments, options, out, counter);
 }
 
 /// Free-flight samples of every segment (`us[i]` for `segments[i]`; missing `u` give `None`),
@@ -142,34 +183,57 @@ pub fn sample_many(
     us: &[f32],
     options: &MarchOptions,
 ) -> Vec<Option<FreeFlight>> {
-    let count = segments.len().min(us.len());
     let mut out = vec![None; segments.len()];
-    let (segments, us) = (&segments[..count], &us[..count]);
-    match options.threads {
-        Threads::One => fill_samples(grid, segments, us, options, &mut out[..count]),
-        Threads::Pool => out[..count]
-            .par_chunks_mut(RAYS_PER_TASK)
-            .zip(segments.par_chunks(RAYS_PER_TASK).zip(us.par_chunks(RAYS_PER_TASK)))
-            .for_each(|(o, (s, u))| fill_samples(grid, s, u, options, o)),
-    }
+    sample_many_counted(grid, segments, us, options, &mut out, &mut NoCounter);
     out
 }
 
-fn fill_samples(
+/// [`sample_many`] into `out` (`out[i]` for `segments[i]`, as far as both go; `None` where `us`
+/// has no entry), reporting steps and payload bytes to `counter` as
+/// [`transmittance_many_counted`] does.
+pub fn sample_many_counted<C: BatchCounter>(
     grid: &SparseGrid,
     segments: &[Segment],
     us: &[f32],
     options: &MarchOptions,
     out: &mut [Option<FreeFlight>],
+    counter: &mut C,
+) {
+    let written = segments.len().min(out.len());
+    let count = written.min(us.len());
+    out[count..written].fill(None);
+    let (segments, us, out) = (&segments[..count], &us[..count], &mut out[..count]);
+    match options.threads {
+        Threads::One => fill_samples(grid, segments, us, options, out, counter),
+        Threads::Pool => counter.merge(
+            out.par_chunks_mut(RAYS_PER_TASK)
+                .zip(segments.par_chunks(RAYS_PER_TASK).zip(us.par_chunks(RAYS_PER_TASK)))
+                .map(|(o, (s, u))| {
+                    let mut task = C::default();
+                    fill_samples(grid, s, u, options, o, &mut task);
+                    task
+                })
+                .reduce(C::default, merged),
+        ),
+    }
+}
+
+fn fill_samples<C: Counter>(
+    grid: &SparseGrid,
+    segments: &[Segment],
+    us: &[f32],
+    options: &MarchOptions,
+    out: &mut [Option<FreeFlight>],
+    counter: &mut C,
 ) {
     if options.lanes == Lanes::Scalar {
         for ((o, seg), &u) in out.iter_mut().zip(segments).zip(us) {
-            *o = sample(grid, seg, u, options);
+            *o = sample_counted(grid, seg, u, options, counter);
         }
         return;
     }
     for ((segs, u), o) in segments.chunks(8).zip(us.chunks(8)).zip(out.chunks_mut(8)) {
-        let f = packet::sample_packet(grid, segs, u, options, &mut NoCounter);
+        let f = packet::sample_packet(grid, segs, u, options, counter);
         o.copy_from_slice(&f[..o.len()]);
     }
 }

@@ -11,8 +11,8 @@ use nonexp_simd::camera::Camera;
 use nonexp_simd::counters::{Counts, LaneCounts, NoCounter};
 use nonexp_simd::fixtures::random_segments;
 use nonexp_simd::march::{
-    sample, sample_counted, sample_many, transmittance, transmittance_counted, transmittance_many,
-    MarchOptions,
+    sample, sample_counted, sample_many, sample_many_counted, transmittance, transmittance_counted,
+    transmittance_many, transmittance_many_counted, FreeFlight, MarchOptions,
 };
 use nonexp_simd::packet::{sample_packet, transmittance_packet};
 use nonexp_simd::Segment;
@@ -228,6 +228,82 @@ fn partial_packets_leave_padding_lanes_inert() {
                 && (want.is_nan() || (want - t[lane]).abs() <= LANE_TOL)
         );
     }
+}
+
+/// The bits of a free flight, so that batches compare bit for bit.
+fn flight_bits(f: &Option<FreeFlight>) -> Option<(u32, [u32; 3])> {
+    f.map(|f| (f.distance.to_bits(), f.voxel))
+}
+
+#[test]
+fn counted_batches_equal_uncounted_batches_and_the_scalar_path() {
+    let grid = shell(48);
+    // 1003 = 125 packets and a tail of 3, spread over tasks of 512 rays with a tail of its own.
+    let segs = random_segments(1003, 21);
+    let mut rng = SplitMix64::new(22);
+    let us: Vec<f32> = (0..segs.len()).map(|_| rng.uniform(0.01, 0.99) as f32).collect();
+    for base in [MarchOptions::exact(), MarchOptions::exact().exponential()]
+        .into_iter()
+        .chain([MarchOptions::fixed_step(0.7)])
+    {
+        for options in [base, base.one_thread(), base.scalar(), base.scalar().one_thread()] {
+            let scalar_lanes = options.lanes == nonexp_simd::march::Lanes::Scalar;
+            let plain = transmittance_many(&grid, &segs, &options);
+            let (mut t, mut counts) = (vec![0.0; segs.len()], Counts::default());
+            transmittance_many_counted(&grid, &segs, &options, &mut t, &mut counts);
+            let mut t_uncounted = vec![0.0; segs.len()];
+            transmittance_many_counted(&grid, &segs, &options, &mut t_uncounted, &mut NoCounter);
+            let (mut want_counts, mut lane) = (Counts::default(), 0);
+            for (chunk, got) in segs.chunks(8).zip(t.chunks(8)) {
+                let packet = transmittance_packet(&grid, chunk, &options, &mut NoCounter);
+                for (i, seg) in chunk.iter().enumerate() {
+                    let want = transmittance_counted(&grid, seg, &options, &mut want_counts);
+                    let (g, p) = (got[i], plain[lane]);
+                    assert_eq!(g.to_bits(), p.to_bits(), "{options:?} {seg:?}: {g} vs {p}");
+                    assert_eq!(g.to_bits(), t_uncounted[lane].to_bits(), "{options:?} {seg:?}");
+                    if scalar_lanes {
+                        assert_eq!(g.to_bits(), want.to_bits(), "{options:?} {seg:?}");
+                    } else {
+                        assert_eq!(g.to_bits(), packet[i].to_bits(), "{options:?} {seg:?}");
+                        assert!((g - want).abs() <= LANE_TOL, "{options:?} {seg:?}: {g} {want}");
+                    }
+                    lane += 1;
+                }
+            }
+            assert_eq!(counts, want_counts, "{options:?}");
+
+            let plain = sample_many(&grid, &segs, &us, &options);
+            let (mut f, mut counts) = (vec![None; segs.len()], Counts::default());
+            sample_many_counted(&grid, &segs, &us, &options, &mut f, &mut counts);
+            let mut want_counts = Counts::default();
+            for (i, seg) in segs.iter().enumerate() {
+                let want = sample_counted(&grid, seg, us[i], &options, &mut want_counts);
+                assert_eq!(flight_bits(&f[i]), flight_bits(&plain[i]), "{options:?} {seg:?}");
+                if scalar_lanes {
+                    assert_eq!(flight_bits(&f[i]), flight_bits(&want), "{options:?} {seg:?}");
+                } else {
+                    assert_eq!(f[i].map(|f| f.voxel), want.map(|w| w.voxel), "{options:?}");
+                }
+            }
+            for (chunk, (u, got)) in segs.chunks(8).zip(us.chunks(8).zip(f.chunks(8))) {
+                if !scalar_lanes {
+                    let packet = sample_packet(&grid, chunk, u, &options, &mut NoCounter);
+                    assert!(got.iter().zip(&packet).all(|(g, p)| flight_bits(g) == flight_bits(p)));
+                }
+            }
+            assert_eq!(counts, want_counts, "{options:?}");
+        }
+    }
+    // Fewer `u` than segments: the rest have no flight and count nothing.
+    let mut f = vec![Some(FreeFlight { distance: 0.0, voxel: [0; 3] }); 20];
+    let mut counts = Counts::default();
+    sample_many_counted(&grid, &segs[..20], &us[..13], &MarchOptions::exact(), &mut f, &mut counts);
+    let mut want_counts = Counts::default();
+    for (i, seg) in segs[..13].iter().enumerate() {
+        let _ = sample_counted(&grid, seg, us[i], &MarchOptions::exact(), &mut want_counts);
+    }
+    assert!(f[13..].iter().all(Option::is_none));
+    assert_eq!(counts, want_counts);
 }
 
 #[test]
