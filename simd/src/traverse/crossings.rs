@@ -6,7 +6,7 @@ use nonexp_grid::SparseGrid;
 
 use super::accumulate::Accumulate;
 use super::channels::Channel;
-use super::exact::dda;
+use super::dda::dda;
 use super::extinction::Extinction;
 use super::setup::setup_segment;
 use super::view::{with_view, View, WithView};

@@ -15,22 +15,25 @@
 //!   position can only pick a neighbouring voxel *of that brick*: NanoVDB's wrong steps when the
 //!   node size is above 1 came from snapping without this clamp). Occupied after an occupied
 //!   brick: keep the voxel, the step was exact.
-//! - **yield**: each cell passed, with the part `[s, s_exit]` of the ray inside it. Reading the
-//!   mask bit and the payload of a voxel is for the caller (`exact`): the DDA knows nothing of
-//!   the channels or of what is accumulated.
+//! - **visit**: at voxel level the mask bit is read first; only occupied voxels read payload
+//!   and feed the accumulator a piece `(sigma_t, gamma, s, ds)`.
 //!
 //! Degenerate rays: an axis with zero direction (or one whose reciprocal overflows) never
 //! crosses a plane (`ac = -inf`, crossing `+inf`); non-finite endpoints give NaN; zero-length
 //! and missing segments visit nothing. The loop also stops after [`step_bound`] iterations, a
 //! bound no valid traversal reaches (see there), so no input can make it spin.
 
+use nonexp_grid::split::NOT_SPLIT;
 use nonexp_grid::EMPTY_BRICK;
 
+use super::accumulate::Accumulate;
 use super::channels::Channel;
 use super::extinction::Extinction;
 use super::lane::{per_axis, Lane};
 use super::setup::RaySetup;
-use super::view::View;
+use super::split::split_pieces;
+use super::view::{View, SPLIT_RECORD_BYTES};
+use crate::counters::Counter;
 
 /// Iteration bound of the DDA for resolution `n`: `3 (n + 1) + 9 (b + 1)` with `b = ceil(n/8)`.
 ///
@@ -45,77 +48,68 @@ pub fn step_bound(n: u32) -> u32 {
     3 * (n + 1) + 9 * (b + 1)
 }
 
-/// A cell the DDA passes through and the part of the ray inside it.
-#[derive(Clone, Copy, Debug)]
-pub(crate) struct Cell {
-    /// The voxel (voxel level), or the corner of the empty brick (brick level).
-    pub ijk: [i32; 3],
-    /// The brick-table entry of the brick holding the cell ([`EMPTY_BRICK`] at brick level).
-    pub brick: u32,
-    /// The cell is one voxel of an occupied brick (false: a whole empty brick).
-    pub voxel_level: bool,
-    /// World distance from the segment's start to where the ray enters the cell.
-    pub s: f32,
-    /// World distance to where it leaves the cell (clipped to the segment).
-    pub s_exit: f32,
-}
-
-/// The exact DDA of one clipped ray as an iterator of the [`Cell`]s it passes, in order:
-/// voxels inside occupied bricks, whole empty bricks. Empty when the ray misses the box.
-pub(crate) struct Dda<'v, 'g, S, G> {
-    view: &'v View<'g, S, G>,
-    r: RaySetup<f32>,
-    n: i32,
-    ijk: [i32; 3],
-    brick: u32,
-    /// Cell size: 1 inside an occupied brick, 8 in an empty one.
-    dim: i32,
-    s: f32,
-    step_dir: [i32; 3],
-    face: [i32; 3],
-    steps_left: u32,
-}
-
-impl<'v, 'g, S: Extinction, G: Channel> Dda<'v, 'g, S, G> {
-    #[inline(always)]
-    pub fn new(view: &'v View<'g, S, G>, r: &'v RaySetup<f32>) -> Self {
-        let mut dda = Dda {
-            view,
-            r: *r,
-            n: view.n as i32,
-            ijk: [0; 3],
-            brick: EMPTY_BRICK,
-            dim: 1,
-            s: r.s0,
-            step_dir: r.sgn.map(|g| g as i32),
-            face: r.posf.map(|p| p as i32),
-            steps_left: 0,
-        };
-        if !r.hit {
-            return dda;
-        }
-        let top = view.n as f32 - 1.0;
-        dda.ijk = per_axis(|ax| dda.seed(ax, 0.0, top) as i32);
-        let ijk = dda.ijk;
-        dda.brick = view.brick_id(ijk[0] as u32 >> 3, ijk[1] as u32 >> 3, ijk[2] as u32 >> 3);
-        if dda.brick == EMPTY_BRICK {
-            dda.dim = 8;
-            dda.ijk = ijk.map(|c| c & !7);
-        }
-        dda.steps_left = step_bound(view.n);
-        dda
+/// Exact DDA: walks every voxel the clipped segment crosses, skipping empty bricks whole, and
+/// feeds occupied voxels with their exact segment lengths to `acc`.
+#[inline(always)]
+pub(crate) fn dda<S: Extinction, G: Channel, A: Accumulate, C: Counter>(
+    v: &View<'_, S, G>,
+    r: &RaySetup<f32>,
+    acc: &mut A,
+    counter: &mut C,
+) {
+    if !r.hit {
+        return;
     }
-
-    /// The voxel coordinate on axis `ax` of the position at `s`, clamped to `[lo, hi]`.
-    #[inline(always)]
-    fn seed(&self, ax: usize, lo: f32, hi: f32) -> f32 {
-        self.s.fma(self.r.dn[ax], self.r.a[ax]).floor().max(lo).min(hi)
+    let n = v.n as i32;
+    let nf = v.n as f32;
+    let s_end = r.s1;
+    let mut s = r.s0;
+    let seed = |s: f32, ax: usize, lo: f32, hi: f32| -> f32 {
+        s.fma(r.dn[ax], r.a[ax]).floor().max(lo).min(hi)
+    };
+    let mut ijk = per_axis(|ax| seed(s, ax, 0.0, nf - 1.0) as i32);
+    let mut id = v.brick_id(ijk[0] as u32 >> 3, ijk[1] as u32 >> 3, ijk[2] as u32 >> 3);
+    let mut dim: i32 = 1;
+    if id == EMPTY_BRICK {
+        dim = 8;
+        ijk = ijk.map(|c| c & !7);
     }
-
-    /// Steps to the neighbouring cell across the nearest of the crossings `next` (ties: x, then
-    /// y, then z), entering its brick; ends the walk when it leaves the grid.
-    #[inline(always)]
-    fn step(&mut self, next: [f32; 3]) {
+    let step_dir = r.sgn.map(|g| g as i32);
+    let face = r.posf.map(|p| p as i32);
+    for _ in 0..step_bound(v.n) {
+        let next = per_axis(|ax| ((ijk[ax] + face[ax] * dim) as f32 - r.ac[ax]) * r.ic[ax]);
+        let s_exit = next[0].min(next[1]).min(next[2]).min(s_end);
+        let s_new = s.max(s_exit);
+        if dim == 1 {
+            counter.voxel_steps(1);
+            if let Some(brick) = v.brick(id) {
+                let (x, y, z) = (ijk[0] as u32, ijk[1] as u32, ijk[2] as u32);
+                if let Some(slot) = brick.slot(x, y, z) {
+                    counter.payload(1, v.bytes() + v.split_index_bytes());
+                    let voxel = ijk.map(|c| c as f32);
+                    let stop = match v.splits.of_slot().get(slot as usize) {
+                        Some(&split) if split != NOT_SPLIT => {
+                            counter.payload(1, v.bytes() + SPLIT_RECORD_BYTES);
+                            split_pieces(v, r, acc, slot, split, s, s_new, voxel)
+                        }
+                        _ => {
+                            let (sigma, gamma) =
+                                (v.sigma.extinction(slot, r.dn), Channel::at(v.gamma, slot));
+                            acc.piece_in(slot, sigma, gamma, s, s_new - s, voxel)
+                        }
+                    };
+                    if stop {
+                        return;
+                    }
+                }
+            }
+        } else {
+            counter.brick_steps(1);
+        }
+        s = s_new;
+        if s_exit >= s_end {
+            return;
+        }
         let ax = if next[0] <= next[1] && next[0] <= next[2] {
             0
         } else if next[1] <= next[2] {
@@ -123,56 +117,25 @@ impl<'v, 'g, S: Extinction, G: Channel> Dda<'v, 'g, S, G> {
         } else {
             2
         };
-        let old = self.ijk[ax];
-        let new = old + self.step_dir[ax] * self.dim;
-        self.ijk[ax] = new;
-        if new < 0 || new >= self.n {
-            self.steps_left = 0;
+        let old = ijk[ax];
+        let new = old + step_dir[ax] * dim;
+        ijk[ax] = new;
+        if new < 0 || new >= n {
             return;
         }
-        if self.dim == 8 || old >> 3 != new >> 3 {
-            let bc = self.ijk.map(|c| c >> 3);
-            self.brick = self.view.brick_id(bc[0] as u32, bc[1] as u32, bc[2] as u32);
-            if self.brick == EMPTY_BRICK {
-                self.dim = 8;
-                self.ijk = bc.map(|c| c << 3);
-            } else if self.dim == 8 {
-                self.dim = 1;
-                let top = self.n as f32 - 1.0;
+        if dim == 8 || old >> 3 != new >> 3 {
+            let bc = ijk.map(|c| c >> 3);
+            id = v.brick_id(bc[0] as u32, bc[1] as u32, bc[2] as u32);
+            if id == EMPTY_BRICK {
+                dim = 8;
+                ijk = bc.map(|c| c << 3);
+            } else if dim == 8 {
+                dim = 1;
                 for a in 0..3 {
                     let lo = (bc[a] << 3) as f32;
-                    self.ijk[a] = self.seed(a, lo, (lo + 7.0).min(top)) as i32;
+                    ijk[a] = seed(s, a, lo, (lo + 7.0).min(nf - 1.0)) as i32;
                 }
             }
         }
-    }
-}
-
-impl<S: Extinction, G: Channel> Iterator for Dda<'_, '_, S, G> {
-    type Item = Cell;
-
-    #[inline(always)]
-    fn next(&mut self) -> Option<Cell> {
-        if self.steps_left == 0 {
-            return None;
-        }
-        self.steps_left -= 1;
-        let (r, ijk, dim) = (&self.r, self.ijk, self.dim);
-        let next = per_axis(|ax| ((ijk[ax] + self.face[ax] * dim) as f32 - r.ac[ax]) * r.ic[ax]);
-        let s_exit = next[0].min(next[1]).min(next[2]).min(r.s1);
-        let cell = Cell {
-            ijk,
-            brick: self.brick,
-            voxel_level: dim == 1,
-            s: self.s,
-            s_exit: self.s.max(s_exit),
-        };
-        self.s = cell.s_exit;
-        if s_exit >= r.s1 {
-            self.steps_left = 0;
-        } else {
-            self.step(next);
-        }
-        Some(cell)
     }
 }

@@ -6,7 +6,7 @@
 //! of two `s` values and `sigma_t * ds` needs no further scaling. The segment is first cut to
 //! the grid's box in `f64` (`near_part`), so that index coordinates stay of the size of `n`
 //! whatever the endpoints; `setup` then clips that part to the box exactly, once. Then either
-//! the exact DDA (`dda`, `exact`) walks the voxels it crosses, or the fixed-step marcher (`march`)
+//! the exact DDA (`dda`) walks the voxels it crosses, or the fixed-step marcher (`march`)
 //! samples it trilinearly; both feed pieces of constant extinction to an accumulator.
 //!
 //! One concept per module, each using only those listed before it:
@@ -18,8 +18,7 @@
 //! - `view`: the grid with its channel representation fixed at compile time, and the dispatch.
 //! - `accumulate`: what the traversal feeds.
 //! - `split`: the two parts of a split voxel along a ray.
-//! - `dda`: the exact voxel DDA, an iterator of the cells a ray passes.
-//! - `exact`: the occupied voxels of those cells fed to an accumulator.
+//! - `dda`: the exact voxel DDA.
 //! - `fixed_step`: trilinear interpolation and the fixed-step march.
 //! - `crossings`, `samples`: the public faces of the DDA and the fixed-step march.
 
@@ -27,7 +26,6 @@ mod accumulate;
 mod channels;
 mod crossings;
 mod dda;
-mod exact;
 mod extinction;
 mod fixed_step;
 mod lane;
@@ -43,7 +41,7 @@ pub use self::samples::{samples, Sample, NO_SLOT};
 
 pub(crate) use self::accumulate::Accumulate;
 pub(crate) use self::channels::Channel;
-pub(crate) use self::exact::dda;
+pub(crate) use self::dda::dda;
 pub(crate) use self::extinction::Extinction;
 pub(crate) use self::fixed_step::{march, ModeMix, Stencil};
 pub(crate) use self::lane::{per_axis, Lane};
