@@ -101,7 +101,7 @@ fn compare_warns_when_a_grid_without_bounds_was_framed_by_its_voxels() {
     let p = |n: &str| dir.path().join(n);
     // The same grid, its scene bounds forgotten (as a grid from before they were kept).
     let grid = format::load(Path::new(&fitted)).unwrap().with_scene_bounds(None).unwrap();
-    format::save(&grid, &p("unbounded.nxg")).unwrap();
+    format::save(&grid, p("unbounded.nxg")).unwrap();
     let render = ["--res", "24x16", "--spp", "1", "-o"];
     ok(&[&["render", &mesh][..], &render, &[s(&p("mesh.exr"))]].concat());
     let text = ok(&[&["render", s(&p("unbounded.nxg"))][..], &render, &[s(&p("u.exr"))]].concat());
