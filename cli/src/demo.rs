@@ -231,7 +231,7 @@ fn render_fits(dir: &Path, mesh_path: &Path) -> Result<()> {
     }
     for (name, r) in &images {
         let exr = dir.join(format!("render_{name}.exr"));
-        let provenance = crate::render_cmd::provenance(&camera, None, false);
+        let provenance = crate::image::provenance(&camera, None, false);
         crate::image::write_rgb(&exr, &r.image, &provenance)?;
         atomic::commit()?;
         say!("wrote {} (and .png)", exr.display());
@@ -283,7 +283,7 @@ fn render_shell(dir: &Path) -> Result<()> {
             &|_| {},
         );
         let secs = start.elapsed().as_secs_f64();
-        let provenance = crate::render_cmd::provenance(&camera, None, true);
+        let provenance = crate::image::provenance(&camera, None, true);
         let exr = dir.join(format!("{name}.exr"));
         let (exr, png) = crate::image::write_images(&exr, w, h, &pixels, &provenance)?;
         let (mean, min, below) = nonexp_render::transmittance::summary(&pixels);

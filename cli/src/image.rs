@@ -5,12 +5,21 @@ use std::path::{Path, PathBuf};
 
 use anyhow::Result;
 use nonexp_render::image::{gray_exr_bytes_with, gray_png_bytes, Provenance};
+use nonexp_render::scene::Framing;
+use nonexp_simd::camera::Camera;
 
 use crate::atomic;
 use crate::error::UsageError;
 
 fn usage(message: String) -> anyhow::Error {
     UsageError(message).into()
+}
+
+/// What an image says of its camera: the flags that give it back and, when the flags left the
+/// view to the scene, the box that was framed.
+pub fn provenance(camera: &Camera, framed: Option<Framing>, length: bool) -> Provenance {
+    let framing = framed.map(|f| f.name().to_string());
+    Provenance { camera: Some(camera.flags(length)), framing }
 }
 
 /// Checks that `path` ends in `.exr` and is not a directory.

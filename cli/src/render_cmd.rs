@@ -8,7 +8,6 @@ use std::time::Instant;
 use anyhow::{Context, Result};
 use clap::builder::{PossibleValuesParser, TypedValueParser};
 use clap::Args;
-use nonexp_render::image::Provenance;
 use nonexp_render::lights::{Lights, Sun};
 use nonexp_render::medium::GridMedium;
 use nonexp_render::mesh::MeshScene;
@@ -196,13 +195,6 @@ pub fn camera(args: &ViewArgs, bounds: ([f64; 3], [f64; 3]), w: u32, h: u32) -> 
     Ok(camera.map_err(|e| UsageError(format!("error: camera: {e}")))?)
 }
 
-/// What an image says of its camera: the flags that give it back and, when the flags left the
-/// view to the scene, the box that was framed.
-pub fn provenance(camera: &Camera, framed: Option<Framing>, length: bool) -> Provenance {
-    let framing = framed.map(|f| f.name().to_string());
-    Provenance { camera: Some(camera.flags(length)), framing }
-}
-
 /// The lights of the flags.
 pub fn lights(args: &ViewArgs) -> Result<Lights> {
     let sun = Sun { direction: args.sun, irradiance: args.sun_irradiance };
@@ -299,7 +291,7 @@ pub fn run(args: &RenderArgs) -> Result<()> {
     let threads =
         pool.as_ref().map_or_else(rayon::current_num_threads, |p| p.current_num_threads());
     let framed = (args.view.eye.is_none() || args.view.target.is_none()).then_some(framing);
-    let provenance = provenance(&camera, framed, false);
+    let provenance = crate::image::provenance(&camera, framed, false);
     let written_png = crate::image::write_rgb(&args.output, &rendered.image, &provenance)?;
     let samples = rendered.samples as f64;
     let per = |v: u64| v as f64 / samples.max(1.0);

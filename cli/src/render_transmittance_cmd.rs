@@ -171,7 +171,7 @@ pub fn run(args: &RenderArgs) -> Result<()> {
     if let Ok(p) = progress.into_inner() {
         p.finish();
     }
-    let provenance = crate::render_cmd::provenance(&camera, framed, true);
+    let provenance = crate::image::provenance(&camera, framed, true);
     let (exr_path, png_path) =
         image::write_images(&args.output, width, height, &pixels, &provenance)?;
     let rays = f64::from(width) * f64::from(height);
