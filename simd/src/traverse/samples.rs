@@ -33,7 +33,7 @@ pub const NO_SLOT: u32 = u32::MAX;
 /// The fixed-step samples (steps of `step` voxel lengths, as
 /// [`Mode::FixedStep`](crate::options::Mode::FixedStep) marches them) that touch an occupied
 /// voxel, in order along the segment, with their trilinear stencils, appended to `out`: the
-/// fixed-step counterpart of [`crossings`], for a differentiable marcher. With the grid's own
+/// fixed-step counterpart of [`crossings`](crate::traverse::crossings), for a differentiable marcher. With the grid's own
 /// values the stencils give back the forward marcher's `sigma_t` and `gamma`.
 ///
 /// # Errors
