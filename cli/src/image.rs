@@ -65,17 +65,6 @@ pub fn write_rgb(
     Ok(png_path)
 }
 
-/// What an image says of its camera: the flags that give it back and, when the flags left the
-/// view to the scene, the box that was framed.
-pub fn provenance(
-    camera: &nonexp_simd::camera::Camera,
-    framed: Option<nonexp_render::scene::Framing>,
-    length: bool,
-) -> Provenance {
-    let framing = framed.map(|f| f.name().to_string());
-    Provenance { camera: Some(camera.flags(length)), framing }
-}
-
 /// Largest width or height accepted by --res.
 pub const MAX_SIDE: u32 = 16384;
 
