@@ -21,7 +21,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     for (name, grid, seed) in
         [("shell128", shell(128), 1), ("random24", random_grid(24, 0.4, 7), 2)]
     {
-        nonexp_grid::format::save(&grid, &dir.join(format!("{name}.nxg")))?;
+        nonexp_grid::format::save(&grid, dir.join(format!("{name}.nxg")))?;
         let mut csv = std::io::BufWriter::new(std::fs::File::create(
             dir.join(format!("{name}_segments.csv")),
         )?);
