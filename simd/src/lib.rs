@@ -11,7 +11,7 @@
 //! public traversal of the occupied voxels a segment crosses ([`traverse`]), the scalar and
 //! 8-ray packet marchers for transmittance and free-flight sampling behind one API ([`march`]),
 //! direction-dependent (SGGX) extinction ([`sggx`]), pinhole camera rays ([`camera`]) and
-//! `rayon` across packets; brute-force `f64` marchers ([`reference`]) measure their error.
+//! `rayon` across packets; brute-force `f64` marchers ([`reference`](mod@reference)) measure their error.
 //!
 //! ```
 //! use nonexp_grid::SparseGrid;
