@@ -249,8 +249,8 @@ unsafe fn segments(pointer: *const f32, count: usize) -> Result<Vec<Segment>, No
     };
     // SAFETY: forwarded contract.
     let flat = unsafe { slice(pointer, values, "segments") }?;
-    let rows = flat.chunks_exact(6);
-    Ok(rows.map(|r| Segment { start: [r[0], r[1], r[2]], end: [r[3], r[4], r[5]] }).collect())
+    let (rows, _) = flat.as_chunks::<6>();
+    Ok(rows.iter().map(|&r| Segment::from(r)).collect())
 }
 
 fn grid_ref<'a>(grid: *const NonexpGrid) -> Result<&'a SparseGrid, NonexpStatus> {

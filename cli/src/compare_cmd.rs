@@ -75,13 +75,11 @@ fn load(args: &CompareArgs) -> Result<(Vec<String>, Vec<Image>)> {
         .map(|p| Image::load_with_provenance(p).map_err(|e| UsageError(format!("error: {e}"))));
     let loaded = loaded.collect::<Result<Vec<(Image, usize, Provenance)>, UsageError>>()?;
     let first = args.images[0].display().to_string();
-    for (path, (_, _, provenance)) in args.images.iter().zip(&loaded).skip(1) {
+    for (path, (_, channels, provenance)) in args.images.iter().zip(&loaded).skip(1) {
         let other = path.display().to_string();
         if let Some(why) = loaded[0].2.camera_difference(&first, provenance, &other) {
             eprintln!("warning: {why}");
         }
-    }
-    for (path, (_, channels, _)) in args.images.iter().zip(&loaded).skip(1) {
         if *channels != loaded[0].1 {
             let kind =
                 |c: usize| if c == 1 { "one channel (Y)" } else { "three channels (R, G, B)" };

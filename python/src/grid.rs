@@ -41,8 +41,8 @@ fn segments(flat: &PyReadonlyArray1<'_, f32>) -> PyResult<Vec<Segment>> {
             values.len()
         )));
     }
-    let rows = values.chunks_exact(6);
-    Ok(rows.map(|r| Segment { start: [r[0], r[1], r[2]], end: [r[3], r[4], r[5]] }).collect())
+    let (rows, _) = values.as_chunks::<6>();
+    Ok(rows.iter().map(|&r| Segment::from(r)).collect())
 }
 
 #[pymethods]
