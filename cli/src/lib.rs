@@ -38,6 +38,7 @@ mod font;
 mod grid_input;
 mod image;
 mod import_cmd;
+pub mod invoke;
 pub mod kernel_cmd;
 mod memory;
 mod progress;
@@ -51,8 +52,6 @@ mod voxelize_cmd;
 use std::process::ExitCode;
 
 use clap::{CommandFactory, FromArgMatches, Parser, Subcommand};
-
-use crate::error::UsageError;
 
 /// Non-exponential transmittance (Vicini, Jakob, Kaplanyan 2021) from the command line.
 ///
@@ -191,27 +190,23 @@ pub fn main() -> ExitCode {
         Err(e) => e.exit(),
     };
     remove_temporaries_on_signals();
+    match run_committed(cli).and_then(|()| stdout::finish()) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(err) => {
+            let failure = invoke::Failure::from(&err);
+            eprintln!("{}", error_line(&failure.message));
+            ExitCode::from(failure.status)
+        }
+    }
+}
+
+/// Runs the subcommand and puts its outputs in place, all of them or, when it fails, none.
+fn run_committed(cli: Cli) -> anyhow::Result<()> {
     let outcome = run(cli).and_then(|()| atomic::commit());
     if outcome.is_err() {
         atomic::discard();
     }
-    match outcome.and_then(|()| stdout::finish()) {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(err) => {
-            if let Some(usage) = err.downcast_ref::<UsageError>() {
-                eprintln!("{}", error_line(&usage.0));
-                ExitCode::from(2)
-            } else if let Some(nonexp_prefilter::Error::Input(message)) =
-                err.downcast_ref::<nonexp_prefilter::Error>()
-            {
-                eprintln!("{}", error_line(message));
-                ExitCode::from(2)
-            } else {
-                eprintln!("error: {err:#}");
-                ExitCode::from(1)
-            }
-        }
-    }
+    outcome
 }
 
 /// On SIGINT or SIGTERM: removes every temporary of the run (staged outputs included, so that

@@ -16,6 +16,10 @@ static WROTE: AtomicBool = AtomicBool::new(false);
 /// The first failure of a write to standard output, as a message.
 static FAILURE: Mutex<Option<String>> = Mutex::new(None);
 
+/// The report of a command another program runs ([`captured`]), kept for it instead of printed:
+/// a library's caller (a notebook) has no use for the process's standard output.
+static CAPTURED: Mutex<Option<String>> = Mutex::new(None);
+
 fn record(failure: String) {
     let mut first = FAILURE.lock().unwrap_or_else(PoisonError::into_inner);
     first.get_or_insert(failure);
@@ -47,6 +51,11 @@ pub fn require_open() -> anyhow::Result<()> {
 
 /// Writes `args` (what `say!` formats), remembering a failure.
 pub fn write(args: fmt::Arguments<'_>) {
+    if let Some(report) = CAPTURED.lock().unwrap_or_else(PoisonError::into_inner).as_mut() {
+        // Writing to a String cannot fail.
+        let _ = fmt::Write::write_fmt(report, args);
+        return;
+    }
     WROTE.store(true, Ordering::Relaxed);
     let result = io::stdout().lock().write_fmt(args);
     if let Err(e) = result {
@@ -71,4 +80,13 @@ pub fn finish() -> anyhow::Result<()> {
         Some(failure) => Err(anyhow::Error::msg(failure)),
         None => Ok(()),
     }
+}
+
+/// Runs `body` with everything it writes to standard output kept and returned beside its
+/// result. Callers run one body at a time (`crate::invoke` holds a lock).
+pub fn captured<T>(body: impl FnOnce() -> T) -> (T, String) {
+    *CAPTURED.lock().unwrap_or_else(PoisonError::into_inner) = Some(String::new());
+    let result = body();
+    let report = CAPTURED.lock().unwrap_or_else(PoisonError::into_inner).take();
+    (result, report.unwrap_or_default())
 }

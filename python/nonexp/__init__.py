@@ -12,6 +12,15 @@ runs in Rust with the interpreter's lock released; no Python loop touches the el
 - transmittance_steps(sigmat, gamma)        the official operator's forward pass, [rays, steps]
 - transmittance_steps_backward(...)         and its backward pass
 - Grid.open(path)                           a sparse grid, marched over (N, 6) segments
+- voxelize, fit, render, scene, run         the command-line tool's subcommands, in process
+
+The subcommands are the `nonexp` binary's own code: the same checks, the same files written
+atomically (all of a command's outputs or none, no input ever overwritten), the same messages.
+Keyword arguments are its flags (`rays_per_voxel=16` is `--rays-per-voxel 16`, `True` a bare
+flag, `False` or None leaves it out, a tuple is joined by commas); `nonexp <command> --help`
+and `run([command, "--help"])` describe them all. Bad arguments or input raise UsageError
+(exit status 2 of the binary), other failures CommandError (status 1), with the binary's
+message.
 """
 
 from __future__ import annotations
@@ -31,6 +40,14 @@ __all__ = [
     "transmittance_steps",
     "transmittance_steps_backward",
     "Grid",
+    "NonexpError",
+    "UsageError",
+    "CommandError",
+    "run",
+    "scene",
+    "voxelize",
+    "fit",
+    "render",
 ]
 
 
@@ -165,6 +182,18 @@ class Grid:
         lambda self: self._grid.scene_bounds, doc="(lo, hi) of the mesh the grid was made from, or None"
     )
 
+    channels = property(
+        lambda self: tuple(self._grid.channels),
+        doc="channel names: sigma_t, gamma, then albedo_r.. and sggx_xx.. where the grid has them",
+    )
+
+    def dense(self, channel="sigma_t"):
+        """Channel `channel` as a float32 (n, n, n) array indexed [z, y, x] (the .npy layout
+        `nonexp import` reads and `nonexp export --npy` writes), 0 in empty voxels; a split
+        voxel gives its first part's value."""
+        n = self.resolution
+        return self._grid.dense(channel).reshape(n, n, n)
+
     def transmittance(self, segments, step=None, exponential=False):
         """T along each row of segments (N, 6): by the exact DDA of the nearest-neighbour field,
         or fixed trilinear steps of `step` voxel lengths; the grid's gamma, or Beer-Lambert
@@ -181,3 +210,108 @@ class Grid:
 
     def __repr__(self):
         return repr(self._grid)
+
+
+class NonexpError(Exception):
+    """A subcommand failed; the message is the one the binary prints after `error: `, and
+    `status` its exit status."""
+
+    def __init__(self, message, status):
+        super().__init__(message)
+        self.status = status
+
+
+class UsageError(NonexpError, ValueError):
+    """Bad arguments or bad input (the binary's exit status 2): the message names the flag,
+    file or value."""
+
+
+class CommandError(NonexpError, RuntimeError):
+    """A runtime failure (the binary's exit status 1), such as an output that cannot be
+    written."""
+
+
+def _flag_value(value):
+    if isinstance(value, (tuple, list)):
+        return ",".join(str(v) for v in value)
+    return str(value)
+
+
+def _flags(options):
+    """Keyword arguments as the binary's flags."""
+    args = []
+    for key, value in options.items():
+        if value is None or value is False:
+            continue
+        flag = "--" + key.replace("_", "-")
+        if value is True:
+            args.append(flag)
+        else:
+            args += [flag, _flag_value(value)]
+    return args
+
+
+def run(args, verbose=False):
+    """Runs `nonexp ARGS...` in process (args without the program name, e.g.
+    ["voxelize", "m.obj", "-o", "g.nxg"]) and returns its report, the text the binary prints
+    on standard output (printed too with verbose=True). Raises UsageError or CommandError."""
+    import os
+
+    status, text = _native.run_command([os.fspath(a) for a in args])
+    if status == 0:
+        if verbose:
+            print(text, end="")
+        return text
+    if status == 2:
+        raise UsageError(text, status)
+    raise CommandError(text, status)
+
+
+def scene(name, output, verbose=False, **flags):
+    """Writes procedural scene `name` (plane, checkerboards, fractal, city-building, city,
+    trees; see `nonexp scene --help`) as OBJ + MTL to `output`; returns the OBJ's path."""
+    run(["scene", name, "-o", output] + _flags(flags), verbose)
+    return output
+
+
+def voxelize(mesh, output, verbose=False, **flags):
+    """Voxelizes the surface of a triangle mesh (.obj, .gltf, .glb, .ply) into the grid file
+    `output` (.nxg), as `nonexp voxelize`: flags res=64, rays_per_voxel=64, seed=1,
+    isotropic, split, albedo="visible" or "chords", storage="f32", "compact" or "compact8".
+    Returns the written Grid."""
+    run(["voxelize", mesh, "-o", output] + _flags(flags), verbose)
+    return Grid.open(output)
+
+
+def fit(grid, mesh, output, model="nonexp", verbose=False, **flags):
+    """Fits sigma_t and gamma per voxel of the voxelized `grid` to its `mesh`'s
+    transmittance and writes the grid file `output`, as `nonexp fit`: model "nonexp", "exp"
+    or "nonexp-split"; flags epochs, batch, seed, march, isotropic, snap_modes, storage,
+    appearance ("colour" or "none"), log (a CSV path), summary (a JSON path) and the rest of
+    `nonexp fit --help`. Returns the fitted Grid."""
+    run(["fit", grid, mesh, "--model", model, "-o", output] + _flags(flags), verbose)
+    return Grid.open(output)
+
+
+def render(scene, output=None, res=(320, 240), verbose=False, **flags):
+    """Path-traces a grid (.nxg, .npy, .vol) or a triangle mesh (the reference) with Mitsuba
+    3's conventions, as `nonexp render`, and returns the linear RGB image as a float32
+    (height, width, 3) array. With `output` (an .exr path) the EXR and its PNG preview are
+    written there as the binary writes them; without, they go to a temporary directory that
+    is removed. res is (width, height); flags spp=16, seed, max_depth, eye, target, up, fov,
+    filter ("box", "gaussian"), sun, sun_irradiance, no_sun, env, exp, march, threads, stats
+    and the rest of `nonexp render --help`."""
+    import os
+    import tempfile
+
+    size = res if isinstance(res, str) else f"{res[0]}x{res[1]}"
+
+    def render_to(path):
+        run(["render", scene, "-o", path, "--res", size] + _flags(flags), verbose)
+        pixels, height, width = _native.read_exr(os.fspath(path))
+        return pixels.reshape(height, width, 3)
+
+    if output is not None:
+        return render_to(output)
+    with tempfile.TemporaryDirectory(prefix="nonexp-render-") as directory:
+        return render_to(os.path.join(directory, "render.exr"))

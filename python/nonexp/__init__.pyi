@@ -2,13 +2,14 @@
 float64 otherwise); see the module docstring for the contracts."""
 
 from os import PathLike
-from typing import Optional, Tuple, Union
+from typing import Any, Optional, Sequence, Tuple, Union
 
 import numpy as np
 import numpy.typing as npt
 
 ArrayLike = npt.ArrayLike
 Floats = npt.NDArray[np.floating]
+Path = Union[str, PathLike]
 
 def transmittance(tau: ArrayLike, gamma: ArrayLike) -> Floats: ...
 def optical_depth(t: ArrayLike, gamma: ArrayLike) -> Floats: ...
@@ -56,9 +57,50 @@ class Grid:
     def scene_bounds(
         self,
     ) -> Optional[Tuple[Tuple[float, float, float], Tuple[float, float, float]]]: ...
+    @property
+    def channels(self) -> Tuple[str, ...]: ...
+    def dense(self, channel: str = "sigma_t") -> npt.NDArray[np.float32]: ...
     def transmittance(
         self, segments: ArrayLike, step: Optional[float] = None, exponential: bool = False
     ) -> npt.NDArray[np.float32]: ...
     def sample(
         self, segments: ArrayLike, u: ArrayLike, step: Optional[float] = None, exponential: bool = False
     ) -> Tuple[npt.NDArray[np.float32], npt.NDArray[np.int64]]: ...
+
+class NonexpError(Exception):
+    status: int
+    def __init__(self, message: str, status: int) -> None: ...
+
+class UsageError(NonexpError, ValueError): ...
+class CommandError(NonexpError, RuntimeError): ...
+
+def run(args: Sequence[Path], verbose: bool = False) -> str: ...
+def scene(name: str, output: Path, verbose: bool = False, **flags: Any) -> Path: ...
+def voxelize(
+    mesh: Path,
+    output: Path,
+    verbose: bool = False,
+    *,
+    res: int = 64,
+    rays_per_voxel: int = 64,
+    seed: int = 1,
+    isotropic: bool = False,
+    split: bool = False,
+    albedo: str = "visible",
+    storage: str = "f32",
+) -> Grid: ...
+def fit(
+    grid: Path,
+    mesh: Path,
+    output: Path,
+    model: str = "nonexp",
+    verbose: bool = False,
+    **flags: Any,
+) -> Grid: ...
+def render(
+    scene: Path,
+    output: Optional[Path] = None,
+    res: Union[Tuple[int, int], str] = (320, 240),
+    verbose: bool = False,
+    **flags: Any,
+) -> npt.NDArray[np.float32]: ...

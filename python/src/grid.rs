@@ -4,7 +4,7 @@
 use std::path::PathBuf;
 
 use nonexp_grid::open::{OpenError, OpenOptions};
-use nonexp_grid::SparseGrid;
+use nonexp_grid::{ChannelKind, SparseGrid};
 use nonexp_simd::march::{sample_many, transmittance_many, MarchOptions};
 use nonexp_simd::Segment;
 use numpy::{PyArray1, PyReadonlyArray1};
@@ -94,6 +94,41 @@ impl Grid {
     #[getter]
     fn scene_bounds(&self) -> Option<([f32; 3], [f32; 3])> {
         self.grid.scene_bounds().map(|b| (b.lo, b.hi))
+    }
+
+    /// The grid's channel names: `sigma_t`, `gamma`, then the others (`albedo_r`, `sggx_xx`,
+    /// ...) in file order.
+    #[getter]
+    fn channels(&self) -> Vec<&'static str> {
+        self.grid.channel_kinds().into_iter().map(ChannelKind::name).collect()
+    }
+
+    /// Channel `name` as a flat float32 array of `n^3` values indexed `x + n (y + n z)` (the
+    /// order of a C-ordered `[z, y, x]` array, as `nonexp import` reads `.npy` files), 0 in
+    /// empty voxels. A split voxel gives its first part's value.
+    fn dense<'py>(&self, py: Python<'py>, name: &str) -> PyResult<Bound<'py, PyArray1<f32>>> {
+        let kinds = self.grid.channel_kinds();
+        let Some(&kind) = kinds.iter().find(|k| k.name() == name) else {
+            let names: Vec<_> = kinds.iter().map(|k| k.name()).collect();
+            return Err(PyValueError::new_err(format!(
+                "no channel {name:?} in this grid (it has {})",
+                names.join(", ")
+            )));
+        };
+        let n = self.grid.resolution() as usize;
+        let values = py.detach(|| {
+            let mut dense = vec![0.0f32; n * n * n];
+            for [i, j, k] in self.grid.occupied_coordinates() {
+                let index = i as usize + n * (j as usize + n * k as usize);
+                if let (Some(v), Some(slot)) =
+                    (self.grid.value(kind, i, j, k), dense.get_mut(index))
+                {
+                    *slot = v;
+                }
+            }
+            dense
+        });
+        Ok(PyArray1::from_vec(py, values))
     }
 
     /// Transmittance along each segment of a flat `[N * 6]` float32 array.

@@ -242,19 +242,23 @@ def test_adjoint_step_recovers_and_says_where_it_cannot():
     np.testing.assert_allclose(back.d_sigma_dt[[0, 2]], fd[[0, 2]], rtol=1e-6)
 
 
-def write_constant_grid(path, n, sigma, gamma, origin=(0.0, 0.0, 0.0), voxel=1.0):
+def write_constant_grid(path, n, sigma, gamma, origin=(0.0, 0.0, 0.0), voxel=1.0, albedo=None):
     """A grid file with every voxel of an n^3 grid (n <= 8: one brick) occupied, written from
-    docs/grid-format.md: header, brick table, one brick record, constant channels, CRC-32."""
+    docs/grid-format.md: header, brick table, one brick record, constant channels (albedo
+    r, g, b too when given), CRC-32."""
     assert 1 <= n <= 8
     row = (1 << n) - 1
     slice_mask = sum(row << (8 * y) for y in range(n))
     masks = [slice_mask if z < n else 0 for z in range(8)]
     occupied = n ** 3
-    header = struct.pack("<8sI2I4f5I8x", b"NONEXPG\0", 1, n, 1, *origin, voxel, occupied, 1, 2, 0, 0)
+    colour = [] if albedo is None else list(albedo)
+    header = struct.pack("<8sI2I4f5I8x", b"NONEXPG\0", 1, n, 1, *origin, voxel, occupied, 1,
+                         2 + len(colour), 0, 0)
     table = struct.pack("<I", 0)
     prefix = [n * n * min(z, n) for z in range(8)]
     record = struct.pack("<8QI8H", *masks, 0, *prefix)
     channels = struct.pack("<IIf", 0, 0, sigma) + struct.pack("<IIf", 1, 0, gamma)
+    channels += b"".join(struct.pack("<IIf", 2 + c, 0, a) for c, a in enumerate(colour))
     body = header + table + record + channels
     path.write_bytes(body + struct.pack("<I", zlib.crc32(body)))
 
