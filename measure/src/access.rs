@@ -22,8 +22,12 @@ use crate::render_eval::{camera_for, march_options, shoot, Figures};
 /// What to render.
 #[derive(Clone, Debug)]
 pub struct AccessOptions {
+    /// Image size, samples per pixel, seed and path length of every render (by default 200 x
+    /// 200 pixels at 16 samples per pixel).
     pub settings: Settings,
+    /// The lights of every render.
     pub lights: Lights,
+    /// `nonexp voxelize`'s options, the same at every resolution.
     pub voxelize: VoxelizeOptions,
     /// Epochs of a fit of each model before rendering (the exp fit rendered with Beer-Lambert,
     /// the nonexp fit with the model); 0 renders the voxelized grid both ways.
@@ -47,7 +51,9 @@ impl Default for AccessOptions {
 /// One scene at one resolution.
 #[derive(Clone, Debug, PartialEq)]
 pub struct AccessRow {
+    /// Voxels along each edge of the grid's cube.
     pub resolution: u32,
+    /// Occupied voxels of the voxelization (the fits keep the same voxels).
     pub occupied_voxels: u32,
     /// Rendered with the non-exponential model.
     pub nonexp: Figures,
@@ -58,7 +64,9 @@ pub struct AccessRow {
 /// One scene at every resolution, in the order asked.
 #[derive(Clone, Debug, PartialEq)]
 pub struct AccessScene {
+    /// The scene's name, as `nonexp scene` takes it.
     pub name: String,
+    /// One per resolution, in the order asked.
     pub rows: Vec<AccessRow>,
 }
 

@@ -3,8 +3,14 @@
 /// Whether each feature the marchers use is present.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Features {
+    /// AVX2: the packet marcher's eight f32 lanes are one 256-bit register and its table
+    /// lookups are gather instructions (without it, two SSE halves and loops over the lanes).
     pub avx2: bool,
+    /// FMA: `mul_add` in the marchers' lane arithmetic is fused (without it, a multiply and an
+    /// add).
     pub fma: bool,
+    /// AVX-512F: no code path uses it; listed so that a figure says whether the machine had
+    /// wider vectors the build left unused.
     pub avx512f: bool,
 }
 

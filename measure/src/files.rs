@@ -19,8 +19,14 @@ pub struct Throughput {
     /// Voxels of the dense `n^3` box the segments cross: an algorithm-independent count, as the
     /// peer's `dense_voxels_crossed`.
     pub dense_voxels_crossed: u64,
+    /// Sum of the transmittances of one single-thread packet pass over all segments: a
+    /// checksum to compare with the peer's on the same files.
     pub sum_t: f64,
+    /// Largest `|T_packet - T_scalar|` over the segments, the two marchers on one thread each:
+    /// zero when the packet path reproduces the scalar one.
     pub max_abs_packet_minus_scalar: f32,
+    /// Whether the packet marcher on `threads` threads gave bit-for-bit the transmittances of
+    /// the packet marcher on one.
     pub parallel_matches_serial: bool,
     /// `scalar`, `packet` (one thread each), `parallel` and `parallel_warm` (`threads` each),
     /// with the thread count of each.

@@ -52,13 +52,20 @@ pub fn steps(quick: bool) -> u64 {
 /// The grid and how it was made.
 #[derive(Clone, Debug)]
 pub struct Fitted {
+    /// The scene voxelized whole (with SGGX matrices) and fitted with the non-exponential
+    /// model: the grid of the `_fitted` and `sggx_` comparisons.
     pub grid: SparseGrid,
     /// The same scene voxelized with split voxels and fitted alike (the `nonexp-split` model).
     pub split_grid: SparseGrid,
+    /// Voxels along each edge of both grids' cube ([`size`]: 64, or 16 for `--quick`).
     pub resolution: u32,
+    /// Epochs of each fit ([`size`]: 32, or 2 for `--quick`).
     pub epochs: u32,
     /// Minimum, quartiles and maximum of the fitted modes.
     pub gamma_quartiles: Vec<f64>,
+    /// The whole grid's held-out loss after the fit (`FitReport::heldout_l1`): mean
+    /// `|T - T_ref|` per held-out segment against the mesh, over 256 segments rather than
+    /// `nonexp fit`'s 32768, so a rough figure.
     pub heldout_l1: f64,
     /// Wall seconds of the voxelization and the fit.
     pub build_s: f64,

@@ -30,9 +30,13 @@ pub struct Settings {
 /// One variant's timings.
 #[derive(Clone, Debug)]
 pub struct Timed {
+    /// The variant's key ([`Variant::name`]).
     pub name: &'static str,
+    /// Seconds of each timed pass, in the order they ran.
     pub times: Vec<f64>,
+    /// Median of `times`, seconds per pass: what rates and [`Comparison::ratio`] use.
     pub median: f64,
+    /// The fastest of `times`, seconds per pass: the least disturbed by other load.
     pub best: f64,
 }
 
@@ -46,12 +50,17 @@ impl From<&Variant<'_>> for Timed {
 /// pass time to the first's.
 #[derive(Clone, Debug)]
 pub struct Comparison {
+    /// The comparison's name in reports (`packet_vs_scalar_coherent`, `inverse_vs_newton5`,
+    /// ...): the key of its ratio in `nonexp bench --json`.
     pub key: &'static str,
+    /// The workload in words: grid, rays, transmittance model, threads.
     pub description: String,
     /// Items per pass (segments, or inverse evaluations).
     pub items: usize,
     /// Counts of one pass of the scalar traversal (none for the inverse).
     pub counts: Option<Counts>,
+    /// The two variants, the one [`ratio`](Self::ratio) divides by first: a ratio above 1
+    /// means the first variant is the faster.
     pub variants: [Timed; 2],
 }
 
@@ -74,7 +83,10 @@ impl Comparison {
 pub struct Headline {
     /// The marching comparisons, then `inverse_vs_newton5` last.
     pub comparisons: Vec<Comparison>,
+    /// Timed passes per variant of each marching comparison ([`Settings::passes`]).
     pub passes: u32,
+    /// Timed passes per variant of `inverse_vs_newton5`: twice `passes`, at least 10, as its
+    /// passes are short.
     pub inverse_passes: u32,
 }
 

@@ -97,8 +97,10 @@ fn kernel_f64(tau: f64, g: f64) -> f64 {
 /// How one method did on the sweep.
 #[derive(Clone, Debug)]
 pub struct MethodStats {
+    /// The method measured.
     pub method: Method,
-    /// Median over repetitions of (time for the whole sweep / number of inputs).
+    /// Nanoseconds per evaluation on one thread: the median over the repetitions of (time for
+    /// the whole sweep / number of inputs).
     pub ns_per_eval: f64,
     /// Largest error in ulp of f32; `inf` if any result was non-finite.
     pub max_ulp: f64,
@@ -114,9 +116,11 @@ pub struct MethodStats {
     pub worst_roundtrip: (f32, f32),
 }
 
-/// One method's stability map: max error (ulp) per cell, row-major (`rows` rows).
+/// One method's stability map: max error (ulp) per cell, row-major (`rows` rows); a cell
+/// none of whose samples is a valid input holds NaN.
 #[derive(Clone, Debug)]
 pub struct MethodMap {
+    /// The method mapped.
     pub method: Method,
     /// `main[row * MAP_MAIN_COLS + col]` over log10 y.
     pub main: Vec<f64>,
@@ -130,9 +134,15 @@ pub const MAP_LOG_Y: (f64, f64) = (-44.8, 0.0);
 pub const MAP_NEAR_ONE_K: (f64, f64) = (0.3, 7.3);
 /// Rows: `u = log10(g / (1 - g))`; `|u| > MAP_LOGIT_EXACT` are the exact `g = 0` / `g = 1` rows.
 pub const MAP_LOGIT: (f64, f64) = (-8.0, 8.0);
+/// Row coordinates at or below `-MAP_LOGIT_EXACT` sample exactly `g = 0`, at or above
+/// `MAP_LOGIT_EXACT` exactly `g = 1` ([`gamma_of_logit`]): the rows where the modes are pure.
 pub const MAP_LOGIT_EXACT: f64 = 7.5;
+/// Columns of the main strip, evenly spaced over [`MAP_LOG_Y`] (0.2 decades of `y` each).
 pub const MAP_MAIN_COLS: usize = 224;
+/// Columns of the near-one strip, evenly spaced over [`MAP_NEAR_ONE_K`] (0.1 in `k` each).
 pub const MAP_NEAR_ONE_COLS: usize = 70;
+/// Rows of both strips, evenly spaced over [`MAP_LOGIT`] (1/6 of a decade of `g / (1 - g)`
+/// each).
 pub const MAP_ROWS: usize = 96;
 /// Samples per cell along each axis (the cell shows the maximum).
 const MAP_SUB: usize = 2;
@@ -150,18 +160,28 @@ pub fn gamma_of_logit(u: f64) -> f64 {
 
 /// Everything `chart inverse` draws and `demo` tabulates.
 pub struct Measurement {
+    /// Inputs of the sweep ([`Options::inputs`]): what every method's errors and timings are
+    /// over.
     pub n_inputs: usize,
+    /// Timed passes of the whole sweep per method ([`Options::reps`], at least 1).
     pub reps: usize,
+    /// One per method, in the order of [`Method::ALL`].
     pub stats: Vec<MethodStats>,
+    /// One per method, in the order of [`Method::ALL`].
     pub maps: Vec<MethodMap>,
+    /// Wall time of the whole measurement: reference, errors, timings and maps.
     pub elapsed: Duration,
 }
 
 /// How much to measure.
 #[derive(Clone, Copy, Debug)]
 pub struct Options {
+    /// Inputs of the sweep ([`sweep::inputs`]).
     pub inputs: usize,
+    /// Timed passes of the whole sweep per method, the methods interleaved in each; 0 counts
+    /// as 1.
     pub reps: usize,
+    /// Seed of the sweep's inputs: the same seed measures the same inputs.
     pub seed: u64,
 }
 

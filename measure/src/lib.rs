@@ -18,6 +18,7 @@
 //! assert!(ours.max_ulp <= 1.0);
 //! ```
 #![forbid(unsafe_code)]
+#![warn(missing_docs)]
 
 pub mod access;
 pub mod cpu;

@@ -63,6 +63,8 @@ pub enum Method {
 }
 
 impl Method {
+    /// Every image of a case, in the order it renders and lists them
+    /// ([`CaseResult::methods`]).
     pub const ALL: [Method; 6] = [
         Method::Mesh,
         Method::MeshReseeded,
@@ -100,6 +102,7 @@ impl Method {
 /// What a render read and cost.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Figures {
+    /// Path samples per render: width x height x samples per pixel.
     pub samples: u64,
     /// Wall seconds of each timed render of this image (all alike but for the time).
     pub wall_s: Vec<f64>,
@@ -122,7 +125,10 @@ impl Figures {
 /// One render: its image and figures.
 #[derive(Clone, Debug)]
 pub struct Shot {
+    /// The rendered image (linear RGB); every timed render of it gives the same image,
+    /// the seed being the same.
     pub image: Image,
+    /// What the render read and cost.
     pub figures: Figures,
 }
 
@@ -179,6 +185,7 @@ pub struct EvalOptions {
     /// Settings of the pictures in the montages, rendered once more per image (`None`: the
     /// measured images themselves).
     pub display: Option<Settings>,
+    /// The lights of every image, the mesh's and the grids' alike.
     pub lights: Lights,
     /// `nonexp voxelize`'s options (its defaults: SGGX matrices, 64 chords per voxel).
     pub voxelize: VoxelizeOptions,
@@ -236,6 +243,8 @@ impl EvalOptions {
 /// the mesh to the mesh's sum there, per channel, and (channels averaged) per face class.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Brightness {
+    /// Red, green and blue: 1 is as bright as the mesh, below 1 darker; NaN where the mesh
+    /// sums to 0.
     pub channels: [f64; 3],
     /// In the order of [`FaceClass::ALL`]; NaN for a class no pixel shows.
     pub classes: [f64; 4],
@@ -267,10 +276,18 @@ impl Brightness {
 /// What a fit did.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct FitSummary {
+    /// Epochs the fit ran ([`FitOptions::epochs`]).
     pub epochs: u32,
+    /// Wall seconds of the fit, its held-out evaluations included and the appearance step not
+    /// ([`FitReport::wall_s`]).
     pub wall_s: f64,
+    /// Mean `|T - T_ref|` per training segment over the last epoch ([`FitReport::train_l1`]).
     pub train_l1: f64,
+    /// Mean `|T - T_ref|` per held-out segment with the voxelization's starting parameters,
+    /// before the first step.
     pub initial_heldout_l1: f64,
+    /// Mean `|T - T_ref|` per held-out segment with the fitted parameters (after any snapping
+    /// of modes): the fit's result.
     pub heldout_l1: f64,
     /// Seconds of the appearance step after the fit, if there was one.
     pub appearance_s: Option<f64>,
@@ -292,10 +309,14 @@ impl FitSummary {
 /// One image of a case and its difference to the mesh's.
 #[derive(Clone, Debug)]
 pub struct MethodResult {
+    /// Which image this is.
     pub method: Method,
+    /// The image and its figures; for the exp and nonexp fits, the wall time of every timing
+    /// pass.
     pub shot: Shot,
     /// `shot` against the mesh's first image.
     pub difference: Difference,
+    /// The fit that made the grid; `None` for the mesh's images and the naive voxelization.
     pub fit: Option<FitSummary>,
     /// The image's Monte Carlo variance per pixel and channel: half the MSE between its
     /// renders with two distant seeds.
@@ -303,6 +324,8 @@ pub struct MethodResult {
     /// The squared error with the noise of both images taken out: `MSE(A, M) - var(A) -
     /// var(M)` (for the mesh rows, `var(M)` and 0).
     pub bias2: f64,
+    /// The image's brightness against the mesh's first image, over the pixels that show the
+    /// mesh.
     pub brightness: Brightness,
     /// The montage's picture of it (`EvalOptions::display`), or `None` to show `shot`'s image.
     pub display: Option<Image>,
@@ -319,8 +342,12 @@ impl MethodResult {
 /// One scene at one resolution.
 #[derive(Clone, Debug)]
 pub struct CaseResult {
+    /// Voxels along each edge of the grids' cube.
     pub resolution: u32,
+    /// Occupied voxels of the surface voxelization; the exp and nonexp fits keep the same
+    /// voxels.
     pub occupied_voxels: u32,
+    /// Wall seconds of the (unsplit) surface voxelization.
     pub voxelize_s: f64,
     /// In the order of [`Method::ALL`].
     pub methods: Vec<MethodResult>,
@@ -329,6 +356,7 @@ pub struct CaseResult {
 }
 
 impl CaseResult {
+    /// The result of `method`'s image; every case has one of each of [`Method::ALL`].
     #[must_use]
     pub fn method(&self, method: Method) -> Option<&MethodResult> {
         self.methods.iter().find(|m| m.method == method)
@@ -370,10 +398,13 @@ impl CaseResult {
 /// One scene at every resolution.
 #[derive(Clone, Debug)]
 pub struct SceneResult {
+    /// The scene's name, as `nonexp scene` takes it.
     pub name: String,
+    /// Triangles of the scene's mesh (the reference every grid is compared with).
     pub triangles: usize,
     /// The camera of the last resolution (all frame the mesh's box alike).
     pub camera: Camera,
+    /// One per resolution, in the order asked.
     pub cases: Vec<CaseResult>,
 }
 

@@ -7,6 +7,7 @@ use nonexp_core::rng::SplitMix64;
 pub struct Rng(SplitMix64);
 
 impl Rng {
+    /// The stream of `seed`: the same seed gives the same numbers in every run.
     pub fn new(seed: u64) -> Self {
         Rng(SplitMix64::new(seed ^ 0x9e37_79b9_7f4a_7c15))
     }
@@ -44,7 +45,9 @@ pub fn ulp_error(value: f32, reference: f64) -> f64 {
 
 /// Inputs as two parallel arrays.
 pub struct Inputs {
+    /// The transmittances to invert, in `(0, 1]` (never 0, whose optical depth is infinite).
     pub y: Vec<f32>,
+    /// The modes (`gamma`) at the same indices, in `[0, 1]`; as long as `y`.
     pub g: Vec<f32>,
 }
 

@@ -35,6 +35,8 @@ pub fn checksum(t: &[f32]) -> f64 {
 
 /// One timed variant: a pass returns a checksum so the work cannot be optimised away.
 pub struct Variant<'a> {
+    /// The variant's key in reports (`packet`, `scalar`, `2_threads`, ...): the JSON object
+    /// name of its timings and the column a table shows it in.
     pub name: &'static str,
     pass: Box<dyn FnMut() -> f64 + 'a>,
     /// Run one untimed pass right before each timed one (steady state: threads and CPUs busy).
@@ -44,6 +46,8 @@ pub struct Variant<'a> {
 }
 
 impl<'a> Variant<'a> {
+    /// A variant timing one call of `pass` per pass; `pass` returns a checksum of its results
+    /// (such as [`checksum`]), which [`alternate`] keeps from being optimised away.
     pub fn new(name: &'static str, pass: impl FnMut() -> f64 + 'a) -> Self {
         Variant { name, pass: Box::new(pass), warm: false, times: Vec::new() }
     }
@@ -55,10 +59,13 @@ impl<'a> Variant<'a> {
         self
     }
 
+    /// Median seconds per timed pass ([`median_of`] the times); NaN before any pass.
     pub fn median(&self) -> f64 {
         median_of(&mut self.times.clone())
     }
 
+    /// Seconds of the fastest timed pass: the least disturbed by other load; `+inf` before any
+    /// pass.
     pub fn best(&self) -> f64 {
         min_of(&self.times)
     }
