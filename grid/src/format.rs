@@ -151,40 +151,136 @@ pub enum FormatError {
     /// Reading the input failed.
     Io(io::Error),
     /// The file does not start with [`MAGIC`].
-    BadMagic { found: Vec<u8> },
+    BadMagic {
+        /// The input's first bytes, up to eight.
+        found: Vec<u8>,
+    },
     /// The version field names a version this build cannot read.
-    UnsupportedVersion { found: u32 },
+    UnsupportedVersion {
+        /// The version field's value.
+        found: u32,
+    },
     /// The file ends before a section its header implies.
-    Truncated { what: String, offset: u64, needed: u64, file_len: u64 },
+    Truncated {
+        /// The section cut short (`"header"`, `"brick table (...)"`, a channel's values, ...).
+        what: String,
+        /// Byte offset where that section starts.
+        offset: u64,
+        /// Bytes the section needs.
+        needed: u64,
+        /// Length of the input in bytes.
+        file_len: u64,
+    },
     /// Bytes follow the checksum. `file_len` is the input's length ([`decode`]) or, from
     /// [`read_grid`], which stops reading one byte past `end`, `end + 1`.
-    TrailingBytes { end: u64, file_len: u64 },
+    TrailingBytes {
+        /// Offset just past the checksum: the file length the header implies.
+        end: u64,
+        /// Length of the input, as above.
+        file_len: u64,
+    },
     /// The CRC-32 stored at the end does not match the bytes before it.
-    ChecksumMismatch { stored: u32, computed: u32 },
+    ChecksumMismatch {
+        /// The CRC-32 in the file's last four bytes.
+        stored: u32,
+        /// The CRC-32 of the bytes before them.
+        computed: u32,
+    },
     /// A header field is out of range or inconsistent.
-    Header { field: &'static str, offset: u64, message: String },
+    Header {
+        /// The field's name: `resolution`, `bricks_per_axis`, `origin`, `voxel_size`,
+        /// `occupied_voxels`, `occupied_bricks`, `channel_count`, `flags`, `split_voxels` or
+        /// `reserved`.
+        field: &'static str,
+        /// Byte offset of the field in the file.
+        offset: u64,
+        /// What is wrong with it.
+        message: String,
+    },
     /// A brick-table entry is invalid.
-    BrickTable { entry: u64, offset: u64, message: String },
+    BrickTable {
+        /// The entry's index in the table, `bx + b (by + b bz)` for `b` bricks per axis.
+        entry: u64,
+        /// Byte offset of the entry.
+        offset: u64,
+        /// What is wrong with it.
+        message: String,
+    },
     /// A brick record is invalid.
-    Brick { brick: u32, offset: u64, message: String },
+    Brick {
+        /// The brick's id: its index among the brick records.
+        brick: u32,
+        /// Byte offset of its record.
+        offset: u64,
+        /// What is wrong with it.
+        message: String,
+    },
     /// The header's occupied-voxel count differs from the masks' popcount.
-    OccupiedMismatch { header: u32, masks: u64 },
+    OccupiedMismatch {
+        /// The header's occupied-voxel count.
+        header: u32,
+        /// The voxels the brick masks mark.
+        masks: u64,
+    },
     /// A channel has a kind code this build does not know.
-    UnknownChannel { index: u32, offset: u64, code: u32, version: u32 },
+    UnknownChannel {
+        /// Position of the channel among the file's channels, from 0.
+        index: u32,
+        /// Byte offset of the channel's kind code.
+        offset: u64,
+        /// The kind code found.
+        code: u32,
+        /// The file's version, which says which codes exist.
+        version: u32,
+    },
     /// A channel has a storage tag its version does not define, or one not allowed for its kind.
-    UnknownStorage { index: u32, offset: u64, channel: &'static str, tag: u32, version: u32 },
+    UnknownStorage {
+        /// Position of the channel among the file's channels, from 0 (always 0 when
+        /// [`write_grid`] refuses a grid).
+        index: u32,
+        /// Byte offset of the storage tag (of the channel, when [`write_grid`] refuses it).
+        offset: u64,
+        /// The channel's name ([`ChannelKind::name`]).
+        channel: &'static str,
+        /// The storage tag found.
+        tag: u32,
+        /// The file's version ([`VERSION`] when [`write_grid`] refuses a grid).
+        version: u32,
+    },
     /// The `[lo, hi]` range of a channel of codes is not finite and ordered.
-    CodeRange { channel: &'static str, offset: u64, lo: f32, hi: f32 },
+    CodeRange {
+        /// The channel's name.
+        channel: &'static str,
+        /// Byte offset of the range (the channel's data, after its kind and tag).
+        offset: u64,
+        /// The value code 0 stands for.
+        lo: f32,
+        /// The value the largest code (255 or 65535) stands for.
+        hi: f32,
+    },
     /// A channel kind appears twice.
-    DuplicateChannel { index: u32, offset: u64, channel: &'static str },
+    DuplicateChannel {
+        /// Position of the second occurrence among the file's channels, from 0.
+        index: u32,
+        /// Byte offset of its kind code.
+        offset: u64,
+        /// The channel's name.
+        channel: &'static str,
+    },
     /// No `sigma_t` channel.
     MissingSigmaT,
     /// A channel value is outside its range (`slot` is `None` for a constant channel).
     Value {
+        /// The channel's name.
         channel: &'static str,
+        /// The payload slot: occupied voxels in brick order, then the split voxels' second
+        /// parts.
         slot: Option<u32>,
+        /// Byte offset of the value (or code) in the file.
         offset: u64,
+        /// The value, decoded to `f32`.
         value: f32,
+        /// The range it breaks, as text for the message.
         expected: &'static str,
     },
     /// The parts did not assemble into a grid.
@@ -452,7 +548,8 @@ pub fn save(grid: &SparseGrid, path: impl AsRef<Path>) -> io::Result<()> {
 // ---------------------------------------------------------------------------------------------
 // Reading
 
-/// Reads a grid written by [`write_grid`] (format version 1 to 4), validating everything.
+/// Reads a grid written by [`write_grid`] (format version 1 to [`VERSION`]), validating
+/// everything.
 ///
 /// Reads the 64-byte header first and then at most one byte more than the longest file that
 /// header allows, so neither a stream that never ends nor data following the grid is read

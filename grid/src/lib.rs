@@ -24,6 +24,7 @@
 //! assert_eq!(format::decode(&bytes).unwrap().voxel(1, 0, 0), (4.0, 0.5));
 //! ```
 #![forbid(unsafe_code)]
+#![warn(missing_docs)]
 
 pub mod atomic_file;
 pub mod dense;

@@ -49,19 +49,29 @@ pub enum ChannelKind {
     SigmaT,
     /// Transmittance mode `gamma` in `[0, 1]`.
     Gamma,
-    /// Single-scattering albedo, red, green, blue.
+    /// Single-scattering albedo, red: the fraction of extinction that scatters rather than
+    /// absorbs (finite; `[0, 1]` for a physical medium, which dense import requires).
     AlbedoR,
+    /// Single-scattering albedo, green (as [`ChannelKind::AlbedoR`]).
     AlbedoG,
+    /// Single-scattering albedo, blue (as [`ChannelKind::AlbedoR`]).
     AlbedoB,
     /// The symmetric matrix `S` of an SGGX microflake distribution (Heitz et al. 2015), entries
     /// `xx, yy, zz, xy, xz, yz` (format version 2): the voxel's extinction in direction `w` is
     /// `sigma_t * sqrt(w^T S w)`, its projected area. From surface normals `S = E[n n^T]`, so a
     /// voxel holding one flat surface blocks rays in proportion to `|n . w|`.
+    ///
+    /// This is entry `xx`, a diagonal one: finite and `>= 0`.
     SggxXx,
+    /// SGGX entry `yy` (see [`ChannelKind::SggxXx`]): finite and `>= 0`.
     SggxYy,
+    /// SGGX entry `zz` (see [`ChannelKind::SggxXx`]): finite and `>= 0`.
     SggxZz,
+    /// SGGX entry `xy` (see [`ChannelKind::SggxXx`]): finite, of either sign.
     SggxXy,
+    /// SGGX entry `xz` (see [`ChannelKind::SggxXx`]): finite, of either sign.
     SggxXz,
+    /// SGGX entry `yz` (see [`ChannelKind::SggxXx`]): finite, of either sign.
     SggxYz,
 }
 
@@ -139,9 +149,23 @@ pub enum ChannelData {
     /// One value per occupied voxel, in payload-slot order.
     PerVoxel(Vec<f32>),
     /// One 8-bit code `q` per occupied voxel, standing for [`unorm8`]`(q, lo, hi)`.
-    Unorm8 { values: Vec<u8>, lo: f32, hi: f32 },
+    Unorm8 {
+        /// The codes, in payload-slot order.
+        values: Vec<u8>,
+        /// The value code 0 stands for; finite, at most `hi`.
+        lo: f32,
+        /// The value code 255 stands for; finite.
+        hi: f32,
+    },
     /// One 16-bit code `q` per occupied voxel, standing for [`unorm16`]`(q, lo, hi)`.
-    Unorm16 { values: Vec<u16>, lo: f32, hi: f32 },
+    Unorm16 {
+        /// The codes, in payload-slot order.
+        values: Vec<u16>,
+        /// The value code 0 stands for; finite, at most `hi`.
+        lo: f32,
+        /// The value code 65535 stands for; finite.
+        hi: f32,
+    },
     /// One IEEE-754 binary16 bit pattern per occupied voxel ([`f16_to_f32`]).
     Half(Vec<u16>),
 }
@@ -295,17 +319,38 @@ impl Brick {
 pub enum GridError {
     /// The resolution is zero or above [`MAX_RESOLUTION`].
     Resolution(u64),
-    /// A channel's length is not `n^3`.
-    Shape { channel: &'static str, expected: usize, found: usize },
+    /// A channel was given the wrong number of values.
+    Shape {
+        /// The channel's name ([`ChannelKind::name`]).
+        channel: &'static str,
+        /// The count it needs: `n^3` for [`SparseGrid::from_dense`], else
+        /// [`SparseGrid::payload_slots`].
+        expected: usize,
+        /// The count it was given.
+        found: usize,
+    },
     /// A value is out of its channel's range (NaN, negative `sigma_t`, `gamma` outside `[0, 1]`).
-    Value { channel: &'static str, index: usize, value: f32 },
+    Value {
+        /// The channel's name.
+        channel: &'static str,
+        /// Where the value is in the slice given: the dense index `i + n (j + n k)` for
+        /// [`SparseGrid::from_dense`], the payload slot for [`SparseGrid::set_channel`].
+        index: usize,
+        /// The value.
+        value: f32,
+    },
     /// The placement is not finite and positive.
     Placement,
     /// A channel was given twice.
     DuplicateChannel(&'static str),
     /// A brick given to [`BrickBuilder`] lies outside the grid, was given twice, or came with
     /// a number of values other than its occupied voxels.
-    Brick { brick: [u32; 3], problem: &'static str },
+    Brick {
+        /// The brick's coordinates: it covers voxels `8 brick .. 8 brick + 8`.
+        brick: [u32; 3],
+        /// What is wrong with it, as text for the message.
+        problem: &'static str,
+    },
     /// A voxel split is invalid ([`crate::split`]).
     Split(SplitError),
     /// Scene bounds that are not finite, not ordered (`lo <= hi` on every axis) or not within
@@ -348,12 +393,15 @@ impl std::error::Error for GridError {}
 /// Memory used by a grid, split the way the sparse layout is accounted.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct MemoryReport {
+    /// Resolution `n` of the `n^3` grid.
     pub resolution: u32,
+    /// Occupied voxels (a split voxel counts once).
     pub occupied_voxels: u64,
+    /// Bricks holding at least one occupied voxel.
     pub occupied_bricks: u64,
-    /// Channel values actually stored.
+    /// Channel values actually stored (a constant channel costs nothing).
     pub payload_bytes: u64,
-    /// Brick table plus per-brick masks, offsets and prefix counts.
+    /// Brick table plus per-brick masks, offsets and prefix counts, plus the split index.
     pub index_bytes: u64,
 }
 
@@ -366,6 +414,8 @@ impl MemoryReport {
     pub fn percent_empty(&self) -> f64 {
         100.0 * (1.0 - self.occupied_voxels as f64 / self.dense_voxels() as f64)
     }
+    /// Payload plus index: what the sparse layout costs. The interpolation-support bits
+    /// derived from the masks (`(b + 2)^3` bits for `b` bricks per axis) are not counted.
     pub fn total_bytes(&self) -> u64 {
         self.payload_bytes + self.index_bytes
     }

@@ -22,7 +22,10 @@ pub const NOT_SPLIT: u32 = u32::MAX;
 /// what a fit saw is what its file holds.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SplitPlane {
+    /// The normal, in index coordinates; finite and not zero, of any length (a grid's planes
+    /// are scaled to `|n_x| + |n_y| + |n_z| = 1`, [`SplitPlane::stored`]).
     pub normal: [f32; 3],
+    /// The plane is where `normal . u == offset`; `u` runs over `[0, 1]^3` inside the voxel.
     pub offset: f32,
 }
 
@@ -115,11 +118,22 @@ pub struct Splits {
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum SplitError {
     /// A split names a slot past the occupied voxels.
-    SlotOutOfRange { slot: u32, occupied: u32 },
+    SlotOutOfRange {
+        /// The slot named.
+        slot: u32,
+        /// The grid's occupied voxels: valid slots are `0..occupied`.
+        occupied: u32,
+    },
     /// Two splits name the same slot.
-    Duplicate { slot: u32 },
+    Duplicate {
+        /// The slot named twice.
+        slot: u32,
+    },
     /// A plane is not finite, has a zero normal, or its offset overflows when scaled.
-    Plane { slot: u32 },
+    Plane {
+        /// The slot whose plane is refused.
+        slot: u32,
+    },
 }
 
 impl core::fmt::Display for SplitError {
@@ -170,6 +184,8 @@ impl Splits {
     pub fn len(&self) -> u32 {
         self.primary.len() as u32
     }
+    /// Whether no voxel is split: then every per-voxel channel holds one value per occupied
+    /// voxel and the index is empty.
     #[inline]
     #[must_use]
     pub fn is_empty(&self) -> bool {
@@ -186,6 +202,8 @@ impl Splits {
     pub fn primary(&self) -> &[u32] {
         &self.primary
     }
+    /// The planes, split `i`'s at `planes()[i]`, as the file holds them
+    /// ([`SplitPlane::stored`]).
     #[inline(always)]
     #[must_use]
     pub fn planes(&self) -> &[SplitPlane] {

@@ -22,7 +22,10 @@ pub use vol::VolError;
 /// World placement of a dense volume: the min corner and the voxel edge length.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Placement {
+    /// World position of the volume's min corner (the low corner of voxel `(0, 0, 0)`).
     pub origin: [f32; 3],
+    /// World edge length of a voxel (voxels are cubes); the box spans `shape[a] * voxel_size`
+    /// along axis `a`.
     pub voxel_size: f32,
 }
 
@@ -56,7 +59,9 @@ impl DenseVolume {
 /// Which dense file kind a path names, by its extension.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum DenseKind {
+    /// A NumPy `.npy` array ([`npy`]).
     Npy,
+    /// A Mitsuba 3 `.vol` grid ([`vol`]).
     Vol,
 }
 
@@ -77,42 +82,92 @@ impl DenseKind {
 #[non_exhaustive]
 pub enum ImportError {
     /// Opening or reading the file failed.
-    Io { path: PathBuf, source: io::Error },
+    Io {
+        /// The file being read.
+        path: PathBuf,
+        /// The failure.
+        source: io::Error,
+    },
     /// The path is not a regular file (a device, a FIFO, a directory, missing).
     File(crate::input_file::InputFileError),
     /// The extension is neither `.npy` nor `.vol`.
-    Extension { path: PathBuf },
+    Extension {
+        /// The file with the unknown extension.
+        path: PathBuf,
+    },
     /// The `.npy` file is malformed or of an unsupported kind.
-    Npy { path: PathBuf, source: NpyError },
+    Npy {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong with its content.
+        source: NpyError,
+    },
     /// The `.vol` file is malformed or of an unsupported kind.
-    Vol { path: PathBuf, source: VolError },
+    Vol {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong with its content.
+        source: VolError,
+    },
     /// `sigma_t` and another channel (`what`) have different shapes.
     ShapeMismatch {
+        /// The `sigma_t` file.
         sigma: PathBuf,
+        /// Its voxels along x, y and z.
         sigma_shape: [u32; 3],
+        /// The file whose shape differs (the one [`ImportError::path`] names).
         other: PathBuf,
+        /// Its voxels along x, y and z.
         other_shape: [u32; 3],
+        /// That file's role: `"gamma"` or `"albedo"`.
         what: &'static str,
     },
     /// A file holds the wrong number of values per voxel for its role.
-    Channels { path: PathBuf, what: &'static str, found: u32, expected: &'static str },
-    /// `sigma_t` and `gamma` are `.vol` files with different bounding boxes.
+    Channels {
+        /// The file.
+        path: PathBuf,
+        /// Its role as the message names it: `"gamma"`, `"albedo"`, or `sigma_t` with a hint
+        /// that a 3-channel volume is an albedo.
+        what: &'static str,
+        /// Values per voxel the file holds.
+        found: u32,
+        /// The counts the role takes, as text (`"1"`, `"1 (grey) or 3 (RGB)"`).
+        expected: &'static str,
+    },
+    /// Two `.vol` files of one import (`sigma_t` and gamma, or either and the albedo) have
+    /// different bounding boxes.
     PlacementMismatch {
+        /// The `sigma_t` file.
         sigma: PathBuf,
+        /// The placement the import holds so far: `sigma_t`'s, or, when `sigma_t` is a `.npy`
+        /// file, that of the gamma `.vol` file.
         sigma_placement: Placement,
+        /// The file whose box differs, gamma or albedo (the one [`ImportError::path`] names).
         gamma: PathBuf,
+        /// The placement its box gives.
         gamma_placement: Placement,
     },
     /// A value is out of range (`voxel` is `(i, j, k)` = `(x, y, z)`).
     Value {
+        /// The file holding the value.
         path: PathBuf,
+        /// Its role: `"sigma_t"`, `"gamma"` or `"albedo"`.
         channel: &'static str,
+        /// The voxel `(x, y, z)`; a NumPy array indexes it `[z, y, x]`.
         voxel: [u32; 3],
+        /// The value found.
         value: f32,
+        /// The rule it breaks, as text for the message.
         expected: &'static str,
     },
     /// Building the grid failed.
-    Grid { path: PathBuf, source: GridError },
+    Grid {
+        /// The `sigma_t` file.
+        path: PathBuf,
+        /// Why the grid was refused (e.g. a placement beyond
+        /// [`WORLD_LIMIT`](crate::sparse::WORLD_LIMIT)).
+        source: GridError,
+    },
 }
 
 impl ImportError {

@@ -36,11 +36,21 @@ pub enum NpyError {
     /// The file does not start with `\x93NUMPY`.
     BadMagic,
     /// A format version other than 1.0, 2.0, 3.0.
-    Version { major: u8, minor: u8 },
+    Version {
+        /// The major version byte found.
+        major: u8,
+        /// The minor version byte found.
+        minor: u8,
+    },
     /// The header length field is larger than [`MAX_HEADER_BYTES`].
     HeaderTooLong(u64),
     /// The file ends inside the preamble or the header.
-    TruncatedHeader { expected: u64, found: u64 },
+    TruncatedHeader {
+        /// Bytes the preamble and header need, from the start of the file.
+        expected: u64,
+        /// Bytes the file holds.
+        found: u64,
+    },
     /// The header is not a dict literal with the required keys.
     Header(String),
     /// The dtype is not float32.
@@ -52,9 +62,21 @@ pub enum NpyError {
     /// An edge is zero or above [`MAX_RESOLUTION`].
     Resolution(u64),
     /// The data is shorter than the shape implies.
-    TruncatedData { offset: u64, expected: u64, found: u64 },
+    TruncatedData {
+        /// Byte offset of the data (the end of the header).
+        offset: u64,
+        /// Bytes of data the shape implies, 4 per value.
+        expected: u64,
+        /// Bytes of data the file holds.
+        found: u64,
+    },
     /// Bytes follow the array data.
-    TrailingBytes { offset: u64, extra: u64 },
+    TrailingBytes {
+        /// Byte offset of the end of the data.
+        offset: u64,
+        /// Bytes that follow it.
+        extra: u64,
+    },
 }
 
 fn shape_text(shape: &[u64]) -> String {
@@ -289,7 +311,10 @@ impl Parser<'_> {
 pub struct NpyHeader {
     /// The dtype string, e.g. `<f4` (a structured dtype is shown as `[...]`).
     pub descr: String,
+    /// Whether the data is column-major (Fortran order), which [`read_npy`] refuses.
     pub fortran_order: bool,
+    /// The `shape` tuple as written, outermost axis first (`(nz, ny, nx)` for a volume). Any
+    /// rank parses; [`read_npy`] accepts 3, or 4 with 1 or 3 channels last.
     pub shape: Vec<u64>,
 }
 

@@ -39,7 +39,10 @@ pub enum VolError {
     /// The file does not start with `VOL`.
     BadMagic,
     /// The file ends inside the 48-byte header.
-    TruncatedHeader { found: u64 },
+    TruncatedHeader {
+        /// Bytes the file holds.
+        found: u64,
+    },
     /// A version byte other than 3.
     Version(u8),
     /// An encoding other than float32.
@@ -49,11 +52,24 @@ pub enum VolError {
     /// A resolution is not positive or above [`MAX_RESOLUTION`].
     Resolution([i32; 3]),
     /// The bounding box is not finite, empty, or not a cube.
-    BBox { bbox: [f32; 6], reason: &'static str },
+    BBox {
+        /// The box as stored: min x, y, z, then max x, y, z.
+        bbox: [f32; 6],
+        /// What is wrong with it, as text for the message.
+        reason: &'static str,
+    },
     /// The data is shorter than the resolution implies.
-    TruncatedData { expected: u64, found: u64 },
+    TruncatedData {
+        /// Bytes of data the resolution and channel count imply, 4 per value.
+        expected: u64,
+        /// Bytes of data the file holds after the header.
+        found: u64,
+    },
     /// Bytes follow the data.
-    TrailingBytes { extra: u64 },
+    TrailingBytes {
+        /// Bytes that follow the data.
+        extra: u64,
+    },
 }
 
 impl fmt::Display for VolError {

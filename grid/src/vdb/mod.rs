@@ -64,6 +64,7 @@ const NAME_SUFFIX_SEPARATOR: char = '\u{1e}';
 /// One grid of a file, as its descriptor and metadata describe it.
 #[derive(Clone, Debug, PartialEq)]
 pub struct GridInfo {
+    /// The grid's name, without the suffix OpenVDB appends to tell grids of one name apart.
     pub name: String,
     /// The tree type, e.g. `Tree_float_5_4_3`, without the half-float suffix.
     pub tree_type: String,
@@ -111,22 +112,29 @@ impl GridInfo {
 /// translation`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Transform {
+    /// World edge length of a voxel (the map's scale, the same on every axis).
     pub voxel_size: f64,
+    /// World position of the centre of index voxel `(0, 0, 0)`.
     pub translation: [f64; 3],
 }
 
 /// A scalar grid read from a file.
 #[derive(Clone, Debug)]
 pub struct ScalarGrid {
+    /// The grid's descriptor.
     pub info: GridInfo,
+    /// How its index coordinates map to world space.
     pub transform: Transform,
+    /// Its leaves and tiles, values widened to `f64`.
     pub tree: Tree,
 }
 
 /// A parsed file header and its grid descriptors; grids are read on demand.
 pub struct VdbFile<'a> {
     bytes: &'a [u8],
+    /// The file format version, 222 to 224.
     pub version: u32,
+    /// Every grid's descriptor, in file order.
     pub grids: Vec<GridInfo>,
 }
 
@@ -320,21 +328,32 @@ fn read_transform(s: &mut Stream, grid: &str) -> Result<Transform, VdbError> {
 /// What an import took from the file, for the report.
 #[derive(Clone, Debug, PartialEq)]
 pub struct VdbImport {
+    /// Name of the grid `sigma_t` was read from.
     pub sigma_grid: String,
+    /// Name of the grid `gamma` was read from, if one was asked for.
     pub gamma_grid: Option<String>,
+    /// The density grid's class metadata (`fog volume`, ...), if present.
     pub class: Option<String>,
+    /// The density grid's compression ([`GridInfo::compression_name`]).
     pub compression: String,
+    /// Whether the density grid was saved as half floats.
     pub half: bool,
+    /// The density grid's transform.
     pub transform: Transform,
     /// OpenVDB index of our voxel `(0, 0, 0)`.
     pub base: [i32; 3],
-    /// Inclusive index bounding box of the active voxels.
+    /// Least corner of the active voxels' index bounding box (inclusive).
     pub index_min: [i32; 3],
+    /// Greatest corner of that box (inclusive).
     pub index_max: [i32; 3],
+    /// Active voxels of the density grid, tiles expanded (what [`VdbOptions::max_voxels`]
+    /// bounds); those whose value is 0 are empty in the grid.
     pub active_voxels: u64,
-    /// Active tiles expanded into voxels, and the voxels they gave.
+    /// Active tiles, each expanded into voxels.
     pub active_tiles: u64,
+    /// The voxels those tiles cover.
     pub tile_voxels: u64,
+    /// Leaf nodes (`8^3` blocks) of the density grid.
     pub leaves: usize,
 }
 
@@ -389,6 +408,8 @@ impl ScalarGrid {
 pub struct VdbOptions<'n> {
     /// The density grid; `None` takes `density`, or the file's only scalar grid.
     pub grid: Option<&'n str>,
+    /// The grid `gamma` is read from: same transform as the density's, values in `[0, 1]` at
+    /// the density's active voxels. `None` is `gamma = 1`.
     pub gamma_grid: Option<&'n str>,
     /// `sigma_t = scale * density`.
     pub scale: f64,

@@ -17,26 +17,38 @@ use super::VdbError;
 /// A leaf: `8^3` values at `origin` (a multiple of 8), with their active bits.
 #[derive(Clone, Debug)]
 pub struct Leaf {
+    /// Index coordinates of the leaf's least voxel, a multiple of 8 on each axis.
     pub origin: [i32; 3],
     /// Bit `n` is voxel `origin + (n >> 6, (n >> 3) & 7, n & 7)`.
     pub active: [u64; 8],
+    /// All 512 values, value `n` at voxel bit `n` of `active`; inactive ones are what OpenVDB
+    /// restores for them (the background, or the values the node's flags give).
     pub values: Vec<f64>,
 }
 
 /// A tile: one value for a cube of `edge^3` voxels at `origin`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Tile {
+    /// Index coordinates of the least voxel it covers, a multiple of `edge`.
     pub origin: [i32; 3],
+    /// Voxels along each axis: 8 (a tile of a lower internal node), 128 (an upper internal
+    /// node's) or 4096 (the root's).
     pub edge: u32,
+    /// The value of every voxel it covers.
     pub value: f64,
+    /// Whether those voxels are active; an import reads only active ones.
     pub active: bool,
 }
 
 /// The tree of one grid.
 #[derive(Clone, Debug, Default)]
 pub struct Tree {
+    /// The value where no leaf or tile is, inactive.
     pub background: f64,
+    /// Every leaf, in the order the file stores them.
     pub leaves: Vec<Leaf>,
+    /// The root's tiles, and the internal nodes' tiles except inactive ones at the background
+    /// value (which mean what an absent node means).
     pub tiles: Vec<Tile>,
 }
 
@@ -174,6 +186,7 @@ pub struct Lookup<'a> {
 }
 
 impl<'a> Lookup<'a> {
+    /// Indexes the leaves and tiles of `tree` by origin, for [`Lookup::get`].
     pub fn new(tree: &'a Tree) -> Lookup<'a> {
         let leaves = tree.leaves.iter().enumerate().map(|(i, l)| (l.origin, i)).collect();
         let tiles = tree.tiles.iter().enumerate().map(|(i, t)| ((t.origin, t.edge), i)).collect();
