@@ -12,14 +12,11 @@ use crate::atomic;
 use crate::error::UsageError;
 use crate::grid_input;
 use crate::progress::{with_bar, Progress};
-use nonexp_measure::readable::{plural, plural_n};
 use nonexp_prefilter::appearance;
 use nonexp_prefilter::coincident::without_coincident_noted;
-use nonexp_prefilter::fit::snap::pure_share;
 use nonexp_prefilter::fit::{FitOptions, FitReport, Problem};
 use nonexp_prefilter::mesh::{Mesh, RayCaster};
 use nonexp_prefilter::mesh_match::MeshMatch;
-use nonexp_prefilter::voxel_class::VoxelClass;
 
 pub const LONG_ABOUT: &str = "\
 Fit sigma_t and gamma per voxel so the grid's transmittance matches the mesh's (the paper's \
@@ -415,52 +412,7 @@ pub fn write_outputs(
 }
 
 fn print_report(args: &FitJob, grid: &SparseGrid, report: &FitReport, output: &Path) {
-    say!(
-        "fit {}: {} at {}^3, {} ({}) in {:.1} s",
-        args.model(),
-        plural(grid.occupied_voxels(), "voxel"),
-        grid.resolution(),
-        plural(args.options.epochs, "epoch"),
-        plural_n(report.records.len(), "step"),
-        report.wall_s
-    );
-    if let Some(s) = report.appearance_s {
-        say!("  albedo refitted to the mesh's colour along exterior rays in {s:.2} s");
-    }
-    say!(
-        "  L1: train {:.5}  held-out {:.5} (from {:.5} before fitting)",
-        report.train_l1,
-        report.heldout_l1,
-        report.initial_heldout_l1
-    );
-    if let Some(eps) = args.options.snap_modes {
-        let voxels = report.params.gamma.len().max(1) as f64;
-        say!(
-            "  snapped gamma within {eps} of 0 or 1: {} voxels ({:.1}%), held-out L1 {:.5} before snapping, {:.5} after; {:.1}% of voxels now in a pure mode",
-            report.snapped_voxels,
-            100.0 * report.snapped_voxels as f64 / voxels,
-            report.heldout_l1_before_snap,
-            report.heldout_l1,
-            100.0 * pure_share(&report.params.gamma)
-        );
-    }
-    if let Some(by_class) = report.heldout_by_class {
-        let voxels = by_class.iter().map(|c| c.voxels).sum::<usize>().max(1) as f64;
-        for (class, c) in VoxelClass::ALL.iter().zip(by_class) {
-            let loss = match c.segments {
-                0 => " (none held out)".to_string(),
-                _ => format!(": {:.5} (from {:.5})", c.l1, c.initial_l1),
-            };
-            let (name, share) = (class.name(), 100.0 * c.voxels as f64 / voxels);
-            let segments = plural_n(c.segments, "segment");
-            say!("  held-out L1, {name:<13} {share:5.1}% of voxels, {segments:>15}{loss}");
-        }
-    }
-    say!(
-        "  {:.0}% of thread time in ray casting; {:.2}% of segments needed the adjoint's fallback",
-        100.0 * report.reference_share,
-        100.0 * report.fallback_share
-    );
+    say_raw!("{}", nonexp_measure::fit_report::lines(args.model(), grid, &args.options, report));
     say!("  wrote {}", output.display());
 }
 

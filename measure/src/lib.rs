@@ -23,6 +23,7 @@
 pub mod access;
 pub mod cpu;
 pub mod files;
+pub mod fit_report;
 pub mod fitted;
 pub mod headline;
 pub mod inverse;
