@@ -13,8 +13,15 @@ pub const MARGIN: f64 = 0.04;
 /// A pinhole camera: segments from the eye through pixel centres.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Camera {
+    /// Where every segment starts (world units).
     pub eye: [f64; 3],
+    /// The point the image's centre looks at (world units): with `eye` it gives the viewing
+    /// direction, its distance does not matter. Equal to `eye` it is
+    /// [`CameraError::EyeAtTarget`].
     pub target: [f64; 3],
+    /// Which way is up in the image. Only its part across the viewing direction counts, so it
+    /// need not be perpendicular to it nor of unit length; zero or parallel to the viewing
+    /// direction it is [`CameraError::Up`].
     pub up: [f64; 3],
     /// Vertical field of view, degrees.
     pub vfov_degrees: f64,
@@ -110,12 +117,16 @@ impl std::error::Error for CameraError {}
 /// box to show, as `nonexp render` and `nonexp render-transmittance` both do.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct CameraFlags {
+    /// [`Camera::eye`]; `None` stands back from the box just far enough to show all of it,
+    /// moved along with a given target.
     pub eye: Option<[f64; 3]>,
+    /// [`Camera::target`]; `None` is the box's centre.
     pub target: Option<[f64; 3]>,
+    /// [`Camera::up`]; `None` is the default camera's `(0, 1, 0)`.
     pub up: Option<[f64; 3]>,
-    /// Vertical field of view, degrees.
+    /// Vertical field of view, degrees; `None` is the default camera's 24.
     pub vfov_degrees: Option<f64>,
-    /// Segment length (world units).
+    /// Segment length (world units); `None` reaches past the whole box from the eye.
     pub length: Option<f64>,
 }
 

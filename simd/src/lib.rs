@@ -41,6 +41,7 @@
 //! the crate's only `unsafe`: every index is checked against its slice first); without it they
 //! are loops over the lanes, with the same results.
 #![deny(unsafe_code)] // one exception: the gather instructions in `gather`
+#![warn(missing_docs)]
 
 pub mod camera;
 pub mod counters;

@@ -13,7 +13,10 @@ pub enum Mode {
 /// global one, or the one the call is made from inside, e.g. in `ThreadPool::install`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Threads {
+    /// Chunks of [`RAYS_PER_TASK`](crate::march::RAYS_PER_TASK) segments as tasks of the
+    /// current pool, their counters merged at the end.
     Pool,
+    /// The whole batch on the calling thread, in order.
     One,
 }
 
@@ -21,7 +24,11 @@ pub enum Threads {
 /// reference path (for comparisons; the results agree within a few ulp).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Lanes {
+    /// The 8-lane packet marcher: transmittance in refilled streams (a lane whose segment ends
+    /// takes the next one), free flights eight consecutive segments per packet.
     Packets,
+    /// The scalar path of [`transmittance`](crate::march::transmittance) and
+    /// [`sample`](crate::march::sample), one segment after another.
     Scalar,
 }
 
@@ -29,13 +36,16 @@ pub enum Lanes {
 /// (`transmittance_many`, `sample_many`).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct MarchOptions {
+    /// How each segment is integrated: exact DDA or fixed trilinear steps.
     pub mode: Mode,
     /// Beer-Lambert instead of the non-exponential model (`gamma` ignored).
     pub exponential: bool,
     /// In [`Mode::FixedStep`], jump over brick cells where every sample is zero. Skipping is
     /// exact; turning it off exists to show that in tests.
     pub skip_empty: bool,
+    /// Where a batch runs: the current `rayon` pool or the calling thread.
     pub threads: Threads,
+    /// How a batch is marched: packets of eight or the scalar path.
     pub lanes: Lanes,
 }
 

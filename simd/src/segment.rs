@@ -8,11 +8,15 @@ use nonexp_core::rng::SplitMix64;
 /// all in world units along it.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Segment {
+    /// Where the segment starts (world units): distance 0 of its parameter.
     pub start: [f32; 3],
+    /// Where it ends (world units), at distance [`length`](Self::length) from `start`.
     pub end: [f32; 3],
 }
 
 impl Segment {
+    /// The segment from `start` to `end`, unchecked: non-finite endpoints and zero lengths are
+    /// the marchers' to answer (transmittance NaN and 1, see [`march`](crate::march)).
     #[must_use]
     pub const fn new(start: [f32; 3], end: [f32; 3]) -> Self {
         Segment { start, end }
@@ -157,7 +161,14 @@ impl Segment {
 pub enum Clip {
     /// The part of the segment inside the box, and the world distance from the original start
     /// to the part's start (0 when the start is inside).
-    Inside { segment: Segment, offset: f64 },
+    Inside {
+        /// The part inside the box; an endpoint of the original that is inside is kept bit
+        /// for bit.
+        segment: Segment,
+        /// World distance from the original `start` to `segment.start`: add it to distances
+        /// along `segment` to measure them from the original start.
+        offset: f64,
+    },
     /// The segment misses the box, only touches it, or has zero length outside it.
     Outside,
     /// An endpoint is not finite.

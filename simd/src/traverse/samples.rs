@@ -23,7 +23,11 @@ pub struct Sample {
     pub start: f32,
     /// World length of the step.
     pub length: f32,
+    /// Payload slot of each corner voxel (of a split voxel, the part on the sample point's side
+    /// of its plane), [`NO_SLOT`] where the corner is empty, outside the grid or weighs 0.
     pub slots: [u32; 8],
+    /// Trilinear weight of each corner at the step's midpoint, 0 where the slot is
+    /// [`NO_SLOT`]: the weights sum to 1 less the share of those corners.
     pub weights: [f32; 8],
 }
 
