@@ -239,12 +239,13 @@ fn fill_samples<C: Counter>(
 }
 
 /// Counts of the scalar traversal of every segment (an untimed pass for steps per second and
-/// bytes per ray).
+/// bytes per ray): [`transmittance_many_counted`] on the scalar path and the calling thread,
+/// whatever `options.lanes` and `options.threads` say, the transmittances dropped.
 #[must_use]
 pub fn count_many(grid: &SparseGrid, segments: &[Segment], options: &MarchOptions) -> Counts {
     let mut counts = Counts::default();
-    for s in segments {
-        let _ = transmittance_counted(grid, s, options, &mut counts);
-    }
+    let mut out = vec![0.0; segments.len()];
+    let options = options.scalar().one_thread();
+    transmittance_many_counted(grid, segments, &options, &mut out, &mut counts);
     counts
 }

@@ -10,8 +10,9 @@ use nonexp_grid::{GridBuilder, SparseGrid};
 use nonexp_simd::camera::Camera;
 use nonexp_simd::counters::{Counts, LaneCounts, NoCounter};
 use nonexp_simd::march::{
-    sample, sample_counted, sample_many, sample_many_counted, transmittance, transmittance_counted,
-    transmittance_many, transmittance_many_counted, FreeFlight, MarchOptions,
+    count_many, sample, sample_counted, sample_many, sample_many_counted, transmittance,
+    transmittance_counted, transmittance_many, transmittance_many_counted, FreeFlight,
+    MarchOptions,
 };
 use nonexp_simd::packet::{sample_packet, transmittance_packet};
 use nonexp_simd::segment::random_segments;
@@ -271,6 +272,7 @@ fn counted_batches_equal_uncounted_batches_and_the_scalar_path() {
                 }
             }
             assert_eq!(counts, want_counts, "{options:?}");
+            assert_eq!(count_many(&grid, &segs, &options), want_counts, "{options:?}");
 
             let plain = sample_many(&grid, &segs, &us, &options);
             let (mut f, mut counts) = (vec![None; segs.len()], Counts::default());
