@@ -187,11 +187,16 @@ pub fn is_mesh(path: &Path) -> bool {
     nonexp_prefilter::mesh::is_mesh_path(path)
 }
 
+/// The camera flags of the view flags: `--up` and `--fov` always given (their defaults are the
+/// command's), the length left to [`CameraFlags::resolve`] (a render has no `--length`).
+fn camera_flags(args: &ViewArgs) -> CameraFlags {
+    let (eye, target, up, vfov_degrees) = (args.eye, args.target, Some(args.up), Some(args.fov));
+    CameraFlags { eye, target, up, vfov_degrees, length: None }
+}
+
 /// The camera of the flags, framing `bounds` where they leave it open.
 pub fn camera(args: &ViewArgs, bounds: ([f64; 3], [f64; 3]), w: u32, h: u32) -> Result<Camera> {
-    let (eye, target, up, vfov_degrees) = (args.eye, args.target, Some(args.up), Some(args.fov));
-    let flags = CameraFlags { eye, target, up, vfov_degrees, length: None };
-    let camera = flags.resolve(bounds.0, bounds.1, w, h);
+    let camera = camera_flags(args).resolve(bounds.0, bounds.1, w, h);
     Ok(camera.map_err(|e| UsageError(format!("error: camera: {e}")))?)
 }
 
@@ -290,7 +295,7 @@ pub fn run(args: &RenderArgs) -> Result<()> {
     };
     let threads =
         pool.as_ref().map_or_else(rayon::current_num_threads, |p| p.current_num_threads());
-    let framed = (args.view.eye.is_none() || args.view.target.is_none()).then_some(framing);
+    let framed = camera_flags(&args.view).leaves_view_open().then_some(framing);
     let provenance = crate::image::provenance(&camera, framed, false);
     let written_png = crate::image::write_rgb(&args.output, &rendered.image, &provenance)?;
     let samples = rendered.samples as f64;

@@ -91,6 +91,13 @@ fn usage(message: String) -> anyhow::Error {
     UsageError(message).into()
 }
 
+/// The camera flags as given, each one left out left to [`CameraFlags::resolve`].
+fn camera_flags(args: &RenderArgs) -> CameraFlags {
+    let (eye, target, up, vfov_degrees, length) =
+        (args.eye, args.target, args.up, args.fov, args.length);
+    CameraFlags { eye, target, up, vfov_degrees, length }
+}
+
 /// The camera flags with `nonexp render`'s defaults filled in, framing `[lo, hi]`.
 pub fn camera_for(
     (lo, hi): ([f64; 3], [f64; 3]),
@@ -98,10 +105,7 @@ pub fn camera_for(
     width: u32,
     height: u32,
 ) -> Result<Camera> {
-    let (eye, target, up, vfov_degrees, length) =
-        (args.eye, args.target, args.up, args.fov, args.length);
-    let flags = CameraFlags { eye, target, up, vfov_degrees, length };
-    flags.resolve(lo, hi, width, height).map_err(|e| {
+    camera_flags(args).resolve(lo, hi, width, height).map_err(|e| {
         usage(match e {
             CameraError::FieldOfView(v) => format!("error: --fov {v}: must be in (0, 180) degrees"),
             CameraError::Length(l) => format!("error: --length {l}: must be positive and finite"),
@@ -131,7 +135,7 @@ pub fn run(args: &RenderArgs) -> Result<()> {
     let grid = grid_input::load(&args.grid, "GRID")?;
     let (bounds, framing) = framed_box(&grid);
     let camera = camera_for(bounds, args, width, height)?;
-    let framed = (args.eye.is_none() || args.target.is_none()).then_some(framing);
+    let framed = camera_flags(args).leaves_view_open().then_some(framing);
     let options = grid_input::options(args.march, args.exp);
     let pool = crate::transmittance_cmd::pool(args.threads)?;
     let threads = pool

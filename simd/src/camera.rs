@@ -171,6 +171,16 @@ impl CameraFlags {
         };
         camera.validate().map(|()| camera)
     }
+
+    /// Whether the flags leave the view to the scene: without both an eye and a target,
+    /// [`resolve`](Self::resolve) stands the camera where the box it is given decides, so the
+    /// image depends on which box that is (and a command says so). An up, a field of view or a
+    /// length left out does not count: the first two default to the default camera's, and the
+    /// default length only reaches past the box, it does not change what the image shows.
+    #[must_use]
+    pub fn leaves_view_open(&self) -> bool {
+        self.eye.is_none() || self.target.is_none()
+    }
 }
 
 /// Significant digits of the camera values [`CameraFlags::resolve`] makes and
@@ -471,6 +481,26 @@ mod tests {
         }
         let flags = CameraFlags { eye: Some([0.5; 3]), ..CameraFlags::default() };
         assert_eq!(flags.resolve(lo_hi.0, lo_hi.1, 100, 100), Err(CameraError::EyeAtTarget));
+    }
+
+    /// The view is left to the scene unless both the eye and the target are given; the other
+    /// flags do not count.
+    #[test]
+    fn only_eye_and_target_close_the_view() {
+        let (eye, target) = (Some([3.0, 2.0, 1.0]), Some([0.5; 3]));
+        let open = CameraFlags::default();
+        assert!(open.leaves_view_open());
+        assert!(CameraFlags { eye, ..open }.leaves_view_open());
+        assert!(CameraFlags { target, ..open }.leaves_view_open());
+        let rest = CameraFlags {
+            up: Some([0.0, 0.0, 1.0]),
+            vfov_degrees: Some(30.0),
+            length: Some(2.0),
+            ..open
+        };
+        assert!(rest.leaves_view_open());
+        assert!(!CameraFlags { eye, target, ..open }.leaves_view_open());
+        assert!(!CameraFlags { eye, target, ..rest }.leaves_view_open());
     }
 
     /// Every corner of the box projects inside the image, within the margin, and one of them
