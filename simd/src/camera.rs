@@ -13,8 +13,15 @@ pub const MARGIN: f64 = 0.04;
 /// A pinhole camera: segments from the eye through pixel centres.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Camera {
+    /// Where every segment starts (world units).
     pub eye: [f64; 3],
+    /// The point the image's centre looks at (world units): with `eye` it gives the viewing
+    /// direction, its distance does not matter. Equal to `eye` it is
+    /// [`CameraError::EyeAtTarget`].
     pub target: [f64; 3],
+    /// Which way is up in the image. Only its part across the viewing direction counts, so it
+    /// need not be perpendicular to it nor of unit length; zero or parallel to the viewing
+    /// direction it is [`CameraError::Up`].
     pub up: [f64; 3],
     /// Vertical field of view, degrees.
     pub vfov_degrees: f64,
@@ -110,12 +117,16 @@ impl std::error::Error for CameraError {}
 /// box to show, as `nonexp render` and `nonexp render-transmittance` both do.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct CameraFlags {
+    /// [`Camera::eye`]; `None` stands back from the box just far enough to show all of it,
+    /// moved along with a given target.
     pub eye: Option<[f64; 3]>,
+    /// [`Camera::target`]; `None` is the box's centre.
     pub target: Option<[f64; 3]>,
+    /// [`Camera::up`]; `None` is the default camera's `(0, 1, 0)`.
     pub up: Option<[f64; 3]>,
-    /// Vertical field of view, degrees.
+    /// Vertical field of view, degrees; `None` is the default camera's 24.
     pub vfov_degrees: Option<f64>,
-    /// Segment length (world units).
+    /// Segment length (world units); `None` reaches past the whole box from the eye.
     pub length: Option<f64>,
 }
 
@@ -159,6 +170,16 @@ impl CameraFlags {
             length,
         };
         camera.validate().map(|()| camera)
+    }
+
+    /// Whether the flags leave the view to the scene: without both an eye and a target,
+    /// [`resolve`](Self::resolve) stands the camera where the box it is given decides, so the
+    /// image depends on which box that is (and a command says so). An up, a field of view or a
+    /// length left out does not count: the first two default to the default camera's, and the
+    /// default length only reaches past the box, it does not change what the image shows.
+    #[must_use]
+    pub fn leaves_view_open(&self) -> bool {
+        self.eye.is_none() || self.target.is_none()
     }
 }
 
@@ -460,6 +481,26 @@ mod tests {
         }
         let flags = CameraFlags { eye: Some([0.5; 3]), ..CameraFlags::default() };
         assert_eq!(flags.resolve(lo_hi.0, lo_hi.1, 100, 100), Err(CameraError::EyeAtTarget));
+    }
+
+    /// The view is left to the scene unless both the eye and the target are given; the other
+    /// flags do not count.
+    #[test]
+    fn only_eye_and_target_close_the_view() {
+        let (eye, target) = (Some([3.0, 2.0, 1.0]), Some([0.5; 3]));
+        let open = CameraFlags::default();
+        assert!(open.leaves_view_open());
+        assert!(CameraFlags { eye, ..open }.leaves_view_open());
+        assert!(CameraFlags { target, ..open }.leaves_view_open());
+        let rest = CameraFlags {
+            up: Some([0.0, 0.0, 1.0]),
+            vfov_degrees: Some(30.0),
+            length: Some(2.0),
+            ..open
+        };
+        assert!(rest.leaves_view_open());
+        assert!(!CameraFlags { eye, target, ..open }.leaves_view_open());
+        assert!(!CameraFlags { eye, target, ..rest }.leaves_view_open());
     }
 
     /// Every corner of the box projects inside the image, within the margin, and one of them
