@@ -109,6 +109,34 @@ pub fn human_bytes(bytes: u64) -> String {
     }
 }
 
+/// A size as a person types it ([`human_bytes`]'s inverse): bytes, or a number with `K`, `M`, `G` or `T` (powers of 1024, an optional `iB` or
+/// `B` after them), e.g. `512M`, `1.5G`, `8GiB`.
+#[must_use = "the parsed size or why it is not one"]
+pub fn parse_size(text: &str) -> Result<u64, String> {
+    let t = text.trim();
+    let digits = t.find(|c: char| !(c.is_ascii_digit() || c == '.')).unwrap_or(t.len());
+    let (number, unit) = t.split_at(digits);
+    let value: f64 =
+        number.parse().map_err(|_| format!("{text:?} is not a size (e.g. 512M, 8G)"))?;
+    let scale = match unit.trim().to_ascii_uppercase().trim_end_matches("IB").trim_end_matches('B')
+    {
+        "" => 1u64,
+        "K" => 1 << 10,
+        "M" => 1 << 20,
+        "G" => 1 << 30,
+        "T" => 1 << 40,
+        _ => return Err(format!("{text:?}: unknown unit {unit:?} (K, M, G or T)")),
+    };
+    let bytes = value * scale as f64;
+    if bytes.is_nan() || bytes < 1.0 {
+        return Err(format!("{text:?}: the size must be at least 1 byte"));
+    }
+    if bytes >= u64::MAX as f64 {
+        return Err(format!("{text:?}: the size is beyond the largest there is, 16 EiB"));
+    }
+    Ok(bytes as u64)
+}
+
 /// The kind of a file that is neither a regular file nor a directory, as a message names it.
 fn kind_of(file_type: fs::FileType) -> &'static str {
     #[cfg(unix)]
@@ -203,6 +231,18 @@ pub fn read_after_prefix(
 mod tests {
     #![allow(clippy::unwrap_used, clippy::panic)]
     use super::*;
+
+    #[test]
+    fn sizes_parse_in_powers_of_1024() {
+        assert_eq!(parse_size("4096"), Ok(4096));
+        assert_eq!(parse_size("512M"), Ok(512 << 20));
+        assert_eq!(parse_size("1.5G"), Ok(3 << 29));
+        assert_eq!(parse_size("8GiB"), Ok(8 << 30));
+        assert_eq!(parse_size("2gb"), Ok(2 << 30));
+        for bad in ["", "G", "-1G", "0", "1X", "nan", "1e3"] {
+            assert!(parse_size(bad).is_err(), "{bad}");
+        }
+    }
 
     #[test]
     fn regular_files_within_the_bound_are_read() {
