@@ -30,6 +30,7 @@ pub enum FaceClass {
 pub const GRAZING_COS: f64 = 0.35;
 
 impl FaceClass {
+    /// Every class, in the order of [`FaceClass::index`]: the rows of a per-class table.
     pub const ALL: [FaceClass; 4] =
         [FaceClass::Up, FaceClass::Sunlit, FaceClass::Grazed, FaceClass::InShadow];
 

@@ -14,11 +14,16 @@ use exr::prelude as x;
 use exr::prelude::{ReadChannels as _, ReadLayers as _, WritableImage as _};
 use nonexp_grid::atomic_file;
 
-/// Row-major from the top-left pixel.
+/// A linear RGB image (the renderer's radiance, Mitsuba's `rgb` pixel format), row-major from
+/// the top-left pixel.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Image {
+    /// Columns, in pixels.
     pub width: u32,
+    /// Rows, in pixels.
     pub height: u32,
+    /// `width * height` linear RGB values, row by row from the top-left pixel. The constructors
+    /// and the renderer keep that length, and the EXR and PNG writers rely on it.
     pub pixels: Vec<[f32; 3]>,
 }
 
@@ -33,9 +38,19 @@ const EXR_MAGIC: [u8; 4] = [0x76, 0x2f, 0x31, 0x01];
 #[derive(Debug)]
 pub enum ImageError {
     /// The file could not be opened, read or written.
-    Io { path: PathBuf, source: io::Error },
+    Io {
+        /// The file, as the caller named it.
+        path: PathBuf,
+        /// What the operating system said.
+        source: io::Error,
+    },
     /// The file is not an image this crate reads (not EXR, no R, G, B or Y channel, ...).
-    Invalid { path: PathBuf, reason: String },
+    Invalid {
+        /// The file, as the caller named it.
+        path: PathBuf,
+        /// What is wrong with its contents, in words for the user.
+        reason: String,
+    },
 }
 
 impl fmt::Display for ImageError {
@@ -123,6 +138,7 @@ impl Provenance {
 pub struct Difference {
     /// Mean squared difference per channel value.
     pub mse: f64,
+    /// `sqrt(mse)`: a typical difference, in the images' own units (linear radiance).
     pub rmse: f64,
     /// Largest absolute difference of one channel value.
     pub max_abs: f64,

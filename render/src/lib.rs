@@ -25,6 +25,7 @@
 //! assert!((mean[1] - 0.5).abs() < 0.02, "{mean:?}");
 //! ```
 #![forbid(unsafe_code)]
+#![warn(missing_docs)]
 
 pub mod face_class;
 pub mod image;

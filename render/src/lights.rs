@@ -12,6 +12,7 @@ pub struct Sun {
 /// Everything that emits.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Lights {
+    /// The sun, if any; without one the environment is the only light.
     pub sun: Option<Sun>,
     /// Radiance of a constant environment (Mitsuba's `constant`), linear RGB.
     pub environment: [f32; 3],

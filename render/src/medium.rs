@@ -38,8 +38,14 @@ pub struct GridMedium<'g> {
 pub enum Flight {
     /// It left the grid.
     Escaped,
-    /// It scattered at `point`, in voxel `voxel`.
-    Scattered { point: [f64; 3], voxel: [u32; 3] },
+    /// It scattered.
+    Scattered {
+        /// Where, in world coordinates.
+        point: [f64; 3],
+        /// The grid coordinates of the voxel holding `point`, by which (with `point`, in a
+        /// split voxel) its albedo and phase function are looked up.
+        voxel: [u32; 3],
+    },
 }
 
 /// The box a default camera frames for `grid`: the scene bounds it keeps (those of the mesh it
@@ -139,6 +145,7 @@ impl<'g> GridMedium<'g> {
         self
     }
 
+    /// The grid the medium reads its extinction, albedo and SGGX channels from.
     #[must_use]
     pub fn grid(&self) -> &'g SparseGrid {
         self.grid

@@ -39,6 +39,8 @@ impl MeshScene {
         Ok(MeshScene { mesh, caster, bounds, epsilon })
     }
 
+    /// The mesh given to [`MeshScene::new`]: its triangles and the colours the surfaces
+    /// reflect ([`Mesh::colour_at`]).
     #[must_use]
     pub fn mesh(&self) -> &Mesh {
         &self.mesh

@@ -36,10 +36,12 @@ use crate::lights::Lights;
 use crate::medium::GridMedium;
 use crate::path::{PixelFilter, Settings};
 
-/// The file names a scene refers to, relative to its own directory (Mitsuba resolves them
-/// there).
+/// The file name of the extinction volume ([`write_sigma_t`]), relative to the scene's own
+/// directory (Mitsuba resolves a scene's file names there).
 pub const SIGMA_T_FILE: &str = "sigma_t.vol";
+/// The file name of the albedo volume ([`write_albedo`]), relative to the scene's directory.
 pub const ALBEDO_FILE: &str = "albedo.vol";
+/// The file name of the scene itself ([`GridScene::to_xml`]), the one to hand to `mitsuba`.
 pub const SCENE_FILE: &str = "scene.xml";
 /// The files [`save`] writes.
 pub const FILES: [&str; 3] = [SIGMA_T_FILE, ALBEDO_FILE, SCENE_FILE];
@@ -55,12 +57,16 @@ nonexp render --scatter-offset 0 follows Mitsuba's rule.";
 pub struct GridScene {
     /// The grid's box, `(min, max)` ([`GridMedium::bounds`]).
     pub bounds: ([f64; 3], [f64; 3]),
+    /// The view, written as a `perspective` sensor with `fov_axis="y"` and a `lookat`.
     pub camera: Camera,
+    /// The sun (a `directional` emitter) and the environment (a `constant` one).
     pub lights: Lights,
     /// Image size, samples per pixel, seed, `max_depth` and `rr_depth`.
     pub settings: Settings,
-    /// The `sigma_t` and `albedo` volume files, as the scene names them.
+    /// The `sigma_t` volume file, as the scene names it (Mitsuba resolves a relative name in
+    /// the scene's directory); XML-escaped when written.
     pub sigma_t_file: String,
+    /// The `albedo` volume file, named as [`sigma_t_file`](Self::sigma_t_file) is.
     pub albedo_file: String,
     /// Lines written as a comment at the top of the scene.
     pub notes: Vec<String>,

@@ -51,10 +51,15 @@ pub const PATHS_PER_GROUP: usize = 128;
 /// What to render.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Settings {
+    /// Image columns, in pixels.
     pub width: u32,
+    /// Image rows, in pixels.
     pub height: u32,
     /// Samples per pixel, their positions drawn from [`filter`](Self::filter).
     pub spp: u32,
+    /// Keys every path's random numbers with its pixel and sample index: the image depends on
+    /// it alone, not on the thread count. Mitsuba's `independent` sampler gets it too, though
+    /// its sequences differ.
     pub seed: u64,
     /// Longest path in segments (Mitsuba's `max_depth`); -1 for unbounded.
     pub max_depth: i32,
@@ -121,6 +126,7 @@ impl PixelFilter {
 /// A rendered image and what producing it read.
 #[derive(Clone, Debug)]
 pub struct Rendered {
+    /// Linear RGB radiance, the mean of each pixel's samples.
     pub image: Image,
     /// Path samples traced.
     pub samples: u64,

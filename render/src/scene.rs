@@ -12,7 +12,10 @@ use crate::phase::Phase;
 /// A ray from `origin` along the unit vector `dir`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Ray {
+    /// Where the ray starts, in world coordinates.
     pub origin: [f64; 3],
+    /// Unit length: a free flight's distance, a world length, is stepped along it, so any
+    /// other length would misplace every interaction.
     pub dir: [f64; 3],
 }
 
@@ -23,13 +26,17 @@ pub enum Event {
     Escaped,
     /// It scatters in a medium at `point`.
     Medium {
+        /// Where it scatters, in world coordinates.
         point: [f64; 3],
         /// Single-scattering albedo, linear RGB.
         albedo: [f32; 3],
+        /// The phase function there, which draws the path's next direction and weighs the
+        /// shadow ray towards the sun.
         phase: Phase,
     },
     /// It hits a two-sided diffuse surface at `point`.
     Surface {
+        /// Where it hits, in world coordinates.
         point: [f64; 3],
         /// The unit normal on the side the ray came from.
         normal: [f64; 3],
