@@ -14,7 +14,12 @@ use crate::error::UsageError;
 #[derive(Debug)]
 pub enum RowError {
     /// A malformed input row (exit status 2).
-    Input { line: u64, message: String },
+    Input {
+        /// The row's line number in the input, from 1.
+        line: u64,
+        /// What is wrong with it, naming the field.
+        message: String,
+    },
     /// Reading stdin or writing stdout failed (exit status 1).
     Io(io::Error),
 }
@@ -27,6 +32,7 @@ impl From<io::Error> for RowError {
 
 /// A float type a filter parses, computes and prints in.
 pub trait Number: Precision + FromStr<Err = ParseFloatError> + Display + fmt::LowerExp {
+    /// The value widened exactly, for checks done once in f64 whatever the filter's type.
     fn to_f64(self) -> f64;
 }
 

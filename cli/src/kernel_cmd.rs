@@ -8,6 +8,7 @@ use nonexp_core::{inverse, kernel, lambert_w, reference, step};
 
 use crate::csv_filter::{for_each_row, parse_fields, run_stdio, Number, RowError, Shortest};
 
+/// `nonexp kernel --help`.
 pub const LONG_ABOUT: &str = "\
 Evaluate a core function on CSV rows read from stdin and write one result per line to stdout.
 
@@ -68,6 +69,7 @@ impl Function {
     }
 }
 
+/// The flags of `nonexp kernel`.
 #[derive(Args, Debug)]
 pub struct KernelArgs {
     /// The function to evaluate.

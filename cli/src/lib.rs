@@ -5,6 +5,7 @@
 //! It is a library beside the binary so that the fuzz targets reach the stdin CSV filters
 //! exactly as the binary runs them.
 #![forbid(unsafe_code)]
+#![warn(missing_docs)]
 
 /// `println!` for reports, through [`stdout`]: a failed write does not panic, it makes the
 /// exit status 1 once the work and its files are done; a broken pipe (`nonexp fit ... | head`)

@@ -12,6 +12,7 @@ use nonexp_simd::Segment;
 use crate::csv_filter::{for_each_row, run_stdio, segment_row, RowError, Shortest};
 use crate::grid_input;
 
+/// `nonexp transmittance --help`.
 pub const LONG_ABOUT: &str = "\
 Transmittance through a sparse voxel grid along world-space segments read as CSV from stdin, \
 one result per line on stdout.
@@ -46,6 +47,7 @@ stderr, N counting every input line from 1, after printing the results of every 
 /// Rows per batch given to the parallel packet marcher.
 pub const BATCH: usize = 4096;
 
+/// The flags of `nonexp transmittance`.
 #[derive(Args, Debug)]
 pub struct TransmittanceArgs {
     /// The grid (nonexp grid file; .npy/.vol are imported on the fly with gamma = 1).
@@ -128,6 +130,7 @@ pub fn filter<R: BufRead + ?Sized, W: Write + ?Sized>(
     }
 }
 
+/// `nonexp transmittance`: the grid read once, then the segments streamed from stdin.
 pub fn run(args: &TransmittanceArgs) -> anyhow::Result<()> {
     let grid = grid_input::load(&args.grid, "GRID")?;
     let options = grid_input::options(args.march, args.exp);

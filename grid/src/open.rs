@@ -219,7 +219,7 @@ impl std::error::Error for OpenError {
 /// # Errors
 /// When the file is missing or no regular file, over 4 GiB (a dense volume or `.vdb`), or not
 /// a valid file of its format; the error names the file and the problem.
-pub fn open(path: &Path) -> Result<SparseGrid, OpenError> {
+pub fn open(path: impl AsRef<Path>) -> Result<SparseGrid, OpenError> {
     open_with(path, &OpenOptions::new())
 }
 
@@ -227,7 +227,8 @@ pub fn open(path: &Path) -> Result<SparseGrid, OpenError> {
 ///
 /// # Errors
 /// As [`open`], with the bound of `options`.
-pub fn open_with(path: &Path, options: &OpenOptions) -> Result<SparseGrid, OpenError> {
+pub fn open_with(path: impl AsRef<Path>, options: &OpenOptions) -> Result<SparseGrid, OpenError> {
+    let path = path.as_ref();
     match GridFormat::of(path) {
         GridFormat::Nxg => open_nxg(path),
         GridFormat::Npy | GridFormat::Vol => open_dense(path, options.max_memory),

@@ -9,6 +9,7 @@
 
 // PyO3's macros expand to the unsafe FFI glue of the CPython API; no code here is unsafe.
 #![allow(unsafe_code)]
+#![warn(missing_docs)]
 
 mod commands;
 mod elementwise;
