@@ -639,3 +639,89 @@ fn rust_version_is_the_newest_a_dependency_needs() {
         newest.0
     );
 }
+
+/// The crates from the bottom up: a crate may use crates of lower layers only (normal, dev and
+/// build dependencies alike), so the layering reads one way and an embedder who takes a crate
+/// takes nothing above it.
+const LAYERS: [&[&str]; 7] = [
+    &["core"],
+    &["grid"],
+    &["simd", "mesh"],
+    &["prefilter", "render", "capi"],
+    &["measure"],
+    &["cli"],
+    &["python", "tests"],
+];
+
+/// The `nonexp-*` crates a manifest's `[dependencies]`, `[dev-dependencies]` and
+/// `[build-dependencies]` name, without the prefix.
+fn nonexp_dependencies(manifest: &str) -> Vec<String> {
+    let mut in_deps = false;
+    let mut found = Vec::new();
+    for line in manifest.lines().map(str::trim) {
+        if line.starts_with('[') {
+            in_deps =
+                matches!(line, "[dependencies]" | "[dev-dependencies]" | "[build-dependencies]");
+        } else if in_deps {
+            let key = line.split(['=', '.', ' ']).next().unwrap_or("");
+            if let Some(name) = key.strip_prefix("nonexp-") {
+                found.push(name.to_string());
+            }
+        }
+    }
+    found
+}
+
+/// Every use of a crate at the same layer or above, as `crate -> dependency` lines.
+fn layering_problems(manifests: &[(&str, String)]) -> Vec<String> {
+    let layer = |name: &str| LAYERS.iter().position(|l| l.contains(&name));
+    let mut problems = Vec::new();
+    for (name, manifest) in manifests {
+        let Some(own) = layer(name) else {
+            problems.push(format!("{name} is in no layer of LAYERS"));
+            continue;
+        };
+        for dep in nonexp_dependencies(manifest) {
+            match layer(&dep) {
+                Some(l) if l < own => {}
+                Some(l) => problems.push(format!("{name} (layer {own}) -> {dep} (layer {l})")),
+                None => problems.push(format!("{name} -> {dep}, which is in no layer")),
+            }
+        }
+    }
+    problems
+}
+
+#[test]
+fn a_dependency_on_a_crate_above_is_caught() {
+    let manifests = [
+        ("grid", "[dependencies]\nnonexp-core.workspace = true\n".to_string()),
+        ("simd", "[dev-dependencies]\nnonexp-render = { path = \"../render\" }\n".to_string()),
+        ("mesh", "[dependencies]\nnonexp-simd.workspace = true\n".to_string()),
+        ("newcomer", "[dependencies]\n".to_string()),
+    ];
+    assert_eq!(
+        layering_problems(&manifests),
+        [
+            "simd (layer 2) -> render (layer 3)",
+            "mesh (layer 2) -> simd (layer 2)",
+            "newcomer is in no layer of LAYERS"
+        ]
+    );
+}
+
+#[test]
+fn crates_use_only_crates_below_them() {
+    let members = read(&workspace().join("Cargo.toml"));
+    let listed = members
+        .lines()
+        .find_map(|l| l.strip_prefix("members = "))
+        .expect("the workspace's members line");
+    let mut names: Vec<String> = listed.split('"').skip(1).step_by(2).map(String::from).collect();
+    names.push("python".into());
+    assert!(names.len() >= 10, "too few crates read from the workspace: {names:?}");
+    let manifests: Vec<(&str, String)> =
+        names.iter().map(|n| (n.as_str(), read(&workspace().join(n).join("Cargo.toml")))).collect();
+    let problems = layering_problems(&manifests);
+    assert!(problems.is_empty(), "dependencies that do not point down:\n{}", problems.join("\n"));
+}
