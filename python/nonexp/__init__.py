@@ -254,7 +254,8 @@ def _flags(options):
 def run(args, verbose=False):
     """Runs `nonexp ARGS...` in process (args without the program name, e.g.
     ["voxelize", "m.obj", "-o", "g.nxg"]) and returns its report, the text the binary prints
-    on standard output (printed too with verbose=True). Raises UsageError or CommandError."""
+    on standard output (printed too with verbose=True). Raises UsageError or CommandError.
+    A command runs to its end: Ctrl-C raises KeyboardInterrupt once it has returned."""
     import os
 
     status, text = _native.run_command([os.fspath(a) for a in args])
