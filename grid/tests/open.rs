@@ -108,26 +108,26 @@ fn missing_files_are_named_whatever_the_extension() {
 fn a_file_of_another_kind_is_named_by_the_format_its_extension_says() {
     let dir = tempfile::tempdir().unwrap();
     let text = b"just some text, no grid here\n";
-    let e = open(&write(&dir.path().join("notes.txt"), text)).unwrap_err();
+    let e = open(write(&dir.path().join("notes.txt"), text)).unwrap_err();
     assert!(matches!(e, OpenError::Grid { source: FormatError::BadMagic { .. }, .. }), "{e:?}");
     assert!(e.to_string().contains("notes.txt: not a valid nonexp grid file: bad magic"), "{e}");
-    let e = open(&write(&dir.path().join("g.nxg"), text)).unwrap_err();
+    let e = open(write(&dir.path().join("g.nxg"), text)).unwrap_err();
     assert!(matches!(e, OpenError::Grid { source: FormatError::BadMagic { .. }, .. }), "{e:?}");
 
-    let e = open(&write(&dir.path().join("fog.vdb"), text)).unwrap_err();
+    let e = open(write(&dir.path().join("fog.vdb"), text)).unwrap_err();
     assert!(
         matches!(&e, OpenError::File(f) if matches!(f.problem, Problem::WrongKind(_))),
         "{e:?}"
     );
     assert!(e.to_string().contains("fog.vdb: not an OpenVDB file"), "{e}");
 
-    let e = open(&write(&dir.path().join("s.npy"), text)).unwrap_err();
+    let e = open(write(&dir.path().join("s.npy"), text)).unwrap_err();
     assert!(matches!(e, OpenError::Dense(_)) && e.is_bad_input(), "{e:?}");
     assert!(e.to_string().contains("s.npy"), "{e}");
 
     let mut bytes = Vec::new();
     format::write_grid(&two_voxels(), &mut bytes).unwrap();
-    let e = open(&write(&dir.path().join("grid.vdb"), &bytes)).unwrap_err();
+    let e = open(write(&dir.path().join("grid.vdb"), &bytes)).unwrap_err();
     assert!(e.to_string().contains("not an OpenVDB file"), "a grid file named .vdb: {e}");
 }
 
