@@ -715,19 +715,7 @@ fn check_channel(
     occupied: u32,
     offset: u64,
 ) -> Result<(), FormatError> {
-    let (ok, expected): (fn(f32) -> bool, &'static str) = match kind {
-        ChannelKind::SigmaT => (|v| v.is_finite() && v > 0.0, "must be finite and > 0"),
-        ChannelKind::Gamma => (|v| (0.0..=1.0).contains(&v), "outside [0, 1]"),
-        ChannelKind::AlbedoR | ChannelKind::AlbedoG | ChannelKind::AlbedoB => {
-            (f32::is_finite, "must be finite")
-        }
-        ChannelKind::SggxXx | ChannelKind::SggxYy | ChannelKind::SggxZz => {
-            (|v| v.is_finite() && v >= 0.0, "must be finite and >= 0")
-        }
-        ChannelKind::SggxXy | ChannelKind::SggxXz | ChannelKind::SggxYz => {
-            (f32::is_finite, "must be finite")
-        }
-    };
+    let (ok, expected) = (|v: f32| kind.accepts(v), kind.expected());
     let channel = kind.name();
     match data {
         // An empty grid's constant sigma_t is never read; the builder stores 0 there.

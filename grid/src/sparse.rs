@@ -119,6 +119,33 @@ impl ChannelKind {
             _ => return None,
         })
     }
+    /// Whether `value` is in the range of an occupied voxel's value of this kind: what the
+    /// file reader, [`SparseGrid::set_channel`] and [`BrickBuilder::push`] accept, so that
+    /// every way into a grid keeps the marchers' assumptions (a positive finite `sigma_t`, a
+    /// `gamma` the kernel is defined for, SGGX diagonals that make a positive matrix).
+    #[must_use]
+    pub fn accepts(self, value: f32) -> bool {
+        match self {
+            ChannelKind::SigmaT => value.is_finite() && value > 0.0,
+            ChannelKind::Gamma => (0.0..=1.0).contains(&value),
+            ChannelKind::SggxXx | ChannelKind::SggxYy | ChannelKind::SggxZz => {
+                value.is_finite() && value >= 0.0
+            }
+            _ => value.is_finite(),
+        }
+    }
+    /// [`ChannelKind::accepts`]'s range as a message states it.
+    #[must_use]
+    pub fn expected(self) -> &'static str {
+        match self {
+            ChannelKind::SigmaT => "must be finite and > 0",
+            ChannelKind::Gamma => "outside [0, 1]",
+            ChannelKind::SggxXx | ChannelKind::SggxYy | ChannelKind::SggxZz => {
+                "must be finite and >= 0"
+            }
+            _ => "must be finite",
+        }
+    }
     /// Lower-case name for messages and reports.
     pub fn name(self) -> &'static str {
         match self {
@@ -351,6 +378,20 @@ pub enum GridError {
         /// What is wrong with it, as text for the message.
         problem: &'static str,
     },
+    /// A value given to [`BrickBuilder::push`] is outside its channel's range
+    /// ([`ChannelKind::accepts`]).
+    BrickValue {
+        /// The brick's coordinates.
+        brick: [u32; 3],
+        /// The channel's name.
+        channel: &'static str,
+        /// The value's position in the slice given, the brick's occupied voxels in bit order.
+        index: usize,
+        /// The value.
+        value: f32,
+        /// The range, as text ([`ChannelKind::expected`]).
+        expected: &'static str,
+    },
     /// A voxel split is invalid ([`crate::split`]).
     Split(SplitError),
     /// Scene bounds that are not finite, not ordered (`lo <= hi` on every axis) or not within
@@ -375,6 +416,10 @@ impl fmt::Display for GridError {
                 )
             }
             GridError::DuplicateChannel(name) => write!(f, "channel {name} given twice"),
+            GridError::BrickValue { brick: [x, y, z], channel, index, value, expected } => write!(
+                f,
+                "brick ({x}, {y}, {z}): {channel} of its occupied voxel {index} (bit order) is {value}, which {expected}"
+            ),
             GridError::Brick { brick: [x, y, z], problem } => {
                 write!(f, "brick ({x}, {y}, {z}) {problem}")
             }
@@ -702,12 +747,7 @@ impl SparseGrid {
     /// `sigma_t` must stay finite and positive, `gamma` in `[0, 1]`, the others finite.
     pub fn set_channel(&mut self, kind: ChannelKind, values: Vec<f32>) -> Result<(), GridError> {
         self.check_length(kind, values.len())?;
-        let ok = |v: f32| match kind {
-            ChannelKind::SigmaT => v.is_finite() && v > 0.0,
-            ChannelKind::Gamma => (0.0..=1.0).contains(&v),
-            _ => v.is_finite(),
-        };
-        if let Some((index, &value)) = values.iter().enumerate().find(|(_, &v)| !ok(v)) {
+        if let Some((index, &value)) = values.iter().enumerate().find(|(_, &v)| !kind.accepts(v)) {
             return Err(GridError::Value { channel: kind.name(), index, value });
         }
         let data = ChannelData::compact(values);
@@ -1007,7 +1047,10 @@ impl BrickBuilder {
 
     /// Adds brick `brick` (brick coordinates, voxels `8 brick .. 8 brick + 8`) with the voxels
     /// `mask` marks (bit `x + 8 y` of word `z`, as [`Brick::mask`]) and their values in bit
-    /// order. An empty mask adds nothing; a brick may be given once.
+    /// order. An empty mask adds nothing; a brick may be given once. Values outside their
+    /// channel's range ([`ChannelKind::accepts`]: `sigma_t` finite and > 0, since the mask says
+    /// the voxel is occupied; `gamma` in `[0, 1]`) are refused, naming the brick and the value,
+    /// so a grid built here holds nothing the marchers would turn into NaN.
     pub fn push(
         &mut self,
         brick: [u32; 3],
@@ -1041,6 +1084,14 @@ impl BrickBuilder {
                         problem: "marks voxels outside the grid",
                     });
                 }
+            }
+        }
+        for (kind, values) in [(ChannelKind::SigmaT, sigma_t), (ChannelKind::Gamma, gamma)] {
+            if let Some((index, &value)) =
+                values.iter().enumerate().find(|(_, &v)| !kind.accepts(v))
+            {
+                let (channel, expected) = (kind.name(), kind.expected());
+                return Err(GridError::BrickValue { brick, channel, index, value, expected });
             }
         }
         let id = brick[0] + b * (brick[1] + b * brick[2]);
@@ -1309,5 +1360,30 @@ mod tests {
         b.push([0, 0, 0], one, &[1.0], &[1.0]).unwrap();
         b.push([0, 0, 0], one, &[1.0], &[1.0]).unwrap();
         assert!(b.build().is_err(), "a brick twice");
+    }
+
+    #[test]
+    fn brick_builder_refuses_values_the_marchers_cannot_take() {
+        let two = {
+            let mut m = [0u64; 8];
+            m[1] = 0b11;
+            m
+        };
+        let cases: [(&[f32], &[f32], &str); 6] = [
+            (&[1.0, f32::NAN], &[1.0, 1.0], "sigma_t of its occupied voxel 1 (bit order) is NaN"),
+            (&[0.0, 1.0], &[1.0, 1.0], "sigma_t of its occupied voxel 0 (bit order) is 0"),
+            (&[1.0, -2.0], &[1.0, 1.0], "is -2, which must be finite and > 0"),
+            (&[f32::INFINITY, 1.0], &[1.0, 1.0], "is inf, which must be finite and > 0"),
+            (&[1.0, 1.0], &[1.5, 0.0], "gamma of its occupied voxel 0 (bit order) is 1.5"),
+            (&[1.0, 1.0], &[0.0, f32::NAN], "gamma of its occupied voxel 1 (bit order) is NaN"),
+        ];
+        for (sigma_t, gamma, message) in cases {
+            let mut b = BrickBuilder::new(16).unwrap();
+            let e = b.push([1, 0, 1], two, sigma_t, gamma).unwrap_err().to_string();
+            assert!(e.starts_with("brick (1, 0, 1): ") && e.contains(message), "{e}");
+        }
+        let mut b = BrickBuilder::new(16).unwrap();
+        b.push([1, 0, 1], two, &[f32::MIN_POSITIVE, f32::MAX], &[0.0, 1.0]).unwrap();
+        assert_eq!(b.build().unwrap().occupied_voxels(), 2, "the range's ends are accepted");
     }
 }
