@@ -258,7 +258,10 @@ def run(args, verbose=False):
     A command runs to its end: Ctrl-C raises KeyboardInterrupt once it has returned."""
     import os
 
-    status, text = _native.run_command([os.fspath(a) for a in args])
+    def argument(a):
+        return os.fsdecode(a) if isinstance(a, (str, bytes, os.PathLike)) else str(a)
+
+    status, text = _native.run_command([argument(a) for a in args])
     if status == 0:
         if verbose:
             print(text, end="")

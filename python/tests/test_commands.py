@@ -47,7 +47,7 @@ def test_flags_reach_the_command(plane, tmp_path):
     assert (tmp_path / "compact.nxg").stat().st_size < (tmp_path / "full.nxg").stat().st_size
     # sigma_t as half floats: within half an ulp of binary16 (2^-11 relative).
     np.testing.assert_allclose(compact.dense(), full.dense(), rtol=2.0 ** -11, atol=0)
-    report = nonexp.run(["voxelize", plane, "--res", "8", "-o", tmp_path / "b.nxg"])
+    report = nonexp.run(["voxelize", plane, "--res", 8, "-o", tmp_path / "b.nxg"])
     assert "occupied voxels" in report and "resolution       8^3" in report
     assert "Voxelize the surface" in nonexp.run(["voxelize", "--help"])
 
