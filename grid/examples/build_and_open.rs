@@ -99,7 +99,10 @@ fn from_voxels(chunks: &[Chunk]) -> Result<SparseGrid, Box<dyn Error>> {
         for (local, (&d, &g)) in chunk.density.iter().zip(&chunk.gamma).enumerate() {
             let [x, y, z] = [local as u32 % 8, local as u32 / 8 % 8, local as u32 / 64];
             let [cx, cy, cz] = chunk.chunk;
-            builder.insert(8 * cx + x, 8 * cy + y, 8 * cz + z, d, g);
+            if d > 0.0 {
+                // try_insert: the embedder's values are checked, a bad one named.
+                builder.try_insert(8 * cx + x, 8 * cy + y, 8 * cz + z, d, g)?;
+            }
         }
     }
     Ok(builder.build())

@@ -392,6 +392,14 @@ pub enum GridError {
         /// The range, as text ([`ChannelKind::expected`]).
         expected: &'static str,
     },
+    /// A voxel given to [`GridBuilder::try_insert`] lies outside the grid, or one of its
+    /// values is outside its channel's range ([`ChannelKind::accepts`]).
+    Voxel {
+        /// The voxel's index coordinates `(i, j, k)`.
+        voxel: [u32; 3],
+        /// What is wrong with it, as text for the message.
+        problem: String,
+    },
     /// A voxel split is invalid ([`crate::split`]).
     Split(SplitError),
     /// Scene bounds that are not finite, not ordered (`lo <= hi` on every axis) or not within
@@ -418,8 +426,11 @@ impl fmt::Display for GridError {
             GridError::DuplicateChannel(name) => write!(f, "channel {name} given twice"),
             GridError::BrickValue { brick: [x, y, z], channel, index, value, expected } => write!(
                 f,
-                "brick ({x}, {y}, {z}): {channel} of its occupied voxel {index} (bit order) is {value}, which {expected}"
+                "brick ({x}, {y}, {z}): {channel} of its occupied voxel {index} (bit order) is {value}: {expected}"
             ),
+            GridError::Voxel { voxel: [i, j, k], problem } => {
+                write!(f, "voxel ({i}, {j}, {k}): {problem}")
+            }
             GridError::Brick { brick: [x, y, z], problem } => {
                 write!(f, "brick ({x}, {y}, {z}) {problem}")
             }
@@ -917,8 +928,34 @@ impl GridBuilder {
         }
         Ok(GridBuilder { resolution: n, voxels: Vec::new() })
     }
+    /// As [`GridBuilder::insert`], for values from outside the program (an embedder's own
+    /// data): a voxel outside the grid, a `sigma_t` that is not finite and > 0 or a `gamma`
+    /// outside `[0, 1]` is refused with the voxel and the value named, instead of being
+    /// dropped (coordinates, `sigma_t <= 0`) or kept for the marchers to turn into NaN.
+    pub fn try_insert(
+        &mut self,
+        i: u32,
+        j: u32,
+        k: u32,
+        sigma_t: f32,
+        gamma: f32,
+    ) -> Result<(), GridError> {
+        let n = self.resolution;
+        let refuse = |problem: String| Err(GridError::Voxel { voxel: [i, j, k], problem });
+        if i >= n || j >= n || k >= n {
+            return refuse(format!("outside the {n}^3 grid"));
+        }
+        for (kind, value) in [(ChannelKind::SigmaT, sigma_t), (ChannelKind::Gamma, gamma)] {
+            if !kind.accepts(value) {
+                return refuse(format!("{} is {value}: {}", kind.name(), kind.expected()));
+            }
+        }
+        self.insert(i, j, k, sigma_t, gamma);
+        Ok(())
+    }
     /// Sets voxel `(i, j, k)` (later inserts of the same voxel win). Coordinates outside the grid
-    /// and `sigma_t <= 0` are ignored.
+    /// and `sigma_t <= 0` are ignored, and the values are not checked: this is the builder's
+    /// path for values the program made itself; [`GridBuilder::try_insert`] checks them.
     pub fn insert(&mut self, i: u32, j: u32, k: u32, sigma_t: f32, gamma: f32) {
         let n = self.resolution;
         if i < n && j < n && k < n && sigma_t > 0.0 {
@@ -1363,6 +1400,31 @@ mod tests {
     }
 
     #[test]
+    fn try_insert_refuses_what_insert_would_drop_or_keep_unchecked() {
+        let cases = [
+            ([4, 0, 0], 1.0, 1.0, "voxel (4, 0, 0): outside the 4^3 grid"),
+            ([0, 0, 9], 1.0, 1.0, "voxel (0, 0, 9): outside the 4^3 grid"),
+            ([1, 2, 3], 0.0, 1.0, "voxel (1, 2, 3): sigma_t is 0: must be finite and > 0"),
+            ([1, 2, 3], f32::NAN, 1.0, "sigma_t is NaN"),
+            ([1, 2, 3], f32::INFINITY, 1.0, "sigma_t is inf"),
+            ([1, 2, 3], 1.0, -0.5, "voxel (1, 2, 3): gamma is -0.5: outside [0, 1]"),
+            ([1, 2, 3], 1.0, f32::NAN, "gamma is NaN"),
+        ];
+        for ([i, j, k], s, g, message) in cases {
+            let mut b = GridBuilder::new(4).unwrap();
+            let e = b.try_insert(i, j, k, s, g).unwrap_err().to_string();
+            assert!(e.contains(message), "{e}");
+            assert_eq!(b.build().occupied_voxels(), 0, "{message}: nothing was kept");
+        }
+        let mut b = GridBuilder::new(4).unwrap();
+        b.try_insert(3, 3, 3, f32::MIN_POSITIVE, 0.0).unwrap();
+        b.try_insert(0, 0, 0, f32::MAX, 1.0).unwrap();
+        let grid = b.build();
+        assert_eq!(grid.voxel(3, 3, 3), (f32::MIN_POSITIVE, 0.0));
+        assert_eq!(grid.voxel(0, 0, 0), (f32::MAX, 1.0));
+    }
+
+    #[test]
     fn brick_builder_refuses_values_the_marchers_cannot_take() {
         let two = {
             let mut m = [0u64; 8];
@@ -1372,8 +1434,8 @@ mod tests {
         let cases: [(&[f32], &[f32], &str); 6] = [
             (&[1.0, f32::NAN], &[1.0, 1.0], "sigma_t of its occupied voxel 1 (bit order) is NaN"),
             (&[0.0, 1.0], &[1.0, 1.0], "sigma_t of its occupied voxel 0 (bit order) is 0"),
-            (&[1.0, -2.0], &[1.0, 1.0], "is -2, which must be finite and > 0"),
-            (&[f32::INFINITY, 1.0], &[1.0, 1.0], "is inf, which must be finite and > 0"),
+            (&[1.0, -2.0], &[1.0, 1.0], "is -2: must be finite and > 0"),
+            (&[f32::INFINITY, 1.0], &[1.0, 1.0], "is inf: must be finite and > 0"),
             (&[1.0, 1.0], &[1.5, 0.0], "gamma of its occupied voxel 0 (bit order) is 1.5"),
             (&[1.0, 1.0], &[0.0, f32::NAN], "gamma of its occupied voxel 1 (bit order) is NaN"),
         ];
