@@ -11,7 +11,7 @@ runs in Rust with the interpreter's lock released; no Python loop touches the el
 - sample_distance(t_in, u, sigma, gamma, length)   a free-flight distance in one segment
 - transmittance_steps(sigmat, gamma)        the official operator's forward pass, [rays, steps]
 - transmittance_steps_backward(...)         and its backward pass
-- Grid.open(path)                           a sparse grid, marched over (N, 6) segments
+- Grid.open(path), Grid.from_dense(sigma_t)  a sparse grid, marched over (N, 6) segments
 - voxelize, fit, render, scene, run         the command-line tool's subcommands, in process
 
 The subcommands are the `nonexp` binary's own code: the same checks, the same files written
@@ -173,6 +173,27 @@ class Grid:
         (gamma 1); an OpenVDB .vdb (sigma_t = scale * its density grid, named by `grid` or the
         file's only scalar grid; gamma from `gamma_grid`, else 1)."""
         return cls(_NativeGrid.open(str(path), grid, gamma_grid, scale))
+
+    @classmethod
+    def from_dense(cls, sigma_t, gamma=None, origin=(0.0, 0.0, 0.0), voxel_size=None):
+        """A grid from a dense (n, n, n) array of sigma_t indexed [z, y, x] (the .npy layout),
+        0 where empty, and gamma alike (default 1, exponential), its corner at `origin` and its
+        voxels `voxel_size` wide (default 1/n: the unit cube, as .npy files import). Values are
+        checked as a grid file's are (ValueError naming the first bad one)."""
+        sigma_t = _np.ascontiguousarray(sigma_t, dtype=_np.float32)
+        if sigma_t.ndim != 3 or len(set(sigma_t.shape)) != 1:
+            raise ValueError(f"sigma_t must be a cube (n, n, n), got shape {sigma_t.shape}")
+        if gamma is not None:
+            gamma = _np.ascontiguousarray(_np.broadcast_to(_np.asarray(gamma, dtype=_np.float32), sigma_t.shape))
+            gamma = gamma.reshape(-1)
+        n = sigma_t.shape[0]
+        origin = tuple(float(c) for c in origin)
+        return cls(_NativeGrid.from_dense(n, sigma_t.reshape(-1), gamma, origin, voxel_size))
+
+    def save(self, path):
+        """Writes the grid as a .nxg file, atomically (the old file or the whole new one, never
+        a part); never over the file the grid was opened from."""
+        self._grid.save(str(path))
 
     resolution = property(lambda self: self._grid.resolution, doc="voxels per axis")
     origin = property(lambda self: tuple(self._grid.origin), doc="world position of voxel corner (0, 0, 0)")

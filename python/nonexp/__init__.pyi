@@ -45,6 +45,15 @@ class Grid:
         gamma_grid: Optional[str] = None,
         scale: float = 1.0,
     ) -> "Grid": ...
+    @classmethod
+    def from_dense(
+        cls,
+        sigma_t: ArrayLike,
+        gamma: Optional[ArrayLike] = None,
+        origin: Tuple[float, float, float] = (0.0, 0.0, 0.0),
+        voxel_size: Optional[float] = None,
+    ) -> "Grid": ...
+    def save(self, path: Path) -> None: ...
     @property
     def resolution(self) -> int: ...
     @property

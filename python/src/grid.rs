@@ -1,7 +1,7 @@
 //! A sparse grid and the batch marchers over `(N, 6)` segment arrays (start x, y, z, end x,
 //! y, z, world units), exact or fixed step, non-exponential or Beer-Lambert.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use nonexp_grid::open::{OpenError, OpenOptions};
 use nonexp_grid::{ChannelKind, SparseGrid};
@@ -18,6 +18,16 @@ type Flights<'py> = (Bound<'py, PyArray1<f32>>, Bound<'py, PyArray1<i64>>);
 #[pyclass(module = "nonexp", frozen)]
 pub struct Grid {
     grid: SparseGrid,
+    /// The file it was opened from, which [`Grid::save`] never writes over.
+    source: Option<PathBuf>,
+}
+
+/// Whether `a` and `b` name the same existing file (through links and `..` alike).
+fn same_file(a: &Path, b: &Path) -> bool {
+    match (a.canonicalize(), b.canonicalize()) {
+        (Ok(a), Ok(b)) => a == b,
+        _ => false,
+    }
 }
 
 fn options(step: Option<f32>, exponential: bool) -> PyResult<MarchOptions> {
@@ -60,10 +70,59 @@ impl Grid {
     ) -> PyResult<Grid> {
         let options = OpenOptions { grid, gamma_grid, scale, ..OpenOptions::new() };
         match nonexp_grid::open_with(&path, &options) {
-            Ok(grid) => Ok(Grid { grid }),
+            Ok(grid) => Ok(Grid { grid, source: Some(path) }),
             Err(e @ OpenError::File(_)) => Err(PyOSError::new_err(e.to_string())),
             Err(e) => Err(PyValueError::new_err(e.to_string())),
         }
+    }
+
+    /// A grid from a dense cube of `n^3` `sigma_t` values (x fastest: a C-ordered `[z, y, x]`
+    /// array), 0 where empty, and optionally `gamma` alike (else 1 everywhere), placed with its
+    /// corner at `origin` and voxels `voxel_size` wide (default `1 / n`: the unit cube, as
+    /// `.npy` files import). Values are checked as a grid file's are.
+    #[staticmethod]
+    #[pyo3(signature = (n, sigma_t, gamma=None, origin=[0.0; 3], voxel_size=None))]
+    fn from_dense(
+        py: Python<'_>,
+        n: u32,
+        sigma_t: PyReadonlyArray1<'_, f32>,
+        gamma: Option<PyReadonlyArray1<'_, f32>>,
+        origin: [f32; 3],
+        voxel_size: Option<f32>,
+    ) -> PyResult<Grid> {
+        let sigma =
+            sigma_t.as_slice().map_err(|e| PyValueError::new_err(format!("sigma_t: {e}")))?;
+        let gamma = match &gamma {
+            Some(g) => {
+                Some(g.as_slice().map_err(|e| PyValueError::new_err(format!("gamma: {e}")))?)
+            }
+            None => None,
+        };
+        let voxel_size = voxel_size.unwrap_or(1.0 / n.max(1) as f32);
+        let grid = py
+            .detach(|| SparseGrid::from_dense(n, sigma, gamma)?.with_placement(origin, voxel_size))
+            .map_err(|e| PyValueError::new_err(e.to_string()))?;
+        Ok(Grid { grid, source: None })
+    }
+
+    /// Writes the grid as a `.nxg` file, atomically (a temporary beside it, then a rename):
+    /// `path` is the old file or the whole new one, never a part. The file the grid was opened
+    /// from is never written over.
+    fn save(&self, py: Python<'_>, path: PathBuf) -> PyResult<()> {
+        if path.extension().and_then(|e| e.to_str()) != Some("nxg") {
+            return Err(PyValueError::new_err(format!(
+                "{}: a grid is saved as a .nxg file",
+                path.display()
+            )));
+        }
+        if let Some(source) = self.source.as_deref().filter(|s| same_file(s, &path)) {
+            return Err(PyValueError::new_err(format!(
+                "refusing to overwrite the input file {} (the grid was opened from it)",
+                source.display()
+            )));
+        }
+        py.detach(|| nonexp_grid::format::save(&self.grid, &path))
+            .map_err(|e| PyOSError::new_err(format!("writing {}: {e}", path.display())))
     }
 
     /// Voxels per axis.

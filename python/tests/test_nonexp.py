@@ -4,7 +4,9 @@ central finite differences for its backward pass; a grid file written here from 
 document (docs/grid-format.md), not by the Rust writer, for Grid."""
 
 import struct
+import sys
 import zlib
+from pathlib import Path
 
 import mpmath as mp
 import numpy as np
@@ -319,3 +321,44 @@ def test_grid_opens_a_dense_numpy_volume(tmp_path):
     bad.write_bytes(b"\x93NUMPY\x01\x00garbage")
     with pytest.raises(ValueError, match="bad.npy"):
         nonexp.Grid.open(bad)
+
+
+def test_grid_from_a_dense_array_marches_saves_and_refuses_bad_values(tmp_path):
+    sigma = np.full((4, 4, 4), 0.3, np.float32)
+    gamma = np.full((4, 4, 4), 0.4, np.float32)
+    sigma[3, 3, 3] = 0.0  # [z, y, x]: voxel (3, 3, 3) is empty
+    grid = nonexp.Grid.from_dense(sigma, gamma, origin=(-2.0, -2.0, -2.0), voxel_size=1.0)
+    assert (grid.resolution, grid.occupied_voxels, grid.origin) == (4, 63, (-2.0, -2.0, -2.0))
+    t = grid.transmittance(np.array([[-5, 0.5, 0.5, 5, 0.5, 0.5]], np.float32))
+    assert abs(t[0] - float(f_mp(0.3 * 4.0, 0.4))) <= 2e-6
+    np.testing.assert_array_equal(grid.dense("gamma"), np.where(sigma > 0, gamma, 0))
+    unit = nonexp.Grid.from_dense(np.ones((2, 2, 2)))
+    assert (unit.voxel_size, unit.channels) == (0.5, ("sigma_t", "gamma"))
+
+    path = tmp_path / "block.nxg"
+    grid.save(path)
+    reopened = nonexp.Grid.open(path)
+    np.testing.assert_array_equal(reopened.dense(), sigma)
+    sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "tools"))
+    import read_grid  # the format document's reader
+    np.testing.assert_array_equal(read_grid.dense(read_grid.read_grid(path), "gamma"),
+                                  np.where(sigma > 0, gamma, 0))
+    before = path.read_bytes()
+    with pytest.raises(ValueError, match="refusing to overwrite the input file"):
+        reopened.save(path)
+    with pytest.raises(ValueError, match="refusing to overwrite"):
+        reopened.save(tmp_path / "." / "block.nxg")
+    assert path.read_bytes() == before
+    with pytest.raises(ValueError, match=r"\.nxg"):
+        grid.save(tmp_path / "block.txt")
+
+    bad = sigma.copy()
+    bad[1, 2, 3] = np.nan
+    with pytest.raises(ValueError, match="sigma_t"):
+        nonexp.Grid.from_dense(bad)
+    with pytest.raises(ValueError, match="gamma"):
+        nonexp.Grid.from_dense(sigma, np.full((4, 4, 4), 1.5))
+    with pytest.raises(ValueError, match="cube"):
+        nonexp.Grid.from_dense(np.ones((4, 4, 5)))
+    with pytest.raises(ValueError, match="placement|voxel size|finite"):
+        nonexp.Grid.from_dense(sigma, voxel_size=-1.0)
