@@ -189,10 +189,11 @@ fn march_options(options: *const NonexpMarchOptions) -> Result<MarchOptions, Non
     // SAFETY: null or valid for a read by the callers' contracts.
     let o = unsafe { options.as_ref() }.copied().unwrap_or_default();
     let base = if o.step == 0.0 {
-        MarchOptions::exact()
-    } else if o.step.is_finite() && o.step > 0.0 {
-        MarchOptions::fixed_step(o.step)
+        Some(MarchOptions::exact())
     } else {
+        MarchOptions::checked_fixed_step(o.step)
+    };
+    let Some(base) = base else {
         return Err(fail(
             NonexpStatus::InvalidArgument,
             format!("options.step {}: 0 (exact) or a positive number of voxel lengths", o.step),

@@ -550,7 +550,7 @@ impl SparseGrid {
                     }
                     if s > 0.0 {
                         let g = gamma.and_then(|g| g.get(index).copied()).unwrap_or(1.0);
-                        if !(0.0..=1.0).contains(&g) {
+                        if !ChannelKind::Gamma.accepts(g) {
                             return Err(GridError::Value { channel: "gamma", index, value: g });
                         }
                         builder.insert(i, j, k, s, g);

@@ -33,12 +33,11 @@ fn same_file(a: &Path, b: &Path) -> bool {
 fn options(step: Option<f32>, exponential: bool) -> PyResult<MarchOptions> {
     let options = match step {
         None => MarchOptions::exact(),
-        Some(s) if s.is_finite() && s > 0.0 => MarchOptions::fixed_step(s),
-        Some(s) => {
-            return Err(PyValueError::new_err(format!(
+        Some(s) => MarchOptions::checked_fixed_step(s).ok_or_else(|| {
+            PyValueError::new_err(format!(
                 "step {s}: a fixed step is a positive number of voxel lengths"
-            )))
-        }
+            ))
+        })?,
     };
     Ok(if exponential { options.exponential() } else { options })
 }

@@ -72,6 +72,21 @@ impl MarchOptions {
     pub const fn fixed_step(step: f32) -> Self {
         MarchOptions { mode: Mode::FixedStep(step), ..MarchOptions::exact() }
     }
+    /// [`MarchOptions::fixed_step`] for a step from outside the program (a binding's
+    /// argument): `None` unless `step` is finite and positive, since a step of zero, a negative
+    /// or a NaN one never advances and an infinite one samples nothing.
+    ///
+    /// ```
+    /// use nonexp_simd::march::MarchOptions;
+    /// assert_eq!(MarchOptions::checked_fixed_step(0.5), Some(MarchOptions::fixed_step(0.5)));
+    /// for bad in [0.0, -0.0, -1.0, f32::NAN, f32::INFINITY] {
+    ///     assert_eq!(MarchOptions::checked_fixed_step(bad), None, "{bad}");
+    /// }
+    /// ```
+    #[must_use]
+    pub fn checked_fixed_step(step: f32) -> Option<Self> {
+        (step.is_finite() && step > 0.0).then(|| MarchOptions::fixed_step(step))
+    }
     /// The same options in exponential mode.
     #[must_use]
     pub const fn exponential(mut self) -> Self {
